@@ -1,0 +1,138 @@
+"""Frozen, validated parameter dataclasses: robot, controller gains, observer, tracking law.
+
+Notation follows DESIGN.md section 2 (paper Sections 2-4). Channels are always ordered
+``(v, omega)``: index 0 is the forward channel (eq. 12), index 1 the yaw channel (eq. 13).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from wmr import _validate as V
+
+CHANNELS = ("v", "omega")
+OBSERVER_KINDS = ("dob", "none", "tde", "eso")
+TRACKING_LAWS = ("paper", "kanayama")
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """What the controller and the ideal plant know of the robot (reduced dynamics, eqs. 12-13).
+
+    Attributes:
+        m_v: Generalized inertia of the forward channel [kg] (``m + 2 J_w / r^2``).
+        m_w: Generalized inertia of the yaw channel about P [kg m^2] (``I_P + 2 J_w R^2 / r^2``).
+        r: Wheel radius [m].
+        R: Half the track width, wheel-to-midpoint distance [m].
+        d: Distance from P (axle midpoint) forward to the centre of mass [m]. The decoupled
+            model (12)-(13) neglects the Coriolis coupling ``m d v omega`` that ``d != 0``
+            brings; the paper preset therefore uses ``d = 0``.
+    """
+
+    m_v: float
+    m_w: float
+    r: float
+    R: float
+    d: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("m_v", "m_w", "r", "R"):
+            V.positive(f"robot.{name}", getattr(self, name))
+        V.finite("robot.d", self.d)
+
+    @property
+    def inertia(self) -> tuple[float, float]:
+        """``(m_v, m_w)``: per-channel nominal inertia [kg, kg m^2]."""
+        return (self.m_v, self.m_w)
+
+
+# The paper's robot (Section 4.2): m = 9 kg, I = 5 kg m^2, 2R = 0.306 m, r = 0.052 m.
+PAPER_ROBOT = RobotParams(m_v=9.0, m_w=5.0, r=0.052, R=0.153, d=0.0)
+
+
+@dataclass(frozen=True)
+class Gains:
+    """PD gains of the velocity loop (eq. 22), per channel ``(v, omega)``.
+
+    ``tau_i = -(kp_i e_i + kd_i e_i') + delta_hat_i`` with ``e_i = integral(v_i - v_id)``.
+    Units: kp [N/m] and kd [N s/m] on the v channel, [N m/rad] and [N m s/rad] on omega.
+    """
+
+    kp: tuple[float, float]
+    kd: tuple[float, float]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kp", V.pair("controller.kp", self.kp, V.nonnegative))
+        object.__setattr__(self, "kd", V.pair("controller.kd", self.kd, V.nonnegative))
+
+    @classmethod
+    def from_bandwidth(cls, inertia: tuple[float, float], wn: tuple[float, float] | float,
+                       zeta: tuple[float, float] | float = 1.0) -> "Gains":
+        """Gains placing the nominal loop ``m e'' + kd e' + kp e = 0`` at natural frequency ``wn``
+        [rad/s] and damping ratio ``zeta``: ``kp = m wn^2``, ``kd = 2 zeta wn m``."""
+        wn = V.pair("wn", wn, V.positive)
+        zeta = V.pair("zeta", zeta, V.positive)
+        return cls(kp=tuple(m * w * w for m, w in zip(inertia, wn)),
+                   kd=tuple(2.0 * z * w * m for m, w, z in zip(inertia, wn, zeta)))
+
+    def damping_ratio(self, inertia: tuple[float, float]) -> tuple[float, float]:
+        """``zeta = kd / (2 sqrt(kp m))`` of the nominal loop, per channel (inf if kp = 0)."""
+        return tuple(kd / (2.0 * math.sqrt(kp * m)) if kp > 0 else math.inf
+                     for kp, kd, m in zip(self.kp, self.kd, inertia))
+
+
+@dataclass(frozen=True)
+class ObserverParams:
+    """Disturbance observer settings, per channel ``(v, omega)``.
+
+    Attributes:
+        kind: ``"dob"`` the paper's first-order observer in xi-form (DESIGN.md section 3),
+            ``"none"`` (delta_hat = 0), ``"tde"`` time-delay estimation, ``"eso"`` a linear
+            extended-state observer.
+        gamma: DOB bandwidth [rad/s]: ``delta_hat = gamma / (s + gamma) * delta``.
+        mu, nu: The paper's integral-filter constants (eqs. 25-28). Recorded for the paper
+            presets only: in the realizable observer gamma alone shapes the estimate, so they do
+            not change any result.
+        eso_bandwidth: Observer bandwidth of the ESO [rad/s] (both poles at ``-eso_bandwidth``).
+    """
+
+    kind: str = "dob"
+    gamma: tuple[float, float] = (8.0, 8.0)
+    mu: tuple[float, float] | None = None
+    nu: tuple[float, float] | None = None
+    eso_bandwidth: tuple[float, float] = (40.0, 40.0)
+
+    def __post_init__(self) -> None:
+        V.choice("observer.kind", self.kind, OBSERVER_KINDS)
+        object.__setattr__(self, "gamma", V.pair("observer.gamma", self.gamma, V.positive))
+        object.__setattr__(self, "eso_bandwidth",
+                           V.pair("observer.eso_bandwidth", self.eso_bandwidth, V.positive))
+        for name in ("mu", "nu"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name,
+                                   V.pair(f"observer.{name}", getattr(self, name), V.positive))
+
+
+@dataclass(frozen=True)
+class TrackingParams:
+    """Kinematic tracking law (Section 5).
+
+    Attributes:
+        rho: ``(rho1, rho2, rho3)`` of eqs. 34-35 (law ``"paper"``): rho1 [m/s] bounds the
+            x_e correction, rho2 [rad/(m^2)... dimensionless gain on ``v_r y_e``], rho3 [rad/s]
+            bounds the heading correction. For ``"kanayama"`` they are ``(Kx, Ky, Kth)``
+            [1/s, 1/m^2, 1/m] of Kanayama et al. (1990), the paper's ref. [2].
+        law: ``"paper"`` (eqs. 34-35) or ``"kanayama"``.
+    """
+
+    rho: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    law: str = "paper"
+
+    def __post_init__(self) -> None:
+        V.choice("controller.law", self.law, TRACKING_LAWS)
+        rho = self.rho
+        if not isinstance(rho, (list, tuple)) or len(rho) != 3:
+            raise V.ConfigError(f"controller.rho: expected three numbers [rho1, rho2, rho3], got {rho!r}")
+        object.__setattr__(self, "rho", tuple(V.positive(f"controller.rho[{i}]", x)
+                                              for i, x in enumerate(rho)))
