@@ -1,0 +1,55 @@
+"""Controllers: the velocity loop of eq. 22 and the kinematic tracking laws of Section 5.
+
+The velocity loop sees only ``e = integral(v - v_d)`` and ``e' = v - v_d`` (and the observer's
+estimate); the tracking laws see only the pose error of eq. 32 and the reference velocities.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from wmr.dynamics import sinc
+
+TWO_OVER_PI = 2.0 / math.pi
+
+
+def velocity_loop(kp: float, kd: float, e: float, de: float, delta_hat: float) -> float:
+    """Eq. 22 (DESIGN.md sign convention): ``tau = -(kp e + kd e') + delta_hat``.
+
+    With ``m e'' = tau - delta`` the closed loop is ``m e'' + kd e' + kp e = delta_hat - delta``.
+    """
+    return delta_hat - (kp * e + kd * de)
+
+
+def paper_law(x_e: float, y_e: float, th_e: float, v_r: float, w_r: float,
+              rho1: float, rho2: float, rho3: float):
+    """Eqs. 34-35: ``(v_c [m/s], w_c [rad/s])`` from the wrapped pose error."""
+    v_c = v_r * math.cos(th_e) + rho1 * TWO_OVER_PI * math.atan(x_e)
+    w_c = (w_r + rho2 * v_r * y_e / (1.0 + x_e * x_e + y_e * y_e) * sinc(th_e)
+           + rho3 * TWO_OVER_PI * math.atan(th_e))
+    return v_c, w_c
+
+
+def kanayama_law(x_e: float, y_e: float, th_e: float, v_r: float, w_r: float,
+                 kx: float, ky: float, kth: float):
+    """Kanayama et al. (1990), the paper's ref. [2]:
+    ``v = v_r cos th_e + Kx x_e``, ``w = w_r + v_r (Ky y_e + Kth sin th_e)``."""
+    return (v_r * math.cos(th_e) + kx * x_e,
+            w_r + v_r * (ky * y_e + kth * math.sin(th_e)))
+
+
+LAWS = {"paper": paper_law, "kanayama": kanayama_law}
+
+
+def lyapunov_v3(x_e, y_e, th_e, rho2: float):
+    """``V3 = rho2 log(1 + x_e^2 + y_e^2) + th_e^2`` (eq. 36). Broadcasts over arrays."""
+    return rho2 * np.log1p(x_e * x_e + y_e * y_e) + th_e * th_e
+
+
+def lyapunov_v3_rate(x_e, y_e, th_e, rho1: float, rho2: float, rho3: float):
+    """``V3'`` along the kinematic closed loop (33)-(35) with perfect velocity tracking,
+    including the ``rho1`` the paper's eq. 37 drops (DESIGN.md section 4). Always <= 0."""
+    return (-4.0 * rho1 * rho2 / math.pi * x_e * np.arctan(x_e) / (1.0 + x_e * x_e + y_e * y_e)
+            - 4.0 * rho3 / math.pi * th_e * np.arctan(th_e))

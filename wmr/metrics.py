@@ -1,0 +1,56 @@
+"""Scalar metrics of a :class:`~wmr.trace.Trace` (``metrics.json``).
+
+Definitions (README "Metrics"):
+
+* ``rms_*``: root mean square over the whole recorded run, transient included.
+* ``ss_rms_*``: the same over the final 20 % of the run (steady state).
+* ``final_abs_*``: the largest absolute value over the final 5 % of the run: the envelope of
+  the residual error, robust to where a ripple happens to be at the last sample.
+* ``rms_dob_error_*``: RMS of ``delta - delta_hat``, the observer's estimation error.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from wmr.trace import Trace
+
+
+def _tail(n: int, fraction: float) -> slice:
+    return slice(n - max(1, int(math.ceil(fraction * n))), n)
+
+
+def _rms(a: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(a))))
+
+
+def compute(trace: Trace) -> dict[str, float]:
+    """All metrics of ``trace`` as plain floats."""
+    n = len(trace)
+    ss = _tail(n, 0.20)
+    fin = _tail(n, 0.05)
+    out: dict[str, float] = {}
+    for ch in ("v", "w"):
+        de = trace[f"de_{ch}"]
+        err = trace[f"delta_{'v' if ch == 'v' else 'w'}"] - trace[f"delta_hat_{ch}"]
+        out[f"rms_de_{ch}"] = _rms(de)
+        out[f"ss_rms_de_{ch}"] = _rms(de[ss])
+        out[f"final_abs_de_{ch}"] = float(np.max(np.abs(de[fin])))
+        out[f"final_abs_e_{ch}"] = float(np.max(np.abs(trace[f"e_{ch}"][fin])))
+        out[f"rms_dob_error_{ch}"] = _rms(err)
+        out[f"ss_rms_dob_error_{ch}"] = _rms(err[ss])
+    for side in ("r", "l"):
+        out[f"max_abs_tau_{side}"] = float(np.max(np.abs(trace[f"tau_{side}"])))
+    if "x_e" in trace:
+        pos = np.hypot(trace["x_e"], trace["y_e"])
+        out["final_pos_error"] = float(pos[-1])
+        out["rms_pos_error"] = _rms(pos)
+        out["ss_rms_pos_error"] = _rms(pos[ss])
+        out["final_abs_theta_e"] = float(abs(trace["theta_e"][-1]))
+        out["max_abs_theta_e"] = float(np.max(np.abs(trace["theta_e"])))
+    for name in ("slip_v", "slip_w"):
+        if name in trace:
+            out[f"rms_{name}"] = _rms(trace[name])
+    return out

@@ -1,0 +1,186 @@
+"""Disturbance observers for one channel of ``m e'' = tau - delta`` (DESIGN.md section 3).
+
+Every observer sees only what eq. 22 allows: the applied generalized force ``tau`` [N or N m],
+the velocity error ``e'`` [m/s or rad/s] and the nominal inertia ``m``; never ``e''``, never the
+true ``delta``. All are discretized for a control loop that holds ``tau`` over each step of
+``dt`` seconds and samples ``e'`` at the step boundaries, and every state is bounded for any run
+length (no ``e^{mu t}`` weights as in the paper's eqs. 27-28).
+
+Protocol per control step k: ``delta_hat = obs.estimate(de_k)``, compute ``tau_k``, then
+``obs.update(tau_k, de_k)`` before the plant advances.
+
+The key identity: over one step with ``tau_k`` held, ``m (e'_{k+1} - e'_k) = tau_k dt -
+integral(delta)``, so the step-mean ``dbar_k = tau_k - m (e'_{k+1} - e'_k) / dt`` of the true
+lumped disturbance is known exactly one step later, without differentiating anything.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+
+import numpy as np
+from scipy.linalg import expm
+
+from wmr import _validate as V
+from wmr.errors import ConfigError
+from wmr.params import OBSERVER_KINDS, ObserverParams
+
+
+class Observer(ABC):
+    """Estimator of the lumped disturbance ``delta = d + m v_d'`` of one channel."""
+
+    def __init__(self, m: float, dt: float):
+        self.m = V.positive("observer.m", m)
+        self.dt = V.positive("control_dt", dt)
+
+    @abstractmethod
+    def reset(self, de0: float) -> None:
+        """Start at ``delta_hat = 0`` given the first sampled ``e'(0)``."""
+
+    @abstractmethod
+    def estimate(self, de: float) -> float:
+        """``delta_hat`` at the current sample, given the current ``e'``."""
+
+    @abstractmethod
+    def update(self, tau: float, de: float) -> None:
+        """Advance one step, ``tau`` held over it, ``de`` sampled at its start."""
+
+
+class NoObserver(Observer):
+    """``delta_hat = 0``: the plain PD loop of eq. 22 without disturbance compensation."""
+
+    def reset(self, de0: float) -> None:
+        pass
+
+    def estimate(self, de: float) -> float:
+        return 0.0
+
+    def update(self, tau: float, de: float) -> None:
+        pass
+
+
+class FirstOrderDOB(Observer):
+    """The paper's observer intent (eq. 24), realized: ``delta_hat = gamma / (s + gamma) delta``.
+
+    Continuous xi-form: ``xi' = gamma (tau + gamma m e' - xi)``, ``delta_hat = xi - gamma m e'``.
+    Discrete form, exact for the sampled loop: with ``a = exp(-gamma dt)`` and
+    ``g = (1 - a) / dt`` (-> gamma as dt -> 0),
+
+        xi_{k+1} = a xi_k + (1 - a) (tau_k + g m e'_k),    delta_hat_k = xi_k - g m e'_k,
+
+    which is algebraically ``delta_hat_{k+1} = a delta_hat_k + (1 - a) dbar_k``: the ZOH-exact
+    discretization of ``gamma / (s + gamma)`` applied to the exact step-mean ``dbar_k`` of the
+    true disturbance (module docstring). ``0 < a < 1``, so xi stays bounded by the inputs.
+    ``xi(0) = g m e'(0)`` makes ``delta_hat(0) = 0``: no initial kick.
+    """
+
+    def __init__(self, m: float, dt: float, gamma: float):
+        super().__init__(m, dt)
+        self.gamma = V.positive("observer.gamma", gamma)
+        self.a = math.exp(-self.gamma * self.dt)
+        self.g = -math.expm1(-self.gamma * self.dt) / self.dt  # (1 - a) / dt, no cancellation
+        self._gm = self.g * self.m
+        self._one_minus_a = -math.expm1(-self.gamma * self.dt)
+        self.xi = 0.0
+
+    def reset(self, de0: float) -> None:
+        self.xi = self._gm * de0
+
+    def estimate(self, de: float) -> float:
+        return self.xi - self._gm * de
+
+    def update(self, tau: float, de: float) -> None:
+        self.xi = self.a * self.xi + self._one_minus_a * (tau + self._gm * de)
+
+
+class TimeDelayEstimator(Observer):
+    """Time-delay estimation: ``delta_hat_k = tau_{k-1} - m (e'_k - e'_{k-1}) / dt``.
+
+    This is the paper's "exact" observer evaluated in discrete time (DESIGN.md section 3):
+    the previous step's exact mean disturbance, i.e. the ``gamma -> inf`` limit of the DOB.
+    Fast, but it differentiates ``e'``: measurement noise is amplified by ``m / dt``.
+    """
+
+    def __init__(self, m: float, dt: float):
+        super().__init__(m, dt)
+        self._m_over_dt = self.m / self.dt
+        self._tau_prev = 0.0
+        self._de_prev = 0.0
+        self._started = False
+
+    def reset(self, de0: float) -> None:
+        self._tau_prev = 0.0
+        self._de_prev = de0
+        self._started = False
+
+    def estimate(self, de: float) -> float:
+        if not self._started:
+            return 0.0
+        return self._tau_prev - self._m_over_dt * (de - self._de_prev)
+
+    def update(self, tau: float, de: float) -> None:
+        self._tau_prev = tau
+        self._de_prev = de
+        self._started = True
+
+
+class ExtendedStateObserver(Observer):
+    """Linear extended-state observer (ESO, Han / Gao) with both poles at ``-bandwidth``.
+
+    Model ``e'' = (tau - delta) / m`` with ``delta`` as an extra, constant-in-the-model state:
+
+        z1' = (tau - z2) / m + l1 (e' - z1),    z2' = -m l2 (e' - z1),    delta_hat = z2
+
+    ``l1 = 2 w_o``, ``l2 = w_o^2``: error dynamics ``s^2 + l1 s + l2 = (s + w_o)^2``, so
+    ``delta_hat = (2 w_o s + w_o^2) / (s + w_o)^2 delta``. Discretized exactly for inputs
+    ``(tau, e')`` held over the step (matrix exponential, computed once).
+    """
+
+    def __init__(self, m: float, dt: float, bandwidth: float):
+        super().__init__(m, dt)
+        wo = self.bandwidth = V.positive("observer.eso_bandwidth", bandwidth)
+        l1, l2 = 2.0 * wo, wo * wo
+        a = np.array([[-l1, -1.0 / self.m], [self.m * l2, 0.0]])
+        b = np.array([[1.0 / self.m, l1], [0.0, -self.m * l2]])
+        big = np.zeros((4, 4))
+        big[:2, :2] = a
+        big[:2, 2:] = b
+        phi = expm(big * self.dt)
+        # Plain floats: the update is scalar math on the hot path.
+        (self._a11, self._a12), (self._a21, self._a22) = phi[:2, :2].tolist()
+        (self._b11, self._b12), (self._b21, self._b22) = phi[:2, 2:].tolist()
+        self.z1 = 0.0
+        self.z2 = 0.0
+
+    def reset(self, de0: float) -> None:
+        self.z1 = de0
+        self.z2 = 0.0
+
+    def estimate(self, de: float) -> float:
+        return self.z2
+
+    def update(self, tau: float, de: float) -> None:
+        z1, z2 = self.z1, self.z2
+        self.z1 = self._a11 * z1 + self._a12 * z2 + self._b11 * tau + self._b12 * de
+        self.z2 = self._a21 * z1 + self._a22 * z2 + self._b21 * tau + self._b22 * de
+
+
+def make_observer(params: ObserverParams, channel: int, m: float, dt: float) -> Observer:
+    """The observer ``params.kind`` for channel index ``channel`` (0 = v, 1 = omega)."""
+    kind = params.kind
+    if kind == "dob":
+        return FirstOrderDOB(m, dt, params.gamma[channel])
+    if kind == "none":
+        return NoObserver(m, dt)
+    if kind == "tde":
+        return TimeDelayEstimator(m, dt)
+    if kind == "eso":
+        return ExtendedStateObserver(m, dt, params.eso_bandwidth[channel])
+    raise ConfigError(f"observer.kind: {kind!r} is not one of {', '.join(OBSERVER_KINDS)}")
+
+
+def dob_error_amplitude(amplitude: float, w: float, gamma: float) -> float:
+    """Steady amplitude of ``delta - delta_hat`` for ``delta = A sin(w t)`` (continuous DOB):
+    ``|s / (s + gamma)| A = A w / sqrt(w^2 + gamma^2)`` [same unit as A]."""
+    return amplitude * w / math.hypot(w, gamma)

@@ -1,0 +1,61 @@
+"""The plant interface the closed loop drives. The loop never knows which plant it has.
+
+A plant owns its disturbance (disturbances enter through the plant) and exposes its latest
+measurements as plain float attributes, refreshed by :meth:`Plant.reset` and
+:meth:`Plant.step`, so that reading them on the hot path allocates nothing.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from wmr.params import RobotParams
+
+
+class Plant(ABC):
+    """A differential-drive robot advanced one control step at a time.
+
+    Attributes (measurements after the last reset/step):
+        t: Simulation time [s].
+        x, y, theta: Pose of the axle midpoint P [m, m, rad]; theta is continuous (unwrapped).
+        v, omega: Forward velocity of P [m/s] and yaw rate [rad/s], as the controller measures
+            them.
+        d_v, d_w: The injected disturbance at time t [N, N m] (for scoring only).
+        robot: The nominal reduced model the controller uses (m_v, m_w, r, R, d).
+        extra_signals: Names of plant-specific signals written by :meth:`record`.
+    """
+
+    name: str = "plant"
+    extra_signals: tuple[str, ...] = ()
+
+    def __init__(self, robot: RobotParams, dt: float):
+        self.robot = robot
+        self.dt = dt
+        self.t = 0.0
+        self.x = self.y = self.theta = 0.0
+        self.v = self.omega = 0.0
+        self.d_v = self.d_w = 0.0
+
+    @abstractmethod
+    def reset(self, pose: tuple[float, float, float], v: float, omega: float) -> None:
+        """Place the robot at ``pose`` [m, m, rad] moving at ``v`` [m/s], ``omega`` [rad/s]."""
+
+    @abstractmethod
+    def step(self, tau_r: float, tau_l: float) -> None:
+        """Hold wheel torques ``tau_r, tau_l`` [N m] over one control step and advance."""
+
+    def bind(self, arrays: dict[str, np.ndarray]) -> None:
+        """Receive the preallocated trace arrays of :attr:`extra_signals` (called once)."""
+        self._extra = [arrays[name] for name in self.extra_signals]
+
+    def record(self, k: int) -> None:
+        """Write the plant-specific signals at record index ``k`` (no-op without extras)."""
+
+    def close(self) -> None:
+        """Release resources (renderers, files)."""
+
+    def metadata(self) -> dict:
+        """Plant description stored with the trace."""
+        return {"plant": self.name}

@@ -1,0 +1,98 @@
+"""Named scenarios: the paper's three simulations (DESIGN.md section 5) and tuned variants.
+
+The paper gives no durations, control rate or integrator. We use a 1 kHz control rate, exact
+(ZOH) integration of the ideal model, and durations long enough to show each loop settle or
+fail to: see README "Paper presets".
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from wmr.disturbances import Sinusoid
+from wmr.errors import ConfigError
+from wmr.params import PAPER_ROBOT, Gains, ObserverParams, TrackingParams
+from wmr.references import CircleReference, VelocityReference
+from wmr.scenario import InitialState, Scenario
+
+# d_v = 0.1 sin(40 pi t) [N], d_w = 0.15 cos(20 pi t) [N m] (paper Section 4.2).
+PAPER_DISTURBANCE = (
+    Sinusoid(channel="v", amplitude=0.1, frequency_hz=20.0, phase_deg=0.0),
+    Sinusoid(channel="omega", amplitude=0.15, frequency_hz=10.0, phase_deg=90.0),
+)
+PAPER_VELOCITY_GAINS = Gains(kp=(3.5, 3.5), kd=(0.6, 0.6))
+PAPER_VELOCITY_OBSERVER = ObserverParams(kind="dob", gamma=(8.0, 8.0), mu=(6.0, 6.0), nu=(4.0, 4.0))
+PAPER_CIRCLE_GAINS = Gains(kp=(1.0, 1.0), kd=(0.6, 0.6))
+PAPER_CIRCLE_OBSERVER = ObserverParams(kind="dob", gamma=(5.0, 5.0), mu=(4.0, 4.0), nu=(0.55, 0.55))
+# rho is not given in the paper. rho1 = 1 m/s and rho3 = 1 rad/s bound the corrective terms of
+# eqs. 34-35 to half the reference speeds; rho2 = 1 weights y_e like th_e in V3 (eq. 36).
+PAPER_RHO = (1.0, 1.0, 1.0)
+
+# Tuned gains: critically damped nominal loops, wn = 1.5 rad/s (v) and 1 rad/s (omega). They are
+# limited by traction, not by the method: the paper's I = 5 kg m^2 on a 0.306 m track needs
+# ~16 N per wheel for 1 rad/s^2 of yaw acceleration, and a 9 kg robot has ~44 N of friction
+# per wheel (mu = 1). The observer is 5x faster than the loop it serves.
+TUNED_GAINS = Gains.from_bandwidth(PAPER_ROBOT.inertia, wn=(1.5, 1.0), zeta=1.0)
+TUNED_OBSERVER = ObserverParams(kind="dob", gamma=(20.0, 20.0))
+
+
+def _paper_velocity() -> Scenario:
+    return Scenario(
+        name="paper-velocity", mode="velocity", duration=60.0,
+        description="Paper Section 4.2, Figs 2-3: constant v_d = 2 m/s, omega_d = 1 rad/s.",
+        reference=VelocityReference(v=2.0, omega=1.0),
+        initial=InitialState(v=0.1, omega=0.0),
+        gains=PAPER_VELOCITY_GAINS, observer=PAPER_VELOCITY_OBSERVER,
+        disturbances=PAPER_DISTURBANCE)
+
+
+def _paper_ramp() -> Scenario:
+    return Scenario(
+        name="paper-ramp", mode="velocity", duration=10.0,
+        description="Paper Section 4.2, Figs 4-5: ramps v_d = t m/s, omega_d = 0.5 t rad/s.",
+        reference=VelocityReference(v=0.0, omega=0.0, v_rate=1.0, omega_rate=0.5),
+        initial=InitialState(v=0.1, omega=0.0),
+        gains=PAPER_VELOCITY_GAINS, observer=PAPER_VELOCITY_OBSERVER,
+        disturbances=PAPER_DISTURBANCE)
+
+
+def _paper_circle() -> Scenario:
+    return Scenario(
+        name="paper-circle", mode="trajectory", duration=60.0,
+        description="Paper Section 5.3, Figs 6-8: circle v_r = 2 m/s, omega_r = 1 rad/s, "
+                    "E_p(0) = [2, 1, 0.5].",
+        reference=CircleReference(v=2.0, omega=1.0),
+        initial=InitialState(v=0.0, omega=0.0, pose_error=(2.0, 1.0, 0.5)),
+        gains=PAPER_CIRCLE_GAINS, observer=PAPER_CIRCLE_OBSERVER,
+        tracking=TrackingParams(rho=PAPER_RHO), disturbances=PAPER_DISTURBANCE)
+
+
+def _tuned(base: Scenario, name: str, **changes) -> Scenario:
+    return replace(base, name=name, gains=TUNED_GAINS, observer=TUNED_OBSERVER,
+                   description=f"{base.name} with critically damped gains (wn = 1.5, 1 rad/s) "
+                               f"and gamma = 20 rad/s.", **changes)
+
+
+def _build() -> dict[str, Scenario]:
+    pv, pr, pc = _paper_velocity(), _paper_ramp(), _paper_circle()
+    return {
+        "paper-velocity": pv,
+        "paper-ramp": pr,
+        "paper-circle": pc,
+        "tuned-velocity": _tuned(pv, "tuned-velocity", duration=20.0),
+        "tuned-ramp": _tuned(pr, "tuned-ramp"),
+        "tuned-circle": _tuned(pc, "tuned-circle", duration=60.0),
+    }
+
+
+PRESETS: dict[str, Scenario] = _build()
+PAPER_PRESETS = ("paper-velocity", "paper-ramp", "paper-circle")
+TUNED_PRESETS = ("tuned-velocity", "tuned-ramp", "tuned-circle")
+
+
+def get(name: str) -> Scenario:
+    """The preset ``name``; raises ConfigError listing the presets otherwise."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ConfigError(f"scenario: unknown preset {name!r}; presets: {', '.join(PRESETS)}") from None

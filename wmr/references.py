@@ -1,0 +1,73 @@
+"""Reference signals: velocity references (Section 4) and the circle trajectory (eq. 31)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from wmr import _validate as V
+
+
+@dataclass(frozen=True)
+class VelocityReference:
+    """``v_d(t) = v + v_rate t`` [m/s], ``omega_d(t) = omega + omega_rate t`` [rad/s].
+
+    The paper's Figs 2-3 use constants (v = 2, omega = 1), Figs 4-5 ramps (v_d = t,
+    omega_d = 0.5 t).
+    """
+
+    v: float = 0.0
+    omega: float = 0.0
+    v_rate: float = 0.0  # [m/s^2]
+    omega_rate: float = 0.0  # [rad/s^2]
+
+    def __post_init__(self) -> None:
+        for name in ("v", "omega", "v_rate", "omega_rate"):
+            V.finite(f"reference.{name}", getattr(self, name))
+
+    def at(self, t: float):
+        """``(v_d, omega_d, v_d', omega_d')`` at time ``t`` [s]."""
+        return (self.v + self.v_rate * t, self.omega + self.omega_rate * t,
+                self.v_rate, self.omega_rate)
+
+
+@dataclass(frozen=True)
+class CircleReference:
+    """Reference robot of eq. 31 with constant ``v_r`` [m/s] and ``omega_r`` [rad/s] (any sign;
+    ``omega_r = 0`` is a straight line), starting at ``pose0 = (x, y, theta)`` [m, m, rad]."""
+
+    v: float = 2.0
+    omega: float = 1.0
+    pose0: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        V.finite("reference.v", self.v)
+        V.finite("reference.omega", self.omega)
+        p = self.pose0
+        if not isinstance(p, (list, tuple)) or len(p) != 3:
+            raise V.ConfigError(f"reference.pose0: expected [x, y, theta], got {p!r}")
+        object.__setattr__(self, "pose0", tuple(V.finite(f"reference.pose0[{i}]", x)
+                                                for i, x in enumerate(p)))
+
+    def pose(self, t: float):
+        """Closed-form solution of eq. 31: ``(x_r, y_r, theta_r)`` at time ``t`` [s].
+
+        ``theta_r`` is not wrapped (it grows by 2 pi per lap); errors are wrapped in eq. 32.
+        """
+        x0, y0, th0 = self.pose0
+        w = self.omega
+        th = th0 + w * t
+        if abs(w * t) < 1e-9:
+            # Straight-line limit of the arc: chord = v t to O((w t)^2) ~ 1e-18.
+            return x0 + self.v * t * math.cos(th0), y0 + self.v * t * math.sin(th0), th
+        k = self.v / w
+        return (x0 + k * (math.sin(th) - math.sin(th0)),
+                y0 - k * (math.cos(th) - math.cos(th0)), th)
+
+    def path(self, duration: float, n: int = 720):
+        """``n`` xy points along the reference over ``[0, duration]`` (for plots and markers)."""
+        pts = []
+        for i in range(n):
+            x, y, _ = self.pose(duration * i / (n - 1))
+            pts.append((x, y))
+        return pts

@@ -1,0 +1,227 @@
+"""Scenarios: one frozen description of a run, from a preset or a TOML file.
+
+Schema (README "Scenario files"); unknown keys are rejected by name:
+
+    name = "my-run"
+    mode = "trajectory"            # "velocity" | "trajectory"
+    duration = 20.0                # [s]
+    control_dt = 0.001             # [s]
+    record_every = 1               # keep every n-th control step in the trace
+    [reference]                    # velocity: v, omega, v_rate, omega_rate; trajectory: v, omega, pose0
+    [initial]                      # v, omega; pose (velocity mode) or pose_error (trajectory mode)
+    [controller]                   # kp, kd ([v, omega]); rho, law (trajectory mode)
+    [observer]                     # kind, gamma, mu, nu, eso_bandwidth
+    [[disturbance]]                # kind = sinusoid | constant | step | ramp | random, channel, ...
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+
+from wmr import _validate as V
+from wmr import disturbances as D
+from wmr.errors import ConfigError
+from wmr.params import Gains, ObserverParams, TrackingParams
+from wmr.references import CircleReference, VelocityReference
+
+MODES = ("velocity", "trajectory")
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """Initial conditions.
+
+    Attributes:
+        v, omega: Initial forward velocity [m/s] and yaw rate [rad/s].
+        pose: Initial pose (x, y, theta) [m, m, rad] in velocity mode.
+        pose_error: ``E_p(0) = (x_e, y_e, theta_e)`` of eq. 32 in trajectory mode [m, m, rad];
+            the robot starts at the pose with this error against the reference's pose0.
+    """
+
+    v: float = 0.0
+    omega: float = 0.0
+    pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    pose_error: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        V.finite("initial.v", self.v)
+        V.finite("initial.omega", self.omega)
+        for name in ("pose", "pose_error"):
+            p = getattr(self, name)
+            if not isinstance(p, (list, tuple)) or len(p) != 3:
+                raise ConfigError(f"initial.{name}: expected three numbers [x, y, theta], got {p!r}")
+            object.__setattr__(self, name, tuple(V.finite(f"initial.{name}[{i}]", x)
+                                                 for i, x in enumerate(p)))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete, validated run description. Units: seconds, metres, radians, newtons."""
+
+    name: str
+    mode: str
+    duration: float
+    reference: VelocityReference | CircleReference
+    gains: Gains
+    observer: ObserverParams = ObserverParams()
+    tracking: TrackingParams = TrackingParams()
+    initial: InitialState = InitialState()
+    disturbances: tuple = ()
+    control_dt: float = 0.001
+    record_every: int = 1
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise ConfigError(f"name: expected a non-empty string, got {self.name!r}")
+        V.choice("mode", self.mode, MODES)
+        V.positive("duration", self.duration)
+        V.positive("control_dt", self.control_dt)
+        if self.control_dt > self.duration:
+            raise ConfigError(f"control_dt: {self.control_dt} s is longer than duration={self.duration} s")
+        if isinstance(self.record_every, bool) or not isinstance(self.record_every, int) \
+                or self.record_every < 1:
+            raise ConfigError(f"record_every: expected an integer >= 1, got {self.record_every!r}")
+        want = CircleReference if self.mode == "trajectory" else VelocityReference
+        if not isinstance(self.reference, want):
+            raise ConfigError(f"reference: mode {self.mode!r} needs a {want.__name__}")
+        object.__setattr__(self, "disturbances", tuple(self.disturbances))
+
+    @property
+    def steps(self) -> int:
+        """Number of control steps: ``round(duration / control_dt)``."""
+        return max(1, int(round(self.duration / self.control_dt)))
+
+    def with_duration(self, duration: float) -> "Scenario":
+        return replace(self, duration=V.positive("duration", duration))
+
+
+# --- TOML <-> Scenario ------------------------------------------------------------------------
+
+_TOP_KEYS = ("name", "mode", "duration", "control_dt", "record_every", "description",
+             "reference", "initial", "controller", "observer", "disturbance")
+_REF_KEYS = {"velocity": ("v", "omega", "v_rate", "omega_rate"),
+             "trajectory": ("v", "omega", "pose0")}
+_INIT_KEYS = {"velocity": ("v", "omega", "pose"), "trajectory": ("v", "omega", "pose_error")}
+_CTRL_KEYS = {"velocity": ("kp", "kd"), "trajectory": ("kp", "kd", "rho", "law")}
+_OBS_KEYS = ("kind", "gamma", "mu", "nu", "eso_bandwidth")
+
+
+def _table(data: dict, key: str) -> dict:
+    value = data.get(key, {})
+    if not isinstance(value, dict):
+        raise ConfigError(f"{key}: expected a table, got {type(value).__name__}")
+    return value
+
+
+def _reject_unknown(where: str, table: dict, allowed) -> None:
+    for key in table:
+        if key not in allowed:
+            prefix = f"{where}." if where else ""
+            raise ConfigError(f"{prefix}{key}: unknown key; valid keys: {', '.join(allowed)}")
+
+
+def from_dict(data: dict) -> Scenario:
+    """Build a scenario from parsed TOML, naming the offending field on any error."""
+    if not isinstance(data, dict):
+        raise ConfigError("scenario: expected a table at the top level")
+    _reject_unknown("", data, _TOP_KEYS)
+    mode = V.choice("mode", data.get("mode", "velocity"), MODES)
+    ref, init, ctrl, obs = (_table(data, k) for k in ("reference", "initial", "controller", "observer"))
+    _reject_unknown("reference", ref, _REF_KEYS[mode])
+    _reject_unknown("initial", init, _INIT_KEYS[mode])
+    _reject_unknown("controller", ctrl, _CTRL_KEYS[mode])
+    _reject_unknown("observer", obs, _OBS_KEYS)
+    if "kp" not in ctrl or "kd" not in ctrl:
+        raise ConfigError("controller.kp: both controller.kp and controller.kd are required")
+    dist = data.get("disturbance", [])
+    if not isinstance(dist, list):
+        raise ConfigError("disturbance: expected an array of tables ([[disturbance]])")
+    try:
+        reference = (CircleReference(**ref) if mode == "trajectory" else VelocityReference(**ref))
+        tracking = TrackingParams(**{k: ctrl[k] for k in ("rho", "law") if k in ctrl})
+        return Scenario(
+            name=data.get("name", "scenario"),
+            mode=mode,
+            duration=data.get("duration", 20.0),
+            control_dt=data.get("control_dt", 0.001),
+            record_every=data.get("record_every", 1),
+            description=str(data.get("description", "")),
+            reference=reference,
+            initial=InitialState(**init),
+            gains=Gains(kp=ctrl["kp"], kd=ctrl["kd"]),
+            observer=ObserverParams(**obs),
+            tracking=tracking,
+            disturbances=tuple(D.from_dict(e, f"disturbance[{i}]") for i, e in enumerate(dist)),
+        )
+    except TypeError as exc:  # defensive: a dataclass got a key we did not filter
+        raise ConfigError(f"scenario: {exc}") from exc
+
+
+def load(path: str | Path) -> Scenario:
+    """Read a scenario TOML file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"scenario: cannot read {str(path)!r}: {exc.strerror}") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"scenario: {path.name} is not valid TOML: {exc}") from exc
+    return from_dict(data)
+
+
+def to_dict(s: Scenario) -> dict:
+    """The resolved scenario as plain data (inverse of :func:`from_dict`)."""
+    ref = {f.name: getattr(s.reference, f.name) for f in fields(s.reference)}
+    init = {"v": s.initial.v, "omega": s.initial.omega}
+    init["pose_error" if s.mode == "trajectory" else "pose"] = (
+        s.initial.pose_error if s.mode == "trajectory" else s.initial.pose)
+    ctrl = {"kp": s.gains.kp, "kd": s.gains.kd}
+    if s.mode == "trajectory":
+        ctrl.update(rho=s.tracking.rho, law=s.tracking.law)
+    obs = {f.name: getattr(s.observer, f.name) for f in fields(s.observer)
+           if getattr(s.observer, f.name) is not None}
+    out = {"name": s.name, "mode": s.mode, "duration": s.duration, "control_dt": s.control_dt,
+           "record_every": s.record_every}
+    if s.description:
+        out["description"] = s.description
+    out.update(reference=ref, initial=init, controller=ctrl, observer=obs,
+               disturbance=[D.to_dict(d) for d in s.disturbances])
+    return out
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise ConfigError(f"scenario: cannot write non-finite value {v!r}")
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def dumps(s: Scenario) -> str:
+    """The scenario as TOML text that :func:`load` reads back to an equal scenario."""
+    data = to_dict(s)
+    lines = []
+    for key, value in data.items():
+        if not isinstance(value, (dict, list)) or (isinstance(value, list) and key != "disturbance"):
+            lines.append(f"{key} = {_toml_value(value)}")
+    for key in ("reference", "initial", "controller", "observer"):
+        lines.append(f"\n[{key}]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in data[key].items()]
+    for entry in data["disturbance"]:
+        lines.append("\n[[disturbance]]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in entry.items()]
+    return "\n".join(lines) + "\n"
