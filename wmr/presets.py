@@ -28,11 +28,14 @@ PAPER_CIRCLE_OBSERVER = ObserverParams(kind="dob", gamma=(5.0, 5.0), mu=(4.0, 4.
 # eqs. 34-35 to half the reference speeds; rho2 = 1 weights y_e like th_e in V3 (eq. 36).
 PAPER_RHO = (1.0, 1.0, 1.0)
 
-# Tuned gains: critically damped nominal loops, wn = 1.5 rad/s (v) and 1 rad/s (omega). They are
-# limited by traction, not by the method: the paper's I = 5 kg m^2 on a 0.306 m track needs
-# ~16 N per wheel for 1 rad/s^2 of yaw acceleration, and a 9 kg robot has ~44 N of friction
-# per wheel (mu = 1). The observer is 5x faster than the loop it serves.
-TUNED_GAINS = Gains.from_bandwidth(PAPER_ROBOT.inertia, wn=(1.5, 1.0), zeta=1.0)
+# Tuned gains: critically damped nominal loops at wn = 0.8 rad/s (v) and 0.6 rad/s (omega),
+# about the paper's own natural frequencies (0.62 and 0.84 rad/s) but with zeta = 1 instead of
+# ~0.05. They are limited by traction, not by the method: the paper's I = 5 kg m^2 on a 0.306 m
+# track needs ~16 N per wheel for 1 rad/s^2 of yaw acceleration, a wheel carries ~44 N of
+# normal load (mu = 1), and the MuJoCo motors are limited to 2 N m (models/README.md). With
+# these gains the largest wheel torque of every tuned preset stays below 2 N m on the ideal
+# plant (README "Paper presets"). The observer is ~25x faster than the loop it serves.
+TUNED_GAINS = Gains.from_bandwidth(PAPER_ROBOT.inertia, wn=(0.8, 0.6), zeta=1.0)
 TUNED_OBSERVER = ObserverParams(kind="dob", gamma=(20.0, 20.0))
 
 
@@ -69,7 +72,7 @@ def _paper_circle() -> Scenario:
 
 def _tuned(base: Scenario, name: str, **changes) -> Scenario:
     return replace(base, name=name, gains=TUNED_GAINS, observer=TUNED_OBSERVER,
-                   description=f"{base.name} with critically damped gains (wn = 1.5, 1 rad/s) "
+                   description=f"{base.name} with critically damped gains (wn = 0.8, 0.6 rad/s) "
                                f"and gamma = 20 rad/s.", **changes)
 
 
@@ -81,7 +84,10 @@ def _build() -> dict[str, Scenario]:
         "paper-circle": pc,
         "tuned-velocity": _tuned(pv, "tuned-velocity", duration=20.0),
         "tuned-ramp": _tuned(pr, "tuned-ramp"),
-        "tuned-circle": _tuned(pc, "tuned-circle", duration=60.0),
+        # Starts moving at the reference speeds (the paper's circle starts from rest, which
+        # asks for more torque than the motors have); same initial pose error.
+        "tuned-circle": _tuned(pc, "tuned-circle", duration=60.0,
+                               initial=InitialState(v=2.0, omega=1.0, pose_error=(2.0, 1.0, 0.5))),
     }
 
 

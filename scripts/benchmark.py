@@ -1,0 +1,121 @@
+#!/usr/bin/env python
+"""wmr benchmark: speed of the closed loop, reported as rates and ratios measured in one run.
+
+    python scripts/benchmark.py [--only ideal,mujoco,render] [--repeat N]
+
+* ideal: closed-loop control steps per second on the ideal plant (``paper-velocity``;
+  observer + controller + disturbance + trace logging). Target: >= 100,000 / s on one core.
+* mujoco: raw ``mj_step`` calls per second on the compiled scene, and closed-loop MuJoCo
+  control steps per second, same model and timestep; their ratio is simulated seconds per
+  wall second of the closed loop over that of the physics alone. Target: >= 0.6.
+* render: frames per second at 640x480 (fast and pretty) and the wall time of a default
+  ``paper-circle`` render. Targets: >= 100 fps fast; a 20 s, 30 fps video in < 15 s.
+
+Numbers are printed, never asserted: timing on a shared 2-core machine is not a test.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+def _best_rate(fn, steps: int, repeat: int) -> float:
+    """Best-of-``repeat`` rate of ``fn()`` doing ``steps`` units of work [1/s]."""
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return steps / best
+
+
+def bench_ideal(repeat: int) -> dict:
+    from wmr import loop, presets
+
+    sc = presets.get("paper-velocity").with_duration(20.0)
+    rate = _best_rate(lambda: loop.run(sc, "ideal", progress=False), sc.steps, repeat)
+    circle = presets.get("paper-circle").with_duration(20.0)
+    rate_c = _best_rate(lambda: loop.run(circle, "ideal", progress=False), circle.steps, repeat)
+    return {"ideal_paper_velocity_steps_per_s": rate, "ideal_paper_circle_steps_per_s": rate_c,
+            "ideal_target_steps_per_s": 100_000}
+
+
+def bench_mujoco(repeat: int) -> dict:
+    try:
+        from wmr.plants.mujoco import MujocoPlant
+    except ImportError as exc:
+        return {"mujoco": f"skipped: {exc}"}
+    import mujoco
+
+    from wmr import loop, presets
+
+    sc = presets.get("paper-velocity").with_duration(10.0)
+    plant = MujocoPlant.from_scenario(sc)
+    model, data = plant.model, plant.data
+    substeps = plant.substeps
+    n_phys = sc.steps * substeps
+
+    def raw():
+        mujoco.mj_resetDataKeyframe(model, data, 0) if model.nkey else mujoco.mj_resetData(model, data)
+        step = mujoco.mj_step
+        for _ in range(n_phys):
+            step(model, data)
+
+    raw_rate = _best_rate(raw, n_phys, repeat)  # physics steps / s
+    plant.close()
+    loop_rate = _best_rate(lambda: loop.run(sc, "mujoco", progress=False), sc.steps, repeat)
+    phys_dt = model.opt.timestep
+    return {
+        "mujoco_timestep_s": phys_dt, "mujoco_substeps": substeps,
+        "mujoco_raw_mj_step_per_s": raw_rate,
+        "mujoco_closed_loop_steps_per_s": loop_rate,
+        # simulated seconds per wall second: closed loop vs physics alone, same model and dt
+        "mujoco_ratio": (loop_rate * sc.control_dt) / (raw_rate * phys_dt),
+        "mujoco_ratio_target": 0.6,
+    }
+
+
+def bench_render(repeat: int) -> dict:
+    try:
+        from wmr import render
+    except ImportError as exc:
+        return {"render": f"skipped: {exc}"}
+    return render.benchmark(repeat=repeat)
+
+
+SECTIONS = {"ideal": bench_ideal, "mujoco": bench_mujoco, "render": bench_render}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", default=",".join(SECTIONS),
+                        help=f"comma-separated sections: {', '.join(SECTIONS)}")
+    parser.add_argument("--repeat", type=int, default=3, help="best of N timings (default 3)")
+    parser.add_argument("--json", help="also write the results to this JSON file")
+    args = parser.parse_args(argv)
+    chosen = [s.strip() for s in args.only.split(",") if s.strip()]
+    for s in chosen:
+        if s not in SECTIONS:
+            print(f"benchmark: error: --only: {s!r} is not one of {', '.join(SECTIONS)}",
+                  file=sys.stderr)
+            return 2
+    results = {}
+    for s in chosen:
+        results.update(SECTIONS[s](max(1, args.repeat)))
+    width = max(len(k) for k in results)
+    for k, v in results.items():
+        print(f"{k:<{width}}  {v:,.3f}" if isinstance(v, float) else f"{k:<{width}}  {v}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(results, f, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

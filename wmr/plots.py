@@ -1,0 +1,294 @@
+"""Figures of runs: the paper's Figs 2-8, xy paths and observer estimates.
+
+Every function takes a :class:`~wmr.trace.Trace` (or several, as ``[(label, trace), ...]`` to
+overlay plants) and returns a :class:`matplotlib.figure.Figure`; :func:`save` writes it.
+Figures are built as plain ``Figure`` objects, never through pyplot's figure manager, so no
+window opens and nothing accumulates in memory; the Agg backend is selected on import unless
+the caller has already imported pyplot (an interactive session keeps its own backend).
+
+Conventions: measured signals solid, reference / true signals dashed; units in axis labels;
+long traces are reduced to at most :data:`MAX_POINTS` points per line by min/max decimation,
+which keeps the envelope of the paper's 10-20 Hz disturbance ripple visible.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import matplotlib
+
+if "matplotlib.pyplot" not in sys.modules:
+    matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from wmr.trace import Trace  # noqa: E402
+
+MAX_POINTS = 5000  # per plotted line
+DPI = 110
+REF_STYLE = {"linestyle": "--", "linewidth": 1.2}
+_REF_COLOR = "0.25"
+
+Runs = Trace | Sequence[tuple[str, Trace]]
+
+
+def decimate(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
+    """``(t, y)`` reduced to at most ~``max_points`` samples, keeping each bucket's min and max
+    (in time order) plus the first and last sample, so ripple envelopes and peaks survive."""
+    t = np.asarray(t)
+    y = np.asarray(y)
+    n = len(t)
+    if n <= max_points:
+        return t, y
+    buckets = max(1, (max_points - 2) // 2)
+    size = -(-n // buckets)  # ceil
+    m = n // size
+    body = y[: m * size].reshape(m, size)
+    offsets = np.arange(m) * size
+    with np.errstate(invalid="ignore"):
+        idx = np.concatenate([body.argmin(axis=1) + offsets, body.argmax(axis=1) + offsets,
+                              np.arange(m * size, n), [0, n - 1]])
+    idx = np.unique(idx)
+    return t[idx], y[idx]
+
+
+def _runs(runs: Runs) -> list[tuple[str, Trace]]:
+    if isinstance(runs, Trace):
+        return [(str(runs.meta.get("plant", "")), runs)]
+    runs = list(runs)
+    if not runs:
+        raise ValueError("no traces to plot")
+    return runs
+
+
+def _label(label: str, what: str, multi: bool) -> str:
+    return f"{what} ({label})" if multi and label else what
+
+
+def _figure(nrows: int, ncols: int = 1, height: float = 2.6, width: float = 7.5):
+    fig = Figure(figsize=(width, 0.6 + height * nrows), dpi=DPI, layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False, sharex="col")
+    return fig, axes
+
+
+def _finish(ax, ylabel: str, xlabel: str | None = "time t [s]") -> None:
+    ax.set_ylabel(ylabel)
+    if xlabel:
+        ax.set_xlabel(xlabel)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+
+
+def _line(ax, t, y, **kw):
+    ax.plot(*decimate(t, y), **kw)
+
+
+def _signal_panel(ax, runs, name: str, what: str, ref: str | None = None,
+                  ref_what: str = "reference") -> None:
+    """One signal of every run (colour per run), its reference dashed: once in grey when all
+    runs share it (velocity mode), else per run in the run's colour (trajectory commands)."""
+    multi = len(runs) > 1
+    shared = ref is not None and all(np.array_equal(tr[ref], runs[0][1][ref]) and
+                                     np.array_equal(tr["t"], runs[0][1]["t"]) for _, tr in runs)
+    for i, (label, tr) in enumerate(runs):
+        color = f"C{i}"
+        _line(ax, tr["t"], tr[name], color=color, linewidth=1.0, label=_label(label, what, multi))
+        if ref is not None and not shared:
+            _line(ax, tr["t"], tr[ref], color=color, label=_label(label, ref_what, multi),
+                  **REF_STYLE)
+    if shared:
+        tr = runs[0][1]
+        _line(ax, tr["t"], tr[ref], color=_REF_COLOR, label=ref_what, **REF_STYLE)
+
+
+def _title(fig, runs, text: str, paper_fig: str | None) -> None:
+    scen = runs[0][1].meta.get("scenario", "")
+    head = f"{scen}: {text}" if scen else text
+    if paper_fig:
+        head += f"  (cf. paper {paper_fig})"
+    fig.suptitle(head, fontsize="medium")
+
+
+def velocities(runs: Runs, paper_fig: str | None = "Fig. 2") -> Figure:
+    """v and omega against their references (paper Fig. 2; Fig. 6-8 runs: against v_c, w_c)."""
+    runs = _runs(runs)
+    traj = "x_e" in runs[0][1]
+    fig, ax = _figure(2)
+    _signal_panel(ax[0, 0], runs, "v", "v", "v_ref", "v_c (eq. 34)" if traj else "v_d")
+    _finish(ax[0, 0], "forward velocity v [m/s]", None)
+    _signal_panel(ax[1, 0], runs, "omega", "omega", "omega_ref",
+                  "omega_c (eq. 35)" if traj else "omega_d")
+    _finish(ax[1, 0], "angular velocity omega [rad/s]")
+    _title(fig, runs, "velocities vs references", paper_fig)
+    return fig
+
+
+def velocity(runs: Runs, channel: str = "v", paper_fig: str | None = None) -> Figure:
+    """One velocity channel (``"v"`` or ``"omega"``) against its reference (paper Figs 4, 5)."""
+    runs = _runs(runs)
+    if channel not in ("v", "omega"):
+        raise ValueError(f"channel: {channel!r} is not one of 'v', 'omega'")
+    fig, ax = _figure(1, height=3.4)
+    if channel == "v":
+        _signal_panel(ax[0, 0], runs, "v", "v", "v_ref", "v_d")
+        _finish(ax[0, 0], "forward velocity v [m/s]")
+        text = "forward velocity v vs v_d"
+    else:
+        _signal_panel(ax[0, 0], runs, "omega", "omega", "omega_ref", "omega_d")
+        _finish(ax[0, 0], "angular velocity omega [rad/s]")
+        text = "angular velocity omega vs omega_d"
+    _title(fig, runs, text, paper_fig)
+    return fig
+
+
+def torques(runs: Runs, paper_fig: str | None = None) -> Figure:
+    """Wheel input torques tau_r, tau_l (paper Figs 3, 8)."""
+    runs = _runs(runs)
+    fig, ax = _figure(2)
+    _signal_panel(ax[0, 0], runs, "tau_r", "tau_r")
+    _finish(ax[0, 0], "right wheel torque tau_r [N m]", None)
+    _signal_panel(ax[1, 0], runs, "tau_l", "tau_l")
+    _finish(ax[1, 0], "left wheel torque tau_l [N m]")
+    _title(fig, runs, "input torques", paper_fig)
+    return fig
+
+
+def velocity_errors(runs: Runs, paper_fig: str | None = None) -> Figure:
+    """Velocity tracking errors ``e' = v - v_d`` per channel."""
+    runs = _runs(runs)
+    fig, ax = _figure(2)
+    _signal_panel(ax[0, 0], runs, "de_v", "v - v_d")
+    _finish(ax[0, 0], "velocity error de_v [m/s]", None)
+    _signal_panel(ax[1, 0], runs, "de_w", "omega - omega_d")
+    _finish(ax[1, 0], "yaw-rate error de_w [rad/s]")
+    _title(fig, runs, "velocity tracking errors", paper_fig)
+    return fig
+
+
+def position_errors(runs: Runs, paper_fig: str | None = "Fig. 6") -> Figure:
+    """Position tracking errors x_e, y_e in the robot frame (eq. 32; paper Fig. 6)."""
+    runs = _runs(runs)
+    fig, ax = _figure(2)
+    _signal_panel(ax[0, 0], runs, "x_e", "x_e")
+    _finish(ax[0, 0], "x_e [m]", None)
+    _signal_panel(ax[1, 0], runs, "y_e", "y_e")
+    _finish(ax[1, 0], "y_e [m]")
+    for a in ax[:, 0]:
+        a.axhline(0.0, color=_REF_COLOR, **REF_STYLE)
+    _title(fig, runs, "position tracking errors (robot frame)", paper_fig)
+    return fig
+
+
+def heading_error(runs: Runs, paper_fig: str | None = "Fig. 7") -> Figure:
+    """Heading tracking error theta_e, wrapped to (-pi, pi] (eq. 32; paper Fig. 7)."""
+    runs = _runs(runs)
+    fig, ax = _figure(1, height=3.4)
+    _signal_panel(ax[0, 0], runs, "theta_e", "theta_e")
+    ax[0, 0].axhline(0.0, color=_REF_COLOR, **REF_STYLE)
+    _finish(ax[0, 0], "theta_e [rad]")
+    _title(fig, runs, "angle tracking error", paper_fig)
+    return fig
+
+
+def path(runs: Runs, paper_fig: str | None = None) -> Figure:
+    """The robot's xy path (point P) against the reference path, equal axes."""
+    runs = _runs(runs)
+    multi = len(runs) > 1
+    fig = Figure(figsize=(6.0, 6.0), dpi=DPI, layout="constrained")
+    ax = fig.subplots()
+    for i, (label, tr) in enumerate(runs):
+        c = f"C{i}"
+        _xy(ax, tr["x"], tr["y"], color=c, linewidth=1.0, label=_label(label, "robot", multi))
+        ax.plot(tr["x"][0], tr["y"][0], "o", color=c, label=_label(label, "robot start", multi))
+    tr = runs[0][1]
+    if "x_r" in tr:
+        _xy(ax, tr["x_r"], tr["y_r"], color=_REF_COLOR, label="reference (eq. 31)", **REF_STYLE)
+        ax.plot(tr["x_r"][0], tr["y_r"][0], "x", color=_REF_COLOR, markersize=8,
+                label="reference start")
+    ax.set_aspect("equal", adjustable="datalim")
+    _finish(ax, "y [m]", "x [m]")
+    _title(fig, runs, "xy path", paper_fig)
+    return fig
+
+
+def _xy(ax, x, y, **kw):
+    n = len(x)
+    step = max(1, -(-n // MAX_POINTS))
+    idx = np.r_[np.arange(0, n, step), n - 1] if n else np.arange(0)
+    ax.plot(x[idx], y[idx], **kw)
+
+
+def observer(trace: Trace, window: float = 0.5) -> Figure:
+    """The observer's estimate delta_hat against the true lumped disturbance
+    ``delta = d + m v_d'`` per channel: whole run (left) and its final ``window`` seconds
+    (right), where the first-order DOB's lag and attenuation of the ripple show."""
+    fig, ax = _figure(2, 2, width=10.5)
+    t = trace["t"]
+    tail = t >= t[-1] - window
+    rows = (("v", "delta_v", "delta_hat_v", "forward channel delta_v [N]"),
+            ("omega", "delta_w", "delta_hat_w", "yaw channel delta_w [N m]"))
+    for r, (_, true, est, ylabel) in enumerate(rows):
+        for c, mask in enumerate((slice(None), tail)):
+            a = ax[r, c]
+            _line(a, t[mask], trace[est][mask], color="C0", linewidth=1.0, label=est)
+            _line(a, t[mask], trace[true][mask], color=_REF_COLOR, label=f"true {true}",
+                  **REF_STYLE)
+            _finish(a, ylabel if c == 0 else "", "time t [s]" if r == 1 else None)
+    ax[0, 1].set_title(f"final {window:g} s", fontsize="small")
+    ax[0, 0].set_title("whole run", fontsize="small")
+    scen = trace.meta.get("scenario", "")
+    plant = trace.meta.get("plant", "")
+    fig.suptitle(f"{scen} [{plant}]: disturbance observer estimate vs true delta "
+                 f"(paper eq. 24)", fontsize="medium")
+    return fig
+
+
+def save(fig: Figure, path: str | Path, dpi: int = DPI) -> Path:
+    """Write ``fig`` to ``path`` (format from the suffix, PNG by default) and free it."""
+    path = Path(path)
+    fig.savefig(path, dpi=dpi)
+    fig.clear()
+    return path
+
+
+def run_figures(trace: Trace) -> dict[str, Figure]:
+    """The figures of one run, by file stem: velocities, velocity errors, torques and observer;
+    in trajectory mode also the xy path and the pose errors."""
+    figs = {"velocities": velocities(trace, paper_fig=None),
+            "velocity_errors": velocity_errors(trace),
+            "torques": torques(trace)}
+    if "x_e" in trace:
+        figs["path"] = path(trace)
+        figs["position_errors"] = position_errors(trace, paper_fig=None)
+        figs["heading_error"] = heading_error(trace, paper_fig=None)
+    figs["observer"] = observer(trace)
+    return figs
+
+
+# File stem -> (preset, description, figure builder). The builders take [(label, trace), ...].
+PAPER_FIGURES: dict[str, tuple[str, str, Callable]] = {
+    "fig2_velocities": ("paper-velocity", "Fig. 2: velocities v, omega vs references",
+                        lambda r: velocities(r, "Fig. 2")),
+    "fig3_torques": ("paper-velocity", "Fig. 3: input torques tau_r, tau_l",
+                     lambda r: torques(r, "Fig. 3")),
+    "fig4_velocity": ("paper-ramp", "Fig. 4: forward velocity v vs ramp v_d = t",
+                      lambda r: velocity(r, "v", "Fig. 4")),
+    "fig5_angular_velocity": ("paper-ramp", "Fig. 5: angular velocity omega vs omega_d = 0.5 t",
+                              lambda r: velocity(r, "omega", "Fig. 5")),
+    "fig6_position_errors": ("paper-circle", "Fig. 6: position tracking errors x_e, y_e",
+                             lambda r: position_errors(r, "Fig. 6")),
+    "fig7_angle_error": ("paper-circle", "Fig. 7: angle tracking error theta_e",
+                         lambda r: heading_error(r, "Fig. 7")),
+    "fig8_torques": ("paper-circle", "Fig. 8: input torques tau_r, tau_l",
+                     lambda r: torques(r, "Fig. 8")),
+}
+
+
+def paper_figures(runs: dict[str, Sequence[tuple[str, Trace]]]) -> dict[str, Figure]:
+    """Paper Figs 2-8 from ``{preset: [(plant, trace), ...]}``; figures whose preset is
+    missing are skipped."""
+    return {stem: build(runs[preset]) for stem, (preset, _, build) in PAPER_FIGURES.items()
+            if runs.get(preset)}
