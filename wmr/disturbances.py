@@ -164,7 +164,7 @@ class ChannelSignal:
     differences the ideal plant takes. Scalar float math only: this is on the hot path.
     """
 
-    __slots__ = ("_sin", "_poly", "zero")
+    __slots__ = ("_sin", "_poly", "_single", "zero")
 
     def __init__(self, specs=()):
         self._sin = []  # (A, w, phi)
@@ -176,9 +176,13 @@ class ChannelSignal:
                 else:
                     self._poly.append((a, b, c))
         self.zero = not self._sin and not self._poly
+        self._single = self._sin[0] if len(self._sin) == 1 and not self._poly else None
 
     def value(self, t: float) -> float:
         """``d(t)`` [N] or [N m]."""
+        if self._single is not None:  # the common case: one sinusoid (the paper's)
+            a, w, phi = self._single
+            return a * math.sin(w * t + phi)
         out = 0.0
         for a, w, phi in self._sin:
             out += a * math.sin(w * t + phi)

@@ -12,6 +12,9 @@ Schema (README "Scenario files"); unknown keys are rejected by name:
     [controller]                   # kp, kd ([v, omega]); rho, law (trajectory mode)
     [observer]                     # kind, gamma, mu, nu, eso_bandwidth
     [[disturbance]]                # kind = sinusoid | constant | step | ramp | random, channel, ...
+    [robot]                        # wmr.model.RobotSpec fields (both plants: the MJCF is the truth)
+    [mujoco]                       # velocity_source = "body" | "encoders", timestep [s]
+    [arena]                        # MuJoCo only: floor_size; [arena.incline]; [arena.low_friction_patch]
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from pathlib import Path
 from wmr import _validate as V
 from wmr import disturbances as D
 from wmr.errors import ConfigError
+from wmr.model import ArenaSpec, FrictionPatch, Incline, Obstacle, RobotSpec
 from wmr.params import Gains, ObserverParams, TrackingParams
 from wmr.references import CircleReference, VelocityReference
 
@@ -57,6 +61,29 @@ class InitialState:
                                                  for i, x in enumerate(p)))
 
 
+VELOCITY_SOURCES = ("body", "encoders")
+
+
+@dataclass(frozen=True)
+class MujocoOptions:
+    """Options of the MuJoCo plant (ignored by the ideal plant).
+
+    Attributes:
+        velocity_source: Where the controller's v, omega come from: ``"body"`` (chassis
+            velocimeter and gyro at P) or ``"encoders"`` (wheel odometry).
+        timestep: Physics timestep [s]; None keeps robot.xml's 1 ms. ``control_dt`` must be an
+            integer multiple of it.
+    """
+
+    velocity_source: str = "body"
+    timestep: float | None = None
+
+    def __post_init__(self) -> None:
+        V.choice("mujoco.velocity_source", self.velocity_source, VELOCITY_SOURCES)
+        if self.timestep is not None:
+            V.positive("mujoco.timestep", self.timestep)
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A complete, validated run description. Units: seconds, metres, radians, newtons."""
@@ -73,6 +100,9 @@ class Scenario:
     control_dt: float = 0.001
     record_every: int = 1
     description: str = ""
+    robot: RobotSpec = RobotSpec()
+    mujoco: MujocoOptions = MujocoOptions()
+    arena: ArenaSpec = ArenaSpec()
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -89,6 +119,11 @@ class Scenario:
         if not isinstance(self.reference, want):
             raise ConfigError(f"reference: mode {self.mode!r} needs a {want.__name__}")
         object.__setattr__(self, "disturbances", tuple(self.disturbances))
+        if self.mujoco.timestep is not None:
+            ratio = self.control_dt / self.mujoco.timestep
+            if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+                raise ConfigError(f"mujoco.timestep: control_dt={self.control_dt} s must be an "
+                                  f"integer multiple of it, got {self.mujoco.timestep} s")
 
     @property
     def steps(self) -> int:
@@ -102,12 +137,50 @@ class Scenario:
 # --- TOML <-> Scenario ------------------------------------------------------------------------
 
 _TOP_KEYS = ("name", "mode", "duration", "control_dt", "record_every", "description",
-             "reference", "initial", "controller", "observer", "disturbance")
+             "reference", "initial", "controller", "observer", "disturbance", "robot", "mujoco",
+             "arena")
 _REF_KEYS = {"velocity": ("v", "omega", "v_rate", "omega_rate"),
              "trajectory": ("v", "omega", "pose0")}
 _INIT_KEYS = {"velocity": ("v", "omega", "pose"), "trajectory": ("v", "omega", "pose_error")}
 _CTRL_KEYS = {"velocity": ("kp", "kd"), "trajectory": ("kp", "kd", "rho", "law")}
 _OBS_KEYS = ("kind", "gamma", "mu", "nu", "eso_bandwidth")
+_ROBOT_KEYS = tuple(f.name for f in fields(RobotSpec))
+_MUJOCO_KEYS = tuple(f.name for f in fields(MujocoOptions))
+_ARENA_KEYS = ("floor_size", "incline", "low_friction_patch", "obstacle")
+_INCLINE_KEYS = tuple(f.name for f in fields(Incline))
+_PATCH_KEYS = tuple(f.name for f in fields(FrictionPatch))
+_OBSTACLE_KEYS = tuple(f.name for f in fields(Obstacle))
+
+
+def _arena_from(table: dict) -> ArenaSpec:
+    _reject_unknown("arena", table, _ARENA_KEYS)
+    kw = {}
+    if "floor_size" in table:
+        kw["floor_size"] = table["floor_size"]
+    if "incline" in table:
+        inc = _table(table, "incline")
+        _reject_unknown("arena.incline", inc, _INCLINE_KEYS)
+        kw["incline"] = Incline(**inc)
+    if "low_friction_patch" in table:
+        pt = _table(table, "low_friction_patch")
+        _reject_unknown("arena.low_friction_patch", pt, _PATCH_KEYS)
+        missing = [k for k in ("x0", "x1", "y0", "y1") if k not in pt]
+        if missing:
+            raise ConfigError(f"arena.low_friction_patch.{missing[0]}: required")
+        kw["low_friction_patch"] = FrictionPatch(**pt)
+    obstacles = table.get("obstacle", [])
+    if not isinstance(obstacles, list):
+        raise ConfigError("arena.obstacle: expected an array of tables ([[arena.obstacle]])")
+    obs = []
+    for i, o in enumerate(obstacles):
+        if not isinstance(o, dict):
+            raise ConfigError(f"arena.obstacle[{i}]: expected a table")
+        _reject_unknown(f"arena.obstacle[{i}]", o, _OBSTACLE_KEYS)
+        if "x" not in o or "y" not in o:
+            raise ConfigError(f"arena.obstacle[{i}].x: x and y are required")
+        obs.append(Obstacle(**o))
+    kw["obstacles"] = tuple(obs)
+    return ArenaSpec(**kw)
 
 
 def _table(data: dict, key: str) -> dict:
@@ -135,6 +208,9 @@ def from_dict(data: dict) -> Scenario:
     _reject_unknown("initial", init, _INIT_KEYS[mode])
     _reject_unknown("controller", ctrl, _CTRL_KEYS[mode])
     _reject_unknown("observer", obs, _OBS_KEYS)
+    robot, mj, arena = (_table(data, k) for k in ("robot", "mujoco", "arena"))
+    _reject_unknown("robot", robot, _ROBOT_KEYS)
+    _reject_unknown("mujoco", mj, _MUJOCO_KEYS)
     if "kp" not in ctrl or "kd" not in ctrl:
         raise ConfigError("controller.kp: both controller.kp and controller.kd are required")
     dist = data.get("disturbance", [])
@@ -156,6 +232,9 @@ def from_dict(data: dict) -> Scenario:
             observer=ObserverParams(**obs),
             tracking=tracking,
             disturbances=tuple(D.from_dict(e, f"disturbance[{i}]") for i, e in enumerate(dist)),
+            robot=RobotSpec(**robot),
+            mujoco=MujocoOptions(**mj),
+            arena=_arena_from(arena),
         )
     except TypeError as exc:  # defensive: a dataclass got a key we did not filter
         raise ConfigError(f"scenario: {exc}") from exc
@@ -192,7 +271,26 @@ def to_dict(s: Scenario) -> dict:
         out["description"] = s.description
     out.update(reference=ref, initial=init, controller=ctrl, observer=obs,
                disturbance=[D.to_dict(d) for d in s.disturbances])
+    out["robot"] = _changed(s.robot, RobotSpec())
+    out["mujoco"] = _changed(s.mujoco, MujocoOptions())
+    arena = {}
+    if s.arena.floor_size != ArenaSpec().floor_size:
+        arena["floor_size"] = s.arena.floor_size
+    if s.arena.incline is not None:
+        arena["incline"] = _changed(s.arena.incline, None)
+    if s.arena.low_friction_patch is not None:
+        arena["low_friction_patch"] = _changed(s.arena.low_friction_patch, None)
+    if s.arena.obstacles:
+        arena["obstacle"] = [_changed(o, None) for o in s.arena.obstacles]
+    out["arena"] = arena
     return out
+
+
+def _changed(obj, default) -> dict:
+    """Fields of a dataclass that differ from ``default`` (all non-None fields if None)."""
+    return {f.name: getattr(obj, f.name) for f in fields(obj)
+            if getattr(obj, f.name) is not None
+            and (default is None or getattr(obj, f.name) != getattr(default, f.name))}
 
 
 def _toml_value(v) -> str:
@@ -224,4 +322,19 @@ def dumps(s: Scenario) -> str:
     for entry in data["disturbance"]:
         lines.append("\n[[disturbance]]")
         lines += [f"{k} = {_toml_value(v)}" for k, v in entry.items()]
+    for key in ("robot", "mujoco"):
+        if data[key]:
+            lines.append(f"\n[{key}]")
+            lines += [f"{k} = {_toml_value(v)}" for k, v in data[key].items()]
+    arena = data["arena"]
+    if arena:
+        if "floor_size" in arena:
+            lines += ["\n[arena]", f"floor_size = {_toml_value(arena['floor_size'])}"]
+        for sub in ("incline", "low_friction_patch"):
+            if sub in arena:
+                lines.append(f"\n[arena.{sub}]")
+                lines += [f"{k} = {_toml_value(v)}" for k, v in arena[sub].items()]
+        for o in arena.get("obstacle", []):
+            lines.append("\n[[arena.obstacle]]")
+            lines += [f"{k} = {_toml_value(v)}" for k, v in o.items()]
     return "\n".join(lines) + "\n"

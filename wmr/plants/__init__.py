@@ -2,17 +2,28 @@
 
 from __future__ import annotations
 
+import functools
+
 from wmr import _validate as V
 from wmr.plants.base import Plant
 
 PLANTS = ("ideal", "mujoco")
 
 
-def nominal_robot():
-    """The reduced model (m_v, m_w, r, R, d) both plants and the controller share."""
-    from wmr.params import PAPER_ROBOT
+@functools.lru_cache(maxsize=16)
+def _reduced(spec):
+    from wmr import model
 
-    return PAPER_ROBOT
+    return model.reduced_inertia(model.compile_scene(spec))
+
+
+def nominal_robot(spec=None):
+    """The reduced model (m_v, m_w, r, R, d) that both plants and the controller share,
+    computed from the compiled MJCF of ``spec`` (a :class:`wmr.model.RobotSpec`; default: the
+    paper robot): the MuJoCo model is the single source of truth (DESIGN.md section 2)."""
+    from wmr.model import RobotSpec
+
+    return _reduced(RobotSpec() if spec is None else spec)
 
 
 def make_plant(kind: str, scenario, **options) -> Plant:
@@ -23,7 +34,8 @@ def make_plant(kind: str, scenario, **options) -> Plant:
 
         if options:
             raise V.ConfigError(f"plant: the ideal plant takes no options, got {', '.join(options)}")
-        return IdealPlant(nominal_robot(), scenario.control_dt, scenario.disturbances)
+        return IdealPlant(nominal_robot(scenario.robot), scenario.control_dt,
+                          scenario.disturbances)
     from wmr.plants.mujoco import MujocoPlant
 
     return MujocoPlant.from_scenario(scenario, **options)

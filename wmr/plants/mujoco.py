@@ -1,0 +1,227 @@
+"""The MuJoCo contact-physics plant: the MJCF robot of ``models/`` on a floor.
+
+Every control step the loop's wheel torques are written to the two motors and held for an
+integer number of physics substeps. The disturbance enters as a wrench on the chassis through
+``xfrc_applied`` (world frame, at the chassis COM), rewritten every substep from the current
+body axes: force ``-d_v`` along the heading, torque ``-d_w`` about the body's z axis (the
+reduced model's sign convention, ``m_v v' = tau_v - d_v``).
+
+Measurements come from the MJCF sensors only. The controller's v and omega come from either
+the chassis velocimeter and gyro at P (``velocity_source = "body"``) or wheel-encoder odometry
+(``"encoders"``: ``v = r (w_r + w_l) / 2``, ``omega = r (w_r - w_l) / (2 R)``); both are recorded,
+so wheel slip shows as their difference. The pose (x, y, theta of P) comes from the site's
+frame sensors (a motion-capture-like ground truth), with theta unwrapped.
+
+Hot path: cached views and indices, writes in place, no named lookups and no allocation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from wmr import model as M
+from wmr.disturbances import split_channels
+from wmr.errors import ConfigError
+from wmr.plants.base import Plant
+
+# Warning names in index order (mjWARN_INERTIA = 0, ...), for readable reports.
+_WARNINGS = [name for name, _ in sorted(mujoco.mjtWarning.__members__.items(),
+                                        key=lambda kv: int(kv[1])) if name != "mjNWARNING"]
+
+
+class MujocoPlant(Plant):
+    """MuJoCo plant of a compiled scene.
+
+    Args:
+        mj_model: The compiled scene (:func:`wmr.model.compile_scene`).
+        control_dt: Control period [s]; must be an integer multiple of the physics timestep.
+        disturbances: Disturbance specs (as for the ideal plant).
+        velocity_source: ``"body"`` (velocimeter + gyro) or ``"encoders"`` (wheel odometry).
+    """
+
+    name = "mujoco"
+    extra_signals = ("v_body", "omega_body", "v_enc", "omega_enc", "slip_v", "slip_w",
+                     "v_lat", "wheel_speed_r", "wheel_speed_l", "tau_r_applied",
+                     "tau_l_applied", "z")
+    VELOCITY_SOURCES = ("body", "encoders")
+
+    def __init__(self, mj_model: mujoco.MjModel, control_dt: float, disturbances=(),
+                 velocity_source: str = "body"):
+        robot = M.reduced_inertia(mj_model)
+        super().__init__(robot, control_dt)
+        if velocity_source not in self.VELOCITY_SOURCES:
+            raise ConfigError(f"mujoco.velocity_source: {velocity_source!r} is not one of "
+                              f"{', '.join(repr(s) for s in self.VELOCITY_SOURCES)}")
+        self.velocity_source = velocity_source
+        self._use_body = velocity_source == "body"
+        self.model = mj_model
+        self.data = mujoco.MjData(mj_model)
+        h = float(mj_model.opt.timestep)
+        ratio = control_dt / h
+        self.substeps = int(round(ratio))
+        if self.substeps < 1 or abs(ratio - self.substeps) > 1e-9 * max(1.0, ratio):
+            raise ConfigError(f"control_dt: {control_dt!r} s is not an integer multiple of the "
+                              f"physics timestep {h!r} s")
+        self._h = h
+        names = M._names_for(mj_model)
+        self._names = names
+        self._sig_v, self._sig_w = split_channels(disturbances)
+        self._disturbed = not (self._sig_v.zero and self._sig_w.zero)
+        sensor = {k: int(mj_model.sensor(v).adr[0]) for k, v in names.sensors.items()}
+        self._i_wr = sensor["wheel_right_vel"]
+        self._i_wl = sensor["wheel_left_vel"]
+        self._i_vel = sensor["chassis_vel"]
+        self._i_gyro = sensor["chassis_gyro"]
+        self._i_pos = sensor["chassis_pos"]
+        self._i_quat = sensor["chassis_quat"]
+        self._chassis = mj_model.body(names.chassis).id
+        self._act_r = mj_model.actuator(names.actuator_right).id
+        self._act_l = mj_model.actuator(names.actuator_left).id
+        self._jr = mj_model.joint(names.wheel_right_joint).id
+        self._jl = mj_model.joint(names.wheel_left_joint).id
+        self._free = M._free_joint(mj_model, names)
+        # Cached views into MjData: valid for the data's lifetime, written in place.
+        d = self.data
+        self._sd = d.sensordata
+        self._ctrl = d.ctrl
+        self._xfrc = d.xfrc_applied[self._chassis]
+        self._xmat = d.xmat[self._chassis]
+        self._afrc = d.actuator_force
+        self._half_r = 0.5 * robot.r
+        self._r_over_2R = robot.r / (2.0 * robot.R)
+        self._k = 0
+        self._yaw_raw = 0.0
+        self._extra = []
+        self.v_body = self.omega_body = self.v_enc = self.omega_enc = 0.0
+        self.v_lat = self.z = 0.0
+        self.frame_callback = None  # f(plant) called after each step (rendering hook)
+
+    @classmethod
+    def from_scenario(cls, scenario, **options) -> "MujocoPlant":
+        """Build the scene for ``scenario`` (robot spec, arena, path markers) and the plant."""
+        from wmr.plants.scene import scene_for
+
+        unknown = set(options) - {"velocity_source", "arena"}
+        if unknown:
+            raise ConfigError(f"plant: unknown MuJoCo option(s) {', '.join(sorted(unknown))}; "
+                              "valid: velocity_source, arena")
+        mj_model = scene_for(scenario, arena=options.get("arena"))
+        return cls(mj_model, scenario.control_dt, scenario.disturbances,
+                   velocity_source=options.get("velocity_source",
+                                               scenario.mujoco.velocity_source))
+
+    # -- Plant interface ------------------------------------------------------------------------
+
+    def reset(self, pose, v, omega) -> None:
+        m, d = self.model, self.data
+        x, y, th = (float(p) for p in pose)
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = M.initial_qpos(m, x, y, th)
+        dof = m.jnt_dofadr[self._free]
+        d.qvel[dof:dof + 6] = (v * math.cos(th), v * math.sin(th), 0.0, 0.0, 0.0, omega)
+        R, r = self.robot.R, self.robot.r
+        d.qvel[m.jnt_dofadr[self._jr]] = (v + omega * R) / r  # right wheel is the outer one
+        d.qvel[m.jnt_dofadr[self._jl]] = (v - omega * R) / r  # when turning left (omega > 0)
+        self._k = 0
+        self.t = 0.0
+        self._ctrl[:] = 0.0
+        self._apply_disturbance(0.0)
+        mujoco.mj_forward(m, d)
+        # theta is unwrapped from here on: start it at the requested (unwrapped) heading.
+        self._yaw_raw = th
+        self.theta = th
+        self._measure()
+
+    def step(self, tau_r: float, tau_l: float) -> None:
+        m, d = self.model, self.data
+        self._ctrl[self._act_r] = tau_r
+        self._ctrl[self._act_l] = tau_l
+        n = self.substeps
+        k0 = self._k * n
+        # mj_step2 then mj_step1 (together one mj_step): integrate with the forward quantities
+        # already computed at the current state, then compute kinematics and sensors at the new
+        # state, so that the measurements are of t_{k+1}, not one physics step stale.
+        step1 = mujoco.mj_step1
+        step2 = mujoco.mj_step2
+        for j in range(n):
+            if self._disturbed and j:
+                self._apply_disturbance((k0 + j) * self._h)
+            step2(m, d)
+            step1(m, d)
+        self._k += 1
+        self.t = self._k * self.dt
+        if self._disturbed:
+            self._apply_disturbance(self.t)
+        self._measure()
+        if self.frame_callback is not None:
+            self.frame_callback(self)
+
+    def _apply_disturbance(self, t: float) -> None:
+        """Write the wrench of ``d_v(t), d_w(t)`` on the chassis (world frame, at its COM)."""
+        dv = self._sig_v.value(t)
+        dw = self._sig_w.value(t)
+        self.d_v = dv
+        self.d_w = dw
+        # Row-major body rotation: heading = column 0, body z = column 2. One read and one
+        # in-place write: cheaper than twelve scalar numpy accesses.
+        h0, _, z0, h1, _, z1, h2, _, z2 = self._xmat.tolist()
+        self._xfrc[:] = (-dv * h0, -dv * h1, -dv * h2, -dw * z0, -dw * z1, -dw * z2)
+
+    def _measure(self) -> None:
+        sd = self._sd.tolist()  # one conversion; then plain Python floats
+        wr = sd[self._i_wr]
+        wl = sd[self._i_wl]
+        self.wheel_speed_r = wr
+        self.wheel_speed_l = wl
+        self.v_enc = self._half_r * (wr + wl)
+        self.omega_enc = self._r_over_2R * (wr - wl)
+        iv = self._i_vel
+        self.v_body = sd[iv]
+        self.v_lat = sd[iv + 1]
+        self.omega_body = sd[self._i_gyro + 2]
+        ip = self._i_pos
+        self.x = sd[ip]
+        self.y = sd[ip + 1]
+        self.z = sd[ip + 2]
+        iq = self._i_quat
+        qw, qx, qy, qz = sd[iq], sd[iq + 1], sd[iq + 2], sd[iq + 3]
+        yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        self.theta += math.remainder(yaw - self._yaw_raw, 2.0 * math.pi)  # unwrap
+        self._yaw_raw = yaw
+        if self._use_body:
+            self.v = self.v_body
+            self.omega = self.omega_body
+        else:
+            self.v = self.v_enc
+            self.omega = self.omega_enc
+
+    def record(self, k: int) -> None:
+        e = self._extra
+        e[0][k] = self.v_body
+        e[1][k] = self.omega_body
+        e[2][k] = self.v_enc
+        e[3][k] = self.omega_enc
+        e[4][k] = self.v_body - self.v_enc
+        e[5][k] = self.omega_body - self.omega_enc
+        e[6][k] = self.v_lat
+        e[7][k] = self.wheel_speed_r
+        e[8][k] = self.wheel_speed_l
+        e[9][k] = self._afrc[self._act_r]
+        e[10][k] = self._afrc[self._act_l]
+        e[11][k] = self.z
+
+    def warnings(self) -> dict[str, int]:
+        """MuJoCo warnings raised so far (name -> count), only those that occurred."""
+        return {name: int(self.data.warning[i].number) for i, name in enumerate(_WARNINGS)
+                if self.data.warning[i].number}
+
+    def metadata(self) -> dict:
+        opt = self.model.opt
+        return {"plant": self.name, "mujoco_version": mujoco.__version__,
+                "timestep": float(opt.timestep), "substeps": self.substeps,
+                "integrator": mujoco.mjtIntegrator(opt.integrator).name,
+                "cone": mujoco.mjtCone(opt.cone).name, "impratio": float(opt.impratio),
+                "velocity_source": self.velocity_source, "mujoco_warnings": self.warnings()}

@@ -1,0 +1,55 @@
+"""The MuJoCo scene of a scenario: robot spec, arena and reference-path markers, compiled."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+
+from wmr import model as M
+
+
+def reference_path(scenario, max_points: int = 200):
+    """xy points [m] of the reference path to draw (trajectory mode), or None.
+
+    One lap of the circle is drawn (it repeats); straight lines over the whole run.
+    """
+    if scenario.mode != "trajectory":
+        return None
+    ref = scenario.reference
+    span = scenario.duration
+    if ref.omega != 0.0:
+        span = min(span, 2.0 * math.pi / abs(ref.omega))
+    n = max(2, min(max_points, int(span / 0.05) + 2))
+    return tuple(tuple(p) for p in ref.path(span, n))
+
+
+def arena_for(scenario) -> M.ArenaSpec:
+    """The arena of ``scenario``: its environment section, with the reference path drawn and
+    the top camera framing the path (or the velocity-mode circle of radius v/omega)."""
+    base = scenario.arena
+    path = reference_path(scenario)
+    if path is not None:
+        xs = [p[0] for p in path]
+        ys = [p[1] for p in path]
+        cx, cy = 0.5 * (min(xs) + max(xs)), 0.5 * (min(ys) + max(ys))
+        extent = max(max(xs) - min(xs), max(ys) - min(ys), 1.0)
+    else:
+        ref = scenario.reference
+        rad = abs(ref.v / ref.omega) if ref.omega and not ref.v_rate and not ref.omega_rate else 2.0
+        cx, cy, extent = 0.0, rad, 2.0 * rad
+    # fovy 60 deg sees ~1.15 x height: frame the path with a 40 % margin.
+    height = 1.4 * extent / (2.0 * math.tan(math.radians(30.0)))
+    from dataclasses import replace
+
+    return replace(base, path=path if base.path is None else base.path,
+                   top_camera=(cx, cy, height) if base.top_camera == M.ArenaSpec().top_camera
+                   else base.top_camera)
+
+
+def scene_for(scenario, arena: M.ArenaSpec | None = None) -> mujoco.MjModel:
+    """Compile the scene of ``scenario`` (its ``robot`` spec and arena)."""
+    mj_model = M.compile_scene(scenario.robot, arena if arena is not None else arena_for(scenario))
+    if scenario.mujoco.timestep is not None:
+        mj_model.opt.timestep = scenario.mujoco.timestep
+    return mj_model
