@@ -169,7 +169,7 @@ def _run(sc: Scenario, plant: Plant, progress: bool | None) -> Trace:
                     a_xe[j] = x_e
                     a_ye[j] = y_e
                     a_the[j] = th_e
-                record_plant(j)
+                record_plant(j, tau_r, tau_l)
             if k == n:
                 break
             upd_v(tau_v, de_v)

@@ -28,14 +28,14 @@ PAPER_CIRCLE_OBSERVER = ObserverParams(kind="dob", gamma=(5.0, 5.0), mu=(4.0, 4.
 # eqs. 34-35 to half the reference speeds; rho2 = 1 weights y_e like th_e in V3 (eq. 36).
 PAPER_RHO = (1.0, 1.0, 1.0)
 
-# Tuned gains: critically damped nominal loops at wn = 0.8 rad/s (v) and 0.6 rad/s (omega),
-# about the paper's own natural frequencies (0.62 and 0.84 rad/s) but with zeta = 1 instead of
-# ~0.05. They are limited by traction, not by the method: the paper's I = 5 kg m^2 on a 0.306 m
-# track needs ~16 N per wheel for 1 rad/s^2 of yaw acceleration, a wheel carries ~44 N of
-# normal load (mu = 1), and the MuJoCo motors are limited to 2 N m (models/README.md). With
-# these gains the largest wheel torque of every tuned preset stays below 2 N m on the ideal
-# plant (README "Paper presets"). The observer is ~25x faster than the loop it serves.
-TUNED_GAINS = Gains.from_bandwidth(PAPER_ROBOT.inertia, wn=(0.8, 0.6), zeta=1.0)
+# Tuned gains: nominal loops at wn = 0.8 rad/s (v) and 0.6 rad/s (omega), about the paper's own
+# natural frequencies (0.62 and 0.84 rad/s), with damping ratio 0.7 instead of the paper's ~0.05.
+# They are limited by traction and motor torque, not by the method: the paper's I = 5 kg m^2 on
+# a 0.306 m track needs ~16 N per wheel for 1 rad/s^2 of yaw acceleration, a wheel carries
+# ~43 N of normal load (mu = 1), and the motors are limited to 1.5 N m (models/README.md).
+# The initial torque is kd e'(0): with these gains the largest wheel torque of every tuned preset
+# stays below 1.3 N m (README "Paper presets"). The observer is ~25x faster than the loop.
+TUNED_GAINS = Gains.from_bandwidth(PAPER_ROBOT.inertia, wn=(0.8, 0.6), zeta=0.7)
 TUNED_OBSERVER = ObserverParams(kind="dob", gamma=(20.0, 20.0))
 
 
@@ -72,7 +72,7 @@ def _paper_circle() -> Scenario:
 
 def _tuned(base: Scenario, name: str, **changes) -> Scenario:
     return replace(base, name=name, gains=TUNED_GAINS, observer=TUNED_OBSERVER,
-                   description=f"{base.name} with critically damped gains (wn = 0.8, 0.6 rad/s) "
+                   description=f"{base.name} with well-damped gains (wn = 0.8, 0.6 rad/s, zeta = 0.7) "
                                f"and gamma = 20 rad/s.", **changes)
 
 

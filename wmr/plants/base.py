@@ -50,8 +50,9 @@ class Plant(ABC):
         """Receive the preallocated trace arrays of :attr:`extra_signals` (called once)."""
         self._extra = [arrays[name] for name in self.extra_signals]
 
-    def record(self, k: int) -> None:
-        """Write the plant-specific signals at record index ``k`` (no-op without extras)."""
+    def record(self, k: int, tau_r: float, tau_l: float) -> None:
+        """Write the plant-specific signals at record index ``k``; ``tau_r, tau_l`` [N m] are
+        the torques commanded for the coming step (no-op without extras)."""
 
     def close(self) -> None:
         """Release resources (renderers, files)."""

@@ -89,7 +89,14 @@ class MujocoPlant(Plant):
         self._ctrl = d.ctrl
         self._xfrc = d.xfrc_applied[self._chassis]
         self._xmat = d.xmat[self._chassis]
-        self._afrc = d.actuator_force
+        inf = math.inf
+        ranges = []
+        for a in (self._act_r, self._act_l):
+            limited = mj_model.actuator_ctrllimited[a]
+            lo, hi = mj_model.actuator_ctrlrange[a] if limited else (-inf, inf)
+            ranges += [float(lo), float(hi)]
+        self._ranges = tuple(ranges)
+        self.torque_limits = ((ranges[0], ranges[1]), (ranges[2], ranges[3]))  # [N m]
         self._half_r = 0.5 * robot.r
         self._r_over_2R = robot.r / (2.0 * robot.R)
         self._k = 0
@@ -198,7 +205,7 @@ class MujocoPlant(Plant):
             self.v = self.v_enc
             self.omega = self.omega_enc
 
-    def record(self, k: int) -> None:
+    def record(self, k: int, tau_r: float, tau_l: float) -> None:
         e = self._extra
         e[0][k] = self.v_body
         e[1][k] = self.omega_body
@@ -209,8 +216,10 @@ class MujocoPlant(Plant):
         e[6][k] = self.v_lat
         e[7][k] = self.wheel_speed_r
         e[8][k] = self.wheel_speed_l
-        e[9][k] = self._afrc[self._act_r]
-        e[10][k] = self._afrc[self._act_l]
+        # What the motors will apply over the coming step: the command clipped to ctrlrange.
+        lo_r, hi_r, lo_l, hi_l = self._ranges
+        e[9][k] = lo_r if tau_r < lo_r else hi_r if tau_r > hi_r else tau_r
+        e[10][k] = lo_l if tau_l < lo_l else hi_l if tau_l > hi_l else tau_l
         e[11][k] = self.z
 
     def warnings(self) -> dict[str, int]:

@@ -1,0 +1,136 @@
+"""The MuJoCo plant driven by the same loop as the ideal plant (issue: contact-physics plant)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from wmr import loop, metrics, presets
+from wmr.disturbances import Constant
+from wmr.errors import ConfigError
+from wmr.params import ObserverParams
+from wmr.plants import make_plant, nominal_robot
+from wmr.plants.mujoco import MujocoPlant
+from wmr.scenario import MujocoOptions
+
+
+@pytest.fixture(scope="module")
+def paper_velocity_pair():
+    sc = presets.get("paper-velocity").with_duration(20.0)
+    return sc, loop.run(sc, "mujoco"), loop.run(sc, "ideal")
+
+
+def test_same_trace_keys_and_metrics_as_ideal(paper_velocity_pair):
+    sc, tm, ti = paper_velocity_pair
+    assert set(ti.names) <= set(tm.names)
+    extra = set(tm.names) - set(ti.names)
+    assert {"wheel_speed_r", "wheel_speed_l", "slip_v", "slip_w", "v_enc", "v_body"} <= extra
+    assert set(metrics.compute(ti)) <= set(metrics.compute(tm))
+    assert tm.meta["mujoco_warnings"] == {}
+
+
+def test_ideal_plant_parameters_come_from_the_compiled_model():
+    """One source of truth: the paper robot's reduced inertias, read from the MJCF."""
+    robot = nominal_robot()
+    # 1e-9 relative: the mass budget is solved in closed form, only float rounding remains.
+    assert robot.m_v == pytest.approx(9.0, rel=1e-9)
+    assert robot.m_w == pytest.approx(5.0, rel=1e-9)
+    assert (robot.r, 2 * robot.R, robot.d) == pytest.approx((0.052, 0.306, 0.0), abs=1e-12)
+    plant = make_plant("mujoco", presets.get("paper-velocity"))
+    assert plant.robot == robot
+
+
+def test_paper_velocity_agrees_with_ideal_plant(paper_velocity_pair):
+    """v(t), omega(t) of the two plants over 20 s of the paper's lightly damped loop.
+
+    The plants differ by contact compliance: the tyres creep longitudinally by ~2e-4 m/s
+    (slip_v) and laterally by ~1e-2 m/s while turning at v omega = 2 m/s^2. The paper's loop has
+    damping ratio 0.05, so these small differences in the effective force accumulate in the
+    phase of a slowly decaying 1.9 m/s oscillation: we measured max |dv| = 2.1e-3 m/s and
+    max |domega| = 3.8e-5 rad/s; the tolerances (5e-3 m/s = 0.26 % of the initial 1.9 m/s
+    error; 2e-4 rad/s) leave a factor 2.5 to 5 for platform differences.
+    """
+    _, tm, ti = paper_velocity_pair
+    assert np.max(np.abs(tm["v"] - ti["v"])) < 5e-3
+    assert np.max(np.abs(tm["omega"] - ti["omega"])) < 2e-4
+    # creep is small but real: a rigid-wheel plant would show exactly zero
+    assert 1e-6 < np.max(np.abs(tm["slip_v"])) < 1e-3
+
+
+def test_tuned_velocity_agrees_with_ideal_plant():
+    """The well-damped tuned loop: the plants agree to the contact-creep level.
+
+    The commanded torque stays within the motor limit (no clipping separates the plants) and
+    the loop is well damped, so differences do not accumulate: we measured max |dv| =
+    7.5e-5 m/s over 15 s and 1.5e-5 rad/s on omega after the transient, i.e. below the tyres'
+    longitudinal creep (~2e-4 m/s). Tolerances: 5e-4 m/s and 2e-4 rad/s (creep level).
+    """
+    sc = presets.get("tuned-velocity").with_duration(15.0)
+    tm, ti = loop.run(sc, "mujoco"), loop.run(sc, "ideal")
+    plant = make_plant("mujoco", sc)
+    (lo, hi), _ = plant.torque_limits
+    assert np.max(np.abs(ti["tau_r"])) < hi, "tuned preset must stay within the motor limit"
+    assert np.max(np.abs(tm["v"] - ti["v"])) < 5e-4
+    late = tm["t"] > 5.0
+    assert np.max(np.abs(tm["omega"][late] - ti["omega"][late])) < 2e-4
+
+
+def test_multi_lap_circle_keeps_tracking():
+    """60 s = 9.5 laps of the tuned circle on contact physics: final position error < 5 cm,
+    theta_e wrapped to (-pi, pi] throughout while theta_r grows by ~60 rad."""
+    sc = presets.get("tuned-circle")
+    assert sc.duration == 60.0
+    tr = loop.run(sc, "mujoco")
+    m = metrics.compute(tr)
+    assert m["final_pos_error"] < 0.05
+    th_e = tr["theta_e"]
+    assert np.all(th_e > -math.pi) and np.all(th_e <= math.pi)
+    assert tr["theta_r"][-1] - tr["theta_r"][0] > 2 * math.pi * 9
+    assert tr.meta["mujoco_warnings"] == {}
+
+
+def test_reruns_are_bit_identical():
+    sc = presets.get("paper-circle").with_duration(2.0)
+    assert loop.run(sc, "mujoco").equal(loop.run(sc, "mujoco"))
+
+
+def test_encoder_odometry_matches_body_sensors_without_slip():
+    """Rolling without slip, odometry v = r (w_r + w_l)/2 equals the velocimeter to the creep
+    level (~1e-3 of v here); the encoder-driven loop tracks the same reference."""
+    sc = replace(presets.get("tuned-velocity").with_duration(8.0),
+                 mujoco=MujocoOptions(velocity_source="encoders"))
+    tr = loop.run(sc, "mujoco")
+    assert tr.meta["velocity_source"] == "encoders"
+    np.testing.assert_array_equal(tr["v"], tr["v_enc"])
+    late = tr["t"] > 6.0
+    assert np.max(np.abs(tr["v_enc"][late] - tr["v_body"][late])) < 2e-3
+    assert np.max(np.abs(tr["de_v"][late])) < 0.05
+
+
+def test_constant_disturbance_decelerates_the_robot():
+    """Sign check through the loop: d_v > 0 brakes (m_v v' = tau_v - d_v). With no observer
+    and no torque authority (kp = kd = 0) the robot decelerates at d_v / m_v."""
+    from wmr.params import Gains
+
+    sc = replace(presets.get("tuned-velocity").with_duration(0.5),
+                 gains=Gains(kp=(0.0, 0.0), kd=(0.0, 0.0)), observer=ObserverParams(kind="none"),
+                 disturbances=(Constant(channel="v", amplitude=4.5),),
+                 initial=replace(presets.get("tuned-velocity").initial, v=1.0, omega=0.0))
+    sc = replace(sc, reference=replace(sc.reference, omega=0.0))
+    tr = loop.run(sc, "mujoco")
+    slope = np.polyfit(tr["t"][100:], tr["v"][100:], 1)[0]
+    # 2 %: the wheels' rolling contact adds a little compliance; measured agreement ~0.1 %
+    assert slope == pytest.approx(-4.5 / 9.0, rel=0.02)
+
+
+def test_substeps_must_be_an_integer():
+    sc = presets.get("paper-velocity")
+    with pytest.raises(ConfigError, match="mujoco.timestep"):
+        replace(sc, mujoco=MujocoOptions(timestep=0.0003))
+    plant = MujocoPlant.from_scenario(replace(sc, mujoco=MujocoOptions(timestep=0.0005)))
+    assert plant.substeps == 2
+    with pytest.raises(ConfigError, match="velocity_source"):
+        MujocoOptions(velocity_source="lidar")
