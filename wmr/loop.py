@@ -4,7 +4,9 @@
 and observer at a fixed control rate and returns a :class:`~wmr.trace.Trace`. Per control step
 k (t_k = k dt):
 
-1. read the plant's measurements (v, omega, pose);
+1. read the plant's measurements (v, omega, pose), plus seeded measurement noise if asked
+   (``v``, ``omega`` in the trace are the plant's; ``v_meas``, ``omega_meas`` what the
+   controller saw);
 2. velocity mode: the reference ``v_d(t_k), omega_d(t_k)``; trajectory mode: the pose error
    (eq. 32) against the reference robot (eq. 31) and the kinematic law (eqs. 34-35);
 3. ``e' = v - v_d`` and ``e = integral(e')`` (trapezoidal rule over the samples);
@@ -56,6 +58,7 @@ def run(scenario: Scenario, plant: Plant | str = "ideal", *, progress: bool | No
         **plant_options) -> Trace:
     """Run ``scenario`` in closed loop on ``plant`` (a Plant, or ``"ideal"`` / ``"mujoco"``).
 
+    The plant is reset at the start and closed at the end, also when it was passed in.
     ``progress``: show a tqdm bar (default: only on a terminal, for long runs).
     """
     if isinstance(plant, str):
@@ -85,7 +88,9 @@ def _run(sc: Scenario, plant: Plant, progress: bool | None) -> Trace:
     est_v, upd_v = obs_v.estimate, obs_v.update
     est_w, upd_w = obs_w.estimate, obs_w.update
 
-    names = BASE_SIGNALS + (TRAJECTORY_SIGNALS if traj else ()) + plant.extra_signals
+    noisy = sc.noise.active
+    noise_signals = ("v_meas", "omega_meas") if noisy else ()
+    names = BASE_SIGNALS + (TRAJECTORY_SIGNALS if traj else ()) + noise_signals + plant.extra_signals
     arrays = {name: np.zeros(n_rec) for name in names}
     plant.bind(arrays)
     (a_t, a_x, a_y, a_th, a_v, a_w, a_vr, a_wr, a_ev, a_dev, a_ew, a_dew, a_tv, a_tw, a_tr,
@@ -99,6 +104,12 @@ def _run(sc: Scenario, plant: Plant, progress: bool | None) -> Trace:
     else:
         ref_at = sc.reference.at
     record_plant = plant.record
+    if noisy:
+        # Drawn up front (seeded) as plain floats: no per-step generator call or numpy scalar.
+        rng = np.random.default_rng(sc.noise.seed)
+        noise_v = (rng.standard_normal(n + 1) * sc.noise.v).tolist()
+        noise_w = (rng.standard_normal(n + 1) * sc.noise.omega).tolist()
+        a_vm, a_wm = arrays["v_meas"], arrays["omega_meas"]
 
     plant.reset(initial_pose(sc), sc.initial.v, sc.initial.omega)
     e_v = e_w = 0.0
@@ -113,6 +124,9 @@ def _run(sc: Scenario, plant: Plant, progress: bool | None) -> Trace:
             t = k * dt
             v = plant.v
             w = plant.omega
+            if noisy:
+                v += noise_v[k]
+                w += noise_w[k]
             if traj:
                 x_r, y_r, th_r = ref_pose(t)
                 x_e, y_e, th_e = pose_error(plant.x, plant.y, plant.theta, x_r, y_r, th_r)
@@ -144,8 +158,8 @@ def _run(sc: Scenario, plant: Plant, progress: bool | None) -> Trace:
                 a_x[j] = plant.x
                 a_y[j] = plant.y
                 a_th[j] = plant.theta
-                a_v[j] = v
-                a_w[j] = w
+                a_v[j] = plant.v
+                a_w[j] = plant.omega
                 a_vr[j] = v_d
                 a_wr[j] = w_d
                 a_ev[j] = e_v
@@ -169,6 +183,9 @@ def _run(sc: Scenario, plant: Plant, progress: bool | None) -> Trace:
                     a_xe[j] = x_e
                     a_ye[j] = y_e
                     a_the[j] = th_e
+                if noisy:
+                    a_vm[j] = v
+                    a_wm[j] = w
                 record_plant(j, tau_r, tau_l)
             if k == n:
                 break

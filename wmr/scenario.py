@@ -15,6 +15,8 @@ Schema (README "Scenario files"); unknown keys are rejected by name:
     [robot]                        # wmr.model.RobotSpec fields (both plants: the MJCF is the truth)
     [mujoco]                       # velocity_source = "body" | "encoders", timestep [s]
     [arena]                        # MuJoCo only: floor_size; [arena.incline]; [arena.low_friction_patch]
+    [noise]                        # measurement noise std on v [m/s], omega [rad/s]; seed
+    [[event]]                      # kind = "payload", time [s], mass [kg]
 """
 
 from __future__ import annotations
@@ -32,6 +34,8 @@ from wmr.params import Gains, ObserverParams, TrackingParams
 from wmr.references import CircleReference, VelocityReference
 
 MODES = ("velocity", "trajectory")
+# ~40 signals x 8 B x 20e6 samples = 6.4 GB: the most a trace may hold on a 24 GiB machine.
+MAX_RECORDS = 20_000_000
 
 
 @dataclass(frozen=True)
@@ -62,6 +66,48 @@ class InitialState:
 
 
 VELOCITY_SOURCES = ("body", "encoders")
+EVENT_KINDS = ("payload",)
+
+
+@dataclass(frozen=True)
+class MeasurementNoise:
+    """White Gaussian noise added to the controller's v and omega measurements, seeded.
+
+    Attributes:
+        v: Standard deviation on v [m/s]. omega: on omega [rad/s]. seed: generator seed.
+    """
+
+    v: float = 0.0
+    omega: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        V.nonnegative("noise.v", self.v)
+        V.nonnegative("noise.omega", self.omega)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+            raise ConfigError(f"noise.seed: expected an integer, got {self.seed!r}")
+
+    @property
+    def active(self) -> bool:
+        return self.v > 0.0 or self.omega > 0.0
+
+
+@dataclass(frozen=True)
+class PayloadEvent:
+    """A payload of ``mass`` [kg] set down on the robot at P at ``time`` [s] (negative: removed).
+
+    A point mass at P adds ``mass`` to the true m_v and nothing to m_w; the controller's nominal
+    model keeps the unloaded values, so the DOB sees ``mass * v'`` as a disturbance.
+    """
+
+    time: float
+    mass: float
+    kind: str = "payload"
+
+    def __post_init__(self) -> None:
+        V.choice("event.kind", self.kind, EVENT_KINDS)
+        V.nonnegative("event.time", self.time)
+        V.finite("event.mass", self.mass)
 
 
 @dataclass(frozen=True)
@@ -103,6 +149,8 @@ class Scenario:
     robot: RobotSpec = RobotSpec()
     mujoco: MujocoOptions = MujocoOptions()
     arena: ArenaSpec = ArenaSpec()
+    noise: MeasurementNoise = MeasurementNoise()
+    events: tuple = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -115,10 +163,17 @@ class Scenario:
         if isinstance(self.record_every, bool) or not isinstance(self.record_every, int) \
                 or self.record_every < 1:
             raise ConfigError(f"record_every: expected an integer >= 1, got {self.record_every!r}")
+        if not isinstance(self.description, str):
+            raise ConfigError(f"description: expected a string, got {type(self.description).__name__}")
+        if self.steps // self.record_every + 1 > MAX_RECORDS:
+            raise ConfigError(f"duration: {self.duration} s at control_dt={self.control_dt} s "
+                              f"records {self.steps // self.record_every + 1:,} samples per signal "
+                              f"(limit {MAX_RECORDS:,}); raise record_every")
         want = CircleReference if self.mode == "trajectory" else VelocityReference
         if not isinstance(self.reference, want):
             raise ConfigError(f"reference: mode {self.mode!r} needs a {want.__name__}")
         object.__setattr__(self, "disturbances", tuple(self.disturbances))
+        object.__setattr__(self, "events", tuple(sorted(self.events, key=lambda e: e.time)))
         if self.mujoco.timestep is not None:
             ratio = self.control_dt / self.mujoco.timestep
             if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9 * ratio:
@@ -138,13 +193,15 @@ class Scenario:
 
 _TOP_KEYS = ("name", "mode", "duration", "control_dt", "record_every", "description",
              "reference", "initial", "controller", "observer", "disturbance", "robot", "mujoco",
-             "arena")
+             "arena", "noise", "event")
 _REF_KEYS = {"velocity": ("v", "omega", "v_rate", "omega_rate"),
              "trajectory": ("v", "omega", "pose0")}
 _INIT_KEYS = {"velocity": ("v", "omega", "pose"), "trajectory": ("v", "omega", "pose_error")}
 _CTRL_KEYS = {"velocity": ("kp", "kd"), "trajectory": ("kp", "kd", "rho", "law")}
 _OBS_KEYS = ("kind", "gamma", "mu", "nu", "eso_bandwidth")
 _ROBOT_KEYS = tuple(f.name for f in fields(RobotSpec))
+_NOISE_KEYS = tuple(f.name for f in fields(MeasurementNoise))
+_EVENT_KEYS = tuple(f.name for f in fields(PayloadEvent))
 _MUJOCO_KEYS = tuple(f.name for f in fields(MujocoOptions))
 _ARENA_KEYS = ("floor_size", "incline", "low_friction_patch", "obstacle")
 _INCLINE_KEYS = tuple(f.name for f in fields(Incline))
@@ -211,6 +268,18 @@ def from_dict(data: dict) -> Scenario:
     robot, mj, arena = (_table(data, k) for k in ("robot", "mujoco", "arena"))
     _reject_unknown("robot", robot, _ROBOT_KEYS)
     _reject_unknown("mujoco", mj, _MUJOCO_KEYS)
+    noise = _table(data, "noise")
+    _reject_unknown("noise", noise, _NOISE_KEYS)
+    events = data.get("event", [])
+    if not isinstance(events, list):
+        raise ConfigError("event: expected an array of tables ([[event]])")
+    for i, ev in enumerate(events):
+        if not isinstance(ev, dict):
+            raise ConfigError(f"event[{i}]: expected a table")
+        _reject_unknown(f"event[{i}]", ev, _EVENT_KEYS)
+        for key in ("time", "mass"):
+            if key not in ev:
+                raise ConfigError(f"event[{i}].{key}: required")
     if "kp" not in ctrl or "kd" not in ctrl:
         raise ConfigError("controller.kp: both controller.kp and controller.kd are required")
     dist = data.get("disturbance", [])
@@ -225,7 +294,7 @@ def from_dict(data: dict) -> Scenario:
             duration=data.get("duration", 20.0),
             control_dt=data.get("control_dt", 0.001),
             record_every=data.get("record_every", 1),
-            description=str(data.get("description", "")),
+            description=data.get("description", ""),
             reference=reference,
             initial=InitialState(**init),
             gains=Gains(kp=ctrl["kp"], kd=ctrl["kd"]),
@@ -235,6 +304,8 @@ def from_dict(data: dict) -> Scenario:
             robot=RobotSpec(**robot),
             mujoco=MujocoOptions(**mj),
             arena=_arena_from(arena),
+            noise=MeasurementNoise(**noise),
+            events=tuple(PayloadEvent(**ev) for ev in events),
         )
     except TypeError as exc:  # defensive: a dataclass got a key we did not filter
         raise ConfigError(f"scenario: {exc}") from exc
@@ -283,6 +354,8 @@ def to_dict(s: Scenario) -> dict:
     if s.arena.obstacles:
         arena["obstacle"] = [_changed(o, None) for o in s.arena.obstacles]
     out["arena"] = arena
+    out["noise"] = _changed(s.noise, MeasurementNoise())
+    out["event"] = [_changed(e, None) for e in s.events]
     return out
 
 
@@ -314,7 +387,7 @@ def dumps(s: Scenario) -> str:
     data = to_dict(s)
     lines = []
     for key, value in data.items():
-        if not isinstance(value, (dict, list)) or (isinstance(value, list) and key != "disturbance"):
+        if not isinstance(value, (dict, list)):
             lines.append(f"{key} = {_toml_value(value)}")
     for key in ("reference", "initial", "controller", "observer"):
         lines.append(f"\n[{key}]")
@@ -322,7 +395,7 @@ def dumps(s: Scenario) -> str:
     for entry in data["disturbance"]:
         lines.append("\n[[disturbance]]")
         lines += [f"{k} = {_toml_value(v)}" for k, v in entry.items()]
-    for key in ("robot", "mujoco"):
+    for key in ("robot", "mujoco", "noise"):
         if data[key]:
             lines.append(f"\n[{key}]")
             lines += [f"{k} = {_toml_value(v)}" for k, v in data[key].items()]
@@ -337,4 +410,7 @@ def dumps(s: Scenario) -> str:
         for o in arena.get("obstacle", []):
             lines.append("\n[[arena.obstacle]]")
             lines += [f"{k} = {_toml_value(v)}" for k, v in o.items()]
+    for ev in data["event"]:
+        lines.append("\n[[event]]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in ev.items()]
     return "\n".join(lines) + "\n"

@@ -9,8 +9,11 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 
+import math
+
 import numpy as np
 
+from wmr.errors import ConfigError
 from wmr.params import RobotParams
 
 
@@ -30,9 +33,21 @@ class Plant(ABC):
     name: str = "plant"
     extra_signals: tuple[str, ...] = ()
 
-    def __init__(self, robot: RobotParams, dt: float):
+    def __init__(self, robot: RobotParams, dt: float, events=()):
         self.robot = robot
         self.dt = dt
+        # Payload events as (control step index at or after the event time, mass [kg]).
+        self._events = [(int(math.ceil(e.time / dt - 1e-9)), float(e.mass)) for e in events]
+        self._events.sort()
+        self._next_event = self._events[0][0] if self._events else -1
+        self._event_i = 0
+        self.payload = 0.0  # mass added by events so far [kg]
+        total = 0.0
+        for _, mass in self._events:
+            total += mass
+            if robot.m_v + total <= 0.0:
+                raise ConfigError(f"event.mass: the payload events remove more than the robot's "
+                                  f"{robot.m_v} kg")
         self.t = 0.0
         self.x = self.y = self.theta = 0.0
         self.v = self.omega = 0.0
@@ -45,6 +60,26 @@ class Plant(ABC):
     @abstractmethod
     def step(self, tau_r: float, tau_l: float) -> None:
         """Hold wheel torques ``tau_r, tau_l`` [N m] over one control step and advance."""
+
+    def _due_events(self, k: int) -> None:
+        """Apply every payload event due at control step ``k`` (called before stepping)."""
+        while self._next_event != -1 and k >= self._next_event:
+            mass = self._events[self._event_i][1]
+            self.payload += mass
+            self._add_mass(mass)
+            self._event_i += 1
+            self._next_event = (self._events[self._event_i][0]
+                                if self._event_i < len(self._events) else -1)
+
+    def _add_mass(self, mass: float) -> None:
+        """Set a point mass ``mass`` [kg] down at P (the plant's true inertia changes; the
+        nominal :attr:`robot` the controller uses does not)."""
+        raise ConfigError(f"event: the {self.name} plant does not support payload events")
+
+    def _reset_events(self) -> None:
+        self._event_i = 0
+        self._next_event = self._events[0][0] if self._events else -1
+        self.payload = 0.0
 
     def bind(self, arrays: dict[str, np.ndarray]) -> None:
         """Receive the preallocated trace arrays of :attr:`extra_signals` (called once)."""

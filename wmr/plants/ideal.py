@@ -21,12 +21,12 @@ from wmr.plants.base import Plant
 
 
 class IdealPlant(Plant):
-    """Ideal-model plant. ``disturbances`` is a sequence of disturbance specs."""
+    """Ideal-model plant. ``disturbances``: disturbance specs; ``events``: payload events."""
 
     name = "ideal"
 
-    def __init__(self, robot: RobotParams, dt: float, disturbances=()):
-        super().__init__(robot, dt)
+    def __init__(self, robot: RobotParams, dt: float, disturbances=(), events=()):
+        super().__init__(robot, dt, events)
         self._sig_v, self._sig_w = split_channels(disturbances)
         self._k = 0
         self._inv_mv = 1.0 / robot.m_v
@@ -37,6 +37,8 @@ class IdealPlant(Plant):
 
     def reset(self, pose, v, omega) -> None:
         self._k = 0
+        self._reset_events()
+        self._inv_mv = 1.0 / self.robot.m_v
         self.t = 0.0
         self.x, self.y, self.theta = (float(p) for p in pose)
         self.v = float(v)
@@ -44,7 +46,13 @@ class IdealPlant(Plant):
         self.d_v, self._f1v, self._f2v = self._sig_v.eval(0.0)
         self.d_w, self._f1w, self._f2w = self._sig_w.eval(0.0)
 
+    def _add_mass(self, mass: float) -> None:
+        # A point mass at P: m_v grows by the mass, m_w is unchanged (zero lever arm).
+        self._inv_mv = 1.0 / (self.robot.m_v + self.payload)
+
     def step(self, tau_r: float, tau_l: float) -> None:
+        if self._next_event != -1:
+            self._due_events(self._k)
         h = self.dt
         self._k += 1
         t1 = self._k * h  # exact multiples: no accumulated rounding in t over long runs

@@ -49,9 +49,9 @@ class MujocoPlant(Plant):
     VELOCITY_SOURCES = ("body", "encoders")
 
     def __init__(self, mj_model: mujoco.MjModel, control_dt: float, disturbances=(),
-                 velocity_source: str = "body"):
+                 velocity_source: str = "body", events=()):
         robot = M.reduced_inertia(mj_model)
-        super().__init__(robot, control_dt)
+        super().__init__(robot, control_dt, events)
         if velocity_source not in self.VELOCITY_SOURCES:
             raise ConfigError(f"mujoco.velocity_source: {velocity_source!r} is not one of "
                               f"{', '.join(repr(s) for s in self.VELOCITY_SOURCES)}")
@@ -78,6 +78,7 @@ class MujocoPlant(Plant):
         self._i_pos = sensor["chassis_pos"]
         self._i_quat = sensor["chassis_quat"]
         self._chassis = mj_model.body(names.chassis).id
+        self._chassis_mass0 = float(mj_model.body_mass[self._chassis])
         self._act_r = mj_model.actuator(names.actuator_right).id
         self._act_l = mj_model.actuator(names.actuator_left).id
         self._jr = mj_model.joint(names.wheel_right_joint).id
@@ -118,13 +119,18 @@ class MujocoPlant(Plant):
         mj_model = scene_for(scenario, arena=options.get("arena"))
         return cls(mj_model, scenario.control_dt, scenario.disturbances,
                    velocity_source=options.get("velocity_source",
-                                               scenario.mujoco.velocity_source))
+                                               scenario.mujoco.velocity_source),
+                   events=scenario.events)
 
     # -- Plant interface ------------------------------------------------------------------------
 
     def reset(self, pose, v, omega) -> None:
         m, d = self.model, self.data
         x, y, th = (float(p) for p in pose)
+        if self.payload:
+            m.body_mass[self._chassis] = self._chassis_mass0
+            mujoco.mj_setConst(m, d)
+        self._reset_events()
         mujoco.mj_resetData(m, d)
         d.qpos[:] = M.initial_qpos(m, x, y, th)
         dof = m.jnt_dofadr[self._free]
@@ -142,7 +148,16 @@ class MujocoPlant(Plant):
         self.theta = th
         self._measure()
 
+    def _add_mass(self, mass: float) -> None:
+        # A point mass at the chassis COM (= P for d = 0): the chassis body gets heavier, its
+        # rotational inertia about its COM is unchanged. mj_setConst refreshes what MuJoCo
+        # derives from body masses (subtree masses, ...), as after any model edit.
+        self.model.body_mass[self._chassis] = self._chassis_mass0 + self.payload
+        mujoco.mj_setConst(self.model, self.data)
+
     def step(self, tau_r: float, tau_l: float) -> None:
+        if self._next_event != -1:
+            self._due_events(self._k)
         m, d = self.model, self.data
         self._ctrl[self._act_r] = tau_r
         self._ctrl[self._act_l] = tau_l

@@ -1,0 +1,321 @@
+"""The ``wmr`` command.
+
+    wmr run SCENARIO [--plant ideal|mujoco] [--duration S] [--out DIR] [--force]
+    wmr reproduce [--plants ideal,mujoco] [--out DIR] [--force] [--duration-scale F]
+    wmr scenarios [--show NAME]
+    wmr bench [ARGS ...]
+
+Exit status: 0 on success; 2 on bad input (one line ``wmr: error: <message>`` on stderr, no
+traceback, nothing written); 130 when interrupted. Every input, including the scenario with
+its overrides applied and the output directory, is validated before anything is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import inspect
+import os
+import sys
+import time
+from pathlib import Path
+
+from wmr import __version__
+from wmr import _validate as V
+from wmr.errors import ConfigError, WmrError
+
+PROG = "wmr"
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with wmr's one-line error format (usage errors still exit 2)."""
+
+    def error(self, message: str):  # noqa: D401
+        self.print_usage(sys.stderr)
+        self.exit(2, f"{PROG}: error: {message}\n")
+
+
+# --- input resolution (no side effects) -------------------------------------------------------
+
+def _scenario(spec: str):
+    """A preset name or a path to a TOML file -> Scenario."""
+    from wmr import presets, scenario
+
+    if spec in presets.PRESETS:
+        return presets.PRESETS[spec]
+    if spec.endswith(".toml") or Path(spec).exists() or "/" in spec:
+        return scenario.load(spec)
+    raise ConfigError(f"scenario: unknown preset {spec!r}; presets: {', '.join(presets.PRESETS)} "
+                      f"(or give the path of a .toml file)")
+
+
+def _duration(text: str | None, name: str = "duration") -> float | None:
+    if text is None:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise ConfigError(f"{name}: expected a number, got {text!r}") from None
+    return V.positive(name, value)
+
+
+def _plant_available(kind: str, strict: bool = True) -> None:
+    """Raise ConfigError if plant ``kind`` is unknown or cannot be imported here.
+
+    ``strict``: only an ImportError means "not available" (any other failure while importing
+    is a bug and propagates); otherwise any exception does (default plant detection).
+    """
+    from wmr.plants import PLANTS
+
+    V.choice("plant", kind, PLANTS)
+    if kind == "mujoco":
+        try:
+            importlib.import_module("wmr.plants.mujoco")
+        except ImportError as exc:
+            raise ConfigError(f"plant: 'mujoco' is not available: {_one_line(exc)}") from None
+        except Exception as exc:
+            if strict:
+                raise
+            raise ConfigError(f"plant: 'mujoco' is not available: {type(exc).__name__}: "
+                              f"{_one_line(exc)}") from None
+
+
+def _make_plant(kind: str, scenario):
+    """Build the plant before any output exists, so its failures are input errors."""
+    from wmr.plants import make_plant
+
+    _plant_available(kind)
+    try:
+        return make_plant(kind, scenario)
+    except ImportError as exc:
+        raise ConfigError(f"plant: {kind!r} is not available: {exc}") from None
+
+
+def _one_line(message: str) -> str:
+    return " ".join(str(message).split())
+
+
+# --- commands ---------------------------------------------------------------------------------
+
+def cmd_run(args) -> int:
+    from wmr import loop
+    from wmr import report as R
+
+    sc = _scenario(args.scenario)
+    duration = _duration(args.duration)
+    if duration is not None:
+        sc = sc.with_duration(duration)
+    out = Path(args.out) if args.out else Path("results") / R.safe_name(f"{sc.name}-{args.plant}")
+    out = R.check_output(out, args.force)
+    plant = _make_plant(args.plant, sc)
+
+    t0 = time.perf_counter()
+    trace = loop.run(sc, plant)  # closes the plant
+    with R.OutputDir(out) as tmp:
+        record, figures = R.write_run(tmp, sc, args.plant, trace, figures=not args.no_figures)
+    wall = time.perf_counter() - t0
+    print(f"{sc.name} [{args.plant}]: {sc.duration:g} s simulated, {sc.steps} steps, "
+          f"{wall:.2f} s wall")
+    keys = ["rms_de_v", "rms_de_w", "final_abs_de_v", "final_abs_de_w"]
+    if sc.mode == "trajectory":
+        keys += ["final_pos_error", "final_abs_theta_e"]
+    print("  " + ", ".join(f"{k} = {R._fmt(record.get(k))}" for k in keys))
+    print(f"wrote {out}/: trace.npz, metrics.json, scenario.toml"
+          + (f", {len(figures)} figures" if figures else ""))
+    return 0
+
+
+def _parse_plants(text: str | None) -> tuple[list[str], list[str]]:
+    """``--plants`` -> (plants, notes). Default: ideal, plus mujoco if it imports."""
+    notes = []
+    if text is None:
+        plants = ["ideal"]
+        try:
+            _plant_available("mujoco", strict=False)
+            plants.append("mujoco")
+        except ConfigError as exc:
+            why = str(exc).removeprefix("plant: 'mujoco' is not available: ")
+            notes.append(f"MuJoCo plant skipped ({why}); running the ideal plant only.")
+        return plants, notes
+    plants = [p.strip() for p in text.split(",") if p.strip()]
+    if not plants:
+        raise ConfigError("plants: expected a comma-separated list such as 'ideal,mujoco'")
+    if len(set(plants)) != len(plants):
+        raise ConfigError(f"plants: {text!r} names a plant twice")
+    for p in plants:
+        _plant_available(p)
+    return plants, notes
+
+
+def cmd_reproduce(args) -> int:
+    from wmr import loop, plots, presets
+    from wmr import report as R
+
+    scale = _duration(args.duration_scale, "duration-scale")
+    names = list(presets.PAPER_PRESETS) + list(presets.TUNED_PRESETS)
+    scenarios = [presets.get(n) for n in names]
+    if scale is not None and scale != 1.0:
+        scenarios = [s.with_duration(s.duration * scale) for s in scenarios]
+    out = R.check_output(Path(args.out), args.force)
+    plants, notes = _parse_plants(args.plants)
+    if scale is not None and scale != 1.0:
+        notes.append(f"Durations scaled by {scale:g} from the presets' (--duration-scale).")
+    for note in notes:
+        print(f"{PROG}: {note}", file=sys.stderr)
+
+    t0 = time.perf_counter()
+    results: list[R.RunResult] = []
+    with R.OutputDir(out) as tmp:
+        for sc in scenarios:
+            for kind in plants:
+                plant = _make_plant(kind, sc)
+                trace = loop.run(sc, plant)  # closes the plant
+                rel = Path(R.safe_name(f"{sc.name}-{kind}"))
+                (tmp / rel).mkdir()
+                record, figs = R.write_run(tmp / rel, sc, kind, trace)
+                results.append(R.RunResult(sc, kind, trace, record, rel, figs))
+                print(f"  {sc.name:<15} {kind:<7} rms_de_v = {R._fmt(record['rms_de_v'])}, "
+                      f"rms_de_w = {R._fmt(record['rms_de_w'])}"
+                      + (f", final_pos_error = {R._fmt(record['final_pos_error'])}"
+                         if "final_pos_error" in record else ""), flush=True)
+        by_preset: dict[str, list] = {}
+        for r in results:
+            by_preset.setdefault(r.scenario.name, []).append((r.plant, r.trace))
+        captions = {}
+        for stem, fig in plots.paper_figures(by_preset).items():
+            plots.save(fig, tmp / f"{stem}.png")
+            preset, caption, _ = plots.PAPER_FIGURES[stem]
+            captions[f"{stem}.png"] = f"{caption} ({preset})"
+        R.write_report(tmp / "report.md", results, captions, notes)
+    wall = time.perf_counter() - t0
+    print(f"reproduce: {len(results)} runs on {', '.join(plants)} in {wall:.1f} s; "
+          f"wrote {out}/report.md and {len(captions)} paper figures")
+    return 0
+
+
+def cmd_scenarios(args) -> int:
+    from wmr import presets, scenario
+
+    if args.show is not None:
+        sys.stdout.write(scenario.dumps(presets.get(args.show)))
+        return 0
+    width = max(len(n) for n in presets.PRESETS)
+    for name, sc in presets.PRESETS.items():
+        print(f"{name:<{width}}  {sc.mode:<10}  {sc.duration:>5g} s  {sc.description}")
+    return 0
+
+
+def _benchmark_script() -> Path | None:
+    here = Path(__file__).resolve().parents[1] / "scripts" / "benchmark.py"
+    cwd = Path.cwd() / "scripts" / "benchmark.py"
+    for p in (here, cwd):
+        if p.is_file():
+            return p
+    return None
+
+
+def cmd_bench(args) -> int:
+    script = _benchmark_script()
+    if script is None:
+        raise ConfigError("bench: scripts/benchmark.py not found (it ships with the source "
+                          "checkout; run wmr bench from the repository)")
+    spec = importlib.util.spec_from_file_location("wmr_benchmark_script", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    main = getattr(module, "main", None)
+    if main is None:
+        raise ConfigError(f"bench: {script} has no main()")
+    argv = list(args.bench_args)
+    if inspect.signature(main).parameters:
+        rc = main(argv)
+    else:
+        saved = sys.argv
+        sys.argv = [str(script), *argv]
+        try:
+            rc = main()
+        finally:
+            sys.argv = saved
+    return int(rc or 0)
+
+
+# --- parser -----------------------------------------------------------------------------------
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog=PROG, description="Disturbance-observer control of a differential-drive "
+                                       "mobile robot: runs, paper reproduction, figures.")
+    p.add_argument("--version", action="version", version=f"{PROG} {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    r = sub.add_parser("run", help="run one scenario (preset or TOML file)",
+                       description="Run one scenario and write trace.npz, metrics.json, "
+                                   "scenario.toml and figures to --out.")
+    r.add_argument("scenario", metavar="SCENARIO",
+                   help="preset name (see `wmr scenarios`) or path to a TOML file")
+    r.add_argument("--plant", default="ideal", metavar="PLANT",
+                   help="ideal (default) or mujoco")
+    r.add_argument("--duration", metavar="S", help="override the duration [s] (finite, > 0)")
+    r.add_argument("--out", metavar="DIR", help="output directory "
+                                                "(default: results/<scenario>-<plant>)")
+    r.add_argument("--force", action="store_true", help="replace a non-empty --out")
+    r.add_argument("--no-figures", action="store_true", help="write data only, no PNGs")
+    r.set_defaults(func=cmd_run)
+
+    q = sub.add_parser("reproduce", help="run the paper and tuned presets; figures and report",
+                       description="Run the paper presets (Figs 2-8) and the tuned presets on "
+                                   "each plant; write DIR/<preset>-<plant>/, the paper figures "
+                                   "and DIR/report.md.")
+    q.add_argument("--out", default="results/reproduce", metavar="DIR",
+                   help="output directory (default: results/reproduce)")
+    q.add_argument("--force", action="store_true", help="replace a non-empty --out")
+    q.add_argument("--plants", metavar="LIST",
+                   help="comma-separated plants (default: ideal, plus mujoco if available)")
+    q.add_argument("--duration-scale", metavar="F",
+                   help="multiply every preset's duration by F > 0 (quick looks, tests)")
+    q.set_defaults(func=cmd_reproduce)
+
+    s = sub.add_parser("scenarios", help="list the presets",
+                       description="List the presets with their one-line descriptions.")
+    s.add_argument("--show", metavar="NAME", help="print preset NAME as scenario TOML")
+    s.set_defaults(func=cmd_scenarios)
+
+    b = sub.add_parser("bench", help="run scripts/benchmark.py (source checkout only)",
+                       description="Run the benchmark script scripts/benchmark.py; remaining "
+                                   "arguments are passed to it.")
+    b.add_argument("bench_args", nargs=argparse.REMAINDER, metavar="ARGS")
+    b.set_defaults(func=cmd_bench)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``wmr`` command with ``argv`` (default ``sys.argv[1:]``); return the exit code."""
+    os.environ.setdefault("MUJOCO_GL", "egl")  # headless: MuJoCo renders off-screen (EGL)
+    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        if argv[:1] == ["bench"]:  # everything after `bench` belongs to the script, --help too
+            args = argparse.Namespace(func=cmd_bench, bench_args=argv[1:])
+        else:
+            args = parser.parse_args(argv)
+    except SystemExit as exc:  # usage errors (2), --help / --version (0)
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    try:
+        return args.func(args)
+    except WmrError as exc:
+        print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except MemoryError as exc:  # e.g. a duration / record_every whose trace cannot be allocated
+        print(f"{PROG}: error: out of memory ({_one_line(exc)}); shorten duration or raise "
+              f"record_every", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted; nothing written", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # `wmr scenarios | head`
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
