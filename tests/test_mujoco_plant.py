@@ -46,35 +46,39 @@ def test_ideal_plant_parameters_come_from_the_compiled_model():
 def test_paper_velocity_agrees_with_ideal_plant(paper_velocity_pair):
     """v(t), omega(t) of the two plants over 20 s of the paper's lightly damped loop.
 
-    The plants differ by contact compliance: the tyres creep longitudinally by ~2e-4 m/s
-    (slip_v) and laterally by ~1e-2 m/s while turning at v omega = 2 m/s^2. The paper's loop has
-    damping ratio 0.05, so these small differences in the effective force accumulate in the
-    phase of a slowly decaying 1.9 m/s oscillation: we measured max |dv| = 2.1e-3 m/s and
-    max |domega| = 3.8e-5 rad/s; the tolerances (5e-3 m/s = 0.26 % of the initial 1.9 m/s
-    error; 2e-4 rad/s) leave a factor 2.5 to 5 for platform differences.
+    The plants differ by contact compliance: the tyres creep (regularized friction) by up to
+    ~2e-3 m/s between wheel surface and ground (slip_v) and laterally by ~4e-3 m/s while
+    turning at v omega = 2 m/s^2. The paper's loop has damping ratio 0.05, so these small
+    differences in the effective force accumulate in the phase of a slowly decaying 1.9 m/s
+    oscillation: we measured max |dv| = 2.1e-3 m/s and max |domega| = 1.0e-4 rad/s. The
+    tolerances (5e-3 m/s = 0.26 % of the initial 1.9 m/s error; 3e-4 rad/s) leave a factor
+    2.5-3 for platform differences.
     """
     _, tm, ti = paper_velocity_pair
     assert np.max(np.abs(tm["v"] - ti["v"])) < 5e-3
-    assert np.max(np.abs(tm["omega"] - ti["omega"])) < 2e-4
+    assert np.max(np.abs(tm["omega"] - ti["omega"])) < 3e-4
     # creep is small but real: a rigid-wheel plant would show exactly zero
-    assert 1e-6 < np.max(np.abs(tm["slip_v"])) < 1e-3
+    assert 1e-6 < np.max(np.abs(tm["slip_v"])) < 5e-3
 
 
 def test_tuned_velocity_agrees_with_ideal_plant():
     """The well-damped tuned loop: the plants agree to the contact-creep level.
 
     The commanded torque stays within the motor limit (no clipping separates the plants) and
-    the loop is well damped, so differences do not accumulate: we measured max |dv| =
-    7.5e-5 m/s over 15 s and 1.5e-5 rad/s on omega after the transient, i.e. below the tyres'
-    longitudinal creep (~2e-4 m/s). Tolerances: 5e-4 m/s and 2e-4 rad/s (creep level).
+    the loop is well damped, so differences do not accumulate. During the initial
+    acceleration (1.2 N m per wheel, ~23 N of traction) the tyres creep by up to 3e-2 m/s
+    at their surface, and v differs by at most 9.4e-4 m/s (measured); once the transient is
+    over (t > 3 s) by 6.4e-5 m/s, and omega by 1.6e-5 rad/s. Tolerances: 3e-3 m/s overall,
+    3e-4 m/s and 2e-4 rad/s after the transient (factor ~3-10 margin).
     """
     sc = presets.get("tuned-velocity").with_duration(15.0)
     tm, ti = loop.run(sc, "mujoco"), loop.run(sc, "ideal")
     plant = make_plant("mujoco", sc)
     (lo, hi), _ = plant.torque_limits
     assert np.max(np.abs(ti["tau_r"])) < hi, "tuned preset must stay within the motor limit"
-    assert np.max(np.abs(tm["v"] - ti["v"])) < 5e-4
-    late = tm["t"] > 5.0
+    assert np.max(np.abs(tm["v"] - ti["v"])) < 3e-3
+    late = tm["t"] > 3.0
+    assert np.max(np.abs(tm["v"][late] - ti["v"][late])) < 3e-4
     assert np.max(np.abs(tm["omega"][late] - ti["omega"][late])) < 2e-4
 
 

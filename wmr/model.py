@@ -39,9 +39,12 @@ SCENE_XML = MODELS_DIR / "scene.xml"
 ROBOT_PREFIX = "robot/"
 
 #: Static sink of the paper robot [m]: how far P settles below ``r`` at rest on a flat floor
-#: (soft-contact penetration of the tyres under ~41 N each, measured with robot.xml's contact
-#: settings). Other specs differ by < 0.1 mm, which the robot absorbs without a visible drop.
-STATIC_SINK = 1.763e-4
+#: (soft-contact penetration of the tyres under ~42.4 N each, measured with robot.xml's contact
+#: settings). Other specs differ by a few micrometres, which the robot absorbs without a visible drop.
+STATIC_SINK = 8.91e-6
+
+#: Physics timestep of robot.xml [s] (1 kHz, DESIGN.md section 5).
+TIMESTEP = 0.001
 
 # Geometry of robot.xml that scales with the spec (the values in robot.xml, paper robot).
 _XML_R = 0.052
@@ -76,6 +79,8 @@ class Names:
         return self.prefix + "root/" if self.prefix else "root"
 
     chassis = property(lambda self: self._n("chassis"))
+    caster_bogie = property(lambda self: self._n("caster_bogie"))
+    caster_suspension_joint = property(lambda self: self._n("caster_suspension"))
     wheel_right_body = property(lambda self: self._n("wheel_right"))
     wheel_left_body = property(lambda self: self._n("wheel_left"))
     wheel_right_joint = property(lambda self: self._n("wheel_right"))
@@ -112,14 +117,20 @@ class RobotSpec:
         wheel_mass: Mass of one wheel [kg] (solid cylinder of radius r).
         wheel_width: [m].
         com_offset: d, the unloaded robot's centre of mass ahead of P [m] (paper preset: 0).
-        chassis_inertia_xy: Chassis roll/pitch inertia Ixx = Iyy [kg m^2]; None: target_m_w / 2
-            (MuJoCo needs Ixx + Iyy >= Izz).
+        chassis_pitch_inertia: Chassis Iyy [kg m^2] (realistic: ~0.07 for 9 kg and 0.3 m); the
+            chassis roll Ixx is set to its (large) Izz, as MuJoCo needs Ixx + Iyy >= Izz.
         payload_mass: Extra point-like mass (solid sphere, radius 0.05 m) on the chassis [kg],
             added on top of the targets.
         payload_position: (x forward of P, z above P) of the payload centre [m].
         wheel_friction: Tyre-floor Coulomb friction coefficient [-].
         torque_limit: Symmetric ctrl range of each wheel motor [N m].
+        tyre_timeconst: Time constant of the tyre-floor contact [s] (solref, damping ratio 1).
+            It sets the cornering creep (MuJoCo's contact velocity stabilization):
+            lateral slip ~= v omega * 0.95 * tyre_timeconst / 2 [m/s]. MuJoCo needs
+            >= 2 timesteps (0.002 s).
         caster_radius: [m]; caster_offset: caster distance ahead of / behind P [m].
+        caster_mass: Mass of the caster bogie [kg] (two point masses at +-caster_offset).
+        suspension_stiffness: Bogie spring [N/m]; suspension_damping: [N s/m].
     """
 
     wheel_radius: float = 0.052
@@ -129,18 +140,23 @@ class RobotSpec:
     wheel_mass: float = 0.25
     wheel_width: float = 0.025
     com_offset: float = 0.0
-    chassis_inertia_xy: float | None = None
+    chassis_pitch_inertia: float = 0.1
     payload_mass: float = 0.0
     payload_position: tuple[float, float] = (0.0, 0.0)
     wheel_friction: float = 1.0
     torque_limit: float = 1.5
+    tyre_timeconst: float = 0.004
     caster_radius: float = 0.02
     caster_offset: float = 0.12
+    caster_mass: float = 0.1
+    suspension_stiffness: float = 1000.0
+    suspension_damping: float = 20.0
 
     def __post_init__(self) -> None:
         for name in ("wheel_radius", "half_track", "target_m_v", "target_m_w", "wheel_mass",
-                     "wheel_width", "wheel_friction", "torque_limit", "caster_radius",
-                     "caster_offset"):
+                     "wheel_width", "wheel_friction", "torque_limit", "tyre_timeconst",
+                     "caster_radius", "caster_offset", "caster_mass", "suspension_stiffness",
+                     "chassis_pitch_inertia"):
             object.__setattr__(self, name, V.positive(f"robot.{name}", getattr(self, name)))
         object.__setattr__(self, "com_offset", V.finite("robot.com_offset", self.com_offset))
         object.__setattr__(self, "payload_mass",
@@ -152,9 +168,11 @@ class RobotSpec:
         object.__setattr__(self, "payload_position",
                            tuple(V.finite(f"robot.payload_position[{i}]", v)
                                  for i, v in enumerate(pp)))
-        if self.chassis_inertia_xy is not None:
-            object.__setattr__(self, "chassis_inertia_xy",
-                               V.positive("robot.chassis_inertia_xy", self.chassis_inertia_xy))
+        object.__setattr__(self, "suspension_damping",
+                           V.nonnegative("robot.suspension_damping", self.suspension_damping))
+        if self.tyre_timeconst < 2 * TIMESTEP:
+            raise ConfigError(f"robot.tyre_timeconst: must be >= 2 timesteps = {2 * TIMESTEP!r} s, "
+                              f"got {self.tyre_timeconst!r}")
         if self.half_track <= self.wheel_width / 2:
             raise ConfigError(f"robot.half_track: must exceed wheel_width / 2 = "
                               f"{self.wheel_width / 2!r}, got {self.half_track!r}")
@@ -168,13 +186,13 @@ class RobotSpec:
         if self.chassis_mass <= 0.0:
             raise ConfigError(f"robot.target_m_v: {self.target_m_v!r} kg leaves no chassis mass "
                               f"(wheels take {self.target_m_v - self.chassis_mass!r} kg)")
-        ixx, _, izz = self.chassis_inertia
+        _, iyy, izz = self.chassis_inertia
         if izz <= 0.0:
             raise ConfigError(f"robot.target_m_w: {self.target_m_w!r} kg m^2 leaves no chassis "
-                              f"yaw inertia (wheels and COM offset take more)")
-        if 2.0 * ixx < izz:
-            raise ConfigError(f"robot.chassis_inertia_xy: {ixx!r} violates Ixx + Iyy >= Izz "
-                              f"(Izz = {izz!r}); use >= {izz / 2!r}")
+                              f"yaw inertia (wheels, casters and COM offset take more)")
+        if iyy > 2.0 * izz:
+            raise ConfigError(f"robot.chassis_pitch_inertia: {iyy!r} violates Ixx + Izz >= Iyy "
+                              f"(Ixx = Izz = {izz!r}); use <= {2 * izz!r}")
 
     # Derived quantities (the mass budget, models/README.md).
     @property
@@ -189,14 +207,24 @@ class RobotSpec:
 
     @property
     def chassis_mass(self) -> float:
-        """``target_m_v - 2 m_wheel - 2 J_w / r^2`` [kg]."""
-        return (self.target_m_v - 2.0 * self.wheel_mass
+        """``target_m_v - 2 m_wheel - 2 J_w / r^2 - m_bogie`` [kg]."""
+        return (self.target_m_v - 2.0 * self.wheel_mass - self.caster_mass
                 - 2.0 * self.wheel_spin_inertia / self.wheel_radius ** 2)
 
     @property
     def chassis_com_x(self) -> float:
         """Chassis COM ahead of P [m], placing the unloaded robot's COM at ``com_offset``."""
-        return self.com_offset * (self.chassis_mass + 2.0 * self.wheel_mass) / self.chassis_mass
+        return self.com_offset * self._unloaded_mass / self.chassis_mass
+
+    @property
+    def _unloaded_mass(self) -> float:
+        return self.chassis_mass + 2.0 * self.wheel_mass + self.caster_mass
+
+    @property
+    def bogie_inertia(self) -> tuple[float, float, float]:
+        """Caster bogie (Ixx, Iyy, Izz) about its COM [kg m^2]: point masses at +-offset."""
+        i = self.caster_mass * self.caster_offset ** 2
+        return (0.1 * i, i, i)
 
     @property
     def chassis_inertia(self) -> tuple[float, float, float]:
@@ -204,20 +232,20 @@ class RobotSpec:
         R, r = self.half_track, self.wheel_radius
         wheels = 2.0 * (self.wheel_transverse_inertia + self.wheel_mass * R ** 2)
         spin = 2.0 * self.wheel_spin_inertia * R ** 2 / r ** 2
-        izz = self.target_m_w - wheels - spin - self.chassis_mass * self.chassis_com_x ** 2
-        ixy = self.target_m_w / 2.0 if self.chassis_inertia_xy is None else self.chassis_inertia_xy
-        return (ixy, ixy, izz)
+        izz = (self.target_m_w - wheels - spin - self.bogie_inertia[2]
+               - self.chassis_mass * self.chassis_com_x ** 2)
+        return (izz, self.chassis_pitch_inertia, izz)
 
     @property
     def total_mass(self) -> float:
         """Sum of all body masses [kg] (payload included)."""
-        return self.chassis_mass + 2.0 * self.wheel_mass + self.payload_mass
+        return self._unloaded_mass + self.payload_mass
 
     def expected_params(self) -> RobotParams:
         """The reduced parameters this spec should compile to (closed form; payload included)."""
         px, _ = self.payload_position
         mp = self.payload_mass
-        m_unloaded = self.chassis_mass + 2.0 * self.wheel_mass
+        m_unloaded = self._unloaded_mass
         ip = 0.4 * mp * _PAYLOAD_RADIUS ** 2 + mp * px ** 2
         d = (m_unloaded * self.com_offset + mp * px) / (m_unloaded + mp)
         return RobotParams(m_v=self.target_m_v + mp, m_w=self.target_m_w + ip,
@@ -250,19 +278,27 @@ def load_robot(robot: RobotSpec = RobotSpec()) -> mjcf.RootElement:
         g.pos = [0.0, 0.0, _CHASSIS_BOX_Z * s_r]
     model.find("geom", "heading_marker").pos = [0.11, 0.0, (_CHASSIS_BOX_Z + bz) * s_r + 0.003]
 
-    # Casters: touch the floor at the wheels' contact height.
+    # Casters on the sprung bogie: they touch the floor at the wheels' contact height.
     zc = -(r - robot.caster_radius)
+    bogie = model.find("body", "caster_bogie")
+    _set_inertial(bogie, robot.caster_mass, (0.0, 0.0, zc), robot.bogie_inertia)
+    susp = model.find("joint", "caster_suspension")
+    susp.stiffness = robot.suspension_stiffness
+    susp.damping = robot.suspension_damping
     for name, sign in (("caster_front", 1.0), ("caster_rear", -1.0)):
         for suffix in ("", "_visual"):
             g = model.find("geom", name + suffix)
             g.pos = [sign * robot.caster_offset, 0.0, zc]
             g.size = [robot.caster_radius]
-    model.default.find("default", "caster").geom.size = [robot.caster_radius]
+    caster = model.find("default", "caster").geom
+    caster.size = [robot.caster_radius]
+    caster.solref = [robot.tyre_timeconst, 1.0]
 
     # Wheels.
-    tyre = model.default.find("default", "tyre").geom
+    tyre = model.find("default", "tyre").geom
     tyre.size = [r]
     tyre.friction = [robot.wheel_friction, 0.0, 0.0]
+    tyre.solref = [robot.tyre_timeconst, 1.0]
     it, jw = robot.wheel_transverse_inertia, robot.wheel_spin_inertia
     for side, y in (("right", -R), ("left", R)):
         body = model.find("body", f"wheel_{side}")
@@ -282,7 +318,7 @@ def load_robot(robot: RobotSpec = RobotSpec()) -> mjcf.RootElement:
         body = chassis.add("body", name="payload", pos=[px, 0.0, pz])
         ip = 0.4 * robot.payload_mass * _PAYLOAD_RADIUS ** 2
         body.add("inertial", pos=[0, 0, 0], mass=robot.payload_mass, diaginertia=[ip, ip, ip])
-        body.add("geom", name="payload_visual", dclass=model.default.find("default", "visual"),
+        body.add("geom", name="payload_visual", dclass=model.find("default", "visual"),
                  type="sphere", size=[_PAYLOAD_RADIUS], rgba=[0.8, 0.3, 0.2, 1])
     return model
 
@@ -299,14 +335,24 @@ def _floats(name: str, value, n: int, check=V.finite) -> tuple[float, ...]:
 
 @dataclass(frozen=True)
 class Incline:
-    """A planar ramp rising along +x from ``x = start`` (no step: its surface meets the floor).
+    """A planar ramp rising along +x, its corners rounded so the robot drives on smoothly.
+
+    The nominal profile is the floor up to ``x = start``, a straight slope of ``length``
+    (along the slope) at ``angle_deg``, then a flat top of ``top_length``. Both corners are
+    rounded with circular arcs of ``fillet_radius`` (tangent to both lines, so the arcs begin
+    ``fillet_radius * tan(alpha / 2)`` before each corner): no step and no kink. The fillet is
+    needed, not cosmetic: the robot rests on four collinear points (rear caster, wheels, front
+    caster), and a sharp valley would lift the wheels off the ground on the casters.
 
     Attributes:
         angle_deg: Slope angle alpha [deg], in (0, 30].
-        start: x where the slope begins [m].
-        length: Length along the slope [m].
+        start: x of the (nominal) foot corner [m].
+        length: Length along the slope between the nominal corners [m].
         width: Across the slope (y) [m], centred on ``y``.
         top_length: Flat top after the slope [m] (0: none, the ramp ends in a drop).
+        fillet_radius: Radius of the rounded corners [m]. Over a crest, keep
+            ``v^2 / fillet_radius`` well below g (the arcs are chords of <= 0.5 deg, each a
+            small kick): at ~2 m/s over a 1 m crest the wheels skip for a few ms.
         y: Centre line of the ramp [m].
     """
 
@@ -315,18 +361,26 @@ class Incline:
     length: float = 2.0
     width: float = 2.0
     top_length: float = 1.0
+    fillet_radius: float = 2.0
     y: float = 0.0
 
     def __post_init__(self) -> None:
         a = V.positive("arena.incline.angle_deg", self.angle_deg)
         if a > 30.0:
-            raise ConfigError(f"arena.incline.angle_deg: must be <= 30 (friction 1 holds "
-                              f"~45 deg, casters need clearance), got {a!r}")
-        for name in ("length", "width"):
+            raise ConfigError(f"arena.incline.angle_deg: must be <= 30 (casters and chassis "
+                              f"need clearance), got {a!r}")
+        for name in ("length", "width", "fillet_radius"):
             V.positive(f"arena.incline.{name}", getattr(self, name))
         V.nonnegative("arena.incline.top_length", self.top_length)
         V.finite("arena.incline.start", self.start)
         V.finite("arena.incline.y", self.y)
+        n_corners = 2 if self.top_length > 0 else 1
+        if n_corners * self.tangent > self.length:
+            raise ConfigError(f"arena.incline.length: {self.length!r} m is shorter than the "
+                              f"fillets need ({n_corners} x {self.tangent:.3g} m)")
+        if 0 < self.top_length < self.tangent:
+            raise ConfigError(f"arena.incline.top_length: must be 0 or >= {self.tangent:.3g} m "
+                              f"(the crest fillet), got {self.top_length!r}")
 
     @property
     def alpha(self) -> float:
@@ -338,16 +392,60 @@ class Incline:
         """Height of the top [m]."""
         return self.length * math.sin(self.alpha)
 
+    @property
+    def tangent(self) -> float:
+        """Distance from a nominal corner to where its fillet begins or ends [m]."""
+        return self.fillet_radius * math.tan(self.alpha / 2)
+
+    @property
+    def crest_x(self) -> float:
+        """x of the nominal crest corner [m]."""
+        return self.start + self.length * math.cos(self.alpha)
+
+    @property
+    def end_x(self) -> float:
+        """x where the ramp ends [m]."""
+        return self.crest_x + self.top_length
+
     def surface_height(self, x: float) -> float:
-        """Ground height [m] at ``x`` along the ramp's centre line (floor 0 before the start)."""
-        run = self.length * math.cos(self.alpha)
-        if x <= self.start:
+        """Ground height [m] at ``x`` along the ramp's centre line (0 off the ramp)."""
+        a, rho, t, h = self.alpha, self.fillet_radius, self.tangent, self.height
+        xs, xc = self.start, self.crest_x
+        if x <= xs - t or x > self.end_x:
             return 0.0
-        if x <= self.start + run:
-            return (x - self.start) * math.tan(self.alpha)
-        if x <= self.start + run + self.top_length:
-            return self.height
-        return 0.0
+        if x <= xs + t * math.cos(a):  # foot fillet, centre (xs - t, rho)
+            return rho - math.sqrt(max(rho ** 2 - (x - (xs - t)) ** 2, 0.0))
+        if self.top_length == 0.0 or x <= xc - t * math.cos(a):  # straight slope
+            return (x - xs) * math.tan(a)
+        if x <= xc + t:  # crest fillet, centre (xc + t, h - rho)
+            return h - rho + math.sqrt(max(rho ** 2 - (x - (xc + t)) ** 2, 0.0))
+        return h
+
+    def slope_at(self, x: float) -> float:
+        """Surface angle [rad] at ``x`` (the robot's nose-up pitch there)."""
+        e = 1e-6
+        return math.atan((self.surface_height(x + e) - self.surface_height(x - e)) / (2 * e))
+
+    def profile(self, max_step_deg: float = 0.5) -> np.ndarray:
+        """(K, 2) points (x, z) [m] of the surface, arcs split into chords of <= max_step_deg."""
+        a, t = self.alpha, self.tangent
+        n = max(2, math.ceil(self.angle_deg / max_step_deg))
+        xs, xc = self.start, self.crest_x
+        pts = [(xs - t, 0.0)]
+        # foot arc: angle phi from 0 to alpha around (xs - t, rho)
+        rho = self.fillet_radius
+        for k in range(1, n + 1):
+            phi = a * k / n
+            pts.append((xs - t + rho * math.sin(phi), rho - rho * math.cos(phi)))
+        if self.top_length == 0.0:
+            pts.append((xc, self.height))
+            return np.array(pts)
+        h = self.height
+        for k in range(0, n + 1):  # crest arc: slope angle from alpha down to 0
+            phi = a * (n - k) / n
+            pts.append((xc + t - rho * math.sin(phi), h - rho + rho * math.cos(phi)))
+        pts.append((self.end_x, h))
+        return np.array(pts)
 
 
 @dataclass(frozen=True)
@@ -453,7 +551,7 @@ class ArenaSpec:
 _FLOOR_THICKNESS = 0.05  # [m] half thickness of the collision boxes that replace the plane
 
 
-def _build_arena(arena: ArenaSpec) -> mjcf.RootElement:
+def _build_arena(arena: ArenaSpec, robot: RobotSpec) -> mjcf.RootElement:
     root = mjcf.RootElement(model="wmr_scene")
     root.statistic.center = [0, 0, 0.1]
     root.statistic.extent = 1.0
@@ -491,8 +589,11 @@ def _build_arena(arena: ArenaSpec) -> mjcf.RootElement:
         floor_box("floor_xpos", patch.x1, lx, -ly, ly, friction=[1, 0, 0])
         floor_box("floor_yneg", patch.x0, patch.x1, -ly, patch.y0, friction=[1, 0, 0])
         floor_box("floor_ypos", patch.x0, patch.x1, patch.y1, ly, friction=[1, 0, 0])
+        # priority 2 > tyre (1): the patch's friction, condim AND solref govern tyre contacts,
+        # so it carries the tyre's contact time constant (same sink and creep as the floor).
         floor_box("low_friction_patch", patch.x0, patch.x1, patch.y0, patch.y1,
-                  friction=[patch.mu, 0, 0], condim=3, priority=2)
+                  friction=[patch.mu, 0, 0], condim=3, priority=2,
+                  solref=[robot.tyre_timeconst, 1.0])
         wb.add("geom", name="low_friction_patch_visual", type="box", group=1, contype=0,
                conaffinity=0, rgba=[0.9, 0.9, 1.0, 0.6],
                pos=[(patch.x0 + patch.x1) / 2, (patch.y0 + patch.y1) / 2, 0.0],
@@ -500,20 +601,20 @@ def _build_arena(arena: ArenaSpec) -> mjcf.RootElement:
 
     inc = arena.incline
     if inc is not None:
-        a, t = inc.alpha, 0.05
-        u = np.array([math.cos(a), 0.0, math.sin(a)])  # up the slope
-        n = np.array([-math.sin(a), 0.0, math.cos(a)])  # surface normal
-        centre = np.array([inc.start, inc.y, 0.0]) + u * inc.length / 2 - n * t
-        wb.add("geom", name="ramp", type="box", size=[inc.length / 2, inc.width / 2, t],
-               pos=centre.tolist(), quat=[math.cos(-a / 2), 0.0, math.sin(-a / 2), 0.0],
-               friction=[1, 0, 0], rgba=[0.6, 0.5, 0.4, 1])
-        if inc.top_length > 0:
-            h = inc.height
-            x_top = inc.start + inc.length * math.cos(a)
-            wb.add("geom", name="ramp_top", type="box",
-                   size=[inc.top_length / 2, inc.width / 2, h / 2],
-                   pos=[x_top + inc.top_length / 2, inc.y, h / 2], friction=[1, 0, 0],
-                   rgba=[0.6, 0.5, 0.4, 1])
+        # one box per chord of the profile, its top face on the chord (1 cm thick below it):
+        # consecutive tops meet at the profile points, so the surface is continuous.
+        t = 0.01
+        pts = inc.profile()
+        for k in range(len(pts) - 1):
+            (x0, z0), (x1, z1) = pts[k], pts[k + 1]
+            length = math.hypot(x1 - x0, z1 - z0)
+            if length < 1e-9:
+                continue
+            phi = math.atan2(z1 - z0, x1 - x0)  # nose-up angle of this chord
+            centre = [(x0 + x1) / 2 + t * math.sin(phi), inc.y, (z0 + z1) / 2 - t * math.cos(phi)]
+            wb.add("geom", name=f"ramp_{k}", type="box", size=[length / 2, inc.width / 2, t],
+                   pos=centre, quat=[math.cos(-phi / 2), 0.0, math.sin(-phi / 2), 0.0],
+                   friction=[1, 0, 0], rgba=[0.6, 0.5, 0.4, 1])
 
     for i, o in enumerate(arena.obstacles):
         yaw = math.radians(o.yaw_deg)
@@ -560,12 +661,12 @@ def build_scene(robot: RobotSpec = RobotSpec(), arena: ArenaSpec = ArenaSpec()) 
     chassis.pos = None  # P = the attachment frame's origin = the free body's origin
     for key in list(model.keyframe.all_children()):
         key.remove()
-    root = _build_arena(arena)
+    root = _build_arena(arena, robot)
     frame = root.attach(model)
     frame.add("freejoint", name="root")
     z0 = robot.wheel_radius - STATIC_SINK
     frame.pos = [0.0, 0.0, z0]
-    root.keyframe.add("key", name="home", qpos=[0, 0, z0, 1, 0, 0, 0, 0, 0])
+    root.keyframe.add("key", name="home", qpos=[0, 0, z0, 1, 0, 0, 0, 0, 0, 0])
     return root
 
 
@@ -618,7 +719,7 @@ def initial_qpos(model: mujoco.MjModel, x: float = 0.0, y: float = 0.0, theta: f
     quat = np.empty(4)
     mujoco.mju_mulQuat(quat, qyaw, qpitch)
     qpos[adr:adr + 7] = [x, y, ground_height + h, *quat]
-    for jn in (names.wheel_right_joint, names.wheel_left_joint):
+    for jn in (names.wheel_right_joint, names.wheel_left_joint, names.caster_suspension_joint):
         qpos[model.jnt_qposadr[model.joint(jn).id]] = 0.0
     return qpos
 
