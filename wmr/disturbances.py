@@ -136,8 +136,9 @@ class Random:
         V.nonnegative("disturbance.rms", self.rms)
         lo = V.positive("disturbance.f_min_hz", self.f_min_hz)
         hi = V.positive("disturbance.f_max_hz", self.f_max_hz)
-        if hi < lo:
-            raise ConfigError(f"disturbance.f_max_hz: must be >= f_min_hz={lo}, got {hi}")
+        if hi < lo or (hi == lo and self.components != 1):
+            raise ConfigError(f"disturbance.f_max_hz: must be > f_min_hz={lo} (or equal with "
+                              f"components = 1: equal frequencies add coherently), got {hi}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             raise ConfigError(f"disturbance.seed: expected an integer, got {self.seed!r}")
         if isinstance(self.components, bool) or not isinstance(self.components, int) \
@@ -236,6 +237,11 @@ def from_dict(entry: dict, where: str = "disturbance") -> Disturbance:
                               f"{', '.join(allowed)}")
     try:
         return cls(**entry)
+    except ConfigError as exc:  # name the table: "disturbance[1].amplitude: ..."
+        msg = str(exc)
+        if msg.startswith("disturbance.") and where != "disturbance":
+            msg = where + msg[len("disturbance"):]
+        raise ConfigError(msg) from None
     except TypeError as exc:  # a required field is missing
         fields = cls.__dataclass_fields__
         missing = [f for f in allowed if f not in entry and fields[f].default is MISSING]

@@ -132,9 +132,11 @@ class ExtendedStateObserver(Observer):
 
         z1' = (tau - z2) / m + l1 (e' - z1),    z2' = -m l2 (e' - z1),    delta_hat = z2
 
-    ``l1 = 2 w_o``, ``l2 = w_o^2``: error dynamics ``s^2 + l1 s + l2 = (s + w_o)^2``, so
-    ``delta_hat = (2 w_o s + w_o^2) / (s + w_o)^2 delta``. Discretized exactly for inputs
-    ``(tau, e')`` held over the step (matrix exponential, computed once).
+    ``l1 = 2 w_o``, ``l2 = w_o^2``: error dynamics ``s^2 + l1 s + l2 = (s + w_o)^2``, and with
+    ``m e'' = tau - delta`` the estimate is ``delta_hat = w_o^2 / (s + w_o)^2 delta`` (a
+    second-order low-pass: ``(s + l1)(e' - z1) = (z2 - delta) / m``, ``s z2 = -m l2 (e' - z1)``).
+    Discretized exactly for inputs ``(tau, e')`` held over the step (matrix exponential,
+    computed once).
     """
 
     def __init__(self, m: float, dt: float, bandwidth: float):
@@ -177,6 +179,28 @@ def make_observer(params: ObserverParams, channel: int, m: float, dt: float) -> 
         return TimeDelayEstimator(m, dt)
     if kind == "eso":
         return ExtendedStateObserver(m, dt, params.eso_bandwidth[channel])
+    raise ConfigError(f"observer.kind: {kind!r} is not one of {', '.join(OBSERVER_KINDS)}")
+
+
+def estimate_transfer(kind: str, s: complex, *, gamma: float = 1.0, eso_bandwidth: float = 1.0,
+                      dt: float = 0.0) -> complex:
+    """``H(s) = delta_hat / delta`` of the continuous-time observers (rejection-study curves).
+
+    dob: ``gamma / (s + gamma)``; eso: ``w_o^2 / (s + w_o)^2``; none: 0; tde: the one-step
+    delay of the step-mean, ``exp(-s dt) (1 - exp(-s dt)) / (s dt)`` (-> 1 as dt -> 0).
+    The velocity error then follows ``|e'| / |delta| = |s (1 - H) / (m s^2 + kd s + kp)|``.
+    """
+    if kind == "dob":
+        return gamma / (s + gamma)
+    if kind == "eso":
+        return eso_bandwidth ** 2 / (s + eso_bandwidth) ** 2
+    if kind == "none":
+        return 0.0 * s
+    if kind == "tde":
+        if dt <= 0.0:
+            raise ConfigError("control_dt: time-delay estimation needs dt > 0")
+        z = np.exp(-s * dt)
+        return z * (1.0 - z) / (s * dt)
     raise ConfigError(f"observer.kind: {kind!r} is not one of {', '.join(OBSERVER_KINDS)}")
 
 

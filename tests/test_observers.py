@@ -1,0 +1,252 @@
+"""Disturbance observers on the exact sampled plant channel ``m e'' = tau - delta``.
+
+The channel is simulated here independently of wmr's plant: ``tau`` is held over each step and
+``delta`` is integrated in closed form, so ``m (e'_{k+1} - e'_k) = tau_k dt - integral(delta)``
+holds to round-off. The observers only ever receive ``tau`` and ``e'`` (see
+``test_observer_interface_sees_only_tau_and_de``).
+"""
+
+from __future__ import annotations
+
+import cmath
+import inspect
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from wmr import loop
+from wmr.disturbances import Constant
+from wmr.observers import (ExtendedStateObserver, FirstOrderDOB, NoObserver, TimeDelayEstimator,
+                           dob_error_amplitude, make_observer)
+from wmr.params import Gains, ObserverParams
+from wmr.references import VelocityReference
+from wmr.scenario import InitialState, Scenario
+
+M, DT = 9.0, 1e-3
+
+
+def run_channel(obs, n, *, A=0.0, w=1.0, c=0.0, kd=5.0, de0=0.3, m=M, dt=DT):
+    """Drive ``obs`` on the exact sampled channel with ``delta = c + A sin(w t)`` and the
+    stabilizing law ``tau = delta_hat - kd e'`` (as eq. 22 with kp = 0).
+
+    Returns arrays over k = 0..n: t, e', tau, delta_hat, delta(t_k) and the exact step-mean
+    ``dbar_k = (1/dt) integral_{t_k}^{t_k+dt} delta``.
+    """
+    t = np.arange(n + 1) * dt
+    de_a, tau_a, dh_a = np.empty(n + 1), np.empty(n + 1), np.empty(n + 1)
+    half = 0.5 * w * dt
+    # integral of A sin(w s) over [t, t + dt] = (2 A / w) sin(w (t + dt/2)) sin(w dt / 2),
+    # written without the cancellation of a cosine difference.
+    k_int = 2.0 * A / w * math.sin(half)
+    de = de0
+    obs.reset(de)
+    for k in range(n + 1):
+        dh = obs.estimate(de)
+        tau = dh - kd * de
+        de_a[k], tau_a[k], dh_a[k] = de, tau, dh
+        if k == n:
+            break
+        obs.update(tau, de)
+        integral = c * dt + k_int * math.sin(w * (t[k] + 0.5 * dt))
+        de = de + (tau * dt - integral) / m
+    delta = c + A * np.sin(w * t)
+    dbar = c + k_int * np.sin(w * (t + 0.5 * dt)) / dt
+    return t, de_a, tau_a, dh_a, delta, dbar
+
+
+def fit_amplitude(t, y, w):
+    """Least-squares amplitude of the w-sinusoid in y (with a constant term)."""
+    a = np.column_stack([np.sin(w * t), np.cos(w * t), np.ones_like(t)])
+    coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+    return math.hypot(coef[0], coef[1])
+
+
+def steady_error_amplitude(obs, w, settle, A=1.0):
+    """Amplitude of delta - delta_hat after ``settle`` seconds, over an integer number of
+    periods (at least 2 s of data)."""
+    period = 2 * math.pi / w
+    periods = max(2, math.ceil(2.0 / period))
+    n0 = int(round(settle / DT))
+    n = n0 + int(round(periods * period / DT))
+    # kd = 45: the e' transient of the channel decays as e^{-5 t}, gone before the window.
+    t, de, tau, dh, delta, _ = run_channel(obs, n, A=A, w=w, kd=45.0)
+    s = slice(n0, n + 1)
+    return fit_amplitude(t[s], (delta - dh)[s], w)
+
+
+# --- FirstOrderDOB ----------------------------------------------------------------------------
+
+def test_dob_constant_disturbance_error_decays_at_gamma():
+    """(a) through the real loop and plant: delta - delta_hat decays as exp(-gamma t)."""
+    gamma = (8.0, 3.0)
+    sc = Scenario(name="dob-const", mode="velocity", duration=3.0,
+                  reference=VelocityReference(v=1.0, omega=0.5),
+                  initial=InitialState(v=1.3, omega=0.2), gains=Gains(kp=3.5, kd=0.6),
+                  observer=ObserverParams(kind="dob", gamma=gamma),
+                  disturbances=(Constant(channel="v", amplitude=2.0),
+                                Constant(channel="omega", amplitude=-0.7)))
+    tr = loop.run(sc)
+    t = tr["t"]
+    for ch, g, d in (("v", gamma[0], 2.0), ("w", gamma[1], -0.7)):
+        err = tr[f"delta_{ch}"] - tr[f"delta_hat_{ch}"]
+        assert np.all(tr[f"delta_{ch}"] == d)
+        keep = (t <= 2.0)  # the error falls to exp(-16) ~ 1e-7 of d: far above round-off
+        slope = np.polyfit(t[keep], np.log(np.abs(err[keep])), 1)[0]
+        # The discrete identity makes err_k = d a^k exactly, so the slope is ln(a)/dt = -gamma;
+        # round-off in delta_hat (~eps * |xi| ~ 5e-15 vs an error >= 2e-7) perturbs it by
+        # < 1e-7 relative. The issue's 5 % is far looser; 1e-6 is what the identity implies.
+        assert slope == pytest.approx(-g, rel=1e-6)
+        assert slope == pytest.approx(-g, rel=0.05)
+
+
+def _discrete_dob_error(w, gamma, dt=DT):
+    """|1 - H_d| of the sampled DOB: delta_hat_{k+1} = a delta_hat_k + (1 - a) dbar_k with
+    dbar_k the step-mean of e^{j w t}: H_d = (1 - a)(z - 1) / ((z - a) j w dt), z = e^{j w dt}."""
+    a = math.exp(-gamma * dt)
+    z = cmath.exp(1j * w * dt)
+    return abs(1.0 - (1.0 - a) * (z - 1.0) / ((z - a) * 1j * w * dt))
+
+
+@pytest.mark.parametrize("w", [0.5, 2.0, 8.0, 30.0, 100.0])
+def test_dob_sinusoid_error_amplitude(w):
+    """(b) steady |delta - delta_hat| for delta = A sin(w t) is A w / sqrt(w^2 + gamma^2)."""
+    gamma, A = 8.0, 1.7
+    # Settle 3 s: the observer transient decays as exp(-gamma t) = exp(-24) ~ 4e-11.
+    amp = steady_error_amplitude(FirstOrderDOB(M, DT, gamma), w, settle=3.0, A=A)
+    # Continuous formula: the sampled DOB differs by O((gamma dt)^2, (w dt)^2) (measured
+    # 5e-6 relative); the issue's 2 % bound holds with a wide margin.
+    assert amp == pytest.approx(dob_error_amplitude(A, w, gamma), rel=0.02)
+    # Exact discrete transfer: agreement to transient + round-off (1e-8 relative); the least
+    # squares fit is exact for a pure sinusoid, whatever the window.
+    assert amp == pytest.approx(A * _discrete_dob_error(w, gamma), rel=1e-8)
+
+
+def test_observer_interface_sees_only_tau_and_de():
+    """(c) the observers' inputs are tau and e' only (never e'' or delta)."""
+    for cls in (FirstOrderDOB, TimeDelayEstimator, ExtendedStateObserver, NoObserver):
+        assert list(inspect.signature(cls.estimate).parameters) == ["self", "de"]
+        assert list(inspect.signature(cls.update).parameters) == ["self", "tau", "de"]
+        assert list(inspect.signature(cls.reset).parameters) == ["self", "de0"]
+
+
+def test_dob_state_bounded_over_a_long_run():
+    """(c) xi_{k+1} = a xi_k + (1 - a) u_k (u = tau + g m e') is a convex combination, so
+    |xi_k| never exceeds max(|xi_0|, max_j |u_j|): checked at every step of 2e5 steps."""
+    obs = FirstOrderDOB(M, DT, 8.0)
+    n, w, A, c = 200_000, 40 * math.pi, 0.1, 0.5
+    de = 0.4
+    obs.reset(de)
+    bound = abs(obs.xi)
+    worst = 0.0
+    for k in range(n):
+        t = k * DT
+        tau = obs.estimate(de) - 5.0 * de
+        u = tau + obs.g * obs.m * de
+        obs.update(tau, de)
+        bound = max(bound, abs(u))
+        # Two roundings in the update: |xi| <= bound (1 + 4 eps).
+        worst = max(worst, abs(obs.xi) - bound * (1 + 4 * np.finfo(float).eps))
+        integral = c * DT + 2 * A / w * math.sin(w * DT / 2) * math.sin(w * (t + DT / 2))
+        de += (tau * DT - integral) / M
+    assert worst <= 0.0
+    assert math.isfinite(obs.xi) and abs(obs.xi) < 100.0
+
+
+@given(de0=st.floats(-1e3, 1e3), gamma=st.floats(0.1, 500.0))
+def test_dob_starts_at_zero(de0, gamma):
+    """(d) delta_hat(0) = 0 exactly, whatever e'(0): no initial kick."""
+    obs = FirstOrderDOB(M, DT, gamma)
+    obs.reset(de0)
+    assert obs.estimate(de0) == 0.0
+
+
+def test_dob_starts_at_zero_in_the_loop():
+    from wmr import presets
+    for name in ("paper-velocity", "paper-circle"):
+        tr = loop.run(presets.get(name).with_duration(0.01))
+        assert tr["delta_hat_v"][0] == 0.0 and tr["delta_hat_w"][0] == 0.0
+        # The first torque is the pure PD term (e(0) = 0): -kd e'(0).
+        assert tr["tau_v"][0] == -0.6 * tr["de_v"][0]
+
+
+def test_dob_exact_discrete_identity():
+    """(e) delta_hat_{k+1} = a delta_hat_k + (1 - a) dbar_k on the sampled plant."""
+    obs = FirstOrderDOB(M, DT, 8.0)
+    t, de, tau, dh, delta, dbar = run_channel(obs, 5000, A=0.7, w=40 * math.pi, c=1.3)
+    a = obs.a
+    pred = a * dh[:-1] + (1 - a) * dbar[:-1]
+    # Round-off: the observer sees dbar through m (e'_{k+1} - e'_k) / dt, whose rounding is
+    # m eps |e'| / dt ~ 9 * 2.2e-16 * 1 / 1e-3 = 2e-12, times (1 - a) = 8e-3; delta_hat itself
+    # is a difference of O(100) numbers: ~2e-14. 1e-11 absolute covers both.
+    np.testing.assert_allclose(dh[1:], pred, rtol=0, atol=1e-11)
+
+
+def test_tde_returns_previous_step_mean():
+    """(f) time-delay estimation is exactly the previous step's mean disturbance."""
+    obs = TimeDelayEstimator(M, DT)
+    t, de, tau, dh, delta, dbar = run_channel(obs, 3000, A=0.7, w=40 * math.pi, c=-0.4)
+    assert dh[0] == 0.0
+    # Round-off of m (e'_{k+1} - e'_k) / dt with |e'| <= 1: m eps / dt = 2e-12; 1e-10 is safe.
+    np.testing.assert_allclose(dh[1:], dbar[:-1], rtol=0, atol=1e-10)
+
+
+# --- ESO --------------------------------------------------------------------------------------
+
+WO = 40.0
+
+
+def test_eso_constant_disturbance_zero_steady_error():
+    """(g) a constant delta is estimated with zero steady error."""
+    obs = ExtendedStateObserver(M, DT, WO)
+    t, de, tau, dh, delta, _ = run_channel(obs, 7000, c=2.5, kd=45.0)
+    assert dh[0] == 0.0
+    # The discretization holds e' over each step, which biases z2 by O(m dt) e'' (measured
+    # 1.4e-3 e''), so the error vanishes once e' settles: with kd = 45 e' decays as e^{-5 t}
+    # (e'' ~ 1e-13 at 6 s), the observer's double pole at -wo is long gone (41 e^-40), and the
+    # fixed point of the exact discretization is z2 = delta: round-off of O(2.5) values only.
+    steady = t >= 6.0
+    assert np.max(np.abs(delta[steady] - dh[steady])) < 1e-12
+    # Before e' settles the bias is visible but small (not a steady error).
+    assert np.max(np.abs(delta[1000:] - dh[1000:])) < 1e-3
+
+
+def _eso_error(w, wo):
+    """|1 - wo^2 / (s + wo)^2| at s = j w: the error transfer of z2 for this ESO structure.
+
+    From z1' = (tau - z2)/m + l1 (e' - z1), z2' = -m l2 (e' - z1), m e'' = tau - delta:
+    (e' - z1)(s + l1) = (z2 - delta)/m and s z2 = -m l2 (e' - z1), hence
+    z2 = l2 / (s^2 + l1 s + l2) delta = wo^2 / (s + wo)^2 delta.
+    """
+    s = 1j * w
+    return abs(1.0 - wo ** 2 / (s + wo) ** 2)
+
+
+@pytest.mark.parametrize("w", [0.5, 2.0, 8.0, 30.0, 100.0])
+def test_eso_sinusoid_error_amplitude(w):
+    # Settle 1 s: transient (1 + wo t) e^{-wo t} ~ 2e-16.
+    amp = steady_error_amplitude(ExtendedStateObserver(M, DT, WO), w, settle=1.0)
+    # The discretization holds e' over each step while the true e' ramps: an effective dt/2
+    # lag on the measured input, a relative change of the small error |1 - H| of order
+    # wo dt / 2 = 2 % at most (measured 0.02-0.9 %, largest near w ~ wo). 2 % as the issue asks.
+    assert amp == pytest.approx(_eso_error(w, WO), rel=0.02)
+
+
+@pytest.mark.parametrize("w", [0.5, 8.0, 100.0])
+def test_eso_transfer_function_matches_derivation(w):
+    """The library's closed-form ESO transfer (used by the rejection study) is the derived one."""
+    from wmr.observers import estimate_transfer
+
+    assert abs(1.0 - estimate_transfer("eso", 1j * w, eso_bandwidth=WO)) == pytest.approx(
+        _eso_error(w, WO), rel=1e-12)  # same formula, two derivations: rounding only
+
+
+def test_make_observer_kinds_and_channels():
+    p = ObserverParams(kind="dob", gamma=(8.0, 3.0), eso_bandwidth=(40.0, 25.0))
+    assert make_observer(p, 1, 5.0, DT).gamma == 3.0
+    assert isinstance(make_observer(ObserverParams(kind="none"), 0, 9.0, DT), NoObserver)
+    assert isinstance(make_observer(ObserverParams(kind="tde"), 0, 9.0, DT), TimeDelayEstimator)
+    eso = make_observer(ObserverParams(kind="eso", eso_bandwidth=(40.0, 25.0)), 1, 5.0, DT)
+    assert eso.bandwidth == 25.0
