@@ -7,6 +7,8 @@ Definitions (README "Metrics"):
 * ``final_abs_*``: the largest absolute value over the final 5 % of the run: the envelope of
   the residual error, robust to where a ripple happens to be at the last sample.
 * ``rms_dob_error_*``: RMS of ``delta - delta_hat``, the observer's estimation error.
+* MuJoCo runs add ``max_abs_tau_*_applied`` (the command clipped to the motor limit),
+  ``saturated_fraction`` (share of samples where a motor clipped) and ``rms_slip_*``.
 """
 
 from __future__ import annotations
@@ -50,6 +52,12 @@ def compute(trace: Trace) -> dict[str, float]:
         out["ss_rms_pos_error"] = _rms(pos[ss])
         out["final_abs_theta_e"] = float(abs(trace["theta_e"][-1]))
         out["max_abs_theta_e"] = float(np.max(np.abs(trace["theta_e"])))
+    if "tau_r_applied" in trace:  # MuJoCo: what the motors applied (command clipped)
+        for side in ("r", "l"):
+            out[f"max_abs_tau_{side}_applied"] = float(np.max(np.abs(trace[f"tau_{side}_applied"])))
+        clipped = ((trace["tau_r"] != trace["tau_r_applied"])
+                   | (trace["tau_l"] != trace["tau_l_applied"]))
+        out["saturated_fraction"] = float(np.mean(clipped))
     for name in ("slip_v", "slip_w"):
         if name in trace:
             out[f"rms_{name}"] = _rms(trace[name])
