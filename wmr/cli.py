@@ -3,6 +3,8 @@
     wmr run SCENARIO [--plant ideal|mujoco] [--duration S] [--out DIR] [--force]
     wmr reproduce [--plants ideal,mujoco] [--out DIR] [--force] [--duration-scale F]
     wmr scenarios [--show NAME]
+    wmr compare SCENARIO [--out DIR] [--duration S] [--force]
+    wmr study rejection|noise [--out DIR] [--plants ideal,mujoco] [--quick] [--force]
     wmr bench [ARGS ...]
 
 Exit status: 0 on success; 2 on bad input (one line ``wmr: error: <message>`` on stderr, no
@@ -206,6 +208,89 @@ def cmd_scenarios(args) -> int:
     return 0
 
 
+# --- compare and study (wmr.compare, wmr.studies) ---------------------------------------------
+
+def _compare_scenario(spec: str):
+    """A study scenario name (``study-*``), a preset, or a TOML path -> Scenario."""
+    from wmr import studies
+
+    if spec in studies.STUDY_SCENARIOS:
+        return studies.STUDY_SCENARIOS[spec]
+    try:
+        return _scenario(spec)
+    except ConfigError as exc:
+        if "unknown preset" in str(exc):
+            raise ConfigError(f"{exc}; study scenarios: "
+                              f"{', '.join(studies.STUDY_SCENARIOS)}") from None
+        raise
+
+
+def cmd_compare(args) -> int:
+    from wmr import compare as C
+    from wmr import report as R
+
+    sc = _compare_scenario(args.scenario)
+    duration = _duration(args.duration)
+    if duration is not None:
+        sc = sc.with_duration(duration)
+    out = Path(args.out) if args.out else Path("results") / R.safe_name(f"{sc.name}-compare")
+    out = R.check_output(out, args.force)
+    plants = {kind: _make_plant(kind, sc) for kind in C.PLANTS}  # both, before any output
+
+    t0 = time.perf_counter()
+    comparison = C.compare(sc, plants)  # closes the plants
+    with R.OutputDir(out) as tmp:
+        files = C.write(tmp, comparison)
+    wall = time.perf_counter() - t0
+    d = comparison.difference
+    print(f"{sc.name}: ideal vs mujoco, {sc.duration:g} s simulated each, {wall:.2f} s wall")
+    print(f"  max_abs_dv = {C.fmt(d['max_abs_dv'])} m/s, max_abs_domega = "
+          f"{C.fmt(d['max_abs_domega'])} rad/s, max_pos_diff = {C.fmt(d['max_pos_diff'])} m")
+    print(f"wrote {out}/: {', '.join(files)}")
+    return 0
+
+
+STUDIES = ("rejection", "noise")
+
+
+def cmd_study(args) -> int:
+    from dataclasses import replace
+
+    from wmr import report as R
+    from wmr import studies as S
+
+    V.choice("study", args.name, STUDIES)
+    out = Path(args.out) if args.out else Path("results") / f"study-{args.name}"
+    out = R.check_output(out, args.force)
+    if args.plants is not None:
+        plants, notes = _parse_plants(args.plants)
+    elif args.quick:
+        plants, notes = ["ideal"], []
+    else:
+        plants, notes = _parse_plants(None)
+    for note in notes:
+        print(f"{PROG}: {note}", file=sys.stderr)
+    say = (lambda msg: print(f"  {msg}", flush=True))
+    t0 = time.perf_counter()
+    if args.name == "rejection":
+        cfg = replace(S.QUICK_REJECTION if args.quick else S.RejectionConfig(), plants=tuple(plants))
+        ncfg = replace(S.QUICK_NOISE if args.quick else S.NoiseConfig(), plants=tuple(plants))
+        rows = S.rejection_study(cfg, progress=say)
+        t1 = time.perf_counter()
+        noise_rows = S.noise_study(ncfg, progress=say)
+        wall = {"rejection": t1 - t0, "noise": time.perf_counter() - t1}
+        with R.OutputDir(out) as tmp:
+            files = S.write_rejection(tmp, rows, cfg, noise_rows, ncfg, wall)
+    else:
+        ncfg = replace(S.QUICK_NOISE if args.quick else S.NoiseConfig(), plants=tuple(plants))
+        rows = S.noise_study(ncfg, progress=say)
+        with R.OutputDir(out) as tmp:
+            files = S.write_noise(tmp, rows, ncfg)
+    print(f"study {args.name}: {', '.join(plants)} in {time.perf_counter() - t0:.1f} s; "
+          f"wrote {out}/: {', '.join(files)}")
+    return 0
+
+
 def _benchmark_script() -> Path | None:
     here = Path(__file__).resolve().parents[1] / "scripts" / "benchmark.py"
     cwd = Path.cwd() / "scripts" / "benchmark.py"
@@ -279,6 +364,34 @@ def build_parser() -> argparse.ArgumentParser:
                        description="List the presets with their one-line descriptions.")
     s.add_argument("--show", metavar="NAME", help="print preset NAME as scenario TOML")
     s.set_defaults(func=cmd_scenarios)
+
+    c = sub.add_parser("compare", help="run one scenario on both plants and compare them",
+                       description="Run SCENARIO on the ideal and the MuJoCo plant; write "
+                                   "report.md, comparison.json, overlaid figures and both traces "
+                                   "to --out.")
+    c.add_argument("scenario", metavar="SCENARIO",
+                   help="preset name, study scenario (study-incline, ...) or TOML file")
+    c.add_argument("--duration", metavar="S", help="override the duration [s] (finite, > 0)")
+    c.add_argument("--out", metavar="DIR",
+                   help="output directory (default: results/<scenario>-compare)")
+    c.add_argument("--force", action="store_true", help="replace a non-empty --out")
+    c.set_defaults(func=cmd_compare)
+
+    st = sub.add_parser("study", help="disturbance-rejection or measurement-noise study",
+                        description="rejection: sweep the disturbance frequency for each "
+                                    "observer (dob, none, tde, eso) on each plant, against the "
+                                    "analytic curves (also runs the noise study); noise: seeded "
+                                    "measurement noise per observer. Writes CSV/JSON, PNG figures "
+                                    "and summary.md to --out.")
+    st.add_argument("name", metavar="STUDY", help="rejection or noise")
+    st.add_argument("--out", metavar="DIR", help="output directory (default: results/study-<STUDY>)")
+    st.add_argument("--plants", metavar="LIST",
+                    help="comma-separated plants (default: ideal, plus mujoco if available; "
+                         "--quick: ideal)")
+    st.add_argument("--quick", action="store_true",
+                    help="three frequencies, short runs (checks and tests)")
+    st.add_argument("--force", action="store_true", help="replace a non-empty --out")
+    st.set_defaults(func=cmd_study)
 
     b = sub.add_parser("bench", help="run scripts/benchmark.py (source checkout only)",
                        description="Run the benchmark script scripts/benchmark.py; remaining "

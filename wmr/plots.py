@@ -292,3 +292,151 @@ def paper_figures(runs: dict[str, Sequence[tuple[str, Trace]]]) -> dict[str, Fig
     missing are skipped."""
     return {stem: build(runs[preset]) for stem, (preset, _, build) in PAPER_FIGURES.items()
             if runs.get(preset)}
+
+
+# --- ideal vs MuJoCo comparison and studies (wmr.compare, wmr.studies) -----------------------
+
+def observer_compare(runs: Sequence[tuple[str, Trace, dict]], window: float = 0.5) -> Figure:
+    """delta_hat of each run (solid) against its effective lumped disturbance (dashed, same
+    colour; :func:`wmr.analysis.effective_disturbance`), per channel: whole run (left) and the
+    final ``window`` seconds (right). ``runs``: ``[(label, trace, {"v": dbar_v, "omega":
+    dbar_w}), ...]``."""
+    fig, ax = _figure(2, 2, width=10.5)
+    rows = (("v", "delta_hat_v", "forward channel [N]"),
+            ("omega", "delta_hat_w", "yaw channel [N m]"))
+    for r, (ch, est, ylabel) in enumerate(rows):
+        for c in range(2):
+            a = ax[r, c]
+            for i, (label, tr, eff) in enumerate(runs):
+                t = tr["t"]
+                mask = slice(None) if c == 0 else t >= t[-1] - window
+                _line(a, t[mask], tr[est][mask], color=f"C{i}", linewidth=1.0,
+                      label=f"delta_hat ({label})")
+                _line(a, t[mask], eff[ch][mask], color=f"C{i}", alpha=0.7,
+                      label=f"effective delta ({label})", **REF_STYLE)
+            _finish(a, ylabel if c == 0 else "", "time t [s]" if r == 1 else None)
+    ax[0, 0].set_title("whole run", fontsize="small")
+    ax[0, 1].set_title(f"final {window:g} s", fontsize="small")
+    scen = runs[0][1].meta.get("scenario", "")
+    fig.suptitle(f"{scen}: observer estimate vs effective lumped disturbance "
+                 f"dbar = tau - m de'/dt", fontsize="medium")
+    return fig
+
+
+def plant_difference(ideal: Trace, mujoco: Trace) -> Figure:
+    """MuJoCo minus ideal: v, omega and (both plants' P) xy distance over time."""
+    fig, ax = _figure(3, height=2.2)
+    t = ideal["t"]
+    _line(ax[0, 0], t, mujoco["v"] - ideal["v"], color="C0", linewidth=1.0, label="v (mujoco - ideal)")
+    _finish(ax[0, 0], "dv [m/s]", None)
+    _line(ax[1, 0], t, mujoco["omega"] - ideal["omega"], color="C1", linewidth=1.0,
+          label="omega (mujoco - ideal)")
+    _finish(ax[1, 0], "domega [rad/s]", None)
+    _line(ax[2, 0], t, np.hypot(mujoco["x"] - ideal["x"], mujoco["y"] - ideal["y"]), color="C2",
+          linewidth=1.0, label="|xy (mujoco) - xy (ideal)|")
+    _finish(ax[2, 0], "position difference [m]")
+    fig.suptitle(f"{ideal.meta.get('scenario', '')}: MuJoCo minus ideal plant", fontsize="medium")
+    return fig
+
+
+_OBS_COLORS = {"dob": "C0", "none": "C3", "tde": "C2", "eso": "C1"}
+_PLANT_MARKERS = {"ideal": "o", "mujoco": "x"}
+
+
+def rejection(rows: Sequence[dict]) -> Figure:
+    """Rejection study: measured steady ripple |e'|/A (left) and estimation error
+    |dbar - delta_hat|/A (right) per channel (rows) against frequency; markers: measured (o
+    ideal, x MuJoCo), solid: continuous analytic curve, dotted: exact sampled loop."""
+    fig, ax = _figure(2, 2, height=3.4, width=11.0)
+    observers = list(dict.fromkeys(r["observer"] for r in rows))
+    plants = list(dict.fromkeys(r["plant"] for r in rows))
+    for i, ch in enumerate(("v", "omega")):
+        for j, (key, ylabel) in enumerate((
+                ("ripple", f"ripple |e'|/A [{'m/s per N' if ch == 'v' else 'rad/s per N m'}]"),
+                ("estimation", "estimation error |dbar - delta_hat|/A [-]"))):
+            a = ax[i, j]
+            for kind in observers:
+                color = _OBS_COLORS.get(kind, "k")
+                ref = sorted((r for r in rows if r["observer"] == kind and r["channel"] == ch
+                              and r["plant"] == plants[0]), key=lambda r: r["frequency_hz"])
+                f = [r["frequency_hz"] for r in ref]
+                if kind != "none" or key == "ripple":
+                    a.loglog(f, [max(r[f"{key}_continuous"], 1e-12) for r in ref], "-",
+                             color=color, linewidth=1.0, label=f"{kind} analytic")
+                    a.loglog(f, [max(r[f"{key}_discrete"], 1e-12) for r in ref], ":",
+                             color=color, linewidth=1.0)
+                for plant in plants:
+                    sel = sorted((r for r in rows if r["observer"] == kind and r["channel"] == ch
+                                  and r["plant"] == plant), key=lambda r: r["frequency_hz"])
+                    a.loglog([r["frequency_hz"] for r in sel], [r[key] for r in sel],
+                             _PLANT_MARKERS.get(plant, "s"), color=color, markersize=5,
+                             fillstyle="none", label=f"{kind} measured ({plant})")
+            a.set_ylabel(ylabel)
+            a.set_xlabel("disturbance frequency [Hz]" if i == 1 else "")
+            a.grid(True, which="both", alpha=0.3)
+            a.set_title(f"{ch} channel", fontsize="small")
+    ax[0, 0].legend(loc="best", fontsize="x-small", ncol=2)
+    fig.suptitle("Disturbance rejection vs frequency: measured (markers) vs analytic (lines; "
+                 "dotted: exact sampled loop)", fontsize="medium")
+    return fig
+
+
+def rejection_ratio(rows: Sequence[dict]) -> Figure:
+    """Velocity ripple of each observer divided by the plain PD loop's (``none``) at the same
+    frequency, plant and channel: below 1 the observer rejects, at 1 only the inertia does."""
+    fig, ax = _figure(1, 2, height=3.6, width=11.0)
+    observers = [k for k in dict.fromkeys(r["observer"] for r in rows) if k != "none"]
+    plants = list(dict.fromkeys(r["plant"] for r in rows))
+    for j, ch in enumerate(("v", "omega")):
+        a = ax[0, j]
+        for kind in observers:
+            for plant in plants:
+                base = {r["frequency_hz"]: r for r in rows if r["observer"] == "none"
+                        and r["channel"] == ch and r["plant"] == plant}
+                sel = sorted((r for r in rows if r["observer"] == kind and r["channel"] == ch
+                              and r["plant"] == plant and r["frequency_hz"] in base),
+                             key=lambda r: r["frequency_hz"])
+                if not sel:
+                    continue
+                a.loglog([r["frequency_hz"] for r in sel],
+                         [r["ripple"] / base[r["frequency_hz"]]["ripple"] for r in sel],
+                         "-" + _PLANT_MARKERS.get(plant, "s"), color=_OBS_COLORS.get(kind, "k"),
+                         fillstyle="none", linewidth=0.8, label=f"{kind} ({plant})")
+        a.axhline(1.0, color=_REF_COLOR, **REF_STYLE)
+        a.set_xlabel("disturbance frequency [Hz]")
+        a.set_ylabel("ripple / ripple without observer [-]")
+        a.set_title(f"{ch} channel", fontsize="small")
+        a.grid(True, which="both", alpha=0.3)
+        a.legend(loc="best", fontsize="x-small")
+    fig.suptitle("Ripple reduction by the observer (1 = no rejection: the plant's inertia alone)",
+                 fontsize="medium")
+    return fig
+
+
+def noise_bars(rows: Sequence[dict]) -> Figure:
+    """Noise study: rms torque and rms estimation error per observer, plant and channel (log)."""
+    fig, ax = _figure(1, 2, height=3.6, width=11.0)
+    observers = list(dict.fromkeys(r["observer"] for r in rows))
+    plants = list(dict.fromkeys(r["plant"] for r in rows))
+    groups = [(p, ch) for p in plants for ch in ("v", "omega")]
+    width = 0.8 / len(groups)
+    x = np.arange(len(observers))
+    for j, (key, ylabel) in enumerate((("rms_tau", "rms channel torque [N or N m]"),
+                                       ("rms_estimation_error",
+                                        "rms(dbar - delta_hat) [N or N m]"))):
+        a = ax[0, j]
+        for g, (plant, ch) in enumerate(groups):
+            vals = []
+            for kind in observers:
+                r = next((r for r in rows if r["observer"] == kind and r["plant"] == plant
+                          and r["channel"] == ch), None)
+                vals.append(max(r[key], 1e-9) if r else np.nan)
+            a.bar(x + (g - (len(groups) - 1) / 2) * width, vals, width, label=f"{ch} ({plant})")
+        a.set_yscale("log")
+        a.set_xticks(x, observers)
+        a.set_ylabel(ylabel)
+        a.grid(True, axis="y", which="both", alpha=0.3)
+        a.legend(loc="best", fontsize="x-small")
+    fig.suptitle("Measurement-noise study: torque noise and estimate noise per observer",
+                 fontsize="medium")
+    return fig

@@ -1,0 +1,163 @@
+"""Rejection and noise studies: the sinusoid fit, measured rejection vs the analytic curves,
+DOB vs no observer on both plants, the noise amplification of TDE, the study CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from wmr import analysis as A
+from wmr import cli, loop, studies
+from wmr.observers import dob_error_amplitude
+from wmr.plants import nominal_robot
+from wmr.presets import TUNED_GAINS
+
+
+@pytest.fixture(autouse=True)
+def _restore_mujoco_gl(monkeypatch):
+    monkeypatch.setenv("MUJOCO_GL", os.environ.get("MUJOCO_GL", "egl"))
+
+
+def test_fit_sinusoid_recovers_amplitude_phase_offset_over_integer_periods():
+    """Over an integer number of periods on a uniform grid, sin/cos/1 are orthogonal to every
+    other harmonic of the window, so a 3rd harmonic and a constant do not leak: the fit is
+    exact to float rounding (1e-9). White noise of rms 0.1 over n = 4000 samples leaves an
+    amplitude error of ~0.1 sqrt(2/n) = 2e-3: bound 1e-2 (5 sigma)."""
+    t = np.arange(0.0, 10.0 + 1e-12, 1e-3)
+    f = 2.0
+    y = 0.7 * np.sin(2 * math.pi * f * t + 0.4) + 0.3 * np.sin(2 * math.pi * 3 * f * t) + 1.5
+    fit = A.fit_sinusoid(t, y, f, periods=8)
+    assert fit["amplitude"] == pytest.approx(0.7, abs=1e-9)
+    assert fit["phase"] == pytest.approx(0.4, abs=1e-9)
+    assert fit["offset"] == pytest.approx(1.5, abs=1e-9)
+    assert fit["n"] == 4000
+    noisy = y + np.random.default_rng(0).normal(0.0, 0.1, len(t))
+    assert A.fit_sinusoid(t, noisy, f, periods=8)["amplitude"] == pytest.approx(0.7, abs=1e-2)
+    with pytest.raises(ValueError, match="period"):
+        A.fit_window(t, 0.05)  # 20 s period in a 10 s record
+
+
+def test_dob_continuous_curve_is_the_documented_error_amplitude():
+    s = np.array([0.1, 1.0, 10.0, 50.0])
+    c = A.continuous_response("dob", s, 9.0, 1.0, 1.0, gamma=20.0)
+    expect = [dob_error_amplitude(1.0, 2 * math.pi * f, 20.0) for f in s]
+    assert np.allclose(c["estimation"], expect, rtol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def dob_sweep():
+    cfg = replace(studies.RejectionConfig(), observers=("dob",), plants=("ideal",),
+                  frequencies=tuple(np.logspace(math.log10(0.05), math.log10(50.0), 7)))
+    return studies.rejection_study(cfg)
+
+
+def test_dob_rejection_on_the_ideal_plant_follows_the_analytic_curve(dob_sweep):
+    """Measured steady ripple |e'|/A and estimation error |dbar - delta_hat|/A of the DOB on the
+    ideal plant, 0.05-50 Hz, both channels: within 5 % of the continuous curves (the sampled
+    loop adds ~1 % at dt = 1 ms: one step of delay against 1/gamma = 50 steps), and within
+    0.5 % of the exact sampled-loop response (left: the start transient, decayed to e^{-0.42 *
+    15} < 2e-3 below 1 Hz, and the fit's leakage of its slow decay above)."""
+    assert len(dob_sweep) == 14
+    for r in dob_sweep:
+        assert r["ripple"] == pytest.approx(r["ripple_continuous"], rel=0.05), r
+        assert r["estimation"] == pytest.approx(r["estimation_continuous"], rel=0.05), r
+        assert r["ripple"] == pytest.approx(r["ripple_discrete"], rel=0.005), r
+        assert r["estimation"] == pytest.approx(r["estimation_discrete"], rel=0.005), r
+
+
+@pytest.mark.parametrize("plant", ["ideal", "mujoco"])
+def test_dob_reduces_slow_ripple_tenfold_against_no_observer(plant):
+    """0.2 Hz, 5 N on v and 1 N m on omega, gamma = 20: analytically the DOB leaves
+    |1 - G| = w / sqrt(w^2 + gamma^2) = 0.063 of the PD loop's ripple (16x); the issue asks for
+    >= 10x on both plants (MuJoCo adds only tyre creep, ~1e-4 relative at this torque)."""
+    cfg = replace(studies.RejectionConfig(), frequencies=(0.2,), plants=(plant,),
+                  observers=("dob", "none"), transient_low=12.0)
+    rows = studies.rejection_study(cfg)
+    for ch in ("v", "omega"):
+        dob = next(r for r in rows if r["observer"] == "dob" and r["channel"] == ch)
+        none = next(r for r in rows if r["observer"] == "none" and r["channel"] == ch)
+        assert dob["ripple"] * 10.0 <= none["ripple"], (ch, dob["ripple"], none["ripple"])
+        # no saturation and no slip in this experiment: wheel torque far below 1.5 N m
+        assert dob["max_abs_tau_wheel"] < 0.5 and none["max_abs_tau_wheel"] < 0.5
+
+
+def test_eso_has_a_type_one_estimate():
+    """wmr's ESO estimates (e', delta) from e': G = wo^2/(s + wo)^2, whose error at low
+    frequency is 2 s/wo (not (s/wo)^2 as for (2 wo s + wo^2)/(s + wo)^2). At 0.5 Hz and
+    wo = 40 the two differ by 2 wo / w = 25x; the sampled-exact response sits within 2 % of
+    the former (one step of delay against 2/wo = 50 steps)."""
+    robot = nominal_robot()
+    f = 0.5
+    d = A.discrete_response("eso", f, robot.m_v, TUNED_GAINS.kp[0], TUNED_GAINS.kd[0],
+                            eso_bandwidth=40.0)
+    c = A.continuous_response("eso", f, robot.m_v, TUNED_GAINS.kp[0], TUNED_GAINS.kd[0],
+                              eso_bandwidth=40.0)
+    w = 2 * math.pi * f
+    assert d["estimation"][0] == pytest.approx(c["estimation"], rel=0.02)
+    assert d["estimation"][0] > 10 * (w / 40.0) ** 2
+    # and the simulated ESO agrees with it (ideal plant, 0.5 Hz)
+    cfg = replace(studies.RejectionConfig(), frequencies=(f,), plants=("ideal",),
+                  observers=("eso",), transient_low=12.0)
+    row = studies.rejection_study(cfg)[0]
+    assert row["estimation"] == pytest.approx(row["estimation_discrete"], rel=0.005)
+
+
+def test_noise_study_shows_tde_noise_amplification():
+    """White noise on the measured v: TDE's estimate differentiates it, gain ~ sqrt(2) m/dt
+    (12.7e3 N per m/s at m = 9, dt = 1 ms); the DOB's is ~ gamma m (180). Against the sampled
+    loop's predicted response: the rms of a white signal over 5000 samples scatters by
+    ~1/sqrt(2 * 5000) = 1 %, but the DOB's and ESO's outputs are low-passed (correlation time
+    ~2/wo = 50 ms: ~100 independent samples in 5 s, scatter ~7 %): bound 15 % (2 sigma). The
+    ratio TDE / DOB must exceed 20 (it is ~70 on both channels)."""
+    rows = studies.noise_study(replace(studies.QUICK_NOISE, duration=6.0, settle=1.0))
+    by = {(r["observer"], r["channel"]): r for r in rows}
+    for ch in ("v", "omega"):
+        for kind in ("dob", "tde", "eso", "none"):
+            r = by[(kind, ch)]
+            assert r["rms_tau"] == pytest.approx(r["rms_tau_predicted"], rel=0.15), r
+            if kind != "none":
+                assert r["rms_estimation_error"] == pytest.approx(
+                    r["rms_estimation_error_predicted"], rel=0.15), r
+        assert by[("tde", ch)]["rms_tau"] > 20 * by[("dob", ch)]["rms_tau"]
+    m = nominal_robot().m_v
+    assert by[("tde", "v")]["tau_noise_gain"] == pytest.approx(math.sqrt(2) * m / 1e-3, rel=0.1)
+
+
+def test_study_scenarios_run_on_mujoco_without_warnings():
+    """Every named study scenario runs on MuJoCo (short) with no MuJoCo warning; the payload's
+    inertia shows up in the DOB estimate as ~mass * v_d' = 4 kg * 0.25 m/s^2 = 1 N (10 %: the
+    estimate's lag and tyre creep) on both plants."""
+    for name, sc in studies.STUDY_SCENARIOS.items():
+        if name == "study-payload":
+            continue
+        tr = loop.run(sc.with_duration(min(sc.duration, 3.0)), "mujoco")
+        assert tr.meta["mujoco_warnings"] == {}, name
+    sc = studies.get_scenario("study-payload")
+    for plant in ("ideal", "mujoco"):
+        tr = loop.run(sc, plant)
+        t = tr["t"]
+        before = np.mean(tr["delta_hat_v"][(t > 3.0) & (t < 4.0)])
+        after = np.mean(tr["delta_hat_v"][(t > 8.0) & (t < 10.0)])
+        assert after - before == pytest.approx(4.0 * 0.25, rel=0.10), plant
+
+
+def test_study_cli_quick_writes_figures_data_and_summary(tmp_path, capsys):
+    out = tmp_path / "rej"
+    rc = cli.main(["study", "rejection", "--quick", "--out", str(out)])
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err
+    files = {p.name for p in out.iterdir()}
+    assert {"rejection.csv", "rejection.json", "rejection.png", "rejection_ratio.png",
+            "noise.csv", "noise.json", "noise.png", "summary.md"} <= files
+    data = json.loads((out / "rejection.json").read_text())
+    # 3 frequencies x 4 observers x 2 channels on the ideal plant
+    assert len(data["rows"]) == 24 and {r["plant"] for r in data["rows"]} == {"ideal"}
+    assert "dob / none" in (out / "summary.md").read_text()
+    rc = cli.main(["study", "nope", "--out", str(tmp_path / "n")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "rejection" in err and not (tmp_path / "n").exists()

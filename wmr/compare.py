@@ -1,0 +1,244 @@
+"""Ideal model versus contact physics: one scenario on both plants, side by side.
+
+:func:`compare` runs a scenario on the ideal plant and on the MuJoCo plant and returns both
+traces, the metrics of each (:func:`wmr.metrics.compute` plus the effective-disturbance metrics
+below) and their difference. :func:`write` puts a comparison on disk::
+
+    report.md          the metrics table per plant and their difference; what delta means
+    comparison.json    {"scenario", "ideal": {...}, "mujoco": {...}, "difference": {...}}
+    *.png              overlaid figures (velocities, errors, torques, observer, path, difference)
+    trace-ideal.npz, trace-mujoco.npz, scenario.toml
+
+**delta on the MuJoCo plant.** The trace's ``delta_v`` / ``delta_w`` hold only the injected
+``d + m v_d'``; the observers, however, see everything the nominal model ``m e'' = tau - delta``
+does not explain (slope gravity, rolling and contact friction, payload inertia, tyre compliance,
+motor clipping). The comparison therefore scores both plants against the *effective* lumped
+disturbance ``dbar_k = tau_k - m (e'_{k+1} - e'_k) / dt`` (:func:`wmr.analysis.
+effective_disturbance`, with the applied, clipped torque): the ``*_eff_*`` metrics. On the ideal
+plant ``dbar`` is the step-mean of the true delta.
+
+``difference`` holds ``mujoco - ideal`` for every metric both plants have, and the pointwise
+plant differences: ``max_abs_dv`` [m/s], ``max_abs_domega`` [rad/s] (largest ``|v_mujoco -
+v_ideal|`` over the run), ``max_pos_diff`` [m] (largest distance between the two robots' P in
+the plane) and ``final_pos_diff`` [m].
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from wmr import analysis as A
+from wmr import metrics as M
+from wmr.scenario import Scenario
+from wmr.trace import Trace
+
+PLANTS = ("ideal", "mujoco")
+# Pointwise plant differences (units for the report).
+DIFFERENCE_KEYS = {"max_abs_dv": "m/s", "max_abs_domega": "rad/s", "max_pos_diff": "m",
+                   "final_pos_diff": "m", "max_abs_dtheta": "rad"}
+UNITS = {
+    "de_v": "m/s", "de_w": "rad/s", "e_v": "m", "e_w": "rad", "dob_error_v": "N",
+    "dob_error_w": "N m", "tau_r": "N m", "tau_l": "N m", "pos_error": "m", "theta_e": "rad",
+    "slip_v": "m/s", "slip_w": "rad/s", "delta_v": "N", "delta_w": "N m",
+    "delta_hat_v": "N", "delta_hat_w": "N m",
+}
+
+
+def _unit(key: str) -> str:
+    if key in DIFFERENCE_KEYS:
+        return DIFFERENCE_KEYS[key]
+    for suffix, unit in UNITS.items():
+        if key.endswith(suffix):
+            return unit
+    return ""
+
+
+@dataclass
+class Comparison:
+    """Both runs of one scenario: traces, effective disturbances, metrics and differences."""
+
+    scenario: Scenario
+    traces: dict[str, Trace]
+    effective: dict[str, dict[str, np.ndarray]]
+    metrics: dict[str, dict[str, float]]
+    difference: dict[str, float]
+    notes: list[str] = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        """The content of comparison.json (non-finite numbers as null)."""
+        clean = lambda d: {k: (v if v is None or math.isfinite(v) else None) for k, v in d.items()}
+        return {"scenario": self.scenario.name, "mode": self.scenario.mode,
+                "duration": self.scenario.duration,
+                **{p: clean(self.metrics[p]) for p in PLANTS},
+                "difference": clean(self.difference)}
+
+
+def effective_metrics(trace: Trace, eff: dict[str, np.ndarray]) -> dict[str, float]:
+    """Scores against the effective lumped disturbance: ``rms_eff_dob_error_*`` (whole run, the
+    last record excluded: it has no next sample), ``ss_rms_eff_dob_error_*`` (final 20 %), and
+    the final-20 % means ``ss_mean_eff_delta_*`` and ``ss_mean_delta_hat_*``."""
+    n = len(trace) - 1
+    ss = slice(n - max(1, int(math.ceil(0.2 * n))), n)
+    out = {}
+    for ch, key in (("v", "v"), ("omega", "w")):
+        err = (eff[ch] - trace[f"delta_hat_{key}"])[:n]
+        out[f"rms_eff_dob_error_{key}"] = float(np.sqrt(np.mean(err ** 2)))
+        out[f"ss_rms_eff_dob_error_{key}"] = float(np.sqrt(np.mean(err[ss] ** 2)))
+        out[f"ss_mean_eff_delta_{key}"] = float(np.mean(eff[ch][ss]))
+        out[f"ss_mean_delta_hat_{key}"] = float(np.mean(trace[f"delta_hat_{key}"][ss]))
+    return out
+
+
+def plant_difference(ideal: Trace, mujoco: Trace) -> dict[str, float]:
+    """Pointwise differences of two traces on the same time grid (see module docstring)."""
+    if len(ideal) != len(mujoco) or not np.array_equal(ideal["t"], mujoco["t"]):
+        raise ValueError("traces are not on the same time grid")
+    dpos = np.hypot(mujoco["x"] - ideal["x"], mujoco["y"] - ideal["y"])
+    return {"max_abs_dv": float(np.max(np.abs(mujoco["v"] - ideal["v"]))),
+            "max_abs_domega": float(np.max(np.abs(mujoco["omega"] - ideal["omega"]))),
+            "max_pos_diff": float(np.max(dpos)),
+            "final_pos_diff": float(dpos[-1]),
+            "max_abs_dtheta": float(np.max(np.abs(mujoco["theta"] - ideal["theta"])))}
+
+
+def compare(scenario: Scenario, plants: dict | None = None, progress: bool | None = False
+            ) -> Comparison:
+    """Run ``scenario`` on both plants. ``plants``: optional prebuilt ``{"ideal": Plant,
+    "mujoco": Plant}`` (the CLI builds them before writing anything)."""
+    from wmr import loop
+
+    plants = plants or {}
+    traces = {p: loop.run(scenario, plants.get(p, p), progress=progress) for p in PLANTS}
+    return from_traces(scenario, traces)
+
+
+def from_traces(scenario: Scenario, traces: dict[str, Trace]) -> Comparison:
+    """The comparison of two finished runs."""
+    eff = {p: A.effective_disturbance(traces[p]) for p in PLANTS}
+    mets = {}
+    for p in PLANTS:
+        mets[p] = {**M.compute(traces[p]), **effective_metrics(traces[p], eff[p])}
+    diff = {k: mets["mujoco"][k] - mets["ideal"][k] for k in mets["ideal"] if k in mets["mujoco"]}
+    diff.update(plant_difference(traces["ideal"], traces["mujoco"]))
+    notes = []
+    warn = traces["mujoco"].meta.get("mujoco_warnings") or {}
+    if warn:
+        notes.append(f"MuJoCo warnings: {warn}")
+    if scenario.arena.incline or scenario.arena.low_friction_patch or scenario.arena.obstacles:
+        notes.append("The arena (incline, friction patch, obstacles) exists on the MuJoCo plant "
+                     "only; the ideal plant runs the same scenario on a flat, uniform floor.")
+    if scenario.record_every != 1:
+        notes.append(f"record_every = {scenario.record_every}: the effective disturbance is "
+                     f"approximate (exact only for record_every = 1).")
+    return Comparison(scenario, traces, eff, mets, diff, notes)
+
+
+def fmt(value) -> str:
+    """Number format of the report (the JSON keeps full precision; tests compare the two
+    through this function)."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "n/a"
+    return f"{value:.4g}"
+
+
+def metrics_table(c: Comparison) -> list[str]:
+    """``| metric | unit | ideal | mujoco | mujoco - ideal |``, one row per metric of either
+    plant (blank where a plant lacks it)."""
+    keys = list(dict.fromkeys([*c.metrics["ideal"], *c.metrics["mujoco"]]))
+    lines = ["| metric | unit | ideal | mujoco | mujoco - ideal |", "|---|---|---|---|---|"]
+    for k in keys:
+        cells = [fmt(c.metrics[p][k]) if k in c.metrics[p] else "" for p in PLANTS]
+        d = fmt(c.difference[k]) if k in c.difference else ""
+        lines.append(f"| {k} | {_unit(k)} | {cells[0]} | {cells[1]} | {d} |")
+    return lines
+
+
+def difference_table(c: Comparison) -> list[str]:
+    lines = ["| plant difference | unit | value |", "|---|---|---|"]
+    for k, unit in DIFFERENCE_KEYS.items():
+        lines.append(f"| {k} | {unit} | {fmt(c.difference[k])} |")
+    return lines
+
+
+DELTA_TEXT = """\
+**What delta means here.** The controller's nominal model is `m e'' = tau - delta` per channel.
+On the ideal plant delta = d + m v_d' exactly (the trace's `delta_*`, `rms_dob_error_*`). On the
+MuJoCo plant the trace's `delta_*` is only the injected wrench d + m v_d'; slope gravity,
+rolling and contact friction, payload inertia, tyre compliance and motor clipping are part of
+what the observer estimates too. Both plants are therefore also scored against the *effective*
+lumped disturbance, measured from the trace by the exact per-step identity
+`dbar_k = tau_k - m (e'_{k+1} - e'_k) / dt` with the torque actually applied (the command
+clipped to the motor limit; `wmr.analysis.effective_disturbance`): the `*_eff_*` metrics and the
+dashed curves of observer.png. On the ideal plant dbar is the step-mean of the true delta.
+"""
+
+
+def write_report(path: Path, c: Comparison, figures: dict[str, str]) -> None:
+    sc = c.scenario
+    lines = [f"# wmr compare: {sc.name}", "",
+             f"{sc.description}" if sc.description else "", "",
+             f"Mode {sc.mode}, {sc.duration:g} s at control_dt = {sc.control_dt:g} s; observer "
+             f"{sc.observer.kind}"
+             + (f" (gamma = {sc.observer.gamma[0]:g}, {sc.observer.gamma[1]:g} rad/s)"
+                if sc.observer.kind == "dob" else "")
+             + (f"; tracking law {sc.tracking.law}" if sc.mode == "trajectory" else "") + ".",
+             ""]
+    lines += [f"- {n}" for n in c.notes]
+    lines += ["", "## Plant difference", "",
+              "Largest pointwise difference between the two runs (MuJoCo minus ideal).", "",
+              *difference_table(c), "", "## Metrics", "",
+              "Definitions: `wmr.metrics` (rms over the whole run, ss_ = final 20 %, final_abs = "
+              "largest |value| over the final 5 %), `wmr.compare.effective_metrics`.", "",
+              *metrics_table(c), "", DELTA_TEXT, "## Figures", ""]
+    for fname, caption in figures.items():
+        lines += [f"### {caption}", "", f"![{caption}]({fname})", ""]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def figures(c: Comparison) -> dict[str, tuple[str, object]]:
+    """``{stem: (caption, Figure)}`` of the comparison."""
+    from wmr import plots
+
+    runs = [(p, c.traces[p]) for p in PLANTS]
+    figs = {"velocities": ("v and omega against their references", plots.velocities(runs, None)),
+            "velocity_errors": ("velocity errors e' = v - v_d", plots.velocity_errors(runs)),
+            "torques": ("wheel torques (commanded)", plots.torques(runs)),
+            "observer": ("delta_hat against the effective lumped disturbance",
+                         plots.observer_compare([(p, c.traces[p], c.effective[p])
+                                                 for p in PLANTS])),
+            "path": ("xy path" + (" with the reference" if c.scenario.mode == "trajectory"
+                                  else ""), plots.path(runs)),
+            "difference": ("MuJoCo minus ideal: v, omega, position",
+                           plots.plant_difference(c.traces["ideal"], c.traces["mujoco"]))}
+    if c.scenario.mode == "trajectory":
+        figs["position_errors"] = ("position errors x_e, y_e", plots.position_errors(runs, None))
+    return figs
+
+
+def write(directory: Path, c: Comparison, traces: bool = True) -> list[str]:
+    """Write the comparison into the existing ``directory``; return the file names."""
+    from wmr import plots
+    from wmr import scenario as S
+
+    directory = Path(directory)
+    files = []
+    (directory / "comparison.json").write_text(json.dumps(c.as_dict(), indent=2) + "\n")
+    (directory / "scenario.toml").write_text(S.dumps(c.scenario))
+    files += ["comparison.json", "scenario.toml"]
+    if traces:
+        for p in PLANTS:
+            c.traces[p].save(directory / f"trace-{p}.npz")
+            files.append(f"trace-{p}.npz")
+    captions = {}
+    for stem, (caption, fig) in figures(c).items():
+        plots.save(fig, directory / f"{stem}.png")
+        captions[f"{stem}.png"] = caption
+        files.append(f"{stem}.png")
+    write_report(directory / "report.md", c, captions)
+    files.append("report.md")
+    return files
