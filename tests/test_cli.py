@@ -325,8 +325,9 @@ def test_scenarios_lists_every_preset_with_its_description(capsys):
     rc, stdout, _ = _run(capsys, "scenarios")
     assert rc == 0
     lines = stdout.splitlines()
-    assert len(lines) == len(presets.PRESETS)
-    for line, (name, sc) in zip(lines, presets.PRESETS.items()):
+    named = presets.catalog()  # the presets, then the study scenarios
+    assert len(lines) == len(named) > len(presets.PRESETS)
+    for line, (name, sc) in zip(lines, named.items()):
         assert line.startswith(name + " ") and sc.description in line
 
 

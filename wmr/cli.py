@@ -44,11 +44,12 @@ def _scenario(spec: str):
     """A preset name or a path to a TOML file -> Scenario."""
     from wmr import presets, scenario
 
-    if spec in presets.PRESETS:
-        return presets.PRESETS[spec]
+    named = presets.catalog()
+    if spec in named:
+        return named[spec]
     if spec.endswith(".toml") or Path(spec).exists() or "/" in spec:
         return scenario.load(spec)
-    raise ConfigError(f"scenario: unknown preset {spec!r}; presets: {', '.join(presets.PRESETS)} "
+    raise ConfigError(f"scenario: unknown preset {spec!r}; presets: {', '.join(named)} "
                       f"(or give the path of a .toml file)")
 
 
@@ -202,34 +203,20 @@ def cmd_scenarios(args) -> int:
     if args.show is not None:
         sys.stdout.write(scenario.dumps(presets.get(args.show)))
         return 0
-    width = max(len(n) for n in presets.PRESETS)
-    for name, sc in presets.PRESETS.items():
+    named = presets.catalog()
+    width = max(len(n) for n in named)
+    for name, sc in named.items():
         print(f"{name:<{width}}  {sc.mode:<10}  {sc.duration:>5g} s  {sc.description}")
     return 0
 
 
 # --- compare and study (wmr.compare, wmr.studies) ---------------------------------------------
 
-def _compare_scenario(spec: str):
-    """A study scenario name (``study-*``), a preset, or a TOML path -> Scenario."""
-    from wmr import studies
-
-    if spec in studies.STUDY_SCENARIOS:
-        return studies.STUDY_SCENARIOS[spec]
-    try:
-        return _scenario(spec)
-    except ConfigError as exc:
-        if "unknown preset" in str(exc):
-            raise ConfigError(f"{exc}; study scenarios: "
-                              f"{', '.join(studies.STUDY_SCENARIOS)}") from None
-        raise
-
-
 def cmd_compare(args) -> int:
     from wmr import compare as C
     from wmr import report as R
 
-    sc = _compare_scenario(args.scenario)
+    sc = _scenario(args.scenario)
     duration = _duration(args.duration)
     if duration is not None:
         sc = sc.with_duration(duration)

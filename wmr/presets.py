@@ -96,9 +96,18 @@ PAPER_PRESETS = ("paper-velocity", "paper-ramp", "paper-circle")
 TUNED_PRESETS = ("tuned-velocity", "tuned-ramp", "tuned-circle")
 
 
+def catalog() -> dict[str, Scenario]:
+    """Every named scenario: the presets above and the study scenarios of :mod:`wmr.studies`
+    (``study-incline``, ``study-payload``, ...), in that order."""
+    from wmr.studies import STUDY_SCENARIOS  # studies builds on this module: import late
+
+    return {**PRESETS, **STUDY_SCENARIOS}
+
+
 def get(name: str) -> Scenario:
-    """The preset ``name``; raises ConfigError listing the presets otherwise."""
+    """The named scenario ``name``; raises ConfigError listing the names otherwise."""
+    named = catalog()
     try:
-        return PRESETS[name]
+        return named[name]
     except KeyError:
-        raise ConfigError(f"scenario: unknown preset {name!r}; presets: {', '.join(PRESETS)}") from None
+        raise ConfigError(f"scenario: unknown preset {name!r}; presets: {', '.join(named)}") from None
