@@ -33,6 +33,7 @@ import math
 import numpy as np
 
 from wmr.dynamics import wheel_to_channel
+from wmr.observers import estimate_transfer
 from wmr.trace import Trace
 
 CHANNEL_KEYS = {"v": ("v", "v_ref", "tau_v", "delta_hat_v", "delta_v", "m_v"),
@@ -113,37 +114,13 @@ def fit_sinusoid(t, y, freq_hz: float, periods: int | None = None,
 
 # --- closed-loop frequency responses ---------------------------------------------------------
 
-def observer_tf_continuous(kind: str, s, gamma: float = 20.0, eso_bandwidth: float = 40.0,
-                           dt: float = 0.001):
-    """``G(s)`` with ``delta_hat = G delta`` (perfect nominal model): dob ``gamma/(s+gamma)``,
-    none 0, tde ``exp(-s dt)`` (the rough continuous picture; :func:`discrete_response` is
-    exact), eso ``wo^2/(s+wo)^2``.
-
-    ESO: wmr.observers.ExtendedStateObserver estimates (e', delta) from e' (a first-order plant
-    with one extended state), so its error obeys ``eps2 = s (s + l1)/(s^2 + l1 s + l2) delta``:
-    ``G = wo^2/(s+wo)^2``, a *type-1* estimate (low-frequency error ``2 s / wo``, like a DOB
-    with gamma = wo/2). ``(2 wo s + wo^2)/(s+wo)^2`` (observers.py's docstring) would need a
-    position measurement (a three-state ESO); :func:`discrete_response` confirms the former.
-    """
-    s = np.asarray(s, dtype=complex)
-    if kind == "dob":
-        return gamma / (s + gamma)
-    if kind == "none":
-        return np.zeros_like(s)
-    if kind == "eso":
-        wo = eso_bandwidth
-        return wo * wo / (s + wo) ** 2
-    if kind == "tde":
-        return np.exp(-s * dt)
-    raise ValueError(f"observer kind {kind!r}")
-
-
 def continuous_response(kind: str, freq_hz, m: float, kp: float, kd: float, **obs) -> dict:
     """Analytic steady amplitudes per unit disturbance amplitude, continuous loop:
-    ``ripple = |e'|/A = |s (1 - G) / (m s^2 + kd s + kp)|`` and
+    ``ripple = |e'|/A = |s (1 - G) / (m s^2 + kd s + kp)|`` with ``G`` from
+    :func:`wmr.observers.estimate_transfer`, and
     ``estimation = |delta - delta_hat|/A = |1 - G|`` (DOB: ``w / sqrt(w^2 + gamma^2)``)."""
     s = 2j * math.pi * np.asarray(freq_hz, dtype=float)
-    g = observer_tf_continuous(kind, s, **obs)
+    g = estimate_transfer(kind, s, **obs)
     return {"ripple": np.abs(s * (1.0 - g) / (m * s * s + kd * s + kp)),
             "estimation": np.abs(1.0 - g)}
 
