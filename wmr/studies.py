@@ -402,12 +402,12 @@ least-squares fits at the known frequency over an integer number of periods afte
 transient. Estimation error = dbar - delta_hat with dbar the effective lumped disturbance
 (`wmr.analysis.effective_disturbance`: exact step-mean on the ideal plant, the definition on
 MuJoCo). Analytic curves: continuous `|s (1 - G) / (m s^2 + kd s + kp)|` and `|1 - G|` with
-G = gamma/(s+gamma) (DOB), 0 (none), wo^2/(s+wo)^2 (ESO; see the note), e^(-s dt) (TDE);
-dotted: the exact response of the sampled loop (`wmr.analysis.discrete_response`).
+G from `wmr.observers.estimate_transfer`: gamma/(s+gamma) (DOB), 0 (none), wo^2/(s+wo)^2
+(ESO), the one-step delay of the step-mean (TDE); dotted: the exact response of the sampled
+loop (`wmr.analysis.discrete_response`).
 
-Note on the ESO: wmr's ESO estimates (e', delta) from e' alone, so G = wo^2/(s+wo)^2, not
-(2 wo s + wo^2)/(s+wo)^2 as its docstring says: its low-frequency error is 2 s / wo (a DOB with
-gamma = wo/2 = 20 rad/s), not (s/wo)^2. The sampled-exact curve confirms it.
+Note on the ESO: it estimates (e', delta) from e' alone, so G = wo^2/(s+wo)^2: its
+low-frequency error is 2 s / wo, that of a DOB with gamma = wo/2 = 20 rad/s.
 """
 
 
