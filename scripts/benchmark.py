@@ -56,20 +56,25 @@ def bench_mujoco(repeat: int) -> dict:
     from wmr import loop, presets
 
     sc = presets.get("paper-velocity").with_duration(10.0)
+    # One plant, built once (compiling the MJCF is not part of a control step); run() resets it.
     plant = MujocoPlant.from_scenario(sc)
     model, data = plant.model, plant.data
     substeps = plant.substeps
     n_phys = sc.steps * substeps
 
     def raw():
-        mujoco.mj_resetDataKeyframe(model, data, 0) if model.nkey else mujoco.mj_resetData(model, data)
+        mujoco.mj_resetDataKeyframe(model, data, 0)
+        data.qvel[0] = 2.0  # moving, so the contacts roll as in the closed loop
         step = mujoco.mj_step
         for _ in range(n_phys):
             step(model, data)
 
-    raw_rate = _best_rate(raw, n_phys, repeat)  # physics steps / s
-    plant.close()
-    loop_rate = _best_rate(lambda: loop.run(sc, "mujoco", progress=False), sc.steps, repeat)
+    # Interleaved, best of each: both see the same machine load (this is a shared 2-core VM).
+    raw_rate = loop_rate = 0.0
+    for _ in range(repeat):
+        raw_rate = max(raw_rate, _best_rate(raw, n_phys, 1))  # physics steps / s
+        loop_rate = max(loop_rate, _best_rate(lambda: loop.run(sc, plant, progress=False),
+                                              sc.steps, 1))
     phys_dt = model.opt.timestep
     return {
         "mujoco_timestep_s": phys_dt, "mujoco_substeps": substeps,

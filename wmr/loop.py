@@ -93,10 +93,12 @@ def _run(sc: Scenario, plant: Plant, progress: bool | None) -> Trace:
     names = BASE_SIGNALS + (TRAJECTORY_SIGNALS if traj else ()) + noise_signals + plant.extra_signals
     arrays = {name: np.zeros(n_rec) for name in names}
     plant.bind(arrays)
+    # Writes go through memoryviews of the arrays: item assignment of a Python float is ~40 %
+    # cheaper than numpy's __setitem__ (measured), and it is the bulk of the per-step cost.
     (a_t, a_x, a_y, a_th, a_v, a_w, a_vr, a_wr, a_ev, a_dev, a_ew, a_dew, a_tv, a_tw, a_tr,
-     a_tl, a_dv, a_dw, a_delv, a_delw, a_dhv, a_dhw) = (arrays[k] for k in BASE_SIGNALS)
+     a_tl, a_dv, a_dw, a_delv, a_delw, a_dhv, a_dhw) = (memoryview(arrays[k]) for k in BASE_SIGNALS)
     if traj:
-        a_xr, a_yr, a_thr, a_xe, a_ye, a_the = (arrays[k] for k in TRAJECTORY_SIGNALS)
+        a_xr, a_yr, a_thr, a_xe, a_ye, a_the = (memoryview(arrays[k]) for k in TRAJECTORY_SIGNALS)
         ref_pose = sc.reference.pose
         law = LAWS[sc.tracking.law]
         rho1, rho2, rho3 = sc.tracking.rho
@@ -109,7 +111,7 @@ def _run(sc: Scenario, plant: Plant, progress: bool | None) -> Trace:
         rng = np.random.default_rng(sc.noise.seed)
         noise_v = (rng.standard_normal(n + 1) * sc.noise.v).tolist()
         noise_w = (rng.standard_normal(n + 1) * sc.noise.omega).tolist()
-        a_vm, a_wm = arrays["v_meas"], arrays["omega_meas"]
+        a_vm, a_wm = memoryview(arrays["v_meas"]), memoryview(arrays["omega_meas"])
 
     plant.reset(initial_pose(sc), sc.initial.v, sc.initial.omega)
     e_v = e_w = 0.0
@@ -199,6 +201,7 @@ def _run(sc: Scenario, plant: Plant, progress: bool | None) -> Trace:
     if bar is not None:
         bar.close()
 
+    plant.finalize(arrays, n_rec)
     meta = {"scenario": sc.name, "mode": sc.mode, "control_dt": dt, "steps": n,
             "record_every": every, "m_v": m_v, "m_w": m_w, "r": robot.r, "R": robot.R,
             "d": robot.d, **plant.metadata()}

@@ -27,7 +27,8 @@ class Plant(ABC):
             them.
         d_v, d_w: The injected disturbance at time t [N, N m] (for scoring only).
         robot: The nominal reduced model the controller uses (m_v, m_w, r, R, d).
-        extra_signals: Names of plant-specific signals written by :meth:`record`.
+        extra_signals: Names of plant-specific signals written by :meth:`record` (raw, per
+            step) and :meth:`finalize` (derived, once after the run).
     """
 
     name: str = "plant"
@@ -82,8 +83,12 @@ class Plant(ABC):
         self.payload = 0.0
 
     def bind(self, arrays: dict[str, np.ndarray]) -> None:
-        """Receive the preallocated trace arrays of :attr:`extra_signals` (called once)."""
-        self._extra = [arrays[name] for name in self.extra_signals]
+        """Receive the preallocated trace arrays of :attr:`extra_signals` (called once); the
+        plant writes them through memoryviews (cheaper item assignment on the hot path)."""
+        self._extra = [memoryview(arrays[name]) for name in self.extra_signals]
+
+    def finalize(self, arrays: dict[str, np.ndarray], n: int) -> None:
+        """Fill derived plant signals from the ``n`` recorded samples (called once, at the end)."""
 
     def record(self, k: int, tau_r: float, tau_l: float) -> None:
         """Write the plant-specific signals at record index ``k``; ``tau_r, tau_l`` [N m] are

@@ -43,9 +43,13 @@ class MujocoPlant(Plant):
     """
 
     name = "mujoco"
-    extra_signals = ("v_body", "omega_body", "v_enc", "omega_enc", "slip_v", "slip_w",
-                     "v_lat", "wheel_speed_r", "wheel_speed_l", "tau_r_applied",
-                     "tau_l_applied", "z")
+    # Recorded every step (raw sensor readings) ...
+    RAW_SIGNALS = ("wheel_speed_r", "wheel_speed_l", "v_body", "omega_body", "v_lat", "z")
+    # ... and derived from them once after the run (vectorized, off the hot path):
+    # odometry, slip = body - odometry, and the torque the motors applied (command clipped).
+    DERIVED_SIGNALS = ("v_enc", "omega_enc", "slip_v", "slip_w", "tau_r_applied",
+                       "tau_l_applied")
+    extra_signals = RAW_SIGNALS + DERIVED_SIGNALS
     VELOCITY_SOURCES = ("body", "encoders")
 
     def __init__(self, mj_model: mujoco.MjModel, control_dt: float, disturbances=(),
@@ -90,22 +94,19 @@ class MujocoPlant(Plant):
         self._ctrl = d.ctrl
         self._xfrc = d.xfrc_applied[self._chassis]
         self._xmat = d.xmat[self._chassis]
-        inf = math.inf
-        ranges = []
+        limits = []
         for a in (self._act_r, self._act_l):
             limited = mj_model.actuator_ctrllimited[a]
-            lo, hi = mj_model.actuator_ctrlrange[a] if limited else (-inf, inf)
-            ranges += [float(lo), float(hi)]
-        self._ranges = tuple(ranges)
-        self.torque_limits = ((ranges[0], ranges[1]), (ranges[2], ranges[3]))  # [N m]
+            lo, hi = mj_model.actuator_ctrlrange[a] if limited else (-math.inf, math.inf)
+            limits.append((float(lo), float(hi)))
+        self.torque_limits = tuple(limits)  # ((lo, hi) right, (lo, hi) left) [N m]
         self._half_r = 0.5 * robot.r
         self._r_over_2R = robot.r / (2.0 * robot.R)
         self._k = 0
         self._yaw_raw = 0.0
         self._extra = []
-        self.v_body = self.omega_body = self.v_enc = self.omega_enc = 0.0
-        self.v_lat = self.z = 0.0
-        self.frame_callback = None  # f(plant) called after each step (rendering hook)
+        self._last = self._sd.tolist()
+        self.frame_callback = None  # f(plant), called after reset and after every step (video)
 
     @classmethod
     def from_scenario(cls, scenario, **options) -> "MujocoPlant":
@@ -147,6 +148,8 @@ class MujocoPlant(Plant):
         self._yaw_raw = th
         self.theta = th
         self._measure()
+        if self.frame_callback is not None:
+            self.frame_callback(self)
 
     def _add_mass(self, mass: float) -> None:
         # A point mass at the chassis COM (= P for d = 0): the chassis body gets heavier, its
@@ -159,20 +162,21 @@ class MujocoPlant(Plant):
         if self._next_event != -1:
             self._due_events(self._k)
         m, d = self.model, self.data
-        self._ctrl[self._act_r] = tau_r
-        self._ctrl[self._act_l] = tau_l
-        n = self.substeps
-        k0 = self._k * n
+        ctrl = self._ctrl
+        ctrl[self._act_r] = tau_r
+        ctrl[self._act_l] = tau_l
         # mj_step2 then mj_step1 (together one mj_step): integrate with the forward quantities
         # already computed at the current state, then compute kinematics and sensors at the new
         # state, so that the measurements are of t_{k+1}, not one physics step stale.
-        step1 = mujoco.mj_step1
-        step2 = mujoco.mj_step2
-        for j in range(n):
-            if self._disturbed and j:
-                self._apply_disturbance((k0 + j) * self._h)
-            step2(m, d)
-            step1(m, d)
+        mujoco.mj_step2(m, d)
+        mujoco.mj_step1(m, d)
+        if self.substeps > 1:
+            k0 = self._k * self.substeps
+            for j in range(1, self.substeps):
+                if self._disturbed:
+                    self._apply_disturbance((k0 + j) * self._h)
+                mujoco.mj_step2(m, d)
+                mujoco.mj_step1(m, d)
         self._k += 1
         self.t = self._k * self.dt
         if self._disturbed:
@@ -187,55 +191,61 @@ class MujocoPlant(Plant):
         dw = self._sig_w.value(t)
         self.d_v = dv
         self.d_w = dw
-        # Row-major body rotation: heading = column 0, body z = column 2. One read and one
-        # in-place write: cheaper than twelve scalar numpy accesses.
+        # Row-major body rotation: heading = column 0, body z = column 2. One read (cheaper
+        # than nine scalar numpy accesses), six in-place writes.
         h0, _, z0, h1, _, z1, h2, _, z2 = self._xmat.tolist()
-        self._xfrc[:] = (-dv * h0, -dv * h1, -dv * h2, -dw * z0, -dw * z1, -dw * z2)
+        f = self._xfrc
+        f[0] = -dv * h0
+        f[1] = -dv * h1
+        f[2] = -dv * h2
+        f[3] = -dw * z0
+        f[4] = -dw * z1
+        f[5] = -dw * z2
 
     def _measure(self) -> None:
         sd = self._sd.tolist()  # one conversion; then plain Python floats
-        wr = sd[self._i_wr]
-        wl = sd[self._i_wl]
-        self.wheel_speed_r = wr
-        self.wheel_speed_l = wl
-        self.v_enc = self._half_r * (wr + wl)
-        self.omega_enc = self._r_over_2R * (wr - wl)
-        iv = self._i_vel
-        self.v_body = sd[iv]
-        self.v_lat = sd[iv + 1]
-        self.omega_body = sd[self._i_gyro + 2]
+        self._last = sd  # record() reads the raw readings from here
         ip = self._i_pos
         self.x = sd[ip]
         self.y = sd[ip + 1]
-        self.z = sd[ip + 2]
         iq = self._i_quat
         qw, qx, qy, qz = sd[iq], sd[iq + 1], sd[iq + 2], sd[iq + 3]
         yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         self.theta += math.remainder(yaw - self._yaw_raw, 2.0 * math.pi)  # unwrap
         self._yaw_raw = yaw
         if self._use_body:
-            self.v = self.v_body
-            self.omega = self.omega_body
-        else:
-            self.v = self.v_enc
-            self.omega = self.omega_enc
+            self.v = sd[self._i_vel]
+            self.omega = sd[self._i_gyro + 2]
+        else:  # wheel-encoder odometry
+            wr = sd[self._i_wr]
+            wl = sd[self._i_wl]
+            self.v = self._half_r * (wr + wl)
+            self.omega = self._r_over_2R * (wr - wl)
+
+    @property
+    def z(self) -> float:
+        """Height of P above the world origin [m] (on a ramp: > r)."""
+        return self._last[self._i_pos + 2]
 
     def record(self, k: int, tau_r: float, tau_l: float) -> None:
+        sd = self._last
         e = self._extra
-        e[0][k] = self.v_body
-        e[1][k] = self.omega_body
-        e[2][k] = self.v_enc
-        e[3][k] = self.omega_enc
-        e[4][k] = self.v_body - self.v_enc
-        e[5][k] = self.omega_body - self.omega_enc
-        e[6][k] = self.v_lat
-        e[7][k] = self.wheel_speed_r
-        e[8][k] = self.wheel_speed_l
-        # What the motors will apply over the coming step: the command clipped to ctrlrange.
-        lo_r, hi_r, lo_l, hi_l = self._ranges
-        e[9][k] = lo_r if tau_r < lo_r else hi_r if tau_r > hi_r else tau_r
-        e[10][k] = lo_l if tau_l < lo_l else hi_l if tau_l > hi_l else tau_l
-        e[11][k] = self.z
+        e[0][k] = sd[self._i_wr]
+        e[1][k] = sd[self._i_wl]
+        e[2][k] = sd[self._i_vel]
+        e[3][k] = sd[self._i_gyro + 2]
+        e[4][k] = sd[self._i_vel + 1]
+        e[5][k] = sd[self._i_pos + 2]
+
+    def finalize(self, arrays, n: int) -> None:
+        wr, wl = arrays["wheel_speed_r"][:n], arrays["wheel_speed_l"][:n]
+        arrays["v_enc"][:n] = self._half_r * (wr + wl)
+        arrays["omega_enc"][:n] = self._r_over_2R * (wr - wl)
+        arrays["slip_v"][:n] = arrays["v_body"][:n] - arrays["v_enc"][:n]
+        arrays["slip_w"][:n] = arrays["omega_body"][:n] - arrays["omega_enc"][:n]
+        (lo_r, hi_r), (lo_l, hi_l) = self.torque_limits
+        np.clip(arrays["tau_r"][:n], lo_r, hi_r, out=arrays["tau_r_applied"][:n])
+        np.clip(arrays["tau_l"][:n], lo_l, hi_l, out=arrays["tau_l_applied"][:n])
 
     def warnings(self) -> dict[str, int]:
         """MuJoCo warnings raised so far (name -> count), only those that occurred."""

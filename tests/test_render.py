@@ -1,0 +1,229 @@
+"""Tracking videos: off-screen rendering of MuJoCo runs (issue: tracking videos, EGL)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wmr import loop, presets
+from wmr import render as R
+from wmr.errors import BackendError, ConfigError, OutputExistsError
+
+ROOT = Path(__file__).resolve().parents[1]
+W, H, FPS = 320, 240, 30  # small frames keep the suite fast; the size logic is the same
+CIRCLE = presets.get("paper-circle")
+
+
+def _backend_works() -> bool:
+    try:
+        R.check_backend()
+        return True
+    except BackendError:
+        return False
+
+
+needs_gl = pytest.mark.skipif(not _backend_works(), reason="no OpenGL backend here")
+
+
+@pytest.fixture(scope="module")
+def top_run():
+    """paper-circle, 2 s, top camera, frames in memory."""
+    return R.render_run(CIRCLE, width=W, height=H, fps=FPS, camera="top", duration=2.0,
+                        progress=False)
+
+
+def _read_back(path: Path):
+    import imageio_ffmpeg
+
+    gen = imageio_ffmpeg.read_frames(str(path))
+    meta = next(gen)
+    return meta, sum(1 for _ in gen)
+
+
+# --- frame schedule (pure) --------------------------------------------------------------------
+
+def test_frame_schedule_exact_when_control_dt_divides_the_frame_period():
+    sc = CIRCLE.with_duration(2.0)  # control_dt = 1 ms
+    steps, times, exact = R.frame_schedule(sc, 25)
+    assert exact
+    assert len(steps) == 50  # T fps frames, at times [0, T)
+    np.testing.assert_array_equal(steps, 40 * np.arange(50))
+    np.testing.assert_array_equal(times, steps * sc.control_dt)  # the plant's own t = k dt
+
+
+def test_frame_schedule_first_step_at_or_after_each_frame_time():
+    sc = CIRCLE.with_duration(2.0)
+    steps, times, exact = R.frame_schedule(sc, 30)
+    assert not exact
+    assert len(steps) == 60 and steps[0] == 0 and times[0] == 0.0
+    i = np.arange(60)
+    # integer check of "first step at or after i/fps": k_i dt >= i/fps > (k_i - 1) dt
+    assert np.all(steps * 30 >= i * 1000) and np.all((steps - 1) * 30 < i * 1000)
+    lag = times - i / 30
+    assert np.all(lag > -1e-12) and np.all(lag < sc.control_dt)
+    # non-integer T fps: ceil(T fps) frames, all before T
+    steps, times, _ = R.frame_schedule(CIRCLE.with_duration(1.01), 30)
+    assert len(steps) == 31 and times[-1] < 1.01
+
+
+# --- pictures ---------------------------------------------------------------------------------
+
+@needs_gl
+def test_video_file_has_the_requested_frames_and_size(tmp_path):
+    out = tmp_path / "v.mp4"
+    trace = R.render_to_file(CIRCLE, out, width=W, height=H, fps=FPS, camera="top",
+                             duration=2.0, progress=False)
+    assert out.is_file() and not (tmp_path / "v.part.mp4").exists()
+    meta, n = _read_back(out)  # read back from the file, not from memory
+    assert tuple(meta["size"]) == (W, H)
+    assert meta["fps"] == pytest.approx(FPS)
+    assert abs(n - 2 * FPS) <= 1  # one frame: codecs may pad or drop a trailing frame
+    assert trace.meta["render"]["frames"] == 2 * FPS
+
+
+@needs_gl
+def test_frames_are_not_blank_and_the_robot_moves(top_run):
+    trace, frames = top_run
+    assert frames.shape == (2 * FPS, H, W, 3) and frames.dtype == np.uint8
+    assert frames[0].std() > 10 and frames[-1].std() > 10
+
+    def robot_centroid(img):
+        # the chassis is blue (rgba 0.25 0.45 0.75); the floor's checker is darker and greyer
+        r, g, b = (img[..., c].astype(int) for c in range(3))
+        mask = (b > 150) & (b - r > 70) & (g > 80)
+        mask[: H // 4] = False  # the HUD's text box
+        ys, xs = np.nonzero(mask)
+        assert len(xs) > 20, "robot not found"
+        return np.array([xs.mean(), ys.mean()])
+
+    moved_px = np.linalg.norm(robot_centroid(frames[-1]) - robot_centroid(frames[0]))
+    # the top view spans ~5.6 m over H = 240 px (~43 px/m); the robot drives ~1 m in 2 s.
+    # Half the expected pixel displacement: the blob's centroid shifts as the robot turns.
+    metres = np.hypot(trace["x"][-1] - trace["x"][0], trace["y"][-1] - trace["y"][0])
+    assert metres > 0.5
+    assert moved_px > 0.5 * metres * H / 5.6
+
+
+@needs_gl
+def test_reference_path_is_drawn_in_the_top_view(top_run):
+    _, frames = top_run
+    img = frames[0].astype(int)
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    # path markers rgba (0.95, 0.2, 0.2): strongly red pixels; nothing else in the scene is
+    red = (r > 170) & (g < 110) & (b < 110)
+    red[H // 2:, W // 2:] = False  # the HUD's plot panel (its curve is red too)
+    # a 4 m diameter circle at ~43 px/m is ~540 px of perimeter, drawn 2 cm (~1 px) wide and
+    # partly under the HUD: ask for a third of it, spread over the circle's width (~170 px)
+    assert red.sum() > 180
+    xs = np.nonzero(red)[1]
+    assert xs.max() - xs.min() > 120
+
+
+@needs_gl
+def test_rendering_does_not_change_the_simulation(top_run):
+    trace, _ = top_run
+    plain = loop.run(CIRCLE.with_duration(2.0), "mujoco", progress=False)
+    assert trace.equal(plain)
+
+
+@needs_gl
+def test_pretty_quality_and_track_camera_render():
+    trace, frames = R.render_run(presets.get("tuned-velocity"), width=160, height=120, fps=10,
+                                 camera="track", quality="pretty", duration=0.5, progress=False)
+    assert frames.shape == (5, 120, 160, 3) and frames[-1].std() > 10
+    assert trace.meta["render"]["quality"] == "pretty"
+
+
+# --- errors -----------------------------------------------------------------------------------
+
+def _env(**extra):
+    env = dict(os.environ, **extra)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    return env
+
+
+def _assert_backend_message(line: str):
+    assert "\n" not in line.strip()
+    for word in ("egl", "osmesa", "glfw", "libegl1", "libosmesa6", "libglfw3", "MUJOCO_GL"):
+        assert word in line
+
+
+def test_invalid_backend_raises_backend_error_in_one_line():
+    code = ("import sys\n"
+            "from wmr import render\n"
+            "from wmr.errors import BackendError\n"
+            "try:\n"
+            "    render.render_run('paper-circle', duration=0.2, progress=False)\n"
+            "except BackendError as e:\n"
+            "    print('BackendError:' + str(e)); sys.exit(0)\n"
+            "sys.exit(1)\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       env=_env(MUJOCO_GL="bogus"), cwd=ROOT, timeout=120)
+    assert p.returncode == 0, p.stderr
+    line = p.stdout.strip()
+    assert line.startswith("BackendError:")
+    _assert_backend_message(line)
+
+
+def test_module_entry_with_invalid_backend_exits_2_with_one_line(tmp_path):
+    out = tmp_path / "X"
+    p = subprocess.run([sys.executable, "-m", "wmr.render", "paper-circle", "--duration", "0.2",
+                        "--out", str(out)], capture_output=True, text=True,
+                       env=_env(MUJOCO_GL="bogus"), cwd=ROOT, timeout=120)
+    assert p.returncode == 2
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "Traceback" not in p.stderr
+    assert lines[0].startswith("wmr render: error: render: no usable OpenGL backend")
+    _assert_backend_message(lines[0])
+    assert not out.exists()
+
+
+def _args(*argv):
+    parser = argparse.ArgumentParser()
+    R.add_render_arguments(parser)
+    return parser.parse_args(list(argv))
+
+
+@pytest.mark.parametrize("argv, match", [
+    (("paper-circle", "--camera", "side"), r"camera: .*'track', 'top'"),
+    (("paper-circle", "--quality", "best"), r"quality: .*'fast', 'pretty'"),
+    (("paper-circle", "--width", "641"), r"width: must be even"),
+    (("paper-circle", "--fps", "thirty"), r"fps: expected an integer"),
+    (("paper-circle", "--duration", "-1"), r"duration"),
+    (("no-such-preset",), r"unknown preset 'no-such-preset'; presets: paper-velocity"),
+])
+def test_cli_rejects_bad_input_before_writing(tmp_path, argv, match):
+    out = tmp_path / "o"
+    with pytest.raises(ConfigError, match=match):
+        R.cli_render(_args(*argv, "--out", str(out)))
+    assert not out.exists()
+
+
+def test_cli_refuses_a_non_empty_out_without_force(tmp_path):
+    (tmp_path / "keep.txt").write_text("x")
+    with pytest.raises(OutputExistsError, match="--force"):
+        R.cli_render(_args("paper-circle", "--duration", "0.2", "--out", str(tmp_path)))
+    assert (tmp_path / "keep.txt").read_text() == "x"
+
+
+@needs_gl
+def test_cli_writes_video_trace_and_scenario(tmp_path, capsys):
+    out = tmp_path / "run"
+    rc = R.cli_render(_args("tuned-circle", "--duration", "0.5", "--width", "160", "--height",
+                            "120", "--fps", "10", "--camera", "top", "--out", str(out)))
+    assert rc == 0
+    assert sorted(p.name for p in out.iterdir()) == ["scenario.toml", "trace.npz", "video.mp4"]
+    meta, n = _read_back(out / "video.mp4")
+    assert tuple(meta["size"]) == (160, 120) and abs(n - 5) <= 1
+    from wmr import scenario
+    from wmr.trace import Trace
+
+    assert scenario.load(out / "scenario.toml").duration == 0.5
+    assert Trace.load(out / "trace.npz")["t"][-1] == pytest.approx(0.5)
+    assert "wrote" in capsys.readouterr().out
