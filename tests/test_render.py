@@ -227,3 +227,31 @@ def test_cli_writes_video_trace_and_scenario(tmp_path, capsys):
     assert scenario.load(out / "scenario.toml").duration == 0.5
     assert Trace.load(out / "trace.npz")["t"][-1] == pytest.approx(0.5)
     assert "wrote" in capsys.readouterr().out
+
+
+@needs_gl
+def test_wmr_run_video_trace_is_bit_identical_to_the_unfilmed_run(tmp_path, capsys):
+    """``wmr run --plant mujoco --video`` films the one simulation it records: the saved trace
+    equals that of ``wmr run`` without --video, bit for bit."""
+    from wmr import cli
+    from wmr.trace import Trace
+
+    common = ["run", "tuned-circle", "--plant", "mujoco", "--duration", "0.5", "--no-figures"]
+    assert cli.main(common + ["--out", str(tmp_path / "plain")]) == 0
+    assert cli.main(common + ["--video", "--out", str(tmp_path / "filmed")]) == 0
+    plain = Trace.load(tmp_path / "plain" / "trace.npz")
+    filmed = Trace.load(tmp_path / "filmed" / "trace.npz")
+    assert plain.equal(filmed)
+    meta, n = _read_back(tmp_path / "filmed" / "video.mp4")
+    assert tuple(meta["size"]) == (640, 480) and abs(n - 15) <= 1  # 0.5 s at 30 fps
+    assert not (tmp_path / "plain" / "video.mp4").exists()
+
+
+def test_wmr_run_video_needs_the_mujoco_plant(tmp_path, capsys):
+    from wmr import cli
+
+    out = tmp_path / "o"
+    assert cli.main(["run", "paper-circle", "--video", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "video" in err[0] and "mujoco" in err[0]
+    assert not out.exists()

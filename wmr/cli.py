@@ -111,11 +111,22 @@ def cmd_run(args) -> int:
         sc = sc.with_duration(duration)
     out = Path(args.out) if args.out else Path("results") / R.safe_name(f"{sc.name}-{args.plant}")
     out = R.check_output(out, args.force)
+    if args.video:
+        if args.plant != "mujoco":
+            raise ConfigError(f"video: --video renders the MuJoCo plant; got --plant {args.plant} "
+                              "(use --plant mujoco)")
+        from wmr import render
+
+        render.check_backend()  # before anything is written
     plant = _make_plant(args.plant, sc)
 
     t0 = time.perf_counter()
-    trace = loop.run(sc, plant)  # closes the plant
     with R.OutputDir(out) as tmp:
+        if args.video:  # one simulation, filmed: the trace is bit-identical to an unfilmed run
+            plant.close()
+            trace = render.render_to_file(sc, tmp / "video.mp4", duration=sc.duration)
+        else:
+            trace = loop.run(sc, plant)  # closes the plant
         record, figures = R.write_run(tmp, sc, args.plant, trace, figures=not args.no_figures)
     wall = time.perf_counter() - t0
     print(f"{sc.name} [{args.plant}]: {sc.duration:g} s simulated, {sc.steps} steps, "
@@ -125,8 +136,14 @@ def cmd_run(args) -> int:
         keys += ["final_pos_error", "final_abs_theta_e"]
     print("  " + ", ".join(f"{k} = {R._fmt(record.get(k))}" for k in keys))
     print(f"wrote {out}/: trace.npz, metrics.json, scenario.toml"
-          + (f", {len(figures)} figures" if figures else ""))
+          + (f", {len(figures)} figures" if figures else "") + (", video.mp4" if args.video else ""))
     return 0
+
+
+def cmd_render(args) -> int:
+    from wmr import render
+
+    return render.cli_render(args)
 
 
 def _parse_plants(text: str | None) -> tuple[list[str], list[str]]:
@@ -151,6 +168,9 @@ def _parse_plants(text: str | None) -> tuple[list[str], list[str]]:
     return plants, notes
 
 
+REPRODUCE_VIDEOS = ("paper-circle", "tuned-circle")
+
+
 def cmd_reproduce(args) -> int:
     from wmr import loop, plots, presets
     from wmr import report as R
@@ -164,6 +184,16 @@ def cmd_reproduce(args) -> int:
     plants, notes = _parse_plants(args.plants)
     if scale is not None and scale != 1.0:
         notes.append(f"Durations scaled by {scale:g} from the presets' (--duration-scale).")
+    videos = [] if args.no_video or "mujoco" not in plants else list(REPRODUCE_VIDEOS)
+    if videos:
+        from wmr import render
+        from wmr.errors import BackendError
+
+        try:
+            render.check_backend()
+        except BackendError as exc:  # the main job still runs; only the videos are skipped
+            notes.append(f"Videos skipped: {exc}")
+            videos = []
     for note in notes:
         print(f"{PROG}: {note}", file=sys.stderr)
 
@@ -182,6 +212,14 @@ def cmd_reproduce(args) -> int:
                       f"rms_de_w = {R._fmt(record['rms_de_w'])}"
                       + (f", final_pos_error = {R._fmt(record['final_pos_error'])}"
                          if "final_pos_error" in record else ""), flush=True)
+        for sc in scenarios:
+            if sc.name in videos:  # a separate, filmed run of the first seconds
+                rel = Path(R.safe_name(f"{sc.name}-mujoco")) / "video.mp4"
+                dur = min(sc.duration, render.DEFAULT_DURATION)
+                render.render_to_file(sc, tmp / rel, duration=dur)
+                notes.append(f"Video of {sc.name} on the MuJoCo plant (first {dur:g} s, "
+                             f"tracking camera): [{rel}]({rel})")
+                print(f"  {sc.name:<15} mujoco  video: {rel}", flush=True)
         by_preset: dict[str, list] = {}
         for r in results:
             by_preset.setdefault(r.scenario.name, []).append((r.plant, r.trace))
@@ -332,7 +370,17 @@ def build_parser() -> argparse.ArgumentParser:
                                                 "(default: results/<scenario>-<plant>)")
     r.add_argument("--force", action="store_true", help="replace a non-empty --out")
     r.add_argument("--no-figures", action="store_true", help="write data only, no PNGs")
+    r.add_argument("--video", action="store_true",
+                   help="also write video.mp4 (MuJoCo plant; defaults of `wmr render`)")
     r.set_defaults(func=cmd_run)
+
+    v = sub.add_parser("render", help="off-screen video of a MuJoCo run (MP4)",
+                       description="Run a scenario on the MuJoCo plant and write DIR/video.mp4 "
+                                   "(H.264), trace.npz and scenario.toml.")
+    from wmr.render import add_render_arguments  # argument definitions only: no GL import
+
+    add_render_arguments(v)
+    v.set_defaults(func=cmd_render)
 
     q = sub.add_parser("reproduce", help="run the paper and tuned presets; figures and report",
                        description="Run the paper presets (Figs 2-8) and the tuned presets on "
@@ -345,6 +393,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated plants (default: ideal, plus mujoco if available)")
     q.add_argument("--duration-scale", metavar="F",
                    help="multiply every preset's duration by F > 0 (quick looks, tests)")
+    q.add_argument("--no-video", action="store_true",
+                   help="skip the MuJoCo videos of paper-circle and tuned-circle")
     q.set_defaults(func=cmd_reproduce)
 
     s = sub.add_parser("scenarios", help="list the presets",

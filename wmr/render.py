@@ -725,20 +725,6 @@ def render_to_file(scenario, out_path: str | Path, *, progress: bool | None = No
     return trace
 
 
-def add_video(trace_dir: str | Path, scenario, *, expect=None, **options):
-    """Write ``trace_dir/video.mp4`` of ``scenario`` (its whole duration unless ``duration``
-    is given); return the trace of the filmed run. ``expect``: the trace of the run already
-    in ``trace_dir``; the filmed run must reproduce it bit for bit (RuntimeError otherwise).
-
-    Cheaper for ``wmr run --video``: call :func:`render_to_file` instead of ``loop.run`` and
-    write the returned trace (one simulation instead of two).
-    """
-    trace = render_to_file(scenario, Path(trace_dir) / "video.mp4", **options)
-    if expect is not None and not trace.equal(expect):
-        raise RuntimeError("render: the filmed run differs from the recorded trace")
-    return trace
-
-
 # --- CLI --------------------------------------------------------------------------------------
 
 def add_render_arguments(parser: argparse.ArgumentParser) -> None:
