@@ -422,3 +422,18 @@ def test_plots_are_reusable_from_python():
     assert len(td) <= plots.MAX_POINTS + 2
     assert yd.max() == y.max() and yd.min() == y.min()
     assert td[0] == t[0] and td[-1] == t[-1] and np.all(np.diff(td) > 0)
+
+
+def test_unusable_gl_backend_is_one_line_for_every_command(tmp_path):
+    """Importing mujoco with an invalid MUJOCO_GL raises; every command turns that into one
+    line naming MUJOCO_GL and the valid backends, exit 2, nothing written (the ideal plant
+    needs MuJoCo too: its parameters come from the compiled MJCF)."""
+    out = tmp_path / "o"
+    proc = subprocess.run([sys.executable, "-m", "wmr.cli", "run", "paper-velocity",
+                           "--duration", "0.1", "--out", str(out)],
+                          env={**os.environ, "MUJOCO_GL": "bogus"}, capture_output=True, text=True)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr
+    assert lines[0].startswith("wmr: error: MUJOCO_GL:") and "egl" in lines[0] and "osmesa" in lines[0]
+    assert not out.exists()

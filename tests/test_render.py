@@ -179,7 +179,7 @@ def test_module_entry_with_invalid_backend_exits_2_with_one_line(tmp_path):
     assert p.returncode == 2
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "Traceback" not in p.stderr
-    assert lines[0].startswith("wmr render: error: render: no usable OpenGL backend")
+    assert lines[0].startswith("wmr render: error: MUJOCO_GL: no usable OpenGL backend")
     _assert_backend_message(lines[0])
     assert not out.exists()
 

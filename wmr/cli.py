@@ -451,6 +451,12 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # usage errors (2), --help / --version (0)
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     try:
+        if args.func is not cmd_bench:
+            # Every command builds the MJCF (the ideal plant's parameters come from it): import
+            # MuJoCo first so that an unusable MUJOCO_GL is one line, not a traceback.
+            from wmr.render import import_mujoco
+
+            import_mujoco()
         return args.func(args)
     except WmrError as exc:
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)

@@ -207,12 +207,12 @@ def backend_error(reason: object) -> BackendError:
         used = f"{ctx._MUJOCO_GL} (read when mujoco was imported; now {gl!r})"
         gl = ctx._MUJOCO_GL
     return BackendError(
-        f"render: no usable OpenGL backend (MUJOCO_GL={used!r}: {_one_line(reason)}); set "
+        f"MUJOCO_GL: no usable OpenGL backend ({used!r}: {_one_line(reason)}); set "
         f"MUJOCO_GL to one of egl (Debian packages libegl1 libegl-mesa0), osmesa (libosmesa6) "
         f"or glfw (a display and libglfw3) before mujoco is first imported")
 
 
-def _mujoco():
+def import_mujoco():
     """Import mujoco and the MuJoCo plant; a backend failure at import -> BackendError."""
     try:
         import mujoco
@@ -238,7 +238,7 @@ def _renderer(mujoco, model, width: int, height: int):
 
 def check_backend() -> None:
     """Raise BackendError unless an off-screen OpenGL context can be created here."""
-    mujoco = _mujoco()
+    mujoco = import_mujoco()
     model = mujoco.MjModel.from_xml_string("<mujoco/>")
     _renderer(mujoco, model, 16, 16).close()
 
@@ -648,7 +648,7 @@ def _run(scenario, opts: RenderOptions, sink_factory, progress, plant_options):
     """Run ``scenario`` (already with the render's duration) while filming it."""
     from wmr import loop
 
-    mujoco = _mujoco()
+    mujoco = import_mujoco()
     plant = _filmed_plant_class().from_scenario(scenario, **plant_options)
     steps, _, _ = frame_schedule(scenario, opts.fps)
     sink = sink_factory(len(steps))
@@ -690,7 +690,7 @@ def render_run(scenario, *, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HE
     the scenario's whole duration. ``progress``: a tqdm bar of frames (default: on a terminal).
     ``plant_options``: MujocoPlant.from_scenario's (velocity_source, arena).
     """
-    _mujoco()  # first: with a broken MUJOCO_GL even the scenario modules fail to import
+    import_mujoco()  # first: with a broken MUJOCO_GL even the scenario modules fail to import
     scenario = _as_scenario(scenario)
     opts = RenderOptions(width, height, fps, camera, quality, duration, hud)
     sc = opts.for_scenario(scenario)
@@ -705,7 +705,7 @@ def render_to_file(scenario, out_path: str | Path, *, progress: bool | None = No
     """Render ``scenario`` to the MP4 ``out_path``, streaming frames to ffmpeg (constant
     memory); return the trace. ``options``: as :func:`render_run`. The file appears only when
     complete (written as ``<stem>.part.mp4`` first)."""
-    _mujoco()
+    import_mujoco()
     scenario = _as_scenario(scenario)
     plant_options = {k: options.pop(k) for k in ("velocity_source", "arena") if k in options}
     opts = RenderOptions(**options)
@@ -775,7 +775,7 @@ def _duration_arg(text) -> float | None:
 def cli_render(args) -> int:
     """``wmr render``: validate everything, then write DIR/video.mp4, trace.npz and
     scenario.toml atomically (a temporary directory renamed into place)."""
-    _mujoco()  # first: with a broken MUJOCO_GL even the scenario modules fail to import
+    import_mujoco()  # first: with a broken MUJOCO_GL even the scenario modules fail to import
     from wmr import report as R
     from wmr import scenario as S
 
@@ -816,7 +816,7 @@ def benchmark(repeat: int = 3) -> dict:
 
     from wmr import loop, presets
 
-    mujoco = _mujoco()
+    mujoco = import_mujoco()
     base = presets.get("paper-circle")
     out: dict = {}
     sc = base.with_duration(3.0)
