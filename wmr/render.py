@@ -100,11 +100,15 @@ _RGBA_TORQUE = (0.9, 0.25, 0.9, 1.0)
 # fast frame (~11 of ~16 ms); multisampling (offsamples 2 / 4) multiplies the pretty frame time
 # by ~2.4 / ~3.5, so pretty has none; shadowsize 2048 costs ~25 % more than 1024. The skybox
 # (~2.5 ms) is off in fast: the cameras look down at the floor and barely see it.
+# The floor plane is drawn as a grid of quads at its third size (0.05 m: 400 x 400 quads on
+# the 20 m floor); the grid only refines per-vertex lighting, and a 2 m grid looks the same
+# under a directional light while a frame gets ~2.5x faster (measured: 38 -> 100 fps without
+# path markers).
 QUALITY = {
     "fast": dict(shadow=False, reflection=False, skybox=False, shadowsize=256, offsamples=0,
-                 numslices=12, numstacks=4),
+                 numslices=12, numstacks=4, floor_grid=2.0),
     "pretty": dict(shadow=True, reflection=True, skybox=True, shadowsize=1024, offsamples=0,
-                   numslices=20, numstacks=8),
+                   numslices=20, numstacks=8, floor_grid=0.5),
 }
 
 
@@ -413,6 +417,9 @@ class _Film:
         m.vis.quality.offsamples = q["offsamples"]
         m.vis.quality.numslices = q["numslices"]
         m.vis.quality.numstacks = q["numstacks"]
+        for g in range(m.ngeom):  # rendering grid of planes only; collision ignores it
+            if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE:
+                m.geom_size[g][2] = max(float(m.geom_size[g][2]), q["floor_grid"])
         self._path_to_boxes(m)
         self.model = m
         self.renderer = _renderer(mujoco, m, opts.width, opts.height)
