@@ -91,8 +91,9 @@ class MujocoPlant(Plant):
         # Cached views into MjData: valid for the data's lifetime, written in place.
         d = self.data
         self._sd = d.sensordata
-        self._ctrl = d.ctrl
-        self._xfrc = d.xfrc_applied[self._chassis]
+        # memoryviews: item assignment of a Python float is ~40 % cheaper than numpy's
+        self._ctrl = memoryview(d.ctrl)
+        self._xfrc = memoryview(d.xfrc_applied[self._chassis])
         self._xmat = d.xmat[self._chassis]
         limits = []
         for a in (self._act_r, self._act_l):
@@ -141,7 +142,7 @@ class MujocoPlant(Plant):
         d.qvel[m.jnt_dofadr[self._jl]] = (v - omega * R) / r  # when turning left (omega > 0)
         self._k = 0
         self.t = 0.0
-        self._ctrl[:] = 0.0
+        self.data.ctrl[:] = 0.0
         self._apply_disturbance(0.0)
         mujoco.mj_forward(m, d)
         # theta is unwrapped from here on: start it at the requested (unwrapped) heading.
