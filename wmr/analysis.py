@@ -148,6 +148,35 @@ def _observer_matrices(kind: str, m: float, dt: float, gamma: float, eso_bandwid
     raise ValueError(f"observer kind {kind!r}")
 
 
+def _loop_system(z: complex, obs, m: float, kp: float, kd: float, dt: float):
+    """The sampled loop at ``z`` as ``M x = rhs`` with unknowns ``x = [X (observer state, n),
+    DE, TAU, DH]`` (e', tau, delta_hat); ``rhs`` is returned zero for the caller to drive.
+
+    Rows: observer ``(z I - A) X - B [TAU, E'_meas] = 0``; plant ``m (z - 1) DE - dt TAU =
+    -dt DBAR``; controller ``TAU - DH + (kp ti + kd) E'_meas = 0`` with the trapezoidal
+    integral ``E = ti E'``, ``ti = dt/2 (z + 1)/(z - 1)``; output ``DH - C X - D [TAU,
+    E'_meas] = 0``. Measurement noise enters through ``E'_meas = DE + N``.
+    """
+    a_o, b_o, c_o, d_o = obs
+    n = a_o.shape[0]
+    ti = 0.5 * dt * (z + 1.0) / (z - 1.0)
+    ide, itau, idh = n, n + 1, n + 2
+    M_ = np.zeros((n + 3, n + 3), dtype=complex)
+    M_[:n, :n] = z * np.eye(n) - a_o
+    M_[:n, itau] = -b_o[:, 0]
+    M_[:n, ide] = -b_o[:, 1]
+    M_[n, ide] = m * (z - 1.0)
+    M_[n, itau] = -dt
+    M_[n + 1, itau] = 1.0
+    M_[n + 1, idh] = -1.0
+    M_[n + 1, ide] = kp * ti + kd
+    M_[n + 2, idh] = 1.0
+    M_[n + 2, :n] = -c_o[0]
+    M_[n + 2, itau] = -d_o[0, 0]
+    M_[n + 2, ide] = -d_o[0, 1]
+    return M_, np.zeros(n + 3, dtype=complex), (ide, itau, idh), ti
+
+
 def discrete_response(kind: str, freq_hz, m: float, kp: float, kd: float, dt: float = 0.001,
                       gamma: float = 20.0, eso_bandwidth: float = 40.0) -> dict:
     """Exact steady response of the sampled loop of wmr.loop on the ideal plant to
@@ -157,39 +186,17 @@ def discrete_response(kind: str, freq_hz, m: float, kp: float, kd: float, dt: fl
 
     Per step: ``m (e'_{k+1} - e'_k) = dt (tau_k - dbar_k)``, ``e_k`` the trapezoidal integral of
     ``e'``, ``tau_k = delta_hat_k - kp e_k - kd e'_k``; ``dbar_k = A e^{jw t_k} (z - 1)/(jw dt)``
-    with ``z = e^{jw dt}``. Solved as a linear system per frequency.
+    with ``z = e^{jw dt}``. Solved as a linear system per frequency (:func:`_loop_system`).
     """
-    a_o, b_o, c_o, d_o = _observer_matrices(kind, m, dt, gamma, eso_bandwidth)
-    n = a_o.shape[0]
+    obs = _observer_matrices(kind, m, dt, gamma, eso_bandwidth)
     freqs = np.atleast_1d(np.asarray(freq_hz, dtype=float))
     out = {"ripple": [], "estimation": [], "torque": []}
     for f in freqs:
         w = 2.0 * math.pi * f
         z = complex(math.cos(w * dt), math.sin(w * dt))
         dbar = (z - 1.0) / (1j * w * dt)
-        ti = 0.5 * dt * (z + 1.0) / (z - 1.0)  # E = ti * E'
-        # unknowns: X (n), DE, TAU, DH
-        size = n + 3
-        M_ = np.zeros((size, size), dtype=complex)
-        rhs = np.zeros(size, dtype=complex)
-        ide, itau, idh = n, n + 1, n + 2
-        # observer state: (z I - A) X - B [TAU, DE] = 0
-        M_[:n, :n] = z * np.eye(n) - a_o
-        M_[:n, itau] = -b_o[:, 0]
-        M_[:n, ide] = -b_o[:, 1]
-        # plant: m (z - 1) DE - dt TAU = -dt DBAR
-        M_[n, ide] = m * (z - 1.0)
-        M_[n, itau] = -dt
-        rhs[n] = -dt * dbar
-        # controller: TAU - DH + (kp ti + kd) DE = 0
-        M_[n + 1, itau] = 1.0
-        M_[n + 1, idh] = -1.0
-        M_[n + 1, ide] = kp * ti + kd
-        # output: DH - C X - D [TAU, DE] = 0
-        M_[n + 2, idh] = 1.0
-        M_[n + 2, :n] = -c_o[0]
-        M_[n + 2, itau] = -d_o[0, 0]
-        M_[n + 2, ide] = -d_o[0, 1]
+        M_, rhs, (ide, itau, idh), _ = _loop_system(z, obs, m, kp, kd, dt)
+        rhs[ide] = -dt * dbar  # the plant row, driven by the disturbance
         sol = np.linalg.solve(M_, rhs)
         out["ripple"].append(abs(sol[ide]))
         out["estimation"].append(abs(dbar - sol[idh]))
@@ -204,33 +211,18 @@ def noise_response(kind: str, m: float, kp: float, kd: float, dt: float = 0.001,
     on ``e'`` (the controller and observer see ``e' + n_k``; no disturbance), for the sampled
     loop on the ideal plant: ``sqrt(mean over theta of |H(e^{j theta})|^2)`` (Parseval).
     Units: [N/(m/s)] on the v channel, [N m/(rad/s)] on omega."""
-    a_o, b_o, c_o, d_o = _observer_matrices(kind, m, dt, gamma, eso_bandwidth)
-    n = a_o.shape[0]
+    obs = _observer_matrices(kind, m, dt, gamma, eso_bandwidth)
+    b_o, d_o = obs[1], obs[3]
+    n = b_o.shape[0]
     # midpoint grid on (0, pi): |H|^2 is even in theta
     thetas = (np.arange(n_freq) + 0.5) * math.pi / n_freq
     acc = {"delta_hat": 0.0, "tau": 0.0, "de": 0.0}
     for th in thetas:
         z = complex(math.cos(th), math.sin(th))
-        ti = 0.5 * dt * (z + 1.0) / (z - 1.0)
-        size = n + 3
-        M_ = np.zeros((size, size), dtype=complex)
-        rhs = np.zeros(size, dtype=complex)
-        ide, itau, idh = n, n + 1, n + 2
-        # measured e' = DE + N (N = 1)
-        M_[:n, :n] = z * np.eye(n) - a_o
-        M_[:n, itau] = -b_o[:, 0]
-        M_[:n, ide] = -b_o[:, 1]
+        M_, rhs, (ide, itau, idh), ti = _loop_system(z, obs, m, kp, kd, dt)
+        # the noise N = 1 enters every row that uses the measured e'
         rhs[:n] = b_o[:, 1]
-        M_[n, ide] = m * (z - 1.0)
-        M_[n, itau] = -dt
-        M_[n + 1, itau] = 1.0
-        M_[n + 1, idh] = -1.0
-        M_[n + 1, ide] = kp * ti + kd
         rhs[n + 1] = -(kp * ti + kd)
-        M_[n + 2, idh] = 1.0
-        M_[n + 2, :n] = -c_o[0]
-        M_[n + 2, itau] = -d_o[0, 0]
-        M_[n + 2, ide] = -d_o[0, 1]
         rhs[n + 2] = d_o[0, 1]
         sol = np.linalg.solve(M_, rhs)
         acc["delta_hat"] += abs(sol[idh]) ** 2
