@@ -99,18 +99,26 @@ def _one_line(message: str) -> str:
     return " ".join(str(message).split())
 
 
-# --- commands ---------------------------------------------------------------------------------
-
-def cmd_run(args) -> int:
-    from wmr import loop
+def _scenario_and_out(args, suffix: str):
+    """``SCENARIO`` with ``--duration`` applied, and the checked output directory (default
+    ``results/<scenario>-<suffix>``). No side effects."""
     from wmr import report as R
 
     sc = _scenario(args.scenario)
     duration = _duration(args.duration)
     if duration is not None:
         sc = sc.with_duration(duration)
-    out = Path(args.out) if args.out else Path("results") / R.safe_name(f"{sc.name}-{args.plant}")
-    out = R.check_output(out, args.force)
+    out = Path(args.out) if args.out else Path("results") / R.safe_name(f"{sc.name}-{suffix}")
+    return sc, R.check_output(out, args.force)
+
+
+# --- commands ---------------------------------------------------------------------------------
+
+def cmd_run(args) -> int:
+    from wmr import loop
+    from wmr import report as R
+
+    sc, out = _scenario_and_out(args, args.plant)
     if args.video:
         if args.plant != "mujoco":
             raise ConfigError(f"video: --video renders the MuJoCo plant; got --plant {args.plant} "
@@ -254,12 +262,7 @@ def cmd_compare(args) -> int:
     from wmr import compare as C
     from wmr import report as R
 
-    sc = _scenario(args.scenario)
-    duration = _duration(args.duration)
-    if duration is not None:
-        sc = sc.with_duration(duration)
-    out = Path(args.out) if args.out else Path("results") / R.safe_name(f"{sc.name}-compare")
-    out = R.check_output(out, args.force)
+    sc, out = _scenario_and_out(args, "compare")
     plants = {kind: _make_plant(kind, sc) for kind in C.PLANTS}  # both, before any output
 
     t0 = time.perf_counter()
