@@ -95,7 +95,8 @@ def test_unknown_key_in_disturbance_table():
     ("control_dt", math.nan, "control_dt: must be finite"),
     ("control_dt", 0.0, "control_dt: must be > 0"),
     ("control_dt", -1e-3, "control_dt: must be > 0"),
-    ("control_dt", 5.0, "control_dt: 5.0 s is longer than duration"),
+    # names both fields: either may be the mistake
+    ("control_dt", 5.0, "duration: 2.0 s is shorter than one control step (control_dt = 5.0 s)"),
     ("record_every", 1.5, "record_every: expected an integer"),
     ("record_every", 0, "record_every: expected an integer >= 1"),
     ("mode", "flying", "mode: 'flying' is not one of 'velocity', 'trajectory'"),
@@ -188,7 +189,7 @@ def test_with_duration_revalidates():
     assert sc.with_duration(3.0).duration == 3.0 and sc.with_duration(3.0).steps == 3000
     with pytest.raises(ConfigError, match="^duration: must be > 0"):
         sc.with_duration(0.0)
-    with pytest.raises(ConfigError, match="^control_dt: .* longer than duration"):
+    with pytest.raises(ConfigError, match="^duration: .* shorter than one control step"):
         sc.with_duration(1e-4)
 
 
@@ -235,3 +236,17 @@ def test_param_validation_messages():
         Gains.from_bandwidth(PAPER_ROBOT.inertia, wn=0.0)
     with pytest.raises(ConfigError, match=r"^observer\.mu\[1\]: must be > 0"):
         ObserverParams(mu=(1.0, -1.0))
+
+
+def test_non_utf8_file_is_a_one_line_config_error(tmp_path):
+    path = tmp_path / "binary.toml"
+    path.write_bytes(b"\xff\xfe name = 1")
+    with pytest.raises(ConfigError, match=r"^scenario: binary.toml is not UTF-8 text"):
+        S.load(path)
+
+
+def test_payload_event_after_the_end_of_the_run_is_rejected():
+    d = _base()
+    d["event"] = [{"kind": "payload", "time": 100.0, "mass": 1.0}]
+    with pytest.raises(ConfigError, match=r"^event\[0\]\.time: 100.0 s is after the end of the run"):
+        S.from_dict(d)

@@ -1,6 +1,6 @@
 """Scalar metrics of a :class:`~wmr.trace.Trace` (``metrics.json``).
 
-Definitions (README "Metrics"):
+Definitions (also in README "Reproducing the paper"):
 
 * ``rms_*``: root mean square over the whole recorded run, transient included.
 * ``ss_rms_*``: the same over the final 20 % of the run (steady state).
@@ -47,10 +47,10 @@ def compute(trace: Trace) -> dict[str, float]:
         out[f"max_abs_tau_{side}"] = float(np.max(np.abs(trace[f"tau_{side}"])))
     if "x_e" in trace:
         pos = np.hypot(trace["x_e"], trace["y_e"])
-        out["final_pos_error"] = float(pos[-1])
+        out["final_pos_error"] = float(pos[-1])  # the last sample: position error settles
         out["rms_pos_error"] = _rms(pos)
         out["ss_rms_pos_error"] = _rms(pos[ss])
-        out["final_abs_theta_e"] = float(abs(trace["theta_e"][-1]))
+        out["final_abs_theta_e"] = float(np.max(np.abs(trace["theta_e"][fin])))
         out["max_abs_theta_e"] = float(np.max(np.abs(trace["theta_e"])))
     if "tau_r_applied" in trace:  # MuJoCo: what the motors applied (command clipped)
         for side in ("r", "l"):

@@ -159,7 +159,8 @@ class Scenario:
         V.positive("duration", self.duration)
         V.positive("control_dt", self.control_dt)
         if self.control_dt > self.duration:
-            raise ConfigError(f"control_dt: {self.control_dt} s is longer than duration={self.duration} s")
+            raise ConfigError(f"duration: {self.duration} s is shorter than one control step "
+                              f"(control_dt = {self.control_dt} s)")
         if isinstance(self.record_every, bool) or not isinstance(self.record_every, int) \
                 or self.record_every < 1:
             raise ConfigError(f"record_every: expected an integer >= 1, got {self.record_every!r}")
@@ -174,6 +175,10 @@ class Scenario:
             raise ConfigError(f"reference: mode {self.mode!r} needs a {want.__name__}")
         object.__setattr__(self, "disturbances", tuple(self.disturbances))
         object.__setattr__(self, "events", tuple(sorted(self.events, key=lambda e: e.time)))
+        for i, ev in enumerate(self.events):
+            if ev.time > self.duration:
+                raise ConfigError(f"event[{i}].time: {ev.time} s is after the end of the run "
+                                  f"(duration = {self.duration} s)")
         if self.mujoco.timestep is not None:
             ratio = self.control_dt / self.mujoco.timestep
             if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9 * ratio:
@@ -315,9 +320,12 @@ def load(path: str | Path) -> Scenario:
     """Read a scenario TOML file."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")  # TOML is UTF-8 by specification
     except OSError as exc:
         raise ConfigError(f"scenario: cannot read {str(path)!r}: {exc.strerror}") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"scenario: {path.name} is not UTF-8 text ({exc.reason} at byte "
+                          f"{exc.start})") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

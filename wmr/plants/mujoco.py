@@ -259,4 +259,6 @@ class MujocoPlant(Plant):
                 "timestep": float(opt.timestep), "substeps": self.substeps,
                 "integrator": mujoco.mjtIntegrator(opt.integrator).name,
                 "cone": mujoco.mjtCone(opt.cone).name, "impratio": float(opt.impratio),
-                "velocity_source": self.velocity_source, "mujoco_warnings": self.warnings()}
+                "velocity_source": self.velocity_source,
+                "torque_limit": [list(lim) for lim in self.torque_limits],  # [N m] (lo, hi) r, l
+                "mujoco_warnings": self.warnings()}
