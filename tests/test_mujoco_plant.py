@@ -138,3 +138,45 @@ def test_substeps_must_be_an_integer():
     assert plant.substeps == 2
     with pytest.raises(ConfigError, match="velocity_source"):
         MujocoOptions(velocity_source="lidar")
+
+
+def test_payload_event_keeps_the_state_and_adds_inertia():
+    """A payload set down mid-run changes the chassis mass only: the pose stays continuous
+    (mj_setConst resets qpos; the plant must restore it) and both plants see the same
+    heavier robot (a ramp reference: the DOB settles at (m_v + payload) a)."""
+    from wmr.references import VelocityReference
+    from wmr.scenario import PayloadEvent
+
+    sc = replace(presets.get("tuned-velocity").with_duration(10.0),
+                 reference=VelocityReference(v=1.0, omega=0.5, v_rate=0.25),
+                 initial=replace(presets.get("tuned-velocity").initial, v=1.0, omega=0.5),
+                 disturbances=(), events=(PayloadEvent(time=2.0, mass=3.0),))
+    tm, ti = loop.run(sc, "mujoco"), loop.run(sc, "ideal")
+    # continuity: no sample-to-sample move longer than the local v dt plus 10 % (v changes by
+    # 2.5e-4 m/s per step; a teleport would be metres)
+    step = np.hypot(np.diff(tm["x"]), np.diff(tm["y"]))
+    assert np.all(step < 1.1 * np.abs(tm["v"][1:]) * sc.control_dt)
+    late = tm["t"] > 8.0
+    # (m_v + 3 kg) * 0.25 m/s^2 = 3 N; 2 %: the DOB's residual lag on a ramp, A w / gamma ~ 0
+    for tr in (tm, ti):
+        assert np.mean(tr["delta_hat_v"][late]) == pytest.approx(12.0 * 0.25, rel=0.02)
+    assert np.max(np.abs(tm["v"] - ti["v"])) < 3e-3  # the agreement of the unloaded robot
+
+
+def test_payload_removal_beyond_the_chassis_mass_is_rejected():
+    from wmr.scenario import PayloadEvent
+
+    sc = replace(presets.get("tuned-velocity"), events=(PayloadEvent(time=1.0, mass=-8.5),))
+    with pytest.raises(ConfigError, match="^event.mass: .*chassis"):
+        make_plant("mujoco", sc)
+
+
+def test_first_step_after_reset_carries_the_disturbance():
+    """The wrench is written after the forward pass: at t = 0 the paper's d_w(0) = 0.15 N m
+    (cosine) acts from the first physics step (torque -d_w about z, step mean within
+    0.15 (1 - cos(10 * 2 pi * 0.001 / 2)) ~ 1e-4)."""
+    sc = presets.get("paper-velocity")
+    plant = make_plant("mujoco", sc)
+    plant.reset((0.0, 0.0, 0.3), 0.1, 0.0)
+    assert plant.data.xfrc_applied[plant._chassis][5] == pytest.approx(-0.15, abs=2e-4)
+    assert plant.d_w == pytest.approx(0.15, abs=1e-12)

@@ -74,6 +74,7 @@ class MujocoPlant(Plant):
         self._names = names
         self._sig_v, self._sig_w = split_channels(disturbances)
         self._disturbed = not (self._sig_v.zero and self._sig_w.zero)
+        self._f1v = self._f1w = self._next_dv = self._next_dw = 0.0
         sensor = {k: int(mj_model.sensor(v).adr[0]) for k, v in names.sensors.items()}
         self._i_wr = sensor["wheel_right_vel"]
         self._i_wl = sensor["wheel_left_vel"]
@@ -83,6 +84,12 @@ class MujocoPlant(Plant):
         self._i_quat = sensor["chassis_quat"]
         self._chassis = mj_model.body(names.chassis).id
         self._chassis_mass0 = float(mj_model.body_mass[self._chassis])
+        total = 0.0
+        for _, mass in self._events:
+            total += mass
+            if self._chassis_mass0 + total <= mujoco.mjMINVAL:
+                raise ConfigError(f"event.mass: the payload events remove more than the "
+                                  f"chassis' {self._chassis_mass0:g} kg")
         self._act_r = mj_model.actuator(names.actuator_right).id
         self._act_l = mj_model.actuator(names.actuator_left).id
         self._jr = mj_model.joint(names.wheel_right_joint).id
@@ -143,8 +150,11 @@ class MujocoPlant(Plant):
         self._k = 0
         self.t = 0.0
         self.data.ctrl[:] = 0.0
+        mujoco.mj_forward(m, d)  # first: the wrench below is written along the body axes
+        # the disturbance's value and antiderivative at t = 0 start the chain of step means
+        self._next_dv, self._f1v, _ = self._sig_v.eval(0.0)
+        self._next_dw, self._f1w, _ = self._sig_w.eval(0.0)
         self._apply_disturbance(0.0)
-        mujoco.mj_forward(m, d)
         # theta is unwrapped from here on: start it at the requested (unwrapped) heading.
         self._yaw_raw = th
         self.theta = th
@@ -155,9 +165,16 @@ class MujocoPlant(Plant):
     def _add_mass(self, mass: float) -> None:
         # A point mass at the chassis COM (= P for d = 0): the chassis body gets heavier, its
         # rotational inertia about its COM is unchanged. mj_setConst refreshes what MuJoCo
-        # derives from body masses (subtree masses, ...), as after any model edit.
-        self.model.body_mass[self._chassis] = self._chassis_mass0 + self.payload
-        mujoco.mj_setConst(self.model, self.data)
+        # derives from body masses (subtree masses, ...), as after any model edit; it also
+        # resets qpos to qpos0, so the state is kept and the forward pass redone.
+        m, d = self.model, self.data
+        m.body_mass[self._chassis] = self._chassis_mass0 + self.payload
+        qpos = d.qpos.copy()
+        qvel = d.qvel.copy()
+        mujoco.mj_setConst(m, d)
+        d.qpos[:] = qpos
+        d.qvel[:] = qvel
+        mujoco.mj_forward(m, d)
 
     def step(self, tau_r: float, tau_l: float) -> None:
         if self._next_event != -1:
@@ -187,21 +204,32 @@ class MujocoPlant(Plant):
             self.frame_callback(self)
 
     def _apply_disturbance(self, t: float) -> None:
-        """Write the wrench of ``d_v(t), d_w(t)`` on the chassis (world frame, at its COM)."""
-        dv = self._sig_v.value(t)
-        dw = self._sig_w.value(t)
-        self.d_v = dv
-        self.d_w = dw
+        """Write the wrench of the disturbance on the chassis for the physics step starting at
+        ``t`` (world frame, at its COM), and record ``d_v(t), d_w(t)``.
+
+        The wrench is the disturbance's exact mean over the step, ``(F1(t + h) - F1(t)) / h``
+        from its antiderivative, as the ideal plant integrates it: holding the value at ``t``
+        instead would lag a 20 Hz sinusoid by h/2 (a 6 % amplitude difference at 1 ms).
+        """
+        h = self._h
+        d1v, f1v, _ = self._sig_v.eval(t + h)
+        d1w, f1w, _ = self._sig_w.eval(t + h)
+        mean_v = (f1v - self._f1v) / h
+        mean_w = (f1w - self._f1w) / h
+        self.d_v = self._next_dv  # the values at t, computed by the previous call (or reset)
+        self.d_w = self._next_dw
+        self._next_dv, self._f1v = d1v, f1v
+        self._next_dw, self._f1w = d1w, f1w
         # Row-major body rotation: heading = column 0, body z = column 2. One read (cheaper
         # than nine scalar numpy accesses), six in-place writes.
         h0, _, z0, h1, _, z1, h2, _, z2 = self._xmat.tolist()
         f = self._xfrc
-        f[0] = -dv * h0
-        f[1] = -dv * h1
-        f[2] = -dv * h2
-        f[3] = -dw * z0
-        f[4] = -dw * z1
-        f[5] = -dw * z2
+        f[0] = -mean_v * h0
+        f[1] = -mean_v * h1
+        f[2] = -mean_v * h2
+        f[3] = -mean_w * z0
+        f[4] = -mean_w * z1
+        f[5] = -mean_w * z2
 
     def _measure(self) -> None:
         sd = self._sd.tolist()  # one conversion; then plain Python floats
