@@ -125,7 +125,7 @@
   </worldbody>
 
   <!-- ctrl[0] = tau_r, ctrl[1] = tau_l [N m] on the wheel axles (gear 1).
-       Limit 1.5 N m per wheel = 2/3 of the traction limit mu N r = 1 * 42.85 N * 0.052 m = 2.23 N m
+       Limit 1.5 N m per wheel = 2/3 of the traction limit mu N r = 1 * 42.4 N * 0.052 m = 2.2 N m
        (N: measured static wheel load; the casters carry only the bogie's weight; models/README.md), so a
        saturated motor still rolls without slipping, also while cornering at v omega = 2 m/s^2. -->
   <actuator>

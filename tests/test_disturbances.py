@@ -221,3 +221,12 @@ def test_random_rejects_a_collapsed_band():
     t = np.arange(20000) * (0.5 / 20000)
     d = np.array([sig.value(x) for x in t])
     assert math.sqrt(np.mean(d ** 2)) == pytest.approx(1.0, rel=1e-9)
+
+
+def test_frequency_floor_and_component_cap():
+    """Below 1e-4 Hz the second antiderivative (A / w^2 > 2.5e6 A) swamps the per-step
+    increment; more than 1024 multisine components would dominate the per-step cost."""
+    with pytest.raises(ConfigError, match=r"^disturbance\.frequency_hz: must be >= 0.0001 Hz"):
+        D.Sinusoid(channel="v", amplitude=1.0, frequency_hz=1e-6)
+    with pytest.raises(ConfigError, match=r"^disturbance\.components: expected an integer in 1\.\.1024"):
+        D.Random(channel="v", rms=1.0, components=5000)

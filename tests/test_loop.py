@@ -224,3 +224,28 @@ def test_metrics_without_trajectory_signals():
     m = metrics.compute(_synthetic(trajectory=False))
     assert "final_pos_error" not in m and "max_abs_theta_e" not in m
     assert m["rms_de_v"] == pytest.approx(1 / math.sqrt(2), rel=1e-14)
+
+
+def test_plant_built_for_another_control_period_is_refused():
+    from wmr.errors import ConfigError
+    from wmr.plants.ideal import IdealPlant
+
+    sc = presets.get("paper-velocity").with_duration(1.0)
+    plant = IdealPlant(nominal_robot(), 0.002, sc.disturbances)
+    with pytest.raises(ConfigError, match=r"^control_dt: the scenario's 0.001 s differs"):
+        loop.run(sc, plant)
+
+
+def test_noise_at_a_step_does_not_depend_on_the_duration():
+    """The measurement noise is drawn per step, interleaved: a longer run sees the same noise
+    over the common prefix (bit-identical v_meas)."""
+    from wmr.scenario import MeasurementNoise
+
+    sc = replace(presets.get("tuned-velocity"), noise=MeasurementNoise(v=1e-3, omega=1e-3, seed=4))
+    short = loop.run(sc.with_duration(1.0))
+    long = loop.run(sc.with_duration(5.0))
+    n = len(short)
+    assert np.array_equal(short["v_meas"], long["v_meas"][:n])
+    assert np.array_equal(short["omega_meas"], long["omega_meas"][:n])
+    # the noise is what was asked for: std within 5 % (5001 samples: relative sd ~ 1 %)
+    assert np.std(long["v_meas"] - long["v"]) == pytest.approx(1e-3, rel=0.05)

@@ -250,3 +250,33 @@ def test_payload_event_after_the_end_of_the_run_is_rejected():
     d["event"] = [{"kind": "payload", "time": 100.0, "mass": 1.0}]
     with pytest.raises(ConfigError, match=r"^event\[0\]\.time: 100.0 s is after the end of the run"):
         S.from_dict(d)
+
+
+@pytest.mark.parametrize("table, key, value, message", [
+    ("noise", "seed", -1, r"^noise\.seed: expected an integer >= 0"),
+])
+def test_negative_seeds_are_rejected(table, key, value, message):
+    d = _base()
+    d[table] = {key: value, "v": 0.01}
+    with pytest.raises(ConfigError, match=message):
+        S.from_dict(d)
+    d = _base()
+    d["disturbance"] = [{"kind": "random", "channel": "v", "rms": 1.0, "seed": -3}]
+    with pytest.raises(ConfigError, match=r"^disturbance\[0\]\.seed: expected an integer >= 0"):
+        S.from_dict(d)
+
+
+def test_python_api_type_errors_name_the_field():
+    sc = presets.get("paper-velocity")
+    with pytest.raises(ConfigError, match=r"^event\[0\]: expected a PayloadEvent, got dict"):
+        replace(sc, events=({"time": 1.0, "mass": 1.0},))
+    with pytest.raises(ConfigError, match=r"^gains: expected a Gains"):
+        replace(sc, gains=(1.0, 2.0))
+
+
+def test_tyre_time_constant_needs_two_physics_steps():
+    d = _base()
+    d["mujoco"] = {"timestep": 0.0025}
+    d["control_dt"] = 0.005
+    with pytest.raises(ConfigError, match=r"^mujoco\.timestep: robot\.tyre_timeconst"):
+        S.from_dict(d)

@@ -18,7 +18,7 @@ from scipy.integrate import solve_ivp
 
 from wmr.controllers import LAWS
 from wmr.disturbances import split_channels
-from wmr.dynamics import pose_error
+from wmr.dynamics import channel_to_wheel, pose_error
 from wmr.errors import ConfigError
 from wmr.loop import initial_pose
 from wmr.params import RobotParams
@@ -35,6 +35,9 @@ def solve(scenario: Scenario, robot: RobotParams, t_eval: np.ndarray | None = No
     (20 samples per period) so the adaptive solver cannot step over it.
     """
     sc = scenario
+    if sc.events or sc.noise.active:
+        raise ConfigError("scenario: the continuous reference models neither payload events nor "
+                          "measurement noise; remove [[event]] and [noise]")
     kind = sc.observer.kind
     if kind not in ("dob", "none", "eso"):
         raise ConfigError(f"observer.kind: {kind!r} has no continuous-time form; use dob, eso or none")
@@ -127,7 +130,8 @@ def solve(scenario: Scenario, robot: RobotParams, t_eval: np.ndarray | None = No
         (de_v, tau_v, dh_v), (de_w, tau_w, dh_w) = ch
         row = dict(t=t, x=x[0], y=x[1], theta=x[2], v=x[3], omega=x[4], v_ref=vd, omega_ref=wd,
                    e_v=x[5], de_v=de_v, e_w=x[6], de_w=de_w, tau_v=tau_v, tau_w=tau_w,
-                   tau_r=0.5 * r * (tau_v + tau_w / R), tau_l=0.5 * r * (tau_v - tau_w / R),
+                   tau_r=channel_to_wheel(tau_v, tau_w, r, R)[0],
+                   tau_l=channel_to_wheel(tau_v, tau_w, r, R)[1],
                    d_v=sig[0].value(t), d_w=sig[1].value(t),
                    delta_hat_v=dh_v, delta_hat_w=dh_w)
         if traj:

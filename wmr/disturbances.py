@@ -20,6 +20,10 @@ from wmr.errors import ConfigError
 from wmr.params import CHANNELS
 
 KINDS = ("sinusoid", "constant", "step", "ramp", "random")
+MAX_COMPONENTS = 1024
+# Below this the antiderivative F2 = -A sin / w^2 (> 1e7 A) loses the per-step increment to
+# rounding; use a constant or a ramp for slower drifts.
+MIN_FREQUENCY_HZ = 1e-4
 
 
 def _channel(value: object) -> str:
@@ -40,7 +44,9 @@ class Sinusoid:
     def __post_init__(self) -> None:
         _channel(self.channel)
         V.finite("disturbance.amplitude", self.amplitude)
-        V.positive("disturbance.frequency_hz", self.frequency_hz)
+        if V.positive("disturbance.frequency_hz", self.frequency_hz) < MIN_FREQUENCY_HZ:
+            raise ConfigError(f"disturbance.frequency_hz: must be >= {MIN_FREQUENCY_HZ} Hz (use a "
+                              f"constant or ramp for slower drifts), got {self.frequency_hz!r}")
         V.finite("disturbance.phase_deg", self.phase_deg)
 
     def terms(self):
@@ -135,15 +141,19 @@ class Random:
         _channel(self.channel)
         V.nonnegative("disturbance.rms", self.rms)
         lo = V.positive("disturbance.f_min_hz", self.f_min_hz)
+        if lo < MIN_FREQUENCY_HZ:
+            raise ConfigError(f"disturbance.f_min_hz: must be >= {MIN_FREQUENCY_HZ} Hz, got {lo!r}")
         hi = V.positive("disturbance.f_max_hz", self.f_max_hz)
         if hi < lo or (hi == lo and self.components != 1):
             raise ConfigError(f"disturbance.f_max_hz: must be > f_min_hz={lo} (or equal with "
                               f"components = 1: equal frequencies add coherently), got {hi}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
-            raise ConfigError(f"disturbance.seed: expected an integer, got {self.seed!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"disturbance.seed: expected an integer >= 0, got {self.seed!r}")
         if isinstance(self.components, bool) or not isinstance(self.components, int) \
-                or self.components < 1:
-            raise ConfigError(f"disturbance.components: expected an integer >= 1, got {self.components!r}")
+                or not 1 <= self.components <= MAX_COMPONENTS:
+            # each component costs two trig calls per control step on the hot path
+            raise ConfigError(f"disturbance.components: expected an integer in 1..{MAX_COMPONENTS}, "
+                              f"got {self.components!r}")
 
     def terms(self):
         n = self.components
@@ -155,6 +165,7 @@ class Random:
 
 SPECS = {"sinusoid": Sinusoid, "constant": Constant, "step": Step, "ramp": Ramp, "random": Random}
 Disturbance = Sinusoid | Constant | Step | Ramp | Random
+SPECS_TUPLE = (Sinusoid, Constant, Step, Ramp, Random)
 
 
 class ChannelSignal:

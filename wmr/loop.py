@@ -13,9 +13,12 @@ k (t_k = k dt):
 4. the observer's ``delta_hat`` and eq. 22's ``tau`` per channel, mapped to wheel torques;
 5. record, update the observers with the held ``tau``, advance the plant one step.
 
-``delta = d + m v_d'`` (the true lumped disturbance, known in simulation only) is recorded for
-scoring; the controller never sees it. In trajectory mode ``v_d'`` of the sampled command is its
-backward difference, the rate the sampled loop actually experiences.
+``delta = d + m v_d'`` (the injected lumped disturbance, known in simulation only) is recorded
+for scoring; the controller never sees it. In trajectory mode ``v_d'`` of the sampled command is
+its backward difference, the rate the sampled loop actually experiences. It is the whole truth
+on the ideal plant without payload events; what the nominal model does not explain beyond it
+(payload inertia, slope gravity, contact effects on MuJoCo) is measured after the run by
+:func:`wmr.analysis.effective_disturbance`.
 
 The per-step path uses only scalar float math and writes into preallocated arrays.
 """
@@ -28,6 +31,7 @@ import numpy as np
 
 from wmr.controllers import LAWS
 from wmr.dynamics import pose_error, pose_from_error
+from wmr.errors import ConfigError
 from wmr.observers import make_observer
 from wmr.plants.base import Plant
 from wmr.scenario import Scenario
@@ -73,6 +77,9 @@ def run(scenario: Scenario, plant: Plant | str = "ideal", *, progress: bool | No
 
 def _run(sc: Scenario, plant: Plant, progress: bool | None) -> Trace:
     dt = sc.control_dt
+    if abs(plant.dt - dt) > 1e-12 * dt:
+        raise ConfigError(f"control_dt: the scenario's {dt} s differs from the {plant.dt} s "
+                          f"the plant was built for")
     n = sc.steps
     every = sc.record_every
     n_rec = n // every + 1
@@ -107,10 +114,11 @@ def _run(sc: Scenario, plant: Plant, progress: bool | None) -> Trace:
         ref_at = sc.reference.at
     record_plant = plant.record
     if noisy:
-        # Drawn up front (seeded) as plain floats: no per-step generator call or numpy scalar.
+        # Drawn a chunk at a time as plain floats (no per-step generator call or numpy
+        # scalar), interleaved (v, omega) per step: the noise at step k does not depend on the
+        # run's duration, and memory stays O(chunk).
         rng = np.random.default_rng(sc.noise.seed)
-        noise_v = (rng.standard_normal(n + 1) * sc.noise.v).tolist()
-        noise_w = (rng.standard_normal(n + 1) * sc.noise.omega).tolist()
+        noise_std = np.array([sc.noise.v, sc.noise.omega])
         a_vm, a_wm = memoryview(arrays["v_meas"]), memoryview(arrays["omega_meas"])
 
     plant.reset(initial_pose(sc), sc.initial.v, sc.initial.omega)
@@ -122,13 +130,16 @@ def _run(sc: Scenario, plant: Plant, progress: bool | None) -> Trace:
     bar = _progress(n, progress, f"{sc.name} [{plant.name}]")
 
     for chunk in range(0, n + 1, _CHUNK):
+        if noisy:
+            noise = (rng.standard_normal((_CHUNK, 2)) * noise_std).tolist()
         for k in range(chunk, min(n + 1, chunk + _CHUNK)):
             t = k * dt
             v = plant.v
             w = plant.omega
             if noisy:
-                v += noise_v[k]
-                w += noise_w[k]
+                nv, nw = noise[k - chunk]
+                v += nv
+                w += nw
             if traj:
                 x_r, y_r, th_r = ref_pose(t)
                 x_e, y_e, th_e = pose_error(plant.x, plant.y, plant.theta, x_r, y_r, th_r)

@@ -2,7 +2,8 @@
 
 Definitions (also in README "Reproducing the paper"):
 
-* ``rms_*``: root mean square over the whole recorded run, transient included.
+* ``rms_*``: root mean square over the whole recorded run, transient included. ``de_*`` are
+  the velocity errors the controller saw (with measurement noise when ``[noise]`` is set).
 * ``ss_rms_*``: the same over the final 20 % of the run (steady state).
 * ``final_abs_*``: the largest absolute value over the final 5 % of the run: the envelope of
   the residual error, robust to where a ripple happens to be at the last sample.

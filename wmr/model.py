@@ -9,8 +9,9 @@ low-friction patch, obstacles). :func:`build_scene` composes both, :func:`compil
 Mass budget (automatic): the spec holds the paper's reduced inertias ``target_m_v`` [kg] and
 ``target_m_w`` [kg m^2] (eqs. 12-13, wheel spin included); the chassis mass and yaw inertia are
 solved so that ``m_v = m_total + 2 J_w / r^2`` and ``m_w = I_P + 2 J_w R^2 / r^2`` hit them exactly
-whatever the wheel mass, radius or track. A ``payload_mass`` is added ON TOP of the targets
-(a model-plant mismatch study): :func:`reduced_inertia` then reports the true, larger values.
+whatever the wheel mass, radius or track. A ``payload_mass`` is added ON TOP of the targets:
+:func:`reduced_inertia` then reports the larger values, which the ideal plant and the controller
+use too (a loaded robot, not a mismatch; payload events, ``[[event]]``, make a mismatch).
 
 Nothing here imports a renderer of its own (dm_control's import may probe for an OpenGL backend;
 set ``MUJOCO_GL=egl`` on a headless machine to silence GLFW's warning).
@@ -120,7 +121,9 @@ class RobotSpec:
         chassis_pitch_inertia: Chassis Iyy [kg m^2] (realistic: ~0.07 for 9 kg and 0.3 m); the
             chassis roll Ixx is set to its (large) Izz, as MuJoCo needs Ixx + Iyy >= Izz.
         payload_mass: Extra point-like mass (solid sphere, radius 0.05 m) on the chassis [kg],
-            added on top of the targets.
+            added on top of the targets. It is part of the robot: the ideal plant and the
+            controller's nominal model include it (for a model-plant mismatch use a payload
+            event, ``[[event]]``).
         payload_position: (x forward of P, z above P) of the payload centre [m].
         wheel_friction: Tyre-floor Coulomb friction coefficient [-].
         torque_limit: Symmetric ctrl range of each wheel motor [N m].

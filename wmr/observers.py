@@ -79,9 +79,9 @@ class FirstOrderDOB(Observer):
         super().__init__(m, dt)
         self.gamma = V.positive("observer.gamma", gamma)
         self.a = math.exp(-self.gamma * self.dt)
-        self.g = -math.expm1(-self.gamma * self.dt) / self.dt  # (1 - a) / dt, no cancellation
+        self._one_minus_a = -math.expm1(-self.gamma * self.dt)  # 1 - a without cancellation
+        self.g = self._one_minus_a / self.dt
         self._gm = self.g * self.m
-        self._one_minus_a = -math.expm1(-self.gamma * self.dt)
         self.xi = 0.0
 
     def reset(self, de0: float) -> None:
@@ -186,8 +186,9 @@ def estimate_transfer(kind: str, s: complex, *, gamma: float = 1.0, eso_bandwidt
                       dt: float = 0.0) -> complex:
     """``H(s) = delta_hat / delta`` of the continuous-time observers (rejection-study curves).
 
-    dob: ``gamma / (s + gamma)``; eso: ``w_o^2 / (s + w_o)^2``; none: 0; tde: the one-step
-    delay of the step-mean, ``exp(-s dt) (1 - exp(-s dt)) / (s dt)`` (-> 1 as dt -> 0).
+    dob: ``gamma / (s + gamma)``; eso: ``w_o^2 / (s + w_o)^2``; none: 0; tde: the previous
+    step's mean, ``exp(-s dt / 2) (1 - exp(-s dt)) / (s dt)`` (-> 1 as dt -> 0): one step behind
+    the current step's mean, against which the sampled loop's estimation error is measured.
     The velocity error then follows ``|e'| / |delta| = |s (1 - H) / (m s^2 + kd s + kp)|``.
     """
     if kind == "dob":
@@ -199,8 +200,7 @@ def estimate_transfer(kind: str, s: complex, *, gamma: float = 1.0, eso_bandwidt
     if kind == "tde":
         if dt <= 0.0:
             raise ConfigError("control_dt: time-delay estimation needs dt > 0")
-        z = np.exp(-s * dt)
-        return z * (1.0 - z) / (s * dt)
+        return np.exp(-0.5 * s * dt) * (1.0 - np.exp(-s * dt)) / (s * dt)
     raise ConfigError(f"observer.kind: {kind!r} is not one of {', '.join(OBSERVER_KINDS)}")
 
 

@@ -120,8 +120,9 @@ class TrackingParams:
 
     Attributes:
         rho: ``(rho1, rho2, rho3)`` of eqs. 34-35 (law ``"paper"``): rho1 [m/s] bounds the
-            x_e correction, rho2 [rad/(m^2)... dimensionless gain on ``v_r y_e``], rho3 [rad/s]
-            bounds the heading correction. For ``"kanayama"`` they are ``(Kx, Ky, Kth)``
+            x_e correction, rho2 [rad/m^2] is the gain on ``v_r y_e`` (the paper's
+            ``1 + x_e^2 + y_e^2`` takes lengths in metres), rho3 [rad/s] bounds the heading
+            correction. For ``"kanayama"`` they are ``(Kx, Ky, Kth)``
             [1/s, 1/m^2, 1/m] of Kanayama et al. (1990), the paper's ref. [2].
         law: ``"paper"`` (eqs. 34-35) or ``"kanayama"``.
     """

@@ -24,12 +24,14 @@ PAPER_VELOCITY_GAINS = Gains(kp=(3.5, 3.5), kd=(0.6, 0.6))
 PAPER_VELOCITY_OBSERVER = ObserverParams(kind="dob", gamma=(8.0, 8.0), mu=(6.0, 6.0), nu=(4.0, 4.0))
 PAPER_CIRCLE_GAINS = Gains(kp=(1.0, 1.0), kd=(0.6, 0.6))
 PAPER_CIRCLE_OBSERVER = ObserverParams(kind="dob", gamma=(5.0, 5.0), mu=(4.0, 4.0), nu=(0.55, 0.55))
-# rho is not given in the paper. rho1 = 1 m/s and rho3 = 1 rad/s bound the corrective terms of
-# eqs. 34-35 to half the reference speeds; rho2 = 1 weights y_e like th_e in V3 (eq. 36).
+# rho is not given in the paper. rho1 = 1 m/s bounds the x_e correction of eq. 34 to half of
+# v_r = 2 m/s, rho3 = 1 rad/s the heading correction of eq. 35 to omega_r; rho2 = 1 weights
+# log(1 + x_e^2 + y_e^2) like th_e^2 in V3 (eq. 36).
 PAPER_RHO = (1.0, 1.0, 1.0)
 
-# Tuned gains: nominal loops at wn = 0.8 rad/s (v) and 0.6 rad/s (omega), about the paper's own
-# natural frequencies (0.62 and 0.84 rad/s), with damping ratio 0.7 instead of the paper's ~0.05.
+# Tuned gains: nominal loops at wn = 0.8 rad/s (v) and 0.6 rad/s (omega), of the order of the
+# paper's own natural frequencies (0.62 and 0.84 rad/s), with damping ratio 0.7 instead of the
+# paper's 0.05 and 0.07.
 # They are limited by traction and motor torque, not by the method: the paper's I = 5 kg m^2 on
 # a 0.306 m track needs ~16 N per wheel for 1 rad/s^2 of yaw acceleration, a wheel carries
 # ~43 N of normal load (mu = 1), and the motors are limited to 1.5 N m (models/README.md).

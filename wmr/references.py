@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 from wmr import _validate as V
+from wmr.dynamics import arc_step
 
 
 @dataclass(frozen=True)
@@ -52,17 +53,12 @@ class CircleReference:
     def pose(self, t: float):
         """Closed-form solution of eq. 31: ``(x_r, y_r, theta_r)`` at time ``t`` [s].
 
+        Chord form of the arc (``chord = v t sinc(w t / 2)`` along ``theta0 + w t / 2``):
+        exact for any ``omega_r`` including 0, with no ``v / omega`` to lose precision.
         ``theta_r`` is not wrapped (it grows by 2 pi per lap); errors are wrapped in eq. 32.
         """
         x0, y0, th0 = self.pose0
-        w = self.omega
-        th = th0 + w * t
-        if abs(w * t) < 1e-9:
-            # Straight-line limit of the arc: chord = v t to O((w t)^2) ~ 1e-18.
-            return x0 + self.v * t * math.cos(th0), y0 + self.v * t * math.sin(th0), th
-        k = self.v / w
-        return (x0 + k * (math.sin(th) - math.sin(th0)),
-                y0 - k * (math.cos(th) - math.cos(th0)), th)
+        return arc_step(x0, y0, th0, self.v * t, self.omega * t)
 
     def path(self, duration: float, n: int = 720):
         """``n`` xy points along the reference over ``[0, duration]`` (for plots and markers)."""

@@ -84,8 +84,8 @@ class MeasurementNoise:
     def __post_init__(self) -> None:
         V.nonnegative("noise.v", self.v)
         V.nonnegative("noise.omega", self.omega)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
-            raise ConfigError(f"noise.seed: expected an integer, got {self.seed!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"noise.seed: expected an integer >= 0, got {self.seed!r}")
 
     @property
     def active(self) -> bool:
@@ -174,12 +174,33 @@ class Scenario:
         if not isinstance(self.reference, want):
             raise ConfigError(f"reference: mode {self.mode!r} needs a {want.__name__}")
         object.__setattr__(self, "disturbances", tuple(self.disturbances))
-        object.__setattr__(self, "events", tuple(sorted(self.events, key=lambda e: e.time)))
+        object.__setattr__(self, "events", tuple(self.events))
+        for name, value, cls in (("gains", self.gains, Gains),
+                                 ("observer", self.observer, ObserverParams),
+                                 ("tracking", self.tracking, TrackingParams),
+                                 ("initial", self.initial, InitialState),
+                                 ("robot", self.robot, RobotSpec),
+                                 ("mujoco", self.mujoco, MujocoOptions),
+                                 ("arena", self.arena, ArenaSpec),
+                                 ("noise", self.noise, MeasurementNoise)):
+            if not isinstance(value, cls):
+                raise ConfigError(f"{name}: expected a {cls.__name__}, got {type(value).__name__}")
+        for i, d in enumerate(self.disturbances):
+            if not isinstance(d, D.SPECS_TUPLE):
+                raise ConfigError(f"disturbance[{i}]: expected a disturbance spec "
+                                  f"({', '.join(D.KINDS)}), got {type(d).__name__}")
         for i, ev in enumerate(self.events):
+            if not isinstance(ev, PayloadEvent):
+                raise ConfigError(f"event[{i}]: expected a PayloadEvent, got {type(ev).__name__}")
             if ev.time > self.duration:
                 raise ConfigError(f"event[{i}].time: {ev.time} s is after the end of the run "
                                   f"(duration = {self.duration} s)")
+        object.__setattr__(self, "events", tuple(sorted(self.events, key=lambda e: e.time)))
         if self.mujoco.timestep is not None:
+            if self.robot.tyre_timeconst < 2.0 * self.mujoco.timestep:
+                raise ConfigError(f"mujoco.timestep: robot.tyre_timeconst = "
+                                  f"{self.robot.tyre_timeconst} s needs a timestep <= "
+                                  f"{self.robot.tyre_timeconst / 2} s (MuJoCo: >= 2 steps)")
             ratio = self.control_dt / self.mujoco.timestep
             if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9 * ratio:
                 raise ConfigError(f"mujoco.timestep: control_dt={self.control_dt} s must be an "

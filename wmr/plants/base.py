@@ -37,15 +37,12 @@ class Plant(ABC):
     def __init__(self, robot: RobotParams, dt: float, events=()):
         self.robot = robot
         self.dt = dt
-        # Payload events as (control step index at or after the event time, mass [kg]).
-        self._events = [(int(math.ceil(e.time / dt - 1e-9)), float(e.mass)) for e in events]
-        self._events.sort()
-        self._next_event = self._events[0][0] if self._events else -1
-        self._event_i = 0
-        self.payload = 0.0  # mass added by events so far [kg]
-        total = 0.0
-        for _, mass in self._events:
-            total += mass
+        # Payload events as (control step index at or after the event time, mass [kg]), in
+        # step order (stable: events of one step keep their order; they act together).
+        self._events = sorted(((int(math.ceil(e.time / dt - 1e-9)), float(e.mass))
+                               for e in events), key=lambda ev: ev[0])
+        self._reset_events()  # payload: mass added by events so far [kg]
+        for total in self.payload_after_steps():
             if robot.m_v + total <= 0.0:
                 raise ConfigError(f"event.mass: the payload events remove more than the robot's "
                                   f"{robot.m_v} kg")
@@ -61,6 +58,15 @@ class Plant(ABC):
     @abstractmethod
     def step(self, tau_r: float, tau_l: float) -> None:
         """Hold wheel torques ``tau_r, tau_l`` [N m] over one control step and advance."""
+
+    def payload_after_steps(self) -> list[float]:
+        """The payload [kg] after each control step that has events (for validation)."""
+        totals: dict[int, float] = {}
+        total = 0.0
+        for step, mass in self._events:
+            total += mass
+            totals[step] = total
+        return list(totals.values())
 
     def _due_events(self, k: int) -> None:
         """Apply every payload event due at control step ``k`` (called before stepping)."""

@@ -12,7 +12,9 @@ the chassis velocimeter and gyro at P (``velocity_source = "body"``) or wheel-en
 so wheel slip shows as their difference. The pose (x, y, theta of P) comes from the site's
 frame sensors (a motion-capture-like ground truth), with theta unwrapped.
 
-Hot path: cached views and indices, writes in place, no named lookups and no allocation.
+Hot path: cached views and indices, writes in place, no named lookups and no array allocation
+(one ``tolist()`` of the sensor data and of the chassis rotation per step: plain floats are
+cheaper to work with than numpy scalars).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from wmr import model as M
 from wmr.disturbances import split_channels
 from wmr.errors import ConfigError
 from wmr.plants.base import Plant
+from wmr.scenario import VELOCITY_SOURCES
 
 # Warning names in index order (mjWARN_INERTIA = 0, ...), for readable reports.
 _WARNINGS = [name for name, _ in sorted(mujoco.mjtWarning.__members__.items(),
@@ -50,7 +53,7 @@ class MujocoPlant(Plant):
     DERIVED_SIGNALS = ("v_enc", "omega_enc", "slip_v", "slip_w", "tau_r_applied",
                        "tau_l_applied")
     extra_signals = RAW_SIGNALS + DERIVED_SIGNALS
-    VELOCITY_SOURCES = ("body", "encoders")
+    VELOCITY_SOURCES = VELOCITY_SOURCES
 
     def __init__(self, mj_model: mujoco.MjModel, control_dt: float, disturbances=(),
                  velocity_source: str = "body", events=()):
@@ -84,9 +87,7 @@ class MujocoPlant(Plant):
         self._i_quat = sensor["chassis_quat"]
         self._chassis = mj_model.body(names.chassis).id
         self._chassis_mass0 = float(mj_model.body_mass[self._chassis])
-        total = 0.0
-        for _, mass in self._events:
-            total += mass
+        for total in self.payload_after_steps():
             if self._chassis_mass0 + total <= mujoco.mjMINVAL:
                 raise ConfigError(f"event.mass: the payload events remove more than the "
                                   f"chassis' {self._chassis_mass0:g} kg")

@@ -34,10 +34,17 @@ def arena_for(scenario) -> M.ArenaSpec:
         ys = [p[1] for p in path]
         cx, cy = 0.5 * (min(xs) + max(xs)), 0.5 * (min(ys) + max(ys))
         extent = max(max(xs) - min(xs), max(ys) - min(ys), 1.0)
-    else:
+    else:  # velocity mode: frame the circle the constant references would drive
         ref = scenario.reference
-        rad = abs(ref.v / ref.omega) if ref.omega and not ref.v_rate and not ref.omega_rate else 2.0
-        cx, cy, extent = 0.0, rad, 2.0 * rad
+        x0, y0, th0 = scenario.initial.pose
+        if ref.omega and not ref.v_rate and not ref.omega_rate:
+            rad = max(abs(ref.v / ref.omega), 0.5)  # 0.5 m: turning on the spot
+            side = math.copysign(1.0, ref.omega * (ref.v if ref.v else 1.0))  # centre to the left?
+            cx, cy = x0 - side * rad * math.sin(th0), y0 + side * rad * math.cos(th0)
+        else:
+            rad = 2.0
+            cx, cy = x0, y0
+        extent = max(2.0 * rad, 1.0)
     # fovy 60 deg sees ~1.15 x height: frame the path with a 40 % margin.
     height = 1.4 * extent / (2.0 * math.tan(math.radians(30.0)))
     from dataclasses import replace
