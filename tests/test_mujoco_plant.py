@@ -50,9 +50,9 @@ def test_paper_velocity_agrees_with_ideal_plant(paper_velocity_pair):
     ~2e-3 m/s between wheel surface and ground (slip_v) and laterally by ~4e-3 m/s while
     turning at v omega = 2 m/s^2. The paper's loop has damping ratio 0.05, so these small
     differences in the effective force accumulate in the phase of a slowly decaying 1.9 m/s
-    oscillation: we measured max |dv| = 2.1e-3 m/s and max |domega| = 1.0e-4 rad/s. The
+    oscillation: we measured max |dv| = 2.1e-3 m/s and max |domega| = 8.9e-5 rad/s. The
     tolerances (5e-3 m/s = 0.26 % of the initial 1.9 m/s error; 3e-4 rad/s) leave a factor
-    2.5-3 for platform differences.
+    2.4-3.4 for platform differences.
     """
     _, tm, ti = paper_velocity_pair
     assert np.max(np.abs(tm["v"] - ti["v"])) < 5e-3
@@ -68,8 +68,9 @@ def test_tuned_velocity_agrees_with_ideal_plant():
     the loop is well damped, so differences do not accumulate. During the initial
     acceleration (1.2 N m per wheel, ~23 N of traction) the tyres creep by up to 3e-2 m/s
     at their surface, and v differs by at most 9.4e-4 m/s (measured); once the transient is
-    over (t > 3 s) by 6.4e-5 m/s, and omega by 1.6e-5 rad/s. Tolerances: 3e-3 m/s overall,
-    3e-4 m/s and 2e-4 rad/s after the transient (factor ~3-10 margin).
+    over (t > 3 s) by 5.9e-5 m/s, and omega by 5.7e-6 rad/s. Tolerances: 3e-3 m/s overall,
+    3e-4 m/s and 2e-4 rad/s after the transient (factor ~3-35 margin: the omega bound is the
+    tyres' yaw creep level, 1.7e-4 rad/s, models/README.md).
     """
     sc = presets.get("tuned-velocity").with_duration(15.0)
     tm, ti = loop.run(sc, "mujoco"), loop.run(sc, "ideal")
