@@ -1,7 +1,8 @@
 #!/usr/bin/env python
 """wmr benchmark: speed of the closed loop, reported as rates and ratios measured in one run.
 
-    python scripts/benchmark.py [--only ideal,mujoco,render] [--repeat N]
+    wmr bench [--only ideal,mujoco,render] [--repeat N] [--json FILE]
+    python scripts/benchmark.py ...        # the same
 
 * ideal: closed-loop control steps per second on the ideal plant (``paper-velocity``;
   observer + controller + disturbance + trace logging). Target: >= 100,000 / s on one core.
@@ -11,18 +12,19 @@
 * render: frames per second at 640x480 (fast and pretty) and the wall time of a default
   ``paper-circle`` render. Targets: >= 100 fps fast; a 20 s, 30 fps video in < 15 s.
 
-Numbers are printed, never asserted: timing on a shared 2-core machine is not a test.
+Numbers are printed, never asserted: timing on a shared 2-core machine is not a test. Bad
+arguments are one line ``wmr: error: <field>: ...`` and exit status 2, before any timing.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
-import os
 import sys
 import time
+from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+from wmr.cli import Parser  # wmr's one-line usage errors (importing wmr sets MUJOCO_GL=egl)
+from wmr.errors import ConfigError
 
 
 def _best_rate(fn, steps: int, repeat: int) -> float:
@@ -97,27 +99,50 @@ def bench_render(repeat: int) -> dict:
 SECTIONS = {"ideal": bench_ideal, "mujoco": bench_mujoco, "render": bench_render}
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--only", default=",".join(SECTIONS),
-                        help=f"comma-separated sections: {', '.join(SECTIONS)}")
-    parser.add_argument("--repeat", type=int, default=3, help="best of N timings (default 3)")
-    parser.add_argument("--json", help="also write the results to this JSON file")
+def _parse(argv: list[str] | None):
+    parser = Parser(prog="wmr bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--only", default=",".join(SECTIONS), metavar="LIST",
+                        help=f"comma-separated sections: {', '.join(SECTIONS)} (default: all)")
+    parser.add_argument("--repeat", type=int, default=3, metavar="N",
+                        help="best of N timings, N >= 1 (default 3)")
+    parser.add_argument("--json", metavar="FILE",
+                        help="also write the results to this new JSON file (never replaced)")
     args = parser.parse_args(argv)
     chosen = [s.strip() for s in args.only.split(",") if s.strip()]
+    if not chosen:
+        raise ConfigError(f"only: expected a comma-separated list of {', '.join(SECTIONS)}")
     for s in chosen:
         if s not in SECTIONS:
-            print(f"benchmark: error: --only: {s!r} is not one of {', '.join(SECTIONS)}",
-                  file=sys.stderr)
-            return 2
+            raise ConfigError(f"only: {s!r} is not one of {', '.join(SECTIONS)}")
+    if args.repeat < 1:
+        raise ConfigError(f"repeat: expected an integer >= 1, got {args.repeat}")
+    if args.json is not None:
+        path = Path(args.json)
+        if not args.json.strip() or path.is_dir():
+            raise ConfigError(f"json: expected a file name, got {args.json!r}")
+        if path.exists() or path.is_symlink():
+            raise ConfigError(f"json: {args.json!r} exists (remove it or give a new name)")
+        if not path.absolute().parent.is_dir():
+            raise ConfigError(f"json: the directory of {args.json!r} does not exist")
+    return chosen, args
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        chosen, args = _parse(argv)
+    except SystemExit as exc:  # usage errors (2, one line), --help (0)
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    except ConfigError as exc:
+        print(f"wmr: error: {exc}", file=sys.stderr)
+        return 2
     results = {}
     for s in chosen:
-        results.update(SECTIONS[s](max(1, args.repeat)))
+        results.update(SECTIONS[s](args.repeat))
     width = max(len(k) for k in results)
     for k, v in results.items():
         print(f"{k:<{width}}  {v:,.3f}" if isinstance(v, float) else f"{k:<{width}}  {v}")
-    if args.json:
-        with open(args.json, "w") as f:
+    if args.json is not None:
+        with open(args.json, "x") as f:  # "x": a file made meanwhile is not replaced either
             json.dump(results, f, indent=2)
     return 0
 

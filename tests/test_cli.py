@@ -199,11 +199,17 @@ def test_unallocatable_duration_is_a_one_line_error(tmp_path, capsys):
     assert not out.exists()
 
 
-def test_usage_errors_exit_2(capsys):
-    assert cli.main([]) == 2
-    assert cli.main(["run"]) == 2
-    assert cli.main(["run", "paper-velocity", "--bogus"]) == 2
-    assert "usage" in capsys.readouterr().err
+@pytest.mark.parametrize("argv, prog", [
+    ([], "wmr"), (["run"], "wmr run"), (["run", "paper-velocity", "--bogus"], "wmr run"),
+    (["nope"], "wmr"), (["render"], "wmr render"), (["study"], "wmr study"),
+])
+def test_usage_errors_are_one_line_exit_2(capsys, argv, prog):
+    assert cli.main(argv) == 2
+    cap = capsys.readouterr()
+    lines = cap.err.splitlines()
+    assert len(lines) == 1, cap.err
+    assert lines[0].startswith("wmr: error: ") and lines[0].endswith(f"(see '{prog} --help')")
+    assert cap.out == ""
 
 
 def test_help_exits_0(capsys):
@@ -280,13 +286,121 @@ def test_output_that_is_a_file_is_refused(tmp_path, capsys):
     assert out.read_text() == "x"
 
 
-def test_force_refuses_to_replace_the_working_directory(tmp_path, capsys, monkeypatch):
+@pytest.mark.parametrize("out", [".", "..", "./", "sub/..", "{cwd}"])
+@pytest.mark.parametrize("contents", ["empty", "non-empty"])
+@pytest.mark.parametrize("force", [False, True])
+def test_out_may_not_be_the_working_directory_or_a_parent(tmp_path, capsys, monkeypatch, out,
+                                                          contents, force):
+    """``--out .`` (or a parent of the working directory) cannot be renamed into place: it is
+    refused before the run, empty or not, with or without --force, and nothing is written
+    (in particular no .partial-/.old- directories beside it)."""
+    cwd = tmp_path / "work"
+    cwd.mkdir()
+    monkeypatch.chdir(cwd)
+    if contents == "non-empty":
+        (cwd / "mine.txt").write_text("x")
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    rc, stdout, err = _run(capsys, "run", "paper-velocity", "--duration", "0.1", "--no-figures",
+                           "--out", out.format(cwd=cwd), *(["--force"] if force else []))
+    assert rc == 2 and stdout == ""
+    assert err.splitlines() == [err.strip()] and err.startswith("wmr: error: out: ")
+    assert "must not be the current directory or one of its parents" in err
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
+
+
+def test_empty_out_is_an_error_not_the_default(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    (tmp_path / "mine.txt").write_text("x")
-    rc, _, err = _run(capsys, "run", "paper-velocity", "--duration", "0.1", "--out", ".",
+    rc, _, err = _run(capsys, "run", "paper-velocity", "--duration", "0.1", "--out", "")
+    assert rc == 2 and err.startswith("wmr: error: out: must not be empty")
+    assert list(tmp_path.iterdir()) == []  # in particular no results/paper-velocity-ideal
+
+
+def test_relative_out_is_written_and_reported_where_it_is(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    rc, stdout, err = _run(capsys, "run", "paper-velocity", "--duration", "0.1", "--no-figures",
+                           "--out", "./a/../b")
+    assert rc == 0, err
+    assert (tmp_path / "b" / "trace.npz").is_file()
+    assert [p.name for p in tmp_path.iterdir()] == ["b"]  # "a" is never created
+    assert "wrote b/: trace.npz" in stdout
+
+
+@pytest.mark.parametrize("out, why", [
+    ("/proc/wmr-test/out", "cannot create"),  # /proc refuses new directories, even to root
+    ("{file}/out", "is not a directory"),  # an ancestor that is a file
+])
+def test_out_that_cannot_be_created_is_refused_before_the_run(tmp_path, capsys, out, why):
+    (tmp_path / "f").write_text("x")
+    target = out.format(file=tmp_path / "f")
+    rc, stdout, err = _run(capsys, "run", "paper-velocity", "--duration", "0.1", "--out", target)
+    assert rc == 2 and stdout == ""  # before the run: no summary printed
+    assert err.splitlines() == [err.strip()] and err.startswith("wmr: error: out: ")
+    assert why in err and "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f"]
+
+
+def test_failure_to_create_out_at_write_time_is_one_line(tmp_path, capsys, monkeypatch):
+    """The directory passed the checks, then cannot be made (a full disk, a race): one line,
+    exit 2, nothing left."""
+    import tempfile as _tempfile
+
+    from wmr import report
+
+    real = _tempfile.mkdtemp
+
+    def mkdtemp(*a, prefix="", **k):
+        if ".partial-" in prefix:
+            raise OSError(28, "No space left on device")
+        return real(*a, prefix=prefix, **k)
+
+    monkeypatch.setattr(report.tempfile, "mkdtemp", mkdtemp)
+    out = tmp_path / "deep" / "out"
+    rc, _, err = _run(capsys, "run", "paper-velocity", "--duration", "0.1", "--out", out)
+    assert rc == 2 and err.startswith("wmr: error: out: cannot create") and "No space" in err
+    assert list(tmp_path.iterdir()) == []  # the parent it made is removed again
+
+
+def test_failure_to_rename_into_place_keeps_the_old_output(tmp_path, capsys, monkeypatch):
+    from wmr import report
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "old.txt").write_text("old")
+    real = os.replace
+
+    def replace(src, dst):  # the new output cannot be renamed into place
+        if ".partial-" in str(src) and str(dst) == str(out):
+            raise OSError(18, "Invalid cross-device link")
+        return real(src, dst)
+
+    monkeypatch.setattr(report.os, "replace", replace)
+    rc, _, err = _run(capsys, "run", "paper-velocity", "--duration", "0.1", "--out", out,
+                      "--force", "--no-figures")
+    assert rc == 2 and err.startswith("wmr: error: out: cannot write") and err.count("\n") == 1
+    assert [p.name for p in out.iterdir()] == ["old.txt"]
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no .partial- / .old- left
+
+
+def test_symlinked_out_is_refused_naming_the_link(tmp_path, capsys):
+    real = tmp_path / "real"
+    real.mkdir()
+    link = tmp_path / "link"
+    link.symlink_to(real)
+    rc, _, err = _run(capsys, "run", "paper-velocity", "--duration", "0.1", "--out", link)
+    assert rc == 2 and "is a symbolic link (give the real path)" in err
+    assert list(real.iterdir()) == []
+
+
+def test_force_refuses_to_replace_the_home_directory(tmp_path, capsys, monkeypatch):
+    home = tmp_path / "home"
+    (home / "me").mkdir(parents=True)
+    (home / "me" / "notes.txt").write_text("x")
+    monkeypatch.setenv("HOME", str(home / "me"))
+    monkeypatch.chdir(tmp_path)
+    rc, _, err = _run(capsys, "run", "paper-velocity", "--duration", "0.1", "--out", home,
                       "--force")
-    assert rc == 2 and "refusing" in err
-    assert (tmp_path / "mine.txt").exists()
+    assert rc == 2 and "refusing to replace" in err
+    assert (home / "me" / "notes.txt").exists()
 
 
 def test_crash_while_writing_leaves_nothing(tmp_path, capsys, monkeypatch):
@@ -355,6 +469,24 @@ def test_bench_without_script_is_a_one_line_error(capsys, monkeypatch):
     assert rc == 2 and len(err.splitlines()) == 1 and "benchmark.py" in err
 
 
+@pytest.mark.parametrize("args, start", [
+    (["--only", "ideal,gpu"], "wmr: error: only: 'gpu' is not one of ideal, mujoco, render"),
+    (["--repeat", "0"], "wmr: error: repeat: "),
+    (["--repeat", "two"], "wmr: error: argument --repeat: "),
+    (["--bogus"], "wmr: error: unrecognized arguments: --bogus"),
+    (["--json", __file__], f"wmr: error: json: {__file__!r} exists"),  # never overwritten
+])
+def test_bench_bad_arguments_are_one_line_before_any_timing(capsys, args, start):
+    rc, stdout, err = _run(capsys, "bench", *args)
+    assert rc == 2 and stdout == ""  # nothing timed, nothing printed
+    assert err.splitlines() == [err.strip()] and err.startswith(start), err
+
+
+def test_bench_help_names_the_command(capsys):
+    rc, stdout, _ = _run(capsys, "bench", "--help")
+    assert rc == 0 and stdout.startswith("usage: wmr bench") and "--json" in stdout
+
+
 # --- wmr reproduce ------------------------------------------------------------------------------
 
 def test_reproduce_writes_runs_paper_figures_and_report(tmp_path, capsys):
@@ -390,6 +522,10 @@ def test_reproduce_writes_runs_paper_figures_and_report(tmp_path, capsys):
     for target in re.findall(r"\]\(([^)]+)\)", report):
         assert (out / target).exists(), target
     assert "6 runs" in stdout
+    # the notes (here: the scaled durations) are a bullet list of their own, not run-on text
+    lines = report.splitlines()
+    note = next(i for i, ln in enumerate(lines) if "--duration-scale" in ln)
+    assert lines[note].startswith("- ") and lines[note - 1] == "" and lines[note + 1] == ""
     # The table's numbers are the runs' metrics (4 significant digits).
     circle = json.loads((out / "paper-circle-ideal" / "metrics.json").read_text())
     row = next(r for r in rows if r.startswith("| [paper-circle]"))

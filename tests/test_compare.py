@@ -18,7 +18,8 @@ import pytest
 from wmr import analysis as A
 from wmr import cli, presets
 from wmr import compare as C
-from wmr import loop, studies
+from wmr import loop
+from wmr.report import fmt
 from wmr.disturbances import Constant
 from wmr.model import RobotSpec
 
@@ -61,17 +62,17 @@ def test_compare_cli_writes_everything_and_json_matches_report(tmp_path, capsys)
     for key in ("max_abs_dv", "max_abs_domega", "max_pos_diff"):
         assert data["difference"][key] >= 0.0
     md = (out / "report.md").read_text()
-    # The report prints every metric with C.fmt (4 significant digits) from the same numbers
-    # the JSON holds at full precision: formatting the JSON value must give the cell exactly.
+    # The report prints every metric with wmr.report.fmt (4 significant digits) from the same
+    # numbers the JSON holds at full precision: formatting the JSON value must give the cell exactly.
     table = _table(md, "metric")
     keys = set(data["ideal"]) | set(data["mujoco"])
     assert set(table) == keys
     for key, (unit, ideal, mujoco, diff) in table.items():
-        assert ideal == (C.fmt(data["ideal"][key]) if key in data["ideal"] else "")
-        assert mujoco == (C.fmt(data["mujoco"][key]) if key in data["mujoco"] else "")
-        assert diff == (C.fmt(data["difference"][key]) if key in data["difference"] else "")
+        assert ideal == (fmt(data["ideal"][key]) if key in data["ideal"] else "")
+        assert mujoco == (fmt(data["mujoco"][key]) if key in data["mujoco"] else "")
+        assert diff == (fmt(data["difference"][key]) if key in data["difference"] else "")
     for key, (unit, value) in _table(md, "plant difference").items():
-        assert value == C.fmt(data["difference"][key])
+        assert value == fmt(data["difference"][key])
     assert "effective" in md and "tau_k - m (e'_{k+1} - e'_k) / dt" in md
     # trajectory mode: position metrics on both plants
     assert "final_pos_error" in data["ideal"] and "final_pos_error" in data["mujoco"]
@@ -136,7 +137,7 @@ def test_incline_dob_settles_at_the_gravity_pull():
     rear caster, 0.12 m behind P, has left the fillet) and 0.3 m before the crest fillet (the
     front caster, 0.12 m ahead, must not reach it). 5 %: the issue's requirement; measured
     agreement is ~1e-4 (the estimate's ripple from the contact averages out over > 2 s)."""
-    sc = studies.get_scenario("study-incline")
+    sc = presets.get("study-incline")
     tr = loop.run(sc, "mujoco")
     inc = sc.arena.incline
     x = tr["x"]

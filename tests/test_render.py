@@ -179,7 +179,8 @@ def test_module_entry_with_invalid_backend_exits_2_with_one_line(tmp_path):
     assert p.returncode == 2
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "Traceback" not in p.stderr
-    assert lines[0].startswith("wmr render: error: MUJOCO_GL: no usable OpenGL backend")
+    # python -m wmr.render is `wmr render`: the same one-line error
+    assert lines[0].startswith("wmr: error: MUJOCO_GL: no usable OpenGL backend")
     _assert_backend_message(lines[0])
     assert not out.exists()
 
@@ -205,11 +206,64 @@ def test_cli_rejects_bad_input_before_writing(tmp_path, argv, match):
     assert not out.exists()
 
 
+def test_module_entry_is_wmr_render(tmp_path):
+    """``python -m wmr.render`` parses like ``wmr render``: a usage error is wmr's one line."""
+    p = subprocess.run([sys.executable, "-m", "wmr.render", "paper-circle", "--bogus"],
+                       capture_output=True, text=True, env=_env(), cwd=tmp_path, timeout=120)
+    assert p.returncode == 2 and p.stdout == ""
+    assert p.stderr.splitlines() == ["wmr: error: unrecognized arguments: --bogus "
+                                     "(see 'wmr render --help')"]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_glfw_without_display_is_one_line_without_warnings(tmp_path):
+    """MUJOCO_GL=glfw on a machine without a display: GLFW's warnings while the backend is
+    probed are silenced; what remains is wmr's one error line (or, with a display, a video)."""
+    env = _env(MUJOCO_GL="glfw")
+    env.pop("DISPLAY", None)
+    env.pop("WAYLAND_DISPLAY", None)
+    out = tmp_path / "o"
+    p = subprocess.run([sys.executable, "-m", "wmr.render", "paper-circle", "--duration", "0.1",
+                        "--width", "64", "--height", "48", "--fps", "10", "--out", str(out)],
+                       capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert "Warning" not in p.stderr and "GLFWError" not in p.stderr, p.stderr
+    assert p.returncode == 2 and len(lines) == 1 and lines[0].startswith("wmr: error: MUJOCO_GL")
+    assert not out.exists()
+
+
+def test_python_api_takes_study_scenarios_by_name():
+    from wmr.report import resolve_scenario
+
+    assert R._as_scenario("study-incline") is presets.get("study-incline")
+    assert resolve_scenario("study-incline") is presets.get("study-incline")
+    with pytest.raises(ConfigError, match="study-incline"):  # the list names them
+        R._as_scenario("no-such")
+
+
+@needs_gl
+def test_wmr_render_accepts_study_scenarios(tmp_path, capsys):
+    """`wmr render` resolves SCENARIO as `wmr run` does: the study scenarios too."""
+    from wmr import cli
+
+    out = tmp_path / "inc"
+    rc = cli.main(["render", "study-incline", "--duration", "0.2", "--width", "64", "--height",
+                   "48", "--fps", "10", "--out", str(out)])
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err
+    from wmr import scenario
+
+    assert scenario.load(out / "scenario.toml") == presets.get("study-incline").with_duration(0.2)
+    assert abs(_read_back(out / "video.mp4")[1] - 2) <= 1  # 0.2 s at 10 fps; codec padding
+
+
 def test_cli_refuses_a_non_empty_out_without_force(tmp_path):
-    (tmp_path / "keep.txt").write_text("x")
+    out = tmp_path / "busy"
+    out.mkdir()
+    (out / "keep.txt").write_text("x")
     with pytest.raises(OutputExistsError, match="--force"):
-        R.cli_render(_args("paper-circle", "--duration", "0.2", "--out", str(tmp_path)))
-    assert (tmp_path / "keep.txt").read_text() == "x"
+        R.cli_render(_args("paper-circle", "--duration", "0.2", "--out", str(out)))
+    assert [p.name for p in out.iterdir()] == ["keep.txt"]
 
 
 @needs_gl

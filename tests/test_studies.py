@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from wmr import analysis as A
-from wmr import cli, loop, studies
+from wmr import cli, loop, presets, studies
 from wmr.observers import dob_error_amplitude
 from wmr.plants import nominal_robot
 from wmr.presets import TUNED_GAINS
@@ -137,7 +137,7 @@ def test_study_scenarios_run_on_mujoco_without_warnings():
             continue
         tr = loop.run(sc.with_duration(min(sc.duration, 3.0)), "mujoco")
         assert tr.meta["mujoco_warnings"] == {}, name
-    sc = studies.get_scenario("study-payload")
+    sc = presets.get("study-payload")
     for plant in ("ideal", "mujoco"):
         tr = loop.run(sc, plant)
         t = tr["t"]

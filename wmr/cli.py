@@ -1,15 +1,23 @@
 """The ``wmr`` command.
 
     wmr run SCENARIO [--plant ideal|mujoco] [--duration S] [--out DIR] [--force]
+                     [--no-figures] [--video]
+    wmr render SCENARIO [--out DIR] [--width PX] [--height PX] [--fps N] [--camera track|top]
+                        [--quality fast|pretty] [--duration S] [--force]
     wmr reproduce [--plants ideal,mujoco] [--out DIR] [--force] [--duration-scale F]
+                  [--no-video]
     wmr scenarios [--show NAME]
     wmr compare SCENARIO [--out DIR] [--duration S] [--force]
     wmr study rejection|noise [--out DIR] [--plants ideal,mujoco] [--quick] [--force]
-    wmr bench [ARGS ...]
+    wmr bench [--only ideal,mujoco,render] [--repeat N] [--json FILE]
+
+SCENARIO is a named scenario (``wmr scenarios``: the presets and the study scenarios) or the
+path of a TOML file, resolved by :func:`wmr.report.resolve_scenario` for every command.
 
 Exit status: 0 on success; 2 on bad input (one line ``wmr: error: <message>`` on stderr, no
 traceback, nothing written); 130 when interrupted. Every input, including the scenario with
-its overrides applied and the output directory, is validated before anything is written.
+its overrides applied and the output directory, is validated before anything is written; the
+output appears only when complete (:class:`wmr.report.OutputDir`).
 """
 
 from __future__ import annotations
@@ -17,7 +25,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
-import inspect
 import os
 import sys
 import time
@@ -26,42 +33,20 @@ from pathlib import Path
 from wmr import __version__
 from wmr import _validate as V
 from wmr.errors import ConfigError, WmrError
+from wmr.report import one_line
 
 PROG = "wmr"
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with wmr's one-line error format (usage errors still exit 2)."""
+class Parser(argparse.ArgumentParser):
+    """argparse with wmr's one-line error format: ``wmr: error: <message> (see '<prog>
+    --help')``, exit 2 (the usage is in --help, not repeated on every error)."""
 
     def error(self, message: str):  # noqa: D401
-        self.print_usage(sys.stderr)
-        self.exit(2, f"{PROG}: error: {message}\n")
+        self.exit(2, f"{PROG}: error: {one_line(message)} (see '{self.prog} --help')\n")
 
 
 # --- input resolution (no side effects) -------------------------------------------------------
-
-def _scenario(spec: str):
-    """A preset name or a path to a TOML file -> Scenario."""
-    from wmr import presets, scenario
-
-    named = presets.catalog()
-    if spec in named:
-        return named[spec]
-    if spec.endswith(".toml") or Path(spec).exists() or "/" in spec:
-        return scenario.load(spec)
-    raise ConfigError(f"scenario: unknown preset {spec!r}; presets: {', '.join(named)} "
-                      f"(or give the path of a .toml file)")
-
-
-def _duration(text: str | None, name: str = "duration") -> float | None:
-    if text is None:
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        raise ConfigError(f"{name}: expected a number, got {text!r}") from None
-    return V.positive(name, value)
-
 
 def _plant_available(kind: str, strict: bool = True) -> None:
     """Raise ConfigError if plant ``kind`` is unknown or cannot be imported here.
@@ -76,12 +61,12 @@ def _plant_available(kind: str, strict: bool = True) -> None:
         try:
             importlib.import_module("wmr.plants.mujoco")
         except ImportError as exc:
-            raise ConfigError(f"plant: 'mujoco' is not available: {_one_line(exc)}") from None
+            raise ConfigError(f"plant: 'mujoco' is not available: {one_line(exc)}") from None
         except Exception as exc:
             if strict:
                 raise
             raise ConfigError(f"plant: 'mujoco' is not available: {type(exc).__name__}: "
-                              f"{_one_line(exc)}") from None
+                              f"{one_line(exc)}") from None
 
 
 def _make_plant(kind: str, scenario):
@@ -95,21 +80,25 @@ def _make_plant(kind: str, scenario):
         raise ConfigError(f"plant: {kind!r} is not available: {exc}") from None
 
 
-def _one_line(message: str) -> str:
-    return " ".join(str(message).split())
+def output_dir(out: str | None, default: str | Path, force: bool) -> Path:
+    """``--out`` (``default`` when not given; an empty ``--out ""`` is an error), checked by
+    :func:`wmr.report.check_output`: an absolute path. No side effects."""
+    from wmr import report as R
+
+    return R.check_output(default if out is None else out, force)
 
 
-def _scenario_and_out(args, suffix: str):
+def scenario_and_out(args, suffix: str):
     """``SCENARIO`` with ``--duration`` applied, and the checked output directory (default
     ``results/<scenario>-<suffix>``). No side effects."""
     from wmr import report as R
 
-    sc = _scenario(args.scenario)
-    duration = _duration(args.duration)
+    sc = R.resolve_scenario(args.scenario)
+    duration = R.parse_positive(args.duration, "duration")
     if duration is not None:
         sc = sc.with_duration(duration)
-    out = Path(args.out) if args.out else Path("results") / R.safe_name(f"{sc.name}-{suffix}")
-    return sc, R.check_output(out, args.force)
+    default = Path("results") / R.safe_name(f"{sc.name}-{suffix}")
+    return sc, output_dir(args.out, default, args.force)
 
 
 # --- commands ---------------------------------------------------------------------------------
@@ -118,20 +107,24 @@ def cmd_run(args) -> int:
     from wmr import loop
     from wmr import report as R
 
-    sc, out = _scenario_and_out(args, args.plant)
+    sc, out = scenario_and_out(args, args.plant)
     if args.video:
         if args.plant != "mujoco":
             raise ConfigError(f"video: --video renders the MuJoCo plant; got --plant {args.plant} "
                               "(use --plant mujoco)")
         from wmr import render
 
-        render.check_backend()  # before anything is written
-    plant = _make_plant(args.plant, sc)
+        _plant_available("mujoco")
+        render.RenderOptions(duration=sc.duration).for_scenario(sc)  # fps vs control rate
+        render.ffmpeg_path()
+        render.check_backend()  # before anything is written; render_to_file builds the plant
+        plant = None
+    else:
+        plant = _make_plant(args.plant, sc)
 
     t0 = time.perf_counter()
     with R.OutputDir(out) as tmp:
         if args.video:  # one simulation, filmed: the trace is bit-identical to an unfilmed run
-            plant.close()
             trace = render.render_to_file(sc, tmp / "video.mp4", duration=sc.duration)
         else:
             trace = loop.run(sc, plant)  # closes the plant
@@ -142,8 +135,8 @@ def cmd_run(args) -> int:
     keys = ["rms_de_v", "rms_de_w", "final_abs_de_v", "final_abs_de_w"]
     if sc.mode == "trajectory":
         keys += ["final_pos_error", "final_abs_theta_e"]
-    print("  " + ", ".join(f"{k} = {R._fmt(record.get(k))}" for k in keys))
-    print(f"wrote {out}/: trace.npz, metrics.json, scenario.toml"
+    print("  " + ", ".join(f"{k} = {R.fmt(record.get(k))}" for k in keys))
+    print(f"wrote {R.display_path(out)}/: trace.npz, metrics.json, scenario.toml"
           + (f", {len(figures)} figures" if figures else "") + (", video.mp4" if args.video else ""))
     return 0
 
@@ -183,12 +176,12 @@ def cmd_reproduce(args) -> int:
     from wmr import loop, plots, presets
     from wmr import report as R
 
-    scale = _duration(args.duration_scale, "duration-scale")
+    scale = R.parse_positive(args.duration_scale, "duration-scale")
     names = list(presets.PAPER_PRESETS) + list(presets.TUNED_PRESETS)
     scenarios = [presets.get(n) for n in names]
     if scale is not None and scale != 1.0:
         scenarios = [s.with_duration(s.duration * scale) for s in scenarios]
-    out = R.check_output(Path(args.out), args.force)
+    out = output_dir(args.out, "results/reproduce", args.force)
     plants, notes = _parse_plants(args.plants)
     if scale is not None and scale != 1.0:
         notes.append(f"Durations scaled by {scale:g} from the presets' (--duration-scale).")
@@ -216,15 +209,17 @@ def cmd_reproduce(args) -> int:
                 (tmp / rel).mkdir()
                 record, figs = R.write_run(tmp / rel, sc, kind, trace)
                 results.append(R.RunResult(sc, kind, trace, record, rel, figs))
-                print(f"  {sc.name:<15} {kind:<7} rms_de_v = {R._fmt(record['rms_de_v'])}, "
-                      f"rms_de_w = {R._fmt(record['rms_de_w'])}"
-                      + (f", final_pos_error = {R._fmt(record['final_pos_error'])}"
+                print(f"  {sc.name:<15} {kind:<7} rms_de_v = {R.fmt(record['rms_de_v'])}, "
+                      f"rms_de_w = {R.fmt(record['rms_de_w'])}"
+                      + (f", final_pos_error = {R.fmt(record['final_pos_error'])}"
                          if "final_pos_error" in record else ""), flush=True)
-        for sc in scenarios:
-            if sc.name in videos:  # a separate, filmed run of the first seconds
-                rel = Path(R.safe_name(f"{sc.name}-mujoco")) / "video.mp4"
+        for r in results:
+            sc = r.scenario
+            if sc.name in videos and r.plant == "mujoco":  # a separate, filmed run
+                rel = r.directory / "video.mp4"
                 dur = min(sc.duration, render.DEFAULT_DURATION)
                 render.render_to_file(sc, tmp / rel, duration=dur)
+                r.video = "video.mp4"
                 notes.append(f"Video of {sc.name} on the MuJoCo plant (first {dur:g} s, "
                              f"tracking camera): [{rel}]({rel})")
                 print(f"  {sc.name:<15} mujoco  video: {rel}", flush=True)
@@ -239,7 +234,7 @@ def cmd_reproduce(args) -> int:
         R.write_report(tmp / "report.md", results, captions, notes)
     wall = time.perf_counter() - t0
     print(f"reproduce: {len(results)} runs on {', '.join(plants)} in {wall:.1f} s; "
-          f"wrote {out}/report.md and {len(captions)} paper figures")
+          f"wrote {R.display_path(out)}/report.md and {len(captions)} paper figures")
     return 0
 
 
@@ -262,19 +257,19 @@ def cmd_compare(args) -> int:
     from wmr import compare as C
     from wmr import report as R
 
-    sc, out = _scenario_and_out(args, "compare")
+    sc, out = scenario_and_out(args, "compare")
     plants = {kind: _make_plant(kind, sc) for kind in C.PLANTS}  # both, before any output
 
     t0 = time.perf_counter()
-    comparison = C.compare(sc, plants)  # closes the plants
     with R.OutputDir(out) as tmp:
+        comparison = C.compare(sc, plants)  # closes the plants
         files = C.write(tmp, comparison)
     wall = time.perf_counter() - t0
     d = comparison.difference
     print(f"{sc.name}: ideal vs mujoco, {sc.duration:g} s simulated each, {wall:.2f} s wall")
-    print(f"  max_abs_dv = {C.fmt(d['max_abs_dv'])} m/s, max_abs_domega = "
-          f"{C.fmt(d['max_abs_domega'])} rad/s, max_pos_diff = {C.fmt(d['max_pos_diff'])} m")
-    print(f"wrote {out}/: {', '.join(files)}")
+    print(f"  max_abs_dv = {R.fmt(d['max_abs_dv'])} m/s, max_abs_domega = "
+          f"{R.fmt(d['max_abs_domega'])} rad/s, max_pos_diff = {R.fmt(d['max_pos_diff'])} m")
+    print(f"wrote {R.display_path(out)}/: {', '.join(files)}")
     return 0
 
 
@@ -288,8 +283,7 @@ def cmd_study(args) -> int:
     from wmr import studies as S
 
     V.choice("study", args.name, STUDIES)
-    out = Path(args.out) if args.out else Path("results") / f"study-{args.name}"
-    out = R.check_output(out, args.force)
+    out = output_dir(args.out, Path("results") / f"study-{args.name}", args.force)
     if args.plants is not None:
         plants, notes = _parse_plants(args.plants)
     elif args.quick:
@@ -299,23 +293,27 @@ def cmd_study(args) -> int:
     for note in notes:
         print(f"{PROG}: {note}", file=sys.stderr)
     say = (lambda msg: print(f"  {msg}", flush=True))
+    ncfg = replace(S.QUICK_NOISE if args.quick else S.NoiseConfig(), plants=tuple(plants))
+    wall = {}
     t0 = time.perf_counter()
-    if args.name == "rejection":
-        cfg = replace(S.QUICK_REJECTION if args.quick else S.RejectionConfig(), plants=tuple(plants))
-        ncfg = replace(S.QUICK_NOISE if args.quick else S.NoiseConfig(), plants=tuple(plants))
-        rows = S.rejection_study(cfg, progress=say)
-        t1 = time.perf_counter()
-        noise_rows = S.noise_study(ncfg, progress=say)
-        wall = {"rejection": t1 - t0, "noise": time.perf_counter() - t1}
-        with R.OutputDir(out) as tmp:
-            files = S.write_rejection(tmp, rows, cfg, noise_rows, ncfg, wall)
-    else:
-        ncfg = replace(S.QUICK_NOISE if args.quick else S.NoiseConfig(), plants=tuple(plants))
-        rows = S.noise_study(ncfg, progress=say)
-        with R.OutputDir(out) as tmp:
+    with R.OutputDir(out) as tmp:
+        if args.name == "rejection":
+            cfg = replace(S.QUICK_REJECTION if args.quick else S.RejectionConfig(),
+                          plants=tuple(plants))
+            rows = S.rejection_study(cfg, progress=say)
+            wall["rejection"] = time.perf_counter() - t0
+            noise_rows = S.noise_study(ncfg, progress=say)
+            wall["noise"] = time.perf_counter() - t0 - wall["rejection"]
+            files = S.write_rejection(tmp, rows, cfg, noise_rows, ncfg)
+        else:
+            rows = S.noise_study(ncfg, progress=say)
+            wall["noise"] = time.perf_counter() - t0
             files = S.write_noise(tmp, rows, ncfg)
-    print(f"study {args.name}: {', '.join(plants)} in {time.perf_counter() - t0:.1f} s; "
-          f"wrote {out}/: {', '.join(files)}")
+    # wall times on stdout only: summary.md stays identical across reruns
+    print(f"study {args.name}: {', '.join(plants)}; "
+          + ", ".join(f"{k} {v:.1f} s" for k, v in wall.items())
+          + f", {time.perf_counter() - t0:.1f} s in all; "
+          f"wrote {R.display_path(out)}/: {', '.join(files)}")
     return 0
 
 
@@ -339,26 +337,16 @@ def cmd_bench(args) -> int:
     main = getattr(module, "main", None)
     if main is None:
         raise ConfigError(f"bench: {script} has no main()")
-    argv = list(args.bench_args)
-    if inspect.signature(main).parameters:
-        rc = main(argv)
-    else:
-        saved = sys.argv
-        sys.argv = [str(script), *argv]
-        try:
-            rc = main()
-        finally:
-            sys.argv = saved
-    return int(rc or 0)
+    return int(main(list(args.bench_args)) or 0)
 
 
 # --- parser -----------------------------------------------------------------------------------
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog=PROG, description="Disturbance-observer control of a differential-drive "
+    p = Parser(prog=PROG, description="Disturbance-observer control of a differential-drive "
                                        "mobile robot: runs, paper reproduction, figures.")
     p.add_argument("--version", action="version", version=f"{PROG} {__version__}")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
 
     r = sub.add_parser("run", help="run one scenario (preset or TOML file)",
@@ -374,7 +362,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--force", action="store_true", help="replace a non-empty --out")
     r.add_argument("--no-figures", action="store_true", help="write data only, no PNGs")
     r.add_argument("--video", action="store_true",
-                   help="also write video.mp4 (MuJoCo plant; defaults of `wmr render`)")
+                   help="also write video.mp4 of the whole run (MuJoCo plant; 640x480, 30 fps, "
+                        "track camera; use `wmr render` for options)")
     r.set_defaults(func=cmd_run)
 
     v = sub.add_parser("render", help="off-screen video of a MuJoCo run (MP4)",
@@ -435,22 +424,26 @@ def build_parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("bench", help="run scripts/benchmark.py (source checkout only)",
                        description="Run the benchmark script scripts/benchmark.py; remaining "
-                                   "arguments are passed to it.")
+                                   "arguments are passed to it (`wmr bench --help`).")
     b.add_argument("bench_args", nargs=argparse.REMAINDER, metavar="ARGS")
     b.set_defaults(func=cmd_bench)
+    p.commands = sub.choices  # name -> subparser (for errors that point to its --help)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the ``wmr`` command with ``argv`` (default ``sys.argv[1:]``); return the exit code."""
-    os.environ.setdefault("MUJOCO_GL", "egl")  # headless: MuJoCo renders off-screen (EGL)
+    """Run the ``wmr`` command with ``argv`` (default ``sys.argv[1:]``); return the exit code.
+    (``import wmr`` has set ``MUJOCO_GL=egl`` unless the caller chose a backend.)"""
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         if argv[:1] == ["bench"]:  # everything after `bench` belongs to the script, --help too
             args = argparse.Namespace(func=cmd_bench, bench_args=argv[1:])
         else:
-            args = parser.parse_args(argv)
+            args, extra = parser.parse_known_args(argv)
+            if extra:  # reported by the command's parser: "see 'wmr run --help'"
+                parser.commands[args.command].error(
+                    f"unrecognized arguments: {' '.join(extra)}")
     except SystemExit as exc:  # usage errors (2), --help / --version (0)
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     try:
@@ -462,10 +455,10 @@ def main(argv: list[str] | None = None) -> int:
             import_mujoco()
         return args.func(args)
     except WmrError as exc:
-        print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
+        print(f"{PROG}: error: {one_line(exc)}", file=sys.stderr)
         return 2
     except MemoryError as exc:  # e.g. a duration / record_every whose trace cannot be allocated
-        print(f"{PROG}: error: out of memory ({_one_line(exc)}); shorten duration or raise "
+        print(f"{PROG}: error: out of memory ({one_line(exc)}); shorten duration or raise "
               f"record_every", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

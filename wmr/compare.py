@@ -34,6 +34,7 @@ import numpy as np
 
 from wmr import analysis as A
 from wmr import metrics as M
+from wmr.report import fmt, json_clean, md_table
 from wmr.scenario import Scenario
 from wmr.trace import Trace
 
@@ -71,11 +72,10 @@ class Comparison:
 
     def as_dict(self) -> dict:
         """The content of comparison.json (non-finite numbers as null)."""
-        clean = lambda d: {k: (v if v is None or math.isfinite(v) else None) for k, v in d.items()}
-        return {"scenario": self.scenario.name, "mode": self.scenario.mode,
-                "duration": self.scenario.duration,
-                **{p: clean(self.metrics[p]) for p in PLANTS},
-                "difference": clean(self.difference)}
+        return json_clean({"scenario": self.scenario.name, "mode": self.scenario.mode,
+                           "duration": self.scenario.duration,
+                           **{p: self.metrics[p] for p in PLANTS},
+                           "difference": self.difference})
 
 
 def effective_metrics(trace: Trace, eff: dict[str, np.ndarray]) -> dict[str, float]:
@@ -138,31 +138,18 @@ def from_traces(scenario: Scenario, traces: dict[str, Trace]) -> Comparison:
     return Comparison(scenario, traces, eff, mets, diff, notes)
 
 
-def fmt(value) -> str:
-    """Number format of the report (the JSON keeps full precision; tests compare the two
-    through this function)."""
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
-        return "n/a"
-    return f"{value:.4g}"
-
-
 def metrics_table(c: Comparison) -> list[str]:
     """``| metric | unit | ideal | mujoco | mujoco - ideal |``, one row per metric of either
-    plant (blank where a plant lacks it)."""
+    plant (blank where a plant lacks it; numbers by :func:`wmr.report.fmt`)."""
     keys = list(dict.fromkeys([*c.metrics["ideal"], *c.metrics["mujoco"]]))
-    lines = ["| metric | unit | ideal | mujoco | mujoco - ideal |", "|---|---|---|---|---|"]
-    for k in keys:
-        cells = [fmt(c.metrics[p][k]) if k in c.metrics[p] else "" for p in PLANTS]
-        d = fmt(c.difference[k]) if k in c.difference else ""
-        lines.append(f"| {k} | {_unit(k)} | {cells[0]} | {cells[1]} | {d} |")
-    return lines
+    rows = [[k, _unit(k)] + [fmt(c.metrics[p][k]) if k in c.metrics[p] else "" for p in PLANTS]
+            + [fmt(c.difference[k]) if k in c.difference else ""] for k in keys]
+    return md_table(["metric", "unit", "ideal", "mujoco", "mujoco - ideal"], rows)
 
 
 def difference_table(c: Comparison) -> list[str]:
-    lines = ["| plant difference | unit | value |", "|---|---|---|"]
-    for k, unit in DIFFERENCE_KEYS.items():
-        lines.append(f"| {k} | {unit} | {fmt(c.difference[k])} |")
-    return lines
+    return md_table(["plant difference", "unit", "value"],
+                    [[k, unit, fmt(c.difference[k])] for k, unit in DIFFERENCE_KEYS.items()])
 
 
 DELTA_TEXT = """\
@@ -220,7 +207,7 @@ def figures(c: Comparison) -> dict[str, tuple[str, object]]:
     return figs
 
 
-def write(directory: Path, c: Comparison, traces: bool = True) -> list[str]:
+def write(directory: Path, c: Comparison) -> list[str]:
     """Write the comparison into the existing ``directory``; return the file names."""
     from wmr import plots
     from wmr import scenario as S
@@ -230,10 +217,9 @@ def write(directory: Path, c: Comparison, traces: bool = True) -> list[str]:
     (directory / "comparison.json").write_text(json.dumps(c.as_dict(), indent=2) + "\n")
     (directory / "scenario.toml").write_text(S.dumps(c.scenario))
     files += ["comparison.json", "scenario.toml"]
-    if traces:
-        for p in PLANTS:
-            c.traces[p].save(directory / f"trace-{p}.npz")
-            files.append(f"trace-{p}.npz")
+    for p in PLANTS:
+        c.traces[p].save(directory / f"trace-{p}.npz")
+        files.append(f"trace-{p}.npz")
     captions = {}
     for stem, (caption, fig) in figures(c).items():
         plots.save(fig, directory / f"{stem}.png")

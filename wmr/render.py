@@ -2,7 +2,10 @@
 
     trace, frames = render_run(scenario, camera="top")        # notebook: frames in memory
     trace = render_to_file(scenario, "video.mp4", fps=30)     # streamed to ffmpeg
-    python -m wmr.render paper-circle --duration 5            # like ``wmr render``
+    python -m wmr.render paper-circle --duration 5            # = ``wmr render ...``
+
+``scenario`` is a Scenario, or a name or TOML path as on the command line
+(:func:`wmr.report.resolve_scenario`: presets and study scenarios).
 
 The scenario runs through :func:`wmr.loop.run` on the MuJoCo plant; frames are captured from
 the plant's ``frame_callback`` with ONE reused ``mujoco.Renderer`` drawing a render-only copy
@@ -41,7 +44,8 @@ Quality: ``fast`` (no shadows, reflections, skybox or antialiasing; coarse tesse
 a CPU rasterizer it costs 2.4x to 3.5x the frame time).
 
 Backends: ``MUJOCO_GL`` (``wmr`` sets ``egl`` by default; ``osmesa`` and ``glfw`` are respected).
-When none works, :class:`~wmr.errors.BackendError` says so in one line.
+When none works, :class:`~wmr.errors.BackendError` says so in one line; the warnings backends
+print while they are probed (GLFW without a display) are silenced.
 """
 
 from __future__ import annotations
@@ -53,6 +57,7 @@ import os
 import shutil
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -60,7 +65,8 @@ from pathlib import Path
 import numpy as np
 
 from wmr import _validate as V
-from wmr.errors import BackendError, ConfigError, WmrError
+from wmr.errors import BackendError, ConfigError
+from wmr.report import one_line
 
 #: Render duration [s] of ``wmr render`` without ``--duration`` (capped at the scenario's).
 DEFAULT_DURATION = 20.0
@@ -196,11 +202,6 @@ def frame_schedule(scenario, fps: int) -> tuple[np.ndarray, np.ndarray, bool]:
 
 # --- backend ----------------------------------------------------------------------------------
 
-def _one_line(text: object, limit: int = 160) -> str:
-    s = " ".join(str(text).split())
-    return s if len(s) <= limit else s[:limit - 3] + "..."
-
-
 def backend_error(reason: object) -> BackendError:
     """The one-line error for a machine where off-screen rendering cannot start."""
     gl = os.environ.get("MUJOCO_GL", "")
@@ -211,7 +212,7 @@ def backend_error(reason: object) -> BackendError:
         used = f"{ctx._MUJOCO_GL} (read when mujoco was imported; now {gl!r})"
         gl = ctx._MUJOCO_GL
     return BackendError(
-        f"MUJOCO_GL: no usable OpenGL backend ({used!r}: {_one_line(reason)}); set "
+        f"MUJOCO_GL: no usable OpenGL backend ({used!r}: {one_line(reason, 160)}); set "
         f"MUJOCO_GL to one of egl (Debian packages libegl1 libegl-mesa0), osmesa (libosmesa6) "
         f"or glfw (a display and libglfw3) before mujoco is first imported")
 
@@ -219,9 +220,11 @@ def backend_error(reason: object) -> BackendError:
 def import_mujoco():
     """Import mujoco and the MuJoCo plant; a backend failure at import -> BackendError."""
     try:
-        import mujoco
+        with warnings.catch_warnings():  # GLFW's "no display" warnings while it is probed
+            warnings.simplefilter("ignore")
+            import mujoco
 
-        import wmr.plants.mujoco  # noqa: F401  (dm_control probes the backend on import)
+            import wmr.plants.mujoco  # noqa: F401  (dm_control probes the backend on import)
     except ModuleNotFoundError as exc:
         if exc.name and exc.name.split(".")[0] in ("mujoco", "dm_control"):
             raise ConfigError(f"render: needs the MuJoCo plant ({exc.name} is not installed: "
@@ -235,7 +238,9 @@ def import_mujoco():
 
 def _renderer(mujoco, model, width: int, height: int):
     try:
-        return mujoco.Renderer(model, height=height, width=width)
+        with warnings.catch_warnings():  # GLFWError warnings before the error itself
+            warnings.simplefilter("ignore")
+            return mujoco.Renderer(model, height=height, width=width)
     except Exception as exc:  # FatalError, ImportError, RuntimeError, ... from the GL backend
         raise backend_error(f"{type(exc).__name__}: {exc}") from None
 
@@ -259,25 +264,11 @@ def ffmpeg_path() -> str:
             path = imageio_ffmpeg.get_ffmpeg_exe()
         except Exception as exc:  # ImportError, or its binary is missing
             raise ConfigError(f"video: no ffmpeg found (not on PATH, and imageio-ffmpeg: "
-                              f"{_one_line(exc)}); pip install imageio-ffmpeg") from None
+                              f"{one_line(exc, 160)}); pip install imageio-ffmpeg") from None
     import mediapy
 
     mediapy.set_ffmpeg(path)
     return path
-
-
-def write_video(path: str | Path, frames: np.ndarray, fps: int) -> Path:
-    """Write ``frames`` (N, H, W, 3) uint8 as an H.264 MP4 at ``fps``; return the path."""
-    import mediapy
-
-    frames = np.asarray(frames)
-    if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8 or not len(frames):
-        raise ConfigError(f"frames: expected a non-empty (N, H, W, 3) uint8 array, got "
-                          f"{frames.dtype} {frames.shape}")
-    fps = _int("fps", fps, 1, 1000)
-    ffmpeg_path()
-    mediapy.write_video(path, frames, fps=fps, codec="h264", **ENCODER)
-    return Path(path)
 
 
 class _MemorySink:
@@ -390,13 +381,14 @@ class _Film:
     """Captures the frames of one run. Hooked to the plant: ``on_step`` after reset and after
     every control step; ``finish`` after the loop."""
 
-    def __init__(self, mujoco, sc, plant, opts: RenderOptions, sink, progress):
+    def __init__(self, mujoco, sc, plant, opts: RenderOptions, sink, progress, steps=None):
         self.mj = mujoco
         self.sc = sc
         self.opts = opts
         self.sink = sink
         self.plant = plant
-        self.steps, self.times, self.exact = frame_schedule(sc, opts.fps)
+        # steps: frame_schedule(sc, opts.fps)[0], if the caller has it
+        self.steps = frame_schedule(sc, opts.fps)[0] if steps is None else steps
         self._steps = self.steps.tolist()
         self.count = len(self._steps)
         self.next = 0  # next frame index to capture
@@ -636,6 +628,8 @@ class _Film:
 
 
 def _as_scenario(scenario):
+    from wmr.report import resolve_scenario
+
     return resolve_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
 
 
@@ -657,12 +651,12 @@ def _run(scenario, opts: RenderOptions, sink_factory, progress, plant_options):
 
     mujoco = import_mujoco()
     plant = _filmed_plant_class().from_scenario(scenario, **plant_options)
-    steps, _, _ = frame_schedule(scenario, opts.fps)
+    steps, times, exact = frame_schedule(scenario, opts.fps)
     sink = sink_factory(len(steps))
     film = None
     ok = False
     try:
-        film = _Film(mujoco, scenario, plant, opts, sink, progress)
+        film = _Film(mujoco, scenario, plant, opts, sink, progress, steps)
         plant.film = film
         plant.frame_callback = film.on_step
         trace = loop.run(scenario, plant, progress=False)
@@ -675,7 +669,6 @@ def _run(scenario, opts: RenderOptions, sink_factory, progress, plant_options):
             film.close()
         if isinstance(sink, _WriterSink):
             sink.close(ok)
-    _, times, exact = frame_schedule(scenario, opts.fps)
     trace.meta["render"] = {
         "fps": opts.fps, "frames": len(times), "width": opts.width, "height": opts.height,
         "camera": opts.camera, "quality": opts.quality, "frame_times_exact": exact,
@@ -737,7 +730,8 @@ def render_to_file(scenario, out_path: str | Path, *, progress: bool | None = No
 def add_render_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``wmr render`` (values are validated by :func:`cli_render`)."""
     parser.add_argument("scenario", metavar="SCENARIO",
-                        help="preset name (see `wmr scenarios`) or path to a TOML file")
+                        help="preset or study scenario (see `wmr scenarios`) or path to a "
+                             "TOML file")
     parser.add_argument("--out", metavar="DIR",
                         help="output directory (default: results/<scenario>-render)")
     parser.add_argument("--width", default=str(DEFAULT_WIDTH), metavar="PX",
@@ -756,29 +750,6 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--force", action="store_true", help="replace a non-empty --out")
 
 
-def resolve_scenario(spec: str | Path):
-    """A preset name or the path of a TOML file -> Scenario (ConfigError otherwise)."""
-    from wmr import presets, scenario
-
-    spec = str(spec)
-    if spec in presets.PRESETS:
-        return presets.PRESETS[spec]
-    if spec.endswith(".toml") or "/" in spec or Path(spec).exists():
-        return scenario.load(spec)
-    raise ConfigError(f"scenario: unknown preset {spec!r}; presets: {', '.join(presets.PRESETS)} "
-                      f"(or give the path of a .toml file)")
-
-
-def _duration_arg(text) -> float | None:
-    if text is None:
-        return None
-    try:
-        value = float(text)
-    except (TypeError, ValueError):
-        raise ConfigError(f"duration: expected a number, got {text!r}") from None
-    return V.positive("duration", value)
-
-
 def cli_render(args) -> int:
     """``wmr render``: validate everything, then write DIR/video.mp4, trace.npz and
     scenario.toml atomically (a temporary directory renamed into place)."""
@@ -786,15 +757,15 @@ def cli_render(args) -> int:
     from wmr import report as R
     from wmr import scenario as S
 
-    sc = resolve_scenario(args.scenario)
-    duration = _duration_arg(args.duration)
+    sc = R.resolve_scenario(args.scenario)
+    duration = R.parse_positive(args.duration, "duration")
     if duration is None:
         duration = min(DEFAULT_DURATION, sc.duration)
     opts = RenderOptions(width=args.width, height=args.height, fps=args.fps,
                          camera=args.camera, quality=args.quality, duration=duration)
     sc = opts.for_scenario(sc)
-    out = Path(args.out) if args.out else Path("results") / R.safe_name(f"{sc.name}-render")
-    out = R.check_output(out, args.force)
+    default = Path("results") / R.safe_name(f"{sc.name}-render")
+    out = R.check_output(default if args.out is None else args.out, args.force)
     ffmpeg_path()
     check_backend()
 
@@ -809,7 +780,7 @@ def cli_render(args) -> int:
     print(f"{sc.name} [mujoco]: {sc.duration:g} s rendered, {meta['frames']} frames "
           f"{opts.width}x{opts.height} at {opts.fps} fps ({opts.camera}, {opts.quality}), "
           f"{wall:.1f} s wall")
-    print(f"wrote {out}/: video.mp4, trace.npz, scenario.toml")
+    print(f"wrote {R.display_path(out)}/: video.mp4, trace.npz, scenario.toml")
     return 0
 
 
@@ -865,21 +836,10 @@ def benchmark(repeat: int = 3) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m wmr.render``: the same as ``wmr render`` (exit 2 on bad input)."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    parser = argparse.ArgumentParser(prog="wmr render",
-                                     description="Render a scenario on the MuJoCo plant to "
-                                                 "DIR/video.mp4 (+ trace.npz, scenario.toml).")
-    add_render_arguments(parser)
-    args = parser.parse_args(argv)
-    try:
-        return cli_render(args)
-    except WmrError as exc:
-        print(f"wmr render: error: {_one_line(exc, 10_000)}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("wmr render: interrupted; nothing written", file=sys.stderr)
-        return 130
+    """``python -m wmr.render ARGS``: exactly ``wmr render ARGS``."""
+    from wmr import cli
+
+    return cli.main(["render", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":

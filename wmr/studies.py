@@ -31,10 +31,10 @@ import numpy as np
 
 from wmr import analysis as A
 from wmr import disturbances as D
-from wmr.errors import ConfigError
 from wmr.model import ArenaSpec, FrictionPatch, Incline
 from wmr.params import OBSERVER_KINDS, ObserverParams
 from wmr.presets import TUNED_GAINS, TUNED_OBSERVER
+from wmr.report import fmt, json_clean, md_table
 from wmr.references import VelocityReference
 from wmr.scenario import InitialState, MeasurementNoise, PayloadEvent, Scenario
 
@@ -94,23 +94,6 @@ def _study_scenarios() -> dict[str, Scenario]:
 
 
 STUDY_SCENARIOS: dict[str, Scenario] = _study_scenarios()
-
-
-def get_scenario(name: str) -> Scenario:
-    """A study scenario by name; raises ConfigError listing them."""
-    try:
-        return STUDY_SCENARIOS[name]
-    except KeyError:
-        raise ConfigError(f"scenario: unknown study scenario {name!r}; study scenarios: "
-                          f"{', '.join(STUDY_SCENARIOS)}") from None
-
-
-def with_observer(sc: Scenario, kind: str, gamma: float | None = None) -> Scenario:
-    """``sc`` with observer ``kind`` (and DOB gamma, both channels, if given)."""
-    obs = replace(sc.observer, kind=kind)
-    if gamma is not None:
-        obs = replace(obs, gamma=(gamma, gamma))
-    return replace(sc, observer=obs, name=f"{sc.name}-{kind}")
 
 
 # --- rejection study ------------------------------------------------------------------------
@@ -331,13 +314,9 @@ def write_rows(path: Path, rows: list[dict]) -> None:
                         for k, v in r.items()})
 
 
-def _json_ready(rows):
-    return [{k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-             for k, v in r.items()} for r in rows]
-
-
 def _g(x) -> str:
-    return "n/a" if x is None else f"{x:.3g}"
+    """Summary number format: 3 significant digits."""
+    return fmt(x, 3)
 
 
 def rejection_summary(rows: list[dict], cfg: RejectionConfig) -> list[str]:
@@ -349,21 +328,17 @@ def rejection_summary(rows: list[dict], cfg: RejectionConfig) -> list[str]:
     for plant in plants:
         for ch in ("v", "omega"):
             unit = "m/s per N" if ch == "v" else "rad/s per N m"
-            lines += [f"### Velocity ripple |e'|/A, {ch} channel, {plant} plant [{unit}]", "",
-                      "| f [Hz] | " + " | ".join(cfg.observers) + " | dob / none |",
-                      "|---" * (len(cfg.observers) + 2) + "|"]
+            table = []
             for f in freqs:
                 cell = {r["observer"]: r for r in rows if r["plant"] == plant
                         and r["channel"] == ch and r["frequency_hz"] == f}
                 ratio = (cell["dob"]["ripple"] / cell["none"]["ripple"]
                          if "dob" in cell and "none" in cell else None)
-                lines.append(f"| {f:.3g} | " + " | ".join(_g(cell[k]["ripple"]) if k in cell
-                                                          else "" for k in cfg.observers)
-                             + f" | {_g(ratio)} |")
-            lines.append("")
-    lines += ["### Measured / analytic (ideal plant: largest relative deviation over the band)",
-              "", "| observer | channel | ripple vs continuous | ripple vs sampled-exact "
-              "| estimation vs continuous | estimation vs sampled-exact |", "|---|---|---|---|---|---|"]
+                table.append([f"{f:.3g}"] + [_g(cell[k]["ripple"]) if k in cell else ""
+                                             for k in cfg.observers] + [_g(ratio)])
+            lines += [f"### Velocity ripple |e'|/A, {ch} channel, {plant} plant [{unit}]", "",
+                      *md_table(["f [Hz]", *cfg.observers, "dob / none"], table), ""]
+    table = []
     for kind in cfg.observers:
         for ch in ("v", "omega"):
             sel = [r for r in rows if r["plant"] == "ideal" and r["observer"] == kind
@@ -372,26 +347,27 @@ def rejection_summary(rows: list[dict], cfg: RejectionConfig) -> list[str]:
                 continue
 
             def dev(key, ref):
-                return max(abs(r[key] / r[ref] - 1.0) for r in sel if r[ref] > 0)
-            lines.append(f"| {kind} | {ch} | {dev('ripple', 'ripple_continuous'):.2%} | "
-                         f"{dev('ripple', 'ripple_discrete'):.2%} | "
-                         f"{dev('estimation', 'estimation_continuous'):.2%} | "
-                         f"{dev('estimation', 'estimation_discrete'):.2%} |")
-    lines.append("")
+                return f"{max(abs(r[key] / r[ref] - 1.0) for r in sel if r[ref] > 0):.2%}"
+            table.append([kind, ch, dev("ripple", "ripple_continuous"),
+                          dev("ripple", "ripple_discrete"),
+                          dev("estimation", "estimation_continuous"),
+                          dev("estimation", "estimation_discrete")])
+    lines += ["### Measured / analytic (ideal plant: largest relative deviation over the band)",
+              "", *md_table(["observer", "channel", "ripple vs continuous",
+                             "ripple vs sampled-exact", "estimation vs continuous",
+                             "estimation vs sampled-exact"], table), ""]
     return lines
 
 
 def noise_summary(rows: list[dict]) -> list[str]:
-    lines = ["| plant | observer | channel | sigma | rms(dbar - delta_hat) | predicted (ideal) | "
-             "noise-free | rms tau | predicted (ideal) | noise-free | tau gain (rms tau / sigma) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r['plant']} | {r['observer']} | {r['channel']} | {r['sigma']:.2g} | "
-                     f"{_g(r['rms_estimation_error'])} | {_g(r['rms_estimation_error_predicted'])} | "
-                     f"{_g(r['rms_estimation_error_clean'])} | {_g(r['rms_tau'])} | "
-                     f"{_g(r['rms_tau_predicted'])} | {_g(r['rms_tau_clean'])} | "
-                     f"{_g(r['tau_noise_gain'])} |")
-    return lines + [""]
+    head = ["plant", "observer", "channel", "sigma", "rms(dbar - delta_hat)", "predicted (ideal)",
+            "noise-free", "rms tau", "predicted (ideal)", "noise-free",
+            "tau gain (rms tau / sigma)"]
+    table = [[r["plant"], r["observer"], r["channel"], f"{r['sigma']:.2g}"]
+             + [_g(r[k]) for k in ("rms_estimation_error", "rms_estimation_error_predicted",
+                                   "rms_estimation_error_clean", "rms_tau", "rms_tau_predicted",
+                                   "rms_tau_clean", "tau_noise_gain")] for r in rows]
+    return md_table(head, table) + [""]
 
 
 REJECTION_TEXT = """\
@@ -412,16 +388,17 @@ low-frequency error is 2 s / wo, that of a DOB with gamma = wo/2 = 20 rad/s.
 
 
 def write_rejection(out: Path, rows: list[dict], cfg: RejectionConfig,
-                    noise_rows: list[dict] | None = None, noise_cfg: NoiseConfig | None = None,
-                    wall: dict | None = None) -> list[str]:
+                    noise_rows: list[dict] | None = None, noise_cfg: NoiseConfig | None = None
+                    ) -> list[str]:
     """Write rejection.csv/json, the figures and summary.md (plus noise.* if given) into
-    the existing directory ``out``; return the file names written."""
+    the existing directory ``out``; return the file names written. Nothing written depends on
+    the machine or the time: a rerun writes the same summary.md."""
     from wmr import plots
 
     files = []
     write_rows(out / "rejection.csv", rows)
     (out / "rejection.json").write_text(json.dumps(
-        {"config": _cfg_dict(cfg), "rows": _json_ready(rows)}, indent=1) + "\n")
+        {"config": _cfg_dict(cfg), "rows": json_clean(rows)}, indent=1) + "\n")
     files += ["rejection.csv", "rejection.json"]
     plots.save(plots.rejection(rows), out / "rejection.png")
     plots.save(plots.rejection_ratio(rows), out / "rejection_ratio.png")
@@ -435,8 +412,6 @@ def write_rejection(out: Path, rows: list[dict], cfg: RejectionConfig,
         files += write_noise(out, noise_rows, noise_cfg, summary=False)
         lines += ["## Noise study", "", NOISE_TEXT.format(**_cfg_dict(noise_cfg)),
                   "![noise](noise.png)", "", *noise_summary(noise_rows)]
-    if wall:
-        lines += [f"Wall time: " + ", ".join(f"{k} {v:.1f} s" for k, v in wall.items()), ""]
     (out / "summary.md").write_text("\n".join(lines) + "\n")
     files.append("summary.md")
     return files
@@ -457,7 +432,7 @@ def write_noise(out: Path, rows: list[dict], cfg: NoiseConfig, summary: bool = T
 
     write_rows(out / "noise.csv", rows)
     (out / "noise.json").write_text(json.dumps(
-        {"config": _cfg_dict(cfg), "rows": _json_ready(rows)}, indent=1) + "\n")
+        {"config": _cfg_dict(cfg), "rows": json_clean(rows)}, indent=1) + "\n")
     plots.save(plots.noise_bars(rows), out / "noise.png")
     files = ["noise.csv", "noise.json", "noise.png"]
     if summary:
