@@ -173,3 +173,35 @@ def test_compare_runs_every_baseline(kind, law):
     for p in C.PLANTS:
         assert all(math.isfinite(v) for v in c.metrics[p].values()), (p, c.metrics[p])
     assert c.difference["max_pos_diff"] < 0.05
+
+
+def test_torque_figure_shows_commanded_applied_and_the_motor_limit():
+    """A command beyond the 1.5 N m limit: the figure labels the controller's torque as
+    commanded, draws what the motors applied (clipped) and the limit lines at +-1.5 N m from
+    trace.meta["torque_limit"]; a trace without a limit (ideal plant) has no limit lines."""
+    from wmr import plots
+    from wmr.trace import Trace
+
+    t = np.linspace(0.0, 1.0, 101)
+    cmd = 3.0 * np.sin(2 * np.pi * t)
+    mj = Trace({"t": t, "tau_r": cmd, "tau_l": -cmd, "tau_r_applied": np.clip(cmd, -1.5, 1.5),
+                "tau_l_applied": np.clip(-cmd, -1.5, 1.5)},
+               {"scenario": "s", "torque_limit": [[-1.5, 1.5], [-1.5, 1.5]]})
+    ideal = Trace({"t": t, "tau_r": cmd, "tau_l": -cmd}, {"scenario": "s"})
+    fig = plots.torques([("ideal", ideal), ("mujoco", mj)])
+    for ax in fig.axes:
+        labels = [line.get_label() for line in ax.get_lines()]
+        side = "r" if "right" in ax.get_ylabel() else "l"
+        assert f"tau_{side} commanded (ideal)" in labels
+        assert f"tau_{side} commanded (mujoco)" in labels
+        assert f"tau_{side} applied (mujoco)" in labels
+        assert f"tau_{side} applied (ideal)" not in labels  # the ideal plant has no motor limit
+        levels = sorted(line.get_ydata()[0] for line in ax.get_lines()
+                        if line.get_linestyle() == ":")
+        assert levels == [-1.5, 1.5]
+        applied = next(line for line in ax.get_lines()
+                       if line.get_label() == f"tau_{side} applied (mujoco)")
+        assert np.max(np.abs(applied.get_ydata())) == 1.5
+    fig = plots.torques(ideal)
+    assert not [line for ax in fig.axes for line in ax.get_lines()
+                if line.get_linestyle() == ":"]

@@ -309,3 +309,23 @@ def test_wmr_run_video_needs_the_mujoco_plant(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "video" in err[0] and "mujoco" in err[0]
     assert not out.exists()
+
+
+@needs_gl
+def test_reproduce_lists_the_videos_of_the_filmed_runs(tmp_path, capsys):
+    """report.md's run list links video.mp4 for the filmed runs (paper-circle, tuned-circle on
+    MuJoCo), and every link of the report exists."""
+    import re
+
+    from wmr import cli
+
+    out = tmp_path / "rep"
+    assert cli.main(["reproduce", "--plants", "mujoco", "--duration-scale", "0.01",
+                     "--out", str(out)]) == 0
+    report = (out / "report.md").read_text()
+    runs = {ln.split("**")[1]: ln for ln in report.splitlines() if ln.startswith("- **")}
+    for name in cli.REPRODUCE_VIDEOS:
+        assert f"[video.mp4]({name}-mujoco/video.mp4)" in runs[f"{name}-mujoco"]
+    assert "video.mp4" not in runs["paper-velocity-mujoco"]
+    for target in re.findall(r"\]\(([^)]+)\)", report):
+        assert (out / target).exists(), target

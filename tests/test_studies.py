@@ -161,3 +161,63 @@ def test_study_cli_quick_writes_figures_data_and_summary(tmp_path, capsys):
     rc = cli.main(["study", "nope", "--out", str(tmp_path / "n")])
     err = capsys.readouterr().err
     assert rc == 2 and "rejection" in err and not (tmp_path / "n").exists()
+
+
+def test_rejection_figure_draws_dense_analytic_curves_and_a_legend_outside():
+    """The analytic lines are evaluated on 200 log-spaced frequencies (not only at the measured
+    ones, joined by straight lines); at the band's ends they are the rows' own predictions
+    (same function, same inputs: equal to float rounding, 1e-12 relative). The legend sits
+    below the axes (a figure legend), not over the DOB-vs-none region."""
+    from wmr import plots
+
+    cfg = studies.QUICK_REJECTION
+    curves = studies.analytic_curves(cfg)
+    robot = nominal_robot()
+    for kind in cfg.observers:
+        pred = studies.predictions(kind, np.array(cfg.frequencies), robot, cfg, 1e-3)
+        for ch in ("v", "omega"):
+            c = curves[kind][ch]
+            assert len(c["frequency_hz"]) == 200
+            assert c["frequency_hz"][0] == pytest.approx(min(cfg.frequencies), rel=1e-12)
+            assert c["frequency_hz"][-1] == pytest.approx(max(cfg.frequencies), rel=1e-12)
+            for model in ("continuous", "discrete"):
+                for key in ("ripple", "estimation"):
+                    ends = c[model][key][[0, -1]]
+                    assert ends == pytest.approx(pred[ch][model][key][[0, -1]], rel=1e-12)
+    rows = [{"observer": k, "channel": ch, "plant": "ideal", "frequency_hz": f, "ripple": 1e-3,
+             "estimation": 0.5} for k in cfg.observers for ch in ("v", "omega")
+            for f in cfg.frequencies]
+    fig = plots.rejection(rows, curves)
+    assert len(fig.legends) == 1 and all(ax.get_legend() is None for ax in fig.axes)
+    analytic = [line for line in fig.axes[0].get_lines() if line.get_label() == "dob analytic"]
+    assert len(analytic) == 1 and len(analytic[0].get_xdata()) == 200
+
+
+def test_noise_figure_marks_the_missing_estimate_instead_of_a_fake_bar():
+    """``none`` has no estimate: its estimation-error bars are not drawn (NaN, not a clamped
+    1e-9) and the panel says n/a; its torque bars are drawn."""
+    from wmr import plots
+
+    rows = [{"observer": k, "plant": "ideal", "channel": ch, "rms_tau": 0.1,
+             "rms_estimation_error": 0.0 if k == "none" else 0.05}
+            for k in ("dob", "none") for ch in ("v", "omega")]
+    fig = plots.noise_bars(rows)
+    tau_ax, est_ax = fig.axes[:2]
+    heights = lambda ax: [p.get_height() for p in ax.patches]
+    assert all(h == 0.1 for h in heights(tau_ax))
+    est = heights(est_ax)  # bars per group: dob, none
+    assert est[0] == 0.05 and math.isnan(est[1]) and est[2] == 0.05 and math.isnan(est[3])
+    assert [t.get_text() for t in est_ax.texts] == ["n/a\n(no estimate)"]
+    assert not tau_ax.texts
+
+
+def test_study_summary_is_identical_across_reruns(tmp_path, capsys):
+    """summary.md holds no wall time (printed on stdout only): a rerun writes the same bytes."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert cli.main(["study", "noise", "--quick", "--out", str(a)]) == 0
+    assert cli.main(["study", "noise", "--quick", "--out", str(b)]) == 0
+    out = capsys.readouterr().out
+    assert " s in all" in out  # the timing went to stdout
+    text = (a / "summary.md").read_text()
+    assert "wall" not in text.lower()
+    assert (a / "summary.md").read_bytes() == (b / "summary.md").read_bytes()

@@ -194,7 +194,8 @@ def figures(c: Comparison) -> dict[str, tuple[str, object]]:
     runs = [(p, c.traces[p]) for p in PLANTS]
     figs = {"velocities": ("v and omega against their references", plots.velocities(runs, None)),
             "velocity_errors": ("velocity errors e' = v - v_d", plots.velocity_errors(runs)),
-            "torques": ("wheel torques (commanded)", plots.torques(runs)),
+            "torques": ("wheel torques: commanded (and applied, clipped to the motor limit, on "
+                        "MuJoCo)", plots.torques(runs)),
             "observer": ("delta_hat against the effective lumped disturbance",
                          plots.observer_compare([(p, c.traces[p], c.effective[p])
                                                  for p in PLANTS])),

@@ -144,14 +144,54 @@ def velocity(runs: Runs, channel: str = "v", paper_fig: str | None = None) -> Fi
     return fig
 
 
+def _torque_limits(trace: Trace) -> tuple[tuple[float, float], tuple[float, float]] | None:
+    """The motor limits ``((lo, hi) right, (lo, hi) left)`` [N m] from ``trace.meta
+    ["torque_limit"]`` (a number L for +-L, a pair (lo, hi), or one pair per wheel), or None
+    when the trace has none (the ideal plant: no motor limit)."""
+    lim = trace.meta.get("torque_limit")
+    if lim is None:
+        return None
+    try:
+        a = np.asarray(lim, dtype=float)
+        if a.ndim == 0:
+            pair = (-abs(float(a)), abs(float(a)))
+            return pair, pair
+        if a.shape == (2,):
+            return (float(a[0]), float(a[1])), (float(a[0]), float(a[1]))
+        if a.shape == (2, 2):
+            return (float(a[0, 0]), float(a[0, 1])), (float(a[1, 0]), float(a[1, 1]))
+    except (TypeError, ValueError):
+        pass
+    return None
+
+
 def torques(runs: Runs, paper_fig: str | None = None) -> Figure:
-    """Wheel input torques tau_r, tau_l (paper Figs 3, 8)."""
+    """Wheel input torques tau_r, tau_l (paper Figs 3, 8): the controller's commanded torque;
+    on MuJoCo also the torque the motors applied (the command clipped to the motor limit, thin)
+    and the limit itself (dotted), from ``trace.meta["torque_limit"]``."""
     runs = _runs(runs)
+    multi = len(runs) > 1
     fig, ax = _figure(2)
-    _signal_panel(ax[0, 0], runs, "tau_r", "tau_r")
-    _finish(ax[0, 0], "right wheel torque tau_r [N m]", None)
-    _signal_panel(ax[1, 0], runs, "tau_l", "tau_l")
-    _finish(ax[1, 0], "left wheel torque tau_l [N m]")
+    for row, (side, ylabel) in enumerate((("r", "right wheel torque tau_r [N m]"),
+                                          ("l", "left wheel torque tau_l [N m]"))):
+        a = ax[row, 0]
+        name = f"tau_{side}"
+        _signal_panel(a, runs, name, f"{name} commanded")
+        limits_drawn = set()
+        for i, (label, tr) in enumerate(runs):
+            applied = f"{name}_applied"
+            if applied in tr:
+                _line(a, tr["t"], tr[applied], color=f"C{i}", linewidth=0.6, alpha=0.9,
+                      linestyle=(0, (4, 1)), label=_label(label, f"{name} applied", multi))
+            lim = _torque_limits(tr)
+            if lim is not None:
+                lo, hi = lim[row]
+                if (lo, hi) not in limits_drawn:
+                    limits_drawn.add((lo, hi))
+                    a.axhline(hi, color="k", linestyle=":", linewidth=1.0,
+                              label=f"motor limit ±{max(abs(lo), abs(hi)):g} N m")
+                    a.axhline(lo, color="k", linestyle=":", linewidth=1.0)
+        _finish(a, ylabel, None if row == 0 else "time t [s]")
     _title(fig, runs, "input torques", paper_fig)
     return fig
 
@@ -343,10 +383,14 @@ _OBS_COLORS = {"dob": "C0", "none": "C3", "tde": "C2", "eso": "C1"}
 _PLANT_MARKERS = {"ideal": "o", "mujoco": "x"}
 
 
-def rejection(rows: Sequence[dict]) -> Figure:
+def rejection(rows: Sequence[dict], analytic: dict) -> Figure:
     """Rejection study: measured steady ripple |e'|/A (left) and estimation error
     |dbar - delta_hat|/A (right) per channel (rows) against frequency; markers: measured (o
-    ideal, x MuJoCo), solid: continuous analytic curve, dotted: exact sampled loop."""
+    ideal, x MuJoCo), solid: continuous analytic curve, dotted: exact sampled loop.
+
+    ``analytic``: the curves on a dense frequency grid, ``{observer: {channel:
+    {"frequency_hz": f, "continuous": {key: values}, "discrete": {key: values}}}}``
+    (:func:`wmr.studies.analytic_curves`)."""
     fig, ax = _figure(2, 2, height=3.4, width=11.0)
     observers = list(dict.fromkeys(r["observer"] for r in rows))
     plants = list(dict.fromkeys(r["plant"] for r in rows))
@@ -357,14 +401,14 @@ def rejection(rows: Sequence[dict]) -> Figure:
             a = ax[i, j]
             for kind in observers:
                 color = _OBS_COLORS.get(kind, "k")
-                ref = sorted((r for r in rows if r["observer"] == kind and r["channel"] == ch
-                              and r["plant"] == plants[0]), key=lambda r: r["frequency_hz"])
-                f = [r["frequency_hz"] for r in ref]
-                if kind != "none" or key == "ripple":
-                    a.loglog(f, [max(r[f"{key}_continuous"], 1e-12) for r in ref], "-",
-                             color=color, linewidth=1.0, label=f"{kind} analytic")
-                    a.loglog(f, [max(r[f"{key}_discrete"], 1e-12) for r in ref], ":",
-                             color=color, linewidth=1.0)
+                curve = analytic.get(kind, {}).get(ch)
+                # "none" has no estimate: its estimation "error" is the disturbance itself
+                if curve is not None and (kind != "none" or key == "ripple"):
+                    f = np.asarray(curve["frequency_hz"])
+                    a.loglog(f, np.maximum(curve["continuous"][key], 1e-12), "-", color=color,
+                             linewidth=1.0, label=f"{kind} analytic")
+                    a.loglog(f, np.maximum(curve["discrete"][key], 1e-12), ":", color=color,
+                             linewidth=1.0)
                 for plant in plants:
                     sel = sorted((r for r in rows if r["observer"] == kind and r["channel"] == ch
                                   and r["plant"] == plant), key=lambda r: r["frequency_hz"])
@@ -375,7 +419,8 @@ def rejection(rows: Sequence[dict]) -> Figure:
             a.set_xlabel("disturbance frequency [Hz]" if i == 1 else "")
             a.grid(True, which="both", alpha=0.3)
             a.set_title(f"{ch} channel", fontsize="small")
-    ax[0, 0].legend(loc="best", fontsize="x-small", ncol=2)
+    handles, labels = ax[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=4, fontsize="x-small")
     fig.suptitle("Disturbance rejection vs frequency: measured (markers) vs analytic (lines; "
                  "dotted: exact sampled loop)", fontsize="medium")
     return fig
@@ -414,7 +459,8 @@ def rejection_ratio(rows: Sequence[dict]) -> Figure:
 
 
 def noise_bars(rows: Sequence[dict]) -> Figure:
-    """Noise study: rms torque and rms estimation error per observer, plant and channel (log)."""
+    """Noise study: rms torque and rms estimation error per observer, plant and channel (log).
+    The estimation error of ``none`` (no estimate) is not drawn: marked n/a."""
     fig, ax = _figure(1, 2, height=3.6, width=11.0)
     observers = list(dict.fromkeys(r["observer"] for r in rows))
     plants = list(dict.fromkeys(r["plant"] for r in rows))
@@ -425,15 +471,26 @@ def noise_bars(rows: Sequence[dict]) -> Figure:
                                        ("rms_estimation_error",
                                         "rms(dbar - delta_hat) [N or N m]"))):
         a = ax[0, j]
+        missing = set()
         for g, (plant, ch) in enumerate(groups):
             vals = []
-            for kind in observers:
+            for n, kind in enumerate(observers):
                 r = next((r for r in rows if r["observer"] == kind and r["plant"] == plant
                           and r["channel"] == ch), None)
-                vals.append(max(r[key], 1e-9) if r else np.nan)
+                v = np.nan if r is None or r[key] is None else float(r[key])
+                if key == "rms_estimation_error" and kind == "none":
+                    v = np.nan  # no estimate, no estimation error
+                if not v > 0:  # NaN, 0 or negative: nothing to draw on a log axis
+                    v = np.nan
+                    missing.add(n)
+                vals.append(v)
             a.bar(x + (g - (len(groups) - 1) / 2) * width, vals, width, label=f"{ch} ({plant})")
         a.set_yscale("log")
         a.set_xticks(x, observers)
+        for n in sorted(missing):
+            text = "n/a\n(no estimate)" if observers[n] == "none" and j == 1 else "n/a"
+            a.annotate(text, (x[n], 0.5), xycoords=("data", "axes fraction"), ha="center",
+                       va="center", fontsize="small", color="0.35")
         a.set_ylabel(ylabel)
         a.grid(True, axis="y", which="both", alpha=0.3)
         a.legend(loc="best", fontsize="x-small")

@@ -370,6 +370,24 @@ def noise_summary(rows: list[dict]) -> list[str]:
     return md_table(head, table) + [""]
 
 
+def analytic_curves(cfg: RejectionConfig, n: int = 200, dt: float | None = None) -> dict:
+    """The analytic rejection curves for the figure, on ``n`` log-spaced frequencies spanning
+    ``cfg.frequencies``: ``{observer: {channel: {"frequency_hz": f, "continuous": {...},
+    "discrete": {...}}}}`` (:func:`predictions`; ``dt``: the study's control period)."""
+    from wmr.plants import nominal_robot
+
+    lo, hi = min(cfg.frequencies), max(cfg.frequencies)
+    freqs = np.logspace(math.log10(lo), math.log10(hi), n) if hi > lo else np.array([lo])
+    if dt is None:
+        dt = rejection_scenario(float(lo), cfg.observers[0], cfg).control_dt
+    robot = nominal_robot()
+    out = {}
+    for kind in cfg.observers:
+        pred = predictions(kind, freqs, robot, cfg, dt)
+        out[kind] = {ch: {"frequency_hz": freqs, **pred[ch]} for ch in pred}
+    return out
+
+
 REJECTION_TEXT = """\
 Straight line at v_d = {v:g} m/s, omega_d = 0, tuned gains (wn = 0.8 / 0.6 rad/s, zeta = 0.7),
 DOB gamma = {gamma:g} rad/s, ESO bandwidth {wo:g} rad/s, TDE at dt = 1 ms. Disturbance
@@ -400,7 +418,7 @@ def write_rejection(out: Path, rows: list[dict], cfg: RejectionConfig,
     (out / "rejection.json").write_text(json.dumps(
         {"config": _cfg_dict(cfg), "rows": json_clean(rows)}, indent=1) + "\n")
     files += ["rejection.csv", "rejection.json"]
-    plots.save(plots.rejection(rows), out / "rejection.png")
+    plots.save(plots.rejection(rows, analytic_curves(cfg)), out / "rejection.png")
     plots.save(plots.rejection_ratio(rows), out / "rejection_ratio.png")
     files += ["rejection.png", "rejection_ratio.png"]
     lines = ["# wmr study rejection", "",
