@@ -329,3 +329,59 @@ def test_reproduce_lists_the_videos_of_the_filmed_runs(tmp_path, capsys):
     assert "video.mp4" not in runs["paper-velocity-mujoco"]
     for target in re.findall(r"\]\(([^)]+)\)", report):
         assert (out / target).exists(), target
+
+
+# --- HUD (pure: Pillow only) ------------------------------------------------------------------
+
+_HUD_VALUES = {"t": 12.34, "de_v": -1.5095, "de_w": -0.6463, "d_v": -10.0, "d_w": 0.15,
+               "v": 0.49, "omega": 0.354, "pos_err": 4.0106, "theta_e": 1.2322}
+_LEGEND = "scale: arrow 0.4 m = 0.0998 N, arc 270 deg = 0.15 N m"
+
+
+@pytest.mark.parametrize("size", [(640, 480), (320, 240), (160, 120), (640, 120), (1920, 1080),
+                                  (16, 16)])
+@pytest.mark.parametrize("trajectory", [False, True])
+def test_hud_text_fits_the_frame_at_every_size(size, trajectory):
+    """Every line the HUD draws fits the frame's width (measured with the font it is drawn
+    with), the text box covers at most half the frame's height, the plot label fits the
+    panel, and nothing outside the box and the panel is touched."""
+    from wmr.hud import CURVE_COLOURS, Hud
+
+    w, h = size
+    hud = Hud(w, h, "paper-velocity  [mujoco, track, fast]", trajectory, 20.0, legend=_LEGEND)
+    rows = hud.layout(_HUD_VALUES)
+    assert rows, "no text at all"
+    for text, font in rows:
+        assert font.getlength(text) <= w - 2 * hud.pad, text
+    assert 2 * hud.pad + hud.line_h * len(rows) <= max(h // 2, 2 * hud.pad + 2 * hud.line_h)
+    names = (("|pos err|", "m"),) if trajectory else (("e'_v", "m/s"), ("e'_w", "rad/s"))
+    x0, y0, x1, y1 = hud.panel
+    label = hud._label(names, 1.234, x1 - x0 - 6)
+    assert sum(hud.small.getlength(t) for t, _ in label) <= x1 - x0 - 6
+    frame = np.zeros((h, w, 3), np.uint8) + 200
+    t = np.linspace(0.0, 10.0, 50)
+    curves = tuple(np.sin(t + k) for k in range(len(names)))
+    hud.draw(frame, _HUD_VALUES, t, curves, names)
+    touched = np.any(frame != 200, axis=2)
+    touched[:hud._box_h, :hud._box_w] = False
+    touched[y0:y1, x0:x1] = False
+    assert not touched.any()
+    if size == (640, 480):  # full label, each curve named in its colour
+        assert [t for t, _ in label[:len(names)]] == [
+            f"{n} [{u}]" if i == 0 else f" {n} [{u}]" for i, (n, u) in enumerate(names)]
+        assert [c for _, c in label][:len(names)] == list(CURVE_COLOURS[:len(names)])
+        assert "max 1.23" in label[-1][0]
+        assert len(rows) == 6  # nothing wrapped or dropped at the default size
+
+
+def test_hud_wraps_between_quantities_not_inside_them():
+    from wmr.hud import _font, _wrap
+
+    font = _font(13)
+    text = "e'_v =  -1.5095 m/s   e'_w =  -0.6463 rad/s"
+    room = font.getlength("  e'_w =  -0.6463 rad/s")  # the longer piece fits, both do not
+    lines = _wrap(text, font, room)
+    assert lines == ["e'_v =  -1.5095 m/s", "  e'_w =  -0.6463 rad/s"]
+    assert _wrap(text, font, 10_000) == [text]
+    cut = _wrap("abcdefghijklmnop", font, font.getlength("abcdef~"))
+    assert cut == ["abcdef~"]

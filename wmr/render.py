@@ -534,11 +534,11 @@ class _Film:
                 values["pos_err"] = math.hypot(xe, ye)
                 values["theta_e"] = a["theta_e"][j]
                 curves = (np.hypot(a["x_e"][:j + 1:stride], a["y_e"][:j + 1:stride]),)
-                label = "|pos err| [m]"
+                names = (("|pos err|", "m"),)
             else:
                 curves = (a["de_v"][:j + 1:stride], a["de_w"][:j + 1:stride])
-                label = "e'_v [m/s], e'_w [rad/s]"
-            self.hud.draw(buf, values, t_hist, curves, label)
+                names = (("e'_v", "m/s"), ("e'_w", "rad/s"))
+            self.hud.draw(buf, values, t_hist, curves, names)
         self.sink.emit(i, buf)
         self.emitted += 1
         if self.bar is not None:
