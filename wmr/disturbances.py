@@ -205,6 +205,11 @@ class ChannelSignal:
 
     def eval(self, t: float):
         """``(d(t), F1(t), F2(t))``."""
+        if self._single is not None:  # one sinusoid: the paper's case, on the hot path
+            a, w, phi = self._single
+            arg = w * t + phi
+            sn = math.sin(arg)
+            return a * sn, -a * math.cos(arg) / w, -a * sn / (w * w)
         d = f1 = f2 = 0.0
         for a, w, phi in self._sin:
             arg = w * t + phi
