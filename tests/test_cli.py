@@ -29,12 +29,6 @@ REQUIRED_METRICS = ("rms_de_v", "rms_de_w", "final_abs_de_v", "final_abs_de_w", 
 TRAJECTORY_METRICS = ("final_pos_error", "rms_pos_error", "final_abs_theta_e")
 
 
-@pytest.fixture(autouse=True)
-def _restore_mujoco_gl(monkeypatch):
-    """cli.main sets MUJOCO_GL=egl if unset; undo that after each test (in-process calls)."""
-    monkeypatch.setenv("MUJOCO_GL", os.environ.get("MUJOCO_GL", "egl"))
-
-
 def _mujoco_import_error() -> Exception | None:
     """None if wmr.plants.mujoco imports, else the exception (checked at run time: another
     engineer is building that module)."""

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from dataclasses import replace
 
 import numpy as np
@@ -22,11 +21,6 @@ from wmr import loop
 from wmr.report import fmt
 from wmr.disturbances import Constant
 from wmr.model import RobotSpec
-
-
-@pytest.fixture(autouse=True)
-def _restore_mujoco_gl(monkeypatch):
-    monkeypatch.setenv("MUJOCO_GL", os.environ.get("MUJOCO_GL", "egl"))
 
 
 def _run(capsys, *argv):

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from dataclasses import replace
 
 import numpy as np
@@ -16,11 +15,6 @@ from wmr import cli, loop, presets, studies
 from wmr.observers import dob_error_amplitude
 from wmr.plants import nominal_robot
 from wmr.presets import TUNED_GAINS
-
-
-@pytest.fixture(autouse=True)
-def _restore_mujoco_gl(monkeypatch):
-    monkeypatch.setenv("MUJOCO_GL", os.environ.get("MUJOCO_GL", "egl"))
 
 
 def test_fit_sinusoid_recovers_amplitude_phase_offset_over_integer_periods():
