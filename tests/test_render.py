@@ -28,7 +28,10 @@ def _backend_works() -> bool:
         return False
 
 
-needs_gl = pytest.mark.skipif(not _backend_works(), reason="no OpenGL backend here")
+# CI sets WMR_REQUIRE_GL=1 (.ci/run): there a broken EGL fails these tests instead of
+# silently skipping them.
+needs_gl = pytest.mark.skipif(not _backend_works() and not os.environ.get("WMR_REQUIRE_GL"),
+                              reason="no OpenGL backend here (set WMR_REQUIRE_GL=1 to fail)")
 
 
 @pytest.fixture(scope="module")
