@@ -114,10 +114,13 @@ def test_reduced_inertia_matches_paper(source, scene):
          "composed": lambda: scene}[source]()
     p = W.reduced_inertia(m)
     paper = PAPER_ROBOT
-    # 1 %: the budget required by DESIGN.md section 2 (they match to rounding here).
+    # 1 %: the budget required by DESIGN.md section 2. Tight: the budget is solved in closed
+    # form, so only float rounding (~1e-15) remains; 1e-9 (measured: equal, 0.0).
     for name in ("m_v", "m_w", "r", "R"):
         assert getattr(p, name) == pytest.approx(getattr(paper, name), rel=0.01), name
+        assert getattr(p, name) == pytest.approx(getattr(paper, name), rel=1e-9), name
     assert 2 * p.R == pytest.approx(0.306, rel=0.01)
+    assert 2 * p.R == pytest.approx(0.306, rel=1e-9)
     assert abs(p.d) < 1e-9
     # m_total = m_v - 2 J_w / r^2: the wheels' spin inertia takes 0.25 kg of the paper's m
     spec = W.RobotSpec()
@@ -245,8 +248,11 @@ def test_home_pose_is_at_rest(scene):
     mujoco.mj_resetDataKeyframe(scene, data, scene.key("home").id)
     z0 = data.qpos[2]
     _, z = _simulate(scene, data, 0.5, record=lambda d: d.qpos[2])
-    # 1 um: the keyframe holds the measured static sink (9 um); no drop, no bounce
+    # 1 um: the keyframe holds the measured static sink (9 um); no drop, no bounce.
+    # Tight: what is left is the contact solver settling the keyframe's rounded sink
+    # (measured 2.8e-9 m over 0.5 s); 1e-8 m.
     assert np.max(np.abs(z - z0)) < 1e-6
+    assert np.max(np.abs(z - z0)) < 1e-8
 
 
 # ------------------------------------------------------------------------------------------
@@ -293,6 +299,9 @@ def test_forward_acceleration_is_tau_v_over_m_v(scene, params):
     # 2 %: the soft tyre contact (rolling radius r - 5 um) and the chassis pitch on the
     # casters are the only departures from the rigid reduced model
     assert _slope(t[w], v[w]) == pytest.approx(expected, rel=0.02)
+    # Tight: the torque acts through the rolling radius, 5 um short of r: 5e-6 / 0.052 =
+    # 1e-4 relative (measured 8.8e-5); 5e-4.
+    assert _slope(t[w], v[w]) == pytest.approx(expected, rel=5e-4)
 
 
 def test_yaw_acceleration_is_tau_w_over_m_w(scene, params):
@@ -302,6 +311,8 @@ def test_yaw_acceleration_is_tau_w_over_m_w(scene, params):
     w = t > T_SETTLE
     expected = (2 * tau * params.R / params.r) / params.m_w  # tau_w / m_w
     assert _slope(t[w], wz[w]) == pytest.approx(expected, rel=0.02)  # 2 %: as above
+    # Tight: the rolling radius as above, 1e-4 relative (measured 8.6e-5); 5e-4.
+    assert _slope(t[w], wz[w]) == pytest.approx(expected, rel=5e-4)
 
 
 def _moving(model, v=0.0, omega=0.0):
@@ -327,6 +338,9 @@ def test_external_force_decelerates_at_d_v_over_m_v(scene, params):
     assert v[-1] < 1.0 - 0.1  # it decelerates (sign): 1.2 s at 0.33 m/s^2
     # 2 %: as for the torque tests
     assert _slope(t[w], v[w]) == pytest.approx(-d_v / params.m_v, rel=0.02)
+    # Tight: the force acts on the chassis directly (no rolling radius in the path); what is
+    # left is tyre creep and the chassis pitch on the casters (measured 4.8e-6); 5e-5.
+    assert _slope(t[w], v[w]) == pytest.approx(-d_v / params.m_v, rel=5e-5)
 
 
 def test_external_torque_decelerates_at_d_w_over_m_w(scene, params):
@@ -338,6 +352,9 @@ def test_external_torque_decelerates_at_d_w_over_m_w(scene, params):
     w = t > T_SETTLE
     assert wz[-1] < 1.0 - 0.1  # it decelerates (sign): 1.2 s at 0.2 rad/s^2
     assert _slope(t[w], wz[w]) == pytest.approx(-d_w / params.m_w, rel=0.02)  # 2 %: as above
+    # Tight: a torque on the chassis, no rolling radius; tyre yaw creep only (measured
+    # 2.0e-7); 5e-5.
+    assert _slope(t[w], wz[w]) == pytest.approx(-d_w / params.m_w, rel=5e-5)
 
 
 def test_rolling_at_constant_speed_keeps_it(scene):
@@ -346,6 +363,9 @@ def test_rolling_at_constant_speed_keeps_it(scene):
     t, v = _simulate(scene, data, 1.0, record=_vel(scene))
     # 0.5 %: the tyres' soft contact roll at r - 5 um (0.01 %) and corner with ~1 mm/s creep
     assert np.all(np.abs(v - 1.0) < 0.005)
+    # Tight: the start from rigid-rolling qvel settles into the creeping contact within ~1 mm/s
+    # (measured max |v - 1| = 3.4e-4 m/s); 1e-3.
+    assert np.max(np.abs(v - 1.0)) < 1e-3
 
 
 # ------------------------------------------------------------------------------------------
@@ -364,6 +384,8 @@ def test_gravity_on_the_incline():
     # inertia resists but is not pulled): v' = -g sin(alpha) m_total / m_v.
     expected = -G * math.sin(inc.alpha) * float(m.body_mass.sum()) / p.m_v
     assert _slope(t[w], v[w]) == pytest.approx(expected, rel=0.02)  # 2 %: as above
+    # Tight: gravity acts on the bodies directly; creep and pitch only (measured 4.7e-6); 5e-5.
+    assert _slope(t[w], v[w]) == pytest.approx(expected, rel=5e-5)
 
 
 def test_robot_drives_onto_the_incline_without_a_step():
