@@ -81,20 +81,44 @@ def test_tuned_velocity_agrees_with_ideal_plant():
     late = tm["t"] > 3.0
     assert np.max(np.abs(tm["v"][late] - ti["v"][late])) < 3e-4
     assert np.max(np.abs(tm["omega"][late] - ti["omega"][late])) < 2e-4
+    # Tight: after the transient the tyres' yaw creep at the steady 1 rad/s turn is what is
+    # left (measured 5.7e-6 rad/s); 3e-5.
+    assert np.max(np.abs(tm["omega"][late] - ti["omega"][late])) < 3e-5
 
 
 def test_multi_lap_circle_keeps_tracking():
     """60 s = 9.5 laps of the tuned circle on contact physics: final position error < 5 cm,
-    theta_e wrapped to (-pi, pi] throughout while theta_r grows by ~60 rad."""
+    theta_e wrapped to (-pi, pi] throughout while theta_r grows by ~60 rad; and the law sees
+    only the wrapped heading error: a start two full turns off gives the same motion."""
     sc = presets.get("tuned-circle")
     assert sc.duration == 60.0
     tr = loop.run(sc, "mujoco")
     m = metrics.compute(tr)
-    assert m["final_pos_error"] < 0.05
+    assert m["final_pos_error"] < 0.05  # the issue's bound
+    # Tight: after 9.5 laps the error is the tyres' lateral creep in the 1 rad/s turn
+    # (~mm; measured 6.7e-4 m); 5e-3 m.
+    assert m["final_pos_error"] < 5e-3
     th_e = tr["theta_e"]
     assert np.all(th_e > -math.pi) and np.all(th_e <= math.pi)
     assert tr["theta_r"][-1] - tr["theta_r"][0] > 2 * math.pi * 9
     assert tr.meta["mujoco_warnings"] == {}
+
+    # MuJoCo's theta is continuous and th_e stays small here, so the check above cannot catch
+    # an unwrapped error; this one can: th_e(0) = 0.5 + 4 pi is the same start pose (heading
+    # differs by two full turns), so with the error wrapped the run is the same, theta offset
+    # by -4 pi; unwrapped, the law would command a 12.6 rad turn.
+    short = sc.with_duration(5.0)
+    pe = short.initial.pose_error
+    shifted = replace(short, initial=replace(short.initial,
+                                             pose_error=(pe[0], pe[1], pe[2] + 4 * math.pi)))
+    a, b = loop.run(short, "mujoco"), loop.run(shifted, "mujoco")
+    # Not bit-identical: the initial quaternion of a -13.07 rad heading rounds differently
+    # from that of -0.5 rad (~eps * 13 = 3e-15 rad); the stable loop carries it over 5 s
+    # (measured 8.1e-14 in theta_e, 8.0e-14 in theta, <= 8.2e-14 in x, y, v, omega); 1e-12.
+    np.testing.assert_allclose(b["theta_e"], a["theta_e"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b["theta"], a["theta"] - 4 * math.pi, rtol=0, atol=1e-12)
+    for k in ("x", "y", "v", "omega"):
+        np.testing.assert_allclose(b[k], a[k], rtol=0, atol=1e-12, err_msg=k)
 
 
 def test_reruns_are_bit_identical():
@@ -112,23 +136,46 @@ def test_encoder_odometry_matches_body_sensors_without_slip():
     np.testing.assert_array_equal(tr["v"], tr["v_enc"])
     late = tr["t"] > 6.0
     assert np.max(np.abs(tr["v_enc"][late] - tr["v_body"][late])) < 2e-3
+    # Tight: in the steady 2 m/s, 1 rad/s turn the longitudinal creep is what separates them
+    # (measured 1.8e-4 m/s); 5e-4.
+    assert np.max(np.abs(tr["v_enc"][late] - tr["v_body"][late])) < 5e-4
     assert np.max(np.abs(tr["de_v"][late])) < 0.05
+
+
+def _coasting(channel, amplitude, v0, omega0):
+    """A constant disturbance with no observer and no torque authority (kp = kd = 0: tau = 0),
+    0.5 s from (v0, omega0), reference zero."""
+    from wmr.params import Gains
+
+    sc = replace(presets.get("tuned-velocity").with_duration(0.5),
+                 gains=Gains(kp=(0.0, 0.0), kd=(0.0, 0.0)), observer=ObserverParams(kind="none"),
+                 disturbances=(Constant(channel=channel, amplitude=amplitude),),
+                 initial=replace(presets.get("tuned-velocity").initial, v=v0, omega=omega0))
+    return replace(sc, reference=replace(sc.reference, v=0.0, omega=0.0))
 
 
 def test_constant_disturbance_decelerates_the_robot():
     """Sign check through the loop: d_v > 0 brakes (m_v v' = tau_v - d_v). With no observer
     and no torque authority (kp = kd = 0) the robot decelerates at d_v / m_v."""
-    from wmr.params import Gains
-
-    sc = replace(presets.get("tuned-velocity").with_duration(0.5),
-                 gains=Gains(kp=(0.0, 0.0), kd=(0.0, 0.0)), observer=ObserverParams(kind="none"),
-                 disturbances=(Constant(channel="v", amplitude=4.5),),
-                 initial=replace(presets.get("tuned-velocity").initial, v=1.0, omega=0.0))
-    sc = replace(sc, reference=replace(sc.reference, omega=0.0))
-    tr = loop.run(sc, "mujoco")
+    tr = loop.run(_coasting("v", 4.5, 1.0, 0.0), "mujoco")
     slope = np.polyfit(tr["t"][100:], tr["v"][100:], 1)[0]
-    # 2 %: the wheels' rolling contact adds a little compliance; measured agreement ~0.1 %
+    # 2 %: the wheels' rolling contact adds a little compliance
     assert slope == pytest.approx(-4.5 / 9.0, rel=0.02)
+    # Tight: the wrench is the exact step mean of d_v and acts on the chassis (no rolling
+    # radius in the path); tyre creep and chassis pitch remain (measured 4.8e-6); 1e-4.
+    assert slope == pytest.approx(-4.5 / 9.0, rel=1e-4)
+
+
+@pytest.mark.parametrize("plant", ["ideal", "mujoco"])
+def test_constant_yaw_disturbance_decelerates_the_turn(plant):
+    """The same sign check on the omega channel: d_w > 0 slows a left turn,
+    m_w omega' = tau_w - d_w with tau_w = 0, so omega' = -d_w / m_w = -0.3 rad/s^2."""
+    tr = loop.run(_coasting("omega", 1.5, 0.0, 1.0), plant)
+    assert tr["omega"][-1] < 1.0 - 0.1  # it decelerates (sign): 0.5 s at 0.3 rad/s^2
+    slope = np.polyfit(tr["t"][100:], tr["omega"][100:], 1)[0]
+    # Ideal plant: exact integration, polyfit rounding only (measured 1.1e-13). MuJoCo: a
+    # torque on the chassis, tyre yaw creep only (measured 2.0e-7). 1e-5 for both.
+    assert slope == pytest.approx(-1.5 / 5.0, rel=1e-5)
 
 
 def test_substeps_must_be_an_integer():
@@ -162,6 +209,9 @@ def test_payload_event_keeps_the_state_and_adds_inertia():
     for tr in (tm, ti):
         assert np.mean(tr["delta_hat_v"][late]) == pytest.approx(12.0 * 0.25, rel=0.02)
     assert np.max(np.abs(tm["v"] - ti["v"])) < 3e-3  # the agreement of the unloaded robot
+    # Tight: a gentle ramp (no torque step as in tuned-velocity's start): the plants differ by
+    # the creep of ~3 N of traction (measured 1.4e-5 m/s); 1e-4.
+    assert np.max(np.abs(tm["v"] - ti["v"])) < 1e-4
 
 
 def test_payload_removal_beyond_the_chassis_mass_is_rejected():
