@@ -15,12 +15,13 @@ import numpy as np
 import pytest
 
 from wmr import analysis as A
-from wmr import cli, presets
+from wmr import cli, metrics, presets
 from wmr import compare as C
 from wmr import loop
 from wmr.report import fmt
 from wmr.disturbances import Constant
 from wmr.model import RobotSpec
+from wmr.trace import Trace
 
 
 def _run(capsys, *argv):
@@ -53,8 +54,19 @@ def test_compare_cli_writes_everything_and_json_matches_report(tmp_path, capsys)
             "observer.png", "path.png", "difference.png", "position_errors.png"} <= files
     data = json.loads((out / "comparison.json").read_text())
     assert set(data) >= {"ideal", "mujoco", "difference"}
-    for key in ("max_abs_dv", "max_abs_domega", "max_pos_diff"):
-        assert data["difference"][key] >= 0.0
+    # The JSON holds the metrics of the saved traces, exactly (JSON float repr round-trips
+    # float64, npz stores the arrays verbatim): recomputing them from trace-{plant}.npz must
+    # give the same numbers bit for bit, and the pointwise differences are those of the traces.
+    traces = {p: Trace.load(out / f"trace-{p}.npz") for p in C.PLANTS}
+    for p in C.PLANTS:
+        recomputed = metrics.compute(traces[p])
+        assert recomputed.items() <= data[p].items(), p
+    ti, tm = traces["ideal"], traces["mujoco"]
+    diff = data["difference"]
+    assert diff["max_abs_dv"] == float(np.max(np.abs(tm["v"] - ti["v"])))
+    assert diff["max_abs_domega"] == float(np.max(np.abs(tm["omega"] - ti["omega"])))
+    assert diff["max_pos_diff"] == float(np.max(np.hypot(tm["x"] - ti["x"], tm["y"] - ti["y"])))
+    assert diff["max_abs_dv"] > 0.0  # two different plants: a zero would mean one trace twice
     md = (out / "report.md").read_text()
     # The report prints every metric with wmr.report.fmt (4 significant digits) from the same
     # numbers the JSON holds at full precision: formatting the JSON value must give the cell exactly.
@@ -141,6 +153,11 @@ def test_incline_dob_settles_at_the_gravity_pull():
     assert np.mean(tr["delta_hat_v"][on_slope]) == pytest.approx(pull, rel=0.05)
     eff = A.effective_disturbance(tr)
     assert np.mean(eff["v"][on_slope]) == pytest.approx(pull, rel=0.05)
+    # Tight: the contact's ripple in the estimate averages out over the > 2.8 s window and the
+    # steady climb needs no inertial force (measured 7.9e-5 for delta_hat, 7.5e-5 for dbar);
+    # 1e-3.
+    assert np.mean(tr["delta_hat_v"][on_slope]) == pytest.approx(pull, rel=1e-3)
+    assert np.mean(eff["v"][on_slope]) == pytest.approx(pull, rel=1e-3)
     assert tr.meta["mujoco_warnings"] == {}
 
 
@@ -167,6 +184,9 @@ def test_compare_runs_every_baseline(kind, law):
     for p in C.PLANTS:
         assert all(math.isfinite(v) for v in c.metrics[p].values()), (p, c.metrics[p])
     assert c.difference["max_pos_diff"] < 0.05
+    # Tight: tyre creep alone, ~4e-3 m/s laterally in the 1 rad/s turn over 2 s, partly
+    # corrected by the tracking law (measured at most 3.6e-3 m, over all 8 cases); 1 cm.
+    assert c.difference["max_pos_diff"] < 0.01
 
 
 def test_torque_figure_shows_commanded_applied_and_the_motor_limit():
@@ -174,7 +194,6 @@ def test_torque_figure_shows_commanded_applied_and_the_motor_limit():
     commanded, draws what the motors applied (clipped) and the limit lines at +-1.5 N m from
     trace.meta["torque_limit"]; a trace without a limit (ideal plant) has no limit lines."""
     from wmr import plots
-    from wmr.trace import Trace
 
     t = np.linspace(0.0, 1.0, 101)
     cmd = 3.0 * np.sin(2 * np.pi * t)
