@@ -12,7 +12,6 @@ import pytest
 
 from wmr import analysis as A
 from wmr import cli, loop, presets, studies
-from wmr.observers import dob_error_amplitude
 from wmr.plants import nominal_robot
 from wmr.presets import TUNED_GAINS
 
@@ -37,10 +36,12 @@ def test_fit_sinusoid_recovers_amplitude_phase_offset_over_integer_periods():
 
 
 def test_dob_continuous_curve_is_the_documented_error_amplitude():
+    """|1 - G| of the continuous DOB, G = gamma / (s + gamma): w / sqrt(w^2 + gamma^2)."""
     s = np.array([0.1, 1.0, 10.0, 50.0])
     c = A.continuous_response("dob", s, 9.0, 1.0, 1.0, gamma=20.0)
-    expect = [dob_error_amplitude(1.0, 2 * math.pi * f, 20.0) for f in s]
-    assert np.allclose(c["estimation"], expect, rtol=1e-12)
+    w = 2 * math.pi * s
+    # two evaluations of the same closed form (complex abs vs hypot): rounding only, 1e-12
+    np.testing.assert_allclose(c["estimation"], w / np.hypot(w, 20.0), rtol=1e-12, atol=0)
 
 
 @pytest.fixture(scope="module")
@@ -62,20 +63,55 @@ def test_dob_rejection_on_the_ideal_plant_follows_the_analytic_curve(dob_sweep):
         assert r["estimation"] == pytest.approx(r["estimation_continuous"], rel=0.05), r
         assert r["ripple"] == pytest.approx(r["ripple_discrete"], rel=0.005), r
         assert r["estimation"] == pytest.approx(r["estimation_discrete"], rel=0.005), r
+        # Tight. Estimation: dbar - delta_hat is the DOB's own filter of dbar (exact step mean
+        # on the ideal plant), independent of the loop's slow transient; its own transient
+        # e^{-gamma t} is e^{-160} after 8 s: rounding only (measured 5.6e-15); 1e-9.
+        assert r["estimation"] == pytest.approx(r["estimation_discrete"], rel=1e-9), r
+        # Ripple: e' carries the loop's start transient, < 2e-3 of it left (see above) and
+        # mostly absorbed by the fit's constant (measured 2.45e-4 at worst); 1e-3.
+        assert r["ripple"] == pytest.approx(r["ripple_discrete"], rel=1e-3), r
+
+
+def test_dob_rejection_on_mujoco_follows_the_analytic_curve():
+    """Three frequencies across the band (0.2, 2, 20 Hz) on the MuJoCo plant: the DOB's ripple
+    within 5 % of the continuous curve (the issue's band; the sampled loop alone accounts for
+    ~1 %, measured 0.96-1.2 %), and within 0.5 % of the exact sampled-loop response (tyre creep
+    at these small torques, < 0.35 N m per wheel; measured 1.5e-3 at worst)."""
+    cfg = replace(studies.RejectionConfig(), frequencies=(0.2, 2.0, 20.0), plants=("mujoco",),
+                  observers=("dob",), transient_low=12.0)
+    rows = studies.rejection_study(cfg)
+    assert len(rows) == 6
+    for r in rows:
+        assert r["ripple"] == pytest.approx(r["ripple_continuous"], rel=0.05), r
+        assert r["ripple"] == pytest.approx(r["ripple_discrete"], rel=0.005), r
+        assert r["max_abs_tau_wheel"] < 0.5, r  # no clipping, no slip
 
 
 @pytest.mark.parametrize("plant", ["ideal", "mujoco"])
 def test_dob_reduces_slow_ripple_tenfold_against_no_observer(plant):
-    """0.2 Hz, 5 N on v and 1 N m on omega, gamma = 20: analytically the DOB leaves
+    """0.2 Hz, 5 N on v and 1 N m on omega, gamma = 20 (passed explicitly, not inherited from
+    the config's defaults): analytically the DOB leaves
     |1 - G| = w / sqrt(w^2 + gamma^2) = 0.063 of the PD loop's ripple (16x); the issue asks for
     >= 10x on both plants (MuJoCo adds only tyre creep, ~1e-4 relative at this torque)."""
-    cfg = replace(studies.RejectionConfig(), frequencies=(0.2,), plants=(plant,),
-                  observers=("dob", "none"), transient_low=12.0)
+    f, gamma = 0.2, 20.0
+    cfg = replace(studies.RejectionConfig(), frequencies=(f,), plants=(plant,),
+                  observers=("dob", "none"), transient_low=12.0, amplitude_v=5.0,
+                  amplitude_w=1.0, gamma=gamma)
     rows = studies.rejection_study(cfg)
+    w = 2 * math.pi * f
     for ch in ("v", "omega"):
         dob = next(r for r in rows if r["observer"] == "dob" and r["channel"] == ch)
         none = next(r for r in rows if r["observer"] == "none" and r["channel"] == ch)
         assert dob["ripple"] * 10.0 <= none["ripple"], (ch, dob["ripple"], none["ripple"])
+        # The ratio is 1 / |1 - G| = sqrt(w^2 + gamma^2) / w = 15.95 for the continuous loop;
+        # the sampled DOB's extra half-step lag lowers it by ~gamma dt / 2 = 1 % (measured
+        # 15.79 on both plants and channels); 2 %.
+        ratio = none["ripple"] / dob["ripple"]
+        assert ratio == pytest.approx(math.hypot(w, gamma) / w, rel=0.02), ch
+        # Against the exact sampled-loop ratio: transient residue and (MuJoCo) tyre creep only
+        # (measured 1.4e-5 ideal, 6.6e-5 MuJoCo); 1e-3.
+        assert ratio == pytest.approx(none["ripple_discrete"] / dob["ripple_discrete"],
+                                      rel=1e-3), ch
         # no saturation and no slip in this experiment: wheel torque far below 1.5 N m
         assert dob["max_abs_tau_wheel"] < 0.5 and none["max_abs_tau_wheel"] < 0.5
 
@@ -138,6 +174,11 @@ def test_study_scenarios_run_on_mujoco_without_warnings():
         before = np.mean(tr["delta_hat_v"][(t > 3.0) & (t < 4.0)])
         after = np.mean(tr["delta_hat_v"][(t > 8.0) & (t < 10.0)])
         assert after - before == pytest.approx(4.0 * 0.25, rel=0.10), plant
+        # Tight: the payload's force is 4 kg x v' with v' = v_d' + e''; the PD loop's recovery
+        # from the set-down (wn 0.8 rad/s) still has e'' ~ -3e-4 m/s^2 at 8-10 s, i.e. 4 e''
+        # = -1.35e-3 N (computed from the ideal trace; measured deficit 0.14 % on both
+        # plants); 1 %.
+        assert after - before == pytest.approx(4.0 * 0.25, rel=0.01), plant
 
 
 def test_study_cli_quick_writes_figures_data_and_summary(tmp_path, capsys):
@@ -159,25 +200,46 @@ def test_study_cli_quick_writes_figures_data_and_summary(tmp_path, capsys):
 
 def test_rejection_figure_draws_dense_analytic_curves_and_a_legend_outside():
     """The analytic lines are evaluated on 200 log-spaced frequencies (not only at the measured
-    ones, joined by straight lines); at the band's ends they are the rows' own predictions
-    (same function, same inputs: equal to float rounding, 1e-12 relative). The legend sits
-    below the axes (a figure legend), not over the DOB-vs-none region."""
+    ones, joined by straight lines) spanning the band; the continuous ones are the closed
+    forms |s (1 - G) / (m s^2 + kd s + kp)| and |1 - G|, G written out here independently of
+    wmr (dob gamma / (s + gamma), eso wo^2 / (s + wo)^2, none 0, tde the previous step's mean
+    e^{-s dt/2} (1 - e^{-s dt}) / (s dt)). The legend sits below the axes (a figure legend),
+    not over the DOB-vs-none region."""
     from wmr import plots
+    from wmr.presets import TUNED_OBSERVER
 
     cfg = studies.QUICK_REJECTION
     curves = studies.analytic_curves(cfg)
     robot = nominal_robot()
+    dt = 1e-3
     for kind in cfg.observers:
-        pred = studies.predictions(kind, np.array(cfg.frequencies), robot, cfg, 1e-3)
-        for ch in ("v", "omega"):
+        for i, ch in enumerate(("v", "omega")):
             c = curves[kind][ch]
-            assert len(c["frequency_hz"]) == 200
-            assert c["frequency_hz"][0] == pytest.approx(min(cfg.frequencies), rel=1e-12)
-            assert c["frequency_hz"][-1] == pytest.approx(max(cfg.frequencies), rel=1e-12)
-            for model in ("continuous", "discrete"):
-                for key in ("ripple", "estimation"):
-                    ends = c[model][key][[0, -1]]
-                    assert ends == pytest.approx(pred[ch][model][key][[0, -1]], rel=1e-12)
+            f = c["frequency_hz"]
+            assert len(f) == 200 and np.all(np.diff(np.log(f)) > 0)
+            # logspace between the band's ends: its ends are those of the band up to rounding
+            assert f[0] == pytest.approx(min(cfg.frequencies), rel=1e-12)
+            assert f[-1] == pytest.approx(max(cfg.frequencies), rel=1e-12)
+            np.testing.assert_allclose(np.diff(np.log(f)), np.log(f[-1] / f[0]) / 199,
+                                       rtol=1e-9)
+            s = 2j * math.pi * f
+            wo = TUNED_OBSERVER.eso_bandwidth[i]
+            g = {"dob": cfg.gamma / (s + cfg.gamma), "eso": wo ** 2 / (s + wo) ** 2,
+                 "none": 0.0 * s,
+                 "tde": np.exp(-s * dt / 2) * (1 - np.exp(-s * dt)) / (s * dt)}[kind]
+            m, kp, kd = robot.inertia[i], TUNED_GAINS.kp[i], TUNED_GAINS.kd[i]
+            # the same closed forms evaluated twice: rounding only (~1e-15 relative); 1e-12
+            np.testing.assert_allclose(c["continuous"]["ripple"],
+                                       np.abs(s * (1 - g) / (m * s * s + kd * s + kp)),
+                                       rtol=1e-12, err_msg=kind)
+            np.testing.assert_allclose(c["continuous"]["estimation"], np.abs(1 - g),
+                                       rtol=1e-12, err_msg=kind)
+            # the sampled loop departs from the continuous one by its half-step lag, relative
+            # gamma dt / 2 or wo dt / 2 <= 2 % here (measured ratios 0.996-1.019 over every
+            # curve); 5 %, the issue's band
+            for key in ("ripple", "estimation"):
+                ratio = c["discrete"][key] / c["continuous"][key]
+                np.testing.assert_allclose(ratio, 1.0, rtol=0.05, err_msg=f"{kind} {ch} {key}")
     rows = [{"observer": k, "channel": ch, "plant": "ideal", "frequency_hz": f, "ripple": 1e-3,
              "estimation": 0.5} for k in cfg.observers for ch in ("v", "omega")
             for f in cfg.frequencies]
