@@ -96,10 +96,11 @@ def test_dob_constant_disturbance_error_decays_at_gamma():
         keep = (t <= 2.0)  # the error falls to exp(-16) ~ 1e-7 of d: far above round-off
         slope = np.polyfit(t[keep], np.log(np.abs(err[keep])), 1)[0]
         # The discrete identity makes err_k = d a^k exactly, so the slope is ln(a)/dt = -gamma;
-        # round-off in delta_hat (~eps * |xi| ~ 5e-15 vs an error >= 2e-7) perturbs it by
-        # < 1e-7 relative. The issue's 5 % is far looser; 1e-6 is what the identity implies.
-        assert slope == pytest.approx(-g, rel=1e-6)
-        assert slope == pytest.approx(-g, rel=0.05)
+        # round-off in delta_hat (~eps * |xi| ~ 5e-15 against an error >= 2.3e-7) moves
+        # log|err| by <= 2e-8, the fitted slope by less (measured 5.2e-9 on v, 7.5e-13 on
+        # omega); 1e-7.
+        assert slope == pytest.approx(-g, rel=1e-7)
+        assert slope == pytest.approx(-g, rel=0.05)  # the issue's stated bound
 
 
 def _discrete_dob_error(w, gamma, dt=DT):
@@ -116,12 +117,25 @@ def test_dob_sinusoid_error_amplitude(w):
     gamma, A = 8.0, 1.7
     # Settle 3 s: the observer transient decays as exp(-gamma t) = exp(-24) ~ 4e-11.
     amp = steady_error_amplitude(FirstOrderDOB(M, DT, gamma), w, settle=3.0, A=A)
-    # Continuous formula: the sampled DOB differs by O((gamma dt)^2, (w dt)^2) (measured
-    # 5e-6 relative); the issue's 2 % bound holds with a wide margin.
-    assert amp == pytest.approx(dob_error_amplitude(A, w, gamma), rel=0.02)
-    # Exact discrete transfer: agreement to transient + round-off (1e-8 relative); the least
-    # squares fit is exact for a pure sinusoid, whatever the window.
-    assert amp == pytest.approx(A * _discrete_dob_error(w, gamma), rel=1e-8)
+    # Continuous formula A w / sqrt(w^2 + gamma^2), written out here: the sampled DOB differs
+    # by O((gamma dt)^2, (w dt)^2) (measured 5.3e-6 relative); the issue's 2 % bound.
+    assert amp == pytest.approx(A * w / math.hypot(w, gamma), rel=0.02)
+    # Exact discrete transfer: the least-squares fit is exact for a pure sinusoid, whatever the
+    # window; what is left is the observer transient, e^{-gamma 3 s} = 4e-11 of the error's
+    # scale at the window's start, plus round-off (measured 1.4e-12 at worst); 1e-10.
+    assert amp == pytest.approx(A * _discrete_dob_error(w, gamma), rel=1e-10)
+
+
+@pytest.mark.parametrize("w, gamma", [(0.5, 8.0), (8.0, 8.0), (100.0, 8.0), (1.0, 500.0)])
+def test_dob_error_amplitude_is_the_documented_formula(w, gamma):
+    """wmr.observers.dob_error_amplitude (used by the studies' docs and summaries) is
+    A w / sqrt(w^2 + gamma^2) = A |s / (s + gamma)| at s = j w."""
+    A = 1.7
+    assert dob_error_amplitude(A, w, gamma) == A * w / math.hypot(w, gamma)
+    # the complex form: two roundings apart, 1e-15 relative
+    s = 1j * w
+    assert dob_error_amplitude(A, w, gamma) == pytest.approx(A * abs(s / (s + gamma)),
+                                                             rel=1e-15)
 
 
 def test_observer_interface_sees_only_tau_and_de():
@@ -179,9 +193,9 @@ def test_dob_exact_discrete_identity():
     a = obs.a
     pred = a * dh[:-1] + (1 - a) * dbar[:-1]
     # Round-off: the observer sees dbar through m (e'_{k+1} - e'_k) / dt, whose rounding is
-    # m eps |e'| / dt ~ 9 * 2.2e-16 * 1 / 1e-3 = 2e-12, times (1 - a) = 8e-3; delta_hat itself
-    # is a difference of O(100) numbers: ~2e-14. 1e-11 absolute covers both.
-    np.testing.assert_allclose(dh[1:], pred, rtol=0, atol=1e-11)
+    # m eps |e'| / dt ~ 9 * 2.2e-16 * 0.3 / 1e-3 = 6e-13, times (1 - a) = 8e-3: 5e-15; delta_hat
+    # itself is a difference of O(100) numbers: ~2e-14 (measured 5.7e-15). 1e-13 absolute.
+    np.testing.assert_allclose(dh[1:], pred, rtol=0, atol=1e-13)
 
 
 def test_tde_returns_previous_step_mean():
@@ -189,8 +203,9 @@ def test_tde_returns_previous_step_mean():
     obs = TimeDelayEstimator(M, DT)
     t, de, tau, dh, delta, dbar = run_channel(obs, 3000, A=0.7, w=40 * math.pi, c=-0.4)
     assert dh[0] == 0.0
-    # Round-off of m (e'_{k+1} - e'_k) / dt with |e'| <= 1: m eps / dt = 2e-12; 1e-10 is safe.
-    np.testing.assert_allclose(dh[1:], dbar[:-1], rtol=0, atol=1e-10)
+    # Round-off of m (e'_{k+1} - e'_k) / dt with |e'| <= 0.3: m eps |e'| / dt = 6e-13 per
+    # rounding (measured 2.5e-13); 1e-11.
+    np.testing.assert_allclose(dh[1:], dbar[:-1], rtol=0, atol=1e-11)
 
 
 # --- ESO --------------------------------------------------------------------------------------
@@ -206,9 +221,10 @@ def test_eso_constant_disturbance_zero_steady_error():
     # The discretization holds e' over each step, which biases z2 by O(m dt) e'' (measured
     # 1.4e-3 e''), so the error vanishes once e' settles: with kd = 45 e' decays as e^{-5 t}
     # (e'' ~ 1e-13 at 6 s), the observer's double pole at -wo is long gone (41 e^-40), and the
-    # fixed point of the exact discretization is z2 = delta: round-off of O(2.5) values only.
+    # fixed point of the exact discretization is z2 = delta: round-off of O(2.5) values only,
+    # 2.5 eps = 5.6e-16 per operation (measured 1.1e-14); 1e-13.
     steady = t >= 6.0
-    assert np.max(np.abs(delta[steady] - dh[steady])) < 1e-12
+    assert np.max(np.abs(delta[steady] - dh[steady])) < 1e-13
     # Before e' settles the bias is visible but small (not a steady error).
     assert np.max(np.abs(delta[1000:] - dh[1000:])) < 1e-3
 
