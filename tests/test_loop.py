@@ -49,9 +49,11 @@ def test_discrete_loop_agrees_with_continuous_reference(name, continuous_refs):
         # (v ~ 2 m/s, omega ~ 1 rad/s) amplified by the lightly damped loops (zeta ~ 0.05):
         # measured err/dt <= 4.8 [unit/s] over all presets and signals. Tolerance 10 dt.
         assert errs[1][k] <= 10.0 * dt, (k, errs[1][k])
-        # First-order convergence: halving dt halves the error (measured 2.00 +- 0.01).
+        # First-order convergence: halving dt halves the error, up to the O(dt) relative
+        # residual of the next order (~dt x rate ~ 0.5 %; measured ratios 1.9994-2.0039 over
+        # all presets and signals); (1.95, 2.05).
         for coarse, fine in ((errs[0], errs[1]), (errs[1], errs[2])):
-            assert 1.6 < coarse[k] / fine[k] < 2.6, (k, coarse[k], fine[k])
+            assert 1.95 < coarse[k] / fine[k] < 2.05, (k, coarse[k], fine[k])
 
 
 def _ripple(t, sig, w, lo, hi):
@@ -84,15 +86,26 @@ def test_one_hour_run_is_finite_bounded_and_does_not_drift():
     assert np.max(np.abs(tr["delta_hat_w"])) <= 0.15
     gamma, kp, kd = 8.0, 3.5, 0.6
     for ch, m, A, w in (("v", robot.m_v, 0.1, 40 * math.pi), ("w", robot.m_w, 0.15, 20 * math.pi)):
+        # Once the start has decayed the estimate is the DOB's steady response to A sin(w t):
+        # amplitude A |G| = A gamma / sqrt(w^2 + gamma^2) (6.35e-3 N, 1.89e-2 N m); measured
+        # max over t > 600 s 0.998 / 1.000 of it (the 37 ms samples hit near the peaks); the
+        # sampled DOB's gain differs from the continuous one by ~1 %: bound 1.05 x.
+        steady = t > 600.0
+        bound = A * gamma / math.hypot(w, gamma)
+        assert np.max(np.abs(tr[f"delta_hat_{ch}"][steady])) <= 1.05 * bound, ch
         de = tr[f"de_{ch}"]
         early, off_early = _ripple(t, de, w, 600.0, 700.0)
         late, off_late = _ripple(t, de, w, 3500.0, 3600.0)
         # No drift: the steady ripple at the end equals the one after the transient decayed.
         # The PD transient decays as exp(-kd t / 2m) (slowest: v, 1/30 s^-1): at 600 s it is
-        # ~2 exp(-20) = 4e-9 against a ripple of 9e-5, i.e. 5e-5 relative. Tolerance 1e-4.
-        assert late == pytest.approx(early, rel=1e-4)
-        # Offsets: no DC drift (same transient bound, absolute).
-        assert abs(off_late) < 1e-10 and abs(off_early) < 1e-8
+        # ~2 exp(-20) = 4e-9 (5e-5 of the 9e-5 ripple), but it oscillates at ~0.6 rad/s, far
+        # from the fitted 40 pi rad/s, and the fit's offset and trend absorb most of it
+        # (measured 2.4e-8 relative on v, 1.8e-13 on omega); 1e-6.
+        assert late == pytest.approx(early, rel=1e-6)
+        # Offsets: no DC drift. Early: the mean of that 4e-9, 0.6 rad/s transient over the
+        # 100 s window, ~4e-9 / (0.6 * 100) = 7e-11 (measured 1.2e-11); 1e-10. Late: the
+        # transient is e^{-120}, rounding of ~1e-4 values only (measured 4.5e-18); 1e-15.
+        assert abs(off_late) < 1e-15 and abs(off_early) < 1e-10
         # The ripple is what the continuous loop predicts: e' = -s (1 - H) / (m s^2 + kd s + kp)
         # delta with H = gamma / (s + gamma). The sampled DOB's extra dt/2 lag changes |1 - H|
         # by ~|H| w dt / 2 < 0.5 %: tolerance 1 %.
@@ -129,12 +142,13 @@ def test_theta_e_stays_wrapped_over_many_laps():
     shifted = replace(base, initial=replace(base.initial,
                                             pose_error=(pe[0], pe[1], pe[2] + 4 * math.pi)))
     tr2 = loop.run(shifted)
-    np.testing.assert_allclose(tr2["theta_e"], the, rtol=0, atol=1e-9)
     # Differences start at the rounding of pe[2] + 4 pi (~2e-15) and are carried by a stable
-    # loop over 15 s; 1e-9 m / rad leaves ample room.
+    # loop over 15 s (measured 3.7e-14 in theta_e and theta, <= 8.6e-14 in x, y, v, omega);
+    # 1e-12.
+    np.testing.assert_allclose(tr2["theta_e"], the, rtol=0, atol=1e-12)
     for k in ("x", "y", "v", "omega"):
-        np.testing.assert_allclose(tr2[k], tr[k], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(tr2["theta"], tr["theta"] - 4 * math.pi, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(tr2[k], tr[k], rtol=0, atol=1e-12, err_msg=k)
+    np.testing.assert_allclose(tr2["theta"], tr["theta"] - 4 * math.pi, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("kind", ["dob", "none"])
@@ -166,7 +180,10 @@ def test_ramp_reference_what_the_dob_buys(kind):
             # The DOB estimates the constant m a: its error is the sinusoid's |1 - H|, <= A.
             err = tr[f"delta_{ch}"][tail] - tr[f"delta_hat_{ch}"][tail]
             assert np.max(np.abs(err)) <= A
-            assert np.mean(tr[f"delta_hat_{ch}"][tail]) == pytest.approx(m * a, abs=1e-3 * A)
+            # The mean over the tail: 2001 samples at 100 Hz, whole periods of the 20 / 10 Hz
+            # estimate ripple plus one sample, so the mean keeps <= A |G| / 2001 of it
+            # (3.2e-6 N, 9.5e-6 N m; measured 3.2e-5 A and 8.0e-6 A); 1e-4 A.
+            assert np.mean(tr[f"delta_hat_{ch}"][tail]) == pytest.approx(m * a, abs=1e-4 * A)
 
 
 # --- metrics on a synthetic trace -------------------------------------------------------------
