@@ -4,14 +4,16 @@ law of eqs. 34-35 against its Lyapunov function V3 (eq. 36)."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
+from scipy.signal import cont2discrete
 
-from wmr import loop
+from wmr import loop, presets
 from wmr.controllers import kanayama_law, lyapunov_v3, lyapunov_v3_rate, paper_law, velocity_loop
 from wmr.params import Gains, ObserverParams
 from wmr.plants import nominal_robot
@@ -105,6 +107,60 @@ def test_velocity_loop_follows_analytic_solution(case):
         assert 1.9 < e1 / e2 < 2.1, key
 
 
+def _zoh_response(m, kp, kd, dt, u, x0):
+    """Exact solution at the sample times of m e'' + kd e' + kp e = u(t), u held over each
+    step (zero-order hold, exact discretization by the matrix exponential): rows [e, e']."""
+    a = np.array([[0.0, 1.0], [-kp / m, -kd / m]])
+    b = np.array([[0.0], [1.0 / m]])
+    ad, bd, *_ = cont2discrete((a, b, np.eye(2), np.zeros((2, 1))), dt, method="zoh")
+    x = np.empty((len(u), 2))
+    x[0] = x0
+    for k in range(len(u) - 1):
+        x[k + 1] = ad @ x[k] + bd[:, 0] * u[k]
+    return x
+
+
+def test_nominal_loop_with_the_observer_error_removed_follows_analytic_solution():
+    """paper-velocity (DOB gamma = 8, 20 Hz / 10 Hz sinusoidal disturbances, 10 s): eq. 22
+    with m e'' = tau - delta gives m e'' + kd e' + kp e = delta_hat - delta, the nominal PD
+    loop driven by the observer's error. Driving the continuous loop with the trace's
+    u = delta_hat - delta (held over each step) must reproduce the trace's e and e'.
+
+    The sampled loop differs from that model at O(dt): it holds the PD force (the continuous
+    model does not) and the true delta varies within the step (the model holds delta_k); both
+    act as a dt/2 delay, so e_trace = e + dt e1 + O(dt^2) with
+    m e1'' + kd e1' + kp e1 = (1/2) d/dt (kp e + kd e' - delta) (cf. the PD-only derivation in
+    _first_order_correction)."""
+    errs = {}
+    for dt in (1e-3, 5e-4):
+        sc = replace(presets.get("paper-velocity").with_duration(10.0), control_dt=dt)
+        assert sc.observer.kind == "dob" and len(sc.disturbances) == 2
+        tr = loop.run(sc)
+        for i, (ch, m) in enumerate((("v", ROBOT.m_v), ("w", ROBOT.m_w))):
+            kp, kd = sc.gains.kp[i], sc.gains.kd[i]
+            delta = tr[f"delta_{ch}"]
+            u = tr[f"delta_hat_{ch}"] - delta
+            x = _zoh_response(m, kp, kd, dt, u, [tr[f"e_{ch}"][0], tr[f"de_{ch}"][0]])
+            q = kp * x[:, 0] + kd * x[:, 1] - delta
+            f1 = 0.5 * np.diff(q) / dt
+            x1 = _zoh_response(m, kp, kd, dt, np.r_[f1, f1[-1]], [0.0, 0.0])
+            for j, name in enumerate(("e", "de")):
+                err = tr[f"{name}_{ch}"] - x[:, j]
+                big = np.max(np.abs(err))
+                # What dt e1 leaves is O(dt^2): measured <= 0.11 % of the error at 1 kHz,
+                # 0.05 % at 2 kHz. Allow 0.5 % (dropping u, or a wrong sign of delta, leaves
+                # 0.7-55 %: the observer's error is visible at this level).
+                assert np.max(np.abs(err - dt * x1[:, j])) <= 5e-3 * big, (ch, name, dt)
+                # Hence the tolerance on the error itself: dt max|e1| (+0.5 % for O(dt^2));
+                # measured ratio <= 1.0008 (errors 0.8-1.7 dt in m, m/s, rad, rad/s).
+                assert big <= 1.005 * dt * np.max(np.abs(x1[:, j])), (ch, name, dt)
+                errs.setdefault((ch, name), []).append(big)
+    for key, (e1, e2) in errs.items():
+        # First order: halving dt halves the error, up to the O(dt) relative residual above
+        # (measured 2.0005-2.0008); (1.99, 2.01).
+        assert 1.99 < e1 / e2 < 2.01, key
+
+
 # --- kinematic law (eqs. 33-35) and V3 (eq. 36) -----------------------------------------------
 
 def test_paper_law_zero_error_gives_reference():
@@ -155,8 +211,11 @@ def test_v3_never_increases_along_kinematic_loop(xe, ye, the, vr, wr, rho):
     # V3 is Lipschitz with constant ~ 2 rho2 + 2 |th_e| <= 13 on this set, so 1e-8 (1 + V3(0)).
     tol = 1e-8 * (1.0 + v3[0])
     assert np.all(np.diff(v3) <= tol)
-    # And V3 decreases by exactly the integral of the stated rate V3' (same tolerance).
-    np.testing.assert_allclose(v3 - v3[0], sol.y[3], rtol=0, atol=tol)
+    # And V3 decreases by exactly the integral of the stated rate V3': both come from the same
+    # DOP853 solution, whose local error control (rtol 1e-11) lets the global error grow over
+    # the ~hundreds of steps of 4 s (measured 6.6e-11 (1 + V3(0)) over these examples, 1.6e-10
+    # worst over 1500 drawn with th_e near pi and V3(0) ~ 10); 1e-9 (1 + V3(0)).
+    np.testing.assert_allclose(v3 - v3[0], sol.y[3], rtol=0, atol=1e-9 * (1.0 + v3[0]))
 
 
 @given(xe=st.floats(-20, 20), ye=st.floats(-20, 20), the=near_pi, vr=st.floats(-3, 3),
