@@ -29,16 +29,6 @@ REQUIRED_METRICS = ("rms_de_v", "rms_de_w", "final_abs_de_v", "final_abs_de_w", 
 TRAJECTORY_METRICS = ("final_pos_error", "rms_pos_error", "final_abs_theta_e")
 
 
-def _mujoco_import_error() -> Exception | None:
-    """None if wmr.plants.mujoco imports, else the exception (checked at run time: another
-    engineer is building that module)."""
-    try:
-        importlib.import_module("wmr.plants.mujoco")
-    except Exception as exc:  # noqa: BLE001
-        return exc
-    return None
-
-
 def _run(capsys, *argv) -> tuple[int, str, str]:
     rc = cli.main([str(a) for a in argv])
     cap = capsys.readouterr()
@@ -211,20 +201,18 @@ def test_help_exits_0(capsys):
     assert "reproduce" in capsys.readouterr().out
 
 
-def test_mujoco_plant_runs_or_is_a_one_line_error(tmp_path, capsys):
+def test_mujoco_plant_runs_from_the_cli(tmp_path, capsys):
+    """MuJoCo is a dependency (the ideal plant's parameters come from its compiled MJCF), so
+    ``--plant mujoco`` must run: exit 0 and a trace with the contact plant's own signals."""
     out = tmp_path / "m"
-    exc = _mujoco_import_error()
-    if exc is not None and not isinstance(exc, ImportError):
-        pytest.skip(f"wmr.plants.mujoco fails to import: {type(exc).__name__}: {exc}")
-    rc, _, err = _run(capsys, "run", "paper-velocity", "--plant", "mujoco", "--duration", "0.05",
-                      "--out", out, "--no-figures")
-    if exc is None:
-        assert rc == 0, err
-        assert json.loads((out / "metrics.json").read_text())["plant"] == "mujoco"
-    else:  # the module does not exist (yet): one line, exit 2, nothing written
-        assert rc == 2
-        assert len(err.splitlines()) == 1 and "mujoco" in err
-        assert not out.exists()
+    rc, stdout, err = _run(capsys, "run", "paper-velocity", "--plant", "mujoco", "--duration",
+                           "0.05", "--out", out, "--no-figures")
+    assert rc == 0, err
+    assert "paper-velocity [mujoco]" in stdout
+    assert json.loads((out / "metrics.json").read_text())["plant"] == "mujoco"
+    trace = Trace.load(out / "trace.npz")
+    assert {"wheel_speed_r", "wheel_speed_l", "slip_v", "v_enc", "v_body"} <= set(trace.names)
+    assert len(trace) == 51 and trace.meta["mujoco_warnings"] == {}  # 0.05 s at 1 kHz
 
 
 @pytest.mark.parametrize("error", [ImportError("No module named 'mujoco'"),
@@ -554,16 +542,24 @@ def test_plots_are_reusable_from_python():
     assert td[0] == t[0] and td[-1] == t[-1] and np.all(np.diff(td) > 0)
 
 
-def test_unusable_gl_backend_is_one_line_for_every_command(tmp_path):
+@pytest.mark.parametrize("argv", [
+    ["run", "paper-velocity", "--duration", "0.1"],
+    ["compare", "tuned-velocity", "--duration", "0.1"],
+    ["study", "rejection", "--quick"],
+    ["reproduce", "--plants", "ideal", "--duration-scale", "0.01"],
+    ["render", "paper-circle", "--duration", "0.1"],
+], ids=lambda a: a[0])
+def test_unusable_gl_backend_is_one_line_for_every_command(tmp_path, argv):
     """Importing mujoco with an invalid MUJOCO_GL raises; every command turns that into one
     line naming MUJOCO_GL and the valid backends, exit 2, nothing written (the ideal plant
     needs MuJoCo too: its parameters come from the compiled MJCF)."""
     out = tmp_path / "o"
-    proc = subprocess.run([sys.executable, "-m", "wmr.cli", "run", "paper-velocity",
-                           "--duration", "0.1", "--out", str(out)],
-                          env={**os.environ, "MUJOCO_GL": "bogus"}, capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "wmr.cli", *argv, "--out", str(out)],
+                          env={**os.environ, "MUJOCO_GL": "bogus"}, capture_output=True, text=True,
+                          cwd=tmp_path, timeout=120)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in proc.stderr
     assert lines[0].startswith("wmr: error: MUJOCO_GL:") and "egl" in lines[0] and "osmesa" in lines[0]
-    assert not out.exists()
+    assert proc.stdout == ""
+    assert list(tmp_path.iterdir()) == []  # neither --out nor a default results/ directory

@@ -86,7 +86,7 @@ def test_video_file_has_the_requested_frames_and_size(tmp_path):
     meta, n = _read_back(out)  # read back from the file, not from memory
     assert tuple(meta["size"]) == (W, H)
     assert meta["fps"] == pytest.approx(FPS)
-    assert abs(n - 2 * FPS) <= 1  # one frame: codecs may pad or drop a trailing frame
+    assert n == 2 * FPS  # exact: every frame written is read back (no padding, no drop)
     assert trace.meta["render"]["frames"] == 2 * FPS
 
 
@@ -257,7 +257,7 @@ def test_wmr_render_accepts_study_scenarios(tmp_path, capsys):
     from wmr import scenario
 
     assert scenario.load(out / "scenario.toml") == presets.get("study-incline").with_duration(0.2)
-    assert abs(_read_back(out / "video.mp4")[1] - 2) <= 1  # 0.2 s at 10 fps; codec padding
+    assert _read_back(out / "video.mp4")[1] == 2  # 0.2 s at 10 fps, exactly
 
 
 def test_cli_refuses_a_non_empty_out_without_force(tmp_path):
@@ -277,7 +277,7 @@ def test_cli_writes_video_trace_and_scenario(tmp_path, capsys):
     assert rc == 0
     assert sorted(p.name for p in out.iterdir()) == ["scenario.toml", "trace.npz", "video.mp4"]
     meta, n = _read_back(out / "video.mp4")
-    assert tuple(meta["size"]) == (160, 120) and abs(n - 5) <= 1
+    assert tuple(meta["size"]) == (160, 120) and n == 5  # 0.5 s at 10 fps, exactly
     from wmr import scenario
     from wmr.trace import Trace
 
@@ -300,7 +300,7 @@ def test_wmr_run_video_trace_is_bit_identical_to_the_unfilmed_run(tmp_path, caps
     filmed = Trace.load(tmp_path / "filmed" / "trace.npz")
     assert plain.equal(filmed)
     meta, n = _read_back(tmp_path / "filmed" / "video.mp4")
-    assert tuple(meta["size"]) == (640, 480) and abs(n - 15) <= 1  # 0.5 s at 30 fps
+    assert tuple(meta["size"]) == (640, 480) and n == 15  # 0.5 s at 30 fps, exactly
     assert not (tmp_path / "plain" / "video.mp4").exists()
 
 
