@@ -106,7 +106,7 @@ def test_multi_lap_circle_keeps_tracking():
     # MuJoCo's theta is continuous and th_e stays small here, so the check above cannot catch
     # an unwrapped error; this one can: th_e(0) = 0.5 + 4 pi is the same start pose (heading
     # differs by two full turns), so with the error wrapped the run is the same, theta offset
-    # by -4 pi; unwrapped, the law would command a 12.6 rad turn.
+    # by -4 pi; unwrapped, the law would act on a 13.07 rad heading error and the runs part.
     short = sc.with_duration(5.0)
     pe = short.initial.pose_error
     shifted = replace(short, initial=replace(short.initial,
