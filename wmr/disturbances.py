@@ -70,6 +70,22 @@ class Constant:
         return [("poly", float(self.amplitude), 0.0, 0)]
 
 
+def _check_window(time: float, end: float | None) -> None:
+    """A switch-on ``time`` >= 0 [s] and an optional later switch-off ``end`` [s]."""
+    V.nonnegative("disturbance.time", time)
+    if end is not None and V.finite("disturbance.end", end) <= time:
+        raise ConfigError(f"disturbance.end: must be after time={time}, got {end}")
+
+
+def _switched(c: float, time: float, end: float | None, degree: int):
+    """Polynomial terms ``c (t - time)^degree`` from ``time``, cancelled from ``end`` on (for a
+    ramp the cancelling term holds the value reached at ``end``)."""
+    out = [("poly", c, float(time), degree)]
+    if end is not None:
+        out.append(("poly", -c, float(end), degree))
+    return out
+
+
 @dataclass(frozen=True)
 class Step:
     """``amplitude`` switched on at ``time`` [s] (and off at ``end`` [s] if given)."""
@@ -83,16 +99,10 @@ class Step:
     def __post_init__(self) -> None:
         _channel(self.channel)
         V.finite("disturbance.amplitude", self.amplitude)
-        V.nonnegative("disturbance.time", self.time)
-        if self.end is not None and V.finite("disturbance.end", self.end) <= self.time:
-            raise ConfigError(f"disturbance.end: must be after time={self.time}, got {self.end}")
+        _check_window(self.time, self.end)
 
     def terms(self):
-        a = float(self.amplitude)
-        out = [("poly", a, float(self.time), 0)]
-        if self.end is not None:
-            out.append(("poly", -a, float(self.end), 0))
-        return out
+        return _switched(float(self.amplitude), self.time, self.end, 0)
 
 
 @dataclass(frozen=True)
@@ -108,16 +118,10 @@ class Ramp:
     def __post_init__(self) -> None:
         _channel(self.channel)
         V.finite("disturbance.slope", self.slope)
-        V.nonnegative("disturbance.time", self.time)
-        if self.end is not None and V.finite("disturbance.end", self.end) <= self.time:
-            raise ConfigError(f"disturbance.end: must be after time={self.time}, got {self.end}")
+        _check_window(self.time, self.end)
 
     def terms(self):
-        s = float(self.slope)
-        out = [("poly", s, float(self.time), 1)]
-        if self.end is not None:
-            out.append(("poly", -s, float(self.end), 1))
-        return out
+        return _switched(float(self.slope), self.time, self.end, 1)
 
 
 @dataclass(frozen=True)
