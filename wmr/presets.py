@@ -11,9 +11,10 @@ from dataclasses import replace
 
 from wmr.disturbances import Sinusoid
 from wmr.errors import ConfigError
-from wmr.params import PAPER_ROBOT, Gains, ObserverParams, TrackingParams
+from wmr.params import Gains, ObserverParams, TrackingParams
 from wmr.references import CircleReference, VelocityReference
 from wmr.scenario import InitialState, Scenario
+from wmr.tuning import TUNED_GAINS, TUNED_OBSERVER
 
 # d_v = 0.1 sin(40 pi t) [N], d_w = 0.15 cos(20 pi t) [N m] (paper Section 4.2).
 PAPER_DISTURBANCE = (
@@ -29,16 +30,8 @@ PAPER_CIRCLE_OBSERVER = ObserverParams(kind="dob", gamma=(5.0, 5.0), mu=(4.0, 4.
 # log(1 + x_e^2 + y_e^2) like th_e^2 in V3 (eq. 36).
 PAPER_RHO = (1.0, 1.0, 1.0)
 
-# Tuned gains: nominal loops at wn = 0.8 rad/s (v) and 0.6 rad/s (omega), of the order of the
-# paper's own natural frequencies (0.62 and 0.84 rad/s), with damping ratio 0.7 instead of the
-# paper's 0.05 and 0.07.
-# They are limited by traction and motor torque, not by the method: the paper's I = 5 kg m^2 on
-# a 0.306 m track needs ~16 N per wheel for 1 rad/s^2 of yaw acceleration, a wheel carries
-# ~43 N of normal load (mu = 1), and the motors are limited to 1.5 N m (models/README.md).
-# The initial torque is kd e'(0): with these gains the largest wheel torque of every tuned preset
-# stays below 1.3 N m (README "Paper presets"). The observer is ~25x faster than the loop.
-TUNED_GAINS = Gains.from_bandwidth(PAPER_ROBOT.inertia, wn=(0.8, 0.6), zeta=0.7)
-TUNED_OBSERVER = ObserverParams(kind="dob", gamma=(20.0, 20.0))
+# The tuned presets' gains and observer, TUNED_GAINS and TUNED_OBSERVER, are in wmr.tuning (the
+# studies share them) and re-exported here.
 
 
 def _paper_velocity() -> Scenario:
@@ -101,7 +94,9 @@ TUNED_PRESETS = ("tuned-velocity", "tuned-ramp", "tuned-circle")
 def catalog() -> dict[str, Scenario]:
     """Every named scenario: the presets above and the study scenarios of :mod:`wmr.studies`
     (``study-incline``, ``study-payload``, ...), in that order."""
-    from wmr.studies import STUDY_SCENARIOS  # studies builds on this module: import late
+    # Late: importing the study scenarios is not free (MJCF arena specs), and most users of this
+    # module want only the presets. wmr.studies.scenarios does not import this module.
+    from wmr.studies.scenarios import STUDY_SCENARIOS
 
     return {**PRESETS, **STUDY_SCENARIOS}
 

@@ -15,11 +15,11 @@ import numpy as np
 
 from wmr import analysis as A
 from wmr.params import ObserverParams
-from wmr.presets import TUNED_GAINS, TUNED_OBSERVER
 from wmr.report import json_clean, md_table
 from wmr.scenario import MeasurementNoise, Scenario
 from wmr.studies.scenarios import OBSERVERS, straight_line
 from wmr.studies.writers import _cfg_dict, _g, write_rows
+from wmr.tuning import TUNED_GAINS, TUNED_OBSERVER
 
 
 @dataclass(frozen=True)

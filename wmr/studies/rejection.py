@@ -21,12 +21,12 @@ import numpy as np
 from wmr import analysis as A
 from wmr import disturbances as D
 from wmr.params import ObserverParams
-from wmr.presets import TUNED_GAINS, TUNED_OBSERVER
 from wmr.report import json_clean, md_table
 from wmr.scenario import Scenario
 from wmr.studies.noise import NOISE_TEXT, NoiseConfig, noise_summary, write_noise
 from wmr.studies.scenarios import OBSERVERS, STUDY_V, straight_line
 from wmr.studies.writers import _cfg_dict, _g, write_rows
+from wmr.tuning import TUNED_GAINS, TUNED_OBSERVER
 
 
 @dataclass(frozen=True)

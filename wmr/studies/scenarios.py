@@ -2,7 +2,7 @@
 
 **Study scenarios** (:data:`STUDY_SCENARIOS`, usable wherever a preset is, e.g. ``wmr compare
 study-incline``): straight-line driving at ``v = 1 m/s`` with the tuned gains
-(:data:`wmr.presets.TUNED_GAINS`, zeta = 0.7) and the DOB at gamma = 20 rad/s, each facing one
+(:data:`wmr.tuning.TUNED_GAINS`, zeta = 0.7) and the DOB at gamma = 20 rad/s, each facing one
 disturbance of an unknown environment. The physical ones (incline, friction patch) exist only
 on the MuJoCo plant: on the ideal plant the same scenario runs on a flat, uniform floor.
 """
@@ -14,9 +14,9 @@ from dataclasses import replace
 from wmr import disturbances as D
 from wmr.model import ArenaSpec, FrictionPatch, Incline
 from wmr.params import OBSERVER_KINDS, ObserverParams
-from wmr.presets import TUNED_GAINS, TUNED_OBSERVER
 from wmr.references import VelocityReference
 from wmr.scenario import InitialState, PayloadEvent, Scenario
+from wmr.tuning import TUNED_GAINS, TUNED_OBSERVER
 
 STUDY_V = 1.0  # [m/s] straight-line speed of every study: slow enough that no wheel slips
 OBSERVERS = ("dob", "none", "tde", "eso")
