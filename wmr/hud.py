@@ -24,6 +24,8 @@ _FONT_FILES = ("DejaVuSansMono.ttf", "/usr/share/fonts/truetype/dejavu/DejaVuSan
                "LiberationMono-Regular.ttf")
 
 #: Colours of the plot's curves (RGB).
+# One colour per plotted curve; a panel plots one or two curves, so the zips with the names
+# and curves stop at the shorter (strict=False).
 CURVE_COLOURS = ((255, 90, 70), (90, 170, 255))
 
 
@@ -144,10 +146,11 @@ class Hud:
         variants = []
         for with_units in (True, False):
             parts = [(f"{n} [{u}]" if with_units and u else n, c)
-                     for (n, u), c in zip(names, CURVE_COLOURS)]
+                     for (n, u), c in zip(names, CURVE_COLOURS, strict=False)]
             for scale in (f"  max {ymax:.3g}", f" {ymax:.2g}"):
                 variants.append(_spaced(parts) + [(scale, grey)])
-        variants.append(_spaced([(n, c) for (n, _), c in zip(names, CURVE_COLOURS)]))
+        variants.append(_spaced([(n, c) for (n, _), c in
+                                 zip(names, CURVE_COLOURS, strict=False)]))
         for parts in variants:
             if sum(self.small.getlength(t) for t, _ in parts) <= room:
                 return parts
@@ -180,9 +183,9 @@ class Hud:
         if len(t_hist) >= 2:
             xs = 2 + (w - 5) * np.clip(t_hist / self.duration, 0.0, 1.0)
             span = (zero - top) if signed else (h - 2 - top)
-            for c, colour in zip(curves, CURVE_COLOURS):
+            for c, colour in zip(curves, CURVE_COLOURS, strict=False):
                 ys = zero - span * np.clip(c / scale, -1.0, 1.0)
-                draw.line(list(zip(xs.tolist(), ys.tolist())), fill=colour, width=1)
+                draw.line(list(zip(xs.tolist(), ys.tolist(), strict=True)), fill=colour, width=1)
         x = 3.0
         for text, colour in self._label(names, ymax, w - 6):
             draw.text((x, 1), text, fill=colour, font=self.small)

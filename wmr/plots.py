@@ -367,7 +367,8 @@ def plant_difference(ideal: Trace, mujoco: Trace) -> Figure:
     """MuJoCo minus ideal: v, omega and (both plants' P) xy distance over time."""
     fig, ax = _figure(3, height=2.2)
     t = ideal["t"]
-    _line(ax[0, 0], t, mujoco["v"] - ideal["v"], color="C0", linewidth=1.0, label="v (mujoco - ideal)")
+    _line(ax[0, 0], t, mujoco["v"] - ideal["v"], color="C0", linewidth=1.0,
+          label="v (mujoco - ideal)")
     _finish(ax[0, 0], "dv [m/s]", None)
     _line(ax[1, 0], t, mujoco["omega"] - ideal["omega"], color="C1", linewidth=1.0,
           label="omega (mujoco - ideal)")

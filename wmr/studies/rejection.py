@@ -168,6 +168,12 @@ def analytic_curves(cfg: RejectionConfig, n: int = 200, dt: float | None = None)
     return out
 
 
+def _deviation(rows: list[dict], key: str, ref: str) -> str:
+    """Largest relative deviation ``|row[key] / row[ref] - 1|`` over ``rows`` (where
+    ``row[ref] > 0``), as a percentage."""
+    return f"{max(abs(r[key] / r[ref] - 1.0) for r in rows if r[ref] > 0):.2%}"
+
+
 def rejection_summary(rows: list[dict], cfg: RejectionConfig) -> list[str]:
     """Markdown lines: per plant and channel, the ripple per observer at each frequency, and the
     largest deviation of the ideal plant's measurement from the analytic curves."""
@@ -194,13 +200,10 @@ def rejection_summary(rows: list[dict], cfg: RejectionConfig) -> list[str]:
                    and r["channel"] == ch]
             if not sel:
                 continue
-
-            def dev(key, ref):
-                return f"{max(abs(r[key] / r[ref] - 1.0) for r in sel if r[ref] > 0):.2%}"
-            table.append([kind, ch, dev("ripple", "ripple_continuous"),
-                          dev("ripple", "ripple_discrete"),
-                          dev("estimation", "estimation_continuous"),
-                          dev("estimation", "estimation_discrete")])
+            table.append([kind, ch, _deviation(sel, "ripple", "ripple_continuous"),
+                          _deviation(sel, "ripple", "ripple_discrete"),
+                          _deviation(sel, "estimation", "estimation_continuous"),
+                          _deviation(sel, "estimation", "estimation_discrete")])
     lines += ["### Measured / analytic (ideal plant: largest relative deviation over the band)",
               "", *md_table(["observer", "channel", "ripple vs continuous",
                              "ripple vs sampled-exact", "estimation vs continuous",
