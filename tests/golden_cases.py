@@ -61,6 +61,10 @@ def cases():
         sc = sc.with_duration(min(DURATION, sc.duration))
         for plant in ("ideal", "mujoco"):
             out[f"{name}/{plant}"] = (sc, plant)
+    # the spinning wheels launch the robot off the end of the patch at t = 3.88 s (it flips):
+    # the old loop ran on through it, the new one stops there as diverged; before, both agree
+    out["study-low-friction-3.8s/mujoco"] = (base["study-low-friction"].with_duration(3.8),
+                                             "mujoco")
     return out
 
 
@@ -86,6 +90,7 @@ def run_case(sc, plant):
 
 
 def main() -> int:
+    """Regenerate the file (with the code checked out: only ever at the old commit)."""
     table = {}
     for case, (sc, plant) in cases().items():
         tr = run_case(sc, plant)

@@ -14,6 +14,7 @@ from scipy.integrate import solve_ivp
 from scipy.signal import cont2discrete
 
 from wmr import loop, presets
+from wmr.actuators import ActuatorSpec
 from wmr.controllers import kanayama_law, lyapunov_v3, lyapunov_v3_rate, paper_law, velocity_loop
 from wmr.params import Gains, ObserverParams
 from wmr.plants import nominal_robot
@@ -22,6 +23,8 @@ from wmr.scenario import InitialState, Scenario
 
 
 ROBOT = nominal_robot()  # the reduced model the loop's ideal plant and controller use
+# The paper's model has no torque limit; the analytic solutions below are of that model.
+UNLIMITED = ActuatorSpec(torque_limit=math.inf)
 
 
 def test_velocity_loop_sign_convention():
@@ -84,7 +87,7 @@ def test_velocity_loop_follows_analytic_solution(case):
         sc = Scenario(name="pd", mode="velocity", duration=10.0, control_dt=dt,
                       reference=VelocityReference(v=v_d, omega=w_d),
                       initial=InitialState(v=v0, omega=w0), gains=gains,
-                      observer=ObserverParams(kind="none"))
+                      observer=ObserverParams(kind="none"), actuator=UNLIMITED)
         tr = loop.run(sc)
         t = tr["t"]
         for i, (ch, m, de0) in enumerate((("v", ROBOT.m_v, v0 - v_d),

@@ -16,7 +16,7 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from wmr.controllers import LAWS
+from wmr.controllers import make_law
 from wmr.disturbances import split_channels
 from wmr.dynamics import channel_to_wheel, pose_error
 from wmr.errors import ConfigError
@@ -47,8 +47,7 @@ def solve(scenario: Scenario, robot: RobotParams, t_eval: np.ndarray | None = No
     sig = split_channels(sc.disturbances)
     traj = sc.mode == "trajectory"
     if traj:
-        law = LAWS[sc.tracking.law]
-        rho = sc.tracking.rho
+        law = make_law(sc.tracking)
         v_r, w_r = sc.reference.v, sc.reference.omega
         ref_pose = sc.reference.pose
     gamma = sc.observer.gamma
@@ -59,7 +58,7 @@ def solve(scenario: Scenario, robot: RobotParams, t_eval: np.ndarray | None = No
         """``(v_d, w_d, pose_error)`` at time ``t`` and state ``x``."""
         if traj:
             pe = pose_error(x[0], x[1], x[2], *ref_pose(t))
-            return (*law(*pe, v_r, w_r, *rho), pe)
+            return (*law(*pe, v_r, w_r), pe)
         vd, wd, _, _ = sc.reference.at(t)
         return vd, wd, None
 

@@ -11,6 +11,8 @@ import math
 import numpy as np
 
 from wmr.dynamics import sinc
+from wmr.params import TRACKING_LAWS, TrackingParams
+from wmr.plugins import Registry, thaw
 
 TWO_OVER_PI = 2.0 / math.pi
 
@@ -23,24 +25,51 @@ def velocity_loop(kp: float, kd: float, e: float, de: float, delta_hat: float) -
     return delta_hat - (kp * e + kd * de)
 
 
+def make_paper_law(rho1: float, rho2: float, rho3: float):
+    """Eqs. 34-35 with gains ``rho`` as a law ``(x_e, y_e, th_e, v_r, w_r) -> (v_c, w_c)``
+    ([m, m, rad, m/s, rad/s] -> [m/s, rad/s]), from the wrapped pose error."""
+    def paper(x_e: float, y_e: float, th_e: float, v_r: float, w_r: float):
+        v_c = v_r * math.cos(th_e) + rho1 * TWO_OVER_PI * math.atan(x_e)
+        w_c = (w_r + rho2 * v_r * y_e / (1.0 + x_e * x_e + y_e * y_e) * sinc(th_e)
+               + rho3 * TWO_OVER_PI * math.atan(th_e))
+        return v_c, w_c
+    return paper
+
+
+def make_kanayama_law(kx: float, ky: float, kth: float):
+    """Kanayama et al. (1990), the paper's ref. [2], as a law like :func:`make_paper_law`:
+    ``v = v_r cos th_e + Kx x_e``, ``w = w_r + v_r (Ky y_e + Kth sin th_e)``."""
+    def kanayama(x_e: float, y_e: float, th_e: float, v_r: float, w_r: float):
+        return (v_r * math.cos(th_e) + kx * x_e,
+                w_r + v_r * (ky * y_e + kth * math.sin(th_e)))
+    return kanayama
+
+
 def paper_law(x_e: float, y_e: float, th_e: float, v_r: float, w_r: float,
               rho1: float, rho2: float, rho3: float):
     """Eqs. 34-35: ``(v_c [m/s], w_c [rad/s])`` from the wrapped pose error."""
-    v_c = v_r * math.cos(th_e) + rho1 * TWO_OVER_PI * math.atan(x_e)
-    w_c = (w_r + rho2 * v_r * y_e / (1.0 + x_e * x_e + y_e * y_e) * sinc(th_e)
-           + rho3 * TWO_OVER_PI * math.atan(th_e))
-    return v_c, w_c
+    return make_paper_law(rho1, rho2, rho3)(x_e, y_e, th_e, v_r, w_r)
 
 
 def kanayama_law(x_e: float, y_e: float, th_e: float, v_r: float, w_r: float,
                  kx: float, ky: float, kth: float):
-    """Kanayama et al. (1990), the paper's ref. [2]:
-    ``v = v_r cos th_e + Kx x_e``, ``w = w_r + v_r (Ky y_e + Kth sin th_e)``."""
-    return (v_r * math.cos(th_e) + kx * x_e,
-            w_r + v_r * (ky * y_e + kth * math.sin(th_e)))
+    """Kanayama's law (see :func:`make_kanayama_law`) with gains ``(Kx, Ky, Kth)``."""
+    return make_kanayama_law(kx, ky, kth)(x_e, y_e, th_e, v_r, w_r)
 
 
-LAWS = {"paper": paper_law, "kanayama": kanayama_law}
+#: Tracking laws by ``controller.law``: the built-ins are built from the scenario's ``rho``,
+#: plug-ins (:class:`wmr.api.TrackingLaw`) from ``[controller.params]``.
+LAWS = Registry("controller.law", {"__call__": 5})
+LAWS.register("paper", lambda rho: make_paper_law(*rho))
+LAWS.register("kanayama", lambda rho: make_kanayama_law(*rho))
+assert LAWS.names == TRACKING_LAWS
+
+
+def make_law(tracking: TrackingParams, path=()):
+    """The tracking law of ``tracking`` as a callable ``(x_e, y_e, th_e, v_r, w_r) -> (v_c,
+    w_c)``: a built-in with ``tracking.rho``, or the plug-in built with its params."""
+    kwargs = {"rho": tracking.rho} if tracking.law in LAWS.names else thaw(tracking.params)
+    return LAWS.build(tracking.law, kwargs, path)
 
 
 def lyapunov_v3(x_e, y_e, th_e, rho2: float):

@@ -237,6 +237,31 @@ class ChannelSignal:
         return d, f1, f2
 
 
+def first_integrals(sig_v: ChannelSignal, sig_w: ChannelSignal):
+    """One function of both channels, ``t -> (d_v(t), F1_v(t), d_w(t), F1_w(t))`` (values
+    and first antiderivatives, as :meth:`ChannelSignal.eval` computes them): the MuJoCo plant's
+    per-physics-step wrench needs just these. Specialized for one sinusoid per channel (the
+    paper's disturbance): one call instead of two, no second antiderivative."""
+    sv, sw = sig_v._single, sig_w._single
+    if sv is not None and sw is not None:
+        av, wv, pv = sv
+        aw, ww, pw = sw
+        sin, cos = math.sin, math.cos
+
+        def both(t: float):
+            x = wv * t + pv
+            y = ww * t + pw
+            return av * sin(x), -av * cos(x) / wv, aw * sin(y), -aw * cos(y) / ww
+        return both
+    ev, ew = sig_v.eval, sig_w.eval
+
+    def general(t: float):
+        d_v, f_v, _ = ev(t)
+        d_w, f_w, _ = ew(t)
+        return d_v, f_v, d_w, f_w
+    return general
+
+
 def split_channels(specs) -> tuple[ChannelSignal, ChannelSignal]:
     """Group disturbance specs into ``(d_v, d_w)`` channel signals."""
     return (ChannelSignal([s for s in specs if s.channel == "v"]),

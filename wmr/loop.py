@@ -1,26 +1,38 @@
 """The closed loop: the only place that steps time.
 
-``run(scenario, plant)`` drives any :class:`~wmr.plants.base.Plant` with the paper's controller
-and observer at a fixed control rate and returns a :class:`~wmr.trace.Trace`. Per control step
-k (t_k = k dt):
+``run(scenario, plant, controller=None)`` drives any :class:`~wmr.plants.base.Plant` with a
+:class:`wmr.api.Controller` (default: the scenario's, :func:`wmr.paper_controller.
+make_controller`) at a fixed control rate and returns a :class:`~wmr.trace.Trace`. Per control
+step k (t_k = k dt), the protocol of :mod:`wmr.api`:
 
-1. read the plant's measurements (v, omega, pose), plus seeded measurement noise if asked
-   (``v``, ``omega`` in the trace are the plant's; ``v_meas``, ``omega_meas`` what the
-   controller saw);
-2. velocity mode: the reference ``v_d(t_k), omega_d(t_k)``; trajectory mode: the pose error
-   (eq. 32) against the reference robot (eq. 31) and the kinematic law (eqs. 34-35);
-3. ``e' = v - v_d`` and ``e = integral(e')`` (trapezoidal rule over the samples);
-4. the observer's ``delta_hat`` and eq. 22's ``tau`` per channel, mapped to wheel torques;
-5. record, update the observers with the held ``tau``, advance the plant one step.
+1. **measure**: the plant's v, omega (plus seeded measurement noise if asked), pose and wheel
+   speeds, and the reference (velocity mode: ``v_d, omega_d`` and their rates; trajectory mode:
+   the reference robot of eq. 31 and the pose error of eq. 32), into the run's
+   :class:`~wmr.api.Measurement`;
+2. **compute**: ``tau_r, tau_l = controller.compute(measurement)`` (``reset`` first, at k = 0);
+3. **actuate and record**: the actuator (:mod:`wmr.actuators`, the same model on every plant)
+   turns the command into its input and the applied torque; the sample is recorded;
+4. **advance** the plant one control step with the actuator input held;
+5. **applied**: ``controller.applied(tau_r_applied, tau_l_applied)``.
 
-``delta = d + m v_d'`` (the injected lumped disturbance, known in simulation only) is recorded
-for scoring; the controller never sees it. In trajectory mode ``v_d'`` of the sampled command is
-its backward difference, the rate the sampled loop actually experiences. It is the whole truth
-on the ideal plant without payload events; what the nominal model does not explain beyond it
-(payload inertia, slope gravity, contact effects on MuJoCo) is measured after the run by
-:func:`wmr.analysis.effective_disturbance`.
+:func:`steps` is that loop as a generator (it yields each measurement and is sent the
+torques), so the same core serves :func:`run` and the environments of :mod:`wmr.envs`.
 
-The per-step path uses only scalar float math and writes into preallocated arrays.
+The trace holds the plant's state (``v``, ``omega`` are the plant's; ``v_meas``,
+``omega_meas`` what the controller saw, with noise), the commanded and applied torques, the
+injected disturbance ``d_v, d_w`` (for scoring only: the controller never sees it), the
+controller's own signals, and the plant's. A controller that records its velocity command's
+rate (``v_ref_rate``, ``omega_ref_rate``: the paper's does) also gets the lumped disturbance of
+its velocity loop, ``delta = d + m v_d'`` (``delta_v``, ``delta_w``); what the nominal model
+does not explain beyond it (payload inertia, slope gravity, contact effects on MuJoCo) is
+measured after the run by :func:`wmr.analysis.effective_disturbance`.
+
+A run ends completed (the trace), diverged (:class:`~wmr.errors.DivergedError` carrying the
+finite partial trace up to the last good step: a non-finite torque, or a plant state outside
+its envelope), or with a :class:`~wmr.errors.PluginError` when a plug-in controller raises or
+returns something that is not two finite numbers (no such torque ever reaches the plant).
+
+The per-step path uses scalar float math and writes into preallocated arrays.
 """
 
 from __future__ import annotations
@@ -29,15 +41,14 @@ import sys
 
 import numpy as np
 
-from wmr.controllers import LAWS
+from wmr.api import Controller, Measurement
 from wmr.dynamics import pose_error, pose_from_error
-from wmr.errors import ConfigError
-from wmr.observers import make_observer
+from wmr.errors import ConfigError, DivergedError, PluginError, WmrError
 from wmr.plants.base import Plant
 from wmr.scenario import Scenario
-from wmr.trace import BASE_SIGNALS, TRAJECTORY_SIGNALS, Trace
+from wmr.trace import LOOP_SIGNALS, NOISE_SIGNALS, TRAJECTORY_SIGNALS, Trace
 
-_CHUNK = 2000  # control steps between progress-bar updates
+_CHUNK = 2000  # control steps between progress-bar updates and plant polls
 
 
 def initial_pose(scenario: Scenario) -> tuple[float, float, float]:
@@ -58,61 +69,113 @@ def _progress(total: int, enabled: bool | None, desc: str):
     return tqdm(total=total, desc=desc, unit="step", unit_scale=True, leave=False)
 
 
-def run(scenario: Scenario, plant: Plant | str = "ideal", *, progress: bool | None = None,
-        **plant_options) -> Trace:
-    """Run ``scenario`` in closed loop on ``plant`` (a Plant, or ``"ideal"`` / ``"mujoco"``).
+def run(scenario: Scenario, plant: Plant | str = "ideal", controller=None, *,
+        progress: bool | None = None, **plant_options) -> Trace:
+    """Run ``scenario`` in closed loop on ``plant`` (a Plant, or ``"ideal"`` / ``"mujoco"``)
+    with ``controller`` (a :class:`wmr.api.Controller`; None: the scenario's own).
 
-    The plant is reset at the start and closed at the end, also when it was passed in.
-    ``progress``: show a tqdm bar (default: only on a terminal, for long runs).
+    The plant is reset at the start and closed at the end, also when it was passed in; a plant
+    built for another scenario is refused. ``progress``: show a tqdm bar (default: only on a
+    terminal, for long runs). Raises DivergedError (with the partial trace) or PluginError.
     """
     if isinstance(plant, str):
         from wmr.plants import make_plant
 
         plant = make_plant(plant, scenario, **plant_options)
     try:
-        return _run(scenario, plant, progress)
+        if controller is None:
+            from wmr.paper_controller import make_controller
+
+            controller = make_controller(scenario, plant.robot)
+        core = steps(scenario, plant, controller, progress=progress)
+        try:
+            next(core)  # with a controller the core runs to its end in one go
+        except StopIteration as stop:
+            return stop.value
+        raise AssertionError("the loop yielded although it drives its controller")
     finally:
         plant.close()
 
 
-def _run(sc: Scenario, plant: Plant, progress: bool | None) -> Trace:
+def _label(controller) -> str:
+    name = getattr(controller, "name", "") or type(controller).__name__
+    return repr(name)
+
+
+def _is_builtin(controller) -> bool:
+    from wmr.paper_controller import PaperController
+
+    return type(controller) is PaperController
+
+
+def _controller_error(controller, k: int, dt: float, exc: Exception) -> WmrError:
+    """The error that ends a run whose controller raised ``exc`` at step ``k``: a WmrError as
+    it is; from the built-in controller, arithmetic on values gone bad (the run diverged);
+    from a plug-in, a PluginError naming it and the step."""
+    if isinstance(exc, WmrError):
+        return exc
+    if _is_builtin(controller):
+        return DivergedError(k * dt, k, f"{type(exc).__name__} in the controller: {exc}")
+    return PluginError(f"controller: {_label(controller)} raised {type(exc).__name__} at step "
+                       f"{k} (t = {k * dt:.6g} s): {exc}")
+
+
+def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False,
+          progress: bool | None = None):
+    """The loop, as a generator. With ``external=False`` it calls ``controller``'s ``reset``,
+    ``compute`` and ``applied`` itself and runs to the end in one ``next()``, returning
+    (StopIteration) the :class:`~wmr.trace.Trace`. With ``external=True`` it yields the
+    :class:`~wmr.api.Measurement` of each control step and is sent the wheel torques
+    ``(tau_r, tau_l)`` [N m] for it (an agent: :mod:`wmr.envs`); ``controller`` (optional)
+    then only contributes its ``signals`` (``bind``/``record``) and metadata."""
     dt = sc.control_dt
     if abs(plant.dt - dt) > 1e-12 * dt:
         raise ConfigError(f"control_dt: the scenario's {dt} s differs from the {plant.dt} s "
                           f"the plant was built for")
+    plant.check_scenario(sc)
     n = sc.steps
     every = sc.record_every
     n_rec = n // every + 1
     traj = sc.mode == "trajectory"
     robot = plant.robot
-    m_v, m_w = robot.m_v, robot.m_w
-    half_r = 0.5 * robot.r
-    inv_R = 1.0 / robot.R
-    kp_v, kp_w = sc.gains.kp
-    kd_v, kd_w = sc.gains.kd
-    obs_v = make_observer(sc.observer, 0, m_v, dt)
-    obs_w = make_observer(sc.observer, 1, m_w, dt)
-    est_v, upd_v = obs_v.estimate, obs_v.update
-    est_w, upd_w = obs_w.estimate, obs_w.update
+    actuator = plant.actuator
+    drive_act = actuator.drive
+    # The torque source is a clip: inlined below (a call per step costs ~0.1 us); every other
+    # actuator goes through its drive().
+    clip = actuator.kind == "torque"
+    lo, hi = actuator.torque_range(0.0)
+    label = _label(controller) if controller is not None else "agent"
+    checked = controller is None or not _is_builtin(controller)
+    if not external and controller is None:
+        raise ConfigError("controller: the loop needs a controller (or external=True)")
 
     noisy = sc.noise.active
-    noise_signals = ("v_meas", "omega_meas") if noisy else ()
-    names = BASE_SIGNALS + (TRAJECTORY_SIGNALS if traj else ()) + noise_signals + plant.extra_signals
+    ctrl_signals = tuple(getattr(controller, "signals", ())) if controller is not None else ()
+    names = (LOOP_SIGNALS + (TRAJECTORY_SIGNALS if traj else ()) + (NOISE_SIGNALS if noisy else ())
+             + ctrl_signals + plant.extra_signals)
+    if len(set(names)) != len(names):
+        clash = sorted({s for s in names if names.count(s) > 1})
+        raise PluginError(f"controller: {label} records signal(s) {', '.join(clash)} that the "
+                          f"loop or the plant records already")
     arrays = {name: np.zeros(n_rec) for name in names}
     plant.bind(arrays)
+    record_ctrl = None
+    if ctrl_signals:
+        controller.bind({k: arrays[k] for k in ctrl_signals})
+        if external:
+            record_ctrl = controller.record
     # Writes go through memoryviews of the arrays: item assignment of a Python float is ~40 %
     # cheaper than numpy's __setitem__ (measured), and it is the bulk of the per-step cost.
-    (a_t, a_x, a_y, a_th, a_v, a_w, a_vr, a_wr, a_ev, a_dev, a_ew, a_dew, a_tv, a_tw, a_tr,
-     a_tl, a_dv, a_dw, a_delv, a_delw, a_dhv, a_dhw) = (memoryview(arrays[k]) for k in BASE_SIGNALS)
+    (a_t, a_x, a_y, a_th, a_v, a_w, a_tr, a_tl, a_tra, a_tla, a_dv, a_dw) = (
+        memoryview(arrays[k]) for k in LOOP_SIGNALS)
+    meas = Measurement(dt=dt, robot=robot, mode=sc.mode, actuator=actuator)
     if traj:
         a_xr, a_yr, a_thr, a_xe, a_ye, a_the = (memoryview(arrays[k]) for k in TRAJECTORY_SIGNALS)
         ref_pose = sc.reference.pose
-        law = LAWS[sc.tracking.law]
-        rho1, rho2, rho3 = sc.tracking.rho
-        v_r, w_r = sc.reference.v, sc.reference.omega
+        meas.v_r, meas.omega_r = sc.reference.v, sc.reference.omega
     else:
         ref_at = sc.reference.at
-    record_plant = plant.record
+    record_plant = plant.record if plant.extra_signals else None
     if noisy:
         # Drawn a chunk at a time as plain floats (no per-step generator call or numpy
         # scalar), interleaved (v, omega) per step: the noise at step k does not depend on the
@@ -121,99 +184,193 @@ def _run(sc: Scenario, plant: Plant, progress: bool | None) -> Trace:
         noise_std = np.array([sc.noise.v, sc.noise.omega])
         a_vm, a_wm = memoryview(arrays["v_meas"]), memoryview(arrays["omega_meas"])
 
+    applied = None
     plant.reset(initial_pose(sc), sc.initial.v, sc.initial.omega)
-    e_v = e_w = 0.0
-    de_v_prev = de_w_prev = 0.0
-    vd_prev = wd_prev = 0.0
-    half_dt = 0.5 * dt
-    inv_dt = 1.0 / dt
+    poll = plant.poll
     bar = _progress(n, progress, f"{sc.name} [{plant.name}]")
-
-    for chunk in range(0, n + 1, _CHUNK):
-        if noisy:
-            noise = (rng.standard_normal((_CHUNK, 2)) * noise_std).tolist()
-        for k in range(chunk, min(n + 1, chunk + _CHUNK)):
-            t = k * dt
-            v = plant.v
-            w = plant.omega
+    j = -1  # last record index written
+    try:
+        for chunk in range(0, n + 1, _CHUNK):
             if noisy:
-                nv, nw = noise[k - chunk]
-                v += nv
-                w += nw
-            if traj:
-                x_r, y_r, th_r = ref_pose(t)
-                x_e, y_e, th_e = pose_error(plant.x, plant.y, plant.theta, x_r, y_r, th_r)
-                v_d, w_d = law(x_e, y_e, th_e, v_r, w_r, rho1, rho2, rho3)
-                if k == 0:
-                    vd_prev, wd_prev = v_d, w_d
-                rate_v = (v_d - vd_prev) * inv_dt
-                rate_w = (w_d - wd_prev) * inv_dt
-                vd_prev, wd_prev = v_d, w_d
-            else:
-                v_d, w_d, rate_v, rate_w = ref_at(t)
-            de_v = v - v_d
-            de_w = w - w_d
-            if k == 0:
-                obs_v.reset(de_v)
-                obs_w.reset(de_w)
-            else:
-                e_v += half_dt * (de_v_prev + de_v)
-                e_w += half_dt * (de_w_prev + de_w)
-            dh_v = est_v(de_v)
-            dh_w = est_w(de_w)
-            tau_v = dh_v - (kp_v * e_v + kd_v * de_v)  # eq. 22
-            tau_w = dh_w - (kp_w * e_w + kd_w * de_w)
-            tau_r = half_r * (tau_v + tau_w * inv_R)
-            tau_l = half_r * (tau_v - tau_w * inv_R)
-            if k % every == 0:
-                j = k // every
-                a_t[j] = t
-                a_x[j] = plant.x
-                a_y[j] = plant.y
-                a_th[j] = plant.theta
-                a_v[j] = plant.v
-                a_w[j] = plant.omega
-                a_vr[j] = v_d
-                a_wr[j] = w_d
-                a_ev[j] = e_v
-                a_dev[j] = de_v
-                a_ew[j] = e_w
-                a_dew[j] = de_w
-                a_tv[j] = tau_v
-                a_tw[j] = tau_w
-                a_tr[j] = tau_r
-                a_tl[j] = tau_l
-                a_dv[j] = plant.d_v
-                a_dw[j] = plant.d_w
-                a_delv[j] = plant.d_v + m_v * rate_v
-                a_delw[j] = plant.d_w + m_w * rate_w
-                a_dhv[j] = dh_v
-                a_dhw[j] = dh_w
-                if traj:
-                    a_xr[j] = x_r
-                    a_yr[j] = y_r
-                    a_thr[j] = th_r
-                    a_xe[j] = x_e
-                    a_ye[j] = y_e
-                    a_the[j] = th_e
+                noise = (rng.standard_normal((_CHUNK, 2)) * noise_std).tolist()
+            for k in range(chunk, min(n + 1, chunk + _CHUNK)):
+                # 1. measure
+                t = k * dt
+                v = plant.v
+                w = plant.omega
                 if noisy:
-                    a_vm[j] = v
-                    a_wm[j] = w
-                record_plant(j, tau_r, tau_l)
-            if k == n:
-                break
-            upd_v(tau_v, de_v)
-            upd_w(tau_w, de_w)
-            de_v_prev = de_v
-            de_w_prev = de_w
-            plant.step(tau_r, tau_l)
+                    nv, nw = noise[k - chunk]
+                    v += nv
+                    w += nw
+                x = plant.x
+                y = plant.y
+                th = plant.theta
+                meas.t = t
+                meas.step = k
+                meas.v = v
+                meas.omega = w
+                meas.x = x
+                meas.y = y
+                meas.theta = th
+                w_r = meas.wheel_speed_r = plant.wheel_speed_r
+                w_l = meas.wheel_speed_l = plant.wheel_speed_l
+                if traj:
+                    x_r, y_r, th_r = ref_pose(t)
+                    x_e, y_e, th_e = pose_error(x, y, th, x_r, y_r, th_r)
+                    meas.x_r = x_r
+                    meas.y_r = y_r
+                    meas.theta_r = th_r
+                    meas.x_e = x_e
+                    meas.y_e = y_e
+                    meas.theta_e = th_e
+                else:
+                    meas.v_d, meas.omega_d, meas.v_d_rate, meas.omega_d_rate = ref_at(t)
+                # 2. compute
+                if external:
+                    tau = yield meas
+                else:
+                    try:  # (a try block costs nothing until something raises)
+                        if k == 0:
+                            controller.reset(meas)
+                            # after reset: a controller may build its per-run methods there
+                            compute = controller.compute
+                            applied = controller.applied
+                            # a no-op applied() (the protocol's default) is not called
+                            if getattr(type(controller), "applied", None) is Controller.applied \
+                                    and "applied" not in vars(controller):
+                                applied = None
+                            record_ctrl = controller.record if ctrl_signals else None
+                        tau = compute(meas)
+                    except Exception as exc:
+                        raise _controller_error(controller, k, dt, exc) from exc
+                if checked:
+                    tau_r, tau_l = _checked_torques(tau, label, k, dt)
+                else:
+                    tau_r, tau_l = tau
+                if tau_r - tau_r != 0.0 or tau_l - tau_l != 0.0:  # NaN or inf (cheap test)
+                    raise DivergedError(t, k, f"non-finite wheel torque ({tau_r!r}, {tau_l!r})"
+                                              f" from the controller")
+                # 3. actuate, record
+                if clip:
+                    u_r = ta_r = hi if tau_r > hi else (lo if tau_r < lo else tau_r)
+                    u_l = ta_l = hi if tau_l > hi else (lo if tau_l < lo else tau_l)
+                else:
+                    u_r, u_l, ta_r, ta_l = drive_act(tau_r, tau_l, w_r, w_l)
+                if k % every == 0:
+                    j = k // every
+                    a_t[j] = t
+                    a_x[j] = x
+                    a_y[j] = y
+                    a_th[j] = th
+                    a_v[j] = plant.v
+                    a_w[j] = plant.omega
+                    a_tr[j] = tau_r
+                    a_tl[j] = tau_l
+                    if not clip:  # the clipped command is derived after the run
+                        a_tra[j] = ta_r
+                        a_tla[j] = ta_l
+                    a_dv[j] = plant.d_v
+                    a_dw[j] = plant.d_w
+                    if traj:
+                        a_xr[j] = x_r
+                        a_yr[j] = y_r
+                        a_thr[j] = th_r
+                        a_xe[j] = x_e
+                        a_ye[j] = y_e
+                        a_the[j] = th_e
+                    if noisy:
+                        a_vm[j] = v
+                        a_wm[j] = w
+                    if record_ctrl is not None:
+                        record_ctrl(j)
+                    if record_plant is not None:
+                        record_plant(j, tau_r, tau_l)
+                if k == n:
+                    break
+                # 4. advance; 5. applied
+                plant.step(u_r, u_l)
+                meas.tau_r_applied = ta_r
+                meas.tau_l_applied = ta_l
+                if applied is not None:
+                    try:
+                        applied(ta_r, ta_l)
+                    except Exception as exc:
+                        raise _controller_error(controller, k, dt, exc) from exc
+            if bar is not None:
+                bar.update(min(n, chunk + _CHUNK) - bar.n)
+            poll()
+    except DivergedError as exc:
         if bar is not None:
-            bar.update(min(n, chunk + _CHUNK) - bar.n)
+            bar.close()
+        if exc.trace is None:
+            exc.trace = _partial(sc, plant, controller, arrays, j)
+        raise
     if bar is not None:
         bar.close()
+    _finalize(plant, arrays, n_rec, robot, (lo, hi) if clip else None)
+    return Trace(arrays, _metadata(sc, plant, controller, n))
 
-    plant.finalize(arrays, n_rec)
-    meta = {"scenario": sc.name, "mode": sc.mode, "control_dt": dt, "steps": n,
-            "record_every": every, "m_v": m_v, "m_w": m_w, "r": robot.r, "R": robot.R,
-            "d": robot.d, **plant.metadata()}
-    return Trace(arrays, meta)
+
+def _checked_torques(tau, label: str, k: int, dt: float) -> tuple[float, float]:
+    """A plug-in's ``compute`` result as two finite floats, or PluginError naming it."""
+    try:
+        tau_r, tau_l = tau
+        tau_r = float(tau_r)
+        tau_l = float(tau_l)
+    except (TypeError, ValueError):
+        raise PluginError(f"controller: {label} returned {tau!r} at step {k} (t = {k * dt:.6g}"
+                          f" s); expected two numbers (tau_r, tau_l) [N m]") from None
+    if tau_r - tau_r != 0.0 or tau_l - tau_l != 0.0:
+        raise PluginError(f"controller: {label} returned a non-finite torque ({tau_r!r}, "
+                          f"{tau_l!r}) at step {k} (t = {k * dt:.6g} s)")
+    return tau_r, tau_l
+
+
+def _finalize(plant: Plant, arrays: dict, n: int, robot, clip=None) -> None:
+    """Derived signals: the plant's, the clip actuator's applied torques (``clip`` = its
+    ``(lo, hi)`` [N m]: exactly the loop's per-step clip, vectorized) and delta."""
+    plant.finalize(arrays, n)
+    if clip is not None:
+        np.clip(arrays["tau_r"][:n], *clip, out=arrays["tau_r_applied"][:n])
+        np.clip(arrays["tau_l"][:n], *clip, out=arrays["tau_l_applied"][:n])
+    if "v_ref_rate" in arrays and "omega_ref_rate" in arrays:
+        # the lumped disturbance of the controller's velocity loop, delta = d + m v_d'
+        arrays["delta_v"] = arrays["d_v"][:n] + robot.m_v * arrays["v_ref_rate"][:n]
+        arrays["delta_w"] = arrays["d_w"][:n] + robot.m_w * arrays["omega_ref_rate"][:n]
+
+
+def _metadata(sc: Scenario, plant: Plant, controller, n: int) -> dict:
+    robot = plant.robot
+    ctrl = controller.metadata() if hasattr(controller, "metadata") else {
+        "name": _label(controller).strip("'")}
+    return {"scenario": sc.name, "mode": sc.mode, "control_dt": sc.control_dt, "steps": n,
+            "record_every": sc.record_every, "m_v": robot.m_v, "m_w": robot.m_w, "r": robot.r,
+            "R": robot.R, "d": robot.d, "controller": ctrl,
+            "actuator": plant.actuator.metadata(), **_limits(plant.actuator), **plant.metadata()}
+
+
+def _limits(actuator) -> dict:
+    """``torque_limit``: [[lo, hi] right, [lo, hi] left] [N m] at rest (plots draw it)."""
+    lo, hi = actuator.torque_range(0.0)
+    return {"torque_limit": [[lo, hi], [lo, hi]]} if hi < float("inf") else {}
+
+
+def _partial(sc: Scenario, plant: Plant, controller, arrays: dict, j: int) -> Trace | None:
+    """The trace up to the last good sample: every record written before the failure (the
+    state of the last one was good: the step *from* it went wrong), less trailing records
+    with a non-finite value."""
+    keep = j + 1
+    while keep > 0 and not all(np.isfinite(a[keep - 1]) for a in arrays.values()):
+        keep -= 1
+    if keep <= 0:
+        return None
+    cut = {name: a[:keep].copy() for name, a in arrays.items()}
+    try:
+        clip = plant.actuator.torque_range(0.0) if plant.actuator.kind == "torque" else None
+        _finalize(plant, cut, keep, plant.robot, clip)
+    except Exception:  # derived signals of a broken run: keep the raw ones
+        pass
+    cut = {name: a for name, a in cut.items() if np.all(np.isfinite(a))}
+    meta = _metadata(sc, plant, controller, sc.steps)
+    meta["status"] = "diverged"
+    return Trace(cut, meta)

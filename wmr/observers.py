@@ -17,34 +17,15 @@ lumped disturbance is known exactly one step later, without differentiating anyt
 from __future__ import annotations
 
 import math
-from abc import ABC, abstractmethod
 
 import numpy as np
 from scipy.linalg import expm
 
 from wmr import _validate as V
+from wmr.api import Observer
 from wmr.errors import ConfigError
-from wmr.params import OBSERVER_KINDS, ObserverParams
-
-
-class Observer(ABC):
-    """Estimator of the lumped disturbance ``delta = d + m v_d'`` of one channel."""
-
-    def __init__(self, m: float, dt: float):
-        self.m = V.positive("observer.m", m)
-        self.dt = V.positive("control_dt", dt)
-
-    @abstractmethod
-    def reset(self, de0: float) -> None:
-        """Start at ``delta_hat = 0`` given the first sampled ``e'(0)``."""
-
-    @abstractmethod
-    def estimate(self, de: float) -> float:
-        """``delta_hat`` at the current sample, given the current ``e'``."""
-
-    @abstractmethod
-    def update(self, tau: float, de: float) -> None:
-        """Advance one step, ``tau`` held over it, ``de`` sampled at its start."""
+from wmr.params import ObserverParams
+from wmr.plugins import Registry, channel_params, thaw
 
 
 class NoObserver(Observer):
@@ -58,6 +39,9 @@ class NoObserver(Observer):
 
     def update(self, tau: float, de: float) -> None:
         pass
+
+    def step(self, tau: float, de_prev: float, de: float) -> float:
+        return 0.0
 
 
 class FirstOrderDOB(Observer):
@@ -93,6 +77,11 @@ class FirstOrderDOB(Observer):
     def update(self, tau: float, de: float) -> None:
         self.xi = self.a * self.xi + self._one_minus_a * (tau + self._gm * de)
 
+    def step(self, tau: float, de_prev: float, de: float) -> float:
+        gm = self._gm
+        xi = self.xi = self.a * self.xi + self._one_minus_a * (tau + gm * de_prev)
+        return xi - gm * de
+
 
 class TimeDelayEstimator(Observer):
     """Time-delay estimation: ``delta_hat_k = tau_{k-1} - m (e'_k - e'_{k-1}) / dt``.
@@ -123,6 +112,12 @@ class TimeDelayEstimator(Observer):
         self._tau_prev = tau
         self._de_prev = de
         self._started = True
+
+    def step(self, tau: float, de_prev: float, de: float) -> float:
+        self._tau_prev = tau
+        self._de_prev = de_prev
+        self._started = True
+        return tau - self._m_over_dt * (de - de_prev)
 
 
 class ExtendedStateObserver(Observer):
@@ -168,18 +163,33 @@ class ExtendedStateObserver(Observer):
         self.z2 = self._a21 * z1 + self._a22 * z2 + self._b21 * tau + self._b22 * de
 
 
-def make_observer(params: ObserverParams, channel: int, m: float, dt: float) -> Observer:
-    """The observer ``params.kind`` for channel index ``channel`` (0 = v, 1 = omega)."""
-    kind = params.kind
-    if kind == "dob":
-        return FirstOrderDOB(m, dt, params.gamma[channel])
-    if kind == "none":
-        return NoObserver(m, dt)
-    if kind == "tde":
-        return TimeDelayEstimator(m, dt)
-    if kind == "eso":
-        return ExtendedStateObserver(m, dt, params.eso_bandwidth[channel])
-    raise ConfigError(f"observer.kind: {kind!r} is not one of {', '.join(OBSERVER_KINDS)}")
+#: Observers by ``observer.kind``: the built-ins below and ``"package.module:ClassName"``
+#: plug-ins, each built as ``factory(m=..., dt=..., **params)`` for one channel.
+OBSERVERS = Registry("observer.kind", {"reset": 1, "estimate": 1, "update": 2})
+OBSERVERS.register("dob", FirstOrderDOB)
+OBSERVERS.register("none", NoObserver)
+OBSERVERS.register("tde", TimeDelayEstimator)
+OBSERVERS.register("eso", ExtendedStateObserver)
+
+# Which ObserverParams field feeds which constructor argument of a built-in (per channel).
+_BUILTIN_PARAMS = {"dob": {"gamma": "gamma"}, "eso": {"bandwidth": "eso_bandwidth"}}
+
+
+def observer_kwargs(params: ObserverParams, channel: int) -> dict:
+    """Constructor arguments (besides m, dt) of ``params.kind`` for channel ``channel``."""
+    if params.kind in OBSERVERS.names:
+        return {arg: getattr(params, src)[channel]
+                for arg, src in _BUILTIN_PARAMS.get(params.kind, {}).items()}
+    return channel_params(thaw(params.params), channel)
+
+
+def make_observer(params: ObserverParams, channel: int, m: float, dt: float,
+                  path=()) -> Observer:
+    """The observer ``params.kind`` for channel index ``channel`` (0 = v, 1 = omega), a
+    built-in or a plug-in (imported from ``sys.path`` and ``path``)."""
+    ch = ("v", "omega")[channel]
+    return OBSERVERS.build(params.kind, {"m": m, "dt": dt, **observer_kwargs(params, channel)},
+                           path, label=f" ({ch} channel)")
 
 
 def estimate_transfer(kind: str, s: complex, *, gamma: float = 1.0, eso_bandwidth: float = 1.0,
@@ -201,7 +211,8 @@ def estimate_transfer(kind: str, s: complex, *, gamma: float = 1.0, eso_bandwidt
         if dt <= 0.0:
             raise ConfigError("control_dt: time-delay estimation needs dt > 0")
         return np.exp(-0.5 * s * dt) * (1.0 - np.exp(-s * dt)) / (s * dt)
-    raise ConfigError(f"observer.kind: {kind!r} is not one of {', '.join(OBSERVER_KINDS)}")
+    raise ConfigError(f"observer.kind: {kind!r} has no analytic transfer function (built-ins: "
+                      f"{', '.join(OBSERVERS.names)})")
 
 
 def dob_error_amplitude(amplitude: float, w: float, gamma: float) -> float:

@@ -10,10 +10,36 @@ import math
 from dataclasses import dataclass
 
 from wmr import _validate as V
+from wmr.plugins import freeze, is_plugin
 
 CHANNELS = ("v", "omega")
+#: Built-in names (registered in wmr.observers.OBSERVERS, wmr.controllers.LAWS and
+#: wmr.paper_controller.CONTROLLERS); each field also takes "package.module:ClassName".
 OBSERVER_KINDS = ("dob", "none", "tde", "eso")
 TRACKING_LAWS = ("paper", "kanayama")
+CONTROLLER_KINDS = ("paper",)
+#: controller.anti_windup: what the paper's controller does when an actuator saturates.
+ANTI_WINDUP = ("none",)
+
+
+def _kind(field: str, value: object, builtins: tuple[str, ...]) -> str:
+    if isinstance(value, str) and (value in builtins or is_plugin(value)):
+        return value
+    raise V.ConfigError(f"{field}: {value!r} is not one of "
+                        f"{', '.join(repr(b) for b in builtins)} or 'package.module:ClassName'")
+
+
+def _params(field: str, value: object, kind: str, builtins: tuple[str, ...]) -> tuple:
+    """A plug-in's parameter table, frozen (hashable); built-ins take none."""
+    if isinstance(value, dict):
+        value = freeze(value)
+    if not isinstance(value, tuple) or not all(
+            isinstance(p, tuple) and len(p) == 2 and isinstance(p[0], str) for p in value):
+        raise V.ConfigError(f"{field}: expected a table of parameters, got {value!r}")
+    if value and kind in builtins:
+        raise V.ConfigError(f"{field}: the built-in {kind!r} takes no params table (its "
+                            f"settings are fields of its own; params are for plug-ins)")
+    return value
 
 
 @dataclass(frozen=True)
@@ -89,7 +115,10 @@ class ObserverParams:
     Attributes:
         kind: ``"dob"`` the paper's first-order observer in xi-form (DESIGN.md section 3),
             ``"none"`` (delta_hat = 0), ``"tde"`` time-delay estimation, ``"eso"`` a linear
-            extended-state observer.
+            extended-state observer; or a plug-in ``"package.module:ClassName"``
+            (:class:`wmr.api.Observer`).
+        params: The plug-in's parameters (``[observer.params]``), frozen as sorted
+            ``(key, value)`` pairs; a two-element list is split per channel ``[v, omega]``.
         gamma: DOB bandwidth [rad/s]: ``delta_hat = gamma / (s + gamma) * delta``.
         mu, nu: The paper's integral-filter constants (eqs. 25-28). Recorded for the paper
             presets only: in the realizable observer gamma alone shapes the estimate, so they do
@@ -102,9 +131,12 @@ class ObserverParams:
     mu: tuple[float, float] | None = None
     nu: tuple[float, float] | None = None
     eso_bandwidth: tuple[float, float] = (40.0, 40.0)
+    params: tuple = ()
 
     def __post_init__(self) -> None:
-        V.choice("observer.kind", self.kind, OBSERVER_KINDS)
+        _kind("observer.kind", self.kind, OBSERVER_KINDS)
+        object.__setattr__(self, "params", _params("observer.params", self.params, self.kind,
+                                                   OBSERVER_KINDS))
         object.__setattr__(self, "gamma", V.pair("observer.gamma", self.gamma, V.positive))
         object.__setattr__(self, "eso_bandwidth",
                            V.pair("observer.eso_bandwidth", self.eso_bandwidth, V.positive))
@@ -124,16 +156,45 @@ class TrackingParams:
             ``1 + x_e^2 + y_e^2`` takes lengths in metres), rho3 [rad/s] bounds the heading
             correction. For ``"kanayama"`` they are ``(Kx, Ky, Kth)``
             [1/s, 1/m^2, 1/m] of Kanayama et al. (1990), the paper's ref. [2].
-        law: ``"paper"`` (eqs. 34-35) or ``"kanayama"``.
+        law: ``"paper"`` (eqs. 34-35), ``"kanayama"``, or a plug-in
+            ``"package.module:ClassName"`` (:class:`wmr.api.TrackingLaw`).
+        params: The plug-in law's parameters (``[controller.params]``), frozen.
     """
 
     rho: tuple[float, float, float] = (1.0, 1.0, 1.0)
     law: str = "paper"
+    params: tuple = ()
 
     def __post_init__(self) -> None:
-        V.choice("controller.law", self.law, TRACKING_LAWS)
+        _kind("controller.law", self.law, TRACKING_LAWS)
+        object.__setattr__(self, "params", _params("controller.params", self.params, self.law,
+                                                   TRACKING_LAWS))
         rho = self.rho
         if not isinstance(rho, (list, tuple)) or len(rho) != 3:
             raise V.ConfigError(f"controller.rho: expected three numbers [rho1, rho2, rho3], got {rho!r}")
         object.__setattr__(self, "rho", tuple(V.positive(f"controller.rho[{i}]", x)
                                               for i, x in enumerate(rho)))
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Which controller computes the wheel torques, and how it meets the actuator limits.
+
+    Attributes:
+        kind: ``"paper"`` (:class:`wmr.paper_controller.PaperController`: eq. 22 with its
+            observer and, in trajectory mode, the tracking law) or a plug-in
+            ``"package.module:ClassName"`` (:class:`wmr.api.Controller`).
+        params: The plug-in controller's parameters (``[controller.params]``), frozen.
+        anti_windup: What the paper's controller does while an actuator saturates:
+            ``"none"`` is eq. 22 exactly (the observer is fed the commanded torque).
+    """
+
+    kind: str = "paper"
+    params: tuple = ()
+    anti_windup: str = "none"
+
+    def __post_init__(self) -> None:
+        _kind("controller.kind", self.kind, CONTROLLER_KINDS)
+        object.__setattr__(self, "params", _params("controller.params", self.params, self.kind,
+                                                   CONTROLLER_KINDS))
+        V.choice("controller.anti_windup", self.anti_windup, ANTI_WINDUP)

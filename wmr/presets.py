@@ -7,8 +7,10 @@ fail to: see README "Paper presets".
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
+from wmr.actuators import ActuatorSpec
 from wmr.disturbances import Sinusoid
 from wmr.errors import ConfigError
 from wmr.params import Gains, ObserverParams, TrackingParams
@@ -25,6 +27,12 @@ PAPER_VELOCITY_GAINS = Gains(kp=(3.5, 3.5), kd=(0.6, 0.6))
 PAPER_VELOCITY_OBSERVER = ObserverParams(kind="dob", gamma=(8.0, 8.0), mu=(6.0, 6.0), nu=(4.0, 4.0))
 PAPER_CIRCLE_GAINS = Gains(kp=(1.0, 1.0), kd=(0.6, 0.6))
 PAPER_CIRCLE_OBSERVER = ObserverParams(kind="dob", gamma=(5.0, 5.0), mu=(4.0, 4.0), nu=(0.55, 0.55))
+# The paper's model (12)-(13) has no actuator: its torques are applied whatever they are. The
+# paper presets keep that on both plants (an unlimited torque source), so that the ideal model
+# is the paper's and the two plants differ only by their physics, not by a motor limit.
+PAPER_ACTUATOR = ActuatorSpec(kind="torque", torque_limit=math.inf)
+# The MJCF robot's motors (models/README.md): 1.5 N m per wheel, 2/3 of the traction limit.
+ROBOT_ACTUATOR = ActuatorSpec(kind="torque", torque_limit=1.5)
 # rho is not given in the paper. rho1 = 1 m/s bounds the x_e correction of eq. 34 to half of
 # v_r = 2 m/s, rho3 = 1 rad/s the heading correction of eq. 35 to omega_r; rho2 = 1 weights
 # log(1 + x_e^2 + y_e^2) like th_e^2 in V3 (eq. 36).
@@ -41,7 +49,7 @@ def _paper_velocity() -> Scenario:
         reference=VelocityReference(v=2.0, omega=1.0),
         initial=InitialState(v=0.1, omega=0.0),
         gains=PAPER_VELOCITY_GAINS, observer=PAPER_VELOCITY_OBSERVER,
-        disturbances=PAPER_DISTURBANCE)
+        disturbances=PAPER_DISTURBANCE, actuator=PAPER_ACTUATOR)
 
 
 def _paper_ramp() -> Scenario:
@@ -51,7 +59,7 @@ def _paper_ramp() -> Scenario:
         reference=VelocityReference(v=0.0, omega=0.0, v_rate=1.0, omega_rate=0.5),
         initial=InitialState(v=0.1, omega=0.0),
         gains=PAPER_VELOCITY_GAINS, observer=PAPER_VELOCITY_OBSERVER,
-        disturbances=PAPER_DISTURBANCE)
+        disturbances=PAPER_DISTURBANCE, actuator=PAPER_ACTUATOR)
 
 
 def _paper_circle() -> Scenario:
@@ -62,12 +70,13 @@ def _paper_circle() -> Scenario:
         reference=CircleReference(v=2.0, omega=1.0),
         initial=InitialState(v=0.0, omega=0.0, pose_error=(2.0, 1.0, 0.5)),
         gains=PAPER_CIRCLE_GAINS, observer=PAPER_CIRCLE_OBSERVER,
-        tracking=TrackingParams(rho=PAPER_RHO), disturbances=PAPER_DISTURBANCE)
+        tracking=TrackingParams(rho=PAPER_RHO), disturbances=PAPER_DISTURBANCE,
+        actuator=PAPER_ACTUATOR)
 
 
 def _tuned(base: Scenario, name: str, **changes) -> Scenario:
     return replace(base, name=name, gains=TUNED_GAINS, observer=TUNED_OBSERVER,
-                   description=f"{base.name} with well-damped gains (wn = 0.8, 0.6 rad/s, zeta = 0.7) "
+                   actuator=ROBOT_ACTUATOR, description=f"{base.name} with well-damped gains (wn = 0.8, 0.6 rad/s, zeta = 0.7) "
                                f"and gamma = 20 rad/s.", **changes)
 
 

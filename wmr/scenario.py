@@ -28,9 +28,11 @@ from pathlib import Path
 
 from wmr import _validate as V
 from wmr import disturbances as D
+from wmr.actuators import ActuatorSpec
 from wmr.errors import ConfigError
 from wmr.model import ArenaSpec, FrictionPatch, Incline, Obstacle, RobotSpec
-from wmr.params import Gains, ObserverParams, TrackingParams
+from wmr.params import ControllerParams, Gains, ObserverParams, TrackingParams
+from wmr.plugins import is_plugin, thaw
 from wmr.references import CircleReference, VelocityReference
 
 MODES = ("velocity", "trajectory")
@@ -151,6 +153,9 @@ class Scenario:
     arena: ArenaSpec = ArenaSpec()
     noise: MeasurementNoise = MeasurementNoise()
     events: tuple = ()
+    controller: ControllerParams = ControllerParams()
+    actuator: ActuatorSpec = ActuatorSpec()
+    plugin_path: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -166,9 +171,11 @@ class Scenario:
             raise ConfigError(f"record_every: expected an integer >= 1, got {self.record_every!r}")
         if not isinstance(self.description, str):
             raise ConfigError(f"description: expected a string, got {type(self.description).__name__}")
-        if self.steps // self.record_every + 1 > MAX_RECORDS:
+        records = self.steps // self.record_every + 1  # an int: exact however large
+        if records > MAX_RECORDS:
+            shown = f"{records:,}" if records < 10**12 else f"{float(records):.3g}"
             raise ConfigError(f"duration: {self.duration} s at control_dt={self.control_dt} s "
-                              f"records {self.steps // self.record_every + 1:,} samples per signal "
+                              f"records {shown} samples per signal "
                               f"(limit {MAX_RECORDS:,}); raise record_every")
         want = CircleReference if self.mode == "trajectory" else VelocityReference
         if not isinstance(self.reference, want):
@@ -182,7 +189,9 @@ class Scenario:
                                  ("robot", self.robot, RobotSpec),
                                  ("mujoco", self.mujoco, MujocoOptions),
                                  ("arena", self.arena, ArenaSpec),
-                                 ("noise", self.noise, MeasurementNoise)):
+                                 ("noise", self.noise, MeasurementNoise),
+                                 ("controller", self.controller, ControllerParams),
+                                 ("actuator", self.actuator, ActuatorSpec)):
             if not isinstance(value, cls):
                 raise ConfigError(f"{name}: expected a {cls.__name__}, got {type(value).__name__}")
         for i, d in enumerate(self.disturbances):
@@ -208,8 +217,9 @@ class Scenario:
 
     @property
     def steps(self) -> int:
-        """Number of control steps: ``round(duration / control_dt)``."""
-        return max(1, int(round(self.duration / self.control_dt)))
+        """Number of control steps: ``round(duration / control_dt)`` (a ConfigError naming
+        ``duration`` when the ratio is beyond the float range)."""
+        return max(1, V.count("duration", self.duration, self.control_dt))
 
     def with_duration(self, duration: float) -> "Scenario":
         return replace(self, duration=V.positive("duration", duration))
@@ -218,14 +228,21 @@ class Scenario:
 # --- TOML <-> Scenario ------------------------------------------------------------------------
 
 _TOP_KEYS = ("name", "mode", "duration", "control_dt", "record_every", "description",
+             "plugin_path", "actuator",
              "reference", "initial", "controller", "observer", "disturbance", "robot", "mujoco",
              "arena", "noise", "event")
 _REF_KEYS = {"velocity": ("v", "omega", "v_rate", "omega_rate"),
              "trajectory": ("v", "omega", "pose0")}
 _INIT_KEYS = {"velocity": ("v", "omega", "pose"), "trajectory": ("v", "omega", "pose_error")}
-_CTRL_KEYS = {"velocity": ("kp", "kd"), "trajectory": ("kp", "kd", "rho", "law")}
-_OBS_KEYS = ("kind", "gamma", "mu", "nu", "eso_bandwidth")
+_CTRL_KEYS = {"velocity": ("kind", "kp", "kd", "anti_windup", "params"),
+              "trajectory": ("kind", "kp", "kd", "rho", "law", "anti_windup", "params")}
+# the keys of the paper's controller, which a plug-in controller.kind does not take
+_PAPER_CTRL_KEYS = ("kp", "kd", "rho", "law", "anti_windup")
+_OBS_KEYS = ("kind", "gamma", "mu", "nu", "eso_bandwidth", "params")
 _ROBOT_KEYS = tuple(f.name for f in fields(RobotSpec))
+_ACTUATOR_KEYS = tuple(f.name for f in fields(ActuatorSpec))
+# keys that moved: a file written before the move gets the new place in its error
+_MOVED = {"robot.torque_limit": "actuator.torque_limit"}
 _NOISE_KEYS = tuple(f.name for f in fields(MeasurementNoise))
 _EVENT_KEYS = tuple(f.name for f in fields(PayloadEvent))
 _MUJOCO_KEYS = tuple(f.name for f in fields(MujocoOptions))
@@ -280,17 +297,60 @@ def _reject_unknown(where: str, table: dict, allowed) -> None:
             raise ConfigError(f"{prefix}{key}: unknown key; valid keys: {', '.join(allowed)}")
 
 
-def from_dict(data: dict) -> Scenario:
-    """Build a scenario from parsed TOML, naming the offending field on any error."""
+def _controller_from(ctrl: dict):
+    """``[controller]`` -> (ControllerParams, the law's params, Gains): ``[controller.params]``
+    belongs to whichever of ``kind`` / ``law`` is a plug-in."""
+    kind = ctrl.get("kind", "paper")
+    params = ctrl.get("params", {})
+    if not isinstance(params, dict):
+        raise ConfigError(f"controller.params: expected a table, got {type(params).__name__}")
+    plugin_kind = is_plugin(kind)
+    if plugin_kind:
+        for key in _PAPER_CTRL_KEYS:
+            if key in ctrl:
+                raise ConfigError(f"controller.{key}: the plug-in controller {kind!r} takes its "
+                                  f"settings from [controller.params], not controller.{key}")
+        return ControllerParams(kind=kind, params=params), (), Gains(kp=0.0, kd=0.0)
+    if "kp" not in ctrl or "kd" not in ctrl:
+        raise ConfigError("controller.kp: both controller.kp and controller.kd are required")
+    law_params = ()
+    if params:
+        if not is_plugin(ctrl.get("law")):
+            raise ConfigError("controller.params: only for a plug-in controller.kind or "
+                              "controller.law ('package.module:ClassName')")
+        law_params = params
+    return (ControllerParams(kind=kind, anti_windup=ctrl.get("anti_windup", "none")),
+            law_params, Gains(kp=ctrl["kp"], kd=ctrl["kd"]))
+
+
+def _plugin_path(value, base_dir: Path | None, uses_plugins: bool) -> tuple[str, ...]:
+    """``plugin_path`` (directories relative to the scenario file) as absolute paths; for a
+    scenario that names a plug-in, by default the scenario file's own directory."""
+    if not isinstance(value, list) or not all(isinstance(p, str) and p.strip() for p in value):
+        raise ConfigError(f"plugin_path: expected a list of directory names, got {value!r}")
+    if base_dir is None:
+        return tuple(str(Path(p).resolve()) for p in value)
+    dirs = value or (["."] if uses_plugins else [])
+    return tuple(str((base_dir / p).resolve()) for p in dirs)
+
+
+def from_dict(data: dict, base_dir: Path | None = None) -> Scenario:
+    """Build a scenario from parsed TOML, naming the offending field on any error.
+    ``base_dir``: the directory of the file it came from (plug-ins are imported from there)."""
     if not isinstance(data, dict):
         raise ConfigError("scenario: expected a table at the top level")
     _reject_unknown("", data, _TOP_KEYS)
+    for table, key in (k.split(".") for k in _MOVED):
+        if isinstance(data.get(table), dict) and key in data[table]:
+            raise ConfigError(f"{table}.{key}: moved to {_MOVED[table + '.' + key]}")
     mode = V.choice("mode", data.get("mode", "velocity"), MODES)
     ref, init, ctrl, obs = (_table(data, k) for k in ("reference", "initial", "controller", "observer"))
     _reject_unknown("reference", ref, _REF_KEYS[mode])
     _reject_unknown("initial", init, _INIT_KEYS[mode])
     _reject_unknown("controller", ctrl, _CTRL_KEYS[mode])
     _reject_unknown("observer", obs, _OBS_KEYS)
+    act = _table(data, "actuator")
+    _reject_unknown("actuator", act, _ACTUATOR_KEYS)
     robot, mj, arena = (_table(data, k) for k in ("robot", "mujoco", "arena"))
     _reject_unknown("robot", robot, _ROBOT_KEYS)
     _reject_unknown("mujoco", mj, _MUJOCO_KEYS)
@@ -306,14 +366,14 @@ def from_dict(data: dict) -> Scenario:
         for key in ("time", "mass"):
             if key not in ev:
                 raise ConfigError(f"event[{i}].{key}: required")
-    if "kp" not in ctrl or "kd" not in ctrl:
-        raise ConfigError("controller.kp: both controller.kp and controller.kd are required")
+    controller, tracking_params, gains = _controller_from(ctrl)
     dist = data.get("disturbance", [])
     if not isinstance(dist, list):
         raise ConfigError("disturbance: expected an array of tables ([[disturbance]])")
     try:
         reference = (CircleReference(**ref) if mode == "trajectory" else VelocityReference(**ref))
-        tracking = TrackingParams(**{k: ctrl[k] for k in ("rho", "law") if k in ctrl})
+        tracking = TrackingParams(**{k: ctrl[k] for k in ("rho", "law") if k in ctrl},
+                                  params=tracking_params)
         return Scenario(
             name=data.get("name", "scenario"),
             mode=mode,
@@ -323,7 +383,11 @@ def from_dict(data: dict) -> Scenario:
             description=data.get("description", ""),
             reference=reference,
             initial=InitialState(**init),
-            gains=Gains(kp=ctrl["kp"], kd=ctrl["kd"]),
+            gains=gains,
+            controller=controller,
+            actuator=ActuatorSpec(**act),
+            plugin_path=_plugin_path(data.get("plugin_path", []), base_dir, any(
+                is_plugin(k) for k in (obs.get("kind"), ctrl.get("kind"), ctrl.get("law")))),
             observer=ObserverParams(**obs),
             tracking=tracking,
             disturbances=tuple(D.from_dict(e, f"disturbance[{i}]") for i, e in enumerate(dist)),
@@ -337,13 +401,28 @@ def from_dict(data: dict) -> Scenario:
         raise ConfigError(f"scenario: {exc}") from exc
 
 
+#: Largest scenario file read [bytes]: a scenario is a few kB; this bounds a mistaken
+#: ``/dev/zero`` or a huge file to one line instead of an out-of-memory crash.
+MAX_FILE_BYTES = 1 << 24
+
+
 def load(path: str | Path) -> Scenario:
-    """Read a scenario TOML file."""
+    """Read a scenario TOML file (UTF-8; a leading byte order mark is accepted and dropped)."""
     path = Path(path)
+    shown = V.show(str(path), 160)
     try:
-        text = path.read_text(encoding="utf-8")  # TOML is UTF-8 by specification
-    except OSError as exc:
-        raise ConfigError(f"scenario: cannot read {str(path)!r}: {exc.strerror}") from exc
+        with open(path, "rb") as f:  # a FIFO or a device is read like a file, up to the limit
+            raw = f.read(MAX_FILE_BYTES + 1)
+    except (OSError, ValueError) as exc:  # ValueError: a NUL byte in the path
+        why = getattr(exc, "strerror", None) or " ".join(str(exc).split())
+        raise ConfigError(f"scenario: cannot read {shown}: {why}") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ConfigError(f"scenario: {shown} is larger than {MAX_FILE_BYTES >> 20} MiB; "
+                          f"not a scenario file")
+    try:
+        # TOML is UTF-8 by specification; editors on Windows may write a BOM in front of it,
+        # which TOML does not allow and tomllib reports as "Invalid statement" at 1:1.
+        text = raw.decode("utf-8").removeprefix("\ufeff")
     except UnicodeDecodeError as exc:
         raise ConfigError(f"scenario: {path.name} is not UTF-8 text ({exc.reason} at byte "
                           f"{exc.start})") from None
@@ -351,7 +430,13 @@ def load(path: str | Path) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"scenario: {path.name} is not valid TOML: {exc}") from exc
-    return from_dict(data)
+    except ValueError as exc:  # an integer of more than 4300 digits: int() refuses it
+        why = " ".join(str(exc).split()).split(";")[0]
+        raise ConfigError(f"scenario: {path.name} holds an integer too long to read ({why})"
+                          ) from None
+    except RecursionError:
+        raise ConfigError(f"scenario: {path.name}: arrays or tables nested too deeply") from None
+    return from_dict(data, path.resolve().parent)
 
 
 def to_dict(s: Scenario) -> dict:
@@ -360,17 +445,32 @@ def to_dict(s: Scenario) -> dict:
     init = {"v": s.initial.v, "omega": s.initial.omega}
     init["pose_error" if s.mode == "trajectory" else "pose"] = (
         s.initial.pose_error if s.mode == "trajectory" else s.initial.pose)
-    ctrl = {"kp": s.gains.kp, "kd": s.gains.kd}
-    if s.mode == "trajectory":
-        ctrl.update(rho=s.tracking.rho, law=s.tracking.law)
+    c = s.controller
+    if is_plugin(c.kind):
+        ctrl = {"kind": c.kind, "params": thaw(c.params)}
+    else:
+        ctrl = {"kp": s.gains.kp, "kd": s.gains.kd}
+        if c.kind != ControllerParams().kind:
+            ctrl["kind"] = c.kind
+        if c.anti_windup != ControllerParams().anti_windup:
+            ctrl["anti_windup"] = c.anti_windup
+        if s.mode == "trajectory":
+            ctrl.update(rho=s.tracking.rho, law=s.tracking.law)
+            if s.tracking.params:
+                ctrl["params"] = thaw(s.tracking.params)
     obs = {f.name: getattr(s.observer, f.name) for f in fields(s.observer)
-           if getattr(s.observer, f.name) is not None}
+           if getattr(s.observer, f.name) is not None and f.name != "params"}
+    if s.observer.params:
+        obs["params"] = thaw(s.observer.params)
     out = {"name": s.name, "mode": s.mode, "duration": s.duration, "control_dt": s.control_dt,
            "record_every": s.record_every}
     if s.description:
         out["description"] = s.description
+    if s.plugin_path:
+        out["plugin_path"] = list(s.plugin_path)
     out.update(reference=ref, initial=init, controller=ctrl, observer=obs,
                disturbance=[D.to_dict(d) for d in s.disturbances])
+    out["actuator"] = {f.name: getattr(s.actuator, f.name) for f in fields(s.actuator)}
     out["robot"] = _changed(s.robot, RobotSpec())
     out["mujoco"] = _changed(s.mujoco, MujocoOptions())
     arena = {}
@@ -405,6 +505,8 @@ def _toml_value(v) -> str:
     if isinstance(v, int):
         return str(v)
     if isinstance(v, float):
+        if math.isinf(v):  # TOML has inf (actuator.torque_limit = inf: unlimited)
+            return "inf" if v > 0 else "-inf"
         if not math.isfinite(v):
             raise ConfigError(f"scenario: cannot write non-finite value {v!r}")
         return repr(v)
@@ -423,9 +525,14 @@ def dumps(s: Scenario) -> str:
     for key, value in data.items():
         if not isinstance(value, (dict, list)):
             lines.append(f"{key} = {_toml_value(value)}")
-    for key in ("reference", "initial", "controller", "observer"):
+    for key in ("reference", "initial", "controller", "observer", "actuator"):
         lines.append(f"\n[{key}]")
-        lines += [f"{k} = {_toml_value(v)}" for k, v in data[key].items()]
+        lines += [f"{k} = {_toml_value(v)}" for k, v in data[key].items()
+                  if not isinstance(v, dict)]
+        for sub, table in data[key].items():
+            if isinstance(table, dict):
+                lines.append(f"\n[{key}.{sub}]")
+                lines += [f"{k} = {_toml_value(v)}" for k, v in table.items()]
     for entry in data["disturbance"]:
         lines.append("\n[[disturbance]]")
         lines += [f"{k} = {_toml_value(v)}" for k, v in entry.items()]

@@ -8,7 +8,14 @@ from pathlib import Path
 
 import numpy as np
 
-# Signals every run records (units in README "Trace signals").
+# Signals the loop records for every controller (units in README "Trace signals"): the
+# plant's state, commanded and applied wheel torques [N m], the injected disturbance.
+LOOP_SIGNALS = ("t", "x", "y", "theta", "v", "omega", "tau_r", "tau_l", "tau_r_applied",
+                "tau_l_applied", "d_v", "d_w")
+# What the controller saw, with measurement noise (runs with [noise] only).
+NOISE_SIGNALS = ("v_meas", "omega_meas")
+# The signals of a run of the paper's controller (the loop's, the controller's and the
+# lumped disturbance of its velocity loop); wmr.continuous writes these too.
 BASE_SIGNALS = (
     "t", "x", "y", "theta", "v", "omega", "v_ref", "omega_ref",
     "e_v", "de_v", "e_w", "de_w", "tau_v", "tau_w", "tau_r", "tau_l",

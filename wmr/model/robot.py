@@ -52,7 +52,6 @@ class RobotSpec:
             event, ``[[event]]``).
         payload_position: (x forward of P, z above P) of the payload centre [m].
         wheel_friction: Tyre-floor Coulomb friction coefficient [-].
-        torque_limit: Symmetric ctrl range of each wheel motor [N m].
         tyre_timeconst: Time constant of the tyre-floor contact [s] (solref, damping ratio 1).
             It sets the cornering creep (MuJoCo's contact velocity stabilization):
             lateral slip ~= v omega * 0.95 * tyre_timeconst / 2 [m/s]. MuJoCo needs
@@ -73,7 +72,6 @@ class RobotSpec:
     payload_mass: float = 0.0
     payload_position: tuple[float, float] = (0.0, 0.0)
     wheel_friction: float = 1.0
-    torque_limit: float = 1.5
     tyre_timeconst: float = 0.004
     caster_radius: float = 0.02
     caster_offset: float = 0.12
@@ -83,7 +81,7 @@ class RobotSpec:
 
     def __post_init__(self) -> None:
         for name in ("wheel_radius", "half_track", "target_m_v", "target_m_w", "wheel_mass",
-                     "wheel_width", "wheel_friction", "torque_limit", "tyre_timeconst",
+                     "wheel_width", "wheel_friction", "tyre_timeconst",
                      "caster_radius", "caster_offset", "caster_mass", "suspension_stiffness",
                      "chassis_pitch_inertia"):
             object.__setattr__(self, name, V.positive(f"robot.{name}", getattr(self, name)))
@@ -237,9 +235,8 @@ def load_robot(robot: RobotSpec = RobotSpec()) -> mjcf.RootElement:
         model.find("geom", f"wheel_{side}_spoke").size = [
             _SPOKE[0] * s_r, robot.wheel_width / 2 + 0.0005, _SPOKE[2] * s_r]
 
-    # Motors.
-    for name in ("right", "left"):
-        model.find("actuator", name).ctrlrange = [-robot.torque_limit, robot.torque_limit]
+    # Motors: robot.xml's (1.5 N m torque motors); a scenario's [actuator] reconfigures them
+    # on the compiled model (wmr.plants.mujoco.MujocoPlant).
 
     # Payload (only when present: a massless welded body would be pointless).
     if robot.payload_mass > 0.0:

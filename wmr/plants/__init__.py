@@ -35,7 +35,8 @@ def make_plant(kind: str, scenario, **options) -> Plant:
         if options:
             raise V.ConfigError(f"plant: the ideal plant takes no options, got {', '.join(options)}")
         return IdealPlant(nominal_robot(scenario.robot), scenario.control_dt,
-                          scenario.disturbances, scenario.events)
+                          scenario.disturbances, scenario.events,
+                          scenario.actuator).built_for(scenario)
     from wmr.plants.mujoco import MujocoPlant
 
     return MujocoPlant.from_scenario(scenario, **options)

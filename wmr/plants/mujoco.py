@@ -20,15 +20,27 @@ cheaper to work with than numpy scalars).
 from __future__ import annotations
 
 import math
+import operator
 
 import mujoco
 import numpy as np
 
 from wmr import model as M
-from wmr.disturbances import split_channels
+from wmr.disturbances import first_integrals, split_channels
 from wmr.errors import ConfigError
-from wmr.plants.base import Plant
+from wmr.actuators import ActuatorSpec
+from wmr.plants.base import SPEED_ENVELOPE, YAW_RATE_ENVELOPE, Plant, envelope_cause
 from wmr.scenario import VELOCITY_SOURCES
+
+#: The envelope as the per-step check compares it (squares: one multiply, no abs()).
+_V2 = SPEED_ENVELOPE ** 2
+_W2 = YAW_RATE_ENVELOPE ** 2
+_TILT_DEG = 60.0  # MujocoPlant.TILT_ENVELOPE_DEG
+_TILT_Q2 = 0.5 * (1.0 - math.cos(math.radians(_TILT_DEG)))  # qx^2 + qy^2 at that tilt
+_FLOOR_Z = -0.5  # MujocoPlant.FLOOR_ENVELOPE_Z [m]
+
+_mj_step1 = mujoco.mj_step1  # module-level aliases: the hot path skips two attribute lookups
+_mj_step2 = mujoco.mj_step2
 
 # Warning names in index order (mjWARN_INERTIA = 0, ...), for readable reports.
 _WARNINGS = [name for name, _ in sorted(mujoco.mjtWarning.__members__.items(),
@@ -49,22 +61,33 @@ class MujocoPlant(Plant):
     # Recorded every step (raw sensor readings) ...
     RAW_SIGNALS = ("wheel_speed_r", "wheel_speed_l", "v_body", "omega_body", "v_lat", "z")
     # ... and derived from them once after the run (vectorized, off the hot path):
-    # odometry, slip = body - odometry, and the torque the motors applied (command clipped).
-    DERIVED_SIGNALS = ("v_enc", "omega_enc", "slip_v", "slip_w", "tau_r_applied",
-                       "tau_l_applied")
+    # odometry and slip = body - odometry.
+    DERIVED_SIGNALS = ("v_enc", "omega_enc", "slip_v", "slip_w")
     extra_signals = RAW_SIGNALS + DERIVED_SIGNALS
     VELOCITY_SOURCES = VELOCITY_SOURCES
 
+    #: Tilt of the chassis' z axis from the vertical beyond which the robot has tipped over
+    #: (cos 60 deg = 0.5: 1 - 2 (qx^2 + qy^2) < 0.5), and the depth below the floor that
+    #: means it fell through [m]: both end the run as diverged.
+    TILT_ENVELOPE_DEG = _TILT_DEG
+    FLOOR_ENVELOPE_Z = _FLOOR_Z
+
     def __init__(self, mj_model: mujoco.MjModel, control_dt: float, disturbances=(),
-                 velocity_source: str = "body", events=()):
+                 velocity_source: str = "body", events=(), actuator=None):
         robot = M.reduced_inertia(mj_model)
-        super().__init__(robot, control_dt, events)
+        self._actuator_given = actuator  # None: adopt the compiled model's motors
+        super().__init__(robot, control_dt, events,
+                         ActuatorSpec(torque_limit=math.inf) if actuator is None else actuator)
         if velocity_source not in self.VELOCITY_SOURCES:
             raise ConfigError(f"mujoco.velocity_source: {velocity_source!r} is not one of "
                               f"{', '.join(repr(s) for s in self.VELOCITY_SOURCES)}")
         self.velocity_source = velocity_source
         self._use_body = velocity_source == "body"
         self.model = mj_model
+        # MuJoCo resets the simulation on a bad qacc/qpos/qvel (the robot would teleport to
+        # the origin mid-run); disabled, the bad values propagate and the next measurement
+        # ends the run as diverged (no silent reset, ever).
+        mj_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
         self.data = mujoco.MjData(mj_model)
         h = float(mj_model.opt.timestep)
         ratio = control_dt / h
@@ -77,7 +100,8 @@ class MujocoPlant(Plant):
         self._names = names
         self._sig_v, self._sig_w = split_channels(disturbances)
         self._disturbed = not (self._sig_v.zero and self._sig_w.zero)
-        self._f1v = self._f1w = self._next_dv = self._next_dw = 0.0
+        self._at_t = (0.0, 0.0, 0.0, 0.0)  # (d_v, F1_v, d_w, F1_w) at the current time
+        self._first_integrals = first_integrals(self._sig_v, self._sig_w)
         sensor = {k: int(mj_model.sensor(v).adr[0]) for k, v in names.sensors.items()}
         self._i_wr = sensor["wheel_right_vel"]
         self._i_wl = sensor["wheel_left_vel"]
@@ -85,6 +109,11 @@ class MujocoPlant(Plant):
         self._i_gyro = sensor["chassis_gyro"]
         self._i_pos = sensor["chassis_pos"]
         self._i_quat = sensor["chassis_quat"]
+        ip, iq, iv = self._i_pos, self._i_quat, self._i_vel
+        self._pick = operator.itemgetter(ip, ip + 1, ip + 2, iq, iq + 1, iq + 2, iq + 3,
+                                         self._i_wr, self._i_wl, iv, self._i_gyro + 2)
+        self._pick_raw = operator.itemgetter(self._i_wr, self._i_wl, iv, self._i_gyro + 2,
+                                             iv + 1, ip + 2)
         self._chassis = mj_model.body(names.chassis).id
         self._chassis_mass0 = float(mj_model.body_mass[self._chassis])
         for total in self.payload_after_steps():
@@ -103,12 +132,7 @@ class MujocoPlant(Plant):
         self._ctrl = memoryview(d.ctrl)
         self._xfrc = memoryview(d.xfrc_applied[self._chassis])
         self._xmat = d.xmat[self._chassis]
-        limits = []
-        for a in (self._act_r, self._act_l):
-            limited = mj_model.actuator_ctrllimited[a]
-            lo, hi = mj_model.actuator_ctrlrange[a] if limited else (-math.inf, math.inf)
-            limits.append((float(lo), float(hi)))
-        self.torque_limits = tuple(limits)  # ((lo, hi) right, (lo, hi) left) [N m]
+        self._configure_actuators(mj_model)
         self._half_r = 0.5 * robot.r
         self._r_over_2R = robot.r / (2.0 * robot.R)
         self._k = 0
@@ -116,6 +140,31 @@ class MujocoPlant(Plant):
         self._extra = []
         self._last = self._sd.tolist()
         self.frame_callback = None  # f(plant), called after reset and after every step (video)
+
+    def _configure_actuators(self, m: mujoco.MjModel) -> None:
+        """Make the compiled model's two wheel actuators the :attr:`actuator` (a plant built
+        without one adopts the model's motors: their symmetric ctrlrange as the limit)."""
+        ids = (self._act_r, self._act_l)
+        if self._actuator_given is None:
+            lim = [float(m.actuator_ctrlrange[a][1]) if m.actuator_ctrllimited[a] else math.inf
+                   for a in ids]
+            if lim[0] != lim[1] or any(m.actuator_ctrlrange[a][0] != -lim[0] for a in ids
+                                       if m.actuator_ctrllimited[a]):
+                raise ConfigError("model: the wheel motors' ctrlrange must be symmetric and "
+                                  "equal on both wheels")
+            self.actuator = ActuatorSpec(torque_limit=lim[0]).build()
+        spec = self.actuator.spec
+        if spec.kind != "torque":
+            raise ConfigError(f"actuator.kind: the MuJoCo plant has no {spec.kind!r} model")
+        for a in ids:
+            m.actuator_ctrllimited[a] = spec.limited
+            if spec.limited:
+                m.actuator_ctrlrange[a] = (-spec.torque_limit, spec.torque_limit)
+        lo, hi = self.actuator.torque_range()
+        self.torque_limits = ((lo, hi), (lo, hi))  # ((lo, hi) right, (lo, hi) left) [N m]
+        # every warning of the simulation except the compiler's and the renderer's
+        skip = {"mjWARN_INERTIA", "mjWARN_VGEOMFULL"}
+        self._poll_warnings = [i for i, name in enumerate(_WARNINGS) if name not in skip]
 
     @classmethod
     def from_scenario(cls, scenario, **options) -> "MujocoPlant":
@@ -127,10 +176,11 @@ class MujocoPlant(Plant):
             raise ConfigError(f"plant: unknown MuJoCo option(s) {', '.join(sorted(unknown))}; "
                               "valid: velocity_source, arena")
         mj_model = scene_for(scenario, arena=options.get("arena"))
-        return cls(mj_model, scenario.control_dt, scenario.disturbances,
-                   velocity_source=options.get("velocity_source",
-                                               scenario.mujoco.velocity_source),
-                   events=scenario.events)
+        plant = cls(mj_model, scenario.control_dt, scenario.disturbances,
+                    velocity_source=options.get("velocity_source",
+                                                scenario.mujoco.velocity_source),
+                    events=scenario.events, actuator=scenario.actuator)
+        return plant.built_for(scenario)
 
     # -- Plant interface ------------------------------------------------------------------------
 
@@ -153,8 +203,7 @@ class MujocoPlant(Plant):
         self.data.ctrl[:] = 0.0
         mujoco.mj_forward(m, d)  # first: the wrench below is written along the body axes
         # the disturbance's value and antiderivative at t = 0 start the chain of step means
-        self._next_dv, self._f1v, _ = self._sig_v.eval(0.0)
-        self._next_dw, self._f1w, _ = self._sig_w.eval(0.0)
+        self._at_t = self._first_integrals(0.0)
         self._apply_disturbance(0.0)
         # theta is unwrapped from here on: start it at the requested (unwrapped) heading.
         self._yaw_raw = th
@@ -177,18 +226,19 @@ class MujocoPlant(Plant):
         d.qvel[:] = qvel
         mujoco.mj_forward(m, d)
 
-    def step(self, tau_r: float, tau_l: float) -> None:
+    def step(self, u_r: float, u_l: float) -> None:
+        """``u_r, u_l``: the actuator inputs (torque motors: the wheel torques [N m])."""
         if self._next_event != -1:
             self._due_events(self._k)
         m, d = self.model, self.data
         ctrl = self._ctrl
-        ctrl[self._act_r] = tau_r
-        ctrl[self._act_l] = tau_l
+        ctrl[self._act_r] = u_r
+        ctrl[self._act_l] = u_l
         # mj_step2 then mj_step1 (together one mj_step): integrate with the forward quantities
         # already computed at the current state, then compute kinematics and sensors at the new
         # state, so that the measurements are of t_{k+1}, not one physics step stale.
-        mujoco.mj_step2(m, d)
-        mujoco.mj_step1(m, d)
+        _mj_step2(m, d)
+        _mj_step1(m, d)
         if self.substeps > 1:
             k0 = self._k * self.substeps
             for j in range(1, self.substeps):
@@ -213,14 +263,12 @@ class MujocoPlant(Plant):
         instead would lag a 20 Hz sinusoid by h/2 (a 6 % amplitude difference at 1 ms).
         """
         h = self._h
-        d1v, f1v, _ = self._sig_v.eval(t + h)
-        d1w, f1w, _ = self._sig_w.eval(t + h)
-        mean_v = (f1v - self._f1v) / h
-        mean_w = (f1w - self._f1w) / h
-        self.d_v = self._next_dv  # the values at t, computed by the previous call (or reset)
-        self.d_w = self._next_dw
-        self._next_dv, self._f1v = d1v, f1v
-        self._next_dw, self._f1w = d1w, f1w
+        nxt = self._first_integrals(t + h)  # (d_v, F1_v, d_w, F1_w) at t + h
+        # the values at t, computed by the previous call (or reset)
+        self.d_v, f0v, self.d_w, f0w = self._at_t
+        self._at_t = nxt
+        mean_v = (nxt[1] - f0v) / h
+        mean_w = (nxt[3] - f0w) / h
         # Row-major body rotation: heading = column 0, body z = column 2. One read (cheaper
         # than nine scalar numpy accesses), six in-place writes.
         h0, _, z0, h1, _, z1, h2, _, z2 = self._xmat.tolist()
@@ -235,22 +283,46 @@ class MujocoPlant(Plant):
     def _measure(self) -> None:
         sd = self._sd.tolist()  # one conversion; then plain Python floats
         self._last = sd  # record() reads the raw readings from here
-        ip = self._i_pos
-        self.x = sd[ip]
-        self.y = sd[ip + 1]
-        iq = self._i_quat
-        qw, qx, qy, qz = sd[iq], sd[iq + 1], sd[iq + 2], sd[iq + 3]
+        # one C call picks every reading (cheaper than a dozen indexings)
+        x, y, z, qw, qx, qy, qz, wr, wl, vb, wb = self._pick(sd)
+        self.x = x
+        self.y = y
         yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         self.theta += math.remainder(yaw - self._yaw_raw, 2.0 * math.pi)  # unwrap
         self._yaw_raw = yaw
+        self.wheel_speed_r = wr
+        self.wheel_speed_l = wl
         if self._use_body:
-            self.v = sd[self._i_vel]
-            self.omega = sd[self._i_gyro + 2]
+            self.v = vb
+            self.omega = wb
         else:  # wheel-encoder odometry
-            wr = sd[self._i_wr]
-            wl = sd[self._i_wl]
             self.v = self._half_r * (wr + wl)
             self.omega = self._r_over_2R * (wr - wl)
+        # the envelope (NaN fails every comparison): speed, yaw rate, tilt, height
+        if not (vb * vb <= _V2 and wb * wb <= _W2 and qx * qx + qy * qy <= _TILT_Q2
+                and z >= _FLOOR_Z):
+            raise self.diverged(self._envelope_cause(vb, wb, qx, qy, z))
+
+    def _envelope_cause(self, v, omega, qx, qy, z) -> str:
+        if not (-SPEED_ENVELOPE <= v <= SPEED_ENVELOPE
+                and -YAW_RATE_ENVELOPE <= omega <= YAW_RATE_ENVELOPE):
+            return envelope_cause(v, omega)
+        if not math.isfinite(qx + qy + z):
+            return "non-finite pose"
+        if z < self.FLOOR_ENVELOPE_Z:
+            return f"P fell through the floor (z = {z:.3g} m)"
+        tilt = math.degrees(math.acos(max(-1.0, 1.0 - 2.0 * (qx * qx + qy * qy))))
+        return f"tipped over (tilt {tilt:.0f} deg > {self.TILT_ENVELOPE_DEG:g} deg)"
+
+    def poll(self) -> None:
+        """MuJoCo's warning counters (read every few thousand steps: each read costs ~0.4 us):
+        any warning of the physics (contact or constraint buffers full, bad qacc, ...) ends
+        the run as diverged; autoreset is disabled, so none has been papered over."""
+        w = self.data.warning
+        for i in self._poll_warnings:
+            if w[i].number:
+                raise self.diverged(f"MuJoCo warning {_WARNINGS[i]} ({w[i].number}x, at or "
+                                    f"before this time)")
 
     @property
     def z(self) -> float:
@@ -258,14 +330,18 @@ class MujocoPlant(Plant):
         return self._last[self._i_pos + 2]
 
     def record(self, k: int, tau_r: float, tau_l: float) -> None:
-        sd = self._last
-        e = self._extra
-        e[0][k] = sd[self._i_wr]
-        e[1][k] = sd[self._i_wl]
-        e[2][k] = sd[self._i_vel]
-        e[3][k] = sd[self._i_gyro + 2]
-        e[4][k] = sd[self._i_vel + 1]
-        e[5][k] = sd[self._i_pos + 2]
+        wr, wl, vb, wb, vlat, z = self._pick_raw(self._last)  # RAW_SIGNALS, in order
+        e0, e1, e2, e3, e4, e5 = self._raw_views
+        e0[k] = wr
+        e1[k] = wl
+        e2[k] = vb
+        e3[k] = wb
+        e4[k] = vlat
+        e5[k] = z
+
+    def bind(self, arrays) -> None:
+        super().bind(arrays)
+        self._raw_views = self._extra[:len(self.RAW_SIGNALS)]
 
     def finalize(self, arrays, n: int) -> None:
         wr, wl = arrays["wheel_speed_r"][:n], arrays["wheel_speed_l"][:n]
@@ -273,9 +349,6 @@ class MujocoPlant(Plant):
         arrays["omega_enc"][:n] = self._r_over_2R * (wr - wl)
         arrays["slip_v"][:n] = arrays["v_body"][:n] - arrays["v_enc"][:n]
         arrays["slip_w"][:n] = arrays["omega_body"][:n] - arrays["omega_enc"][:n]
-        (lo_r, hi_r), (lo_l, hi_l) = self.torque_limits
-        np.clip(arrays["tau_r"][:n], lo_r, hi_r, out=arrays["tau_r_applied"][:n])
-        np.clip(arrays["tau_l"][:n], lo_l, hi_l, out=arrays["tau_l_applied"][:n])
 
     def warnings(self) -> dict[str, int]:
         """MuJoCo warnings raised so far (name -> count), only those that occurred."""
@@ -289,5 +362,4 @@ class MujocoPlant(Plant):
                 "integrator": mujoco.mjtIntegrator(opt.integrator).name,
                 "cone": mujoco.mjtCone(opt.cone).name, "impratio": float(opt.impratio),
                 "velocity_source": self.velocity_source,
-                "torque_limit": [list(lim) for lim in self.torque_limits],  # [N m] (lo, hi) r, l
                 "mujoco_warnings": self.warnings()}

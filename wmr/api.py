@@ -1,0 +1,191 @@
+"""The public plug-in API: what a controller sees, and what it must provide.
+
+A controller turns a :class:`Measurement` into two wheel torques every control step::
+
+    class MyController(wmr.api.Controller):
+        def reset(self, m):                    # once, with the first measurement (t = 0)
+            self.e = 0.0
+        def compute(self, m):                  # every step: (tau_r, tau_l) [N m]
+            return 0.5 * (m.v_d - m.v), 0.5 * (m.v_d - m.v)
+        def applied(self, tau_r, tau_l):       # after the step: what the motors delivered
+            pass
+
+    trace = wmr.loop.run(scenario, "mujoco", controller=MyController())
+
+The loop of a run is (:mod:`wmr.loop`): measure, ``compute``, actuate and record, advance the
+plant one control step, ``applied`` with the torques the actuators actually delivered (a
+torque-limited or DC motor clips), and again. ``reset`` comes once before the first
+``compute``. The controller never sees the true disturbance (it is recorded for scoring only)
+nor the plant's internals: only what a real robot's controller could measure.
+
+Observers (the disturbance estimate of one channel, DESIGN.md section 3) and kinematic
+tracking laws (Section 5) are smaller seams of the paper's controller,
+:class:`wmr.paper_controller.PaperController`: a scenario names them as ``observer.kind`` and
+``controller.law``, either a built-in name or ``"package.module:ClassName"``
+(:mod:`wmr.plugins`). A whole controller can be named as ``controller.kind`` the same way.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+
+from wmr.params import RobotParams
+
+NAN = math.nan
+
+#: Fields of :class:`Measurement`, in documentation order.
+MEASUREMENT_FIELDS = (
+    "t", "step", "v", "omega", "x", "y", "theta", "wheel_speed_r", "wheel_speed_l",
+    "tau_r_applied", "tau_l_applied",
+    "v_d", "omega_d", "v_d_rate", "omega_d_rate",
+    "x_r", "y_r", "theta_r", "v_r", "omega_r", "x_e", "y_e", "theta_e",
+    "dt", "robot", "mode", "actuator",
+)
+
+
+class Measurement:
+    """What a controller may see at control step ``step`` (time ``t = step * dt``).
+
+    One object per run, updated in place every step (no allocation on the hot path): read
+    what you need during ``compute``; copy what you keep.
+
+    Attributes:
+        t: Time [s]. step: Control step index (0 at reset).
+        v, omega: Measured forward velocity of P [m/s] and yaw rate [rad/s], with the
+            scenario's measurement noise.
+        x, y, theta: Pose of P [m, m, rad] (theta unwrapped: continuous over turns).
+        wheel_speed_r, wheel_speed_l: Wheel encoder rates [rad/s] (positive rolls forward).
+        tau_r_applied, tau_l_applied: The torques the actuators delivered over the previous
+            step [N m] (0 at reset); the same values as the last ``applied`` call.
+        v_d, omega_d, v_d_rate, omega_d_rate: Velocity mode: the velocity reference [m/s,
+            rad/s] and its rates [m/s^2, rad/s^2]; NaN in trajectory mode.
+        x_r, y_r, theta_r, v_r, omega_r: Trajectory mode: the reference robot's pose (eq. 31)
+            [m, m, rad] and speeds [m/s, rad/s]; NaN in velocity mode.
+        x_e, y_e, theta_e: Trajectory mode: the pose error in the robot frame (eq. 32)
+            [m, m, rad], theta_e wrapped to (-pi, pi]; NaN in velocity mode.
+        dt: Control period [s].
+        robot: The nominal reduced model :class:`wmr.params.RobotParams` (m_v [kg], m_w
+            [kg m^2], r, R, d [m]): what the controller may assume, not the plant's truth.
+        mode: ``"velocity"`` or ``"trajectory"``.
+        actuator: The wheel actuators' model (:class:`wmr.actuators.Actuator`): e.g.
+            ``actuator.torque_range(wheel_speed)`` -> ``(lo, hi)`` [N m] achievable now.
+    """
+
+    __slots__ = MEASUREMENT_FIELDS
+
+    def __init__(self, *, dt: float, robot: RobotParams, mode: str, actuator=None):
+        for name in MEASUREMENT_FIELDS:
+            object.__setattr__(self, name, NAN)
+        self.step = 0
+        self.tau_r_applied = self.tau_l_applied = 0.0
+        self.dt = dt
+        self.robot = robot
+        self.mode = mode
+        self.actuator = actuator
+
+    def as_dict(self) -> dict:
+        """A snapshot of every field (for logging and tests; allocates)."""
+        return {name: getattr(self, name) for name in MEASUREMENT_FIELDS}
+
+    def __repr__(self) -> str:
+        shown = ", ".join(f"{k}={getattr(self, k)!r}" for k in MEASUREMENT_FIELDS[:9])
+        return f"Measurement({shown}, ...)"
+
+
+class Controller(ABC):
+    """A wheel-torque controller (the protocol of :func:`wmr.loop.run`).
+
+    Subclassing is optional: any object with ``reset``, ``compute`` and ``applied`` of these
+    signatures is accepted (duck typing); ``signals``, ``bind``, ``record`` and ``metadata``
+    are optional too.
+
+    Attributes:
+        name: Shown in errors and stored in the trace's metadata (``controller``).
+        signals: Names of per-step signals the controller records into the trace
+            (:meth:`record`), e.g. its internal states.
+    """
+
+    name: str = ""
+    signals: tuple[str, ...] = ()
+
+    def reset(self, measurement: Measurement) -> None:
+        """Start a run; ``measurement`` is that of t = 0 (called once, before ``compute``)."""
+
+    @abstractmethod
+    def compute(self, measurement: Measurement) -> tuple[float, float]:
+        """The wheel torques ``(tau_r, tau_l)`` [N m] to hold over the coming control step.
+
+        They must be finite real numbers; the actuators may deliver less (see ``applied``)."""
+
+    def applied(self, tau_r: float, tau_l: float) -> None:
+        """The torques ``(tau_r, tau_l)`` [N m] the actuators delivered over the step just
+        taken (the commanded torques clipped by the actuator; a DC motor also by its speed)."""
+
+    def bind(self, arrays: dict) -> None:
+        """Receive the preallocated trace arrays named by :attr:`signals` (called once)."""
+        self._signal_arrays = [memoryview(arrays[name]) for name in self.signals]
+
+    def record(self, j: int) -> None:
+        """Write the values of :attr:`signals` at record index ``j`` (after ``compute``)."""
+
+    def metadata(self) -> dict:
+        """Stored in the trace's metadata under ``controller``."""
+        return {"name": self.name or type(self).__name__}
+
+
+class Observer(ABC):
+    """Estimator of the lumped disturbance ``delta`` of one channel of ``m e'' = tau - delta``
+    (DESIGN.md section 3): ``delta = d + m v_d'`` [N on the v channel, N m on omega].
+
+    Constructed as ``Observer(m=..., dt=..., **params)``: the channel's nominal inertia ``m``
+    [kg or kg m^2], the control period ``dt`` [s] and the scenario's ``[observer.params]``
+    (a two-element list ``[v, omega]`` is split per channel; other values pass as they are).
+    Per control step k: ``delta_hat = estimate(de_k)``, then, after the plant has advanced,
+    ``update(tau_k, de_k)`` with the channel force ``tau_k`` the actuators applied (or the
+    commanded one, ``anti_windup = "none"``) held over the step and the ``e'`` sampled at its
+    start (:meth:`step` fuses one step's update with the next estimate). ``reset(de0)`` starts
+    a run at ``delta_hat = 0``.
+    """
+
+    def __init__(self, m: float, dt: float):
+        from wmr import _validate as V
+
+        self.m = V.positive("observer.m", m)
+        self.dt = V.positive("control_dt", dt)
+
+    @abstractmethod
+    def reset(self, de0: float) -> None:
+        """Start at ``delta_hat = 0`` given the first sampled ``e'(0)`` [m/s or rad/s]."""
+
+    @abstractmethod
+    def estimate(self, de: float) -> float:
+        """``delta_hat`` at the current sample, given the current ``e'``."""
+
+    @abstractmethod
+    def update(self, tau: float, de: float) -> None:
+        """Advance one step: ``tau`` [N or N m] held over it, ``de`` sampled at its start."""
+
+    def step(self, tau: float, de_prev: float, de: float) -> float:
+        """``update(tau, de_prev)`` then ``estimate(de)`` in one call (what the paper's
+        controller does every step after the first); override it for speed, with the same
+        arithmetic."""
+        self.update(tau, de_prev)
+        return self.estimate(de)
+
+
+class TrackingLaw(ABC):
+    """A kinematic tracking law (paper Section 5): velocity commands from the pose error.
+
+    Constructed as ``TrackingLaw(**params)`` (``[controller.params]``); called every step as
+    ``law(x_e, y_e, theta_e, v_r, omega_r) -> (v_c [m/s], omega_c [rad/s])`` with the pose
+    error of eq. 32 [m, m, rad] and the reference speeds.
+    """
+
+    @abstractmethod
+    def __call__(self, x_e: float, y_e: float, theta_e: float, v_r: float,
+                 omega_r: float) -> tuple[float, float]:
+        """``(v_c, omega_c)``, the commands of the velocity loop."""
+
+
+__all__ = ["Controller", "Measurement", "MEASUREMENT_FIELDS", "Observer", "TrackingLaw"]
