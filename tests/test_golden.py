@@ -47,7 +47,12 @@ def test_old_actuators_reproduce_the_old_loop_bit_for_bit(case):
             run_case(sc, plant)
         assert info.value.time > t_min
         return
-    assert _mismatches(case, run_case(sc, plant)) == []
+    trace = run_case(sc, plant)
+    assert _mismatches(case, trace) == []
+    # no run ever jumps (MuJoCo's autoreset would put the robot back at the origin): P moves
+    # at most 20 m/s x the sample period (the fastest case, the paper's ramp, slides at < 9 m/s)
+    step = np.hypot(np.diff(trace["x"]), np.diff(trace["y"]))
+    assert np.max(step) <= 20.0 * sc.control_dt * sc.record_every
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
