@@ -86,10 +86,11 @@ class Hud:
         self._ymax = 0.0
 
     def lines(self, v: dict) -> list[str]:
-        """The text lines for the values ``v`` (keys: t, de_v, de_w, d_v, d_w and in
-        trajectory mode pos_err, theta_e), before wrapping."""
-        out = [self.title, f"t = {v['t']:6.2f} s",
-               f"e'_v = {v['de_v']:+8.4f} m/s   e'_w = {v['de_w']:+8.4f} rad/s"]
+        """The text lines for the values ``v`` (keys: t, d_v, d_w, optional de_v, de_w, and
+        in trajectory mode pos_err, theta_e, else v, omega), before wrapping."""
+        out = [self.title, f"t = {v['t']:6.2f} s"]
+        if "de_v" in v:  # a controller with a velocity command (the paper's), or velocity mode
+            out.append(f"e'_v = {v['de_v']:+8.4f} m/s   e'_w = {v['de_w']:+8.4f} rad/s")
         if self.trajectory:
             out.append(f"|pos err| = {v['pos_err']:7.4f} m   theta_e = {v['theta_e']:+7.4f} rad")
         else:

@@ -250,12 +250,14 @@ class _Film:
         if self.hud is not None and arrays is not None:
             j = k // self.every
             a = arrays
-            values = {"t": k * self.dt, "de_v": a["de_v"][j], "de_w": a["de_w"][j],
-                      "d_v": a["d_v"][j], "d_w": a["d_w"][j], "v": a["v"][j],
-                      "omega": a["omega"][j]}
             # plot history: at most ~2 points per panel pixel
             stride = max(1, (j + 1) // 400)
             t_hist = a["t"][:j + 1:stride]
+            de_v, de_w = self._velocity_errors(a, slice(j, j + 1))
+            values = {"t": k * self.dt, "d_v": a["d_v"][j], "d_w": a["d_w"][j],
+                      "v": a["v"][j], "omega": a["omega"][j]}
+            if de_v is not None:
+                values["de_v"], values["de_w"] = de_v[0], de_w[0]
             if self.trajectory:
                 xe, ye = a["x_e"][j], a["y_e"][j]
                 values["pos_err"] = math.hypot(xe, ye)
@@ -263,13 +265,25 @@ class _Film:
                 curves = (np.hypot(a["x_e"][:j + 1:stride], a["y_e"][:j + 1:stride]),)
                 names = (("|pos err|", "m"),)
             else:
-                curves = (a["de_v"][:j + 1:stride], a["de_w"][:j + 1:stride])
+                curves = self._velocity_errors(a, slice(0, j + 1, stride))
                 names = (("e'_v", "m/s"), ("e'_w", "rad/s"))
             self.hud.draw(buf, values, t_hist, curves, names)
         self.sink.emit(i, buf)
         self.emitted += 1
         if self.bar is not None:
             self.bar.update(1)
+
+    def _velocity_errors(self, a, sl: slice):
+        """``(e'_v, e'_w)`` over the samples ``sl``: what the controller recorded (the paper's
+        ``de_v``, ``de_w``), else in velocity mode ``v - v_d(t)`` from the reference (any
+        controller); None in trajectory mode for a controller that has no velocity command."""
+        if "de_v" in a and "de_w" in a:
+            return a["de_v"][sl], a["de_w"][sl]
+        if self.trajectory:
+            return None, None
+        ref, t = self.sc.reference, a["t"][sl]
+        return (a["v"][sl] - (ref.v + ref.v_rate * t),
+                a["omega"][sl] - (ref.omega + ref.omega_rate * t))
 
     def finish(self, trace) -> None:
         if self.pending is not None:
