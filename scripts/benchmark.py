@@ -18,8 +18,11 @@ arguments are one line ``wmr: error: <field>: ...`` and exit status 2, before an
 
 from __future__ import annotations
 
+import errno
 import json
+import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -117,14 +120,72 @@ def _parse(argv: list[str] | None):
     if args.repeat < 1:
         raise ConfigError(f"repeat: expected an integer >= 1, got {args.repeat}")
     if args.json is not None:
-        path = Path(args.json)
-        if not args.json.strip() or path.is_dir():
-            raise ConfigError(f"json: expected a file name, got {args.json!r}")
-        if path.exists() or path.is_symlink():
-            raise ConfigError(f"json: {args.json!r} exists (remove it or give a new name)")
-        if not path.absolute().parent.is_dir():
-            raise ConfigError(f"json: the directory of {args.json!r} does not exist")
+        _check_json_target(args.json)
     return chosen, args
+
+
+def _check_json_target(name: str) -> None:
+    """``--json FILE`` before any timing: a new file name in an existing, writable directory
+    (probed by creating and removing a temporary file there), short enough for the file
+    system. ConfigError naming the path otherwise."""
+    path = Path(name)
+    if not name.strip() or "\0" in name:
+        raise ConfigError(f"json: expected a file name, got {name!r}")
+    parent = path.absolute().parent
+    try:
+        name_max = os.pathconf(parent if parent.is_dir() else "/", "PC_NAME_MAX")
+    except (OSError, ValueError):
+        name_max = 255
+    if len(os.fsencode(path.name)) > name_max:
+        raise ConfigError(f"json: cannot write {name[:60]!r}...: the name is longer than the "
+                          f"{name_max} bytes the file system allows")
+    try:
+        if path.is_dir():
+            raise ConfigError(f"json: expected a file name, got {name!r}")
+        if path.exists() or path.is_symlink():
+            raise ConfigError(f"json: {name!r} exists (remove it or give a new name)")
+        if not parent.is_dir():
+            raise ConfigError(f"json: the directory of {name!r} does not exist")
+    except OSError as exc:  # a path too long, a loop of links
+        raise ConfigError(f"json: cannot write {name[:160]!r}: {exc.strerror or exc}") from None
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".wmr-bench-probe-", dir=parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise ConfigError(f"json: cannot write {name!r}: {exc.strerror or exc}") from None
+
+
+def _write_json(name: str, results: dict) -> None:
+    """Write ``results`` to the new file ``name``, never replacing one: the JSON goes to a
+    temporary file beside it, then ``os.link`` gives it its name (it fails if the name exists,
+    whoever made it meanwhile). File-system faults (no space, read-only) are ConfigError."""
+    path = Path(name)
+    text = json.dumps(results, indent=2) + "\n"
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".wmr-bench-", suffix=".json", dir=path.absolute().parent)
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        try:
+            os.link(tmp, path)
+        except OSError as exc:
+            if exc.errno not in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP):
+                raise
+            with open(path, "x") as f:  # no hard links here: create-exclusive instead
+                f.write(text)
+    except FileExistsError:
+        raise ConfigError(f"json: {name!r} exists (made while the benchmark ran; the results "
+                          f"are printed above)") from None
+    except OSError as exc:
+        raise ConfigError(f"json: cannot write {name!r}: {exc.strerror or exc} (the results "
+                          f"are printed above)") from None
+    finally:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -142,8 +203,11 @@ def main(argv: list[str] | None = None) -> int:
     for k, v in results.items():
         print(f"{k:<{width}}  {v:,.3f}" if isinstance(v, float) else f"{k:<{width}}  {v}")
     if args.json is not None:
-        with open(args.json, "x") as f:  # "x": a file made meanwhile is not replaced either
-            json.dump(results, f, indent=2)
+        try:
+            _write_json(args.json, results)
+        except ConfigError as exc:
+            print(f"wmr: error: {exc}", file=sys.stderr)
+            return 2
     return 0
 
 

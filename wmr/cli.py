@@ -14,10 +14,26 @@
 SCENARIO is a named scenario (``wmr scenarios``: the presets and the study scenarios) or the
 path of a TOML file, resolved by :func:`wmr.report.resolve_scenario` for every command.
 
-Exit status: 0 on success; 2 on bad input (one line ``wmr: error: <message>`` on stderr, no
-traceback, nothing written); 130 when interrupted. Every input, including the scenario with
-its overrides applied and the output directory, is validated before anything is written; the
-output appears only when complete (:class:`wmr.report.OutputDir`).
+Exit status (:mod:`wmr.errors`):
+
+* 0 (``EXIT_OK``): success.
+* 2 (``EXIT_BAD_INPUT``): bad input, or a file-system fault (no space, read-only, a name too
+  long): one line ``wmr: error: <field>: ...`` on stderr naming the field or the path, no
+  traceback, nothing written. Also an output directory that exists (or that another run filled
+  meanwhile) without ``--force``.
+* 3 (``EXIT_DIVERGED``): the run diverged. One line ``wmr: error: diverged at t = ... s:
+  <cause>``; the output directory is written all the same, with the partial trace up to the
+  last good step (``trace.npz``) and ``metrics.json`` holding ``"status": "diverged"``,
+  ``"diverged_at"`` [s], ``"cause"`` and the metrics of that finite partial trace.
+* 128 + signal number when stopped by a signal: 130 for SIGINT (Ctrl-C), 143 for SIGTERM
+  (``kill``, ``timeout``, container stops), 129 for SIGHUP. The three are handled alike
+  (:mod:`wmr.interrupts`): the partial output is removed, a second signal cannot interrupt
+  that cleanup, and nothing is left behind.
+
+Every input, including the scenario with its overrides applied and the output directory, is
+validated before anything is written; the output appears only when complete, claimed
+atomically (:class:`wmr.outdir.OutputDir`: of two runs into one new ``--out`` exactly one
+succeeds).
 """
 
 from __future__ import annotations
@@ -30,9 +46,17 @@ import sys
 import time
 from pathlib import Path
 
-from wmr import __version__
+from wmr import __version__, interrupts
 from wmr import _validate as V
-from wmr.errors import ConfigError, WmrError
+from wmr.errors import (
+    EXIT_BAD_INPUT,
+    EXIT_DIVERGED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    ConfigError,
+    DivergedError,
+    WmrError,
+)
 from wmr.report import one_line
 
 PROG = "wmr"
@@ -97,8 +121,7 @@ def scenario_and_out(args, suffix: str):
     duration = R.parse_positive(args.duration, "duration")
     if duration is not None:
         sc = sc.with_duration(duration)
-    default = Path("results") / R.safe_name(f"{sc.name}-{suffix}")
-    return sc, output_dir(args.out, default, args.force)
+    return sc, output_dir(args.out, R.default_out(sc.name, suffix), args.force)
 
 
 # --- commands ---------------------------------------------------------------------------------
@@ -106,7 +129,9 @@ def scenario_and_out(args, suffix: str):
 def cmd_run(args) -> int:
     from wmr import loop
     from wmr import report as R
+    from wmr.plants import PLANTS
 
+    V.choice("plant", args.plant, PLANTS)  # before the default --out, which is named after it
     sc, out = scenario_and_out(args, args.plant)
     if args.video:
         if args.plant != "mujoco":
@@ -123,13 +148,22 @@ def cmd_run(args) -> int:
         plant = _make_plant(args.plant, sc)
 
     t0 = time.perf_counter()
-    with R.OutputDir(out) as tmp:
-        if args.video:  # one simulation, filmed: the trace is bit-identical to an unfilmed run
-            trace = render.render_to_file(sc, tmp / "video.mp4", duration=sc.duration)
-        else:
-            trace = loop.run(sc, plant)  # closes the plant
-        record, figures = R.write_run(tmp, sc, args.plant, trace, figures=not args.no_figures)
+    diverged = None
+    with R.OutputDir(out, force=args.force) as tmp:
+        try:
+            if args.video:  # one simulation, filmed: the trace is bit-identical to an unfilmed run
+                trace = render.render_to_file(sc, tmp / "video.mp4", duration=sc.duration)
+            else:
+                trace = loop.run(sc, plant)  # closes the plant
+        except DivergedError as exc:  # the partial trace is a result too: written, then exit 3
+            trace, diverged = exc.trace, exc
+            (tmp / "video.mp4").unlink(missing_ok=True)  # --video: the aborted stream
+        record, figures = R.write_run(tmp, sc, args.plant, trace, figures=not args.no_figures,
+                                      diverged=diverged)
     wall = time.perf_counter() - t0
+    if diverged is not None:
+        _say_diverged(out, f"{sc.name} [{args.plant}]", diverged)
+        raise diverged
     print(f"{sc.name} [{args.plant}]: {sc.duration:g} s simulated, {sc.steps} steps, "
           f"{wall:.2f} s wall")
     keys = ["rms_de_v", "rms_de_w", "final_abs_de_v", "final_abs_de_w"]
@@ -137,8 +171,18 @@ def cmd_run(args) -> int:
         keys += ["final_pos_error", "final_abs_theta_e"]
     print("  " + ", ".join(f"{k} = {R.fmt(record.get(k))}" for k in keys))
     print(f"wrote {R.display_path(out)}/: trace.npz, metrics.json, scenario.toml"
-          + (f", {len(figures)} figures" if figures else "") + (", video.mp4" if args.video else ""))
+          + (f", {len(figures)} figures" if figures else "")
+          + (", video.mp4" if args.video else ""))
     return 0
+
+
+def _say_diverged(out: Path, label: str, exc: DivergedError) -> None:
+    """The stdout summary of a diverged run; the error line itself comes from main()."""
+    from wmr import report as R
+
+    n = 0 if exc.trace is None else len(exc.trace)
+    print(f"{label}: diverged at t = {exc.time:.6g} s (step {exc.step}); {n} good samples "
+          f"kept; wrote {R.display_path(out)}/ (metrics.json: status diverged)")
 
 
 def cmd_render(args) -> int:
@@ -200,21 +244,33 @@ def cmd_reproduce(args) -> int:
 
     t0 = time.perf_counter()
     results: list[R.RunResult] = []
-    with R.OutputDir(out) as tmp:
+    diverged: list[tuple[str, DivergedError]] = []  # (run label, error), recorded per run
+    with R.OutputDir(out, force=args.force) as tmp:
         for sc in scenarios:
             for kind in plants:
                 plant = _make_plant(kind, sc)
-                trace = loop.run(sc, plant)  # closes the plant
+                try:
+                    trace, exc = loop.run(sc, plant), None  # closes the plant
+                except DivergedError as err:
+                    trace, exc = err.trace, err
+                    diverged.append((f"{sc.name} [{kind}]", err))
                 rel = Path(R.safe_name(f"{sc.name}-{kind}"))
                 (tmp / rel).mkdir()
-                record, figs = R.write_run(tmp / rel, sc, kind, trace)
-                results.append(R.RunResult(sc, kind, trace, record, rel, figs))
-                print(f"  {sc.name:<15} {kind:<7} rms_de_v = {R.fmt(record['rms_de_v'])}, "
-                      f"rms_de_w = {R.fmt(record['rms_de_w'])}"
+                record, figs = R.write_run(tmp / rel, sc, kind, trace, diverged=exc)
+                if trace is not None:
+                    results.append(R.RunResult(sc, kind, trace, record, rel, figs))
+                print(f"  {sc.name:<15} {kind:<7} "
+                      + (f"DIVERGED at t = {exc.time:.6g} s: {exc.cause}; " if exc else "")
+                      + f"rms_de_v = {R.fmt(record.get('rms_de_v'))}, "
+                      f"rms_de_w = {R.fmt(record.get('rms_de_w'))}"
                       + (f", final_pos_error = {R.fmt(record['final_pos_error'])}"
                          if "final_pos_error" in record else ""), flush=True)
+        notes += [f"{label} diverged at t = {exc.time:.6g} s: {exc.cause} (its row: the "
+                  f"partial trace up to there)" for label, exc in diverged]
         for r in results:
             sc = r.scenario
+            if r.record["status"] != "completed":
+                continue  # no video of a run that diverged
             if sc.name in videos and r.plant == "mujoco":  # a separate, filmed run
                 rel = r.directory / "video.mp4"
                 dur = min(sc.duration, render.DEFAULT_DURATION)
@@ -234,7 +290,10 @@ def cmd_reproduce(args) -> int:
         R.write_report(tmp / "report.md", results, captions, notes)
     wall = time.perf_counter() - t0
     print(f"reproduce: {len(results)} runs on {', '.join(plants)} in {wall:.1f} s; "
-          f"wrote {R.display_path(out)}/report.md and {len(captions)} paper figures")
+          f"wrote {R.display_path(out)}/report.md and {len(captions)} paper figures"
+          + (f"; {len(diverged)} diverged" if diverged else ""))
+    if diverged:
+        raise diverged[0][1]
     return 0
 
 
@@ -255,16 +314,37 @@ def cmd_scenarios(args) -> int:
 
 def cmd_compare(args) -> int:
     from wmr import compare as C
+    from wmr import loop
     from wmr import report as R
 
     sc, out = scenario_and_out(args, "compare")
     plants = {kind: _make_plant(kind, sc) for kind in C.PLANTS}  # both, before any output
 
     t0 = time.perf_counter()
-    with R.OutputDir(out) as tmp:
-        comparison = C.compare(sc, plants)  # closes the plants
-        files = C.write(tmp, comparison)
+    traces, diverged = {}, None
+    with R.OutputDir(out, force=args.force) as tmp:
+        try:
+            for kind in C.PLANTS:  # as C.compare, but a divergence keeps what was run
+                try:
+                    traces[kind] = loop.run(sc, plants.pop(kind), progress=False)  # closes it
+                except DivergedError as exc:
+                    diverged = (kind, exc)
+                    break
+        finally:
+            for plant in plants.values():  # not run: a plant before it diverged
+                plant.close()
+        if diverged is None:
+            comparison = C.from_traces(sc, traces)
+            files = C.write(tmp, comparison)
+        else:  # no comparison: the finished trace(s) and the diverged run's partial one
+            kind, exc = diverged
+            for done, trace in traces.items():
+                trace.save(tmp / f"trace-{done}.npz")
+            R.write_run(tmp, sc, kind, exc.trace, diverged=exc, trace_name=f"trace-{kind}.npz")
     wall = time.perf_counter() - t0
+    if diverged is not None:
+        _say_diverged(out, f"{sc.name} [{diverged[0]}]", diverged[1])
+        raise diverged[1]
     d = comparison.difference
     print(f"{sc.name}: ideal vs mujoco, {sc.duration:g} s simulated each, {wall:.2f} s wall")
     print(f"  max_abs_dv = {R.fmt(d['max_abs_dv'])} m/s, max_abs_domega = "
@@ -292,11 +372,13 @@ def cmd_study(args) -> int:
         plants, notes = _parse_plants(None)
     for note in notes:
         print(f"{PROG}: {note}", file=sys.stderr)
-    say = (lambda msg: print(f"  {msg}", flush=True))
+    def say(msg: str) -> None:
+        print(f"  {msg}", flush=True)
+
     ncfg = replace(S.QUICK_NOISE if args.quick else S.NoiseConfig(), plants=tuple(plants))
     wall = {}
     t0 = time.perf_counter()
-    with R.OutputDir(out) as tmp:
+    with R.OutputDir(out, force=args.force) as tmp:
         if args.name == "rejection":
             cfg = replace(S.QUICK_REJECTION if args.quick else S.RejectionConfig(),
                           plants=tuple(plants))
@@ -369,7 +451,9 @@ def build_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("render", help="off-screen video of a MuJoCo run (MP4)",
                        description="Run a scenario on the MuJoCo plant and write DIR/video.mp4 "
                                    "(H.264), trace.npz and scenario.toml.")
-    from wmr.render import add_render_arguments  # argument definitions only: no GL import
+    from wmr.render import (
+        add_render_arguments,  # argument definitions only: no GL import
+    )
 
     add_render_arguments(v)
     v.set_defaults(func=cmd_render)
@@ -413,7 +497,8 @@ def build_parser() -> argparse.ArgumentParser:
                                     "measurement noise per observer. Writes CSV/JSON, PNG figures "
                                     "and summary.md to --out.")
     st.add_argument("name", metavar="STUDY", help="rejection or noise")
-    st.add_argument("--out", metavar="DIR", help="output directory (default: results/study-<STUDY>)")
+    st.add_argument("--out", metavar="DIR",
+                    help="output directory (default: results/study-<STUDY>)")
     st.add_argument("--plants", metavar="LIST",
                     help="comma-separated plants (default: ideal, plus mujoco if available; "
                          "--quick: ideal)")
@@ -432,8 +517,28 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the ``wmr`` command with ``argv`` (default ``sys.argv[1:]``); return the exit code.
-    (``import wmr`` has set ``MUJOCO_GL=egl`` unless the caller chose a backend.)"""
+    """Run the ``wmr`` command with ``argv`` (default ``sys.argv[1:]``); return the exit code
+    (module docstring). SIGINT, SIGTERM and SIGHUP are handled for the whole call
+    (:func:`wmr.interrupts.handled`). (``import wmr`` has set ``MUJOCO_GL=egl`` unless the
+    caller chose a backend.)"""
+    from wmr import report as R
+
+    committed = len(R.COMMITTED)
+    with interrupts.handled():
+        try:
+            return _main(argv)
+        except interrupts.Interrupted as exc:
+            done = R.COMMITTED[committed:]  # a signal that came while the output was renamed
+            wrote = (f"; {', '.join(R.display_path(p) + '/' for p in done)} had been written "
+                     f"completely" if done else "; nothing written")
+            print(f"{PROG}: interrupted by {exc.name}{wrote}", file=sys.stderr)
+            return exc.exit_code
+        except KeyboardInterrupt:  # outside the main thread: Python's default SIGINT
+            print(f"{PROG}: interrupted; nothing written", file=sys.stderr)
+            return EXIT_INTERRUPTED
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
@@ -454,19 +559,29 @@ def main(argv: list[str] | None = None) -> int:
 
             import_mujoco()
         return args.func(args)
+    except DivergedError as exc:  # the partial result has been written (exit 3, not 2)
+        print(f"{PROG}: error: {one_line(exc)}", file=sys.stderr)
+        return EXIT_DIVERGED
     except WmrError as exc:
         print(f"{PROG}: error: {one_line(exc)}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     except MemoryError as exc:  # e.g. a duration / record_every whose trace cannot be allocated
         print(f"{PROG}: error: out of memory ({one_line(exc)}); shorten duration or raise "
               f"record_every", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted; nothing written", file=sys.stderr)
-        return 130
+        return EXIT_BAD_INPUT
     except BrokenPipeError:  # `wmr scenarios | head`
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
+        return EXIT_OK
+    except OSError as exc:
+        from wmr import report as R
+
+        if not R.is_fs_error(exc):  # anything else is a bug: its traceback is wanted
+            raise
+        # a file-system fault outside an output directory (a --json file, a cache): one line
+        where = (f" {V.show(R.display_path(os.fsdecode(exc.filename)), 160)}"
+                 if exc.filename else "")
+        print(f"{PROG}: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
 
 
 if __name__ == "__main__":

@@ -3,8 +3,11 @@
 A run directory holds::
 
     trace.npz       Trace.save (signals + metadata)
-    metrics.json    {"scenario", "plant", "mode", <wmr.metrics.compute(trace)>}; no wall time,
-                    so reruns compare equal byte for byte
+    metrics.json    {"scenario", "plant", "mode", "status", <wmr.metrics.compute(trace)>}; no
+                    wall time, so reruns compare equal byte for byte. "status" is "completed",
+                    or "diverged" with "diverged_at" [s], "diverged_step" and "cause"
+                    (metrics of the finite partial trace). A metric that is not finite is
+                    left out and named in "undefined": never a silent null.
     scenario.toml   wmr.scenario.dumps of the resolved scenario (overrides applied)
     *.png           wmr.plots.run_figures
 
@@ -16,15 +19,26 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
-import tempfile
+import os  # noqa: F401  (tests patch report.os / report.tempfile: the calls are in wmr.outdir)
+import tempfile  # noqa: F401
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from wmr import metrics as M
-from wmr.errors import ConfigError, OutputExistsError
+from wmr.errors import ConfigError
+from wmr.outdir import (  # noqa: F401
+    COMMITTED,
+    OutputDir,
+    check_output,
+    default_out,
+    display_path,
+    is_fs_error,
+    safe_name,
+    stale_partials,
+)
 from wmr.trace import Trace
 
 if TYPE_CHECKING:
@@ -86,141 +100,9 @@ def parse_positive(text: str | None, name: str = "duration") -> float | None:
     return V.positive(name, value)
 
 
-# --- output directories -----------------------------------------------------------------------
-
-def check_output(out: str | Path, force: bool) -> Path:
-    """Validate the output directory ``out``; return it as an absolute, normalized Path.
-
-    Nothing is left on disk (whether the directory can be created is probed with a temporary
-    directory, removed at once). Raises OutputExistsError if ``out`` exists, is non-empty and
-    ``force`` is false; ConfigError if ``out`` is empty, a file or a symbolic link, the current
-    directory or one of its parents, the home directory (with ``force``), or cannot be created.
-    """
-    if not str(out).strip():
-        raise ConfigError("out: must not be empty (give a directory)")
-    shown = str(out)
-    out = Path(os.path.abspath(out))  # absolute, "a/../b" -> "b" (no stray "a" is created)
-    resolved = out.resolve()
-    cwd = Path.cwd().resolve()
-    if resolved == cwd or resolved in cwd.parents:
-        raise ConfigError(f"out: {shown!r} must not be the current directory or one of its "
-                          f"parents (give a new or empty subdirectory)")
-    if out.is_symlink():
-        raise ConfigError(f"out: {shown!r} is a symbolic link (give the real path)")
-    if out.exists():
-        if not out.is_dir():
-            raise ConfigError(f"out: {shown!r} exists and is not a directory")
-        if any(out.iterdir()):
-            if not force:
-                raise OutputExistsError(f"out: {shown!r} exists and is not empty; "
-                                        f"pass --force to overwrite it")
-            home = Path.home().resolve()
-            if resolved == home or resolved in home.parents:
-                raise ConfigError(f"out: refusing to replace {shown!r}: it contains "
-                                  f"{str(home)!r}")
-        where = out.parent  # the temporary directory is made beside out
-    else:
-        where = out.parent
-        while not where.exists() and not where.is_symlink():
-            where = where.parent
-    if not where.is_dir():
-        raise ConfigError(f"out: cannot create {shown!r}: {str(where)!r} is not a directory")
-    try:  # os.access says yes to root on /proc and friends: try it
-        os.rmdir(tempfile.mkdtemp(prefix=".wmr-probe-", dir=where))
-    except OSError as exc:
-        raise ConfigError(f"out: cannot create {shown!r} in {str(where)!r}: "
-                          f"{exc.strerror or exc}") from None
-    return out
-
-
-def display_path(path: Path) -> str:
-    """``path`` as printed: relative to the current directory when inside it, else absolute."""
-    path = Path(os.path.abspath(path))
-    try:
-        return str(path.relative_to(Path.cwd()))
-    except ValueError:
-        return str(path)
-
-
-class OutputDir:
-    """Context manager: yields a fresh temporary directory beside ``target``; on a clean exit it
-    replaces ``target`` with it, on any exception it deletes it (and any parent directories it
-    had to create), leaving the disk as it was. Call :func:`check_output` first. Failures of
-    the file system itself (creating the directory, renaming it into place) are ConfigError,
-    with the disk restored."""
-
-    def __init__(self, target: str | Path):
-        self.target = Path(os.path.abspath(target))
-        self.tmp: Path | None = None
-        self._made: list[Path] = []
-
-    def __enter__(self) -> Path:
-        parent = self.target.parent
-        missing = []
-        p = parent
-        while not p.exists():
-            missing.append(p)
-            p = p.parent
-        self._made = missing  # deepest first
-        try:
-            parent.mkdir(parents=True, exist_ok=True)
-            self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.partial-",
-                                             dir=parent))
-        except OSError as exc:
-            self._remove_made()
-            raise ConfigError(f"out: cannot create {str(self.target)!r}: "
-                              f"{exc.strerror or exc}") from None
-        return self.tmp
-
-    def _remove_made(self) -> None:
-        for p in self._made:
-            try:
-                p.rmdir()
-            except OSError:
-                break
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        assert self.tmp is not None
-        if exc_type is not None:
-            shutil.rmtree(self.tmp, ignore_errors=True)
-            self._remove_made()
-            return
-        old = None
-        try:
-            os.chmod(self.tmp, 0o777 & ~_umask())  # mkdtemp makes it 0700
-            if self.target.exists():
-                old = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.old-",
-                                            dir=self.tmp.parent))
-                os.replace(self.target, old / "x")
-            os.replace(self.tmp, self.target)
-        except OSError as exc:
-            kept = ""
-            if old is not None and (old / "x").exists() and not self.target.exists():
-                try:
-                    os.replace(old / "x", self.target)  # put the previous output back
-                except OSError:
-                    kept = f"; the previous output is in {str(old / 'x')!r}"
-            shutil.rmtree(self.tmp, ignore_errors=True)
-            if old is not None and not kept:
-                shutil.rmtree(old, ignore_errors=True)
-            self._remove_made()
-            raise ConfigError(f"out: cannot write {str(self.target)!r}: "
-                              f"{exc.strerror or exc}{kept}") from None
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def safe_name(name: str) -> str:
-    """``name`` usable as one path component (scenario names come from user files)."""
-    out = "".join(c if c.isalnum() or c in "-_." else "_" for c in name).strip(".")
-    return out or "scenario"
-
+# --- output directories (wmr.outdir) ---------------------------------------------------------
+# check_output, OutputDir, safe_name, default_out, display_path, stale_partials live in
+# wmr.outdir and are re-exported here, where the commands have always found them.
 
 # --- one run ----------------------------------------------------------------------------------
 
@@ -253,32 +135,52 @@ def json_clean(obj):
     return obj
 
 
-def metrics_record(scenario: S.Scenario, plant: str, trace: Trace) -> dict:
-    """The content of metrics.json: identification, then :func:`wmr.metrics.compute`.
+def metrics_record(scenario: S.Scenario, plant: str, trace: Trace | None,
+                   diverged=None) -> dict:
+    """The content of metrics.json: identification, status, then :func:`wmr.metrics.compute`.
 
-    Non-finite metrics (a diverged run) are written as ``null`` so the file stays valid JSON.
+    ``diverged``: the run's :class:`~wmr.errors.DivergedError` (its time, step and cause are
+    recorded; ``trace`` is then the partial trace, or None when no sample was good). Metrics
+    that are not finite (undefined on a short trace, or overflowing) are left out and their
+    names listed under ``"undefined"``, so no NaN ever reaches the file as a silent null.
     """
-    rec: dict = {"scenario": scenario.name, "plant": plant, "mode": scenario.mode}
-    rec.update(json_clean(M.compute(trace)))
+    rec: dict = {"scenario": scenario.name, "plant": plant, "mode": scenario.mode,
+                 "status": "completed" if diverged is None else "diverged"}
+    if diverged is not None:
+        rec.update(diverged_at=diverged.time, diverged_step=diverged.step, cause=diverged.cause)
+    if trace is None or len(trace) == 0:
+        return rec
+    with np.errstate(all="ignore"):  # an overflowing metric is left out, not a warning line
+        values = M.compute(trace)
+    undefined = [k for k, v in values.items() if not math.isfinite(v)]
+    rec.update((k, v) for k, v in values.items() if math.isfinite(v))
+    if undefined:
+        rec["undefined"] = undefined
     return rec
 
 
-def write_run(directory: Path, scenario: S.Scenario, plant: str, trace: Trace,
-              figures: bool = True) -> tuple[dict, list[str]]:
-    """Write one run's files into the existing ``directory``; return (metrics record, figure
-    file names)."""
+def write_run(directory: Path, scenario: S.Scenario, plant: str, trace: Trace | None,
+              figures: bool = True, diverged=None,
+              trace_name: str = "trace.npz") -> tuple[dict, list[str]]:
+    """Write one run's files into the existing ``directory``: ``trace_name`` (unless there
+    is no trace), ``metrics.json`` (:func:`metrics_record`), ``scenario.toml`` and, with
+    ``figures``, the run's figures; return (metrics record, figure file names). The one writer
+    of metrics.json, for completed and diverged runs (``diverged``: the DivergedError)."""
     from wmr import plots
     from wmr import scenario as S
 
-    trace.save(directory / "trace.npz")
-    record = metrics_record(scenario, plant, trace)
-    (directory / "metrics.json").write_text(json.dumps(record, indent=2) + "\n")
+    if trace is not None:
+        trace.save(directory / trace_name)
+    record = metrics_record(scenario, plant, trace, diverged)
+    # allow_nan=False: a non-finite number here is a bug, never written as NaN or null
+    (directory / "metrics.json").write_text(json.dumps(record, indent=2, allow_nan=False) + "\n")
     (directory / "scenario.toml").write_text(S.dumps(scenario))
     names = []
-    if figures:
-        for stem, fig in plots.run_figures(trace).items():
-            plots.save(fig, directory / f"{stem}.png")
-            names.append(f"{stem}.png")
+    if figures and trace is not None and len(trace) >= 2:
+        with np.errstate(all="ignore"):
+            for stem, fig in plots.run_figures(trace).items():
+                plots.save(fig, directory / f"{stem}.png")
+                names.append(f"{stem}.png")
     return record, names
 
 
@@ -300,11 +202,12 @@ def md_table(head: list[str], rows: list[list[str]]) -> list[str]:
 
 
 def metrics_table(runs: list[RunResult]) -> list[str]:
-    """Markdown table, one row per run (linked to its directory), columns
-    :data:`REPORT_COLUMNS` (blank where the metric does not apply, ``n/a`` where it is not
-    finite)."""
+    """Markdown table, one row per run (linked to its directory; a diverged run says where),
+    columns :data:`REPORT_COLUMNS` (blank where the metric does not apply or is undefined)."""
     head = ["run", "plant", "duration [s]"] + [f"{c} [{COLUMN_UNITS[c]}]" for c in REPORT_COLUMNS]
-    rows = [[f"[{r.scenario.name}]({r.directory.as_posix()}/)", r.plant,
+    rows = [[f"[{r.scenario.name}]({r.directory.as_posix()}/)"
+             + (f" (diverged at t = {r.record['diverged_at']:.6g} s)"
+                if r.record.get("status") == "diverged" else ""), r.plant,
              f"{r.scenario.duration:g}"]
             + [fmt(r.record[c]) if c in r.record else "" for c in REPORT_COLUMNS] for r in runs]
     return md_table(head, rows)

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 from wmr.render.backend import check_backend, ffmpeg_path, import_mujoco
 from wmr.render.options import (
@@ -43,10 +42,13 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
 
 def cli_render(args) -> int:
     """``wmr render``: validate everything, then write DIR/video.mp4, trace.npz and
-    scenario.toml atomically (a temporary directory renamed into place)."""
+    scenario.toml atomically (a temporary directory renamed into place). A run that diverges
+    writes its partial trace and metrics.json (``"status": "diverged"``) instead of the
+    video, and raises the DivergedError (exit status 3)."""
     import_mujoco()  # first: with a broken MUJOCO_GL even the scenario modules fail to import
     from wmr import report as R
     from wmr import scenario as S
+    from wmr.errors import DivergedError
 
     sc = R.resolve_scenario(args.scenario)
     duration = R.parse_positive(args.duration, "duration")
@@ -55,18 +57,30 @@ def cli_render(args) -> int:
     opts = RenderOptions(width=args.width, height=args.height, fps=args.fps,
                          camera=args.camera, quality=args.quality, duration=duration)
     sc = opts.for_scenario(sc)
-    default = Path("results") / R.safe_name(f"{sc.name}-render")
+    default = R.default_out(sc.name, "render")
     out = R.check_output(default if args.out is None else args.out, args.force)
     ffmpeg_path()
     check_backend()
 
     t0 = time.perf_counter()
-    with R.OutputDir(out) as tmp:
-        trace = render_to_file(sc, tmp / "video.mp4", width=opts.width, height=opts.height,
-                               fps=opts.fps, camera=opts.camera, quality=opts.quality)
-        trace.save(tmp / "trace.npz")
-        (tmp / "scenario.toml").write_text(S.dumps(sc))
+    diverged = None
+    with R.OutputDir(out, force=args.force) as tmp:
+        try:
+            trace = render_to_file(sc, tmp / "video.mp4", width=opts.width, height=opts.height,
+                                   fps=opts.fps, camera=opts.camera, quality=opts.quality)
+        except DivergedError as exc:
+            diverged = exc
+            (tmp / "video.mp4").unlink(missing_ok=True)  # the aborted, unfinalized stream
+            R.write_run(tmp, sc, "mujoco", exc.trace, figures=False, diverged=exc)
+        else:
+            trace.save(tmp / "trace.npz")
+            (tmp / "scenario.toml").write_text(S.dumps(sc))
     wall = time.perf_counter() - t0
+    if diverged is not None:
+        print(f"{sc.name} [mujoco]: diverged at t = {diverged.time:.6g} s (step "
+              f"{diverged.step}), {wall:.1f} s wall; wrote {R.display_path(out)}/: trace.npz, "
+              f"metrics.json (status diverged), scenario.toml; no video")
+        raise diverged
     meta = trace.meta["render"]
     print(f"{sc.name} [mujoco]: {sc.duration:g} s rendered, {meta['frames']} frames "
           f"{opts.width}x{opts.height} at {opts.fps} fps ({opts.camera}, {opts.quality}), "
