@@ -5,7 +5,8 @@ channel force tau [N or N m], velocity error e' = v - v_d [m/s or rad/s], lumped
 delta = d + m v_d'. The paper's DOB (eq. 24, wmr's ``"dob"``) is the first-order filter
 gamma / (s + gamma); this one estimates delta through
 
-    delta_hat = Q(s) delta,   Q(s) = (2 gamma s + gamma^2) / (s + gamma)^2,   1 - Q = s^2 / (s + gamma)^2
+    delta_hat = Q(s) delta,    Q(s) = (2 gamma s + gamma^2) / (s + gamma)^2,
+    1 - Q(s) = s^2 / (s + gamma)^2
 
 (both poles at -gamma [rad/s]): the steady error for delta = A sin(w t) is A w^2 / (w^2 + gamma^2)
 (first order: A w / sqrt(w^2 + gamma^2)), and a ramp in delta leaves none.
