@@ -1,0 +1,277 @@
+"""Mutation testing of one module against that module's own tests (mutmut, one worker).
+
+    python scripts/mutation.py wmr.dynamics            # every mutant of the module
+    python scripts/mutation.py wmr.dynamics --sample 40 --seed 1
+    python scripts/mutation.py --smoke                 # the CI-sized sample (SMOKE below)
+    python scripts/mutation.py --list                  # the modules and their test files
+
+Needs ``pip install -e ".[mutation]"``. Prints the score: detected mutants (killed by a test,
+or timed out) over all mutants less those listed in ``tests/mutation_equivalents.toml`` as
+equivalent (no behaviour change). Every survivor not listed is printed with its diff. Exit
+status 0, or 1 when mutmut fails or the score is below ``--fail-under``, 2 on bad arguments.
+
+How: mutmut's configuration (``[tool.mutmut]`` in pyproject.toml) is loaded, then narrowed to
+the module (``only_mutate``) and its test files (the test selection) before mutmut's ``run`` is
+called in this process, with the module's mutant names so every one is run afresh (mutmut would
+otherwise keep a verdict cached from an earlier run). ``mutants/`` (mutmut's work directory,
+ignored by git) is rebuilt for every run, so a stale copy of a renamed or deleted file cannot
+leak into the results. One run at a time per working tree: a second one waits for the lock.
+
+Nothing of ``wmr`` is imported here: the tests must import mutmut's mutated copy, which mutmut
+puts first on ``sys.path`` (the editable install's finder comes after it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import fcntl
+import fnmatch
+import os
+import random
+import shutil
+import sys
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+EQUIVALENTS = ROOT / "tests" / "mutation_equivalents.toml"
+
+#: module -> the test files that are its own tests (the only ones run against its mutants).
+MODULE_TESTS = {
+    "wmr.dynamics": ["tests/test_dynamics.py"],
+    "wmr.disturbances": ["tests/test_disturbances.py"],
+    "wmr.references": ["tests/test_references.py"],
+    "wmr.scenario": ["tests/test_scenario.py"],
+    "wmr.params": ["tests/test_validate.py", "tests/test_scenario.py"],
+    "wmr._validate": ["tests/test_validate.py"],
+}
+
+#: The CI smoke run: a fixed, seeded sample of one core module's mutants.
+SMOKE = {"module": "wmr.disturbances", "sample": 40, "seed": 12}
+
+# mutmut's exit-code classes (mutmut.stats.status_by_exit_code) that count as detected.
+DETECTED = ("killed", "timeout", "segfault")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2 (the project's bad-input convention)
+        print(f"mutation: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _fail(field: str, message: str):
+    print(f"mutation: error: {field}: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def module_path(module: str) -> str:
+    """``wmr.dynamics`` -> ``wmr/dynamics.py`` (relative to the repository root)."""
+    return module.replace(".", "/") + ".py"
+
+
+def load_equivalents(module: str) -> dict[str, dict]:
+    """The listed equivalent mutants of ``module``: name -> {"change": ..., "reason": ...}."""
+    if not EQUIVALENTS.exists():
+        return {}
+    data = tomllib.loads(EQUIVALENTS.read_text(encoding="utf-8"))
+    out = {}
+    for i, entry in enumerate(data.get("equivalent", [])):
+        missing = [k for k in ("mutant", "change", "reason") if not entry.get(k)]
+        if missing:
+            _fail(f"{EQUIVALENTS.name}: equivalent[{i}].{missing[0]}", "required")
+        if entry["mutant"].startswith(module + ".x"):
+            out[entry["mutant"]] = entry
+    return out
+
+
+class Mutants:
+    """Every mutant mutmut makes of ``path`` (mutmut's own generator, so the names are the ones
+    ``mutmut run`` uses), and each one's diff on demand."""
+
+    def __init__(self, path: str):
+        from mutmut.mutation.file_mutation import mutate_file_contents
+        from mutmut.utils.format_utils import get_mutant_name
+
+        self.path = path
+        self._mutated = mutate_file_contents(path, Path(path).read_text(encoding="utf-8"))
+        self.names = [get_mutant_name(Path(path), n) for n in self._mutated.mutant_names]
+        self._module = None
+
+    def diff(self, name: str) -> str:
+        import difflib
+
+        import libcst as cst
+        from mutmut.mutation.diff_apply import read_mutant_function, read_original_function
+
+        if self._module is None:  # the mutated module is large: parse it once
+            self._module = cst.parse_module(self._mutated.code)
+        pair = (read_original_function(self._module, name), read_mutant_function(self._module, name))
+        orig, mutant = (cst.Module([f]).code.strip().split("\n") for f in pair)
+        return "\n".join(difflib.unified_diff(orig, mutant, self.path, self.path, lineterm=""))
+
+
+def added_lines(diff: str) -> str:
+    """The lines the mutant adds, stripped, one string (what an equivalent's ``change`` quotes)."""
+    return "\n".join(line[1:].strip() for line in diff.splitlines()
+                     if line.startswith("+") and not line.startswith("+++"))
+
+
+def run_mutmut(path: str, tests: list[str], names: list[str], verbose: bool) -> None:
+    """mutmut's ``run`` on ``names`` with the configuration narrowed to ``path`` and ``tests``,
+    one worker process. Its output (a spinner, then one line per mutant) goes to
+    ``mutants/mutmut.log`` unless ``verbose``; it is shown when mutmut fails."""
+    from mutmut import configuration
+
+    cfg = configuration.config()
+    cfg.only_mutate = [path]
+    cfg.do_not_mutate = []
+    cfg.pytest_add_cli_args_test_selection = list(tests)
+    from mutmut.__main__ import _run  # the body of `mutmut run` (imported after the config)
+
+    Path("mutants").mkdir()
+    log = Path("mutants/mutmut.log")
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = (os.dup(1), os.dup(2))
+    if not verbose:  # at the descriptors: mutmut writes to sys.__stdout__, and forks workers
+        with open(log, "wb") as f:
+            os.dup2(f.fileno(), 1)
+            os.dup2(f.fileno(), 2)
+    code = 0
+    try:
+        _run(names, 1)
+    except SystemExit as exc:  # mutmut exits 1 when the clean or forced-fail run fails
+        code = exc.code if isinstance(exc.code, int) else 1
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        os.close(saved[0])
+        os.close(saved[1])
+    if code:
+        if not verbose:
+            print(log.read_text(encoding="utf-8", errors="replace")[-6000:], file=sys.stderr)
+        print(f"mutation: mutmut stopped with exit status {code} (log: {log})", file=sys.stderr)
+        raise SystemExit(1)
+
+
+def results(path: str) -> dict[str, str]:
+    """mutant name -> mutmut's status ("killed", "survived", "no tests", ...) of the last run."""
+    from mutmut.mutation.data import SourceFileMutationData
+    from mutmut.stats import status_by_exit_code
+
+    data = SourceFileMutationData(path=Path(path))
+    data.load()
+    return {k: status_by_exit_code[v] for k, v in data.exit_code_by_key.items()}
+
+
+def report(module: str, names: list[str], mutants: Mutants, status: dict[str, str],
+           fail_under: float | None) -> int:
+    equivalents = load_equivalents(module)
+    detected, excluded, survivors, stale = [], [], [], []
+    for name in names:
+        st = status.get(name, "not checked")
+        entry = equivalents.get(name)
+        if st in DETECTED:
+            detected.append(name)
+            if entry is not None:
+                stale.append((name, f"listed as equivalent but {st}"))
+        elif entry is not None and entry["change"].strip() in added_lines(mutants.diff(name)):
+            excluded.append((name, entry["reason"]))
+        else:
+            if entry is not None:
+                stale.append((name, "listed as equivalent, but the mutant no longer makes the "
+                                    f"change {entry['change']!r}"))
+            survivors.append((name, st))
+    counted = len(names) - len(excluded)
+    score = 100.0 * len(detected) / counted if counted else 100.0
+    by_status = {}
+    for name in names:
+        by_status[status.get(name, "not checked")] = by_status.get(status.get(name, "not checked"),
+                                                                   0) + 1
+    print()
+    print(f"mutation: {module}: {len(names)} mutants ("
+          + ", ".join(f"{n} {s}" for s, n in sorted(by_status.items())) + ")")
+    for name, reason in excluded:
+        print(f"  equivalent {name}: {reason}")
+    for name, why in stale:
+        print(f"  STALE equivalent entry {name}: {why}")
+    for name, st in survivors:
+        print(f"  {st.upper()} {name}")
+        print("    " + mutants.diff(name).replace("\n", "\n    "))
+    print(f"mutation: {module}: score {score:.1f} % ({len(detected)} of {counted} detected, "
+          f"{len(excluded)} listed equivalent excluded)")
+    if fail_under is not None and score < fail_under:
+        print(f"mutation: {module}: score below --fail-under {fail_under}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _Parser(description=__doc__.split("\n\n")[0],
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("module", nargs="?", help=f"one of {', '.join(MODULE_TESTS)}")
+    parser.add_argument("--sample", type=int, help="run a seeded sample of this many mutants")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the sample (default 0)")
+    parser.add_argument("--smoke", action="store_true",
+                        help=f"the CI smoke run: {SMOKE['sample']} mutants of {SMOKE['module']}, "
+                             f"seed {SMOKE['seed']}")
+    parser.add_argument("--only", metavar="PATTERN",
+                        help="only the mutants whose name matches this glob, e.g. "
+                             "'wmr.disturbances.xǁRandom*' (for iterating on a few functions)")
+    parser.add_argument("--fail-under", type=float, help="exit 1 if the score is below this [%%]")
+    parser.add_argument("--verbose", action="store_true",
+                        help="show mutmut's own output (else it goes to mutants/mutmut.log)")
+    parser.add_argument("--list", action="store_true", help="list the modules and their tests")
+    args = parser.parse_args(argv)
+
+    if args.list:
+        for module, tests in MODULE_TESTS.items():
+            print(f"{module}: {' '.join(tests)}")
+        return 0
+    if args.smoke:
+        if args.module or args.sample is not None:
+            _fail("--smoke", "takes no module or --sample (it is a fixed sample)")
+        args.module, args.sample, args.seed = SMOKE["module"], SMOKE["sample"], SMOKE["seed"]
+    if args.module is None:
+        _fail("module", f"required: one of {', '.join(MODULE_TESTS)}")
+    module = args.module.removesuffix(".py").replace("/", ".")
+    if module not in MODULE_TESTS:
+        _fail("module", f"{args.module!r} is not one of {', '.join(MODULE_TESTS)}")
+    if args.sample is not None and args.sample < 1:
+        _fail("--sample", f"expected an integer >= 1, got {args.sample}")
+
+    os.chdir(ROOT)  # mutmut reads pyproject.toml and writes mutants/ in the working directory
+    try:
+        import mutmut  # noqa: F401
+    except ImportError:
+        _fail("mutmut", 'not installed: pip install -e ".[mutation]"')
+    path, tests = module_path(module), MODULE_TESTS[module]
+    for test in tests:
+        if not Path(test).exists():
+            _fail("tests", f"{test} (the tests of {module}) does not exist")
+
+    with open(__file__) as lock:  # one run per working tree: they share mutants/
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        mutants = Mutants(path)
+        names = mutants.names
+        if args.only:
+            names = [n for n in names if fnmatch.fnmatch(n, args.only)]
+            if not names:
+                _fail("--only", f"{args.only!r} matches no mutant of {module}")
+        selected = names
+        if args.sample is not None and args.sample < len(names):
+            selected = sorted(random.Random(args.seed).sample(names, args.sample),
+                              key=names.index)
+        print(f"mutation: {module}: {len(selected)} of {len(names)} mutants against "
+              f"{' '.join(tests)} (mutmut, one worker)", flush=True)
+        shutil.rmtree("mutants", ignore_errors=True)
+        whole = selected is names and not args.only
+        run_mutmut(path, tests, [module + ".*"] if whole else selected, args.verbose)
+        status = results(path)
+    return report(module, selected, mutants, status, args.fail_under)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
