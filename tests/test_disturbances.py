@@ -103,36 +103,167 @@ def test_random_multisine_rms_and_seed():
 
 # --- validation -------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("make, field", [
-    (lambda: D.Sinusoid(channel="x", amplitude=1.0, frequency_hz=1.0), "disturbance.channel"),
-    (lambda: D.Sinusoid(channel="v", amplitude=1.0, frequency_hz=0.0), "disturbance.frequency_hz"),
-    (lambda: D.Sinusoid(channel="v", amplitude=math.nan, frequency_hz=1.0), "disturbance.amplitude"),
-    (lambda: D.Sinusoid(channel="v", amplitude="1", frequency_hz=1.0), "disturbance.amplitude"),
-    (lambda: D.Step(channel="v", amplitude=1.0, time=-1.0), "disturbance.time"),
-    (lambda: D.Step(channel="v", amplitude=1.0, time=2.0, end=1.0), "disturbance.end"),
-    (lambda: D.Ramp(channel="v", slope=math.inf), "disturbance.slope"),
-    (lambda: D.Random(channel="v", rms=-1.0), "disturbance.rms"),
-    (lambda: D.Random(channel="v", rms=1.0, f_min_hz=3.0, f_max_hz=1.0), "disturbance.f_max_hz"),
-    (lambda: D.Random(channel="v", rms=1.0, seed=1.5), "disturbance.seed"),
-    (lambda: D.Random(channel="v", rms=1.0, components=0), "disturbance.components"),
+# One valid spec of each kind (the minimal fields), for the checks every kind shares.
+VALID = {
+    "sinusoid": dict(amplitude=1.0, frequency_hz=1.0),
+    "constant": dict(amplitude=1.0),
+    "step": dict(amplitude=1.0),
+    "ramp": dict(slope=1.0),
+    "random": dict(rms=1.0),
+}
+
+
+@pytest.mark.parametrize("kind", D.KINDS)
+def test_every_kind_checks_its_channel(kind):
+    cls = D.SPECS[kind]
+    for channel in ("v", "omega"):
+        assert cls(channel=channel, **VALID[kind]).channel == channel
+    for bad in ("x", "V", "", None):
+        with pytest.raises(ConfigError) as exc:
+            cls(channel=bad, **VALID[kind])
+        assert str(exc.value) == f"disturbance.channel: {bad!r} is not one of 'v', 'omega'"
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: D.Sinusoid(channel="v", amplitude=math.nan, frequency_hz=1.0),
+     "disturbance.amplitude: must be finite, got nan"),
+    (lambda: D.Sinusoid(channel="v", amplitude="1", frequency_hz=1.0),
+     "disturbance.amplitude: expected a number, got str '1'"),
+    (lambda: D.Sinusoid(channel="v", amplitude=1.0, frequency_hz=0.0),
+     "disturbance.frequency_hz: must be > 0, got 0.0"),
+    (lambda: D.Sinusoid(channel="v", amplitude=1.0, frequency_hz=5e-5),
+     "disturbance.frequency_hz: must be >= 0.0001 Hz (use a constant or ramp for slower "
+     "drifts), got 5e-05"),
+    (lambda: D.Sinusoid(channel="v", amplitude=1.0, frequency_hz=1.0, phase_deg=math.inf),
+     "disturbance.phase_deg: must be finite, got inf"),
+    (lambda: D.Constant(channel="v", amplitude=-math.inf),
+     "disturbance.amplitude: must be finite, got -inf"),
+    (lambda: D.Step(channel="v", amplitude=math.nan),
+     "disturbance.amplitude: must be finite, got nan"),
+    (lambda: D.Step(channel="v", amplitude=1.0, time=-1.0),
+     "disturbance.time: must be >= 0, got -1.0"),
+    (lambda: D.Step(channel="v", amplitude=1.0, time=1.0, end=math.nan),
+     "disturbance.end: must be finite, got nan"),
+    (lambda: D.Step(channel="v", amplitude=1.0, time=2.0, end=1.0),
+     "disturbance.end: must be after time=2.0, got 1.0"),
+    # end == time would be a step that is never on: rejected, not silently empty
+    (lambda: D.Step(channel="v", amplitude=1.0, time=2.0, end=2.0),
+     "disturbance.end: must be after time=2.0, got 2.0"),
+    (lambda: D.Ramp(channel="v", slope=math.inf), "disturbance.slope: must be finite, got inf"),
+    (lambda: D.Ramp(channel="v", slope=1.0, time=-0.5),
+     "disturbance.time: must be >= 0, got -0.5"),
+    (lambda: D.Ramp(channel="v", slope=1.0, time=1.0, end=1.0),
+     "disturbance.end: must be after time=1.0, got 1.0"),
+    (lambda: D.Ramp(channel="v", slope=1.0, end="2"),
+     "disturbance.end: expected a number, got str '2'"),
+    (lambda: D.Random(channel="v", rms=-1.0), "disturbance.rms: must be >= 0, got -1.0"),
+    (lambda: D.Random(channel="v", rms=1.0, f_min_hz=0.0),
+     "disturbance.f_min_hz: must be > 0, got 0.0"),
+    (lambda: D.Random(channel="v", rms=1.0, f_min_hz=5e-5),
+     "disturbance.f_min_hz: must be >= 0.0001 Hz, got 5e-05"),
+    (lambda: D.Random(channel="v", rms=1.0, f_max_hz=-1.0),
+     "disturbance.f_max_hz: must be > 0, got -1.0"),
+    (lambda: D.Random(channel="v", rms=1.0, f_min_hz=3.0, f_max_hz=1.0),
+     "disturbance.f_max_hz: must be > f_min_hz=3.0 (or equal with components = 1: equal "
+     "frequencies add coherently), got 1.0"),
+    (lambda: D.Random(channel="v", rms=1.0, seed=1.5),
+     "disturbance.seed: expected an integer >= 0, got 1.5"),
+    (lambda: D.Random(channel="v", rms=1.0, seed=-1),
+     "disturbance.seed: expected an integer >= 0, got -1"),
+    (lambda: D.Random(channel="v", rms=1.0, seed=True),  # a bool is not a seed
+     "disturbance.seed: expected an integer >= 0, got True"),
+    (lambda: D.Random(channel="v", rms=1.0, components=0),
+     "disturbance.components: expected an integer in 1..1024, got 0"),
+    (lambda: D.Random(channel="v", rms=1.0, components=1025),
+     "disturbance.components: expected an integer in 1..1024, got 1025"),
+    (lambda: D.Random(channel="v", rms=1.0, components=True),  # True == 1, but not a count
+     "disturbance.components: expected an integer in 1..1024, got True"),
+    (lambda: D.Random(channel="v", rms=1.0, components=32.0),
+     "disturbance.components: expected an integer in 1..1024, got 32.0"),
 ])
-def test_spec_validation_names_the_field(make, field):
-    with pytest.raises(ConfigError, match=re.escape(field)):
+def test_spec_validation_message(make, message):
+    with pytest.raises(ConfigError) as exc:
         make()
+    assert str(exc.value) == message
+
+
+def test_validation_boundaries_that_are_accepted():
+    """The limits themselves are valid: the frequency floor, the component cap, a switch-off
+    just after the switch-on, seed 0 and a zero rms."""
+    sig, _ = D.split_channels([D.Sinusoid(channel="v", amplitude=2.0, frequency_hz=1e-4)])
+    # 1e-4 Hz: a quarter period is 2500 s (rounding of sin near its maximum: 1e-15).
+    assert sig.value(2500.0) == pytest.approx(2.0, abs=1e-12)
+    assert len(D.Random(channel="v", rms=1.0, f_min_hz=1e-4, f_max_hz=1.0).terms()) == 32
+    assert len(D.Random(channel="v", rms=1.0, f_max_hz=200.0, components=1024).terms()) == 1024
+    step, _ = D.split_channels([D.Step(channel="v", amplitude=3.0, time=2.0, end=2.5)])
+    assert step.value(2.25) == 3.0 and step.value(2.5) == 0.0
+    ramp, _ = D.split_channels([D.Ramp(channel="v", slope=2.0, time=1.0, end=1.5)])
+    assert ramp.value(1.25) == 0.5 and ramp.value(9.0) == 1.0
+    assert D.Random(channel="v", rms=1.0, seed=0) == D.Random(channel="v", rms=1.0)
+    quiet, _ = D.split_channels([D.Random(channel="v", rms=0.0)])
+    assert all(quiet.value(t) == 0.0 for t in np.linspace(0.0, 3.0, 31))
 
 
 def test_from_dict_validates_kind_and_keys():
-    with pytest.raises(ConfigError, match=r"disturbance\[2\]\.kind: 'wind' is not one of .*'sinusoid'"):
-        D.from_dict({"kind": "wind", "channel": "v"}, "disturbance[2]")
-    with pytest.raises(ConfigError, match=r"disturbance\.kind: None"):
-        D.from_dict({"channel": "v", "amplitude": 1.0})
-    with pytest.raises(ConfigError, match=r"disturbance\.freq: unknown key for kind 'sinusoid'; "
-                                          r"valid keys: channel, amplitude, frequency_hz, phase_deg"):
-        D.from_dict({"kind": "sinusoid", "channel": "v", "amplitude": 1.0, "freq": 2.0})
-    with pytest.raises(ConfigError, match=r"needs amplitude, frequency_hz"):
-        D.from_dict({"kind": "sinusoid", "channel": "v"})
-    with pytest.raises(ConfigError, match=r"expected a table"):
-        D.from_dict([1, 2])
+    msgs = []
+    for entry, where in [({"kind": "wind", "channel": "v"}, "disturbance[2]"),
+                         ({"channel": "v", "amplitude": 1.0}, None),
+                         ({"kind": "sinusoid", "channel": "v", "amplitude": 1.0, "freq": 2.0},
+                          None),
+                         ({"kind": "sinusoid", "channel": "v"}, None),
+                         ({"kind": "step", "amplitude": 1.0, "end": 3.0}, "disturbance[0]"),
+                         ([1, 2], None)]:
+        with pytest.raises(ConfigError) as exc:
+            D.from_dict(entry) if where is None else D.from_dict(entry, where)
+        msgs.append(str(exc.value))
+    assert msgs == [
+        "disturbance[2].kind: 'wind' is not one of 'sinusoid', 'constant', 'step', 'ramp', "
+        "'random'",
+        "disturbance.kind: None is not one of 'sinusoid', 'constant', 'step', 'ramp', 'random'",
+        "disturbance.freq: unknown key for kind 'sinusoid'; valid keys: channel, amplitude, "
+        "frequency_hz, phase_deg",
+        "disturbance: kind 'sinusoid' needs amplitude, frequency_hz",
+        "disturbance[0]: kind 'step' needs channel",
+        "disturbance: expected a table, got [1, 2]",
+    ]
+
+
+@pytest.mark.parametrize("entry, message", [
+    ({"kind": "sinusoid", "channel": "yaw", "amplitude": 1.0, "frequency_hz": 1.0},
+     ".channel: 'yaw' is not one of 'v', 'omega'"),
+    ({"kind": "sinusoid", "channel": "v", "amplitude": 1.0, "frequency_hz": 1e-5},
+     ".frequency_hz: must be >= 0.0001 Hz (use a constant or ramp for slower drifts), "
+     "got 1e-05"),
+    ({"kind": "step", "channel": "v", "amplitude": 1.0, "time": 2.0, "end": 2.0},
+     ".end: must be after time=2.0, got 2.0"),
+    ({"kind": "random", "channel": "omega", "rms": 1.0, "components": 2000},
+     ".components: expected an integer in 1..1024, got 2000"),
+])
+def test_from_dict_raises_spec_errors_naming_the_table(entry, message):
+    """An invalid value is an error naming the [[disturbance]] entry, never a None spec."""
+    with pytest.raises(ConfigError) as exc:
+        D.from_dict(entry)  # the default table name
+    assert str(exc.value) == "disturbance" + message
+    with pytest.raises(ConfigError) as exc:
+        D.from_dict(entry, "disturbance[3]")
+    assert str(exc.value) == "disturbance[3]" + message
+
+
+def test_from_dict_leaves_its_table_alone():
+    entry = {"kind": "constant", "channel": "v", "amplitude": 0.5}
+    assert D.from_dict(entry) == D.Constant(channel="v", amplitude=0.5)
+    assert entry == {"kind": "constant", "channel": "v", "amplitude": 0.5}
+
+
+def test_to_dict_is_the_toml_table():
+    # Exactly the fields, "kind" first, no None (TOML has no null: an unset end is left out).
+    assert D.to_dict(D.Step(channel="v", amplitude=1.5, time=0.25)) == \
+        {"kind": "step", "channel": "v", "amplitude": 1.5, "time": 0.25}
+    assert list(D.to_dict(D.Ramp(channel="omega", slope=2.0, end=3.0))) == \
+        ["kind", "channel", "slope", "time", "end"]
+    assert D.to_dict(D.Sinusoid(channel="v", amplitude=1.0, frequency_hz=2.0)) == \
+        {"kind": "sinusoid", "channel": "v", "amplitude": 1.0, "frequency_hz": 2.0,
+         "phase_deg": 0.0}
 
 
 @pytest.mark.parametrize("spec", MIXED + PAPER_DISTURBANCE + (D.Random(channel="v", rms=0.2),))
@@ -230,3 +361,79 @@ def test_frequency_floor_and_component_cap():
         D.Sinusoid(channel="v", amplitude=1.0, frequency_hz=1e-6)
     with pytest.raises(ConfigError, match=r"^disturbance\.components: expected an integer in 1\.\.1024"):
         D.Random(channel="v", rms=1.0, components=5000)
+
+
+# --- channel signals: sums of terms, and the multisine's spectrum ------------------------------
+
+def test_zero_only_for_a_channel_without_terms():
+    sin_only, none = D.split_channels([D.Sinusoid(channel="v", amplitude=1.0, frequency_hz=1.0)])
+    poly_only, _ = D.split_channels([D.Constant(channel="v", amplitude=0.2)])
+    assert none.zero and not sin_only.zero and not poly_only.zero
+    assert none.value(1.3) == 0.0 and none.eval(1.3) == (0.0, 0.0, 0.0)
+    # a spec whose values are all zero still has terms: the channel is not "zero"
+    assert not D.split_channels([D.Random(channel="v", rms=0.0)])[0].zero
+    # and each spec lands on its own channel only
+    v, w = D.split_channels([D.Constant(channel="omega", amplitude=0.2)])
+    assert v.zero and w.value(0.0) == 0.2
+
+
+def test_several_sinusoids_add():
+    """Two sinusoids and no other term (the multisine's case): value and eval are the sum."""
+    specs = [D.Sinusoid(channel="omega", amplitude=0.3, frequency_hz=2.0),
+             D.Sinusoid(channel="omega", amplitude=0.5, frequency_hz=5.0, phase_deg=90.0)]
+    _, sig = D.split_channels(specs)
+    for t in (0.01, 0.13, 0.7):
+        a, b = 2 * math.pi * 2.0 * t, 2 * math.pi * 5.0 * t
+        d = 0.3 * math.sin(a) + 0.5 * math.cos(b)
+        f1 = -0.3 * math.cos(a) / (4 * math.pi) + 0.5 * math.sin(b) / (10 * math.pi)
+        f2 = -0.3 * math.sin(a) / (4 * math.pi) ** 2 - 0.5 * math.cos(b) / (10 * math.pi) ** 2
+        # a few roundings of O(1) values (F2 is O(1e-3)): 1e-15 absolute
+        assert sig.value(t) == pytest.approx(d, abs=1e-15)
+        assert sig.eval(t) == pytest.approx((d, f1, f2), abs=1e-15)
+
+
+def test_ramp_starts_from_zero_at_its_switch_instant():
+    r, _ = D.split_channels([D.Ramp(channel="v", slope=3.0, time=1.0)])
+    assert r.value(1.0) == 0.0 and r.eval(1.0) == (0.0, 0.0, 0.0)
+    # just after: slope tau, slope tau^2 / 2, slope tau^3 / 6 (tau = 1e-3; rounding 1e-18)
+    assert r.eval(1.001) == pytest.approx((3e-3, 1.5e-6, 5e-10), rel=1e-9, abs=1e-18)
+
+
+def test_random_spectrum_is_flat_and_phases_fill_the_circle():
+    """512 components at 0.1, 0.2, ..., 51.2 Hz: over the common 10 s period, the DFT of 2048
+    samples (Nyquist 102.4 Hz) has exactly one bin per component, all of amplitude
+    rms sqrt(2 / n), nothing elsewhere, and phases uniform on the circle."""
+    n, rms = 512, 0.5
+    spec = D.Random(channel="v", rms=rms, f_min_hz=0.1, f_max_hz=51.2, components=n, seed=3)
+    sig, _ = D.split_channels([spec])
+    N, T = 2048, 10.0
+    d = np.array([sig.value(k * T / N) for k in range(N)])
+    X = np.fft.rfft(d) / (N / 2)  # A sin(w t + p) -> A exp(i (p - pi/2)) in its bin
+    amp = rms * math.sqrt(2.0 / n)
+    # Round-off of 512-term sums and of the FFT on values of size ~1: 1e-12 absolute, against
+    # component amplitudes of 0.031 (the linspace frequencies are 0.1 k to 1e-15 relative).
+    np.testing.assert_allclose(np.abs(X[1:n + 1]), amp, rtol=0, atol=1e-12)
+    assert np.max(np.abs(X[0])) < 1e-12 and np.max(np.abs(X[n + 1:])) < 1e-12
+    # Phases: uniform on [0, 2 pi). Kolmogorov-Smirnov distance to the uniform law; at n = 512
+    # a uniform sample exceeds 1.63 / sqrt(n) = 0.072 with probability 1 % (this seed: 0.029).
+    # Drawing from a wrong interval ([1, 2 pi), [0, 3 pi) wrapped, [0, 2 / pi)) gives >= 0.159.
+    p = np.sort(np.mod(np.angle(X[1:n + 1]) + math.pi / 2, 2 * math.pi)) / (2 * math.pi)
+    i = np.arange(1, n + 1)
+    ks = max(np.max(i / n - p), np.max(p - (i - 1) / n))
+    assert ks < 1.63 / math.sqrt(n)
+
+
+def test_first_integrals_are_the_values_and_first_antiderivatives_of_both_channels():
+    """first_integrals(d_v, d_w)(t) is (d_v, F1_v, d_w, F1_w) exactly as eval computes them,
+    whichever channel holds one sinusoid (its fast path), several terms, or nothing."""
+    sin_v = D.Sinusoid(channel="v", amplitude=0.7, frequency_hz=3.0, phase_deg=30.0)
+    sin_w = D.Sinusoid(channel="omega", amplitude=0.2, frequency_hz=5.0, phase_deg=-50.0)
+    const_w = D.Constant(channel="omega", amplitude=0.1)
+    cases = [(sin_v, sin_w), MIXED + (sin_w,), (sin_v, sin_w, const_w), (sin_v,), (sin_w,), ()]
+    for specs in cases:
+        sv, sw = D.split_channels(specs)
+        both = D.first_integrals(sv, sw)
+        for t in (0.0, 0.0137, 0.25, 0.9, 1.6):
+            (dv, fv, _), (dw, fw, _) = sv.eval(t), sw.eval(t)
+            # the same expressions evaluated in the same order: equal to the last bit
+            assert both(t) == (dv, fv, dw, fw)
