@@ -3,23 +3,29 @@
 A scenario names a component by a built-in name (``observer.kind = "dob"``) or by
 ``"package.module:ClassName"``; both resolve through one :class:`Registry` per seam, so a
 user class is found, checked and built exactly as a built-in is. Plug-in modules are imported
-from ``sys.path``, the current directory and the scenario's ``plugin_path`` (by default the
-directory of its TOML file).
+from the scenario's ``plugin_path`` (by default the directory of its TOML file) and, when not
+found there, from ``sys.path`` (installed packages; a script's or notebook's directory).
 
 A plug-in that cannot be imported, does not fit its protocol or rejects its parameters is a
-:class:`~wmr.errors.PluginError` naming the field and what is wrong, raised when the scenario
-is built (before anything is written).
+:class:`~wmr.errors.PluginError` naming the field, the plug-in and what is wrong, raised when
+the controller is built (before the first step). During a run, an observer or tracking-law
+plug-in that raises or returns anything but finite numbers is one too (:class:`Checked`); the
+loop checks a controller's torques itself (:mod:`wmr.loop`).
 """
 
 from __future__ import annotations
 
 import importlib
+import importlib.machinery
 import inspect
+import math
+import os
 import re
 import sys
 from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
 
-from wmr.errors import ConfigError, PluginError
+from wmr.errors import ConfigError, PluginError, WmrError
 
 #: ``package.module:ClassName`` (the class may be nested: ``module:Outer.Inner``).
 PLUGIN_SPEC = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*(\.[A-Za-z_]\w*)*$")
@@ -53,46 +59,105 @@ def channel_params(params: Mapping, channel: int) -> dict:
             for k, v in params.items()}
 
 
+#: Plug-in modules this module imported from a plugin_path directory: top-level name -> (file,
+#: modification time [ns]). Only these are ever re-imported (edited, or another directory's
+#: module of the same name); a module that came from sys.path is never replaced.
+_LOADED: dict[str, tuple[str, int]] = {}
+
+
+def _origin(spec) -> str | None:
+    """The file (or package directory) a module spec loads from."""
+    if spec is None:
+        return None
+    if spec.submodule_search_locations and not spec.origin:  # a namespace package
+        return str(list(spec.submodule_search_locations)[0])
+    return spec.origin
+
+
+def _mtime(path: str | None) -> int:
+    try:
+        return os.stat(path).st_mtime_ns if path else 0
+    except OSError:
+        return 0
+
+
+def _forget(top: str) -> None:
+    for name in [n for n in sys.modules if n == top or n.startswith(top + ".")]:
+        del sys.modules[name]
+
+
 def _import(module: str, path: Iterable[str]):
+    """Import ``module``: from the directories ``path`` (a scenario's ``plugin_path``) when its
+    top-level package is there, else from ``sys.path``.
+
+    The scenario's own directories come first, so that a plug-in beside its TOML is the one
+    that runs even if an installed module has the same name, and a module of the same name in
+    another scenario's directory (or an edited file) is imported anew rather than served from
+    the cache. A clash with an already imported module of sys.path (``signal.py`` beside the
+    TOML) is a PluginError-worthy ImportError, not a silent substitution.
+    """
+    top = module.partition(".")[0]
+    dirs = [str(Path(p).resolve()) for p in path]
+    spec = importlib.machinery.PathFinder.find_spec(top, dirs) if dirs else None
+    if spec is None:
+        return importlib.import_module(module)  # sys.path: installed packages, a script's dir
+    origin = _origin(spec)
+    cached = sys.modules.get(top)
+    if cached is not None:
+        had = _origin(getattr(cached, "__spec__", None)) or getattr(cached, "__file__", None)
+        if had == origin and (top not in _LOADED or _LOADED[top] == (origin, _mtime(origin))):
+            return importlib.import_module(module)  # the very file, unchanged (or not ours)
+        if top not in _LOADED and had != origin:
+            raise ImportError(f"a module {top!r} is already imported from {had or 'built-in'};"
+                              f" rename {origin}")
+        _forget(top)  # ours, and edited since or from another directory: import it anew
+    importlib.invalidate_caches()  # a file written since the directory was last listed
+    sys.path[:0] = dirs  # during the import: the plug-in's own imports of its siblings
     try:
-        return importlib.import_module(module)
-    except ModuleNotFoundError as exc:
-        if exc.name is None or not (module == exc.name or module.startswith(exc.name + ".")):
-            raise  # the plug-in itself imports something missing: reported by the caller
-    extra = [p for p in path if p not in sys.path]
-    if not extra:
-        return importlib.import_module(module)
-    sys.path[:0] = extra
-    try:
-        return importlib.import_module(module)
+        obj = importlib.import_module(module)
     finally:
-        for p in extra:
+        for p in dirs:
             try:
                 sys.path.remove(p)
             except ValueError:
                 pass
+    _LOADED[top] = (origin, _mtime(origin))
+    return obj
 
 
 def load_object(spec: str, where: str, path: Iterable[str] = ()):
-    """Import ``"package.module:Name"`` -> the object, searching ``path`` after sys.path."""
+    """Import ``"package.module:Name"`` -> the object, searching the directories ``path``
+    first, then sys.path (:func:`_import`)."""
     module, _, qual = spec.partition(":")
-    search = [".", *path]
+    path = tuple(path)
+    searched = (f"searched {', '.join(map(repr, path))} and sys.path" if path
+                else "searched sys.path")
     try:
-        obj = _import(module, search)
+        obj = _import(module, path)
     except ModuleNotFoundError as exc:
-        raise PluginError(f"{where}: {spec!r}: cannot import module {module!r} "
-                          f"({exc}; searched sys.path, the current directory"
-                          f"{' and ' + ', '.join(map(repr, path)) if path else ''})") from None
-    except Exception as exc:  # the plug-in module raised while being imported
+        if exc.name is not None and (module == exc.name or module.startswith(exc.name + ".")):
+            raise PluginError(f"{where}: {spec!r}: no module named {exc.name!r} "
+                              f"({searched})") from None
+        # the plug-in module itself imports something that is missing
+        raise PluginError(f"{where}: {spec!r}: importing {module!r} failed: {exc}") from None
+    except Exception as exc:  # the plug-in module raised while being imported, or a clash
         raise PluginError(f"{where}: {spec!r}: importing {module!r} raised "
-                          f"{type(exc).__name__}: {exc}") from None
+                          f"{type(exc).__name__}: {one_line(exc)}") from None
     for part in qual.split("."):
         try:
             obj = getattr(obj, part)
         except AttributeError:
-            raise PluginError(f"{where}: {spec!r}: module {module!r} has no attribute "
-                              f"{qual!r}") from None
+            found = getattr(obj, "__file__", None)
+            raise PluginError(f"{where}: {spec!r}: {module!r}"
+                              f"{f' ({found})' if found else ''} has no attribute "
+                              f"{part!r}") from None
     return obj
+
+
+def one_line(exc: BaseException, limit: int = 300) -> str:
+    """``exc``'s message on one line (an error line must not break), at most ``limit`` chars."""
+    text = " ".join(str(exc).split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def check_methods(obj, methods: Mapping[str, int], where: str, label: str) -> None:
@@ -114,20 +179,86 @@ def check_methods(obj, methods: Mapping[str, int], where: str, label: str) -> No
         try:
             inspect.Signature(params).bind(*range(nargs))
         except TypeError:
-            raise PluginError(f"{where}: {label}.{name}{sig} does not accept {nargs} "
-                              f"positional argument{'s' if nargs != 1 else ''}") from None
+            raise PluginError(f"{where}: {label}: {name}{sig} does not accept {nargs} "
+                              f"positional argument{'s' if nargs != 1 else ''} (the protocol "
+                              f"calls {name}() with {nargs})") from None
+
+
+#: What a plug-in's methods must return, per seam (method -> how many finite numbers); the
+#: calls of a plug-in built by a registry of such a seam are checked (:class:`Checked`).
+#: ``controller.kind`` is not here: the loop checks a controller's torques itself.
+RETURNS: dict[str, dict[str, int]] = {
+    "observer.kind": {"reset": 0, "estimate": 1, "update": 0, "step": 1},
+    "controller.law": {"__call__": 2},
+}
+
+
+def _finite(out, n: int, where: str, name: str):
+    """``out`` as ``n`` finite floats (one float for n = 1), or PluginError saying what it is."""
+    try:
+        values = (out,) if n == 1 else tuple(out)
+        if len(values) != n:
+            raise ValueError
+        values = tuple(float(v) for v in values)
+    except (TypeError, ValueError):
+        want = "a number" if n == 1 else f"{n} numbers"
+        raise PluginError(f"{where}: {name}() returned {out!r}; expected {want}") from None
+    if not all(math.isfinite(v) for v in values):
+        raise PluginError(f"{where}: {name}() returned a non-finite value {out!r}")
+    return values[0] if n == 1 else values
+
+
+def _guard(fn: Callable, n: int, where: str, name: str) -> Callable:
+    def call(*args):
+        try:
+            out = fn(*args)
+        except WmrError:
+            raise
+        except Exception as exc:
+            raise PluginError(f"{where}: {name}() raised {type(exc).__name__}: "
+                              f"{one_line(exc)}") from exc
+        return _finite(out, n, where, name) if n else out
+    return call
+
+
+class Checked:
+    """A plug-in instance whose protocol calls are checked: an exception it raises, or a
+    return that is not ``n`` finite numbers (:data:`RETURNS`), becomes a PluginError naming
+    the field, the plug-in and the method, so that nothing it computes can reach the plant as
+    a NaN. Other attributes are the plug-in's (read through). Costs one Python call per
+    checked method call (the built-ins are never wrapped)."""
+
+    def __init__(self, obj, returns: Mapping[str, int], where: str):
+        self.__dict__["wrapped"] = obj
+        for name, n in returns.items():
+            fn = getattr(obj, name, None)
+            if fn is not None:  # optional methods (Observer.step) stay absent when absent
+                self.__dict__[name] = _guard(fn, n, where, name)
+
+    def __getattr__(self, name):
+        return getattr(self.__dict__["wrapped"], name)
+
+    def __call__(self, *args):
+        return self.__dict__["__call__"](*args)
+
+    def __repr__(self) -> str:
+        return f"Checked({self.__dict__['wrapped']!r})"
 
 
 class Registry:
     """Named factories of one seam (``field`` is the scenario field that selects them).
 
     ``factory(**kwargs)`` builds the component; ``methods`` is the protocol a built component
-    must satisfy (method name -> positional argument count), checked for plug-ins.
+    must satisfy (method name -> positional argument count), checked for plug-ins; ``returns``
+    (default: :data:`RETURNS` of the field) what its methods must return: a plug-in of such a
+    seam is built wrapped in :class:`Checked`.
     """
 
-    def __init__(self, field: str, methods: Mapping[str, int]):
+    def __init__(self, field: str, methods: Mapping[str, int],
+                 returns: Mapping[str, int] | None = None):
         self.field = field
         self.methods = dict(methods)
+        self.returns = dict(RETURNS.get(field, {}) if returns is None else returns)
         self._builtins: dict[str, Callable] = {}
 
     def register(self, name: str, factory: Callable | None = None):
@@ -161,21 +292,30 @@ class Registry:
         if not callable(obj):
             raise PluginError(f"{self.field}: {spec!r} is a {type(obj).__name__}, not a class")
         if isinstance(obj, type):
+            if inspect.isabstract(obj):
+                missing = ", ".join(f"{m}()" for m in sorted(obj.__abstractmethods__))
+                raise PluginError(f"{self.field}: {spec!r} does not implement {missing} "
+                                  f"(abstract in its base class)")
             check_methods(obj, self.methods, self.field, repr(spec))
         return obj
 
     def build(self, spec: str, kwargs: Mapping, path: Iterable[str] = (), label: str = ""):
         """Build ``spec`` with ``kwargs``; a plug-in that rejects them, or whose instance
-        misses the protocol, is a PluginError naming it."""
+        misses the protocol, is a PluginError naming it. A plug-in of a seam with
+        :attr:`returns` comes wrapped in :class:`Checked`."""
         make = self.factory(spec, path)
         if spec in self._builtins:
             return make(**kwargs)
         try:
             obj = make(**kwargs)
         except ConfigError as exc:
-            raise PluginError(f"{self.field}: {spec!r}{label} rejects its params: {exc}") from None
+            raise PluginError(f"{self.field}: {spec!r}{label} rejects its params: "
+                              f"{one_line(exc)}") from None
         except Exception as exc:
             raise PluginError(f"{self.field}: {spec!r}{label} rejects its params "
-                              f"{dict(kwargs)!r}: {type(exc).__name__}: {exc}") from None
+                              f"{dict(kwargs)!r}: {type(exc).__name__}: {one_line(exc)}"
+                              ) from None
         check_methods(obj, self.methods, self.field, repr(spec))
+        if self.returns:
+            return Checked(obj, self.returns, f"{self.field}: {spec!r}{label}")
         return obj
