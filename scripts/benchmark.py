@@ -27,7 +27,11 @@ import time
 from pathlib import Path
 
 from wmr.cli import Parser  # wmr's one-line usage errors (importing wmr sets MUJOCO_GL=egl)
+from wmr import _validate as V
 from wmr.errors import ConfigError
+
+
+MAX_REPEAT = 100
 
 
 def _best_rate(fn, steps: int, repeat: int) -> float:
@@ -117,8 +121,9 @@ def _parse(argv: list[str] | None):
     for s in chosen:
         if s not in SECTIONS:
             raise ConfigError(f"only: {s!r} is not one of {', '.join(SECTIONS)}")
-    if args.repeat < 1:
-        raise ConfigError(f"repeat: expected an integer >= 1, got {args.repeat}")
+    if not 1 <= args.repeat <= MAX_REPEAT:  # each repeat costs seconds: bound it
+        raise ConfigError(f"repeat: expected an integer in [1, {MAX_REPEAT}], got "
+                          f"{V.show(args.repeat)}")
     if args.json is not None:
         _check_json_target(args.json)
     return chosen, args

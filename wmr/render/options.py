@@ -56,11 +56,11 @@ def _int(name: str, value, lo: int, hi: int) -> int:
         try:
             value = int(value.strip())
         except ValueError:
-            raise ConfigError(f"{name}: expected an integer, got {value!r}") from None
+            raise ConfigError(f"{name}: expected an integer, got {V.show(value)}") from None
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ConfigError(f"{name}: expected an integer, got {value!r}")
+        raise ConfigError(f"{name}: expected an integer, got {V.show(value)}")
     if not lo <= value <= hi:
-        raise ConfigError(f"{name}: expected an integer in [{lo}, {hi}], got {value!r}")
+        raise ConfigError(f"{name}: expected an integer in [{lo}, {hi}], got {V.show(value)}")
     return int(value)
 
 
