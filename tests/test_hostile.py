@@ -478,8 +478,10 @@ def test_reproduce_records_a_divergence_per_run(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(loop, "run", diverging_run(at=0.005, only="paper-circle"))
     rc, out, err = _cli(capsys, "reproduce", "--plants", "ideal", "--duration-scale", "0.002",
                         "--no-video", "--out", tmp_path / "r")
-    assert rc == EXIT_DIVERGED
-    assert err.splitlines()[-1].startswith("wmr: error: diverged at t = 0.005 s")
+    # the report of many runs is complete: exit 0, the divergence named on stderr and in it
+    assert rc == 0
+    assert err.splitlines()[-1].startswith("wmr: note: paper-circle [ideal] diverged at "
+                                           "t = 0.005 s")
     _check_partial(tmp_path / "r" / "paper-circle-ideal", at=0.005)
     done = _strict_json(tmp_path / "r" / "tuned-circle-ideal" / "metrics.json")
     assert done["status"] == "completed"

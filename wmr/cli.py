@@ -25,6 +25,8 @@ Exit status (:mod:`wmr.errors`):
   <cause>``; the output directory is written all the same, with the partial trace up to the
   last good step (``trace.npz``) and ``metrics.json`` holding ``"status": "diverged"``,
   ``"diverged_at"`` [s], ``"cause"`` and the metrics of that finite partial trace.
+  ``wmr reproduce`` is a report of many runs: a run that diverges is one of its results (its
+  row and a note name it), and the command exits 0 once the report is written.
 * 128 + signal number when stopped by a signal: 130 for SIGINT (Ctrl-C), 143 for SIGTERM
   (``kill``, ``timeout``, container stops), 129 for SIGHUP. The three are handled alike
   (:mod:`wmr.interrupts`): the partial output is removed, a second signal cannot interrupt
@@ -292,8 +294,11 @@ def cmd_reproduce(args) -> int:
     print(f"reproduce: {len(results)} runs on {', '.join(plants)} in {wall:.1f} s; "
           f"wrote {R.display_path(out)}/report.md and {len(captions)} paper figures"
           + (f"; {len(diverged)} diverged" if diverged else ""))
-    if diverged:
-        raise diverged[0][1]
+    # A diverged run is one of the results (paper-ramp on MuJoCo tips over with the paper's
+    # unlimited torques): it is in the report and was named above; the report is complete.
+    for label, exc in diverged:
+        print(f"{PROG}: note: {label} diverged at t = {exc.time:.6g} s: {exc.cause} (in the "
+              f"report)", file=sys.stderr)
     return 0
 
 
@@ -422,6 +427,12 @@ def cmd_bench(args) -> int:
     return int(main(list(args.bench_args)) or 0)
 
 
+def cmd_sweep(args) -> int:
+    from wmr.sweep.command import cmd_sweep as sweep
+
+    return sweep(args)
+
+
 # --- parser -----------------------------------------------------------------------------------
 
 def build_parser() -> argparse.ArgumentParser:
@@ -512,6 +523,16 @@ def build_parser() -> argparse.ArgumentParser:
                                    "arguments are passed to it (`wmr bench --help`).")
     b.add_argument("bench_args", nargs=argparse.REMAINDER, metavar="ARGS")
     b.set_defaults(func=cmd_bench)
+
+    from wmr.sweep.command import add_arguments as add_sweep_arguments  # definitions only
+
+    w = sub.add_parser("sweep", help="grid sweeps and Monte Carlo of one scenario, in batches",
+                       description="Run SCENARIO with fields varied over a grid (--grid) and/or "
+                                   "random draws (--sample), in batches on local processes or a "
+                                   "Dask cluster; write results.parquet, results.csv, sweep.toml "
+                                   "and summary figures to --out.")
+    add_sweep_arguments(w)
+    w.set_defaults(func=cmd_sweep)
     p.commands = sub.choices  # name -> subparser (for errors that point to its --help)
     return p
 
