@@ -1,0 +1,33 @@
+"""One run of a batch through the single-run loop (:func:`wmr.loop.run`).
+
+Used for a batch whose controller, observer or tracking law has no vectorized form (a
+plug-in, or an ``anti_windup`` variant): every run goes through its own loop, one after the
+other, slower but the single run exactly. The vectorized batch uses it too for a run that
+diverged: its finite partial trace (and the metrics of it) are those of the single run, which
+diverges at the same step.
+"""
+
+from __future__ import annotations
+
+from wmr.batch.result import trace_metrics
+from wmr.errors import DivergedError, WmrError
+
+
+def one_line(exc: Exception) -> str:
+    """An error's message on one line."""
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def run_one(scenario, plant: str, keep: bool):
+    """``(status, error, metrics, trace or None)`` of ``scenario`` run alone on ``plant``:
+    completed; diverged (the DivergedError's line, the partial trace's metrics); or failed (a
+    plug-in that raised or misbehaved, any other :class:`~wmr.errors.WmrError`)."""
+    from wmr import loop
+
+    try:
+        trace = loop.run(scenario, plant, progress=False)
+    except DivergedError as exc:
+        return "diverged", one_line(exc), trace_metrics(exc.trace), exc.trace if keep else None
+    except WmrError as exc:
+        return "failed", one_line(exc), {}, None
+    return "completed", None, trace_metrics(trace), trace if keep else None
