@@ -1,0 +1,387 @@
+"""One agent-driven episode of a scenario, over the loop's stepping core (:func:`wmr.loop.steps`
+with ``external=True``): what the Gymnasium and dm_env environments share.
+
+Per control step the agent sees the observation vector (:func:`observation_fields`: the
+:class:`~wmr.api.Measurement`'s fields, never the true disturbance), sends two numbers and the
+loop actuates, records and advances the plant one control period ``dt = control_dt``:
+
+* ``action = "torque"``: the numbers are the wheel torques ``(tau_r, tau_l)`` [N m];
+* ``action = "residual"``: they are added to the torques of the scenario's own controller
+  (:func:`wmr.paper_controller.make_controller`: by default the paper's eq. 22 + observer).
+
+Reward per step, over the state the action led to (true v, omega; the pose is noise-free):
+``-dt * (error2 + torque_weight * (tau_r_applied^2 + tau_l_applied^2))`` with ``error2 =
+(v - v_d)^2 + (omega - omega_d)^2`` [m^2/s^2 + rad^2/s^2] in velocity mode and ``x_e^2 + y_e^2 +
+theta_e^2`` [m^2 + rad^2] (eq. 32) in trajectory mode: the return is minus the integral of the
+squared tracking error plus a torque cost. A terminated episode adds ``-termination_penalty``.
+
+An episode is truncated at the scenario's duration (after ``steps`` actions) and terminated when
+the robot leaves the arena (``|x| > floor_size[0]`` or ``|y| > floor_size[1]`` [m], the floor's
+half sizes, on both plants) or the run diverges (tips over on MuJoCo, leaves the state
+envelope). ``info`` carries what scores an agent but the agent must not see: the injected
+disturbance ``d_v`` [N], ``d_w`` [N m] at the new time, and ``error2``.
+
+:meth:`EnvCore.trace` returns the episode's :class:`~wmr.trace.Trace`, as ``wmr run`` writes it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from wmr.errors import ConfigError, DivergedError
+
+#: The action box [N m] per wheel of a scenario with an unlimited torque source (the paper
+#: presets): the paper's largest steady torques are ~2 N m; larger values are still applied.
+UNLIMITED_TORQUE_BOX = 10.0
+ACTIONS = ("torque", "residual")
+PLANT_KINDS = ("ideal", "mujoco")
+OBS_COMMON = ("t", "v", "omega", "x", "y", "theta", "wheel_speed_r", "wheel_speed_l",
+              "tau_r_applied", "tau_l_applied")
+OBS_MODE = {"velocity": ("v_d", "omega_d", "v_d_rate", "omega_d_rate"),
+            "trajectory": ("x_r", "y_r", "theta_r", "v_r", "omega_r", "x_e", "y_e", "theta_e")}
+
+
+def observation_fields(mode: str) -> tuple[str, ...]:
+    """Names of the observation vector's entries (Measurement fields, units as there)."""
+    return OBS_COMMON + OBS_MODE[mode]
+
+
+def measurement_from(observation, env) -> object:
+    """A :class:`~wmr.api.Measurement` holding ``observation`` (for a controller as agent)."""
+    from wmr.api import Measurement
+
+    core = env.unwrapped.core if hasattr(env, "unwrapped") else env.core
+    m = Measurement(dt=core.dt, robot=core.robot, mode=core.scenario.mode,
+                    actuator=core.plant.actuator)
+    for name, value in zip(core.fields, np.asarray(observation).tolist(), strict=True):
+        setattr(m, name, value)
+    m.step = int(round(m.t / core.dt))
+    return m
+
+
+def _merge(base: dict, changes: Mapping) -> dict:
+    """``base`` with ``changes`` (nested tables, or dotted keys ``"noise.v"``) applied."""
+    out = dict(base)
+    for key, value in changes.items():
+        head, dot, rest = str(key).partition(".")
+        if dot:
+            value = {rest: value}
+        if isinstance(value, Mapping) and isinstance(out.get(head), dict):
+            out[head] = _merge(out[head], value)
+        else:
+            out[head] = value.copy() if isinstance(value, dict) else value
+    return out
+
+
+def with_overrides(scenario, overrides: Mapping | None):
+    """``scenario`` with ``overrides`` (the TOML's keys, nested or dotted) applied, validated as
+    a scenario file is (unknown keys are named)."""
+    from wmr import scenario as S
+
+    if not overrides:
+        return scenario
+    if not isinstance(overrides, Mapping):
+        raise ConfigError(f"options: 'scenario' must be a table of scenario keys, got "
+                          f"{type(overrides).__name__}")
+    return S.from_dict(_merge(S.to_dict(scenario), overrides))
+
+
+class _Recorder:
+    """What the loop sees of a controller it does not drive: its signals and metadata. Looked
+    up at every call, since a controller may build its ``record`` in ``reset``."""
+
+    name = "agent"
+
+    def __init__(self, controller=None, meta: dict | None = None):
+        self.controller = controller
+        self.signals = tuple(getattr(controller, "signals", ()))
+        self._meta = meta
+
+    def bind(self, arrays) -> None:
+        self.controller.bind(arrays)
+
+    def record(self, j: int) -> None:
+        self.controller.record(j)
+
+    def metadata(self) -> dict:
+        if self._meta is not None:
+            return self._meta
+        meta = getattr(self.controller, "metadata", None)
+        return meta() if meta is not None else {"name": type(self.controller).__name__}
+
+
+class EnvCore:
+    """The state of one environment: scenario, plant (rebuilt only when an episode's physics
+    differ), the episode's stepping core and the rewards.
+
+    Args:
+        scenario: A Scenario, a preset or study name, or a TOML path.
+        plant: ``"ideal"`` or ``"mujoco"``.
+        action: ``"torque"`` or ``"residual"`` (module docstring).
+        mode: The mode the environment is for (``"velocity"`` or ``"trajectory"``) or None.
+        overrides: Scenario keys applied to every episode (nested or dotted).
+        torque_weight: Weight of the applied torques in the reward [1/(N m)^2].
+        termination_penalty: Subtracted from the reward of a terminating step.
+        controller: Recorded into the trace (its ``signals``) though the agent drives
+            (``action = "torque"`` only; in residual mode the base controller is recorded).
+        filmed: Build the MuJoCo plant so that frames can be drawn (:meth:`frame`).
+    """
+
+    def __init__(self, scenario="tuned-circle", plant: str = "mujoco", *, action="torque",
+                 mode: str | None = None, overrides: Mapping | None = None,
+                 torque_weight: float = 0.01, termination_penalty: float = 100.0,
+                 controller=None, filmed: bool = False):
+        from wmr import _validate as V
+        from wmr.render.video import _as_scenario
+
+        self.plant_kind = V.choice("plant", plant, PLANT_KINDS)
+        self.action = V.choice("action", action, ACTIONS)
+        self.torque_weight = V.nonnegative("torque_weight", torque_weight)
+        self.termination_penalty = V.nonnegative("termination_penalty", termination_penalty)
+        if filmed and plant != "mujoco":
+            raise ConfigError("render_mode: 'rgb_array' films the MuJoCo plant; pass "
+                              "plant='mujoco'")
+        if controller is not None and action == "residual":
+            raise ConfigError("controller: in residual mode the scenario's controller is the "
+                              "one recorded")
+        self.filmed = filmed
+        self.base = with_overrides(_as_scenario(scenario), overrides)
+        if mode is not None and self.base.mode != mode:
+            raise ConfigError(f"scenario: {self.base.name!r} is a {self.base.mode}-mode "
+                              f"scenario; this environment needs mode {mode!r}")
+        self.record_controller = controller
+        self.plant = None
+        self._film = None
+        self._gen = None
+        self._trace = None
+        self.scenario = None
+        self._prepare(self.base)
+
+    # -- episodes ----------------------------------------------------------------------------
+
+    def _prepare(self, sc) -> None:
+        """Make ``sc`` the current scenario: plant, spaces' bounds, constants."""
+        if self.scenario is not None and sc.mode != self.scenario.mode:
+            raise ConfigError(f"mode: an episode cannot change the environment's mode "
+                              f"({self.scenario.mode!r})")
+        self.scenario = sc
+        if self.plant is not None:
+            try:
+                self.plant.check_scenario(sc)
+            except ConfigError:  # other physics: a new plant
+                self.close()
+        if self.plant is None:
+            self.plant = self._make_plant(sc)
+        self.dt = sc.control_dt
+        self.robot = self.plant.robot
+        self.fields = observation_fields(sc.mode)
+        lo, hi = self.plant.actuator.torque_range(0.0)
+        box = UNLIMITED_TORQUE_BOX
+        self.action_low = max(lo, -box) if math.isfinite(lo) else -box
+        self.action_high = min(hi, box) if math.isfinite(hi) else box
+        self.floor = sc.arena.floor_size
+
+    def _make_plant(self, sc):
+        if self.plant_kind == "ideal":
+            from wmr.plants import make_plant
+
+            return make_plant("ideal", sc)
+        if self.filmed:
+            from wmr.render.film import _filmed_plant_class
+
+            return _filmed_plant_class().from_scenario(sc)
+        from wmr.plants.mujoco import MujocoPlant
+
+        return MujocoPlant.from_scenario(sc)
+
+    def start(self, overrides: Mapping | None = None, noise_seed: int | None = None):
+        """A new episode (the previous one is dropped); returns its first Measurement."""
+        from dataclasses import replace
+
+        from wmr import loop
+
+        self.stop()
+        sc = with_overrides(self.base, overrides)
+        explicit = isinstance(overrides, Mapping) and (
+            "noise.seed" in overrides or "seed" in dict(overrides.get("noise", {}) or {}))
+        if noise_seed is not None and not explicit:
+            sc = replace(sc, noise=replace(sc.noise, seed=int(noise_seed)))
+        self._prepare(sc)
+        if self.action == "residual":
+            from wmr.paper_controller import make_controller
+
+            self.controller = make_controller(sc, self.robot)
+            recorder = _Recorder(self.controller,
+                                 {"name": "residual", "base": _meta(self.controller)})
+            self._applied = _applied_hook(self.controller)
+        else:
+            self.controller = None
+            recorder = _Recorder(self.record_controller, None if self.record_controller
+                                 is not None else {"name": "agent", "action": "torque"})
+            self._applied = None
+        if self.filmed:
+            self._film = None  # built on the first frame (for this scenario)
+            self.plant.film = _ArraysHolder()
+        self._gen = loop.steps(sc, self.plant, recorder, external=True)
+        self._trace = None
+        self.done = False
+        self.terminated = False
+        self.cause = None
+        m = self.measurement = next(self._gen)
+        self.last = (0.0, 0.0)
+        if self.controller is not None:
+            self.controller.reset(m)
+        return m
+
+    def _torques(self, action) -> tuple[float, float]:
+        a = np.asarray(action, dtype=float).reshape(-1)
+        if a.shape != (2,):
+            raise ConfigError(f"action: expected two numbers (tau_r, tau_l) [N m], got "
+                              f"{np.asarray(action).shape} values")
+        tau_r, tau_l = a.tolist()
+        self.last = (tau_r, tau_l)
+        if self.controller is not None:
+            b_r, b_l = self.controller.compute(self.measurement)
+            tau_r += b_r
+            tau_l += b_l
+        return tau_r, tau_l
+
+    def step(self, action):
+        """Apply ``action`` over one control step: ``(measurement, reward, terminated,
+        truncated, info)``."""
+        if self._gen is None or self.done:
+            raise RuntimeError("step() after the episode ended: call reset()")
+        tau = self._torques(action)
+        m = self.measurement
+        try:
+            m = self._gen.send(tau)
+        except DivergedError as exc:
+            return self._end(f"diverged: {exc.cause}", exc.trace)
+        self.measurement = m  # the loop's one Measurement, updated in place
+        if self._applied is not None:
+            self._applied(m.tau_r_applied, m.tau_l_applied)
+        reward, error2 = self.reward(m)
+        info = self.info(m, error2)
+        if abs(m.x) > self.floor[0] or abs(m.y) > self.floor[1]:
+            try:  # ended the loop's way: its partial trace, every sample finite
+                self._gen.throw(DivergedError(m.t, m.step, "left the arena"))
+            except DivergedError as exc:
+                return self._end("left the arena", exc.trace, reward, info)
+        truncated = m.step >= self.scenario.steps
+        self.done = truncated
+        return m, reward, False, truncated, info
+
+    def _end(self, cause: str, trace, reward=None, info=None):
+        self.done = self.terminated = True
+        self.cause = cause
+        self._gen = None
+        self._trace = trace
+        m = self.measurement  # the last good one (a diverged step measured nothing)
+        if reward is None:
+            reward, error2 = self.reward(m)
+            info = self.info(m, error2)
+        info["terminated_by"] = cause
+        return m, reward - self.termination_penalty, True, False, info
+
+    def reward(self, m) -> tuple[float, float]:
+        """``(reward, error2)`` of the state ``m`` (module docstring)."""
+        if self.scenario.mode == "velocity":
+            p = self.plant
+            error2 = (p.v - m.v_d) ** 2 + (p.omega - m.omega_d) ** 2
+        else:
+            error2 = m.x_e * m.x_e + m.y_e * m.y_e + m.theta_e * m.theta_e
+        torque2 = m.tau_r_applied ** 2 + m.tau_l_applied ** 2
+        return -self.dt * (error2 + self.torque_weight * torque2), error2
+
+    def info(self, m, error2: float | None = None) -> dict:
+        p = self.plant
+        out = {"t": m.t, "step": m.step, "d_v": p.d_v, "d_w": p.d_w}
+        if error2 is not None:
+            out["error2"] = error2
+        return out
+
+    def observation(self, m=None) -> np.ndarray:
+        m = self.measurement if m is None else m
+        return np.array([getattr(m, f) for f in self.fields], dtype=np.float64)
+
+    def trace(self, final_action=None):
+        """The episode's Trace: complete once truncated (the record at t = T holds
+        ``final_action``, default the last action: the loop records the torque computed at
+        the last sample, never applied), the loop's partial trace (every sample finite) once
+        terminated; None before the episode ended."""
+        if self._trace is None and self.done and self._gen is not None:
+            tau = self._torques(self.last if final_action is None else final_action)
+            try:
+                self._gen.send(tau)
+            except StopIteration as stop:
+                self._trace = stop.value
+            self._gen = None
+        return self._trace
+
+    def frame(self, width: int = 640, height: int = 480, camera: str = "track"):
+        """The current state drawn by wmr.render's film (robot, reference, trail,
+        disturbance wrench; no HUD: its values are the trace's, recorded a step later)."""
+        if not self.filmed:
+            raise ConfigError("render_mode: frames need render_mode='rgb_array' (MuJoCo plant)")
+        if self._film is None or (self._film.opts.width, self._film.opts.height,
+                                  self._film.opts.camera) != (width, height, camera):
+            from wmr.render.backend import import_mujoco
+            from wmr.render.film import _Film
+            from wmr.render.options import RenderOptions
+
+            if self._film is not None:
+                self._film.close()
+            opts = RenderOptions(width=width, height=height, camera=camera, hud=False)
+            self._film = _Film(import_mujoco(), self.scenario, self.plant, opts, None, False,
+                               np.zeros(1, np.int64))
+        film = self._film
+        film.arrays = self.plant.film.arrays
+        r = film.renderer
+        r.update_scene(self.plant.data, film.camera, film.option)
+        film._decorate(self.plant, self.measurement.step)
+        return r.render()
+
+    def stop(self) -> None:
+        if self._gen is not None:
+            self._gen.close()
+            self._gen = None
+
+    def __del__(self):
+        try:  # a generator left suspended would be finalized at exit, after its module
+            self.stop()
+        except Exception:
+            pass
+
+    def close(self) -> None:
+        self.stop()
+        if self._film is not None:
+            self._film.close()
+            self._film = None
+        if self.plant is not None:
+            self.plant.close()
+            self.plant = None
+
+
+class _ArraysHolder:
+    """The FilmedPlant's ``film``: receives the trace arrays (the trail is drawn from them)."""
+
+    arrays = None
+
+
+def _meta(controller) -> dict:
+    meta = getattr(controller, "metadata", None)
+    return meta() if meta is not None else {"name": type(controller).__name__}
+
+
+def _applied_hook(controller):
+    """``controller.applied``, or None for the protocol's no-op (not worth a call per step)."""
+    from wmr.api import Controller
+
+    applied = getattr(controller, "applied", None)
+    if applied is None or (getattr(type(controller), "applied", None) is Controller.applied
+                           and "applied" not in vars(controller)):
+        return None
+    return applied
