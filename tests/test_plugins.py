@@ -350,3 +350,27 @@ def test_checked_plugin_reads_through_and_reports_in_python(tmp_path):
     with pytest.raises(PluginError, match=r"^controller.law: 'userplug:Law': __call__\(\) "
                                           r"returned \(1.0, 2.0, 3.0\); expected 2 numbers$"):
         law(0.0, 0.0, 0.0, 1.0, 0.5)
+
+
+# --- the public surface ---------------------------------------------------------------------
+
+def test_import_wmr_is_light_and_its_surface_resolves():
+    """``import wmr`` imports neither MuJoCo nor numpy (a fresh interpreter); every name of
+    ``wmr.__all__`` resolves, and the plug-in protocol is reachable from the top."""
+    import subprocess
+    import sys
+
+    code = ("import sys, wmr; heavy = [m for m in ('mujoco', 'numpy', 'dm_control', 'scipy') "
+            "if m in sys.modules]; assert not heavy, heavy; import os; "
+            "assert os.environ['MUJOCO_GL']")
+    subprocess.run([sys.executable, "-c", code], check=True)
+    import wmr
+    from wmr import api
+
+    for name in wmr.__all__:
+        assert getattr(wmr, name) is not None, name
+    assert (wmr.Controller, wmr.Measurement, wmr.Observer, wmr.TrackingLaw) == (
+        api.Controller, api.Measurement, api.Observer, api.TrackingLaw)
+    assert wmr.run is loop.run
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        wmr.nope  # noqa: B018

@@ -1,6 +1,13 @@
 """wmr: disturbance-observer control of a differential-drive wheeled mobile robot.
 
-The paper's ideal model and a MuJoCo contact-physics plant, driven by one closed loop.
+The paper's ideal model and a MuJoCo contact-physics plant, driven by one closed loop::
+
+    import wmr
+    trace = wmr.run(wmr.presets.get("tuned-circle"), "mujoco")            # the paper's controller
+    trace = wmr.run(scenario, "ideal", controller=MyController())        # a wmr.Controller
+
+The public surface is :data:`__all__`; everything is imported on first use (``import wmr`` is
+light and does not import MuJoCo).
 """
 
 import os
@@ -10,3 +17,45 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 __version__ = "0.1.0"
+
+#: Lazy attributes: name -> (module, attribute or None for the module itself).
+_LAZY = {
+    "run": ("wmr.loop", "run"),
+    "Scenario": ("wmr.scenario", "Scenario"),
+    "load_scenario": ("wmr.scenario", "load"),
+    "Trace": ("wmr.trace", "Trace"),
+    "Controller": ("wmr.api", "Controller"),
+    "Measurement": ("wmr.api", "Measurement"),
+    "Observer": ("wmr.api", "Observer"),
+    "TrackingLaw": ("wmr.api", "TrackingLaw"),
+    "PaperController": ("wmr.paper_controller", "PaperController"),
+    "make_plant": ("wmr.plants", "make_plant"),
+    "DivergedError": ("wmr.errors", "DivergedError"),
+    "PluginError": ("wmr.errors", "PluginError"),
+    "ConfigError": ("wmr.errors", "ConfigError"),
+    "WmrError": ("wmr.errors", "WmrError"),
+    "api": ("wmr.api", None),
+    "presets": ("wmr.presets", None),
+    "metrics": ("wmr.metrics", None),
+    "envs": ("wmr.envs", None),
+    "render": ("wmr.render", None),
+}
+
+__all__ = ["__version__", *_LAZY]
+
+
+def __getattr__(name: str):
+    try:
+        module, attr = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'wmr' has no attribute {name!r}") from None
+    import importlib
+
+    mod = importlib.import_module(module)
+    value = mod if attr is None else getattr(mod, attr)
+    globals()[name] = value  # once: later lookups are plain attributes
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
