@@ -103,7 +103,13 @@ def bench_render(repeat: int) -> dict:
     return render.benchmark(repeat=repeat)
 
 
-SECTIONS = {"ideal": bench_ideal, "mujoco": bench_mujoco, "render": bench_render}
+# sections of their own: scripts/bench_<topic>.py, beside this file (`wmr bench` loads this
+# file by path, so its directory is not on sys.path by itself)
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_plugins import bench_plugins  # noqa: E402
+
+SECTIONS = {"ideal": bench_ideal, "mujoco": bench_mujoco, "render": bench_render,
+            "plugins": bench_plugins}
 
 
 def _parse(argv: list[str] | None):
