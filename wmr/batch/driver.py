@@ -32,7 +32,7 @@ from wmr.batch.measure import (
     VelocityReferences,
     pose_error_into,
 )
-from wmr.batch.record import OnlineMetrics, Recorder, assemble, metric_signals
+from wmr.batch.record import OnlineMetrics, Recorder, assemble
 from wmr.batch.result import BatchResult, finite_metrics, trace_metrics
 from wmr.batch.spec import PLANTS, compatible, kept
 from wmr.errors import ConfigError
@@ -208,11 +208,12 @@ def _vectorized(scenarios, plant_kind, keep, nthread, report) -> BatchResult:
         sources.update(plant.extra_arrays())
         mujoco = plant_kind == "mujoco"
         encoders = plant.encoders if mujoco else None
-        metrics = OnlineMetrics(n, n_rec, [r.m_v for r in robots], [r.m_w for r in robots],
-                                traj, slip=encoders)
-        rec = Recorder(sources, n, n_rec, keep, metrics, metric_signals(traj, mujoco))
-        dead = _loop(scenarios, plant, m, refs, ctrl, rec, noise, u_r, u_l, report)
-        rec.flush()
+        metrics = OnlineMetrics(sources, n_rec, [r.m_v for r in robots],
+                                [r.m_w for r in robots], plant.lo, plant.hi, traj, encoders)
+        rec = Recorder(sources, n_rec, keep) if keep else None
+        dead = _loop(scenarios, plant, m, refs, ctrl, metrics, rec, noise, u_r, u_l, report)
+        if rec is not None:
+            rec.flush()
         status, error, metric_list, traces = [], [], [], {}
         for i, sc in enumerate(scenarios):
             if dead[i]:  # rerun alone: the single run's DivergedError and partial trace
@@ -236,7 +237,8 @@ def _vectorized(scenarios, plant_kind, keep, nthread, report) -> BatchResult:
     return BatchResult(scenarios, status, error, metric_list, traces, plant_kind, "vectorized")
 
 
-def _loop(scenarios, plant, m, refs, ctrl, rec, noise, u_r, u_l, report) -> np.ndarray:
+def _loop(scenarios, plant, m, refs, ctrl, metrics, rec, noise, u_r, u_l,
+          report) -> np.ndarray:
     """Step every run to the end; return the runs taken out as diverged (a bool array)."""
     sc0 = scenarios[0]
     n = len(scenarios)
@@ -275,7 +277,9 @@ def _loop(scenarios, plant, m, refs, ctrl, rec, noise, u_r, u_l, report) -> np.n
                 np.clip(tau_r, lo, hi, out=u_r)
                 np.clip(tau_l, lo, hi, out=u_l)
                 if k % every == 0:
-                    rec.record(t)
+                    metrics.add(k // every)
+                    if rec is not None:
+                        rec.record(t)
                 if k == steps:
                     break
                 plant.step(u_r, u_l)

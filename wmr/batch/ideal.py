@@ -82,7 +82,7 @@ class IdealBatch:
         self._sig_v, self._sig_w = batch_channels(scenarios)
         (self.x, self.y, self.theta, self.v, self.omega, self.wheel_speed_r,
          self.wheel_speed_l, self.d_v, self.d_w) = (np.zeros(n) for _ in range(9))
-        self._f1v, self._f2v, self._f1w, self._f2w = (np.zeros(n) for _ in range(4))
+        self._f1v = self._f2v = self._f1w = self._f2w = 0.0  # set by reset()
         self._f1, self._f2, self._d = np.zeros(n), np.zeros(n), np.zeros(n)
         (self._tau_v, self._tau_w, self._ds, self._dpsi, self._dv, self._dw,
          self._t1, self._t2) = (np.zeros(n) for _ in range(8))
@@ -108,8 +108,17 @@ class IdealBatch:
         np.copyto(self.v, v0)
         np.copyto(self.omega, w0)
         self._wheel_speeds()
-        self._sig_v.eval(0.0, self.d_v, self._f1v, self._f2v)
-        self._sig_w.eval(0.0, self.d_w, self._f1w, self._f2w)
+        for sig, d in ((self._sig_v, self.d_v), (self._sig_w, self.d_w)):
+            if sig.shared is not None:
+                d0, f1, f2 = sig.shared.eval(0.0)
+                d.fill(d0)
+            else:
+                f1, f2 = np.zeros(self.n), np.zeros(self.n)
+                sig.eval(0.0, d, f1, f2)
+            if sig is self._sig_v:
+                self._f1v, self._f2v = f1, f2
+            else:
+                self._f1w, self._f2w = f1, f2
         self.bad = None
 
     def _wheel_speeds(self) -> None:
@@ -129,10 +138,20 @@ class IdealBatch:
         np.divide(1.0, self._t1, out=self._inv_mv)
         self._next += 1
 
-    def _integrate(self, sig, t1: float, f1_0, f2_0, d_out, dvel, ddist, inv_m) -> None:
+    def _integrate(self, sig, t1: float, f1_0, f2_0, d_out, dvel, ddist, inv_m):
         """The disturbance's part of the step: ``dvel -= (F1(t1) - F1_0) / m``,
-        ``ddist -= (F2(t1) - F2_0 - F1_0 h) / m``; F1_0, F2_0 <- their values at t1."""
-        h, d, f1, f2, t = self.dt, self._d, self._f1, self._f2, self._t2
+        ``ddist -= (F2(t1) - F2_0 - F1_0 h) / m``; returns ``(F1(t1), F2(t1))`` (floats for a
+        channel shared by all runs, else ``f1_0, f2_0`` updated in place)."""
+        h, t = self.dt, self._t2
+        if sig.shared is not None:  # the same terms in every run: floats, as a single run
+            d, f1, f2 = sig.shared.eval(t1)
+            np.multiply(inv_m, f1 - f1_0, out=t)
+            np.subtract(dvel, t, out=dvel)
+            np.multiply(inv_m, f2 - f2_0 - f1_0 * h, out=t)
+            np.subtract(ddist, t, out=ddist)
+            d_out.fill(d)
+            return f1, f2
+        d, f1, f2 = self._d, self._f1, self._f2
         sig.eval(t1, d, f1, f2)
         np.subtract(f1, f1_0, out=t)
         np.multiply(t, inv_m, out=t)
@@ -145,6 +164,7 @@ class IdealBatch:
         np.copyto(d_out, d)
         np.copyto(f1_0, f1)
         np.copyto(f2_0, f2)
+        return f1_0, f2_0
 
     def step(self, tau_r, tau_l) -> None:
         """Hold ``tau_r, tau_l`` (arrays of N [N m], the applied torques) over one step.
@@ -172,11 +192,11 @@ class IdealBatch:
             mul(tau, h, out=dvel)  # tau h / m
             mul(dvel, inv_m, out=dvel)
         if not self._sig_v.zero:
-            self._integrate(self._sig_v, t1, self._f1v, self._f2v, self.d_v, dv, ds,
-                            self._inv_mv)
+            self._f1v, self._f2v = self._integrate(self._sig_v, t1, self._f1v, self._f2v,
+                                                   self.d_v, dv, ds, self._inv_mv)
         if not self._sig_w.zero:
-            self._integrate(self._sig_w, t1, self._f1w, self._f2w, self.d_w, dw, dpsi,
-                            self._inv_mw)
+            self._f1w, self._f2w = self._integrate(self._sig_w, t1, self._f1w, self._f2w,
+                                                   self.d_w, dw, dpsi, self._inv_mw)
         add(self.v, dv, out=self.v)
         add(self.omega, dw, out=self.omega)
         arc_into(self.x, self.y, self.theta, ds, dpsi, self.x, self.y, self.theta, self._s)

@@ -1,18 +1,18 @@
-"""Recording N runs: the kept runs' traces and every run's metrics, without keeping N traces.
+"""Recording N runs: every run's metrics as it goes, and the kept runs' traces.
 
-Each recorded sample is copied into chunk buffers (a few dozen samples x N runs per signal);
-when a chunk is full its samples are reduced into per-run accumulators of the metrics of
-:func:`wmr.metrics.compute` (sums of squares over the whole run and over its final 20 %,
-largest magnitudes over the run and its final 5 %, the last position error, the saturated
-samples) and the kept runs' columns are copied into their traces. Memory: per run a few
-dozen floats of accumulators; per kept run ``signals x samples x 8`` bytes (about 27 signals
-in velocity mode, 33 in trajectory mode, +2 with noise, +10 on MuJoCo: 60 s at 1 kHz in
-velocity mode on the ideal plant is 60,001 x 26 x 8 B = 12.5 MB).
+The metrics of :func:`wmr.metrics.compute` are accumulated per run at every recorded sample
+(:class:`OnlineMetrics`: sums of squares over the run and over its final 20 %, largest
+magnitudes over the run and over its final 5 %, the last position error, the saturated
+samples), so no run needs its trace for them: memory per run is a few dozen floats. The kept
+runs' samples go through small chunk buffers into their traces (:class:`Recorder`); a kept run
+costs ``signals x samples x 8`` bytes (26 signals in velocity mode, 32 in trajectory mode, +2
+with noise, +10 on MuJoCo: 60 s at 1 kHz in velocity mode on the ideal plant is
+60,001 x 26 x 8 B = 12.5 MB).
 
 The metrics equal :func:`wmr.metrics.compute` of the run's trace but for the order of the
-additions in the sums (chunk by chunk rather than NumPy's pairwise sum over the trace): a
-relative difference of order 1e-16 x log(samples). A kept run's metrics are computed from its
-trace by :func:`wmr.metrics.compute` itself.
+additions in the sums (blocks of :data:`BLOCK` samples added up, against NumPy's pairwise sum
+over the trace): relative differences of order 1e-15. A kept run's metrics are computed from
+its trace by :func:`wmr.metrics.compute` itself.
 """
 
 from __future__ import annotations
@@ -22,8 +22,10 @@ import numpy as np
 from wmr.metrics import _tail
 from wmr.trace import Trace
 
-#: Samples x runs of one chunk buffer (its rows per step are copies of N floats).
+#: Samples x runs of one chunk buffer of the kept runs' traces.
 CHUNK_ELEMENTS = 1 << 18
+#: Samples summed per block before the block joins the run's total (bounds the rounding).
+BLOCK = 256
 
 
 def windows(n: int) -> tuple[int, int]:
@@ -32,158 +34,174 @@ def windows(n: int) -> tuple[int, int]:
     return _tail(n, 0.20).start, _tail(n, 0.05).start
 
 
-def metric_signals(traj: bool, mujoco: bool) -> tuple[str, ...]:
-    """The recorded signals the metrics are computed from."""
-    out = ("de_v", "de_w", "e_v", "e_w", "d_v", "d_w", "v_ref_rate", "omega_ref_rate",
-           "delta_hat_v", "delta_hat_w", "tau_r", "tau_l", "tau_r_applied", "tau_l_applied")
-    if traj:
-        out += ("x_e", "y_e", "theta_e")
-    if mujoco:
-        out += ("v_body", "omega_body", "wheel_speed_r", "wheel_speed_l")
-    return out
-
-
 class OnlineMetrics:
-    """Per-run accumulators of :func:`wmr.metrics.compute` over chunks of samples."""
+    """Per-run accumulators of :func:`wmr.metrics.compute`, fed every recorded sample.
 
-    def __init__(self, n_runs: int, n_rec: int, m_v, m_w, traj: bool, slip=None):
+    ``src`` maps the recorded signals to their arrays of N (updated in place every step);
+    ``m_v, m_w`` are the runs' nominal inertias (``delta = d + m v_d'``), ``lo, hi`` their
+    torque limits, ``encoders`` ``(r / 2, r / (2 R))`` per run on MuJoCo (slip)."""
+
+    def __init__(self, src: dict, n_rec: int, m_v, m_w, lo, hi, traj: bool, encoders=None):
+        n = len(src["x"])
         self.n = n_rec
         self.ss, self.fin = windows(n_rec)
-        self.m = {"v": np.asarray(m_v, dtype=float), "w": np.asarray(m_w, dtype=float)}
         self.traj = traj
-        self.slip = slip  # (r / 2, r / (2 R)) per run on MuJoCo: encoder odometry
-        z = lambda: np.zeros(n_runs)  # noqa: E731
-        self.sums = {}  # name -> (all, steady state) sums of squares
-        self.peaks = {}  # name -> (all, final) largest magnitudes
-        names = ["de_v", "de_w", "err_v", "err_w"] + (["pos"] if traj else [])
-        names += ["slip_v", "slip_w"] if slip is not None else []
-        for name in names:
-            self.sums[name] = (z(), z())
-        for name in ["de_v", "de_w", "e_v", "e_w", "tau_r", "tau_l", "tau_r_applied",
-                     "tau_l_applied"] + (["theta_e"] if traj else []):
-            self.peaks[name] = (z(), z())
+        self.hi, self.lo = hi, lo
+        z = lambda: np.zeros(n)  # noqa: E731
+        self._t = z()
+        self._u = z()
+        self._b1 = np.empty(n, dtype=bool)
+        self._b2 = np.empty(n, dtype=bool)
+        # delta - delta_hat per channel, then the position error and slip: computed per sample
+        self._err = [(z(), src[f"d_{c}"], np.asarray(m, dtype=float), src[f"{r}_ref_rate"],
+                      src[f"delta_hat_{c}"]) for c, r, m in (("v", "v", m_v), ("w", "omega", m_w))]
+        self.pos = z() if traj else None
+        self._xy = (src["x_e"], src["y_e"]) if traj else None
+        self.encoders = encoders
+        self._slip = []
+        if encoders is not None:
+            half_r, r_over_2R = encoders
+            self._slip = [(z(), src["v_body"], half_r, np.add),
+                          (z(), src["omega_body"], r_over_2R, np.subtract)]
+            self._wheels = (src["wheel_speed_r"], src["wheel_speed_l"])
+        # sums of squares: (signal, block sum, sum before the steady-state window, in it)
+        sq = [("de_v", src["de_v"]), ("de_w", src["de_w"]), ("err_v", self._err[0][0]),
+              ("err_w", self._err[1][0])]
+        if traj:
+            sq.append(("pos", self.pos))
+        sq += [(f"slip_{c}", a) for c, (a, *_) in zip("vw", self._slip, strict=False)]
+        self._sq = [(name, x, z(), z(), z()) for name, x in sq]
+        # largest magnitudes: over the whole run (and, in the final window, over it)
+        run_peaks = [("tau_r", src["tau_r"]), ("tau_l", src["tau_l"])]
+        fin_peaks = [("de_v", src["de_v"]), ("de_w", src["de_w"]), ("e_v", src["e_v"]),
+                     ("e_w", src["e_w"])]
+        if traj:
+            run_peaks.append(("theta_e", src["theta_e"]))
+            fin_peaks.append(("theta_e", src["theta_e"]))
+        self._run_peaks = [(name, x, z()) for name, x in run_peaks]
+        self._fin_peaks = [(name, x, z()) for name, x in fin_peaks]
+        self._tau = (src["tau_r"], src["tau_l"], src["tau_r_applied"], src["tau_l_applied"])
         self.saturated = z()
         self.last_pos = z()
+        self._in_block = 0
 
-    def add(self, j0: int, b: dict) -> None:
-        """Reduce the samples ``j0 .. j0 + len`` of the chunk ``b`` (name -> (len, N))."""
-        m = len(b["de_v"])
-        ss0 = max(self.ss - j0, 0)
-        fin0 = max(self.fin - j0, 0)
-        data = {"de_v": b["de_v"], "de_w": b["de_w"]}
-        for ch, name in (("v", "v"), ("w", "omega")):  # delta - delta_hat, delta = d + m v_d'
-            data[f"err_{ch}"] = (b[f"d_{ch}"] + self.m[ch] * b[f"{name}_ref_rate"]
-                                 - b[f"delta_hat_{ch}"])
+    def add(self, j: int) -> None:
+        """Accumulate record ``j`` (the arrays' current values)."""
+        mul, add, t = np.multiply, np.add, self._t
+        for err, d, m, rate, dh in self._err:
+            mul(m, rate, out=err)
+            add(d, err, out=err)
+            np.subtract(err, dh, out=err)
         if self.traj:
-            data["pos"] = np.hypot(b["x_e"], b["y_e"])
-            if j0 + m == self.n:
-                self.last_pos[:] = data["pos"][-1]
-        if self.slip is not None:
-            half_r, r_over_2R = self.slip
-            wr, wl = b["wheel_speed_r"], b["wheel_speed_l"]
-            data["slip_v"] = b["v_body"] - half_r * (wr + wl)
-            data["slip_w"] = b["omega_body"] - r_over_2R * (wr - wl)
-        for name, (s_all, s_ss) in self.sums.items():
-            x = data[name]
-            s_all += np.einsum("ij,ij->j", x, x)
-            if ss0 < m:
-                s_ss += np.einsum("ij,ij->j", x[ss0:], x[ss0:])
-        for name, (p_all, p_fin) in self.peaks.items():
-            a = np.abs(b[name])
-            np.maximum(p_all, a.max(axis=0), out=p_all)
-            if fin0 < m:
-                np.maximum(p_fin, a[fin0:].max(axis=0), out=p_fin)
-        self.saturated += ((b["tau_r"] != b["tau_r_applied"])
-                           | (b["tau_l"] != b["tau_l_applied"])).sum(axis=0)
+            np.hypot(*self._xy, out=self.pos)
+            if j == self.n - 1:
+                np.copyto(self.last_pos, self.pos)
+        if self._slip:
+            wr, wl = self._wheels
+            for slip, body, k, op in self._slip:
+                op(wr, wl, out=slip)
+                mul(k, slip, out=slip)
+                np.subtract(body, slip, out=slip)
+        for _, x, block, _, _ in self._sq:
+            mul(x, x, out=t)
+            add(block, t, out=block)
+        self._in_block += 1
+        if self._in_block == BLOCK or j == self.ss - 1 or j == self.n - 1:
+            self._close_block(j)
+        for _, x, peak in self._run_peaks:
+            np.abs(x, out=t)
+            np.maximum(peak, t, out=peak)
+        if j >= self.fin:
+            for _, x, peak in self._fin_peaks:
+                np.abs(x, out=t)
+                np.maximum(peak, t, out=peak)
+        tr, tl, ar, al = self._tau
+        np.not_equal(tr, ar, out=self._b1)
+        np.not_equal(tl, al, out=self._b2)
+        np.logical_or(self._b1, self._b2, out=self._b1)
+        add(self.saturated, self._b1, out=self.saturated)
+
+    def _close_block(self, j: int) -> None:
+        """Add the block's sums to the window they belong to (a block never straddles the
+        steady-state window's start)."""
+        for _, _, block, before, steady in self._sq:
+            add_to = steady if j >= self.ss else before
+            np.add(add_to, block, out=add_to)
+            block.fill(0.0)
+        self._in_block = 0
 
     def result(self, i: int) -> dict:
         """Run i's metrics, named and ordered as :func:`wmr.metrics.compute` names them."""
         n, n_ss = self.n, self.n - self.ss
-        rms = lambda name, k, count: float(np.sqrt(self.sums[name][k][i] / count))  # noqa: E731
-        peak = lambda name, k: float(self.peaks[name][k][i])  # noqa: E731
+        sums = {name: (before[i] + steady[i], steady[i]) for name, _, _, before, steady
+                in self._sq}
+        rms = lambda name, k, count: float(np.sqrt(sums[name][k] / count))  # noqa: E731
+        run = {name: float(p[i]) for name, _, p in self._run_peaks}
+        fin = {name: float(p[i]) for name, _, p in self._fin_peaks}
         out = {}
         for ch in ("v", "w"):
             out[f"rms_de_{ch}"] = rms(f"de_{ch}", 0, n)
             out[f"ss_rms_de_{ch}"] = rms(f"de_{ch}", 1, n_ss)
-            out[f"final_abs_de_{ch}"] = peak(f"de_{ch}", 1)
-            out[f"final_abs_e_{ch}"] = peak(f"e_{ch}", 1)
+            out[f"final_abs_de_{ch}"] = fin[f"de_{ch}"]
+            out[f"final_abs_e_{ch}"] = fin[f"e_{ch}"]
             out[f"rms_dob_error_{ch}"] = rms(f"err_{ch}", 0, n)
             out[f"ss_rms_dob_error_{ch}"] = rms(f"err_{ch}", 1, n_ss)
         for side in ("r", "l"):
-            out[f"max_abs_tau_{side}"] = peak(f"tau_{side}", 0)
+            out[f"max_abs_tau_{side}"] = run[f"tau_{side}"]
         if self.traj:
             out["final_pos_error"] = float(self.last_pos[i])
             out["rms_pos_error"] = rms("pos", 0, n)
             out["ss_rms_pos_error"] = rms("pos", 1, n_ss)
-            out["final_abs_theta_e"] = peak("theta_e", 1)
-            out["max_abs_theta_e"] = peak("theta_e", 0)
-        for side in ("r", "l"):
-            out[f"max_abs_tau_{side}_applied"] = peak(f"tau_{side}_applied", 0)
+            out["final_abs_theta_e"] = fin["theta_e"]
+            out["max_abs_theta_e"] = run["theta_e"]
+        for side in ("r", "l"):  # |clip(tau, lo, hi)| peaks at the clipped peak
+            peak = run[f"tau_{side}"]
+            out[f"max_abs_tau_{side}_applied"] = float(min(peak, max(-self.lo[i], self.hi[i])))
         out["saturated_fraction"] = float(self.saturated[i] / n)
-        if self.slip is not None:
+        if self.encoders is not None:
             out["rms_slip_v"] = rms("slip_v", 0, n)
             out["rms_slip_w"] = rms("slip_w", 0, n)
         return out
 
 
 class Recorder:
-    """Samples of N runs: ``sources`` maps each trace signal to the array of N holding it at
-    the current step (``"t"`` is written from :meth:`record`'s time); runs ``keep`` get
-    traces, every run gets :class:`OnlineMetrics` (``metrics``; None: no metrics)."""
+    """The kept runs' samples: ``sources`` maps each trace signal to the array of N holding
+    it at the current step (``"t"``: the time passed to :meth:`record`); the samples of the
+    runs ``keep`` go through chunk buffers into one ``(kept runs, samples)`` array per signal."""
 
-    def __init__(self, sources: dict, n_runs: int, n_rec: int, keep, metrics: OnlineMetrics,
-                 metric_names):
+    def __init__(self, sources: dict, n_rec: int, keep):
         self.names = tuple(sources)
-        self.n_rec = n_rec
         self.keep = np.asarray(keep, dtype=np.intp)
-        self.metrics = metrics
-        full = [k for k in self.names if k in set(metric_names)]
-        self.chunk = max(1, min(n_rec, CHUNK_ELEMENTS // max(n_runs, 1)))
-        c = self.chunk
-        # every run's samples of the metric signals; the kept runs' samples of the others
-        self._full = [(sources[k], np.empty((c, n_runs))) for k in full]
-        self._kept = ([(sources[k], np.empty((c, len(self.keep)))) for k in self.names
-                       if k not in full and k != "t"] if len(self.keep) else [])
+        k = len(self.keep)
+        self.chunk = c = max(1, min(n_rec, CHUNK_ELEMENTS // max(k, 1)))
+        self._sources = [(sources[name], np.empty((c, k))) for name in self.names
+                         if name != "t"]
+        self._rows = [[buf[i] for i in range(c)] for _, buf in self._sources]
         self._t = np.empty(c)
-        self._rows_full = [[buf[i] for i in range(c)] for _, buf in self._full]
-        self._rows_kept = [[buf[i] for i in range(c)] for _, buf in self._kept]
-        self._store = ({k: np.empty((len(self.keep), n_rec)) for k in self.names}
-                       if len(self.keep) else {})
-        self._full_names = full
-        self._kept_names = [k for k in self.names if k not in full and k != "t"]
+        self._store = {name: np.empty((k, n_rec)) for name in self.names}
         self._j0 = 0  # record index of the chunk's first row
         self._i = 0  # rows filled
 
     def record(self, t: float) -> None:
-        """Copy the current sample (time ``t`` [s]) of every run."""
+        """Copy the kept runs' current sample (time ``t`` [s])."""
         i = self._i
         self._t[i] = t
-        for (src, _), rows in zip(self._full, self._rows_full, strict=True):
-            np.copyto(rows[i], src)
-        if self._kept:
-            keep = self.keep
-            for (src, _), rows in zip(self._kept, self._rows_kept, strict=True):
-                np.take(src, keep, out=rows[i])
+        keep = self.keep
+        for (src, _), rows in zip(self._sources, self._rows, strict=True):
+            np.take(src, keep, out=rows[i])
         self._i = i + 1
         if self._i == self.chunk:
             self.flush()
 
     def flush(self) -> None:
-        """Reduce and store the filled rows (at a chunk's end and at the run's end)."""
-        m = self._i
+        """Move the filled rows into the traces (at a chunk's end and at the run's end)."""
+        m, j0 = self._i, self._j0
         if m == 0:
             return
-        j0 = self._j0
-        block = {k: buf[:m] for k, (_, buf) in zip(self._full_names, self._full, strict=True)}
-        if self.metrics is not None:
-            with np.errstate(all="ignore"):  # a diverged run's garbage: it is rerun alone
-                self.metrics.add(j0, block)
-        if self._store:
-            self._store["t"][:, j0:j0 + m] = self._t[:m]
-            for k, buf in block.items():
-                self._store[k][:, j0:j0 + m] = buf[:, self.keep].T
-            for k, (_, buf) in zip(self._kept_names, self._kept, strict=True):
-                self._store[k][:, j0:j0 + m] = buf[:m].T
+        self._store["t"][:, j0:j0 + m] = self._t[:m]
+        for name, (_, buf) in zip((k for k in self.names if k != "t"), self._sources,
+                                  strict=True):
+            self._store[name][:, j0:j0 + m] = buf[:m].T
         self._j0 = j0 + m
         self._i = 0
 

@@ -7,8 +7,10 @@ polynomial terms ``c (t - t0)^deg`` of steps and ramps. A step or ramp without a
 gets a switch-off at ``t0 = inf`` (it never comes, and adds exact zeros), so it shares a
 batch with one that has an end.
 
-A term whose frequency and phase are the same in every run is evaluated once per step as a
-Python float (``math.sin`` is the C library's ``sin``, as is NumPy's: the same bits); a term
+A channel whose terms are the same in every run (the common case: a sweep over other numbers)
+is evaluated once per step by the first run's own :class:`~wmr.disturbances.ChannelSignal`
+(:attr:`BatchChannel.shared`). Otherwise, a term whose frequency and phase are the same in
+every run is evaluated once per step as a Python float (``math.sin`` is the C library's ``sin``, as is NumPy's: the same bits); a term
 that differs per run costs two array trig calls per step. Hot path: preallocated arrays and
 ``out=`` ufuncs only.
 """
@@ -19,6 +21,7 @@ import math
 
 import numpy as np
 
+from wmr.disturbances import ChannelSignal, split_channels
 from wmr.params import CHANNELS
 
 _INF = math.inf
@@ -76,7 +79,7 @@ class BatchChannel:
     """One channel's disturbance for N runs. :meth:`eval` writes ``d(t), F1(t), F2(t)`` into
     three arrays of N (as :meth:`wmr.disturbances.ChannelSignal.eval` returns them)."""
 
-    def __init__(self, per_run: list[tuple[list, list]]):
+    def __init__(self, per_run: list[tuple[list, list]], first: ChannelSignal):
         n = len(per_run)
         self.n = n
         n_sin = len(per_run[0][0])
@@ -94,6 +97,13 @@ class BatchChannel:
             c, _ = _column([run[1][p][0] for run in per_run])
             t0, t00 = _column([run[1][p][1] for run in per_run])
             self._poly.append((c, t0, t00, per_run[0][1][p][2]))
+        uniform = (all(u is not None and float(a.min()) == float(a.max())
+                       for a, _, _, _, u in self._sin)
+                   and all(t00 is not None and float(c.min()) == float(c.max())
+                           for c, _, t00, _ in self._poly))
+        #: Every run has the same terms: the first run's own ChannelSignal (``first``), whose
+        #: ``eval`` gives every run's floats.
+        self.shared = first if uniform and not self.zero else None
         self._arg = np.empty(n)
         self._s = np.empty(n)
         self._c = np.empty(n)
@@ -176,5 +186,6 @@ class BatchChannel:
 
 def batch_channels(scenarios) -> tuple[BatchChannel, BatchChannel]:
     """``(d_v, d_w)`` of the runs of ``scenarios`` (one structure: :func:`layout`)."""
-    return tuple(BatchChannel([channel_terms(sc.disturbances, ch) for sc in scenarios])
-                 for ch in CHANNELS)
+    firsts = split_channels(scenarios[0].disturbances)
+    return tuple(BatchChannel([channel_terms(sc.disturbances, ch) for sc in scenarios], first)
+                 for ch, first in zip(CHANNELS, firsts, strict=True))
