@@ -10,8 +10,9 @@ batch with one that has an end.
 A channel whose terms are the same in every run (the common case: a sweep over other numbers)
 is evaluated once per step by the first run's own :class:`~wmr.disturbances.ChannelSignal`
 (:attr:`BatchChannel.shared`). Otherwise, a term whose frequency and phase are the same in
-every run is evaluated once per step as a Python float (``math.sin`` is the C library's ``sin``, as is NumPy's: the same bits); a term
-that differs per run costs two array trig calls per step. Hot path: preallocated arrays and
+every run is evaluated once per step as a Python float (``math.sin`` is the C library's
+``sin``, as is NumPy's: the same bits); a term that differs per run costs two array trig calls
+per step. Hot path: preallocated arrays and
 ``out=`` ufuncs only.
 """
 
