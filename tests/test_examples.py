@@ -206,3 +206,54 @@ def test_lookahead_law_converges_in_closed_loop(plant):
     assert pos[-1] < bound and abs(tr["theta_e"][-1]) < 1e-3
     # the motors never saturate: the law asks for at most 0.96 N m of the 1.5 N m
     assert max(np.abs(tr["tau_r"]).max(), np.abs(tr["tau_l"]).max()) < 1.0
+
+
+# --- README "Bring your own controller" -------------------------------------------------------
+
+def _readme_blocks() -> list[str]:
+    import re
+
+    text = (EXAMPLES.parent / "README.md").read_text()
+    section = text[text.index("## Bring your own controller"):]
+    section = section[:section.index("\n## ", 1)]
+    return re.findall(r"```python\n(.*?)```", section, re.S)
+
+
+def test_readme_controller_example_runs_and_its_pi_loop_settles(capsys):
+    """The README's 20-line example as written. Its PI holds each wheel's mean speed at the
+    reference's over whole disturbance periods, so on the ideal plant (v = r (w_r + w_l) / 2
+    exactly) the mean v error over the last 2 s is zero to round-off; on MuJoCo v is the
+    encoders' speed plus the tyre creep, so the mean error is the mean slip (measured -1.8e-4
+    m/s). The yaw error decays (ratio of the means over [8, 10] and [6, 8] s: 0.49 ideal, 0.37
+    MuJoCo, measured)."""
+    ns: dict = {}
+    exec(compile(_readme_blocks()[0], "README.md", "exec"), ns)
+    assert capsys.readouterr().out.count("wheel PI") == 2
+    sc = ns["sc"]
+    for plant in PLANTS:
+        tr = loop.run(sc, plant, controller=ns["WheelSpeedPI"]())
+        t = tr["t"]
+        end = sc.duration - 0.5 * sc.control_dt  # [8, 10) s: whole periods of 10 and 20 Hz
+        last, before = (t >= 8.0) & (t < end), (t >= 6.0) & (t < 8.0 - 0.5 * sc.control_dt)
+        err_v = np.mean(tr["v"][last]) - 2.0
+        if plant == "ideal":
+            assert abs(err_v) < 1e-9
+        else:  # the creep, recorded as slip_v = v_body - v_enc; 1e-6 m/s: its own ripple
+            assert err_v == pytest.approx(np.mean(tr["slip_v"][last]), abs=1e-6)
+            assert abs(err_v) > 1e-5  # and it is there
+        assert abs(np.mean(tr["omega"][last]) - 1.0) < 0.6 * abs(
+            np.mean(tr["omega"][before]) - 1.0)
+        assert tr.meta["controller"] == {"name": "WheelSpeedPI"}
+
+
+def test_readme_environment_example_writes_a_video(tmp_path):
+    pytest.importorskip("gymnasium")
+    code = _readme_blocks()[1]
+    code = code.replace('scenario="tuned-circle"',
+                        'scenario="tuned-circle", overrides={"duration": 0.2}')
+    code = code.replace('"episode.mp4"', repr(str(tmp_path / "episode.mp4")))
+    ns: dict = {}
+    exec(compile(code, "README.md", "exec"), ns)
+    assert len(ns["frames"]) == 200 // 33  # steps 33, 66, ..., 198
+    assert (tmp_path / "episode.mp4").stat().st_size > 0
+    assert len(ns["trace"]) == 201 and ns["trace"].meta["controller"]["name"] == "agent"

@@ -374,3 +374,12 @@ def test_import_wmr_is_light_and_its_surface_resolves():
     assert wmr.run is loop.run
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         wmr.nope  # noqa: B018
+
+
+@pytest.mark.xfail(strict=True, reason="wmr.metrics.compute (wmr run) and wmr.compare read the "
+                   "paper controller's signals (de_v, v_ref): a controller.kind plug-in has none")
+@pytest.mark.parametrize("command", ["run", "compare"])
+def test_cli_reports_of_a_controller_plugin(tmp_path, capsys, command):
+    toml = write_case(tmp_path / "case", "controller.kind")
+    rc, out, err = run_cli(capsys, command, str(toml), "--out", str(tmp_path / "out"))
+    assert rc == 0, err
