@@ -290,12 +290,6 @@ def test_bad_plugin_is_one_line_exit_2_nothing_written(tmp_path, capsys, seam, c
 
 RUNTIME = [("nan", "non-finite"), ("shape", "returned (1.0, 2.0, 3.0)"),
            ("raises", "raised ZeroDivisionError")]
-# observer and law plug-ins: their errors come through PaperController, whose loop passes a
-# PluginError on without the step (wmr.loop._controller_error; change requested in issue 8)
-_NO_STEP = pytest.mark.xfail(strict=True, reason="wmr.loop._controller_error does not add the "
-                             "step to a PluginError raised inside the paper controller")
-
-
 @pytest.mark.parametrize("plant", PLANTS)
 @pytest.mark.parametrize("misbehave,says", RUNTIME, ids=[r[0] for r in RUNTIME])
 @pytest.mark.parametrize("seam", list(GOOD))
@@ -311,11 +305,9 @@ def test_plugin_misbehaving_during_a_run(tmp_path, capsys, seam, misbehave, says
     field = "controller" if seam == "controller.kind" else seam
     _assert_one_line_error(rc, out, err, field, CLASS[seam], says, parent)
     assert len(plant_inputs) == FAIL_AT
-    if seam == "controller.kind":  # observer, law: test_observer_and_law_errors_name_the_step
-        assert f"step {FAIL_AT} (t = 0.003 s)" in err, err
+    assert f"step {FAIL_AT} (t = 0.003 s)" in err, err
 
 
-@_NO_STEP
 @pytest.mark.parametrize("seam", ["observer.kind", "controller.law"])
 def test_observer_and_law_errors_name_the_step(tmp_path, capsys, seam):
     toml = write_case(tmp_path / "case", seam, misbehave="nan")

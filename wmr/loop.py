@@ -112,6 +112,9 @@ def _controller_error(controller, k: int, dt: float, exc: Exception) -> WmrError
     """The error that ends a run whose controller raised ``exc`` at step ``k``: a WmrError as
     it is; from the built-in controller, arithmetic on values gone bad (the run diverged);
     from a plug-in, a PluginError naming it and the step."""
+    if isinstance(exc, PluginError) and " at step " not in str(exc):
+        # an observer or law plug-in inside the paper controller: add where it happened
+        return PluginError(f"{exc} at step {k} (t = {k * dt:.6g} s)")
     if isinstance(exc, WmrError):
         return exc
     if _is_builtin(controller):
@@ -162,8 +165,6 @@ def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False
     record_ctrl = None
     if ctrl_signals:
         controller.bind({k: arrays[k] for k in ctrl_signals})
-        if external:
-            record_ctrl = controller.record
     # Writes go through memoryviews of the arrays: item assignment of a Python float is ~40 %
     # cheaper than numpy's __setitem__ (measured), and it is the bulk of the per-step cost.
     (a_t, a_x, a_y, a_th, a_v, a_w, a_tr, a_tl, a_tra, a_tla, a_dv, a_dw) = (
@@ -282,6 +283,9 @@ def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False
                         a_vm[j] = v
                         a_wm[j] = w
                     if record_ctrl is not None:
+                        record_ctrl(j)
+                    elif ctrl_signals:  # external mode: looked up after the agent's reset
+                        record_ctrl = controller.record
                         record_ctrl(j)
                     if record_plant is not None:
                         record_plant(j, tau_r, tau_l)
