@@ -166,42 +166,61 @@ def results(path: str) -> dict[str, str]:
     return {k: status_by_exit_code[v] for k, v in data.exit_code_by_key.items()}
 
 
+def resolve(entry: dict, mutants: Mutants) -> tuple[str | None, str]:
+    """The mutant an equivalent entry names: the listed one if it still makes the quoted change,
+    else the one mutant of the same function that does (mutmut numbers a function's mutants in
+    order, so an edit above renumbers them); (None, why) when there is none."""
+    name, change = entry["mutant"], entry["change"].strip()
+
+    def makes(n: str) -> bool:
+        return change in added_lines(mutants.diff(n))
+
+    if name in mutants.names and makes(name):
+        return name, ""
+    func = name.rpartition("__mutmut_")[0] + "__mutmut_"
+    hits = [n for n in mutants.names if n.startswith(func) and makes(n)]
+    if len(hits) == 1:
+        return hits[0], f"renumbered: {name} is now {hits[0]}"
+    return None, f"no mutant of {func[:-9]} makes the change {change!r}"
+
+
 def report(module: str, names: list[str], mutants: Mutants, status: dict[str, str],
            fail_under: float | None) -> int:
-    equivalents = load_equivalents(module)
-    detected, excluded, survivors, stale = [], [], [], []
+    equivalent, notes = {}, []  # mutant name -> reason
+    for entry in load_equivalents(module).values():
+        name, why = resolve(entry, mutants)
+        if name is None:
+            notes.append(f"STALE equivalent entry {entry['mutant']}: {why}")
+            continue
+        if why:
+            notes.append(f"note: equivalent entry {why}")
+        if name in names:
+            st = status.get(name, "not checked")
+            if st in DETECTED:
+                notes.append(f"STALE equivalent entry {entry['mutant']}: a test now detects it "
+                             f"({st})")
+            else:
+                equivalent[name] = entry["reason"]
+    detected = [n for n in names if status.get(n, "not checked") in DETECTED]
+    survivors = [n for n in names if n not in equivalent and n not in set(detected)]
+    counted = len(names) - len(equivalent)
+    score = 100.0 * len(detected) / counted if counted else 100.0
+    by_status: dict[str, int] = {}
     for name in names:
         st = status.get(name, "not checked")
-        entry = equivalents.get(name)
-        if st in DETECTED:
-            detected.append(name)
-            if entry is not None:
-                stale.append((name, f"listed as equivalent but {st}"))
-        elif entry is not None and entry["change"].strip() in added_lines(mutants.diff(name)):
-            excluded.append((name, entry["reason"]))
-        else:
-            if entry is not None:
-                stale.append((name, "listed as equivalent, but the mutant no longer makes the "
-                                    f"change {entry['change']!r}"))
-            survivors.append((name, st))
-    counted = len(names) - len(excluded)
-    score = 100.0 * len(detected) / counted if counted else 100.0
-    by_status = {}
-    for name in names:
-        by_status[status.get(name, "not checked")] = by_status.get(status.get(name, "not checked"),
-                                                                   0) + 1
+        by_status[st] = by_status.get(st, 0) + 1
     print()
     print(f"mutation: {module}: {len(names)} mutants ("
           + ", ".join(f"{n} {s}" for s, n in sorted(by_status.items())) + ")")
-    for name, reason in excluded:
+    for name, reason in equivalent.items():
         print(f"  equivalent {name}: {reason}")
-    for name, why in stale:
-        print(f"  STALE equivalent entry {name}: {why}")
-    for name, st in survivors:
-        print(f"  {st.upper()} {name}")
+    for note in notes:
+        print(f"  {note}")
+    for name in survivors:
+        print(f"  {status.get(name, 'not checked').upper()} {name}")
         print("    " + mutants.diff(name).replace("\n", "\n    "))
     print(f"mutation: {module}: score {score:.1f} % ({len(detected)} of {counted} detected, "
-          f"{len(excluded)} listed equivalent excluded)")
+          f"{len(equivalent)} listed equivalent excluded)")
     if fail_under is not None and score < fail_under:
         print(f"mutation: {module}: score below --fail-under {fail_under}", file=sys.stderr)
         return 1
