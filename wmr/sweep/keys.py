@@ -1,0 +1,180 @@
+"""Scenario fields by their dotted TOML path: ``controller.kp``, ``disturbance.0.frequency_hz``.
+
+A sweep changes a scenario through its TOML dict (:func:`wmr.scenario.to_dict` /
+:func:`wmr.scenario.from_dict`), so every field can be swept and every changed scenario is
+validated exactly as a scenario file is. A KEY is the path of a value in that dict: table
+names and field names joined by dots, an array of tables (``[[disturbance]]``, ``[[event]]``,
+``[[arena.obstacle]]``) or a list indexed by position from 0 (``controller.kp.1``: the
+omega channel). A number given for a whole list of numbers sets every element
+(``controller.kp = 5``: both channels).
+
+:func:`full_dict` is ``to_dict`` with every field of the fixed tables present (``to_dict``
+leaves out the robot, MuJoCo and noise fields that keep their defaults, and fields that are
+None), so ``robot.wheel_friction`` can be swept on a scenario that never mentions it.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+from dataclasses import fields
+
+from wmr import _validate as V
+from wmr import scenario as S
+from wmr.errors import ConfigError
+
+Path = tuple  # of str (table keys) and int (list positions)
+
+#: Tables whose dataclass fields are all valid keys, present or not in ``to_dict``'s output.
+_FIXED_TABLES = ("robot", "mujoco", "noise", "observer", "actuator")
+
+
+def full_dict(sc: S.Scenario) -> dict:
+    """``to_dict(sc)`` with every field of :data:`_FIXED_TABLES` and of each disturbance
+    present; a field whose value is None (a default that means "not set") is present as None
+    (:func:`to_scenario` drops it again)."""
+    data = S.to_dict(sc)
+    for table in _FIXED_TABLES:
+        obj = getattr(sc, table)
+        for f in fields(obj):
+            if f.name != "params" and f.name not in data[table]:
+                data[table][f.name] = getattr(obj, f.name)
+    for entry, spec in zip(data["disturbance"], sc.disturbances, strict=True):
+        for f in fields(spec):
+            entry.setdefault(f.name, getattr(spec, f.name))
+    return _plain(data)
+
+
+def _plain(value):
+    """Tuples -> lists (TOML arrays), recursively, so that values can be assigned in place."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _drop_none(value):
+    if isinstance(value, dict):
+        return {k: _drop_none(v) for k, v in value.items() if v is not None}
+    if isinstance(value, list):
+        return [_drop_none(v) for v in value]
+    return value
+
+
+def to_scenario(data: dict) -> S.Scenario:
+    """The scenario of a (modified) :func:`full_dict`, validated by
+    :func:`wmr.scenario.from_dict` (ConfigError naming the field)."""
+    return S.from_dict(_drop_none(data))
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def leaves(data: dict) -> dict[str, Path]:
+    """Every sweepable KEY of ``data`` -> its path: scalars (None included), lists of numbers
+    and their elements; tables and arrays of tables are descended into."""
+    out: dict[str, Path] = {}
+
+    def walk(value, path: Path) -> None:
+        key = ".".join(str(p) for p in path)
+        if isinstance(value, dict):
+            for k, v in value.items():
+                walk(v, (*path, k))
+        elif isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
+            for i, v in enumerate(value):
+                walk(v, (*path, i))
+        elif isinstance(value, list) and all(_is_number(v) for v in value):
+            if path:
+                out[key] = path
+            for i in range(len(value)):
+                out[f"{key}.{i}"] = (*path, i)
+        elif path and not isinstance(value, list):
+            out[key] = path
+
+    walk(data, ())
+    return out
+
+
+def resolve(key: str, known: dict[str, Path], where: str) -> Path:
+    """The path of ``key`` in :func:`leaves`' ``known``; ConfigError naming ``where`` (e.g.
+    ``grid``) with the closest keys otherwise."""
+    if not isinstance(key, str) or not key.strip():
+        raise ConfigError(f"{where}: expected KEY=..., a scenario field by its dotted TOML path "
+                          f"such as controller.kp")
+    key = key.strip()
+    if key in known:
+        return known[key]
+    close = difflib.get_close_matches(key, list(known), n=3, cutoff=0.6)
+    if not close:  # a wrong table name: suggest by the field name alone
+        tail = key.rsplit(".", 1)[-1]
+        close = [k for k in known if k.rsplit(".", 1)[-1] == tail][:3]
+    hint = (f"did you mean {' or '.join(close)}?" if close else
+            f"its top-level keys and tables: "
+            f"{', '.join(sorted({k.split('.')[0] for k in known}))}")
+    raise ConfigError(f"{where}.{key}: not a field of this scenario; {hint} (a field of a "
+                      f"table the scenario lacks, such as arena.incline, must first be set in "
+                      f"the scenario file)")
+
+
+def get(data: dict, path: Path):
+    node = data
+    for p in path:
+        node = node[p]
+    return node
+
+
+def kind_of(data: dict, path: Path) -> str:
+    """What the field at ``path`` holds: ``"real"``, ``"integer"``, ``"bool"``, ``"string"``,
+    ``"list"`` (of numbers; a number sets every element) or ``"unset"`` (None: any value
+    the scenario accepts)."""
+    value = get(data, path)
+    if value is None:
+        return "unset"
+    if isinstance(value, bool):
+        return "bool"
+    if isinstance(value, int):
+        return "integer"
+    if isinstance(value, float):
+        return "real"
+    if isinstance(value, str):
+        return "string"
+    return "list"
+
+
+def coerce(value, kind: str, field: str):
+    """``value`` as the field of ``kind`` takes it (an integer for a real field becomes a
+    float; a number for a list of numbers is left for :func:`assign` to spread); ConfigError
+    naming ``field`` when the type does not fit."""
+    if kind == "real":
+        if not _is_number(value):
+            raise ConfigError(f"{field}: expects a real number, got {V.show(value)}")
+        return V.finite(field, value)
+    if kind == "integer":
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        if not isinstance(value, int) or isinstance(value, bool):
+            raise ConfigError(f"{field}: expects an integer, got {V.show(value)}")
+        return value
+    if kind == "bool" and not isinstance(value, bool):
+        raise ConfigError(f"{field}: expects true or false, got {V.show(value)}")
+    if kind == "string" and not isinstance(value, str):
+        raise ConfigError(f"{field}: expects a string, got {V.show(value)}")
+    if kind == "list":
+        if _is_number(value):
+            return V.finite(field, value)
+        if not isinstance(value, list) or not all(_is_number(v) for v in value):
+            raise ConfigError(f"{field}: expects a number (for every element) or a list of "
+                              f"numbers, got {V.show(value)}")
+    return value
+
+
+def assign(data: dict, path: Path, value) -> None:
+    """Set the field at ``path`` of ``data`` in place (a number for a list of numbers sets
+    every element)."""
+    parent = get(data, path[:-1])
+    old = parent[path[-1]]
+    if isinstance(old, list) and _is_number(value):
+        value = [value] * len(old)
+    parent[path[-1]] = copy.deepcopy(value) if isinstance(value, (list, dict)) else value

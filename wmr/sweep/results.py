@@ -1,0 +1,285 @@
+"""A sweep's results on disk: the resume state while it runs, the results table at the end.
+
+While a sweep into ``OUT`` runs, each finished batch is kept in its **resume state**, the
+hidden directory ``.OUT.sweep/`` beside ``OUT``::
+
+    sweep.toml                    the spec (wmr.sweep.spec.dumps): --resume must match it
+    parts/batch-000012.parquet    one per finished batch: run, status, error, trace, metrics
+    traces/run-000034.npz         kept traces (--keep-traces)
+
+A part is written to a temporary name and renamed, so a part that exists is complete, and its
+traces were written before it. The directory is locked (``flock``) by the sweep that holds it;
+a sweep killed by any means (Ctrl-C, SIGTERM, SIGKILL, a crash) leaves it for ``--resume``,
+which runs only the batches without a part. When every batch has its part, the results are
+written into ``OUT`` atomically (:class:`wmr.outdir.OutputDir`) and the state is removed.
+
+The **results table** (``results.parquet``, and ``results.csv`` with the same columns), one
+row per run in run order:
+
+* ``run``; ``point`` (grid point) with a grid; ``sample`` (draw) with samples;
+* one column per swept KEY, named by it, holding the run's value (a list value as TOML text);
+* ``status``: ``completed``, ``diverged`` or ``failed``; ``error``: one line, empty if none;
+* ``trace``: the run's trace file under ``traces/`` when kept;
+* the metrics (:mod:`wmr.metrics`; a diverged run's are those of its finite partial trace,
+  a failed run has none): empty where a metric is undefined, never NaN.
+
+The Parquet file's schema metadata ``wmr_sweep_toml`` holds ``sweep.toml``.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+from wmr.errors import ConfigError
+from wmr.outdir import display_path
+
+try:
+    import fcntl
+except ImportError:  # Windows: no lock (a second sweep into one --out is not detected)
+    fcntl = None
+
+STATE_SUFFIX = ".sweep"
+SPEC_FILE = "sweep.toml"
+FIXED = ("run", "point", "sample")
+STATUS = ("completed", "diverged", "failed")
+
+
+def _arrow():
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:  # a dependency: only a broken install lacks it
+        raise ConfigError("sweep: pyarrow is not installed (pip install -e .)") from None
+    return pa, pq
+
+
+def state_path(target: Path) -> Path:
+    return target.parent / f".{target.name}{STATE_SUFFIX}"
+
+
+def trace_name(index: int, runs: int) -> str:
+    return f"traces/run-{index:0{max(6, len(str(runs - 1)))}d}.npz"
+
+
+class State:
+    """The resume state of a sweep into ``target`` (module docstring)."""
+
+    def __init__(self, target: Path, spec_text: str | None = None):
+        self.target = Path(target)
+        self.path = state_path(self.target)
+        self.spec_text = spec_text
+        self._fd: int | None = None
+
+    # -- checks (no side effects) --------------------------------------------------------------
+
+    def check(self, resume: bool, force: bool) -> int:
+        """Whether this sweep may use the state: the number of runs already done (0 when there
+        is no state, or ``force`` without ``resume`` starts over). ConfigError if another
+        sweep holds it, if it is there without ``--resume`` or ``--force``, or if it belongs
+        to a different sweep (checked when this state was given the spec's text)."""
+        if not self.path.exists():
+            return 0
+        shown = display_path(self.path)
+        fd = self._try_lock()
+        if fd is None:
+            raise ConfigError(f"out: another sweep into {display_path(self.target)} is running "
+                              f"(it holds {shown})")
+        os.close(fd)
+        done = len(self.done())
+        if not done or (force and not resume):  # nothing to keep, or starting over
+            return 0
+        if not resume:
+            runs = sum(self.part_runs(p) for p in self.done().values())
+            raise ConfigError(f"out: an interrupted sweep into {display_path(self.target)} "
+                              f"left {shown} ({runs} runs done); pass --resume to finish "
+                              f"it, or --force to start over")
+        theirs = self._recorded()
+        if self.spec_text is not None and theirs != self.spec_text:
+            a = [ln for ln in theirs.splitlines() if not ln.startswith("#")]
+            b = [ln for ln in self.spec_text.splitlines() if not ln.startswith("#")]
+            diff = next(((x, y) for x, y in zip(a, b, strict=False) if x != y),
+                        (f"{len(a)} lines", f"{len(b)} lines"))
+            raise ConfigError(f"resume: {shown} holds another sweep ({diff[0]!r} there, "
+                              f"{diff[1]!r} here); give the same arguments, or --force to "
+                              f"start over")
+        return sum(self.part_runs(p) for p in self.done().values())
+
+    def _recorded(self) -> str:
+        try:
+            return (self.path / SPEC_FILE).read_text()
+        except OSError as exc:
+            raise ConfigError(f"out: cannot read {display_path(self.path)}/{SPEC_FILE}: "
+                              f"{exc.strerror or exc}; pass --force to start over") from None
+
+    def recorded_batch_size(self) -> int | None:
+        """The batch size of the interrupted sweep in the state (None without one): a resumed
+        sweep keeps it, whatever its workers now."""
+        import tomllib
+
+        if not self.path.exists() or not self.done():
+            return None
+        try:
+            size = tomllib.loads(self._recorded())["sweep"]["batch_size"]
+        except (tomllib.TOMLDecodeError, KeyError, TypeError):
+            return None
+        return size if isinstance(size, int) and not isinstance(size, bool) else None
+
+    def _try_lock(self) -> int | None:
+        if fcntl is None:
+            return os.open(self.path, os.O_RDONLY)
+        fd = os.open(self.path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            return None
+        return fd
+
+    # -- use -----------------------------------------------------------------------------------
+
+    def open(self, resume: bool) -> None:
+        """Take the state (locked for as long as this process holds it): the existing one with
+        ``resume``, else a new one (an old one is removed: :meth:`check` said ``--force``)."""
+        try:
+            if self.path.exists() and not (resume and self.done()):
+                fd = self._try_lock()
+                if fd is None:
+                    raise ConfigError(f"out: another sweep is using {display_path(self.path)}")
+                shutil.rmtree(self.path)
+                os.close(fd)
+            if not self.path.exists():
+                self.target.parent.mkdir(parents=True, exist_ok=True)
+                tmp = self.path.with_name(self.path.name + ".new")
+                shutil.rmtree(tmp, ignore_errors=True)
+                (tmp / "parts").mkdir(parents=True)
+                (tmp / "traces").mkdir()
+                (tmp / SPEC_FILE).write_text(self.spec_text)
+                os.replace(tmp, self.path)  # the state appears complete, spec included
+            self._fd = self._try_lock()
+        except OSError as exc:
+            raise ConfigError(f"out: cannot write {display_path(self.path)}: "
+                              f"{exc.strerror or exc}") from None
+        if self._fd is None:
+            raise ConfigError(f"out: another sweep is using {display_path(self.path)}")
+
+    def done(self) -> dict[int, Path]:
+        """Batch id -> its part, for every finished batch."""
+        out = {}
+        parts = self.path / "parts"
+        if parts.is_dir():
+            for p in parts.iterdir():
+                name = p.name
+                if name.startswith("batch-") and name.endswith(".parquet"):
+                    try:
+                        out[int(name[6:-8])] = p
+                    except ValueError:
+                        continue
+        return dict(sorted(out.items()))
+
+    @staticmethod
+    def part_runs(path: Path) -> int:
+        _, pq = _arrow()
+        return pq.ParquetFile(path).metadata.num_rows
+
+    def write(self, outcome, runs: int) -> None:
+        """Keep a finished batch: its traces, then its part (atomically)."""
+        pa, pq = _arrow()
+        names = {}
+        for pos, trace in sorted(outcome.traces.items()):
+            index = outcome.indices[pos]
+            names[index] = trace_name(index, runs)
+            trace.save(self.path / names[index])
+        cols: dict[str, list] = {"run": list(outcome.indices), "status": outcome.status,
+                                 "error": outcome.error,
+                                 "trace": [names.get(i) for i in outcome.indices]}
+        metric_names = list(dict.fromkeys(k for m in outcome.metrics for k in m))
+        for k in metric_names:
+            cols[k] = [m.get(k) for m in outcome.metrics]
+        schema = pa.schema([("run", pa.int64()), ("status", pa.string()),
+                            ("error", pa.string()), ("trace", pa.string())]
+                           + [(k, pa.float64()) for k in metric_names])
+        table = pa.table(cols, schema=schema)
+        final = self.path / "parts" / f"batch-{outcome.batch:06d}.parquet"
+        tmp = final.with_name(f".{final.name}.tmp")
+        pq.write_table(table, tmp)
+        os.replace(tmp, final)
+
+    def table(self):
+        """Every finished batch's rows, in run order (one arrow table)."""
+        pa, pq = _arrow()
+        tables = [pq.read_table(p) for p in self.done().values()]
+        if not tables:
+            return None
+        table = pa.concat_tables(tables, promote_options="default")
+        return table.sort_by("run")
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def remove(self) -> None:
+        self.release()
+        shutil.rmtree(self.path, ignore_errors=True)
+
+
+# --- the results table ------------------------------------------------------------------------
+
+def _param_column(pa, values: list, kind: str):
+    """A parameter column: numbers as float64 (int64 for an integer field), strings, bools;
+    anything else (lists, a choice of mixed types) as its TOML text."""
+    from wmr.sweep.distributions import toml_value
+
+    if kind == "integer" and all(isinstance(v, int) for v in values):
+        return pa.array(values, pa.int64())
+    numbers = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+    if numbers:
+        return pa.array([float(v) for v in values], pa.float64())
+    if all(isinstance(v, bool) for v in values):
+        return pa.array(values, pa.bool_())
+    if all(isinstance(v, str) for v in values):
+        return pa.array(values, pa.string())
+    return pa.array([toml_value(v) for v in values], pa.string())
+
+
+def results_table(spec, runs: list, parts, spec_text: str):
+    """The results table (module docstring) of the expanded ``runs`` and the state's rows."""
+    pa, _ = _arrow()
+    if parts is None or parts.num_rows != len(runs) or \
+            parts.column("run").to_pylist() != list(range(len(runs))):
+        raise AssertionError("the sweep's parts do not hold every run once")
+    cols, fields = [], []
+
+    def add(name, array):
+        cols.append(array)
+        fields.append(pa.field(name, array.type))
+
+    add("run", pa.array([r.index for r in runs], pa.int64()))
+    if spec.grid:
+        add("point", pa.array([r.point for r in runs], pa.int64()))
+    if spec.samples:
+        add("sample", pa.array([r.sample for r in runs], pa.int64()))
+    for j, axis in enumerate(spec.axes):
+        add(axis.key, _param_column(pa, [r.values[j] for r in runs], axis.kind))
+    add("status", parts.column("status").combine_chunks())
+    add("error", parts.column("error").combine_chunks())
+    if spec.keep_traces != "none":
+        add("trace", parts.column("trace").combine_chunks())
+    taken = {f.name for f in fields} | {"trace"}
+    for name in parts.column_names:
+        if name not in taken:
+            add(name, parts.column(name).combine_chunks().cast(pa.float64()))
+    schema = pa.schema(fields, metadata={"wmr_sweep_toml": spec_text})
+    return pa.Table.from_arrays(cols, schema=schema)
+
+
+def write_table(directory: Path, table) -> list[str]:
+    """``results.parquet`` and ``results.csv`` into ``directory``; their names."""
+    import pyarrow.csv as pcsv
+
+    _, pq = _arrow()
+    pq.write_table(table, directory / "results.parquet")
+    pcsv.write_csv(table, directory / "results.csv")
+    return ["results.parquet", "results.csv"]
