@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from wmr.batch import observers
-from wmr.batch.measure import BatchMeasurement, Scratch, sinc_into
+from wmr.batch.measure import BatchMeasurement, Scratch, atan_into, sinc_into
 from wmr.batch.observers import make_batch_observer
 from wmr.controllers import TWO_OVER_PI
 from wmr.paper_controller import SIGNALS, PaperController
@@ -30,8 +30,9 @@ class PaperLaw:
     """Eqs. 34-35 of N runs: ``v_c = v_r cos(th_e) + rho1 (2/pi) atan(x_e)``,
     ``w_c = w_r + rho2 v_r y_e / (1 + x_e^2 + y_e^2) sinc(th_e) + rho3 (2/pi) atan(th_e)``."""
 
-    def __init__(self, scenarios, m: BatchMeasurement):
+    def __init__(self, scenarios, m: BatchMeasurement, exact: bool = False):
         rho = [sc.tracking.rho for sc in scenarios]
+        self.exact = exact  # the C library's atan (measure.atan_into)
         self.k1 = _col(r[0] * TWO_OVER_PI for r in rho)  # rho1 * TWO_OVER_PI, as a run does
         self.k2 = _col(sc.tracking.rho[1] * sc.reference.v for sc in scenarios)  # rho2 v_r
         self.k3 = _col(r[2] * TWO_OVER_PI for r in rho)
@@ -43,7 +44,7 @@ class PaperLaw:
         xe, ye, the = m.x_e, m.y_e, m.theta_e
         np.cos(the, out=v_c)
         np.multiply(m.v_r, v_c, out=v_c)
-        np.arctan(xe, out=t)
+        atan_into(xe, t, self.exact)
         np.multiply(self.k1, t, out=t)
         np.add(v_c, t, out=v_c)
         # w_c = (w_r + ((k2 y_e) / ((1 + x_e^2) + y_e^2)) sinc(th_e)) + k3 atan(th_e)
@@ -56,7 +57,7 @@ class PaperLaw:
         sinc_into(the, t, s)
         np.multiply(w_c, t, out=w_c)
         np.add(m.omega_r, w_c, out=w_c)
-        np.arctan(the, out=t)
+        atan_into(the, t, self.exact)
         np.multiply(self.k3, t, out=t)
         np.add(w_c, t, out=w_c)
 
@@ -65,7 +66,7 @@ class KanayamaLaw:
     """Kanayama et al. of N runs: ``v = v_r cos th_e + Kx x_e``,
     ``w = w_r + v_r (Ky y_e + Kth sin th_e)``."""
 
-    def __init__(self, scenarios, m: BatchMeasurement):
+    def __init__(self, scenarios, m: BatchMeasurement, exact: bool = False):
         rho = [sc.tracking.rho for sc in scenarios]
         self.kx, self.ky, self.kth = (_col(r[i] for r in rho) for i in range(3))
         self._t = np.empty(m.n)
@@ -98,11 +99,12 @@ def vectorizable(sc) -> bool:
 
 class PaperBatch:
     """:class:`~wmr.paper_controller.PaperController` of N runs (one structure), for their
-    nominal robots ``robots``. ``arrays`` holds the :data:`~wmr.paper_controller.SIGNALS`."""
+    nominal robots ``robots``. ``arrays`` holds the :data:`~wmr.paper_controller.SIGNALS`;
+    ``exact``: the C library's arctan in the law (:func:`wmr.batch.measure.atan_into`)."""
 
     signals = SIGNALS
 
-    def __init__(self, scenarios, robots, m: BatchMeasurement):
+    def __init__(self, scenarios, robots, m: BatchMeasurement, exact: bool = False):
         n = m.n
         self.scenarios = scenarios
         self.robots = robots
@@ -116,7 +118,8 @@ class PaperBatch:
         self.obs_v = make_batch_observer(scenarios, robots, 0, dt)
         self.obs_w = make_batch_observer(scenarios, robots, 1, dt)
         traj = m.mode == "trajectory"
-        self.law = BATCH_LAWS[scenarios[0].tracking.law](scenarios, m) if traj else None
+        law = BATCH_LAWS[scenarios[0].tracking.law] if traj else None
+        self.law = law(scenarios, m, exact) if law is not None else None
         a = {name: np.zeros(n) for name in SIGNALS}
         self.arrays = a
         (self.v_d, self.w_d, self.rate_v, self.rate_w, self.e_v, self.de_v, self.e_w,

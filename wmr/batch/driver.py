@@ -112,17 +112,12 @@ def _make_plant(scenarios, plant, nthread):
     if plant == "ideal":
         from wmr.batch.ideal import IdealBatch
         from wmr.batch.robots import RobotModels
-        from wmr.model import compile_scene, reduced_inertia
+        from wmr.model import compile_scene
 
         models = RobotModels(compile_scene, scenarios[0].robot)
-        cache: dict = {}
-        robots = []
-        for sc in scenarios:  # the nominal robot of each run (wmr.plants.nominal_robot)
-            if sc.robot not in cache:
-                cache[sc.robot] = reduced_inertia(models.model(sc.robot))
-            robots.append(cache[sc.robot])
-        return IdealBatch(scenarios, robots)
-    from wmr.batch.mujoco import MujocoBatch
+        # the nominal robot of each run (wmr.plants.nominal_robot: of the compiled MJCF)
+        return IdealBatch(scenarios, [models.variant(sc.robot).robot for sc in scenarios])
+    from wmr.batch.mujoco_batch import MujocoBatch
 
     return MujocoBatch(scenarios, nthread=nthread)
 
@@ -181,7 +176,8 @@ def _vectorized(scenarios, plant_kind, keep, nthread, report) -> BatchResult:
         robots = plant.robots
         m = BatchMeasurement(n, dt=dt, robots=robots, mode=sc0.mode)
         refs = (CircleReferences if traj else VelocityReferences)(scenarios, m)
-        ctrl = PaperBatch(scenarios, robots, m)
+        # on MuJoCo, bit for bit: the C library's arctan (few runs, each costly)
+        ctrl = PaperBatch(scenarios, robots, m, exact=plant_kind == "mujoco")
         from wmr.loop import initial_pose
 
         poses = np.array([initial_pose(sc) for sc in scenarios], dtype=float).T
@@ -191,6 +187,7 @@ def _vectorized(scenarios, plant_kind, keep, nthread, report) -> BatchResult:
         for name in ("x", "y", "theta", "wheel_speed_r", "wheel_speed_l"):
             setattr(m, name, getattr(plant, name))
         noise = _Noise(scenarios) if noisy else None
+        start_bad = getattr(plant, "bad", None)  # outside the envelope from the start
         if not noisy:
             m.v, m.omega = plant.v, plant.omega
         u_r, u_l = np.zeros(n), np.zeros(n)
@@ -211,7 +208,8 @@ def _vectorized(scenarios, plant_kind, keep, nthread, report) -> BatchResult:
         metrics = OnlineMetrics(sources, n_rec, [r.m_v for r in robots],
                                 [r.m_w for r in robots], plant.lo, plant.hi, traj, encoders)
         rec = Recorder(sources, n_rec, keep) if keep else None
-        dead = _loop(scenarios, plant, m, refs, ctrl, metrics, rec, noise, u_r, u_l, report)
+        dead = _loop(scenarios, plant, m, refs, ctrl, metrics, rec, noise, u_r, u_l, report,
+                     start_bad)
         if rec is not None:
             rec.flush()
         status, error, metric_list, traces = [], [], [], {}
@@ -237,8 +235,8 @@ def _vectorized(scenarios, plant_kind, keep, nthread, report) -> BatchResult:
     return BatchResult(scenarios, status, error, metric_list, traces, plant_kind, "vectorized")
 
 
-def _loop(scenarios, plant, m, refs, ctrl, metrics, rec, noise, u_r, u_l,
-          report) -> np.ndarray:
+def _loop(scenarios, plant, m, refs, ctrl, metrics, rec, noise, u_r, u_l, report,
+          start_bad=None) -> np.ndarray:
     """Step every run to the end; return the runs taken out as diverged (a bool array)."""
     sc0 = scenarios[0]
     n = len(scenarios)
@@ -248,7 +246,7 @@ def _loop(scenarios, plant, m, refs, ctrl, metrics, rec, noise, u_r, u_l,
     scratch = Scratch(n)
     z, z2 = np.empty(n), np.empty(n)
     dead = np.zeros(n, dtype=bool)
-    any_dead = False
+    any_dead = False if start_bad is None else _take_out(plant, dead, start_bad)
     plant_v, plant_w = plant.v, plant.omega
     for chunk in range(0, steps + 1, _CHUNK):
         with np.errstate(all="ignore"):  # runs gone bad carry inf/NaN until taken out

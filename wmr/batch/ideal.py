@@ -33,14 +33,14 @@ def event_steps(scenarios, dt: float):
     return out
 
 
-def check_payloads(scenarios, base_masses, what: str) -> None:
-    """ConfigError when a run's payload events remove more than ``base_masses`` (per run, kg):
-    the check of the single plant (``event.mass``), in the same words."""
+def check_payloads(scenarios, base_masses, what: str, floor: float = 0.0) -> None:
+    """ConfigError when a run's payload events leave ``base_masses`` (per run, kg) at or below
+    ``floor``: the check of the single plant (``event.mass``), in the same words."""
     for sc, base in zip(scenarios, base_masses, strict=True):
         total = 0.0
         for ev in sc.events:
             total += ev.mass
-            if base + total <= 0.0:
+            if base + total <= floor:
                 raise ConfigError(f"event.mass: the payload events remove more than the "
                                   f"{what}'s {base:g} kg (run {sc.name!r})")
 

@@ -50,6 +50,26 @@ class BatchMeasurement:
         self.actuator = None if actuators is None else tuple(actuators)
 
 
+def atan_into(x, out, exact: bool) -> None:
+    """``out = atan(x)``. NumPy's arctan (SIMD) may differ from the C library's (``math.atan``,
+    a single run's) in the last bit; ``exact`` takes the C library's per element (a list
+    per call: ~55 ns a run, worth it where the runs are few and costly, as on MuJoCo, whose
+    contact solver would carry a last-bit difference up to ~1e-11 in a second)."""
+    if exact:
+        out[:] = list(map(math.atan, x.tolist()))
+    else:
+        np.arctan(x, out=out)
+
+
+def atan2_into(y, x, out, exact: bool) -> None:
+    """``out = atan2(y, x)``, NumPy's or, with ``exact``, the C library's (see
+    :func:`atan_into`)."""
+    if exact:
+        out[:] = list(map(math.atan2, y.tolist(), x.tolist()))
+    else:
+        np.arctan2(y, x, out=out)
+
+
 class Scratch:
     """Temporary arrays of N for the formulas below (allocated once)."""
 

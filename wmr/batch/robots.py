@@ -1,27 +1,32 @@
-"""The compiled models of a batch's robots: one per distinct ``[robot]``, as its single run
-compiles it, without compiling every one.
+"""The robots of a batch: per distinct ``[robot]``, its nominal parameters and the fields in
+which its compiled model differs from the first run's, as its single run compiles it, without
+compiling every one.
 
 A single run compiles the MJCF of its :class:`~wmr.model.RobotSpec` (~0.1 s): on MuJoCo as its
-plant, on the ideal plant for its nominal parameters (:func:`wmr.plants.nominal_robot`). A
-sweep over the robot's mass or friction would spend most of its time compiling. A robot that
-differs from the batch's first only in :data:`PATCHED` fields is therefore made by *patching*
-a copy of the first one's compiled model (the chassis' mass, COM and inertia from the spec's
-own mass budget, the tyres' friction) and running ``mj_setConst`` for what MuJoCo derives from
-them. Whether a patch reproduces the compiler is checked, not assumed: for each set of patched
-fields the first robot with that set is also compiled and every array of the two models
-compared; if any differs, the robots with that set are compiled. Any other difference is
-compiled.
+plant, on the ideal plant for its nominal parameters (:func:`wmr.plants.nominal_robot`, the
+reduced inertias of the compiled model). A sweep over the robot's mass or friction would spend
+its time compiling. A robot that differs from the batch's first only in :data:`PATCHED` fields
+is therefore made by *patching* the first one's compiled model (the chassis' mass, COM and
+inertia from the spec's own mass budget, the tyres' friction) and running ``mj_setConst`` for
+what MuJoCo derives from them. That a patch reproduces the compiler is checked, not assumed:
+for each set of patched fields the first robot with that set is also compiled and every array
+of the two models compared (a mismatch: the robots with that set are compiled); the fields the
+compiled one differs in are the fields every later patch of that set provides. Any other
+difference is compiled.
 """
 
 from __future__ import annotations
 
 import copy
-from dataclasses import fields
+from dataclasses import dataclass, fields
 
 import mujoco
 import numpy as np
+from mujoco import batch as mjb
 
 from wmr import model as M
+from wmr.errors import ConfigError
+from wmr.params import RobotParams
 
 #: RobotSpec fields a patch may change (the rest compile).
 PATCHED = frozenset({"target_m_v", "target_m_w", "wheel_friction"})
@@ -32,66 +37,97 @@ def differing(a, b) -> tuple[str, ...]:
     return tuple(f.name for f in fields(a) if getattr(a, f.name) != getattr(b, f.name))
 
 
-def _patched(base: mujoco.MjModel, spec) -> mujoco.MjModel:
-    m = copy.copy(base)
-    names = M._names_for(m)
-    c = m.body(names.chassis).id
-    m.body_mass[c] = spec.chassis_mass
-    m.body_ipos[c] = (spec.chassis_com_x, 0.0, 0.0)
-    m.body_inertia[c] = spec.chassis_inertia
-    for g in (names.wheel_right_geom, names.wheel_left_geom):
-        m.geom_friction[m.geom(g).id, 0] = spec.wheel_friction
-    mujoco.mj_setConst(m, mujoco.MjData(m))
-    return m
+def field_values(m: mujoco.MjModel, name: str) -> np.ndarray:
+    """Model field ``name`` as ``mujoco.batch`` names it (``opt.<name>`` for options)."""
+    return np.asarray(getattr(m.opt, name[4:]) if name.startswith("opt.") else getattr(m, name))
+
+
+def fields_differing(a: mujoco.MjModel, b: mujoco.MjModel) -> list[str]:
+    """The per-simulation model fields (``mujoco.batch.MODEL_FIELDS``) in which b differs."""
+    out = []
+    for name in sorted(mjb.MODEL_FIELDS):
+        x, y = field_values(a, name), field_values(b, name)
+        if x.shape != y.shape:
+            raise ConfigError("robot: the runs' robots compile to models of different sizes; "
+                              "a batch needs one structure")
+        if not np.array_equal(x, y):
+            out.append(name)
+    return out
 
 
 def same_model(a: mujoco.MjModel, b: mujoco.MjModel) -> bool:
     """Every array of two models (and every option) equal, bit for bit."""
     for name in dir(a):
-        if name.startswith("_"):
-            continue
-        x = getattr(a, name, None)
+        x = getattr(a, name, None) if not name.startswith("_") else None
         if isinstance(x, np.ndarray) and not np.array_equal(x, getattr(b, name)):
             return False
-    for name in dir(a.opt):
-        if not name.startswith("_"):
-            x = getattr(a.opt, name)
-            if not callable(x) and not np.array_equal(np.asarray(x),
-                                                      np.asarray(getattr(b.opt, name))):
-                return False
-    return True
+    return not any(not np.array_equal(field_values(a, f"opt.{name}"),
+                                      field_values(b, f"opt.{name}"))
+                   for name in dir(a.opt)
+                   if not name.startswith("_") and not callable(getattr(a.opt, name)))
+
+
+@dataclass
+class Variant:
+    """One robot of a batch: its nominal ``robot``; ``fields``, the model fields (as
+    ``mujoco.batch`` names them) in which its model differs from the first run's, with its
+    values; ``model``, its own compiled model (None: the first run's, patched)."""
+
+    robot: RobotParams
+    fields: dict
+    model: mujoco.MjModel | None
 
 
 class RobotModels:
-    """``model(spec)``: the compiled model of a robot spec, as ``compile(spec)`` gives it, made
-    by compiling or by a checked patch of the first spec's model (module docstring)."""
+    """``variant(spec)``: the :class:`Variant` of a robot spec, its model being what
+    ``compile_fn(spec)`` compiles (module docstring). ``compiled``: compiles so far."""
 
     def __init__(self, compile_fn, base_spec):
         self._compile = compile_fn
         self.base_spec = base_spec
         self.base = compile_fn(base_spec)
-        self._models = {base_spec: self.base}
-        self._patch_ok: dict[tuple[str, ...], bool] = {}
-        self.compiled = 1  # how many compiles (for tests and the docs)
+        self.compiled = 1
+        self._variants = {base_spec: Variant(M.reduced_inertia(self.base), {}, self.base)}
+        self._provides: dict[tuple[str, ...], list[str] | None] = {}
+        self._scratch = None  # a copy of the base model that patches write into
 
-    def _compiled(self, spec) -> mujoco.MjModel:
-        self.compiled += 1
-        return self._compile(spec)
+    def _patch(self, spec) -> mujoco.MjModel:
+        if self._scratch is None:
+            self._scratch = (copy.copy(self.base),)
+            self._scratch += (mujoco.MjData(self._scratch[0]),)
+        m, d = self._scratch
+        names = M._names_for(m)
+        c = m.body(names.chassis).id
+        m.body_mass[c] = spec.chassis_mass
+        m.body_ipos[c] = (spec.chassis_com_x, 0.0, 0.0)
+        m.body_inertia[c] = spec.chassis_inertia
+        for g in (names.wheel_right_geom, names.wheel_left_geom):
+            m.geom_friction[m.geom(g).id, 0] = spec.wheel_friction
+        mujoco.mj_setConst(m, d)
+        return m
 
-    def model(self, spec) -> mujoco.MjModel:
-        """The model of ``spec`` (shared between equal specs: copy it before editing)."""
-        found = self._models.get(spec)
+    def _from_model(self, m: mujoco.MjModel) -> Variant:
+        return Variant(M.reduced_inertia(m),
+                       {f: field_values(m, f).copy() for f in fields_differing(self.base, m)},
+                       m)
+
+    def variant(self, spec) -> Variant:
+        found = self._variants.get(spec)
         if found is not None:
             return found
         diff = differing(self.base_spec, spec)
-        if not set(diff) <= PATCHED:
-            out = self._compiled(spec)
-        elif diff not in self._patch_ok:
-            out = self._compiled(spec)
-            self._patch_ok[diff] = same_model(out, _patched(self.base, spec))
-        elif self._patch_ok[diff]:
-            out = _patched(self.base, spec)
+        provides = self._provides.get(diff, ()) if set(diff) <= PATCHED else None
+        if provides == ():  # the first of its set: compiled, and the patch checked against it
+            self.compiled += 1
+            out = self._from_model(self._compile(spec))
+            ok = same_model(out.model, self._patch(spec))
+            self._provides[diff] = sorted(out.fields) if ok else None
+        elif provides is not None:
+            m = self._patch(spec)
+            out = Variant(M.reduced_inertia(m),
+                          {f: field_values(m, f).copy() for f in provides}, None)
         else:
-            out = self._compiled(spec)
-        self._models[spec] = out
+            self.compiled += 1
+            out = self._from_model(self._compile(spec))
+        self._variants[spec] = out
         return out

@@ -1,0 +1,121 @@
+"""wmr bench section ``batch``: many runs at once (:mod:`wmr.batch`), each rate beside its
+baseline measured in the same section.
+
+* MuJoCo: raw single-robot ``mj_step`` calls per second on the ``paper-velocity`` scene, and
+  the batched closed loop's robot-steps per second for N = 256 runs of it (gains and robot
+  mass varied per run) on MuJoCo's batch with 2 threads; their ratio (target >= 1.5).
+* ideal: single-run closed-loop steps per second (``paper-velocity``, ``paper-circle``) and
+  batched run-steps per second for N = 10,000 runs (targets >= 1e7 velocity mode, >= 5e6
+  trajectory mode), the batch's wall time including its setup.
+
+Rates are best of ``repeat``; timings on a shared 2-core machine are printed, never asserted.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+MUJOCO_RUNS = 256
+MUJOCO_THREADS = 2
+IDEAL_RUNS = 10_000
+
+
+def _best(fn, repeat: int) -> float:
+    """Best-of-``repeat`` wall time of ``fn()`` [s]."""
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _ideal_runs(name: str, duration: float, n: int):
+    """``n`` runs of preset ``name`` with per-run gains or initial errors (seeded)."""
+    from wmr import presets
+
+    base = presets.get(name).with_duration(duration)
+    rng = np.random.default_rng(0)
+    if base.mode == "velocity":
+        kp = rng.uniform(2.0, 5.0, n)
+        return [replace(base, name=f"{name}-{i}", gains=replace(base.gains, kp=(k, 3.5)))
+                for i, k in enumerate(kp.tolist())]
+    x0 = rng.uniform(-2.0, 2.0, n)
+    return [replace(base, name=f"{name}-{i}", initial=replace(base.initial,
+                                                              pose_error=(x, 1.0, 0.5)))
+            for i, x in enumerate(x0.tolist())]
+
+
+def bench_batch(repeat: int) -> dict:
+    from wmr import batch, loop, presets
+
+    out: dict = {}
+    # -- MuJoCo: raw mj_step of the scene, then the batch, interleaved (same machine load)
+    try:
+        import mujoco
+
+        from wmr.plants.mujoco import MujocoPlant
+    except ImportError as exc:
+        out["batch_mujoco"] = f"skipped: {exc}"
+    else:
+        sc = presets.get("paper-velocity").with_duration(2.0)
+        plant = MujocoPlant.from_scenario(sc)
+        model, data = plant.model, plant.data
+        n_raw = 5000
+
+        def raw():
+            mujoco.mj_resetDataKeyframe(model, data, 0)
+            data.qvel[0] = 2.0  # moving, so the contacts roll as in the closed loop
+            for _ in range(n_raw):
+                mujoco.mj_step(model, data)
+
+        rng = np.random.default_rng(1)
+        runs = [replace(sc, name=f"mj-{i}", gains=replace(sc.gains, kp=(float(k), 3.5)),
+                        robot=replace(sc.robot, target_m_v=float(m)))
+                for i, (k, m) in enumerate(zip(rng.uniform(2.0, 5.0, MUJOCO_RUNS).tolist(),
+                                               rng.uniform(8.0, 10.0, MUJOCO_RUNS).tolist(),
+                                               strict=True))]
+        batch.run(runs[:4], "mujoco", nthread=MUJOCO_THREADS)  # warm: first compile of the scene
+        raw_rate = batch_rate = 0.0
+        completed = 0
+        for _ in range(repeat):
+            raw_rate = max(raw_rate, n_raw / _best(raw, 1))
+            t0 = time.perf_counter()
+            res = batch.run(runs, "mujoco", nthread=MUJOCO_THREADS)
+            batch_rate = max(batch_rate, MUJOCO_RUNS * sc.steps * plant.substeps
+                             / (time.perf_counter() - t0))
+            completed = res.status.count("completed")
+        out.update({
+            "batch_mujoco_runs": MUJOCO_RUNS, "batch_mujoco_threads": MUJOCO_THREADS,
+            "batch_mujoco_completed": completed,
+            "batch_mujoco_raw_mj_step_per_s": raw_rate,
+            "batch_mujoco_robot_steps_per_s": batch_rate,
+            "batch_mujoco_ratio_to_raw": batch_rate / raw_rate,
+            "batch_mujoco_ratio_target": 1.5,
+        })
+    # -- ideal: a single run's rate, then N = 10,000 runs batched
+    for name, mode, target in (("paper-velocity", "velocity", 1e7),
+                               ("paper-circle", "trajectory", 5e6)):
+        single = presets.get(name).with_duration(5.0)
+        t_single = _best(lambda: loop.run(single, "ideal", progress=False), repeat)  # noqa: B023
+        runs = _ideal_runs(name, 1.0, IDEAL_RUNS)
+        steps = IDEAL_RUNS * runs[0].steps
+        t_batch = _best(lambda: batch.run(runs, "ideal"), repeat)  # noqa: B023
+        out.update({
+            f"batch_ideal_{mode}_single_steps_per_s": single.steps / t_single,
+            f"batch_ideal_{mode}_runs": IDEAL_RUNS,
+            f"batch_ideal_{mode}_run_steps_per_s": steps / t_batch,
+            f"batch_ideal_{mode}_speedup": (steps / t_batch) / (single.steps / t_single),
+            f"batch_ideal_{mode}_target_run_steps_per_s": target,
+        })
+    return out
+
+
+if __name__ == "__main__":
+    import sys
+
+    for k, v in bench_batch(int(sys.argv[1]) if len(sys.argv) > 1 else 1).items():
+        print(f"{k:<48} {v:,.3f}" if isinstance(v, float) else f"{k:<48} {v}")
