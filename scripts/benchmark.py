@@ -107,9 +107,10 @@ def bench_render(repeat: int) -> dict:
 # file by path, so its directory is not on sys.path by itself)
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_plugins import bench_plugins  # noqa: E402
+from bench_sweep import bench_sweep  # noqa: E402
 
 SECTIONS = {"ideal": bench_ideal, "mujoco": bench_mujoco, "render": bench_render,
-            "plugins": bench_plugins}
+            "plugins": bench_plugins, "sweep": bench_sweep}
 
 
 def _parse(argv: list[str] | None):
@@ -199,6 +200,36 @@ def _write_json(name: str, results: dict) -> None:
                 pass
 
 
+# --- the machine the figures were measured on (printed first, and in the JSON) ---------------
+
+def machine() -> dict:
+    """CPU model, cores and the versions that set the speed: Python, NumPy, MuJoCo."""
+    import platform
+
+    import numpy
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next((ln.split(":", 1)[1].strip() for ln in f
+                        if ln.startswith("model name")), cpu)
+    except OSError:
+        pass
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:
+        usable = os.cpu_count()
+    try:
+        import mujoco
+
+        mj = mujoco.__version__
+    except ImportError:
+        mj = "not installed"
+    return {"cpu": cpu, "cores": os.cpu_count(), "cores_usable": usable,
+            "system": f"{platform.system()} {platform.release()}",
+            "python": platform.python_version(), "numpy": numpy.__version__, "mujoco": mj}
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         chosen, args = _parse(argv)
@@ -207,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"wmr: error: {exc}", file=sys.stderr)
         return 2
-    results = {}
+    results = {"machine": machine()}
     for s in chosen:
         results.update(SECTIONS[s](args.repeat))
     width = max(len(k) for k in results)
