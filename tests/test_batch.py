@@ -181,13 +181,14 @@ def test_a_patched_robot_model_is_the_compiled_one():
 def test_a_diverging_run_is_recorded_and_the_others_finish():
     # kp = kd = 1e9 on unlimited motors: kd dt / m >> 2, the sampled loop multiplies e' by
     # ~(1 - kd dt / m) per step and leaves the ideal plant's envelope within a few steps
-    base = presets.get("tuned-velocity").with_duration(1.0)
+    base = presets.get("paper-velocity").with_duration(1.0)
     unlimited = replace(base.actuator, torque_limit=math.inf)
     runs = [replace(base, name="ok0"),
             replace(base, name="wild", gains=replace(base.gains, kp=(1e9, 1e9), kd=(1e9, 1e9)),
                     actuator=unlimited),
             replace(base, name="ok2", gains=replace(base.gains, kp=(6.0, 2.0)))]
     res = batch.run(runs, "ideal", keep_traces="all")
+    assert res.engine == "vectorized"
     assert res.status == ["completed", "diverged", "completed"]
     with pytest.raises(DivergedError) as info:
         loop.run(runs[1], "ideal")
@@ -203,11 +204,12 @@ def test_a_diverging_run_is_recorded_and_the_others_finish():
 
 def test_a_run_pushed_off_the_mujoco_envelope_is_recorded_and_the_others_finish():
     # 1e5 N on ~9 kg: 100 m/s (the envelope) ~9 ms after the push at 0.2 s
-    base = presets.get("tuned-velocity").with_duration(0.4)
+    base = presets.get("paper-velocity").with_duration(0.4)
     runs = [replace(base, name=name, disturbances=(*base.disturbances,
                                                    D.Step(channel="v", amplitude=push, time=0.2)))
             for name, push in (("calm", 0.0), ("pushed", -1e5), ("calm2", -1.0))]
     res = batch.run(runs, "mujoco", keep_traces=[1, 2], nthread=2)
+    assert res.engine == "vectorized"
     assert res.status == ["completed", "diverged", "completed"]
     with pytest.raises(DivergedError) as info:
         loop.run(runs[1], "mujoco")

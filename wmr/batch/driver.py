@@ -11,7 +11,8 @@ warning or error) is taken out of the batch at that step, the others go on; afte
 is rerun alone (:func:`wmr.batch.fallback.run_one`), which gives its DivergedError line, its
 finite partial trace and that trace's metrics exactly as a single run does. A batch whose
 controller, observer or law has no vectorized form (a plug-in, an ``anti_windup`` variant) runs
-each run through the single-run loop instead (``engine = "per-run"``).
+each run through the single-run loop instead (``engine = "per-run"``), and so does a batch on
+actuators other than the torque source (a DC motor's runs).
 """
 
 from __future__ import annotations
@@ -81,7 +82,8 @@ def run(scenarios: Sequence[Scenario], plant: str = "ideal", *, keep_traces="non
         return BatchResult((), [], [], [], {}, plant, "vectorized", 0.0)
     report, bar = _progress(progress, sum(sc.steps for sc in scenarios))
     try:
-        if vectorizable(scenarios[0]):
+        # the vectorized forms: the paper's controller (eq. 22 exactly) on torque motors
+        if vectorizable(scenarios[0]) and scenarios[0].actuator.kind == "torque":
             result = _vectorized(scenarios, plant, keep, nthread, report)
         else:
             result = _per_run(scenarios, plant, keep, report)
