@@ -85,7 +85,6 @@ def _panel(ax, axis, xs: list, y: np.ndarray, metric: str) -> None:
         ax.set_xscale("log")
     if np.all(y > 0) and y.max() > 100 * y.min():
         ax.set_yscale("log")
-    ax.legend(loc="best", fontsize="small")
 
 
 def summary_figures(spec, table) -> dict[str, Figure]:
@@ -111,6 +110,8 @@ def summary_figures(spec, table) -> dict[str, Figure]:
                    np.asarray(y[good], float), metric)
         what = axis.dist.text if isinstance(axis, SampleAxis) else "grid"
         axes[-1].set_xlabel(f"{axis.key} ({what})")
+        if axes[0].get_legend_handles_labels()[0]:
+            axes[0].legend(loc="best", fontsize="small")
         note = f"; {n_bad} of {len(status)} runs diverged or failed (not drawn)" if n_bad else ""
         fig.suptitle(f"{spec.scenario.name} on the {spec.plant} plant: metrics vs {axis.key}"
                      f" (median, {BAND[0]}-{BAND[1]} % band){note}", fontsize="medium")

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import tempfile
 from pathlib import Path
 
 from wmr.errors import ConfigError
@@ -151,12 +152,16 @@ class State:
                 os.close(fd)
             if not self.path.exists():
                 self.target.parent.mkdir(parents=True, exist_ok=True)
-                tmp = self.path.with_name(self.path.name + ".new")
-                shutil.rmtree(tmp, ignore_errors=True)
-                (tmp / "parts").mkdir(parents=True)
-                (tmp / "traces").mkdir()
-                (tmp / SPEC_FILE).write_text(self.spec_text)
-                os.replace(tmp, self.path)  # the state appears complete, spec included
+                tmp = Path(tempfile.mkdtemp(prefix=self.path.name + ".new-",
+                                            dir=self.target.parent))
+                try:
+                    (tmp / "parts").mkdir()
+                    (tmp / "traces").mkdir()
+                    (tmp / SPEC_FILE).write_text(self.spec_text)
+                    os.replace(tmp, self.path)  # the state appears complete, spec included
+                except OSError:
+                    shutil.rmtree(tmp, ignore_errors=True)
+                    raise
             self._fd = self._try_lock()
         except OSError as exc:
             raise ConfigError(f"out: cannot write {display_path(self.path)}: "
