@@ -47,7 +47,7 @@ MODULE_TESTS = {
 }
 
 #: The CI smoke run: a fixed, seeded sample of one core module's mutants.
-SMOKE = {"module": "wmr.disturbances", "sample": 40, "seed": 12}
+SMOKE = {"module": "wmr.disturbances", "sample": 80, "seed": 12}
 
 # mutmut's exit-code classes (mutmut.stats.status_by_exit_code) that count as detected.
 DETECTED = ("killed", "timeout", "segfault")
