@@ -115,8 +115,10 @@ def _make_plant(scenarios, plant, nthread):
         from wmr.batch.ideal import IdealBatch
         from wmr.batch.robots import RobotModels
         from wmr.model import compile_scene
+        from wmr.plants import nominal_robot
 
-        models = RobotModels(compile_scene, scenarios[0].robot)
+        spec0 = scenarios[0].robot  # its nominal robot is cached across batches
+        models = RobotModels(compile_scene, spec0, base_robot=nominal_robot(spec0))
         # the nominal robot of each run (wmr.plants.nominal_robot: of the compiled MJCF)
         return IdealBatch(scenarios, [models.variant(sc.robot).robot for sc in scenarios])
     from wmr.batch.mujoco_batch import MujocoBatch

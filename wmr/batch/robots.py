@@ -82,14 +82,25 @@ class RobotModels:
     """``variant(spec)``: the :class:`Variant` of a robot spec, its model being what
     ``compile_fn(spec)`` compiles (module docstring). ``compiled``: compiles so far."""
 
-    def __init__(self, compile_fn, base_spec):
+    def __init__(self, compile_fn, base_spec, base_robot=None):
         self._compile = compile_fn
         self.base_spec = base_spec
-        self.base = compile_fn(base_spec)
-        self.compiled = 1
-        self._variants = {base_spec: Variant(M.reduced_inertia(self.base), {}, self.base)}
+        self._base = None
+        self.compiled = 0
+        # base_robot: the first spec's nominal robot if known (then its model is compiled only
+        # when another spec needs it)
+        self._base_robot = base_robot
+        self._variants: dict = {}
         self._provides: dict[tuple[str, ...], list[str] | None] = {}
         self._scratch = None  # a copy of the base model that patches write into
+
+    @property
+    def base(self) -> mujoco.MjModel:
+        """The first spec's compiled model."""
+        if self._base is None:
+            self._base = self._compile(self.base_spec)
+            self.compiled += 1
+        return self._base
 
     def _patch(self, spec) -> mujoco.MjModel:
         if self._scratch is None:
@@ -115,6 +126,13 @@ class RobotModels:
         found = self._variants.get(spec)
         if found is not None:
             return found
+        if spec == self.base_spec:
+            if self._base_robot is not None:
+                out = Variant(self._base_robot, {}, None)
+            else:
+                out = Variant(M.reduced_inertia(self.base), {}, self.base)
+            self._variants[spec] = out
+            return out
         diff = differing(self.base_spec, spec)
         provides = self._provides.get(diff, ()) if set(diff) <= PATCHED else None
         if provides == ():  # the first of its set: compiled, and the patch checked against it

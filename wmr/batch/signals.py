@@ -18,6 +18,7 @@ per step. Hot path: preallocated arrays and
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -28,10 +29,13 @@ from wmr.params import CHANNELS
 _INF = math.inf
 
 
-def channel_terms(specs, channel: str):
-    """``(sines, polys)`` of one run's channel: ``[(A, w, phi)]`` and ``[(c, t0, deg)]``, in
+@functools.lru_cache(maxsize=256)
+def channel_terms(specs: tuple, channel: str):
+    """``(sines, polys)`` of one run's channel (``specs``: its disturbance tuple):
+    ``((A, w, phi), ...)`` and ``((c, t0, deg), ...)``, in
     :class:`~wmr.disturbances.ChannelSignal`'s order, with the never-reached switch-off of a
-    step or ramp without an end appended after its switch-on."""
+    step or ramp without an end appended after its switch-on. Cached: a batch's runs mostly
+    share their disturbances."""
     sines, polys = [], []
     for spec in specs:
         if spec.channel != channel:
@@ -41,10 +45,11 @@ def channel_terms(specs, channel: str):
         if getattr(spec, "end", 0.0) is None:
             c, _, deg = polys[-1]
             polys.append((-c, _INF, deg))
-    return sines, polys
+    return tuple(sines), tuple(polys)
 
 
-def layout(specs) -> tuple:
+@functools.lru_cache(maxsize=256)
+def layout(specs: tuple) -> tuple:
     """The structure of a run's disturbance: per channel ``(number of sinusoid terms,
     degrees of the switched terms)``; runs in one batch share it."""
     out = []
