@@ -265,6 +265,21 @@ def test_keep_traces_n_keeps_runs_spread_over_the_sweep(tmp_path):
     np.testing.assert_allclose(tr["v"], want["v"], rtol=REL, atol=0)
 
 
+def test_a_mujoco_sweep_sets_the_robot_per_run(tmp_path):
+    """robot.payload_mass reaches the MuJoCo model of each run: the rows equal single runs."""
+    code, out = sweep(tmp_path, *BASE, "--plant", "mujoco", "--grid",
+                      "robot.payload_mass=0.5,3.0", "--workers", "1")
+    assert code == 0
+    rows = table(out).to_pylist()
+    base = presets.get("paper-velocity").with_duration(0.3)
+    for r in rows:
+        sc = replace(base, robot=replace(base.robot, payload_mass=r["robot.payload_mass"]))
+        want = metrics.compute(loop.run(sc, "mujoco", progress=False))
+        # MuJoCo's batch steps each simulation as a loop over MjData does: the same arithmetic
+        assert close(r["rms_de_v"], want["rms_de_v"]), (r["rms_de_v"], want["rms_de_v"])
+    assert rows[0]["rms_de_v"] != rows[1]["rms_de_v"]  # 2.5 kg more on the robot shows
+
+
 BAD = [
     (["--grid", "controller.kpp=1,2"], "grid.controller.kpp: ", "did you mean controller.kp"),
     (["--grid", "robot.wheel_frictio=0.5"], "grid.robot.wheel_frictio: ",

@@ -24,6 +24,7 @@ import logging
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
@@ -182,8 +183,12 @@ class DaskExecutor(Executor):
             w, v = next(iter(other.items()))
             raise ConfigError(f"scheduler: worker {w} runs wmr {v}, this is wmr "
                               f"{__version__}; install the same version on every worker")
-        self.workers = max(1, sum(w.get("nthreads", 1) for w in
-                                  self.client.scheduler_info()["workers"].values()))
+        threads = sum(w.get("nthreads", 1) for w in
+                      self.client.scheduler_info()["workers"].values())
+        if not threads:
+            print(f"wmr: note: the scheduler {address} has no workers yet; the tasks wait "
+                  f"until `dask worker {address}` joins", file=sys.stderr)
+        self.workers = max(1, threads)
         self.description = (f"the Dask scheduler {address} ({len(versions)} workers, "
                             f"{self.workers} threads)")
 
