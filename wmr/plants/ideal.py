@@ -10,12 +10,23 @@ disturbance's closed-form antiderivatives:
 and the same for omega and the heading increment psi. The pose then follows the arc with the
 step's exact arc length and turn (:func:`wmr.dynamics.arc_step`): exact when v and omega are
 constant over the step, O(h^3) locally otherwise.
+
+With a DC motor (``[actuator] kind = "dc"``, :mod:`wmr.actuators`) the plant holds the
+driver's voltages ``u_r, u_l`` [V] instead. The wheel torque ``c (u - k_e G w)`` then follows
+the wheel speed within the step, and with rolling ``w_{r,l} = (v +- R omega) / r`` each channel
+becomes ``m x' = F - b x - d(t)``:
+
+    F_v = c (u_r + u_l) / r,  b_v = 2 c k_e G / r^2;   F_w = c R (u_r - u_l) / r,
+    b_w = 2 c k_e G R^2 / r^2
+
+which :class:`wmr.plants.damped.DampedChannel` integrates exactly over the step (exponentials
+and the disturbance's convolutions in closed form); the pose follows the same arc step. The
+torque source's step is untouched by this (a separate method).
 """
 
 from __future__ import annotations
 
 from wmr.disturbances import split_channels
-from wmr.errors import ConfigError
 from wmr.dynamics import arc_step
 from wmr.params import RobotParams
 from wmr.plants.base import Plant, envelope_cause
@@ -37,10 +48,10 @@ class IdealPlant(Plant):
     def __init__(self, robot: RobotParams, dt: float, disturbances=(), events=(),
                  actuator=None):
         super().__init__(robot, dt, events, actuator)
-        if self.actuator.kind != "torque":
-            raise ConfigError(f"actuator.kind: the ideal plant has no {self.actuator.kind!r} "
-                              f"model")
         self._sig_v, self._sig_w = split_channels(disturbances)
+        self._dc = None
+        if self.actuator.kind == "dc":
+            self._build_dc(disturbances)
         self._k = 0
         self._inv_mv = 1.0 / robot.m_v
         self._inv_mw = 1.0 / robot.m_w
@@ -60,10 +71,45 @@ class IdealPlant(Plant):
         self._wheel_speeds()
         self.d_v, self._f1v, self._f2v = self._sig_v.eval(0.0)
         self.d_w, self._f1w, self._f2w = self._sig_w.eval(0.0)
+        if self._dc is not None:
+            ch_v, ch_w = self._dc
+            ch_v.set_mass(self.robot.m_v)
+            self._dc_coeffs()
+            self.d_v = ch_v.reset(0.0)
+            self.d_w = ch_w.reset(0.0)
 
     def _add_mass(self, mass: float) -> None:
         # A point mass at P: m_v grows by the mass, m_w is unchanged (zero lever arm).
         self._inv_mv = 1.0 / (self.robot.m_v + self.payload)
+        if self._dc is not None:
+            self._dc[0].set_mass(self.robot.m_v + self.payload)
+            self._dc_coeffs()
+
+    def _build_dc(self, disturbances) -> None:
+        """The DC motor's channels (module docstring); :meth:`step` becomes :meth:`_step_dc`."""
+        from wmr.plants.damped import DampedChannel
+
+        spec, robot = self.actuator.spec, self.robot
+        b_v, b_w = spec.channel_damping(robot.r, robot.R)
+        terms = {ch: [t for d in disturbances if d.channel == ch for t in d.terms()]
+                 for ch in ("v", "omega")}
+        self._dc = (DampedChannel(terms["v"], b_v, robot.m_v, self.dt),
+                    DampedChannel(terms["omega"], b_w, robot.m_w, self.dt))
+        self._c_over_r = spec.motor_gain / robot.r
+        self._cR_over_r = spec.motor_gain * robot.R / robot.r
+        self._dc_coeffs()
+        self.step = self._step_dc  # the instance attribute: the loop's plant.step
+
+    def _dc_coeffs(self) -> None:
+        """The DC step's constants as one tuple (refreshed when a payload changes m_v): both
+        channels' ``(E, phi_1, phi_2, 1 / m)``, the voltage-to-force gains over m, and their
+        forced responses (None without a disturbance)."""
+        ch_v, ch_w = self._dc
+        e_v, p1_v, p2_v, im_v = ch_v.coeffs
+        e_w, p1_w, p2_w, im_w = ch_w.coeffs
+        self._dc_k = (e_v, p1_v, p2_v, im_v, e_w, p1_w, p2_w, im_w,
+                      self._c_over_r * im_v, self._cR_over_r * im_w,
+                      None if ch_v.zero else ch_v.forced, None if ch_w.zero else ch_w.forced)
 
     def _wheel_speeds(self) -> None:
         # rolling without slipping: the encoders see (v +- R omega) / r
@@ -106,5 +152,43 @@ class IdealPlant(Plant):
         self.v = v1
         self.omega = w1
         wR = w1 * self._R  # inline _wheel_speeds: this is the hot path
+        self.wheel_speed_r = (v1 + wR) * self._inv_r
+        self.wheel_speed_l = (v1 - wR) * self._inv_r
+
+    def _step_dc(self, u_r: float, u_l: float) -> None:
+        """``u_r, u_l``: the DC motors' terminal voltages [V], held (module docstring)."""
+        if self._next_event != -1:
+            self._due_events(self._k)
+        h = self.dt
+        t0 = self._k * h
+        self._k += 1
+        t1 = self._k * h
+        e_v, p1_v, p2_v, im_v, e_w, p1_w, p2_w, im_w, g_v, g_w, forced_v, forced_w = self._dc_k
+        v0 = self.v
+        w0 = self.omega
+        f_v = (u_r + u_l) * g_v  # F / m
+        f_w = (u_r - u_l) * g_w
+        v1 = e_v * v0 + p1_v * f_v
+        ds = p1_v * v0 + p2_v * f_v
+        w1 = e_w * w0 + p1_w * f_w
+        dpsi = p1_w * w0 + p2_w * f_w
+        if forced_v is not None:
+            d, i1, i2 = forced_v(t0, t1)
+            v1 -= i1 * im_v
+            ds -= i2 * im_v
+            self.d_v = d
+        if forced_w is not None:
+            d, i1, i2 = forced_w(t0, t1)
+            w1 -= i1 * im_w
+            dpsi -= i2 * im_w
+            self.d_w = d
+        self.t = t1
+        if not (-SPEED_ENVELOPE <= v1 <= SPEED_ENVELOPE
+                and -YAW_RATE_ENVELOPE <= w1 <= YAW_RATE_ENVELOPE):  # NaN fails too
+            raise self.diverged(envelope_cause(v1, w1, SPEED_ENVELOPE, YAW_RATE_ENVELOPE))
+        self.x, self.y, self.theta = arc_step(self.x, self.y, self.theta, ds, dpsi)
+        self.v = v1
+        self.omega = w1
+        wR = w1 * self._R
         self.wheel_speed_r = (v1 + wR) * self._inv_r
         self.wheel_speed_l = (v1 - wR) * self._inv_r

@@ -47,6 +47,40 @@ _WARNINGS = [name for name, _ in sorted(mujoco.mjtWarning.__members__.items(),
                                         key=lambda kv: int(kv[1])) if name != "mjNWARNING"]
 
 
+#: The compiled-model fields that make a wheel actuator a ``dcmotor`` (the rest, its joint
+#: transmission, stays).
+DCMOTOR_FIELDS = ("actuator_gaintype", "actuator_gainprm", "actuator_biastype",
+                  "actuator_biasprm", "actuator_dyntype", "actuator_dynprm", "actuator_actearly",
+                  "actuator_ctrlspec", "actuator_ctrllimited", "actuator_ctrlrange",
+                  "actuator_forcelimited", "actuator_forcerange", "actuator_gear")
+
+
+def dcmotor_xml(spec: ActuatorSpec, joint: str = "j", name: str = "m") -> str:
+    """The MJCF ``<dcmotor>`` element of a DC ``spec`` on ``joint`` (ctrl = voltage [V]).
+
+    MuJoCo's quasi-static dcmotor applies ``(K / R) (u - K gear qvel)`` at the actuator, with
+    one motor constant ``K`` (its ``motorconst = "k_t k_e"`` becomes ``sqrt(k_t k_e)``). The
+    wheel torque ``(G k_t / R_w) (u - k_e G w)`` of :mod:`wmr.actuators` is exactly that with
+    ``K = k_e`` and ``R = R_w k_e / k_t`` (equal to ``R_w`` when ``k_t = k_e``, the SI identity
+    of an ideal motor). The current limit stays in the driver (the same on both plants): no
+    ``saturation`` here, which would clip MuJoCo's force within the step as well."""
+    ke, kt = spec.back_emf_constant, spec.torque_constant
+    return (f'<dcmotor name="{name}" joint="{joint}" gear="{spec.gear_ratio!r}" '
+            f'motorconst="{ke!r} {ke!r}" resistance="{spec.resistance * ke / kt!r}" '
+            f'ctrllimited="true" ctrlrange="{-spec.supply_voltage!r} {spec.supply_voltage!r}"/>')
+
+
+def dcmotor_fields(spec: ActuatorSpec) -> dict:
+    """The compiled fields (:data:`DCMOTOR_FIELDS`) of :func:`dcmotor_xml`, as MuJoCo's own
+    compiler sets them: compiled once from a one-joint model, so the layout of the dcmotor's
+    parameters is MuJoCo's, not ours (a test checks a scene configured with them against the
+    same scene compiled with the ``<dcmotor>`` element, bit for bit)."""
+    xml = ('<mujoco><worldbody><body><joint name="j" type="hinge"/><geom size="0.1"/></body>'
+           f'</worldbody><actuator>{dcmotor_xml(spec)}</actuator></mujoco>')
+    ref = mujoco.MjModel.from_xml_string(xml)
+    return {name: np.array(getattr(ref, name)[0]) for name in DCMOTOR_FIELDS}
+
+
 class MujocoPlant(Plant):
     """MuJoCo plant of a compiled scene.
 
@@ -143,9 +177,15 @@ class MujocoPlant(Plant):
 
     def _configure_actuators(self, m: mujoco.MjModel) -> None:
         """Make the compiled model's two wheel actuators the :attr:`actuator` (a plant built
-        without one adopts the model's motors: their symmetric ctrlrange as the limit)."""
+        without one adopts the model's motors: their symmetric ctrlrange as the limit).
+
+        torque: the ``motor`` actuators' ctrlrange. dc: the actuators become MuJoCo's native
+        ``dcmotor`` (:func:`dcmotor_fields`), ``ctrl`` = the driver's voltage [V]."""
         ids = (self._act_r, self._act_l)
         if self._actuator_given is None:
+            if any(int(m.actuator_gaintype[a]) != int(mujoco.mjtGain.mjGAIN_FIXED) for a in ids):
+                raise ConfigError("model: the wheel actuators are not torque motors; give the "
+                                  "plant an ActuatorSpec")
             lim = [float(m.actuator_ctrlrange[a][1]) if m.actuator_ctrllimited[a] else math.inf
                    for a in ids]
             if lim[0] != lim[1] or any(m.actuator_ctrlrange[a][0] != -lim[0] for a in ids
@@ -154,14 +194,18 @@ class MujocoPlant(Plant):
                                   "equal on both wheels")
             self.actuator = ActuatorSpec(torque_limit=lim[0]).build()
         spec = self.actuator.spec
-        if spec.kind != "torque":
-            raise ConfigError(f"actuator.kind: the MuJoCo plant has no {spec.kind!r} model")
-        for a in ids:
-            m.actuator_ctrllimited[a] = spec.limited
-            if spec.limited:
-                m.actuator_ctrlrange[a] = (-spec.torque_limit, spec.torque_limit)
+        if spec.kind == "dc":
+            fields = dcmotor_fields(spec)
+            for a in ids:
+                for name, value in fields.items():
+                    getattr(m, name)[a] = value
+        else:
+            for a in ids:
+                m.actuator_ctrllimited[a] = spec.limited
+                if spec.limited:
+                    m.actuator_ctrlrange[a] = (-spec.torque_limit, spec.torque_limit)
         lo, hi = self.actuator.torque_range()
-        self.torque_limits = ((lo, hi), (lo, hi))  # ((lo, hi) right, (lo, hi) left) [N m]
+        self.torque_limits = ((lo, hi), (lo, hi))  # ((lo, hi) right, (lo, hi) left) [N m] at rest
         # every warning of the simulation except the compiler's and the renderer's
         skip = {"mjWARN_INERTIA", "mjWARN_VGEOMFULL"}
         self._poll_warnings = [i for i, name in enumerate(_WARNINGS) if name not in skip]
@@ -227,7 +271,8 @@ class MujocoPlant(Plant):
         mujoco.mj_forward(m, d)
 
     def step(self, u_r: float, u_l: float) -> None:
-        """``u_r, u_l``: the actuator inputs (torque motors: the wheel torques [N m])."""
+        """``u_r, u_l``: the actuator inputs (torque motors: the wheel torques [N m]; DC
+        motors: the driver's voltages [V])."""
         if self._next_event != -1:
             self._due_events(self._k)
         m, d = self.model, self.data
