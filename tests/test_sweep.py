@@ -224,16 +224,21 @@ def test_resume_after_sigkill_skips_finished_runs_and_gives_the_same_table(tmp_p
 
 
 def test_a_structural_key_splits_the_batches_and_each_run_is_its_own(tmp_path, capsys):
-    """observer.kind selects code: dob and none cannot share a batch, so they run apart."""
+    """observer.kind selects code: dob and none cannot share a batch, so they run apart (and
+    controller.anti_windup, a default that to_dict leaves out, is a key all the same)."""
     code, out = sweep(tmp_path, *BASE, "--grid", "observer.kind=dob,none", "--grid",
-                      "controller.kp=2,5", "--batch-size", "4", "--workers", "1")
+                      "controller.kp=2,5", "--grid", "controller.anti_windup=none",
+                      "--batch-size", "4", "--workers", "1")
     assert code == 0
     assert "in 2 batches" in capsys.readouterr().out
     base = presets.get("paper-velocity").with_duration(0.3)
-    for r in table(out).to_pylist():
+    rows = table(out).to_pylist()
+    assert [r["observer.kind"] for r in rows] == ["dob", "dob", "none", "none"]
+    for r in rows:
         sc = replace(base, observer=replace(base.observer, kind=r["observer.kind"]),
                      gains=Gains(kp=(r["controller.kp"],) * 2, kd=base.gains.kd))
         assert close(r["rms_de_v"], single_metrics(sc)["rms_de_v"])
+    assert rows[0]["rms_dob_error_v"] != rows[2]["rms_dob_error_v"]  # the observer mattered
 
 
 def test_a_batch_mixing_structures_is_refused_before_anything_is_written(tmp_path, capsys,

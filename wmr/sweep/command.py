@@ -3,7 +3,7 @@
     wmr sweep SCENARIO [--duration S] [--grid KEY=V1,V2,...]... [--sample KEY=DIST]...
               [--samples N] [--seed S] [--plant ideal|mujoco] [--out DIR]
               [--keep-traces none|all|N] [--batch-size N] [--workers N]
-              [--scheduler ADDRESS | --dask] [--resume] [--force]
+              [--scheduler ADDRESS | --dask] [--resume] [--force] [--no-figures]
     wmr sweep DIR/sweep.toml [--out DIR] [--workers N | --scheduler ADDRESS | --dask]
               [--resume] [--force]
 

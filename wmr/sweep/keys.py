@@ -30,15 +30,18 @@ _FIXED_TABLES = ("robot", "mujoco", "noise", "observer", "actuator")
 
 
 def full_dict(sc: S.Scenario) -> dict:
-    """``to_dict(sc)`` with every field of :data:`_FIXED_TABLES` and of each disturbance
-    present; a field whose value is None (a default that means "not set") is present as None
-    (:func:`to_scenario` drops it again)."""
+    """``to_dict(sc)`` with every field of :data:`_FIXED_TABLES`, of each disturbance and the
+    paper controller's ``kind`` and ``anti_windup`` present; a field whose value is None (a
+    default that means "not set") is present as None (:func:`to_scenario` drops it again)."""
     data = S.to_dict(sc)
     for table in _FIXED_TABLES:
         obj = getattr(sc, table)
         for f in fields(obj):
             if f.name != "params" and f.name not in data[table]:
                 data[table][f.name] = getattr(obj, f.name)
+    if "params" not in data["controller"] or "kp" in data["controller"]:  # the paper's
+        data["controller"].setdefault("kind", sc.controller.kind)
+        data["controller"].setdefault("anti_windup", sc.controller.anti_windup)
     for entry, spec in zip(data["disturbance"], sc.disturbances, strict=True):
         for f in fields(spec):
             entry.setdefault(f.name, getattr(spec, f.name))

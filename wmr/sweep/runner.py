@@ -17,6 +17,7 @@ full disk) leaves the finished batches in the state for ``--resume``.
 from __future__ import annotations
 
 import os
+import shutil
 import sys
 import time
 from dataclasses import dataclass, field
@@ -159,17 +160,14 @@ def _write(out: Path, force: bool, spec, spec_text: str, table, state,
         files = R.write_table(tmp, table)
         (tmp / "sweep.toml").write_text(spec_text)
         files.append("sweep.toml")
-        kept = [t for t in table.column("trace").to_pylist()] if "trace" in \
-            table.column_names else []
-        kept = [t for t in kept if t]
+        kept = [t for t in (table.column("trace").to_pylist()
+                            if "trace" in table.column_names else []) if t]
         if kept:
             (tmp / "traces").mkdir()
             for name in kept:
                 try:
                     os.link(state.path / name, tmp / name)
                 except OSError:  # no hard links here: a copy
-                    import shutil
-
                     shutil.copy2(state.path / name, tmp / name)
             files.append(f"traces/ ({len(kept)})")
         with np.errstate(all="ignore"):
