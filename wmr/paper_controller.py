@@ -14,7 +14,12 @@ Per control step, from the measurement only (DESIGN.md sections 3-4):
    ``applied`` has nothing left to do: the torques the actuators applied are also in the
    measurement (``tau_r_applied``, ``tau_l_applied``).
 
-``anti_windup = "none"`` is eq. 22 exactly: the observer is fed the *commanded* torque.
+``anti_windup = "none"`` is eq. 22 exactly: the observer is fed the *commanded* torque (the
+actuator clips each wheel on its own). ``"conditional"`` and ``"back-calculation"`` are the
+saturation-aware variants of :mod:`wmr.anti_windup`: the controller fits its wheel torques
+into the actuator's range at the measured wheel speeds, feeds the observer the torque applied
+and keeps the integral state from winding up; they also record eq. 22's wheel torques before
+the limit (``tau_r_demand``, ``tau_l_demand``).
 
 Hot path: ``compute`` and ``record`` are closures over one run's state (plain floats in
 closure cells, no attribute lookups), built by :meth:`PaperController.reset`.
@@ -25,7 +30,7 @@ from __future__ import annotations
 from wmr.api import Controller, Measurement
 from wmr.controllers import make_law
 from wmr.observers import make_observer
-from wmr.params import CONTROLLER_KINDS, RobotParams
+from wmr.params import CONTROLLER_KINDS, RobotParams, check_anti_windup
 from wmr.plugins import Registry, thaw
 
 SIGNALS = ("v_ref", "omega_ref", "v_ref_rate", "omega_ref_rate", "e_v", "de_v", "e_w", "de_w",
@@ -44,6 +49,12 @@ class PaperController(Controller):
     signals = SIGNALS
 
     def __init__(self, scenario, robot: RobotParams):
+        check_anti_windup(scenario.controller, scenario.observer.kind)
+        self.aware = scenario.controller.aware
+        if self.aware:
+            from wmr.anti_windup import DEMAND_SIGNALS
+
+            self.signals = SIGNALS + DEMAND_SIGNALS
         self.scenario = scenario
         self.robot = robot
         self.mode = scenario.mode
@@ -56,12 +67,14 @@ class PaperController(Controller):
         self.reset_count = 0
 
     def bind(self, arrays: dict) -> None:
-        self._arrays = [memoryview(arrays[name]) for name in SIGNALS]
+        self._arrays = [memoryview(arrays[name]) for name in self.signals]
 
     def metadata(self) -> dict:
         sc = self.scenario
         out = {"name": self.name, "observer": sc.observer.kind,
                "anti_windup": sc.controller.anti_windup}
+        if self.aware:
+            out["allocation"] = sc.controller.allocation
         if self.mode == "trajectory":
             out["law"] = sc.tracking.law
         return out
@@ -70,6 +83,11 @@ class PaperController(Controller):
         """Restart every state (observers, ``e``, the law's previous command) and build this
         run's ``compute`` / ``applied`` / ``record``."""
         self.reset_count += 1
+        if self.aware:
+            from wmr import anti_windup
+
+            self.compute, self.record = anti_windup.build(self, m, self._arrays)
+            return
         sc, robot = self.scenario, self.robot
         dt = self.dt
         half_dt = 0.5 * dt

@@ -18,8 +18,13 @@ CHANNELS = ("v", "omega")
 OBSERVER_KINDS = ("dob", "none", "tde", "eso")
 TRACKING_LAWS = ("paper", "kanayama")
 CONTROLLER_KINDS = ("paper",)
-#: controller.anti_windup: what the paper's controller does when an actuator saturates.
-ANTI_WINDUP = ("none",)
+#: controller.anti_windup: what the paper's controller does when an actuator saturates
+#: (wmr.paper_controller; README "Actuators and saturation").
+ANTI_WINDUP = ("none", "conditional", "back-calculation")
+#: controller.allocation: how the saturation-aware controller fits its wheel torques into the
+#: actuator limits: one factor for both wheels (the (tau_v, tau_w) direction is kept) or each
+#: wheel clipped on its own.
+ALLOCATIONS = ("scale", "per-wheel")
 
 
 def _kind(field: str, value: object, builtins: tuple[str, ...]) -> str:
@@ -186,15 +191,52 @@ class ControllerParams:
             ``"package.module:ClassName"`` (:class:`wmr.api.Controller`).
         params: The plug-in controller's parameters (``[controller.params]``), frozen.
         anti_windup: What the paper's controller does while an actuator saturates:
-            ``"none"`` is eq. 22 exactly (the observer is fed the commanded torque).
+            ``"none"`` is eq. 22 exactly (the observer is fed the commanded torque, the
+            actuator clips each wheel); ``"conditional"`` and ``"back-calculation"`` limit the
+            wheel torques to what the actuator can apply at the measured wheel speeds, feed the
+            observer the applied torque and freeze (conditional) or bleed back
+            (back-calculation, tracking time ``T_t = kd / kp``, at least ``dt``) the integral
+            state ``e`` while saturated (DESIGN.md section 8, :mod:`wmr.anti_windup`).
+        allocation: How the aware variants fit the wheel torques into the limits: ``"scale"``
+            (both wheels by one factor: the direction of ``(tau_v, tau_w)`` is kept) or
+            ``"per-wheel"`` (each wheel clipped on its own). Unused with ``"none"``.
     """
 
     kind: str = "paper"
     params: tuple = ()
     anti_windup: str = "none"
+    allocation: str = "scale"
 
     def __post_init__(self) -> None:
         _kind("controller.kind", self.kind, CONTROLLER_KINDS)
         object.__setattr__(self, "params", _params("controller.params", self.params, self.kind,
                                                    CONTROLLER_KINDS))
         V.choice("controller.anti_windup", self.anti_windup, ANTI_WINDUP)
+        V.choice("controller.allocation", self.allocation, ALLOCATIONS)
+        if self.anti_windup == "none" and self.allocation != ALLOCATIONS[0]:
+            raise V.ConfigError(f"controller.allocation: only with anti_windup = "
+                                f"'conditional' or 'back-calculation' (with 'none' the actuator "
+                                f"clips each wheel), got {self.allocation!r}")
+
+    @property
+    def aware(self) -> bool:
+        """True for the saturation-aware variants (anything but ``"none"``)."""
+        return self.anti_windup != "none"
+
+
+def check_anti_windup(controller: ControllerParams, observer_kind: object) -> None:
+    """ConfigError unless the observer ``observer.kind`` has a saturation-aware variant: the
+    built-in observers do (fed the applied torque instead of the commanded one, their estimate
+    stays the lumped disturbance); a plug-in observer's model is its own, so it has none."""
+    if controller.aware and isinstance(observer_kind, str) and is_plugin(observer_kind):
+        raise V.ConfigError(
+            f"controller.anti_windup: {controller.anti_windup!r} has no variant for the plug-in "
+            f"observer {observer_kind!r}; use anti_windup = 'none' or a built-in observer "
+            f"({', '.join(repr(k) for k in OBSERVER_KINDS)})")
+
+
+#: The saturation-aware paper controller of the tuned presets and the studies (README
+#: "Actuators and saturation"): back-calculation (the demand is bled back to the limit with
+#: T_t = kd / kp, where conditional integration can freeze e at a value the unsaturated loop
+#: would not hold) and one factor for both wheels (the heading command keeps its direction).
+SATURATION_AWARE = ControllerParams(anti_windup="back-calculation", allocation="scale")

@@ -9,7 +9,8 @@ Schema (README "Scenario files"); unknown keys are rejected by name:
     record_every = 1               # keep every n-th control step in the trace
     [reference]                    # velocity: v, omega, v_rate, omega_rate; trajectory: v, omega, pose0
     [initial]                      # v, omega; pose (velocity mode) or pose_error (trajectory mode)
-    [controller]                   # kp, kd ([v, omega]); rho, law (trajectory mode)
+    [controller]                   # kp, kd ([v, omega]); rho, law (trajectory mode);
+                                   # anti_windup, allocation (saturation-aware variants)
     [observer]                     # kind, gamma, mu, nu, eso_bandwidth
     [[disturbance]]                # kind = sinusoid | constant | step | ramp | random, channel, ...
     [robot]                        # wmr.model.RobotSpec fields (both plants: the MJCF is the truth)
@@ -31,7 +32,13 @@ from wmr import disturbances as D
 from wmr.actuators import ActuatorSpec
 from wmr.errors import ConfigError
 from wmr.model import ArenaSpec, FrictionPatch, Incline, Obstacle, RobotSpec
-from wmr.params import ControllerParams, Gains, ObserverParams, TrackingParams
+from wmr.params import (
+    ControllerParams,
+    Gains,
+    ObserverParams,
+    TrackingParams,
+    check_anti_windup,
+)
 from wmr.plugins import is_plugin, thaw
 from wmr.references import CircleReference, VelocityReference
 
@@ -234,10 +241,11 @@ _TOP_KEYS = ("name", "mode", "duration", "control_dt", "record_every", "descript
 _REF_KEYS = {"velocity": ("v", "omega", "v_rate", "omega_rate"),
              "trajectory": ("v", "omega", "pose0")}
 _INIT_KEYS = {"velocity": ("v", "omega", "pose"), "trajectory": ("v", "omega", "pose_error")}
-_CTRL_KEYS = {"velocity": ("kind", "kp", "kd", "anti_windup", "params"),
-              "trajectory": ("kind", "kp", "kd", "rho", "law", "anti_windup", "params")}
+_CTRL_KEYS = {"velocity": ("kind", "kp", "kd", "anti_windup", "allocation", "params"),
+              "trajectory": ("kind", "kp", "kd", "rho", "law", "anti_windup", "allocation",
+                             "params")}
 # the keys of the paper's controller, which a plug-in controller.kind does not take
-_PAPER_CTRL_KEYS = ("kp", "kd", "rho", "law", "anti_windup")
+_PAPER_CTRL_KEYS = ("kp", "kd", "rho", "law", "anti_windup", "allocation")
 _OBS_KEYS = ("kind", "gamma", "mu", "nu", "eso_bandwidth", "params")
 _ROBOT_KEYS = tuple(f.name for f in fields(RobotSpec))
 _ACTUATOR_KEYS = tuple(f.name for f in fields(ActuatorSpec))
@@ -319,8 +327,8 @@ def _controller_from(ctrl: dict):
             raise ConfigError("controller.params: only for a plug-in controller.kind or "
                               "controller.law ('package.module:ClassName')")
         law_params = params
-    return (ControllerParams(kind=kind, anti_windup=ctrl.get("anti_windup", "none")),
-            law_params, Gains(kp=ctrl["kp"], kd=ctrl["kd"]))
+    aw = {k: ctrl[k] for k in ("anti_windup", "allocation") if k in ctrl}
+    return (ControllerParams(kind=kind, **aw), law_params, Gains(kp=ctrl["kp"], kd=ctrl["kd"]))
 
 
 def _plugin_path(value, base_dir: Path | None, uses_plugins: bool) -> tuple[str, ...]:
@@ -367,6 +375,7 @@ def from_dict(data: dict, base_dir: Path | None = None) -> Scenario:
             if key not in ev:
                 raise ConfigError(f"event[{i}].{key}: required")
     controller, tracking_params, gains = _controller_from(ctrl)
+    check_anti_windup(controller, obs.get("kind", "dob"))
     dist = data.get("disturbance", [])
     if not isinstance(dist, list):
         raise ConfigError("disturbance: expected an array of tables ([[disturbance]])")
@@ -454,6 +463,8 @@ def to_dict(s: Scenario) -> dict:
             ctrl["kind"] = c.kind
         if c.anti_windup != ControllerParams().anti_windup:
             ctrl["anti_windup"] = c.anti_windup
+        if c.allocation != ControllerParams().allocation:
+            ctrl["allocation"] = c.allocation
         if s.mode == "trajectory":
             ctrl.update(rho=s.tracking.rho, law=s.tracking.law)
             if s.tracking.params:
