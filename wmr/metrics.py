@@ -8,8 +8,13 @@ Definitions (also in README "Reproducing the paper"):
 * ``final_abs_*``: the largest absolute value over the final 5 % of the run: the envelope of
   the residual error, robust to where a ripple happens to be at the last sample.
 * ``rms_dob_error_*``: RMS of ``delta - delta_hat``, the observer's estimation error.
-* MuJoCo runs add ``max_abs_tau_*_applied`` (the command clipped to the motor limit),
-  ``saturated_fraction`` (share of samples where a motor clipped) and ``rms_slip_*``.
+* ``max_abs_tau_*`` is the torque commanded (what the controller sent), ``max_abs_tau_*_applied``
+  what the motors applied (both plants share the actuator: the command clipped to the torque
+  limit, or to a DC motor's speed-dependent range), ``max_abs_tau_*_demand`` eq. 22's torque
+  before the saturation-aware controller's own limit (its runs only). ``saturated_fraction``:
+  the share of samples where a motor delivered less than eq. 22 demanded (the demand, where
+  recorded, else the command, against the applied torque).
+* MuJoCo runs add ``rms_slip_*``.
 """
 
 from __future__ import annotations
@@ -53,11 +58,17 @@ def compute(trace: Trace) -> dict[str, float]:
         out["ss_rms_pos_error"] = _rms(pos[ss])
         out["final_abs_theta_e"] = float(np.max(np.abs(trace["theta_e"][fin])))
         out["max_abs_theta_e"] = float(np.max(np.abs(trace["theta_e"])))
-    if "tau_r_applied" in trace:  # MuJoCo: what the motors applied (command clipped)
+    if "tau_r_applied" in trace:  # what the motors applied (both plants)
         for side in ("r", "l"):
             out[f"max_abs_tau_{side}_applied"] = float(np.max(np.abs(trace[f"tau_{side}_applied"])))
-        clipped = ((trace["tau_r"] != trace["tau_r_applied"])
-                   | (trace["tau_l"] != trace["tau_l_applied"]))
+        demand = {}
+        for side in ("r", "l"):
+            key = f"tau_{side}_demand"
+            demand[side] = trace[key] if key in trace else trace[f"tau_{side}"]
+            if key in trace:
+                out[f"max_abs_{key}"] = float(np.max(np.abs(trace[key])))
+        clipped = ((demand["r"] != trace["tau_r_applied"])
+                   | (demand["l"] != trace["tau_l_applied"]))
         out["saturated_fraction"] = float(np.mean(clipped))
     for name in ("slip_v", "slip_w"):
         if name in trace:

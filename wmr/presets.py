@@ -10,10 +10,10 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from wmr.actuators import ActuatorSpec
+from wmr.actuators import DC_MOTOR, ActuatorSpec
 from wmr.disturbances import Sinusoid
 from wmr.errors import ConfigError
-from wmr.params import Gains, ObserverParams, TrackingParams
+from wmr.params import SATURATION_AWARE, Gains, ObserverParams, TrackingParams
 from wmr.references import CircleReference, VelocityReference
 from wmr.scenario import InitialState, Scenario
 from wmr.tuning import TUNED_GAINS, TUNED_OBSERVER
@@ -32,7 +32,16 @@ PAPER_CIRCLE_OBSERVER = ObserverParams(kind="dob", gamma=(5.0, 5.0), mu=(4.0, 4.
 # is the paper's and the two plants differ only by their physics, not by a motor limit.
 PAPER_ACTUATOR = ActuatorSpec(kind="torque", torque_limit=math.inf)
 # The MJCF robot's motors (models/README.md): 1.5 N m per wheel, 2/3 of the traction limit.
+# The tuned presets keep them (a torque source: the tuned loops stay within 1.3 N m, and only
+# tuned-ramp's slide-out makes them clip); the DC motor (wmr.actuators.DC_MOTOR, the same
+# 1.5 N m clamp with a torque that falls with speed) is study-low-friction's, where a wheel
+# that loses its grip would otherwise spin up to thousands of rad/s.
 ROBOT_ACTUATOR = ActuatorSpec(kind="torque", torque_limit=1.5)
+ROBOT_DC_MOTOR = DC_MOTOR
+# The tuned presets run the saturation-aware controller (wmr.anti_windup): bit-identical to
+# eq. 22 while no wheel torque is limited, and it survives the motors clipping (README
+# "Actuators and saturation"). The paper presets keep eq. 22 exactly (anti_windup = "none").
+TUNED_CONTROLLER = SATURATION_AWARE
 # rho is not given in the paper. rho1 = 1 m/s bounds the x_e correction of eq. 34 to half of
 # v_r = 2 m/s, rho3 = 1 rad/s the heading correction of eq. 35 to omega_r; rho2 = 1 weights
 # log(1 + x_e^2 + y_e^2) like th_e^2 in V3 (eq. 36).
@@ -76,8 +85,10 @@ def _paper_circle() -> Scenario:
 
 def _tuned(base: Scenario, name: str, **changes) -> Scenario:
     return replace(base, name=name, gains=TUNED_GAINS, observer=TUNED_OBSERVER,
-                   actuator=ROBOT_ACTUATOR, description=f"{base.name} with well-damped gains (wn = 0.8, 0.6 rad/s, zeta = 0.7) "
-                               f"and gamma = 20 rad/s.", **changes)
+                   actuator=ROBOT_ACTUATOR, controller=TUNED_CONTROLLER,
+                   description=f"{base.name} with well-damped gains (wn = 0.8, 0.6 rad/s, "
+                               f"zeta = 0.7), gamma = 20 rad/s and the saturation-aware "
+                               f"controller (back-calculation).", **changes)
 
 
 def _build() -> dict[str, Scenario]:

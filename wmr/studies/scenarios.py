@@ -5,6 +5,13 @@ study-incline``): straight-line driving at ``v = 1 m/s`` with the tuned gains
 (:data:`wmr.tuning.TUNED_GAINS`, zeta = 0.7) and the DOB at gamma = 20 rad/s, each facing one
 disturbance of an unknown environment. The physical ones (incline, friction patch) exist only
 on the MuJoCo plant: on the ideal plant the same scenario runs on a flat, uniform floor.
+
+Every study runs the saturation-aware controller (:data:`wmr.params.SATURATION_AWARE`:
+back-calculation, one factor for both wheels) on the robot's 1.5 N m motors; study-low-friction
+has the DC motor (:data:`wmr.actuators.DC_MOTOR`): on the mu = 0.05 patch the wheels lose their
+grip, and a torque source would spin them up to thousands of rad/s (the robot is launched off
+the patch's edge and tips over, measured: README "Actuators and saturation"); the DC motor's
+torque falls to zero at its no-load speed of 80 rad/s.
 """
 
 from __future__ import annotations
@@ -12,8 +19,9 @@ from __future__ import annotations
 from dataclasses import replace
 
 from wmr import disturbances as D
+from wmr.actuators import DC_MOTOR
 from wmr.model import ArenaSpec, FrictionPatch, Incline
-from wmr.params import OBSERVER_KINDS, ObserverParams
+from wmr.params import OBSERVER_KINDS, SATURATION_AWARE, ObserverParams
 from wmr.references import VelocityReference
 from wmr.scenario import InitialState, PayloadEvent, Scenario
 from wmr.tuning import TUNED_GAINS, TUNED_OBSERVER
@@ -34,12 +42,14 @@ def straight_line(name: str, duration: float, disturbances=(), *,
                   observer: ObserverParams = TUNED_OBSERVER, description: str = "",
                   **changes) -> Scenario:
     """Straight driving at :data:`STUDY_V` from rest at the reference speed (no start transient),
-    tuned gains, DOB gamma = 20 unless ``observer`` says otherwise."""
+    tuned gains, DOB gamma = 20 unless ``observer`` says otherwise, the saturation-aware
+    controller on the robot's 1.5 N m motors."""
     base = Scenario(name=name, mode="velocity", duration=duration,
                     description=description or name,
                     reference=VelocityReference(v=STUDY_V, omega=0.0),
                     initial=InitialState(v=STUDY_V, omega=0.0),
-                    gains=TUNED_GAINS, observer=observer, disturbances=tuple(disturbances))
+                    gains=TUNED_GAINS, observer=observer, disturbances=tuple(disturbances),
+                    controller=SATURATION_AWARE)
     return replace(base, **changes) if changes else base
 
 
@@ -51,9 +61,10 @@ def _study_scenarios() -> dict[str, Scenario]:
                         "should settle at m g sin(alpha) on the slope."),
         "study-low-friction": straight_line(
             "study-low-friction", 7.0, (D.Constant(channel="v", amplitude=6.0),),
-            arena=ArenaSpec(low_friction_patch=STUDY_PATCH),
+            arena=ArenaSpec(low_friction_patch=STUDY_PATCH), actuator=DC_MOTOR,
             description="Straight drive at 1 m/s against a 6 N drag across a mu = 0.05 patch "
-                        "(x in [2, 4] m, MuJoCo only): the tyres slip."),
+                        "(x in [2, 4] m, MuJoCo only): the tyres slip; DC motors (no-load "
+                        "speed 80 rad/s)."),
         "study-payload": straight_line(
             "study-payload", 10.0, reference=VelocityReference(v=0.2, v_rate=0.25),
             initial=InitialState(v=0.2), events=(PayloadEvent(time=4.0, mass=4.0),),
