@@ -302,8 +302,11 @@ def test_keep_traces_selects_the_runs_whose_traces_come_back(keep, expected):
     base = presets.get("paper-velocity").with_duration(0.2)
     runs = [replace(base, name=f"k{i}", gains=replace(base.gains, kp=(1.0 + i, 1.0)))
             for i in range(3)]
-    res = batch.run(runs, "ideal", keep_traces=keep)
+    calls = []
+    res = batch.run(runs, "ideal", keep_traces=keep, progress=lambda *a: calls.append(a))
     assert sorted(res.traces) == expected
+    # progress in run-steps, up to all of them (3 runs x 200 steps)
+    assert calls and calls[-1] == (600, 600) and all(t == 600 for _, t in calls)
     for i in expected:
         assert res.traces[i].equal(loop.run(runs[i], "ideal"))
 

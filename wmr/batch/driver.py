@@ -96,7 +96,7 @@ def run(scenarios: Sequence[Scenario], plant: str = "ideal", *, keep_traces="non
 
 def _per_run(scenarios, plant, keep, report) -> BatchResult:
     status, error, metrics, traces = [], [], [], {}
-    done = 0
+    done, total = 0, sum(sc.steps for sc in scenarios)
     for i, sc in enumerate(scenarios):
         s, e, m, tr = run_one(sc, plant, i in keep)
         status.append(s)
@@ -106,7 +106,7 @@ def _per_run(scenarios, plant, keep, report) -> BatchResult:
             traces[i] = tr
         done += sc.steps
         if report is not None:
-            report(done, done)
+            report(done, total)
     return BatchResult(scenarios, status, error, metrics, traces, plant, "per-run")
 
 
