@@ -355,16 +355,15 @@ def test_dc_motor_stall_torque_without_a_clamp(plant):
     on MuJoCo the native actuator's force at rest is the same."""
     spec = ActuatorSpec(kind="dc", torque_limit=math.inf)
     assert spec.stall_torque == pytest.approx(7.2, rel=1e-15)
-    sc = _straight(spec, 0.002)
+    sc = _straight(spec, DT)  # one step, from rest
     p = MujocoPlant.from_scenario(sc) if plant == "mujoco" else plant
     tr = loop.run(sc, p, controller=Constant(100.0, 100.0))
     assert tr["tau_r_applied"][0] == spec.stall_torque
     if plant == "mujoco":
-        # qfrc_actuator after a step holds the force at its start (w = 0)
-        dof = p.model.jnt_dofadr[p._jr]
-        assert p.data.qfrc_actuator[dof] > 0.0
-        assert p.actuator.applied_torque(spec.supply_voltage, 0.0) == pytest.approx(7.2,
-                                                                                    rel=1e-14)
+        # after the step, qfrc_actuator holds MuJoCo's force at its start (w = 0): mj_step2
+        # computes the actuation, the plant's mj_step1 then only the new kinematics
+        for dof in (p.model.jnt_dofadr[p._jr], p.model.jnt_dofadr[p._jl]):
+            assert p.data.qfrc_actuator[dof] == pytest.approx(7.2, rel=1e-14)
     else:  # v(h) = (F / b_v)(1 - exp(-h b_v / m_v)), F = 2 c V / r
         b_v = spec.channel_damping(R_W, HALF_TRACK)[0]
         f = 2.0 * 7.2 / R_W

@@ -358,7 +358,7 @@ def cmd_compare(args) -> int:
     return 0
 
 
-STUDIES = ("rejection", "noise")
+STUDIES = ("rejection", "noise", "saturation")
 
 
 def cmd_study(args) -> int:
@@ -392,6 +392,9 @@ def cmd_study(args) -> int:
             noise_rows = S.noise_study(ncfg, progress=say)
             wall["noise"] = time.perf_counter() - t0 - wall["rejection"]
             files = S.write_rejection(tmp, rows, cfg, noise_rows, ncfg)
+        elif args.name == "saturation":  # wmr.studies.saturation
+            files = S.saturation.run_command(tmp, plants, args.quick, progress=say)
+            wall["saturation"] = time.perf_counter() - t0
         else:
             rows = S.noise_study(ncfg, progress=say)
             wall["noise"] = time.perf_counter() - t0
@@ -507,7 +510,7 @@ def build_parser() -> argparse.ArgumentParser:
                                     "analytic curves (also runs the noise study); noise: seeded "
                                     "measurement noise per observer. Writes CSV/JSON, PNG figures "
                                     "and summary.md to --out.")
-    st.add_argument("name", metavar="STUDY", help="rejection or noise")
+    st.add_argument("name", metavar="STUDY", help="rejection, noise or saturation")
     st.add_argument("--out", metavar="DIR",
                     help="output directory (default: results/study-<STUDY>)")
     st.add_argument("--plants", metavar="LIST",

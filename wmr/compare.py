@@ -4,8 +4,10 @@
 traces, the metrics of each (:func:`wmr.metrics.compute` plus the effective-disturbance metrics
 below) and their difference. :func:`write` puts a comparison on disk::
 
-    report.md          the metrics table per plant and their difference; what delta means
-    comparison.json    {"scenario", "ideal": {...}, "mujoco": {...}, "difference": {...}}
+    report.md          the actuator both plants used, the metrics table per plant and their
+                       difference (commanded and applied torque apart); what delta means
+    comparison.json    {"scenario", "actuator", "controller", "ideal": {...}, "mujoco": {...},
+                        "difference": {...}}
     *.png              overlaid figures (velocities, errors, torques, observer, path, difference)
     trace-ideal.npz, trace-mujoco.npz, scenario.toml
 
@@ -16,6 +18,13 @@ motor clipping). The comparison therefore scores both plants against the *effect
 disturbance ``dbar_k = tau_k - m (e'_{k+1} - e'_k) / dt`` (:func:`wmr.analysis.
 effective_disturbance`, with the applied, clipped torque): the ``*_eff_*`` metrics. On the ideal
 plant ``dbar`` is the step-mean of the true delta.
+
+**The actuator** is the scenario's ``[actuator]``, applied identically by both plants
+(:mod:`wmr.actuators`), so a difference between them is contact physics, not a motor limit.
+The report states it, and keeps the torques apart: ``max_abs_tau_*`` is what the controller
+commanded, ``max_abs_tau_*_applied`` what the motors delivered, ``max_abs_tau_*_demand`` eq. 22's
+torque before the saturation-aware controller's own limit, ``saturated_fraction`` the share of
+samples where the motors delivered less than eq. 22 demanded.
 
 ``difference`` holds ``mujoco - ideal`` for every metric both plants have, and the pointwise
 plant differences: ``max_abs_dv`` [m/s], ``max_abs_domega`` [rad/s] (largest ``|v_mujoco -
@@ -46,7 +55,8 @@ UNITS = {
     "de_v": "m/s", "de_w": "rad/s", "e_v": "m", "e_w": "rad", "dob_error_v": "N",
     "dob_error_w": "N m", "tau_r": "N m", "tau_l": "N m", "pos_error": "m", "theta_e": "rad",
     "slip_v": "m/s", "slip_w": "rad/s", "delta_v": "N", "delta_w": "N m",
-    "delta_hat_v": "N", "delta_hat_w": "N m",
+    "delta_hat_v": "N", "delta_hat_w": "N m", "_applied": "N m", "_demand": "N m",
+    "saturated_fraction": "-",
 }
 
 
@@ -70,10 +80,17 @@ class Comparison:
     difference: dict[str, float]
     notes: list[str] = field(default_factory=list)
 
+    @property
+    def actuator(self) -> dict:
+        """The actuator both plants used (:meth:`wmr.actuators.Actuator.metadata`)."""
+        return self.traces["ideal"].meta.get("actuator") or \
+            self.scenario.actuator.build().metadata()
+
     def as_dict(self) -> dict:
         """The content of comparison.json (non-finite numbers as null)."""
         return json_clean({"scenario": self.scenario.name, "mode": self.scenario.mode,
-                           "duration": self.scenario.duration,
+                           "duration": self.scenario.duration, "actuator": self.actuator,
+                           "controller": self.traces["ideal"].meta.get("controller", {}),
                            **{p: self.metrics[p] for p in PLANTS},
                            "difference": self.difference})
 
@@ -119,6 +136,9 @@ def compare(scenario: Scenario, plants: dict | None = None, progress: bool | Non
 
 def from_traces(scenario: Scenario, traces: dict[str, Trace]) -> Comparison:
     """The comparison of two finished runs."""
+    acts = [traces[p].meta.get("actuator") for p in PLANTS]
+    if None not in acts and acts[0] != acts[1]:
+        raise ValueError(f"the plants ran different actuators: {acts[0]} and {acts[1]}")
     eff = {p: A.effective_disturbance(traces[p]) for p in PLANTS}
     mets = {}
     for p in PLANTS:
@@ -152,16 +172,42 @@ def difference_table(c: Comparison) -> list[str]:
                     [[k, unit, fmt(c.difference[k])] for k, unit in DIFFERENCE_KEYS.items()])
 
 
+def actuator_text(c: Comparison) -> str:
+    """One sentence: the actuator both plants used, and whether the controller knew its
+    limits (the saturation-aware variants) or eq. 22 ran as it is."""
+    a = c.actuator
+    if a.get("kind") == "dc":
+        what = (f"a geared DC motor per wheel (G = {a['gear_ratio']:g}, k_t = "
+                f"{a['torque_constant']:g} N m/A, k_e = {a['back_emf_constant']:g} V s/rad, "
+                f"R_w = {a['resistance']:g} Ohm, V = {a['supply_voltage']:g} V, current limit "
+                f"{a['current_limit']} A, torque clamp {a['torque_limit']} N m): stall torque "
+                f"{a['stall_torque']:.4g} N m, no-load wheel speed {a['no_load_speed']:.4g} rad/s")
+    elif a.get("torque_limit") in ("inf", None):
+        what = "an unlimited torque source (the paper's model has no actuator)"
+    else:
+        what = f"a torque source limited to +-{a['torque_limit']:g} N m per wheel"
+    aw = c.scenario.controller.anti_windup
+    ctrl = ("eq. 22 as it is (anti_windup = \"none\": the observer is fed the commanded "
+            "torque)" if aw == "none" else
+            f"the saturation-aware controller (anti_windup = \"{aw}\", allocation = "
+            f"\"{c.scenario.controller.allocation}\")")
+    return (f"**Actuator** (the same on both plants): {what}. Controller: {ctrl}. Commanded "
+            f"(`tau_*`), demanded by eq. 22 (`tau_*_demand`, aware variants) and applied "
+            f"(`tau_*_applied`) torques are reported apart.")
+
+
 DELTA_TEXT = """\
 **What delta means here.** The controller's nominal model is `m e'' = tau - delta` per channel.
 On the ideal plant delta = d + m v_d' exactly (the trace's `delta_*`, `rms_dob_error_*`). On the
 MuJoCo plant the trace's `delta_*` is only the injected wrench d + m v_d'; slope gravity,
-rolling and contact friction, payload inertia, tyre compliance and motor clipping are part of
-what the observer estimates too. Both plants are therefore also scored against the *effective*
-lumped disturbance, measured from the trace by the exact per-step identity
-`dbar_k = tau_k - m (e'_{k+1} - e'_k) / dt` with the torque actually applied (the command
-clipped to the motor limit; `wmr.analysis.effective_disturbance`): the `*_eff_*` metrics and the
-dashed curves of observer.png. On the ideal plant dbar is the step-mean of the true delta.
+rolling and contact friction, payload inertia and tyre compliance are part of what the
+observer estimates too (and, for an observer fed the commanded torque, any motor clipping).
+Both plants are therefore also scored against the *effective* lumped disturbance, measured
+from the trace by the exact per-step identity `dbar_k = tau_k - m (e'_{k+1} - e'_k) / dt` with
+the torque actually applied (the command clipped by the motors, on both plants;
+`wmr.analysis.effective_disturbance`): the `*_eff_*` metrics and the dashed curves of
+observer.png. On the ideal plant dbar is the step-mean of the true delta (with a DC motor, also
+the back-EMF's change of the torque within the step: the applied torque is that at its start).
 """
 
 
@@ -174,7 +220,7 @@ def write_report(path: Path, c: Comparison, figures: dict[str, str]) -> None:
              + (f" (gamma = {sc.observer.gamma[0]:g}, {sc.observer.gamma[1]:g} rad/s)"
                 if sc.observer.kind == "dob" else "")
              + (f"; tracking law {sc.tracking.law}" if sc.mode == "trajectory" else "") + ".",
-             ""]
+             "", actuator_text(c), ""]
     lines += [f"- {n}" for n in c.notes]
     lines += ["", "## Plant difference", "",
               "Largest pointwise difference between the two runs (MuJoCo minus ideal).", "",
@@ -194,8 +240,9 @@ def figures(c: Comparison) -> dict[str, tuple[str, object]]:
     runs = [(p, c.traces[p]) for p in PLANTS]
     figs = {"velocities": ("v and omega against their references", plots.velocities(runs, None)),
             "velocity_errors": ("velocity errors e' = v - v_d", plots.velocity_errors(runs)),
-            "torques": ("wheel torques: commanded (and applied, clipped to the motor limit, on "
-                        "MuJoCo)", plots.torques(runs)),
+            "torques": ("wheel torques: commanded, demanded by eq. 22 (aware controller) and "
+                        "applied by the motors (the same actuator on both plants)",
+                        plots.torques(runs)),
             "observer": ("delta_hat against the effective lumped disturbance",
                          plots.observer_compare([(p, c.traces[p], c.effective[p])
                                                  for p in PLANTS])),

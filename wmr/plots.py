@@ -145,9 +145,9 @@ def velocity(runs: Runs, channel: str = "v", paper_fig: str | None = None) -> Fi
 
 
 def _torque_limits(trace: Trace) -> tuple[tuple[float, float], tuple[float, float]] | None:
-    """The motor limits ``((lo, hi) right, (lo, hi) left)`` [N m] from ``trace.meta
+    """The motor limits at rest ``((lo, hi) right, (lo, hi) left)`` [N m] from ``trace.meta
     ["torque_limit"]`` (a number L for +-L, a pair (lo, hi), or one pair per wheel), or None
-    when the trace has none (the ideal plant: no motor limit)."""
+    when the trace has none (an unlimited torque source, the paper's)."""
     lim = trace.meta.get("torque_limit")
     if lim is None:
         return None
@@ -165,10 +165,16 @@ def _torque_limits(trace: Trace) -> tuple[tuple[float, float], tuple[float, floa
     return None
 
 
+def _differs(tr: Trace, a: str, b: str) -> bool:
+    return a in tr and b in tr and not np.array_equal(tr[a], tr[b])
+
+
 def torques(runs: Runs, paper_fig: str | None = None) -> Figure:
-    """Wheel input torques tau_r, tau_l (paper Figs 3, 8): the controller's commanded torque;
-    on MuJoCo also the torque the motors applied (the command clipped to the motor limit, thin)
-    and the limit itself (dotted), from ``trace.meta["torque_limit"]``."""
+    """Wheel input torques tau_r, tau_l (paper Figs 3, 8), kept apart: the torque commanded
+    (solid), eq. 22's demand before the saturation-aware controller's own limit (dash-dot, where
+    it differs from the command), the torque the motors applied (dashed, thin, where it differs)
+    and the motor limit at rest (dotted black), from ``trace.meta["torque_limit"]``. A DC
+    motor's limit also falls with the wheel speed (its applied curve shows it)."""
     runs = _runs(runs)
     multi = len(runs) > 1
     fig, ax = _figure(2)
@@ -179,8 +185,11 @@ def torques(runs: Runs, paper_fig: str | None = None) -> Figure:
         _signal_panel(a, runs, name, f"{name} commanded")
         limits_drawn = set()
         for i, (label, tr) in enumerate(runs):
-            applied = f"{name}_applied"
-            if applied in tr:
+            demand, applied = f"{name}_demand", f"{name}_applied"
+            if _differs(tr, demand, name):
+                _line(a, tr["t"], tr[demand], color=f"C{i}", linewidth=0.8, linestyle="-.",
+                      label=_label(label, f"{name} demanded (eq. 22)", multi))
+            if _differs(tr, applied, name):
                 _line(a, tr["t"], tr[applied], color=f"C{i}", linewidth=0.6, alpha=0.9,
                       linestyle=(0, (4, 1)), label=_label(label, f"{name} applied", multi))
             lim = _torque_limits(tr)
@@ -497,4 +506,53 @@ def noise_bars(rows: Sequence[dict]) -> Figure:
         a.legend(loc="best", fontsize="x-small")
     fig.suptitle("Measurement-noise study: torque noise and estimate noise per observer",
                  fontsize="medium")
+    return fig
+
+
+_VARIANT_COLORS = {("none", "scale"): "C3", ("conditional", "scale"): "C2",
+                   ("back-calculation", "scale"): "C0", ("back-calculation", "per-wheel"): "C1",
+                   ("conditional", "per-wheel"): "C4"}
+
+
+def saturation(rows: Sequence[dict], limit: float | None = None) -> Figure:
+    """Saturation study: final position error (left; a diverged run is drawn at the top,
+    marked) and peak demanded wheel torque (right, eq. 22 before any limit) against the
+    reference speed, per anti-windup variant (colour) and plant (marker); the motor limit
+    dotted."""
+    fig, ax = _figure(1, 2, height=3.8, width=11.0)
+    variants = list(dict.fromkeys((r["anti_windup"], r["allocation"]) for r in rows))
+    plants = list(dict.fromkeys(r["plant"] for r in rows))
+    finite = [r["final_pos_error"] for r in rows if r["final_pos_error"] == r["final_pos_error"]
+              and r["final_pos_error"] > 0]
+    top = 10.0 * max(finite) if finite else 1.0
+    for (aw, alloc) in variants:
+        color = _VARIANT_COLORS.get((aw, alloc), "k")
+        name = aw if aw == "none" else f"{aw} ({alloc})"
+        for plant in plants:
+            sel = sorted((r for r in rows if r["anti_windup"] == aw and r["allocation"] == alloc
+                          and r["plant"] == plant), key=lambda r: r["v_r"])
+            if not sel:
+                continue
+            v = [r["v_r"] for r in sel]
+            err = [r["final_pos_error"] if not r["cause"] else np.nan for r in sel]
+            mark = _PLANT_MARKERS.get(plant, "s")
+            ax[0, 0].semilogy(v, np.maximum(err, 1e-12), "-" + mark, color=color,
+                              fillstyle="none", linewidth=0.8, label=f"{name} ({plant})")
+            div = [r["v_r"] for r in sel if r["cause"]]
+            if div:
+                ax[0, 0].semilogy(div, [top] * len(div), "v", color=color, markersize=7,
+                                  label=f"{name} ({plant}) diverged")
+            ax[0, 1].semilogy(v, [r["peak_demand"] for r in sel], "-" + mark, color=color,
+                              fillstyle="none", linewidth=0.8, label=f"{name} ({plant})")
+    if limit is not None and limit < float("inf"):
+        ax[0, 1].axhline(limit, color="k", linestyle=":", linewidth=1.0,
+                         label=f"motor limit {limit:g} N m")
+    for a, ylabel in ((ax[0, 0], "final position error |(x_e, y_e)| [m]"),
+                      (ax[0, 1], "peak demanded wheel torque (eq. 22) [N m]")):
+        a.set_xlabel("reference speed v_r from rest [m/s]")
+        a.set_ylabel(ylabel)
+        a.grid(True, which="both", alpha=0.3)
+        a.legend(loc="best", fontsize="x-small")
+    fig.suptitle("Saturation: eq. 22 as it is (none) vs the saturation-aware variants, both "
+                 "plants with the same motors", fontsize="medium")
     return fig

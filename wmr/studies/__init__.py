@@ -23,6 +23,8 @@ One module per study, all re-exported here (``from wmr import studies`` keeps wo
 - :mod:`wmr.studies.scenarios`: the named study scenarios and :func:`straight_line`;
 - :mod:`wmr.studies.rejection`: the rejection sweep, its analytic curves and outputs;
 - :mod:`wmr.studies.noise`: the noise study and its outputs;
+- :mod:`wmr.studies.saturation`: the saturation study (motor limits and anti-windup) and its
+  outputs;
 - :mod:`wmr.studies.writers`: the CSV / JSON helpers they share.
 
 A new study is a module here that builds its scenarios with :func:`straight_line` and writes
@@ -54,6 +56,16 @@ from wmr.studies.rejection import (
     rejection_summary,
     write_rejection,
 )
+from wmr.studies.saturation import (
+    QUICK_SATURATION,
+    SATURATION_TEXT,
+    SaturationConfig,
+    paper_clipping,
+    saturation_scenario,
+    saturation_study,
+    saturation_summary,
+    write_saturation,
+)
 from wmr.studies.scenarios import (
     OBSERVERS,
     STUDY_INCLINE,
@@ -68,9 +80,11 @@ from wmr.studies.writers import _g as _g
 from wmr.studies.writers import write_rows
 
 __all__ = [
-    "NOISE_TEXT", "OBSERVERS", "QUICK_NOISE", "QUICK_REJECTION", "REJECTION_TEXT",
-    "STUDY_INCLINE", "STUDY_PATCH", "STUDY_SCENARIOS", "STUDY_V", "NoiseConfig",
-    "RejectionConfig", "analytic_curves", "measure_rejection", "noise_scenario", "noise_study",
-    "noise_summary", "predictions", "rejection_scenario", "rejection_study", "rejection_summary",
-    "straight_line", "write_noise", "write_rejection", "write_rows",
+    "NOISE_TEXT", "OBSERVERS", "QUICK_NOISE", "QUICK_REJECTION", "QUICK_SATURATION",
+    "REJECTION_TEXT", "SATURATION_TEXT", "STUDY_INCLINE", "STUDY_PATCH", "STUDY_SCENARIOS",
+    "STUDY_V", "NoiseConfig", "RejectionConfig", "SaturationConfig", "analytic_curves",
+    "measure_rejection", "noise_scenario", "noise_study", "noise_summary", "paper_clipping",
+    "predictions", "rejection_scenario", "rejection_study", "rejection_summary",
+    "saturation_scenario", "saturation_study", "saturation_summary", "straight_line",
+    "write_noise", "write_rejection", "write_rows", "write_saturation",
 ]
