@@ -107,11 +107,12 @@ def bench_render(repeat: int) -> dict:
 # file by path, so its directory is not on sys.path by itself)
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_plugins import bench_plugins  # noqa: E402
+from bench_actuators import bench_actuators  # noqa: E402
 from bench_sweep import bench_sweep  # noqa: E402
 from bench_batch import bench_batch  # noqa: E402
 
 SECTIONS = {"ideal": bench_ideal, "mujoco": bench_mujoco, "render": bench_render,
-            "plugins": bench_plugins, "sweep": bench_sweep}
+            "plugins": bench_plugins, "sweep": bench_sweep, "actuators": bench_actuators}
 SECTIONS["batch"] = bench_batch  # many runs at once: scripts/bench_batch.py
 
 
