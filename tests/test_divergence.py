@@ -123,8 +123,10 @@ def test_mujoco_huge_disturbance_diverges_without_a_reset(force):
     n = int(np.searchsorted(tr["t"], 0.2, side="right"))  # samples up to the push
     for k in ("x", "y", "theta", "v", "omega"):
         assert np.array_equal(tr[k][:n], clean[k][:n]), k
-    # ~0.5 m/s before the push: 0.5 mm per 1 ms sample; after it at most 100 m/s x 1 ms
-    assert _jumps(tr) < 0.11
+    # after it the robot is pushed forward (the force is -d_v > 0 along the heading): x only
+    # grows; a reset would put P back at the origin (x = 0 < x(0.2 s) = 0.06 m)
+    assert np.all(np.diff(tr["x"][n - 1:]) > 0.0)
+    assert _jumps(tr) < 0.11  # at most 100 m/s x 1 ms
 
 
 def test_mujoco_runs_never_jump(tmp_path):
@@ -172,3 +174,24 @@ def test_the_measurement_never_carries_the_disturbance():
     assert np.array_equal(a, b, equal_nan=True)
     # and after one step they differ only through the plant's response (v), as they must
     assert with_d[1]["v"] != seen[1]["v"]
+
+
+def test_the_partial_trace_with_record_every_ends_at_the_last_recorded_good_sample():
+    """record_every = 7: the samples are every 7th step; the trace ends at the last one
+    before the failing step, finite, with the metadata of what was kept."""
+    sc = replace(_pd(kp=1e8, kd=1e8), record_every=7, duration=0.1)
+    with pytest.raises(DivergedError) as info:
+        loop.run(sc)
+    err, tr = info.value, info.value.trace
+    k_last = ((err.step - 1) // 7) * 7  # the last recorded step whose state was good
+    assert tr["t"][-1] == pytest.approx(k_last * sc.control_dt)
+    assert np.array_equal(tr["t"], np.arange(len(tr)) * 7 * sc.control_dt)
+    assert tr.meta["steps"] == k_last and tr.meta["status"] == "diverged"
+    assert all(np.all(np.isfinite(tr[k])) for k in tr.names)
+
+
+def test_an_initial_state_outside_the_envelope_is_bad_input_not_divergence():
+    sc = replace(_pd(1.0, 1.0), initial=InitialState(v=150.0, omega=0.0))
+    with pytest.raises(ConfigError, match="initial: the mujoco plant cannot start there: "
+                                          "speed 150 m/s outside"):
+        loop.run(sc, "mujoco")

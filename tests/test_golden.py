@@ -31,6 +31,13 @@ OLD_ACTUATOR = {"ideal": ActuatorSpec(torque_limit=math.inf),
 DIVERGES_NOW = {"study-low-friction/mujoco": (3.8, "tipped over")}
 
 
+def _as_before(sc, plant: str):
+    """``sc`` with what the code before the change had: each plant's old actuator, and eq. 22
+    as the paper writes it (the presets may since run the saturation-aware controller)."""
+    return replace(sc, actuator=OLD_ACTUATOR[plant],
+                   controller=replace(sc.controller, anti_windup="none"))
+
+
 def _mismatches(case: str, trace) -> list[str]:
     gold = GOLD[case]
     assert set(old_signals(trace)) == set(gold)
@@ -40,7 +47,7 @@ def _mismatches(case: str, trace) -> list[str]:
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_old_actuators_reproduce_the_old_loop_bit_for_bit(case):
     sc, plant = CASES[case]
-    sc = replace(sc, actuator=OLD_ACTUATOR[plant])
+    sc = _as_before(sc, plant)
     if case in DIVERGES_NOW:
         t_min, cause = DIVERGES_NOW[case]
         with pytest.raises(DivergedError, match=cause) as info:
@@ -57,9 +64,15 @@ def test_old_actuators_reproduce_the_old_loop_bit_for_bit(case):
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_a_limit_that_never_binds_changes_nothing(case):
-    """With the scenario's own actuator (presets: unlimited for the paper's, 1.5 N m for the
-    tuned and study ones): identical wherever the applied torque equals the commanded."""
+    """With the scenario's own torque source (presets: unlimited for the paper's, 1.5 N m for
+    the tuned and study ones) and eq. 22 as the paper writes it: identical wherever the
+    applied torque equals the commanded one and the old limit would not have clipped either.
+    (The saturation-aware controller against eq. 22 while nothing clips: tests/
+    test_actuators.py.)"""
     sc, plant = CASES[case]
+    if sc.actuator.kind != "torque":
+        pytest.skip(f"a {sc.actuator.kind!r} actuator is not a torque source: other dynamics")
+    sc = replace(sc, controller=replace(sc.controller, anti_windup="none"))
     try:
         trace = run_case(sc, plant)
     except DivergedError:
@@ -70,7 +83,9 @@ def test_a_limit_that_never_binds_changes_nothing(case):
     old_binds = max(np.max(np.abs(trace["tau_r"])), np.max(np.abs(trace["tau_l"]))) > \
         OLD_ACTUATOR[plant].torque_limit
     if (binds or old_binds) and sc.actuator != OLD_ACTUATOR[plant]:
-        return  # a new limit that binds, or an old one that did: different on purpose
+        # a new limit that binds, or an old one that did: different on purpose (the old
+        # semantics: test_old_actuators_reproduce_the_old_loop_bit_for_bit)
+        pytest.skip("the actuator changed on purpose, and a limit binds")
     assert _mismatches(case, trace) == []
 
 

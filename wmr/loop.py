@@ -37,7 +37,9 @@ The per-step path uses scalar float math and writes into preallocated arrays.
 
 from __future__ import annotations
 
+import json
 import sys
+from numbers import Real
 
 import numpy as np
 
@@ -108,19 +110,45 @@ def _is_builtin(controller) -> bool:
     return type(controller) is PaperController
 
 
-def _controller_error(controller, k: int, dt: float, exc: Exception) -> WmrError:
-    """The error that ends a run whose controller raised ``exc`` at step ``k``: a WmrError as
-    it is; from the built-in controller, arithmetic on values gone bad (the run diverged);
-    from a plug-in, a PluginError naming it and the step."""
-    if isinstance(exc, PluginError) and " at step " not in str(exc):
-        # an observer or law plug-in inside the paper controller: add where it happened
-        return PluginError(f"{exc} at step {k} (t = {k * dt:.6g} s)")
+def _controller_error(controller, k: int, dt: float, exc: Exception) -> Exception:
+    """The error that ends a run whose controller raised ``exc`` at step ``k``:
+
+    * a PluginError (an observer or law plug-in inside the paper controller), with the step;
+    * another WmrError as it is from the built-in controller; from a plug-in, as a PluginError
+      naming it and the step;
+    * from the built-in controller, arithmetic on values gone bad (overflow, a math domain
+      error: ArithmeticError, ValueError): the run diverged; any other exception is a bug and
+      propagates as it is;
+    * from a plug-in, a PluginError naming it and the step."""
+    where = f"at step {k} (t = {k * dt:.6g} s)"
+    if isinstance(exc, PluginError):
+        return exc if " at step " in str(exc) else PluginError(f"{exc} {where}")
+    builtin = _is_builtin(controller)
     if isinstance(exc, WmrError):
+        return exc if builtin else PluginError(f"controller: {_label(controller)} {where}: "
+                                               f"{exc}")
+    if builtin:
+        if isinstance(exc, (ArithmeticError, ValueError)):
+            return DivergedError(k * dt, k, f"{type(exc).__name__} in the controller: {exc}")
         return exc
-    if _is_builtin(controller):
-        return DivergedError(k * dt, k, f"{type(exc).__name__} in the controller: {exc}")
-    return PluginError(f"controller: {_label(controller)} raised {type(exc).__name__} at step "
-                       f"{k} (t = {k * dt:.6g} s): {exc}")
+    return PluginError(f"controller: {_label(controller)} raised {type(exc).__name__} {where}: "
+                       f"{exc}")
+
+
+def _signals_of(controller, label: str) -> tuple[str, ...]:
+    """The controller's ``signals`` (optional): names, with ``bind`` and ``record`` to go."""
+    if controller is None:
+        return ()
+    signals = getattr(controller, "signals", ())
+    if isinstance(signals, str) or not isinstance(signals, (tuple, list)) or not all(
+            isinstance(n, str) and n for n in signals):
+        raise PluginError(f"controller: {label}.signals must be a tuple of signal names, got "
+                          f"{signals!r}")
+    if signals and not (callable(getattr(controller, "bind", None))
+                        and callable(getattr(controller, "record", None))):
+        raise PluginError(f"controller: {label} declares signals but has no bind() and "
+                          f"record() (subclass wmr.api.Controller)")
+    return tuple(signals)
 
 
 def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False,
@@ -153,7 +181,7 @@ def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False
         raise ConfigError("controller: the loop needs a controller (or external=True)")
 
     noisy = sc.noise.active
-    ctrl_signals = tuple(getattr(controller, "signals", ())) if controller is not None else ()
+    ctrl_signals = _signals_of(controller, label)
     names = (LOOP_SIGNALS + (TRAJECTORY_SIGNALS if traj else ()) + (NOISE_SIGNALS if noisy else ())
              + ctrl_signals + plant.extra_signals)
     if len(set(names)) != len(names):
@@ -164,7 +192,10 @@ def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False
     plant.bind(arrays)
     record_ctrl = None
     if ctrl_signals:
-        controller.bind({k: arrays[k] for k in ctrl_signals})
+        try:
+            controller.bind({k: arrays[k] for k in ctrl_signals})
+        except Exception as exc:
+            raise _controller_error(controller, 0, dt, exc) from exc
     # Writes go through memoryviews of the arrays: item assignment of a Python float is ~40 %
     # cheaper than numpy's __setitem__ (measured), and it is the bulk of the per-step cost.
     (a_t, a_x, a_y, a_th, a_v, a_w, a_tr, a_tl, a_tra, a_tla, a_dv, a_dw) = (
@@ -186,7 +217,11 @@ def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False
         a_vm, a_wm = memoryview(arrays["v_meas"]), memoryview(arrays["omega_meas"])
 
     applied = None
-    plant.reset(initial_pose(sc), sc.initial.v, sc.initial.omega)
+    try:
+        plant.reset(initial_pose(sc), sc.initial.v, sc.initial.omega)
+    except DivergedError as exc:  # the state the scenario starts from: bad input
+        raise ConfigError(f"initial: the {plant.name} plant cannot start there: "
+                          f"{exc.cause}") from None
     poll = plant.poll
     bar = _progress(n, progress, f"{sc.name} [{plant.name}]")
     j = -1  # last record index written
@@ -282,11 +317,13 @@ def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False
                     if noisy:
                         a_vm[j] = v
                         a_wm[j] = w
-                    if record_ctrl is not None:
-                        record_ctrl(j)
-                    elif ctrl_signals:  # external mode: looked up after the agent's reset
-                        record_ctrl = controller.record
-                        record_ctrl(j)
+                    if ctrl_signals:
+                        try:
+                            if record_ctrl is None:  # external mode: after the agent's reset
+                                record_ctrl = controller.record
+                            record_ctrl(j)
+                        except Exception as exc:
+                            raise _controller_error(controller, k, dt, exc) from exc
                     if record_plant is not None:
                         record_plant(j, tau_r, tau_l)
                 if k == n:
@@ -319,6 +356,9 @@ def _checked_torques(tau, label: str, k: int, dt: float) -> tuple[float, float]:
     """A plug-in's ``compute`` result as two finite floats, or PluginError naming it."""
     try:
         tau_r, tau_l = tau
+        if not (isinstance(tau_r, Real) and isinstance(tau_l, Real)) \
+                or isinstance(tau_r, bool) or isinstance(tau_l, bool):
+            raise TypeError("not real numbers")
         tau_r = float(tau_r)
         tau_l = float(tau_l)
     except (TypeError, ValueError):
@@ -345,8 +385,14 @@ def _finalize(plant: Plant, arrays: dict, n: int, robot, clip=None) -> None:
 
 def _metadata(sc: Scenario, plant: Plant, controller, n: int) -> dict:
     robot = plant.robot
-    ctrl = controller.metadata() if hasattr(controller, "metadata") else {
-        "name": _label(controller).strip("'")}
+    ctrl = {"name": _label(controller).strip("'")}
+    if hasattr(controller, "metadata"):
+        try:
+            ctrl = controller.metadata()
+            json.dumps(ctrl, allow_nan=False)  # it goes into trace.npz as JSON
+        except Exception as exc:
+            raise PluginError(f"controller: {_label(controller)}.metadata() must return a "
+                              f"JSON-serializable dict of finite values: {exc}") from None
     return {"scenario": sc.name, "mode": sc.mode, "control_dt": sc.control_dt, "steps": n,
             "record_every": sc.record_every, "m_v": robot.m_v, "m_w": robot.m_w, "r": robot.r,
             "R": robot.R, "d": robot.d, "controller": ctrl,
@@ -369,12 +415,11 @@ def _partial(sc: Scenario, plant: Plant, controller, arrays: dict, j: int) -> Tr
     if keep <= 0:
         return None
     cut = {name: a[:keep].copy() for name, a in arrays.items()}
-    try:
-        clip = plant.actuator.torque_range(0.0) if plant.actuator.kind == "torque" else None
-        _finalize(plant, cut, keep, plant.robot, clip)
-    except Exception:  # derived signals of a broken run: keep the raw ones
-        pass
-    cut = {name: a for name, a in cut.items() if np.all(np.isfinite(a))}
-    meta = _metadata(sc, plant, controller, sc.steps)
+    clip = plant.actuator.torque_range(0.0) if plant.actuator.kind == "torque" else None
+    _finalize(plant, cut, keep, plant.robot, clip)  # from finite raw samples
+    dropped = sorted(name for name, a in cut.items() if not np.all(np.isfinite(a)))
+    meta = _metadata(sc, plant, controller, (keep - 1) * sc.record_every)
     meta["status"] = "diverged"
-    return Trace(cut, meta)
+    if dropped:  # derived signals that are not finite even there: named, not kept
+        meta["dropped_signals"] = dropped
+    return Trace({k: a for k, a in cut.items() if k not in dropped}, meta)
