@@ -2,11 +2,14 @@
 baseline measured in the same section.
 
 * MuJoCo: raw single-robot ``mj_step`` calls per second on the ``paper-velocity`` scene, and
-  the batched closed loop's robot-steps per second for N = 256 runs of it (gains and robot
-  mass varied per run) on MuJoCo's batch with 2 threads; their ratio (target >= 1.5).
+  the batched closed loop's robot-steps per second for N = 256 runs of it (gains and
+  disturbance phases varied per run) on MuJoCo's batch with 1 and with 2 threads, each with
+  its ratio to raw (target >= 1.5). The 1-minute load average is printed beside them: on a
+  shared machine a second thread only helps when a core is free.
 * ideal: single-run closed-loop steps per second (``paper-velocity``, ``paper-circle``) and
   batched run-steps per second for N = 10,000 runs (targets >= 1e7 velocity mode, >= 5e6
-  trajectory mode), the batch's wall time including its setup.
+  trajectory mode): of the whole ``wmr.batch.run`` call, its setup (a 10-step batch of the
+  same runs) and the loop alone.
 
 Rates are best of ``repeat``; timings on a shared 2-core machine are printed, never asserted.
 """
@@ -21,6 +24,7 @@ import numpy as np
 MUJOCO_RUNS = 256
 MUJOCO_THREADS = 2
 IDEAL_RUNS = 10_000
+IDEAL_DURATION = 1.5  # [s]: 1,500 steps per run
 
 
 def _best(fn, repeat: int) -> float:
@@ -50,10 +54,12 @@ def _ideal_runs(name: str, duration: float, n: int):
 
 
 def bench_batch(repeat: int) -> dict:
+    import os
+
     from wmr import batch, loop, presets
 
-    out: dict = {}
-    # -- MuJoCo: raw mj_step of the scene, then the batch, interleaved (same machine load)
+    out: dict = {"batch_load_average_1min": os.getloadavg()[0]}  # other users' CPU load
+    # -- MuJoCo: raw mj_step of the scene, then the batch on 1 and 2 threads, interleaved
     try:
         import mujoco
 
@@ -61,10 +67,12 @@ def bench_batch(repeat: int) -> dict:
     except ImportError as exc:
         out["batch_mujoco"] = f"skipped: {exc}"
     else:
-        sc = presets.get("paper-velocity").with_duration(2.0)
+        sc = presets.get("paper-velocity").with_duration(0.5)
         plant = MujocoPlant.from_scenario(sc)
         model, data = plant.model, plant.data
-        n_raw = 5000
+        # a quarter of the batch's physics steps: long enough (~0.2 s) that a moment of a
+        # free core (this machine is shared) does not flatter the baseline
+        n_raw = MUJOCO_RUNS * sc.steps * plant.substeps // 4
 
         def raw():
             mujoco.mj_resetDataKeyframe(model, data, 0)
@@ -72,42 +80,47 @@ def bench_batch(repeat: int) -> dict:
             for _ in range(n_raw):
                 mujoco.mj_step(model, data)
 
+        # the same scene (one robot model): gains and disturbance phases differ per run
         rng = np.random.default_rng(1)
+        kp, phase = rng.uniform(2.0, 5.0, MUJOCO_RUNS), rng.uniform(0.0, 360.0, MUJOCO_RUNS)
         runs = [replace(sc, name=f"mj-{i}", gains=replace(sc.gains, kp=(float(k), 3.5)),
-                        robot=replace(sc.robot, target_m_v=float(m)))
-                for i, (k, m) in enumerate(zip(rng.uniform(2.0, 5.0, MUJOCO_RUNS).tolist(),
-                                               rng.uniform(8.0, 10.0, MUJOCO_RUNS).tolist(),
-                                               strict=True))]
-        batch.run(runs[:4], "mujoco", nthread=MUJOCO_THREADS)  # warm: first compile of the scene
-        raw_rate = batch_rate = 0.0
+                        disturbances=(replace(sc.disturbances[0], phase_deg=float(p)),
+                                      *sc.disturbances[1:]))
+                for i, (k, p) in enumerate(zip(kp, phase, strict=True))]
+        batch.run(runs[:4], "mujoco", nthread=1)  # warm: the first compile of the scene
+        robot_steps = MUJOCO_RUNS * sc.steps * plant.substeps
+        raw_rate = 0.0
+        rates = {1: 0.0, MUJOCO_THREADS: 0.0}
         completed = 0
         for _ in range(repeat):
             raw_rate = max(raw_rate, n_raw / _best(raw, 1))
-            t0 = time.perf_counter()
-            res = batch.run(runs, "mujoco", nthread=MUJOCO_THREADS)
-            batch_rate = max(batch_rate, MUJOCO_RUNS * sc.steps * plant.substeps
-                             / (time.perf_counter() - t0))
-            completed = res.status.count("completed")
-        out.update({
-            "batch_mujoco_runs": MUJOCO_RUNS, "batch_mujoco_threads": MUJOCO_THREADS,
-            "batch_mujoco_completed": completed,
-            "batch_mujoco_raw_mj_step_per_s": raw_rate,
-            "batch_mujoco_robot_steps_per_s": batch_rate,
-            "batch_mujoco_ratio_to_raw": batch_rate / raw_rate,
-            "batch_mujoco_ratio_target": 1.5,
-        })
-    # -- ideal: a single run's rate, then N = 10,000 runs batched
+            for nthread in rates:
+                t0 = time.perf_counter()
+                res = batch.run(runs, "mujoco", nthread=nthread)
+                rates[nthread] = max(rates[nthread], robot_steps / (time.perf_counter() - t0))
+                completed = res.status.count("completed")
+        out.update({"batch_mujoco_runs": MUJOCO_RUNS, "batch_mujoco_completed": completed,
+                    "batch_mujoco_raw_mj_step_per_s": raw_rate})
+        for nthread, rate in rates.items():
+            out[f"batch_mujoco_{nthread}_thread_robot_steps_per_s"] = rate
+            out[f"batch_mujoco_{nthread}_thread_ratio_to_raw"] = rate / raw_rate
+        out["batch_mujoco_ratio_target"] = 1.5
+    # -- ideal: a single run's rate, then N = 10,000 runs batched (setup included, and apart)
     for name, mode, target in (("paper-velocity", "velocity", 1e7),
                                ("paper-circle", "trajectory", 5e6)):
         single = presets.get(name).with_duration(5.0)
         t_single = _best(lambda: loop.run(single, "ideal", progress=False), repeat)  # noqa: B023
-        runs = _ideal_runs(name, 1.0, IDEAL_RUNS)
+        runs = _ideal_runs(name, IDEAL_DURATION, IDEAL_RUNS)
+        short = [r.with_duration(10 * r.control_dt) for r in runs]
         steps = IDEAL_RUNS * runs[0].steps
         t_batch = _best(lambda: batch.run(runs, "ideal"), repeat)  # noqa: B023
+        t_setup = _best(lambda: batch.run(short, "ideal"), 1)  # noqa: B023  (10 steps)
         out.update({
             f"batch_ideal_{mode}_single_steps_per_s": single.steps / t_single,
             f"batch_ideal_{mode}_runs": IDEAL_RUNS,
             f"batch_ideal_{mode}_run_steps_per_s": steps / t_batch,
+            f"batch_ideal_{mode}_setup_s": t_setup,
+            f"batch_ideal_{mode}_loop_run_steps_per_s": steps / max(t_batch - t_setup, 1e-9),
             f"batch_ideal_{mode}_speedup": (steps / t_batch) / (single.steps / t_single),
             f"batch_ideal_{mode}_target_run_steps_per_s": target,
         })
