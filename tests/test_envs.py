@@ -258,3 +258,34 @@ def test_dm_env_episode_ends_and_matches_the_gym_env(plant):
     assert dm.step(np.zeros(2)).first()  # after LAST: a new episode
     dm.close()
     g.close()
+
+
+@pytest.mark.parametrize("plant", ["ideal", "mujoco"])
+def test_residual_base_controller_divergence_terminates_the_episode(plant):
+    """kd = 1e308 makes the scenario's own controller overflow at once: in residual mode that
+    is the episode's divergence (terminated, the loop's finite partial trace), not the
+    agent's fault, exactly as wmr.loop.run reports it."""
+    from dataclasses import replace as _replace
+
+    from wmr import loop as _loop
+    from wmr import presets as _presets
+    from wmr.errors import DivergedError
+    from wmr.params import Gains
+
+    sc = _replace(_presets.get("tuned-velocity").with_duration(0.05),
+                  gains=Gains(kp=1.0, kd=1e308))
+    with pytest.raises(DivergedError) as ref:
+        _loop.run(sc, plant)
+    env = WmrEnv(sc, plant, action="residual", randomize_noise=False)
+    env.reset(seed=0)
+    terminated = False
+    for _ in range(10):
+        _, reward, terminated, truncated, info = env.step(np.zeros(2))
+        if terminated:
+            break
+    assert terminated and "diverged: non-finite wheel torque" in info["terminated_by"]
+    assert "non-finite wheel torque" in ref.value.cause  # the same cause, the same step
+    assert info["t"] == ref.value.time
+    trace = env.trace()
+    assert trace is None or all(np.all(np.isfinite(trace[k])) for k in trace.names)
+    env.close()

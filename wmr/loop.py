@@ -110,7 +110,7 @@ def _is_builtin(controller) -> bool:
     return type(controller) is PaperController
 
 
-def _controller_error(controller, k: int, dt: float, exc: Exception) -> Exception:
+def controller_error(controller, k: int, dt: float, exc: Exception) -> Exception:
     """The error that ends a run whose controller raised ``exc`` at step ``k``:
 
     * a PluginError (an observer or law plug-in inside the paper controller), with the step;
@@ -195,7 +195,7 @@ def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False
         try:
             controller.bind({k: arrays[k] for k in ctrl_signals})
         except Exception as exc:
-            raise _controller_error(controller, 0, dt, exc) from exc
+            raise controller_error(controller, 0, dt, exc) from exc
     # Writes go through memoryviews of the arrays: item assignment of a Python float is ~40 %
     # cheaper than numpy's __setitem__ (measured), and it is the bulk of the per-step cost.
     (a_t, a_x, a_y, a_th, a_v, a_w, a_tr, a_tl, a_tra, a_tla, a_dv, a_dw) = (
@@ -278,7 +278,7 @@ def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False
                             record_ctrl = controller.record if ctrl_signals else None
                         tau = compute(meas)
                     except Exception as exc:
-                        raise _controller_error(controller, k, dt, exc) from exc
+                        raise controller_error(controller, k, dt, exc) from exc
                 if checked:
                     tau_r, tau_l = _checked_torques(tau, label, k, dt)
                 else:
@@ -323,7 +323,7 @@ def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False
                                 record_ctrl = controller.record
                             record_ctrl(j)
                         except Exception as exc:
-                            raise _controller_error(controller, k, dt, exc) from exc
+                            raise controller_error(controller, k, dt, exc) from exc
                     if record_plant is not None:
                         record_plant(j, tau_r, tau_l)
                 if k == n:
@@ -336,7 +336,7 @@ def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False
                     try:
                         applied(ta_r, ta_l)
                     except Exception as exc:
-                        raise _controller_error(controller, k, dt, exc) from exc
+                        raise controller_error(controller, k, dt, exc) from exc
             if bar is not None:
                 bar.update(min(n, chunk + _CHUNK) - bar.n)
             poll()

@@ -243,8 +243,17 @@ class EnvCore:
                               f"{np.asarray(action).shape} values")
         tau_r, tau_l = a.tolist()
         self.last = (tau_r, tau_l)
-        if self.controller is not None:
-            b_r, b_l = self.controller.compute(self.measurement)
+        if self.controller is not None:  # the residual's base: errors as in wmr.loop.run
+            m = self.measurement
+            try:
+                b_r, b_l = self.controller.compute(m)
+            except Exception as exc:
+                from wmr.loop import controller_error
+
+                raise controller_error(self.controller, m.step, self.dt, exc) from exc
+            if b_r - b_r != 0.0 or b_l - b_l != 0.0:  # NaN or inf: the base loop diverged
+                raise DivergedError(m.t, m.step, f"non-finite wheel torque ({b_r!r}, "
+                                                 f"{b_l!r}) from the base controller")
             tau_r += b_r
             tau_l += b_l
         return tau_r, tau_l
@@ -254,9 +263,12 @@ class EnvCore:
         truncated, info)``."""
         if self._gen is None or self.done:
             raise RuntimeError("step() after the episode ended: call reset()")
-        tau = self._torques(action)
         m = self.measurement
         try:
+            try:
+                tau = self._torques(action)
+            except DivergedError as exc:  # the base controller's: the loop's partial trace
+                self._gen.throw(exc)
             m = self._gen.send(tau)
         except DivergedError as exc:
             return self._end(f"diverged: {exc.cause}", exc.trace)
