@@ -59,7 +59,7 @@ from wmr.errors import (
     DivergedError,
     WmrError,
 )
-from wmr.report import one_line
+from wmr.errors import one_line
 
 PROG = "wmr"
 

@@ -15,6 +15,14 @@ EXIT_DIVERGED = 3
 EXIT_INTERRUPTED = 130
 
 
+def one_line(text: object, limit: int | None = None) -> str:
+    """``text`` (a message or an exception) with its whitespace runs, newlines too, collapsed
+    to single spaces and cut to ``limit`` characters (with ``...``) if given: every error line
+    wmr prints is one line."""
+    s = " ".join(str(text).split())
+    return s if limit is None or len(s) <= limit else s[:limit - 3] + "..."
+
+
 class WmrError(Exception):
     """Base class of every error wmr raises on purpose."""
 

@@ -25,7 +25,7 @@ import sys
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 
-from wmr.errors import ConfigError, PluginError, WmrError
+from wmr.errors import ConfigError, PluginError, WmrError, one_line
 
 #: ``package.module:ClassName`` (the class may be nested: ``module:Outer.Inner``).
 PLUGIN_SPEC = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*(\.[A-Za-z_]\w*)*$")
@@ -142,7 +142,7 @@ def load_object(spec: str, where: str, path: Iterable[str] = ()):
         raise PluginError(f"{where}: {spec!r}: importing {module!r} failed: {exc}") from None
     except Exception as exc:  # the plug-in module raised while being imported, or a clash
         raise PluginError(f"{where}: {spec!r}: importing {module!r} raised "
-                          f"{type(exc).__name__}: {one_line(exc)}") from None
+                          f"{type(exc).__name__}: {_line(exc)}") from None
     for part in qual.split("."):
         try:
             obj = getattr(obj, part)
@@ -154,10 +154,9 @@ def load_object(spec: str, where: str, path: Iterable[str] = ()):
     return obj
 
 
-def one_line(exc: BaseException, limit: int = 300) -> str:
-    """``exc``'s message on one line (an error line must not break), at most ``limit`` chars."""
-    text = " ".join(str(exc).split())
-    return text if len(text) <= limit else text[:limit - 3] + "..."
+def _line(exc: BaseException) -> str:
+    """``exc``'s message on one line (an error line must not break), at most 300 chars."""
+    return one_line(exc, 300)
 
 
 def check_methods(obj, methods: Mapping[str, int], where: str, label: str) -> None:
@@ -216,7 +215,7 @@ def _guard(fn: Callable, n: int, where: str, name: str) -> Callable:
             raise
         except Exception as exc:
             raise PluginError(f"{where}: {name}() raised {type(exc).__name__}: "
-                              f"{one_line(exc)}") from exc
+                              f"{_line(exc)}") from exc
         return _finite(out, n, where, name) if n else out
     return call
 
@@ -310,10 +309,10 @@ class Registry:
             obj = make(**kwargs)
         except ConfigError as exc:
             raise PluginError(f"{self.field}: {spec!r}{label} rejects its params: "
-                              f"{one_line(exc)}") from None
+                              f"{_line(exc)}") from None
         except Exception as exc:
             raise PluginError(f"{self.field}: {spec!r}{label} rejects its params "
-                              f"{dict(kwargs)!r}: {type(exc).__name__}: {one_line(exc)}"
+                              f"{dict(kwargs)!r}: {type(exc).__name__}: {_line(exc)}"
                               ) from None
         check_methods(obj, self.methods, self.field, repr(spec))
         if self.returns:

@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from wmr import metrics as M
-from wmr.errors import ConfigError
+from wmr.errors import ConfigError, one_line  # noqa: F401  (one_line: re-exported)
 from wmr.outdir import (  # noqa: F401
     COMMITTED,
     OutputDir,
@@ -62,13 +62,6 @@ COLUMN_UNITS = {
 
 
 # --- inputs shared by the commands ---------------------------------------------------------
-
-def one_line(text: object, limit: int | None = None) -> str:
-    """``text`` with its whitespace runs (newlines too) collapsed to single spaces, cut to
-    ``limit`` characters (with ``...``) if given: the CLI's error messages are one line."""
-    s = " ".join(str(text).split())
-    return s if limit is None or len(s) <= limit else s[:limit - 3] + "..."
-
 
 def resolve_scenario(spec: str | Path) -> S.Scenario:
     """A named scenario (:func:`wmr.presets.catalog`: the presets and the study scenarios) or

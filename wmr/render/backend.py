@@ -16,7 +16,7 @@ import sys
 import warnings
 
 from wmr.errors import BackendError, ConfigError
-from wmr.report import one_line
+from wmr.errors import one_line
 
 
 def backend_error(reason: object) -> BackendError:

@@ -30,7 +30,7 @@ from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 
 from wmr.errors import ConfigError
-from wmr.report import one_line
+from wmr.errors import one_line
 
 #: Seconds to wait for a Dask scheduler to answer.
 CONNECT_TIMEOUT = 3

@@ -26,7 +26,7 @@ import numpy as np
 
 from wmr import scenario as S
 from wmr.errors import ConfigError
-from wmr.report import one_line
+from wmr.errors import one_line
 from wmr.sweep import keys as K
 from wmr.sweep.distributions import toml_value
 from wmr.sweep.spec import SampleAxis, SweepSpec

@@ -27,7 +27,7 @@ import numpy as np
 
 from wmr import interrupts
 from wmr.outdir import OutputDir, display_path
-from wmr.report import one_line
+from wmr.errors import one_line
 from wmr.sweep import results as R
 from wmr.sweep.worker import Outcome, Task, run_batch
 

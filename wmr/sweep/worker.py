@@ -15,7 +15,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 
-from wmr.report import one_line
+from wmr.errors import one_line
 
 
 def batching():
