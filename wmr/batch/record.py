@@ -55,7 +55,7 @@ class OnlineMetrics:
         # delta - delta_hat per channel, then the position error and slip: computed per sample
         self._err = [(z(), src[f"d_{c}"], np.asarray(m, dtype=float), src[f"{r}_ref_rate"],
                       src[f"delta_hat_{c}"]) for c, r, m in (("v", "v", m_v), ("w", "omega", m_w))]
-        self.pos = z() if traj else None
+        self.pos2 = z() if traj else None  # x_e^2 + y_e^2: the position error squared
         self._xy = (src["x_e"], src["y_e"]) if traj else None
         self.encoders = encoders
         self._slip = []
@@ -67,10 +67,10 @@ class OnlineMetrics:
         # sums of squares: (signal, block sum, sum before the steady-state window, in it)
         sq = [("de_v", src["de_v"]), ("de_w", src["de_w"]), ("err_v", self._err[0][0]),
               ("err_w", self._err[1][0])]
-        if traj:
-            sq.append(("pos", self.pos))
         sq += [(f"slip_{c}", a) for c, (a, *_) in zip("vw", self._slip, strict=False)]
-        self._sq = [(name, x, z(), z(), z()) for name, x in sq]
+        self._sq = [(name, x, z(), z(), z(), False) for name, x in sq]
+        if traj:  # already squared (no hypot per sample)
+            self._sq.append(("pos", self.pos2, z(), z(), z(), True))
         # largest magnitudes: over the whole run (and, in the final window, over it)
         run_peaks = [("tau_r", src["tau_r"]), ("tau_l", src["tau_l"])]
         fin_peaks = [("de_v", src["de_v"]), ("de_w", src["de_w"]), ("e_v", src["e_v"]),
@@ -93,18 +93,24 @@ class OnlineMetrics:
             add(d, err, out=err)
             np.subtract(err, dh, out=err)
         if self.traj:
-            np.hypot(*self._xy, out=self.pos)
-            if j == self.n - 1:
-                np.copyto(self.last_pos, self.pos)
+            xe, ye = self._xy
+            np.multiply(xe, xe, out=self.pos2)
+            np.multiply(ye, ye, out=t)
+            add(self.pos2, t, out=self.pos2)
+            if j == self.n - 1:  # the last sample, as wmr.metrics takes it
+                np.hypot(xe, ye, out=self.last_pos)
         if self._slip:
             wr, wl = self._wheels
             for slip, body, k, op in self._slip:
                 op(wr, wl, out=slip)
                 mul(k, slip, out=slip)
                 np.subtract(body, slip, out=slip)
-        for _, x, block, _, _ in self._sq:
-            mul(x, x, out=t)
-            add(block, t, out=block)
+        for _, x, block, _, _, squared in self._sq:
+            if squared:
+                add(block, x, out=block)
+            else:
+                mul(x, x, out=t)
+                add(block, t, out=block)
         self._in_block += 1
         if self._in_block == BLOCK or j == self.ss - 1 or j == self.n - 1:
             self._close_block(j)
@@ -124,7 +130,7 @@ class OnlineMetrics:
     def _close_block(self, j: int) -> None:
         """Add the block's sums to the window they belong to (a block never straddles the
         steady-state window's start)."""
-        for _, _, block, before, steady in self._sq:
+        for _, _, block, before, steady, _ in self._sq:
             add_to = steady if j >= self.ss else before
             np.add(add_to, block, out=add_to)
             block.fill(0.0)
@@ -133,7 +139,7 @@ class OnlineMetrics:
     def result(self, i: int) -> dict:
         """Run i's metrics, named and ordered as :func:`wmr.metrics.compute` names them."""
         n, n_ss = self.n, self.n - self.ss
-        sums = {name: (before[i] + steady[i], steady[i]) for name, _, _, before, steady
+        sums = {name: (before[i] + steady[i], steady[i]) for name, _, _, before, steady, _
                 in self._sq}
         rms = lambda name, k, count: float(np.sqrt(sums[name][k] / count))  # noqa: E731
         run = {name: float(p[i]) for name, _, p in self._run_peaks}
