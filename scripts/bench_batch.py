@@ -4,7 +4,8 @@ baseline measured in the same section.
 * MuJoCo: raw single-robot ``mj_step`` calls per second on the ``paper-velocity`` scene, and
   the batched closed loop's robot-steps per second for N = 256 runs of it (gains and
   disturbance phases varied per run) on MuJoCo's batch with 1 and with 2 threads, each with
-  its ratio to raw (target >= 1.5). The 1-minute load average is printed beside them: on a
+  its ratio to raw (target >= 1.5), of the whole call and of the loop without its setup (a
+  10-step batch of the same runs). The 1-minute load average is printed beside them: on a
   shared machine a second thread only helps when a core is free.
 * ideal: single-run closed-loop steps per second (``paper-velocity``, ``paper-circle``) and
   batched run-steps per second for N = 10,000 runs (targets >= 1e7 velocity mode, >= 5e6
@@ -99,11 +100,16 @@ def bench_batch(repeat: int) -> dict:
                 res = batch.run(runs, "mujoco", nthread=nthread)
                 rates[nthread] = max(rates[nthread], robot_steps / (time.perf_counter() - t0))
                 completed = res.status.count("completed")
+        short = [r.with_duration(10 * r.control_dt) for r in runs]
+        t_setup = _best(lambda: batch.run(short, "mujoco", nthread=1), 1)  # 10 steps
         out.update({"batch_mujoco_runs": MUJOCO_RUNS, "batch_mujoco_completed": completed,
-                    "batch_mujoco_raw_mj_step_per_s": raw_rate})
+                    "batch_mujoco_raw_mj_step_per_s": raw_rate,
+                    "batch_mujoco_setup_s": t_setup})
         for nthread, rate in rates.items():
+            loop_rate = robot_steps / max(robot_steps / rate - t_setup, 1e-9)
             out[f"batch_mujoco_{nthread}_thread_robot_steps_per_s"] = rate
             out[f"batch_mujoco_{nthread}_thread_ratio_to_raw"] = rate / raw_rate
+            out[f"batch_mujoco_{nthread}_thread_loop_ratio_to_raw"] = loop_rate / raw_rate
         out["batch_mujoco_ratio_target"] = 1.5
     # -- ideal: a single run's rate, then N = 10,000 runs batched (setup included, and apart)
     for name, mode, target in (("paper-velocity", "velocity", 1e7),
