@@ -18,10 +18,20 @@ def one_line(exc: Exception) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
+def _fatal() -> tuple:
+    """MuJoCo's own fatal error (``mju_error`` in a simulation), if MuJoCo is there."""
+    try:
+        import mujoco
+    except ImportError:
+        return ()
+    return (mujoco.FatalError,)
+
+
 def run_one(scenario, plant: str, keep: bool):
     """``(status, error, metrics, trace or None)`` of ``scenario`` run alone on ``plant``:
     completed; diverged (the DivergedError's line, the partial trace's metrics); or failed (a
-    plug-in that raised or misbehaved, any other :class:`~wmr.errors.WmrError`)."""
+    plug-in that raised or misbehaved, any other :class:`~wmr.errors.WmrError`, or a MuJoCo
+    fatal error in the simulation)."""
     from wmr import loop
 
     try:
@@ -30,4 +40,6 @@ def run_one(scenario, plant: str, keep: bool):
         return "diverged", one_line(exc), trace_metrics(exc.trace), exc.trace if keep else None
     except WmrError as exc:
         return "failed", one_line(exc), {}, None
+    except _fatal() as exc:
+        return "failed", f"MuJoCo: {one_line(exc)}", {}, None
     return "completed", None, trace_metrics(trace), trace if keep else None
