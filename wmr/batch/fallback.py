@@ -9,13 +9,14 @@ diverges at the same step.
 
 from __future__ import annotations
 
+from wmr import errors
 from wmr.batch.result import trace_metrics
 from wmr.errors import DivergedError, WmrError
 
 
 def one_line(exc: Exception) -> str:
-    """An error's message on one line."""
-    return " ".join(str(exc).split()) or type(exc).__name__
+    """An error's message on one line (:func:`wmr.errors.one_line`; its type if empty)."""
+    return errors.one_line(exc) or type(exc).__name__
 
 
 def _fatal() -> tuple:
