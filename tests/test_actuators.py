@@ -14,7 +14,6 @@ import math
 import re
 from dataclasses import replace
 
-import mujoco
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -29,6 +28,10 @@ from wmr.params import PAPER_ROBOT
 from wmr.plants.ideal import IdealPlant
 from wmr.plants.mujoco import MujocoPlant, dcmotor_xml
 from wmr.scenario import InitialState, PayloadEvent
+
+# mujoco is imported inside the tests that use it, after wmr: importing wmr sets MUJOCO_GL=egl
+# before MuJoCo reads it (this module is collected first; a mujoco imported at its top would
+# leave the render tests of the same session without a backend)
 
 DT = 0.001
 R_W, HALF_TRACK, M_V, M_W = PAPER_ROBOT.r, PAPER_ROBOT.R, PAPER_ROBOT.m_v, PAPER_ROBOT.m_w
@@ -169,6 +172,8 @@ def test_dc_driver_voltage_gives_the_applied_torque(w):
 def _scene_with_dcmotor_elements(spec):
     """The default scene compiled with MuJoCo's ``<dcmotor>`` elements in place of the motors
     (dm_control's schema has no dcmotor element: the XML text is edited)."""
+    import mujoco
+
     root = M.build_scene()
     xml = root.to_xml_string()
     motors = re.findall(r'<motor name="([^"]+)"[^>]*joint="([^"]+)"[^>]*/>', xml)
@@ -182,6 +187,8 @@ def _scene_with_dcmotor_elements(spec):
 def test_mujoco_dc_motor_is_the_native_dcmotor_bit_for_bit():
     """The plant configures the compiled model's actuators; the same scene compiled with the
     <dcmotor> element steps bit-identically (k_t != k_e exercises the constant mapping)."""
+    import mujoco
+
     spec = ActuatorSpec(kind="dc", torque_constant=0.03)
     plant = MujocoPlant(M.compile_scene(), DT, actuator=spec)
     native = _scene_with_dcmotor_elements(spec)
@@ -203,6 +210,8 @@ def test_mujoco_dc_motor_is_the_native_dcmotor_bit_for_bit():
 def test_mujoco_dc_torque_speed_curve_is_the_closed_form():
     """MuJoCo's wheel torque at voltage u and wheel speed w equals c (u - k_e G w): stall
     torque c V at w = 0, zero at the no-load speed, braking beyond."""
+    import mujoco
+
     spec = ActuatorSpec(kind="dc", torque_constant=0.03, back_emf_constant=0.02,
                         torque_limit=math.inf)
     plant = MujocoPlant(M.compile_scene(), DT, actuator=spec)
