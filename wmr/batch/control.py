@@ -132,6 +132,12 @@ class PaperBatch:
         self.tau_l = np.zeros(n)
         self._t = np.empty(n)
         self._first = True
+        # the per-step loops' operands, built once (the arrays are updated in place)
+        self._rates = ((self.v_d, self.vd_prev, self.rate_v), (self.w_d, self.wd_prev, self.rate_w))
+        self._channels = ((self.obs_v, self.e_v, self.de_v, self.de_v_prev, self.tau_v,
+                           self.dh_v, self.kp_v, self.kd_v),
+                          (self.obs_w, self.e_w, self.de_w, self.de_w_prev, self.tau_w,
+                           self.dh_w, self.kp_w, self.kd_w))
 
     def metadata(self, i: int) -> dict:
         """Run i's ``controller`` metadata, as its single run records it."""
@@ -158,8 +164,7 @@ class PaperBatch:
             if first:
                 np.copyto(self.vd_prev, self.v_d)
                 np.copyto(self.wd_prev, self.w_d)
-            for cmd, prev, rate in ((self.v_d, self.vd_prev, self.rate_v),
-                                    (self.w_d, self.wd_prev, self.rate_w)):
+            for cmd, prev, rate in self._rates:
                 np.subtract(cmd, prev, out=rate)
                 np.multiply(rate, self.inv_dt, out=rate)
                 np.copyto(prev, cmd)
@@ -168,11 +173,7 @@ class PaperBatch:
             np.copyto(self.w_d, m.omega_d)
         np.subtract(m.v, self.v_d, out=self.de_v)
         np.subtract(m.omega, self.w_d, out=self.de_w)
-        channels = ((self.obs_v, self.e_v, self.de_v, self.de_v_prev, self.tau_v, self.dh_v,
-                     self.kp_v, self.kd_v),
-                    (self.obs_w, self.e_w, self.de_w, self.de_w_prev, self.tau_w, self.dh_w,
-                     self.kp_w, self.kd_w))
-        for obs, e, de, de_prev, tau, dh, kp, kd in channels:
+        for obs, e, de, de_prev, tau, dh, kp, kd in self._channels:
             if first:
                 obs.reset(de, dh)
             else:

@@ -87,6 +87,9 @@ class IdealBatch:
         (self._tau_v, self._tau_w, self._ds, self._dpsi, self._dv, self._dw,
          self._t1, self._t2) = (np.zeros(n) for _ in range(8))
         self._s = Scratch(n)
+        # the per-step loop's operands, built once (every array is updated in place)
+        self._channels = ((self._tau_v, self._inv_mv, self.v, self._ds, self._dv),
+                          (self._tau_w, self._inv_mw, self.omega, self._dpsi, self._dw))
         self._k = 0
         self._next = 0
         self.bad = None
@@ -181,8 +184,7 @@ class IdealBatch:
         mul(tau_v, self._inv_r, out=tau_v)
         np.subtract(tau_r, tau_l, out=tau_w)
         mul(tau_w, self._R_over_r, out=tau_w)
-        for tau, inv_m, vel, dist, dvel in ((tau_v, self._inv_mv, self.v, ds, dv),
-                                            (tau_w, self._inv_mw, self.omega, dpsi, dw)):
+        for tau, inv_m, vel, dist, dvel in self._channels:
             mul(tau, 0.5, out=t)  # v0 h + 0.5 tau h h / m
             mul(t, h, out=t)
             mul(t, h, out=t)

@@ -108,6 +108,11 @@ class MujocoBatch:
         self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
         self._xfrc = b.bind("xfrc_applied")[:, self._chassis]
         self._xmat = b.bind("xmat")[:, self._chassis]
+        # (force component, heading column) and (torque component, body z column) views of
+        # the row-major xmat: heading = its column 0, body z = its column 2
+        f, xm = self._xfrc, self._xmat
+        self._wrench_cols = ([(f[:, j], xm[:, c]) for j, c in ((0, 0), (1, 3), (2, 6))],
+                             [(f[:, j], xm[:, c]) for j, c in ((3, 2), (4, 5), (5, 8))])
         sd = b.bind("sensordata")
         ip, iq, iv = p0._i_pos, p0._i_quat, p0._i_vel
         col = lambda i: sd[:, i]  # noqa: E731
@@ -189,11 +194,11 @@ class MujocoBatch:
         h = self._h
         neg_v = self._mean_v.advance(t, h, self.d_v)
         neg_w = self._mean_w.advance(t, h, self.d_w)
-        xm, f = self._xmat, self._xfrc
-        for j, c in ((0, 0), (1, 3), (2, 6)):  # heading = column 0 of the row-major xmat
-            np.multiply(neg_v, xm[:, c], out=f[:, j])
-        for j, c in ((3, 2), (4, 5), (5, 8)):  # body z = column 2
-            np.multiply(neg_w, xm[:, c], out=f[:, j])
+        heading, body_z = self._wrench_cols
+        for out, col in heading:
+            np.multiply(neg_v, col, out=out)
+        for out, col in body_z:
+            np.multiply(neg_w, col, out=out)
 
     def _due_events(self, k: int) -> None:
         """Payload events of step ``k``: the chassis gets heavier in the runs concerned;
