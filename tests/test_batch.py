@@ -202,6 +202,18 @@ def test_a_diverging_run_is_recorded_and_the_others_finish():
         assert res.traces[i].equal(loop.run(runs[i], "ideal"))
 
 
+@pytest.mark.parametrize("plant", ["ideal", "mujoco"])
+def test_a_run_its_single_plant_refuses_fails_and_the_others_finish(plant):
+    # removing 20 kg from a 9 kg robot: the single plant refuses it (event.mass)
+    base = presets.get("paper-velocity").with_duration(0.3)
+    runs = [replace(base, name=f"e{i}", events=(PayloadEvent(time=0.1, mass=m),))
+            for i, m in enumerate((1.0, -20.0, 2.0))]
+    res = batch.run(runs, plant, nthread=1)
+    assert res.engine == "vectorized" and res.status == ["completed", "failed", "completed"]
+    assert res.error[1].startswith("event.mass: ") and res.metrics[1] == {}
+    _assert_same_metrics(res.metrics[2], loop.run(runs[2], plant), rel=1e-12)
+
+
 def test_a_run_pushed_off_the_mujoco_envelope_is_recorded_and_the_others_finish():
     # 1e5 N on ~9 kg: 100 m/s (the envelope) ~9 ms after the push at 0.2 s
     base = presets.get("paper-velocity").with_duration(0.4)

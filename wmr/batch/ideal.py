@@ -33,16 +33,18 @@ def event_steps(scenarios, dt: float):
     return out
 
 
-def check_payloads(scenarios, base_masses, what: str, floor: float = 0.0) -> None:
-    """ConfigError when a run's payload events leave ``base_masses`` (per run, kg) at or below
-    ``floor``: the check of the single plant (``event.mass``), in the same words."""
-    for sc, base in zip(scenarios, base_masses, strict=True):
+def refused_payloads(scenarios, base_masses, floor: float = 0.0):
+    """The runs (a bool array, or None if none) whose payload events leave ``base_masses``
+    (per run, kg) at or below ``floor``, which their single plant refuses (``event.mass``):
+    such a run is taken out of the batch from the start, and its rerun alone gives the
+    single plant's error (a failed run, not the end of the batch)."""
+    out = np.zeros(len(scenarios), dtype=bool)
+    for i, (sc, base) in enumerate(zip(scenarios, base_masses, strict=True)):
         total = 0.0
         for ev in sc.events:
             total += ev.mass
-            if base + total <= floor:
-                raise ConfigError(f"event.mass: the payload events remove more than the "
-                                  f"{what}'s {base:g} kg (run {sc.name!r})")
+            out[i] |= base + total <= floor
+    return out if out.any() else None
 
 
 class IdealBatch:
@@ -75,7 +77,7 @@ class IdealBatch:
         limits = [sc.actuator.build().torque_range(0.0) for sc in scenarios]
         self.lo = np.array([lo for lo, _ in limits])
         self.hi = np.array([hi for _, hi in limits])
-        check_payloads(scenarios, self.m_v, "robot")
+        self._refused = refused_payloads(scenarios, self.m_v)
         self._events = event_steps(scenarios, self.dt)
         self._event_at = sorted({int(k) for steps, _ in self._events for k in steps})
         self._payload = np.zeros(n)
@@ -122,7 +124,7 @@ class IdealBatch:
                 self._f1v, self._f2v = f1, f2
             else:
                 self._f1w, self._f2w = f1, f2
-        self.bad = None
+        self.bad = None if self._refused is None else self._refused.copy()
 
     def _wheel_speeds(self) -> None:
         t = self._t1

@@ -30,7 +30,7 @@ import numpy as np
 from mujoco import batch as mjb
 
 from wmr import model as M
-from wmr.batch.ideal import check_payloads, event_steps
+from wmr.batch.ideal import event_steps, refused_payloads
 from wmr.batch.measure import atan2_into
 from wmr.batch.robots import RobotModels
 from wmr.batch.signals import batch_channels
@@ -97,7 +97,7 @@ class MujocoBatch:
         self._mass0 = (np.full(n, p0._chassis_mass0) if mass is None
                        else mass[:, self._chassis].copy())
         self._use_body = p0._use_body
-        check_payloads(scenarios, self._mass0, "chassis", floor=mujoco.mjMINVAL)
+        self._refused = refused_payloads(scenarios, self._mass0, floor=mujoco.mjMINVAL)
         self._events = event_steps(scenarios, self.dt)
         self._event_at = sorted({int(k) for steps, _ in self._events for k in steps})
         self._payload = np.zeros(n)
@@ -158,7 +158,7 @@ class MujocoBatch:
             qv[m.jnt_dofadr[p._jr]] = (v + w * R) / r
             qv[m.jnt_dofadr[p._jl]] = (v - w * R) / r
         self.ctrl[:] = 0.0
-        self.bad = None
+        self.bad = None if self._refused is None else self._refused.copy()
         self._call(b.forward)
         self._mean_v.start(0.0)
         self._mean_w.start(0.0)
