@@ -17,7 +17,7 @@ a loop over MjData does). Modules, one concept each:
 * :mod:`wmr.batch.measure`, :mod:`wmr.batch.observers`, :mod:`wmr.batch.control`: the
   measurement, observers and paper controller on arrays of N;
 * :mod:`wmr.batch.signals`: the disturbances on arrays of N, with exact antiderivatives;
-* :mod:`wmr.batch.ideal`, :mod:`wmr.batch.mujoco`: the plants (MuJoCo's own thread-pool
+* :mod:`wmr.batch.ideal`, :mod:`wmr.batch.mujoco_batch`: the plants (MuJoCo's own thread-pool
   ``mujoco.batch.Batch``), :mod:`wmr.batch.robots` the per-run robot models;
 * :mod:`wmr.batch.record`: metrics of every run, traces of the kept ones;
 * :mod:`wmr.batch.driver`: the loop (:func:`run`); :mod:`wmr.batch.fallback` the per-run
