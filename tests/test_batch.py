@@ -328,3 +328,24 @@ def test_bad_keep_traces_is_a_one_line_error(keep):
     sc = presets.get("paper-velocity").with_duration(0.2)
     with pytest.raises(ConfigError, match="^keep_traces: "):
         batch.run([sc, sc], "ideal", keep_traces=keep)
+
+
+def test_the_readme_batch_example_runs_as_written(capsys):
+    """README "Batched runs": its example (shortened to 0.3 s) prints a completed line per
+    run, and the kept trace is run 0's single run."""
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = text[text.index("### Batched runs"):]
+    section = section[:section.index("\n### ", 1)]
+    code = re.findall(r"```python\n(.*?)```", section, re.S)[0]
+    assert "with_duration(10.0)" in code
+    ns: dict = {}
+    exec(compile(code.replace("with_duration(10.0)", "with_duration(0.3)"), "README.md",
+                 "exec"), ns)
+    lines = capsys.readouterr().out.splitlines()
+    assert [ln.split()[:2] for ln in lines] == [[f"gamma-{g}", "completed"]
+                                                for g in (2.0, 5.0, 10.0, 20.0)]
+    res = ns["res"]
+    assert sorted(res.traces) == [0] and res.traces[0].equal(loop.run(ns["runs"][0], "mujoco"))
