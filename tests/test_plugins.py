@@ -9,13 +9,15 @@ name in another directory, or edited, must be the one imported (never a cached o
 
 from __future__ import annotations
 
+import json
+
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from wmr import cli, loop
+from wmr import cli, loop, presets
 from wmr import scenario as S
 from wmr.errors import PluginError
 from wmr.plants.ideal import IdealPlant
@@ -368,10 +370,35 @@ def test_import_wmr_is_light_and_its_surface_resolves():
         wmr.nope  # noqa: B018
 
 
-@pytest.mark.xfail(strict=True, reason="wmr.metrics.compute (wmr run) and wmr.compare read the "
-                   "paper controller's signals (de_v, v_ref): a controller.kind plug-in has none")
 @pytest.mark.parametrize("command", ["run", "compare"])
 def test_cli_reports_of_a_controller_plugin(tmp_path, capsys, command):
+    """A whole controller plug-in records no signal of its own: the run is scored on what the
+    loop records and derives (velocity mode: the reference, e' = v - v_d and its integral),
+    and compare leaves out only the observer's scores."""
     toml = write_case(tmp_path / "case", "controller.kind")
     rc, out, err = run_cli(capsys, command, str(toml), "--out", str(tmp_path / "out"))
     assert rc == 0, err
+    rec = json.loads((tmp_path / "out" / ("metrics.json" if command == "run"
+                                          else "comparison.json")).read_text())
+    metrics = rec if command == "run" else rec["ideal"]
+    assert {"max_abs_tau_r", "saturated_fraction"} <= set(metrics)
+    assert not any(k.startswith("rms_dob_error") for k in metrics)
+
+
+def test_a_trajectory_plugin_is_scored_on_the_pose_and_torques():
+    """In trajectory mode a plug-in has no velocity command the loop could know: its run is
+    scored on the pose error (eq. 32) and the torques, and every figure that needs a command
+    or an estimate is left out rather than failing."""
+    from wmr import metrics, plots
+    from wmr.api import Controller
+
+    class Hold(Controller):
+        def compute(self, m):
+            return 0.1, 0.1
+
+    sc = presets.get("tuned-circle").with_duration(0.2)
+    tr = loop.run(sc, "ideal", controller=Hold())
+    rec = metrics.compute(tr)
+    assert {"final_pos_error", "max_abs_theta_e", "max_abs_tau_r"} <= set(rec)
+    assert not any(k.startswith(("rms_de", "rms_dob")) for k in rec)
+    assert set(plots.run_figures(tr)) == {"torques", "path", "position_errors", "heading_error"}

@@ -139,10 +139,15 @@ def from_traces(scenario: Scenario, traces: dict[str, Trace]) -> Comparison:
     acts = [traces[p].meta.get("actuator") for p in PLANTS]
     if None not in acts and acts[0] != acts[1]:
         raise ValueError(f"the plants ran different actuators: {acts[0]} and {acts[1]}")
-    eff = {p: A.effective_disturbance(traces[p]) for p in PLANTS}
+    # the effective disturbance is that of a velocity loop (its command v_ref); the observer's
+    # scores need an estimate (delta_hat): a plug-in controller may have neither
+    eff = {p: A.effective_disturbance(traces[p]) if "v_ref" in traces[p] else {}
+           for p in PLANTS}
     mets = {}
     for p in PLANTS:
-        mets[p] = {**M.compute(traces[p]), **effective_metrics(traces[p], eff[p])}
+        scored = eff[p] and "delta_hat_v" in traces[p]
+        mets[p] = {**M.compute(traces[p]),
+                   **(effective_metrics(traces[p], eff[p]) if scored else {})}
     diff = {k: mets["mujoco"][k] - mets["ideal"][k] for k in mets["ideal"] if k in mets["mujoco"]}
     diff.update(plant_difference(traces["ideal"], traces["mujoco"]))
     notes = []
@@ -234,22 +239,29 @@ def write_report(path: Path, c: Comparison, figures: dict[str, str]) -> None:
 
 
 def figures(c: Comparison) -> dict[str, tuple[str, object]]:
-    """``{stem: (caption, Figure)}`` of the comparison."""
+    """``{stem: (caption, Figure)}`` of the comparison (each figure whose signals both runs
+    have: a plug-in controller records no velocity command or observer estimate of its own)."""
     from wmr import plots
 
     runs = [(p, c.traces[p]) for p in PLANTS]
-    figs = {"velocities": ("v and omega against their references", plots.velocities(runs, None)),
-            "velocity_errors": ("velocity errors e' = v - v_d", plots.velocity_errors(runs)),
-            "torques": ("wheel torques: commanded, demanded by eq. 22 (aware controller) and "
-                        "applied by the motors (the same actuator on both plants)",
-                        plots.torques(runs)),
-            "observer": ("delta_hat against the effective lumped disturbance",
-                         plots.observer_compare([(p, c.traces[p], c.effective[p])
-                                                 for p in PLANTS])),
-            "path": ("xy path" + (" with the reference" if c.scenario.mode == "trajectory"
-                                  else ""), plots.path(runs)),
-            "difference": ("MuJoCo minus ideal: v, omega, position",
-                           plots.plant_difference(c.traces["ideal"], c.traces["mujoco"]))}
+    have = set.intersection(*(set(c.traces[p].names) for p in PLANTS))
+    wanted = {
+        "velocities": ("v_ref", "v and omega against their references",
+                       lambda: plots.velocities(runs, None)),
+        "velocity_errors": ("de_v", "velocity errors e' = v - v_d",
+                            lambda: plots.velocity_errors(runs)),
+        "torques": ("tau_r", "wheel torques: commanded, demanded by eq. 22 (aware controller) "
+                    "and applied by the motors (the same actuator on both plants)",
+                    lambda: plots.torques(runs)),
+        "observer": ("delta_hat_v", "delta_hat against the effective lumped disturbance",
+                     lambda: plots.observer_compare([(p, c.traces[p], c.effective[p])
+                                                     for p in PLANTS])),
+        "path": ("x", "xy path" + (" with the reference" if c.scenario.mode == "trajectory"
+                                   else ""), lambda: plots.path(runs)),
+        "difference": ("x", "MuJoCo minus ideal: v, omega, position",
+                       lambda: plots.plant_difference(c.traces["ideal"], c.traces["mujoco"]))}
+    figs = {stem: (caption, make()) for stem, (needs, caption, make) in wanted.items()
+            if needs in have}
     if c.scenario.mode == "trajectory":
         figs["position_errors"] = ("position errors x_e, y_e", plots.position_errors(runs, None))
     return figs

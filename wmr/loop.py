@@ -348,7 +348,7 @@ def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False
         raise
     if bar is not None:
         bar.close()
-    _finalize(plant, arrays, n_rec, robot, (lo, hi) if clip else None)
+    _finalize(plant, arrays, n_rec, robot, (lo, hi) if clip else None, sc)
     return Trace(arrays, _metadata(sc, plant, controller, n))
 
 
@@ -370,13 +370,30 @@ def _checked_torques(tau, label: str, k: int, dt: float) -> tuple[float, float]:
     return tau_r, tau_l
 
 
-def _finalize(plant: Plant, arrays: dict, n: int, robot, clip=None) -> None:
+#: What a run with a velocity reference is scored on; derived after the run for a controller
+#: that does not record them (velocity mode): the reference, the velocity error the
+#: controller saw and its integral (trapezoidal, over the record grid).
+REFERENCE_SIGNALS = ("v_ref", "omega_ref", "de_v", "de_w", "e_v", "e_w")
+
+
+def _finalize(plant: Plant, arrays: dict, n: int, robot, clip=None, sc=None) -> None:
     """Derived signals: the plant's, the clip actuator's applied torques (``clip`` = its
-    ``(lo, hi)`` [N m]: exactly the loop's per-step clip, vectorized) and delta."""
+    ``(lo, hi)`` [N m]: exactly the loop's per-step clip, vectorized), delta, and in velocity
+    mode the :data:`REFERENCE_SIGNALS` a controller did not record."""
     plant.finalize(arrays, n)
     if clip is not None:
         np.clip(arrays["tau_r"][:n], *clip, out=arrays["tau_r_applied"][:n])
         np.clip(arrays["tau_l"][:n], *clip, out=arrays["tau_l_applied"][:n])
+    if sc is not None and sc.mode == "velocity" and "de_v" not in arrays:
+        ref, t = sc.reference, arrays["t"][:n]
+        dt = sc.control_dt * sc.record_every
+        for ch, sig, v0, rate in (("v", "v", ref.v, ref.v_rate),
+                                  ("w", "omega", ref.omega, ref.omega_rate)):
+            seen = arrays[f"{sig}_meas"][:n] if f"{sig}_meas" in arrays else arrays[sig][:n]
+            r = arrays[f"{sig}_ref"] = v0 + rate * t
+            de = arrays[f"de_{ch}"] = seen - r
+            e = arrays[f"e_{ch}"] = np.zeros(n)
+            np.cumsum(0.5 * dt * (de[1:] + de[:-1]), out=e[1:])
     if "v_ref_rate" in arrays and "omega_ref_rate" in arrays:
         # the lumped disturbance of the controller's velocity loop, delta = d + m v_d'
         arrays["delta_v"] = arrays["d_v"][:n] + robot.m_v * arrays["v_ref_rate"][:n]
@@ -416,7 +433,7 @@ def _partial(sc: Scenario, plant: Plant, controller, arrays: dict, j: int) -> Tr
         return None
     cut = {name: a[:keep].copy() for name, a in arrays.items()}
     clip = plant.actuator.torque_range(0.0) if plant.actuator.kind == "torque" else None
-    _finalize(plant, cut, keep, plant.robot, clip)  # from finite raw samples
+    _finalize(plant, cut, keep, plant.robot, clip, sc)  # from finite raw samples
     dropped = sorted(name for name, a in cut.items() if not np.all(np.isfinite(a)))
     meta = _metadata(sc, plant, controller, (keep - 1) * sc.record_every)
     meta["status"] = "diverged"

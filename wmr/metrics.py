@@ -7,7 +7,10 @@ Definitions (also in README "Reproducing the paper"):
 * ``ss_rms_*``: the same over the final 20 % of the run (steady state).
 * ``final_abs_*``: the largest absolute value over the final 5 % of the run: the envelope of
   the residual error, robust to where a ripple happens to be at the last sample.
-* ``rms_dob_error_*``: RMS of ``delta - delta_hat``, the observer's estimation error.
+* ``rms_dob_error_*``: RMS of ``delta - delta_hat``, the observer's estimation error (runs
+  of a controller that estimates delta: the paper's). Every metric is computed from the
+  signals a run has, and left out where they are missing (a plug-in controller in trajectory
+  mode has no velocity command: its runs are scored on the pose and the torques).
 * ``max_abs_tau_*`` is the torque commanded (what the controller sent), ``max_abs_tau_*_applied``
   what the motors applied (both plants share the actuator: the command clipped to the torque
   limit, or to a DC motor's speed-dependent range), ``max_abs_tau_*_demand`` eq. 22's torque
@@ -41,14 +44,19 @@ def compute(trace: Trace) -> dict[str, float]:
     fin = _tail(n, 0.05)
     out: dict[str, float] = {}
     for ch in ("v", "w"):
-        de = trace[f"de_{ch}"]
-        err = trace[f"delta_{'v' if ch == 'v' else 'w'}"] - trace[f"delta_hat_{ch}"]
-        out[f"rms_de_{ch}"] = _rms(de)
-        out[f"ss_rms_de_{ch}"] = _rms(de[ss])
-        out[f"final_abs_de_{ch}"] = float(np.max(np.abs(de[fin])))
-        out[f"final_abs_e_{ch}"] = float(np.max(np.abs(trace[f"e_{ch}"][fin])))
-        out[f"rms_dob_error_{ch}"] = _rms(err)
-        out[f"ss_rms_dob_error_{ch}"] = _rms(err[ss])
+        # a run of any controller in velocity mode has de, e (wmr.loop derives them); the
+        # observer's error exists where a controller estimates delta (the paper's)
+        if f"de_{ch}" in trace:
+            de = trace[f"de_{ch}"]
+            out[f"rms_de_{ch}"] = _rms(de)
+            out[f"ss_rms_de_{ch}"] = _rms(de[ss])
+            out[f"final_abs_de_{ch}"] = float(np.max(np.abs(de[fin])))
+        if f"e_{ch}" in trace:
+            out[f"final_abs_e_{ch}"] = float(np.max(np.abs(trace[f"e_{ch}"][fin])))
+        if f"delta_{ch}" in trace and f"delta_hat_{ch}" in trace:
+            err = trace[f"delta_{ch}"] - trace[f"delta_hat_{ch}"]
+            out[f"rms_dob_error_{ch}"] = _rms(err)
+            out[f"ss_rms_dob_error_{ch}"] = _rms(err[ss])
     for side in ("r", "l"):
         out[f"max_abs_tau_{side}"] = float(np.max(np.abs(trace[f"tau_{side}"])))
     if "x_e" in trace:

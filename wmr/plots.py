@@ -306,14 +306,17 @@ def save(fig: Figure, path: str | Path, dpi: int = DPI) -> Path:
 def run_figures(trace: Trace) -> dict[str, Figure]:
     """The figures of one run, by file stem: velocities, velocity errors, torques and observer;
     in trajectory mode also the xy path and the pose errors."""
-    figs = {"velocities": velocities(trace, paper_fig=None),
-            "velocity_errors": velocity_errors(trace),
-            "torques": torques(trace)}
+    figs = {}
+    if "v_ref" in trace:  # a velocity command: velocity mode, or the paper's controller
+        figs["velocities"] = velocities(trace, paper_fig=None)
+        figs["velocity_errors"] = velocity_errors(trace)
+    figs["torques"] = torques(trace)
     if "x_e" in trace:
         figs["path"] = path(trace)
         figs["position_errors"] = position_errors(trace, paper_fig=None)
         figs["heading_error"] = heading_error(trace, paper_fig=None)
-    figs["observer"] = observer(trace)
+    if "delta_hat_v" in trace:  # an observer's estimate (the paper's controller)
+        figs["observer"] = observer(trace)
     return figs
 
 
