@@ -6,6 +6,7 @@ other physics than it was built for."""
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -190,8 +191,25 @@ def test_the_partial_trace_with_record_every_ends_at_the_last_recorded_good_samp
     assert all(np.all(np.isfinite(tr[k])) for k in tr.names)
 
 
-def test_an_initial_state_outside_the_envelope_is_bad_input_not_divergence():
-    sc = replace(_pd(1.0, 1.0), initial=InitialState(v=150.0, omega=0.0))
-    with pytest.raises(ConfigError, match="initial: the mujoco plant cannot start there: "
-                                          "speed 150 m/s outside"):
-        loop.run(sc, "mujoco")
+@pytest.mark.parametrize("plant,v", [("ideal", 2e6), ("mujoco", 150.0)])
+def test_an_initial_state_outside_the_envelope_is_bad_input_not_divergence(plant, v):
+    sc = replace(_pd(1.0, 1.0), initial=InitialState(v=v, omega=0.0))
+    with pytest.raises(ConfigError, match=re.escape(f"initial: the {plant} plant cannot start "
+                                                    f"there: speed {v:.4g} m/s outside")):
+        loop.run(sc, plant)
+
+
+def test_mujoco_refuses_an_actuator_input_beyond_its_limit_at_that_step():
+    """MuJoCo zeroes a control beyond mjMAXVAL (1e10) with a warning and carries on; the plant
+    stops the run at that very step instead (an unlimited actuator, a 2e10 N m command at
+    step 5)."""
+    class Spike(Controller):
+        name = "spike"
+
+        def compute(self, m):
+            return (2e10, 0.0) if m.step == 5 else (0.0, 0.0)
+
+    sc = replace(_pd(1.0, 1.0), duration=0.1)
+    with pytest.raises(DivergedError, match="beyond MuJoCo's 1e\\+10") as info:
+        loop.run(sc, "mujoco", controller=Spike())
+    assert info.value.step == 5 and len(info.value.trace) == 6  # steps 0..5 recorded

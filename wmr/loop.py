@@ -50,7 +50,7 @@ from wmr.plants.base import Plant
 from wmr.scenario import Scenario
 from wmr.trace import LOOP_SIGNALS, NOISE_SIGNALS, TRAJECTORY_SIGNALS, Trace
 
-_CHUNK = 2000  # control steps between progress-bar updates and plant polls
+_CHUNK = 250  # control steps between progress-bar updates and plant polls (MuJoCo warnings)
 
 
 def initial_pose(scenario: Scenario) -> tuple[float, float, float]:

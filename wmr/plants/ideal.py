@@ -68,6 +68,9 @@ class IdealPlant(Plant):
         self.x, self.y, self.theta = (float(p) for p in pose)
         self.v = float(v)
         self.omega = float(omega)
+        if not (abs(self.v) <= SPEED_ENVELOPE and abs(self.omega) <= YAW_RATE_ENVELOPE):
+            raise self.diverged(envelope_cause(self.v, self.omega, SPEED_ENVELOPE,
+                                               YAW_RATE_ENVELOPE))
         self._wheel_speeds()
         self.d_v, self._f1v, self._f2v = self._sig_v.eval(0.0)
         self.d_w, self._f1w, self._f2w = self._sig_w.eval(0.0)

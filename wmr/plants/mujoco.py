@@ -38,6 +38,7 @@ _W2 = YAW_RATE_ENVELOPE ** 2
 _TILT_DEG = 60.0  # MujocoPlant.TILT_ENVELOPE_DEG
 _TILT_Q2 = 0.5 * (1.0 - math.cos(math.radians(_TILT_DEG)))  # qx^2 + qy^2 at that tilt
 _FLOOR_Z = -0.5  # MujocoPlant.FLOOR_ENVELOPE_Z [m]
+_U2 = mujoco.mjMAXVAL ** 2  # MuJoCo refuses |ctrl| > mjMAXVAL (1e10)
 
 _mj_step1 = mujoco.mj_step1  # module-level aliases: the hot path skips two attribute lookups
 _mj_step2 = mujoco.mj_step2
@@ -276,6 +277,10 @@ class MujocoPlant(Plant):
         if self._next_event != -1:
             self._due_events(self._k)
         m, d = self.model, self.data
+        if not (u_r * u_r <= _U2 and u_l * u_l <= _U2):
+            # MuJoCo would zero such a control (mjWARN_BADCTRL) and carry on: not what was asked
+            raise self.diverged(f"actuator input ({u_r:.4g}, {u_l:.4g}) beyond MuJoCo's "
+                                f"{mujoco.mjMAXVAL:g} (the commanded torque or voltage)")
         ctrl = self._ctrl
         ctrl[self._act_r] = u_r
         ctrl[self._act_l] = u_l
@@ -289,8 +294,8 @@ class MujocoPlant(Plant):
             for j in range(1, self.substeps):
                 if self._disturbed:
                     self._apply_disturbance((k0 + j) * self._h)
-                mujoco.mj_step2(m, d)
-                mujoco.mj_step1(m, d)
+                _mj_step2(m, d)
+                _mj_step1(m, d)
         self._k += 1
         self.t = self._k * self.dt
         if self._disturbed:
@@ -330,6 +335,11 @@ class MujocoPlant(Plant):
         self._last = sd  # record() reads the raw readings from here
         # one C call picks every reading (cheaper than a dozen indexings)
         x, y, z, qw, qx, qy, qz, wr, wl, vb, wb = self._pick(sd)
+        # the envelope first (NaN fails every comparison): speed, yaw rate, tilt, height; a
+        # state outside it is never taken as the plant's (the last good one stays readable)
+        if not (vb * vb <= _V2 and wb * wb <= _W2 and qx * qx + qy * qy <= _TILT_Q2
+                and z >= _FLOOR_Z):
+            raise self.diverged(self._envelope_cause(vb, wb, qx, qy, z))
         self.x = x
         self.y = y
         yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
@@ -343,10 +353,6 @@ class MujocoPlant(Plant):
         else:  # wheel-encoder odometry
             self.v = self._half_r * (wr + wl)
             self.omega = self._r_over_2R * (wr - wl)
-        # the envelope (NaN fails every comparison): speed, yaw rate, tilt, height
-        if not (vb * vb <= _V2 and wb * wb <= _W2 and qx * qx + qy * qy <= _TILT_Q2
-                and z >= _FLOOR_Z):
-            raise self.diverged(self._envelope_cause(vb, wb, qx, qy, z))
 
     def _envelope_cause(self, v, omega, qx, qy, z) -> str:
         if not (-SPEED_ENVELOPE <= v <= SPEED_ENVELOPE
@@ -360,7 +366,8 @@ class MujocoPlant(Plant):
         return f"tipped over (tilt {tilt:.0f} deg > {self.TILT_ENVELOPE_DEG:g} deg)"
 
     def poll(self) -> None:
-        """MuJoCo's warning counters (read every few thousand steps: each read costs ~0.4 us):
+        """MuJoCo's warning counters (read every few hundred steps, the loop's chunk: each read
+        costs ~0.4 us):
         any warning of the physics (contact or constraint buffers full, bad qacc, ...) ends
         the run as diverged; autoreset is disabled, so none has been papered over."""
         w = self.data.warning
