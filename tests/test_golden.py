@@ -68,7 +68,7 @@ def test_a_limit_that_never_binds_changes_nothing(case):
     the tuned and study ones) and eq. 22 as the paper writes it: identical wherever the
     applied torque equals the commanded one and the old limit would not have clipped either.
     (The saturation-aware controller against eq. 22 while nothing clips: tests/
-    test_actuators.py.)"""
+    test_saturation.py.)"""
     sc, plant = CASES[case]
     if sc.actuator.kind != "torque":
         pytest.skip(f"a {sc.actuator.kind!r} actuator is not a torque source: other dynamics")

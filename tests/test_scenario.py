@@ -674,8 +674,8 @@ def test_to_dict_of_a_plugin_scenario():
     d["observer"] = {"kind": "pkg.obs:Obs", "params": {"tau": 0.5}}
     out = S.to_dict(S.from_dict(d))
     assert out["controller"] == {"kind": "pkg.mod:Ctrl", "params": {"gain": 3, "on": True}}
-    assert out["observer"] == {"kind": "pkg.obs:Obs", "gamma": (8.0, 8.0),
-                               "eso_bandwidth": (40.0, 40.0), "params": {"tau": 0.5}}
+    # a plug-in observer's settings are its params: the built-in DOB's fields are not written
+    assert out["observer"] == {"kind": "pkg.obs:Obs", "params": {"tau": 0.5}}
     d = _base("trajectory")
     d["controller"].update(law="pkg.laws:Law", params={"k": 2.0})
     assert S.to_dict(S.from_dict(d))["controller"] == {
@@ -710,8 +710,8 @@ def test_dumps_writes_toml_scalars(tmp_path):
                  "big = inf", "small = -inf"):
         assert "\n" + line + "\n" in text
     assert S.from_dict(tomllib.loads(text)) == sc
-    d["observer"]["params"] = {"x": math.nan}
-    assert _msg(lambda: S.dumps(S.from_dict(d))) == "scenario: cannot write non-finite value nan"
+    d["observer"]["params"] = {"x": math.nan}  # refused when read, not when written
+    assert _msg(lambda: S.from_dict(d)) == "observer.params.x: must be a number, got nan"
 
 
 def test_dumps_sections_of_the_full_scenario():
@@ -782,3 +782,46 @@ def test_controller_anti_windup_is_read_and_written():
     assert S.to_dict(sc)["controller"]["anti_windup"] == other[0]
     assert "anti_windup" not in S.to_dict(S.from_dict(_base()))["controller"]  # the default
     assert S.from_dict(tomllib.loads(S.dumps(sc))) == sc
+
+
+def test_controller_allocation_is_read_and_written():
+    d = _base()
+    d["controller"].update(anti_windup="conditional", allocation="per-wheel")
+    sc = S.from_dict(d)
+    assert (sc.controller.anti_windup, sc.controller.allocation) == ("conditional", "per-wheel")
+    out = S.to_dict(sc)["controller"]
+    assert (out["anti_windup"], out["allocation"]) == ("conditional", "per-wheel")
+    assert "allocation" not in S.to_dict(S.from_dict(_base()))["controller"]  # the default
+    assert S.from_dict(tomllib.loads(S.dumps(sc))) == sc
+
+
+def test_anti_windup_with_a_plugin_observer_is_refused_by_from_dict():
+    d = _base()
+    d["controller"]["anti_windup"] = "conditional"
+    assert S.from_dict(d).observer.kind == "dob"  # the default observer has its variant
+    d["observer"] = {"kind": "pkg.obs:Obs"}
+    assert _msg(lambda: S.from_dict(d)) == (
+        "controller.anti_windup: 'conditional' has no variant for the plug-in observer "
+        "'pkg.obs:Obs'; use anti_windup = 'none' or a built-in observer ('dob', 'none', "
+        "'tde', 'eso')")
+
+
+@pytest.mark.parametrize("key", ["gamma", "mu", "nu", "eso_bandwidth"])
+def test_a_plugin_observer_refuses_the_builtin_keys(key):
+    """They would be silently ignored (the plug-in takes [observer.params])."""
+    d = _base()
+    d["observer"] = {"kind": "pkg.obs:Obs", key: [9.0, 9.0]}
+    with pytest.raises(ConfigError, match=f"^observer.{key}: the plug-in observer "
+                                          f"'pkg.obs:Obs' takes its settings from"):
+        S.from_dict(d)
+
+
+@pytest.mark.parametrize("params,field", [({"a": float("nan")}, "observer.params.a"),
+                                          ({"a": {"b": 1}}, "observer.params.a"),
+                                          ({"a": [1.0, float("nan")]}, "observer.params.a[1]"),
+                                          ({"a": [[1.0]]}, "observer.params.a[0]")])
+def test_plugin_params_are_one_flat_table_of_numbers(params, field):
+    d = _base()
+    d["observer"] = {"kind": "pkg.obs:Obs", "params": params}
+    with pytest.raises(ConfigError, match=f"^{re.escape(field)}: "):
+        S.from_dict(d)

@@ -10,7 +10,7 @@ import pytest
 from wmr import _validate as V
 from wmr.errors import ConfigError
 from wmr.params import (CHANNELS, OBSERVER_KINDS, PAPER_ROBOT, TRACKING_LAWS, ControllerParams,
-                        Gains, ObserverParams, RobotParams, TrackingParams)
+                        Gains, ObserverParams, RobotParams, TrackingParams, check_anti_windup)
 
 PLUGIN = "'package.module:ClassName'"
 
@@ -230,6 +230,8 @@ def test_damping_ratio_closed_form_and_no_stiffness():
     assert zw == math.inf  # kp = 0: no spring, the ratio is unbounded
     # the inertia scales as 1 / sqrt(m): four times the mass halves the damping ratio
     assert g.damping_ratio((4.0, 2.0))[0] == 0.25
+    # a stiffness below 1 is still a spring: kd / (2 sqrt(kp m)) = 1 / (2 sqrt(0.25)) = 1
+    assert Gains(kp=0.25, kd=1.0).damping_ratio((1.0, 1.0)) == (1.0, 1.0)
 
 
 # --- ObserverParams ---------------------------------------------------------------------------
@@ -290,12 +292,12 @@ def test_tracking_params_validation(kwargs, message):
 # --- plug-in kinds and their params tables ----------------------------------------------------
 
 def test_plugin_kinds_are_accepted_with_a_frozen_params_table():
-    ob = ObserverParams(kind="pkg.mod:MyObserver", params={"z": 1, "a": [1.0, 2.0], "t": {"k": 2}})
-    # frozen: lists -> tuples, tables -> (key, value) pairs sorted by key; hashable
+    ob = ObserverParams(kind="pkg.mod:MyObserver", params={"z": 1, "a": [1.0, 2.0], "t": "k"})
+    # frozen: lists -> tuples, the table -> (key, value) pairs sorted by key; hashable
     assert ob.kind == "pkg.mod:MyObserver"
-    assert ob.params == (("a", (1.0, 2.0)), ("t", (("k", 2),)), ("z", 1))
+    assert ob.params == (("a", (1.0, 2.0)), ("t", "k"), ("z", 1))
     assert hash(ob) == hash(ObserverParams(kind="pkg.mod:MyObserver",
-                                           params={"a": [1.0, 2.0], "z": 1, "t": {"k": 2}}))
+                                           params={"a": [1.0, 2.0], "z": 1, "t": "k"}))
     # an already frozen table is kept as it is
     assert ObserverParams(kind="a.b:C", params=(("x", 1),)).params == (("x", 1),)
     law = TrackingParams(law="a.b:Law", params={"k": 0.5})
@@ -333,3 +335,31 @@ def test_plugin_kinds_are_accepted_with_a_frozen_params_table():
 def test_plugin_params_validation(make, message):
     # a prefix: the list of anti-windup choices grows with the controller (params.ANTI_WINDUP)
     assert _message(make).startswith(message)
+
+
+# --- the saturation-aware controller's settings -----------------------------------------------
+
+def test_anti_windup_and_allocation_choices():
+    for aw in ("conditional", "back-calculation"):
+        for alloc in ("scale", "per-wheel"):
+            c = ControllerParams(anti_windup=aw, allocation=alloc)
+            assert (c.anti_windup, c.allocation) == (aw, alloc)
+    assert ControllerParams().allocation == "scale"  # the default, also with "none"
+    assert _message(ControllerParams, anti_windup="conditional", allocation="wheel") == \
+        "controller.allocation: 'wheel' is not one of 'scale', 'per-wheel'"
+    # with "none" the actuator clips each wheel: an allocation would be a setting with no effect
+    assert _message(ControllerParams, allocation="per-wheel") == \
+        "controller.allocation: only with anti_windup = 'conditional' or 'back-calculation' " \
+        "(with 'none' the actuator clips each wheel), got 'per-wheel'"
+
+
+def test_anti_windup_needs_a_built_in_observer():
+    aware = ControllerParams(anti_windup="back-calculation")
+    for kind in OBSERVER_KINDS:
+        check_anti_windup(aware, kind)  # every built-in observer has its aware variant
+    check_anti_windup(ControllerParams(), "pkg.obs:Obs")  # "none" takes any observer
+    check_anti_windup(aware, None)  # not a plug-in name: left to ObserverParams to reject
+    assert _message(check_anti_windup, aware, "pkg.obs:Obs") == \
+        "controller.anti_windup: 'back-calculation' has no variant for the plug-in observer " \
+        "'pkg.obs:Obs'; use anti_windup = 'none' or a built-in observer ('dob', 'none', " \
+        "'tde', 'eso')"

@@ -540,6 +540,17 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _stdout_closed() -> bool:
+    """Whether standard output's reader has gone (a flush raises BrokenPipeError)."""
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        return True
+    except (OSError, ValueError):
+        return False
+    return False
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the ``wmr`` command with ``argv`` (default ``sys.argv[1:]``); return the exit code
     (module docstring). SIGINT, SIGTERM and SIGHUP are handled for the whole call
@@ -593,7 +604,11 @@ def _main(argv: list[str] | None) -> int:
         print(f"{PROG}: error: out of memory ({one_line(exc)}); shorten duration or raise "
               f"record_every", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except BrokenPipeError:  # `wmr scenarios | head`
+    except BrokenPipeError as exc:
+        if not _stdout_closed():  # e.g. ffmpeg died while a video was written: an error
+            print(f"{PROG}: error: {one_line(exc)}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        # `wmr scenarios | head`: the reader went away; nothing more to say
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK
     except OSError as exc:

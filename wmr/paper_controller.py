@@ -82,6 +82,12 @@ class PaperController(Controller):
     def reset(self, m: Measurement) -> None:
         """Restart every state (observers, ``e``, the law's previous command) and build this
         run's ``compute`` / ``applied`` / ``record``."""
+        if m.mode != self.mode or abs(m.dt - self.dt) > 1e-12 * self.dt:
+            from wmr.errors import ConfigError
+
+            raise ConfigError(f"controller: the paper controller was built for a {self.mode} "
+                              f"scenario at control_dt = {self.dt} s, not for this {m.mode} "
+                              f"run at {m.dt} s (wmr.paper_controller.make_controller)")
         self.reset_count += 1
         if self.aware:
             from wmr import anti_windup

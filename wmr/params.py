@@ -34,9 +34,29 @@ def _kind(field: str, value: object, builtins: tuple[str, ...]) -> str:
                         f"{', '.join(repr(b) for b in builtins)} or 'package.module:ClassName'")
 
 
+def _param_value(field: str, v: object) -> None:
+    """A plug-in parameter: a number (not NaN), a string, a bool, or a list of those (no
+    nested table: a plug-in's params are one flat table, written back by the scenario dump)."""
+    if isinstance(v, dict):
+        raise V.ConfigError(f"{field}: a nested table; plug-in params are one flat table")
+    if isinstance(v, (list, tuple)):
+        for i, x in enumerate(v):
+            if isinstance(x, (dict, list, tuple)):
+                raise V.ConfigError(f"{field}[{i}]: expected a number, string or bool")
+            _param_value(f"{field}[{i}]", x)
+        return
+    if isinstance(v, float) and math.isnan(v):  # (inf is a number TOML writes back)
+        raise V.ConfigError(f"{field}: must be a number, got nan")
+    if not isinstance(v, (bool, int, float, str)):
+        raise V.ConfigError(f"{field}: expected a number, string, bool or list, got "
+                            f"{type(v).__name__}")
+
+
 def _params(field: str, value: object, kind: str, builtins: tuple[str, ...]) -> tuple:
     """A plug-in's parameter table, frozen (hashable); built-ins take none."""
     if isinstance(value, dict):
+        for key, v in value.items():  # a flat table of numbers, strings, bools and lists
+            _param_value(f"{field}.{key}", v)
         value = freeze(value)
     if not isinstance(value, tuple) or not all(
             isinstance(p, tuple) and len(p) == 2 and isinstance(p[0], str) for p in value):

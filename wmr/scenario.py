@@ -357,6 +357,11 @@ def from_dict(data: dict, base_dir: Path | None = None) -> Scenario:
     _reject_unknown("initial", init, _INIT_KEYS[mode])
     _reject_unknown("controller", ctrl, _CTRL_KEYS[mode])
     _reject_unknown("observer", obs, _OBS_KEYS)
+    if is_plugin(obs.get("kind")):  # its settings are its params: nothing is ignored
+        for key in _OBS_KEYS:
+            if key not in ("kind", "params") and key in obs:
+                raise ConfigError(f"observer.{key}: the plug-in observer {obs['kind']!r} takes "
+                                  f"its settings from [observer.params], not observer.{key}")
     act = _table(data, "actuator")
     _reject_unknown("actuator", act, _ACTUATOR_KEYS)
     robot, mj, arena = (_table(data, k) for k in ("robot", "mujoco", "arena"))
@@ -469,10 +474,11 @@ def to_dict(s: Scenario) -> dict:
             ctrl.update(rho=s.tracking.rho, law=s.tracking.law)
             if s.tracking.params:
                 ctrl["params"] = thaw(s.tracking.params)
-    obs = {f.name: getattr(s.observer, f.name) for f in fields(s.observer)
-           if getattr(s.observer, f.name) is not None and f.name != "params"}
-    if s.observer.params:
-        obs["params"] = thaw(s.observer.params)
+    if is_plugin(s.observer.kind):
+        obs = {"kind": s.observer.kind, "params": thaw(s.observer.params)}
+    else:
+        obs = {f.name: getattr(s.observer, f.name) for f in fields(s.observer)
+               if getattr(s.observer, f.name) is not None and f.name != "params"}
     out = {"name": s.name, "mode": s.mode, "duration": s.duration, "control_dt": s.control_dt,
            "record_every": s.record_every}
     if s.description:
@@ -481,7 +487,7 @@ def to_dict(s: Scenario) -> dict:
         out["plugin_path"] = list(s.plugin_path)
     out.update(reference=ref, initial=init, controller=ctrl, observer=obs,
                disturbance=[D.to_dict(d) for d in s.disturbances])
-    out["actuator"] = {f.name: getattr(s.actuator, f.name) for f in fields(s.actuator)}
+    out["actuator"] = s.actuator.as_dict()
     out["robot"] = _changed(s.robot, RobotSpec())
     out["mujoco"] = _changed(s.mujoco, MujocoOptions())
     arena = {}
