@@ -81,7 +81,7 @@ def build(ctl, m, arrays):
     """``(compute, record)`` of one run of the aware variant of ``ctl`` (a
     :class:`wmr.paper_controller.PaperController`) from its first measurement ``m``;
     ``arrays``: the bound memoryviews of ``ctl.signals`` (or None)."""
-    from wmr.paper_controller import _fused_step
+    from wmr.observers import fused_step
 
     sc, robot = ctl.scenario, ctl.robot
     back = sc.controller.anti_windup == "back-calculation"
@@ -98,8 +98,8 @@ def build(ctl, m, arrays):
     inv_r = 1.0 / robot.r
     R_over_r = robot.R / robot.r
     obs_v, obs_w = ctl.observers
-    est_v, step_v = obs_v.estimate, _fused_step(obs_v)
-    est_w, step_w = obs_w.estimate, _fused_step(obs_w)
+    est_v, step_v = obs_v.estimate, fused_step(obs_v)
+    est_w, step_w = obs_w.estimate, fused_step(obs_w)
     law = ctl.law
     traj = law is not None
     v_r, w_r = m.v_r, m.omega_r

@@ -163,6 +163,19 @@ class ExtendedStateObserver(Observer):
         self.z2 = self._a21 * z1 + self._a22 * z2 + self._b21 * tau + self._b22 * de
 
 
+def fused_step(observer):
+    """``observer.step(tau, de_prev, de)``, or update-then-estimate for a plug-in without it."""
+    step = getattr(observer, "step", None)
+    if step is not None:
+        return step
+    update, estimate = observer.update, observer.estimate
+
+    def fused(tau: float, de_prev: float, de: float) -> float:
+        update(tau, de_prev)
+        return estimate(de)
+    return fused
+
+
 #: Observers by ``observer.kind``: the built-ins below and ``"package.module:ClassName"``
 #: plug-ins, each built as ``factory(m=..., dt=..., **params)`` for one channel.
 OBSERVERS = Registry("observer.kind", {"reset": 1, "estimate": 1, "update": 2})

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 from wmr.api import Controller, Measurement
 from wmr.controllers import make_law
-from wmr.observers import make_observer
+from wmr.observers import fused_step, make_observer
 from wmr.params import CONTROLLER_KINDS, RobotParams, check_anti_windup
 from wmr.plugins import Registry, thaw
 
@@ -103,8 +103,8 @@ class PaperController(Controller):
         half_r = 0.5 * robot.r
         inv_R = 1.0 / robot.R
         obs_v, obs_w = self.observers
-        est_v, step_v = obs_v.estimate, _fused_step(obs_v)
-        est_w, step_w = obs_w.estimate, _fused_step(obs_w)
+        est_v, step_v = obs_v.estimate, fused_step(obs_v)
+        est_w, step_w = obs_w.estimate, fused_step(obs_w)
         law = self.law
         traj = law is not None
         v_r, w_r = m.v_r, m.omega_r
@@ -177,19 +177,6 @@ class PaperController(Controller):
 
     def compute(self, m: Measurement):  # replaced by reset(); the loop always resets first
         raise RuntimeError("PaperController.compute before reset()")
-
-
-def _fused_step(observer):
-    """``observer.step(tau, de_prev, de)``, or update-then-estimate for a plug-in without it."""
-    step = getattr(observer, "step", None)
-    if step is not None:
-        return step
-    update, estimate = observer.update, observer.estimate
-
-    def fused(tau: float, de_prev: float, de: float) -> float:
-        update(tau, de_prev)
-        return estimate(de)
-    return fused
 
 
 #: Controllers by ``controller.kind``: the paper's (built from the scenario and the nominal
