@@ -53,7 +53,7 @@ class DivergedError(WmrError, ArithmeticError):
         time: Simulation time of the first bad step [s].
         step: Its control step index.
         cause: What went wrong, in words (``"non-finite v"``, ``"MuJoCo warning
-            mjWARN_BADQACC"``, ``"speed 31.2 m/s exceeds the 20 m/s envelope"``, ...).
+            mjWARN_BADQACC"``, ``"speed 131.2 m/s outside the +-100 m/s envelope"``, ...).
         trace: The partial :class:`~wmr.trace.Trace`, every sample finite, ending at the last
             good step (None where no sample was good).
     """

@@ -363,7 +363,7 @@ class MujocoPlant(Plant):
         if z < self.FLOOR_ENVELOPE_Z:
             return f"P fell through the floor (z = {z:.3g} m)"
         tilt = math.degrees(math.acos(max(-1.0, 1.0 - 2.0 * (qx * qx + qy * qy))))
-        return f"tipped over (tilt {tilt:.0f} deg > {self.TILT_ENVELOPE_DEG:g} deg)"
+        return f"tipped over (tilt {tilt:.1f} deg > {self.TILT_ENVELOPE_DEG:g} deg)"
 
     def poll(self) -> None:
         """MuJoCo's warning counters (read every few hundred steps, the loop's chunk: each read
