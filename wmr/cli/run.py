@@ -1,0 +1,75 @@
+"""``wmr run`` and ``wmr render``: one scenario on one plant, optionally filmed."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from wmr import _validate as V
+from wmr.cli.inputs import _make_plant, _plant_available, scenario_and_out
+from wmr.errors import ConfigError, DivergedError
+
+
+def cmd_run(args) -> int:
+    from wmr import loop
+    from wmr import report as R
+    from wmr.plants import PLANTS
+
+    V.choice("plant", args.plant, PLANTS)  # before the default --out, which is named after it
+    sc, out = scenario_and_out(args, args.plant)
+    if args.video:
+        if args.plant != "mujoco":
+            raise ConfigError(f"video: --video renders the MuJoCo plant; got --plant {args.plant} "
+                              "(use --plant mujoco)")
+        from wmr import render
+
+        _plant_available("mujoco")
+        render.RenderOptions(duration=sc.duration).for_scenario(sc)  # fps vs control rate
+        render.ffmpeg_path()
+        render.check_backend()  # before anything is written; render_to_file builds the plant
+        plant = None
+    else:
+        plant = _make_plant(args.plant, sc)
+
+    t0 = time.perf_counter()
+    diverged = None
+    with R.OutputDir(out, force=args.force) as tmp:
+        try:
+            if args.video:  # one simulation, filmed: the trace is bit-identical to an unfilmed run
+                trace = render.render_to_file(sc, tmp / "video.mp4", duration=sc.duration)
+            else:
+                trace = loop.run(sc, plant)  # closes the plant
+        except DivergedError as exc:  # the partial trace is a result too: written, then exit 3
+            trace, diverged = exc.trace, exc
+            (tmp / "video.mp4").unlink(missing_ok=True)  # --video: the aborted stream
+        record, figures = R.write_run(tmp, sc, args.plant, trace, figures=not args.no_figures,
+                                      diverged=diverged)
+    wall = time.perf_counter() - t0
+    if diverged is not None:
+        _say_diverged(out, f"{sc.name} [{args.plant}]", diverged)
+        raise diverged
+    print(f"{sc.name} [{args.plant}]: {sc.duration:g} s simulated, {sc.steps} steps, "
+          f"{wall:.2f} s wall")
+    keys = ["rms_de_v", "rms_de_w", "final_abs_de_v", "final_abs_de_w"]
+    if sc.mode == "trajectory":
+        keys += ["final_pos_error", "final_abs_theta_e"]
+    print("  " + ", ".join(f"{k} = {R.fmt(record.get(k))}" for k in keys))
+    print(f"wrote {R.display_path(out)}/: trace.npz, metrics.json, scenario.toml"
+          + (f", {len(figures)} figures" if figures else "")
+          + (", video.mp4" if args.video else ""))
+    return 0
+
+
+def _say_diverged(out: Path, label: str, exc: DivergedError) -> None:
+    """The stdout summary of a diverged run; the error line itself comes from main()."""
+    from wmr import report as R
+
+    n = 0 if exc.trace is None else len(exc.trace)
+    print(f"{label}: diverged at t = {exc.time:.6g} s (step {exc.step}); {n} good samples "
+          f"kept; wrote {R.display_path(out)}/ (metrics.json: status diverged)")
+
+
+def cmd_render(args) -> int:
+    from wmr import render
+
+    return render.cli_render(args)
