@@ -754,8 +754,6 @@ def test_plugin_path_in_to_dict(tmp_path):
     assert S.to_dict(sc)["plugin_path"] == [str(tmp_path / "a"), str(tmp_path / "b")]
 
 
-@pytest.mark.xfail(strict=True, reason="bug (reported): dumps writes no top-level list, so "
-                                       "plugin_path is lost on the way to TOML")
 def test_plugin_path_round_trips_through_toml(tmp_path):
     sc = replace(PV, plugin_path=(str(tmp_path / "a"), str(tmp_path / "b")))
     p = tmp_path / "s.toml"

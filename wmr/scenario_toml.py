@@ -339,7 +339,11 @@ def dumps(s: Scenario) -> str:
     data = to_dict(s)
     lines = []
     for key, value in data.items():
-        if not isinstance(value, (dict, list)):
+        # top-level scalars and arrays of scalars (plugin_path); tables and arrays of tables
+        # ([[disturbance]], [[event]]) follow below
+        if not isinstance(value, (dict, list)) or (
+                isinstance(value, list) and not any(isinstance(v, dict) for v in value)
+                and key not in ("disturbance", "event")):
             lines.append(f"{key} = {_toml_value(value)}")
     for key in ("reference", "initial", "controller", "observer", "actuator"):
         lines.append(f"\n[{key}]")
