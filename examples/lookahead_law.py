@@ -35,8 +35,11 @@ class LookAheadLaw(TrackingLaw):
 
     def __init__(self, b: float, k: float):
         for name, value in (("b", b), ("k", k)):
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not 0.0 < value < math.inf:
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, (int, float))
+                or not 0.0 < value < math.inf
+            ):
                 raise ValueError(f"{name}: expected a number > 0, got {value!r}")
         self.b, self.k = float(b), float(k)
 
@@ -45,5 +48,4 @@ class LookAheadLaw(TrackingLaw):
         c, s = math.cos(theta_e), math.sin(theta_e)
         ex = x_e + b * (c - 1.0)
         ey = y_e + b * s
-        return (v_r * c - b * omega_r * s + k * ex,
-                (v_r * s + b * omega_r * c + k * ey) / b)
+        return (v_r * c - b * omega_r * s + k * ex, (v_r * s + b * omega_r * c + k * ey) / b)

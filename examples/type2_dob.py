@@ -24,8 +24,6 @@ xi = x + G m e' / dt, which needs only the e' of the step's start:
     gamma = [20.0, 20.0]       # [rad/s] per channel [v, omega]
 """
 
-import math
-
 import numpy as np
 from scipy.signal import cont2discrete
 
@@ -37,14 +35,13 @@ class Type2DOB(Observer):
 
     def __init__(self, m: float, dt: float, gamma: float):
         super().__init__(m, dt)
-        if isinstance(gamma, bool) or not isinstance(gamma, (int, float)) \
-                or not 0.0 < gamma < math.inf:
-            raise ValueError(f"gamma: expected a number > 0 [rad/s], got {gamma!r}")
+        if isinstance(gamma, bool) or not isinstance(gamma, (int, float)) or not 0 < gamma < 1e9:
+            raise ValueError(f"gamma: expected a finite number > 0 [rad/s], got {gamma!r}")
         g = self.gamma = float(gamma)
         a = np.array([[0.0, 1.0], [-g * g, -2.0 * g]])  # controllable canonical form of Q
         c = np.array([[g * g, 2.0 * g]])
-        phi, G, *_ = cont2discrete((a, np.array([[0.0], [1.0]]), c, np.zeros((1, 1))),
-                                   self.dt, method="zoh")
+        sys = (a, np.array([[0.0], [1.0]]), c, np.zeros((1, 1)))
+        phi, G, *_ = cont2discrete(sys, self.dt, method="zoh")
         k = self.m / self.dt
         bde = (np.eye(2) - phi) @ G * k
         (self._p11, self._p12), (self._p21, self._p22) = phi.tolist()  # plain floats: hot path

@@ -46,12 +46,15 @@ def _ideal_runs(name: str, duration: float, n: int):
     rng = np.random.default_rng(0)
     if base.mode == "velocity":
         kp = rng.uniform(2.0, 5.0, n)
-        return [replace(base, name=f"{name}-{i}", gains=replace(base.gains, kp=(k, 3.5)))
-                for i, k in enumerate(kp.tolist())]
+        return [
+            replace(base, name=f"{name}-{i}", gains=replace(base.gains, kp=(k, 3.5)))
+            for i, k in enumerate(kp.tolist())
+        ]
     x0 = rng.uniform(-2.0, 2.0, n)
-    return [replace(base, name=f"{name}-{i}", initial=replace(base.initial,
-                                                              pose_error=(x, 1.0, 0.5)))
-            for i, x in enumerate(x0.tolist())]
+    return [
+        replace(base, name=f"{name}-{i}", initial=replace(base.initial, pose_error=(x, 1.0, 0.5)))
+        for i, x in enumerate(x0.tolist())
+    ]
 
 
 def bench_batch(repeat: int) -> dict:
@@ -84,10 +87,18 @@ def bench_batch(repeat: int) -> dict:
         # the same scene (one robot model): gains and disturbance phases differ per run
         rng = np.random.default_rng(1)
         kp, phase = rng.uniform(2.0, 5.0, MUJOCO_RUNS), rng.uniform(0.0, 360.0, MUJOCO_RUNS)
-        runs = [replace(sc, name=f"mj-{i}", gains=replace(sc.gains, kp=(float(k), 3.5)),
-                        disturbances=(replace(sc.disturbances[0], phase_deg=float(p)),
-                                      *sc.disturbances[1:]))
-                for i, (k, p) in enumerate(zip(kp, phase, strict=True))]
+        runs = [
+            replace(
+                sc,
+                name=f"mj-{i}",
+                gains=replace(sc.gains, kp=(float(k), 3.5)),
+                disturbances=(
+                    replace(sc.disturbances[0], phase_deg=float(p)),
+                    *sc.disturbances[1:],
+                ),
+            )
+            for i, (k, p) in enumerate(zip(kp, phase, strict=True))
+        ]
         batch.run(runs[:4], "mujoco", nthread=1)  # warm: the first compile of the scene
         robot_steps = MUJOCO_RUNS * sc.steps * plant.substeps
         raw_rate = 0.0
@@ -102,9 +113,14 @@ def bench_batch(repeat: int) -> dict:
                 completed = res.status.count("completed")
         short = [r.with_duration(10 * r.control_dt) for r in runs]
         t_setup = _best(lambda: batch.run(short, "mujoco", nthread=1), 1)  # 10 steps
-        out.update({"batch_mujoco_runs": MUJOCO_RUNS, "batch_mujoco_completed": completed,
-                    "batch_mujoco_raw_mj_step_per_s": raw_rate,
-                    "batch_mujoco_setup_s": t_setup})
+        out.update(
+            {
+                "batch_mujoco_runs": MUJOCO_RUNS,
+                "batch_mujoco_completed": completed,
+                "batch_mujoco_raw_mj_step_per_s": raw_rate,
+                "batch_mujoco_setup_s": t_setup,
+            }
+        )
         for nthread, rate in rates.items():
             loop_rate = robot_steps / max(robot_steps / rate - t_setup, 1e-9)
             out[f"batch_mujoco_{nthread}_thread_robot_steps_per_s"] = rate
@@ -112,8 +128,10 @@ def bench_batch(repeat: int) -> dict:
             out[f"batch_mujoco_{nthread}_thread_loop_ratio_to_raw"] = loop_rate / raw_rate
         out["batch_mujoco_ratio_target"] = 1.5
     # -- ideal: a single run's rate, then N = 10,000 runs batched (setup included, and apart)
-    for name, mode, target in (("paper-velocity", "velocity", 1e7),
-                               ("paper-circle", "trajectory", 5e6)):
+    for name, mode, target in (
+        ("paper-velocity", "velocity", 1e7),
+        ("paper-circle", "trajectory", 5e6),
+    ):
         single = presets.get(name).with_duration(5.0)
         t_single = _best(lambda: loop.run(single, "ideal", progress=False), repeat)  # noqa: B023
         runs = _ideal_runs(name, IDEAL_DURATION, IDEAL_RUNS)
@@ -121,15 +139,17 @@ def bench_batch(repeat: int) -> dict:
         steps = IDEAL_RUNS * runs[0].steps
         t_batch = _best(lambda: batch.run(runs, "ideal"), repeat)  # noqa: B023
         t_setup = _best(lambda: batch.run(short, "ideal"), 1)  # noqa: B023  (10 steps)
-        out.update({
-            f"batch_ideal_{mode}_single_steps_per_s": single.steps / t_single,
-            f"batch_ideal_{mode}_runs": IDEAL_RUNS,
-            f"batch_ideal_{mode}_run_steps_per_s": steps / t_batch,
-            f"batch_ideal_{mode}_setup_s": t_setup,
-            f"batch_ideal_{mode}_loop_run_steps_per_s": steps / max(t_batch - t_setup, 1e-9),
-            f"batch_ideal_{mode}_speedup": (steps / t_batch) / (single.steps / t_single),
-            f"batch_ideal_{mode}_target_run_steps_per_s": target,
-        })
+        out.update(
+            {
+                f"batch_ideal_{mode}_single_steps_per_s": single.steps / t_single,
+                f"batch_ideal_{mode}_runs": IDEAL_RUNS,
+                f"batch_ideal_{mode}_run_steps_per_s": steps / t_batch,
+                f"batch_ideal_{mode}_setup_s": t_setup,
+                f"batch_ideal_{mode}_loop_run_steps_per_s": steps / max(t_batch - t_setup, 1e-9),
+                f"batch_ideal_{mode}_speedup": (steps / t_batch) / (single.steps / t_single),
+                f"batch_ideal_{mode}_target_run_steps_per_s": target,
+            }
+        )
     return out
 
 

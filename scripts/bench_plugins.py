@@ -88,5 +88,6 @@ def bench_plugins(repeat: int) -> dict:
         for name in ("paper", "wheel_pd"):
             out[f"plugins_{kind}_{name}_own_us_per_step"] = (best[name] - best["zero"]) * 1e6
         out[f"plugins_{kind}_type2_observer_extra_us_per_step"] = (
-            best["paper_type2"] - best["paper_dob_type2_scenario"]) * 1e6
+            best["paper_type2"] - best["paper_dob_type2_scenario"]
+        ) * 1e6
     return out

@@ -32,8 +32,9 @@ def _workload():
     from wmr.sweep.worker import batching
 
     sc = presets.get("paper-velocity").with_duration(DURATION)
-    sp = spec.build(sc, [], ["controller.kp=loguniform(1, 20)"], samples=BATCH * TASKS,
-                    seed=0, batch_size=BATCH)
+    sp = spec.build(
+        sc, [], ["controller.kp=loguniform(1, 20)"], samples=BATCH * TASKS, seed=0, batch_size=BATCH
+    )
     runs = expand.expand(sp)
     batches = expand.plan(sp, runs, batching())
     return sp, runs, batches
@@ -42,8 +43,9 @@ def _workload():
 def _tasks(sp, runs, batches):
     from wmr.sweep.worker import Task
 
-    return [Task(b.id, b.indices, tuple(runs[i].scenario for i in b.indices), sp.plant)
-            for b in batches]
+    return [
+        Task(b.id, b.indices, tuple(runs[i].scenario for i in b.indices), sp.plant) for b in batches
+    ]
 
 
 def _drain(executor, tasks) -> tuple[float, float]:
@@ -82,8 +84,13 @@ def bench_sweep(repeat: int) -> dict:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None  # other sessions' work
     sp, runs, batches = _workload()
     cores = E.cpu_count()
-    out = {"sweep_runs": len(runs), "sweep_batch_size": BATCH, "sweep_tasks": len(batches),
-           "sweep_run_steps_per_run": sp.scenario.steps, "sweep_cores": cores}
+    out = {
+        "sweep_runs": len(runs),
+        "sweep_batch_size": BATCH,
+        "sweep_tasks": len(batches),
+        "sweep_run_steps_per_run": sp.scenario.steps,
+        "sweep_cores": cores,
+    }
     pools = {"1_worker": E.InlineExecutor}
     if cores > 1:
         pools["all_cores"] = lambda: E.ProcessExecutor(cores)

@@ -26,10 +26,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from wmr.cli import Parser  # wmr's one-line usage errors (importing wmr sets MUJOCO_GL=egl)
 from wmr import _validate as V
+from wmr.cli import Parser  # wmr's one-line usage errors (importing wmr sets MUJOCO_GL=egl)
 from wmr.errors import ConfigError
-
 
 MAX_REPEAT = 100
 
@@ -51,8 +50,11 @@ def bench_ideal(repeat: int) -> dict:
     rate = _best_rate(lambda: loop.run(sc, "ideal", progress=False), sc.steps, repeat)
     circle = presets.get("paper-circle").with_duration(20.0)
     rate_c = _best_rate(lambda: loop.run(circle, "ideal", progress=False), circle.steps, repeat)
-    return {"ideal_paper_velocity_steps_per_s": rate, "ideal_paper_circle_steps_per_s": rate_c,
-            "ideal_target_steps_per_s": 100_000}
+    return {
+        "ideal_paper_velocity_steps_per_s": rate,
+        "ideal_paper_circle_steps_per_s": rate_c,
+        "ideal_target_steps_per_s": 100_000,
+    }
 
 
 def bench_mujoco(repeat: int) -> dict:
@@ -82,11 +84,13 @@ def bench_mujoco(repeat: int) -> dict:
     raw_rate = loop_rate = 0.0
     for _ in range(repeat):
         raw_rate = max(raw_rate, _best_rate(raw, n_phys, 1))  # physics steps / s
-        loop_rate = max(loop_rate, _best_rate(lambda: loop.run(sc, plant, progress=False),
-                                              sc.steps, 1))
+        loop_rate = max(
+            loop_rate, _best_rate(lambda: loop.run(sc, plant, progress=False), sc.steps, 1)
+        )
     phys_dt = model.opt.timestep
     return {
-        "mujoco_timestep_s": phys_dt, "mujoco_substeps": substeps,
+        "mujoco_timestep_s": phys_dt,
+        "mujoco_substeps": substeps,
         "mujoco_raw_mj_step_per_s": raw_rate,
         "mujoco_closed_loop_steps_per_s": loop_rate,
         # simulated seconds per wall second: closed loop vs physics alone, same model and dt
@@ -106,24 +110,38 @@ def bench_render(repeat: int) -> dict:
 # sections of their own: scripts/bench_<topic>.py, beside this file (`wmr bench` loads this
 # file by path, so its directory is not on sys.path by itself)
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_plugins import bench_plugins  # noqa: E402
 from bench_actuators import bench_actuators  # noqa: E402
-from bench_sweep import bench_sweep  # noqa: E402
 from bench_batch import bench_batch  # noqa: E402
+from bench_plugins import bench_plugins  # noqa: E402
+from bench_sweep import bench_sweep  # noqa: E402
 
-SECTIONS = {"ideal": bench_ideal, "mujoco": bench_mujoco, "render": bench_render,
-            "plugins": bench_plugins, "sweep": bench_sweep, "actuators": bench_actuators}
+SECTIONS = {
+    "ideal": bench_ideal,
+    "mujoco": bench_mujoco,
+    "render": bench_render,
+    "plugins": bench_plugins,
+    "sweep": bench_sweep,
+    "actuators": bench_actuators,
+}
 SECTIONS["batch"] = bench_batch  # many runs at once: scripts/bench_batch.py
 
 
 def _parse(argv: list[str] | None):
     parser = Parser(prog="wmr bench", description=__doc__.splitlines()[0])
-    parser.add_argument("--only", default=",".join(SECTIONS), metavar="LIST",
-                        help=f"comma-separated sections: {', '.join(SECTIONS)} (default: all)")
-    parser.add_argument("--repeat", type=int, default=3, metavar="N",
-                        help="best of N timings, N >= 1 (default 3)")
-    parser.add_argument("--json", metavar="FILE",
-                        help="also write the results to this new JSON file (never replaced)")
+    parser.add_argument(
+        "--only",
+        default=",".join(SECTIONS),
+        metavar="LIST",
+        help=f"comma-separated sections: {', '.join(SECTIONS)} (default: all)",
+    )
+    parser.add_argument(
+        "--repeat", type=int, default=3, metavar="N", help="best of N timings, N >= 1 (default 3)"
+    )
+    parser.add_argument(
+        "--json",
+        metavar="FILE",
+        help="also write the results to this new JSON file (never replaced)",
+    )
     args = parser.parse_args(argv)
     chosen = [s.strip() for s in args.only.split(",") if s.strip()]
     if not chosen:
@@ -132,8 +150,9 @@ def _parse(argv: list[str] | None):
         if s not in SECTIONS:
             raise ConfigError(f"only: {s!r} is not one of {', '.join(SECTIONS)}")
     if not 1 <= args.repeat <= MAX_REPEAT:  # each repeat costs seconds: bound it
-        raise ConfigError(f"repeat: expected an integer in [1, {MAX_REPEAT}], got "
-                          f"{V.show(args.repeat)}")
+        raise ConfigError(
+            f"repeat: expected an integer in [1, {MAX_REPEAT}], got {V.show(args.repeat)}"
+        )
     if args.json is not None:
         _check_json_target(args.json)
     return chosen, args
@@ -152,8 +171,10 @@ def _check_json_target(name: str) -> None:
     except (OSError, ValueError):
         name_max = 255
     if len(os.fsencode(path.name)) > name_max:
-        raise ConfigError(f"json: cannot write {name[:60]!r}...: the name is longer than the "
-                          f"{name_max} bytes the file system allows")
+        raise ConfigError(
+            f"json: cannot write {name[:60]!r}...: the name is longer than the "
+            f"{name_max} bytes the file system allows"
+        )
     try:
         if path.is_dir():
             raise ConfigError(f"json: expected a file name, got {name!r}")
@@ -190,11 +211,13 @@ def _write_json(name: str, results: dict) -> None:
             with open(path, "x") as f:  # no hard links here: create-exclusive instead
                 f.write(text)
     except FileExistsError:
-        raise ConfigError(f"json: {name!r} exists (made while the benchmark ran; the results "
-                          f"are printed above)") from None
+        raise ConfigError(
+            f"json: {name!r} exists (made while the benchmark ran; the results are printed above)"
+        ) from None
     except OSError as exc:
-        raise ConfigError(f"json: cannot write {name!r}: {exc.strerror or exc} (the results "
-                          f"are printed above)") from None
+        raise ConfigError(
+            f"json: cannot write {name!r}: {exc.strerror or exc} (the results are printed above)"
+        ) from None
     finally:
         if tmp is not None:
             try:
@@ -205,6 +228,7 @@ def _write_json(name: str, results: dict) -> None:
 
 # --- the machine the figures were measured on (printed first, and in the JSON) ---------------
 
+
 def machine() -> dict:
     """CPU model, cores and the versions that set the speed: Python, NumPy, MuJoCo."""
     import platform
@@ -214,8 +238,9 @@ def machine() -> dict:
     cpu = platform.processor() or platform.machine()
     try:
         with open("/proc/cpuinfo") as f:
-            cpu = next((ln.split(":", 1)[1].strip() for ln in f
-                        if ln.startswith("model name")), cpu)
+            cpu = next(
+                (ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), cpu
+            )
     except OSError:
         pass
     try:
@@ -228,9 +253,15 @@ def machine() -> dict:
         mj = mujoco.__version__
     except ImportError:
         mj = "not installed"
-    return {"cpu": cpu, "cores": os.cpu_count(), "cores_usable": usable,
-            "system": f"{platform.system()} {platform.release()}",
-            "python": platform.python_version(), "numpy": numpy.__version__, "mujoco": mj}
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "cores_usable": usable,
+        "system": f"{platform.system()} {platform.release()}",
+        "python": platform.python_version(),
+        "numpy": numpy.__version__,
+        "mujoco": mj,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -35,9 +35,11 @@ def main() -> int:
     HERE.mkdir(exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        for argv in (["reproduce", "--no-video", "--out", str(tmp / "reproduce")],
-                     ["study", "rejection", "--out", str(tmp / "rejection")],
-                     ["compare", "tuned-circle", "--out", str(tmp / "compare")]):
+        for argv in (
+            ["reproduce", "--no-video", "--out", str(tmp / "reproduce")],
+            ["study", "rejection", "--out", str(tmp / "rejection")],
+            ["compare", "tuned-circle", "--out", str(tmp / "compare")],
+        ):
             if cli.main(argv) != 0:
                 return 1
         for src, dst in PICKS.items():

@@ -19,13 +19,44 @@ import numpy as np
 
 GOLDEN = Path(__file__).parent / "golden" / "traces.json"
 # The signals runs recorded before the change (trace.BASE_SIGNALS etc. at 585625d).
-OLD_BASE = ("t", "x", "y", "theta", "v", "omega", "v_ref", "omega_ref", "e_v", "de_v", "e_w",
-            "de_w", "tau_v", "tau_w", "tau_r", "tau_l", "d_v", "d_w", "delta_v", "delta_w",
-            "delta_hat_v", "delta_hat_w")
+OLD_BASE = (
+    "t",
+    "x",
+    "y",
+    "theta",
+    "v",
+    "omega",
+    "v_ref",
+    "omega_ref",
+    "e_v",
+    "de_v",
+    "e_w",
+    "de_w",
+    "tau_v",
+    "tau_w",
+    "tau_r",
+    "tau_l",
+    "d_v",
+    "d_w",
+    "delta_v",
+    "delta_w",
+    "delta_hat_v",
+    "delta_hat_w",
+)
 OLD_TRAJECTORY = ("x_r", "y_r", "theta_r", "x_e", "y_e", "theta_e")
 OLD_NOISE = ("v_meas", "omega_meas")
-OLD_MUJOCO = ("wheel_speed_r", "wheel_speed_l", "v_body", "omega_body", "v_lat", "z", "v_enc",
-              "omega_enc", "slip_v", "slip_w")
+OLD_MUJOCO = (
+    "wheel_speed_r",
+    "wheel_speed_l",
+    "v_body",
+    "omega_body",
+    "v_lat",
+    "z",
+    "v_enc",
+    "omega_enc",
+    "slip_v",
+    "slip_w",
+)
 DURATION = 6.0  # [s]: past paper-ramp's slide-out on MuJoCo (t ~ 4.5 s) and the payload event
 
 
@@ -38,23 +69,39 @@ def cases():
     from wmr.params import ObserverParams, TrackingParams
     from wmr.scenario import MeasurementNoise, MujocoOptions
 
-    names = ["paper-velocity", "paper-ramp", "paper-circle", "tuned-velocity", "tuned-ramp",
-             "tuned-circle", "study-incline", "study-low-friction", "study-payload",
-             "study-step", "study-random"]
+    names = [
+        "paper-velocity",
+        "paper-ramp",
+        "paper-circle",
+        "tuned-velocity",
+        "tuned-ramp",
+        "tuned-circle",
+        "study-incline",
+        "study-low-friction",
+        "study-payload",
+        "study-step",
+        "study-random",
+    ]
     base = {n: presets.get(n) for n in names}
     tc = base["tuned-circle"]
     variants = {
         "tuned-circle-tde": replace(tc, observer=ObserverParams(kind="tde")),
         "tuned-circle-eso": replace(tc, observer=ObserverParams(kind="eso")),
         "tuned-circle-none": replace(tc, observer=ObserverParams(kind="none")),
-        "tuned-circle-kanayama": replace(tc, tracking=TrackingParams(rho=(1.0, 4.0, 2.0),
-                                                                     law="kanayama")),
-        "tuned-circle-noise-every3": replace(tc, record_every=3, noise=MeasurementNoise(
-            v=5e-4, omega=2e-4, seed=3)),
-        "tuned-velocity-encoders": replace(base["tuned-velocity"], mujoco=MujocoOptions(
-            velocity_source="encoders"), disturbances=(
+        "tuned-circle-kanayama": replace(
+            tc, tracking=TrackingParams(rho=(1.0, 4.0, 2.0), law="kanayama")
+        ),
+        "tuned-circle-noise-every3": replace(
+            tc, record_every=3, noise=MeasurementNoise(v=5e-4, omega=2e-4, seed=3)
+        ),
+        "tuned-velocity-encoders": replace(
+            base["tuned-velocity"],
+            mujoco=MujocoOptions(velocity_source="encoders"),
+            disturbances=(
                 D.Random(channel="v", rms=0.5, seed=2),
-                D.Step(channel="omega", amplitude=0.2, time=1.0, end=3.0))),
+                D.Step(channel="omega", amplitude=0.2, time=1.0, end=3.0),
+            ),
+        ),
     }
     out = {}
     for name, sc in {**base, **variants}.items():
@@ -63,8 +110,10 @@ def cases():
             out[f"{name}/{plant}"] = (sc, plant)
     # the spinning wheels launch the robot off the end of the patch at t = 3.88 s (it flips):
     # the old loop ran on through it, the new one stops there as diverged; before, both agree
-    out["study-low-friction-3.8s/mujoco"] = (base["study-low-friction"].with_duration(3.8),
-                                             "mujoco")
+    out["study-low-friction-3.8s/mujoco"] = (
+        base["study-low-friction"].with_duration(3.8),
+        "mujoco",
+    )
     return out
 
 

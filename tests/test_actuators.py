@@ -52,29 +52,37 @@ class Constant(Controller):
 def _straight(actuator: ActuatorSpec, duration: float, **changes):
     """tuned-velocity without disturbance: a straight drive for a Constant controller."""
     sc = presets.get("tuned-velocity")
-    base = {"duration": duration, "disturbances": (), "actuator": actuator,
-            "initial": InitialState(v=0.0, omega=0.0)}
+    base = {
+        "duration": duration,
+        "disturbances": (),
+        "actuator": actuator,
+        "initial": InitialState(v=0.0, omega=0.0),
+    }
     return replace(sc, **{**base, **changes})
 
 
 # --- the spec -----------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("kwargs, field", [
-    ({"torque_limit": -1.0}, "actuator.torque_limit"),
-    ({"torque_limit": 0.0}, "actuator.torque_limit"),
-    ({"torque_limit": math.nan}, "actuator.torque_limit"),
-    ({"torque_limit": True}, "actuator.torque_limit"),
-    ({"kind": "dc", "current_limit": -2.0}, "actuator.current_limit"),
-    ({"kind": "dc", "current_limit": math.nan}, "actuator.current_limit"),
-    ({"kind": "servo"}, "actuator.kind"),
-    ({"kind": "dc", "resistance": 0.0}, "actuator.resistance"),
-    ({"kind": "dc", "gear_ratio": math.nan}, "actuator.gear_ratio"),
-    # stall torque c V = 12 x 0.025 / 1 x 2 V = 0.6 N m < the 1.5 N m demanded
-    ({"kind": "dc", "supply_voltage": 2.0}, "actuator.supply_voltage"),
-    # G k_t I_max = 0.3 x 1 A = 0.3 N m < 1.5 N m
-    ({"kind": "dc", "current_limit": 1.0}, "actuator.current_limit"),
-    ({"kind": "torque", "gear_ratio": 10.0}, "actuator.gear_ratio"),
-])
+
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"torque_limit": -1.0}, "actuator.torque_limit"),
+        ({"torque_limit": 0.0}, "actuator.torque_limit"),
+        ({"torque_limit": math.nan}, "actuator.torque_limit"),
+        ({"torque_limit": True}, "actuator.torque_limit"),
+        ({"kind": "dc", "current_limit": -2.0}, "actuator.current_limit"),
+        ({"kind": "dc", "current_limit": math.nan}, "actuator.current_limit"),
+        ({"kind": "servo"}, "actuator.kind"),
+        ({"kind": "dc", "resistance": 0.0}, "actuator.resistance"),
+        ({"kind": "dc", "gear_ratio": math.nan}, "actuator.gear_ratio"),
+        # stall torque c V = 12 x 0.025 / 1 x 2 V = 0.6 N m < the 1.5 N m demanded
+        ({"kind": "dc", "supply_voltage": 2.0}, "actuator.supply_voltage"),
+        # G k_t I_max = 0.3 x 1 A = 0.3 N m < 1.5 N m
+        ({"kind": "dc", "current_limit": 1.0}, "actuator.current_limit"),
+        ({"kind": "torque", "gear_ratio": 10.0}, "actuator.gear_ratio"),
+    ],
+)
 def test_bad_actuator_names_the_field(kwargs, field):
     with pytest.raises(ConfigError, match=f"^{re.escape(field)}: ") as info:
         ActuatorSpec(**kwargs)
@@ -99,15 +107,19 @@ kd = [10.08, 4.2]
 """
 
 
-@pytest.mark.parametrize("table, field", [
-    ('kind = "dc"\nsupply_voltage = 2.0', "actuator.supply_voltage"),
-    ('kind = "dc"\ncurrent_limit = 1.0', "actuator.current_limit"),
-    ("torque_limit = -1.5", "actuator.torque_limit"),
-    ("torque_limit = nan", "actuator.torque_limit"),
-    ('kind = "servo"', "actuator.kind"),
-])
-def test_bad_actuator_in_a_scenario_file_is_one_line_exit_2_nothing_written(tmp_path, capsys,
-                                                                             table, field):
+@pytest.mark.parametrize(
+    "table, field",
+    [
+        ('kind = "dc"\nsupply_voltage = 2.0', "actuator.supply_voltage"),
+        ('kind = "dc"\ncurrent_limit = 1.0', "actuator.current_limit"),
+        ("torque_limit = -1.5", "actuator.torque_limit"),
+        ("torque_limit = nan", "actuator.torque_limit"),
+        ('kind = "servo"', "actuator.kind"),
+    ],
+)
+def test_bad_actuator_in_a_scenario_file_is_one_line_exit_2_nothing_written(
+    tmp_path, capsys, table, field
+):
     path = tmp_path / "bad.toml"
     path.write_text(MINIMAL_TOML + table + "\n")
     out = tmp_path / "out"
@@ -129,6 +141,7 @@ def test_dc_scenario_round_trips_through_toml(tmp_path):
 
 
 # --- the DC motor's closed forms ----------------------------------------------------------------
+
 
 def test_dc_range_is_the_torque_speed_line_clamped():
     """range(w) = [max(c (-V - k_e G w), -T), min(c (V - k_e G w), T)], T = the clamp; past the
@@ -179,8 +192,9 @@ def _scene_with_dcmotor_elements(spec):
     motors = re.findall(r'<motor name="([^"]+)"[^>]*joint="([^"]+)"[^>]*/>', xml)
     assert len(motors) == 2
     for name, joint in motors:
-        xml = re.sub(rf'<motor name="{re.escape(name)}"[^>]*/>', dcmotor_xml(spec, joint, name),
-                     xml)
+        xml = re.sub(
+            rf'<motor name="{re.escape(name)}"[^>]*/>', dcmotor_xml(spec, joint, name), xml
+        )
     return mujoco.MjModel.from_xml_string(xml, root.get_assets())
 
 
@@ -212,8 +226,9 @@ def test_mujoco_dc_torque_speed_curve_is_the_closed_form():
     torque c V at w = 0, zero at the no-load speed, braking beyond."""
     import mujoco
 
-    spec = ActuatorSpec(kind="dc", torque_constant=0.03, back_emf_constant=0.02,
-                        torque_limit=math.inf)
+    spec = ActuatorSpec(
+        kind="dc", torque_constant=0.03, back_emf_constant=0.02, torque_limit=math.inf
+    )
     plant = MujocoPlant(M.compile_scene(), DT, actuator=spec)
     plant.reset((0.0, 0.0, 0.0), 0.0, 0.0)
     m, d = plant.model, plant.data
@@ -236,15 +251,18 @@ def test_mujoco_dc_torque_speed_curve_is_the_closed_form():
 
 # --- the ideal plant's exact DC step ------------------------------------------------------------
 
-EVERY_KIND = (D.Sinusoid(channel="v", amplitude=0.5, frequency_hz=20.0, phase_deg=10.0),
-              D.Step(channel="v", amplitude=2.0, time=0.0105, end=0.0302),
-              D.Ramp(channel="omega", slope=3.0, time=0.0037, end=0.0451),
-              D.Constant(channel="omega", amplitude=0.1),
-              D.Random(channel="omega", rms=0.3, seed=1, components=4))
+EVERY_KIND = (
+    D.Sinusoid(channel="v", amplitude=0.5, frequency_hz=20.0, phase_deg=10.0),
+    D.Step(channel="v", amplitude=2.0, time=0.0105, end=0.0302),
+    D.Ramp(channel="omega", slope=3.0, time=0.0037, end=0.0451),
+    D.Constant(channel="omega", amplitude=0.1),
+    D.Random(channel="omega", rms=0.3, seed=1, components=4),
+)
 
 
-@pytest.mark.parametrize("dist", [EVERY_KIND, presets.PAPER_DISTURBANCE],
-                         ids=["every-kind", "paper"])
+@pytest.mark.parametrize(
+    "dist", [EVERY_KIND, presets.PAPER_DISTURBANCE], ids=["every-kind", "paper"]
+)
 def test_ideal_dc_step_matches_a_fine_ode_solution(dist):
     """Random held voltages, every disturbance kind (steps and a ramp switching inside steps,
     a multisine; and the paper's one sinusoid per channel, a code path of its own) and a
@@ -273,15 +291,27 @@ def test_ideal_dc_step_matches_a_fine_ode_solution(dist):
         v, w, _, _, th = z
         f_v = c * (u[0] + u[1]) / R_W
         f_w = c * HALF_TRACK * (u[0] - u[1]) / R_W
-        return [(f_v - b_v * v - sig_v.value(t)) / m_v, (f_w - b_w * w - sig_w.value(t)) / M_W,
-                v * math.cos(th), v * math.sin(th), w]
+        return [
+            (f_v - b_v * v - sig_v.value(t)) / m_v,
+            (f_w - b_w * w - sig_w.value(t)) / M_W,
+            v * math.cos(th),
+            v * math.sin(th),
+            w,
+        ]
 
     z = [v0, w0, *pose0]
     ref = []
     for k in range(n):
         m_v = M_V + (event.mass if k >= k_event else 0.0)
-        sol = solve_ivp(rhs, (k * DT, (k + 1) * DT), z, args=(volts[k], m_v), method="DOP853",
-                        rtol=1e-13, atol=1e-15)
+        sol = solve_ivp(
+            rhs,
+            (k * DT, (k + 1) * DT),
+            z,
+            args=(volts[k], m_v),
+            method="DOP853",
+            rtol=1e-13,
+            atol=1e-15,
+        )
         z = sol.y[:, -1]
         ref.append(z)
     ref = np.array(ref)
@@ -293,7 +323,7 @@ def test_ideal_dc_step_matches_a_fine_ode_solution(dist):
     # ~ h^3 (|v'| |omega| + |v| |omega'|): summed over the run, the bound on x, y
     v, w = got[:, 0], got[:, 1]
     dv, dw = np.abs(np.diff(np.r_[v0, v])) / DT, np.abs(np.diff(np.r_[w0, w])) / DT
-    bound = np.sum(DT ** 3 * (dv * np.abs(w) + np.abs(v) * dw))
+    bound = np.sum(DT**3 * (dv * np.abs(w) + np.abs(v) * dw))
     err_xy = np.max(np.hypot(got[:, 2] - ref[:, 2], got[:, 3] - ref[:, 3]))
     assert err_xy < bound, (err_xy, bound)
 
@@ -304,9 +334,12 @@ def test_torque_source_on_the_ideal_plant_is_a_saturated_constant_torque_segment
     heading their integral, exactly (to rounding); commanded and applied recorded apart."""
     limit, drag, v0 = 1.5, 2.0, 0.3
     for tau_l, turn in ((10.0, 0.0), (-10.0, 1.0)):
-        sc = _straight(ActuatorSpec(torque_limit=limit), 2.0,
-                       disturbances=(D.Constant(channel="v", amplitude=drag),),
-                       initial=InitialState(v=v0, omega=0.0))
+        sc = _straight(
+            ActuatorSpec(torque_limit=limit),
+            2.0,
+            disturbances=(D.Constant(channel="v", amplitude=drag),),
+            initial=InitialState(v=v0, omega=0.0),
+        )
         tr = loop.run(sc, "ideal", controller=Constant(10.0, tau_l))
         t = tr["t"]
         a_v = ((1.0 + (tau_l > 0)) * limit / R_W * (1 - turn) - drag) / M_V
@@ -323,6 +356,7 @@ def test_torque_source_on_the_ideal_plant_is_a_saturated_constant_torque_segment
 
 
 # --- no-load speed and stall torque on both plants ----------------------------------------------
+
 
 @pytest.mark.parametrize("plant", ["ideal", "mujoco"])
 def test_dc_motor_reaches_the_no_load_speed(plant):
@@ -400,6 +434,7 @@ def test_applied_torque_is_the_driver_on_the_recorded_speeds():
 
 
 # --- what the golden tests skip: the runs that diverge, or no longer do --------------------------
+
 
 def test_paper_ramp_with_the_papers_unlimited_torques_tips_over_on_mujoco():
     """The ramp v_d = t, omega_d = 0.5 t asks for more centripetal acceleration than mu g from

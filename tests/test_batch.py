@@ -32,32 +32,45 @@ def _velocity_mix(kind: str, duration: float = 2.0) -> list:
     base = presets.get("paper-velocity").with_duration(duration)
     out = []
     for i in range(4):
-        out.append(replace(
-            base, name=f"mix{i}",
-            gains=replace(base.gains, kp=(3.5 + i, 3.5 - 0.5 * i), kd=(0.6 + 0.1 * i, 0.6)),
-            observer=ObserverParams(kind=kind, gamma=(4.0 + 3 * i, 8.0),
-                                    eso_bandwidth=(30.0 + 5 * i, 40.0)),
-            reference=replace(base.reference, v=1.0 + 0.25 * i, omega_rate=0.05 * i),
-            initial=replace(base.initial, v=0.1 * i),
-            disturbances=(D.Sinusoid("v", 0.1 * (i + 1), 5.0 + i, 30.0 * i),
-                          D.Step("omega", 0.05 * (i + 1), time=0.5 + 0.25 * i,
-                                 end=None if i % 2 else 1.5),
-                          D.Sinusoid("omega", 0.15, 10.0, 90.0)),
-            noise=MeasurementNoise(v=0.002 * (i + 1), omega=0.001, seed=i),
-            events=(PayloadEvent(time=0.3 + 0.2 * i, mass=1.0 + i),),
-            robot=replace(base.robot, target_m_v=9.0 - 0.5 * i),
-            actuator=replace(base.actuator, torque_limit=1.0 + 0.5 * i)))
+        out.append(
+            replace(
+                base,
+                name=f"mix{i}",
+                gains=replace(base.gains, kp=(3.5 + i, 3.5 - 0.5 * i), kd=(0.6 + 0.1 * i, 0.6)),
+                observer=ObserverParams(
+                    kind=kind, gamma=(4.0 + 3 * i, 8.0), eso_bandwidth=(30.0 + 5 * i, 40.0)
+                ),
+                reference=replace(base.reference, v=1.0 + 0.25 * i, omega_rate=0.05 * i),
+                initial=replace(base.initial, v=0.1 * i),
+                disturbances=(
+                    D.Sinusoid("v", 0.1 * (i + 1), 5.0 + i, 30.0 * i),
+                    D.Step(
+                        "omega", 0.05 * (i + 1), time=0.5 + 0.25 * i, end=None if i % 2 else 1.5
+                    ),
+                    D.Sinusoid("omega", 0.15, 10.0, 90.0),
+                ),
+                noise=MeasurementNoise(v=0.002 * (i + 1), omega=0.001, seed=i),
+                events=(PayloadEvent(time=0.3 + 0.2 * i, mass=1.0 + i),),
+                robot=replace(base.robot, target_m_v=9.0 - 0.5 * i),
+                actuator=replace(base.actuator, torque_limit=1.0 + 0.5 * i),
+            )
+        )
     return out
 
 
 def _trajectory_mix(law: str, duration: float = 2.0) -> list:
     """Four trajectory-mode runs: gains rho, reference circles, initial pose errors differ."""
     base = presets.get("paper-circle").with_duration(duration)
-    return [replace(base, name=f"traj{i}",
-                    tracking=replace(base.tracking, law=law, rho=(1.0 + 0.2 * i, 1.0, 0.8)),
-                    reference=replace(base.reference, v=2.0 - 0.2 * i, omega=1.0 - 0.3 * i),
-                    initial=replace(base.initial, pose_error=(2.0 - 0.5 * i, 1.0, 0.5 - 0.2 * i)))
-            for i in range(4)]
+    return [
+        replace(
+            base,
+            name=f"traj{i}",
+            tracking=replace(base.tracking, law=law, rho=(1.0 + 0.2 * i, 1.0, 0.8)),
+            reference=replace(base.reference, v=2.0 - 0.2 * i, omega=1.0 - 0.3 * i),
+            initial=replace(base.initial, pose_error=(2.0 - 0.5 * i, 1.0, 0.5 - 0.2 * i)),
+        )
+        for i in range(4)
+    ]
 
 
 def _assert_same_metrics(got: dict, single_trace, rel: float) -> None:
@@ -123,18 +136,30 @@ def test_mujoco_batched_runs_are_their_single_runs_bit_for_bit():
     base = presets.get("paper-velocity").with_duration(0.6)
     runs = []
     for i, (mass, friction) in enumerate([(9.0, 1.0), (10.5, 1.0), (9.0, 0.4), (8.0, 0.7)]):
-        runs.append(replace(
-            base, name=f"mj{i}", gains=replace(base.gains, kp=(3.5 + i, 3.5)),
-            robot=replace(base.robot, target_m_v=mass, wheel_friction=friction),
-            actuator=replace(base.actuator, torque_limit=0.5 + 0.4 * i),
-            disturbances=(D.Sinusoid("v", 0.3 * (i + 1), 20.0, 15.0 * i),
-                          D.Step("omega", 0.1, time=0.2 + 0.05 * i)),
-            events=(PayloadEvent(time=0.3 + 0.05 * i, mass=1.5 + i),)))
+        runs.append(
+            replace(
+                base,
+                name=f"mj{i}",
+                gains=replace(base.gains, kp=(3.5 + i, 3.5)),
+                robot=replace(base.robot, target_m_v=mass, wheel_friction=friction),
+                actuator=replace(base.actuator, torque_limit=0.5 + 0.4 * i),
+                disturbances=(
+                    D.Sinusoid("v", 0.3 * (i + 1), 20.0, 15.0 * i),
+                    D.Step("omega", 0.1, time=0.2 + 0.05 * i),
+                ),
+                events=(PayloadEvent(time=0.3 + 0.05 * i, mass=1.5 + i),),
+            )
+        )
     circle = presets.get("paper-circle").with_duration(0.6)
-    runs_c = [replace(circle, name=f"mjc{i}",
-                      initial=replace(circle.initial, pose_error=(1.0 + 0.5 * i, 0.5, 0.3)),
-                      robot=replace(circle.robot, wheel_friction=0.6 + 0.2 * i))
-              for i in range(2)]
+    runs_c = [
+        replace(
+            circle,
+            name=f"mjc{i}",
+            initial=replace(circle.initial, pose_error=(1.0 + 0.5 * i, 0.5, 0.3)),
+            robot=replace(circle.robot, wheel_friction=0.6 + 0.2 * i),
+        )
+        for i in range(2)
+    ]
     for group in (runs, runs_c):
         res = batch.run(group, "mujoco", keep_traces="all", nthread=2)
         lean = batch.run(group, "mujoco", nthread=2)
@@ -146,14 +171,16 @@ def test_mujoco_batched_runs_are_their_single_runs_bit_for_bit():
             _assert_same_metrics(lean.metrics[i], single, rel=1e-12)  # as on the ideal plant
 
 
-@pytest.mark.parametrize("options", [MujocoOptions(timestep=0.0005),
-                                     MujocoOptions(velocity_source="encoders")])
+@pytest.mark.parametrize(
+    "options", [MujocoOptions(timestep=0.0005), MujocoOptions(velocity_source="encoders")]
+)
 def test_mujoco_substeps_and_encoder_odometry_in_a_batch_are_the_single_plant_s(options):
     """Two physics steps per control step (the wrench rewritten each substep), and the
     controller fed wheel odometry: still each single run, bit for bit."""
     base = replace(presets.get("paper-velocity").with_duration(0.3), mujoco=options)
-    runs = [replace(base, name=f"o{i}", gains=replace(base.gains, kp=(3.5 + i, 3.5)))
-            for i in range(2)]
+    runs = [
+        replace(base, name=f"o{i}", gains=replace(base.gains, kp=(3.5 + i, 3.5))) for i in range(2)
+    ]
     res = batch.run(runs, "mujoco", keep_traces="all", nthread=2)
     for i, sc in enumerate(runs):
         assert res.traces[i].equal(loop.run(sc, "mujoco"))
@@ -183,10 +210,16 @@ def test_a_diverging_run_is_recorded_and_the_others_finish():
     # ~(1 - kd dt / m) per step and leaves the ideal plant's envelope within a few steps
     base = presets.get("paper-velocity").with_duration(1.0)
     unlimited = replace(base.actuator, torque_limit=math.inf)
-    runs = [replace(base, name="ok0"),
-            replace(base, name="wild", gains=replace(base.gains, kp=(1e9, 1e9), kd=(1e9, 1e9)),
-                    actuator=unlimited),
-            replace(base, name="ok2", gains=replace(base.gains, kp=(6.0, 2.0)))]
+    runs = [
+        replace(base, name="ok0"),
+        replace(
+            base,
+            name="wild",
+            gains=replace(base.gains, kp=(1e9, 1e9), kd=(1e9, 1e9)),
+            actuator=unlimited,
+        ),
+        replace(base, name="ok2", gains=replace(base.gains, kp=(6.0, 2.0))),
+    ]
     res = batch.run(runs, "ideal", keep_traces="all")
     assert res.engine == "vectorized"
     assert res.status == ["completed", "diverged", "completed"]
@@ -195,8 +228,7 @@ def test_a_diverging_run_is_recorded_and_the_others_finish():
     assert res.error[1] == str(info.value) and res.error[1].startswith("diverged at t = ")
     partial = info.value.trace
     assert res.traces[1].equal(partial)
-    assert res.metrics[1] == {k: v for k, v in metrics.compute(partial).items()
-                              if math.isfinite(v)}
+    assert res.metrics[1] == {k: v for k, v in metrics.compute(partial).items() if math.isfinite(v)}
     assert all(math.isfinite(v) for m in res.metrics for v in m.values())
     for i in (0, 2):  # the others, unaffected
         assert res.traces[i].equal(loop.run(runs[i], "ideal"))
@@ -206,8 +238,10 @@ def test_a_diverging_run_is_recorded_and_the_others_finish():
 def test_a_run_its_single_plant_refuses_fails_and_the_others_finish(plant):
     # removing 20 kg from a 9 kg robot: the single plant refuses it (event.mass)
     base = presets.get("paper-velocity").with_duration(0.3)
-    runs = [replace(base, name=f"e{i}", events=(PayloadEvent(time=0.1, mass=m),))
-            for i, m in enumerate((1.0, -20.0, 2.0))]
+    runs = [
+        replace(base, name=f"e{i}", events=(PayloadEvent(time=0.1, mass=m),))
+        for i, m in enumerate((1.0, -20.0, 2.0))
+    ]
     res = batch.run(runs, plant, nthread=1)
     assert res.engine == "vectorized" and res.status == ["completed", "failed", "completed"]
     assert res.error[1].startswith("event.mass: ") and res.metrics[1] == {}
@@ -217,9 +251,14 @@ def test_a_run_its_single_plant_refuses_fails_and_the_others_finish(plant):
 def test_a_run_pushed_off_the_mujoco_envelope_is_recorded_and_the_others_finish():
     # 1e5 N on ~9 kg: 100 m/s (the envelope) ~9 ms after the push at 0.2 s
     base = presets.get("paper-velocity").with_duration(0.4)
-    runs = [replace(base, name=name, disturbances=(*base.disturbances,
-                                                   D.Step(channel="v", amplitude=push, time=0.2)))
-            for name, push in (("calm", 0.0), ("pushed", -1e5), ("calm2", -1.0))]
+    runs = [
+        replace(
+            base,
+            name=name,
+            disturbances=(*base.disturbances, D.Step(channel="v", amplitude=push, time=0.2)),
+        )
+        for name, push in (("calm", 0.0), ("pushed", -1e5), ("calm2", -1.0))
+    ]
     res = batch.run(runs, "mujoco", keep_traces=[1, 2], nthread=2)
     assert res.engine == "vectorized"
     assert res.status == ["completed", "diverged", "completed"]
@@ -254,33 +293,50 @@ PLUGIN = textwrap.dedent('''
 def test_a_plug_in_runs_per_run_inside_the_batch(tmp_path):
     (tmp_path / "batchplug.py").write_text(PLUGIN)
     base = replace(presets.get("paper-velocity").with_duration(0.5), plugin_path=(str(tmp_path),))
-    runs = [replace(base, name=f"p{i}", observer=ObserverParams(kind="batchplug:Zero"),
-                    gains=replace(base.gains, kp=(2.0 + i, 3.0))) for i in range(2)]
+    runs = [
+        replace(
+            base,
+            name=f"p{i}",
+            observer=ObserverParams(kind="batchplug:Zero"),
+            gains=replace(base.gains, kp=(2.0 + i, 3.0)),
+        )
+        for i in range(2)
+    ]
     res = batch.run(runs, "ideal", keep_traces="all")
     assert res.engine == "per-run" and res.status == ["completed"] * 2
-    builtin = batch.run([replace(sc, observer=ObserverParams(kind="none")) for sc in runs],
-                        "ideal", keep_traces="all")
+    builtin = batch.run(
+        [replace(sc, observer=ObserverParams(kind="none")) for sc in runs],
+        "ideal",
+        keep_traces="all",
+    )
     assert builtin.engine == "vectorized"
     for i in range(2):  # the plug-in is "none": same numbers, other metadata
         assert res.traces[i].meta["controller"]["observer"] == "batchplug:Zero"
         for k in res.traces[i].names:
             assert np.array_equal(res.traces[i][k], builtin.traces[i][k]), k
-    boom = batch.run([replace(runs[0], observer=ObserverParams(kind="batchplug:Boom",
-                                                               params={"fail_at": f}))
-                      for f in (40, 10**6)], "ideal")
+    boom = batch.run(
+        [
+            replace(runs[0], observer=ObserverParams(kind="batchplug:Boom", params={"fail_at": f}))
+            for f in (40, 10**6)
+        ],
+        "ideal",
+    )
     assert boom.status[0] == "failed" and "boom" in boom.error[0] and "\n" not in boom.error[0]
     assert boom.metrics[0] == {} and boom.status[1] == "completed"
 
 
-@pytest.mark.parametrize("change, field", [
-    (lambda sc: replace(sc, observer=replace(sc.observer, kind="eso")), "observer.kind"),
-    (lambda sc: sc.with_duration(1.5), "duration"),
-    (lambda sc: replace(sc, record_every=2), "record_every"),
-    (lambda sc: replace(sc, disturbances=sc.disturbances[:1]), "disturbance"),
-    (lambda sc: replace(sc, events=(PayloadEvent(time=0.5, mass=1.0),)), "event"),
-    (lambda sc: replace(sc, noise=MeasurementNoise(v=0.01)), "noise"),
-    (lambda sc: presets.get("paper-circle").with_duration(1.0), "mode"),
-])
+@pytest.mark.parametrize(
+    "change, field",
+    [
+        (lambda sc: replace(sc, observer=replace(sc.observer, kind="eso")), "observer.kind"),
+        (lambda sc: sc.with_duration(1.5), "duration"),
+        (lambda sc: replace(sc, record_every=2), "record_every"),
+        (lambda sc: replace(sc, disturbances=sc.disturbances[:1]), "disturbance"),
+        (lambda sc: replace(sc, events=(PayloadEvent(time=0.5, mass=1.0),)), "event"),
+        (lambda sc: replace(sc, noise=MeasurementNoise(v=0.01)), "noise"),
+        (lambda sc: presets.get("paper-circle").with_duration(1.0), "mode"),
+    ],
+)
 def test_incompatible_scenarios_are_a_one_line_error_naming_the_field(change, field):
     a = presets.get("paper-velocity").with_duration(1.0)
     b = replace(change(a), name="other")
@@ -308,12 +364,14 @@ def test_mujoco_structure_covers_the_scene_and_group_splits_by_size():
     assert batch.group([a, ramp, a], plant="ideal") == [[0, 1, 2]]
 
 
-@pytest.mark.parametrize("keep, expected", [("none", []), ("all", [0, 1, 2]), (2, [0, 1]),
-                                            ([2, 0], [0, 2]), (0, [])])
+@pytest.mark.parametrize(
+    "keep, expected", [("none", []), ("all", [0, 1, 2]), (2, [0, 1]), ([2, 0], [0, 2]), (0, [])]
+)
 def test_keep_traces_selects_the_runs_whose_traces_come_back(keep, expected):
     base = presets.get("paper-velocity").with_duration(0.2)
-    runs = [replace(base, name=f"k{i}", gains=replace(base.gains, kp=(1.0 + i, 1.0)))
-            for i in range(3)]
+    runs = [
+        replace(base, name=f"k{i}", gains=replace(base.gains, kp=(1.0 + i, 1.0))) for i in range(3)
+    ]
     calls = []
     res = batch.run(runs, "ideal", keep_traces=keep, progress=lambda *a: calls.append(a))
     assert sorted(res.traces) == expected
@@ -337,15 +395,17 @@ def test_the_readme_batch_example_runs_as_written(capsys):
     from pathlib import Path
 
     text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    section = text[text.index("### Batched runs"):]
-    section = section[:section.index("\n### ", 1)]
+    section = text[text.index("### Batched runs") :]
+    section = section[: section.index("\n### ", 1)]
     code = re.findall(r"```python\n(.*?)```", section, re.S)[0]
     assert "with_duration(10.0)" in code
     ns: dict = {}
-    exec(compile(code.replace("with_duration(10.0)", "with_duration(0.3)"), "README.md",
-                 "exec"), ns)
+    exec(
+        compile(code.replace("with_duration(10.0)", "with_duration(0.3)"), "README.md", "exec"), ns
+    )
     lines = capsys.readouterr().out.splitlines()
-    assert [ln.split()[:2] for ln in lines] == [[f"gamma-{g}", "completed"]
-                                                for g in (2.0, 5.0, 10.0, 20.0)]
+    assert [ln.split()[:2] for ln in lines] == [
+        [f"gamma-{g}", "completed"] for g in (2.0, 5.0, 10.0, 20.0)
+    ]
     res = ns["res"]
     assert sorted(res.traces) == [0] and res.traces[0].equal(loop.run(ns["runs"][0], "mujoco"))

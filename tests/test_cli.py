@@ -21,11 +21,38 @@ import pytest
 from wmr import cli, metrics, presets, scenario
 from wmr.trace import TRAJECTORY_SIGNALS, Trace
 
-REQUIRED_SIGNALS = ("t", "x", "y", "theta", "v", "omega", "v_ref", "omega_ref", "e_v", "de_v",
-                    "e_w", "de_w", "tau_r", "tau_l", "d_v", "d_w", "delta_v", "delta_w",
-                    "delta_hat_v", "delta_hat_w")
-REQUIRED_METRICS = ("rms_de_v", "rms_de_w", "final_abs_de_v", "final_abs_de_w", "max_abs_tau_r",
-                    "max_abs_tau_l", "rms_dob_error_v", "rms_dob_error_w")
+REQUIRED_SIGNALS = (
+    "t",
+    "x",
+    "y",
+    "theta",
+    "v",
+    "omega",
+    "v_ref",
+    "omega_ref",
+    "e_v",
+    "de_v",
+    "e_w",
+    "de_w",
+    "tau_r",
+    "tau_l",
+    "d_v",
+    "d_w",
+    "delta_v",
+    "delta_w",
+    "delta_hat_v",
+    "delta_hat_w",
+)
+REQUIRED_METRICS = (
+    "rms_de_v",
+    "rms_de_w",
+    "final_abs_de_v",
+    "final_abs_de_w",
+    "max_abs_tau_r",
+    "max_abs_tau_l",
+    "rms_dob_error_v",
+    "rms_dob_error_w",
+)
 TRAJECTORY_METRICS = ("final_pos_error", "rms_pos_error", "final_abs_theta_e")
 
 
@@ -36,6 +63,7 @@ def _run(capsys, *argv) -> tuple[int, str, str]:
 
 
 # --- wmr run ------------------------------------------------------------------------------------
+
 
 def test_run_velocity_writes_trace_metrics_scenario_and_figures(tmp_path, capsys):
     out = tmp_path / "tmp"
@@ -77,14 +105,16 @@ def test_run_trajectory_records_pose_errors_and_metrics(tmp_path, capsys):
         assert record[key] == value, key
     # E_p(0) = [2, 1, 0.5] of the paper: the recorded first error is the preset's.
     assert (trace["x_e"][0], trace["y_e"][0], trace["theta_e"][0]) == pytest.approx(
-        (2.0, 1.0, 0.5), abs=1e-12)
+        (2.0, 1.0, 0.5), abs=1e-12
+    )
     assert (out / "path.png").exists() and (out / "position_errors.png").exists()
 
 
 def test_rerun_of_written_scenario_is_bit_identical(tmp_path, capsys):
     a, b = tmp_path / "a", tmp_path / "b"
-    assert _run(capsys, "run", "paper-circle", "--duration", "0.3", "--out", a,
-                "--no-figures")[0] == 0
+    assert (
+        _run(capsys, "run", "paper-circle", "--duration", "0.3", "--out", a, "--no-figures")[0] == 0
+    )
     assert _run(capsys, "run", a / "scenario.toml", "--out", b, "--no-figures")[0] == 0
     ta, tb = Trace.load(a / "trace.npz"), Trace.load(b / "trace.npz")
     assert ta.equal(tb)
@@ -125,26 +155,31 @@ BAD_INPUTS = [
     ("zero-duration", _edit("duration = 1.0", "duration = 0.0"), [], "duration"),
     ("negative-duration", _edit("duration = 1.0", "duration = -2.0"), [], "duration"),
     ("zero-control-dt", _edit("control_dt = 0.001", "control_dt = 0.0"), [], "control_dt"),
-    ("negative-control-dt", _edit("control_dt = 0.001", "control_dt = -0.001"), [],
-     "control_dt"),
+    ("negative-control-dt", _edit("control_dt = 0.001", "control_dt = -0.001"), [], "control_dt"),
     ("nan-control-dt", _edit("control_dt = 0.001", "control_dt = nan"), [], "control_dt"),
     ("cli-duration-text", None, ["run", "paper-velocity", "--duration", "ten"], "duration"),
     ("cli-duration-inf", None, ["run", "paper-velocity", "--duration", "inf"], "duration"),
     ("cli-duration-nan", None, ["run", "paper-velocity", "--duration", "nan"], "duration"),
     ("cli-duration-zero", None, ["run", "paper-velocity", "--duration", "0"], "duration"),
     ("cli-duration-negative", None, ["run", "paper-velocity", "--duration=-1"], "duration"),
-    ("cli-duration-below-dt", None, ["run", "paper-velocity", "--duration", "0.0001"],
-     "control_dt"),
+    (
+        "cli-duration-below-dt",
+        None,
+        ["run", "paper-velocity", "--duration", "0.0001"],
+        "control_dt",
+    ),
     ("unknown-plant", None, ["run", "paper-velocity", "--plant", "wooden"], "plant"),
     ("reproduce-unknown-plant", None, ["reproduce", "--plants", "ideal,wooden"], "plant"),
     ("reproduce-bad-scale", None, ["reproduce", "--duration-scale", "0"], "duration-scale"),
 ]
 
 
-@pytest.mark.parametrize("toml, args, field", [c[1:] for c in BAD_INPUTS],
-                         ids=[c[0] for c in BAD_INPUTS])
-def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, monkeypatch, toml,
-                                                         args, field):
+@pytest.mark.parametrize(
+    "toml, args, field", [c[1:] for c in BAD_INPUTS], ids=[c[0] for c in BAD_INPUTS]
+)
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(
+    tmp_path, capsys, monkeypatch, toml, args, field
+):
     monkeypatch.chdir(tmp_path)
     out = tmp_path / "out"
     if toml is not None:
@@ -165,8 +200,13 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, monke
 def test_bad_input_in_a_subprocess_has_no_traceback(tmp_path, args):
     (tmp_path / "bad.toml").write_text(_edit("duration = 1.0", "duration = nan"))
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "wmr.cli", *args, "--out", str(out)],
-                          cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-m", "wmr.cli", *args, "--out", str(out)],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 2
     assert len(proc.stderr.splitlines()) == 1, proc.stderr
     assert proc.stderr.startswith("wmr: error: ")
@@ -183,10 +223,17 @@ def test_unallocatable_duration_is_a_one_line_error(tmp_path, capsys):
     assert not out.exists()
 
 
-@pytest.mark.parametrize("argv, prog", [
-    ([], "wmr"), (["run"], "wmr run"), (["run", "paper-velocity", "--bogus"], "wmr run"),
-    (["nope"], "wmr"), (["render"], "wmr render"), (["study"], "wmr study"),
-])
+@pytest.mark.parametrize(
+    "argv, prog",
+    [
+        ([], "wmr"),
+        (["run"], "wmr run"),
+        (["run", "paper-velocity", "--bogus"], "wmr run"),
+        (["nope"], "wmr"),
+        (["render"], "wmr render"),
+        (["study"], "wmr study"),
+    ],
+)
 def test_usage_errors_are_one_line_exit_2(capsys, argv, prog):
     assert cli.main(argv) == 2
     cap = capsys.readouterr()
@@ -205,8 +252,18 @@ def test_mujoco_plant_runs_from_the_cli(tmp_path, capsys):
     """MuJoCo is a dependency (the ideal plant's parameters come from its compiled MJCF), so
     ``--plant mujoco`` must run: exit 0 and a trace with the contact plant's own signals."""
     out = tmp_path / "m"
-    rc, stdout, err = _run(capsys, "run", "paper-velocity", "--plant", "mujoco", "--duration",
-                           "0.05", "--out", out, "--no-figures")
+    rc, stdout, err = _run(
+        capsys,
+        "run",
+        "paper-velocity",
+        "--plant",
+        "mujoco",
+        "--duration",
+        "0.05",
+        "--out",
+        out,
+        "--no-figures",
+    )
     assert rc == 0, err
     assert "paper-velocity [mujoco]" in stdout
     assert json.loads((out / "metrics.json").read_text())["plant"] == "mujoco"
@@ -215,8 +272,9 @@ def test_mujoco_plant_runs_from_the_cli(tmp_path, capsys):
     assert len(trace) == 51 and trace.meta["mujoco_warnings"] == {}  # 0.05 s at 1 kHz
 
 
-@pytest.mark.parametrize("error", [ImportError("No module named 'mujoco'"),
-                                   TypeError("half-built module")])
+@pytest.mark.parametrize(
+    "error", [ImportError("No module named 'mujoco'"), TypeError("half-built module")]
+)
 def test_reproduce_default_plants_skip_an_unimportable_mujoco(monkeypatch, error):
     real = importlib.import_module
 
@@ -233,6 +291,7 @@ def test_reproduce_default_plants_skip_an_unimportable_mujoco(monkeypatch, error
 
 # --- existing output, atomic writes -------------------------------------------------------------
 
+
 def test_existing_output_needs_force(tmp_path, capsys):
     out = tmp_path / "out"
     out.mkdir()
@@ -243,8 +302,17 @@ def test_existing_output_needs_force(tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
     assert (out / "keep.txt").read_text() == "precious"
 
-    rc, _, err = _run(capsys, "run", "paper-velocity", "--duration", "0.1", "--out", out,
-                      "--force", "--no-figures")
+    rc, _, err = _run(
+        capsys,
+        "run",
+        "paper-velocity",
+        "--duration",
+        "0.1",
+        "--out",
+        out,
+        "--force",
+        "--no-figures",
+    )
     assert rc == 0, err
     assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "scenario.toml", "trace.npz"]
     assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no temporary directories left
@@ -253,8 +321,9 @@ def test_existing_output_needs_force(tmp_path, capsys):
 def test_empty_existing_output_is_used_without_force(tmp_path, capsys):
     out = tmp_path / "out"
     out.mkdir()
-    rc, _, err = _run(capsys, "run", "paper-velocity", "--duration", "0.1", "--out", out,
-                      "--no-figures")
+    rc, _, err = _run(
+        capsys, "run", "paper-velocity", "--duration", "0.1", "--out", out, "--no-figures"
+    )
     assert rc == 0, err
     assert (out / "trace.npz").exists()
 
@@ -262,8 +331,7 @@ def test_empty_existing_output_is_used_without_force(tmp_path, capsys):
 def test_output_that_is_a_file_is_refused(tmp_path, capsys):
     out = tmp_path / "out"
     out.write_text("x")
-    rc, _, err = _run(capsys, "run", "paper-velocity", "--duration", "0.1", "--out", out,
-                      "--force")
+    rc, _, err = _run(capsys, "run", "paper-velocity", "--duration", "0.1", "--out", out, "--force")
     assert rc == 2 and "out" in err
     assert out.read_text() == "x"
 
@@ -271,8 +339,9 @@ def test_output_that_is_a_file_is_refused(tmp_path, capsys):
 @pytest.mark.parametrize("out", [".", "..", "./", "sub/..", "{cwd}"])
 @pytest.mark.parametrize("contents", ["empty", "non-empty"])
 @pytest.mark.parametrize("force", [False, True])
-def test_out_may_not_be_the_working_directory_or_a_parent(tmp_path, capsys, monkeypatch, out,
-                                                          contents, force):
+def test_out_may_not_be_the_working_directory_or_a_parent(
+    tmp_path, capsys, monkeypatch, out, contents, force
+):
     """``--out .`` (or a parent of the working directory) cannot be renamed into place: it is
     refused before the run, empty or not, with or without --force, and nothing is written
     (in particular no .partial-/.old- directories beside it)."""
@@ -282,8 +351,17 @@ def test_out_may_not_be_the_working_directory_or_a_parent(tmp_path, capsys, monk
     if contents == "non-empty":
         (cwd / "mine.txt").write_text("x")
     before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
-    rc, stdout, err = _run(capsys, "run", "paper-velocity", "--duration", "0.1", "--no-figures",
-                           "--out", out.format(cwd=cwd), *(["--force"] if force else []))
+    rc, stdout, err = _run(
+        capsys,
+        "run",
+        "paper-velocity",
+        "--duration",
+        "0.1",
+        "--no-figures",
+        "--out",
+        out.format(cwd=cwd),
+        *(["--force"] if force else []),
+    )
     assert rc == 2 and stdout == ""
     assert err.splitlines() == [err.strip()] and err.startswith("wmr: error: out: ")
     assert "must not be the current directory or one of its parents" in err
@@ -299,18 +377,22 @@ def test_empty_out_is_an_error_not_the_default(tmp_path, capsys, monkeypatch):
 
 def test_relative_out_is_written_and_reported_where_it_is(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    rc, stdout, err = _run(capsys, "run", "paper-velocity", "--duration", "0.1", "--no-figures",
-                           "--out", "./a/../b")
+    rc, stdout, err = _run(
+        capsys, "run", "paper-velocity", "--duration", "0.1", "--no-figures", "--out", "./a/../b"
+    )
     assert rc == 0, err
     assert (tmp_path / "b" / "trace.npz").is_file()
     assert [p.name for p in tmp_path.iterdir()] == ["b"]  # "a" is never created
     assert "wrote b/: trace.npz" in stdout
 
 
-@pytest.mark.parametrize("out, why", [
-    ("/proc/wmr-test/out", "cannot create"),  # /proc refuses new directories, even to root
-    ("{file}/out", "is not a directory"),  # an ancestor that is a file
-])
+@pytest.mark.parametrize(
+    "out, why",
+    [
+        ("/proc/wmr-test/out", "cannot create"),  # /proc refuses new directories, even to root
+        ("{file}/out", "is not a directory"),  # an ancestor that is a file
+    ],
+)
 def test_out_that_cannot_be_created_is_refused_before_the_run(tmp_path, capsys, out, why):
     (tmp_path / "f").write_text("x")
     target = out.format(file=tmp_path / "f")
@@ -356,8 +438,17 @@ def test_failure_to_rename_into_place_keeps_the_old_output(tmp_path, capsys, mon
         return real(src, dst)
 
     monkeypatch.setattr(report.os, "replace", replace)
-    rc, _, err = _run(capsys, "run", "paper-velocity", "--duration", "0.1", "--out", out,
-                      "--force", "--no-figures")
+    rc, _, err = _run(
+        capsys,
+        "run",
+        "paper-velocity",
+        "--duration",
+        "0.1",
+        "--out",
+        out,
+        "--force",
+        "--no-figures",
+    )
     assert rc == 2 and err.startswith("wmr: error: out: cannot write") and err.count("\n") == 1
     assert [p.name for p in out.iterdir()] == ["old.txt"]
     assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no .partial- / .old- left
@@ -379,8 +470,9 @@ def test_force_refuses_to_replace_the_home_directory(tmp_path, capsys, monkeypat
     (home / "me" / "notes.txt").write_text("x")
     monkeypatch.setenv("HOME", str(home / "me"))
     monkeypatch.chdir(tmp_path)
-    rc, _, err = _run(capsys, "run", "paper-velocity", "--duration", "0.1", "--out", home,
-                      "--force")
+    rc, _, err = _run(
+        capsys, "run", "paper-velocity", "--duration", "0.1", "--out", home, "--force"
+    )
     assert rc == 2 and "refusing to replace" in err
     assert (home / "me" / "notes.txt").exists()
 
@@ -397,8 +489,7 @@ def test_crash_while_writing_leaves_nothing(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(report, "write_run", crash)
     out = tmp_path / "deep" / "er" / "out"
     with pytest.raises(RuntimeError, match="disk on fire"):
-        cli.main(["run", "paper-velocity", "--duration", "0.1", "--out", str(out),
-                  "--no-figures"])
+        cli.main(["run", "paper-velocity", "--duration", "0.1", "--out", str(out), "--no-figures"])
     assert list(tmp_path.iterdir()) == []  # neither out, its temp dir, nor the parents made
 
 
@@ -417,13 +508,14 @@ def test_crash_with_force_keeps_the_old_output(tmp_path, capsys, monkeypatch):
 
 # --- scenarios, bench ---------------------------------------------------------------------------
 
+
 def test_scenarios_lists_every_preset_with_its_description(capsys):
     rc, stdout, _ = _run(capsys, "scenarios")
     assert rc == 0
     lines = stdout.splitlines()
     named = presets.catalog()  # the presets, then the study scenarios
     assert len(lines) == len(named) > len(presets.PRESETS)
-    for line, (name, sc) in zip(lines, named.items()):
+    for line, (name, sc) in zip(lines, named.items(), strict=False):
         assert line.startswith(name + " ") and sc.description in line
 
 
@@ -451,13 +543,16 @@ def test_bench_without_script_is_a_one_line_error(capsys, monkeypatch):
     assert rc == 2 and len(err.splitlines()) == 1 and "benchmark.py" in err
 
 
-@pytest.mark.parametrize("args, start", [
-    (["--only", "ideal,gpu"], "wmr: error: only: 'gpu' is not one of ideal, mujoco, render"),
-    (["--repeat", "0"], "wmr: error: repeat: "),
-    (["--repeat", "two"], "wmr: error: argument --repeat: "),
-    (["--bogus"], "wmr: error: unrecognized arguments: --bogus"),
-    (["--json", __file__], f"wmr: error: json: {__file__!r} exists"),  # never overwritten
-])
+@pytest.mark.parametrize(
+    "args, start",
+    [
+        (["--only", "ideal,gpu"], "wmr: error: only: 'gpu' is not one of ideal, mujoco, render"),
+        (["--repeat", "0"], "wmr: error: repeat: "),
+        (["--repeat", "two"], "wmr: error: argument --repeat: "),
+        (["--bogus"], "wmr: error: unrecognized arguments: --bogus"),
+        (["--json", __file__], f"wmr: error: json: {__file__!r} exists"),  # never overwritten
+    ],
+)
 def test_bench_bad_arguments_are_one_line_before_any_timing(capsys, args, start):
     rc, stdout, err = _run(capsys, "bench", *args)
     assert rc == 2 and stdout == ""  # nothing timed, nothing printed
@@ -471,13 +566,15 @@ def test_bench_help_names_the_command(capsys):
 
 # --- wmr reproduce ------------------------------------------------------------------------------
 
+
 def test_reproduce_writes_runs_paper_figures_and_report(tmp_path, capsys):
     from wmr.plots import PAPER_FIGURES
 
     out = tmp_path / "rep"
     # 1 % of the preset durations (0.1-0.6 s): every code path, a few seconds of plotting.
-    rc, stdout, err = _run(capsys, "reproduce", "--plants", "ideal", "--duration-scale", "0.01",
-                           "--out", out)
+    rc, stdout, err = _run(
+        capsys, "reproduce", "--plants", "ideal", "--duration-scale", "0.01", "--out", out
+    )
     assert rc == 0, err
     names = list(presets.PAPER_PRESETS) + list(presets.TUNED_PRESETS)
     for name in names:
@@ -542,24 +639,35 @@ def test_plots_are_reusable_from_python():
     assert td[0] == t[0] and td[-1] == t[-1] and np.all(np.diff(td) > 0)
 
 
-@pytest.mark.parametrize("argv", [
-    ["run", "paper-velocity", "--duration", "0.1"],
-    ["compare", "tuned-velocity", "--duration", "0.1"],
-    ["study", "rejection", "--quick"],
-    ["reproduce", "--plants", "ideal", "--duration-scale", "0.01"],
-    ["render", "paper-circle", "--duration", "0.1"],
-], ids=lambda a: a[0])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["run", "paper-velocity", "--duration", "0.1"],
+        ["compare", "tuned-velocity", "--duration", "0.1"],
+        ["study", "rejection", "--quick"],
+        ["reproduce", "--plants", "ideal", "--duration-scale", "0.01"],
+        ["render", "paper-circle", "--duration", "0.1"],
+    ],
+    ids=lambda a: a[0],
+)
 def test_unusable_gl_backend_is_one_line_for_every_command(tmp_path, argv):
     """Importing mujoco with an invalid MUJOCO_GL raises; every command turns that into one
     line naming MUJOCO_GL and the valid backends, exit 2, nothing written (the ideal plant
     needs MuJoCo too: its parameters come from the compiled MJCF)."""
     out = tmp_path / "o"
-    proc = subprocess.run([sys.executable, "-m", "wmr.cli", *argv, "--out", str(out)],
-                          env={**os.environ, "MUJOCO_GL": "bogus"}, capture_output=True, text=True,
-                          cwd=tmp_path, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "wmr.cli", *argv, "--out", str(out)],
+        env={**os.environ, "MUJOCO_GL": "bogus"},
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in proc.stderr
-    assert lines[0].startswith("wmr: error: MUJOCO_GL:") and "egl" in lines[0] and "osmesa" in lines[0]
+    assert (
+        lines[0].startswith("wmr: error: MUJOCO_GL:") and "egl" in lines[0] and "osmesa" in lines[0]
+    )
     assert proc.stdout == ""
     assert list(tmp_path.iterdir()) == []  # neither --out nor a default results/ directory

@@ -15,12 +15,11 @@ import numpy as np
 import pytest
 
 from wmr import analysis as A
-from wmr import cli, metrics, presets
+from wmr import cli, loop, metrics, presets
 from wmr import compare as C
-from wmr import loop
-from wmr.report import fmt
 from wmr.disturbances import Constant
 from wmr.model import RobotSpec
+from wmr.report import fmt
 from wmr.trace import Trace
 
 
@@ -33,9 +32,9 @@ def _run(capsys, *argv):
 def _table(md: str, header: str) -> dict[str, list[str]]:
     """Rows of the markdown table whose header starts with ``| header |``: first cell -> rest."""
     lines = md.splitlines()
-    start = next(i for i, l in enumerate(lines) if l.startswith(f"| {header} |"))
+    start = next(i for i, ln in enumerate(lines) if ln.startswith(f"| {header} |"))
     rows = {}
-    for line in lines[start + 2:]:
+    for line in lines[start + 2 :]:
         if not line.startswith("|"):
             break
         cells = [c.strip() for c in line.strip("|").split("|")]
@@ -49,9 +48,20 @@ def test_compare_cli_writes_everything_and_json_matches_report(tmp_path, capsys)
     assert rc == 0, err
     assert "max_abs_dv" in stdout
     files = {p.name for p in out.iterdir()}
-    assert {"report.md", "comparison.json", "scenario.toml", "trace-ideal.npz",
-            "trace-mujoco.npz", "velocities.png", "velocity_errors.png", "torques.png",
-            "observer.png", "path.png", "difference.png", "position_errors.png"} <= files
+    assert {
+        "report.md",
+        "comparison.json",
+        "scenario.toml",
+        "trace-ideal.npz",
+        "trace-mujoco.npz",
+        "velocities.png",
+        "velocity_errors.png",
+        "torques.png",
+        "observer.png",
+        "path.png",
+        "difference.png",
+        "position_errors.png",
+    } <= files
     data = json.loads((out / "comparison.json").read_text())
     assert set(data) >= {"ideal", "mujoco", "difference"}
     # The JSON holds the metrics of the saved traces, exactly (JSON float repr round-trips
@@ -69,15 +79,16 @@ def test_compare_cli_writes_everything_and_json_matches_report(tmp_path, capsys)
     assert diff["max_abs_dv"] > 0.0  # two different plants: a zero would mean one trace twice
     md = (out / "report.md").read_text()
     # The report prints every metric with wmr.report.fmt (4 significant digits) from the same
-    # numbers the JSON holds at full precision: formatting the JSON value must give the cell exactly.
+    # numbers the JSON holds at full precision: formatting the JSON value must give the cell
+    # exactly.
     table = _table(md, "metric")
     keys = set(data["ideal"]) | set(data["mujoco"])
     assert set(table) == keys
-    for key, (unit, ideal, mujoco, diff) in table.items():
+    for key, (_unit, ideal, mujoco, diff) in table.items():
         assert ideal == (fmt(data["ideal"][key]) if key in data["ideal"] else "")
         assert mujoco == (fmt(data["mujoco"][key]) if key in data["mujoco"] else "")
         assert diff == (fmt(data["difference"][key]) if key in data["difference"] else "")
-    for key, (unit, value) in _table(md, "plant difference").items():
+    for key, (_unit, value) in _table(md, "plant difference").items():
         assert value == fmt(data["difference"][key])
     assert "effective" in md and "tau_k - m (e'_{k+1} - e'_k) / dt" in md
     # trajectory mode: position metrics on both plants
@@ -93,8 +104,9 @@ def test_compare_cli_refuses_bad_input_and_writes_nothing(tmp_path, capsys):
     assert [p.name for p in out.iterdir()] == ["keep.txt"]
     rc, _, err = _run(capsys, "compare", "no-such", "--out", tmp_path / "x")
     assert rc == 2 and "study-incline" in err and err.count("\n") == 1
-    rc, _, err = _run(capsys, "compare", "tuned-velocity", "--duration", "-1",
-                      "--out", tmp_path / "y")
+    rc, _, err = _run(
+        capsys, "compare", "tuned-velocity", "--duration", "-1", "--out", tmp_path / "y"
+    )
     assert rc == 2 and "duration" in err
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
 
@@ -113,7 +125,7 @@ def test_undisturbed_plants_agree_within_the_tyre_creep():
     c = C.compare(sc)
     mj = c.traces["mujoco"]
     spec = RobotSpec()
-    wheel_mass = 2.0 * spec.wheel_spin_inertia / spec.wheel_radius ** 2
+    wheel_mass = 2.0 * spec.wheel_spin_inertia / spec.wheel_radius**2
     bound_v = 2.0 * wheel_mass * np.max(np.abs(mj["slip_v"])) / mj.meta["m_v"]
     assert c.difference["max_abs_dv"] < bound_v
     assert c.difference["max_abs_domega"] < np.max(np.abs(mj["slip_w"]))
@@ -126,8 +138,9 @@ def test_effective_disturbance_is_the_step_mean_of_delta_on_the_ideal_plant():
     """On the ideal plant dbar_k = tau_k - m (e'_{k+1} - e'_k)/dt is exactly the mean of delta
     over the step: a constant d_v = 3 N plus the ramp's m v_d' = 9 * 0.5 N. Tolerance 1e-8 N:
     float rounding of m (de'/dt) with de' ~ 1e-3 and dt = 1e-3 (relative 1e-13 of ~10 N / dt)."""
-    sc = replace(presets.get("tuned-ramp"), disturbances=(Constant(channel="v", amplitude=3.0),)
-                 ).with_duration(2.0)
+    sc = replace(
+        presets.get("tuned-ramp"), disturbances=(Constant(channel="v", amplitude=3.0),)
+    ).with_duration(2.0)
     tr = loop.run(sc, "ideal")
     eff = A.effective_disturbance(tr)
     expect = 3.0 + tr.meta["m_v"] * sc.reference.v_rate
@@ -176,9 +189,12 @@ def test_compare_runs_every_baseline(kind, law):
     from wmr.scenario import InitialState
 
     base = presets.get("tuned-circle")
-    sc = replace(base, observer=replace(base.observer, kind=kind),
-                 initial=InitialState(v=2.0, omega=1.0, pose_error=(0.2, 0.1, 0.05)),
-                 tracking=TrackingParams(rho=base.tracking.rho, law=law)).with_duration(2.0)
+    sc = replace(
+        base,
+        observer=replace(base.observer, kind=kind),
+        initial=InitialState(v=2.0, omega=1.0, pose_error=(0.2, 0.1, 0.05)),
+        tracking=TrackingParams(rho=base.tracking.rho, law=law),
+    ).with_duration(2.0)
     c = C.compare(sc)
     assert c.metrics["ideal"]["max_abs_tau_r"] < 1.5 and c.metrics["ideal"]["max_abs_tau_l"] < 1.5
     for p in C.PLANTS:
@@ -197,9 +213,16 @@ def test_torque_figure_shows_commanded_applied_and_the_motor_limit():
 
     t = np.linspace(0.0, 1.0, 101)
     cmd = 3.0 * np.sin(2 * np.pi * t)
-    mj = Trace({"t": t, "tau_r": cmd, "tau_l": -cmd, "tau_r_applied": np.clip(cmd, -1.5, 1.5),
-                "tau_l_applied": np.clip(-cmd, -1.5, 1.5)},
-               {"scenario": "s", "torque_limit": [[-1.5, 1.5], [-1.5, 1.5]]})
+    mj = Trace(
+        {
+            "t": t,
+            "tau_r": cmd,
+            "tau_l": -cmd,
+            "tau_r_applied": np.clip(cmd, -1.5, 1.5),
+            "tau_l_applied": np.clip(-cmd, -1.5, 1.5),
+        },
+        {"scenario": "s", "torque_limit": [[-1.5, 1.5], [-1.5, 1.5]]},
+    )
     ideal = Trace({"t": t, "tau_r": cmd, "tau_l": -cmd}, {"scenario": "s"})
     fig = plots.torques([("ideal", ideal), ("mujoco", mj)])
     for ax in fig.axes:
@@ -209,12 +232,13 @@ def test_torque_figure_shows_commanded_applied_and_the_motor_limit():
         assert f"tau_{side} commanded (mujoco)" in labels
         assert f"tau_{side} applied (mujoco)" in labels
         assert f"tau_{side} applied (ideal)" not in labels  # the ideal plant has no motor limit
-        levels = sorted(line.get_ydata()[0] for line in ax.get_lines()
-                        if line.get_linestyle() == ":")
+        levels = sorted(
+            line.get_ydata()[0] for line in ax.get_lines() if line.get_linestyle() == ":"
+        )
         assert levels == [-1.5, 1.5]
-        applied = next(line for line in ax.get_lines()
-                       if line.get_label() == f"tau_{side} applied (mujoco)")
+        applied = next(
+            line for line in ax.get_lines() if line.get_label() == f"tau_{side} applied (mujoco)"
+        )
         assert np.max(np.abs(applied.get_ydata())) == 1.5
     fig = plots.torques(ideal)
-    assert not [line for ax in fig.axes for line in ax.get_lines()
-                if line.get_linestyle() == ":"]
+    assert not [line for ax in fig.axes for line in ax.get_lines() if line.get_linestyle() == ":"]

@@ -21,7 +21,6 @@ from wmr.plants import nominal_robot
 from wmr.references import VelocityReference
 from wmr.scenario import InitialState, Scenario
 
-
 ROBOT = nominal_robot()  # the reduced model the loop's ideal plant and controller use
 # The paper's model has no torque limit; the analytic solutions below are of that model.
 UNLIMITED = ActuatorSpec(torque_limit=math.inf)
@@ -37,6 +36,7 @@ def test_velocity_loop_sign_convention():
 
 # --- velocity loop: m e'' + kd e' + kp e = 0 --------------------------------------------------
 
+
 def _homogeneous(m, kp, kd, de0, t):
     """Closed-form (e, e') of m e'' + kd e' + kp e = 0 with e(0) = 0, e'(0) = de0."""
     sig = kd / (2 * m)
@@ -44,14 +44,18 @@ def _homogeneous(m, kp, kd, de0, t):
     if disc < -1e-12:  # underdamped
         wd = math.sqrt(-disc)
         env = np.exp(-sig * t)
-        return (de0 / wd * env * np.sin(wd * t),
-                de0 * env * (np.cos(wd * t) - sig / wd * np.sin(wd * t)))
+        return (
+            de0 / wd * env * np.sin(wd * t),
+            de0 * env * (np.cos(wd * t) - sig / wd * np.sin(wd * t)),
+        )
     if abs(disc) <= 1e-12:  # critically damped
         env = np.exp(-sig * t)
         return de0 * t * env, de0 * (1 - sig * t) * env
     s1, s2 = -sig + math.sqrt(disc), -sig - math.sqrt(disc)  # overdamped
-    return (de0 * (np.exp(s1 * t) - np.exp(s2 * t)) / (s1 - s2),
-            de0 * (s1 * np.exp(s1 * t) - s2 * np.exp(s2 * t)) / (s1 - s2))
+    return (
+        de0 * (np.exp(s1 * t) - np.exp(s2 * t)) / (s1 - s2),
+        de0 * (s1 * np.exp(s1 * t) - s2 * np.exp(s2 * t)) / (s1 - s2),
+    )
 
 
 def _first_order_correction(m, kp, kd, de0, t):
@@ -62,12 +66,15 @@ def _first_order_correction(m, kp, kd, de0, t):
     the mean integrates to zero in e' at the step ends; the trapezoidal e is O(dt^2)). So
     m e1'' + kd e1' + kp e1 = -(1/2) tau' = (1/2)(kp e' + kd e''), e1(0) = e1'(0) = 0.
     """
+
     def rhs(_, s):
         e0, d0, e1, d1 = s
         dd0 = -(kd * d0 + kp * e0) / m
         return [d0, dd0, d1, (-(kd * d1 + kp * e1) + 0.5 * (kp * d0 + kd * dd0)) / m]
-    sol = solve_ivp(rhs, (0.0, t[-1]), [0.0, de0, 0.0, 0.0], t_eval=t, method="DOP853",
-                    rtol=1e-12, atol=1e-14)
+
+    sol = solve_ivp(
+        rhs, (0.0, t[-1]), [0.0, de0, 0.0, 0.0], t_eval=t, method="DOP853", rtol=1e-12, atol=1e-14
+    )
     return sol.y[2], sol.y[3]
 
 
@@ -84,19 +91,27 @@ def test_velocity_loop_follows_analytic_solution(case):
     v_d, w_d, v0, w0 = 2.0, 1.0, 0.1, 0.0
     errs = {}
     for dt in (1e-3, 5e-4):
-        sc = Scenario(name="pd", mode="velocity", duration=10.0, control_dt=dt,
-                      reference=VelocityReference(v=v_d, omega=w_d),
-                      initial=InitialState(v=v0, omega=w0), gains=gains,
-                      observer=ObserverParams(kind="none"), actuator=UNLIMITED)
+        sc = Scenario(
+            name="pd",
+            mode="velocity",
+            duration=10.0,
+            control_dt=dt,
+            reference=VelocityReference(v=v_d, omega=w_d),
+            initial=InitialState(v=v0, omega=w0),
+            gains=gains,
+            observer=ObserverParams(kind="none"),
+            actuator=UNLIMITED,
+        )
         tr = loop.run(sc)
         t = tr["t"]
-        for i, (ch, m, de0) in enumerate((("v", ROBOT.m_v, v0 - v_d),
-                                          ("w", ROBOT.m_w, w0 - w_d))):
+        for i, (ch, m, de0) in enumerate((("v", ROBOT.m_v, v0 - v_d), ("w", ROBOT.m_w, w0 - w_d))):
             kp, kd = gains.kp[i], gains.kd[i]
             e, de = _homogeneous(m, kp, kd, de0, t)
             e1, de1 = _first_order_correction(m, kp, kd, de0, t)
-            for name, sim, exact, corr in (("de", tr[f"de_{ch}"], de, de1),
-                                           ("e", tr[f"e_{ch}"], e, e1)):
+            for name, sim, exact, corr in (
+                ("de", tr[f"de_{ch}"], de, de1),
+                ("e", tr[f"e_{ch}"], e, e1),
+            ):
                 err = sim - exact
                 big = np.max(np.abs(err))
                 # The O(dt) error is the ZOH's dt/2 delay, predicted by dt * corr; what is
@@ -166,13 +181,20 @@ def test_nominal_loop_with_the_observer_error_removed_follows_analytic_solution(
 
 # --- kinematic law (eqs. 33-35) and V3 (eq. 36) -----------------------------------------------
 
+
 def test_paper_law_zero_error_gives_reference():
     assert paper_law(0.0, 0.0, 0.0, 2.0, 1.0, 1.0, 1.0, 1.0) == (2.0, 1.0)
     assert kanayama_law(0.0, 0.0, 0.0, 2.0, 1.0, 1.0, 1.0, 1.0) == (2.0, 1.0)
 
 
-@given(xe=st.floats(-50, 50), ye=st.floats(-50, 50), the=st.floats(-math.pi, math.pi),
-       vr=st.floats(-3, 3), wr=st.floats(-2, 2), rho=st.tuples(*[st.floats(0.1, 3.0)] * 3))
+@given(
+    xe=st.floats(-50, 50),
+    ye=st.floats(-50, 50),
+    the=st.floats(-math.pi, math.pi),
+    vr=st.floats(-3, 3),
+    wr=st.floats(-2, 2),
+    rho=st.tuples(*[st.floats(0.1, 3.0)] * 3),
+)
 def test_paper_law_signs_and_bounds(xe, ye, the, vr, wr, rho):
     v_c, w_c = paper_law(xe, ye, the, vr, wr, *rho)
     # Reference ahead (x_e > 0) speeds the robot up, bounded by rho1 (atan < pi/2).
@@ -180,8 +202,11 @@ def test_paper_law_signs_and_bounds(xe, ye, the, vr, wr, rho):
     assert abs(corr_v) < rho[0] + 1e-15
     assert corr_v * xe >= 0.0
     # The heading correction is bounded by rho3; the y_e term by rho2 |v_r| / 2.
-    rest = w_c - wr - rho[1] * vr * ye / (1 + xe * xe + ye * ye) * (
-        math.sin(the) / the if the else 1.0)
+    rest = (
+        w_c
+        - wr
+        - rho[1] * vr * ye / (1 + xe * xe + ye * ye) * (math.sin(the) / the if the else 1.0)
+    )
     assert abs(rest) < rho[2] + 1e-12
     assert rest * the >= -1e-15
 
@@ -189,25 +214,47 @@ def test_paper_law_signs_and_bounds(xe, ye, the, vr, wr, rho):
 def _error_rhs(rho, vr, wr):
     """Eq. 33 with v = v_c, w = w_c (perfect velocity tracking), th_e unwrapped; the last state
     accumulates integral(lyapunov_v3_rate)."""
+
     def rhs(_, s):
         xe, ye, the, _q = s
         v, w = paper_law(xe, ye, the, vr, wr, *rho)
-        return [w * ye - v + vr * math.cos(the), -w * xe + vr * math.sin(the), wr - w,
-                float(lyapunov_v3_rate(xe, ye, the, *rho))]
+        return [
+            w * ye - v + vr * math.cos(the),
+            -w * xe + vr * math.sin(the),
+            wr - w,
+            float(lyapunov_v3_rate(xe, ye, the, *rho)),
+        ]
+
     return rhs
 
 
-near_pi = st.one_of(st.floats(-math.pi, math.pi), st.floats(math.pi - 1e-3, math.pi),
-                    st.floats(-math.pi + 1e-9, -math.pi + 1e-3))
+near_pi = st.one_of(
+    st.floats(-math.pi, math.pi),
+    st.floats(math.pi - 1e-3, math.pi),
+    st.floats(-math.pi + 1e-9, -math.pi + 1e-3),
+)
 
 
 @settings(max_examples=30, deadline=None)
-@given(xe=st.floats(-4, 4), ye=st.floats(-4, 4), the=near_pi, vr=st.floats(-3, 3),
-       wr=st.floats(-2, 2), rho=st.tuples(*[st.floats(0.1, 3.0)] * 3))
+@given(
+    xe=st.floats(-4, 4),
+    ye=st.floats(-4, 4),
+    the=near_pi,
+    vr=st.floats(-3, 3),
+    wr=st.floats(-2, 2),
+    rho=st.tuples(*[st.floats(0.1, 3.0)] * 3),
+)
 def test_v3_never_increases_along_kinematic_loop(xe, ye, the, vr, wr, rho):
     t = np.linspace(0.0, 4.0, 401)
-    sol = solve_ivp(_error_rhs(rho, vr, wr), (0.0, 4.0), [xe, ye, the, 0.0], t_eval=t,
-                    method="DOP853", rtol=1e-11, atol=1e-12)
+    sol = solve_ivp(
+        _error_rhs(rho, vr, wr),
+        (0.0, 4.0),
+        [xe, ye, the, 0.0],
+        t_eval=t,
+        method="DOP853",
+        rtol=1e-11,
+        atol=1e-12,
+    )
     assert sol.success
     v3 = lyapunov_v3(sol.y[0], sol.y[1], sol.y[2], rho[1])
     # Integration error: DOP853 at rtol 1e-11 keeps the state within ~1e-9 relative over 4 s;
@@ -221,8 +268,14 @@ def test_v3_never_increases_along_kinematic_loop(xe, ye, the, vr, wr, rho):
     np.testing.assert_allclose(v3 - v3[0], sol.y[3], rtol=0, atol=1e-9 * (1.0 + v3[0]))
 
 
-@given(xe=st.floats(-20, 20), ye=st.floats(-20, 20), the=near_pi, vr=st.floats(-3, 3),
-       wr=st.floats(-2, 2), rho=st.tuples(*[st.floats(0.1, 3.0)] * 3))
+@given(
+    xe=st.floats(-20, 20),
+    ye=st.floats(-20, 20),
+    the=near_pi,
+    vr=st.floats(-3, 3),
+    wr=st.floats(-2, 2),
+    rho=st.tuples(*[st.floats(0.1, 3.0)] * 3),
+)
 def test_v3_rate_is_the_derivative_along_the_loop(xe, ye, the, vr, wr, rho):
     v, w = paper_law(xe, ye, the, vr, wr, *rho)
     f = np.array([w * ye - v + vr * math.cos(the), -w * xe + vr * math.sin(the), wr - w])
@@ -233,8 +286,11 @@ def test_v3_rate_is_the_derivative_along_the_loop(xe, ye, the, vr, wr, rho):
     # terms, size <= 2 rho2 |v_r| + 2 rho2 |v_r| |y_e| ...), so scale by their magnitude.
     num = lyapunov_v3(s[0], s[1], s[2], rho[1]).imag / h
     rate = float(lyapunov_v3_rate(xe, ye, the, *rho))
-    scale = 1.0 + 4 * rho[1] * (abs(vr) + abs(v) + abs(w)) * (1 + abs(xe) + abs(ye)) + \
-        4 * abs(the) * (abs(wr) + abs(w))
+    scale = (
+        1.0
+        + 4 * rho[1] * (abs(vr) + abs(v) + abs(w)) * (1 + abs(xe) + abs(ye))
+        + 4 * abs(the) * (abs(wr) + abs(w))
+    )
     assert rate == pytest.approx(num, abs=1e-13 * scale)
     assert rate <= 0.0
 

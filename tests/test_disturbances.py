@@ -4,7 +4,6 @@ integration of them (the plant must not hold a disturbance over a control step).
 from __future__ import annotations
 
 import math
-import re
 
 import numpy as np
 import pytest
@@ -60,6 +59,7 @@ def test_antiderivatives_are_exact(t1, span):
 
     def f1(t):
         return sig.eval(t)[1]
+
     i2 = quad(f1, t1, t2, points=pts or None, epsabs=1e-13, epsrel=1e-12, limit=200)[0]
     assert f2b - f2a == pytest.approx(i2, abs=1e-10)
 
@@ -92,13 +92,17 @@ def test_random_multisine_rms_and_seed():
     _, sig = D.split_channels([spec])
     t = np.arange(20000) * (10.0 / 20000)
     d = np.array([sig.value(x) for x in t])
-    assert math.sqrt(np.mean(d ** 2)) == pytest.approx(0.3, rel=1e-12)
+    assert math.sqrt(np.mean(d**2)) == pytest.approx(0.3, rel=1e-12)
     assert abs(np.mean(d)) < 1e-14  # zero mean, same argument
     # Reproducible from the seed, different for another seed.
-    assert D.Random(channel="omega", rms=0.3, seed=7).terms() == \
+    assert (
         D.Random(channel="omega", rms=0.3, seed=7).terms()
-    assert D.Random(channel="omega", rms=0.3, seed=7).terms() != \
-        D.Random(channel="omega", rms=0.3, seed=8).terms()
+        == D.Random(channel="omega", rms=0.3, seed=7).terms()
+    )
+    assert (
+        D.Random(channel="omega", rms=0.3, seed=7).terms()
+        != D.Random(channel="omega", rms=0.3, seed=8).terms()
+    )
 
 
 # --- validation -------------------------------------------------------------------------------
@@ -124,63 +128,116 @@ def test_every_kind_checks_its_channel(kind):
         assert str(exc.value) == f"disturbance.channel: {bad!r} is not one of 'v', 'omega'"
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda: D.Sinusoid(channel="v", amplitude=math.nan, frequency_hz=1.0),
-     "disturbance.amplitude: must be finite, got nan"),
-    (lambda: D.Sinusoid(channel="v", amplitude="1", frequency_hz=1.0),
-     "disturbance.amplitude: expected a number, got str '1'"),
-    (lambda: D.Sinusoid(channel="v", amplitude=1.0, frequency_hz=0.0),
-     "disturbance.frequency_hz: must be > 0, got 0.0"),
-    (lambda: D.Sinusoid(channel="v", amplitude=1.0, frequency_hz=5e-5),
-     "disturbance.frequency_hz: must be >= 0.0001 Hz (use a constant or ramp for slower "
-     "drifts), got 5e-05"),
-    (lambda: D.Sinusoid(channel="v", amplitude=1.0, frequency_hz=1.0, phase_deg=math.inf),
-     "disturbance.phase_deg: must be finite, got inf"),
-    (lambda: D.Constant(channel="v", amplitude=-math.inf),
-     "disturbance.amplitude: must be finite, got -inf"),
-    (lambda: D.Step(channel="v", amplitude=math.nan),
-     "disturbance.amplitude: must be finite, got nan"),
-    (lambda: D.Step(channel="v", amplitude=1.0, time=-1.0),
-     "disturbance.time: must be >= 0, got -1.0"),
-    (lambda: D.Step(channel="v", amplitude=1.0, time=1.0, end=math.nan),
-     "disturbance.end: must be finite, got nan"),
-    (lambda: D.Step(channel="v", amplitude=1.0, time=2.0, end=1.0),
-     "disturbance.end: must be after time=2.0, got 1.0"),
-    # end == time would be a step that is never on: rejected, not silently empty
-    (lambda: D.Step(channel="v", amplitude=1.0, time=2.0, end=2.0),
-     "disturbance.end: must be after time=2.0, got 2.0"),
-    (lambda: D.Ramp(channel="v", slope=math.inf), "disturbance.slope: must be finite, got inf"),
-    (lambda: D.Ramp(channel="v", slope=1.0, time=-0.5),
-     "disturbance.time: must be >= 0, got -0.5"),
-    (lambda: D.Ramp(channel="v", slope=1.0, time=1.0, end=1.0),
-     "disturbance.end: must be after time=1.0, got 1.0"),
-    (lambda: D.Ramp(channel="v", slope=1.0, end="2"),
-     "disturbance.end: expected a number, got str '2'"),
-    (lambda: D.Random(channel="v", rms=-1.0), "disturbance.rms: must be >= 0, got -1.0"),
-    (lambda: D.Random(channel="v", rms=1.0, f_min_hz=0.0),
-     "disturbance.f_min_hz: must be > 0, got 0.0"),
-    (lambda: D.Random(channel="v", rms=1.0, f_min_hz=5e-5),
-     "disturbance.f_min_hz: must be >= 0.0001 Hz, got 5e-05"),
-    (lambda: D.Random(channel="v", rms=1.0, f_max_hz=-1.0),
-     "disturbance.f_max_hz: must be > 0, got -1.0"),
-    (lambda: D.Random(channel="v", rms=1.0, f_min_hz=3.0, f_max_hz=1.0),
-     "disturbance.f_max_hz: must be > f_min_hz=3.0 (or equal with components = 1: equal "
-     "frequencies add coherently), got 1.0"),
-    (lambda: D.Random(channel="v", rms=1.0, seed=1.5),
-     "disturbance.seed: expected an integer >= 0, got 1.5"),
-    (lambda: D.Random(channel="v", rms=1.0, seed=-1),
-     "disturbance.seed: expected an integer >= 0, got -1"),
-    (lambda: D.Random(channel="v", rms=1.0, seed=True),  # a bool is not a seed
-     "disturbance.seed: expected an integer >= 0, got True"),
-    (lambda: D.Random(channel="v", rms=1.0, components=0),
-     "disturbance.components: expected an integer in 1..1024, got 0"),
-    (lambda: D.Random(channel="v", rms=1.0, components=1025),
-     "disturbance.components: expected an integer in 1..1024, got 1025"),
-    (lambda: D.Random(channel="v", rms=1.0, components=True),  # True == 1, but not a count
-     "disturbance.components: expected an integer in 1..1024, got True"),
-    (lambda: D.Random(channel="v", rms=1.0, components=32.0),
-     "disturbance.components: expected an integer in 1..1024, got 32.0"),
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (
+            lambda: D.Sinusoid(channel="v", amplitude=math.nan, frequency_hz=1.0),
+            "disturbance.amplitude: must be finite, got nan",
+        ),
+        (
+            lambda: D.Sinusoid(channel="v", amplitude="1", frequency_hz=1.0),
+            "disturbance.amplitude: expected a number, got str '1'",
+        ),
+        (
+            lambda: D.Sinusoid(channel="v", amplitude=1.0, frequency_hz=0.0),
+            "disturbance.frequency_hz: must be > 0, got 0.0",
+        ),
+        (
+            lambda: D.Sinusoid(channel="v", amplitude=1.0, frequency_hz=5e-5),
+            "disturbance.frequency_hz: must be >= 0.0001 Hz (use a constant or ramp for slower "
+            "drifts), got 5e-05",
+        ),
+        (
+            lambda: D.Sinusoid(channel="v", amplitude=1.0, frequency_hz=1.0, phase_deg=math.inf),
+            "disturbance.phase_deg: must be finite, got inf",
+        ),
+        (
+            lambda: D.Constant(channel="v", amplitude=-math.inf),
+            "disturbance.amplitude: must be finite, got -inf",
+        ),
+        (
+            lambda: D.Step(channel="v", amplitude=math.nan),
+            "disturbance.amplitude: must be finite, got nan",
+        ),
+        (
+            lambda: D.Step(channel="v", amplitude=1.0, time=-1.0),
+            "disturbance.time: must be >= 0, got -1.0",
+        ),
+        (
+            lambda: D.Step(channel="v", amplitude=1.0, time=1.0, end=math.nan),
+            "disturbance.end: must be finite, got nan",
+        ),
+        (
+            lambda: D.Step(channel="v", amplitude=1.0, time=2.0, end=1.0),
+            "disturbance.end: must be after time=2.0, got 1.0",
+        ),
+        # end == time would be a step that is never on: rejected, not silently empty
+        (
+            lambda: D.Step(channel="v", amplitude=1.0, time=2.0, end=2.0),
+            "disturbance.end: must be after time=2.0, got 2.0",
+        ),
+        (lambda: D.Ramp(channel="v", slope=math.inf), "disturbance.slope: must be finite, got inf"),
+        (
+            lambda: D.Ramp(channel="v", slope=1.0, time=-0.5),
+            "disturbance.time: must be >= 0, got -0.5",
+        ),
+        (
+            lambda: D.Ramp(channel="v", slope=1.0, time=1.0, end=1.0),
+            "disturbance.end: must be after time=1.0, got 1.0",
+        ),
+        (
+            lambda: D.Ramp(channel="v", slope=1.0, end="2"),
+            "disturbance.end: expected a number, got str '2'",
+        ),
+        (lambda: D.Random(channel="v", rms=-1.0), "disturbance.rms: must be >= 0, got -1.0"),
+        (
+            lambda: D.Random(channel="v", rms=1.0, f_min_hz=0.0),
+            "disturbance.f_min_hz: must be > 0, got 0.0",
+        ),
+        (
+            lambda: D.Random(channel="v", rms=1.0, f_min_hz=5e-5),
+            "disturbance.f_min_hz: must be >= 0.0001 Hz, got 5e-05",
+        ),
+        (
+            lambda: D.Random(channel="v", rms=1.0, f_max_hz=-1.0),
+            "disturbance.f_max_hz: must be > 0, got -1.0",
+        ),
+        (
+            lambda: D.Random(channel="v", rms=1.0, f_min_hz=3.0, f_max_hz=1.0),
+            "disturbance.f_max_hz: must be > f_min_hz=3.0 (or equal with components = 1: equal "
+            "frequencies add coherently), got 1.0",
+        ),
+        (
+            lambda: D.Random(channel="v", rms=1.0, seed=1.5),
+            "disturbance.seed: expected an integer >= 0, got 1.5",
+        ),
+        (
+            lambda: D.Random(channel="v", rms=1.0, seed=-1),
+            "disturbance.seed: expected an integer >= 0, got -1",
+        ),
+        (
+            lambda: D.Random(channel="v", rms=1.0, seed=True),  # a bool is not a seed
+            "disturbance.seed: expected an integer >= 0, got True",
+        ),
+        (
+            lambda: D.Random(channel="v", rms=1.0, components=0),
+            "disturbance.components: expected an integer in 1..1024, got 0",
+        ),
+        (
+            lambda: D.Random(channel="v", rms=1.0, components=1025),
+            "disturbance.components: expected an integer in 1..1024, got 1025",
+        ),
+        (
+            lambda: D.Random(channel="v", rms=1.0, components=True),  # True == 1, but not a count
+            "disturbance.components: expected an integer in 1..1024, got True",
+        ),
+        (
+            lambda: D.Random(channel="v", rms=1.0, components=32.0),
+            "disturbance.components: expected an integer in 1..1024, got 32.0",
+        ),
+    ],
+)
 def test_spec_validation_message(make, message):
     with pytest.raises(ConfigError) as exc:
         make()
@@ -206,13 +263,14 @@ def test_validation_boundaries_that_are_accepted():
 
 def test_from_dict_validates_kind_and_keys():
     msgs = []
-    for entry, where in [({"kind": "wind", "channel": "v"}, "disturbance[2]"),
-                         ({"channel": "v", "amplitude": 1.0}, None),
-                         ({"kind": "sinusoid", "channel": "v", "amplitude": 1.0, "freq": 2.0},
-                          None),
-                         ({"kind": "sinusoid", "channel": "v"}, None),
-                         ({"kind": "step", "amplitude": 1.0, "end": 3.0}, "disturbance[0]"),
-                         ([1, 2], None)]:
+    for entry, where in [
+        ({"kind": "wind", "channel": "v"}, "disturbance[2]"),
+        ({"channel": "v", "amplitude": 1.0}, None),
+        ({"kind": "sinusoid", "channel": "v", "amplitude": 1.0, "freq": 2.0}, None),
+        ({"kind": "sinusoid", "channel": "v"}, None),
+        ({"kind": "step", "amplitude": 1.0, "end": 3.0}, "disturbance[0]"),
+        ([1, 2], None),
+    ]:
         with pytest.raises(ConfigError) as exc:
             D.from_dict(entry) if where is None else D.from_dict(entry, where)
         msgs.append(str(exc.value))
@@ -228,17 +286,28 @@ def test_from_dict_validates_kind_and_keys():
     ]
 
 
-@pytest.mark.parametrize("entry, message", [
-    ({"kind": "sinusoid", "channel": "yaw", "amplitude": 1.0, "frequency_hz": 1.0},
-     ".channel: 'yaw' is not one of 'v', 'omega'"),
-    ({"kind": "sinusoid", "channel": "v", "amplitude": 1.0, "frequency_hz": 1e-5},
-     ".frequency_hz: must be >= 0.0001 Hz (use a constant or ramp for slower drifts), "
-     "got 1e-05"),
-    ({"kind": "step", "channel": "v", "amplitude": 1.0, "time": 2.0, "end": 2.0},
-     ".end: must be after time=2.0, got 2.0"),
-    ({"kind": "random", "channel": "omega", "rms": 1.0, "components": 2000},
-     ".components: expected an integer in 1..1024, got 2000"),
-])
+@pytest.mark.parametrize(
+    "entry, message",
+    [
+        (
+            {"kind": "sinusoid", "channel": "yaw", "amplitude": 1.0, "frequency_hz": 1.0},
+            ".channel: 'yaw' is not one of 'v', 'omega'",
+        ),
+        (
+            {"kind": "sinusoid", "channel": "v", "amplitude": 1.0, "frequency_hz": 1e-5},
+            ".frequency_hz: must be >= 0.0001 Hz (use a constant or ramp for slower drifts), "
+            "got 1e-05",
+        ),
+        (
+            {"kind": "step", "channel": "v", "amplitude": 1.0, "time": 2.0, "end": 2.0},
+            ".end: must be after time=2.0, got 2.0",
+        ),
+        (
+            {"kind": "random", "channel": "omega", "rms": 1.0, "components": 2000},
+            ".components: expected an integer in 1..1024, got 2000",
+        ),
+    ],
+)
 def test_from_dict_raises_spec_errors_naming_the_table(entry, message):
     """An invalid value is an error naming the [[disturbance]] entry, never a None spec."""
     with pytest.raises(ConfigError) as exc:
@@ -257,13 +326,26 @@ def test_from_dict_leaves_its_table_alone():
 
 def test_to_dict_is_the_toml_table():
     # Exactly the fields, "kind" first, no None (TOML has no null: an unset end is left out).
-    assert D.to_dict(D.Step(channel="v", amplitude=1.5, time=0.25)) == \
-        {"kind": "step", "channel": "v", "amplitude": 1.5, "time": 0.25}
-    assert list(D.to_dict(D.Ramp(channel="omega", slope=2.0, end=3.0))) == \
-        ["kind", "channel", "slope", "time", "end"]
-    assert D.to_dict(D.Sinusoid(channel="v", amplitude=1.0, frequency_hz=2.0)) == \
-        {"kind": "sinusoid", "channel": "v", "amplitude": 1.0, "frequency_hz": 2.0,
-         "phase_deg": 0.0}
+    assert D.to_dict(D.Step(channel="v", amplitude=1.5, time=0.25)) == {
+        "kind": "step",
+        "channel": "v",
+        "amplitude": 1.5,
+        "time": 0.25,
+    }
+    assert list(D.to_dict(D.Ramp(channel="omega", slope=2.0, end=3.0))) == [
+        "kind",
+        "channel",
+        "slope",
+        "time",
+        "end",
+    ]
+    assert D.to_dict(D.Sinusoid(channel="v", amplitude=1.0, frequency_hz=2.0)) == {
+        "kind": "sinusoid",
+        "channel": "v",
+        "amplitude": 1.0,
+        "frequency_hz": 2.0,
+        "phase_deg": 0.0,
+    }
 
 
 @pytest.mark.parametrize("spec", MIXED + PAPER_DISTURBANCE + (D.Random(channel="v", rms=0.2),))
@@ -273,14 +355,16 @@ def test_to_dict_from_dict_round_trip(spec):
 
 # --- the ideal plant integrates disturbances exactly ------------------------------------------
 
+
 def _run(disturbances, v0=0.0, w0=0.0, steps=3000, dt=1e-3, tau=(0.0, 0.0), th0=0.0):
     plant = IdealPlant(nominal_robot(), dt, disturbances)
     plant.reset((0.0, 0.0, th0), v0, w0)
     rows = [(plant.t, plant.x, plant.y, plant.theta, plant.v, plant.omega, plant.d_v, plant.d_w)]
     for _ in range(steps):
         plant.step(*tau)
-        rows.append((plant.t, plant.x, plant.y, plant.theta, plant.v, plant.omega, plant.d_v,
-                     plant.d_w))
+        rows.append(
+            (plant.t, plant.x, plant.y, plant.theta, plant.v, plant.omega, plant.d_v, plant.d_w)
+        )
     return np.array(rows).T
 
 
@@ -293,7 +377,7 @@ def test_constant_disturbance_decelerates_at_d_over_m():
     np.testing.assert_allclose(v, v0 - d * t / m, rtol=0, atol=1e-11)
     np.testing.assert_allclose(np.diff(v) / np.diff(t), -d / m, rtol=1e-8)  # eps*v/(dt*d/m)
     # Straight line (omega = 0): x is the exact integral of v; no heading change.
-    np.testing.assert_allclose(x, v0 * t - d * t ** 2 / (2 * m), rtol=0, atol=1e-11)
+    np.testing.assert_allclose(x, v0 * t - d * t**2 / (2 * m), rtol=0, atol=1e-11)
     assert np.all(y == 0.0) and np.all(th == 0.0) and np.all(w == 0.0)
     assert np.all(dv == d)
 
@@ -308,15 +392,21 @@ def test_sinusoidal_disturbance_integrated_exactly_not_held(channel):
     spec = D.Sinusoid(channel=channel, amplitude=A, frequency_hz=f, phase_deg=phase)
     dt, n = 1e-3, 3000
     y0 = 0.7  # initial velocity of the disturbed channel
-    t, x, y, th, v, w, dv, dw = _run([spec], v0=y0 if channel == "v" else 0.0,
-                                     w0=y0 if channel == "omega" else 0.0, steps=n, dt=dt)
+    t, x, y, th, v, w, dv, dw = _run(
+        [spec],
+        v0=y0 if channel == "v" else 0.0,
+        w0=y0 if channel == "omega" else 0.0,
+        steps=n,
+        dt=dt,
+    )
     speed, pos = (v, x) if channel == "v" else (w, th)
 
     def F1(s):
         return -A * np.cos(w_ * s + phi) / w_
 
     def F2(s):
-        return -A * np.sin(w_ * s + phi) / w_ ** 2
+        return -A * np.sin(w_ * s + phi) / w_**2
+
     exact_speed = y0 - (F1(t) - F1(0.0)) / m
     exact_pos = y0 * t - (F2(t) - F2(0.0) - F1(0.0) * t) / m
     # Exact closed form at every sample, up to round-off: eps * |F1| / m per step, telescoping,
@@ -339,7 +429,7 @@ def test_step_switching_inside_a_control_step_is_exact():
     on = np.clip(t - ts, 0.0, None)
     # Only round-off (40 steps of O(1) numbers): 1e-14.
     np.testing.assert_allclose(v, 1.0 - c * on / m, rtol=0, atol=1e-14)
-    np.testing.assert_allclose(x, t - c * on ** 2 / (2 * m), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(x, t - c * on**2 / (2 * m), rtol=0, atol=1e-14)
 
 
 def test_random_rejects_a_collapsed_band():
@@ -351,7 +441,7 @@ def test_random_rejects_a_collapsed_band():
     # One 2 Hz sinusoid: a uniform sampling of one 0.5 s period gives its exact rms.
     t = np.arange(20000) * (0.5 / 20000)
     d = np.array([sig.value(x) for x in t])
-    assert math.sqrt(np.mean(d ** 2)) == pytest.approx(1.0, rel=1e-9)
+    assert math.sqrt(np.mean(d**2)) == pytest.approx(1.0, rel=1e-9)
 
 
 def test_frequency_floor_and_component_cap():
@@ -359,11 +449,14 @@ def test_frequency_floor_and_component_cap():
     increment; more than 1024 multisine components would dominate the per-step cost."""
     with pytest.raises(ConfigError, match=r"^disturbance\.frequency_hz: must be >= 0.0001 Hz"):
         D.Sinusoid(channel="v", amplitude=1.0, frequency_hz=1e-6)
-    with pytest.raises(ConfigError, match=r"^disturbance\.components: expected an integer in 1\.\.1024"):
+    with pytest.raises(
+        ConfigError, match=r"^disturbance\.components: expected an integer in 1\.\.1024"
+    ):
         D.Random(channel="v", rms=1.0, components=5000)
 
 
 # --- channel signals: sums of terms, and the multisine's spectrum ------------------------------
+
 
 def test_zero_only_for_a_channel_without_terms():
     sin_only, none = D.split_channels([D.Sinusoid(channel="v", amplitude=1.0, frequency_hz=1.0)])
@@ -379,8 +472,10 @@ def test_zero_only_for_a_channel_without_terms():
 
 def test_several_sinusoids_add():
     """Two sinusoids and no other term (the multisine's case): value and eval are the sum."""
-    specs = [D.Sinusoid(channel="omega", amplitude=0.3, frequency_hz=2.0),
-             D.Sinusoid(channel="omega", amplitude=0.5, frequency_hz=5.0, phase_deg=90.0)]
+    specs = [
+        D.Sinusoid(channel="omega", amplitude=0.3, frequency_hz=2.0),
+        D.Sinusoid(channel="omega", amplitude=0.5, frequency_hz=5.0, phase_deg=90.0),
+    ]
     _, sig = D.split_channels(specs)
     for t in (0.01, 0.13, 0.7):
         a, b = 2 * math.pi * 2.0 * t, 2 * math.pi * 5.0 * t
@@ -412,12 +507,12 @@ def test_random_spectrum_is_flat_and_phases_fill_the_circle():
     amp = rms * math.sqrt(2.0 / n)
     # Round-off of 512-term sums and of the FFT on values of size ~1: 1e-12 absolute, against
     # component amplitudes of 0.031 (the linspace frequencies are 0.1 k to 1e-15 relative).
-    np.testing.assert_allclose(np.abs(X[1:n + 1]), amp, rtol=0, atol=1e-12)
-    assert np.max(np.abs(X[0])) < 1e-12 and np.max(np.abs(X[n + 1:])) < 1e-12
+    np.testing.assert_allclose(np.abs(X[1 : n + 1]), amp, rtol=0, atol=1e-12)
+    assert np.max(np.abs(X[0])) < 1e-12 and np.max(np.abs(X[n + 1 :])) < 1e-12
     # Phases: uniform on [0, 2 pi). Kolmogorov-Smirnov distance to the uniform law; at n = 512
     # a uniform sample exceeds 1.63 / sqrt(n) = 0.072 with probability 1 % (this seed: 0.029).
     # Drawing from a wrong interval ([1, 2 pi), [0, 3 pi) wrapped, [0, 2 / pi)) gives >= 0.159.
-    p = np.sort(np.mod(np.angle(X[1:n + 1]) + math.pi / 2, 2 * math.pi)) / (2 * math.pi)
+    p = np.sort(np.mod(np.angle(X[1 : n + 1]) + math.pi / 2, 2 * math.pi)) / (2 * math.pi)
     i = np.arange(1, n + 1)
     ks = max(np.max(i / n - p), np.max(p - (i - 1) / n))
     assert ks < 1.63 / math.sqrt(n)

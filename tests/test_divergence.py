@@ -18,8 +18,8 @@ from wmr.actuators import ActuatorSpec
 from wmr.api import MEASUREMENT_FIELDS, Controller
 from wmr.errors import ConfigError, DivergedError
 from wmr.params import Gains, ObserverParams
-from wmr.plants import make_plant, nominal_robot
 from wmr.plants import ideal as ideal_mod
+from wmr.plants import make_plant, nominal_robot
 from wmr.references import VelocityReference
 from wmr.scenario import InitialState, Scenario
 
@@ -27,10 +27,17 @@ UNLIMITED = ActuatorSpec(torque_limit=math.inf)
 
 
 def _pd(kp: float, kd: float, duration: float = 1.0, **kw) -> Scenario:
-    return Scenario(name="pd", mode="velocity", duration=duration,
-                    reference=VelocityReference(v=2.0, omega=1.0),
-                    initial=InitialState(v=0.1, omega=0.0), gains=Gains(kp=kp, kd=kd),
-                    observer=ObserverParams(kind="none"), actuator=UNLIMITED, **kw)
+    return Scenario(
+        name="pd",
+        mode="velocity",
+        duration=duration,
+        reference=VelocityReference(v=2.0, omega=1.0),
+        initial=InitialState(v=0.1, omega=0.0),
+        gains=Gains(kp=kp, kd=kd),
+        observer=ObserverParams(kind="none"),
+        actuator=UNLIMITED,
+        **kw,
+    )
 
 
 def _first_step_outside(sc: Scenario) -> int:
@@ -126,7 +133,7 @@ def test_mujoco_huge_disturbance_diverges_without_a_reset(force):
         assert np.array_equal(tr[k][:n], clean[k][:n]), k
     # after it the robot is pushed forward (the force is -d_v > 0 along the heading): x only
     # grows; a reset would put P back at the origin (x = 0 < x(0.2 s) = 0.06 m)
-    assert np.all(np.diff(tr["x"][n - 1:]) > 0.0)
+    assert np.all(np.diff(tr["x"][n - 1 :]) > 0.0)
     assert _jumps(tr) < 0.11  # at most 100 m/s x 1 ms
 
 
@@ -141,13 +148,16 @@ def test_a_plant_refuses_a_scenario_with_other_physics():
     a = presets.get("tuned-velocity").with_duration(0.5)
     same_physics = replace(a, name="b", gains=Gains(kp=1.0, kd=1.0))  # controller only
     assert len(loop.run(same_physics, make_plant("ideal", a))) == 501
-    for change, field in ((dict(disturbances=()), "disturbance"),
-                          (dict(actuator=UNLIMITED), "actuator"),
-                          (dict(robot=replace(a.robot, wheel_friction=0.5)), "robot")):
+    for change, field in (
+        (dict(disturbances=()), "disturbance"),
+        (dict(actuator=UNLIMITED), "actuator"),
+        (dict(robot=replace(a.robot, wheel_friction=0.5)), "robot"),
+    ):
         b = replace(a, name="other", **change)
         for kind in ("ideal", "mujoco"):
-            with pytest.raises(ConfigError, match=f"plant: built for scenario 'tuned-velocity',"
-                                                  f" whose {field}"):
+            with pytest.raises(
+                ConfigError, match=f"plant: built for scenario 'tuned-velocity', whose {field}"
+            ):
                 loop.run(b, make_plant(kind, a))
 
 
@@ -161,8 +171,10 @@ def test_the_measurement_never_carries_the_disturbance():
             seen.append(m.as_dict())
             return 0.0, 0.0
 
-    sc = replace(presets.get("tuned-velocity").with_duration(0.01),
-                 disturbances=(D.Constant(channel="v", amplitude=5.0),))
+    sc = replace(
+        presets.get("tuned-velocity").with_duration(0.01),
+        disturbances=(D.Constant(channel="v", amplitude=5.0),),
+    )
     clean = replace(sc, disturbances=())
     loop.run(sc, "ideal", controller=Spy())
     with_d = list(seen)
@@ -194,8 +206,12 @@ def test_the_partial_trace_with_record_every_ends_at_the_last_recorded_good_samp
 @pytest.mark.parametrize("plant,v", [("ideal", 2e6), ("mujoco", 150.0)])
 def test_an_initial_state_outside_the_envelope_is_bad_input_not_divergence(plant, v):
     sc = replace(_pd(1.0, 1.0), initial=InitialState(v=v, omega=0.0))
-    with pytest.raises(ConfigError, match=re.escape(f"initial: the {plant} plant cannot start "
-                                                    f"there: speed {v:.4g} m/s outside")):
+    with pytest.raises(
+        ConfigError,
+        match=re.escape(
+            f"initial: the {plant} plant cannot start there: speed {v:.4g} m/s outside"
+        ),
+    ):
         loop.run(sc, plant)
 
 
@@ -203,6 +219,7 @@ def test_mujoco_refuses_an_actuator_input_beyond_its_limit_at_that_step():
     """MuJoCo zeroes a control beyond mjMAXVAL (1e10) with a warning and carries on; the plant
     stops the run at that very step instead (an unlimited actuator, a 2e10 N m command at
     step 5)."""
+
     class Spike(Controller):
         name = "spike"
 

@@ -10,12 +10,19 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 from scipy.integrate import quad
 
-from wmr.dynamics import (arc_step, channel_to_wheel, pose_error, pose_from_error, sinc,
-                          wheel_to_channel, wrap_angle)
+from wmr.dynamics import (
+    arc_step,
+    channel_to_wheel,
+    pose_error,
+    pose_from_error,
+    sinc,
+    wheel_to_channel,
+    wrap_angle,
+)
 from wmr.params import PAPER_ROBOT
 from wmr.plants import nominal_robot
 from wmr.plants.ideal import IdealPlant
@@ -30,6 +37,7 @@ small_angle = st.floats(-4 * math.pi, 4 * math.pi, allow_nan=False)
 
 
 # --- torque maps (eqs. 12-13) -----------------------------------------------------------------
+
 
 @given(tau_r=torque, tau_l=torque)
 def test_wheel_to_channel_inverts(tau_r, tau_l):
@@ -63,8 +71,9 @@ def test_torque_maps_broadcast_over_arrays():
     # Element-wise equal to the scalar map (the loop uses the scalar path).
     for i in range(7):
         for j in range(3):
-            assert (tv[i, j], tw[i, j]) == wheel_to_channel(float(tau_r[i, j]), float(tau_l[i, j]),
-                                                            R_WHEEL, R_HALF)
+            assert (tv[i, j], tw[i, j]) == wheel_to_channel(
+                float(tau_r[i, j]), float(tau_l[i, j]), R_WHEEL, R_HALF
+            )
 
 
 def test_torque_maps_physics():
@@ -78,6 +87,7 @@ def test_torque_maps_physics():
 
 
 # --- angles and pose error (eq. 32) -----------------------------------------------------------
+
 
 @given(a=angle)
 def test_wrap_angle_range_and_equivalence(a):
@@ -137,8 +147,9 @@ def test_sinc():
         assert sinc(x) == pytest.approx(math.sin(x) / x, rel=1e-15, abs=1e-16)
 
 
-@given(x=coord, y=coord, th=small_angle, v=st.floats(-5, 5), w=st.floats(-5, 5),
-       h=st.floats(1e-4, 2.0))
+@given(
+    x=coord, y=coord, th=small_angle, v=st.floats(-5, 5), w=st.floats(-5, 5), h=st.floats(1e-4, 2.0)
+)
 def test_arc_step_exact_for_constant_twist(x, y, th, v, w, h):
     px, py, pth = arc_step(x, y, th, v * h, w * h)
     # Closed-form unicycle under constant (v, w) for time h.
@@ -158,6 +169,7 @@ def test_arc_step_exact_for_constant_twist(x, y, th, v, w, h):
 
 
 # --- the ideal plant: closed forms under constant wheel torques -------------------------------
+
 
 def _run_plant(tau_r, tau_l, pose, v0, w0, steps, dt=1e-3, disturbances=()):
     plant = IdealPlant(nominal_robot(), dt, disturbances)
@@ -183,8 +195,9 @@ def test_ideal_plant_constant_torques_velocity_and_heading():
     np.testing.assert_allclose(v, v0 + tau_v * t / robot.m_v, rtol=0, atol=1e-11)
     np.testing.assert_allclose(w, w0 + tau_w * t / robot.m_w, rtol=0, atol=1e-11)
     # theta: exact ds/dpsi per step (quadratic in h), sum of 5000 terms: same round-off bound.
-    np.testing.assert_allclose(th, th0 + w0 * t + tau_w * t ** 2 / (2 * robot.m_w), rtol=0,
-                               atol=1e-11)
+    np.testing.assert_allclose(
+        th, th0 + w0 * t + tau_w * t**2 / (2 * robot.m_w), rtol=0, atol=1e-11
+    )
 
 
 def test_ideal_plant_circle_is_exact():
@@ -206,14 +219,17 @@ def test_ideal_plant_circle_is_exact():
 
 def _quad_position(v0, a, th0, w0, alpha, t):
     """x, y by adaptive quadrature of x' = v cos th, y' = v sin th (error ~1e-12)."""
+
     def vx(s):
         return (v0 + a * s) * math.cos(th0 + w0 * s + 0.5 * alpha * s * s)
 
     def vy(s):
         return (v0 + a * s) * math.sin(th0 + w0 * s + 0.5 * alpha * s * s)
 
-    return (quad(vx, 0, t, epsabs=1e-12, epsrel=1e-12, limit=200)[0],
-            quad(vy, 0, t, epsabs=1e-12, epsrel=1e-12, limit=200)[0])
+    return (
+        quad(vx, 0, t, epsabs=1e-12, epsrel=1e-12, limit=200)[0],
+        quad(vy, 0, t, epsabs=1e-12, epsrel=1e-12, limit=200)[0],
+    )
 
 
 @pytest.mark.parametrize("tau_r, tau_l", [(0.2, 0.2), (0.25, 0.1)])
@@ -235,7 +251,7 @@ def test_ideal_plant_accelerating_pose_matches_quadrature(tau_r, tau_l):
         # (Taylor expansion of the arc vs the true path); a w - alpha v = a w0 - alpha v0 is
         # constant here, so the global error is at most T h^2 |a w0 - alpha v0| / 12 (the
         # local errors rotate with the heading and partly cancel, never add beyond this).
-        bound = T * dt ** 2 * abs(a * w0 - alpha * v0) / 12 + 1e-11
+        bound = T * dt**2 * abs(a * w0 - alpha * v0) / 12 + 1e-11
         assert err <= bound
         errs.append(err)
     # Second order in h: halving dt quarters the error (ratio 4 up to O(h) corrections).

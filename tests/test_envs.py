@@ -69,15 +69,17 @@ def test_paper_controller_as_agent_reproduces_loop_run(name, plant):
     steps = 0
     while True:
         obs, reward, terminated, truncated, info = env.step(
-            ctrl.compute(measurement_from(obs, env)))
+            ctrl.compute(measurement_from(obs, env))
+        )
         steps += 1
         assert not terminated
         if truncated:
             break
     assert steps == sc.steps and info["t"] == pytest.approx(sc.duration, rel=1e-12)
     trace = env.trace(ctrl.compute(measurement_from(obs, env)))  # the record at t = T
-    assert trace.equal(ref), [k for k in ref.names
-                              if not np.array_equal(ref[k], trace[k], equal_nan=True)]
+    assert trace.equal(ref), [
+        k for k in ref.names if not np.array_equal(ref[k], trace[k], equal_nan=True)
+    ]
     assert trace.meta == ref.meta
     # info carries the true disturbance of the new time: the trace's d_v at the last sample
     assert (info["d_v"], info["d_w"]) == (ref["d_v"][-1], ref["d_w"][-1])
@@ -157,10 +159,17 @@ def test_leaving_the_arena_terminates(plant):
     """A 2 m/s, 1 rad/s velocity reference from the origin on a floor of half size 0.5 m: the
     robot crosses |x| = 0.5 m after ~0.26 s (an arc of radius 2 m: x = 2 sin(t)) and the
     episode terminates there, with the loop's partial trace (every sample finite, inside)."""
-    sc = replace(presets.get("tuned-velocity"), initial=replace(
-        presets.get("tuned-velocity").initial, v=2.0, omega=1.0))
-    env = WmrEnv(sc, plant, action="residual", overrides={"arena.floor_size": [0.5, 0.5]},
-                 randomize_noise=False)
+    sc = replace(
+        presets.get("tuned-velocity"),
+        initial=replace(presets.get("tuned-velocity").initial, v=2.0, omega=1.0),
+    )
+    env = WmrEnv(
+        sc,
+        plant,
+        action="residual",
+        overrides={"arena.floor_size": [0.5, 0.5]},
+        randomize_noise=False,
+    )
     env.reset()
     terminated = truncated = False
     while not (terminated or truncated):
@@ -182,8 +191,16 @@ def test_rgb_array_frames_of_the_mujoco_plant():
     """Frames are drawn by wmr.render's film and read the simulation only: the trace of a
     filmed episode is that of an unfilmed one; the robot moves between two frames."""
     sc = presets.get("tuned-circle").with_duration(0.2)
-    env = WmrEnv(sc, "mujoco", render_mode="rgb_array", width=160, height=120, camera="top",
-                 action="residual", randomize_noise=False)
+    env = WmrEnv(
+        sc,
+        "mujoco",
+        render_mode="rgb_array",
+        width=160,
+        height=120,
+        camera="top",
+        action="residual",
+        randomize_noise=False,
+    )
     env.reset()
     first = env.render()
     assert first.shape == (120, 160, 3) and first.dtype == np.uint8
@@ -243,8 +260,7 @@ def test_dm_env_episode_ends_and_matches_the_gym_env(plant):
     Gymnasium one for the same actions; the episode ends with a truncation (discount 1)."""
     import dm_env
 
-    dm = make_dm("wmr/VelocityTracking-v0", plant=plant, overrides=SHORT,
-                 randomize_noise=False)
+    dm = make_dm("wmr/VelocityTracking-v0", plant=plant, overrides=SHORT, randomize_noise=False)
     g = WmrEnv("tuned-velocity", plant, overrides=SHORT, randomize_noise=False)
     ts = dm.reset()
     obs, _ = g.reset()
@@ -272,8 +288,7 @@ def test_residual_base_controller_divergence_terminates_the_episode(plant):
     from wmr.errors import DivergedError
     from wmr.params import Gains
 
-    sc = _replace(_presets.get("tuned-velocity").with_duration(0.05),
-                  gains=Gains(kp=1.0, kd=1e308))
+    sc = _replace(_presets.get("tuned-velocity").with_duration(0.05), gains=Gains(kp=1.0, kd=1e308))
     with pytest.raises(DivergedError) as ref:
         _loop.run(sc, plant)
     env = WmrEnv(sc, plant, action="residual", randomize_noise=False)

@@ -40,8 +40,9 @@ def test_examples_use_only_the_public_api():
             if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("wmr"):
                 assert node.module == "wmr.api", f"{path.name} imports {node.module}"
             if isinstance(node, ast.Import):
-                assert all(not a.name.startswith("wmr") or a.name == "wmr.api"
-                           for a in node.names), path.name
+                assert all(
+                    not a.name.startswith("wmr") or a.name == "wmr.api" for a in node.names
+                ), path.name
         assert len(path.read_text().splitlines()) <= 70, path.name
 
 
@@ -50,12 +51,16 @@ def test_each_example_has_a_scenario_that_names_it():
     for toml in EXAMPLES.glob("*.toml"):
         sc = S.load(toml)
         assert sc.plugin_path == (str(EXAMPLES),)  # the default: the TOML's own directory
-        named |= {s.split(":")[0] for s in (sc.observer.kind, sc.tracking.law,
-                                            sc.controller.kind) if ":" in s}
+        named |= {
+            s.split(":")[0]
+            for s in (sc.observer.kind, sc.tracking.law, sc.controller.kind)
+            if ":" in s
+        }
     assert named == {p.stem for p in EXAMPLES.glob("*.py")}
 
 
 # --- the second-order observer --------------------------------------------------------------
+
 
 def _type2_discrete(gamma: float, dt: float):
     """The ZOH discretization ``(Phi, G, C)`` of Q(s), written out here independently of the
@@ -119,8 +124,11 @@ def test_type2_dob_error_is_its_transfer_function(type2_runs, plant):
             # caster bogie: a constant effective disturbance of ~3e-3 N on v, measured); the
             # sinusoidal part agrees with the ideal plant's within 0.1 % (measured 0.09 %;
             # the rejection study's plants agree within 0.4 %)
-            ideal = _fit(t[win], (traces["ideal"][f"delta_{ch}"]
-                                  - traces["ideal"][f"delta_hat_{ch}"])[win], w)[0]
+            ideal = _fit(
+                t[win],
+                (traces["ideal"][f"delta_{ch}"] - traces["ideal"][f"delta_hat_{ch}"])[win],
+                w,
+            )[0]
             assert amp == pytest.approx(ideal, rel=2e-3)
             assert abs(offset) < 5e-3 * amplitude
 
@@ -140,7 +148,7 @@ def test_type2_dob_follows_a_ramp_the_first_order_dob_lags(plant):
     phi, G, c = _type2_discrete(20.0, sc.control_dt)
     lag = (c @ np.linalg.solve(np.eye(2) - phi, np.linalg.solve(np.eye(2) - phi, G)))[0, 0]
     steady = 1.0 * sc.control_dt * (lag - 0.5)
-    assert steady == pytest.approx(20.0 * sc.control_dt ** 2 / 6.0, rel=1e-2)
+    assert steady == pytest.approx(20.0 * sc.control_dt**2 / 6.0, rel=1e-2)
     if plant == "ideal":
         assert err["type2"][k8] == pytest.approx(steady, rel=1e-6)  # round-off of 1e-12 N
         # the first-order lag slope (1 - e^{-gamma T}) / gamma plus its own half-step terms
@@ -153,6 +161,7 @@ def test_type2_dob_follows_a_ramp_the_first_order_dob_lags(plant):
 
 
 # --- the look-ahead law ---------------------------------------------------------------------
+
 
 def _law():
     return load_object("lookahead_law:LookAheadLaw", "test", [str(EXAMPLES)])
@@ -175,15 +184,22 @@ def test_lookahead_point_error_decays_exactly_at_rate_k():
     def rhs(t, s):
         x, y, th, xr, yr, thr = s
         v, w = law(*pose_error(x, y, th, xr, yr, thr), v_r, w_r)
-        return [v * math.cos(th), v * math.sin(th), w, v_r * math.cos(thr),
-                v_r * math.sin(thr), w_r]
+        return [
+            v * math.cos(th),
+            v * math.sin(th),
+            w,
+            v_r * math.cos(thr),
+            v_r * math.sin(thr),
+            w_r,
+        ]
 
     s0 = [-2.0, -1.0, -0.5, 0.0, 0.0, 0.0]
     ts = np.linspace(0.0, 20.0, 41)
     sol = solve_ivp(rhs, (0.0, 20.0), s0, t_eval=ts, rtol=1e-11, atol=1e-12, method="DOP853")
     x, y, th, xr, yr, thr = sol.y
-    dist = np.hypot(xr + b * np.cos(thr) - x - b * np.cos(th),
-                    yr + b * np.sin(thr) - y - b * np.sin(th))
+    dist = np.hypot(
+        xr + b * np.cos(thr) - x - b * np.cos(th), yr + b * np.sin(thr) - y - b * np.sin(th)
+    )
     # integration error: rtol 1e-11 over 20 s, relative to a distance down to 6e-3 of d(0)
     np.testing.assert_allclose(dist, dist[0] * np.exp(-k * ts), rtol=1e-7)
     final = pose_error(x[-1], y[-1], th[-1], xr[-1], yr[-1], thr[-1])
@@ -210,12 +226,13 @@ def test_lookahead_law_converges_in_closed_loop(plant):
 
 # --- README "Bring your own controller" -------------------------------------------------------
 
+
 def _readme_blocks() -> list[str]:
     import re
 
     text = (EXAMPLES.parent / "README.md").read_text()
-    section = text[text.index("## Bring your own controller"):]
-    section = section[:section.index("\n## ", 1)]
+    section = text[text.index("## Bring your own controller") :]
+    section = section[: section.index("\n## ", 1)]
     return re.findall(r"```python\n(.*?)```", section, re.S)
 
 
@@ -241,16 +258,16 @@ def test_readme_controller_example_runs_and_its_pi_loop_settles(capsys):
         else:  # the creep, recorded as slip_v = v_body - v_enc; 1e-6 m/s: its own ripple
             assert err_v == pytest.approx(np.mean(tr["slip_v"][last]), abs=1e-6)
             assert abs(err_v) > 1e-5  # and it is there
-        assert abs(np.mean(tr["omega"][last]) - 1.0) < 0.6 * abs(
-            np.mean(tr["omega"][before]) - 1.0)
+        assert abs(np.mean(tr["omega"][last]) - 1.0) < 0.6 * abs(np.mean(tr["omega"][before]) - 1.0)
         assert tr.meta["controller"] == {"name": "WheelSpeedPI"}
 
 
 def test_readme_environment_example_writes_a_video(tmp_path):
     pytest.importorskip("gymnasium")
     code = _readme_blocks()[1]
-    code = code.replace('scenario="tuned-circle"',
-                        'scenario="tuned-circle", overrides={"duration": 0.2}')
+    code = code.replace(
+        'scenario="tuned-circle"', 'scenario="tuned-circle", overrides={"duration": 0.2}'
+    )
     code = code.replace('"episode.mp4"', repr(str(tmp_path / "episode.mp4")))
     ns: dict = {}
     exec(compile(code, "README.md", "exec"), ns)

@@ -15,16 +15,18 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-
 from golden_cases import GOLDEN, cases, old_signals, run_case, signal_hash
+
 from wmr.actuators import ActuatorSpec
 from wmr.errors import DivergedError
 
 GOLD = json.loads(GOLDEN.read_text())
 CASES = cases()
 # The actuator each plant had before the shared actuator existed.
-OLD_ACTUATOR = {"ideal": ActuatorSpec(torque_limit=math.inf),
-                "mujoco": ActuatorSpec(torque_limit=1.5)}
+OLD_ACTUATOR = {
+    "ideal": ActuatorSpec(torque_limit=math.inf),
+    "mujoco": ActuatorSpec(torque_limit=1.5),
+}
 # The wheels spinning at ~6,000 rad/s launch the robot at the end of the patch; it tips over
 # at t = 3.877 s. The old loop ran on through the flip; the new one stops there (diverged).
 # Its first 3.8 s are the golden case "study-low-friction-3.8s/mujoco".
@@ -34,8 +36,9 @@ DIVERGES_NOW = {"study-low-friction/mujoco": (3.8, "tipped over")}
 def _as_before(sc, plant: str):
     """``sc`` with what the code before the change had: each plant's old actuator, and eq. 22
     as the paper writes it (the presets may since run the saturation-aware controller)."""
-    return replace(sc, actuator=OLD_ACTUATOR[plant],
-                   controller=replace(sc.controller, anti_windup="none"))
+    return replace(
+        sc, actuator=OLD_ACTUATOR[plant], controller=replace(sc.controller, anti_windup="none")
+    )
 
 
 def _mismatches(case: str, trace) -> list[str]:
@@ -77,11 +80,15 @@ def test_a_limit_that_never_binds_changes_nothing(case):
         trace = run_case(sc, plant)
     except DivergedError:
         pytest.skip("diverges with its own actuator (tested in test_actuators)")
-    binds = not (np.array_equal(trace["tau_r"], trace["tau_r_applied"])
-                 and np.array_equal(trace["tau_l"], trace["tau_l_applied"]))
+    binds = not (
+        np.array_equal(trace["tau_r"], trace["tau_r_applied"])
+        and np.array_equal(trace["tau_l"], trace["tau_l_applied"])
+    )
     # ... and where the old limit would not have clipped these commands either
-    old_binds = max(np.max(np.abs(trace["tau_r"])), np.max(np.abs(trace["tau_l"]))) > \
-        OLD_ACTUATOR[plant].torque_limit
+    old_binds = (
+        max(np.max(np.abs(trace["tau_r"])), np.max(np.abs(trace["tau_l"])))
+        > OLD_ACTUATOR[plant].torque_limit
+    )
     if (binds or old_binds) and sc.actuator != OLD_ACTUATOR[plant]:
         # a new limit that binds, or an old one that did: different on purpose (the old
         # semantics: test_old_actuators_reproduce_the_old_loop_bit_for_bit)

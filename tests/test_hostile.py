@@ -77,8 +77,7 @@ def _tree(root: Path) -> dict[str, str | None]:
 
 def _set(text: str, key: str, value: str) -> str:
     """``text`` with the first ``key = ...`` line's value replaced."""
-    new, n = re.subn(rf"(?m)^{re.escape(key)} = .*$", lambda m: f"{key} = {value}", text,
-                     count=1)
+    new, n = re.subn(rf"(?m)^{re.escape(key)} = .*$", lambda m: f"{key} = {value}", text, count=1)
     assert n == 1, key
     return new
 
@@ -89,8 +88,10 @@ def _finite_trace(trace: Trace) -> bool:
 
 def _strict_json(path: Path) -> dict:
     """metrics.json parsed with NaN / Infinity refused: no silent non-finite number."""
+
     def bad(token):
         raise AssertionError(f"{path}: non-finite {token}")
+
     return json.loads(path.read_text(), parse_constant=bad)
 
 
@@ -103,16 +104,19 @@ def diverging_run(at: float = 0.01, only: str | None = None, trace: bool = True)
     """A ``wmr.loop.run`` that diverges at ``at`` [s] as the loop does: it runs the real loop
     up to the step before and raises DivergedError(at, step, cause, that partial trace), for
     scenario ``only`` or every scenario."""
+
     def run(sc, plant="ideal", **kw):
         if only is not None and sc.name != only:
             return REAL_RUN(sc, plant, **kw)
         part = REAL_RUN(sc.with_duration(at - sc.control_dt), plant, **kw)
         raise DivergedError(at, round(at / sc.control_dt), CAUSE, part if trace else None)
+
     return run
 
 
-def _check_partial(out: Path, at: float | None = 0.01, trace_name: str = "trace.npz",
-                   cause: str | None = CAUSE) -> dict:
+def _check_partial(
+    out: Path, at: float | None = 0.01, trace_name: str = "trace.npz", cause: str | None = CAUSE
+) -> dict:
     """``out`` holds a diverged run: metrics.json with status diverged, its time and cause,
     and the metrics of the finite partial trace, which ends at the last good step before
     ``at`` (None: any time)."""
@@ -131,6 +135,7 @@ def _check_partial(out: Path, at: float | None = 0.01, trace_name: str = "trace.
 
 
 # --- the table ----------------------------------------------------------------------------------
+
 
 @dataclasses.dataclass
 class Case:
@@ -151,8 +156,14 @@ def toml_case(id: str, text: str | bytes, needles, **kw) -> Case:
 
     def setup(d: Path, mp):
         (d / "s.toml").write_bytes(data)
-    return Case(id, lambda d: ["run", d / "s.toml", "--out", d / "out", "--no-figures"],
-                tuple(needles), setup=setup, **kw)
+
+    return Case(
+        id,
+        lambda d: ["run", d / "s.toml", "--out", d / "out", "--no-figures"],
+        tuple(needles),
+        setup=setup,
+        **kw,
+    )
 
 
 def _previous(d: Path, mp=None) -> None:
@@ -172,18 +183,22 @@ def _patch(spec: str, factory):
         for name in owners:
             obj = getattr(obj, name)
         mp.setattr(obj, attr, factory(getattr(obj, attr), d))
+
     return setup
 
 
 def _raise_on(errno_: int, when: Callable[[tuple, dict], bool]):
     """A replacement that raises OSError(errno_) when ``when(args, kwargs)``, else calls the
     real one."""
+
     def factory(real, d):
         def fn(*a, **k):
             if when(a, k):
                 raise OSError(errno_, os.strerror(errno_), str(a[-1]) if a else None)
             return real(*a, **k)
+
         return fn
+
     return factory
 
 
@@ -191,16 +206,19 @@ def _both(*setups):
     def setup(d, mp):
         for s in setups:
             s(d, mp)
+
     return setup
 
 
 def _unchanged_but(*names):
     """A check: the tree equals the one before except that ``names`` (relative) were added."""
+
     def check(d, before, out):
         after = _tree(d)
         assert {k: v for k, v in after.items() if k in before} == before
         new = {k.split("/")[0] for k in set(after) - set(before)}
         assert new <= set(names), new
+
     return check
 
 
@@ -244,142 +262,294 @@ APPENDED = [  # (id, table text appended to BASE, needle)
 CASES: list[Case] = [
     *(toml_case(i, _set(BASE, k, v), [n]) for i, k, v, n in OVERFLOW),
     *(toml_case(i, BASE + "\n" + t, [n]) for i, t, n in APPENDED),
-    toml_case("steps-ratio-overflows", _set(_set(BASE, "duration", "1e300"),
-                                            "control_dt", "1e-300"), ["duration", "beyond"]),
-    toml_case("record-count-beyond-limit", _set(BASE, "duration", "1e12"),
-              ["duration", "record_every"]),
-    toml_case("integer-beyond-python-limit", _set(BASE, "duration", "9" * 5000),
-              ["s.toml", "integer too long"]),
+    toml_case(
+        "steps-ratio-overflows",
+        _set(_set(BASE, "duration", "1e300"), "control_dt", "1e-300"),
+        ["duration", "beyond"],
+    ),
+    toml_case(
+        "record-count-beyond-limit", _set(BASE, "duration", "1e12"), ["duration", "record_every"]
+    ),
+    toml_case(
+        "integer-beyond-python-limit",
+        _set(BASE, "duration", "9" * 5000),
+        ["s.toml", "integer too long"],
+    ),
     # input encoding
     toml_case("utf16-file", BASE.encode("utf-16"), ["s.toml", "not UTF-8"]),
-    toml_case("latin1-byte", BASE.replace("Paper", "Pap\xe9r").encode("latin-1"),
-              ["s.toml", "not UTF-8"]),
-    toml_case("two-byte-order-marks", b"\xef\xbb\xbf\xef\xbb\xbf" + BASE.encode(),
-              ["s.toml", "not valid TOML"]),
-    toml_case("nested-arrays", "x = " + "[" * 50_000 + "]" * 50_000 + "\n" + BASE,
-              ["s.toml", "nested too deeply"]),
+    toml_case(
+        "latin1-byte", BASE.replace("Paper", "Pap\xe9r").encode("latin-1"), ["s.toml", "not UTF-8"]
+    ),
+    toml_case(
+        "two-byte-order-marks",
+        b"\xef\xbb\xbf\xef\xbb\xbf" + BASE.encode(),
+        ["s.toml", "not valid TOML"],
+    ),
+    toml_case(
+        "nested-arrays",
+        "x = " + "[" * 50_000 + "]" * 50_000 + "\n" + BASE,
+        ["s.toml", "nested too deeply"],
+    ),
     toml_case("nul-in-file", BASE + "\x00\n", ["s.toml", "not valid TOML"]),
-    Case("device-instead-of-file", lambda d: ["run", "/dev/zero", "--out", d / "out"],
-         ("/dev/zero", "larger than")),
-    Case("directory-instead-of-file", lambda d: ["run", d / "dir.toml", "--out", d / "out"],
-         ("dir.toml", "Is a directory"), setup=lambda d, mp: (d / "dir.toml").mkdir()),
-    Case("nul-in-scenario-path", lambda d: ["run", "a\x00b.toml", "--out", d / "out"],
-         ("scenario", "cannot read")),
+    Case(
+        "device-instead-of-file",
+        lambda d: ["run", "/dev/zero", "--out", d / "out"],
+        ("/dev/zero", "larger than"),
+    ),
+    Case(
+        "directory-instead-of-file",
+        lambda d: ["run", d / "dir.toml", "--out", d / "out"],
+        ("dir.toml", "Is a directory"),
+        setup=lambda d, mp: (d / "dir.toml").mkdir(),
+    ),
+    Case(
+        "nul-in-scenario-path",
+        lambda d: ["run", "a\x00b.toml", "--out", d / "out"],
+        ("scenario", "cannot read"),
+    ),
     # hostile command-line values
-    Case("cli-duration-1e400", lambda d: ["run", "paper-velocity", "--duration", "1e400",
-                                          "--out", d / "out"], ("duration", "finite")),
-    Case("cli-duration-huge-int", lambda d: ["run", "paper-velocity", "--duration", HUGE,
-                                             "--out", d / "out"], ("duration",)),
-    Case("cli-duration-records", lambda d: ["run", "paper-velocity", "--duration", "1e300",
-                                            "--out", d / "out"], ("duration", "record_every")),
-    Case("cli-duration-scale-denormal", lambda d: ["reproduce", "--duration-scale", "5e-324",
-                                                   "--plants", "ideal", "--out", d / "out"],
-         ("duration", "control step")),
-    Case("cli-plant-very-long", lambda d: ["run", "paper-velocity", "--plant", "p" * 1000,
-                                           "--out", d / "out"], ("plant", "'ideal'")),
+    Case(
+        "cli-duration-1e400",
+        lambda d: ["run", "paper-velocity", "--duration", "1e400", "--out", d / "out"],
+        ("duration", "finite"),
+    ),
+    Case(
+        "cli-duration-huge-int",
+        lambda d: ["run", "paper-velocity", "--duration", HUGE, "--out", d / "out"],
+        ("duration",),
+    ),
+    Case(
+        "cli-duration-records",
+        lambda d: ["run", "paper-velocity", "--duration", "1e300", "--out", d / "out"],
+        ("duration", "record_every"),
+    ),
+    Case(
+        "cli-duration-scale-denormal",
+        lambda d: [
+            "reproduce",
+            "--duration-scale",
+            "5e-324",
+            "--plants",
+            "ideal",
+            "--out",
+            d / "out",
+        ],
+        ("duration", "control step"),
+    ),
+    Case(
+        "cli-plant-very-long",
+        lambda d: ["run", "paper-velocity", "--plant", "p" * 1000, "--out", d / "out"],
+        ("plant", "'ideal'"),
+    ),
     # output directories and file-system faults
-    Case("out-name-too-long", lambda d: ["run", "paper-velocity", "--out", d / ("n" * 250)],
-         ("out: the name", "250 bytes", "at most")),
-    Case("out-component-too-long", lambda d: ["run", "paper-velocity", "--out",
-                                              d / ("c" * 300) / "out"],
-         ("out: the name", "300 bytes", "allows")),
-    Case("out-path-beyond-path-max", lambda d: ["run", "paper-velocity", "--out",
-                                                d / "/".join(["p" * 200] * 25)],
-         ("out:", "PATH_MAX")),
-    Case("out-with-nul", lambda d: ["run", "paper-velocity", "--out", "o\x00ut"],
-         ("out:", "NUL")),
-    Case("no-space-while-writing-the-trace",
-         lambda d: ["run", "paper-velocity", "--duration", "0.01", "--out", d / "out"],
-         ("out: cannot write", "trace.npz", "No space left"),
-         setup=_patch("wmr.trace:Trace.save", _raise_on(errno.ENOSPC, lambda a, k: True))),
-    Case("no-space-with-force-keeps-previous",
-         lambda d: ["run", "paper-velocity", "--duration", "0.01", "--out", d / "out",
-                    "--force"],
-         ("out: cannot write", "No space left"),
-         setup=_both(_previous, _patch("wmr.trace:Trace.save",
-                                       _raise_on(errno.ENOSPC, lambda a, k: True)))),
-    Case("read-only-file-system-at-create",
-         lambda d: ["run", "paper-velocity", "--duration", "0.01", "--out", d / "out"],
-         ("out: cannot create", "Read-only file system"),
-         setup=_patch("tempfile:mkdtemp", _raise_on(
-             errno.EROFS, lambda a, k: ".partial-" in k.get("prefix", "")))),
-    Case("quota-at-rename-keeps-previous",
-         lambda d: ["run", "paper-velocity", "--duration", "0.01", "--out", d / "out",
-                    "--force", "--no-figures"],
-         ("out: cannot write", "quota"),
-         setup=_both(_previous, _patch("os:replace", _raise_on(
-             errno.EDQUOT, lambda a, k: ".partial-" in str(a[0]))))),
-    Case("stale-partial-is-named",
-         lambda d: ["run", "paper-velocity", "--duration", "0.01", "--out", d / "out"],
-         ("out:", ".out.partial-dead0000", "killed", "--force"),
-         setup=lambda d, mp: (d / ".out.partial-dead0000").mkdir()),
-    Case("stale-old-holds-previous-output",
-         lambda d: ["run", "paper-velocity", "--duration", "0.01", "--out", d / "out"],
-         (".out.old-dead0000", "holds the previous output"),
-         setup=lambda d, mp: (d / ".out.old-dead0000" / "out").mkdir(parents=True)),
-    Case("stale-partial-beside-previous",
-         lambda d: ["run", "paper-velocity", "--duration", "0.01", "--out", d / "out"],
-         ("exists and is not empty", ".out.partial-dead0000", "overwrite it and remove it"),
-         setup=_both(_previous, lambda d, mp: (d / ".out.partial-dead0000").mkdir())),
-    Case("stale-partial-removed-with-force",
-         lambda d: ["run", "paper-velocity", "--duration", "0.01", "--out", d / "out",
-                    "--force", "--no-figures"], (), rc=0,
-         setup=lambda d, mp: (d / ".out.partial-dead0000" / "half").mkdir(parents=True),
-         check=_wrote_completed),
-    Case("another-run-filled-out-meanwhile",
-         lambda d: ["run", "paper-velocity", "--duration", "0.01", "--out", d / "out",
-                    "--no-figures"], ("out:", "another run", "--force"),
-         setup=_patch("wmr.loop:run", lambda real, d: lambda *a, **k: (
-             _previous(d), real(*a, **k))[1]),
-         check=_unchanged_but("out")),
-    Case("another-run-filled-out-meanwhile-force-replaces",
-         lambda d: ["run", "paper-velocity", "--duration", "0.01", "--out", d / "out",
-                    "--no-figures", "--force"], (), rc=0,
-         setup=_patch("wmr.loop:run", lambda real, d: lambda *a, **k: (
-             _previous(d), real(*a, **k))[1]),
-         check=_wrote_completed),
-    Case("bench-json-unwritable-place", lambda d: ["bench", "--json", "/proc/wmr-bench.json"],
-         ("json: cannot write", "/proc/wmr-bench.json")),
-    Case("bench-json-name-too-long", lambda d: ["bench", "--json", d / ("j" * 300)],
-         ("json:", "longer than")),
-    Case("bench-json-read-only", lambda d: ["bench", "--json", d / "b.json"],
-         ("json: cannot write", "Read-only file system"),
-         setup=_patch("tempfile:mkstemp", _raise_on(errno.EROFS, lambda a, k: True))),
-    Case("bench-json-missing-directory", lambda d: ["bench", "--json", d / "no" / "b.json"],
-         ("json:", "does not exist")),
+    Case(
+        "out-name-too-long",
+        lambda d: ["run", "paper-velocity", "--out", d / ("n" * 250)],
+        ("out: the name", "250 bytes", "at most"),
+    ),
+    Case(
+        "out-component-too-long",
+        lambda d: ["run", "paper-velocity", "--out", d / ("c" * 300) / "out"],
+        ("out: the name", "300 bytes", "allows"),
+    ),
+    Case(
+        "out-path-beyond-path-max",
+        lambda d: ["run", "paper-velocity", "--out", d / "/".join(["p" * 200] * 25)],
+        ("out:", "PATH_MAX"),
+    ),
+    Case("out-with-nul", lambda d: ["run", "paper-velocity", "--out", "o\x00ut"], ("out:", "NUL")),
+    Case(
+        "no-space-while-writing-the-trace",
+        lambda d: ["run", "paper-velocity", "--duration", "0.01", "--out", d / "out"],
+        ("out: cannot write", "trace.npz", "No space left"),
+        setup=_patch("wmr.trace:Trace.save", _raise_on(errno.ENOSPC, lambda a, k: True)),
+    ),
+    Case(
+        "no-space-with-force-keeps-previous",
+        lambda d: ["run", "paper-velocity", "--duration", "0.01", "--out", d / "out", "--force"],
+        ("out: cannot write", "No space left"),
+        setup=_both(
+            _previous, _patch("wmr.trace:Trace.save", _raise_on(errno.ENOSPC, lambda a, k: True))
+        ),
+    ),
+    Case(
+        "read-only-file-system-at-create",
+        lambda d: ["run", "paper-velocity", "--duration", "0.01", "--out", d / "out"],
+        ("out: cannot create", "Read-only file system"),
+        setup=_patch(
+            "tempfile:mkdtemp",
+            _raise_on(errno.EROFS, lambda a, k: ".partial-" in k.get("prefix", "")),
+        ),
+    ),
+    Case(
+        "quota-at-rename-keeps-previous",
+        lambda d: [
+            "run",
+            "paper-velocity",
+            "--duration",
+            "0.01",
+            "--out",
+            d / "out",
+            "--force",
+            "--no-figures",
+        ],
+        ("out: cannot write", "quota"),
+        setup=_both(
+            _previous,
+            _patch("os:replace", _raise_on(errno.EDQUOT, lambda a, k: ".partial-" in str(a[0]))),
+        ),
+    ),
+    Case(
+        "stale-partial-is-named",
+        lambda d: ["run", "paper-velocity", "--duration", "0.01", "--out", d / "out"],
+        ("out:", ".out.partial-dead0000", "killed", "--force"),
+        setup=lambda d, mp: (d / ".out.partial-dead0000").mkdir(),
+    ),
+    Case(
+        "stale-old-holds-previous-output",
+        lambda d: ["run", "paper-velocity", "--duration", "0.01", "--out", d / "out"],
+        (".out.old-dead0000", "holds the previous output"),
+        setup=lambda d, mp: (d / ".out.old-dead0000" / "out").mkdir(parents=True),
+    ),
+    Case(
+        "stale-partial-beside-previous",
+        lambda d: ["run", "paper-velocity", "--duration", "0.01", "--out", d / "out"],
+        ("exists and is not empty", ".out.partial-dead0000", "overwrite it and remove it"),
+        setup=_both(_previous, lambda d, mp: (d / ".out.partial-dead0000").mkdir()),
+    ),
+    Case(
+        "stale-partial-removed-with-force",
+        lambda d: [
+            "run",
+            "paper-velocity",
+            "--duration",
+            "0.01",
+            "--out",
+            d / "out",
+            "--force",
+            "--no-figures",
+        ],
+        (),
+        rc=0,
+        setup=lambda d, mp: (d / ".out.partial-dead0000" / "half").mkdir(parents=True),
+        check=_wrote_completed,
+    ),
+    Case(
+        "another-run-filled-out-meanwhile",
+        lambda d: [
+            "run",
+            "paper-velocity",
+            "--duration",
+            "0.01",
+            "--out",
+            d / "out",
+            "--no-figures",
+        ],
+        ("out:", "another run", "--force"),
+        setup=_patch(
+            "wmr.loop:run", lambda real, d: lambda *a, **k: (_previous(d), real(*a, **k))[1]
+        ),
+        check=_unchanged_but("out"),
+    ),
+    Case(
+        "another-run-filled-out-meanwhile-force-replaces",
+        lambda d: [
+            "run",
+            "paper-velocity",
+            "--duration",
+            "0.01",
+            "--out",
+            d / "out",
+            "--no-figures",
+            "--force",
+        ],
+        (),
+        rc=0,
+        setup=_patch(
+            "wmr.loop:run", lambda real, d: lambda *a, **k: (_previous(d), real(*a, **k))[1]
+        ),
+        check=_wrote_completed,
+    ),
+    Case(
+        "bench-json-unwritable-place",
+        lambda d: ["bench", "--json", "/proc/wmr-bench.json"],
+        ("json: cannot write", "/proc/wmr-bench.json"),
+    ),
+    Case(
+        "bench-json-name-too-long",
+        lambda d: ["bench", "--json", d / ("j" * 300)],
+        ("json:", "longer than"),
+    ),
+    Case(
+        "bench-json-read-only",
+        lambda d: ["bench", "--json", d / "b.json"],
+        ("json: cannot write", "Read-only file system"),
+        setup=_patch("tempfile:mkstemp", _raise_on(errno.EROFS, lambda a, k: True)),
+    ),
+    Case(
+        "bench-json-missing-directory",
+        lambda d: ["bench", "--json", d / "no" / "b.json"],
+        ("json:", "does not exist"),
+    ),
     # diverged runs: exit 3, the partial result written
-    Case("diverged-run-writes-partial",
-         lambda d: ["run", "paper-circle", "--duration", "1", "--out", d / "out"],
-         ("diverged at t = 0.01 s", CAUSE), rc=EXIT_DIVERGED,
-         setup=_patch("wmr.loop:run", lambda real, d: diverging_run()),
-         check=lambda d, before, out: _check_partial(d / "out")),
-    Case("diverged-run-replaces-previous-with-force",
-         lambda d: ["run", "paper-velocity", "--duration", "1", "--out", d / "out", "--force",
-                    "--no-figures"],
-         ("diverged at t = 0.01 s",), rc=EXIT_DIVERGED,
-         setup=_both(_previous, _patch("wmr.loop:run", lambda real, d: diverging_run())),
-         check=lambda d, before, out: _check_partial(d / "out")),
-    Case("diverged-without-a-good-sample",
-         lambda d: ["run", "paper-velocity", "--duration", "1", "--out", d / "out",
-                    "--no-figures"],
-         ("diverged at t = 0.01 s",), rc=EXIT_DIVERGED,
-         setup=_patch("wmr.loop:run", lambda real, d: diverging_run(trace=False)),
-         check=_no_good_sample),
-    toml_case("real-divergence-ideal-absurd-gains", _set(_set(BASE, "kp", "[1e12, 1e12]"),
-                                                         "duration", "1.0"),
-              ["diverged at t = "], rc=EXIT_DIVERGED,
-              check=lambda d, before, out: _check_partial(d / "out", at=None, cause=None)),
-    Case("real-divergence-mujoco-huge-disturbance",
-         lambda d: ["run", d / "s.toml", "--plant", "mujoco", "--out", d / "out",
-                    "--no-figures"], ("diverged at t = ",), rc=EXIT_DIVERGED,
-         setup=lambda d, mp: (d / "s.toml").write_text(
-             _set(_set(BASE, "amplitude", "1e7"), "duration", "1.0")),
-         check=lambda d, before, out: _check_partial(d / "out", at=None, cause=None)),
-    Case("diverged-compare-keeps-the-partial-trace",
-         lambda d: ["compare", "paper-velocity", "--duration", "0.5", "--out", d / "out"],
-         ("diverged at t = 0.01 s",), rc=EXIT_DIVERGED,
-         setup=_patch("wmr.loop:run", lambda real, d: diverging_run()),
-         check=_compare_partial),
+    Case(
+        "diverged-run-writes-partial",
+        lambda d: ["run", "paper-circle", "--duration", "1", "--out", d / "out"],
+        ("diverged at t = 0.01 s", CAUSE),
+        rc=EXIT_DIVERGED,
+        setup=_patch("wmr.loop:run", lambda real, d: diverging_run()),
+        check=lambda d, before, out: _check_partial(d / "out"),
+    ),
+    Case(
+        "diverged-run-replaces-previous-with-force",
+        lambda d: [
+            "run",
+            "paper-velocity",
+            "--duration",
+            "1",
+            "--out",
+            d / "out",
+            "--force",
+            "--no-figures",
+        ],
+        ("diverged at t = 0.01 s",),
+        rc=EXIT_DIVERGED,
+        setup=_both(_previous, _patch("wmr.loop:run", lambda real, d: diverging_run())),
+        check=lambda d, before, out: _check_partial(d / "out"),
+    ),
+    Case(
+        "diverged-without-a-good-sample",
+        lambda d: ["run", "paper-velocity", "--duration", "1", "--out", d / "out", "--no-figures"],
+        ("diverged at t = 0.01 s",),
+        rc=EXIT_DIVERGED,
+        setup=_patch("wmr.loop:run", lambda real, d: diverging_run(trace=False)),
+        check=_no_good_sample,
+    ),
+    toml_case(
+        "real-divergence-ideal-absurd-gains",
+        _set(_set(BASE, "kp", "[1e12, 1e12]"), "duration", "1.0"),
+        ["diverged at t = "],
+        rc=EXIT_DIVERGED,
+        check=lambda d, before, out: _check_partial(d / "out", at=None, cause=None),
+    ),
+    Case(
+        "real-divergence-mujoco-huge-disturbance",
+        lambda d: ["run", d / "s.toml", "--plant", "mujoco", "--out", d / "out", "--no-figures"],
+        ("diverged at t = ",),
+        rc=EXIT_DIVERGED,
+        setup=lambda d, mp: (d / "s.toml").write_text(
+            _set(_set(BASE, "amplitude", "1e7"), "duration", "1.0")
+        ),
+        check=lambda d, before, out: _check_partial(d / "out", at=None, cause=None),
+    ),
+    Case(
+        "diverged-compare-keeps-the-partial-trace",
+        lambda d: ["compare", "paper-velocity", "--duration", "0.5", "--out", d / "out"],
+        ("diverged at t = 0.01 s",),
+        rc=EXIT_DIVERGED,
+        setup=_patch("wmr.loop:run", lambda real, d: diverging_run()),
+        check=_compare_partial,
+    ),
 ]
 
 
@@ -402,8 +572,12 @@ def test_hostile_case(case: Case, tmp_path, capsys, monkeypatch):
         assert _tree(tmp_path) == before  # nothing written, the previous result intact
     else:
         case.check(tmp_path, before, out)
-    left = [p for p in tmp_path.rglob(".*") if p.name.startswith((".out.partial-", ".out.old-"))
-            and str(p.relative_to(tmp_path)) not in before]
+    left = [
+        p
+        for p in tmp_path.rglob(".*")
+        if p.name.startswith((".out.partial-", ".out.old-"))
+        and str(p.relative_to(tmp_path)) not in before
+    ]
     assert not left  # no temporary directory of this run left
 
 
@@ -412,6 +586,7 @@ def test_table_has_at_least_40_cases():
 
 
 # --- beyond the table: what a successful hostile input must give -----------------------------
+
 
 def test_byte_order_mark_is_accepted_and_changes_nothing(tmp_path, capsys):
     """A UTF-8 BOM (Windows editors) is dropped: the run is bit-identical to the same file
@@ -422,14 +597,14 @@ def test_byte_order_mark_is_accepted_and_changes_nothing(tmp_path, capsys):
     for f in (plain, bom):
         rc, _, err = _cli(capsys, "run", f, "--out", tmp_path / f.stem, "--no-figures")
         assert rc == 0, err
-    a, b = Trace.load(tmp_path / "plain" / "trace.npz"), Trace.load(tmp_path / "bom" /
-                                                                     "trace.npz")
+    a, b = Trace.load(tmp_path / "plain" / "trace.npz"), Trace.load(tmp_path / "bom" / "trace.npz")
     assert len(a) == 21 and a.equal(b)
     assert scenario.load(bom) == scenario.load(plain)
 
 
-def test_long_scenario_name_gets_a_short_deterministic_default_directory(tmp_path, capsys,
-                                                                        monkeypatch):
+def test_long_scenario_name_gets_a_short_deterministic_default_directory(
+    tmp_path, capsys, monkeypatch
+):
     """A 300-character (600-byte) name would exceed NAME_MAX as results/<name>-ideal: the
     default is cut to 100 bytes plus a hash, the same every time, and distinct names that
     share the cut stay distinct."""
@@ -465,8 +640,7 @@ def test_undefined_metric_is_left_out_and_named_not_null(tmp_path, capsys, monke
 
     monkeypatch.setattr(metrics, "compute", compute)
     monkeypatch.setattr(loop, "run", diverging_run())
-    rc, _, err = _cli(capsys, "run", "paper-velocity", "--out", tmp_path / "o",
-                      "--no-figures")
+    rc, _, err = _cli(capsys, "run", "paper-velocity", "--out", tmp_path / "o", "--no-figures")
     assert rc == EXIT_DIVERGED, err
     rec = _strict_json(tmp_path / "o" / "metrics.json")
     assert rec["undefined"] == ["rms_de_v", "final_abs_de_v"]
@@ -476,12 +650,22 @@ def test_undefined_metric_is_left_out_and_named_not_null(tmp_path, capsys, monke
 
 def test_reproduce_records_a_divergence_per_run(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(loop, "run", diverging_run(at=0.005, only="paper-circle"))
-    rc, out, err = _cli(capsys, "reproduce", "--plants", "ideal", "--duration-scale", "0.002",
-                        "--no-video", "--out", tmp_path / "r")
+    rc, out, err = _cli(
+        capsys,
+        "reproduce",
+        "--plants",
+        "ideal",
+        "--duration-scale",
+        "0.002",
+        "--no-video",
+        "--out",
+        tmp_path / "r",
+    )
     # the report of many runs is complete: exit 0, the divergence named on stderr and in it
     assert rc == 0
-    assert err.splitlines()[-1].startswith("wmr: note: paper-circle [ideal] diverged at "
-                                           "t = 0.005 s")
+    assert err.splitlines()[-1].startswith(
+        "wmr: note: paper-circle [ideal] diverged at t = 0.005 s"
+    )
     _check_partial(tmp_path / "r" / "paper-circle-ideal", at=0.005)
     done = _strict_json(tmp_path / "r" / "tuned-circle-ideal" / "metrics.json")
     assert done["status"] == "completed"
@@ -492,8 +676,7 @@ def test_reproduce_records_a_divergence_per_run(tmp_path, capsys, monkeypatch):
 def test_bench_json_no_space_at_the_end_leaves_no_file(tmp_path, capsys, monkeypatch):
     """The results are printed; the JSON cannot be written (full disk): one line naming the
     file, exit 2, and neither the file nor a temporary file is left."""
-    spec = importlib.util.spec_from_file_location("bench_script", ROOT / "scripts" /
-                                                  "benchmark.py")
+    spec = importlib.util.spec_from_file_location("bench_script", ROOT / "scripts" / "benchmark.py")
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
     monkeypatch.setattr(bench, "SECTIONS", {"ideal": lambda repeat: {"steps_per_s": 1.5}})
@@ -529,8 +712,17 @@ def test_a_live_partial_directory_is_not_called_stale(tmp_path, capsys):
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         assert outdir.stale_partials(tmp_path / "out") == []
-        rc, _, err = _cli(capsys, "run", "paper-velocity", "--duration", "0.01", "--out",
-                          tmp_path / "out", "--no-figures", "--force")
+        rc, _, err = _cli(
+            capsys,
+            "run",
+            "paper-velocity",
+            "--duration",
+            "0.01",
+            "--out",
+            tmp_path / "out",
+            "--no-figures",
+            "--force",
+        )
         assert rc == 0, err
         assert live.is_dir()
     finally:
@@ -538,19 +730,25 @@ def test_a_live_partial_directory_is_not_called_stale(tmp_path, capsys):
     assert outdir.stale_partials(tmp_path / "out") == [live]  # its writer gone: stale
 
 
-@pytest.mark.skipif(os.geteuid() != 0 or shutil.which("mount") is None,
-                    reason="mounting a tmpfs needs root")
+@pytest.mark.skipif(
+    os.geteuid() != 0 or shutil.which("mount") is None, reason="mounting a tmpfs needs root"
+)
 def test_really_full_and_read_only_file_systems(tmp_path, capsys):
     """The same faults on real small file systems (where this test may mount them)."""
     full, ro = tmp_path / "full", tmp_path / "ro"
     for d, opts in ((full, "size=16k"), (ro, "ro,size=16k")):
         d.mkdir()
-        if subprocess.run(["mount", "-t", "tmpfs", "-o", opts, "tmpfs", str(d)],
-                          capture_output=True).returncode != 0:
+        if (
+            subprocess.run(
+                ["mount", "-t", "tmpfs", "-o", opts, "tmpfs", str(d)], capture_output=True
+            ).returncode
+            != 0
+        ):
             pytest.skip("cannot mount a tmpfs here")
     try:
-        rc, out, err = _cli(capsys, "run", "paper-velocity", "--duration", "1", "--out",
-                            full / "out")
+        rc, out, err = _cli(
+            capsys, "run", "paper-velocity", "--duration", "1", "--out", full / "out"
+        )
         assert rc == 2
         _assert_one_line(err, "out: cannot write", str(full / "out"), "No space left")
         assert list(full.iterdir()) == []
@@ -565,10 +763,12 @@ def test_really_full_and_read_only_file_systems(tmp_path, capsys):
 
 # --- signals ------------------------------------------------------------------------------------
 
+
 def test_second_signal_cannot_interrupt_the_cleanup(tmp_path, capsys, monkeypatch):
     """SIGINT during the run, and another SIGINT while the partial directory is being removed
     (the double Ctrl-C): the cleanup completes, nothing is left, exit 130. Deterministic: the
     second signal is sent from inside the removal."""
+
     def run(*a, **k):
         os.kill(os.getpid(), signal.SIGINT)
         time.sleep(5)  # not reached: the handler raises at once
@@ -601,8 +801,17 @@ def test_signal_during_force_replacement_completes_it(tmp_path, capsys, monkeypa
         return real_replace(src, dst)
 
     monkeypatch.setattr(outdir.os, "replace", replace)
-    rc, out, err = _cli(capsys, "run", "paper-velocity", "--duration", "0.01", "--out",
-                        tmp_path / "out", "--force", "--no-figures")
+    rc, out, err = _cli(
+        capsys,
+        "run",
+        "paper-velocity",
+        "--duration",
+        "0.01",
+        "--out",
+        tmp_path / "out",
+        "--force",
+        "--no-figures",
+    )
     assert rc == 128 + signal.SIGTERM
     _assert_one_line(err, "SIGTERM", "written completely", prefix="wmr: interrupted")
     _wrote_completed(tmp_path, None, out)
@@ -639,10 +848,20 @@ LONG_RUN = _set(_set(BASE, "duration", "3600.0"), "record_every", "1000")
 
 
 def _start(tmp_path: Path, *argv, script: str | None = None) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "wmr.cli", *map(str, argv)] if script is None else \
-        [sys.executable, "-c", script, *map(str, argv)]
-    return subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True, preexec_fn=_default_signals)
+    cmd = (
+        [sys.executable, "-m", "wmr.cli", *map(str, argv)]
+        if script is None
+        else [sys.executable, "-c", script, *map(str, argv)]
+    )
+    return subprocess.Popen(
+        cmd,
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        preexec_fn=_default_signals,
+    )
 
 
 def _default_signals() -> None:
@@ -662,27 +881,39 @@ def _wait_for(path_glob: Path, proc: subprocess.Popen, limit: float = 120.0) -> 
         time.sleep(0.02)
 
 
-@pytest.mark.parametrize("signals, force", [
-    ((signal.SIGINT,), False),
-    ((signal.SIGTERM,), False),
-    ((signal.SIGHUP,), False),
-    ((signal.SIGINT, signal.SIGINT), False),  # double Ctrl-C, back to back
-    ((signal.SIGINT,), True),  # during a --force replacement: the previous result stays
-], ids=["SIGINT", "SIGTERM", "SIGHUP", "double-SIGINT", "SIGINT-force"])
+@pytest.mark.parametrize(
+    "signals, force",
+    [
+        ((signal.SIGINT,), False),
+        ((signal.SIGTERM,), False),
+        ((signal.SIGHUP,), False),
+        ((signal.SIGINT, signal.SIGINT), False),  # double Ctrl-C, back to back
+        ((signal.SIGINT,), True),  # during a --force replacement: the previous result stays
+    ],
+    ids=["SIGINT", "SIGTERM", "SIGHUP", "double-SIGINT", "SIGINT-force"],
+)
 def test_signal_stops_a_run_leaving_nothing(tmp_path, signals, force):
     (tmp_path / "long.toml").write_text(LONG_RUN)
     if force:
         _previous(tmp_path)
     before = _tree(tmp_path)
-    proc = _start(tmp_path, "run", "long.toml", "--out", "out", "--no-figures",
-                  *(["--force"] if force else []))
+    proc = _start(
+        tmp_path,
+        "run",
+        "long.toml",
+        "--out",
+        "out",
+        "--no-figures",
+        *(["--force"] if force else []),
+    )
     _wait_for(tmp_path / ".out.partial-*", proc)
     for s in signals:
         proc.send_signal(s)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 128 + signals[0], (out, err)
-    _assert_one_line(err, signal.Signals(signals[0]).name, "nothing written",
-                     prefix="wmr: interrupted")
+    _assert_one_line(
+        err, signal.Signals(signals[0]).name, "nothing written", prefix="wmr: interrupted"
+    )
     assert _tree(tmp_path) == before  # no partial directory; the previous result intact
 
 
@@ -707,11 +938,25 @@ def test_two_concurrent_runs_into_one_new_out_exactly_one_wins(tmp_path):
     exactly one succeeds, the other gets the --force message, and the directory holds the
     winner's complete result."""
     (tmp_path / "sync").mkdir()
-    procs = {name: _start(tmp_path, tmp_path / "sync" / name, tmp_path / "sync" / peer,
-                          "run", name, "--duration", "0.05", "--out", "out", "--no-figures",
-                          script=RACER)
-             for name, peer in (("paper-velocity", "tuned-velocity"),
-                                ("tuned-velocity", "paper-velocity"))}
+    procs = {
+        name: _start(
+            tmp_path,
+            tmp_path / "sync" / name,
+            tmp_path / "sync" / peer,
+            "run",
+            name,
+            "--duration",
+            "0.05",
+            "--out",
+            "out",
+            "--no-figures",
+            script=RACER,
+        )
+        for name, peer in (
+            ("paper-velocity", "tuned-velocity"),
+            ("tuned-velocity", "paper-velocity"),
+        )
+    }
     results = {name: (p.wait(timeout=180), *p.communicate()) for name, p in procs.items()}
     codes = sorted(rc for rc, _, _ in results.values())
     assert codes == [0, 2], results
@@ -722,11 +967,11 @@ def test_two_concurrent_runs_into_one_new_out_exactly_one_wins(tmp_path):
     assert rec["scenario"] == winner and rec["status"] == "completed"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "sync"]  # no partial left
     # the whole run is there: 50 steps, t = 50 * 0.001 (1e-12: the rounding of that product)
-    assert Trace.load(tmp_path / "out" / "trace.npz")["t"][-1] == pytest.approx(0.05,
-                                                                                abs=1e-12)
+    assert Trace.load(tmp_path / "out" / "trace.npz")["t"][-1] == pytest.approx(0.05, abs=1e-12)
 
 
 # --- random scenario files and arguments ----------------------------------------------------
+
 
 def _toml_key(k: str) -> str:
     return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else json.dumps(k, ensure_ascii=False)
@@ -738,8 +983,9 @@ def _toml_value(v) -> str:
     if isinstance(v, int):
         return str(v)
     if isinstance(v, float):
-        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf") if math.isinf(v) \
-            else repr(v)
+        return (
+            "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
+        )
     if isinstance(v, str):
         return json.dumps(v, ensure_ascii=False)
     if isinstance(v, dict):
@@ -750,11 +996,15 @@ def _toml_value(v) -> str:
 def _toml(d: dict, prefix: str = "") -> str:
     """A minimal TOML writer for the generated data (any key, any value; invalid TOML is a
     valid test input, too)."""
+
     def table_list(v):
         return isinstance(v, list) and v and all(isinstance(x, dict) for x in v)
 
-    lines = [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in d.items()
-             if not isinstance(v, dict) and not table_list(v)]
+    lines = [
+        f"{_toml_key(k)} = {_toml_value(v)}"
+        for k, v in d.items()
+        if not isinstance(v, dict) and not table_list(v)
+    ]
     for k, v in d.items():
         if isinstance(v, dict):
             lines += ["", f"[{prefix}{_toml_key(k)}]", _toml(v, f"{prefix}{_toml_key(k)}.")]
@@ -781,11 +1031,13 @@ def _leaves(d, path=()):
         yield path
 
 
-_BASES = {n: scenario.to_dict(presets.get(n).with_duration(0.02))
-          for n in ("paper-velocity", "paper-circle", "study-step")}
+_BASES = {
+    n: scenario.to_dict(presets.get(n).with_duration(0.02))
+    for n in ("paper-velocity", "paper-circle", "study-step")
+}
 _PATHS = sorted({(n, p) for n, d in _BASES.items() for p in _leaves(d)}, key=repr)
 _VALUES = st.one_of(
-    st.integers(min_value=-10**400, max_value=10**400),
+    st.integers(min_value=-(10**400), max_value=10**400),
     st.floats(allow_nan=True, allow_infinity=True),
     st.sampled_from([0, -1, 1, 1e-300, 1e300, 5e-324, 10**309, -0.0, 2**63]),
     st.text(max_size=12),
@@ -813,8 +1065,7 @@ def _scenario_files(draw) -> bytes:
     key, a byte order mark or a byte that is not UTF-8."""
     base = draw(st.sampled_from(sorted(_BASES)))
     data = json.loads(json.dumps(_BASES[base]))  # a deep copy
-    for _, path in draw(st.lists(st.sampled_from([p for p in _PATHS if p[0] == base]),
-                                 max_size=3)):
+    for _, path in draw(st.lists(st.sampled_from([p for p in _PATHS if p[0] == base]), max_size=3)):
         node = data
         for key in path[:-1]:
             node = node[key]
@@ -832,14 +1083,18 @@ def _scenario_files(draw) -> bytes:
     return prefix + text
 
 
-_ARGS = st.fixed_dictionaries({
-    "plant": st.sampled_from(["ideal"] * 6 + ["wooden", ""]),
-    "duration": st.one_of(st.floats(1e-3, 0.05).map(repr), st.floats(1e-3, 0.05).map(repr),
-                          st.sampled_from(["0", "-1", "nan", "inf", "1e400", "ten", HUGE,
-                                           "0.0001"])),
-    "out": st.sampled_from(["o"] * 4 + ["a/b/o", "", "x" * 300, "o\x00"]),
-    "force": st.booleans(),
-})
+_ARGS = st.fixed_dictionaries(
+    {
+        "plant": st.sampled_from(["ideal"] * 6 + ["wooden", ""]),
+        "duration": st.one_of(
+            st.floats(1e-3, 0.05).map(repr),
+            st.floats(1e-3, 0.05).map(repr),
+            st.sampled_from(["0", "-1", "nan", "inf", "1e400", "ten", HUGE, "0.0001"]),
+        ),
+        "out": st.sampled_from(["o"] * 4 + ["a/b/o", "", "x" * 300, "o\x00"]),
+        "force": st.booleans(),
+    }
+)
 
 
 @settings(max_examples=30, suppress_health_check=[HealthCheck.too_slow])
@@ -854,9 +1109,17 @@ def test_random_scenarios_and_arguments_never_give_a_traceback(text, args):
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
         (d / "s.toml").write_bytes(text)
-        argv = ["run", str(d / "s.toml"), "--plant", args["plant"], "--duration",
-                args["duration"], "--no-figures", "--out",
-                str(d / args["out"]) if args["out"] else ""]
+        argv = [
+            "run",
+            str(d / "s.toml"),
+            "--plant",
+            args["plant"],
+            "--duration",
+            args["duration"],
+            "--no-figures",
+            "--out",
+            str(d / args["out"]) if args["out"] else "",
+        ]
         if args["force"]:
             argv.append("--force")
         err, out = io.StringIO(), io.StringIO()

@@ -25,9 +25,10 @@ STRIDE_T = 0.05  # compare every 50 ms
 def continuous_refs():
     """solve_ivp references (rtol = atol = 1e-10: error ~1e-9, negligible vs O(dt) = 1e-3)."""
     t_eval = np.arange(0.0, T_COMPARE + 1e-9, STRIDE_T)
-    return {name: solve(presets.get(name).with_duration(T_COMPARE), nominal_robot(),
-                        t_eval=t_eval)
-            for name in presets.PAPER_PRESETS}
+    return {
+        name: solve(presets.get(name).with_duration(T_COMPARE), nominal_robot(), t_eval=t_eval)
+        for name in presets.PAPER_PRESETS
+    }
 
 
 def _discrete_error(name, dt, ref):
@@ -139,8 +140,9 @@ def test_theta_e_stays_wrapped_over_many_laps():
     # The law sees only the wrapped error: a start heading two full turns off (th_e(0) =
     # 0.5 + 4 pi) must give the same motion, theta offset by exactly -4 pi.
     pe = base.initial.pose_error
-    shifted = replace(base, initial=replace(base.initial,
-                                            pose_error=(pe[0], pe[1], pe[2] + 4 * math.pi)))
+    shifted = replace(
+        base, initial=replace(base.initial, pose_error=(pe[0], pe[1], pe[2] + 4 * math.pi))
+    )
     tr2 = loop.run(shifted)
     # Differences start at the rounding of pe[2] + 4 pi (~2e-15) and are carried by a stable
     # loop over 15 s (measured 3.7e-14 in theta_e and theta, <= 8.6e-14 in x, y, v, omega);
@@ -165,8 +167,9 @@ def test_ramp_reference_what_the_dob_buys(kind):
     t = tr["t"]
     tail = t >= 380.0
     robot = nominal_robot()
-    for i, (ch, m, a, A, w) in enumerate((("v", robot.m_v, 1.0, 0.1, 40 * math.pi),
-                                          ("w", robot.m_w, 0.5, 0.15, 20 * math.pi))):
+    for i, (ch, m, a, A, w) in enumerate(
+        (("v", robot.m_v, 1.0, 0.1, 40 * math.pi), ("w", robot.m_w, 0.5, 0.15, 20 * math.pi))
+    ):
         kp, kd = sc.gains.kp[i], sc.gains.kd[i]
         expected = 0.0 if kind == "dob" else -m * a / kp
         # Tolerance: disturbance ripple in e, A / |kp - m w^2| <= 7.6e-6, plus the PD transient
@@ -187,6 +190,7 @@ def test_ramp_reference_what_the_dob_buys(kind):
 
 
 # --- metrics on a synthetic trace -------------------------------------------------------------
+
 
 def _synthetic(n=1000, trajectory=True):
     k = np.arange(n)
@@ -222,8 +226,9 @@ def test_metrics_closed_form_values():
     assert m["final_abs_e_v"] == pytest.approx(0.999, rel=1e-15)  # max of the last 5 %
     # final_abs_e_w: the largest |e_w| over the last 5 % (k = 950..999), computed directly.
     kk = np.arange(950, 1000)
-    assert m["final_abs_e_w"] == pytest.approx(np.max(np.abs(np.cos(2 * math.pi * 5 * kk / 1000))),
-                                               rel=1e-15)
+    assert m["final_abs_e_w"] == pytest.approx(
+        np.max(np.abs(np.cos(2 * math.pi * 5 * kk / 1000))), rel=1e-15
+    )
     assert m["rms_dob_error_v"] == pytest.approx(2.0, rel=1e-15)
     assert m["ss_rms_dob_error_v"] == pytest.approx(2.0, rel=1e-15)
     assert m["rms_dob_error_w"] == pytest.approx(r2, rel=1e-14)

@@ -39,7 +39,7 @@ def _data(model, **pose) -> mujoco.MjData:
 
 def _sensor(model, data, name):
     s = model.sensor(name)
-    return data.sensordata[s.adr[0]:s.adr[0] + s.dim[0]]
+    return data.sensordata[s.adr[0] : s.adr[0] + s.dim[0]]
 
 
 def _slope(t, y) -> float:
@@ -68,12 +68,17 @@ def _simulate(model, data, seconds, ctrl=(0.0, 0.0), xfrc=None, record=None):
 # Structure
 # ------------------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("path", [W.ROBOT_XML, W.SCENE_XML])
 def test_xml_compiles_and_every_element_is_named(path):
     m = mujoco.MjModel.from_xml_path(str(path))
-    for objtype, count in ((OBJ.mjOBJ_BODY, m.nbody), (OBJ.mjOBJ_JOINT, m.njnt),
-                           (OBJ.mjOBJ_ACTUATOR, m.nu), (OBJ.mjOBJ_SENSOR, m.nsensor),
-                           (OBJ.mjOBJ_SITE, m.nsite)):
+    for objtype, count in (
+        (OBJ.mjOBJ_BODY, m.nbody),
+        (OBJ.mjOBJ_JOINT, m.njnt),
+        (OBJ.mjOBJ_ACTUATOR, m.nu),
+        (OBJ.mjOBJ_SENSOR, m.nsensor),
+        (OBJ.mjOBJ_SITE, m.nsite),
+    ):
         for i in range(1 if objtype == OBJ.mjOBJ_BODY else 0, count):  # body 0 is the world
             assert mujoco.mj_id2name(m, objtype, i), f"unnamed {objtype} {i} in {path.name}"
     for i in range(m.ngeom):  # every robot geom is named (the scene's floor too)
@@ -90,13 +95,14 @@ def test_xml_compiles_and_every_element_is_named(path):
 def test_composed_scene_names_resolve(scene):
     n = W.NAMES
     for objtype, names in (
-            (OBJ.mjOBJ_BODY, [n.root_body, n.chassis, n.wheel_right_body, n.wheel_left_body]),
-            (OBJ.mjOBJ_JOINT, [n.free_joint, n.wheel_right_joint, n.wheel_left_joint]),
-            (OBJ.mjOBJ_GEOM, [n.wheel_right_geom, n.wheel_left_geom]),
-            (OBJ.mjOBJ_SITE, [n.site_p]),
-            (OBJ.mjOBJ_ACTUATOR, [n.actuator_right, n.actuator_left]),
-            (OBJ.mjOBJ_SENSOR, list(n.sensors.values())),
-            (OBJ.mjOBJ_CAMERA, ["track", "top"])):
+        (OBJ.mjOBJ_BODY, [n.root_body, n.chassis, n.wheel_right_body, n.wheel_left_body]),
+        (OBJ.mjOBJ_JOINT, [n.free_joint, n.wheel_right_joint, n.wheel_left_joint]),
+        (OBJ.mjOBJ_GEOM, [n.wheel_right_geom, n.wheel_left_geom]),
+        (OBJ.mjOBJ_SITE, [n.site_p]),
+        (OBJ.mjOBJ_ACTUATOR, [n.actuator_right, n.actuator_left]),
+        (OBJ.mjOBJ_SENSOR, list(n.sensors.values())),
+        (OBJ.mjOBJ_CAMERA, ["track", "top"]),
+    ):
         for name in names:
             assert mujoco.mj_name2id(scene, objtype, name) >= 0, name
     assert scene.actuator(n.actuator_right).id == 0 and scene.actuator(n.actuator_left).id == 1
@@ -107,11 +113,14 @@ def test_composed_scene_names_resolve(scene):
 # Mass budget: the compiled model is the single source of truth
 # ------------------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("source", ["robot.xml", "scene.xml", "composed"])
 def test_reduced_inertia_matches_paper(source, scene):
-    m = {"robot.xml": lambda: mujoco.MjModel.from_xml_path(str(W.ROBOT_XML)),
-         "scene.xml": lambda: mujoco.MjModel.from_xml_path(str(W.SCENE_XML)),
-         "composed": lambda: scene}[source]()
+    m = {
+        "robot.xml": lambda: mujoco.MjModel.from_xml_path(str(W.ROBOT_XML)),
+        "scene.xml": lambda: mujoco.MjModel.from_xml_path(str(W.SCENE_XML)),
+        "composed": lambda: scene,
+    }[source]()
     p = W.reduced_inertia(m)
     paper = PAPER_ROBOT
     # 1 %: the budget required by DESIGN.md section 2. Tight: the budget is solved in closed
@@ -119,14 +128,14 @@ def test_reduced_inertia_matches_paper(source, scene):
     for name in ("m_v", "m_w", "r", "R"):
         assert getattr(p, name) == pytest.approx(getattr(paper, name), rel=0.01), name
         assert getattr(p, name) == pytest.approx(getattr(paper, name), rel=1e-9), name
-    assert 2 * p.R == pytest.approx(0.306, rel=0.01)
-    assert 2 * p.R == pytest.approx(0.306, rel=1e-9)
+    assert pytest.approx(0.306, rel=0.01) == 2 * p.R
+    assert pytest.approx(0.306, rel=1e-9) == 2 * p.R
     assert abs(p.d) < 1e-9
     # m_total = m_v - 2 J_w / r^2: the wheels' spin inertia takes 0.25 kg of the paper's m
     spec = W.RobotSpec()
     total = float(m.body_mass.sum())
     assert total == pytest.approx(spec.total_mass, rel=1e-12)
-    assert total + 2 * spec.wheel_spin_inertia / p.r ** 2 == pytest.approx(paper.m_v, rel=1e-9)
+    assert total + 2 * spec.wheel_spin_inertia / p.r**2 == pytest.approx(paper.m_v, rel=1e-9)
 
 
 def test_robot_spec_default_reproduces_robot_xml():
@@ -134,24 +143,49 @@ def test_robot_spec_default_reproduces_robot_xml():
     root = W.load_robot(W.RobotSpec())
     spec = mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
     # same element sets, same numbers (to float round-off of the XML's decimal digits)
-    assert (xml.nbody, xml.ngeom, xml.njnt, xml.nu, xml.nsensor) == \
-           (spec.nbody, spec.ngeom, spec.njnt, spec.nu, spec.nsensor)
-    for field in ("body_mass", "body_inertia", "body_pos", "body_ipos", "geom_size", "geom_pos",
-                  "geom_friction", "geom_solref", "geom_priority", "geom_condim",
-                  "geom_contype", "geom_conaffinity", "jnt_axis", "actuator_ctrlrange",
-                  "actuator_gear"):
-        np.testing.assert_allclose(getattr(spec, field), getattr(xml, field), rtol=1e-12,
-                                   atol=1e-12, err_msg=field)
+    assert (xml.nbody, xml.ngeom, xml.njnt, xml.nu, xml.nsensor) == (
+        spec.nbody,
+        spec.ngeom,
+        spec.njnt,
+        spec.nu,
+        spec.nsensor,
+    )
+    for field in (
+        "body_mass",
+        "body_inertia",
+        "body_pos",
+        "body_ipos",
+        "geom_size",
+        "geom_pos",
+        "geom_friction",
+        "geom_solref",
+        "geom_priority",
+        "geom_condim",
+        "geom_contype",
+        "geom_conaffinity",
+        "jnt_axis",
+        "actuator_ctrlrange",
+        "actuator_gear",
+    ):
+        np.testing.assert_allclose(
+            getattr(spec, field), getattr(xml, field), rtol=1e-12, atol=1e-12, err_msg=field
+        )
     for field in ("timestep", "impratio", "integrator", "cone", "noslip_iterations"):
         assert getattr(spec.opt, field) == getattr(xml.opt, field), field
     # the XML's home keyframe and the Python initial pose agree
     np.testing.assert_allclose(W.initial_qpos(xml), xml.key("home").qpos, atol=1e-10)
 
 
-@pytest.mark.parametrize("change", [dict(wheel_radius=0.08), dict(half_track=0.25),
-                                    dict(wheel_mass=0.6, wheel_width=0.04),
-                                    dict(com_offset=0.04),
-                                    dict(target_m_v=12.0, target_m_w=0.8)])
+@pytest.mark.parametrize(
+    "change",
+    [
+        dict(wheel_radius=0.08),
+        dict(half_track=0.25),
+        dict(wheel_mass=0.6, wheel_width=0.04),
+        dict(com_offset=0.04),
+        dict(target_m_v=12.0, target_m_w=0.8),
+    ],
+)
 def test_mass_budget_is_automatic(change):
     spec = W.RobotSpec(**change)
     p = W.reduced_inertia(W.compile_scene(spec))
@@ -159,7 +193,7 @@ def test_mass_budget_is_automatic(change):
     assert p.m_v == pytest.approx(spec.target_m_v, rel=1e-9)
     assert p.m_w == pytest.approx(spec.target_m_w, rel=1e-9)
     assert p.r == pytest.approx(spec.wheel_radius, rel=1e-12)
-    assert p.R == pytest.approx(spec.half_track, rel=1e-12)
+    assert pytest.approx(spec.half_track, rel=1e-12) == p.R
     assert p.d == pytest.approx(spec.com_offset, abs=1e-12)
 
 
@@ -172,30 +206,36 @@ def test_payload_adds_on_top_of_the_targets():
     assert p.d == pytest.approx(2.0 * 0.05 / 10.75, rel=1e-9)  # payload moves the COM forward
 
 
-@pytest.mark.parametrize("kwargs, field", [
-    (dict(wheel_radius=-0.05), "robot.wheel_radius"),
-    (dict(wheel_radius="big"), "robot.wheel_radius"),
-    (dict(target_m_v=0.5), "robot.target_m_v"),
-    (dict(target_m_w=0.01), "robot.target_m_w"),
-    (dict(chassis_pitch_inertia=11.0), "robot.chassis_pitch_inertia"),
-    (dict(com_offset=0.2), "robot.com_offset"),
-    (dict(caster_radius=0.06), "robot.caster_radius"),
-    (dict(payload_position=(1.0,)), "robot.payload_position"),
-    (dict(tyre_timeconst=0.001), "robot.tyre_timeconst"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        (dict(wheel_radius=-0.05), "robot.wheel_radius"),
+        (dict(wheel_radius="big"), "robot.wheel_radius"),
+        (dict(target_m_v=0.5), "robot.target_m_v"),
+        (dict(target_m_w=0.01), "robot.target_m_w"),
+        (dict(chassis_pitch_inertia=11.0), "robot.chassis_pitch_inertia"),
+        (dict(com_offset=0.2), "robot.com_offset"),
+        (dict(caster_radius=0.06), "robot.caster_radius"),
+        (dict(payload_position=(1.0,)), "robot.payload_position"),
+        (dict(tyre_timeconst=0.001), "robot.tyre_timeconst"),
+    ],
+)
 def test_robot_spec_errors_name_the_field(kwargs, field):
     with pytest.raises(ConfigError, match=f"^{field}"):
         W.RobotSpec(**kwargs)
 
 
-@pytest.mark.parametrize("kwargs, field", [
-    (dict(path=[(0, 0, 0), (1, 1, 1)]), "arena.path"),
-    (dict(path=[(0, 0)]), "arena.path"),
-    (dict(floor_size=(10,)), "arena.floor_size"),
-    (dict(low_friction_patch=(1, 0, 0, 1, 0.1)), "arena.low_friction_patch"),
-    (dict(low_friction_patch=(0, 1, 0, 1, -0.1)), "arena.low_friction_patch.mu"),
-    (dict(low_friction_patch=(0, 20, 0, 1, 0.1)), "arena.low_friction_patch"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        (dict(path=[(0, 0, 0), (1, 1, 1)]), "arena.path"),
+        (dict(path=[(0, 0)]), "arena.path"),
+        (dict(floor_size=(10,)), "arena.floor_size"),
+        (dict(low_friction_patch=(1, 0, 0, 1, 0.1)), "arena.low_friction_patch"),
+        (dict(low_friction_patch=(0, 1, 0, 1, -0.1)), "arena.low_friction_patch.mu"),
+        (dict(low_friction_patch=(0, 20, 0, 1, 0.1)), "arena.low_friction_patch"),
+    ],
+)
 def test_arena_spec_errors_name_the_field(kwargs, field):
     with pytest.raises(ConfigError, match=f"^{field}"):
         W.ArenaSpec(**kwargs)
@@ -216,9 +256,12 @@ def test_reduced_inertia_rejects_coupled_channels():
 # Simulation health
 # ------------------------------------------------------------------------------------------
 
-FULL_ARENA = W.ArenaSpec(path=[(0, 0), (1, 0.5), (2, 2)], incline=W.Incline(start=3.0),
-                         low_friction_patch=(-2.0, -1.0, -1.0, 1.0, 0.2),
-                         obstacles=(W.Obstacle(0, 3),))
+FULL_ARENA = W.ArenaSpec(
+    path=[(0, 0), (1, 0.5), (2, 2)],
+    incline=W.Incline(start=3.0),
+    low_friction_patch=(-2.0, -1.0, -1.0, 1.0, 0.2),
+    obstacles=(W.Obstacle(0, 3),),
+)
 
 
 def _random_run(model, seed, seconds=1.0):
@@ -258,6 +301,7 @@ def test_home_pose_is_at_rest(scene):
 # ------------------------------------------------------------------------------------------
 # Signs and open-loop dynamics against the reduced model (eqs. 12-13)
 # ------------------------------------------------------------------------------------------
+
 
 def test_signs(scene):
     n = W.NAMES
@@ -347,8 +391,9 @@ def test_external_torque_decelerates_at_d_w_over_m_w(scene, params):
     d_w = 1.0  # [N m] disturbance of eq. 13, applied as -d_w about +z
     chassis = scene.body(W.NAMES.chassis).id
     data = _moving(scene, omega=1.0)
-    t, wz = _simulate(scene, data, T_END, xfrc=lambda d: (chassis, [0, 0, 0, 0, 0, -d_w]),
-                      record=_gyro_z(scene))
+    t, wz = _simulate(
+        scene, data, T_END, xfrc=lambda d: (chassis, [0, 0, 0, 0, 0, -d_w]), record=_gyro_z(scene)
+    )
     w = t > T_SETTLE
     assert wz[-1] < 1.0 - 0.1  # it decelerates (sign): 1.2 s at 0.2 rad/s^2
     assert _slope(t[w], wz[w]) == pytest.approx(-d_w / params.m_w, rel=0.02)  # 2 %: as above
@@ -371,6 +416,7 @@ def test_rolling_at_constant_speed_keeps_it(scene):
 # ------------------------------------------------------------------------------------------
 # Arena features
 # ------------------------------------------------------------------------------------------
+
 
 def test_gravity_on_the_incline():
     inc = W.Incline(angle_deg=10.0, start=0.5, length=3.0)
@@ -400,7 +446,7 @@ def test_robot_drives_onto_the_incline_without_a_step():
     force = np.zeros(6)
     while data.site_xpos[p_site][0] < inc.start + 1.0:  # over the foot fillet, onto the slope
         mujoco.mj_step(m, data)
-        assert all(box not in (c.geom1, c.geom2) for c in data.contact[:data.ncon])
+        assert all(box not in (c.geom1, c.geom2) for c in data.contact[: data.ncon])
         x, _, z = data.site_xpos[p_site]
         # height of P above the surface, along its normal
         height_err.append((z - inc.surface_height(x)) * math.cos(inc.slope_at(x)))
@@ -433,7 +479,7 @@ def test_low_friction_patch_is_flush_and_slippery():
     for _ in range(1500):  # 0.75 m: across the patch's edge at x = 0.3 and onto it
         mujoco.mj_step(m, data)
         z.append(data.site_xpos[p_site][2])
-        for c in data.contact[:data.ncon]:
+        for c in data.contact[: data.ncon]:
             if wheels & {c.geom1, c.geom2}:
                 frictions.add(round(float(c.friction[0]), 6))
             else:  # casters stay frictionless on every floor part (condim 1)

@@ -109,8 +109,9 @@ def test_multi_lap_circle_keeps_tracking():
     # by -4 pi; unwrapped, the law would act on a 13.07 rad heading error and the runs part.
     short = sc.with_duration(5.0)
     pe = short.initial.pose_error
-    shifted = replace(short, initial=replace(short.initial,
-                                             pose_error=(pe[0], pe[1], pe[2] + 4 * math.pi)))
+    shifted = replace(
+        short, initial=replace(short.initial, pose_error=(pe[0], pe[1], pe[2] + 4 * math.pi))
+    )
     a, b = loop.run(short, "mujoco"), loop.run(shifted, "mujoco")
     # Not bit-identical: the initial quaternion of a -13.07 rad heading rounds differently
     # from that of -0.5 rad (~eps * 13 = 3e-15 rad); the stable loop carries it over 5 s
@@ -129,8 +130,10 @@ def test_reruns_are_bit_identical():
 def test_encoder_odometry_matches_body_sensors_without_slip():
     """Rolling without slip, odometry v = r (w_r + w_l)/2 equals the velocimeter to the creep
     level (~1e-3 of v here); the encoder-driven loop tracks the same reference."""
-    sc = replace(presets.get("tuned-velocity").with_duration(8.0),
-                 mujoco=MujocoOptions(velocity_source="encoders"))
+    sc = replace(
+        presets.get("tuned-velocity").with_duration(8.0),
+        mujoco=MujocoOptions(velocity_source="encoders"),
+    )
     tr = loop.run(sc, "mujoco")
     assert tr.meta["velocity_source"] == "encoders"
     np.testing.assert_array_equal(tr["v"], tr["v_enc"])
@@ -147,10 +150,13 @@ def _coasting(channel, amplitude, v0, omega0):
     0.5 s from (v0, omega0), reference zero."""
     from wmr.params import Gains
 
-    sc = replace(presets.get("tuned-velocity").with_duration(0.5),
-                 gains=Gains(kp=(0.0, 0.0), kd=(0.0, 0.0)), observer=ObserverParams(kind="none"),
-                 disturbances=(Constant(channel=channel, amplitude=amplitude),),
-                 initial=replace(presets.get("tuned-velocity").initial, v=v0, omega=omega0))
+    sc = replace(
+        presets.get("tuned-velocity").with_duration(0.5),
+        gains=Gains(kp=(0.0, 0.0), kd=(0.0, 0.0)),
+        observer=ObserverParams(kind="none"),
+        disturbances=(Constant(channel=channel, amplitude=amplitude),),
+        initial=replace(presets.get("tuned-velocity").initial, v=v0, omega=omega0),
+    )
     return replace(sc, reference=replace(sc.reference, v=0.0, omega=0.0))
 
 
@@ -195,10 +201,13 @@ def test_payload_event_keeps_the_state_and_adds_inertia():
     from wmr.references import VelocityReference
     from wmr.scenario import PayloadEvent
 
-    sc = replace(presets.get("tuned-velocity").with_duration(10.0),
-                 reference=VelocityReference(v=1.0, omega=0.5, v_rate=0.25),
-                 initial=replace(presets.get("tuned-velocity").initial, v=1.0, omega=0.5),
-                 disturbances=(), events=(PayloadEvent(time=2.0, mass=3.0),))
+    sc = replace(
+        presets.get("tuned-velocity").with_duration(10.0),
+        reference=VelocityReference(v=1.0, omega=0.5, v_rate=0.25),
+        initial=replace(presets.get("tuned-velocity").initial, v=1.0, omega=0.5),
+        disturbances=(),
+        events=(PayloadEvent(time=2.0, mass=3.0),),
+    )
     tm, ti = loop.run(sc, "mujoco"), loop.run(sc, "ideal")
     # continuity: no sample-to-sample move longer than the local v dt plus 10 % (v changes by
     # 2.5e-4 m/s per step; a teleport would be metres)

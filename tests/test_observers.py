@@ -19,8 +19,14 @@ from hypothesis import strategies as st
 
 from wmr import loop
 from wmr.disturbances import Constant
-from wmr.observers import (ExtendedStateObserver, FirstOrderDOB, NoObserver, TimeDelayEstimator,
-                           dob_error_amplitude, make_observer)
+from wmr.observers import (
+    ExtendedStateObserver,
+    FirstOrderDOB,
+    NoObserver,
+    TimeDelayEstimator,
+    dob_error_amplitude,
+    make_observer,
+)
 from wmr.params import Gains, ObserverParams
 from wmr.references import VelocityReference
 from wmr.scenario import InitialState, Scenario
@@ -79,21 +85,29 @@ def steady_error_amplitude(obs, w, settle, A=1.0):
 
 # --- FirstOrderDOB ----------------------------------------------------------------------------
 
+
 def test_dob_constant_disturbance_error_decays_at_gamma():
     """(a) through the real loop and plant: delta - delta_hat decays as exp(-gamma t)."""
     gamma = (8.0, 3.0)
-    sc = Scenario(name="dob-const", mode="velocity", duration=3.0,
-                  reference=VelocityReference(v=1.0, omega=0.5),
-                  initial=InitialState(v=1.3, omega=0.2), gains=Gains(kp=3.5, kd=0.6),
-                  observer=ObserverParams(kind="dob", gamma=gamma),
-                  disturbances=(Constant(channel="v", amplitude=2.0),
-                                Constant(channel="omega", amplitude=-0.7)))
+    sc = Scenario(
+        name="dob-const",
+        mode="velocity",
+        duration=3.0,
+        reference=VelocityReference(v=1.0, omega=0.5),
+        initial=InitialState(v=1.3, omega=0.2),
+        gains=Gains(kp=3.5, kd=0.6),
+        observer=ObserverParams(kind="dob", gamma=gamma),
+        disturbances=(
+            Constant(channel="v", amplitude=2.0),
+            Constant(channel="omega", amplitude=-0.7),
+        ),
+    )
     tr = loop.run(sc)
     t = tr["t"]
     for ch, g, d in (("v", gamma[0], 2.0), ("w", gamma[1], -0.7)):
         err = tr[f"delta_{ch}"] - tr[f"delta_hat_{ch}"]
         assert np.all(tr[f"delta_{ch}"] == d)
-        keep = (t <= 2.0)  # the error falls to exp(-16) ~ 1e-7 of d: far above round-off
+        keep = t <= 2.0  # the error falls to exp(-16) ~ 1e-7 of d: far above round-off
         slope = np.polyfit(t[keep], np.log(np.abs(err[keep])), 1)[0]
         # The discrete identity makes err_k = d a^k exactly, so the slope is ln(a)/dt = -gamma;
         # round-off in delta_hat (~eps * |xi| ~ 5e-15 against an error >= 2.3e-7) moves
@@ -134,8 +148,7 @@ def test_dob_error_amplitude_is_the_documented_formula(w, gamma):
     assert dob_error_amplitude(A, w, gamma) == A * w / math.hypot(w, gamma)
     # the complex form: two roundings apart, 1e-15 relative
     s = 1j * w
-    assert dob_error_amplitude(A, w, gamma) == pytest.approx(A * abs(s / (s + gamma)),
-                                                             rel=1e-15)
+    assert dob_error_amplitude(A, w, gamma) == pytest.approx(A * abs(s / (s + gamma)), rel=1e-15)
 
 
 def test_observer_interface_sees_only_tau_and_de():
@@ -179,6 +192,7 @@ def test_dob_starts_at_zero(de0, gamma):
 
 def test_dob_starts_at_zero_in_the_loop():
     from wmr import presets
+
     for name in ("paper-velocity", "paper-circle"):
         tr = loop.run(presets.get(name).with_duration(0.01))
         assert tr["delta_hat_v"][0] == 0.0 and tr["delta_hat_w"][0] == 0.0
@@ -237,7 +251,7 @@ def _eso_error(w, wo):
     z2 = l2 / (s^2 + l1 s + l2) delta = wo^2 / (s + wo)^2 delta.
     """
     s = 1j * w
-    return abs(1.0 - wo ** 2 / (s + wo) ** 2)
+    return abs(1.0 - wo**2 / (s + wo) ** 2)
 
 
 @pytest.mark.parametrize("w", [0.5, 2.0, 8.0, 30.0, 100.0])
@@ -256,7 +270,8 @@ def test_eso_transfer_function_matches_derivation(w):
     from wmr.observers import estimate_transfer
 
     assert abs(1.0 - estimate_transfer("eso", 1j * w, eso_bandwidth=WO)) == pytest.approx(
-        _eso_error(w, WO), rel=1e-12)  # same formula, two derivations: rounding only
+        _eso_error(w, WO), rel=1e-12
+    )  # same formula, two derivations: rounding only
 
 
 def test_make_observer_kinds_and_channels():

@@ -27,8 +27,11 @@ MJCF = ("robot.xml", "scene.xml", "README.md")
 
 def _packages_on_disk() -> set[str]:
     """Every regular package under wmr/ (a directory with an __init__.py)."""
-    return {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "wmr").rglob("__init__.py")
-            if "__pycache__" not in p.parts}
+    return {
+        ".".join(p.parent.relative_to(ROOT).parts)
+        for p in (ROOT / "wmr").rglob("__init__.py")
+        if "__pycache__" not in p.parts
+    }
 
 
 def test_package_list_matches_the_source_tree_and_maps_models():
@@ -53,26 +56,40 @@ def _copy_source(dest: Path) -> Path:
 
 def _run(*cmd, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
-    proc = subprocess.run([str(c) for c in cmd], cwd=cwd, env=env, capture_output=True,
-                          text=True, timeout=timeout)
+    proc = subprocess.run(
+        [str(c) for c in cmd], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout
+    )
     assert proc.returncode == 0, f"{cmd}: {proc.stdout[-2000:]}\n{proc.stderr[-2000:]}"
     return proc
 
 
 def _venv(path: Path) -> Path:
-    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(path)],
-                   check=True, timeout=120)
+    subprocess.run(
+        [sys.executable, "-m", "venv", "--system-site-packages", str(path)], check=True, timeout=120
+    )
     return path / "bin" / "python"
 
 
-WHERE = ("import wmr, wmr.model.paths as p; print(wmr.__file__); print(p.MODELS_DIR); "
-         "print(p.ROBOT_XML.is_file() and p.SCENE_XML.is_file())")
+WHERE = (
+    "import wmr, wmr.model.paths as p; print(wmr.__file__); print(p.MODELS_DIR); "
+    "print(p.ROBOT_XML.is_file() and p.SCENE_XML.is_file())"
+)
 
 
 def test_wheel_carries_the_models_and_runs_outside_the_repository(tmp_path):
     src = _copy_source(tmp_path / "src")
-    _run(sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", tmp_path / "dist", src,
-         cwd=tmp_path)
+    _run(
+        sys.executable,
+        "-m",
+        "pip",
+        "wheel",
+        "--no-deps",
+        "-q",
+        "-w",
+        tmp_path / "dist",
+        src,
+        cwd=tmp_path,
+    )
     (wheel,) = (tmp_path / "dist").glob("wmr-*.whl")
     with zipfile.ZipFile(wheel) as z:  # the files themselves, byte for byte the source's
         for name in MJCF:
@@ -90,8 +107,19 @@ def test_wheel_carries_the_models_and_runs_outside_the_repository(tmp_path):
     assert lines[2] == "True"
 
     wmr = tmp_path / "venv" / "bin" / "wmr"
-    _run(wmr, "run", "paper-velocity", "--plant", "mujoco", "--duration", "1", "--no-figures",
-         "--out", "run", cwd=outside)
+    _run(
+        wmr,
+        "run",
+        "paper-velocity",
+        "--plant",
+        "mujoco",
+        "--duration",
+        "1",
+        "--no-figures",
+        "--out",
+        "run",
+        cwd=outside,
+    )
     from wmr import loop, presets
     from wmr.trace import Trace
 

@@ -10,7 +10,6 @@ name in another directory, or edited, must be the one imported (never a cached o
 from __future__ import annotations
 
 import json
-
 import math
 from pathlib import Path
 
@@ -98,7 +97,7 @@ RHO = [1.0, 2.0, 1.5]
 MISBEHAVE = {
     "ok": "def BAD(calls, out):\n    return out\n",
     "nan": f"def BAD(calls, out):\n    return math.nan if calls > {FAIL_AT} and "
-           f"isinstance(out, float) else ((math.nan, 0.0) if calls > {FAIL_AT} else out)\n",
+    f"isinstance(out, float) else ((math.nan, 0.0) if calls > {FAIL_AT} else out)\n",
     "shape": f"def BAD(calls, out):\n    return (1.0, 2.0, 3.0) if calls > {FAIL_AT} else out\n",
     "raises": f"def BAD(calls, out):\n    return 1.0 / 0.0 if calls > {FAIL_AT} else out\n",
 }
@@ -109,29 +108,46 @@ def _scenario_toml(seam: str, spec: str, params: dict) -> str:
     module in the directory ``plugins`` beside it (``plugin_path``)."""
     table = "\n".join(f"{k} = {v!r}" for k, v in params.items())
     common = 'duration = 0.05\nplugin_path = ["plugins"]\n'
-    dist = ('[[disturbance]]\nkind = "sinusoid"\nchannel = "v"\namplitude = 0.5\n'
-            'frequency_hz = 2.0\n')
+    dist = (
+        '[[disturbance]]\nkind = "sinusoid"\nchannel = "v"\namplitude = 0.5\nfrequency_hz = 2.0\n'
+    )
     if seam == "observer.kind":
-        return (f'name = "plug"\nmode = "velocity"\n{common}[reference]\nv = 1.0\nomega = 0.5\n'
-                f'[controller]\nkp = {KP}\nkd = {KD}\n[observer]\nkind = "{spec}"\n'
-                f'[observer.params]\n{table}\n{dist}')
+        return (
+            f'name = "plug"\nmode = "velocity"\n{common}[reference]\nv = 1.0\nomega = 0.5\n'
+            f'[controller]\nkp = {KP}\nkd = {KD}\n[observer]\nkind = "{spec}"\n'
+            f"[observer.params]\n{table}\n{dist}"
+        )
     if seam == "controller.law":
-        return (f'name = "plug"\nmode = "trajectory"\n{common}[reference]\nv = 1.0\n'
-                f'omega = 0.5\n[initial]\nv = 1.0\nomega = 0.5\npose_error = [0.5, 0.2, 0.1]\n'
-                f'[controller]\nkp = {KP}\nkd = {KD}\nlaw = "{spec}"\n[controller.params]\n'
-                f'{table}\n{dist}')
-    return (f'name = "plug"\nmode = "velocity"\n{common}[reference]\nv = 1.0\nomega = 0.5\n'
-            f'[controller]\nkind = "{spec}"\n[controller.params]\n{table}\n{dist}')
+        return (
+            f'name = "plug"\nmode = "trajectory"\n{common}[reference]\nv = 1.0\n'
+            f"omega = 0.5\n[initial]\nv = 1.0\nomega = 0.5\npose_error = [0.5, 0.2, 0.1]\n"
+            f'[controller]\nkp = {KP}\nkd = {KD}\nlaw = "{spec}"\n[controller.params]\n'
+            f"{table}\n{dist}"
+        )
+    return (
+        f'name = "plug"\nmode = "velocity"\n{common}[reference]\nv = 1.0\nomega = 0.5\n'
+        f'[controller]\nkind = "{spec}"\n[controller.params]\n{table}\n{dist}'
+    )
 
 
 def _params(seam: str, **extra) -> dict:
-    base = {"observer.kind": {}, "controller.law": dict(zip(("kx", "ky", "kth"), RHO, strict=True)),
-            "controller.kind": {"kp": KP, "kd": KD}}[seam]
+    base = {
+        "observer.kind": {},
+        "controller.law": dict(zip(("kx", "ky", "kth"), RHO, strict=True)),
+        "controller.kind": {"kp": KP, "kd": KD},
+    }[seam]
     return {**base, **extra}
 
 
-def write_case(root: Path, seam: str, *, spec: str | None = None, source: str | None = None,
-               misbehave: str = "ok", params: dict | None = None) -> Path:
+def write_case(
+    root: Path,
+    seam: str,
+    *,
+    spec: str | None = None,
+    source: str | None = None,
+    misbehave: str = "ok",
+    params: dict | None = None,
+) -> Path:
     """``root/s.toml`` naming ``spec`` (default ``userplug:<Class>``), and
     ``root/plugins/userplug.py``; returns the TOML's path."""
     (root / "plugins").mkdir(parents=True)
@@ -148,9 +164,11 @@ def plant_inputs(monkeypatch):
     """Every actuator input either plant receives in this test; all must be finite."""
     sent: list[tuple[float, float]] = []
     for cls in (IdealPlant, MujocoPlant):
+
         def step(self, u_r, u_l, _orig=cls.step):
             sent.append((u_r, u_l))
             return _orig(self, u_r, u_l)
+
         monkeypatch.setattr(cls, "step", step)
     yield sent
     assert all(math.isfinite(u) for pair in sent for u in pair), "a non-finite plant input"
@@ -164,6 +182,7 @@ def run_cli(capsys, *argv) -> tuple[int, str, str]:
 
 # --- good plug-ins --------------------------------------------------------------------------
 
+
 def _builtin_twin(seam: str, sc: S.Scenario) -> S.Scenario:
     """The scenario with the built-in the GOOD plug-in of ``seam`` re-implements."""
     from dataclasses import replace
@@ -174,14 +193,17 @@ def _builtin_twin(seam: str, sc: S.Scenario) -> S.Scenario:
         return replace(sc, observer=ObserverParams(kind="none"))
     if seam == "controller.law":
         return replace(sc, tracking=TrackingParams(rho=tuple(RHO), law="kanayama"))
-    return replace(sc, controller=ControllerParams(), gains=Gains(kp=KP, kd=KD),
-                   observer=ObserverParams(kind="none"))
+    return replace(
+        sc,
+        controller=ControllerParams(),
+        gains=Gains(kp=KP, kd=KD),
+        observer=ObserverParams(kind="none"),
+    )
 
 
 @pytest.mark.parametrize("plant", PLANTS)
 @pytest.mark.parametrize("seam", list(GOOD))
-def test_user_plugin_from_a_toml_path_reproduces_its_builtin(tmp_path, seam, plant,
-                                                             plant_inputs):
+def test_user_plugin_from_a_toml_path_reproduces_its_builtin(tmp_path, seam, plant, plant_inputs):
     """A class found through ``plugin_path`` runs on both plants, the trace names it in
     ``meta["controller"]``, and, doing the built-in's arithmetic, gives the built-in's
     wheel torques and states bit for bit."""
@@ -231,12 +253,15 @@ def test_a_plugin_named_like_an_imported_module_is_refused(tmp_path):
 # --- bad plug-ins ---------------------------------------------------------------------------
 
 WRONG_SIGNATURE = {
-    "observer.kind": GOOD["observer.kind"].replace("def estimate(self, de):",
-                                                   "def estimate(self):"),
-    "controller.law": GOOD["controller.law"].replace("def __call__(self, x_e, y_e, th_e, v_r, "
-                                                     "w_r):", "def __call__(self, x_e, y_e):"),
-    "controller.kind": GOOD["controller.kind"].replace("def compute(self, m):",
-                                                       "def compute(self):"),
+    "observer.kind": GOOD["observer.kind"].replace(
+        "def estimate(self, de):", "def estimate(self):"
+    ),
+    "controller.law": GOOD["controller.law"].replace(
+        "def __call__(self, x_e, y_e, th_e, v_r, w_r):", "def __call__(self, x_e, y_e):"
+    ),
+    "controller.kind": GOOD["controller.kind"].replace(
+        "def compute(self, m):", "def compute(self):"
+    ),
 }
 
 # (case, TOML spec (None: the class), source (None: GOOD), params, what the message says)
@@ -248,12 +273,19 @@ BAD_BEFORE_RUN = [
     ("rejects its params", None, None, {"gain": -1.0}, "rejects its params"),
     ("unknown param", None, None, {"gian": 1.0}, "unexpected keyword argument 'gian'"),
     ("abstract", None, "ABSTRACT", None, "does not implement"),
-    ("module raises on import", None, "raise RuntimeError('broken plug-in')\n", None,
-     "raised RuntimeError: broken plug-in"),
+    (
+        "module raises on import",
+        None,
+        "raise RuntimeError('broken plug-in')\n",
+        None,
+        "raised RuntimeError: broken plug-in",
+    ),
 ]
-ABSTRACT = {"observer.kind": "class Obs(Observer):\n    pass\n",
-            "controller.law": "class Law(TrackingLaw):\n    pass\n",
-            "controller.kind": "class Ctl(Controller):\n    pass\n"}
+ABSTRACT = {
+    "observer.kind": "class Obs(Observer):\n    pass\n",
+    "controller.law": "class Law(TrackingLaw):\n    pass\n",
+    "controller.kind": "class Ctl(Controller):\n    pass\n",
+}
 
 
 def _bad_case(tmp_path, seam, case):
@@ -279,8 +311,7 @@ def _assert_one_line_error(rc, out, err, field, plugin, says, parent: Path):
 
 @pytest.mark.parametrize("case", BAD_BEFORE_RUN, ids=[c[0] for c in BAD_BEFORE_RUN])
 @pytest.mark.parametrize("seam", list(GOOD))
-def test_bad_plugin_is_one_line_exit_2_nothing_written(tmp_path, capsys, seam, case,
-                                                       plant_inputs):
+def test_bad_plugin_is_one_line_exit_2_nothing_written(tmp_path, capsys, seam, case, plant_inputs):
     toml, says = _bad_case(tmp_path, seam, case)
     parent = tmp_path / "results"
     parent.mkdir()
@@ -290,20 +321,25 @@ def test_bad_plugin_is_one_line_exit_2_nothing_written(tmp_path, capsys, seam, c
     assert plant_inputs == []  # refused before the first step
 
 
-RUNTIME = [("nan", "non-finite"), ("shape", "returned (1.0, 2.0, 3.0)"),
-           ("raises", "raised ZeroDivisionError")]
+RUNTIME = [
+    ("nan", "non-finite"),
+    ("shape", "returned (1.0, 2.0, 3.0)"),
+    ("raises", "raised ZeroDivisionError"),
+]
+
+
 @pytest.mark.parametrize("plant", PLANTS)
 @pytest.mark.parametrize("misbehave,says", RUNTIME, ids=[r[0] for r in RUNTIME])
 @pytest.mark.parametrize("seam", list(GOOD))
-def test_plugin_misbehaving_during_a_run(tmp_path, capsys, seam, misbehave, says, plant,
-                                         plant_inputs):
+def test_plugin_misbehaving_during_a_run(
+    tmp_path, capsys, seam, misbehave, says, plant, plant_inputs
+):
     """At step FAIL_AT the plug-in returns NaN, a wrong shape, or raises: one line naming it
     (the class), exit 2, nothing written; the plant took exactly the FAIL_AT good steps."""
     toml = write_case(tmp_path / "case", seam, misbehave=misbehave)
     parent = tmp_path / "results"
     parent.mkdir()
-    rc, out, err = run_cli(capsys, "run", str(toml), "--plant", plant, "--out",
-                           str(parent / "run"))
+    rc, out, err = run_cli(capsys, "run", str(toml), "--plant", plant, "--out", str(parent / "run"))
     field = "controller" if seam == "controller.kind" else seam
     _assert_one_line_error(rc, out, err, field, CLASS[seam], says, parent)
     assert len(plant_inputs) == FAIL_AT
@@ -326,8 +362,7 @@ def test_bad_plugin_through_compare_and_render(tmp_path, capsys, command, plant_
     parent.mkdir()
     extra = ["--duration", "0.05"] if command == "render" else []
     rc, out, err = run_cli(capsys, command, str(toml), "--out", str(parent / "x"), *extra)
-    _assert_one_line_error(rc, out, err, "controller", "Ctl", "raised ZeroDivisionError",
-                           parent)
+    _assert_one_line_error(rc, out, err, "controller", "Ctl", "raised ZeroDivisionError", parent)
     assert len(plant_inputs) == FAIL_AT
 
 
@@ -341,12 +376,16 @@ def test_checked_plugin_reads_through_and_reports_in_python(tmp_path):
     assert (law.kx, law.ky, law.kth) == tuple(RHO)
     for _ in range(FAIL_AT):
         law(0.0, 0.0, 0.0, 1.0, 0.5)
-    with pytest.raises(PluginError, match=r"^controller.law: 'userplug:Law': __call__\(\) "
-                                          r"returned \(1.0, 2.0, 3.0\); expected 2 numbers$"):
+    with pytest.raises(
+        PluginError,
+        match=r"^controller.law: 'userplug:Law': __call__\(\) "
+        r"returned \(1.0, 2.0, 3.0\); expected 2 numbers$",
+    ):
         law(0.0, 0.0, 0.0, 1.0, 0.5)
 
 
 # --- the public surface ---------------------------------------------------------------------
+
 
 def test_import_wmr_is_light_and_its_surface_resolves():
     """``import wmr`` imports neither MuJoCo nor numpy (a fresh interpreter); every name of
@@ -354,9 +393,11 @@ def test_import_wmr_is_light_and_its_surface_resolves():
     import subprocess
     import sys
 
-    code = ("import sys, wmr; heavy = [m for m in ('mujoco', 'numpy', 'dm_control', 'scipy') "
-            "if m in sys.modules]; assert not heavy, heavy; import os; "
-            "assert os.environ['MUJOCO_GL']")
+    code = (
+        "import sys, wmr; heavy = [m for m in ('mujoco', 'numpy', 'dm_control', 'scipy') "
+        "if m in sys.modules]; assert not heavy, heavy; import os; "
+        "assert os.environ['MUJOCO_GL']"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)
     import wmr
     from wmr import api
@@ -364,7 +405,11 @@ def test_import_wmr_is_light_and_its_surface_resolves():
     for name in wmr.__all__:
         assert getattr(wmr, name) is not None, name
     assert (wmr.Controller, wmr.Measurement, wmr.Observer, wmr.TrackingLaw) == (
-        api.Controller, api.Measurement, api.Observer, api.TrackingLaw)
+        api.Controller,
+        api.Measurement,
+        api.Observer,
+        api.TrackingLaw,
+    )
     assert wmr.run is loop.run
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         wmr.nope  # noqa: B018
@@ -378,8 +423,9 @@ def test_cli_reports_of_a_controller_plugin(tmp_path, capsys, command):
     toml = write_case(tmp_path / "case", "controller.kind")
     rc, out, err = run_cli(capsys, command, str(toml), "--out", str(tmp_path / "out"))
     assert rc == 0, err
-    rec = json.loads((tmp_path / "out" / ("metrics.json" if command == "run"
-                                          else "comparison.json")).read_text())
+    rec = json.loads(
+        (tmp_path / "out" / ("metrics.json" if command == "run" else "comparison.json")).read_text()
+    )
     metrics = rec if command == "run" else rec["ideal"]
     assert {"max_abs_tau_r", "saturated_fraction"} <= set(metrics)
     assert not any(k.startswith("rms_dob_error") for k in metrics)

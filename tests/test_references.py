@@ -18,6 +18,7 @@ EPS = 2.220446049250313e-16
 
 # --- velocity references ----------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("t", [0.0, 0.5, 2.5, 40.0])
 def test_velocity_reference_is_the_ramp_written_out(t):
     # Four distinct values, so a swapped field or a sign flip changes the result.
@@ -36,10 +37,15 @@ def test_velocity_reference_paper_cases():
 
 
 @pytest.mark.parametrize("field", ["v", "omega", "v_rate", "omega_rate"])
-@pytest.mark.parametrize("value, message", [
-    (math.nan, "must be finite"), (-math.inf, "must be finite"), ("1", "expected a number"),
-    (True, "expected a number"),
-])
+@pytest.mark.parametrize(
+    "value, message",
+    [
+        (math.nan, "must be finite"),
+        (-math.inf, "must be finite"),
+        ("1", "expected a number"),
+        (True, "expected a number"),
+    ],
+)
 def test_velocity_reference_validation_names_the_field(field, value, message):
     with pytest.raises(ConfigError, match=rf"^reference\.{field}: {message}"):
         VelocityReference(**{field: value})
@@ -121,18 +127,21 @@ def test_circle_pose0_is_stored_as_a_float_triple():
     assert hash(ref) == hash(CircleReference(v=1.0, omega=0.0, pose0=(1.0, 2.0, 3.0)))
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"v": math.nan}, "reference.v: must be finite"),
-    ({"v": "2"}, "reference.v: expected a number"),
-    ({"omega": math.inf}, "reference.omega: must be finite"),
-    ({"omega": None}, "reference.omega: expected a number"),
-    ({"pose0": (0.0, 0.0)}, "reference.pose0: expected [x, y, theta], got (0.0, 0.0)"),
-    ({"pose0": (0.0, 0.0, 0.0, 0.0)}, "reference.pose0: expected [x, y, theta]"),
-    ({"pose0": "xyz"}, "reference.pose0: expected [x, y, theta], got 'xyz'"),
-    ({"pose0": 1.0}, "reference.pose0: expected [x, y, theta]"),
-    ({"pose0": (0.0, math.nan, 0.0)}, "reference.pose0[1]: must be finite"),
-    ({"pose0": (0.0, 0.0, "a")}, "reference.pose0[2]: expected a number"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"v": math.nan}, "reference.v: must be finite"),
+        ({"v": "2"}, "reference.v: expected a number"),
+        ({"omega": math.inf}, "reference.omega: must be finite"),
+        ({"omega": None}, "reference.omega: expected a number"),
+        ({"pose0": (0.0, 0.0)}, "reference.pose0: expected [x, y, theta], got (0.0, 0.0)"),
+        ({"pose0": (0.0, 0.0, 0.0, 0.0)}, "reference.pose0: expected [x, y, theta]"),
+        ({"pose0": "xyz"}, "reference.pose0: expected [x, y, theta], got 'xyz'"),
+        ({"pose0": 1.0}, "reference.pose0: expected [x, y, theta]"),
+        ({"pose0": (0.0, math.nan, 0.0)}, "reference.pose0[1]: must be finite"),
+        ({"pose0": (0.0, 0.0, "a")}, "reference.pose0[2]: expected a number"),
+    ],
+)
 def test_circle_validation_names_the_field(kwargs, message):
     with pytest.raises(ConfigError, match="^" + re.escape(message)):
         CircleReference(**kwargs)

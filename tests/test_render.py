@@ -30,15 +30,18 @@ def _backend_works() -> bool:
 
 # CI sets WMR_REQUIRE_GL=1 (.ci/run): there a broken EGL fails these tests instead of
 # silently skipping them.
-needs_gl = pytest.mark.skipif(not _backend_works() and not os.environ.get("WMR_REQUIRE_GL"),
-                              reason="no OpenGL backend here (set WMR_REQUIRE_GL=1 to fail)")
+needs_gl = pytest.mark.skipif(
+    not _backend_works() and not os.environ.get("WMR_REQUIRE_GL"),
+    reason="no OpenGL backend here (set WMR_REQUIRE_GL=1 to fail)",
+)
 
 
 @pytest.fixture(scope="module")
 def top_run():
     """paper-circle, 2 s, top camera, frames in memory."""
-    return R.render_run(CIRCLE, width=W, height=H, fps=FPS, camera="top", duration=2.0,
-                        progress=False)
+    return R.render_run(
+        CIRCLE, width=W, height=H, fps=FPS, camera="top", duration=2.0, progress=False
+    )
 
 
 def _read_back(path: Path):
@@ -50,6 +53,7 @@ def _read_back(path: Path):
 
 
 # --- frame schedule (pure) --------------------------------------------------------------------
+
 
 def test_frame_schedule_exact_when_control_dt_divides_the_frame_period():
     sc = CIRCLE.with_duration(2.0)  # control_dt = 1 ms
@@ -77,11 +81,13 @@ def test_frame_schedule_first_step_at_or_after_each_frame_time():
 
 # --- pictures ---------------------------------------------------------------------------------
 
+
 @needs_gl
 def test_video_file_has_the_requested_frames_and_size(tmp_path):
     out = tmp_path / "v.mp4"
-    trace = R.render_to_file(CIRCLE, out, width=W, height=H, fps=FPS, camera="top",
-                             duration=2.0, progress=False)
+    trace = R.render_to_file(
+        CIRCLE, out, width=W, height=H, fps=FPS, camera="top", duration=2.0, progress=False
+    )
     assert out.is_file() and not (tmp_path / "v.part.mp4").exists()
     meta, n = _read_back(out)  # read back from the file, not from memory
     assert tuple(meta["size"]) == (W, H)
@@ -120,7 +126,7 @@ def test_reference_path_is_drawn_in_the_top_view(top_run):
     r, g, b = img[..., 0], img[..., 1], img[..., 2]
     # path markers rgba (0.95, 0.2, 0.2): strongly red pixels; nothing else in the scene is
     red = (r > 170) & (g < 110) & (b < 110)
-    red[H // 2:, W // 2:] = False  # the HUD's plot panel (its curve is red too)
+    red[H // 2 :, W // 2 :] = False  # the HUD's plot panel (its curve is red too)
     # a 4 m diameter circle at ~43 px/m is ~540 px of perimeter, drawn 2 cm (~1 px) wide and
     # partly under the HUD: ask for a third of it, spread over the circle's width (~170 px)
     assert red.sum() > 180
@@ -137,13 +143,22 @@ def test_rendering_does_not_change_the_simulation(top_run):
 
 @needs_gl
 def test_pretty_quality_and_track_camera_render():
-    trace, frames = R.render_run(presets.get("tuned-velocity"), width=160, height=120, fps=10,
-                                 camera="track", quality="pretty", duration=0.5, progress=False)
+    trace, frames = R.render_run(
+        presets.get("tuned-velocity"),
+        width=160,
+        height=120,
+        fps=10,
+        camera="track",
+        quality="pretty",
+        duration=0.5,
+        progress=False,
+    )
     assert frames.shape == (5, 120, 160, 3) and frames[-1].std() > 10
     assert trace.meta["render"]["quality"] == "pretty"
 
 
 # --- errors -----------------------------------------------------------------------------------
+
 
 def _env(**extra):
     env = dict(os.environ, **extra)
@@ -158,16 +173,24 @@ def _assert_backend_message(line: str):
 
 
 def test_invalid_backend_raises_backend_error_in_one_line():
-    code = ("import sys\n"
-            "from wmr import render\n"
-            "from wmr.errors import BackendError\n"
-            "try:\n"
-            "    render.render_run('paper-circle', duration=0.2, progress=False)\n"
-            "except BackendError as e:\n"
-            "    print('BackendError:' + str(e)); sys.exit(0)\n"
-            "sys.exit(1)\n")
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       env=_env(MUJOCO_GL="bogus"), cwd=ROOT, timeout=120)
+    code = (
+        "import sys\n"
+        "from wmr import render\n"
+        "from wmr.errors import BackendError\n"
+        "try:\n"
+        "    render.render_run('paper-circle', duration=0.2, progress=False)\n"
+        "except BackendError as e:\n"
+        "    print('BackendError:' + str(e)); sys.exit(0)\n"
+        "sys.exit(1)\n"
+    )
+    p = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        env=_env(MUJOCO_GL="bogus"),
+        cwd=ROOT,
+        timeout=120,
+    )
     assert p.returncode == 0, p.stderr
     line = p.stdout.strip()
     assert line.startswith("BackendError:")
@@ -176,9 +199,23 @@ def test_invalid_backend_raises_backend_error_in_one_line():
 
 def test_module_entry_with_invalid_backend_exits_2_with_one_line(tmp_path):
     out = tmp_path / "X"
-    p = subprocess.run([sys.executable, "-m", "wmr.render", "paper-circle", "--duration", "0.2",
-                        "--out", str(out)], capture_output=True, text=True,
-                       env=_env(MUJOCO_GL="bogus"), cwd=ROOT, timeout=120)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "wmr.render",
+            "paper-circle",
+            "--duration",
+            "0.2",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        env=_env(MUJOCO_GL="bogus"),
+        cwd=ROOT,
+        timeout=120,
+    )
     assert p.returncode == 2
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "Traceback" not in p.stderr
@@ -194,14 +231,17 @@ def _args(*argv):
     return parser.parse_args(list(argv))
 
 
-@pytest.mark.parametrize("argv, match", [
-    (("paper-circle", "--camera", "side"), r"camera: .*'track', 'top'"),
-    (("paper-circle", "--quality", "best"), r"quality: .*'fast', 'pretty'"),
-    (("paper-circle", "--width", "641"), r"width: must be even"),
-    (("paper-circle", "--fps", "thirty"), r"fps: expected an integer"),
-    (("paper-circle", "--duration", "-1"), r"duration"),
-    (("no-such-preset",), r"unknown preset 'no-such-preset'; presets: paper-velocity"),
-])
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (("paper-circle", "--camera", "side"), r"camera: .*'track', 'top'"),
+        (("paper-circle", "--quality", "best"), r"quality: .*'fast', 'pretty'"),
+        (("paper-circle", "--width", "641"), r"width: must be even"),
+        (("paper-circle", "--fps", "thirty"), r"fps: expected an integer"),
+        (("paper-circle", "--duration", "-1"), r"duration"),
+        (("no-such-preset",), r"unknown preset 'no-such-preset'; presets: paper-velocity"),
+    ],
+)
 def test_cli_rejects_bad_input_before_writing(tmp_path, argv, match):
     out = tmp_path / "o"
     with pytest.raises(ConfigError, match=match):
@@ -211,11 +251,18 @@ def test_cli_rejects_bad_input_before_writing(tmp_path, argv, match):
 
 def test_module_entry_is_wmr_render(tmp_path):
     """``python -m wmr.render`` parses like ``wmr render``: a usage error is wmr's one line."""
-    p = subprocess.run([sys.executable, "-m", "wmr.render", "paper-circle", "--bogus"],
-                       capture_output=True, text=True, env=_env(), cwd=tmp_path, timeout=120)
+    p = subprocess.run(
+        [sys.executable, "-m", "wmr.render", "paper-circle", "--bogus"],
+        capture_output=True,
+        text=True,
+        env=_env(),
+        cwd=tmp_path,
+        timeout=120,
+    )
     assert p.returncode == 2 and p.stdout == ""
-    assert p.stderr.splitlines() == ["wmr: error: unrecognized arguments: --bogus "
-                                     "(see 'wmr render --help')"]
+    assert p.stderr.splitlines() == [
+        "wmr: error: unrecognized arguments: --bogus (see 'wmr render --help')"
+    ]
     assert list(tmp_path.iterdir()) == []
 
 
@@ -226,9 +273,29 @@ def test_glfw_without_display_is_one_line_without_warnings(tmp_path):
     env.pop("DISPLAY", None)
     env.pop("WAYLAND_DISPLAY", None)
     out = tmp_path / "o"
-    p = subprocess.run([sys.executable, "-m", "wmr.render", "paper-circle", "--duration", "0.1",
-                        "--width", "64", "--height", "48", "--fps", "10", "--out", str(out)],
-                       capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "wmr.render",
+            "paper-circle",
+            "--duration",
+            "0.1",
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "--fps",
+            "10",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+        timeout=120,
+    )
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert "Warning" not in p.stderr and "GLFWError" not in p.stderr, p.stderr
     assert p.returncode == 2 and len(lines) == 1 and lines[0].startswith("wmr: error: MUJOCO_GL")
@@ -250,8 +317,22 @@ def test_wmr_render_accepts_study_scenarios(tmp_path, capsys):
     from wmr import cli
 
     out = tmp_path / "inc"
-    rc = cli.main(["render", "study-incline", "--duration", "0.2", "--width", "64", "--height",
-                   "48", "--fps", "10", "--out", str(out)])
+    rc = cli.main(
+        [
+            "render",
+            "study-incline",
+            "--duration",
+            "0.2",
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "--fps",
+            "10",
+            "--out",
+            str(out),
+        ]
+    )
     cap = capsys.readouterr()
     assert rc == 0, cap.err
     from wmr import scenario
@@ -272,8 +353,23 @@ def test_cli_refuses_a_non_empty_out_without_force(tmp_path):
 @needs_gl
 def test_cli_writes_video_trace_and_scenario(tmp_path, capsys):
     out = tmp_path / "run"
-    rc = R.cli_render(_args("tuned-circle", "--duration", "0.5", "--width", "160", "--height",
-                            "120", "--fps", "10", "--camera", "top", "--out", str(out)))
+    rc = R.cli_render(
+        _args(
+            "tuned-circle",
+            "--duration",
+            "0.5",
+            "--width",
+            "160",
+            "--height",
+            "120",
+            "--fps",
+            "10",
+            "--camera",
+            "top",
+            "--out",
+            str(out),
+        )
+    )
     assert rc == 0
     assert sorted(p.name for p in out.iterdir()) == ["scenario.toml", "trace.npz", "video.mp4"]
     meta, n = _read_back(out / "video.mp4")
@@ -323,8 +419,10 @@ def test_reproduce_lists_the_videos_of_the_filmed_runs(tmp_path, capsys):
     from wmr import cli
 
     out = tmp_path / "rep"
-    assert cli.main(["reproduce", "--plants", "mujoco", "--duration-scale", "0.01",
-                     "--out", str(out)]) == 0
+    assert (
+        cli.main(["reproduce", "--plants", "mujoco", "--duration-scale", "0.01", "--out", str(out)])
+        == 0
+    )
     report = (out / "report.md").read_text()
     runs = {ln.split("**")[1]: ln for ln in report.splitlines() if ln.startswith("- **")}
     for name in cli.REPRODUCE_VIDEOS:
@@ -336,13 +434,23 @@ def test_reproduce_lists_the_videos_of_the_filmed_runs(tmp_path, capsys):
 
 # --- HUD (pure: Pillow only) ------------------------------------------------------------------
 
-_HUD_VALUES = {"t": 12.34, "de_v": -1.5095, "de_w": -0.6463, "d_v": -10.0, "d_w": 0.15,
-               "v": 0.49, "omega": 0.354, "pos_err": 4.0106, "theta_e": 1.2322}
+_HUD_VALUES = {
+    "t": 12.34,
+    "de_v": -1.5095,
+    "de_w": -0.6463,
+    "d_v": -10.0,
+    "d_w": 0.15,
+    "v": 0.49,
+    "omega": 0.354,
+    "pos_err": 4.0106,
+    "theta_e": 1.2322,
+}
 _LEGEND = "scale: arrow 0.4 m = 0.0998 N, arc 270 deg = 0.15 N m"
 
 
-@pytest.mark.parametrize("size", [(640, 480), (320, 240), (160, 120), (640, 120), (1920, 1080),
-                                  (16, 16)])
+@pytest.mark.parametrize(
+    "size", [(640, 480), (320, 240), (160, 120), (640, 120), (1920, 1080), (16, 16)]
+)
 @pytest.mark.parametrize("trajectory", [False, True])
 def test_hud_text_fits_the_frame_at_every_size(size, trajectory):
     """Every line the HUD draws fits the frame's width (measured with the font it is drawn
@@ -366,13 +474,14 @@ def test_hud_text_fits_the_frame_at_every_size(size, trajectory):
     curves = tuple(np.sin(t + k) for k in range(len(names)))
     hud.draw(frame, _HUD_VALUES, t, curves, names)
     touched = np.any(frame != 200, axis=2)
-    touched[:hud._box_h, :hud._box_w] = False
+    touched[: hud._box_h, : hud._box_w] = False
     touched[y0:y1, x0:x1] = False
     assert not touched.any()
     if size == (640, 480):  # full label, each curve named in its colour
-        assert [t for t, _ in label[:len(names)]] == [
-            f"{n} [{u}]" if i == 0 else f" {n} [{u}]" for i, (n, u) in enumerate(names)]
-        assert [c for _, c in label][:len(names)] == list(CURVE_COLOURS[:len(names)])
+        assert [t for t, _ in label[: len(names)]] == [
+            f"{n} [{u}]" if i == 0 else f" {n} [{u}]" for i, (n, u) in enumerate(names)
+        ]
+        assert [c for _, c in label][: len(names)] == list(CURVE_COLOURS[: len(names)])
         assert "max 1.23" in label[-1][0]
         assert len(rows) == 6  # nothing wrapped or dropped at the default size
 

@@ -31,14 +31,22 @@ DT = 0.001
 MOTORS = ActuatorSpec(torque_limit=LIMIT)
 
 
-def aggressive(anti_windup: str = "back-calculation", duration: float = 20.0,
-               actuator: ActuatorSpec = MOTORS,
-               allocation: str = "scale"):
+def aggressive(
+    anti_windup: str = "back-calculation",
+    duration: float = 20.0,
+    actuator: ActuatorSpec = MOTORS,
+    allocation: str = "scale",
+):
     pc = presets.get("paper-circle")
-    return replace(pc, name="aggressive-circle", duration=duration,
-                   gains=Gains.from_bandwidth(PAPER_ROBOT.inertia, 4.0, 1.0),
-                   observer=ObserverParams(kind="dob", gamma=(20.0, 20.0)), actuator=actuator,
-                   controller=ControllerParams(anti_windup=anti_windup, allocation=allocation))
+    return replace(
+        pc,
+        name="aggressive-circle",
+        duration=duration,
+        gains=Gains.from_bandwidth(PAPER_ROBOT.inertia, 4.0, 1.0),
+        observer=ObserverParams(kind="dob", gamma=(20.0, 20.0)),
+        actuator=actuator,
+        controller=ControllerParams(anti_windup=anti_windup, allocation=allocation),
+    )
 
 
 def _clipped_time(trace) -> float:
@@ -46,6 +54,7 @@ def _clipped_time(trace) -> float:
 
 
 # --- the aggressive circle ----------------------------------------------------------------------
+
 
 def test_aggressive_circle_converges_with_back_calculation_on_both_plants():
     """The motors clip for ~1.8 s (>= 1 s required); MuJoCo ends under 5 mm (measured 0.78
@@ -57,8 +66,9 @@ def test_aggressive_circle_converges_with_back_calculation_on_both_plants():
         assert _clipped_time(t) >= 1.0, p
         assert math.hypot(t["x_e"][-1], t["y_e"][-1]) < 5e-3, p
         assert np.max(np.abs(t["tau_r"])) <= LIMIT and np.max(np.abs(t["tau_l"])) <= LIMIT
-    end = math.hypot(tr["mujoco"]["x"][-1] - tr["ideal"]["x"][-1],
-                     tr["mujoco"]["y"][-1] - tr["ideal"]["y"][-1])
+    end = math.hypot(
+        tr["mujoco"]["x"][-1] - tr["ideal"]["x"][-1], tr["mujoco"]["y"][-1] - tr["ideal"]["y"][-1]
+    )
     assert end < 0.01
 
 
@@ -80,6 +90,7 @@ def test_aggressive_circle_fails_with_eq_22_as_it_is():
 
 # --- what the aware controller does -------------------------------------------------------------
 
+
 class SpyDOB(FirstOrderDOB):
     """The DOB, recording the torque each update is fed."""
 
@@ -95,14 +106,16 @@ class SpyDOB(FirstOrderDOB):
 def _spied_run(sc, plant):
     robot = nominal_robot(sc.robot)
     ctl = make_controller(sc, robot)
-    ctl.observers = tuple(SpyDOB(m, sc.control_dt, g) for m, g in
-                          zip(robot.inertia, sc.observer.gamma, strict=True))
+    ctl.observers = tuple(
+        SpyDOB(m, sc.control_dt, g) for m, g in zip(robot.inertia, sc.observer.gamma, strict=True)
+    )
     tr = loop.run(sc, plant, controller=ctl)
     return tr, [np.array(o.fed) for o in ctl.observers]
 
 
-@pytest.mark.parametrize("plant, actuator", [("ideal", ActuatorSpec(torque_limit=LIMIT)),
-                                             ("mujoco", DC_MOTOR)])
+@pytest.mark.parametrize(
+    "plant, actuator", [("ideal", ActuatorSpec(torque_limit=LIMIT)), ("mujoco", DC_MOTOR)]
+)
 def test_aware_observer_input_is_the_applied_torque(plant, actuator):
     """The update of step k is fed the channel forces applied over step k (the trace's
     applied wheel torques mapped to channels), limited or not; eq. 22 as it is feeds the
@@ -124,7 +137,7 @@ def test_aware_observer_input_is_the_applied_torque(plant, actuator):
     tr0, (fed0_v, _) = _spied_run(replace(sc, controller=ControllerParams()), plant)
     assert np.array_equal(fed0_v, tr0["tau_v"][:n])
     app0_v = ((tr0["tau_r_applied"] + tr0["tau_l_applied"]) / r)[:n]
-    clipped = ((tr0["tau_r"] != tr0["tau_r_applied"]) | (tr0["tau_l"] != tr0["tau_l_applied"]))
+    clipped = (tr0["tau_r"] != tr0["tau_r_applied"]) | (tr0["tau_l"] != tr0["tau_l_applied"])
     assert np.max(np.abs(fed0_v - app0_v)[clipped[:n]]) > 10.0  # tens of N more than applied
 
 
@@ -138,8 +151,9 @@ def test_an_unbinding_limit_makes_the_aware_variants_eq_22_bit_for_bit(name, pla
     ref = loop.run(replace(sc, controller=ControllerParams()), plant)
     for aw in ("conditional", "back-calculation"):
         for alloc in ("scale", "per-wheel"):
-            tr = loop.run(replace(sc, controller=ControllerParams(anti_windup=aw,
-                                                                 allocation=alloc)), plant)
+            tr = loop.run(
+                replace(sc, controller=ControllerParams(anti_windup=aw, allocation=alloc)), plant
+            )
             assert all(np.array_equal(tr[k], ref[k]) for k in ref.names), (aw, alloc)
             assert np.array_equal(tr["tau_r_demand"], tr["tau_r"])
 
@@ -189,8 +203,10 @@ def test_integral_rule_on_limited_steps(variant):
     tr = loop.run(sc, "ideal")
     r, R = PAPER_ROBOT.r, PAPER_ROBOT.R
     lim = ((tr["tau_r_demand"] != tr["tau_r"]) | (tr["tau_l_demand"] != tr["tau_l"]))[:-1]
-    applied = {"v": (tr["tau_r_applied"] + tr["tau_l_applied"]) / r,
-               "w": (tr["tau_r_applied"] - tr["tau_l_applied"]) * R / r}
+    applied = {
+        "v": (tr["tau_r_applied"] + tr["tau_l_applied"]) / r,
+        "w": (tr["tau_r_applied"] - tr["tau_l_applied"]) * R / r,
+    }
     for i, ch in enumerate(("v", "w")):
         e, de, tau = tr[f"e_{ch}"], tr[f"de_{ch}"], tr[f"tau_{ch}"]
         inc = 0.5 * DT * (de[:-1] + de[1:])
@@ -206,8 +222,11 @@ def test_integral_rule_on_limited_steps(variant):
 
 
 def test_the_anti_windup_keys_round_trip_through_toml(tmp_path):
-    for aw, alloc in (("conditional", "per-wheel"), ("back-calculation", "scale"),
-                      ("none", "scale")):
+    for aw, alloc in (
+        ("conditional", "per-wheel"),
+        ("back-calculation", "scale"),
+        ("none", "scale"),
+    ):
         sc = aggressive(aw, 1.0, allocation=alloc)
         path = tmp_path / f"{aw}.toml"
         path.write_text(scenario.dumps(sc))
@@ -225,14 +244,21 @@ kp = [5.76, 1.8]
 """
 
 
-@pytest.mark.parametrize("extra, field", [
-    ('kd = [10.08, 4.2]\nanti_windup = "back-calculation"\n[observer]\nkind = "mymod:Obs"',
-     "controller.anti_windup"),
-    ('kd = [10.08, 4.2]\nanti_windup = "yes"', "controller.anti_windup"),
-    ('kd = [10.08, 4.2]\nallocation = "per-wheel"', "controller.allocation"),
-    ('kd = [10.08, 4.2]\nanti_windup = "conditional"\nallocation = "both"',
-     "controller.allocation"),
-])
+@pytest.mark.parametrize(
+    "extra, field",
+    [
+        (
+            'kd = [10.08, 4.2]\nanti_windup = "back-calculation"\n[observer]\nkind = "mymod:Obs"',
+            "controller.anti_windup",
+        ),
+        ('kd = [10.08, 4.2]\nanti_windup = "yes"', "controller.anti_windup"),
+        ('kd = [10.08, 4.2]\nallocation = "per-wheel"', "controller.allocation"),
+        (
+            'kd = [10.08, 4.2]\nanti_windup = "conditional"\nallocation = "both"',
+            "controller.allocation",
+        ),
+    ],
+)
 def test_bad_anti_windup_is_one_line_exit_2_nothing_written(tmp_path, capsys, extra, field):
     path = tmp_path / "bad.toml"
     path.write_text(TOML + extra + "\n")
@@ -261,11 +287,13 @@ def test_presets_and_studies_run_the_aware_controller_paper_presets_eq_22():
     for name, sc in presets.catalog().items():
         if name.startswith("study-"):
             assert sc.controller.anti_windup == "back-calculation", name
-            assert sc.actuator == (DC_MOTOR if name == "study-low-friction"
-                                   else ActuatorSpec(torque_limit=LIMIT)), name
+            assert sc.actuator == (
+                DC_MOTOR if name == "study-low-friction" else ActuatorSpec(torque_limit=LIMIT)
+            ), name
 
 
 # --- wmr compare and the saturation study -------------------------------------------------------
+
 
 def test_compare_states_the_actuator_and_keeps_the_torques_apart(tmp_path):
     sc = aggressive("back-calculation", 2.0, actuator=DC_MOTOR)
@@ -274,8 +302,7 @@ def test_compare_states_the_actuator_and_keeps_the_torques_apart(tmp_path):
     assert "report.md" in files
     report = (tmp_path / "report.md").read_text()
     assert "**Actuator** (the same on both plants): a geared DC motor" in report
-    assert "no-load wheel speed 80 rad/s" in report and 'anti_windup = "back-calculation"' \
-        in report
+    assert "no-load wheel speed 80 rad/s" in report and 'anti_windup = "back-calculation"' in report
     data = json.loads((tmp_path / "comparison.json").read_text())
     assert data["actuator"] == DC_MOTOR.build().metadata() == c.traces["mujoco"].meta["actuator"]
     assert data["controller"]["anti_windup"] == "back-calculation"
@@ -312,15 +339,19 @@ def test_saturation_study_quick(tmp_path, capsys):
     with open(out / "saturation.csv") as fh:
         csv_rows = list(csv.DictReader(fh))
     assert [float(r["final_pos_error"]) for r in csv_rows] == pytest.approx(
-        [r["final_pos_error"] for r in data["rows"]], rel=0, abs=0)
+        [r["final_pos_error"] for r in data["rows"]], rel=0, abs=0
+    )
     paper = {p["preset"]: p for p in data["paper_presets"]}
     tr = loop.run(presets.get("paper-velocity").with_duration(5.0), "ideal")
-    assert paper["paper-velocity"]["peak_tau"] == float(np.max(np.maximum(
-        np.abs(tr["tau_r"]), np.abs(tr["tau_l"]))))
+    assert paper["paper-velocity"]["peak_tau"] == float(
+        np.max(np.maximum(np.abs(tr["tau_r"]), np.abs(tr["tau_l"])))
+    )
     assert paper["paper-velocity"]["time_over_limit"] == 0.0
     summary = (out / "summary.md").read_text()
-    assert "![saturation](saturation.png)" in summary and "## Where the paper's presets clip" \
-        in summary
+    assert (
+        "![saturation](saturation.png)" in summary
+        and "## Where the paper's presets clip" in summary
+    )
 
 
 def test_saturation_scenario_is_the_documented_circle():

@@ -55,16 +55,20 @@ def test_toml_round_trip_control_characters_in_strings():
 
 # --- unknown keys -----------------------------------------------------------------------------
 
-@pytest.mark.parametrize("mode, table, key", [
-    ("velocity", None, "speed"),
-    ("velocity", "reference", "pose0"),  # a trajectory-mode key in velocity mode
-    ("trajectory", "reference", "v_rate"),
-    ("velocity", "initial", "pose_error"),
-    ("trajectory", "initial", "pose"),
-    ("velocity", "controller", "rho"),
-    ("trajectory", "controller", "gain"),
-    ("velocity", "observer", "bandwidth"),
-])
+
+@pytest.mark.parametrize(
+    "mode, table, key",
+    [
+        ("velocity", None, "speed"),
+        ("velocity", "reference", "pose0"),  # a trajectory-mode key in velocity mode
+        ("trajectory", "reference", "v_rate"),
+        ("velocity", "initial", "pose_error"),
+        ("trajectory", "initial", "pose"),
+        ("velocity", "controller", "rho"),
+        ("trajectory", "controller", "gain"),
+        ("velocity", "observer", "bandwidth"),
+    ],
+)
 def test_unknown_key_names_the_key(mode, table, key):
     d = _base(mode)
     if table is None:
@@ -79,34 +83,44 @@ def test_unknown_key_names_the_key(mode, table, key):
 
 def test_unknown_key_in_disturbance_table():
     d = _base()
-    d["disturbance"] = [{"kind": "constant", "channel": "v", "amplitude": 1.0},
-                        {"kind": "step", "channel": "v", "amplitude": 1.0, "stop": 3.0}]
+    d["disturbance"] = [
+        {"kind": "constant", "channel": "v", "amplitude": 1.0},
+        {"kind": "step", "channel": "v", "amplitude": 1.0, "stop": 3.0},
+    ]
     with pytest.raises(ConfigError, match=r"^disturbance\[1\]\.stop: unknown key for kind 'step'"):
         S.from_dict(d)
 
 
 # --- wrong types and values -------------------------------------------------------------------
 
-@pytest.mark.parametrize("field, value, message", [
-    ("duration", "10", "duration: expected a number"),
-    ("duration", True, "duration: expected a number"),
-    ("duration", math.inf, "duration: must be finite"),
-    ("duration", math.nan, "duration: must be finite"),
-    ("duration", 0.0, "duration: must be > 0"),
-    ("duration", -1.0, "duration: must be > 0"),
-    ("control_dt", "fast", "control_dt: expected a number"),
-    ("control_dt", math.inf, "control_dt: must be finite"),
-    ("control_dt", math.nan, "control_dt: must be finite"),
-    ("control_dt", 0.0, "control_dt: must be > 0"),
-    ("control_dt", -1e-3, "control_dt: must be > 0"),
-    # names both fields: either may be the mistake
-    ("control_dt", 5.0, "duration: 2.0 s is shorter than one control step (control_dt = 5.0 s)"),
-    ("record_every", 1.5, "record_every: expected an integer"),
-    ("record_every", 0, "record_every: expected an integer >= 1"),
-    ("mode", "flying", "mode: 'flying' is not one of 'velocity', 'trajectory'"),
-    ("name", "", "name: expected a non-empty string"),
-    ("description", 5, "description: expected a string"),
-])
+
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("duration", "10", "duration: expected a number"),
+        ("duration", True, "duration: expected a number"),
+        ("duration", math.inf, "duration: must be finite"),
+        ("duration", math.nan, "duration: must be finite"),
+        ("duration", 0.0, "duration: must be > 0"),
+        ("duration", -1.0, "duration: must be > 0"),
+        ("control_dt", "fast", "control_dt: expected a number"),
+        ("control_dt", math.inf, "control_dt: must be finite"),
+        ("control_dt", math.nan, "control_dt: must be finite"),
+        ("control_dt", 0.0, "control_dt: must be > 0"),
+        ("control_dt", -1e-3, "control_dt: must be > 0"),
+        # names both fields: either may be the mistake
+        (
+            "control_dt",
+            5.0,
+            "duration: 2.0 s is shorter than one control step (control_dt = 5.0 s)",
+        ),
+        ("record_every", 1.5, "record_every: expected an integer"),
+        ("record_every", 0, "record_every: expected an integer >= 1"),
+        ("mode", "flying", "mode: 'flying' is not one of 'velocity', 'trajectory'"),
+        ("name", "", "name: expected a non-empty string"),
+        ("description", 5, "description: expected a string"),
+    ],
+)
 def test_top_level_type_and_value_errors(field, value, message):
     d = _base()
     d[field] = value
@@ -114,17 +128,25 @@ def test_top_level_type_and_value_errors(field, value, message):
         S.from_dict(d)
 
 
-@pytest.mark.parametrize("table, field, value, message", [
-    ("reference", "v", "fast", "reference.v: expected a number"),
-    ("reference", "omega_rate", math.nan, "reference.omega_rate: must be finite"),
-    ("initial", "pose", [1.0, 2.0], "initial.pose: expected three numbers"),
-    ("initial", "omega", None, "initial.omega: expected a number"),
-    ("controller", "kp", [1.0, "x"], "controller.kp[1]: expected a number"),
-    ("controller", "kd", -1.0, "controller.kd[0]: must be >= 0"),
-    ("observer", "kind", "kalman", "observer.kind: 'kalman' is not one of 'dob', 'none'"),
-    ("observer", "gamma", 0.0, "observer.gamma[0]: must be > 0"),
-    ("observer", "eso_bandwidth", [1.0, 2.0, 3.0], "observer.eso_bandwidth: expected [v, omega]"),
-])
+@pytest.mark.parametrize(
+    "table, field, value, message",
+    [
+        ("reference", "v", "fast", "reference.v: expected a number"),
+        ("reference", "omega_rate", math.nan, "reference.omega_rate: must be finite"),
+        ("initial", "pose", [1.0, 2.0], "initial.pose: expected three numbers"),
+        ("initial", "omega", None, "initial.omega: expected a number"),
+        ("controller", "kp", [1.0, "x"], "controller.kp[1]: expected a number"),
+        ("controller", "kd", -1.0, "controller.kd[0]: must be >= 0"),
+        ("observer", "kind", "kalman", "observer.kind: 'kalman' is not one of 'dob', 'none'"),
+        ("observer", "gamma", 0.0, "observer.gamma[0]: must be > 0"),
+        (
+            "observer",
+            "eso_bandwidth",
+            [1.0, 2.0, 3.0],
+            "observer.eso_bandwidth: expected [v, omega]",
+        ),
+    ],
+)
 def test_table_type_errors_name_the_field(table, field, value, message):
     d = _base()
     d.setdefault(table, {})[field] = value
@@ -139,7 +161,9 @@ def test_trajectory_table_errors():
         S.from_dict(d)
     d = _base("trajectory")
     d["controller"]["law"] = "pid"
-    with pytest.raises(ConfigError, match=r"^controller\.law: 'pid' is not one of 'paper', 'kanayama'"):
+    with pytest.raises(
+        ConfigError, match=r"^controller\.law: 'pid' is not one of 'paper', 'kanayama'"
+    ):
         S.from_dict(d)
     d = _base("trajectory")
     d["reference"]["pose0"] = [0.0, 0.0]
@@ -150,7 +174,9 @@ def test_trajectory_table_errors():
 def test_missing_gains_and_non_table_sections():
     d = _base()
     del d["controller"]["kd"]
-    with pytest.raises(ConfigError, match=r"^controller\.kp: both controller\.kp and controller\.kd"):
+    with pytest.raises(
+        ConfigError, match=r"^controller\.kp: both controller\.kp and controller\.kd"
+    ):
         S.from_dict(d)
     d = _base()
     d["observer"] = 3
@@ -167,14 +193,19 @@ def test_missing_gains_and_non_table_sections():
 def test_disturbance_kinds_validated():
     d = _base()
     d["disturbance"] = [{"kind": "gust", "channel": "v"}]
-    with pytest.raises(ConfigError, match=r"^disturbance\[0\]\.kind: 'gust' is not one of "
-                                          r"'sinusoid', 'constant', 'step', 'ramp', 'random'"):
+    with pytest.raises(
+        ConfigError,
+        match=r"^disturbance\[0\]\.kind: 'gust' is not one of "
+        r"'sinusoid', 'constant', 'step', 'ramp', 'random'",
+    ):
         S.from_dict(d)
-    d["disturbance"] = [{"kind": "sinusoid", "channel": "yaw", "amplitude": 1.0,
-                         "frequency_hz": 1.0}]
+    d["disturbance"] = [
+        {"kind": "sinusoid", "channel": "yaw", "amplitude": 1.0, "frequency_hz": 1.0}
+    ]
     # the message names the table: which of several [[disturbance]] entries is wrong
-    with pytest.raises(ConfigError,
-                       match=r"^disturbance\[0\]\.channel: 'yaw' is not one of 'v', 'omega'"):
+    with pytest.raises(
+        ConfigError, match=r"^disturbance\[0\]\.channel: 'yaw' is not one of 'v', 'omega'"
+    ):
         S.from_dict(d)
     d["disturbance"] = [{"kind": "random", "channel": "v"}]
     with pytest.raises(ConfigError, match=r"^disturbance\[0\]: kind 'random' needs rms"):
@@ -182,9 +213,12 @@ def test_disturbance_kinds_validated():
 
 
 def test_unknown_preset_lists_presets():
-    with pytest.raises(ConfigError, match=r"unknown preset 'paper-square'; presets: "
-                                          r"paper-velocity, paper-ramp, paper-circle, "
-                                          r"tuned-velocity, tuned-ramp, tuned-circle"):
+    with pytest.raises(
+        ConfigError,
+        match=r"unknown preset 'paper-square'; presets: "
+        r"paper-velocity, paper-ramp, paper-circle, "
+        r"tuned-velocity, tuned-ramp, tuned-circle",
+    ):
         presets.get("paper-square")
 
 
@@ -212,6 +246,7 @@ def test_paper_presets_match_design_table():
 
 
 # --- gain design ------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("wn, zeta", [(1.5, 1.0), ((1.5, 1.0), (0.3, 0.7)), (4.0, (2.0, 0.05))])
 def test_from_bandwidth_places_the_poles(wn, zeta):
@@ -252,13 +287,18 @@ def test_non_utf8_file_is_a_one_line_config_error(tmp_path):
 def test_payload_event_after_the_end_of_the_run_is_rejected():
     d = _base()
     d["event"] = [{"kind": "payload", "time": 100.0, "mass": 1.0}]
-    with pytest.raises(ConfigError, match=r"^event\[0\]\.time: 100.0 s is after the end of the run"):
+    with pytest.raises(
+        ConfigError, match=r"^event\[0\]\.time: 100.0 s is after the end of the run"
+    ):
         S.from_dict(d)
 
 
-@pytest.mark.parametrize("table, key, value, message", [
-    ("noise", "seed", -1, r"^noise\.seed: expected an integer >= 0"),
-])
+@pytest.mark.parametrize(
+    "table, key, value, message",
+    [
+        ("noise", "seed", -1, r"^noise\.seed: expected an integer >= 0"),
+    ],
+)
 def test_negative_seeds_are_rejected(table, key, value, message):
     d = _base()
     d[table] = {key: value, "v": 0.01}
@@ -288,13 +328,15 @@ def test_tyre_time_constant_needs_two_physics_steps():
 
 # --- the parts of a scenario: what each accepts, stores and rejects ---------------------------
 
+
 def test_initial_state_stores_float_triples():
     init = S.InitialState(v=1, omega=-2, pose=[1, 2, 3], pose_error=(0, 0.5, -1))
     assert (init.v, init.omega) == (1, -2)
     assert init.pose == (1.0, 2.0, 3.0) and init.pose_error == (0.0, 0.5, -1.0)
     assert all(type(x) is float for x in init.pose + init.pose_error)
-    assert type(init.pose) is tuple and hash(init) == hash(S.InitialState(
-        v=1, omega=-2, pose=(1.0, 2.0, 3.0), pose_error=(0.0, 0.5, -1.0)))
+    assert type(init.pose) is tuple and hash(init) == hash(
+        S.InitialState(v=1, omega=-2, pose=(1.0, 2.0, 3.0), pose_error=(0.0, 0.5, -1.0))
+    )
 
 
 def _msg(make) -> str:
@@ -303,31 +345,49 @@ def _msg(make) -> str:
     return str(exc.value)
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda: S.InitialState(v=math.nan), "initial.v: must be finite, got nan"),
-    (lambda: S.InitialState(omega="a"), "initial.omega: expected a number, got str 'a'"),
-    (lambda: S.InitialState(pose=[1.0, 2.0]),
-     "initial.pose: expected three numbers [x, y, theta], got [1.0, 2.0]"),
-    (lambda: S.InitialState(pose_error="abc"),
-     "initial.pose_error: expected three numbers [x, y, theta], got 'abc'"),
-    (lambda: S.InitialState(pose_error=(0.0, 0.0, 0.0, 0.0)),
-     "initial.pose_error: expected three numbers [x, y, theta], got (0.0, 0.0, 0.0, 0.0)"),
-    (lambda: S.InitialState(pose=(0.0, 0.0, math.inf)), "initial.pose[2]: must be finite, got inf"),
-    (lambda: S.InitialState(pose_error=(None, 0.0, 0.0)),
-     "initial.pose_error[0]: expected a number, got NoneType None"),
-    (lambda: S.MeasurementNoise(v=-0.1), "noise.v: must be >= 0, got -0.1"),
-    (lambda: S.MeasurementNoise(omega=math.nan), "noise.omega: must be finite, got nan"),
-    (lambda: S.MeasurementNoise(seed=1.5), "noise.seed: expected an integer >= 0, got 1.5"),
-    (lambda: S.MeasurementNoise(seed=True), "noise.seed: expected an integer >= 0, got True"),
-    (lambda: S.MeasurementNoise(seed=-1), "noise.seed: expected an integer >= 0, got -1"),
-    (lambda: S.PayloadEvent(time=1.0, mass=1.0, kind="drop"),
-     "event.kind: 'drop' is not one of 'payload'"),
-    (lambda: S.PayloadEvent(time=-1.0, mass=1.0), "event.time: must be >= 0, got -1.0"),
-    (lambda: S.PayloadEvent(time=1.0, mass=math.nan), "event.mass: must be finite, got nan"),
-    (lambda: S.MujocoOptions(velocity_source="gps"),
-     "mujoco.velocity_source: 'gps' is not one of 'body', 'encoders'"),
-    (lambda: S.MujocoOptions(timestep=0.0), "mujoco.timestep: must be > 0, got 0.0"),
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: S.InitialState(v=math.nan), "initial.v: must be finite, got nan"),
+        (lambda: S.InitialState(omega="a"), "initial.omega: expected a number, got str 'a'"),
+        (
+            lambda: S.InitialState(pose=[1.0, 2.0]),
+            "initial.pose: expected three numbers [x, y, theta], got [1.0, 2.0]",
+        ),
+        (
+            lambda: S.InitialState(pose_error="abc"),
+            "initial.pose_error: expected three numbers [x, y, theta], got 'abc'",
+        ),
+        (
+            lambda: S.InitialState(pose_error=(0.0, 0.0, 0.0, 0.0)),
+            "initial.pose_error: expected three numbers [x, y, theta], got (0.0, 0.0, 0.0, 0.0)",
+        ),
+        (
+            lambda: S.InitialState(pose=(0.0, 0.0, math.inf)),
+            "initial.pose[2]: must be finite, got inf",
+        ),
+        (
+            lambda: S.InitialState(pose_error=(None, 0.0, 0.0)),
+            "initial.pose_error[0]: expected a number, got NoneType None",
+        ),
+        (lambda: S.MeasurementNoise(v=-0.1), "noise.v: must be >= 0, got -0.1"),
+        (lambda: S.MeasurementNoise(omega=math.nan), "noise.omega: must be finite, got nan"),
+        (lambda: S.MeasurementNoise(seed=1.5), "noise.seed: expected an integer >= 0, got 1.5"),
+        (lambda: S.MeasurementNoise(seed=True), "noise.seed: expected an integer >= 0, got True"),
+        (lambda: S.MeasurementNoise(seed=-1), "noise.seed: expected an integer >= 0, got -1"),
+        (
+            lambda: S.PayloadEvent(time=1.0, mass=1.0, kind="drop"),
+            "event.kind: 'drop' is not one of 'payload'",
+        ),
+        (lambda: S.PayloadEvent(time=-1.0, mass=1.0), "event.time: must be >= 0, got -1.0"),
+        (lambda: S.PayloadEvent(time=1.0, mass=math.nan), "event.mass: must be finite, got nan"),
+        (
+            lambda: S.MujocoOptions(velocity_source="gps"),
+            "mujoco.velocity_source: 'gps' is not one of 'body', 'encoders'",
+        ),
+        (lambda: S.MujocoOptions(timestep=0.0), "mujoco.timestep: must be > 0, got 0.0"),
+    ],
+)
 def test_part_validation_message(make, message):
     assert _msg(make) == message
 
@@ -344,54 +404,94 @@ def test_part_boundaries_that_are_accepted():
 PV = replace(presets.get("paper-velocity"), duration=20.0)  # control_dt 1 ms
 
 
-@pytest.mark.parametrize("changes, message", [
-    ({"name": "   "}, "name: expected a non-empty string, got '   '"),
-    ({"name": 5}, "name: expected a non-empty string, got 5"),
-    ({"mode": "flying"}, "mode: 'flying' is not one of 'velocity', 'trajectory'"),
-    ({"duration": -1.0}, "duration: must be > 0, got -1.0"),
-    ({"control_dt": 0.0}, "control_dt: must be > 0, got 0.0"),
-    ({"control_dt": 20.5}, "duration: 20.0 s is shorter than one control step "
-                           "(control_dt = 20.5 s)"),
-    ({"record_every": True}, "record_every: expected an integer >= 1, got True"),
-    ({"record_every": 2.0}, "record_every: expected an integer >= 1, got 2.0"),
-    ({"record_every": 0}, "record_every: expected an integer >= 1, got 0"),
-    ({"description": 5}, "description: expected a string, got int"),
-    ({"duration": 20000.0}, "duration: 20000.0 s at control_dt=0.001 s records 20,000,001 "
-                            "samples per signal (limit 20,000,000); raise record_every"),
-    ({"duration": 1e10}, "duration: 10000000000.0 s at control_dt=0.001 s records 1e+13 "
-                         "samples per signal (limit 20,000,000); raise record_every"),
-    # the count is written out below 10^12 records, in float notation from 10^12 on
-    ({"duration": 1e11, "control_dt": 1.0}, "duration: 100000000000.0 s at control_dt=1.0 s "
-     "records 100,000,000,001 samples per signal (limit 20,000,000); raise record_every"),
-    ({"duration": 999999999999.0, "control_dt": 1.0}, "duration: 999999999999.0 s at "
-     "control_dt=1.0 s records 1e+12 samples per signal (limit 20,000,000); raise record_every"),
-    ({"duration": 2e12, "control_dt": 1.0}, "duration: 2000000000000.0 s at control_dt=1.0 s "
-     "records 2e+12 samples per signal (limit 20,000,000); raise record_every"),
-    ({"mode": "trajectory"}, "reference: mode 'trajectory' needs a CircleReference"),
-    ({"reference": CircleReference()}, "reference: mode 'velocity' needs a VelocityReference"),
-    ({"disturbances": (D.Constant(channel="v", amplitude=1.0), "wind")},
-     "disturbance[1]: expected a disturbance spec (sinusoid, constant, step, ramp, random), "
-     "got str"),
-    ({"events": (S.PayloadEvent(time=1.0, mass=1.0), S.PayloadEvent(time=20.5, mass=1.0))},
-     "event[1].time: 20.5 s is after the end of the run (duration = 20.0 s)"),
-    ({"mujoco": S.MujocoOptions(timestep=0.0025), "control_dt": 0.005},
-     "mujoco.timestep: robot.tyre_timeconst = 0.004 s needs a timestep <= 0.002 s "
-     "(MuJoCo: >= 2 steps)"),
-    ({"mujoco": S.MujocoOptions(timestep=0.002)},
-     "mujoco.timestep: control_dt=0.001 s must be an integer multiple of it, got 0.002 s"),
-    ({"mujoco": S.MujocoOptions(timestep=0.001), "control_dt": 0.0025},
-     "mujoco.timestep: control_dt=0.0025 s must be an integer multiple of it, got 0.001 s"),
-])
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"name": "   "}, "name: expected a non-empty string, got '   '"),
+        ({"name": 5}, "name: expected a non-empty string, got 5"),
+        ({"mode": "flying"}, "mode: 'flying' is not one of 'velocity', 'trajectory'"),
+        ({"duration": -1.0}, "duration: must be > 0, got -1.0"),
+        ({"control_dt": 0.0}, "control_dt: must be > 0, got 0.0"),
+        (
+            {"control_dt": 20.5},
+            "duration: 20.0 s is shorter than one control step (control_dt = 20.5 s)",
+        ),
+        ({"record_every": True}, "record_every: expected an integer >= 1, got True"),
+        ({"record_every": 2.0}, "record_every: expected an integer >= 1, got 2.0"),
+        ({"record_every": 0}, "record_every: expected an integer >= 1, got 0"),
+        ({"description": 5}, "description: expected a string, got int"),
+        (
+            {"duration": 20000.0},
+            "duration: 20000.0 s at control_dt=0.001 s records 20,000,001 "
+            "samples per signal (limit 20,000,000); raise record_every",
+        ),
+        (
+            {"duration": 1e10},
+            "duration: 10000000000.0 s at control_dt=0.001 s records 1e+13 "
+            "samples per signal (limit 20,000,000); raise record_every",
+        ),
+        # the count is written out below 10^12 records, in float notation from 10^12 on
+        (
+            {"duration": 1e11, "control_dt": 1.0},
+            "duration: 100000000000.0 s at control_dt=1.0 s "
+            "records 100,000,000,001 samples per signal (limit 20,000,000); raise record_every",
+        ),
+        (
+            {"duration": 999999999999.0, "control_dt": 1.0},
+            "duration: 999999999999.0 s at "
+            "control_dt=1.0 s records 1e+12 samples per signal (limit 20,000,000); "
+            "raise record_every",
+        ),
+        (
+            {"duration": 2e12, "control_dt": 1.0},
+            "duration: 2000000000000.0 s at control_dt=1.0 s "
+            "records 2e+12 samples per signal (limit 20,000,000); raise record_every",
+        ),
+        ({"mode": "trajectory"}, "reference: mode 'trajectory' needs a CircleReference"),
+        ({"reference": CircleReference()}, "reference: mode 'velocity' needs a VelocityReference"),
+        (
+            {"disturbances": (D.Constant(channel="v", amplitude=1.0), "wind")},
+            "disturbance[1]: expected a disturbance spec (sinusoid, constant, step, ramp, random), "
+            "got str",
+        ),
+        (
+            {"events": (S.PayloadEvent(time=1.0, mass=1.0), S.PayloadEvent(time=20.5, mass=1.0))},
+            "event[1].time: 20.5 s is after the end of the run (duration = 20.0 s)",
+        ),
+        (
+            {"mujoco": S.MujocoOptions(timestep=0.0025), "control_dt": 0.005},
+            "mujoco.timestep: robot.tyre_timeconst = 0.004 s needs a timestep <= 0.002 s "
+            "(MuJoCo: >= 2 steps)",
+        ),
+        (
+            {"mujoco": S.MujocoOptions(timestep=0.002)},
+            "mujoco.timestep: control_dt=0.001 s must be an integer multiple of it, got 0.002 s",
+        ),
+        (
+            {"mujoco": S.MujocoOptions(timestep=0.001), "control_dt": 0.0025},
+            "mujoco.timestep: control_dt=0.0025 s must be an integer multiple of it, got 0.001 s",
+        ),
+    ],
+)
 def test_scenario_validation_message(changes, message):
     assert _msg(lambda: replace(PV, **changes)) == message
 
 
-@pytest.mark.parametrize("field, cls", [
-    ("gains", "Gains"), ("observer", "ObserverParams"), ("tracking", "TrackingParams"),
-    ("initial", "InitialState"), ("robot", "RobotSpec"), ("mujoco", "MujocoOptions"),
-    ("arena", "ArenaSpec"), ("noise", "MeasurementNoise"), ("controller", "ControllerParams"),
-    ("actuator", "ActuatorSpec"),
-])
+@pytest.mark.parametrize(
+    "field, cls",
+    [
+        ("gains", "Gains"),
+        ("observer", "ObserverParams"),
+        ("tracking", "TrackingParams"),
+        ("initial", "InitialState"),
+        ("robot", "RobotSpec"),
+        ("mujoco", "MujocoOptions"),
+        ("arena", "ArenaSpec"),
+        ("noise", "MeasurementNoise"),
+        ("controller", "ControllerParams"),
+        ("actuator", "ActuatorSpec"),
+    ],
+)
 def test_scenario_parts_are_type_checked(field, cls):
     assert _msg(lambda: replace(PV, **{field: 1})) == f"{field}: expected a {cls}, got int"
 
@@ -428,30 +528,50 @@ def test_with_duration_message():
 
 # --- from_dict: every key read into its field, the defaults, every table checked --------------
 
+
 def test_from_dict_defaults():
     assert S.from_dict({"controller": {"kp": 1.0, "kd": 2.0}}) == S.Scenario(
-        name="scenario", mode="velocity", duration=20.0, control_dt=0.001, record_every=1,
-        description="", reference=VelocityReference(), gains=Gains(kp=1.0, kd=2.0))
+        name="scenario",
+        mode="velocity",
+        duration=20.0,
+        control_dt=0.001,
+        record_every=1,
+        description="",
+        reference=VelocityReference(),
+        gains=Gains(kp=1.0, kd=2.0),
+    )
 
 
 FULL = {
-    "name": "full", "mode": "trajectory", "duration": 3.0, "control_dt": 0.002,
-    "record_every": 3, "description": "every table",
+    "name": "full",
+    "mode": "trajectory",
+    "duration": 3.0,
+    "control_dt": 0.002,
+    "record_every": 3,
+    "description": "every table",
     "reference": {"v": 1.5, "omega": -0.5, "pose0": [1.0, 2.0, 0.3]},
     "initial": {"v": 0.2, "omega": 0.1, "pose_error": [0.5, -0.5, 0.1]},
-    "controller": {"kp": [2.0, 3.0], "kd": [0.5, 0.7], "rho": [1.0, 2.0, 3.0],
-                   "law": "kanayama"},
-    "observer": {"kind": "eso", "gamma": [6.0, 7.0], "mu": [1.0, 2.0], "nu": [0.5, 0.6],
-                 "eso_bandwidth": [30.0, 35.0]},
+    "controller": {"kp": [2.0, 3.0], "kd": [0.5, 0.7], "rho": [1.0, 2.0, 3.0], "law": "kanayama"},
+    "observer": {
+        "kind": "eso",
+        "gamma": [6.0, 7.0],
+        "mu": [1.0, 2.0],
+        "nu": [0.5, 0.6],
+        "eso_bandwidth": [30.0, 35.0],
+    },
     "actuator": {"torque_limit": 2.5},
-    "disturbance": [{"kind": "step", "channel": "v", "amplitude": 0.5, "time": 1.0},
-                    {"kind": "sinusoid", "channel": "omega", "amplitude": 0.1,
-                     "frequency_hz": 2.0}],
+    "disturbance": [
+        {"kind": "step", "channel": "v", "amplitude": 0.5, "time": 1.0},
+        {"kind": "sinusoid", "channel": "omega", "amplitude": 0.1, "frequency_hz": 2.0},
+    ],
     "robot": {"wheel_mass": 0.3},
     "mujoco": {"velocity_source": "encoders", "timestep": 0.001},
-    "arena": {"floor_size": [8.0, 6.0], "incline": {"angle_deg": 5.0},
-              "low_friction_patch": {"x0": 1.0, "x1": 2.0, "y0": -1.0, "y1": 1.0, "mu": 0.2},
-              "obstacle": [{"x": 3.0, "y": 1.0}, {"x": -2.0, "y": 0.5, "yaw_deg": 30.0}]},
+    "arena": {
+        "floor_size": [8.0, 6.0],
+        "incline": {"angle_deg": 5.0},
+        "low_friction_patch": {"x0": 1.0, "x1": 2.0, "y0": -1.0, "y1": 1.0, "mu": 0.2},
+        "obstacle": [{"x": 3.0, "y": 1.0}, {"x": -2.0, "y": 0.5, "yaw_deg": 30.0}],
+    },
     "noise": {"v": 0.01, "omega": 0.02, "seed": 4},
     "event": [{"time": 2.0, "mass": 1.0}, {"time": 1.0, "mass": 0.5, "kind": "payload"}],
 }
@@ -459,24 +579,35 @@ FULL = {
 
 def _full_scenario():
     return S.Scenario(
-        name="full", mode="trajectory", duration=3.0, control_dt=0.002, record_every=3,
+        name="full",
+        mode="trajectory",
+        duration=3.0,
+        control_dt=0.002,
+        record_every=3,
         description="every table",
         reference=CircleReference(v=1.5, omega=-0.5, pose0=(1.0, 2.0, 0.3)),
         initial=S.InitialState(v=0.2, omega=0.1, pose_error=(0.5, -0.5, 0.1)),
         gains=Gains(kp=(2.0, 3.0), kd=(0.5, 0.7)),
         tracking=TrackingParams(rho=(1.0, 2.0, 3.0), law="kanayama"),
-        observer=ObserverParams(kind="eso", gamma=(6.0, 7.0), mu=(1.0, 2.0), nu=(0.5, 0.6),
-                                eso_bandwidth=(30.0, 35.0)),
+        observer=ObserverParams(
+            kind="eso", gamma=(6.0, 7.0), mu=(1.0, 2.0), nu=(0.5, 0.6), eso_bandwidth=(30.0, 35.0)
+        ),
         actuator=ActuatorSpec(torque_limit=2.5),
-        disturbances=(D.Step(channel="v", amplitude=0.5, time=1.0),
-                      D.Sinusoid(channel="omega", amplitude=0.1, frequency_hz=2.0)),
+        disturbances=(
+            D.Step(channel="v", amplitude=0.5, time=1.0),
+            D.Sinusoid(channel="omega", amplitude=0.1, frequency_hz=2.0),
+        ),
         robot=RobotSpec(wheel_mass=0.3),
         mujoco=S.MujocoOptions(velocity_source="encoders", timestep=0.001),
-        arena=ArenaSpec(floor_size=(8.0, 6.0), incline=Incline(angle_deg=5.0),
-                        low_friction_patch=FrictionPatch(x0=1.0, x1=2.0, y0=-1.0, y1=1.0, mu=0.2),
-                        obstacles=(Obstacle(x=3.0, y=1.0), Obstacle(x=-2.0, y=0.5, yaw_deg=30.0))),
+        arena=ArenaSpec(
+            floor_size=(8.0, 6.0),
+            incline=Incline(angle_deg=5.0),
+            low_friction_patch=FrictionPatch(x0=1.0, x1=2.0, y0=-1.0, y1=1.0, mu=0.2),
+            obstacles=(Obstacle(x=3.0, y=1.0), Obstacle(x=-2.0, y=0.5, yaw_deg=30.0)),
+        ),
         noise=S.MeasurementNoise(v=0.01, omega=0.02, seed=4),
-        events=(S.PayloadEvent(time=1.0, mass=0.5), S.PayloadEvent(time=2.0, mass=1.0)))
+        events=(S.PayloadEvent(time=1.0, mass=0.5), S.PayloadEvent(time=2.0, mass=1.0)),
+    )
 
 
 def test_from_dict_reads_every_table_into_its_field():
@@ -499,63 +630,105 @@ def _from(**changes) -> str:
 
 def _keys(cls) -> str:
     from dataclasses import fields
+
     return ", ".join(f.name for f in fields(cls))
 
 
-@pytest.mark.parametrize("changes, message", [
-    ({"robot": {"wheel": 1.0}}, f"robot.wheel: unknown key; valid keys: {_keys(RobotSpec)}"),
-    ({"observer": 3}, "observer: expected a table, got int"),
-    ({"noise": [0.1]}, "noise: expected a table, got list"),
-    ({"mujoco": {"dt": 1.0}}, "mujoco.dt: unknown key; valid keys: velocity_source, timestep"),
-    ({"noise": {"std": 1.0}}, "noise.std: unknown key; valid keys: v, omega, seed"),
-    ({"actuator": {"gain": 1.0}},
-     f"actuator.gain: unknown key; valid keys: {_keys(ActuatorSpec)}"),
-    ({"robot": {"torque_limit": 2.0}}, "robot.torque_limit: moved to actuator.torque_limit"),
-    ({"observer": {"kind": "dob", "bw": 1.0}},
-     "observer.bw: unknown key; valid keys: kind, gamma, mu, nu, eso_bandwidth, params"),
-    ({"arena": {"size": 1.0}},
-     "arena.size: unknown key; valid keys: floor_size, incline, low_friction_patch, obstacle"),
-    ({"arena": {"incline": {"steep": 1.0}}},
-     f"arena.incline.steep: unknown key; valid keys: {_keys(Incline)}"),
-    ({"arena": {"low_friction_patch": {"x0": 0.0, "x1": 1.0, "y0": 0.0, "y1": 1.0, "g": 1}}},
-     f"arena.low_friction_patch.g: unknown key; valid keys: {_keys(FrictionPatch)}"),
-    ({"arena": {"low_friction_patch": {"x0": 0.0, "y0": 0.0}}},
-     "arena.low_friction_patch.x1: required"),
-    ({"arena": {"low_friction_patch": {"x0": 0.0, "x1": 1.0, "y0": 0.0}}},
-     "arena.low_friction_patch.y1: required"),
-    ({"arena": {"obstacle": {"x": 1.0}}},
-     "arena.obstacle: expected an array of tables ([[arena.obstacle]])"),
-    ({"arena": {"obstacle": [{"x": 1.0, "y": 1.0}, 3]}}, "arena.obstacle[1]: expected a table"),
-    ({"arena": {"obstacle": [{"x": 1.0, "y": 1.0, "z": 1.0}]}},
-     f"arena.obstacle[0].z: unknown key; valid keys: {_keys(Obstacle)}"),
-    ({"arena": {"obstacle": [{"x": 1.0}]}}, "arena.obstacle[0].x: x and y are required"),
-    ({"arena": {"obstacle": [{"y": 1.0}]}}, "arena.obstacle[0].x: x and y are required"),
-    ({"event": {"time": 1.0}}, "event: expected an array of tables ([[event]])"),
-    ({"event": [3]}, "event[0]: expected a table"),
-    ({"event": [{"time": 1.0, "mass": 1.0}, {"time": 1.0, "mass": 1.0, "size": 2}]},
-     "event[1].size: unknown key; valid keys: time, mass, kind"),
-    ({"event": [{"mass": 1.0}]}, "event[0].time: required"),
-    ({"event": [{"time": 1.0}]}, "event[0].mass: required"),
-    ({"controller": {"kd": 1.0}},
-     "controller.kp: both controller.kp and controller.kd are required"),
-    ({"controller": {"kp": 1.0}},
-     "controller.kp: both controller.kp and controller.kd are required"),
-    ({"controller": {"kp": 1.0, "kd": 1.0, "params": [1]}},
-     "controller.params: expected a table, got list"),
-    ({"controller": {"kp": 1.0, "kd": 1.0, "params": {"a": 1}}},
-     "controller.params: only for a plug-in controller.kind or controller.law "
-     "('package.module:ClassName')"),
-    ({"controller": {"kind": "pkg.mod:Ctrl", "kp": 1.0}},
-     "controller.kp: the plug-in controller 'pkg.mod:Ctrl' takes its settings from "
-     "[controller.params], not controller.kp"),
-    ({"controller": {"kind": "pkg.mod:Ctrl", "anti_windup": "none"}},
-     "controller.anti_windup: the plug-in controller 'pkg.mod:Ctrl' takes its settings from "
-     "[controller.params], not controller.anti_windup"),
-    ({"plugin_path": "plugins"},
-     "plugin_path: expected a list of directory names, got 'plugins'"),
-    ({"plugin_path": ["a", " "]}, "plugin_path: expected a list of directory names, got ['a', ' ']"),
-    ({"plugin_path": [1]}, "plugin_path: expected a list of directory names, got [1]"),
-])
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"robot": {"wheel": 1.0}}, f"robot.wheel: unknown key; valid keys: {_keys(RobotSpec)}"),
+        ({"observer": 3}, "observer: expected a table, got int"),
+        ({"noise": [0.1]}, "noise: expected a table, got list"),
+        ({"mujoco": {"dt": 1.0}}, "mujoco.dt: unknown key; valid keys: velocity_source, timestep"),
+        ({"noise": {"std": 1.0}}, "noise.std: unknown key; valid keys: v, omega, seed"),
+        (
+            {"actuator": {"gain": 1.0}},
+            f"actuator.gain: unknown key; valid keys: {_keys(ActuatorSpec)}",
+        ),
+        ({"robot": {"torque_limit": 2.0}}, "robot.torque_limit: moved to actuator.torque_limit"),
+        (
+            {"observer": {"kind": "dob", "bw": 1.0}},
+            "observer.bw: unknown key; valid keys: kind, gamma, mu, nu, eso_bandwidth, params",
+        ),
+        (
+            {"arena": {"size": 1.0}},
+            "arena.size: unknown key; valid keys: floor_size, incline, low_friction_patch, "
+            "obstacle",
+        ),
+        (
+            {"arena": {"incline": {"steep": 1.0}}},
+            f"arena.incline.steep: unknown key; valid keys: {_keys(Incline)}",
+        ),
+        (
+            {"arena": {"low_friction_patch": {"x0": 0.0, "x1": 1.0, "y0": 0.0, "y1": 1.0, "g": 1}}},
+            f"arena.low_friction_patch.g: unknown key; valid keys: {_keys(FrictionPatch)}",
+        ),
+        (
+            {"arena": {"low_friction_patch": {"x0": 0.0, "y0": 0.0}}},
+            "arena.low_friction_patch.x1: required",
+        ),
+        (
+            {"arena": {"low_friction_patch": {"x0": 0.0, "x1": 1.0, "y0": 0.0}}},
+            "arena.low_friction_patch.y1: required",
+        ),
+        (
+            {"arena": {"obstacle": {"x": 1.0}}},
+            "arena.obstacle: expected an array of tables ([[arena.obstacle]])",
+        ),
+        ({"arena": {"obstacle": [{"x": 1.0, "y": 1.0}, 3]}}, "arena.obstacle[1]: expected a table"),
+        (
+            {"arena": {"obstacle": [{"x": 1.0, "y": 1.0, "z": 1.0}]}},
+            f"arena.obstacle[0].z: unknown key; valid keys: {_keys(Obstacle)}",
+        ),
+        ({"arena": {"obstacle": [{"x": 1.0}]}}, "arena.obstacle[0].x: x and y are required"),
+        ({"arena": {"obstacle": [{"y": 1.0}]}}, "arena.obstacle[0].x: x and y are required"),
+        ({"event": {"time": 1.0}}, "event: expected an array of tables ([[event]])"),
+        ({"event": [3]}, "event[0]: expected a table"),
+        (
+            {"event": [{"time": 1.0, "mass": 1.0}, {"time": 1.0, "mass": 1.0, "size": 2}]},
+            "event[1].size: unknown key; valid keys: time, mass, kind",
+        ),
+        ({"event": [{"mass": 1.0}]}, "event[0].time: required"),
+        ({"event": [{"time": 1.0}]}, "event[0].mass: required"),
+        (
+            {"controller": {"kd": 1.0}},
+            "controller.kp: both controller.kp and controller.kd are required",
+        ),
+        (
+            {"controller": {"kp": 1.0}},
+            "controller.kp: both controller.kp and controller.kd are required",
+        ),
+        (
+            {"controller": {"kp": 1.0, "kd": 1.0, "params": [1]}},
+            "controller.params: expected a table, got list",
+        ),
+        (
+            {"controller": {"kp": 1.0, "kd": 1.0, "params": {"a": 1}}},
+            "controller.params: only for a plug-in controller.kind or controller.law "
+            "('package.module:ClassName')",
+        ),
+        (
+            {"controller": {"kind": "pkg.mod:Ctrl", "kp": 1.0}},
+            "controller.kp: the plug-in controller 'pkg.mod:Ctrl' takes its settings from "
+            "[controller.params], not controller.kp",
+        ),
+        (
+            {"controller": {"kind": "pkg.mod:Ctrl", "anti_windup": "none"}},
+            "controller.anti_windup: the plug-in controller 'pkg.mod:Ctrl' takes its settings from "
+            "[controller.params], not controller.anti_windup",
+        ),
+        (
+            {"plugin_path": "plugins"},
+            "plugin_path: expected a list of directory names, got 'plugins'",
+        ),
+        (
+            {"plugin_path": ["a", " "]},
+            "plugin_path: expected a list of directory names, got ['a', ' ']",
+        ),
+        ({"plugin_path": [1]}, "plugin_path: expected a list of directory names, got [1]"),
+    ],
+)
 def test_from_dict_table_message(changes, message):
     assert _from(**changes) == message
 
@@ -576,8 +749,9 @@ def test_plugin_controller_takes_no_gains():
     assert sc.gains == Gains(kp=0.0, kd=0.0)
 
 
-@pytest.mark.parametrize("table, key", [("observer", "kind"), ("controller", "kind"),
-                                        ("controller", "law")])
+@pytest.mark.parametrize(
+    "table, key", [("observer", "kind"), ("controller", "kind"), ("controller", "law")]
+)
 def test_plugin_path_defaults_to_the_scenario_directory(tmp_path, table, key):
     d = _base("trajectory")
     d.setdefault(table, {})[key] = "pkg.mod:Thing"
@@ -593,8 +767,10 @@ def test_plugin_path_is_resolved_against_its_base(tmp_path, monkeypatch):
     d["plugin_path"] = ["plugins", "../shared"]
     # without a file (Python API): relative to the working directory
     monkeypatch.chdir(tmp_path)
-    assert S.from_dict(d).plugin_path == (str((tmp_path / "plugins").resolve()),
-                                          str((tmp_path / "../shared").resolve()))
+    assert S.from_dict(d).plugin_path == (
+        str((tmp_path / "plugins").resolve()),
+        str((tmp_path / "../shared").resolve()),
+    )
     # from a file: relative to the file's directory
     sub = tmp_path / "sub"
     sub.mkdir()
@@ -608,27 +784,37 @@ def test_plugin_path_is_resolved_against_its_base(tmp_path, monkeypatch):
 def _toml_with(d: dict) -> str:
     """``d`` (a _base() table plus plugin_path) as TOML text, written by hand."""
     paths = ", ".join(f'"{p}"' for p in d["plugin_path"])
-    return (f'name = "t"\nmode = "velocity"\nduration = 2.0\nplugin_path = [{paths}]\n'
-            f'[controller]\nkp = 1.0\nkd = 1.0\n')
+    return (
+        f'name = "t"\nmode = "velocity"\nduration = 2.0\nplugin_path = [{paths}]\n'
+        f"[controller]\nkp = 1.0\nkd = 1.0\n"
+    )
 
 
 # --- load: the file itself --------------------------------------------------------------------
 
+
 def test_load_messages_name_the_file(tmp_path):
     missing = tmp_path / "missing.toml"
-    assert _msg(lambda: S.load(missing)) == \
-        f"scenario: cannot read {str(missing)!r}: No such file or directory"
-    assert _msg(lambda: S.load(tmp_path)) == \
-        f"scenario: cannot read {str(tmp_path)!r}: Is a directory"
+    assert (
+        _msg(lambda: S.load(missing))
+        == f"scenario: cannot read {str(missing)!r}: No such file or directory"
+    )
+    assert (
+        _msg(lambda: S.load(tmp_path)) == f"scenario: cannot read {str(tmp_path)!r}: Is a directory"
+    )
     nul = str(tmp_path / "a\x00b.toml")
     assert _msg(lambda: S.load(nul)) == f"scenario: cannot read {nul!r}: embedded null byte"
     # a long path is cut to 160 characters of its repr
     long = tmp_path / ("x" * 200 + ".toml")
-    assert _msg(lambda: S.load(long)) == \
-        f"scenario: cannot read {repr(str(long))[:157]}...: No such file or directory"
+    assert (
+        _msg(lambda: S.load(long))
+        == f"scenario: cannot read {repr(str(long))[:157]}...: No such file or directory"
+    )
     (tmp_path / "bin.toml").write_bytes(b"name = 1\n\xff")
-    assert _msg(lambda: S.load(tmp_path / "bin.toml")) == \
-        "scenario: bin.toml is not UTF-8 text (invalid start byte at byte 9)"
+    assert (
+        _msg(lambda: S.load(tmp_path / "bin.toml"))
+        == "scenario: bin.toml is not UTF-8 text (invalid start byte at byte 9)"
+    )
 
 
 def test_load_size_limit(tmp_path):
@@ -636,12 +822,16 @@ def test_load_size_limit(tmp_path):
     at_limit = tmp_path / "limit.toml"
     at_limit.write_bytes(b"#" * (S.MAX_FILE_BYTES - 1) + b"\n")  # one long comment
     # read and parsed: it fails only for what it lacks
-    assert _msg(lambda: S.load(at_limit)) == \
-        "controller.kp: both controller.kp and controller.kd are required"
+    assert (
+        _msg(lambda: S.load(at_limit))
+        == "controller.kp: both controller.kp and controller.kd are required"
+    )
     over = tmp_path / "over.toml"
     over.write_bytes(b"#" * S.MAX_FILE_BYTES + b"\n")
-    assert _msg(lambda: S.load(over)) == \
-        f"scenario: {str(over)!r} is larger than 16 MiB; not a scenario file"
+    assert (
+        _msg(lambda: S.load(over))
+        == f"scenario: {str(over)!r} is larger than 16 MiB; not a scenario file"
+    )
 
 
 def test_load_accepts_a_byte_order_mark(tmp_path):
@@ -655,8 +845,10 @@ def test_load_unreadable_toml_values(tmp_path):
     big.write_text("name = 1" + "0" * 5000 + "\n", encoding="utf-8")
     msg = _msg(lambda: S.load(big))
     # Python's own words up to its first ";" (the rest advises sys.set_int_max_str_digits)
-    assert msg.startswith("scenario: big.toml holds an integer too long to read (Exceeds the "
-                          "limit (4300 digits) for integer string conversion")
+    assert msg.startswith(
+        "scenario: big.toml holds an integer too long to read (Exceeds the "
+        "limit (4300 digits) for integer string conversion"
+    )
     assert msg.endswith("value has 5001 digits)")
     deep = tmp_path / "deep.toml"
     deep.write_text("a = " + "[" * 3000 + "]" * 3000 + "\n", encoding="utf-8")
@@ -667,6 +859,7 @@ def test_load_unreadable_toml_values(tmp_path):
 
 
 # --- to_dict / dumps: the TOML written -------------------------------------------------------
+
 
 def test_to_dict_of_a_plugin_scenario():
     d = _base("trajectory")
@@ -679,18 +872,26 @@ def test_to_dict_of_a_plugin_scenario():
     d = _base("trajectory")
     d["controller"].update(law="pkg.laws:Law", params={"k": 2.0})
     assert S.to_dict(S.from_dict(d))["controller"] == {
-        "kp": (1.0, 1.0), "kd": (1.0, 1.0), "rho": (1.0, 1.0, 1.0), "law": "pkg.laws:Law",
-        "params": {"k": 2.0}}
+        "kp": (1.0, 1.0),
+        "kd": (1.0, 1.0),
+        "rho": (1.0, 1.0, 1.0),
+        "law": "pkg.laws:Law",
+        "params": {"k": 2.0},
+    }
 
 
 def test_to_dict_of_a_plain_scenario():
     out = S.to_dict(S.from_dict(_base()))
     assert out["controller"] == {"kp": (1.0, 1.0), "kd": (1.0, 1.0)}  # defaults left out
     assert out["initial"] == {"v": 0.0, "omega": 0.0, "pose": (0.0, 0.0, 0.0)}
-    assert out["observer"] == {"kind": "dob", "gamma": (8.0, 8.0),
-                               "eso_bandwidth": (40.0, 40.0)}
-    assert (out["robot"], out["mujoco"], out["arena"], out["noise"], out["event"]) == \
-        ({}, {}, {}, {}, [])
+    assert out["observer"] == {"kind": "dob", "gamma": (8.0, 8.0), "eso_bandwidth": (40.0, 40.0)}
+    assert (out["robot"], out["mujoco"], out["arena"], out["noise"], out["event"]) == (
+        {},
+        {},
+        {},
+        {},
+        [],
+    )
     assert "description" not in out and "plugin_path" not in out
     traj = S.to_dict(S.from_dict(_base("trajectory")))
     assert traj["initial"] == {"v": 0.0, "omega": 0.0, "pose_error": (0.0, 0.0, 0.0)}
@@ -699,15 +900,33 @@ def test_to_dict_of_a_plain_scenario():
 def test_dumps_writes_toml_scalars(tmp_path):
     d = _base("trajectory")
     d["description"] = 'tab\there "quoted" back\\slash \x7f'
-    d["observer"] = {"kind": "pkg.obs:Obs",
-                     "params": {"on": True, "off": False, "n": 3, "x": -1.5, "s": "a\nb",
-                                "v": [1, 2.5], "big": math.inf, "small": -math.inf}}
+    d["observer"] = {
+        "kind": "pkg.obs:Obs",
+        "params": {
+            "on": True,
+            "off": False,
+            "n": 3,
+            "x": -1.5,
+            "s": "a\nb",
+            "v": [1, 2.5],
+            "big": math.inf,
+            "small": -math.inf,
+        },
+    }
     sc = S.from_dict(d)
     text = S.dumps(sc)
     assert 'description = "tab\\there \\"quoted\\" back\\\\slash \\u007f"' in text
     assert "\n[observer.params]\n" in text
-    for line in ("on = true", "off = false", "n = 3", "x = -1.5", 's = "a\\nb"', "v = [1, 2.5]",
-                 "big = inf", "small = -inf"):
+    for line in (
+        "on = true",
+        "off = false",
+        "n = 3",
+        "x = -1.5",
+        's = "a\\nb"',
+        "v = [1, 2.5]",
+        "big = inf",
+        "small = -inf",
+    ):
         assert "\n" + line + "\n" in text
     assert S.from_dict(tomllib.loads(text)) == sc
     d["observer"]["params"] = {"x": math.nan}  # refused when read, not when written
@@ -717,20 +936,23 @@ def test_dumps_writes_toml_scalars(tmp_path):
 def test_dumps_sections_of_the_full_scenario():
     text = S.dumps(_full_scenario())
     sections = text.split("\n\n")
-    assert sections[0] == ('name = "full"\nmode = "trajectory"\nduration = 3.0\n'
-                           'control_dt = 0.002\nrecord_every = 3\ndescription = "every table"')
-    for block in ("[reference]\nv = 1.5\nomega = -0.5\npose0 = [1.0, 2.0, 0.3]",
-                  "[initial]\nv = 0.2\nomega = 0.1\npose_error = [0.5, -0.5, 0.1]",
-                  "[controller]\nkp = [2.0, 3.0]\nkd = [0.5, 0.7]\nrho = [1.0, 2.0, 3.0]\n"
-                  'law = "kanayama"',
-                  '[[disturbance]]\nkind = "step"\nchannel = "v"\namplitude = 0.5\ntime = 1.0',
-                  "[robot]\nwheel_mass = 0.3",
-                  '[mujoco]\nvelocity_source = "encoders"\ntimestep = 0.001',
-                  "[noise]\nv = 0.01\nomega = 0.02\nseed = 4",
-                  "[arena]\nfloor_size = [8.0, 6.0]",
-                  "[[arena.obstacle]]\nx = 3.0\ny = 1.0\nsize = [0.1, 0.1, 0.1]\nyaw_deg = 0.0",
-                  "[arena.low_friction_patch]\nx0 = 1.0\nx1 = 2.0\ny0 = -1.0\ny1 = 1.0\nmu = 0.2",
-                  '[[event]]\ntime = 1.0\nmass = 0.5\nkind = "payload"'):
+    assert sections[0] == (
+        'name = "full"\nmode = "trajectory"\nduration = 3.0\n'
+        'control_dt = 0.002\nrecord_every = 3\ndescription = "every table"'
+    )
+    for block in (
+        "[reference]\nv = 1.5\nomega = -0.5\npose0 = [1.0, 2.0, 0.3]",
+        "[initial]\nv = 0.2\nomega = 0.1\npose_error = [0.5, -0.5, 0.1]",
+        '[controller]\nkp = [2.0, 3.0]\nkd = [0.5, 0.7]\nrho = [1.0, 2.0, 3.0]\nlaw = "kanayama"',
+        '[[disturbance]]\nkind = "step"\nchannel = "v"\namplitude = 0.5\ntime = 1.0',
+        "[robot]\nwheel_mass = 0.3",
+        '[mujoco]\nvelocity_source = "encoders"\ntimestep = 0.001',
+        "[noise]\nv = 0.01\nomega = 0.02\nseed = 4",
+        "[arena]\nfloor_size = [8.0, 6.0]",
+        "[[arena.obstacle]]\nx = 3.0\ny = 1.0\nsize = [0.1, 0.1, 0.1]\nyaw_deg = 0.0",
+        "[arena.low_friction_patch]\nx0 = 1.0\nx1 = 2.0\ny0 = -1.0\ny1 = 1.0\nmu = 0.2",
+        '[[event]]\ntime = 1.0\nmass = 0.5\nkind = "payload"',
+    ):
         assert block in sections
     assert any(s.startswith("[arena.incline]\nangle_deg = 5.0\n") for s in sections)
     assert any(s.startswith("[actuator]\n") for s in sections)
@@ -744,8 +966,10 @@ def test_from_dict_top_level_must_be_a_table():
 def test_to_dict_writes_the_pose_of_the_mode():
     sc = replace(PV, initial=S.InitialState(pose=(1.0, 2.0, 0.5), pose_error=(9.0, 9.0, 9.0)))
     assert S.to_dict(sc)["initial"] == {"v": 0.0, "omega": 0.0, "pose": (1.0, 2.0, 0.5)}
-    tc = replace(presets.get("paper-circle"), initial=S.InitialState(pose=(9.0, 9.0, 9.0),
-                                                                    pose_error=(2.0, 1.0, 0.5)))
+    tc = replace(
+        presets.get("paper-circle"),
+        initial=S.InitialState(pose=(9.0, 9.0, 9.0), pose_error=(2.0, 1.0, 0.5)),
+    )
     assert S.to_dict(tc)["initial"] == {"v": 0.0, "omega": 0.0, "pose_error": (2.0, 1.0, 0.5)}
 
 
@@ -801,7 +1025,8 @@ def test_anti_windup_with_a_plugin_observer_is_refused_by_from_dict():
     assert _msg(lambda: S.from_dict(d)) == (
         "controller.anti_windup: 'conditional' has no variant for the plug-in observer "
         "'pkg.obs:Obs'; use anti_windup = 'none' or a built-in observer ('dob', 'none', "
-        "'tde', 'eso')")
+        "'tde', 'eso')"
+    )
 
 
 @pytest.mark.parametrize("key", ["gamma", "mu", "nu", "eso_bandwidth"])
@@ -809,15 +1034,22 @@ def test_a_plugin_observer_refuses_the_builtin_keys(key):
     """They would be silently ignored (the plug-in takes [observer.params])."""
     d = _base()
     d["observer"] = {"kind": "pkg.obs:Obs", key: [9.0, 9.0]}
-    with pytest.raises(ConfigError, match=f"^observer.{key}: the plug-in observer "
-                                          f"'pkg.obs:Obs' takes its settings from"):
+    with pytest.raises(
+        ConfigError,
+        match=f"^observer.{key}: the plug-in observer 'pkg.obs:Obs' takes its settings from",
+    ):
         S.from_dict(d)
 
 
-@pytest.mark.parametrize("params,field", [({"a": float("nan")}, "observer.params.a"),
-                                          ({"a": {"b": 1}}, "observer.params.a"),
-                                          ({"a": [1.0, float("nan")]}, "observer.params.a[1]"),
-                                          ({"a": [[1.0]]}, "observer.params.a[0]")])
+@pytest.mark.parametrize(
+    "params,field",
+    [
+        ({"a": float("nan")}, "observer.params.a"),
+        ({"a": {"b": 1}}, "observer.params.a"),
+        ({"a": [1.0, float("nan")]}, "observer.params.a[1]"),
+        ({"a": [[1.0]]}, "observer.params.a[0]"),
+    ],
+)
 def test_plugin_params_are_one_flat_table_of_numbers(params, field):
     d = _base()
     d["observer"] = {"kind": "pkg.obs:Obs", "params": params}

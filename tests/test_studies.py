@@ -46,8 +46,12 @@ def test_dob_continuous_curve_is_the_documented_error_amplitude():
 
 @pytest.fixture(scope="module")
 def dob_sweep():
-    cfg = replace(studies.RejectionConfig(), observers=("dob",), plants=("ideal",),
-                  frequencies=tuple(np.logspace(math.log10(0.05), math.log10(50.0), 7)))
+    cfg = replace(
+        studies.RejectionConfig(),
+        observers=("dob",),
+        plants=("ideal",),
+        frequencies=tuple(np.logspace(math.log10(0.05), math.log10(50.0), 7)),
+    )
     return studies.rejection_study(cfg)
 
 
@@ -77,8 +81,13 @@ def test_dob_rejection_on_mujoco_follows_the_analytic_curve():
     within 5 % of the continuous curve (the issue's band; the sampled loop alone accounts for
     ~1 %, measured 0.96-1.2 %), and within 0.5 % of the exact sampled-loop response (tyre creep
     at these small torques, < 0.35 N m per wheel; measured 1.5e-3 at worst)."""
-    cfg = replace(studies.RejectionConfig(), frequencies=(0.2, 2.0, 20.0), plants=("mujoco",),
-                  observers=("dob",), transient_low=12.0)
+    cfg = replace(
+        studies.RejectionConfig(),
+        frequencies=(0.2, 2.0, 20.0),
+        plants=("mujoco",),
+        observers=("dob",),
+        transient_low=12.0,
+    )
     rows = studies.rejection_study(cfg)
     assert len(rows) == 6
     for r in rows:
@@ -94,9 +103,16 @@ def test_dob_reduces_slow_ripple_tenfold_against_no_observer(plant):
     |1 - G| = w / sqrt(w^2 + gamma^2) = 0.063 of the PD loop's ripple (16x); the issue asks for
     >= 10x on both plants (MuJoCo adds only tyre creep, ~1e-4 relative at this torque)."""
     f, gamma = 0.2, 20.0
-    cfg = replace(studies.RejectionConfig(), frequencies=(f,), plants=(plant,),
-                  observers=("dob", "none"), transient_low=12.0, amplitude_v=5.0,
-                  amplitude_w=1.0, gamma=gamma)
+    cfg = replace(
+        studies.RejectionConfig(),
+        frequencies=(f,),
+        plants=(plant,),
+        observers=("dob", "none"),
+        transient_low=12.0,
+        amplitude_v=5.0,
+        amplitude_w=1.0,
+        gamma=gamma,
+    )
     rows = studies.rejection_study(cfg)
     w = 2 * math.pi * f
     for ch in ("v", "omega"):
@@ -110,8 +126,9 @@ def test_dob_reduces_slow_ripple_tenfold_against_no_observer(plant):
         assert ratio == pytest.approx(math.hypot(w, gamma) / w, rel=0.02), ch
         # Against the exact sampled-loop ratio: transient residue and (MuJoCo) tyre creep only
         # (measured 1.4e-5 ideal, 6.6e-5 MuJoCo); 1e-3.
-        assert ratio == pytest.approx(none["ripple_discrete"] / dob["ripple_discrete"],
-                                      rel=1e-3), ch
+        assert ratio == pytest.approx(none["ripple_discrete"] / dob["ripple_discrete"], rel=1e-3), (
+            ch
+        )
         # no saturation and no slip in this experiment: wheel torque far below 1.5 N m
         assert dob["max_abs_tau_wheel"] < 0.5 and none["max_abs_tau_wheel"] < 0.5
 
@@ -123,16 +140,23 @@ def test_eso_has_a_type_one_estimate():
     the former (one step of delay against 2/wo = 50 steps)."""
     robot = nominal_robot()
     f = 0.5
-    d = A.discrete_response("eso", f, robot.m_v, TUNED_GAINS.kp[0], TUNED_GAINS.kd[0],
-                            eso_bandwidth=40.0)
-    c = A.continuous_response("eso", f, robot.m_v, TUNED_GAINS.kp[0], TUNED_GAINS.kd[0],
-                              eso_bandwidth=40.0)
+    d = A.discrete_response(
+        "eso", f, robot.m_v, TUNED_GAINS.kp[0], TUNED_GAINS.kd[0], eso_bandwidth=40.0
+    )
+    c = A.continuous_response(
+        "eso", f, robot.m_v, TUNED_GAINS.kp[0], TUNED_GAINS.kd[0], eso_bandwidth=40.0
+    )
     w = 2 * math.pi * f
     assert d["estimation"][0] == pytest.approx(c["estimation"], rel=0.02)
     assert d["estimation"][0] > 10 * (w / 40.0) ** 2
     # and the simulated ESO agrees with it (ideal plant, 0.5 Hz)
-    cfg = replace(studies.RejectionConfig(), frequencies=(f,), plants=("ideal",),
-                  observers=("eso",), transient_low=12.0)
+    cfg = replace(
+        studies.RejectionConfig(),
+        frequencies=(f,),
+        plants=("ideal",),
+        observers=("eso",),
+        transient_low=12.0,
+    )
     row = studies.rejection_study(cfg)[0]
     assert row["estimation"] == pytest.approx(row["estimation_discrete"], rel=0.005)
 
@@ -152,7 +176,8 @@ def test_noise_study_shows_tde_noise_amplification():
             assert r["rms_tau"] == pytest.approx(r["rms_tau_predicted"], rel=0.15), r
             if kind != "none":
                 assert r["rms_estimation_error"] == pytest.approx(
-                    r["rms_estimation_error_predicted"], rel=0.15), r
+                    r["rms_estimation_error_predicted"], rel=0.15
+                ), r
         assert by[("tde", ch)]["rms_tau"] > 20 * by[("dob", ch)]["rms_tau"]
     m = nominal_robot().m_v
     assert by[("tde", "v")]["tau_noise_gain"] == pytest.approx(math.sqrt(2) * m / 1e-3, rel=0.1)
@@ -187,8 +212,16 @@ def test_study_cli_quick_writes_figures_data_and_summary(tmp_path, capsys):
     cap = capsys.readouterr()
     assert rc == 0, cap.err
     files = {p.name for p in out.iterdir()}
-    assert {"rejection.csv", "rejection.json", "rejection.png", "rejection_ratio.png",
-            "noise.csv", "noise.json", "noise.png", "summary.md"} <= files
+    assert {
+        "rejection.csv",
+        "rejection.json",
+        "rejection.png",
+        "rejection_ratio.png",
+        "noise.csv",
+        "noise.json",
+        "noise.png",
+        "summary.md",
+    } <= files
     data = json.loads((out / "rejection.json").read_text())
     # 3 frequencies x 4 observers x 2 channels on the ideal plant
     assert len(data["rows"]) == 24 and {r["plant"] for r in data["rows"]} == {"ideal"}
@@ -220,29 +253,45 @@ def test_rejection_figure_draws_dense_analytic_curves_and_a_legend_outside():
             # logspace between the band's ends: its ends are those of the band up to rounding
             assert f[0] == pytest.approx(min(cfg.frequencies), rel=1e-12)
             assert f[-1] == pytest.approx(max(cfg.frequencies), rel=1e-12)
-            np.testing.assert_allclose(np.diff(np.log(f)), np.log(f[-1] / f[0]) / 199,
-                                       rtol=1e-9)
+            np.testing.assert_allclose(np.diff(np.log(f)), np.log(f[-1] / f[0]) / 199, rtol=1e-9)
             s = 2j * math.pi * f
             wo = TUNED_OBSERVER.eso_bandwidth[i]
-            g = {"dob": cfg.gamma / (s + cfg.gamma), "eso": wo ** 2 / (s + wo) ** 2,
-                 "none": 0.0 * s,
-                 "tde": np.exp(-s * dt / 2) * (1 - np.exp(-s * dt)) / (s * dt)}[kind]
+            g = {
+                "dob": cfg.gamma / (s + cfg.gamma),
+                "eso": wo**2 / (s + wo) ** 2,
+                "none": 0.0 * s,
+                "tde": np.exp(-s * dt / 2) * (1 - np.exp(-s * dt)) / (s * dt),
+            }[kind]
             m, kp, kd = robot.inertia[i], TUNED_GAINS.kp[i], TUNED_GAINS.kd[i]
             # the same closed forms evaluated twice: rounding only (~1e-15 relative); 1e-12
-            np.testing.assert_allclose(c["continuous"]["ripple"],
-                                       np.abs(s * (1 - g) / (m * s * s + kd * s + kp)),
-                                       rtol=1e-12, err_msg=kind)
-            np.testing.assert_allclose(c["continuous"]["estimation"], np.abs(1 - g),
-                                       rtol=1e-12, err_msg=kind)
+            np.testing.assert_allclose(
+                c["continuous"]["ripple"],
+                np.abs(s * (1 - g) / (m * s * s + kd * s + kp)),
+                rtol=1e-12,
+                err_msg=kind,
+            )
+            np.testing.assert_allclose(
+                c["continuous"]["estimation"], np.abs(1 - g), rtol=1e-12, err_msg=kind
+            )
             # the sampled loop departs from the continuous one by its half-step lag, relative
             # gamma dt / 2 or wo dt / 2 <= 2 % here (measured ratios 0.996-1.019 over every
             # curve); 5 %, the issue's band
             for key in ("ripple", "estimation"):
                 ratio = c["discrete"][key] / c["continuous"][key]
                 np.testing.assert_allclose(ratio, 1.0, rtol=0.05, err_msg=f"{kind} {ch} {key}")
-    rows = [{"observer": k, "channel": ch, "plant": "ideal", "frequency_hz": f, "ripple": 1e-3,
-             "estimation": 0.5} for k in cfg.observers for ch in ("v", "omega")
-            for f in cfg.frequencies]
+    rows = [
+        {
+            "observer": k,
+            "channel": ch,
+            "plant": "ideal",
+            "frequency_hz": f,
+            "ripple": 1e-3,
+            "estimation": 0.5,
+        }
+        for k in cfg.observers
+        for ch in ("v", "omega")
+        for f in cfg.frequencies
+    ]
     fig = plots.rejection(rows, curves)
     assert len(fig.legends) == 1 and all(ax.get_legend() is None for ax in fig.axes)
     analytic = [line for line in fig.axes[0].get_lines() if line.get_label() == "dob analytic"]
@@ -254,12 +303,23 @@ def test_noise_figure_marks_the_missing_estimate_instead_of_a_fake_bar():
     1e-9) and the panel says n/a; its torque bars are drawn."""
     from wmr import plots
 
-    rows = [{"observer": k, "plant": "ideal", "channel": ch, "rms_tau": 0.1,
-             "rms_estimation_error": 0.0 if k == "none" else 0.05}
-            for k in ("dob", "none") for ch in ("v", "omega")]
+    rows = [
+        {
+            "observer": k,
+            "plant": "ideal",
+            "channel": ch,
+            "rms_tau": 0.1,
+            "rms_estimation_error": 0.0 if k == "none" else 0.05,
+        }
+        for k in ("dob", "none")
+        for ch in ("v", "omega")
+    ]
     fig = plots.noise_bars(rows)
     tau_ax, est_ax = fig.axes[:2]
-    heights = lambda ax: [p.get_height() for p in ax.patches]
+
+    def heights(ax):
+        return [p.get_height() for p in ax.patches]
+
     assert all(h == 0.1 for h in heights(tau_ax))
     est = heights(est_ax)  # bars per group: dob, none
     assert est[0] == 0.05 and math.isnan(est[1]) and est[2] == 0.05 and math.isnan(est[3])

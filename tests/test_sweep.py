@@ -31,9 +31,11 @@ from wmr.sweep import runner  # noqa: E402
 from wmr.sweep import spec as Sp  # noqa: E402
 
 HAVE_DASK = importlib.util.find_spec("distributed") is not None
-needs_dask = pytest.mark.skipif(not HAVE_DASK and not os.environ.get("WMR_REQUIRE_DASK"),
-                                reason="dask.distributed not installed (pip install -e "
-                                       "'.[cluster]'); WMR_REQUIRE_DASK makes this a failure")
+needs_dask = pytest.mark.skipif(
+    not HAVE_DASK and not os.environ.get("WMR_REQUIRE_DASK"),
+    reason="dask.distributed not installed (pip install -e "
+    "'.[cluster]'); WMR_REQUIRE_DASK makes this a failure",
+)
 # batched runs equal single runs to 1e-12 relative (wmr.batch: bit for bit but for NumPy's
 # arctan and the order of the metric sums, ~1e-16 x log(samples)); 1e-12 leaves that margin
 REL = 1e-12
@@ -58,20 +60,37 @@ def close(a: float, b: float) -> bool:
 
 
 def test_grid_2x2_writes_four_rows_that_ran_those_scenarios(tmp_path, capsys):
-    code, out = sweep(tmp_path, "paper-velocity", "--duration", "0.3", "--workers", "1",
-                      "--grid", "controller.kp=2,5", "--grid", "observer.gamma=4,16")
+    code, out = sweep(
+        tmp_path,
+        "paper-velocity",
+        "--duration",
+        "0.3",
+        "--workers",
+        "1",
+        "--grid",
+        "controller.kp=2,5",
+        "--grid",
+        "observer.gamma=4,16",
+    )
     assert code == 0
     t = table(out)
     rows = t.to_pylist()
     assert [(r["run"], r["point"], r["controller.kp"], r["observer.gamma"]) for r in rows] == [
-        (0, 0, 2.0, 4.0), (1, 1, 2.0, 16.0), (2, 2, 5.0, 4.0), (3, 3, 5.0, 16.0)]
+        (0, 0, 2.0, 4.0),
+        (1, 1, 2.0, 16.0),
+        (2, 2, 5.0, 4.0),
+        (3, 3, 5.0, 16.0),
+    ]
     assert all(r["status"] == "completed" and r["error"] is None for r in rows)
     # each row is the run of its scenario, built here without the sweep's TOML path
     base = presets.get("paper-velocity").with_duration(0.3)
     for r in rows:
         kp, g = r["controller.kp"], r["observer.gamma"]
-        sc = replace(base, gains=Gains(kp=(kp, kp), kd=base.gains.kd),
-                     observer=replace(base.observer, gamma=(g, g)))
+        sc = replace(
+            base,
+            gains=Gains(kp=(kp, kp), kd=base.gains.kd),
+            observer=replace(base.observer, gamma=(g, g)),
+        )
         want = single_metrics(sc)
         for k in ("rms_de_v", "rms_de_w", "final_abs_de_v", "rms_dob_error_w"):
             assert close(r[k], want[k]), (k, r[k], want[k])
@@ -83,7 +102,8 @@ def test_grid_2x2_writes_four_rows_that_ran_those_scenarios(tmp_path, capsys):
     for name in ("run", "controller.kp", "observer.gamma", "rms_de_v", "final_abs_de_w"):
         assert csv.column(name).to_pylist() == t.column(name).to_pylist()
     assert {"sweep-controller.kp.png", "sweep-observer.gamma.png", "sweep.toml"} <= {
-        p.name for p in out.iterdir()}
+        p.name for p in out.iterdir()
+    }
     # sweep.toml reproduces the sweep exactly, and is in the Parquet metadata too
     text = (out / "sweep.toml").read_text()
     assert t.schema.metadata[b"wmr_sweep_toml"].decode() == text
@@ -94,9 +114,19 @@ def test_grid_2x2_writes_four_rows_that_ran_those_scenarios(tmp_path, capsys):
     assert "4 runs (4 completed, 0 diverged, 0 failed)" in capsys.readouterr().out
 
 
-MC = [*BASE, "--sample", "controller.kp=loguniform(1, 10)",
-      "--sample", "disturbance.0.frequency_hz=uniform(5, 20)",
-      "--sample", "noise.seed=int_uniform(0, 1000)", "--samples", "6", "--seed", "7"]
+MC = [
+    *BASE,
+    "--sample",
+    "controller.kp=loguniform(1, 10)",
+    "--sample",
+    "disturbance.0.frequency_hz=uniform(5, 20)",
+    "--sample",
+    "noise.seed=int_uniform(0, 1000)",
+    "--samples",
+    "6",
+    "--seed",
+    "7",
+]
 
 
 def _mc_noise_on(tmp_path) -> Path:
@@ -114,8 +144,11 @@ def test_monte_carlo_is_identical_on_rerun_and_across_executors(tmp_path):
     scen = str(_mc_noise_on(tmp_path))
     args = [scen, *MC[1:]]
     outs = []
-    for name, extra in (("procs", ["--workers", "2"]), ("procs2", ["--workers", "2"]),
-                        ("dask", ["--dask", "--workers", "2"])):
+    for name, extra in (
+        ("procs", ["--workers", "2"]),
+        ("procs2", ["--workers", "2"]),
+        ("dask", ["--dask", "--workers", "2"]),
+    ):
         code, out = sweep(tmp_path, *args, *extra, out=name)
         assert code == 0
         outs.append(out)
@@ -137,11 +170,15 @@ def test_monte_carlo_is_identical_on_rerun_and_across_executors(tmp_path):
     # and each row ran its draws: run 3 alone equals its row
     sc = S.load(scen).with_duration(0.3)
     r = rows[3]
-    sc = replace(sc, gains=Gains(kp=(r["controller.kp"],) * 2, kd=sc.gains.kd),
-                 disturbances=(replace(sc.disturbances[0],
-                                       frequency_hz=r["disturbance.0.frequency_hz"]),
-                               *sc.disturbances[1:]),
-                 noise=replace(sc.noise, seed=r["noise.seed"]))
+    sc = replace(
+        sc,
+        gains=Gains(kp=(r["controller.kp"],) * 2, kd=sc.gains.kd),
+        disturbances=(
+            replace(sc.disturbances[0], frequency_hz=r["disturbance.0.frequency_hz"]),
+            *sc.disturbances[1:],
+        ),
+        noise=replace(sc.noise, seed=r["noise.seed"]),
+    )
     want = single_metrics(sc)
     assert close(r["rms_de_v"], want["rms_de_v"]) and close(r["rms_de_w"], want["rms_de_w"])
     # another seed draws other values
@@ -153,8 +190,9 @@ def test_monte_carlo_is_identical_on_rerun_and_across_executors(tmp_path):
 def test_a_diverging_run_is_a_row_with_its_error_and_the_sweep_finishes(tmp_path, capsys):
     # kp = 1e7 N s/m: kp dt / m_w = 2000 >> 2, the discrete loop is unstable and the yaw rate
     # leaves the ideal plant's envelope within a few dozen steps; the runs around it are fine
-    code, out = sweep(tmp_path, *BASE, "--grid", "controller.kp=3.5,1e7,5", "--workers", "1",
-                      "--batch-size", "3")
+    code, out = sweep(
+        tmp_path, *BASE, "--grid", "controller.kp=3.5,1e7,5", "--workers", "1", "--batch-size", "3"
+    )
     assert code == 0
     rows = table(out).to_pylist()
     assert [r["status"] for r in rows] == ["completed", "diverged", "completed"]
@@ -162,13 +200,23 @@ def test_a_diverging_run_is_a_row_with_its_error_and_the_sweep_finishes(tmp_path
     assert "envelope" in rows[1]["error"]
     assert rows[0]["error"] is None and rows[2]["error"] is None
     for r in rows:  # never NaN in a result: a metric is a finite number or empty
-        assert all(v is None or not isinstance(v, float) or math.isfinite(v)
-                   for v in r.values())
+        assert all(v is None or not isinstance(v, float) or math.isfinite(v) for v in r.values())
     assert "(2 completed, 1 diverged, 0 failed)" in capsys.readouterr().out
 
 
-RESUME = [*BASE, "--sample", "controller.kp=uniform(1, 10)", "--samples", "8", "--seed", "1",
-          "--batch-size", "2", "--workers", "1"]
+RESUME = [
+    *BASE,
+    "--sample",
+    "controller.kp=uniform(1, 10)",
+    "--samples",
+    "8",
+    "--seed",
+    "1",
+    "--batch-size",
+    "2",
+    "--workers",
+    "1",
+]
 KILLER = """
 import os, signal, sys
 from wmr.sweep import results
@@ -185,11 +233,15 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
-def test_resume_after_sigkill_skips_finished_runs_and_gives_the_same_table(tmp_path,
-                                                                           monkeypatch):
+def test_resume_after_sigkill_skips_finished_runs_and_gives_the_same_table(tmp_path, monkeypatch):
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-c", KILLER, "sweep", *RESUME, "--out", str(out)],
-                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-c", KILLER, "sweep", *RESUME, "--out", str(out)],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == -9, proc.stderr
     state = tmp_path / ".out.sweep"
     parts = sorted((state / "parts").glob("batch-*.parquet"))
@@ -226,28 +278,44 @@ def test_resume_after_sigkill_skips_finished_runs_and_gives_the_same_table(tmp_p
 def test_a_structural_key_splits_the_batches_and_each_run_is_its_own(tmp_path, capsys):
     """observer.kind selects code: dob and none cannot share a batch, so they run apart (and
     controller.anti_windup, a default that to_dict leaves out, is a key all the same)."""
-    code, out = sweep(tmp_path, *BASE, "--grid", "observer.kind=dob,none", "--grid",
-                      "controller.kp=2,5", "--grid", "controller.anti_windup=none",
-                      "--batch-size", "4", "--workers", "1")
+    code, out = sweep(
+        tmp_path,
+        *BASE,
+        "--grid",
+        "observer.kind=dob,none",
+        "--grid",
+        "controller.kp=2,5",
+        "--grid",
+        "controller.anti_windup=none",
+        "--batch-size",
+        "4",
+        "--workers",
+        "1",
+    )
     assert code == 0
     assert "in 2 batches" in capsys.readouterr().out
     base = presets.get("paper-velocity").with_duration(0.3)
     rows = table(out).to_pylist()
     assert [r["observer.kind"] for r in rows] == ["dob", "dob", "none", "none"]
     for r in rows:
-        sc = replace(base, observer=replace(base.observer, kind=r["observer.kind"]),
-                     gains=Gains(kp=(r["controller.kp"],) * 2, kd=base.gains.kd))
+        sc = replace(
+            base,
+            observer=replace(base.observer, kind=r["observer.kind"]),
+            gains=Gains(kp=(r["controller.kp"],) * 2, kd=base.gains.kd),
+        )
         assert close(r["rms_de_v"], single_metrics(sc)["rms_de_v"])
     assert rows[0]["rms_dob_error_v"] != rows[2]["rms_dob_error_v"]  # the observer mattered
 
 
-def test_a_batch_mixing_structures_is_refused_before_anything_is_written(tmp_path, capsys,
-                                                                         monkeypatch):
+def test_a_batch_mixing_structures_is_refused_before_anything_is_written(
+    tmp_path, capsys, monkeypatch
+):
     import wmr.batch
 
     monkeypatch.setattr(wmr.batch, "group", lambda scs, plant=None: [list(range(len(scs)))])
-    code, out = sweep(tmp_path, *BASE, "--grid", "observer.kind=dob,none", "--workers", "1",
-                      "--batch-size", "2")
+    code, out = sweep(
+        tmp_path, *BASE, "--grid", "observer.kind=dob,none", "--workers", "1", "--batch-size", "2"
+    )
     err = capsys.readouterr().err
     assert code == 2 and err.startswith("wmr: error: observer.kind: ")
     assert err.count("\n") == 1
@@ -255,8 +323,9 @@ def test_a_batch_mixing_structures_is_refused_before_anything_is_written(tmp_pat
 
 
 def test_keep_traces_n_keeps_runs_spread_over_the_sweep(tmp_path):
-    code, out = sweep(tmp_path, *BASE, "--grid", "controller.kp=1,2,3,4,5", "--keep-traces",
-                      "2", "--workers", "1")
+    code, out = sweep(
+        tmp_path, *BASE, "--grid", "controller.kp=1,2,3,4,5", "--keep-traces", "2", "--workers", "1"
+    )
     assert code == 0
     names = table(out).column("trace").to_pylist()
     assert names[0] == "traces/run-000000.npz" and names[4] == "traces/run-000004.npz"
@@ -272,8 +341,16 @@ def test_keep_traces_n_keeps_runs_spread_over_the_sweep(tmp_path):
 
 def test_a_mujoco_sweep_sets_the_robot_per_run(tmp_path):
     """robot.payload_mass reaches the MuJoCo model of each run: the rows equal single runs."""
-    code, out = sweep(tmp_path, *BASE, "--plant", "mujoco", "--grid",
-                      "robot.payload_mass=0.5,3.0", "--workers", "1")
+    code, out = sweep(
+        tmp_path,
+        *BASE,
+        "--plant",
+        "mujoco",
+        "--grid",
+        "robot.payload_mass=0.5,3.0",
+        "--workers",
+        "1",
+    )
     assert code == 0
     rows = table(out).to_pylist()
     base = presets.get("paper-velocity").with_duration(0.3)
@@ -287,21 +364,39 @@ def test_a_mujoco_sweep_sets_the_robot_per_run(tmp_path):
 
 BAD = [
     (["--grid", "controller.kpp=1,2"], "grid.controller.kpp: ", "did you mean controller.kp"),
-    (["--grid", "robot.wheel_frictio=0.5"], "grid.robot.wheel_frictio: ",
-     "did you mean robot.wheel_friction"),
-    (["--sample", "noise.seed=normal(1, 2)", "--samples", "3"], "sample.noise.seed: ",
-     "takes an integer"),
-    (["--sample", "controller.kp=uniform(-1, 2)", "--samples", "3"], "sample.controller.kp: ",
-     "reaches -1.0"),
+    (
+        ["--grid", "robot.wheel_frictio=0.5"],
+        "grid.robot.wheel_frictio: ",
+        "did you mean robot.wheel_friction",
+    ),
+    (
+        ["--sample", "noise.seed=normal(1, 2)", "--samples", "3"],
+        "sample.noise.seed: ",
+        "takes an integer",
+    ),
+    (
+        ["--sample", "controller.kp=uniform(-1, 2)", "--samples", "3"],
+        "sample.controller.kp: ",
+        "reaches -1.0",
+    ),
     # a normal draw below 0 (seed 0's 30 draws of normal(1, 2) include negatives)
-    (["--sample", "controller.kp=normal(1, 2)", "--samples", "30"], "sample.controller.kp: ",
-     "drew -"),
+    (
+        ["--sample", "controller.kp=normal(1, 2)", "--samples", "30"],
+        "sample.controller.kp: ",
+        "drew -",
+    ),
     (["--grid", "observer.kind=dob,nonesuch"], "grid.observer.kind: ", "'nonesuch'"),
-    (["--sample", "controller.kp=gauss(1, 2)", "--samples", "3"], "sample.controller.kp: ",
-     "unknown distribution 'gauss'"),
+    (
+        ["--sample", "controller.kp=gauss(1, 2)", "--samples", "3"],
+        "sample.controller.kp: ",
+        "unknown distribution 'gauss'",
+    ),
     (["--sample", "controller.kp=uniform(1, 2)"], "samples: ", "--samples N"),
-    (["--grid", "controller.kp=1", "--grid", "controller.kp.0=2"], "grid.controller.kp: ",
-     "overlaps"),
+    (
+        ["--grid", "controller.kp=1", "--grid", "controller.kp.0=2"],
+        "grid.controller.kp: ",
+        "overlaps",
+    ),
     (["--keep-traces", "some"], "keep_traces: ", "none, all"),
     (["--workers", "0"], "workers: ", ">= 1"),
     (["--scheduler", "no-port-here"], "scheduler: ", "tcp://host:8786"),
@@ -336,10 +431,14 @@ def test_an_unreachable_scheduler_is_one_line_and_nothing_written(tmp_path, caps
 
 # --- the texts of values and distributions, and sweep.toml -----------------------------------
 
+
 def test_distribution_texts_read_back_and_draw_in_their_support():
     rng = np.random.default_rng(0)
-    for text, lo, hi in (("uniform(2, 3)", 2, 3), ("loguniform(1e-3, 10)", 1e-3, 10),
-                         ("int_uniform(-2, 2)", -2, 2)):
+    for text, lo, hi in (
+        ("uniform(2, 3)", 2, 3),
+        ("loguniform(1e-3, 10)", 1e-3, 10),
+        ("int_uniform(-2, 2)", -2, 2),
+    ):
         d = D.parse_distribution(text, "sample.x")
         assert D.parse_distribution(d.text, "sample.x") == d
         x = np.array(d.draw(rng, 4000))
@@ -360,9 +459,16 @@ def test_sweep_toml_reads_back_to_the_same_spec():
     import tomllib
 
     sc = presets.get("paper-circle").with_duration(2.0)
-    spec = Sp.build(sc, ["controller.rho.1=0.5,1.0", "observer.kind=dob,eso"],
-                    ["robot.wheel_friction=uniform(0.5, 1.0)", "noise.seed=choice(1, 2)"],
-                    samples=4, seed=11, plant="mujoco", batch_size=3, keep_traces=2)
+    spec = Sp.build(
+        sc,
+        ["controller.rho.1=0.5,1.0", "observer.kind=dob,eso"],
+        ["robot.wheel_friction=uniform(0.5, 1.0)", "noise.seed=choice(1, 2)"],
+        samples=4,
+        seed=11,
+        plant="mujoco",
+        batch_size=3,
+        keep_traces=2,
+    )
     back = Sp.loads(tomllib.loads(Sp.dumps(spec)))
     assert back == spec
     assert Sp.dumps(back) == Sp.dumps(spec)

@@ -30,7 +30,7 @@ def show(value: object, limit: int = SHOW_LIMIT) -> str:
             return f"{sign}{digits[:6]}...{digits[-3:]} ({len(digits)} digits)"
         return str(value)
     text = repr(value)
-    return text if len(text) <= limit else text[:limit - 3] + "..."
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def finite(name: str, value: object) -> float:
@@ -41,8 +41,9 @@ def finite(name: str, value: object) -> float:
     try:
         value = float(value)
     except OverflowError:
-        raise ConfigError(f"{name}: {show(value)} is beyond the range of a float "
-                          f"(|x| < 1.8e308)") from None
+        raise ConfigError(
+            f"{name}: {show(value)} is beyond the range of a float (|x| < 1.8e308)"
+        ) from None
     if not math.isfinite(value):
         raise ConfigError(f"{name}: must be finite, got {value!r}")
     return value
@@ -53,8 +54,10 @@ def count(name: str, numerator: float, denominator: float) -> int:
     ConfigError naming ``name`` when the ratio overflows a float (both operands finite)."""
     ratio = numerator / denominator
     if not math.isfinite(ratio):
-        raise ConfigError(f"{name}: {numerator!r} / {denominator!r} is beyond the range of a "
-                          f"float (the number of steps would be infinite)")
+        raise ConfigError(
+            f"{name}: {numerator!r} / {denominator!r} is beyond the range of a "
+            f"float (the number of steps would be infinite)"
+        )
     return round(ratio)
 
 
@@ -75,8 +78,9 @@ def nonnegative(name: str, value: object) -> float:
 def choice(name: str, value: object, choices: Iterable[str]) -> str:
     choices = tuple(choices)
     if not isinstance(value, str) or value not in choices:
-        raise ConfigError(f"{name}: {show(value)} is not one of "
-                          f"{', '.join(repr(c) for c in choices)}")
+        raise ConfigError(
+            f"{name}: {show(value)} is not one of {', '.join(repr(c) for c in choices)}"
+        )
     return value
 
 
@@ -85,6 +89,7 @@ def pair(name: str, value: object, check=finite) -> tuple[float, float]:
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         value = (value, value)
     if not isinstance(value, (list, tuple)) or len(value) != 2:
-        raise ConfigError(f"{name}: expected [v, omega] (two numbers) or one number, "
-                          f"got {show(value)}")
+        raise ConfigError(
+            f"{name}: expected [v, omega] (two numbers) or one number, got {show(value)}"
+        )
     return (check(f"{name}[0]", value[0]), check(f"{name}[1]", value[1]))

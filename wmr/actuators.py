@@ -49,14 +49,23 @@ INF = math.inf
 # (README "Actuators and saturation"): stall torque G k_t V / R_w = 7.2 N m at the wheel,
 # clamped to 1.5 N m by the driver (robot.xml's motors, 2/3 of the traction limit); no-load
 # wheel speed V / (k_e G) = 80 rad/s (4.2 m/s at r = 0.052 m, twice the presets' speeds).
-DC_FIELDS = ("gear_ratio", "torque_constant", "back_emf_constant", "resistance",
-             "supply_voltage", "current_limit")
+DC_FIELDS = (
+    "gear_ratio",
+    "torque_constant",
+    "back_emf_constant",
+    "resistance",
+    "supply_voltage",
+    "current_limit",
+)
 
 
 def _limit(name: str, value: object) -> float:
     """A number > 0 or ``inf`` (unlimited), named in the error; NaN and booleans refused."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or (
-            isinstance(value, float) and math.isnan(value)):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or (isinstance(value, float) and math.isnan(value))
+    ):
         raise ConfigError(f"{name}: expected a number > 0 (or inf), got {V.show(value)}")
     try:
         value = float(value)
@@ -95,18 +104,20 @@ class ActuatorSpec:
 
     def __post_init__(self) -> None:
         V.choice("actuator.kind", self.kind, KINDS)
-        object.__setattr__(self, "torque_limit",
-                           _limit("actuator.torque_limit", self.torque_limit))
-        object.__setattr__(self, "current_limit",
-                           _limit("actuator.current_limit", self.current_limit))
+        object.__setattr__(self, "torque_limit", _limit("actuator.torque_limit", self.torque_limit))
+        object.__setattr__(
+            self, "current_limit", _limit("actuator.current_limit", self.current_limit)
+        )
         for name in DC_FIELDS[:-1]:
             object.__setattr__(self, name, V.positive(f"actuator.{name}", getattr(self, name)))
         if self.kind == "torque":
             defaults = ActuatorSpec.__dataclass_fields__
             for name in DC_FIELDS:
                 if getattr(self, name) != defaults[name].default:
-                    raise ConfigError(f"actuator.{name}: only for kind = 'dc' (kind is "
-                                      f"'torque': an ideal torque source)")
+                    raise ConfigError(
+                        f"actuator.{name}: only for kind = 'dc' (kind is "
+                        f"'torque': an ideal torque source)"
+                    )
             return
         if math.isinf(self.torque_limit):
             return  # no clamp demanded: the motor's own stall torque is the limit
@@ -115,13 +126,15 @@ class ActuatorSpec:
             raise ConfigError(
                 f"actuator.supply_voltage: the motor's stall torque G k_t V / R_w = "
                 f"{stall_v:.6g} N m cannot produce torque_limit = {self.torque_limit:g} N m "
-                f"(raise the voltage, gear ratio or k_t, or lower torque_limit)")
+                f"(raise the voltage, gear ratio or k_t, or lower torque_limit)"
+            )
         stall_i = self.gear_ratio * self.torque_constant * self.current_limit
         if stall_i < self.torque_limit:
             raise ConfigError(
                 f"actuator.current_limit: G k_t I_max = {stall_i:.6g} N m cannot produce "
                 f"torque_limit = {self.torque_limit:g} N m (raise current_limit or lower "
-                f"torque_limit)")
+                f"torque_limit)"
+            )
 
     @property
     def limited(self) -> bool:
@@ -144,8 +157,11 @@ class ActuatorSpec:
         (dc); ``torque_limit`` (torque)."""
         if self.kind == "torque":
             return self.torque_limit
-        return min(self.torque_limit, self.motor_gain * self.supply_voltage,
-                   self.gear_ratio * self.torque_constant * self.current_limit)
+        return min(
+            self.torque_limit,
+            self.motor_gain * self.supply_voltage,
+            self.gear_ratio * self.torque_constant * self.current_limit,
+        )
 
     @property
     def no_load_speed(self) -> float:
@@ -276,8 +292,10 @@ class Actuator:
 
     def metadata(self) -> dict:
         s = self.spec
-        out = {k: (v if not (isinstance(v, float) and math.isinf(v)) else "inf")
-               for k, v in s.as_dict().items()}
+        out = {
+            k: (v if not (isinstance(v, float) and math.isinf(v)) else "inf")
+            for k, v in s.as_dict().items()
+        }
         if s.kind == "dc":
             out["stall_torque"] = s.stall_torque
             out["no_load_speed"] = s.no_load_speed

@@ -36,18 +36,22 @@ from wmr.dynamics import wheel_to_channel
 from wmr.observers import estimate_transfer
 from wmr.trace import Trace
 
-CHANNEL_KEYS = {"v": ("v", "v_ref", "tau_v", "delta_hat_v", "delta_v", "m_v"),
-                "omega": ("omega", "omega_ref", "tau_w", "delta_hat_w", "delta_w", "m_w")}
+CHANNEL_KEYS = {
+    "v": ("v", "v_ref", "tau_v", "delta_hat_v", "delta_v", "m_v"),
+    "omega": ("omega", "omega_ref", "tau_w", "delta_hat_w", "delta_w", "m_w"),
+}
 
 
 # --- effective lumped disturbance ------------------------------------------------------------
+
 
 def applied_channel_torques(trace: Trace) -> tuple[np.ndarray, np.ndarray]:
     """``(tau_v [N], tau_w [N m])`` the plant applied at each record: on MuJoCo the clipped
     ``tau_*_applied`` mapped with :func:`wmr.dynamics.wheel_to_channel`, else the command."""
     if "tau_r_applied" in trace:
-        return wheel_to_channel(trace["tau_r_applied"], trace["tau_l_applied"],
-                                trace.meta["r"], trace.meta["R"])
+        return wheel_to_channel(
+            trace["tau_r_applied"], trace["tau_l_applied"], trace.meta["r"], trace.meta["R"]
+        )
     return trace["tau_v"], trace["tau_w"]
 
 
@@ -61,7 +65,7 @@ def effective_disturbance(trace: Trace) -> dict[str, np.ndarray]:
     changes inside the interval).
     """
     dt = trace.meta["control_dt"] * trace.meta.get("record_every", 1)
-    tau = dict(zip(("v", "omega"), applied_channel_torques(trace)))
+    tau = dict(zip(("v", "omega"), applied_channel_torques(trace), strict=False))
     out = {}
     for ch, (sig, ref, _, _, _, mkey) in CHANNEL_KEYS.items():
         de = trace[sig] - trace[ref]
@@ -78,8 +82,10 @@ def effective_disturbance(trace: Trace) -> dict[str, np.ndarray]:
 
 # --- sinusoid fits --------------------------------------------------------------------------
 
-def fit_window(t: np.ndarray, freq_hz: float, periods: int | None = None,
-               t_start: float | None = None) -> slice:
+
+def fit_window(
+    t: np.ndarray, freq_hz: float, periods: int | None = None, t_start: float | None = None
+) -> slice:
     """The samples of the last integer number of periods of ``freq_hz`` in ``t``: ``periods``
     of them if given, else as many as fit after ``t_start`` (default: the whole record).
     Raises ValueError if not one period fits."""
@@ -94,8 +100,9 @@ def fit_window(t: np.ndarray, freq_hz: float, periods: int | None = None,
     return slice(len(t) - n, len(t))
 
 
-def fit_sinusoid(t, y, freq_hz: float, periods: int | None = None,
-                 t_start: float | None = None) -> dict[str, float]:
+def fit_sinusoid(
+    t, y, freq_hz: float, periods: int | None = None, t_start: float | None = None
+) -> dict[str, float]:
     """Least-squares fit ``y ~ a sin(w t) + b cos(w t) + c`` over the last integer number of
     periods (:func:`fit_window`). Returns ``amplitude = hypot(a, b)``, ``phase`` [rad] (of
     ``amplitude sin(w t + phase)``), ``offset = c``, ``residual_rms`` and ``n`` (samples)."""
@@ -108,11 +115,17 @@ def fit_sinusoid(t, y, freq_hz: float, periods: int | None = None,
     coef, *_ = np.linalg.lstsq(a_mat, yy, rcond=None)
     a, b, c = (float(x) for x in coef)
     res = yy - a_mat @ coef
-    return {"amplitude": math.hypot(a, b), "phase": math.atan2(b, a), "offset": c,
-            "residual_rms": float(np.sqrt(np.mean(res * res))), "n": int(len(tt))}
+    return {
+        "amplitude": math.hypot(a, b),
+        "phase": math.atan2(b, a),
+        "offset": c,
+        "residual_rms": float(np.sqrt(np.mean(res * res))),
+        "n": int(len(tt)),
+    }
 
 
 # --- closed-loop frequency responses ---------------------------------------------------------
+
 
 def continuous_response(kind: str, freq_hz, m: float, kp: float, kd: float, **obs) -> dict:
     """Analytic steady amplitudes per unit disturbance amplitude, continuous loop:
@@ -121,8 +134,10 @@ def continuous_response(kind: str, freq_hz, m: float, kp: float, kd: float, **ob
     ``estimation = |delta - delta_hat|/A = |1 - G|`` (DOB: ``w / sqrt(w^2 + gamma^2)``)."""
     s = 2j * math.pi * np.asarray(freq_hz, dtype=float)
     g = estimate_transfer(kind, s, **obs)
-    return {"ripple": np.abs(s * (1.0 - g) / (m * s * s + kd * s + kp)),
-            "estimation": np.abs(1.0 - g)}
+    return {
+        "ripple": np.abs(s * (1.0 - g) / (m * s * s + kd * s + kp)),
+        "estimation": np.abs(1.0 - g),
+    }
 
 
 def _observer_matrices(kind: str, m: float, dt: float, gamma: float, eso_bandwidth: float):
@@ -134,17 +149,24 @@ def _observer_matrices(kind: str, m: float, dt: float, gamma: float, eso_bandwid
         return np.zeros((1, 1)), np.zeros((1, 2)), np.zeros((1, 1)), np.zeros((1, 2))
     if kind == "dob":
         o = O.FirstOrderDOB(m, dt, gamma)
-        return (np.array([[o.a]]), np.array([[o._one_minus_a, o._one_minus_a * o._gm]]),
-                np.array([[1.0]]), np.array([[0.0, -o._gm]]))
+        return (
+            np.array([[o.a]]),
+            np.array([[o._one_minus_a, o._one_minus_a * o._gm]]),
+            np.array([[1.0]]),
+            np.array([[0.0, -o._gm]]),
+        )
     if kind == "tde":
         # states: tau_{k-1}, e'_{k-1}
         k = m / dt
         return (np.zeros((2, 2)), np.eye(2), np.array([[1.0, k]]), np.array([[0.0, -k]]))
     if kind == "eso":
         o = O.ExtendedStateObserver(m, dt, eso_bandwidth)
-        return (np.array([[o._a11, o._a12], [o._a21, o._a22]]),
-                np.array([[o._b11, o._b12], [o._b21, o._b22]]),
-                np.array([[0.0, 1.0]]), np.zeros((1, 2)))
+        return (
+            np.array([[o._a11, o._a12], [o._a21, o._a22]]),
+            np.array([[o._b11, o._b12], [o._b21, o._b22]]),
+            np.array([[0.0, 1.0]]),
+            np.zeros((1, 2)),
+        )
     raise ValueError(f"observer kind {kind!r}")
 
 
@@ -177,8 +199,16 @@ def _loop_system(z: complex, obs, m: float, kp: float, kd: float, dt: float):
     return M_, np.zeros(n + 3, dtype=complex), (ide, itau, idh), ti
 
 
-def discrete_response(kind: str, freq_hz, m: float, kp: float, kd: float, dt: float = 0.001,
-                      gamma: float = 20.0, eso_bandwidth: float = 40.0) -> dict:
+def discrete_response(
+    kind: str,
+    freq_hz,
+    m: float,
+    kp: float,
+    kd: float,
+    dt: float = 0.001,
+    gamma: float = 20.0,
+    eso_bandwidth: float = 40.0,
+) -> dict:
     """Exact steady response of the sampled loop of wmr.loop on the ideal plant to
     ``delta = A sin(w t)``, per unit A: ``ripple = |e'_k|/A``, ``estimation = |dbar_k -
     delta_hat_k|/A`` (dbar: the step-mean, :func:`effective_disturbance`) and ``torque =
@@ -204,9 +234,16 @@ def discrete_response(kind: str, freq_hz, m: float, kp: float, kd: float, dt: fl
     return {k: np.array(v) for k, v in out.items()}
 
 
-def noise_response(kind: str, m: float, kp: float, kd: float, dt: float = 0.001,
-                   gamma: float = 20.0, eso_bandwidth: float = 40.0,
-                   n_freq: int = 4096) -> dict[str, float]:
+def noise_response(
+    kind: str,
+    m: float,
+    kp: float,
+    kd: float,
+    dt: float = 0.001,
+    gamma: float = 20.0,
+    eso_bandwidth: float = 40.0,
+    n_freq: int = 4096,
+) -> dict[str, float]:
     """RMS of ``delta_hat``, ``tau`` and the true ``e'`` per unit RMS of white measurement noise
     on ``e'`` (the controller and observer see ``e' + n_k``; no disturbance), for the sampled
     loop on the ideal plant: ``sqrt(mean over theta of |H(e^{j theta})|^2)`` (Parseval).

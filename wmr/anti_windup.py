@@ -54,8 +54,9 @@ def bleed_gain(kp: float, kd: float, dt: float) -> float:
     return 1.0 / (kp * dt)  # T_t = dt
 
 
-def fit(t_r: float, t_l: float, lo_r: float, hi_r: float, lo_l: float, hi_l: float,
-        scale: bool) -> tuple[float, float]:
+def fit(
+    t_r: float, t_l: float, lo_r: float, hi_r: float, lo_l: float, hi_l: float, scale: bool
+) -> tuple[float, float]:
     """Wheel torques ``(t_r, t_l)`` [N m] fitted into ``[lo, hi]`` per wheel: by one common
     factor (``scale``; then clipped, for the rare range that excludes zero, a wheel driven past
     the DC motor's no-load speed) or per wheel."""
@@ -192,8 +193,9 @@ def build(ctl, m, arrays):
         return cmd_r, cmd_l
 
     if arrays is not None:
-        (a_vr, a_wr, a_rv, a_rw, a_ev, a_dev, a_ew, a_dew, a_tv, a_tw, a_dhv, a_dhw, a_dr,
-         a_dl) = arrays
+        (a_vr, a_wr, a_rv, a_rw, a_ev, a_dev, a_ew, a_dew, a_tv, a_tw, a_dhv, a_dhw, a_dr, a_dl) = (
+            arrays
+        )
 
         def record(j: int) -> None:
             a_vr[j] = v_d
@@ -211,6 +213,7 @@ def build(ctl, m, arrays):
             a_dr[j] = t_r
             a_dl[j] = t_l
     else:
+
         def record(j: int) -> None:
             pass
 

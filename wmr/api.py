@@ -36,11 +36,33 @@ NAN = math.nan
 
 #: Fields of :class:`Measurement`, in documentation order.
 MEASUREMENT_FIELDS = (
-    "t", "step", "v", "omega", "x", "y", "theta", "wheel_speed_r", "wheel_speed_l",
-    "tau_r_applied", "tau_l_applied",
-    "v_d", "omega_d", "v_d_rate", "omega_d_rate",
-    "x_r", "y_r", "theta_r", "v_r", "omega_r", "x_e", "y_e", "theta_e",
-    "dt", "robot", "mode", "actuator",
+    "t",
+    "step",
+    "v",
+    "omega",
+    "x",
+    "y",
+    "theta",
+    "wheel_speed_r",
+    "wheel_speed_l",
+    "tau_r_applied",
+    "tau_l_applied",
+    "v_d",
+    "omega_d",
+    "v_d_rate",
+    "omega_d_rate",
+    "x_r",
+    "y_r",
+    "theta_r",
+    "v_r",
+    "omega_r",
+    "x_e",
+    "y_e",
+    "theta_e",
+    "dt",
+    "robot",
+    "mode",
+    "actuator",
 )
 
 
@@ -183,8 +205,9 @@ class TrackingLaw(ABC):
     """
 
     @abstractmethod
-    def __call__(self, x_e: float, y_e: float, theta_e: float, v_r: float,
-                 omega_r: float) -> tuple[float, float]:
+    def __call__(
+        self, x_e: float, y_e: float, theta_e: float, v_r: float, omega_r: float
+    ) -> tuple[float, float]:
         """``(v_c, omega_c)``, the commands of the velocity loop."""
 
 

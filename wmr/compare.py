@@ -49,13 +49,32 @@ from wmr.trace import Trace
 
 PLANTS = ("ideal", "mujoco")
 # Pointwise plant differences (units for the report).
-DIFFERENCE_KEYS = {"max_abs_dv": "m/s", "max_abs_domega": "rad/s", "max_pos_diff": "m",
-                   "final_pos_diff": "m", "max_abs_dtheta": "rad"}
+DIFFERENCE_KEYS = {
+    "max_abs_dv": "m/s",
+    "max_abs_domega": "rad/s",
+    "max_pos_diff": "m",
+    "final_pos_diff": "m",
+    "max_abs_dtheta": "rad",
+}
 UNITS = {
-    "de_v": "m/s", "de_w": "rad/s", "e_v": "m", "e_w": "rad", "dob_error_v": "N",
-    "dob_error_w": "N m", "tau_r": "N m", "tau_l": "N m", "pos_error": "m", "theta_e": "rad",
-    "slip_v": "m/s", "slip_w": "rad/s", "delta_v": "N", "delta_w": "N m",
-    "delta_hat_v": "N", "delta_hat_w": "N m", "_applied": "N m", "_demand": "N m",
+    "de_v": "m/s",
+    "de_w": "rad/s",
+    "e_v": "m",
+    "e_w": "rad",
+    "dob_error_v": "N",
+    "dob_error_w": "N m",
+    "tau_r": "N m",
+    "tau_l": "N m",
+    "pos_error": "m",
+    "theta_e": "rad",
+    "slip_v": "m/s",
+    "slip_w": "rad/s",
+    "delta_v": "N",
+    "delta_w": "N m",
+    "delta_hat_v": "N",
+    "delta_hat_w": "N m",
+    "_applied": "N m",
+    "_demand": "N m",
     "saturated_fraction": "-",
 }
 
@@ -83,16 +102,23 @@ class Comparison:
     @property
     def actuator(self) -> dict:
         """The actuator both plants used (:meth:`wmr.actuators.Actuator.metadata`)."""
-        return self.traces["ideal"].meta.get("actuator") or \
-            self.scenario.actuator.build().metadata()
+        return (
+            self.traces["ideal"].meta.get("actuator") or self.scenario.actuator.build().metadata()
+        )
 
     def as_dict(self) -> dict:
         """The content of comparison.json (non-finite numbers as null)."""
-        return json_clean({"scenario": self.scenario.name, "mode": self.scenario.mode,
-                           "duration": self.scenario.duration, "actuator": self.actuator,
-                           "controller": self.traces["ideal"].meta.get("controller", {}),
-                           **{p: self.metrics[p] for p in PLANTS},
-                           "difference": self.difference})
+        return json_clean(
+            {
+                "scenario": self.scenario.name,
+                "mode": self.scenario.mode,
+                "duration": self.scenario.duration,
+                "actuator": self.actuator,
+                "controller": self.traces["ideal"].meta.get("controller", {}),
+                **{p: self.metrics[p] for p in PLANTS},
+                "difference": self.difference,
+            }
+        )
 
 
 def effective_metrics(trace: Trace, eff: dict[str, np.ndarray]) -> dict[str, float]:
@@ -104,7 +130,7 @@ def effective_metrics(trace: Trace, eff: dict[str, np.ndarray]) -> dict[str, flo
     out = {}
     for ch, key in (("v", "v"), ("omega", "w")):
         err = (eff[ch] - trace[f"delta_hat_{key}"])[:n]
-        out[f"rms_eff_dob_error_{key}"] = float(np.sqrt(np.mean(err ** 2)))
+        out[f"rms_eff_dob_error_{key}"] = float(np.sqrt(np.mean(err**2)))
         out[f"ss_rms_eff_dob_error_{key}"] = float(np.sqrt(np.mean(err[ss] ** 2)))
         out[f"ss_mean_eff_delta_{key}"] = float(np.mean(eff[ch][ss]))
         out[f"ss_mean_delta_hat_{key}"] = float(np.mean(trace[f"delta_hat_{key}"][ss]))
@@ -116,15 +142,18 @@ def plant_difference(ideal: Trace, mujoco: Trace) -> dict[str, float]:
     if len(ideal) != len(mujoco) or not np.array_equal(ideal["t"], mujoco["t"]):
         raise ValueError("traces are not on the same time grid")
     dpos = np.hypot(mujoco["x"] - ideal["x"], mujoco["y"] - ideal["y"])
-    return {"max_abs_dv": float(np.max(np.abs(mujoco["v"] - ideal["v"]))),
-            "max_abs_domega": float(np.max(np.abs(mujoco["omega"] - ideal["omega"]))),
-            "max_pos_diff": float(np.max(dpos)),
-            "final_pos_diff": float(dpos[-1]),
-            "max_abs_dtheta": float(np.max(np.abs(mujoco["theta"] - ideal["theta"])))}
+    return {
+        "max_abs_dv": float(np.max(np.abs(mujoco["v"] - ideal["v"]))),
+        "max_abs_domega": float(np.max(np.abs(mujoco["omega"] - ideal["omega"]))),
+        "max_pos_diff": float(np.max(dpos)),
+        "final_pos_diff": float(dpos[-1]),
+        "max_abs_dtheta": float(np.max(np.abs(mujoco["theta"] - ideal["theta"]))),
+    }
 
 
-def compare(scenario: Scenario, plants: dict | None = None, progress: bool | None = False
-            ) -> Comparison:
+def compare(
+    scenario: Scenario, plants: dict | None = None, progress: bool | None = False
+) -> Comparison:
     """Run ``scenario`` on both plants. ``plants``: optional prebuilt ``{"ideal": Plant,
     "mujoco": Plant}`` (the CLI builds them before writing anything)."""
     from wmr import loop
@@ -141,13 +170,14 @@ def from_traces(scenario: Scenario, traces: dict[str, Trace]) -> Comparison:
         raise ValueError(f"the plants ran different actuators: {acts[0]} and {acts[1]}")
     # the effective disturbance is that of a velocity loop (its command v_ref); the observer's
     # scores need an estimate (delta_hat): a plug-in controller may have neither
-    eff = {p: A.effective_disturbance(traces[p]) if "v_ref" in traces[p] else {}
-           for p in PLANTS}
+    eff = {p: A.effective_disturbance(traces[p]) if "v_ref" in traces[p] else {} for p in PLANTS}
     mets = {}
     for p in PLANTS:
         scored = eff[p] and "delta_hat_v" in traces[p]
-        mets[p] = {**M.compute(traces[p]),
-                   **(effective_metrics(traces[p], eff[p]) if scored else {})}
+        mets[p] = {
+            **M.compute(traces[p]),
+            **(effective_metrics(traces[p], eff[p]) if scored else {}),
+        }
     diff = {k: mets["mujoco"][k] - mets["ideal"][k] for k in mets["ideal"] if k in mets["mujoco"]}
     diff.update(plant_difference(traces["ideal"], traces["mujoco"]))
     notes = []
@@ -155,11 +185,15 @@ def from_traces(scenario: Scenario, traces: dict[str, Trace]) -> Comparison:
     if warn:
         notes.append(f"MuJoCo warnings: {warn}")
     if scenario.arena.incline or scenario.arena.low_friction_patch or scenario.arena.obstacles:
-        notes.append("The arena (incline, friction patch, obstacles) exists on the MuJoCo plant "
-                     "only; the ideal plant runs the same scenario on a flat, uniform floor.")
+        notes.append(
+            "The arena (incline, friction patch, obstacles) exists on the MuJoCo plant "
+            "only; the ideal plant runs the same scenario on a flat, uniform floor."
+        )
     if scenario.record_every != 1:
-        notes.append(f"record_every = {scenario.record_every}: the effective disturbance is "
-                     f"approximate (exact only for record_every = 1).")
+        notes.append(
+            f"record_every = {scenario.record_every}: the effective disturbance is "
+            f"approximate (exact only for record_every = 1)."
+        )
     return Comparison(scenario, traces, eff, mets, diff, notes)
 
 
@@ -167,14 +201,20 @@ def metrics_table(c: Comparison) -> list[str]:
     """``| metric | unit | ideal | mujoco | mujoco - ideal |``, one row per metric of either
     plant (blank where a plant lacks it; numbers by :func:`wmr.report.fmt`)."""
     keys = list(dict.fromkeys([*c.metrics["ideal"], *c.metrics["mujoco"]]))
-    rows = [[k, _unit(k)] + [fmt(c.metrics[p][k]) if k in c.metrics[p] else "" for p in PLANTS]
-            + [fmt(c.difference[k]) if k in c.difference else ""] for k in keys]
+    rows = [
+        [k, _unit(k)]
+        + [fmt(c.metrics[p][k]) if k in c.metrics[p] else "" for p in PLANTS]
+        + [fmt(c.difference[k]) if k in c.difference else ""]
+        for k in keys
+    ]
     return md_table(["metric", "unit", "ideal", "mujoco", "mujoco - ideal"], rows)
 
 
 def difference_table(c: Comparison) -> list[str]:
-    return md_table(["plant difference", "unit", "value"],
-                    [[k, unit, fmt(c.difference[k])] for k, unit in DIFFERENCE_KEYS.items()])
+    return md_table(
+        ["plant difference", "unit", "value"],
+        [[k, unit, fmt(c.difference[k])] for k, unit in DIFFERENCE_KEYS.items()],
+    )
 
 
 def actuator_text(c: Comparison) -> str:
@@ -182,23 +222,29 @@ def actuator_text(c: Comparison) -> str:
     limits (the saturation-aware variants) or eq. 22 ran as it is."""
     a = c.actuator
     if a.get("kind") == "dc":
-        what = (f"a geared DC motor per wheel (G = {a['gear_ratio']:g}, k_t = "
-                f"{a['torque_constant']:g} N m/A, k_e = {a['back_emf_constant']:g} V s/rad, "
-                f"R_w = {a['resistance']:g} Ohm, V = {a['supply_voltage']:g} V, current limit "
-                f"{a['current_limit']} A, torque clamp {a['torque_limit']} N m): stall torque "
-                f"{a['stall_torque']:.4g} N m, no-load wheel speed {a['no_load_speed']:.4g} rad/s")
+        what = (
+            f"a geared DC motor per wheel (G = {a['gear_ratio']:g}, k_t = "
+            f"{a['torque_constant']:g} N m/A, k_e = {a['back_emf_constant']:g} V s/rad, "
+            f"R_w = {a['resistance']:g} Ohm, V = {a['supply_voltage']:g} V, current limit "
+            f"{a['current_limit']} A, torque clamp {a['torque_limit']} N m): stall torque "
+            f"{a['stall_torque']:.4g} N m, no-load wheel speed {a['no_load_speed']:.4g} rad/s"
+        )
     elif a.get("torque_limit") in ("inf", None):
         what = "an unlimited torque source (the paper's model has no actuator)"
     else:
         what = f"a torque source limited to +-{a['torque_limit']:g} N m per wheel"
     aw = c.scenario.controller.anti_windup
-    ctrl = ("eq. 22 as it is (anti_windup = \"none\": the observer is fed the commanded "
-            "torque)" if aw == "none" else
-            f"the saturation-aware controller (anti_windup = \"{aw}\", allocation = "
-            f"\"{c.scenario.controller.allocation}\")")
-    return (f"**Actuator** (the same on both plants): {what}. Controller: {ctrl}. Commanded "
-            f"(`tau_*`), demanded by eq. 22 (`tau_*_demand`, aware variants) and applied "
-            f"(`tau_*_applied`) torques are reported apart.")
+    ctrl = (
+        'eq. 22 as it is (anti_windup = "none": the observer is fed the commanded torque)'
+        if aw == "none"
+        else f'the saturation-aware controller (anti_windup = "{aw}", allocation = '
+        f'"{c.scenario.controller.allocation}")'
+    )
+    return (
+        f"**Actuator** (the same on both plants): {what}. Controller: {ctrl}. Commanded "
+        f"(`tau_*`), demanded by eq. 22 (`tau_*_demand`, aware variants) and applied "
+        f"(`tau_*_applied`) torques are reported apart."
+    )
 
 
 DELTA_TEXT = """\
@@ -218,21 +264,44 @@ the back-EMF's change of the torque within the step: the applied torque is that 
 
 def write_report(path: Path, c: Comparison, figures: dict[str, str]) -> None:
     sc = c.scenario
-    lines = [f"# wmr compare: {sc.name}", "",
-             f"{sc.description}" if sc.description else "", "",
-             f"Mode {sc.mode}, {sc.duration:g} s at control_dt = {sc.control_dt:g} s; observer "
-             f"{sc.observer.kind}"
-             + (f" (gamma = {sc.observer.gamma[0]:g}, {sc.observer.gamma[1]:g} rad/s)"
-                if sc.observer.kind == "dob" else "")
-             + (f"; tracking law {sc.tracking.law}" if sc.mode == "trajectory" else "") + ".",
-             "", actuator_text(c), ""]
+    lines = [
+        f"# wmr compare: {sc.name}",
+        "",
+        f"{sc.description}" if sc.description else "",
+        "",
+        f"Mode {sc.mode}, {sc.duration:g} s at control_dt = {sc.control_dt:g} s; observer "
+        f"{sc.observer.kind}"
+        + (
+            f" (gamma = {sc.observer.gamma[0]:g}, {sc.observer.gamma[1]:g} rad/s)"
+            if sc.observer.kind == "dob"
+            else ""
+        )
+        + (f"; tracking law {sc.tracking.law}" if sc.mode == "trajectory" else "")
+        + ".",
+        "",
+        actuator_text(c),
+        "",
+    ]
     lines += [f"- {n}" for n in c.notes]
-    lines += ["", "## Plant difference", "",
-              "Largest pointwise difference between the two runs (MuJoCo minus ideal).", "",
-              *difference_table(c), "", "## Metrics", "",
-              "Definitions: `wmr.metrics` (rms over the whole run, ss_ = final 20 %, final_abs = "
-              "largest |value| over the final 5 %), `wmr.compare.effective_metrics`.", "",
-              *metrics_table(c), "", DELTA_TEXT, "## Figures", ""]
+    lines += [
+        "",
+        "## Plant difference",
+        "",
+        "Largest pointwise difference between the two runs (MuJoCo minus ideal).",
+        "",
+        *difference_table(c),
+        "",
+        "## Metrics",
+        "",
+        "Definitions: `wmr.metrics` (rms over the whole run, ss_ = final 20 %, final_abs = "
+        "largest |value| over the final 5 %), `wmr.compare.effective_metrics`.",
+        "",
+        *metrics_table(c),
+        "",
+        DELTA_TEXT,
+        "## Figures",
+        "",
+    ]
     for fname, caption in figures.items():
         lines += [f"### {caption}", "", f"![{caption}]({fname})", ""]
     path.write_text("\n".join(lines) + "\n")
@@ -246,22 +315,41 @@ def figures(c: Comparison) -> dict[str, tuple[str, object]]:
     runs = [(p, c.traces[p]) for p in PLANTS]
     have = set.intersection(*(set(c.traces[p].names) for p in PLANTS))
     wanted = {
-        "velocities": ("v_ref", "v and omega against their references",
-                       lambda: plots.velocities(runs, None)),
-        "velocity_errors": ("de_v", "velocity errors e' = v - v_d",
-                            lambda: plots.velocity_errors(runs)),
-        "torques": ("tau_r", "wheel torques: commanded, demanded by eq. 22 (aware controller) "
-                    "and applied by the motors (the same actuator on both plants)",
-                    lambda: plots.torques(runs)),
-        "observer": ("delta_hat_v", "delta_hat against the effective lumped disturbance",
-                     lambda: plots.observer_compare([(p, c.traces[p], c.effective[p])
-                                                     for p in PLANTS])),
-        "path": ("x", "xy path" + (" with the reference" if c.scenario.mode == "trajectory"
-                                   else ""), lambda: plots.path(runs)),
-        "difference": ("x", "MuJoCo minus ideal: v, omega, position",
-                       lambda: plots.plant_difference(c.traces["ideal"], c.traces["mujoco"]))}
-    figs = {stem: (caption, make()) for stem, (needs, caption, make) in wanted.items()
-            if needs in have}
+        "velocities": (
+            "v_ref",
+            "v and omega against their references",
+            lambda: plots.velocities(runs, None),
+        ),
+        "velocity_errors": (
+            "de_v",
+            "velocity errors e' = v - v_d",
+            lambda: plots.velocity_errors(runs),
+        ),
+        "torques": (
+            "tau_r",
+            "wheel torques: commanded, demanded by eq. 22 (aware controller) "
+            "and applied by the motors (the same actuator on both plants)",
+            lambda: plots.torques(runs),
+        ),
+        "observer": (
+            "delta_hat_v",
+            "delta_hat against the effective lumped disturbance",
+            lambda: plots.observer_compare([(p, c.traces[p], c.effective[p]) for p in PLANTS]),
+        ),
+        "path": (
+            "x",
+            "xy path" + (" with the reference" if c.scenario.mode == "trajectory" else ""),
+            lambda: plots.path(runs),
+        ),
+        "difference": (
+            "x",
+            "MuJoCo minus ideal: v, omega, position",
+            lambda: plots.plant_difference(c.traces["ideal"], c.traces["mujoco"]),
+        ),
+    }
+    figs = {
+        stem: (caption, make()) for stem, (needs, caption, make) in wanted.items() if needs in have
+    }
     if c.scenario.mode == "trajectory":
         figs["position_errors"] = ("position errors x_e, y_e", plots.position_errors(runs, None))
     return figs

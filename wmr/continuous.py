@@ -26,8 +26,13 @@ from wmr.scenario import Scenario
 from wmr.trace import BASE_SIGNALS, TRAJECTORY_SIGNALS, Trace
 
 
-def solve(scenario: Scenario, robot: RobotParams, t_eval: np.ndarray | None = None,
-          rtol: float = 1e-10, atol: float = 1e-10) -> Trace:
+def solve(
+    scenario: Scenario,
+    robot: RobotParams,
+    t_eval: np.ndarray | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+) -> Trace:
     """Solve the continuous closed loop of ``scenario`` on the ideal model ``robot``.
 
     Returns a :class:`Trace` with the same signal names as :func:`wmr.loop.run` at ``t_eval``
@@ -36,11 +41,15 @@ def solve(scenario: Scenario, robot: RobotParams, t_eval: np.ndarray | None = No
     """
     sc = scenario
     if sc.events or sc.noise.active:
-        raise ConfigError("scenario: the continuous reference models neither payload events nor "
-                          "measurement noise; remove [[event]] and [noise]")
+        raise ConfigError(
+            "scenario: the continuous reference models neither payload events nor "
+            "measurement noise; remove [[event]] and [noise]"
+        )
     kind = sc.observer.kind
     if kind not in ("dob", "none", "eso"):
-        raise ConfigError(f"observer.kind: {kind!r} has no continuous-time form; use dob, eso or none")
+        raise ConfigError(
+            f"observer.kind: {kind!r} has no continuous-time form; use dob, eso or none"
+        )
     m = robot.inertia
     r, R = robot.r, robot.R
     kp, kd = sc.gains.kp, sc.gains.kd
@@ -68,7 +77,7 @@ def solve(scenario: Scenario, robot: RobotParams, t_eval: np.ndarray | None = No
         de = (x[3] - vd, x[4] - wd)
         out = []
         for i in range(2):
-            o = x[7 + n_obs * i: 7 + n_obs * (i + 1)]
+            o = x[7 + n_obs * i : 7 + n_obs * (i + 1)]
             if kind == "dob":
                 dh = o[0] - gamma[i] * m[i] * de[i]
             elif kind == "eso":
@@ -116,8 +125,16 @@ def solve(scenario: Scenario, robot: RobotParams, t_eval: np.ndarray | None = No
     freqs = [s.frequency_hz for s in sc.disturbances if s.kind == "sinusoid"]
     freqs += [s.f_max_hz for s in sc.disturbances if s.kind == "random"]
     max_step = 1.0 / (20.0 * max(freqs)) if freqs else 0.01
-    sol = solve_ivp(rhs, (0.0, t_end), x0, method="DOP853", t_eval=t_eval, rtol=rtol,
-                    atol=atol, max_step=max_step)
+    sol = solve_ivp(
+        rhs,
+        (0.0, t_end),
+        x0,
+        method="DOP853",
+        t_eval=t_eval,
+        rtol=rtol,
+        atol=atol,
+        max_step=max_step,
+    )
     if not sol.success:
         raise RuntimeError(f"solve_ivp failed: {sol.message}")
 
@@ -127,12 +144,28 @@ def solve(scenario: Scenario, robot: RobotParams, t_eval: np.ndarray | None = No
         x = sol.y[:, j]
         ch, (vd, wd, pe) = forces(t, x)
         (de_v, tau_v, dh_v), (de_w, tau_w, dh_w) = ch
-        row = dict(t=t, x=x[0], y=x[1], theta=x[2], v=x[3], omega=x[4], v_ref=vd, omega_ref=wd,
-                   e_v=x[5], de_v=de_v, e_w=x[6], de_w=de_w, tau_v=tau_v, tau_w=tau_w,
-                   tau_r=channel_to_wheel(tau_v, tau_w, r, R)[0],
-                   tau_l=channel_to_wheel(tau_v, tau_w, r, R)[1],
-                   d_v=sig[0].value(t), d_w=sig[1].value(t),
-                   delta_hat_v=dh_v, delta_hat_w=dh_w)
+        row = dict(
+            t=t,
+            x=x[0],
+            y=x[1],
+            theta=x[2],
+            v=x[3],
+            omega=x[4],
+            v_ref=vd,
+            omega_ref=wd,
+            e_v=x[5],
+            de_v=de_v,
+            e_w=x[6],
+            de_w=de_w,
+            tau_v=tau_v,
+            tau_w=tau_w,
+            tau_r=channel_to_wheel(tau_v, tau_w, r, R)[0],
+            tau_l=channel_to_wheel(tau_v, tau_w, r, R)[1],
+            d_v=sig[0].value(t),
+            d_w=sig[1].value(t),
+            delta_hat_v=dh_v,
+            delta_hat_w=dh_w,
+        )
         if traj:
             xr, yr, thr = ref_pose(t)
             row.update(x_r=xr, y_r=yr, theta_r=thr, x_e=pe[0], y_e=pe[1], theta_e=pe[2])

@@ -28,31 +28,46 @@ def velocity_loop(kp: float, kd: float, e: float, de: float, delta_hat: float) -
 def make_paper_law(rho1: float, rho2: float, rho3: float):
     """Eqs. 34-35 with gains ``rho`` as a law ``(x_e, y_e, th_e, v_r, w_r) -> (v_c, w_c)``
     ([m, m, rad, m/s, rad/s] -> [m/s, rad/s]), from the wrapped pose error."""
+
     def paper(x_e: float, y_e: float, th_e: float, v_r: float, w_r: float):
         v_c = v_r * math.cos(th_e) + rho1 * TWO_OVER_PI * math.atan(x_e)
-        w_c = (w_r + rho2 * v_r * y_e / (1.0 + x_e * x_e + y_e * y_e) * sinc(th_e)
-               + rho3 * TWO_OVER_PI * math.atan(th_e))
+        w_c = (
+            w_r
+            + rho2 * v_r * y_e / (1.0 + x_e * x_e + y_e * y_e) * sinc(th_e)
+            + rho3 * TWO_OVER_PI * math.atan(th_e)
+        )
         return v_c, w_c
+
     return paper
 
 
 def make_kanayama_law(kx: float, ky: float, kth: float):
     """Kanayama et al. (1990), the paper's ref. [2], as a law like :func:`make_paper_law`:
     ``v = v_r cos th_e + Kx x_e``, ``w = w_r + v_r (Ky y_e + Kth sin th_e)``."""
+
     def kanayama(x_e: float, y_e: float, th_e: float, v_r: float, w_r: float):
-        return (v_r * math.cos(th_e) + kx * x_e,
-                w_r + v_r * (ky * y_e + kth * math.sin(th_e)))
+        return (v_r * math.cos(th_e) + kx * x_e, w_r + v_r * (ky * y_e + kth * math.sin(th_e)))
+
     return kanayama
 
 
-def paper_law(x_e: float, y_e: float, th_e: float, v_r: float, w_r: float,
-              rho1: float, rho2: float, rho3: float):
+def paper_law(
+    x_e: float,
+    y_e: float,
+    th_e: float,
+    v_r: float,
+    w_r: float,
+    rho1: float,
+    rho2: float,
+    rho3: float,
+):
     """Eqs. 34-35: ``(v_c [m/s], w_c [rad/s])`` from the wrapped pose error."""
     return make_paper_law(rho1, rho2, rho3)(x_e, y_e, th_e, v_r, w_r)
 
 
-def kanayama_law(x_e: float, y_e: float, th_e: float, v_r: float, w_r: float,
-                 kx: float, ky: float, kth: float):
+def kanayama_law(
+    x_e: float, y_e: float, th_e: float, v_r: float, w_r: float, kx: float, ky: float, kth: float
+):
     """Kanayama's law (see :func:`make_kanayama_law`) with gains ``(Kx, Ky, Kth)``."""
     return make_kanayama_law(kx, ky, kth)(x_e, y_e, th_e, v_r, w_r)
 
@@ -80,5 +95,6 @@ def lyapunov_v3(x_e, y_e, th_e, rho2: float):
 def lyapunov_v3_rate(x_e, y_e, th_e, rho1: float, rho2: float, rho3: float):
     """``V3'`` along the kinematic closed loop (33)-(35) with perfect velocity tracking,
     including the ``rho1`` the paper's eq. 37 drops (DESIGN.md section 4). Always <= 0."""
-    return (-4.0 * rho1 * rho2 / math.pi * x_e * np.arctan(x_e) / (1.0 + x_e * x_e + y_e * y_e)
-            - 4.0 * rho3 / math.pi * th_e * np.arctan(th_e))
+    return -4.0 * rho1 * rho2 / math.pi * x_e * np.arctan(x_e) / (
+        1.0 + x_e * x_e + y_e * y_e
+    ) - 4.0 * rho3 / math.pi * th_e * np.arctan(th_e)

@@ -45,8 +45,10 @@ class Sinusoid:
         _channel(self.channel)
         V.finite("disturbance.amplitude", self.amplitude)
         if V.positive("disturbance.frequency_hz", self.frequency_hz) < MIN_FREQUENCY_HZ:
-            raise ConfigError(f"disturbance.frequency_hz: must be >= {MIN_FREQUENCY_HZ} Hz (use a "
-                              f"constant or ramp for slower drifts), got {self.frequency_hz!r}")
+            raise ConfigError(
+                f"disturbance.frequency_hz: must be >= {MIN_FREQUENCY_HZ} Hz (use a "
+                f"constant or ramp for slower drifts), got {self.frequency_hz!r}"
+            )
         V.finite("disturbance.phase_deg", self.phase_deg)
 
     def terms(self):
@@ -149,22 +151,32 @@ class Random:
             raise ConfigError(f"disturbance.f_min_hz: must be >= {MIN_FREQUENCY_HZ} Hz, got {lo!r}")
         hi = V.positive("disturbance.f_max_hz", self.f_max_hz)
         if hi < lo or (hi == lo and self.components != 1):
-            raise ConfigError(f"disturbance.f_max_hz: must be > f_min_hz={lo} (or equal with "
-                              f"components = 1: equal frequencies add coherently), got {hi}")
+            raise ConfigError(
+                f"disturbance.f_max_hz: must be > f_min_hz={lo} (or equal with "
+                f"components = 1: equal frequencies add coherently), got {hi}"
+            )
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ConfigError(f"disturbance.seed: expected an integer >= 0, got {self.seed!r}")
-        if isinstance(self.components, bool) or not isinstance(self.components, int) \
-                or not 1 <= self.components <= MAX_COMPONENTS:
+        if (
+            isinstance(self.components, bool)
+            or not isinstance(self.components, int)
+            or not 1 <= self.components <= MAX_COMPONENTS
+        ):
             # each component costs two trig calls per control step on the hot path
-            raise ConfigError(f"disturbance.components: expected an integer in 1..{MAX_COMPONENTS}, "
-                              f"got {self.components!r}")
+            raise ConfigError(
+                f"disturbance.components: expected an integer in 1..{MAX_COMPONENTS}, "
+                f"got {self.components!r}"
+            )
 
     def terms(self):
         n = self.components
         freqs = np.linspace(self.f_min_hz, self.f_max_hz, n)
         phases = np.random.default_rng(self.seed).uniform(0.0, 2.0 * math.pi, n)
         amp = self.rms * math.sqrt(2.0 / n)  # each sinusoid carries rms^2 / n of the power
-        return [("sin", amp, 2.0 * math.pi * float(f), float(p)) for f, p in zip(freqs, phases)]
+        return [
+            ("sin", amp, 2.0 * math.pi * float(f), float(p))
+            for f, p in zip(freqs, phases, strict=True)
+        ]
 
 
 SPECS = {"sinusoid": Sinusoid, "constant": Constant, "step": Step, "ramp": Ramp, "random": Random}
@@ -252,6 +264,7 @@ def first_integrals(sig_v: ChannelSignal, sig_w: ChannelSignal):
             x = wv * t + pv
             y = ww * t + pw
             return av * sin(x), -av * cos(x) / wv, aw * sin(y), -aw * cos(y) / ww
+
         return both
     ev, ew = sig_v.eval, sig_w.eval
 
@@ -259,13 +272,16 @@ def first_integrals(sig_v: ChannelSignal, sig_w: ChannelSignal):
         d_v, f_v, _ = ev(t)
         d_w, f_w, _ = ew(t)
         return d_v, f_v, d_w, f_w
+
     return general
 
 
 def split_channels(specs) -> tuple[ChannelSignal, ChannelSignal]:
     """Group disturbance specs into ``(d_v, d_w)`` channel signals."""
-    return (ChannelSignal([s for s in specs if s.channel == "v"]),
-            ChannelSignal([s for s in specs if s.channel == "omega"]))
+    return (
+        ChannelSignal([s for s in specs if s.channel == "v"]),
+        ChannelSignal([s for s in specs if s.channel == "omega"]),
+    )
 
 
 def from_dict(entry: dict, where: str = "disturbance") -> Disturbance:
@@ -278,14 +294,15 @@ def from_dict(entry: dict, where: str = "disturbance") -> Disturbance:
     allowed = [f for f in cls.__dataclass_fields__ if f != "kind"]
     for key in entry:
         if key not in allowed:
-            raise ConfigError(f"{where}.{key}: unknown key for kind {kind!r}; valid keys: "
-                              f"{', '.join(allowed)}")
+            raise ConfigError(
+                f"{where}.{key}: unknown key for kind {kind!r}; valid keys: {', '.join(allowed)}"
+            )
     try:
         return cls(**entry)
     except ConfigError as exc:  # name the table: "disturbance[1].amplitude: ..."
         msg = str(exc)
         if msg.startswith("disturbance.") and where != "disturbance":
-            msg = where + msg[len("disturbance"):]
+            msg = where + msg[len("disturbance") :]
         raise ConfigError(msg) from None
     except TypeError as exc:  # a required field is missing
         fields = cls.__dataclass_fields__

@@ -20,7 +20,7 @@ def one_line(text: object, limit: int | None = None) -> str:
     to single spaces and cut to ``limit`` characters (with ``...``) if given: every error line
     wmr prints is one line."""
     s = " ".join(str(text).split())
-    return s if limit is None or len(s) <= limit else s[:limit - 3] + "..."
+    return s if limit is None or len(s) <= limit else s[: limit - 3] + "..."
 
 
 class WmrError(Exception):

@@ -20,8 +20,11 @@ import math
 
 import numpy as np
 
-_FONT_FILES = ("DejaVuSansMono.ttf", "/usr/share/fonts/truetype/dejavu/DejaVuSansMono.ttf",
-               "LiberationMono-Regular.ttf")
+_FONT_FILES = (
+    "DejaVuSansMono.ttf",
+    "/usr/share/fonts/truetype/dejavu/DejaVuSansMono.ttf",
+    "LiberationMono-Regular.ttf",
+)
 
 #: Colours of the plot's curves (RGB).
 # One colour per plotted curve; a panel plots one or two curves, so the zips with the names
@@ -66,8 +69,15 @@ class Hud:
         legend: Extra line describing the overlay scales (arrows), or "".
     """
 
-    def __init__(self, width: int, height: int, title: str, trajectory: bool, duration: float,
-                 legend: str = ""):
+    def __init__(
+        self,
+        width: int,
+        height: int,
+        title: str,
+        trajectory: bool,
+        duration: float,
+        legend: str = "",
+    ):
         self.width, self.height = width, height
         self.trajectory = trajectory
         self.title = title
@@ -81,8 +91,12 @@ class Hud:
         self._box_w = self._box_h = 0  # grow-only: the box does not flicker between frames
         pw = min(max(int(0.4 * width), 60), int(round(240 * scale)), width - 2 * self.pad)
         ph = min(max(height // 4, 40), int(round(90 * scale)), height - 2 * self.pad)
-        self.panel = (width - pw - self.pad, height - ph - self.pad, width - self.pad,
-                      height - self.pad)
+        self.panel = (
+            width - pw - self.pad,
+            height - ph - self.pad,
+            width - self.pad,
+            height - self.pad,
+        )
         self._ymax = 0.0
 
     def lines(self, v: dict) -> list[str]:
@@ -115,8 +129,14 @@ class Hud:
             out += wrapped
         return out
 
-    def draw(self, frame: np.ndarray, values: dict, t_hist: np.ndarray,
-             curves: tuple[np.ndarray, ...], names: tuple[tuple[str, str], ...]) -> None:
+    def draw(
+        self,
+        frame: np.ndarray,
+        values: dict,
+        t_hist: np.ndarray,
+        curves: tuple[np.ndarray, ...],
+        names: tuple[tuple[str, str], ...],
+    ) -> None:
         """Burn the HUD into ``frame`` (H, W, 3 uint8, in place).
 
         ``t_hist`` [s] and ``curves`` (one or two arrays) are the plot's history up to now;
@@ -128,14 +148,18 @@ class Hud:
         width = max(f.getlength(t) for t, f in rows) if rows else 0
         self._box_w = min(self.width, max(self._box_w, int(math.ceil(width)) + 2 * self.pad))
         self._box_h = min(self.height, max(self._box_h, 2 * self.pad + self.line_h * len(rows)))
-        region = frame[0:self._box_h, 0:self._box_w]
+        region = frame[0 : self._box_h, 0 : self._box_w]
         _darken(region)
         img = Image.fromarray(region)
         draw = ImageDraw.Draw(img)
         y = self.pad
         for i, (text, font) in enumerate(rows):
-            draw.text((self.pad, y), text, fill=(255, 220, 120) if font is self.small and i == 0
-                      else (255, 255, 255), font=font)
+            draw.text(
+                (self.pad, y),
+                text,
+                fill=(255, 220, 120) if font is self.small and i == 0 else (255, 255, 255),
+                font=font,
+            )
             y += self.line_h
         region[...] = np.asarray(img)
         self._plot(frame, t_hist, curves, names)
@@ -146,12 +170,13 @@ class Hud:
         grey = (230, 230, 230)
         variants = []
         for with_units in (True, False):
-            parts = [(f"{n} [{u}]" if with_units and u else n, c)
-                     for (n, u), c in zip(names, CURVE_COLOURS, strict=False)]
+            parts = [
+                (f"{n} [{u}]" if with_units and u else n, c)
+                for (n, u), c in zip(names, CURVE_COLOURS, strict=False)
+            ]
             for scale in (f"  max {ymax:.3g}", f" {ymax:.2g}"):
                 variants.append(_spaced(parts) + [(scale, grey)])
-        variants.append(_spaced([(n, c) for (n, _), c in
-                                 zip(names, CURVE_COLOURS, strict=False)]))
+        variants.append(_spaced([(n, c) for (n, _), c in zip(names, CURVE_COLOURS, strict=False)]))
         for parts in variants:
             if sum(self.small.getlength(t) for t, _ in parts) <= room:
                 return parts

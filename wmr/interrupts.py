@@ -93,8 +93,11 @@ def handled() -> Iterator[None]:
         yield
         return
     _state.raised, _state.depth, _state.pending = False, 0, None
-    previous = {s: signal.signal(s, _on_signal) for s in SIGNALS
-                if signal.getsignal(s) is not signal.SIG_IGN}
+    previous = {
+        s: signal.signal(s, _on_signal)
+        for s in SIGNALS
+        if signal.getsignal(s) is not signal.SIG_IGN
+    }
     try:
         yield
     finally:

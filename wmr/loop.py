@@ -71,8 +71,14 @@ def _progress(total: int, enabled: bool | None, desc: str):
     return tqdm(total=total, desc=desc, unit="step", unit_scale=True, leave=False)
 
 
-def run(scenario: Scenario, plant: Plant | str = "ideal", controller=None, *,
-        progress: bool | None = None, **plant_options) -> Trace:
+def run(
+    scenario: Scenario,
+    plant: Plant | str = "ideal",
+    controller=None,
+    *,
+    progress: bool | None = None,
+    **plant_options,
+) -> Trace:
     """Run ``scenario`` in closed loop on ``plant`` (a Plant, or ``"ideal"`` / ``"mujoco"``)
     with ``controller`` (a :class:`wmr.api.Controller`; None: the scenario's own).
 
@@ -125,14 +131,14 @@ def controller_error(controller, k: int, dt: float, exc: Exception) -> Exception
         return exc if " at step " in str(exc) else PluginError(f"{exc} {where}")
     builtin = _is_builtin(controller)
     if isinstance(exc, WmrError):
-        return exc if builtin else PluginError(f"controller: {_label(controller)} {where}: "
-                                               f"{exc}")
+        return exc if builtin else PluginError(f"controller: {_label(controller)} {where}: {exc}")
     if builtin:
         if isinstance(exc, (ArithmeticError, ValueError)):
             return DivergedError(k * dt, k, f"{type(exc).__name__} in the controller: {exc}")
         return exc
-    return PluginError(f"controller: {_label(controller)} raised {type(exc).__name__} {where}: "
-                       f"{exc}")
+    return PluginError(
+        f"controller: {_label(controller)} raised {type(exc).__name__} {where}: {exc}"
+    )
 
 
 def _signals_of(controller, label: str) -> tuple[str, ...]:
@@ -140,19 +146,33 @@ def _signals_of(controller, label: str) -> tuple[str, ...]:
     if controller is None:
         return ()
     signals = getattr(controller, "signals", ())
-    if isinstance(signals, str) or not isinstance(signals, (tuple, list)) or not all(
-            isinstance(n, str) and n for n in signals):
-        raise PluginError(f"controller: {label}.signals must be a tuple of signal names, got "
-                          f"{signals!r}")
-    if signals and not (callable(getattr(controller, "bind", None))
-                        and callable(getattr(controller, "record", None))):
-        raise PluginError(f"controller: {label} declares signals but has no bind() and "
-                          f"record() (subclass wmr.api.Controller)")
+    if (
+        isinstance(signals, str)
+        or not isinstance(signals, (tuple, list))
+        or not all(isinstance(n, str) and n for n in signals)
+    ):
+        raise PluginError(
+            f"controller: {label}.signals must be a tuple of signal names, got {signals!r}"
+        )
+    if signals and not (
+        callable(getattr(controller, "bind", None))
+        and callable(getattr(controller, "record", None))
+    ):
+        raise PluginError(
+            f"controller: {label} declares signals but has no bind() and "
+            f"record() (subclass wmr.api.Controller)"
+        )
     return tuple(signals)
 
 
-def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False,
-          progress: bool | None = None):
+def steps(
+    sc: Scenario,
+    plant: Plant,
+    controller=None,
+    *,
+    external: bool = False,
+    progress: bool | None = None,
+):
     """The loop, as a generator. With ``external=False`` it calls ``controller``'s ``reset``,
     ``compute`` and ``applied`` itself and runs to the end in one ``next()``, returning
     (StopIteration) the :class:`~wmr.trace.Trace`. With ``external=True`` it yields the
@@ -161,8 +181,10 @@ def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False
     then only contributes its ``signals`` (``bind``/``record``) and metadata."""
     dt = sc.control_dt
     if abs(plant.dt - dt) > 1e-12 * dt:
-        raise ConfigError(f"control_dt: the scenario's {dt} s differs from the {plant.dt} s "
-                          f"the plant was built for")
+        raise ConfigError(
+            f"control_dt: the scenario's {dt} s differs from the {plant.dt} s "
+            f"the plant was built for"
+        )
     plant.check_scenario(sc)
     n = sc.steps
     every = sc.record_every
@@ -182,12 +204,19 @@ def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False
 
     noisy = sc.noise.active
     ctrl_signals = _signals_of(controller, label)
-    names = (LOOP_SIGNALS + (TRAJECTORY_SIGNALS if traj else ()) + (NOISE_SIGNALS if noisy else ())
-             + ctrl_signals + plant.extra_signals)
+    names = (
+        LOOP_SIGNALS
+        + (TRAJECTORY_SIGNALS if traj else ())
+        + (NOISE_SIGNALS if noisy else ())
+        + ctrl_signals
+        + plant.extra_signals
+    )
     if len(set(names)) != len(names):
         clash = sorted({s for s in names if names.count(s) > 1})
-        raise PluginError(f"controller: {label} records signal(s) {', '.join(clash)} that the "
-                          f"loop or the plant records already")
+        raise PluginError(
+            f"controller: {label} records signal(s) {', '.join(clash)} that the "
+            f"loop or the plant records already"
+        )
     arrays = {name: np.zeros(n_rec) for name in names}
     plant.bind(arrays)
     record_ctrl = None
@@ -199,7 +228,8 @@ def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False
     # Writes go through memoryviews of the arrays: item assignment of a Python float is ~40 %
     # cheaper than numpy's __setitem__ (measured), and it is the bulk of the per-step cost.
     (a_t, a_x, a_y, a_th, a_v, a_w, a_tr, a_tl, a_tra, a_tla, a_dv, a_dw) = (
-        memoryview(arrays[k]) for k in LOOP_SIGNALS)
+        memoryview(arrays[k]) for k in LOOP_SIGNALS
+    )
     meas = Measurement(dt=dt, robot=robot, mode=sc.mode, actuator=actuator)
     if traj:
         a_xr, a_yr, a_thr, a_xe, a_ye, a_the = (memoryview(arrays[k]) for k in TRAJECTORY_SIGNALS)
@@ -220,8 +250,9 @@ def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False
     try:
         plant.reset(initial_pose(sc), sc.initial.v, sc.initial.omega)
     except DivergedError as exc:  # the state the scenario starts from: bad input
-        raise ConfigError(f"initial: the {plant.name} plant cannot start there: "
-                          f"{exc.cause}") from None
+        raise ConfigError(
+            f"initial: the {plant.name} plant cannot start there: {exc.cause}"
+        ) from None
     poll = plant.poll
     bar = _progress(n, progress, f"{sc.name} [{plant.name}]")
     j = -1  # last record index written
@@ -272,8 +303,9 @@ def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False
                             compute = controller.compute
                             applied = controller.applied
                             # a no-op applied() (the protocol's default) is not called
-                            if getattr(type(controller), "applied", None) is Controller.applied \
-                                    and "applied" not in vars(controller):
+                            if getattr(
+                                type(controller), "applied", None
+                            ) is Controller.applied and "applied" not in vars(controller):
                                 applied = None
                             record_ctrl = controller.record if ctrl_signals else None
                         tau = compute(meas)
@@ -284,8 +316,9 @@ def steps(sc: Scenario, plant: Plant, controller=None, *, external: bool = False
                 else:
                     tau_r, tau_l = tau
                 if tau_r - tau_r != 0.0 or tau_l - tau_l != 0.0:  # NaN or inf (cheap test)
-                    raise DivergedError(t, k, f"non-finite wheel torque ({tau_r!r}, {tau_l!r})"
-                                              f" from the controller")
+                    raise DivergedError(
+                        t, k, f"non-finite wheel torque ({tau_r!r}, {tau_l!r}) from the controller"
+                    )
                 # 3. actuate, record
                 if clip:
                     u_r = ta_r = hi if tau_r > hi else (lo if tau_r < lo else tau_r)
@@ -356,17 +389,24 @@ def _checked_torques(tau, label: str, k: int, dt: float) -> tuple[float, float]:
     """A plug-in's ``compute`` result as two finite floats, or PluginError naming it."""
     try:
         tau_r, tau_l = tau
-        if not (isinstance(tau_r, Real) and isinstance(tau_l, Real)) \
-                or isinstance(tau_r, bool) or isinstance(tau_l, bool):
+        if (
+            not (isinstance(tau_r, Real) and isinstance(tau_l, Real))
+            or isinstance(tau_r, bool)
+            or isinstance(tau_l, bool)
+        ):
             raise TypeError("not real numbers")
         tau_r = float(tau_r)
         tau_l = float(tau_l)
     except (TypeError, ValueError):
-        raise PluginError(f"controller: {label} returned {tau!r} at step {k} (t = {k * dt:.6g}"
-                          f" s); expected two numbers (tau_r, tau_l) [N m]") from None
+        raise PluginError(
+            f"controller: {label} returned {tau!r} at step {k} (t = {k * dt:.6g}"
+            f" s); expected two numbers (tau_r, tau_l) [N m]"
+        ) from None
     if tau_r - tau_r != 0.0 or tau_l - tau_l != 0.0:
-        raise PluginError(f"controller: {label} returned a non-finite torque ({tau_r!r}, "
-                          f"{tau_l!r}) at step {k} (t = {k * dt:.6g} s)")
+        raise PluginError(
+            f"controller: {label} returned a non-finite torque ({tau_r!r}, "
+            f"{tau_l!r}) at step {k} (t = {k * dt:.6g} s)"
+        )
     return tau_r, tau_l
 
 
@@ -387,8 +427,10 @@ def _finalize(plant: Plant, arrays: dict, n: int, robot, clip=None, sc=None) -> 
     if sc is not None and sc.mode == "velocity" and "de_v" not in arrays:
         ref, t = sc.reference, arrays["t"][:n]
         dt = sc.control_dt * sc.record_every
-        for ch, sig, v0, rate in (("v", "v", ref.v, ref.v_rate),
-                                  ("w", "omega", ref.omega, ref.omega_rate)):
+        for ch, sig, v0, rate in (
+            ("v", "v", ref.v, ref.v_rate),
+            ("w", "omega", ref.omega, ref.omega_rate),
+        ):
             seen = arrays[f"{sig}_meas"][:n] if f"{sig}_meas" in arrays else arrays[sig][:n]
             r = arrays[f"{sig}_ref"] = v0 + rate * t
             de = arrays[f"de_{ch}"] = seen - r
@@ -408,12 +450,26 @@ def _metadata(sc: Scenario, plant: Plant, controller, n: int) -> dict:
             ctrl = controller.metadata()
             json.dumps(ctrl, allow_nan=False)  # it goes into trace.npz as JSON
         except Exception as exc:
-            raise PluginError(f"controller: {_label(controller)}.metadata() must return a "
-                              f"JSON-serializable dict of finite values: {exc}") from None
-    return {"scenario": sc.name, "mode": sc.mode, "control_dt": sc.control_dt, "steps": n,
-            "record_every": sc.record_every, "m_v": robot.m_v, "m_w": robot.m_w, "r": robot.r,
-            "R": robot.R, "d": robot.d, "controller": ctrl,
-            "actuator": plant.actuator.metadata(), **_limits(plant.actuator), **plant.metadata()}
+            raise PluginError(
+                f"controller: {_label(controller)}.metadata() must return a "
+                f"JSON-serializable dict of finite values: {exc}"
+            ) from None
+    return {
+        "scenario": sc.name,
+        "mode": sc.mode,
+        "control_dt": sc.control_dt,
+        "steps": n,
+        "record_every": sc.record_every,
+        "m_v": robot.m_v,
+        "m_w": robot.m_w,
+        "r": robot.r,
+        "R": robot.R,
+        "d": robot.d,
+        "controller": ctrl,
+        "actuator": plant.actuator.metadata(),
+        **_limits(plant.actuator),
+        **plant.metadata(),
+    }
 
 
 def _limits(actuator) -> dict:

@@ -75,8 +75,7 @@ def compute(trace: Trace) -> dict[str, float]:
             demand[side] = trace[key] if key in trace else trace[f"tau_{side}"]
             if key in trace:
                 out[f"max_abs_{key}"] = float(np.max(np.abs(trace[key])))
-        clipped = ((demand["r"] != trace["tau_r_applied"])
-                   | (demand["l"] != trace["tau_l_applied"]))
+        clipped = (demand["r"] != trace["tau_r_applied"]) | (demand["l"] != trace["tau_l_applied"])
         out["saturated_fraction"] = float(np.mean(clipped))
     for name in ("slip_v", "slip_w"):
         if name in trace:

@@ -173,6 +173,7 @@ def fused_step(observer):
     def fused(tau: float, de_prev: float, de: float) -> float:
         update(tau, de_prev)
         return estimate(de)
+
     return fused
 
 
@@ -191,22 +192,28 @@ _BUILTIN_PARAMS = {"dob": {"gamma": "gamma"}, "eso": {"bandwidth": "eso_bandwidt
 def observer_kwargs(params: ObserverParams, channel: int) -> dict:
     """Constructor arguments (besides m, dt) of ``params.kind`` for channel ``channel``."""
     if params.kind in OBSERVERS.names:
-        return {arg: getattr(params, src)[channel]
-                for arg, src in _BUILTIN_PARAMS.get(params.kind, {}).items()}
+        return {
+            arg: getattr(params, src)[channel]
+            for arg, src in _BUILTIN_PARAMS.get(params.kind, {}).items()
+        }
     return channel_params(thaw(params.params), channel)
 
 
-def make_observer(params: ObserverParams, channel: int, m: float, dt: float,
-                  path=()) -> Observer:
+def make_observer(params: ObserverParams, channel: int, m: float, dt: float, path=()) -> Observer:
     """The observer ``params.kind`` for channel index ``channel`` (0 = v, 1 = omega), a
     built-in or a plug-in (imported from ``sys.path`` and ``path``)."""
     ch = ("v", "omega")[channel]
-    return OBSERVERS.build(params.kind, {"m": m, "dt": dt, **observer_kwargs(params, channel)},
-                           path, label=f" ({ch} channel)")
+    return OBSERVERS.build(
+        params.kind,
+        {"m": m, "dt": dt, **observer_kwargs(params, channel)},
+        path,
+        label=f" ({ch} channel)",
+    )
 
 
-def estimate_transfer(kind: str, s: complex, *, gamma: float = 1.0, eso_bandwidth: float = 1.0,
-                      dt: float = 0.0) -> complex:
+def estimate_transfer(
+    kind: str, s: complex, *, gamma: float = 1.0, eso_bandwidth: float = 1.0, dt: float = 0.0
+) -> complex:
     """``H(s) = delta_hat / delta`` of the continuous-time observers (rejection-study curves).
 
     dob: ``gamma / (s + gamma)``; eso: ``w_o^2 / (s + w_o)^2``; none: 0; tde: the previous
@@ -217,15 +224,17 @@ def estimate_transfer(kind: str, s: complex, *, gamma: float = 1.0, eso_bandwidt
     if kind == "dob":
         return gamma / (s + gamma)
     if kind == "eso":
-        return eso_bandwidth ** 2 / (s + eso_bandwidth) ** 2
+        return eso_bandwidth**2 / (s + eso_bandwidth) ** 2
     if kind == "none":
         return 0.0 * s
     if kind == "tde":
         if dt <= 0.0:
             raise ConfigError("control_dt: time-delay estimation needs dt > 0")
         return np.exp(-0.5 * s * dt) * (1.0 - np.exp(-s * dt)) / (s * dt)
-    raise ConfigError(f"observer.kind: {kind!r} has no analytic transfer function (built-ins: "
-                      f"{', '.join(OBSERVERS.names)})")
+    raise ConfigError(
+        f"observer.kind: {kind!r} has no analytic transfer function (built-ins: "
+        f"{', '.join(OBSERVERS.names)})"
+    )
 
 
 def dob_error_amplitude(amplitude: float, w: float, gamma: float) -> float:

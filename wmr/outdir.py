@@ -46,9 +46,11 @@ SAFE_NAME_MAX = 100
 # Room kept below PATH_MAX for the files written inside the output directory.
 FILE_ROOM = 64
 # File-system faults that are the user's environment, not a bug: reported as ConfigError.
-FS_ERRNOS = frozenset(getattr(errno, n) for n in (
-    "ENOSPC", "EDQUOT", "EROFS", "EFBIG", "EIO", "EACCES", "EPERM", "ENAMETOOLONG")
-    if hasattr(errno, n))
+FS_ERRNOS = frozenset(
+    getattr(errno, n)
+    for n in ("ENOSPC", "EDQUOT", "EROFS", "EFBIG", "EIO", "EACCES", "EPERM", "ENAMETOOLONG")
+    if hasattr(errno, n)
+)
 
 #: Targets committed by this process, in order (the CLI says what was written when a signal
 #: arrives after a commit).
@@ -82,7 +84,7 @@ def safe_name(name: str, limit: int = SAFE_NAME_MAX) -> str:
     out = out or "scenario"
     if len(out.encode()) > limit:
         digest = hashlib.sha256(name.encode("utf-8", "surrogatepass")).hexdigest()[:10]
-        head = out.encode()[:limit - len(digest) - 1].decode("utf-8", "ignore").rstrip(".")
+        head = out.encode()[: limit - len(digest) - 1].decode("utf-8", "ignore").rstrip(".")
         out = f"{head}-{digest}"
     return out
 
@@ -93,6 +95,7 @@ def default_out(name: str, suffix: str) -> Path:
 
 
 # --- stale partial directories ----------------------------------------------------------------
+
 
 def _temp_prefixes(target: Path) -> tuple[str, str]:
     return f".{target.name}{PARTIAL}", f".{target.name}{OLD}"
@@ -119,8 +122,11 @@ def _stale(target: Path) -> list[tuple[Path, int]]:
     """(path, locked fd) of every unheld ``.NAME.partial-*`` / ``.NAME.old-*`` beside target."""
     prefixes = _temp_prefixes(target)
     try:
-        entries = sorted(e.name for e in os.scandir(target.parent)
-                         if e.name.startswith(prefixes) and e.is_dir(follow_symlinks=False))
+        entries = sorted(
+            e.name
+            for e in os.scandir(target.parent)
+            if e.name.startswith(prefixes) and e.is_dir(follow_symlinks=False)
+        )
     except OSError:
         return []
     out = []
@@ -158,14 +164,17 @@ def _describe(paths: list[Path], target: Path) -> str:
 
 # --- checking ---------------------------------------------------------------------------------
 
+
 def _limits(where: Path) -> tuple[int, int]:
     """(NAME_MAX, PATH_MAX) in bytes of the file system holding ``where``."""
+
     def conf(key: str, default: int) -> int:
         try:
             value = os.pathconf(where, key)
         except (OSError, ValueError, AttributeError):
             return default
         return value if value and value > 0 else default
+
     return conf("PC_NAME_MAX", 255), conf("PC_PATH_MAX", 4096)
 
 
@@ -176,13 +185,17 @@ def _check_names(out: Path, where: Path) -> None:
     for part in out.relative_to(where).parts:
         n = len(os.fsencode(part))
         if n > name_max:
-            raise ConfigError(f"out: the name {V.show(part)} is {n} bytes long; the file "
-                              f"system allows {name_max}")
+            raise ConfigError(
+                f"out: the name {V.show(part)} is {n} bytes long; the file system allows {name_max}"
+            )
     n = len(os.fsencode(out.name))
     if n + TEMP_OVERHEAD > name_max:
-        raise ConfigError(f"out: the name {V.show(out.name)} is {n} bytes long; at most "
-                          f"{name_max - TEMP_OVERHEAD} fit (the output is written into "
-                          f"'.NAME{PARTIAL}XXXXXXXX' beside it first)")
+        raise ConfigError(
+            f"out: the name {V.show(out.name)} is {n} bytes long; at most "
+            f"{name_max - TEMP_OVERHEAD} fit (the output is written into "
+            f"'.NAME{PARTIAL}XXXXXXXX' beside it first)"
+        )
+
 
 def check_output(out: str | Path, force: bool) -> Path:
     """Validate the output directory ``out``; return it as an absolute, normalized Path.
@@ -203,12 +216,16 @@ def check_output(out: str | Path, force: bool) -> Path:
     out = Path(os.path.abspath(out))  # absolute, "a/../b" -> "b" (no stray "a" is created)
     name_max, path_max = _limits(Path(out.anchor))
     if len(os.fsencode(str(out))) + TEMP_OVERHEAD + FILE_ROOM > path_max:  # before any stat
-        raise ConfigError(f"out: {shown} is {len(os.fsencode(str(out)))} bytes long; at most "
-                          f"{path_max - TEMP_OVERHEAD - FILE_ROOM} fit (PATH_MAX {path_max})")
+        raise ConfigError(
+            f"out: {shown} is {len(os.fsencode(str(out)))} bytes long; at most "
+            f"{path_max - TEMP_OVERHEAD - FILE_ROOM} fit (PATH_MAX {path_max})"
+        )
     for part in out.parts[1:]:  # before any stat too, which would fail on such a name
         if len(os.fsencode(part)) > name_max:
-            raise ConfigError(f"out: the name {V.show(part)} is {len(os.fsencode(part))} bytes "
-                              f"long; the file system allows {name_max}")
+            raise ConfigError(
+                f"out: the name {V.show(part)} is {len(os.fsencode(part))} bytes "
+                f"long; the file system allows {name_max}"
+            )
     try:
         return _check_output(out, shown, force)
     except OutputExistsError:  # a FileExistsError, hence an OSError: not a file-system fault
@@ -224,8 +241,10 @@ def _check_output(out: Path, shown: str, force: bool) -> Path:
         raise ConfigError(f"out: cannot resolve {shown}: {exc}") from None
     cwd = Path.cwd().resolve()
     if resolved == cwd or resolved in cwd.parents:
-        raise ConfigError(f"out: {shown} must not be the current directory or one of its "
-                          f"parents (give a new or empty subdirectory)")
+        raise ConfigError(
+            f"out: {shown} must not be the current directory or one of its "
+            f"parents (give a new or empty subdirectory)"
+        )
     if out.is_symlink():
         raise ConfigError(f"out: {shown} is a symbolic link (give the real path)")
     nonempty = False
@@ -236,8 +255,7 @@ def _check_output(out: Path, shown: str, force: bool) -> Path:
         if nonempty and force:
             home = Path.home().resolve()
             if resolved == home or resolved in home.parents:
-                raise ConfigError(f"out: refusing to replace {shown}: it contains "
-                                  f"{str(home)!r}")
+                raise ConfigError(f"out: refusing to replace {shown}: it contains {str(home)!r}")
         where = out.parent  # the temporary directory is made beside out
     else:
         where = out.parent
@@ -249,19 +267,24 @@ def _check_output(out: Path, shown: str, force: bool) -> Path:
     try:  # os.access says yes to root on /proc and friends: try it
         os.rmdir(tempfile.mkdtemp(prefix=".wmr-probe-", dir=where))
     except OSError as exc:
-        raise ConfigError(f"out: cannot create {shown} in {str(where)!r}: "
-                          f"{exc.strerror or exc}") from None
+        raise ConfigError(
+            f"out: cannot create {shown} in {str(where)!r}: {exc.strerror or exc}"
+        ) from None
     stale = stale_partials(out)
     if not force and (nonempty or stale):
         left = ""
         if stale:
             many = len(stale) > 1
-            left = (f"{'runs that were' if many else 'a run that was'} killed left "
-                    f"{_describe(stale, out)} beside it")
+            left = (
+                f"{'runs that were' if many else 'a run that was'} killed left "
+                f"{_describe(stale, out)} beside it"
+            )
             fix = "remove them" if many else "remove it"
         if nonempty and stale:
-            msg = f"{shown} exists and is not empty, and {left}; pass --force to overwrite it " \
-                  f"and {fix}"
+            msg = (
+                f"{shown} exists and is not empty, and {left}; pass --force to overwrite it "
+                f"and {fix}"
+            )
         elif nonempty:
             msg = f"{shown} exists and is not empty; pass --force to overwrite it"
         else:
@@ -271,6 +294,7 @@ def _check_output(out: Path, shown: str, force: bool) -> Path:
 
 
 # --- writing ----------------------------------------------------------------------------------
+
 
 def _make_locked_dir(parent: Path, prefix: str) -> tuple[Path, int | None]:
     """A new directory ``parent/prefixXXXXXXXX`` and an fd holding its flock (None where the
@@ -293,8 +317,9 @@ def _make_locked_dir(parent: Path, prefix: str) -> tuple[Path, int | None]:
                 pass
         except OSError:  # no flock here (ENOLCK): an unlocked directory still works
             return path, fd
-    raise ConfigError(f"out: cannot create a temporary directory in {_q(parent)}: "
-                      f"its lock is taken")
+    raise ConfigError(
+        f"out: cannot create a temporary directory in {_q(parent)}: its lock is taken"
+    )
 
 
 def _close(fd: int | None) -> None:
@@ -346,8 +371,9 @@ class OutputDir:
             parent.mkdir(parents=True, exist_ok=True)
             self.tmp, self._fd = _make_locked_dir(parent, _temp_prefixes(self.target)[0])
         except OSError as exc:
-            raise ConfigError(f"out: cannot create {_q(self.target)}: "
-                              f"{exc.strerror or exc}") from None
+            raise ConfigError(
+                f"out: cannot create {_q(self.target)}: {exc.strerror or exc}"
+            ) from None
 
     def _discard(self) -> None:
         if self.tmp is not None:
@@ -379,7 +405,7 @@ class OutputDir:
         name = os.fsdecode(exc.filename) if exc.filename is not None else ""
         tmp = str(self.tmp)
         if name == tmp or name.startswith(tmp + os.sep):
-            return _q(str(self.target) + name[len(tmp):])
+            return _q(str(self.target) + name[len(tmp) :])
         return _q(name or self.target)
 
     def _commit(self) -> None:
@@ -396,8 +422,7 @@ class OutputDir:
                     os.replace(self.tmp, target)  # fails on a non-empty directory
                     break
                 except OSError as exc:
-                    if self.force and attempt < 2 and exc.errno in (errno.ENOTEMPTY,
-                                                                    errno.EEXIST):
+                    if self.force and attempt < 2 and exc.errno in (errno.ENOTEMPTY, errno.EEXIST):
                         continue  # a run without --force got in between: set it aside too
                     raise
         except OSError as exc:
@@ -414,11 +439,14 @@ class OutputDir:
                 _close(fd)
             self._discard()
             if exc.errno in (errno.ENOTEMPTY, errno.EEXIST) and not self.force:
-                raise OutputExistsError(f"out: {_q(display_path(target))} exists and is not "
-                                        f"empty (another run wrote it meanwhile); pass --force "
-                                        f"to overwrite it") from None
-            raise ConfigError(f"out: cannot write {_q(target)}: "
-                              f"{exc.strerror or exc}{kept}") from None
+                raise OutputExistsError(
+                    f"out: {_q(display_path(target))} exists and is not "
+                    f"empty (another run wrote it meanwhile); pass --force "
+                    f"to overwrite it"
+                ) from None
+            raise ConfigError(
+                f"out: cannot write {_q(target)}: {exc.strerror or exc}{kept}"
+            ) from None
         _close(self._fd)
         self._fd, self.tmp, self._made = None, None, []
         COMMITTED.append(target)

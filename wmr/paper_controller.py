@@ -33,8 +33,20 @@ from wmr.observers import fused_step, make_observer
 from wmr.params import CONTROLLER_KINDS, RobotParams, check_anti_windup
 from wmr.plugins import Registry, thaw
 
-SIGNALS = ("v_ref", "omega_ref", "v_ref_rate", "omega_ref_rate", "e_v", "de_v", "e_w", "de_w",
-           "tau_v", "tau_w", "delta_hat_v", "delta_hat_w")
+SIGNALS = (
+    "v_ref",
+    "omega_ref",
+    "v_ref_rate",
+    "omega_ref_rate",
+    "e_v",
+    "de_v",
+    "e_w",
+    "de_w",
+    "tau_v",
+    "tau_w",
+    "delta_hat_v",
+    "delta_hat_w",
+)
 
 
 class PaperController(Controller):
@@ -60,8 +72,10 @@ class PaperController(Controller):
         self.mode = scenario.mode
         self.dt = scenario.control_dt
         path = scenario.plugin_path
-        self.observers = (make_observer(scenario.observer, 0, robot.m_v, self.dt, path),
-                          make_observer(scenario.observer, 1, robot.m_w, self.dt, path))
+        self.observers = (
+            make_observer(scenario.observer, 0, robot.m_v, self.dt, path),
+            make_observer(scenario.observer, 1, robot.m_w, self.dt, path),
+        )
         self.law = make_law(scenario.tracking, path) if self.mode == "trajectory" else None
         self._arrays = None
         self.reset_count = 0
@@ -71,8 +85,11 @@ class PaperController(Controller):
 
     def metadata(self) -> dict:
         sc = self.scenario
-        out = {"name": self.name, "observer": sc.observer.kind,
-               "anti_windup": sc.controller.anti_windup}
+        out = {
+            "name": self.name,
+            "observer": sc.observer.kind,
+            "anti_windup": sc.controller.anti_windup,
+        }
         if self.aware:
             out["allocation"] = sc.controller.allocation
         if self.mode == "trajectory":
@@ -85,9 +102,11 @@ class PaperController(Controller):
         if m.mode != self.mode or abs(m.dt - self.dt) > 1e-12 * self.dt:
             from wmr.errors import ConfigError
 
-            raise ConfigError(f"controller: the paper controller was built for a {self.mode} "
-                              f"scenario at control_dt = {self.dt} s, not for this {m.mode} "
-                              f"run at {m.dt} s (wmr.paper_controller.make_controller)")
+            raise ConfigError(
+                f"controller: the paper controller was built for a {self.mode} "
+                f"scenario at control_dt = {self.dt} s, not for this {m.mode} "
+                f"run at {m.dt} s (wmr.paper_controller.make_controller)"
+            )
         self.reset_count += 1
         if self.aware:
             from wmr import anti_windup
@@ -152,8 +171,7 @@ class PaperController(Controller):
 
         arrays = self._arrays
         if arrays is not None:
-            (a_vr, a_wr, a_rv, a_rw, a_ev, a_dev, a_ew, a_dew, a_tv, a_tw, a_dhv,
-             a_dhw) = arrays
+            (a_vr, a_wr, a_rv, a_rw, a_ev, a_dev, a_ew, a_dew, a_tv, a_tw, a_dhv, a_dhw) = arrays
 
             def record(j: int) -> None:
                 a_vr[j] = v_d
@@ -169,6 +187,7 @@ class PaperController(Controller):
                 a_dhv[j] = dh_v
                 a_dhw[j] = dh_w
         else:
+
             def record(j: int) -> None:
                 pass
 
@@ -189,6 +208,9 @@ assert CONTROLLERS.names == CONTROLLER_KINDS
 def make_controller(scenario, robot: RobotParams) -> Controller:
     """The controller ``scenario.controller.kind`` for the nominal ``robot``."""
     kind = scenario.controller.kind
-    kwargs = ({"scenario": scenario, "robot": robot} if kind in CONTROLLERS.names
-              else thaw(scenario.controller.params))
+    kwargs = (
+        {"scenario": scenario, "robot": robot}
+        if kind in CONTROLLERS.names
+        else thaw(scenario.controller.params)
+    )
     return CONTROLLERS.build(kind, kwargs, scenario.plugin_path)

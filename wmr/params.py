@@ -30,8 +30,10 @@ ALLOCATIONS = ("scale", "per-wheel")
 def _kind(field: str, value: object, builtins: tuple[str, ...]) -> str:
     if isinstance(value, str) and (value in builtins or is_plugin(value)):
         return value
-    raise V.ConfigError(f"{field}: {value!r} is not one of "
-                        f"{', '.join(repr(b) for b in builtins)} or 'package.module:ClassName'")
+    raise V.ConfigError(
+        f"{field}: {value!r} is not one of "
+        f"{', '.join(repr(b) for b in builtins)} or 'package.module:ClassName'"
+    )
 
 
 def _param_value(field: str, v: object) -> None:
@@ -48,8 +50,9 @@ def _param_value(field: str, v: object) -> None:
     if isinstance(v, float) and math.isnan(v):  # (inf is a number TOML writes back)
         raise V.ConfigError(f"{field}: must be a number, got nan")
     if not isinstance(v, (bool, int, float, str)):
-        raise V.ConfigError(f"{field}: expected a number, string, bool or list, got "
-                            f"{type(v).__name__}")
+        raise V.ConfigError(
+            f"{field}: expected a number, string, bool or list, got {type(v).__name__}"
+        )
 
 
 def _params(field: str, value: object, kind: str, builtins: tuple[str, ...]) -> tuple:
@@ -59,11 +62,14 @@ def _params(field: str, value: object, kind: str, builtins: tuple[str, ...]) -> 
             _param_value(f"{field}.{key}", v)
         value = freeze(value)
     if not isinstance(value, tuple) or not all(
-            isinstance(p, tuple) and len(p) == 2 and isinstance(p[0], str) for p in value):
+        isinstance(p, tuple) and len(p) == 2 and isinstance(p[0], str) for p in value
+    ):
         raise V.ConfigError(f"{field}: expected a table of parameters, got {value!r}")
     if value and kind in builtins:
-        raise V.ConfigError(f"{field}: the built-in {kind!r} takes no params table (its "
-                            f"settings are fields of its own; params are for plug-ins)")
+        raise V.ConfigError(
+            f"{field}: the built-in {kind!r} takes no params table (its "
+            f"settings are fields of its own; params are for plug-ins)"
+        )
     return value
 
 
@@ -118,19 +124,27 @@ class Gains:
         object.__setattr__(self, "kd", V.pair("controller.kd", self.kd, V.nonnegative))
 
     @classmethod
-    def from_bandwidth(cls, inertia: tuple[float, float], wn: tuple[float, float] | float,
-                       zeta: tuple[float, float] | float = 1.0) -> "Gains":
+    def from_bandwidth(
+        cls,
+        inertia: tuple[float, float],
+        wn: tuple[float, float] | float,
+        zeta: tuple[float, float] | float = 1.0,
+    ) -> Gains:
         """Gains placing the nominal loop ``m e'' + kd e' + kp e = 0`` at natural frequency ``wn``
         [rad/s] and damping ratio ``zeta``: ``kp = m wn^2``, ``kd = 2 zeta wn m``."""
         wn = V.pair("wn", wn, V.positive)
         zeta = V.pair("zeta", zeta, V.positive)
-        return cls(kp=tuple(m * w * w for m, w in zip(inertia, wn)),
-                   kd=tuple(2.0 * z * w * m for m, w, z in zip(inertia, wn, zeta)))
+        return cls(
+            kp=tuple(m * w * w for m, w in zip(inertia, wn, strict=False)),
+            kd=tuple(2.0 * z * w * m for m, w, z in zip(inertia, wn, zeta, strict=False)),
+        )
 
     def damping_ratio(self, inertia: tuple[float, float]) -> tuple[float, float]:
         """``zeta = kd / (2 sqrt(kp m))`` of the nominal loop, per channel (inf if kp = 0)."""
-        return tuple(kd / (2.0 * math.sqrt(kp * m)) if kp > 0 else math.inf
-                     for kp, kd, m in zip(self.kp, self.kd, inertia))
+        return tuple(
+            kd / (2.0 * math.sqrt(kp * m)) if kp > 0 else math.inf
+            for kp, kd, m in zip(self.kp, self.kd, inertia, strict=False)
+        )
 
 
 @dataclass(frozen=True)
@@ -160,15 +174,18 @@ class ObserverParams:
 
     def __post_init__(self) -> None:
         _kind("observer.kind", self.kind, OBSERVER_KINDS)
-        object.__setattr__(self, "params", _params("observer.params", self.params, self.kind,
-                                                   OBSERVER_KINDS))
+        object.__setattr__(
+            self, "params", _params("observer.params", self.params, self.kind, OBSERVER_KINDS)
+        )
         object.__setattr__(self, "gamma", V.pair("observer.gamma", self.gamma, V.positive))
-        object.__setattr__(self, "eso_bandwidth",
-                           V.pair("observer.eso_bandwidth", self.eso_bandwidth, V.positive))
+        object.__setattr__(
+            self, "eso_bandwidth", V.pair("observer.eso_bandwidth", self.eso_bandwidth, V.positive)
+        )
         for name in ("mu", "nu"):
             if getattr(self, name) is not None:
-                object.__setattr__(self, name,
-                                   V.pair(f"observer.{name}", getattr(self, name), V.positive))
+                object.__setattr__(
+                    self, name, V.pair(f"observer.{name}", getattr(self, name), V.positive)
+                )
 
 
 @dataclass(frozen=True)
@@ -192,13 +209,17 @@ class TrackingParams:
 
     def __post_init__(self) -> None:
         _kind("controller.law", self.law, TRACKING_LAWS)
-        object.__setattr__(self, "params", _params("controller.params", self.params, self.law,
-                                                   TRACKING_LAWS))
+        object.__setattr__(
+            self, "params", _params("controller.params", self.params, self.law, TRACKING_LAWS)
+        )
         rho = self.rho
         if not isinstance(rho, (list, tuple)) or len(rho) != 3:
-            raise V.ConfigError(f"controller.rho: expected three numbers [rho1, rho2, rho3], got {rho!r}")
-        object.__setattr__(self, "rho", tuple(V.positive(f"controller.rho[{i}]", x)
-                                              for i, x in enumerate(rho)))
+            raise V.ConfigError(
+                f"controller.rho: expected three numbers [rho1, rho2, rho3], got {rho!r}"
+            )
+        object.__setattr__(
+            self, "rho", tuple(V.positive(f"controller.rho[{i}]", x) for i, x in enumerate(rho))
+        )
 
 
 @dataclass(frozen=True)
@@ -229,14 +250,17 @@ class ControllerParams:
 
     def __post_init__(self) -> None:
         _kind("controller.kind", self.kind, CONTROLLER_KINDS)
-        object.__setattr__(self, "params", _params("controller.params", self.params, self.kind,
-                                                   CONTROLLER_KINDS))
+        object.__setattr__(
+            self, "params", _params("controller.params", self.params, self.kind, CONTROLLER_KINDS)
+        )
         V.choice("controller.anti_windup", self.anti_windup, ANTI_WINDUP)
         V.choice("controller.allocation", self.allocation, ALLOCATIONS)
         if self.anti_windup == "none" and self.allocation != ALLOCATIONS[0]:
-            raise V.ConfigError(f"controller.allocation: only with anti_windup = "
-                                f"'conditional' or 'back-calculation' (with 'none' the actuator "
-                                f"clips each wheel), got {self.allocation!r}")
+            raise V.ConfigError(
+                f"controller.allocation: only with anti_windup = "
+                f"'conditional' or 'back-calculation' (with 'none' the actuator "
+                f"clips each wheel), got {self.allocation!r}"
+            )
 
     @property
     def aware(self) -> bool:
@@ -252,7 +276,8 @@ def check_anti_windup(controller: ControllerParams, observer_kind: object) -> No
         raise V.ConfigError(
             f"controller.anti_windup: {controller.anti_windup!r} has no variant for the plug-in "
             f"observer {observer_kind!r}; use anti_windup = 'none' or a built-in observer "
-            f"({', '.join(repr(k) for k in OBSERVER_KINDS)})")
+            f"({', '.join(repr(k) for k in OBSERVER_KINDS)})"
+        )
 
 
 #: The saturation-aware paper controller of the tuned presets and the studies (README

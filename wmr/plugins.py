@@ -55,8 +55,10 @@ def thaw(value):
 def channel_params(params: Mapping, channel: int) -> dict:
     """``params`` for channel ``channel`` (0 = v, 1 = omega): a two-element list or tuple
     ``[v, omega]`` is split; every other value passes as it is."""
-    return {k: (v[channel] if isinstance(v, (list, tuple)) and len(v) == 2 else v)
-            for k, v in params.items()}
+    return {
+        k: (v[channel] if isinstance(v, (list, tuple)) and len(v) == 2 else v)
+        for k, v in params.items()
+    }
 
 
 #: Plug-in modules this module imported from a plugin_path directory: top-level name -> (file,
@@ -108,8 +110,9 @@ def _import(module: str, path: Iterable[str]):
         if had == origin and (top not in _LOADED or _LOADED[top] == (origin, _mtime(origin))):
             return importlib.import_module(module)  # the very file, unchanged (or not ours)
         if top not in _LOADED and had != origin:
-            raise ImportError(f"a module {top!r} is already imported from {had or 'built-in'};"
-                              f" rename {origin}")
+            raise ImportError(
+                f"a module {top!r} is already imported from {had or 'built-in'}; rename {origin}"
+            )
         _forget(top)  # ours, and edited since or from another directory: import it anew
     importlib.invalidate_caches()  # a file written since the directory was last listed
     sys.path[:0] = dirs  # during the import: the plug-in's own imports of its siblings
@@ -130,27 +133,32 @@ def load_object(spec: str, where: str, path: Iterable[str] = ()):
     first, then sys.path (:func:`_import`)."""
     module, _, qual = spec.partition(":")
     path = tuple(path)
-    searched = (f"searched {', '.join(map(repr, path))} and sys.path" if path
-                else "searched sys.path")
+    searched = (
+        f"searched {', '.join(map(repr, path))} and sys.path" if path else "searched sys.path"
+    )
     try:
         obj = _import(module, path)
     except ModuleNotFoundError as exc:
         if exc.name is not None and (module == exc.name or module.startswith(exc.name + ".")):
-            raise PluginError(f"{where}: {spec!r}: no module named {exc.name!r} "
-                              f"({searched})") from None
+            raise PluginError(
+                f"{where}: {spec!r}: no module named {exc.name!r} ({searched})"
+            ) from None
         # the plug-in module itself imports something that is missing
         raise PluginError(f"{where}: {spec!r}: importing {module!r} failed: {exc}") from None
     except Exception as exc:  # the plug-in module raised while being imported, or a clash
-        raise PluginError(f"{where}: {spec!r}: importing {module!r} raised "
-                          f"{type(exc).__name__}: {_line(exc)}") from None
+        raise PluginError(
+            f"{where}: {spec!r}: importing {module!r} raised {type(exc).__name__}: {_line(exc)}"
+        ) from None
     for part in qual.split("."):
         try:
             obj = getattr(obj, part)
         except AttributeError:
             found = getattr(obj, "__file__", None)
-            raise PluginError(f"{where}: {spec!r}: {module!r}"
-                              f"{f' ({found})' if found else ''} has no attribute "
-                              f"{part!r}") from None
+            raise PluginError(
+                f"{where}: {spec!r}: {module!r}"
+                f"{f' ({found})' if found else ''} has no attribute "
+                f"{part!r}"
+            ) from None
     return obj
 
 
@@ -165,22 +173,27 @@ def check_methods(obj, methods: Mapping[str, int], where: str, label: str) -> No
     for name, nargs in methods.items():
         fn = getattr(obj, name, None)
         if fn is None or not callable(fn):
-            raise PluginError(f"{where}: {label} has no method {name}() (the protocol needs "
-                              f"{', '.join(f'{m}()' for m in methods)})")
+            raise PluginError(
+                f"{where}: {label} has no method {name}() (the protocol needs "
+                f"{', '.join(f'{m}()' for m in methods)})"
+            )
         try:
             sig = inspect.signature(fn)
         except (TypeError, ValueError):  # a builtin without a signature: trust it
             continue
         params = list(sig.parameters.values())
-        if isinstance(obj, type) and not isinstance(inspect.getattr_static(obj, name),
-                                                   (staticmethod, classmethod)):
+        if isinstance(obj, type) and not isinstance(
+            inspect.getattr_static(obj, name), (staticmethod, classmethod)
+        ):
             params = params[1:]  # self
         try:
             inspect.Signature(params).bind(*range(nargs))
         except TypeError:
-            raise PluginError(f"{where}: {label}: {name}{sig} does not accept {nargs} "
-                              f"positional argument{'s' if nargs != 1 else ''} (the protocol "
-                              f"calls {name}() with {nargs})") from None
+            raise PluginError(
+                f"{where}: {label}: {name}{sig} does not accept {nargs} "
+                f"positional argument{'s' if nargs != 1 else ''} (the protocol "
+                f"calls {name}() with {nargs})"
+            ) from None
 
 
 #: What a plug-in's methods must return, per seam (method -> how many finite numbers); the
@@ -214,9 +227,11 @@ def _guard(fn: Callable, n: int, where: str, name: str) -> Callable:
         except WmrError:
             raise
         except Exception as exc:
-            raise PluginError(f"{where}: {name}() raised {type(exc).__name__}: "
-                              f"{_line(exc)}") from exc
+            raise PluginError(
+                f"{where}: {name}() raised {type(exc).__name__}: {_line(exc)}"
+            ) from exc
         return _finite(out, n, where, name) if n else out
+
     return call
 
 
@@ -253,8 +268,9 @@ class Registry:
     seam is built wrapped in :class:`Checked`.
     """
 
-    def __init__(self, field: str, methods: Mapping[str, int],
-                 returns: Mapping[str, int] | None = None):
+    def __init__(
+        self, field: str, methods: Mapping[str, int], returns: Mapping[str, int] | None = None
+    ):
         self.field = field
         self.methods = dict(methods)
         self.returns = dict(RETURNS.get(field, {}) if returns is None else returns)
@@ -262,11 +278,13 @@ class Registry:
 
     def register(self, name: str, factory: Callable | None = None):
         """Register ``factory`` under ``name``; usable as a decorator."""
+
         def add(f):
             if name in self._builtins:
                 raise ValueError(f"{self.field}: {name!r} is registered twice")
             self._builtins[name] = f
             return f
+
         return add if factory is None else add(factory)
 
     @property
@@ -293,8 +311,10 @@ class Registry:
         if isinstance(obj, type):
             if inspect.isabstract(obj):
                 missing = ", ".join(f"{m}()" for m in sorted(obj.__abstractmethods__))
-                raise PluginError(f"{self.field}: {spec!r} does not implement {missing} "
-                                  f"(abstract in its base class)")
+                raise PluginError(
+                    f"{self.field}: {spec!r} does not implement {missing} "
+                    f"(abstract in its base class)"
+                )
             check_methods(obj, self.methods, self.field, repr(spec))
         return obj
 
@@ -308,12 +328,14 @@ class Registry:
         try:
             obj = make(**kwargs)
         except ConfigError as exc:
-            raise PluginError(f"{self.field}: {spec!r}{label} rejects its params: "
-                              f"{_line(exc)}") from None
+            raise PluginError(
+                f"{self.field}: {spec!r}{label} rejects its params: {_line(exc)}"
+            ) from None
         except Exception as exc:
-            raise PluginError(f"{self.field}: {spec!r}{label} rejects its params "
-                              f"{dict(kwargs)!r}: {type(exc).__name__}: {_line(exc)}"
-                              ) from None
+            raise PluginError(
+                f"{self.field}: {spec!r}{label} rejects its params "
+                f"{dict(kwargs)!r}: {type(exc).__name__}: {_line(exc)}"
+            ) from None
         check_methods(obj, self.methods, self.field, repr(spec))
         if self.returns:
             return Checked(obj, self.returns, f"{self.field}: {spec!r}{label}")

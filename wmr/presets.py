@@ -53,42 +53,64 @@ PAPER_RHO = (1.0, 1.0, 1.0)
 
 def _paper_velocity() -> Scenario:
     return Scenario(
-        name="paper-velocity", mode="velocity", duration=60.0,
+        name="paper-velocity",
+        mode="velocity",
+        duration=60.0,
         description="Paper Section 4.2, Figs 2-3: constant v_d = 2 m/s, omega_d = 1 rad/s.",
         reference=VelocityReference(v=2.0, omega=1.0),
         initial=InitialState(v=0.1, omega=0.0),
-        gains=PAPER_VELOCITY_GAINS, observer=PAPER_VELOCITY_OBSERVER,
-        disturbances=PAPER_DISTURBANCE, actuator=PAPER_ACTUATOR)
+        gains=PAPER_VELOCITY_GAINS,
+        observer=PAPER_VELOCITY_OBSERVER,
+        disturbances=PAPER_DISTURBANCE,
+        actuator=PAPER_ACTUATOR,
+    )
 
 
 def _paper_ramp() -> Scenario:
     return Scenario(
-        name="paper-ramp", mode="velocity", duration=10.0,
+        name="paper-ramp",
+        mode="velocity",
+        duration=10.0,
         description="Paper Section 4.2, Figs 4-5: ramps v_d = t m/s, omega_d = 0.5 t rad/s.",
         reference=VelocityReference(v=0.0, omega=0.0, v_rate=1.0, omega_rate=0.5),
         initial=InitialState(v=0.1, omega=0.0),
-        gains=PAPER_VELOCITY_GAINS, observer=PAPER_VELOCITY_OBSERVER,
-        disturbances=PAPER_DISTURBANCE, actuator=PAPER_ACTUATOR)
+        gains=PAPER_VELOCITY_GAINS,
+        observer=PAPER_VELOCITY_OBSERVER,
+        disturbances=PAPER_DISTURBANCE,
+        actuator=PAPER_ACTUATOR,
+    )
 
 
 def _paper_circle() -> Scenario:
     return Scenario(
-        name="paper-circle", mode="trajectory", duration=60.0,
+        name="paper-circle",
+        mode="trajectory",
+        duration=60.0,
         description="Paper Section 5.3, Figs 6-8: circle v_r = 2 m/s, omega_r = 1 rad/s, "
-                    "E_p(0) = [2, 1, 0.5].",
+        "E_p(0) = [2, 1, 0.5].",
         reference=CircleReference(v=2.0, omega=1.0),
         initial=InitialState(v=0.0, omega=0.0, pose_error=(2.0, 1.0, 0.5)),
-        gains=PAPER_CIRCLE_GAINS, observer=PAPER_CIRCLE_OBSERVER,
-        tracking=TrackingParams(rho=PAPER_RHO), disturbances=PAPER_DISTURBANCE,
-        actuator=PAPER_ACTUATOR)
+        gains=PAPER_CIRCLE_GAINS,
+        observer=PAPER_CIRCLE_OBSERVER,
+        tracking=TrackingParams(rho=PAPER_RHO),
+        disturbances=PAPER_DISTURBANCE,
+        actuator=PAPER_ACTUATOR,
+    )
 
 
 def _tuned(base: Scenario, name: str, **changes) -> Scenario:
-    return replace(base, name=name, gains=TUNED_GAINS, observer=TUNED_OBSERVER,
-                   actuator=ROBOT_ACTUATOR, controller=TUNED_CONTROLLER,
-                   description=f"{base.name} with well-damped gains (wn = 0.8, 0.6 rad/s, "
-                               f"zeta = 0.7), gamma = 20 rad/s and the saturation-aware "
-                               f"controller (back-calculation).", **changes)
+    return replace(
+        base,
+        name=name,
+        gains=TUNED_GAINS,
+        observer=TUNED_OBSERVER,
+        actuator=ROBOT_ACTUATOR,
+        controller=TUNED_CONTROLLER,
+        description=f"{base.name} with well-damped gains (wn = 0.8, 0.6 rad/s, "
+        f"zeta = 0.7), gamma = 20 rad/s and the saturation-aware "
+        f"controller (back-calculation).",
+        **changes,
+    )
 
 
 def _build() -> dict[str, Scenario]:
@@ -101,8 +123,12 @@ def _build() -> dict[str, Scenario]:
         "tuned-ramp": _tuned(pr, "tuned-ramp"),
         # Starts moving at the reference speeds (the paper's circle starts from rest, which
         # asks for more torque than the motors have); same initial pose error.
-        "tuned-circle": _tuned(pc, "tuned-circle", duration=60.0,
-                               initial=InitialState(v=2.0, omega=1.0, pose_error=(2.0, 1.0, 0.5))),
+        "tuned-circle": _tuned(
+            pc,
+            "tuned-circle",
+            duration=60.0,
+            initial=InitialState(v=2.0, omega=1.0, pose_error=(2.0, 1.0, 0.5)),
+        ),
     }
 
 
@@ -127,4 +153,6 @@ def get(name: str) -> Scenario:
     try:
         return named[name]
     except KeyError:
-        raise ConfigError(f"scenario: unknown preset {name!r}; presets: {', '.join(named)}") from None
+        raise ConfigError(
+            f"scenario: unknown preset {name!r}; presets: {', '.join(named)}"
+        ) from None

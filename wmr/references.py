@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from wmr import _validate as V
@@ -28,8 +27,12 @@ class VelocityReference:
 
     def at(self, t: float):
         """``(v_d, omega_d, v_d', omega_d')`` at time ``t`` [s]."""
-        return (self.v + self.v_rate * t, self.omega + self.omega_rate * t,
-                self.v_rate, self.omega_rate)
+        return (
+            self.v + self.v_rate * t,
+            self.omega + self.omega_rate * t,
+            self.v_rate,
+            self.omega_rate,
+        )
 
 
 @dataclass(frozen=True)
@@ -47,8 +50,9 @@ class CircleReference:
         p = self.pose0
         if not isinstance(p, (list, tuple)) or len(p) != 3:
             raise V.ConfigError(f"reference.pose0: expected [x, y, theta], got {p!r}")
-        object.__setattr__(self, "pose0", tuple(V.finite(f"reference.pose0[{i}]", x)
-                                                for i, x in enumerate(p)))
+        object.__setattr__(
+            self, "pose0", tuple(V.finite(f"reference.pose0[{i}]", x) for i, x in enumerate(p))
+        )
 
     def pose(self, t: float):
         """Closed-form solution of eq. 31: ``(x_r, y_r, theta_r)`` at time ``t`` [s].

@@ -49,19 +49,35 @@ if TYPE_CHECKING:
 
 # Columns of the reproduce report's metrics table (trajectory-only ones blank in velocity mode).
 REPORT_COLUMNS = (
-    "rms_de_v", "rms_de_w", "final_abs_de_v", "final_abs_de_w", "max_abs_tau_r",
-    "max_abs_tau_l", "rms_dob_error_v", "rms_dob_error_w", "final_pos_error", "rms_pos_error",
+    "rms_de_v",
+    "rms_de_w",
+    "final_abs_de_v",
+    "final_abs_de_w",
+    "max_abs_tau_r",
+    "max_abs_tau_l",
+    "rms_dob_error_v",
+    "rms_dob_error_w",
+    "final_pos_error",
+    "rms_pos_error",
     "final_abs_theta_e",
 )
 COLUMN_UNITS = {
-    "rms_de_v": "m/s", "rms_de_w": "rad/s", "final_abs_de_v": "m/s", "final_abs_de_w": "rad/s",
-    "max_abs_tau_r": "N m", "max_abs_tau_l": "N m", "rms_dob_error_v": "N",
-    "rms_dob_error_w": "N m", "final_pos_error": "m", "rms_pos_error": "m",
+    "rms_de_v": "m/s",
+    "rms_de_w": "rad/s",
+    "final_abs_de_v": "m/s",
+    "final_abs_de_w": "rad/s",
+    "max_abs_tau_r": "N m",
+    "max_abs_tau_l": "N m",
+    "rms_dob_error_v": "N",
+    "rms_dob_error_w": "N m",
+    "final_pos_error": "m",
+    "rms_pos_error": "m",
     "final_abs_theta_e": "rad",
 }
 
 
 # --- inputs shared by the commands ---------------------------------------------------------
+
 
 def resolve_scenario(spec: str | Path) -> S.Scenario:
     """A named scenario (:func:`wmr.presets.catalog`: the presets and the study scenarios) or
@@ -75,8 +91,10 @@ def resolve_scenario(spec: str | Path) -> S.Scenario:
         return named[spec]
     if spec.endswith(".toml") or "/" in spec or Path(spec).exists():
         return S.load(spec)
-    raise ConfigError(f"scenario: unknown preset {spec!r}; presets: {', '.join(named)} "
-                      f"(or give the path of a .toml file)")
+    raise ConfigError(
+        f"scenario: unknown preset {spec!r}; presets: {', '.join(named)} "
+        f"(or give the path of a .toml file)"
+    )
 
 
 def parse_positive(text: str | None, name: str = "duration") -> float | None:
@@ -98,6 +116,7 @@ def parse_positive(text: str | None, name: str = "duration") -> float | None:
 # wmr.outdir and are re-exported here, where the commands have always found them.
 
 # --- one run ----------------------------------------------------------------------------------
+
 
 @dataclass
 class RunResult:
@@ -128,8 +147,7 @@ def json_clean(obj):
     return obj
 
 
-def metrics_record(scenario: S.Scenario, plant: str, trace: Trace | None,
-                   diverged=None) -> dict:
+def metrics_record(scenario: S.Scenario, plant: str, trace: Trace | None, diverged=None) -> dict:
     """The content of metrics.json: identification, status, then :func:`wmr.metrics.compute`.
 
     ``diverged``: the run's :class:`~wmr.errors.DivergedError` (its time, step and cause are
@@ -137,8 +155,12 @@ def metrics_record(scenario: S.Scenario, plant: str, trace: Trace | None,
     that are not finite (undefined on a short trace, or overflowing) are left out and their
     names listed under ``"undefined"``, so no NaN ever reaches the file as a silent null.
     """
-    rec: dict = {"scenario": scenario.name, "plant": plant, "mode": scenario.mode,
-                 "status": "completed" if diverged is None else "diverged"}
+    rec: dict = {
+        "scenario": scenario.name,
+        "plant": plant,
+        "mode": scenario.mode,
+        "status": "completed" if diverged is None else "diverged",
+    }
     if diverged is not None:
         rec.update(diverged_at=diverged.time, diverged_step=diverged.step, cause=diverged.cause)
     if trace is None or len(trace) == 0:
@@ -152,9 +174,15 @@ def metrics_record(scenario: S.Scenario, plant: str, trace: Trace | None,
     return rec
 
 
-def write_run(directory: Path, scenario: S.Scenario, plant: str, trace: Trace | None,
-              figures: bool = True, diverged=None,
-              trace_name: str = "trace.npz") -> tuple[dict, list[str]]:
+def write_run(
+    directory: Path,
+    scenario: S.Scenario,
+    plant: str,
+    trace: Trace | None,
+    figures: bool = True,
+    diverged=None,
+    trace_name: str = "trace.npz",
+) -> tuple[dict, list[str]]:
     """Write one run's files into the existing ``directory``: ``trace_name`` (unless there
     is no trace), ``metrics.json`` (:func:`metrics_record`), ``scenario.toml`` and, with
     ``figures``, the run's figures; return (metrics record, figure file names). The one writer
@@ -179,6 +207,7 @@ def write_run(directory: Path, scenario: S.Scenario, plant: str, trace: Trace | 
 
 # --- reproduce report -------------------------------------------------------------------------
 
+
 def fmt(value, digits: int = 4) -> str:
     """Number format of every report and summary: ``digits`` significant digits; ``n/a`` for
     None and non-finite values (the JSON files keep full precision)."""
@@ -198,16 +227,26 @@ def metrics_table(runs: list[RunResult]) -> list[str]:
     """Markdown table, one row per run (linked to its directory; a diverged run says where),
     columns :data:`REPORT_COLUMNS` (blank where the metric does not apply or is undefined)."""
     head = ["run", "plant", "duration [s]"] + [f"{c} [{COLUMN_UNITS[c]}]" for c in REPORT_COLUMNS]
-    rows = [[f"[{r.scenario.name}]({r.directory.as_posix()}/)"
-             + (f" (diverged at t = {r.record['diverged_at']:.6g} s)"
-                if r.record.get("status") == "diverged" else ""), r.plant,
-             f"{r.scenario.duration:g}"]
-            + [fmt(r.record[c]) if c in r.record else "" for c in REPORT_COLUMNS] for r in runs]
+    rows = [
+        [
+            f"[{r.scenario.name}]({r.directory.as_posix()}/)"
+            + (
+                f" (diverged at t = {r.record['diverged_at']:.6g} s)"
+                if r.record.get("status") == "diverged"
+                else ""
+            ),
+            r.plant,
+            f"{r.scenario.duration:g}",
+        ]
+        + [fmt(r.record[c]) if c in r.record else "" for c in REPORT_COLUMNS]
+        for r in runs
+    ]
     return md_table(head, rows)
 
 
-def write_report(path: Path, runs: list[RunResult], paper_figures: dict[str, str],
-                 notes: list[str] = ()) -> None:
+def write_report(
+    path: Path, runs: list[RunResult], paper_figures: dict[str, str], notes: list[str] = ()
+) -> None:
     """``report.md``: the metrics table, the paper figures and links to every run's files.
 
     ``paper_figures`` maps a figure file name (relative to the report) to its caption.

@@ -10,7 +10,8 @@ Schema (README "Scenario files"); unknown keys are rejected by name:
     duration = 20.0                # [s]
     control_dt = 0.001             # [s]
     record_every = 1               # keep every n-th control step in the trace
-    [reference]                    # velocity: v, omega, v_rate, omega_rate; trajectory: v, omega, pose0
+    [reference]                    # velocity: v, omega, v_rate, omega_rate;
+                                   #   trajectory: v, omega, pose0
     [initial]                      # v, omega; pose (velocity mode) or pose_error (trajectory mode)
     [controller]                   # kp, kd ([v, omega]); rho, law (trajectory mode);
                                    # anti_windup, allocation (saturation-aware variants)
@@ -18,7 +19,8 @@ Schema (README "Scenario files"); unknown keys are rejected by name:
     [[disturbance]]                # kind = sinusoid | constant | step | ramp | random, channel, ...
     [robot]                        # wmr.model.RobotSpec fields (both plants: the MJCF is the truth)
     [mujoco]                       # velocity_source = "body" | "encoders", timestep [s]
-    [arena]                        # MuJoCo only: floor_size; [arena.incline]; [arena.low_friction_patch]
+    [arena]                        # MuJoCo only: floor_size; [arena.incline];
+                                   #   [arena.low_friction_patch]
     [noise]                        # measurement noise std on v [m/s], omega [rad/s]; seed
     [[event]]                      # kind = "payload", time [s], mass [kg]
 """

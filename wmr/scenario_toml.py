@@ -33,16 +33,35 @@ from wmr.scenario_types import (
     Scenario,
 )
 
-_TOP_KEYS = ("name", "mode", "duration", "control_dt", "record_every", "description",
-             "plugin_path", "actuator",
-             "reference", "initial", "controller", "observer", "disturbance", "robot", "mujoco",
-             "arena", "noise", "event")
-_REF_KEYS = {"velocity": ("v", "omega", "v_rate", "omega_rate"),
-             "trajectory": ("v", "omega", "pose0")}
+_TOP_KEYS = (
+    "name",
+    "mode",
+    "duration",
+    "control_dt",
+    "record_every",
+    "description",
+    "plugin_path",
+    "actuator",
+    "reference",
+    "initial",
+    "controller",
+    "observer",
+    "disturbance",
+    "robot",
+    "mujoco",
+    "arena",
+    "noise",
+    "event",
+)
+_REF_KEYS = {
+    "velocity": ("v", "omega", "v_rate", "omega_rate"),
+    "trajectory": ("v", "omega", "pose0"),
+}
 _INIT_KEYS = {"velocity": ("v", "omega", "pose"), "trajectory": ("v", "omega", "pose_error")}
-_CTRL_KEYS = {"velocity": ("kind", "kp", "kd", "anti_windup", "allocation", "params"),
-              "trajectory": ("kind", "kp", "kd", "rho", "law", "anti_windup", "allocation",
-                             "params")}
+_CTRL_KEYS = {
+    "velocity": ("kind", "kp", "kd", "anti_windup", "allocation", "params"),
+    "trajectory": ("kind", "kp", "kd", "rho", "law", "anti_windup", "allocation", "params"),
+}
 # the keys of the paper's controller, which a plug-in controller.kind does not take
 _PAPER_CTRL_KEYS = ("kp", "kd", "rho", "law", "anti_windup", "allocation")
 _OBS_KEYS = ("kind", "gamma", "mu", "nu", "eso_bandwidth", "params")
@@ -115,16 +134,20 @@ def _controller_from(ctrl: dict):
     if plugin_kind:
         for key in _PAPER_CTRL_KEYS:
             if key in ctrl:
-                raise ConfigError(f"controller.{key}: the plug-in controller {kind!r} takes its "
-                                  f"settings from [controller.params], not controller.{key}")
+                raise ConfigError(
+                    f"controller.{key}: the plug-in controller {kind!r} takes its "
+                    f"settings from [controller.params], not controller.{key}"
+                )
         return ControllerParams(kind=kind, params=params), (), Gains(kp=0.0, kd=0.0)
     if "kp" not in ctrl or "kd" not in ctrl:
         raise ConfigError("controller.kp: both controller.kp and controller.kd are required")
     law_params = ()
     if params:
         if not is_plugin(ctrl.get("law")):
-            raise ConfigError("controller.params: only for a plug-in controller.kind or "
-                              "controller.law ('package.module:ClassName')")
+            raise ConfigError(
+                "controller.params: only for a plug-in controller.kind or "
+                "controller.law ('package.module:ClassName')"
+            )
         law_params = params
     aw = {k: ctrl[k] for k in ("anti_windup", "allocation") if k in ctrl}
     return (ControllerParams(kind=kind, **aw), law_params, Gains(kp=ctrl["kp"], kd=ctrl["kd"]))
@@ -151,7 +174,9 @@ def from_dict(data: dict, base_dir: Path | None = None) -> Scenario:
         if isinstance(data.get(table), dict) and key in data[table]:
             raise ConfigError(f"{table}.{key}: moved to {_MOVED[table + '.' + key]}")
     mode = V.choice("mode", data.get("mode", "velocity"), MODES)
-    ref, init, ctrl, obs = (_table(data, k) for k in ("reference", "initial", "controller", "observer"))
+    ref, init, ctrl, obs = (
+        _table(data, k) for k in ("reference", "initial", "controller", "observer")
+    )
     _reject_unknown("reference", ref, _REF_KEYS[mode])
     _reject_unknown("initial", init, _INIT_KEYS[mode])
     _reject_unknown("controller", ctrl, _CTRL_KEYS[mode])
@@ -159,8 +184,10 @@ def from_dict(data: dict, base_dir: Path | None = None) -> Scenario:
     if is_plugin(obs.get("kind")):  # its settings are its params: nothing is ignored
         for key in _OBS_KEYS:
             if key not in ("kind", "params") and key in obs:
-                raise ConfigError(f"observer.{key}: the plug-in observer {obs['kind']!r} takes "
-                                  f"its settings from [observer.params], not observer.{key}")
+                raise ConfigError(
+                    f"observer.{key}: the plug-in observer {obs['kind']!r} takes "
+                    f"its settings from [observer.params], not observer.{key}"
+                )
     act = _table(data, "actuator")
     _reject_unknown("actuator", act, _ACTUATOR_KEYS)
     robot, mj, arena = (_table(data, k) for k in ("robot", "mujoco", "arena"))
@@ -184,9 +211,10 @@ def from_dict(data: dict, base_dir: Path | None = None) -> Scenario:
     if not isinstance(dist, list):
         raise ConfigError("disturbance: expected an array of tables ([[disturbance]])")
     try:
-        reference = (CircleReference(**ref) if mode == "trajectory" else VelocityReference(**ref))
-        tracking = TrackingParams(**{k: ctrl[k] for k in ("rho", "law") if k in ctrl},
-                                  params=tracking_params)
+        reference = CircleReference(**ref) if mode == "trajectory" else VelocityReference(**ref)
+        tracking = TrackingParams(
+            **{k: ctrl[k] for k in ("rho", "law") if k in ctrl}, params=tracking_params
+        )
         return Scenario(
             name=data.get("name", "scenario"),
             mode=mode,
@@ -199,8 +227,11 @@ def from_dict(data: dict, base_dir: Path | None = None) -> Scenario:
             gains=gains,
             controller=controller,
             actuator=ActuatorSpec(**act),
-            plugin_path=_plugin_path(data.get("plugin_path", []), base_dir, any(
-                is_plugin(k) for k in (obs.get("kind"), ctrl.get("kind"), ctrl.get("law")))),
+            plugin_path=_plugin_path(
+                data.get("plugin_path", []),
+                base_dir,
+                any(is_plugin(k) for k in (obs.get("kind"), ctrl.get("kind"), ctrl.get("law"))),
+            ),
             observer=ObserverParams(**obs),
             tracking=tracking,
             disturbances=tuple(D.from_dict(e, f"disturbance[{i}]") for i, e in enumerate(dist)),
@@ -230,23 +261,26 @@ def load(path: str | Path) -> Scenario:
         why = getattr(exc, "strerror", None) or " ".join(str(exc).split())
         raise ConfigError(f"scenario: cannot read {shown}: {why}") from None
     if len(raw) > MAX_FILE_BYTES:
-        raise ConfigError(f"scenario: {shown} is larger than {MAX_FILE_BYTES >> 20} MiB; "
-                          f"not a scenario file")
+        raise ConfigError(
+            f"scenario: {shown} is larger than {MAX_FILE_BYTES >> 20} MiB; not a scenario file"
+        )
     try:
         # TOML is UTF-8 by specification; editors on Windows may write a BOM in front of it,
         # which TOML does not allow and tomllib reports as "Invalid statement" at 1:1.
         text = raw.decode("utf-8").removeprefix("\ufeff")
     except UnicodeDecodeError as exc:
-        raise ConfigError(f"scenario: {path.name} is not UTF-8 text ({exc.reason} at byte "
-                          f"{exc.start})") from None
+        raise ConfigError(
+            f"scenario: {path.name} is not UTF-8 text ({exc.reason} at byte {exc.start})"
+        ) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"scenario: {path.name} is not valid TOML: {exc}") from exc
     except ValueError as exc:  # an integer of more than 4300 digits: int() refuses it
         why = " ".join(str(exc).split()).split(";")[0]
-        raise ConfigError(f"scenario: {path.name} holds an integer too long to read ({why})"
-                          ) from None
+        raise ConfigError(
+            f"scenario: {path.name} holds an integer too long to read ({why})"
+        ) from None
     except RecursionError:
         raise ConfigError(f"scenario: {path.name}: arrays or tables nested too deeply") from None
     return from_dict(data, path.resolve().parent)
@@ -257,7 +291,8 @@ def to_dict(s: Scenario) -> dict:
     ref = {f.name: getattr(s.reference, f.name) for f in fields(s.reference)}
     init = {"v": s.initial.v, "omega": s.initial.omega}
     init["pose_error" if s.mode == "trajectory" else "pose"] = (
-        s.initial.pose_error if s.mode == "trajectory" else s.initial.pose)
+        s.initial.pose_error if s.mode == "trajectory" else s.initial.pose
+    )
     c = s.controller
     if is_plugin(c.kind):
         ctrl = {"kind": c.kind, "params": thaw(c.params)}
@@ -276,16 +311,29 @@ def to_dict(s: Scenario) -> dict:
     if is_plugin(s.observer.kind):
         obs = {"kind": s.observer.kind, "params": thaw(s.observer.params)}
     else:
-        obs = {f.name: getattr(s.observer, f.name) for f in fields(s.observer)
-               if getattr(s.observer, f.name) is not None and f.name != "params"}
-    out = {"name": s.name, "mode": s.mode, "duration": s.duration, "control_dt": s.control_dt,
-           "record_every": s.record_every}
+        obs = {
+            f.name: getattr(s.observer, f.name)
+            for f in fields(s.observer)
+            if getattr(s.observer, f.name) is not None and f.name != "params"
+        }
+    out = {
+        "name": s.name,
+        "mode": s.mode,
+        "duration": s.duration,
+        "control_dt": s.control_dt,
+        "record_every": s.record_every,
+    }
     if s.description:
         out["description"] = s.description
     if s.plugin_path:
         out["plugin_path"] = list(s.plugin_path)
-    out.update(reference=ref, initial=init, controller=ctrl, observer=obs,
-               disturbance=[D.to_dict(d) for d in s.disturbances])
+    out.update(
+        reference=ref,
+        initial=init,
+        controller=ctrl,
+        observer=obs,
+        disturbance=[D.to_dict(d) for d in s.disturbances],
+    )
     out["actuator"] = s.actuator.as_dict()
     out["robot"] = _changed(s.robot, RobotSpec())
     out["mujoco"] = _changed(s.mujoco, MujocoOptions())
@@ -306,13 +354,23 @@ def to_dict(s: Scenario) -> dict:
 
 def _changed(obj, default) -> dict:
     """Fields of a dataclass that differ from ``default`` (all non-None fields if None)."""
-    return {f.name: getattr(obj, f.name) for f in fields(obj)
-            if getattr(obj, f.name) is not None
-            and (default is None or getattr(obj, f.name) != getattr(default, f.name))}
+    return {
+        f.name: getattr(obj, f.name)
+        for f in fields(obj)
+        if getattr(obj, f.name) is not None
+        and (default is None or getattr(obj, f.name) != getattr(default, f.name))
+    }
 
 
-_TOML_ESCAPES = {"\\": "\\\\", '"': '\\"', "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f",
-                 "\r": "\\r"}
+_TOML_ESCAPES = {
+    "\\": "\\\\",
+    '"': '\\"',
+    "\b": "\\b",
+    "\t": "\\t",
+    "\n": "\\n",
+    "\f": "\\f",
+    "\r": "\\r",
+}
 
 
 def _toml_value(v) -> str:
@@ -327,8 +385,14 @@ def _toml_value(v) -> str:
             raise ConfigError(f"scenario: cannot write non-finite value {v!r}")
         return repr(v)
     if isinstance(v, str):
-        return '"' + "".join(_TOML_ESCAPES.get(c) or (f"\\u{ord(c):04x}" if ord(c) < 0x20 or c == "\x7f"
-                                                      else c) for c in v) + '"'
+        return (
+            '"'
+            + "".join(
+                _TOML_ESCAPES.get(c) or (f"\\u{ord(c):04x}" if ord(c) < 0x20 or c == "\x7f" else c)
+                for c in v
+            )
+            + '"'
+        )
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
@@ -342,13 +406,16 @@ def dumps(s: Scenario) -> str:
         # top-level scalars and arrays of scalars (plugin_path); tables and arrays of tables
         # ([[disturbance]], [[event]]) follow below
         if not isinstance(value, (dict, list)) or (
-                isinstance(value, list) and not any(isinstance(v, dict) for v in value)
-                and key not in ("disturbance", "event")):
+            isinstance(value, list)
+            and not any(isinstance(v, dict) for v in value)
+            and key not in ("disturbance", "event")
+        ):
             lines.append(f"{key} = {_toml_value(value)}")
     for key in ("reference", "initial", "controller", "observer", "actuator"):
         lines.append(f"\n[{key}]")
-        lines += [f"{k} = {_toml_value(v)}" for k, v in data[key].items()
-                  if not isinstance(v, dict)]
+        lines += [
+            f"{k} = {_toml_value(v)}" for k, v in data[key].items() if not isinstance(v, dict)
+        ]
         for sub, table in data[key].items():
             if isinstance(table, dict):
                 lines.append(f"\n[{key}.{sub}]")

@@ -44,9 +44,12 @@ class InitialState:
         for name in ("pose", "pose_error"):
             p = getattr(self, name)
             if not isinstance(p, (list, tuple)) or len(p) != 3:
-                raise ConfigError(f"initial.{name}: expected three numbers [x, y, theta], got {p!r}")
-            object.__setattr__(self, name, tuple(V.finite(f"initial.{name}[{i}]", x)
-                                                 for i, x in enumerate(p)))
+                raise ConfigError(
+                    f"initial.{name}: expected three numbers [x, y, theta], got {p!r}"
+                )
+            object.__setattr__(
+                self, name, tuple(V.finite(f"initial.{name}[{i}]", x) for i, x in enumerate(p))
+            )
 
 
 VELOCITY_SOURCES = ("body", "encoders")
@@ -146,56 +149,75 @@ class Scenario:
         V.positive("duration", self.duration)
         V.positive("control_dt", self.control_dt)
         if self.control_dt > self.duration:
-            raise ConfigError(f"duration: {self.duration} s is shorter than one control step "
-                              f"(control_dt = {self.control_dt} s)")
-        if isinstance(self.record_every, bool) or not isinstance(self.record_every, int) \
-                or self.record_every < 1:
+            raise ConfigError(
+                f"duration: {self.duration} s is shorter than one control step "
+                f"(control_dt = {self.control_dt} s)"
+            )
+        if (
+            isinstance(self.record_every, bool)
+            or not isinstance(self.record_every, int)
+            or self.record_every < 1
+        ):
             raise ConfigError(f"record_every: expected an integer >= 1, got {self.record_every!r}")
         if not isinstance(self.description, str):
-            raise ConfigError(f"description: expected a string, got {type(self.description).__name__}")
+            raise ConfigError(
+                f"description: expected a string, got {type(self.description).__name__}"
+            )
         records = self.steps // self.record_every + 1  # an int: exact however large
         if records > MAX_RECORDS:
             shown = f"{records:,}" if records < 10**12 else f"{float(records):.3g}"
-            raise ConfigError(f"duration: {self.duration} s at control_dt={self.control_dt} s "
-                              f"records {shown} samples per signal "
-                              f"(limit {MAX_RECORDS:,}); raise record_every")
+            raise ConfigError(
+                f"duration: {self.duration} s at control_dt={self.control_dt} s "
+                f"records {shown} samples per signal "
+                f"(limit {MAX_RECORDS:,}); raise record_every"
+            )
         want = CircleReference if self.mode == "trajectory" else VelocityReference
         if not isinstance(self.reference, want):
             raise ConfigError(f"reference: mode {self.mode!r} needs a {want.__name__}")
         object.__setattr__(self, "disturbances", tuple(self.disturbances))
         object.__setattr__(self, "events", tuple(self.events))
-        for name, value, cls in (("gains", self.gains, Gains),
-                                 ("observer", self.observer, ObserverParams),
-                                 ("tracking", self.tracking, TrackingParams),
-                                 ("initial", self.initial, InitialState),
-                                 ("robot", self.robot, RobotSpec),
-                                 ("mujoco", self.mujoco, MujocoOptions),
-                                 ("arena", self.arena, ArenaSpec),
-                                 ("noise", self.noise, MeasurementNoise),
-                                 ("controller", self.controller, ControllerParams),
-                                 ("actuator", self.actuator, ActuatorSpec)):
+        for name, value, cls in (
+            ("gains", self.gains, Gains),
+            ("observer", self.observer, ObserverParams),
+            ("tracking", self.tracking, TrackingParams),
+            ("initial", self.initial, InitialState),
+            ("robot", self.robot, RobotSpec),
+            ("mujoco", self.mujoco, MujocoOptions),
+            ("arena", self.arena, ArenaSpec),
+            ("noise", self.noise, MeasurementNoise),
+            ("controller", self.controller, ControllerParams),
+            ("actuator", self.actuator, ActuatorSpec),
+        ):
             if not isinstance(value, cls):
                 raise ConfigError(f"{name}: expected a {cls.__name__}, got {type(value).__name__}")
         for i, d in enumerate(self.disturbances):
             if not isinstance(d, D.SPECS_TUPLE):
-                raise ConfigError(f"disturbance[{i}]: expected a disturbance spec "
-                                  f"({', '.join(D.KINDS)}), got {type(d).__name__}")
+                raise ConfigError(
+                    f"disturbance[{i}]: expected a disturbance spec "
+                    f"({', '.join(D.KINDS)}), got {type(d).__name__}"
+                )
         for i, ev in enumerate(self.events):
             if not isinstance(ev, PayloadEvent):
                 raise ConfigError(f"event[{i}]: expected a PayloadEvent, got {type(ev).__name__}")
             if ev.time > self.duration:
-                raise ConfigError(f"event[{i}].time: {ev.time} s is after the end of the run "
-                                  f"(duration = {self.duration} s)")
+                raise ConfigError(
+                    f"event[{i}].time: {ev.time} s is after the end of the run "
+                    f"(duration = {self.duration} s)"
+                )
         object.__setattr__(self, "events", tuple(sorted(self.events, key=lambda e: e.time)))
         if self.mujoco.timestep is not None:
             if self.robot.tyre_timeconst < 2.0 * self.mujoco.timestep:
-                raise ConfigError(f"mujoco.timestep: robot.tyre_timeconst = "
-                                  f"{self.robot.tyre_timeconst} s needs a timestep <= "
-                                  f"{self.robot.tyre_timeconst / 2} s (MuJoCo: >= 2 steps)")
+                raise ConfigError(
+                    f"mujoco.timestep: robot.tyre_timeconst = "
+                    f"{self.robot.tyre_timeconst} s needs a timestep <= "
+                    f"{self.robot.tyre_timeconst / 2} s (MuJoCo: >= 2 steps)"
+                )
             ratio = self.control_dt / self.mujoco.timestep
             if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9 * ratio:
-                raise ConfigError(f"mujoco.timestep: control_dt={self.control_dt} s must be an "
-                                  f"integer multiple of it, got {self.mujoco.timestep} s")
+                raise ConfigError(
+                    f"mujoco.timestep: control_dt={self.control_dt} s must be an "
+                    f"integer multiple of it, got {self.mujoco.timestep} s"
+                )
 
     @property
     def steps(self) -> int:
@@ -203,5 +225,5 @@ class Scenario:
         ``duration`` when the ratio is beyond the float range)."""
         return max(1, V.count("duration", self.duration, self.control_dt))
 
-    def with_duration(self, duration: float) -> "Scenario":
+    def with_duration(self, duration: float) -> Scenario:
         return replace(self, duration=V.positive("duration", duration))

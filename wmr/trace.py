@@ -10,16 +10,47 @@ import numpy as np
 
 # Signals the loop records for every controller (units in README "Trace signals"): the
 # plant's state, commanded and applied wheel torques [N m], the injected disturbance.
-LOOP_SIGNALS = ("t", "x", "y", "theta", "v", "omega", "tau_r", "tau_l", "tau_r_applied",
-                "tau_l_applied", "d_v", "d_w")
+LOOP_SIGNALS = (
+    "t",
+    "x",
+    "y",
+    "theta",
+    "v",
+    "omega",
+    "tau_r",
+    "tau_l",
+    "tau_r_applied",
+    "tau_l_applied",
+    "d_v",
+    "d_w",
+)
 # What the controller saw, with measurement noise (runs with [noise] only).
 NOISE_SIGNALS = ("v_meas", "omega_meas")
 # The signals of a run of the paper's controller (the loop's, the controller's and the
 # lumped disturbance of its velocity loop); wmr.continuous writes these too.
 BASE_SIGNALS = (
-    "t", "x", "y", "theta", "v", "omega", "v_ref", "omega_ref",
-    "e_v", "de_v", "e_w", "de_w", "tau_v", "tau_w", "tau_r", "tau_l",
-    "d_v", "d_w", "delta_v", "delta_w", "delta_hat_v", "delta_hat_w",
+    "t",
+    "x",
+    "y",
+    "theta",
+    "v",
+    "omega",
+    "v_ref",
+    "omega_ref",
+    "e_v",
+    "de_v",
+    "e_w",
+    "de_w",
+    "tau_v",
+    "tau_w",
+    "tau_r",
+    "tau_l",
+    "d_v",
+    "d_w",
+    "delta_v",
+    "delta_w",
+    "delta_hat_v",
+    "delta_hat_w",
 )
 TRAJECTORY_SIGNALS = ("x_r", "y_r", "theta_r", "x_e", "y_e", "theta_e")
 
@@ -54,12 +85,12 @@ class Trace:
         np.savez_compressed(path, **arrays)
 
     @classmethod
-    def load(cls, path: str | Path) -> "Trace":
+    def load(cls, path: str | Path) -> Trace:
         with np.load(path, allow_pickle=False) as f:
             meta = json.loads(str(f["__meta__"])) if "__meta__" in f.files else {}
             return cls({k: f[k] for k in f.files if k != "__meta__"}, meta)
 
-    def equal(self, other: "Trace") -> bool:
+    def equal(self, other: Trace) -> bool:
         """Bit-identical signals (NaN-aware) and the same signal names."""
         if self.names != other.names:
             return False

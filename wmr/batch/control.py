@@ -92,9 +92,12 @@ assert set(BATCH_LAWS) == set(TRACKING_LAWS)
 def vectorizable(sc) -> bool:
     """Whether ``sc``'s controller has a vectorized form: the paper's, ``anti_windup =
     "none"``, a built-in observer and (trajectory mode) a built-in law."""
-    return (sc.controller.kind == "paper" and sc.controller.anti_windup == "none"
-            and observers.has_batch_form(sc.observer.kind)
-            and (sc.mode == "velocity" or sc.tracking.law in BATCH_LAWS))
+    return (
+        sc.controller.kind == "paper"
+        and sc.controller.anti_windup == "none"
+        and observers.has_batch_form(sc.observer.kind)
+        and (sc.mode == "velocity" or sc.tracking.law in BATCH_LAWS)
+    )
 
 
 class PaperBatch:
@@ -122,8 +125,20 @@ class PaperBatch:
         self.law = law(scenarios, m, exact) if law is not None else None
         a = {name: np.zeros(n) for name in SIGNALS}
         self.arrays = a
-        (self.v_d, self.w_d, self.rate_v, self.rate_w, self.e_v, self.de_v, self.e_w,
-         self.de_w, self.tau_v, self.tau_w, self.dh_v, self.dh_w) = (a[k] for k in SIGNALS)
+        (
+            self.v_d,
+            self.w_d,
+            self.rate_v,
+            self.rate_w,
+            self.e_v,
+            self.de_v,
+            self.e_w,
+            self.de_w,
+            self.tau_v,
+            self.tau_w,
+            self.dh_v,
+            self.dh_w,
+        ) = (a[k] for k in SIGNALS)
         self.de_v_prev = np.zeros(n)
         self.de_w_prev = np.zeros(n)
         self.vd_prev = np.zeros(n)
@@ -134,16 +149,37 @@ class PaperBatch:
         self._first = True
         # the per-step loops' operands, built once (the arrays are updated in place)
         self._rates = ((self.v_d, self.vd_prev, self.rate_v), (self.w_d, self.wd_prev, self.rate_w))
-        self._channels = ((self.obs_v, self.e_v, self.de_v, self.de_v_prev, self.tau_v,
-                           self.dh_v, self.kp_v, self.kd_v),
-                          (self.obs_w, self.e_w, self.de_w, self.de_w_prev, self.tau_w,
-                           self.dh_w, self.kp_w, self.kd_w))
+        self._channels = (
+            (
+                self.obs_v,
+                self.e_v,
+                self.de_v,
+                self.de_v_prev,
+                self.tau_v,
+                self.dh_v,
+                self.kp_v,
+                self.kd_v,
+            ),
+            (
+                self.obs_w,
+                self.e_w,
+                self.de_w,
+                self.de_w_prev,
+                self.tau_w,
+                self.dh_w,
+                self.kp_w,
+                self.kd_w,
+            ),
+        )
 
     def metadata(self, i: int) -> dict:
         """Run i's ``controller`` metadata, as its single run records it."""
         sc = self.scenarios[i]
-        out = {"name": PaperController.name, "observer": sc.observer.kind,
-               "anti_windup": sc.controller.anti_windup}
+        out = {
+            "name": PaperController.name,
+            "observer": sc.observer.kind,
+            "anti_windup": sc.controller.anti_windup,
+        }
         if sc.mode == "trajectory":
             out["law"] = sc.tracking.law
         return out

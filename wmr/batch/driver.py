@@ -59,8 +59,14 @@ def _progress(progress, total: int):
     return (lambda done, _total: bar.update(done - bar.n)), bar
 
 
-def run(scenarios: Sequence[Scenario], plant: str = "ideal", *, keep_traces="none",
-        nthread: int | None = None, progress=None) -> BatchResult:
+def run(
+    scenarios: Sequence[Scenario],
+    plant: str = "ideal",
+    *,
+    keep_traces="none",
+    nthread: int | None = None,
+    progress=None,
+) -> BatchResult:
     """Run ``scenarios`` (one structure: :func:`wmr.batch.compatible`) on ``plant``
     (``"ideal"`` or ``"mujoco"``) together; each run equals its single run
     (:func:`wmr.loop.run`).
@@ -75,8 +81,9 @@ def run(scenarios: Sequence[Scenario], plant: str = "ideal", *, keep_traces="non
     V.choice("plant", plant, PLANTS)
     compatible(scenarios, plant)
     keep = kept(keep_traces, len(scenarios))
-    if nthread is not None and (isinstance(nthread, bool) or not isinstance(nthread, int)
-                                or nthread < 1):
+    if nthread is not None and (
+        isinstance(nthread, bool) or not isinstance(nthread, int) or nthread < 1
+    ):
         raise ConfigError(f"nthread: expected an integer >= 1 or None, got {nthread!r}")
     if not scenarios:
         return BatchResult((), [], [], [], {}, plant, "vectorized", 0.0)
@@ -130,10 +137,20 @@ def _meta(sc: Scenario, robot, ctrl_meta: dict, plant_meta: dict) -> dict:
     """Run metadata, as :func:`wmr.loop.run` stores it."""
     act = sc.actuator.build()
     lo, hi = act.torque_range(0.0)
-    out = {"scenario": sc.name, "mode": sc.mode, "control_dt": sc.control_dt,
-           "steps": sc.steps, "record_every": sc.record_every, "m_v": robot.m_v,
-           "m_w": robot.m_w, "r": robot.r, "R": robot.R, "d": robot.d,
-           "controller": ctrl_meta, "actuator": act.metadata()}
+    out = {
+        "scenario": sc.name,
+        "mode": sc.mode,
+        "control_dt": sc.control_dt,
+        "steps": sc.steps,
+        "record_every": sc.record_every,
+        "m_v": robot.m_v,
+        "m_w": robot.m_w,
+        "r": robot.r,
+        "R": robot.R,
+        "d": robot.d,
+        "controller": ctrl_meta,
+        "actuator": act.metadata(),
+    }
     if hi < float("inf"):
         out["torque_limit"] = [[lo, hi], [lo, hi]]
     out.update(plant_meta)
@@ -185,8 +202,11 @@ def _vectorized(scenarios, plant_kind, keep, nthread, report) -> BatchResult:
         from wmr.loop import initial_pose
 
         poses = np.array([initial_pose(sc) for sc in scenarios], dtype=float).T
-        plant.reset(poses, np.array([sc.initial.v for sc in scenarios], dtype=float),
-                    np.array([sc.initial.omega for sc in scenarios], dtype=float))
+        plant.reset(
+            poses,
+            np.array([sc.initial.v for sc in scenarios], dtype=float),
+            np.array([sc.initial.omega for sc in scenarios], dtype=float),
+        )
         # the measurement reads the plant's arrays (updated in place); noise adds to copies
         for name in ("x", "y", "theta", "wheel_speed_r", "wheel_speed_l"):
             setattr(m, name, getattr(plant, name))
@@ -196,10 +216,20 @@ def _vectorized(scenarios, plant_kind, keep, nthread, report) -> BatchResult:
             m.v, m.omega = plant.v, plant.omega
         u_r, u_l = np.zeros(n), np.zeros(n)
         m.tau_r_applied, m.tau_l_applied = u_r, u_l
-        sources = {"t": None, "x": plant.x, "y": plant.y, "theta": plant.theta,
-                   "v": plant.v, "omega": plant.omega, "tau_r": ctrl.tau_r, "tau_l": ctrl.tau_l,
-                   "tau_r_applied": u_r, "tau_l_applied": u_l, "d_v": plant.d_v,
-                   "d_w": plant.d_w}
+        sources = {
+            "t": None,
+            "x": plant.x,
+            "y": plant.y,
+            "theta": plant.theta,
+            "v": plant.v,
+            "omega": plant.omega,
+            "tau_r": ctrl.tau_r,
+            "tau_l": ctrl.tau_l,
+            "tau_r_applied": u_r,
+            "tau_l_applied": u_l,
+            "d_v": plant.d_v,
+            "d_w": plant.d_w,
+        }
         assert tuple(sources) == LOOP_SIGNALS
         if traj:
             sources.update((k, getattr(m, k)) for k in TRAJECTORY_SIGNALS)
@@ -209,11 +239,20 @@ def _vectorized(scenarios, plant_kind, keep, nthread, report) -> BatchResult:
         sources.update(plant.extra_arrays())
         mujoco = plant_kind == "mujoco"
         encoders = plant.encoders if mujoco else None
-        metrics = OnlineMetrics(sources, n_rec, [r.m_v for r in robots],
-                                [r.m_w for r in robots], plant.lo, plant.hi, traj, encoders)
+        metrics = OnlineMetrics(
+            sources,
+            n_rec,
+            [r.m_v for r in robots],
+            [r.m_w for r in robots],
+            plant.lo,
+            plant.hi,
+            traj,
+            encoders,
+        )
         rec = Recorder(sources, n_rec, keep) if keep else None
-        dead = _loop(scenarios, plant, m, refs, ctrl, metrics, rec, noise, u_r, u_l, report,
-                     start_bad)
+        dead = _loop(
+            scenarios, plant, m, refs, ctrl, metrics, rec, noise, u_r, u_l, report, start_bad
+        )
         if rec is not None:
             rec.flush()
         status, error, metric_list, traces = [], [], [], {}
@@ -239,8 +278,9 @@ def _vectorized(scenarios, plant_kind, keep, nthread, report) -> BatchResult:
     return BatchResult(scenarios, status, error, metric_list, traces, plant_kind, "vectorized")
 
 
-def _loop(scenarios, plant, m, refs, ctrl, metrics, rec, noise, u_r, u_l, report,
-          start_bad=None) -> np.ndarray:
+def _loop(
+    scenarios, plant, m, refs, ctrl, metrics, rec, noise, u_r, u_l, report, start_bad=None
+) -> np.ndarray:
     """Step every run to the end; return the runs taken out as diverged (a bool array)."""
     sc0 = scenarios[0]
     n = len(scenarios)

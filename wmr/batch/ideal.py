@@ -65,8 +65,9 @@ class IdealBatch:
         self.robots = robots
         for sc in scenarios:
             if sc.actuator.kind != "torque":
-                raise ConfigError(f"actuator.kind: the ideal plant has no {sc.actuator.kind!r} "
-                                  f"model")
+                raise ConfigError(
+                    f"actuator.kind: the ideal plant has no {sc.actuator.kind!r} model"
+                )
         self.dt = scenarios[0].control_dt
         self.m_v = np.array([r.m_v for r in robots])
         self._inv_mv = np.empty(n)
@@ -82,16 +83,28 @@ class IdealBatch:
         self._event_at = sorted({int(k) for steps, _ in self._events for k in steps})
         self._payload = np.zeros(n)
         self._sig_v, self._sig_w = batch_channels(scenarios)
-        (self.x, self.y, self.theta, self.v, self.omega, self.wheel_speed_r,
-         self.wheel_speed_l, self.d_v, self.d_w) = (np.zeros(n) for _ in range(9))
+        (
+            self.x,
+            self.y,
+            self.theta,
+            self.v,
+            self.omega,
+            self.wheel_speed_r,
+            self.wheel_speed_l,
+            self.d_v,
+            self.d_w,
+        ) = (np.zeros(n) for _ in range(9))
         self._f1v = self._f2v = self._f1w = self._f2w = 0.0  # set by reset()
         self._f1, self._f2, self._d = np.zeros(n), np.zeros(n), np.zeros(n)
-        (self._tau_v, self._tau_w, self._ds, self._dpsi, self._dv, self._dw,
-         self._t1, self._t2) = (np.zeros(n) for _ in range(8))
+        (self._tau_v, self._tau_w, self._ds, self._dpsi, self._dv, self._dw, self._t1, self._t2) = (
+            np.zeros(n) for _ in range(8)
+        )
         self._s = Scratch(n)
         # the per-step loop's operands, built once (every array is updated in place)
-        self._channels = ((self._tau_v, self._inv_mv, self.v, self._ds, self._dv),
-                          (self._tau_w, self._inv_mw, self.omega, self._dpsi, self._dw))
+        self._channels = (
+            (self._tau_v, self._inv_mv, self.v, self._ds, self._dv),
+            (self._tau_w, self._inv_mw, self.omega, self._dpsi, self._dw),
+        )
         self._k = 0
         self._next = 0
         self.bad = None
@@ -180,8 +193,15 @@ class IdealBatch:
         self._k += 1
         t1 = self._k * h
         mul, add = np.multiply, np.add
-        tau_v, tau_w, ds, dpsi, dv, dw, t = (self._tau_v, self._tau_w, self._ds, self._dpsi,
-                                              self._dv, self._dw, self._t1)
+        tau_v, tau_w, ds, dpsi, dv, dw, t = (
+            self._tau_v,
+            self._tau_w,
+            self._ds,
+            self._dpsi,
+            self._dv,
+            self._dw,
+            self._t1,
+        )
         add(tau_r, tau_l, out=tau_v)
         mul(tau_v, self._inv_r, out=tau_v)
         np.subtract(tau_r, tau_l, out=tau_w)
@@ -196,11 +216,13 @@ class IdealBatch:
             mul(tau, h, out=dvel)  # tau h / m
             mul(dvel, inv_m, out=dvel)
         if not self._sig_v.zero:
-            self._f1v, self._f2v = self._integrate(self._sig_v, t1, self._f1v, self._f2v,
-                                                   self.d_v, dv, ds, self._inv_mv)
+            self._f1v, self._f2v = self._integrate(
+                self._sig_v, t1, self._f1v, self._f2v, self.d_v, dv, ds, self._inv_mv
+            )
         if not self._sig_w.zero:
-            self._f1w, self._f2w = self._integrate(self._sig_w, t1, self._f1w, self._f2w,
-                                                   self.d_w, dw, dpsi, self._inv_mw)
+            self._f1w, self._f2w = self._integrate(
+                self._sig_w, t1, self._f1w, self._f2w, self.d_w, dw, dpsi, self._inv_mw
+            )
         add(self.v, dv, out=self.v)
         add(self.omega, dw, out=self.omega)
         arc_into(self.x, self.y, self.theta, ds, dpsi, self.x, self.y, self.theta, self._s)
@@ -209,10 +231,13 @@ class IdealBatch:
             for a in (self.x, self.y, self.theta, self.v, self.omega):
                 np.copyto(a, 0.0, where=self._dead)
         # the envelope (NaN fails the comparison)
-        if not (np.abs(self.v, out=t).max() <= SPEED_ENVELOPE
-                and np.abs(self.omega, out=t).max() <= YAW_RATE_ENVELOPE):
-            self.bad = ~((np.abs(self.v) <= SPEED_ENVELOPE)
-                         & (np.abs(self.omega) <= YAW_RATE_ENVELOPE))
+        if not (
+            np.abs(self.v, out=t).max() <= SPEED_ENVELOPE
+            and np.abs(self.omega, out=t).max() <= YAW_RATE_ENVELOPE
+        ):
+            self.bad = ~(
+                (np.abs(self.v) <= SPEED_ENVELOPE) & (np.abs(self.omega) <= YAW_RATE_ENVELOPE)
+            )
         else:
             self.bad = None
 

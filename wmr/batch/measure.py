@@ -34,11 +34,23 @@ class BatchMeasurement:
     def __init__(self, n: int, *, dt: float, robots, mode: str, actuators=None):
         for name in MEASUREMENT_FIELDS:
             object.__setattr__(self, name, None)
-        for name in ("v", "omega", "x", "y", "theta", "wheel_speed_r", "wheel_speed_l",
-                     "tau_r_applied", "tau_l_applied"):
+        for name in (
+            "v",
+            "omega",
+            "x",
+            "y",
+            "theta",
+            "wheel_speed_r",
+            "wheel_speed_l",
+            "tau_r_applied",
+            "tau_l_applied",
+        ):
             setattr(self, name, np.zeros(n))
-        names = (("v_d", "omega_d", "v_d_rate", "omega_d_rate") if mode == "velocity" else
-                 ("x_r", "y_r", "theta_r", "v_r", "omega_r", "x_e", "y_e", "theta_e"))
+        names = (
+            ("v_d", "omega_d", "v_d_rate", "omega_d_rate")
+            if mode == "velocity"
+            else ("x_r", "y_r", "theta_r", "v_r", "omega_r", "x_e", "y_e", "theta_e")
+        )
         for name in names:
             setattr(self, name, np.zeros(n))
         self.n = n
@@ -172,8 +184,9 @@ class CircleReferences:
         self.shared = refs[0] if all(r == refs[0] for r in refs) else None
         m.v_r[:] = [r.v for r in refs]
         m.omega_r[:] = [r.omega for r in refs]
-        self.x0, self.y0, self.th0 = (np.array([r.pose0[i] for r in refs], dtype=float)
-                                      for i in range(3))
+        self.x0, self.y0, self.th0 = (
+            np.array([r.pose0[i] for r in refs], dtype=float) for i in range(3)
+        )
         n = len(refs)
         self._ds = np.empty(n)
         self._dpsi = np.empty(n)
@@ -188,5 +201,4 @@ class CircleReferences:
             return
         np.multiply(m.v_r, t, out=self._ds)
         np.multiply(m.omega_r, t, out=self._dpsi)
-        arc_into(self.x0, self.y0, self.th0, self._ds, self._dpsi, m.x_r, m.y_r, m.theta_r,
-                 self._s)
+        arc_into(self.x0, self.y0, self.th0, self._ds, self._dpsi, m.x_r, m.y_r, m.theta_r, self._s)

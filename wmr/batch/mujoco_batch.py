@@ -67,13 +67,17 @@ class MujocoBatch:
         variants = [models.variant(sc.robot) for sc in scenarios]
         self.models_compiled = models.compiled
         # the single plant of run 0 (autoreset off, its motors, sensors, substeps)
-        p0 = self._p0 = MujocoPlant(copy.copy(models.base), sc0.control_dt,
-                                    velocity_source=sc0.mujoco.velocity_source,
-                                    actuator=sc0.actuator)
+        p0 = self._p0 = MujocoPlant(
+            copy.copy(models.base),
+            sc0.control_dt,
+            velocity_source=sc0.mujoco.velocity_source,
+            actuator=sc0.actuator,
+        )
         self.substeps = p0.substeps
         self._h = p0._h
-        self.batch = b = mjb.Batch(p0.model, n, nthread=0 if nthread is None else nthread,
-                                   persistent=True)
+        self.batch = b = mjb.Batch(
+            p0.model, n, nthread=0 if nthread is None else nthread, persistent=True
+        )
         by_variant: dict = {}
         for i, v in enumerate(variants):
             by_variant.setdefault(id(v), (v, []))[1].append(i)
@@ -82,20 +86,25 @@ class MujocoBatch:
                 try:
                     b.expand(field)[idx] = values
                 except ValueError as exc:
-                    raise ConfigError(f"robot: the runs' robots differ in {field}, which "
-                                      f"MuJoCo's batch cannot vary per run ({exc})") from None
+                    raise ConfigError(
+                        f"robot: the runs' robots differ in {field}, which "
+                        f"MuJoCo's batch cannot vary per run ({exc})"
+                    ) from None
         self._configure_actuators(scenarios)
         self._models = [v.model if v.model is not None else models.base for v in variants]
         self.robots = [v.robot for v in variants]
         limits = [sc.actuator.build().torque_range() for sc in scenarios]
         self.lo = np.array([lo for lo, _ in limits])
         self.hi = np.array([hi for _, hi in limits])
-        self.encoders = (np.array([0.5 * r.r for r in self.robots]),  # as MujocoPlant's
-                         np.array([r.r / (2.0 * r.R) for r in self.robots]))
+        self.encoders = (
+            np.array([0.5 * r.r for r in self.robots]),  # as MujocoPlant's
+            np.array([r.r / (2.0 * r.R) for r in self.robots]),
+        )
         self._chassis = p0._chassis
         mass = b.expanded("body_mass")
-        self._mass0 = (np.full(n, p0._chassis_mass0) if mass is None
-                       else mass[:, self._chassis].copy())
+        self._mass0 = (
+            np.full(n, p0._chassis_mass0) if mass is None else mass[:, self._chassis].copy()
+        )
         self._use_body = p0._use_body
         self._refused = refused_payloads(scenarios, self._mass0, floor=mujoco.mjMINVAL)
         self._events = event_steps(scenarios, self.dt)
@@ -111,8 +120,10 @@ class MujocoBatch:
         # (force component, heading column) and (torque component, body z column) views of
         # the row-major xmat: heading = its column 0, body z = its column 2
         f, xm = self._xfrc, self._xmat
-        self._wrench_cols = ([(f[:, j], xm[:, c]) for j, c in ((0, 0), (1, 3), (2, 6))],
-                             [(f[:, j], xm[:, c]) for j, c in ((3, 2), (4, 5), (5, 8))])
+        self._wrench_cols = (
+            [(f[:, j], xm[:, c]) for j, c in ((0, 0), (1, 3), (2, 6))],
+            [(f[:, j], xm[:, c]) for j, c in ((3, 2), (4, 5), (5, 8))],
+        )
         sd = b.bind("sensordata")
         ip, iq, iv = p0._i_pos, p0._i_quat, p0._i_vel
         col = lambda i: sd[:, i]  # noqa: E731
@@ -121,9 +132,19 @@ class MujocoBatch:
         self._wr_s, self._wl_s = col(p0._i_wr), col(p0._i_wl)
         self._vb_s, self._wb_s, self._vlat_s = col(iv), col(p0._i_gyro + 2), col(iv + 1)
         self._act_r, self._act_l = p0._act_r, p0._act_l
-        (self.x, self.y, self.theta, self.v, self.omega, self.wheel_speed_r,
-         self.wheel_speed_l, self.d_v, self.d_w, self._yaw_raw, self._yaw) = (
-            np.zeros(n) for _ in range(11))
+        (
+            self.x,
+            self.y,
+            self.theta,
+            self.v,
+            self.omega,
+            self.wheel_speed_r,
+            self.wheel_speed_l,
+            self.d_v,
+            self.d_w,
+            self._yaw_raw,
+            self._yaw,
+        ) = (np.zeros(n) for _ in range(11))
         self._t1, self._t2 = np.zeros(n), np.zeros(n)
         self._b1 = np.zeros(n, dtype=bool)
         self._ids = None  # the simulations stepped (None: all)
@@ -136,9 +157,13 @@ class MujocoBatch:
 
     def extra_arrays(self) -> dict:
         """The raw MuJoCo signals a single run records (live views of the sensor data)."""
-        return dict(zip(MujocoPlant.RAW_SIGNALS, (self._wr_s, self._wl_s, self._vb_s,
-                                                  self._wb_s, self._vlat_s, self._z_s),
-                        strict=True))
+        return dict(
+            zip(
+                MujocoPlant.RAW_SIGNALS,
+                (self._wr_s, self._wl_s, self._vb_s, self._wb_s, self._vlat_s, self._z_s),
+                strict=True,
+            )
+        )
 
     def reset(self, poses, v0, w0) -> None:
         b = self.batch
@@ -153,7 +178,7 @@ class MujocoBatch:
             self.qpos[i] = M.initial_qpos(m, x, y, th)
             dof = m.jnt_dofadr[p._free]
             qv = self.qvel[i]
-            qv[dof:dof + 6] = (v * math.cos(th), v * math.sin(th), 0.0, 0.0, 0.0, w)
+            qv[dof : dof + 6] = (v * math.cos(th), v * math.sin(th), 0.0, 0.0, 0.0, w)
             R, r = self.robots[i].R, self.robots[i].r
             qv[m.jnt_dofadr[p._jr]] = (v + w * R) / r
             qv[m.jnt_dofadr[p._jl]] = (v - w * R) / r
@@ -171,14 +196,18 @@ class MujocoBatch:
         """Each run's motors as MujocoPlant._configure_actuators makes them: torque limited to
         ``+-torque_limit`` (ctrlrange) or unlimited; run 0's are the batch model's."""
         p0 = self._p0
-        base = [(bool(p0.model.actuator_ctrllimited[a]), tuple(p0.model.actuator_ctrlrange[a]))
-                for a in (p0._act_r, p0._act_l)]
+        base = [
+            (bool(p0.model.actuator_ctrllimited[a]), tuple(p0.model.actuator_ctrlrange[a]))
+            for a in (p0._act_r, p0._act_l)
+        ]
         limited = ranges = None
         for i, sc in enumerate(scenarios):
             spec = sc.actuator
             for k, a in enumerate((p0._act_r, p0._act_l)):
-                want = (spec.limited, (-spec.torque_limit, spec.torque_limit) if spec.limited
-                        else base[k][1])
+                want = (
+                    spec.limited,
+                    (-spec.torque_limit, spec.torque_limit) if spec.limited else base[k][1],
+                )
                 if want == base[k]:
                     continue
                 if limited is None:
@@ -335,8 +364,9 @@ class MujocoBatch:
         """Run i's plant metadata, as its single plant's (its warnings from the batch)."""
         meta = self._p0.metadata()
         w = self.batch.warning[i]
-        meta["mujoco_warnings"] = {name: int(w[j, 0]) for j, name in enumerate(MP._WARNINGS)
-                                   if w[j, 0]}
+        meta["mujoco_warnings"] = {
+            name: int(w[j, 0]) for j, name in enumerate(MP._WARNINGS) if w[j, 0]
+        }
         return meta
 
     def close(self) -> None:

@@ -98,8 +98,9 @@ class EsoBatch:
 
     def __init__(self, observers):
         n = len(observers)
-        (self.a11, self.a12, self.a21, self.a22,
-         self.b11, self.b12, self.b21, self.b22) = (_attr(observers, k) for k in self._PHI)
+        (self.a11, self.a12, self.a21, self.a22, self.b11, self.b12, self.b21, self.b22) = (
+            _attr(observers, k) for k in self._PHI
+        )
         self.z1 = np.zeros(n)
         self.z2 = np.zeros(n)
         self._n1 = np.empty(n)
@@ -136,8 +137,12 @@ BATCH_OBSERVERS.register("dob", DobBatch)
 BATCH_OBSERVERS.register("none", NoneBatch)
 BATCH_OBSERVERS.register("tde", TdeBatch)
 BATCH_OBSERVERS.register("eso", EsoBatch)
-_CLASSES = {"dob": FirstOrderDOB, "none": NoObserver, "tde": TimeDelayEstimator,
-            "eso": ExtendedStateObserver}
+_CLASSES = {
+    "dob": FirstOrderDOB,
+    "none": NoObserver,
+    "tde": TimeDelayEstimator,
+    "eso": ExtendedStateObserver,
+}
 
 
 def has_batch_form(kind: str) -> bool:

@@ -53,28 +53,46 @@ class OnlineMetrics:
         self._b1 = np.empty(n, dtype=bool)
         self._b2 = np.empty(n, dtype=bool)
         # delta - delta_hat per channel, then the position error and slip: computed per sample
-        self._err = [(z(), src[f"d_{c}"], np.asarray(m, dtype=float), src[f"{r}_ref_rate"],
-                      src[f"delta_hat_{c}"]) for c, r, m in (("v", "v", m_v), ("w", "omega", m_w))]
+        self._err = [
+            (
+                z(),
+                src[f"d_{c}"],
+                np.asarray(m, dtype=float),
+                src[f"{r}_ref_rate"],
+                src[f"delta_hat_{c}"],
+            )
+            for c, r, m in (("v", "v", m_v), ("w", "omega", m_w))
+        ]
         self.pos2 = z() if traj else None  # x_e^2 + y_e^2: the position error squared
         self._xy = (src["x_e"], src["y_e"]) if traj else None
         self.encoders = encoders
         self._slip = []
         if encoders is not None:
             half_r, r_over_2R = encoders
-            self._slip = [(z(), src["v_body"], half_r, np.add),
-                          (z(), src["omega_body"], r_over_2R, np.subtract)]
+            self._slip = [
+                (z(), src["v_body"], half_r, np.add),
+                (z(), src["omega_body"], r_over_2R, np.subtract),
+            ]
             self._wheels = (src["wheel_speed_r"], src["wheel_speed_l"])
         # sums of squares: (signal, block sum, sum before the steady-state window, in it)
-        sq = [("de_v", src["de_v"]), ("de_w", src["de_w"]), ("err_v", self._err[0][0]),
-              ("err_w", self._err[1][0])]
+        sq = [
+            ("de_v", src["de_v"]),
+            ("de_w", src["de_w"]),
+            ("err_v", self._err[0][0]),
+            ("err_w", self._err[1][0]),
+        ]
         sq += [(f"slip_{c}", a) for c, (a, *_) in zip("vw", self._slip, strict=False)]
         self._sq = [(name, x, z(), z(), z(), False) for name, x in sq]
         if traj:  # already squared (no hypot per sample)
             self._sq.append(("pos", self.pos2, z(), z(), z(), True))
         # largest magnitudes: over the whole run (and, in the final window, over it)
         run_peaks = [("tau_r", src["tau_r"]), ("tau_l", src["tau_l"])]
-        fin_peaks = [("de_v", src["de_v"]), ("de_w", src["de_w"]), ("e_v", src["e_v"]),
-                     ("e_w", src["e_w"])]
+        fin_peaks = [
+            ("de_v", src["de_v"]),
+            ("de_w", src["de_w"]),
+            ("e_v", src["e_v"]),
+            ("e_w", src["e_w"]),
+        ]
         if traj:
             run_peaks.append(("theta_e", src["theta_e"]))
             fin_peaks.append(("theta_e", src["theta_e"]))
@@ -139,8 +157,9 @@ class OnlineMetrics:
     def result(self, i: int) -> dict:
         """Run i's metrics, named and ordered as :func:`wmr.metrics.compute` names them."""
         n, n_ss = self.n, self.n - self.ss
-        sums = {name: (before[i] + steady[i], steady[i]) for name, _, _, before, steady, _
-                in self._sq}
+        sums = {
+            name: (before[i] + steady[i], steady[i]) for name, _, _, before, steady, _ in self._sq
+        }
         rms = lambda name, k, count: float(np.sqrt(sums[name][k] / count))  # noqa: E731
         run = {name: float(p[i]) for name, _, p in self._run_peaks}
         fin = {name: float(p[i]) for name, _, p in self._fin_peaks}
@@ -180,8 +199,7 @@ class Recorder:
         self.keep = np.asarray(keep, dtype=np.intp)
         k = len(self.keep)
         self.chunk = c = max(1, min(n_rec, CHUNK_ELEMENTS // max(k, 1)))
-        self._sources = [(sources[name], np.empty((c, k))) for name in self.names
-                         if name != "t"]
+        self._sources = [(sources[name], np.empty((c, k))) for name in self.names if name != "t"]
         self._rows = [[buf[i] for i in range(c)] for _, buf in self._sources]
         self._t = np.empty(c)
         self._store = {name: np.empty((k, n_rec)) for name in self.names}
@@ -204,10 +222,9 @@ class Recorder:
         m, j0 = self._i, self._j0
         if m == 0:
             return
-        self._store["t"][:, j0:j0 + m] = self._t[:m]
-        for name, (_, buf) in zip((k for k in self.names if k != "t"), self._sources,
-                                  strict=True):
-            self._store[name][:, j0:j0 + m] = buf[:m].T
+        self._store["t"][:, j0 : j0 + m] = self._t[:m]
+        for name, (_, buf) in zip((k for k in self.names if k != "t"), self._sources, strict=True):
+            self._store[name][:, j0 : j0 + m] = buf[:m].T
         self._j0 = j0 + m
         self._i = 0
 

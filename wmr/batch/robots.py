@@ -48,8 +48,10 @@ def fields_differing(a: mujoco.MjModel, b: mujoco.MjModel) -> list[str]:
     for name in sorted(mjb.MODEL_FIELDS):
         x, y = field_values(a, name), field_values(b, name)
         if x.shape != y.shape:
-            raise ConfigError("robot: the runs' robots compile to models of different sizes; "
-                              "a batch needs one structure")
+            raise ConfigError(
+                "robot: the runs' robots compile to models of different sizes; "
+                "a batch needs one structure"
+            )
         if not np.array_equal(x, y):
             out.append(name)
     return out
@@ -61,10 +63,11 @@ def same_model(a: mujoco.MjModel, b: mujoco.MjModel) -> bool:
         x = getattr(a, name, None) if not name.startswith("_") else None
         if isinstance(x, np.ndarray) and not np.array_equal(x, getattr(b, name)):
             return False
-    return not any(not np.array_equal(field_values(a, f"opt.{name}"),
-                                      field_values(b, f"opt.{name}"))
-                   for name in dir(a.opt)
-                   if not name.startswith("_") and not callable(getattr(a.opt, name)))
+    return not any(
+        not np.array_equal(field_values(a, f"opt.{name}"), field_values(b, f"opt.{name}"))
+        for name in dir(a.opt)
+        if not name.startswith("_") and not callable(getattr(a.opt, name))
+    )
 
 
 @dataclass
@@ -118,9 +121,11 @@ class RobotModels:
         return m
 
     def _from_model(self, m: mujoco.MjModel) -> Variant:
-        return Variant(M.reduced_inertia(m),
-                       {f: field_values(m, f).copy() for f in fields_differing(self.base, m)},
-                       m)
+        return Variant(
+            M.reduced_inertia(m),
+            {f: field_values(m, f).copy() for f in fields_differing(self.base, m)},
+            m,
+        )
 
     def variant(self, spec) -> Variant:
         found = self._variants.get(spec)
@@ -142,8 +147,9 @@ class RobotModels:
             self._provides[diff] = sorted(out.fields) if ok else None
         elif provides is not None:
             m = self._patch(spec)
-            out = Variant(M.reduced_inertia(m),
-                          {f: field_values(m, f).copy() for f in provides}, None)
+            out = Variant(
+                M.reduced_inertia(m), {f: field_values(m, f).copy() for f in provides}, None
+            )
         else:
             self.compiled += 1
             out = self._from_model(self._compile(spec))

@@ -103,10 +103,11 @@ class BatchChannel:
             c, _ = _column([run[1][p][0] for run in per_run])
             t0, t00 = _column([run[1][p][1] for run in per_run])
             self._poly.append((c, t0, t00, per_run[0][1][p][2]))
-        uniform = (all(u is not None and float(a.min()) == float(a.max())
-                       for a, _, _, _, u in self._sin)
-                   and all(t00 is not None and float(c.min()) == float(c.max())
-                           for c, _, t00, _ in self._poly))
+        uniform = all(
+            u is not None and float(a.min()) == float(a.max()) for a, _, _, _, u in self._sin
+        ) and all(
+            t00 is not None and float(c.min()) == float(c.max()) for c, _, t00, _ in self._poly
+        )
         #: Every run has the same terms: the first run's own ChannelSignal (``first``), whose
         #: ``eval`` gives every run's floats.
         self.shared = first if uniform and not self.zero else None
@@ -193,5 +194,7 @@ class BatchChannel:
 def batch_channels(scenarios) -> tuple[BatchChannel, BatchChannel]:
     """``(d_v, d_w)`` of the runs of ``scenarios`` (one structure: :func:`layout`)."""
     firsts = split_channels(scenarios[0].disturbances)
-    return tuple(BatchChannel([channel_terms(sc.disturbances, ch) for sc in scenarios], first)
-                 for ch, first in zip(CHANNELS, firsts, strict=True))
+    return tuple(
+        BatchChannel([channel_terms(sc.disturbances, ch) for sc in scenarios], first)
+        for ch, first in zip(CHANNELS, firsts, strict=True)
+    )

@@ -47,18 +47,27 @@ def structure(sc: Scenario, plant: str | None = None) -> tuple[tuple[str, object
     if not isinstance(sc, Scenario):
         raise ConfigError(f"scenarios: expected Scenario objects, got {type(sc).__name__}")
     traj = sc.mode == "trajectory"
-    out = [("mode", sc.mode), ("duration", sc.steps), ("control_dt", sc.control_dt),
-           ("record_every", sc.record_every), ("controller.kind", sc.controller.kind),
-           ("controller.anti_windup", sc.controller.anti_windup),
-           ("observer.kind", sc.observer.kind),
-           ("controller.law", sc.tracking.law if traj else None),
-           ("disturbance", layout(sc.disturbances)),
-           ("event", len(sc.events)), ("noise", sc.noise.active),
-           ("actuator.kind", sc.actuator.kind)]
+    out = [
+        ("mode", sc.mode),
+        ("duration", sc.steps),
+        ("control_dt", sc.control_dt),
+        ("record_every", sc.record_every),
+        ("controller.kind", sc.controller.kind),
+        ("controller.anti_windup", sc.controller.anti_windup),
+        ("observer.kind", sc.observer.kind),
+        ("controller.law", sc.tracking.law if traj else None),
+        ("disturbance", layout(sc.disturbances)),
+        ("event", len(sc.events)),
+        ("noise", sc.noise.active),
+        ("actuator.kind", sc.actuator.kind),
+    ]
     if plant in (None, "mujoco"):
         key = physics_key(sc, "mujoco")
-        out += [("arena", key["arena"]), ("mujoco", key["mujoco"]),
-                ("robot.payload_mass", sc.robot.payload_mass > 0.0)]
+        out += [
+            ("arena", key["arena"]),
+            ("mujoco", key["mujoco"]),
+            ("robot.payload_mass", sc.robot.payload_mass > 0.0),
+        ]
     return tuple(out)
 
 
@@ -95,16 +104,19 @@ def compatible(scenarios: Sequence[Scenario], plant: str | None = None) -> None:
                 raise ConfigError(
                     f"{field}: runs 0 ({scenarios[0].name!r}) and {i} ({sc.name!r}) of the batch "
                     f"differ ({_shown(field, a)} vs {_shown(field, b)}); a batch needs one "
-                    f"structure (wmr.batch.group splits scenarios into compatible batches)")
+                    f"structure (wmr.batch.group splits scenarios into compatible batches)"
+                )
 
 
-def group(scenarios: Sequence[Scenario], plant: str | None = None, *,
-          max_size: int | None = None) -> list[list[int]]:
+def group(
+    scenarios: Sequence[Scenario], plant: str | None = None, *, max_size: int | None = None
+) -> list[list[int]]:
     """Indices of ``scenarios`` grouped into compatible batches (each :func:`compatible` on
     ``plant``; None: on either plant), in order of first appearance, indices ascending;
     ``max_size`` splits a group into consecutive batches of at most that many runs."""
-    if max_size is not None and (isinstance(max_size, bool) or not isinstance(max_size, int)
-                                 or max_size < 1):
+    if max_size is not None and (
+        isinstance(max_size, bool) or not isinstance(max_size, int) or max_size < 1
+    ):
         raise ConfigError(f"max_size: expected an integer >= 1 or None, got {max_size!r}")
     groups: dict = {}
     for i, sc in enumerate(scenarios):
@@ -112,7 +124,7 @@ def group(scenarios: Sequence[Scenario], plant: str | None = None, *,
     out = []
     for idx in groups.values():
         step = len(idx) if max_size is None else max_size
-        out += [idx[j:j + step] for j in range(0, len(idx), step)]
+        out += [idx[j : j + step] for j in range(0, len(idx), step)]
     return out
 
 
@@ -124,11 +136,14 @@ def kept(keep_traces, n: int) -> tuple[int, ...]:
             return ()
         if keep_traces == "all":
             return tuple(range(n))
-        raise ConfigError(f"keep_traces: {keep_traces!r} is not one of 'none', 'all', an "
-                          f"integer >= 0 or a sequence of run indices")
+        raise ConfigError(
+            f"keep_traces: {keep_traces!r} is not one of 'none', 'all', an "
+            f"integer >= 0 or a sequence of run indices"
+        )
     if isinstance(keep_traces, bool):
-        raise ConfigError(f"keep_traces: expected 'none', 'all', an integer or indices, got "
-                          f"{keep_traces!r}")
+        raise ConfigError(
+            f"keep_traces: expected 'none', 'all', an integer or indices, got {keep_traces!r}"
+        )
     if isinstance(keep_traces, int):
         if keep_traces < 0:
             raise ConfigError(f"keep_traces: expected an integer >= 0, got {keep_traces}")
@@ -136,8 +151,10 @@ def kept(keep_traces, n: int) -> tuple[int, ...]:
     try:
         items = list(keep_traces)
     except TypeError:
-        raise ConfigError(f"keep_traces: expected 'none', 'all', an integer or a sequence of run "
-                          f"indices, got {keep_traces!r}") from None
+        raise ConfigError(
+            f"keep_traces: expected 'none', 'all', an integer or a sequence of run "
+            f"indices, got {keep_traces!r}"
+        ) from None
     for i in items:
         if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
             raise ConfigError(f"keep_traces: run indices are integers, got {i!r}")

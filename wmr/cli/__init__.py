@@ -44,7 +44,6 @@ and output resolution), the commands (:mod:`wmr.cli.run`: run, render; :mod:`wmr
 the parser and ``main`` take the subcommands' functions from here, when they run.
 """
 
-
 from __future__ import annotations
 
 import sys

@@ -48,8 +48,10 @@ def cmd_compare(args) -> int:
         raise diverged[1]
     d = comparison.difference
     print(f"{sc.name}: ideal vs mujoco, {sc.duration:g} s simulated each, {wall:.2f} s wall")
-    print(f"  max_abs_dv = {R.fmt(d['max_abs_dv'])} m/s, max_abs_domega = "
-          f"{R.fmt(d['max_abs_domega'])} rad/s, max_pos_diff = {R.fmt(d['max_pos_diff'])} m")
+    print(
+        f"  max_abs_dv = {R.fmt(d['max_abs_dv'])} m/s, max_abs_domega = "
+        f"{R.fmt(d['max_abs_domega'])} rad/s, max_pos_diff = {R.fmt(d['max_pos_diff'])} m"
+    )
     print(f"wrote {R.display_path(out)}/: {', '.join(files)}")
     return 0
 
@@ -73,6 +75,7 @@ def cmd_study(args) -> int:
         plants, notes = _parse_plants(None)
     for note in notes:
         print(f"{PROG}: {note}", file=sys.stderr)
+
     def say(msg: str) -> None:
         print(f"  {msg}", flush=True)
 
@@ -81,8 +84,9 @@ def cmd_study(args) -> int:
     t0 = time.perf_counter()
     with R.OutputDir(out, force=args.force) as tmp:
         if args.name == "rejection":
-            cfg = replace(S.QUICK_REJECTION if args.quick else S.RejectionConfig(),
-                          plants=tuple(plants))
+            cfg = replace(
+                S.QUICK_REJECTION if args.quick else S.RejectionConfig(), plants=tuple(plants)
+            )
             rows = S.rejection_study(cfg, progress=say)
             wall["rejection"] = time.perf_counter() - t0
             noise_rows = S.noise_study(ncfg, progress=say)
@@ -96,8 +100,10 @@ def cmd_study(args) -> int:
             wall["noise"] = time.perf_counter() - t0
             files = S.write_noise(tmp, rows, ncfg)
     # wall times on stdout only: summary.md stays identical across reruns
-    print(f"study {args.name}: {', '.join(plants)}; "
-          + ", ".join(f"{k} {v:.1f} s" for k, v in wall.items())
-          + f", {time.perf_counter() - t0:.1f} s in all; "
-          f"wrote {R.display_path(out)}/: {', '.join(files)}")
+    print(
+        f"study {args.name}: {', '.join(plants)}; "
+        + ", ".join(f"{k} {v:.1f} s" for k, v in wall.items())
+        + f", {time.perf_counter() - t0:.1f} s in all; "
+        f"wrote {R.display_path(out)}/: {', '.join(files)}"
+    )
     return 0

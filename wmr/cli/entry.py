@@ -46,8 +46,11 @@ def main(argv: list[str] | None, commands) -> int:
             return _main(argv, commands)
         except interrupts.Interrupted as exc:
             done = R.COMMITTED[committed:]  # a signal that came while the output was renamed
-            wrote = (f"; {', '.join(R.display_path(p) + '/' for p in done)} had been written "
-                     f"completely" if done else "; nothing written")
+            wrote = (
+                f"; {', '.join(R.display_path(p) + '/' for p in done)} had been written completely"
+                if done
+                else "; nothing written"
+            )
             print(f"{PROG}: interrupted by {exc.name}{wrote}", file=sys.stderr)
             return exc.exit_code
         except KeyboardInterrupt:  # outside the main thread: Python's default SIGINT
@@ -64,8 +67,7 @@ def _main(argv: list[str] | None, commands) -> int:
         else:
             args, extra = parser.parse_known_args(argv)
             if extra:  # reported by the command's parser: "see 'wmr run --help'"
-                parser.commands[args.command].error(
-                    f"unrecognized arguments: {' '.join(extra)}")
+                parser.commands[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
     except SystemExit as exc:  # usage errors (2), --help / --version (0)
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     try:
@@ -83,8 +85,11 @@ def _main(argv: list[str] | None, commands) -> int:
         print(f"{PROG}: error: {one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except MemoryError as exc:  # e.g. a duration / record_every whose trace cannot be allocated
-        print(f"{PROG}: error: out of memory ({one_line(exc)}); shorten duration or raise "
-              f"record_every", file=sys.stderr)
+        print(
+            f"{PROG}: error: out of memory ({one_line(exc)}); shorten duration or raise "
+            f"record_every",
+            file=sys.stderr,
+        )
         return EXIT_BAD_INPUT
     except BrokenPipeError as exc:
         if not _stdout_closed():  # e.g. ffmpeg died while a video was written: an error
@@ -99,7 +104,6 @@ def _main(argv: list[str] | None, commands) -> int:
         if not R.is_fs_error(exc):  # anything else is a bug: its traceback is wanted
             raise
         # a file-system fault outside an output directory (a --json file, a cache): one line
-        where = (f" {V.show(R.display_path(os.fsdecode(exc.filename)), 160)}"
-                 if exc.filename else "")
+        where = f" {V.show(R.display_path(os.fsdecode(exc.filename)), 160)}" if exc.filename else ""
         print(f"{PROG}: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

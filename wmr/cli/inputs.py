@@ -27,8 +27,9 @@ def _plant_available(kind: str, strict: bool = True) -> None:
         except Exception as exc:
             if strict:
                 raise
-            raise ConfigError(f"plant: 'mujoco' is not available: {type(exc).__name__}: "
-                              f"{one_line(exc)}") from None
+            raise ConfigError(
+                f"plant: 'mujoco' is not available: {type(exc).__name__}: {one_line(exc)}"
+            ) from None
 
 
 def _make_plant(kind: str, scenario):

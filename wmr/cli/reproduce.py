@@ -57,14 +57,23 @@ def cmd_reproduce(args) -> int:
                 record, figs = R.write_run(tmp / rel, sc, kind, trace, diverged=exc)
                 if trace is not None:
                     results.append(R.RunResult(sc, kind, trace, record, rel, figs))
-                print(f"  {sc.name:<15} {kind:<7} "
-                      + (f"DIVERGED at t = {exc.time:.6g} s: {exc.cause}; " if exc else "")
-                      + f"rms_de_v = {R.fmt(record.get('rms_de_v'))}, "
-                      f"rms_de_w = {R.fmt(record.get('rms_de_w'))}"
-                      + (f", final_pos_error = {R.fmt(record['final_pos_error'])}"
-                         if "final_pos_error" in record else ""), flush=True)
-        notes += [f"{label} diverged at t = {exc.time:.6g} s: {exc.cause} (its row: the "
-                  f"partial trace up to there)" for label, exc in diverged]
+                print(
+                    f"  {sc.name:<15} {kind:<7} "
+                    + (f"DIVERGED at t = {exc.time:.6g} s: {exc.cause}; " if exc else "")
+                    + f"rms_de_v = {R.fmt(record.get('rms_de_v'))}, "
+                    f"rms_de_w = {R.fmt(record.get('rms_de_w'))}"
+                    + (
+                        f", final_pos_error = {R.fmt(record['final_pos_error'])}"
+                        if "final_pos_error" in record
+                        else ""
+                    ),
+                    flush=True,
+                )
+        notes += [
+            f"{label} diverged at t = {exc.time:.6g} s: {exc.cause} (its row: the "
+            f"partial trace up to there)"
+            for label, exc in diverged
+        ]
         for r in results:
             sc = r.scenario
             if r.record["status"] != "completed":
@@ -74,8 +83,10 @@ def cmd_reproduce(args) -> int:
                 dur = min(sc.duration, render.DEFAULT_DURATION)
                 render.render_to_file(sc, tmp / rel, duration=dur)
                 r.video = "video.mp4"
-                notes.append(f"Video of {sc.name} on the MuJoCo plant (first {dur:g} s, "
-                             f"tracking camera): [{rel}]({rel})")
+                notes.append(
+                    f"Video of {sc.name} on the MuJoCo plant (first {dur:g} s, "
+                    f"tracking camera): [{rel}]({rel})"
+                )
                 print(f"  {sc.name:<15} mujoco  video: {rel}", flush=True)
         by_preset: dict[str, list] = {}
         for r in results:
@@ -87,12 +98,16 @@ def cmd_reproduce(args) -> int:
             captions[f"{stem}.png"] = f"{caption} ({preset})"
         R.write_report(tmp / "report.md", results, captions, notes)
     wall = time.perf_counter() - t0
-    print(f"reproduce: {len(results)} runs on {', '.join(plants)} in {wall:.1f} s; "
-          f"wrote {R.display_path(out)}/report.md and {len(captions)} paper figures"
-          + (f"; {len(diverged)} diverged" if diverged else ""))
+    print(
+        f"reproduce: {len(results)} runs on {', '.join(plants)} in {wall:.1f} s; "
+        f"wrote {R.display_path(out)}/report.md and {len(captions)} paper figures"
+        + (f"; {len(diverged)} diverged" if diverged else "")
+    )
     # A diverged run is one of the results (paper-ramp on MuJoCo tips over with the paper's
     # unlimited torques): it is in the report and was named above; the report is complete.
     for label, exc in diverged:
-        print(f"{PROG}: note: {label} diverged at t = {exc.time:.6g} s: {exc.cause} (in the "
-              f"report)", file=sys.stderr)
+        print(
+            f"{PROG}: note: {label} diverged at t = {exc.time:.6g} s: {exc.cause} (in the report)",
+            file=sys.stderr,
+        )
     return 0

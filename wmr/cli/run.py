@@ -19,8 +19,10 @@ def cmd_run(args) -> int:
     sc, out = scenario_and_out(args, args.plant)
     if args.video:
         if args.plant != "mujoco":
-            raise ConfigError(f"video: --video renders the MuJoCo plant; got --plant {args.plant} "
-                              "(use --plant mujoco)")
+            raise ConfigError(
+                f"video: --video renders the MuJoCo plant; got --plant {args.plant} "
+                "(use --plant mujoco)"
+            )
         from wmr import render
 
         _plant_available("mujoco")
@@ -42,21 +44,26 @@ def cmd_run(args) -> int:
         except DivergedError as exc:  # the partial trace is a result too: written, then exit 3
             trace, diverged = exc.trace, exc
             (tmp / "video.mp4").unlink(missing_ok=True)  # --video: the aborted stream
-        record, figures = R.write_run(tmp, sc, args.plant, trace, figures=not args.no_figures,
-                                      diverged=diverged)
+        record, figures = R.write_run(
+            tmp, sc, args.plant, trace, figures=not args.no_figures, diverged=diverged
+        )
     wall = time.perf_counter() - t0
     if diverged is not None:
         _say_diverged(out, f"{sc.name} [{args.plant}]", diverged)
         raise diverged
-    print(f"{sc.name} [{args.plant}]: {sc.duration:g} s simulated, {sc.steps} steps, "
-          f"{wall:.2f} s wall")
+    print(
+        f"{sc.name} [{args.plant}]: {sc.duration:g} s simulated, {sc.steps} steps, "
+        f"{wall:.2f} s wall"
+    )
     keys = ["rms_de_v", "rms_de_w", "final_abs_de_v", "final_abs_de_w"]
     if sc.mode == "trajectory":
         keys += ["final_pos_error", "final_abs_theta_e"]
     print("  " + ", ".join(f"{k} = {R.fmt(record.get(k))}" for k in keys))
-    print(f"wrote {R.display_path(out)}/: trace.npz, metrics.json, scenario.toml"
-          + (f", {len(figures)} figures" if figures else "")
-          + (", video.mp4" if args.video else ""))
+    print(
+        f"wrote {R.display_path(out)}/: trace.npz, metrics.json, scenario.toml"
+        + (f", {len(figures)} figures" if figures else "")
+        + (", video.mp4" if args.video else "")
+    )
     return 0
 
 
@@ -65,8 +72,10 @@ def _say_diverged(out: Path, label: str, exc: DivergedError) -> None:
     from wmr import report as R
 
     n = 0 if exc.trace is None else len(exc.trace)
-    print(f"{label}: diverged at t = {exc.time:.6g} s (step {exc.step}); {n} good samples "
-          f"kept; wrote {R.display_path(out)}/ (metrics.json: status diverged)")
+    print(
+        f"{label}: diverged at t = {exc.time:.6g} s (step {exc.step}); {n} good samples "
+        f"kept; wrote {R.display_path(out)}/ (metrics.json: status diverged)"
+    )
 
 
 def cmd_render(args) -> int:

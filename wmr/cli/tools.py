@@ -37,8 +37,10 @@ def cmd_bench(args, find_script=_benchmark_script) -> int:
     ``_benchmark_script``, read at call time)."""
     script = find_script()
     if script is None:
-        raise ConfigError("bench: scripts/benchmark.py not found (it ships with the source "
-                          "checkout; run wmr bench from the repository)")
+        raise ConfigError(
+            "bench: scripts/benchmark.py not found (it ships with the source "
+            "checkout; run wmr bench from the repository)"
+        )
     spec = importlib.util.spec_from_file_location("wmr_benchmark_script", script)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

@@ -22,8 +22,10 @@ from __future__ import annotations
 import importlib.util
 
 #: Registered ids: (default scenario, the scenario mode they stand for).
-ENV_IDS = {"wmr/VelocityTracking-v0": ("tuned-velocity", "velocity"),
-           "wmr/CircleTracking-v0": ("tuned-circle", "trajectory")}
+ENV_IDS = {
+    "wmr/VelocityTracking-v0": ("tuned-velocity", "velocity"),
+    "wmr/CircleTracking-v0": ("tuned-circle", "trajectory"),
+}
 ENTRY_POINT = "wmr.envs.gym_env:WmrEnv"
 
 
@@ -35,8 +37,9 @@ def register() -> bool:
 
     for env_id, (scenario, mode) in ENV_IDS.items():
         if env_id not in gymnasium.registry:
-            gymnasium.register(env_id, entry_point=ENTRY_POINT,
-                               kwargs={"scenario": scenario, "mode": mode})
+            gymnasium.register(
+                env_id, entry_point=ENTRY_POINT, kwargs={"scenario": scenario, "mode": mode}
+            )
     return True
 
 
@@ -66,7 +69,16 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'wmr.envs' has no attribute {name!r}")
 
 
-__all__ = ["ENV_IDS", "EnvCore", "UNLIMITED_TORQUE_BOX", "WmrDmEnv", "WmrEnv", "make_dm",
-           "measurement_from", "observation_fields", "register"]
+__all__ = [
+    "ENV_IDS",
+    "EnvCore",
+    "UNLIMITED_TORQUE_BOX",
+    "WmrDmEnv",
+    "WmrEnv",
+    "make_dm",
+    "measurement_from",
+    "observation_fields",
+    "register",
+]
 
 register()

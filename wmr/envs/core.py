@@ -38,10 +38,22 @@ from wmr.errors import ConfigError, DivergedError
 UNLIMITED_TORQUE_BOX = 10.0
 ACTIONS = ("torque", "residual")
 PLANT_KINDS = ("ideal", "mujoco")
-OBS_COMMON = ("t", "v", "omega", "x", "y", "theta", "wheel_speed_r", "wheel_speed_l",
-              "tau_r_applied", "tau_l_applied")
-OBS_MODE = {"velocity": ("v_d", "omega_d", "v_d_rate", "omega_d_rate"),
-            "trajectory": ("x_r", "y_r", "theta_r", "v_r", "omega_r", "x_e", "y_e", "theta_e")}
+OBS_COMMON = (
+    "t",
+    "v",
+    "omega",
+    "x",
+    "y",
+    "theta",
+    "wheel_speed_r",
+    "wheel_speed_l",
+    "tau_r_applied",
+    "tau_l_applied",
+)
+OBS_MODE = {
+    "velocity": ("v_d", "omega_d", "v_d_rate", "omega_d_rate"),
+    "trajectory": ("x_r", "y_r", "theta_r", "v_r", "omega_r", "x_e", "y_e", "theta_e"),
+}
 
 
 def observation_fields(mode: str) -> tuple[str, ...]:
@@ -54,8 +66,9 @@ def measurement_from(observation, env) -> object:
     from wmr.api import Measurement
 
     core = env.unwrapped.core if hasattr(env, "unwrapped") else env.core
-    m = Measurement(dt=core.dt, robot=core.robot, mode=core.scenario.mode,
-                    actuator=core.plant.actuator)
+    m = Measurement(
+        dt=core.dt, robot=core.robot, mode=core.scenario.mode, actuator=core.plant.actuator
+    )
     for name, value in zip(core.fields, np.asarray(observation).tolist(), strict=True):
         setattr(m, name, value)
     m.step = int(round(m.t / core.dt))
@@ -84,8 +97,9 @@ def with_overrides(scenario, overrides: Mapping | None):
     if not overrides:
         return scenario
     if not isinstance(overrides, Mapping):
-        raise ConfigError(f"options: 'scenario' must be a table of scenario keys, got "
-                          f"{type(overrides).__name__}")
+        raise ConfigError(
+            f"options: 'scenario' must be a table of scenario keys, got {type(overrides).__name__}"
+        )
     return S.from_dict(_merge(S.to_dict(scenario), overrides))
 
 
@@ -130,10 +144,19 @@ class EnvCore:
         filmed: Build the MuJoCo plant so that frames can be drawn (:meth:`frame`).
     """
 
-    def __init__(self, scenario="tuned-circle", plant: str = "mujoco", *, action="torque",
-                 mode: str | None = None, overrides: Mapping | None = None,
-                 torque_weight: float = 0.01, termination_penalty: float = 100.0,
-                 controller=None, filmed: bool = False):
+    def __init__(
+        self,
+        scenario="tuned-circle",
+        plant: str = "mujoco",
+        *,
+        action="torque",
+        mode: str | None = None,
+        overrides: Mapping | None = None,
+        torque_weight: float = 0.01,
+        termination_penalty: float = 100.0,
+        controller=None,
+        filmed: bool = False,
+    ):
         from wmr import _validate as V
         from wmr.render.video import _as_scenario
 
@@ -142,16 +165,20 @@ class EnvCore:
         self.torque_weight = V.nonnegative("torque_weight", torque_weight)
         self.termination_penalty = V.nonnegative("termination_penalty", termination_penalty)
         if filmed and plant != "mujoco":
-            raise ConfigError("render_mode: 'rgb_array' films the MuJoCo plant; pass "
-                              "plant='mujoco'")
+            raise ConfigError(
+                "render_mode: 'rgb_array' films the MuJoCo plant; pass plant='mujoco'"
+            )
         if controller is not None and action == "residual":
-            raise ConfigError("controller: in residual mode the scenario's controller is the "
-                              "one recorded")
+            raise ConfigError(
+                "controller: in residual mode the scenario's controller is the one recorded"
+            )
         self.filmed = filmed
         self.base = with_overrides(_as_scenario(scenario), overrides)
         if mode is not None and self.base.mode != mode:
-            raise ConfigError(f"scenario: {self.base.name!r} is a {self.base.mode}-mode "
-                              f"scenario; this environment needs mode {mode!r}")
+            raise ConfigError(
+                f"scenario: {self.base.name!r} is a {self.base.mode}-mode "
+                f"scenario; this environment needs mode {mode!r}"
+            )
         self.record_controller = controller
         self.plant = None
         self._film = None
@@ -165,8 +192,9 @@ class EnvCore:
     def _prepare(self, sc) -> None:
         """Make ``sc`` the current scenario: plant, spaces' bounds, constants."""
         if self.scenario is not None and sc.mode != self.scenario.mode:
-            raise ConfigError(f"mode: an episode cannot change the environment's mode "
-                              f"({self.scenario.mode!r})")
+            raise ConfigError(
+                f"mode: an episode cannot change the environment's mode ({self.scenario.mode!r})"
+            )
         self.scenario = sc
         if self.plant is not None:
             try:
@@ -206,7 +234,8 @@ class EnvCore:
         self.stop()
         sc = with_overrides(self.base, overrides)
         explicit = isinstance(overrides, Mapping) and (
-            "noise.seed" in overrides or "seed" in dict(overrides.get("noise", {}) or {}))
+            "noise.seed" in overrides or "seed" in dict(overrides.get("noise", {}) or {})
+        )
         if noise_seed is not None and not explicit:
             sc = replace(sc, noise=replace(sc.noise, seed=int(noise_seed)))
         self._prepare(sc)
@@ -214,13 +243,18 @@ class EnvCore:
             from wmr.paper_controller import make_controller
 
             self.controller = make_controller(sc, self.robot)
-            recorder = _Recorder(self.controller,
-                                 {"name": "residual", "base": _meta(self.controller)})
+            recorder = _Recorder(
+                self.controller, {"name": "residual", "base": _meta(self.controller)}
+            )
             self._applied = _applied_hook(self.controller)
         else:
             self.controller = None
-            recorder = _Recorder(self.record_controller, None if self.record_controller
-                                 is not None else {"name": "agent", "action": "torque"})
+            recorder = _Recorder(
+                self.record_controller,
+                None
+                if self.record_controller is not None
+                else {"name": "agent", "action": "torque"},
+            )
             self._applied = None
         if self.filmed:
             self._film = None  # built on the first frame (for this scenario)
@@ -239,8 +273,10 @@ class EnvCore:
     def _torques(self, action) -> tuple[float, float]:
         a = np.asarray(action, dtype=float).reshape(-1)
         if a.shape != (2,):
-            raise ConfigError(f"action: expected two numbers (tau_r, tau_l) [N m], got "
-                              f"{np.asarray(action).shape} values")
+            raise ConfigError(
+                f"action: expected two numbers (tau_r, tau_l) [N m], got "
+                f"{np.asarray(action).shape} values"
+            )
         tau_r, tau_l = a.tolist()
         self.last = (tau_r, tau_l)
         if self.controller is not None:  # the residual's base: errors as in wmr.loop.run
@@ -252,8 +288,11 @@ class EnvCore:
 
                 raise controller_error(self.controller, m.step, self.dt, exc) from exc
             if b_r - b_r != 0.0 or b_l - b_l != 0.0:  # NaN or inf: the base loop diverged
-                raise DivergedError(m.t, m.step, f"non-finite wheel torque ({b_r!r}, "
-                                                 f"{b_l!r}) from the base controller")
+                raise DivergedError(
+                    m.t,
+                    m.step,
+                    f"non-finite wheel torque ({b_r!r}, {b_l!r}) from the base controller",
+                )
             tau_r += b_r
             tau_l += b_l
         return tau_r, tau_l
@@ -305,7 +344,7 @@ class EnvCore:
             error2 = (p.v - m.v_d) ** 2 + (p.omega - m.omega_d) ** 2
         else:
             error2 = m.x_e * m.x_e + m.y_e * m.y_e + m.theta_e * m.theta_e
-        torque2 = m.tau_r_applied ** 2 + m.tau_l_applied ** 2
+        torque2 = m.tau_r_applied**2 + m.tau_l_applied**2
         return -self.dt * (error2 + self.torque_weight * torque2), error2
 
     def info(self, m, error2: float | None = None) -> dict:
@@ -338,8 +377,11 @@ class EnvCore:
         disturbance wrench; no HUD: its values are the trace's, recorded a step later)."""
         if not self.filmed:
             raise ConfigError("render_mode: frames need render_mode='rgb_array' (MuJoCo plant)")
-        if self._film is None or (self._film.opts.width, self._film.opts.height,
-                                  self._film.opts.camera) != (width, height, camera):
+        if self._film is None or (
+            self._film.opts.width,
+            self._film.opts.height,
+            self._film.opts.camera,
+        ) != (width, height, camera):
             from wmr.render.backend import import_mujoco
             from wmr.render.film import _Film
             from wmr.render.options import RenderOptions
@@ -347,8 +389,9 @@ class EnvCore:
             if self._film is not None:
                 self._film.close()
             opts = RenderOptions(width=width, height=height, camera=camera, hud=False)
-            self._film = _Film(import_mujoco(), self.scenario, self.plant, opts, None, False,
-                               np.zeros(1, np.int64))
+            self._film = _Film(
+                import_mujoco(), self.scenario, self.plant, opts, None, False, np.zeros(1, np.int64)
+            )
         film = self._film
         film.arrays = self.plant.film.arrays
         r = film.renderer
@@ -393,7 +436,9 @@ def _applied_hook(controller):
     from wmr.api import Controller
 
     applied = getattr(controller, "applied", None)
-    if applied is None or (getattr(type(controller), "applied", None) is Controller.applied
-                           and "applied" not in vars(controller)):
+    if applied is None or (
+        getattr(type(controller), "applied", None) is Controller.applied
+        and "applied" not in vars(controller)
+    ):
         return None
     return applied

@@ -22,14 +22,32 @@ class WmrDmEnv(dm_env.Environment):
     ``seed`` (the noise seeds) and ``randomize_noise`` (False: the scenario's own noise seed,
     as ``wmr run``)."""
 
-    def __init__(self, scenario="tuned-circle", plant: str = "mujoco", *,
-                 action: str = "torque", seed: int | None = None, randomize_noise: bool = True,
-                 mode: str | None = None, overrides=None, torque_weight: float = 0.01,
-                 termination_penalty: float = 100.0, controller=None, filmed: bool = False):
-        self.core = EnvCore(scenario, plant, action=action, mode=mode, overrides=overrides,
-                            torque_weight=torque_weight,
-                            termination_penalty=termination_penalty, controller=controller,
-                            filmed=filmed)
+    def __init__(
+        self,
+        scenario="tuned-circle",
+        plant: str = "mujoco",
+        *,
+        action: str = "torque",
+        seed: int | None = None,
+        randomize_noise: bool = True,
+        mode: str | None = None,
+        overrides=None,
+        torque_weight: float = 0.01,
+        termination_penalty: float = 100.0,
+        controller=None,
+        filmed: bool = False,
+    ):
+        self.core = EnvCore(
+            scenario,
+            plant,
+            action=action,
+            mode=mode,
+            overrides=overrides,
+            torque_weight=torque_weight,
+            termination_penalty=termination_penalty,
+            controller=controller,
+            filmed=filmed,
+        )
         self._rng = np.random.default_rng(seed)
         self.randomize_noise = bool(randomize_noise)
         self._running = False
@@ -37,7 +55,7 @@ class WmrDmEnv(dm_env.Environment):
 
     def reset(self, options: dict | None = None) -> dm_env.TimeStep:
         """A new episode; ``options={"scenario": {...}}`` as for the Gymnasium environment."""
-        noise_seed = int(self._rng.integers(2 ** 31)) if self.randomize_noise else None
+        noise_seed = int(self._rng.integers(2**31)) if self.randomize_noise else None
         m = self.core.start((options or {}).get("scenario"), noise_seed)
         self._running = True
         self.info = self.core.info(m)
@@ -61,9 +79,13 @@ class WmrDmEnv(dm_env.Environment):
 
     def action_spec(self):
         core = self.core
-        return specs.BoundedArray((2,), np.float64, core.action_low, core.action_high,
-                                  name="wheel_torques" if core.action == "torque"
-                                  else "residual_wheel_torques")
+        return specs.BoundedArray(
+            (2,),
+            np.float64,
+            core.action_low,
+            core.action_high,
+            name="wheel_torques" if core.action == "torque" else "residual_wheel_torques",
+        )
 
     def trace(self, final_action=None):
         """The episode's :class:`~wmr.trace.Trace` (:meth:`wmr.envs.core.EnvCore.trace`)."""

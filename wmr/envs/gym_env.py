@@ -46,27 +46,49 @@ class WmrEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1000}
 
-    def __init__(self, scenario="tuned-circle", plant: str = "mujoco", *,
-                 action: str = "torque", render_mode: str | None = None,
-                 randomize_noise: bool = True, mode: str | None = None, overrides=None,
-                 torque_weight: float = 0.01, termination_penalty: float = 100.0,
-                 controller=None, width: int = 640, height: int = 480, camera: str = "track"):
+    def __init__(
+        self,
+        scenario="tuned-circle",
+        plant: str = "mujoco",
+        *,
+        action: str = "torque",
+        render_mode: str | None = None,
+        randomize_noise: bool = True,
+        mode: str | None = None,
+        overrides=None,
+        torque_weight: float = 0.01,
+        termination_penalty: float = 100.0,
+        controller=None,
+        width: int = 640,
+        height: int = 480,
+        camera: str = "track",
+    ):
         from wmr.errors import ConfigError
 
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ConfigError(f"render_mode: {render_mode!r} is not one of None, 'rgb_array'")
         self.render_mode = render_mode
-        self.core = EnvCore(scenario, plant, action=action, mode=mode, overrides=overrides,
-                            torque_weight=torque_weight,
-                            termination_penalty=termination_penalty, controller=controller,
-                            filmed=render_mode == "rgb_array")
+        self.core = EnvCore(
+            scenario,
+            plant,
+            action=action,
+            mode=mode,
+            overrides=overrides,
+            torque_weight=torque_weight,
+            termination_penalty=termination_penalty,
+            controller=controller,
+            filmed=render_mode == "rgb_array",
+        )
         self.randomize_noise = bool(randomize_noise)
         self._size = (int(width), int(height), camera)
         core = self.core
         # dt = control_dt: one frame per control step at most
         # frames are of the MuJoCo plant: the ideal plant's environment renders nothing
-        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / core.dt)),
-                         "render_modes": ["rgb_array"] if plant == "mujoco" else []}
+        self.metadata = {
+            **self.metadata,
+            "render_fps": int(round(1.0 / core.dt)),
+            "render_modes": ["rgb_array"] if plant == "mujoco" else [],
+        }
         self.dt = core.dt
         n = len(core.fields)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n,), np.float64)
@@ -84,9 +106,10 @@ class WmrEnv(gym.Env):
         if unknown:
             from wmr.errors import ConfigError
 
-            raise ConfigError(f"options: unknown key(s) {', '.join(sorted(unknown))}; valid: "
-                              f"scenario")
-        noise_seed = int(self.np_random.integers(2 ** 31)) if self.randomize_noise else None
+            raise ConfigError(
+                f"options: unknown key(s) {', '.join(sorted(unknown))}; valid: scenario"
+            )
+        noise_seed = int(self.np_random.integers(2**31)) if self.randomize_noise else None
         m = self.core.start(options.get("scenario"), noise_seed)
         lo, hi = self.core.action_low, self.core.action_high
         if (lo, hi) != (self.action_space.low[0], self.action_space.high[0]):

@@ -23,24 +23,42 @@ Nothing here imports a renderer of its own (dm_control's import may probe for an
 set ``MUJOCO_GL=egl`` on a headless machine to silence GLFW's warning).
 """
 
-from wmr.model.arena import ArenaSpec, FrictionPatch, Incline, Obstacle, _build_arena
+from wmr.model.arena import ArenaSpec, FrictionPatch, Incline, Obstacle
+from wmr.model.arena import _build_arena as _build_arena  # re-exported (tests)
 from wmr.model.compose import STATIC_SINK, build_scene, compile_scene, initial_qpos
 from wmr.model.names import (
     NAMES,
     ROBOT_PREFIX,
     SENSORS,
     Names,
-    _free_joint,
-    _names_for,
     wheel_radius,
 )
+from wmr.model.names import _free_joint as _free_joint  # re-exported: wmr.plants.mujoco
+from wmr.model.names import _names_for as _names_for
 from wmr.model.paths import MODELS_DIR, ROBOT_XML, SCENE_XML
 from wmr.model.reduced import reduced_inertia, rolling_jacobian
 from wmr.model.robot import TIMESTEP, RobotSpec, load_robot
 
 __all__ = [
-    "MODELS_DIR", "NAMES", "ROBOT_PREFIX", "ROBOT_XML", "SCENE_XML", "SENSORS", "STATIC_SINK",
-    "TIMESTEP", "ArenaSpec", "FrictionPatch", "Incline", "Names", "Obstacle", "RobotSpec",
-    "build_scene", "compile_scene", "initial_qpos", "load_robot", "reduced_inertia",
-    "rolling_jacobian", "wheel_radius",
+    "MODELS_DIR",
+    "NAMES",
+    "ROBOT_PREFIX",
+    "ROBOT_XML",
+    "SCENE_XML",
+    "SENSORS",
+    "STATIC_SINK",
+    "TIMESTEP",
+    "ArenaSpec",
+    "FrictionPatch",
+    "Incline",
+    "Names",
+    "Obstacle",
+    "RobotSpec",
+    "build_scene",
+    "compile_scene",
+    "initial_qpos",
+    "load_robot",
+    "reduced_inertia",
+    "rolling_jacobian",
+    "wheel_radius",
 ]

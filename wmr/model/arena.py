@@ -13,6 +13,7 @@ from wmr import _validate as V
 from wmr.errors import ConfigError
 from wmr.model.robot import RobotSpec
 
+
 def _floats(name: str, value, n: int, check=V.finite) -> tuple[float, ...]:
     if not isinstance(value, (list, tuple)) or len(value) != n:
         raise ConfigError(f"{name}: expected {n} numbers, got {value!r}")
@@ -53,8 +54,10 @@ class Incline:
     def __post_init__(self) -> None:
         a = V.positive("arena.incline.angle_deg", self.angle_deg)
         if a > 30.0:
-            raise ConfigError(f"arena.incline.angle_deg: must be <= 30 (casters and chassis "
-                              f"need clearance), got {a!r}")
+            raise ConfigError(
+                f"arena.incline.angle_deg: must be <= 30 (casters and chassis "
+                f"need clearance), got {a!r}"
+            )
         for name in ("length", "width", "fillet_radius"):
             V.positive(f"arena.incline.{name}", getattr(self, name))
         V.nonnegative("arena.incline.top_length", self.top_length)
@@ -62,11 +65,15 @@ class Incline:
         V.finite("arena.incline.y", self.y)
         n_corners = 2 if self.top_length > 0 else 1
         if n_corners * self.tangent > self.length:
-            raise ConfigError(f"arena.incline.length: {self.length!r} m is shorter than the "
-                              f"fillets need ({n_corners} x {self.tangent:.3g} m)")
+            raise ConfigError(
+                f"arena.incline.length: {self.length!r} m is shorter than the "
+                f"fillets need ({n_corners} x {self.tangent:.3g} m)"
+            )
         if 0 < self.top_length < self.tangent:
-            raise ConfigError(f"arena.incline.top_length: must be 0 or >= {self.tangent:.3g} m "
-                              f"(the crest fillet), got {self.top_length!r}")
+            raise ConfigError(
+                f"arena.incline.top_length: must be 0 or >= {self.tangent:.3g} m "
+                f"(the crest fillet), got {self.top_length!r}"
+            )
 
     @property
     def alpha(self) -> float:
@@ -100,11 +107,11 @@ class Incline:
         if x <= xs - t or x > self.end_x:
             return 0.0
         if x <= xs + t * math.cos(a):  # foot fillet, centre (xs - t, rho)
-            return rho - math.sqrt(max(rho ** 2 - (x - (xs - t)) ** 2, 0.0))
+            return rho - math.sqrt(max(rho**2 - (x - (xs - t)) ** 2, 0.0))
         if self.top_length == 0.0 or x <= xc - t * math.cos(a):  # straight slope
             return (x - xs) * math.tan(a)
         if x <= xc + t:  # crest fillet, centre (xc + t, h - rho)
-            return h - rho + math.sqrt(max(rho ** 2 - (x - (xc + t)) ** 2, 0.0))
+            return h - rho + math.sqrt(max(rho**2 - (x - (xc + t)) ** 2, 0.0))
         return h
 
     def slope_at(self, x: float) -> float:
@@ -154,8 +161,10 @@ class FrictionPatch:
             V.finite(f"arena.low_friction_patch.{n}", getattr(self, n))
         V.positive("arena.low_friction_patch.mu", self.mu)
         if not (self.x0 < self.x1 and self.y0 < self.y1):
-            raise ConfigError(f"arena.low_friction_patch: need x0 < x1 and y0 < y1, got "
-                              f"[{self.x0}, {self.x1}, {self.y0}, {self.y1}]")
+            raise ConfigError(
+                f"arena.low_friction_patch: need x0 < x1 and y0 < y1, got "
+                f"[{self.x0}, {self.x1}, {self.y0}, {self.y1}]"
+            )
 
 
 @dataclass(frozen=True)
@@ -197,8 +206,9 @@ class ArenaSpec:
     top_camera: tuple[float, float, float] = (0.0, 0.0, 10.0)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "floor_size",
-                           _floats("arena.floor_size", self.floor_size, 2, V.positive))
+        object.__setattr__(
+            self, "floor_size", _floats("arena.floor_size", self.floor_size, 2, V.positive)
+        )
         object.__setattr__(self, "top_camera", _floats("arena.top_camera", self.top_camera, 3))
         if self.top_camera[2] <= 0:
             raise ConfigError(f"arena.top_camera: height must be > 0, got {self.top_camera[2]!r}")
@@ -208,8 +218,9 @@ class ArenaSpec:
             except (TypeError, ValueError):
                 raise ConfigError("arena.path: expected an (N, 2) sequence of xy points") from None
             if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 2:
-                raise ConfigError(f"arena.path: expected an (N, 2) sequence with N >= 2, got "
-                                  f"shape {pts.shape}")
+                raise ConfigError(
+                    f"arena.path: expected an (N, 2) sequence with N >= 2, got shape {pts.shape}"
+                )
             if not np.all(np.isfinite(pts)):
                 raise ConfigError("arena.path: points must be finite")
             object.__setattr__(self, "path", tuple(map(tuple, pts.tolist())))
@@ -220,8 +231,9 @@ class ArenaSpec:
             if isinstance(p, (list, tuple)) and len(p) == 5:
                 p = FrictionPatch(*p)
             else:
-                raise ConfigError(f"arena.low_friction_patch: expected [x0, x1, y0, y1, mu], "
-                                  f"got {p!r}")
+                raise ConfigError(
+                    f"arena.low_friction_patch: expected [x0, x1, y0, y1, mu], got {p!r}"
+                )
             object.__setattr__(self, "low_friction_patch", p)
         if p is not None:
             lx, ly = self.floor_size
@@ -246,19 +258,43 @@ def _build_arena(arena: ArenaSpec, robot: RobotSpec) -> mjcf.RootElement:
     root.visual.headlight.specular = [0, 0, 0]
     getattr(root.visual, "global").offwidth = 1280
     getattr(root.visual, "global").offheight = 720
-    root.asset.add("texture", name="skybox", type="skybox", builtin="gradient",
-                   rgb1=[0.3, 0.5, 0.7], rgb2=[0, 0, 0], width=512, height=3072)
-    tex = root.asset.add("texture", name="groundplane", type="2d", builtin="checker",
-                         mark="edge", rgb1=[0.2, 0.3, 0.4], rgb2=[0.1, 0.2, 0.3],
-                         markrgb=[0.8, 0.8, 0.8], width=300, height=300)
-    mat = root.asset.add("material", name="groundplane", texture=tex, texuniform=True,
-                         texrepeat=[2, 2], reflectance=0.2)
+    root.asset.add(
+        "texture",
+        name="skybox",
+        type="skybox",
+        builtin="gradient",
+        rgb1=[0.3, 0.5, 0.7],
+        rgb2=[0, 0, 0],
+        width=512,
+        height=3072,
+    )
+    tex = root.asset.add(
+        "texture",
+        name="groundplane",
+        type="2d",
+        builtin="checker",
+        mark="edge",
+        rgb1=[0.2, 0.3, 0.4],
+        rgb2=[0.1, 0.2, 0.3],
+        markrgb=[0.8, 0.8, 0.8],
+        width=300,
+        height=300,
+    )
+    mat = root.asset.add(
+        "material",
+        name="groundplane",
+        texture=tex,
+        texuniform=True,
+        texrepeat=[2, 2],
+        reflectance=0.2,
+    )
     wb = root.worldbody
     wb.add("light", name="sun", pos=[0, 0, 5], dir=[0, 0, -1], directional=True)
     lx, ly = arena.floor_size
     patch = arena.low_friction_patch
-    floor = wb.add("geom", name="floor", type="plane", size=[lx, ly, 0.05], material=mat,
-                   friction=[1, 0, 0])
+    floor = wb.add(
+        "geom", name="floor", type="plane", size=[lx, ly, 0.05], material=mat, friction=[1, 0, 0]
+    )
     if patch is not None:
         # The plane cannot have a hole: it becomes visual only and the floor collides as the
         # patch plus four boxes around it, all with their tops at z = 0 (flush).
@@ -267,9 +303,16 @@ def _build_arena(arena: ArenaSpec, robot: RobotSpec) -> mjcf.RootElement:
         t = _FLOOR_THICKNESS
 
         def floor_box(name, x0, x1, y0, y1, **kw):
-            wb.add("geom", name=name, type="box", group=3, rgba=[0.5, 0.5, 0.5, 0],
-                   pos=[(x0 + x1) / 2, (y0 + y1) / 2, -t],
-                   size=[(x1 - x0) / 2, (y1 - y0) / 2, t], **kw)
+            wb.add(
+                "geom",
+                name=name,
+                type="box",
+                group=3,
+                rgba=[0.5, 0.5, 0.5, 0],
+                pos=[(x0 + x1) / 2, (y0 + y1) / 2, -t],
+                size=[(x1 - x0) / 2, (y1 - y0) / 2, t],
+                **kw,
+            )
 
         floor_box("floor_xneg", -lx, patch.x0, -ly, ly, friction=[1, 0, 0])
         floor_box("floor_xpos", patch.x1, lx, -ly, ly, friction=[1, 0, 0])
@@ -277,13 +320,28 @@ def _build_arena(arena: ArenaSpec, robot: RobotSpec) -> mjcf.RootElement:
         floor_box("floor_ypos", patch.x0, patch.x1, patch.y1, ly, friction=[1, 0, 0])
         # priority 2 > tyre (1): the patch's friction, condim AND solref govern tyre contacts,
         # so it carries the tyre's contact time constant (same sink and creep as the floor).
-        floor_box("low_friction_patch", patch.x0, patch.x1, patch.y0, patch.y1,
-                  friction=[patch.mu, 0, 0], condim=3, priority=2,
-                  solref=[robot.tyre_timeconst, 1.0])
-        wb.add("geom", name="low_friction_patch_visual", type="box", group=1, contype=0,
-               conaffinity=0, rgba=[0.9, 0.9, 1.0, 0.6],
-               pos=[(patch.x0 + patch.x1) / 2, (patch.y0 + patch.y1) / 2, 0.0],
-               size=[(patch.x1 - patch.x0) / 2, (patch.y1 - patch.y0) / 2, 0.0005])
+        floor_box(
+            "low_friction_patch",
+            patch.x0,
+            patch.x1,
+            patch.y0,
+            patch.y1,
+            friction=[patch.mu, 0, 0],
+            condim=3,
+            priority=2,
+            solref=[robot.tyre_timeconst, 1.0],
+        )
+        wb.add(
+            "geom",
+            name="low_friction_patch_visual",
+            type="box",
+            group=1,
+            contype=0,
+            conaffinity=0,
+            rgba=[0.9, 0.9, 1.0, 0.6],
+            pos=[(patch.x0 + patch.x1) / 2, (patch.y0 + patch.y1) / 2, 0.0],
+            size=[(patch.x1 - patch.x0) / 2, (patch.y1 - patch.y0) / 2, 0.0005],
+        )
 
     inc = arena.incline
     if inc is not None:
@@ -298,15 +356,28 @@ def _build_arena(arena: ArenaSpec, robot: RobotSpec) -> mjcf.RootElement:
                 continue
             phi = math.atan2(z1 - z0, x1 - x0)  # nose-up angle of this chord
             centre = [(x0 + x1) / 2 + t * math.sin(phi), inc.y, (z0 + z1) / 2 - t * math.cos(phi)]
-            wb.add("geom", name=f"ramp_{k}", type="box", size=[length / 2, inc.width / 2, t],
-                   pos=centre, quat=[math.cos(-phi / 2), 0.0, math.sin(-phi / 2), 0.0],
-                   friction=[1, 0, 0], rgba=[0.6, 0.5, 0.4, 1])
+            wb.add(
+                "geom",
+                name=f"ramp_{k}",
+                type="box",
+                size=[length / 2, inc.width / 2, t],
+                pos=centre,
+                quat=[math.cos(-phi / 2), 0.0, math.sin(-phi / 2), 0.0],
+                friction=[1, 0, 0],
+                rgba=[0.6, 0.5, 0.4, 1],
+            )
 
     for i, o in enumerate(arena.obstacles):
         yaw = math.radians(o.yaw_deg)
-        wb.add("geom", name=f"obstacle_{i}", type="box", size=list(o.size),
-               pos=[o.x, o.y, o.size[2]], quat=[math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)],
-               rgba=[0.7, 0.3, 0.3, 1])
+        wb.add(
+            "geom",
+            name=f"obstacle_{i}",
+            type="box",
+            size=list(o.size),
+            pos=[o.x, o.y, o.size[2]],
+            quat=[math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)],
+            rgba=[0.7, 0.3, 0.3, 1],
+        )
 
     if arena.path is not None:
         pts = arena.path
@@ -314,15 +385,27 @@ def _build_arena(arena: ArenaSpec, robot: RobotSpec) -> mjcf.RootElement:
             (x0, y0), (x1, y1) = pts[i], pts[i + 1]
             if (x0, y0) == (x1, y1):
                 continue
-            wb.add("geom", name=f"path_{i}", type="capsule", group=1, contype=0, conaffinity=0,
-                   size=[0.01], fromto=[x0, y0, 0.002, x1, y1, 0.002],
-                   rgba=[0.95, 0.2, 0.2, 0.8])
+            wb.add(
+                "geom",
+                name=f"path_{i}",
+                type="capsule",
+                group=1,
+                contype=0,
+                conaffinity=0,
+                size=[0.01],
+                fromto=[x0, y0, 0.002, x1, y1, 0.002],
+                rgba=[0.95, 0.2, 0.2, 0.8],
+            )
 
     # track: follows the robot's centre of mass (the world's subtree COM = the robot's: the
     # world's geoms are massless) without rotating with it: smooth.
-    wb.add("camera", name="track", mode="trackcom", pos=[-1.6, -1.6, 1.2],
-           xyaxes=[1, -1, 0, 0.4, 0.4, 1])
+    wb.add(
+        "camera",
+        name="track",
+        mode="trackcom",
+        pos=[-1.6, -1.6, 1.2],
+        xyaxes=[1, -1, 0, 0.4, 0.4, 1],
+    )
     cx, cy, ch = arena.top_camera
-    wb.add("camera", name="top", mode="fixed", pos=[cx, cy, ch], xyaxes=[1, 0, 0, 0, 1, 0],
-           fovy=60)
+    wb.add("camera", name="top", mode="fixed", pos=[cx, cy, ch], xyaxes=[1, 0, 0, 0, 1, 0], fovy=60)
     return root

@@ -16,7 +16,8 @@ from wmr.model.robot import RobotSpec, load_robot
 
 #: Static sink of the paper robot [m]: how far P settles below ``r`` at rest on a flat floor
 #: (soft-contact penetration of the tyres under ~42.4 N each, measured with robot.xml's contact
-#: settings). Other specs differ by a few micrometres, which the robot absorbs without a visible drop.
+#: settings). Other specs differ by a few micrometres, which the robot absorbs without a visible
+#: drop.
 STATIC_SINK = 8.91e-6
 
 
@@ -53,8 +54,15 @@ def compile_scene(robot: RobotSpec = RobotSpec(), arena: ArenaSpec = ArenaSpec()
         raise ConfigError(f"scene: MuJoCo cannot compile it: {exc}") from exc
 
 
-def initial_qpos(model: mujoco.MjModel, x: float = 0.0, y: float = 0.0, theta: float = 0.0,
-                 *, ground_height: float = 0.0, pitch: float = 0.0) -> np.ndarray:
+def initial_qpos(
+    model: mujoco.MjModel,
+    x: float = 0.0,
+    y: float = 0.0,
+    theta: float = 0.0,
+    *,
+    ground_height: float = 0.0,
+    pitch: float = 0.0,
+) -> np.ndarray:
     """qpos with the robot at rest at pose ``(x, y, theta)`` [m, m, rad] (the home keyframe
     generalised): P at ``(x, y)``, settled on the ground (r minus :data:`STATIC_SINK` above it),
     wheel angles 0. ``ground_height`` [m] is the ground under P and ``pitch`` [rad] the nose-up
@@ -69,7 +77,7 @@ def initial_qpos(model: mujoco.MjModel, x: float = 0.0, y: float = 0.0, theta: f
     qpitch = np.array([math.cos(-pitch / 2), 0, math.sin(-pitch / 2), 0])
     quat = np.empty(4)
     mujoco.mju_mulQuat(quat, qyaw, qpitch)
-    qpos[adr:adr + 7] = [x, y, ground_height + h, *quat]
+    qpos[adr : adr + 7] = [x, y, ground_height + h, *quat]
     for jn in (names.wheel_right_joint, names.wheel_left_joint, names.caster_suspension_joint):
         qpos[model.jnt_qposadr[model.joint(jn).id]] = 0.0
     return qpos

@@ -55,8 +55,16 @@ class Names:
 
 
 #: Sensor names of robot.xml (before the prefix), in their order in sensordata.
-SENSORS = ("wheel_right_pos", "wheel_left_pos", "wheel_right_vel", "wheel_left_vel",
-           "chassis_vel", "chassis_gyro", "chassis_pos", "chassis_quat")
+SENSORS = (
+    "wheel_right_pos",
+    "wheel_left_pos",
+    "wheel_right_vel",
+    "wheel_left_vel",
+    "chassis_vel",
+    "chassis_gyro",
+    "chassis_pos",
+    "chassis_quat",
+)
 
 #: Names in the scene built by :func:`build_scene`.
 NAMES = Names()

@@ -14,6 +14,7 @@ from wmr.model.compose import initial_qpos
 from wmr.model.names import _free_joint, _names_for, wheel_radius
 from wmr.params import RobotParams
 
+
 def rolling_jacobian(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
     """S (nv x 2): qvel = S [v, omega] under rolling without slipping, at ``data``'s pose.
 
@@ -32,12 +33,14 @@ def rolling_jacobian(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
     heading /= np.linalg.norm(heading)
     z = np.array([0.0, 0.0, 1.0])
     S = np.zeros((model.nv, 2))
-    S[dof:dof + 3, 0] = heading
-    S[dof:dof + 3, 1] = np.cross(z, data.xpos[body] - p)
-    S[dof + 3:dof + 6, 1] = data.xmat[body].reshape(3, 3).T @ z
+    S[dof : dof + 3, 0] = heading
+    S[dof : dof + 3, 1] = np.cross(z, data.xpos[body] - p)
+    S[dof + 3 : dof + 6, 1] = data.xmat[body].reshape(3, 3).T @ z
     r = wheel_radius(model)
-    for jn, bn in ((names.wheel_right_joint, names.wheel_right_body),
-                   (names.wheel_left_joint, names.wheel_left_body)):
+    for jn, bn in (
+        (names.wheel_right_joint, names.wheel_right_body),
+        (names.wheel_left_joint, names.wheel_left_body),
+    ):
         jid = model.joint(jn).id
         centre = data.xpos[model.body(bn).id]
         axis = data.xaxis[jid]
@@ -68,8 +71,10 @@ def reduced_inertia(model: mujoco.MjModel, *, coupling_tol: float = 1e-6) -> Rob
     Mbar = S.T @ M @ S
     m_v, m_w, m_vw = float(Mbar[0, 0]), float(Mbar[1, 1]), float(Mbar[0, 1])
     if abs(m_vw) > coupling_tol * math.sqrt(m_v * m_w):
-        raise ConfigError(f"model: v and omega couple (S^T M S off-diagonal {m_vw:.3g}); the "
-                          "decoupled model (12)-(13) needs the COM on the robot's x axis")
+        raise ConfigError(
+            f"model: v and omega couple (S^T M S off-diagonal {m_vw:.3g}); the "
+            "decoupled model (12)-(13) needs the COM on the robot's x axis"
+        )
     p = data.site(names.site_p).xpos
     heading = data.site(names.site_p).xmat.reshape(3, 3)[:, 0]
     root = model.jnt_bodyid[_free_joint(model, names)]

@@ -80,63 +80,99 @@ class RobotSpec:
     suspension_damping: float = 20.0
 
     def __post_init__(self) -> None:
-        for name in ("wheel_radius", "half_track", "target_m_v", "target_m_w", "wheel_mass",
-                     "wheel_width", "wheel_friction", "tyre_timeconst",
-                     "caster_radius", "caster_offset", "caster_mass", "suspension_stiffness",
-                     "chassis_pitch_inertia"):
+        for name in (
+            "wheel_radius",
+            "half_track",
+            "target_m_v",
+            "target_m_w",
+            "wheel_mass",
+            "wheel_width",
+            "wheel_friction",
+            "tyre_timeconst",
+            "caster_radius",
+            "caster_offset",
+            "caster_mass",
+            "suspension_stiffness",
+            "chassis_pitch_inertia",
+        ):
             object.__setattr__(self, name, V.positive(f"robot.{name}", getattr(self, name)))
         object.__setattr__(self, "com_offset", V.finite("robot.com_offset", self.com_offset))
-        object.__setattr__(self, "payload_mass",
-                           V.nonnegative("robot.payload_mass", self.payload_mass))
+        object.__setattr__(
+            self, "payload_mass", V.nonnegative("robot.payload_mass", self.payload_mass)
+        )
         pp = self.payload_position
         if not isinstance(pp, (list, tuple)) or len(pp) != 2:
-            raise ConfigError(f"robot.payload_position: expected [x, z] (two numbers) in metres, "
-                              f"got {pp!r}")
-        object.__setattr__(self, "payload_position",
-                           tuple(V.finite(f"robot.payload_position[{i}]", v)
-                                 for i, v in enumerate(pp)))
-        object.__setattr__(self, "suspension_damping",
-                           V.nonnegative("robot.suspension_damping", self.suspension_damping))
+            raise ConfigError(
+                f"robot.payload_position: expected [x, z] (two numbers) in metres, got {pp!r}"
+            )
+        object.__setattr__(
+            self,
+            "payload_position",
+            tuple(V.finite(f"robot.payload_position[{i}]", v) for i, v in enumerate(pp)),
+        )
+        object.__setattr__(
+            self,
+            "suspension_damping",
+            V.nonnegative("robot.suspension_damping", self.suspension_damping),
+        )
         if self.tyre_timeconst < 2 * TIMESTEP:
-            raise ConfigError(f"robot.tyre_timeconst: must be >= 2 timesteps = {2 * TIMESTEP!r} s, "
-                              f"got {self.tyre_timeconst!r}")
+            raise ConfigError(
+                f"robot.tyre_timeconst: must be >= 2 timesteps = {2 * TIMESTEP!r} s, "
+                f"got {self.tyre_timeconst!r}"
+            )
         if self.half_track <= self.wheel_width / 2:
-            raise ConfigError(f"robot.half_track: must exceed wheel_width / 2 = "
-                              f"{self.wheel_width / 2!r}, got {self.half_track!r}")
+            raise ConfigError(
+                f"robot.half_track: must exceed wheel_width / 2 = "
+                f"{self.wheel_width / 2!r}, got {self.half_track!r}"
+            )
         if self.caster_radius >= self.wheel_radius:
-            raise ConfigError(f"robot.caster_radius: must be < wheel_radius = "
-                              f"{self.wheel_radius!r}, got {self.caster_radius!r}")
+            raise ConfigError(
+                f"robot.caster_radius: must be < wheel_radius = "
+                f"{self.wheel_radius!r}, got {self.caster_radius!r}"
+            )
         if abs(self.com_offset) >= self.caster_offset:
-            raise ConfigError(f"robot.com_offset: |d| must be < caster_offset = "
-                              f"{self.caster_offset!r} (else the robot tips), got "
-                              f"{self.com_offset!r}")
+            raise ConfigError(
+                f"robot.com_offset: |d| must be < caster_offset = "
+                f"{self.caster_offset!r} (else the robot tips), got "
+                f"{self.com_offset!r}"
+            )
         if self.chassis_mass <= 0.0:
-            raise ConfigError(f"robot.target_m_v: {self.target_m_v!r} kg leaves no chassis mass "
-                              f"(wheels take {self.target_m_v - self.chassis_mass!r} kg)")
+            raise ConfigError(
+                f"robot.target_m_v: {self.target_m_v!r} kg leaves no chassis mass "
+                f"(wheels take {self.target_m_v - self.chassis_mass!r} kg)"
+            )
         _, iyy, izz = self.chassis_inertia
         if izz <= 0.0:
-            raise ConfigError(f"robot.target_m_w: {self.target_m_w!r} kg m^2 leaves no chassis "
-                              f"yaw inertia (wheels, casters and COM offset take more)")
+            raise ConfigError(
+                f"robot.target_m_w: {self.target_m_w!r} kg m^2 leaves no chassis "
+                f"yaw inertia (wheels, casters and COM offset take more)"
+            )
         if iyy > 2.0 * izz:
-            raise ConfigError(f"robot.chassis_pitch_inertia: {iyy!r} violates Ixx + Izz >= Iyy "
-                              f"(Ixx = Izz = {izz!r}); use <= {2 * izz!r}")
+            raise ConfigError(
+                f"robot.chassis_pitch_inertia: {iyy!r} violates Ixx + Izz >= Iyy "
+                f"(Ixx = Izz = {izz!r}); use <= {2 * izz!r}"
+            )
 
     # Derived quantities (the mass budget, models/README.md).
     @property
     def wheel_spin_inertia(self) -> float:
         """J_w = m r^2 / 2 about the axle [kg m^2]."""
-        return 0.5 * self.wheel_mass * self.wheel_radius ** 2
+        return 0.5 * self.wheel_mass * self.wheel_radius**2
 
     @property
     def wheel_transverse_inertia(self) -> float:
         """m (3 r^2 + w^2) / 12 about a wheel diameter [kg m^2]."""
-        return self.wheel_mass * (3.0 * self.wheel_radius ** 2 + self.wheel_width ** 2) / 12.0
+        return self.wheel_mass * (3.0 * self.wheel_radius**2 + self.wheel_width**2) / 12.0
 
     @property
     def chassis_mass(self) -> float:
         """``target_m_v - 2 m_wheel - 2 J_w / r^2 - m_bogie`` [kg]."""
-        return (self.target_m_v - 2.0 * self.wheel_mass - self.caster_mass
-                - 2.0 * self.wheel_spin_inertia / self.wheel_radius ** 2)
+        return (
+            self.target_m_v
+            - 2.0 * self.wheel_mass
+            - self.caster_mass
+            - 2.0 * self.wheel_spin_inertia / self.wheel_radius**2
+        )
 
     @property
     def chassis_com_x(self) -> float:
@@ -150,17 +186,22 @@ class RobotSpec:
     @property
     def bogie_inertia(self) -> tuple[float, float, float]:
         """Caster bogie (Ixx, Iyy, Izz) about its COM [kg m^2]: point masses at +-offset."""
-        i = self.caster_mass * self.caster_offset ** 2
+        i = self.caster_mass * self.caster_offset**2
         return (0.1 * i, i, i)
 
     @property
     def chassis_inertia(self) -> tuple[float, float, float]:
         """Chassis (Ixx, Iyy, Izz) about its COM [kg m^2]; Izz closes the yaw budget."""
         R, r = self.half_track, self.wheel_radius
-        wheels = 2.0 * (self.wheel_transverse_inertia + self.wheel_mass * R ** 2)
-        spin = 2.0 * self.wheel_spin_inertia * R ** 2 / r ** 2
-        izz = (self.target_m_w - wheels - spin - self.bogie_inertia[2]
-               - self.chassis_mass * self.chassis_com_x ** 2)
+        wheels = 2.0 * (self.wheel_transverse_inertia + self.wheel_mass * R**2)
+        spin = 2.0 * self.wheel_spin_inertia * R**2 / r**2
+        izz = (
+            self.target_m_w
+            - wheels
+            - spin
+            - self.bogie_inertia[2]
+            - self.chassis_mass * self.chassis_com_x**2
+        )
         return (izz, self.chassis_pitch_inertia, izz)
 
     @property
@@ -173,10 +214,15 @@ class RobotSpec:
         px, _ = self.payload_position
         mp = self.payload_mass
         m_unloaded = self._unloaded_mass
-        ip = 0.4 * mp * _PAYLOAD_RADIUS ** 2 + mp * px ** 2
+        ip = 0.4 * mp * _PAYLOAD_RADIUS**2 + mp * px**2
         d = (m_unloaded * self.com_offset + mp * px) / (m_unloaded + mp)
-        return RobotParams(m_v=self.target_m_v + mp, m_w=self.target_m_w + ip,
-                           r=self.wheel_radius, R=self.half_track, d=d)
+        return RobotParams(
+            m_v=self.target_m_v + mp,
+            m_w=self.target_m_w + ip,
+            r=self.wheel_radius,
+            R=self.half_track,
+            d=d,
+        )
 
 
 def _set_inertial(body, mass: float, pos, diag) -> None:
@@ -195,8 +241,9 @@ def load_robot(robot: RobotSpec = RobotSpec()) -> mjcf.RootElement:
 
     # Chassis: mass budget, geometry scaled with r (height) and R (width).
     chassis = model.find("body", "chassis")
-    _set_inertial(chassis, robot.chassis_mass, (robot.chassis_com_x, 0.0, 0.0),
-                  robot.chassis_inertia)
+    _set_inertial(
+        chassis, robot.chassis_mass, (robot.chassis_com_x, 0.0, 0.0), robot.chassis_inertia
+    )
     bx, by, bz = _CHASSIS_BOX
     box_size = [bx, by * s_t, bz * s_r]
     for name in ("chassis_visual", "chassis_collision"):
@@ -233,7 +280,10 @@ def load_robot(robot: RobotSpec = RobotSpec()) -> mjcf.RootElement:
         _set_inertial(body, robot.wheel_mass, (0.0, 0.0, 0.0), (it, jw, it))
         model.find("geom", f"wheel_{side}_visual").size = [r, robot.wheel_width / 2]
         model.find("geom", f"wheel_{side}_spoke").size = [
-            _SPOKE[0] * s_r, robot.wheel_width / 2 + 0.0005, _SPOKE[2] * s_r]
+            _SPOKE[0] * s_r,
+            robot.wheel_width / 2 + 0.0005,
+            _SPOKE[2] * s_r,
+        ]
 
     # Motors: robot.xml's (1.5 N m torque motors); a scenario's [actuator] reconfigures them
     # on the compiled model (wmr.plants.mujoco.MujocoPlant).
@@ -242,8 +292,14 @@ def load_robot(robot: RobotSpec = RobotSpec()) -> mjcf.RootElement:
     if robot.payload_mass > 0.0:
         px, pz = robot.payload_position
         body = chassis.add("body", name="payload", pos=[px, 0.0, pz])
-        ip = 0.4 * robot.payload_mass * _PAYLOAD_RADIUS ** 2
+        ip = 0.4 * robot.payload_mass * _PAYLOAD_RADIUS**2
         body.add("inertial", pos=[0, 0, 0], mass=robot.payload_mass, diaginertia=[ip, ip, ip])
-        body.add("geom", name="payload_visual", dclass=model.find("default", "visual"),
-                 type="sphere", size=[_PAYLOAD_RADIUS], rgba=[0.8, 0.3, 0.2, 1])
+        body.add(
+            "geom",
+            name="payload_visual",
+            dclass=model.find("default", "visual"),
+            type="sphere",
+            size=[_PAYLOAD_RADIUS],
+            rgba=[0.8, 0.3, 0.2, 1],
+        )
     return model

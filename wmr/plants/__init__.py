@@ -33,10 +33,16 @@ def make_plant(kind: str, scenario, **options) -> Plant:
         from wmr.plants.ideal import IdealPlant
 
         if options:
-            raise V.ConfigError(f"plant: the ideal plant takes no options, got {', '.join(options)}")
-        return IdealPlant(nominal_robot(scenario.robot), scenario.control_dt,
-                          scenario.disturbances, scenario.events,
-                          scenario.actuator).built_for(scenario)
+            raise V.ConfigError(
+                f"plant: the ideal plant takes no options, got {', '.join(options)}"
+            )
+        return IdealPlant(
+            nominal_robot(scenario.robot),
+            scenario.control_dt,
+            scenario.disturbances,
+            scenario.events,
+            scenario.actuator,
+        ).built_for(scenario)
     from wmr.plants.mujoco import MujocoPlant
 
     return MujocoPlant.from_scenario(scenario, **options)

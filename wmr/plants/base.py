@@ -7,9 +7,8 @@ measurements as plain float attributes, refreshed by :meth:`Plant.reset` and
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
-
 import math
+from abc import ABC, abstractmethod
 
 import numpy as np
 
@@ -29,9 +28,13 @@ def physics_key(scenario, plant: str) -> dict:
     run another scenario only if these are equal (controller settings may differ)."""
     from dataclasses import replace
 
-    key = {"robot": scenario.robot, "actuator": scenario.actuator,
-           "disturbance": scenario.disturbances, "event": scenario.events,
-           "control_dt": scenario.control_dt}
+    key = {
+        "robot": scenario.robot,
+        "actuator": scenario.actuator,
+        "disturbance": scenario.disturbances,
+        "event": scenario.events,
+        "control_dt": scenario.control_dt,
+    }
     if plant == "mujoco":
         from wmr.model import ArenaSpec
 
@@ -64,8 +67,13 @@ class Plant(ABC):
     name: str = "plant"
     extra_signals: tuple[str, ...] = ()
 
-    def __init__(self, robot: RobotParams, dt: float, events=(),
-                 actuator: ActuatorSpec | Actuator | None = None):
+    def __init__(
+        self,
+        robot: RobotParams,
+        dt: float,
+        events=(),
+        actuator: ActuatorSpec | Actuator | None = None,
+    ):
         self.robot = robot
         self.dt = dt
         if actuator is None:
@@ -75,13 +83,16 @@ class Plant(ABC):
         self.scenario_key: dict | None = None
         # Payload events as (control step index at or after the event time, mass [kg]), in
         # step order (stable: events of one step keep their order; they act together).
-        self._events = sorted(((int(math.ceil(e.time / dt - 1e-9)), float(e.mass))
-                               for e in events), key=lambda ev: ev[0])
+        self._events = sorted(
+            ((int(math.ceil(e.time / dt - 1e-9)), float(e.mass)) for e in events),
+            key=lambda ev: ev[0],
+        )
         self._reset_events()  # payload: mass added by events so far [kg]
         for total in self.payload_after_steps():
             if robot.m_v + total <= 0.0:
-                raise ConfigError(f"event.mass: the payload events remove more than the robot's "
-                                  f"{robot.m_v} kg")
+                raise ConfigError(
+                    f"event.mass: the payload events remove more than the robot's {robot.m_v} kg"
+                )
         self.t = 0.0
         self.x = self.y = self.theta = 0.0
         self.v = self.omega = 0.0
@@ -92,7 +103,7 @@ class Plant(ABC):
         """The actuator of a plant built without one (an unlimited torque source)."""
         return ActuatorSpec(torque_limit=math.inf)
 
-    def built_for(self, scenario) -> "Plant":
+    def built_for(self, scenario) -> Plant:
         """Record that this plant was built for ``scenario`` (see :meth:`check_scenario`)."""
         self.scenario_name = scenario.name
         self.scenario_key = physics_key(scenario, self.name)
@@ -110,7 +121,8 @@ class Plant(ABC):
             raise ConfigError(
                 f"plant: built for scenario {self.scenario_name!r}, whose {', '.join(differ)} "
                 f"differ{'s' if len(differ) == 1 else ''} from those of {scenario.name!r}; "
-                f"build a plant for it (wmr.plants.make_plant)")
+                f"build a plant for it (wmr.plants.make_plant)"
+            )
 
     def diverged(self, cause: str) -> DivergedError:
         """The error for a state that left the envelope at the current time."""
@@ -147,8 +159,9 @@ class Plant(ABC):
             self.payload += mass
             self._add_mass(mass)
             self._event_i += 1
-            self._next_event = (self._events[self._event_i][0]
-                                if self._event_i < len(self._events) else -1)
+            self._next_event = (
+                self._events[self._event_i][0] if self._event_i < len(self._events) else -1
+            )
 
     def _add_mass(self, mass: float) -> None:
         """Set a point mass ``mass`` [kg] down at P (the plant's true inertia changes; the
@@ -180,8 +193,9 @@ class Plant(ABC):
         return {"plant": self.name}
 
 
-def envelope_cause(v: float, omega: float, v_max: float = SPEED_ENVELOPE,
-                   w_max: float = YAW_RATE_ENVELOPE) -> str:
+def envelope_cause(
+    v: float, omega: float, v_max: float = SPEED_ENVELOPE, w_max: float = YAW_RATE_ENVELOPE
+) -> str:
     """Words for a (v, omega) outside the envelope ``(v_max, w_max)`` (non-finite included)."""
     if not (math.isfinite(v) and math.isfinite(omega)):
         return f"non-finite state (v = {v!r} m/s, omega = {omega!r} rad/s)"

@@ -63,14 +63,11 @@ class DampedChannel:
         self.b = float(b)
         self.h = float(h)
         self._sin = [(float(a), float(w), float(p)) for kind, a, w, p in terms if kind == "sin"]
-        self._poly = [(float(c), float(ts), int(n)) for kind, c, ts, n in terms
-                      if kind != "sin"]
+        self._poly = [(float(c), float(ts), int(n)) for kind, c, ts, n in terms if kind != "sin"]
         self.zero = not self._sin and not self._poly
         self._s0 = [0.0] * len(self._sin)  # sin, cos of each sinusoid at the step's start
         self._c0 = [0.0] * len(self._sin)
         self.set_mass(m)
-
-
 
     def set_mass(self, m: float) -> None:
         """Set the inertia [kg or kg m^2] (a payload event): the decay rate ``a = b / m``."""
@@ -80,12 +77,15 @@ class DampedChannel:
         self.e, self.p1, self.p2, self.p3 = phis(a, self.h)
         self._inv_a = 1.0 / a
         # per sinusoid: A a / (a^2 + w^2), A w / (a^2 + w^2), A / w
-        self._k = [(amp * a / (a * a + w * w), amp * w / (a * a + w * w), amp / w)
-                   for amp, w, _ in self._sin]
+        self._k = [
+            (amp * a / (a * a + w * w), amp * w / (a * a + w * w), amp / w)
+            for amp, w, _ in self._sin
+        ]
         #: ``(E, phi_1, phi_2, 1 / m)`` of the step (one attribute read on the hot path)
         self.coeffs = (self.e, self.p1, self.p2, self.inv_m)
-        self.forced = (self._single_sinusoid() if len(self._sin) == 1 and not self._poly
-                       else self._forced)
+        self.forced = (
+            self._single_sinusoid() if len(self._sin) == 1 and not self._poly else self._forced
+        )
 
     def _single_sinusoid(self):
         """:meth:`_forced` for one sinusoid alone (the paper's disturbance): the same
@@ -104,6 +104,7 @@ class DampedChannel:
             s0[0] = sn
             c0[0] = cs
             return amp * sn, j1, i2
+
         return forced
 
     def value(self, t: float) -> float:

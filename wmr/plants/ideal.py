@@ -45,8 +45,7 @@ class IdealPlant(Plant):
 
     name = "ideal"
 
-    def __init__(self, robot: RobotParams, dt: float, disturbances=(), events=(),
-                 actuator=None):
+    def __init__(self, robot: RobotParams, dt: float, disturbances=(), events=(), actuator=None):
         super().__init__(robot, dt, events, actuator)
         self._sig_v, self._sig_w = split_channels(disturbances)
         self._dc = None
@@ -69,8 +68,9 @@ class IdealPlant(Plant):
         self.v = float(v)
         self.omega = float(omega)
         if not (abs(self.v) <= SPEED_ENVELOPE and abs(self.omega) <= YAW_RATE_ENVELOPE):
-            raise self.diverged(envelope_cause(self.v, self.omega, SPEED_ENVELOPE,
-                                               YAW_RATE_ENVELOPE))
+            raise self.diverged(
+                envelope_cause(self.v, self.omega, SPEED_ENVELOPE, YAW_RATE_ENVELOPE)
+            )
         self._wheel_speeds()
         self.d_v, self._f1v, self._f2v = self._sig_v.eval(0.0)
         self.d_w, self._f1w, self._f2w = self._sig_w.eval(0.0)
@@ -94,10 +94,14 @@ class IdealPlant(Plant):
 
         spec, robot = self.actuator.spec, self.robot
         b_v, b_w = spec.channel_damping(robot.r, robot.R)
-        terms = {ch: [t for d in disturbances if d.channel == ch for t in d.terms()]
-                 for ch in ("v", "omega")}
-        self._dc = (DampedChannel(terms["v"], b_v, robot.m_v, self.dt),
-                    DampedChannel(terms["omega"], b_w, robot.m_w, self.dt))
+        terms = {
+            ch: [t for d in disturbances if d.channel == ch for t in d.terms()]
+            for ch in ("v", "omega")
+        }
+        self._dc = (
+            DampedChannel(terms["v"], b_v, robot.m_v, self.dt),
+            DampedChannel(terms["omega"], b_w, robot.m_w, self.dt),
+        )
         self._c_over_r = spec.motor_gain / robot.r
         self._cR_over_r = spec.motor_gain * robot.R / robot.r
         self._dc_coeffs()
@@ -110,9 +114,20 @@ class IdealPlant(Plant):
         ch_v, ch_w = self._dc
         e_v, p1_v, p2_v, im_v = ch_v.coeffs
         e_w, p1_w, p2_w, im_w = ch_w.coeffs
-        self._dc_k = (e_v, p1_v, p2_v, im_v, e_w, p1_w, p2_w, im_w,
-                      self._c_over_r * im_v, self._cR_over_r * im_w,
-                      None if ch_v.zero else ch_v.forced, None if ch_w.zero else ch_w.forced)
+        self._dc_k = (
+            e_v,
+            p1_v,
+            p2_v,
+            im_v,
+            e_w,
+            p1_w,
+            p2_w,
+            im_w,
+            self._c_over_r * im_v,
+            self._cR_over_r * im_w,
+            None if ch_v.zero else ch_v.forced,
+            None if ch_w.zero else ch_w.forced,
+        )
 
     def _wheel_speeds(self) -> None:
         # rolling without slipping: the encoders see (v +- R omega) / r
@@ -148,8 +163,10 @@ class IdealPlant(Plant):
         v1 = v0 + dv
         w1 = w0 + dw
         self.t = t1
-        if not (-SPEED_ENVELOPE <= v1 <= SPEED_ENVELOPE
-                and -YAW_RATE_ENVELOPE <= w1 <= YAW_RATE_ENVELOPE):  # NaN fails too
+        if not (
+            -SPEED_ENVELOPE <= v1 <= SPEED_ENVELOPE
+            and -YAW_RATE_ENVELOPE <= w1 <= YAW_RATE_ENVELOPE
+        ):  # NaN fails too
             raise self.diverged(envelope_cause(v1, w1, SPEED_ENVELOPE, YAW_RATE_ENVELOPE))
         self.x, self.y, self.theta = arc_step(self.x, self.y, self.theta, ds, dpsi)
         self.v = v1
@@ -186,8 +203,10 @@ class IdealPlant(Plant):
             dpsi -= i2 * im_w
             self.d_w = d
         self.t = t1
-        if not (-SPEED_ENVELOPE <= v1 <= SPEED_ENVELOPE
-                and -YAW_RATE_ENVELOPE <= w1 <= YAW_RATE_ENVELOPE):  # NaN fails too
+        if not (
+            -SPEED_ENVELOPE <= v1 <= SPEED_ENVELOPE
+            and -YAW_RATE_ENVELOPE <= w1 <= YAW_RATE_ENVELOPE
+        ):  # NaN fails too
             raise self.diverged(envelope_cause(v1, w1, SPEED_ENVELOPE, YAW_RATE_ENVELOPE))
         self.x, self.y, self.theta = arc_step(self.x, self.y, self.theta, ds, dpsi)
         self.v = v1

@@ -26,34 +26,48 @@ import mujoco
 import numpy as np
 
 from wmr import model as M
+from wmr.actuators import ActuatorSpec
 from wmr.disturbances import first_integrals, split_channels
 from wmr.errors import ConfigError
-from wmr.actuators import ActuatorSpec
 from wmr.plants.base import SPEED_ENVELOPE, YAW_RATE_ENVELOPE, Plant, envelope_cause
 from wmr.scenario import VELOCITY_SOURCES
 
 #: The envelope as the per-step check compares it (squares: one multiply, no abs()).
-_V2 = SPEED_ENVELOPE ** 2
-_W2 = YAW_RATE_ENVELOPE ** 2
+_V2 = SPEED_ENVELOPE**2
+_W2 = YAW_RATE_ENVELOPE**2
 _TILT_DEG = 60.0  # MujocoPlant.TILT_ENVELOPE_DEG
 _TILT_Q2 = 0.5 * (1.0 - math.cos(math.radians(_TILT_DEG)))  # qx^2 + qy^2 at that tilt
 _FLOOR_Z = -0.5  # MujocoPlant.FLOOR_ENVELOPE_Z [m]
-_U2 = mujoco.mjMAXVAL ** 2  # MuJoCo refuses |ctrl| > mjMAXVAL (1e10)
+_U2 = mujoco.mjMAXVAL**2  # MuJoCo refuses |ctrl| > mjMAXVAL (1e10)
 
 _mj_step1 = mujoco.mj_step1  # module-level aliases: the hot path skips two attribute lookups
 _mj_step2 = mujoco.mj_step2
 
 # Warning names in index order (mjWARN_INERTIA = 0, ...), for readable reports.
-_WARNINGS = [name for name, _ in sorted(mujoco.mjtWarning.__members__.items(),
-                                        key=lambda kv: int(kv[1])) if name != "mjNWARNING"]
+_WARNINGS = [
+    name
+    for name, _ in sorted(mujoco.mjtWarning.__members__.items(), key=lambda kv: int(kv[1]))
+    if name != "mjNWARNING"
+]
 
 
 #: The compiled-model fields that make a wheel actuator a ``dcmotor`` (the rest, its joint
 #: transmission, stays).
-DCMOTOR_FIELDS = ("actuator_gaintype", "actuator_gainprm", "actuator_biastype",
-                  "actuator_biasprm", "actuator_dyntype", "actuator_dynprm", "actuator_actearly",
-                  "actuator_ctrlspec", "actuator_ctrllimited", "actuator_ctrlrange",
-                  "actuator_forcelimited", "actuator_forcerange", "actuator_gear")
+DCMOTOR_FIELDS = (
+    "actuator_gaintype",
+    "actuator_gainprm",
+    "actuator_biastype",
+    "actuator_biasprm",
+    "actuator_dyntype",
+    "actuator_dynprm",
+    "actuator_actearly",
+    "actuator_ctrlspec",
+    "actuator_ctrllimited",
+    "actuator_ctrlrange",
+    "actuator_forcelimited",
+    "actuator_forcerange",
+    "actuator_gear",
+)
 
 
 def dcmotor_xml(spec: ActuatorSpec, joint: str = "j", name: str = "m") -> str:
@@ -66,9 +80,11 @@ def dcmotor_xml(spec: ActuatorSpec, joint: str = "j", name: str = "m") -> str:
     of an ideal motor). The current limit stays in the driver (the same on both plants): no
     ``saturation`` here, which would clip MuJoCo's force within the step as well."""
     ke, kt = spec.back_emf_constant, spec.torque_constant
-    return (f'<dcmotor name="{name}" joint="{joint}" gear="{spec.gear_ratio!r}" '
-            f'motorconst="{ke!r} {ke!r}" resistance="{spec.resistance * ke / kt!r}" '
-            f'ctrllimited="true" ctrlrange="{-spec.supply_voltage!r} {spec.supply_voltage!r}"/>')
+    return (
+        f'<dcmotor name="{name}" joint="{joint}" gear="{spec.gear_ratio!r}" '
+        f'motorconst="{ke!r} {ke!r}" resistance="{spec.resistance * ke / kt!r}" '
+        f'ctrllimited="true" ctrlrange="{-spec.supply_voltage!r} {spec.supply_voltage!r}"/>'
+    )
 
 
 def dcmotor_fields(spec: ActuatorSpec) -> dict:
@@ -76,8 +92,10 @@ def dcmotor_fields(spec: ActuatorSpec) -> dict:
     compiler sets them: compiled once from a one-joint model, so the layout of the dcmotor's
     parameters is MuJoCo's, not ours (a test checks a scene configured with them against the
     same scene compiled with the ``<dcmotor>`` element, bit for bit)."""
-    xml = ('<mujoco><worldbody><body><joint name="j" type="hinge"/><geom size="0.1"/></body>'
-           f'</worldbody><actuator>{dcmotor_xml(spec)}</actuator></mujoco>')
+    xml = (
+        '<mujoco><worldbody><body><joint name="j" type="hinge"/><geom size="0.1"/></body>'
+        f"</worldbody><actuator>{dcmotor_xml(spec)}</actuator></mujoco>"
+    )
     ref = mujoco.MjModel.from_xml_string(xml)
     return {name: np.array(getattr(ref, name)[0]) for name in DCMOTOR_FIELDS}
 
@@ -107,15 +125,28 @@ class MujocoPlant(Plant):
     TILT_ENVELOPE_DEG = _TILT_DEG
     FLOOR_ENVELOPE_Z = _FLOOR_Z
 
-    def __init__(self, mj_model: mujoco.MjModel, control_dt: float, disturbances=(),
-                 velocity_source: str = "body", events=(), actuator=None):
+    def __init__(
+        self,
+        mj_model: mujoco.MjModel,
+        control_dt: float,
+        disturbances=(),
+        velocity_source: str = "body",
+        events=(),
+        actuator=None,
+    ):
         robot = M.reduced_inertia(mj_model)
         self._actuator_given = actuator  # None: adopt the compiled model's motors
-        super().__init__(robot, control_dt, events,
-                         ActuatorSpec(torque_limit=math.inf) if actuator is None else actuator)
+        super().__init__(
+            robot,
+            control_dt,
+            events,
+            ActuatorSpec(torque_limit=math.inf) if actuator is None else actuator,
+        )
         if velocity_source not in self.VELOCITY_SOURCES:
-            raise ConfigError(f"mujoco.velocity_source: {velocity_source!r} is not one of "
-                              f"{', '.join(repr(s) for s in self.VELOCITY_SOURCES)}")
+            raise ConfigError(
+                f"mujoco.velocity_source: {velocity_source!r} is not one of "
+                f"{', '.join(repr(s) for s in self.VELOCITY_SOURCES)}"
+            )
         self.velocity_source = velocity_source
         self._use_body = velocity_source == "body"
         self.model = mj_model
@@ -128,8 +159,10 @@ class MujocoPlant(Plant):
         ratio = control_dt / h
         self.substeps = int(round(ratio))
         if self.substeps < 1 or abs(ratio - self.substeps) > 1e-9 * max(1.0, ratio):
-            raise ConfigError(f"control_dt: {control_dt!r} s is not an integer multiple of the "
-                              f"physics timestep {h!r} s")
+            raise ConfigError(
+                f"control_dt: {control_dt!r} s is not an integer multiple of the "
+                f"physics timestep {h!r} s"
+            )
         self._h = h
         names = M._names_for(mj_model)
         self._names = names
@@ -145,16 +178,30 @@ class MujocoPlant(Plant):
         self._i_pos = sensor["chassis_pos"]
         self._i_quat = sensor["chassis_quat"]
         ip, iq, iv = self._i_pos, self._i_quat, self._i_vel
-        self._pick = operator.itemgetter(ip, ip + 1, ip + 2, iq, iq + 1, iq + 2, iq + 3,
-                                         self._i_wr, self._i_wl, iv, self._i_gyro + 2)
-        self._pick_raw = operator.itemgetter(self._i_wr, self._i_wl, iv, self._i_gyro + 2,
-                                             iv + 1, ip + 2)
+        self._pick = operator.itemgetter(
+            ip,
+            ip + 1,
+            ip + 2,
+            iq,
+            iq + 1,
+            iq + 2,
+            iq + 3,
+            self._i_wr,
+            self._i_wl,
+            iv,
+            self._i_gyro + 2,
+        )
+        self._pick_raw = operator.itemgetter(
+            self._i_wr, self._i_wl, iv, self._i_gyro + 2, iv + 1, ip + 2
+        )
         self._chassis = mj_model.body(names.chassis).id
         self._chassis_mass0 = float(mj_model.body_mass[self._chassis])
         for total in self.payload_after_steps():
             if self._chassis_mass0 + total <= mujoco.mjMINVAL:
-                raise ConfigError(f"event.mass: the payload events remove more than the "
-                                  f"chassis' {self._chassis_mass0:g} kg")
+                raise ConfigError(
+                    f"event.mass: the payload events remove more than the "
+                    f"chassis' {self._chassis_mass0:g} kg"
+                )
         self._act_r = mj_model.actuator(names.actuator_right).id
         self._act_l = mj_model.actuator(names.actuator_left).id
         self._jr = mj_model.joint(names.wheel_right_joint).id
@@ -185,14 +232,20 @@ class MujocoPlant(Plant):
         ids = (self._act_r, self._act_l)
         if self._actuator_given is None:
             if any(int(m.actuator_gaintype[a]) != int(mujoco.mjtGain.mjGAIN_FIXED) for a in ids):
-                raise ConfigError("model: the wheel actuators are not torque motors; give the "
-                                  "plant an ActuatorSpec")
-            lim = [float(m.actuator_ctrlrange[a][1]) if m.actuator_ctrllimited[a] else math.inf
-                   for a in ids]
-            if lim[0] != lim[1] or any(m.actuator_ctrlrange[a][0] != -lim[0] for a in ids
-                                       if m.actuator_ctrllimited[a]):
-                raise ConfigError("model: the wheel motors' ctrlrange must be symmetric and "
-                                  "equal on both wheels")
+                raise ConfigError(
+                    "model: the wheel actuators are not torque motors; give the "
+                    "plant an ActuatorSpec"
+                )
+            lim = [
+                float(m.actuator_ctrlrange[a][1]) if m.actuator_ctrllimited[a] else math.inf
+                for a in ids
+            ]
+            if lim[0] != lim[1] or any(
+                m.actuator_ctrlrange[a][0] != -lim[0] for a in ids if m.actuator_ctrllimited[a]
+            ):
+                raise ConfigError(
+                    "model: the wheel motors' ctrlrange must be symmetric and equal on both wheels"
+                )
             self.actuator = ActuatorSpec(torque_limit=lim[0]).build()
         spec = self.actuator.spec
         if spec.kind == "dc":
@@ -212,19 +265,25 @@ class MujocoPlant(Plant):
         self._poll_warnings = [i for i, name in enumerate(_WARNINGS) if name not in skip]
 
     @classmethod
-    def from_scenario(cls, scenario, **options) -> "MujocoPlant":
+    def from_scenario(cls, scenario, **options) -> MujocoPlant:
         """Build the scene for ``scenario`` (robot spec, arena, path markers) and the plant."""
         from wmr.plants.scene import scene_for
 
         unknown = set(options) - {"velocity_source", "arena"}
         if unknown:
-            raise ConfigError(f"plant: unknown MuJoCo option(s) {', '.join(sorted(unknown))}; "
-                              "valid: velocity_source, arena")
+            raise ConfigError(
+                f"plant: unknown MuJoCo option(s) {', '.join(sorted(unknown))}; "
+                "valid: velocity_source, arena"
+            )
         mj_model = scene_for(scenario, arena=options.get("arena"))
-        plant = cls(mj_model, scenario.control_dt, scenario.disturbances,
-                    velocity_source=options.get("velocity_source",
-                                                scenario.mujoco.velocity_source),
-                    events=scenario.events, actuator=scenario.actuator)
+        plant = cls(
+            mj_model,
+            scenario.control_dt,
+            scenario.disturbances,
+            velocity_source=options.get("velocity_source", scenario.mujoco.velocity_source),
+            events=scenario.events,
+            actuator=scenario.actuator,
+        )
         return plant.built_for(scenario)
 
     # -- Plant interface ------------------------------------------------------------------------
@@ -239,7 +298,7 @@ class MujocoPlant(Plant):
         mujoco.mj_resetData(m, d)
         d.qpos[:] = M.initial_qpos(m, x, y, th)
         dof = m.jnt_dofadr[self._free]
-        d.qvel[dof:dof + 6] = (v * math.cos(th), v * math.sin(th), 0.0, 0.0, 0.0, omega)
+        d.qvel[dof : dof + 6] = (v * math.cos(th), v * math.sin(th), 0.0, 0.0, 0.0, omega)
         R, r = self.robot.R, self.robot.r
         d.qvel[m.jnt_dofadr[self._jr]] = (v + omega * R) / r  # right wheel is the outer one
         d.qvel[m.jnt_dofadr[self._jl]] = (v - omega * R) / r  # when turning left (omega > 0)
@@ -279,8 +338,10 @@ class MujocoPlant(Plant):
         m, d = self.model, self.data
         if not (u_r * u_r <= _U2 and u_l * u_l <= _U2):
             # MuJoCo would zero such a control (mjWARN_BADCTRL) and carry on: not what was asked
-            raise self.diverged(f"actuator input ({u_r:.4g}, {u_l:.4g}) beyond MuJoCo's "
-                                f"{mujoco.mjMAXVAL:g} (the commanded torque or voltage)")
+            raise self.diverged(
+                f"actuator input ({u_r:.4g}, {u_l:.4g}) beyond MuJoCo's "
+                f"{mujoco.mjMAXVAL:g} (the commanded torque or voltage)"
+            )
         ctrl = self._ctrl
         ctrl[self._act_r] = u_r
         ctrl[self._act_l] = u_l
@@ -337,8 +398,9 @@ class MujocoPlant(Plant):
         x, y, z, qw, qx, qy, qz, wr, wl, vb, wb = self._pick(sd)
         # the envelope first (NaN fails every comparison): speed, yaw rate, tilt, height; a
         # state outside it is never taken as the plant's (the last good one stays readable)
-        if not (vb * vb <= _V2 and wb * wb <= _W2 and qx * qx + qy * qy <= _TILT_Q2
-                and z >= _FLOOR_Z):
+        if not (
+            vb * vb <= _V2 and wb * wb <= _W2 and qx * qx + qy * qy <= _TILT_Q2 and z >= _FLOOR_Z
+        ):
             raise self.diverged(self._envelope_cause(vb, wb, qx, qy, z))
         self.x = x
         self.y = y
@@ -355,8 +417,10 @@ class MujocoPlant(Plant):
             self.omega = self._r_over_2R * (wr - wl)
 
     def _envelope_cause(self, v, omega, qx, qy, z) -> str:
-        if not (-SPEED_ENVELOPE <= v <= SPEED_ENVELOPE
-                and -YAW_RATE_ENVELOPE <= omega <= YAW_RATE_ENVELOPE):
+        if not (
+            -SPEED_ENVELOPE <= v <= SPEED_ENVELOPE
+            and -YAW_RATE_ENVELOPE <= omega <= YAW_RATE_ENVELOPE
+        ):
             return envelope_cause(v, omega)
         if not math.isfinite(qx + qy + z):
             return "non-finite pose"
@@ -373,8 +437,9 @@ class MujocoPlant(Plant):
         w = self.data.warning
         for i in self._poll_warnings:
             if w[i].number:
-                raise self.diverged(f"MuJoCo warning {_WARNINGS[i]} ({w[i].number}x, at or "
-                                    f"before this time)")
+                raise self.diverged(
+                    f"MuJoCo warning {_WARNINGS[i]} ({w[i].number}x, at or before this time)"
+                )
 
     @property
     def z(self) -> float:
@@ -393,7 +458,7 @@ class MujocoPlant(Plant):
 
     def bind(self, arrays) -> None:
         super().bind(arrays)
-        self._raw_views = self._extra[:len(self.RAW_SIGNALS)]
+        self._raw_views = self._extra[: len(self.RAW_SIGNALS)]
 
     def finalize(self, arrays, n: int) -> None:
         wr, wl = arrays["wheel_speed_r"][:n], arrays["wheel_speed_l"][:n]
@@ -404,14 +469,22 @@ class MujocoPlant(Plant):
 
     def warnings(self) -> dict[str, int]:
         """MuJoCo warnings raised so far (name -> count), only those that occurred."""
-        return {name: int(self.data.warning[i].number) for i, name in enumerate(_WARNINGS)
-                if self.data.warning[i].number}
+        return {
+            name: int(self.data.warning[i].number)
+            for i, name in enumerate(_WARNINGS)
+            if self.data.warning[i].number
+        }
 
     def metadata(self) -> dict:
         opt = self.model.opt
-        return {"plant": self.name, "mujoco_version": mujoco.__version__,
-                "timestep": float(opt.timestep), "substeps": self.substeps,
-                "integrator": mujoco.mjtIntegrator(opt.integrator).name,
-                "cone": mujoco.mjtCone(opt.cone).name, "impratio": float(opt.impratio),
-                "velocity_source": self.velocity_source,
-                "mujoco_warnings": self.warnings()}
+        return {
+            "plant": self.name,
+            "mujoco_version": mujoco.__version__,
+            "timestep": float(opt.timestep),
+            "substeps": self.substeps,
+            "integrator": mujoco.mjtIntegrator(opt.integrator).name,
+            "cone": mujoco.mjtCone(opt.cone).name,
+            "impratio": float(opt.impratio),
+            "velocity_source": self.velocity_source,
+            "mujoco_warnings": self.warnings(),
+        }

@@ -49,9 +49,13 @@ def arena_for(scenario) -> M.ArenaSpec:
     height = 1.4 * extent / (2.0 * math.tan(math.radians(30.0)))
     from dataclasses import replace
 
-    return replace(base, path=path if base.path is None else base.path,
-                   top_camera=(cx, cy, height) if base.top_camera == M.ArenaSpec().top_camera
-                   else base.top_camera)
+    return replace(
+        base,
+        path=path if base.path is None else base.path,
+        top_camera=(cx, cy, height)
+        if base.top_camera == M.ArenaSpec().top_camera
+        else base.top_camera,
+    )
 
 
 def scene_for(scenario, arena: M.ArenaSpec | None = None) -> mujoco.MjModel:

@@ -30,8 +30,9 @@ def velocities(runs: Runs, paper_fig: str | None = "Fig. 2") -> Figure:
     fig, ax = _figure(2)
     _signal_panel(ax[0, 0], runs, "v", "v", "v_ref", "v_c (eq. 34)" if traj else "v_d")
     _finish(ax[0, 0], "forward velocity v [m/s]", None)
-    _signal_panel(ax[1, 0], runs, "omega", "omega", "omega_ref",
-                  "omega_c (eq. 35)" if traj else "omega_d")
+    _signal_panel(
+        ax[1, 0], runs, "omega", "omega", "omega_ref", "omega_c (eq. 35)" if traj else "omega_d"
+    )
     _finish(ax[1, 0], "angular velocity omega [rad/s]")
     _title(fig, runs, "velocities vs references", paper_fig)
     return fig
@@ -89,8 +90,9 @@ def torques(runs: Runs, paper_fig: str | None = None) -> Figure:
     runs = _runs(runs)
     multi = len(runs) > 1
     fig, ax = _figure(2)
-    for row, (side, ylabel) in enumerate((("r", "right wheel torque tau_r [N m]"),
-                                          ("l", "left wheel torque tau_l [N m]"))):
+    for row, (side, ylabel) in enumerate(
+        (("r", "right wheel torque tau_r [N m]"), ("l", "left wheel torque tau_l [N m]"))
+    ):
         a = ax[row, 0]
         name = f"tau_{side}"
         _signal_panel(a, runs, name, f"{name} commanded")
@@ -98,18 +100,38 @@ def torques(runs: Runs, paper_fig: str | None = None) -> Figure:
         for i, (label, tr) in enumerate(runs):
             demand, applied = f"{name}_demand", f"{name}_applied"
             if _differs(tr, demand, name):
-                _line(a, tr["t"], tr[demand], color=f"C{i}", linewidth=0.8, linestyle="-.",
-                      label=_label(label, f"{name} demanded (eq. 22)", multi))
+                _line(
+                    a,
+                    tr["t"],
+                    tr[demand],
+                    color=f"C{i}",
+                    linewidth=0.8,
+                    linestyle="-.",
+                    label=_label(label, f"{name} demanded (eq. 22)", multi),
+                )
             if _differs(tr, applied, name):
-                _line(a, tr["t"], tr[applied], color=f"C{i}", linewidth=0.6, alpha=0.9,
-                      linestyle=(0, (4, 1)), label=_label(label, f"{name} applied", multi))
+                _line(
+                    a,
+                    tr["t"],
+                    tr[applied],
+                    color=f"C{i}",
+                    linewidth=0.6,
+                    alpha=0.9,
+                    linestyle=(0, (4, 1)),
+                    label=_label(label, f"{name} applied", multi),
+                )
             lim = _torque_limits(tr)
             if lim is not None:
                 lo, hi = lim[row]
                 if (lo, hi) not in limits_drawn:
                     limits_drawn.add((lo, hi))
-                    a.axhline(hi, color="k", linestyle=":", linewidth=1.0,
-                              label=f"motor limit ±{max(abs(lo), abs(hi)):g} N m")
+                    a.axhline(
+                        hi,
+                        color="k",
+                        linestyle=":",
+                        linewidth=1.0,
+                        label=f"motor limit ±{max(abs(lo), abs(hi)):g} N m",
+                    )
                     a.axhline(lo, color="k", linestyle=":", linewidth=1.0)
         _finish(a, ylabel, None if row == 0 else "time t [s]")
     _title(fig, runs, "input torques", paper_fig)
@@ -166,8 +188,9 @@ def path(runs: Runs, paper_fig: str | None = None) -> Figure:
     tr = runs[0][1]
     if "x_r" in tr:
         _xy(ax, tr["x_r"], tr["y_r"], color=_REF_COLOR, label="reference (eq. 31)", **REF_STYLE)
-        ax.plot(tr["x_r"][0], tr["y_r"][0], "x", color=_REF_COLOR, markersize=8,
-                label="reference start")
+        ax.plot(
+            tr["x_r"][0], tr["y_r"][0], "x", color=_REF_COLOR, markersize=8, label="reference start"
+        )
     ax.set_aspect("equal", adjustable="datalim")
     _finish(ax, "y [m]", "x [m]")
     _title(fig, runs, "xy path", paper_fig)
@@ -181,21 +204,26 @@ def observer(trace: Trace, window: float = 0.5) -> Figure:
     fig, ax = _figure(2, 2, width=10.5)
     t = trace["t"]
     tail = t >= t[-1] - window
-    rows = (("v", "delta_v", "delta_hat_v", "forward channel delta_v [N]"),
-            ("omega", "delta_w", "delta_hat_w", "yaw channel delta_w [N m]"))
+    rows = (
+        ("v", "delta_v", "delta_hat_v", "forward channel delta_v [N]"),
+        ("omega", "delta_w", "delta_hat_w", "yaw channel delta_w [N m]"),
+    )
     for r, (_, true, est, ylabel) in enumerate(rows):
         for c, mask in enumerate((slice(None), tail)):
             a = ax[r, c]
             _line(a, t[mask], trace[est][mask], color="C0", linewidth=1.0, label=est)
-            _line(a, t[mask], trace[true][mask], color=_REF_COLOR, label=f"true {true}",
-                  **REF_STYLE)
+            _line(
+                a, t[mask], trace[true][mask], color=_REF_COLOR, label=f"true {true}", **REF_STYLE
+            )
             _finish(a, ylabel if c == 0 else "", "time t [s]" if r == 1 else None)
     ax[0, 1].set_title(f"final {window:g} s", fontsize="small")
     ax[0, 0].set_title("whole run", fontsize="small")
     scen = trace.meta.get("scenario", "")
     plant = trace.meta.get("plant", "")
-    fig.suptitle(f"{scen} [{plant}]: disturbance observer estimate vs true delta "
-                 f"(paper eq. 24)", fontsize="medium")
+    fig.suptitle(
+        f"{scen} [{plant}]: disturbance observer estimate vs true delta (paper eq. 24)",
+        fontsize="medium",
+    )
     return fig
 
 

@@ -33,8 +33,14 @@ def decimate(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
     body = y[: m * size].reshape(m, size)
     offsets = np.arange(m) * size
     with np.errstate(invalid="ignore"):
-        idx = np.concatenate([body.argmin(axis=1) + offsets, body.argmax(axis=1) + offsets,
-                              np.arange(m * size, n), [0, n - 1]])
+        idx = np.concatenate(
+            [
+                body.argmin(axis=1) + offsets,
+                body.argmax(axis=1) + offsets,
+                np.arange(m * size, n),
+                [0, n - 1],
+            ]
+        )
     idx = np.unique(idx)
     return t[idx], y[idx]
 
@@ -70,19 +76,23 @@ def _line(ax, t, y, **kw):
     ax.plot(*decimate(t, y), **kw)
 
 
-def _signal_panel(ax, runs, name: str, what: str, ref: str | None = None,
-                  ref_what: str = "reference") -> None:
+def _signal_panel(
+    ax, runs, name: str, what: str, ref: str | None = None, ref_what: str = "reference"
+) -> None:
     """One signal of every run (colour per run), its reference dashed: once in grey when all
     runs share it (velocity mode), else per run in the run's colour (trajectory commands)."""
     multi = len(runs) > 1
-    shared = ref is not None and all(np.array_equal(tr[ref], runs[0][1][ref]) and
-                                     np.array_equal(tr["t"], runs[0][1]["t"]) for _, tr in runs)
+    shared = ref is not None and all(
+        np.array_equal(tr[ref], runs[0][1][ref]) and np.array_equal(tr["t"], runs[0][1]["t"])
+        for _, tr in runs
+    )
     for i, (label, tr) in enumerate(runs):
         color = f"C{i}"
         _line(ax, tr["t"], tr[name], color=color, linewidth=1.0, label=_label(label, what, multi))
         if ref is not None and not shared:
-            _line(ax, tr["t"], tr[ref], color=color, label=_label(label, ref_what, multi),
-                  **REF_STYLE)
+            _line(
+                ax, tr["t"], tr[ref], color=color, label=_label(label, ref_what, multi), **REF_STYLE
+            )
     if shared:
         tr = runs[0][1]
         _line(ax, tr["t"], tr[ref], color=_REF_COLOR, label=ref_what, **REF_STYLE)

@@ -15,8 +15,7 @@ import shutil
 import sys
 import warnings
 
-from wmr.errors import BackendError, ConfigError
-from wmr.errors import one_line
+from wmr.errors import BackendError, ConfigError, one_line
 
 
 def backend_error(reason: object) -> BackendError:
@@ -31,7 +30,8 @@ def backend_error(reason: object) -> BackendError:
     return BackendError(
         f"MUJOCO_GL: no usable OpenGL backend ({used!r}: {one_line(reason, 160)}); set "
         f"MUJOCO_GL to one of egl (Debian packages libegl1 libegl-mesa0), osmesa (libosmesa6) "
-        f"or glfw (a display and libglfw3) before mujoco is first imported")
+        f"or glfw (a display and libglfw3) before mujoco is first imported"
+    )
 
 
 def import_mujoco():
@@ -44,8 +44,10 @@ def import_mujoco():
             import wmr.plants.mujoco  # noqa: F401  (dm_control probes the backend on import)
     except ModuleNotFoundError as exc:
         if exc.name and exc.name.split(".")[0] in ("mujoco", "dm_control"):
-            raise ConfigError(f"render: needs the MuJoCo plant ({exc.name} is not installed: "
-                              f"pip install mujoco dm-control)") from None
+            raise ConfigError(
+                f"render: needs the MuJoCo plant ({exc.name} is not installed: "
+                f"pip install mujoco dm-control)"
+            ) from None
         raise
     except (RuntimeError, ImportError, AttributeError, OSError) as exc:
         # An invalid MUJOCO_GL (RuntimeError), or a backend library that does not load.
@@ -78,8 +80,10 @@ def ffmpeg_path() -> str:
 
             path = imageio_ffmpeg.get_ffmpeg_exe()
         except Exception as exc:  # ImportError, or its binary is missing
-            raise ConfigError(f"video: no ffmpeg found (not on PATH, and imageio-ffmpeg: "
-                              f"{one_line(exc, 160)}); pip install imageio-ffmpeg") from None
+            raise ConfigError(
+                f"video: no ffmpeg found (not on PATH, and imageio-ffmpeg: "
+                f"{one_line(exc, 160)}); pip install imageio-ffmpeg"
+            ) from None
     import mediapy
 
     mediapy.set_ffmpeg(path)

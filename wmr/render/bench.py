@@ -56,9 +56,12 @@ def benchmark(repeat: int = 3) -> dict:
     out["render_fps_target_fast"] = 100.0
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        render_to_file(base, Path(tmp) / "video.mp4", duration=min(DEFAULT_DURATION,
-                                                                   base.duration),
-                       progress=False)
+        render_to_file(
+            base,
+            Path(tmp) / "video.mp4",
+            duration=min(DEFAULT_DURATION, base.duration),
+            progress=False,
+        )
         out["render_paper_circle_20s_video_wall_s"] = time.perf_counter() - t0
     out["render_video_wall_target_s"] = 15.0
     return out

@@ -19,24 +19,49 @@ from wmr.render.video import render_to_file
 
 def add_render_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``wmr render`` (values are validated by :func:`cli_render`)."""
-    parser.add_argument("scenario", metavar="SCENARIO",
-                        help="preset or study scenario (see `wmr scenarios`) or path to a "
-                             "TOML file")
-    parser.add_argument("--out", metavar="DIR",
-                        help="output directory (default: results/<scenario>-render)")
-    parser.add_argument("--width", default=str(DEFAULT_WIDTH), metavar="PX",
-                        help=f"frame width, even (default {DEFAULT_WIDTH})")
-    parser.add_argument("--height", default=str(DEFAULT_HEIGHT), metavar="PX",
-                        help=f"frame height, even (default {DEFAULT_HEIGHT})")
-    parser.add_argument("--fps", default=str(DEFAULT_FPS), metavar="N",
-                        help=f"frames per second (default {DEFAULT_FPS})")
-    parser.add_argument("--camera", default="track", metavar="CAM",
-                        help="track (follows the robot, default) or top (top-down)")
-    parser.add_argument("--quality", default="fast", metavar="Q",
-                        help="fast (default: no shadows or reflections) or pretty")
-    parser.add_argument("--duration", metavar="S",
-                        help=f"render duration [s] (default: {DEFAULT_DURATION:g} s, at most "
-                             f"the scenario's)")
+    parser.add_argument(
+        "scenario",
+        metavar="SCENARIO",
+        help="preset or study scenario (see `wmr scenarios`) or path to a TOML file",
+    )
+    parser.add_argument(
+        "--out", metavar="DIR", help="output directory (default: results/<scenario>-render)"
+    )
+    parser.add_argument(
+        "--width",
+        default=str(DEFAULT_WIDTH),
+        metavar="PX",
+        help=f"frame width, even (default {DEFAULT_WIDTH})",
+    )
+    parser.add_argument(
+        "--height",
+        default=str(DEFAULT_HEIGHT),
+        metavar="PX",
+        help=f"frame height, even (default {DEFAULT_HEIGHT})",
+    )
+    parser.add_argument(
+        "--fps",
+        default=str(DEFAULT_FPS),
+        metavar="N",
+        help=f"frames per second (default {DEFAULT_FPS})",
+    )
+    parser.add_argument(
+        "--camera",
+        default="track",
+        metavar="CAM",
+        help="track (follows the robot, default) or top (top-down)",
+    )
+    parser.add_argument(
+        "--quality",
+        default="fast",
+        metavar="Q",
+        help="fast (default: no shadows or reflections) or pretty",
+    )
+    parser.add_argument(
+        "--duration",
+        metavar="S",
+        help=f"render duration [s] (default: {DEFAULT_DURATION:g} s, at most the scenario's)",
+    )
     parser.add_argument("--force", action="store_true", help="replace a non-empty --out")
 
 
@@ -54,8 +79,14 @@ def cli_render(args) -> int:
     duration = R.parse_positive(args.duration, "duration")
     if duration is None:
         duration = min(DEFAULT_DURATION, sc.duration)
-    opts = RenderOptions(width=args.width, height=args.height, fps=args.fps,
-                         camera=args.camera, quality=args.quality, duration=duration)
+    opts = RenderOptions(
+        width=args.width,
+        height=args.height,
+        fps=args.fps,
+        camera=args.camera,
+        quality=args.quality,
+        duration=duration,
+    )
     sc = opts.for_scenario(sc)
     default = R.default_out(sc.name, "render")
     out = R.check_output(default if args.out is None else args.out, args.force)
@@ -66,8 +97,15 @@ def cli_render(args) -> int:
     diverged = None
     with R.OutputDir(out, force=args.force) as tmp:
         try:
-            trace = render_to_file(sc, tmp / "video.mp4", width=opts.width, height=opts.height,
-                                   fps=opts.fps, camera=opts.camera, quality=opts.quality)
+            trace = render_to_file(
+                sc,
+                tmp / "video.mp4",
+                width=opts.width,
+                height=opts.height,
+                fps=opts.fps,
+                camera=opts.camera,
+                quality=opts.quality,
+            )
         except DivergedError as exc:
             diverged = exc
             (tmp / "video.mp4").unlink(missing_ok=True)  # the aborted, unfinalized stream
@@ -77,13 +115,17 @@ def cli_render(args) -> int:
             (tmp / "scenario.toml").write_text(S.dumps(sc))
     wall = time.perf_counter() - t0
     if diverged is not None:
-        print(f"{sc.name} [mujoco]: diverged at t = {diverged.time:.6g} s (step "
-              f"{diverged.step}), {wall:.1f} s wall; wrote {R.display_path(out)}/: trace.npz, "
-              f"metrics.json (status diverged), scenario.toml; no video")
+        print(
+            f"{sc.name} [mujoco]: diverged at t = {diverged.time:.6g} s (step "
+            f"{diverged.step}), {wall:.1f} s wall; wrote {R.display_path(out)}/: trace.npz, "
+            f"metrics.json (status diverged), scenario.toml; no video"
+        )
         raise diverged
     meta = trace.meta["render"]
-    print(f"{sc.name} [mujoco]: {sc.duration:g} s rendered, {meta['frames']} frames "
-          f"{opts.width}x{opts.height} at {opts.fps} fps ({opts.camera}, {opts.quality}), "
-          f"{wall:.1f} s wall")
+    print(
+        f"{sc.name} [mujoco]: {sc.duration:g} s rendered, {meta['frames']} frames "
+        f"{opts.width}x{opts.height} at {opts.fps} fps ({opts.camera}, {opts.quality}), "
+        f"{wall:.1f} s wall"
+    )
     print(f"wrote {R.display_path(out)}/: video.mp4, trace.npz, scenario.toml")
     return 0

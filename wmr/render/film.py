@@ -173,9 +173,16 @@ class _Film:
         self._zero3 = np.zeros(3)
         self._a = np.zeros(3)
         self._b = np.zeros(3)
-        self._rgba = {k: np.array(v, np.float32) for k, v in (
-            ("trail", _RGBA_TRAIL), ("ref", _RGBA_REFERENCE), ("nominal", _RGBA_NOMINAL),
-            ("force", _RGBA_FORCE), ("torque", _RGBA_TORQUE))}
+        self._rgba = {
+            k: np.array(v, np.float32)
+            for k, v in (
+                ("trail", _RGBA_TRAIL),
+                ("ref", _RGBA_REFERENCE),
+                ("nominal", _RGBA_NOMINAL),
+                ("force", _RGBA_FORCE),
+                ("torque", _RGBA_TORQUE),
+            )
+        }
 
         self.hud = None
         if opts.hud:
@@ -186,18 +193,21 @@ class _Film:
                 parts.append(f"arrow {FORCE_ARROW_M:g} m = {self.dv_max:.3g} N")
             if self.dw_max > 0:
                 parts.append(f"arc {math.degrees(TORQUE_ARC_RAD):.0f} deg = {self.dw_max:.3g} N m")
-            self.hud = Hud(opts.width, opts.height,
-                           f"{sc.name}  [mujoco, {opts.camera}, {opts.quality}]",
-                           self.trajectory, self.count / opts.fps,
-                           legend=("scale: " + ", ".join(parts)) if parts else "")
+            self.hud = Hud(
+                opts.width,
+                opts.height,
+                f"{sc.name}  [mujoco, {opts.camera}, {opts.quality}]",
+                self.trajectory,
+                self.count / opts.fps,
+                legend=("scale: " + ", ".join(parts)) if parts else "",
+            )
         self.bar = None
         if progress is None:
             progress = sys.stderr.isatty()
         if progress:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=self.count, desc=f"render {sc.name}", unit="frame",
-                            leave=False)
+            self.bar = tqdm(total=self.count, desc=f"render {sc.name}", unit="frame", leave=False)
 
     def _path_to_boxes(self, m) -> None:
         """Draw the arena's path capsules as thin boxes, and at most ~PATH_GEOMS of them.
@@ -210,9 +220,12 @@ class _Film:
         f = 3) the long boxes' ends stray ~6 mm from the arc: invisible at 2 cm width.
         """
         mj = self.mj
-        ids = [g for g in range(m.ngeom)
-               if (mj.mj_id2name(m, mj.mjtObj.mjOBJ_GEOM, g) or "").startswith("path_")
-               and m.geom_type[g] == mj.mjtGeom.mjGEOM_CAPSULE]
+        ids = [
+            g
+            for g in range(m.ngeom)
+            if (mj.mj_id2name(m, mj.mjtObj.mjOBJ_GEOM, g) or "").startswith("path_")
+            and m.geom_type[g] == mj.mjtGeom.mjGEOM_CAPSULE
+        ]
         f = max(1, math.ceil(len(ids) / PATH_GEOMS))
         f += 1 - f % 2  # odd: the kept box is centred on its run
         for n, g in enumerate(ids):
@@ -252,17 +265,22 @@ class _Film:
             a = arrays
             # plot history: at most ~2 points per panel pixel
             stride = max(1, (j + 1) // 400)
-            t_hist = a["t"][:j + 1:stride]
+            t_hist = a["t"][: j + 1 : stride]
             de_v, de_w = self._velocity_errors(a, slice(j, j + 1))
-            values = {"t": k * self.dt, "d_v": a["d_v"][j], "d_w": a["d_w"][j],
-                      "v": a["v"][j], "omega": a["omega"][j]}
+            values = {
+                "t": k * self.dt,
+                "d_v": a["d_v"][j],
+                "d_w": a["d_w"][j],
+                "v": a["v"][j],
+                "omega": a["omega"][j],
+            }
             if de_v is not None:
                 values["de_v"], values["de_w"] = de_v[0], de_w[0]
             if self.trajectory:
                 xe, ye = a["x_e"][j], a["y_e"][j]
                 values["pos_err"] = math.hypot(xe, ye)
                 values["theta_e"] = a["theta_e"][j]
-                curves = (np.hypot(a["x_e"][:j + 1:stride], a["y_e"][:j + 1:stride]),)
+                curves = (np.hypot(a["x_e"][: j + 1 : stride], a["y_e"][: j + 1 : stride]),)
                 names = (("|pos err|", "m"),)
             else:
                 curves = self._velocity_errors(a, slice(0, j + 1, stride))
@@ -282,8 +300,10 @@ class _Film:
         if self.trajectory:
             return None, None
         ref, t = self.sc.reference, a["t"][sl]
-        return (a["v"][sl] - (ref.v + ref.v_rate * t),
-                a["omega"][sl] - (ref.omega + ref.omega_rate * t))
+        return (
+            a["v"][sl] - (ref.v + ref.v_rate * t),
+            a["omega"][sl] - (ref.omega + ref.omega_rate * t),
+        )
 
     def finish(self, trace) -> None:
         if self.pending is not None:
@@ -326,24 +346,35 @@ class _Film:
             span = int(TRAIL_SECONDS / (self.dt * self.every))
             j0 = max(0, j_last - span)
             stride = max(1, -(-(j_last - j0) // TRAIL_SEGMENTS))
-            xs = arrays["x"][j0:j_last + 1:stride].tolist() + [plant.x]
-            ys = arrays["y"][j0:j_last + 1:stride].tolist() + [plant.y]
+            xs = arrays["x"][j0 : j_last + 1 : stride].tolist() + [plant.x]
+            ys = arrays["y"][j0 : j_last + 1 : stride].tolist() + [plant.y]
             z = 0.016
             for n in range(len(xs) - 1):
                 if xs[n] != xs[n + 1] or ys[n] != ys[n + 1]:
-                    segment(G.mjGEOM_CAPSULE, 0.012, (xs[n], ys[n], z),
-                            (xs[n + 1], ys[n + 1], z), rgba["trail"])
+                    segment(
+                        G.mjGEOM_CAPSULE,
+                        0.012,
+                        (xs[n], ys[n], z),
+                        (xs[n + 1], ys[n + 1], z),
+                        rgba["trail"],
+                    )
 
         t = k * self.dt
         if self.trajectory:  # reference robot of eq. 31: a green arrow at its pose
             xr, yr, thr = self.sc.reference.pose(t)
-            segment(G.mjGEOM_ARROW, 0.03, (xr, yr, 0.03),
-                    (xr + 0.3 * math.cos(thr), yr + 0.3 * math.sin(thr), 0.03), rgba["ref"])
+            segment(
+                G.mjGEOM_ARROW,
+                0.03,
+                (xr, yr, 0.03),
+                (xr + 0.3 * math.cos(thr), yr + 0.3 * math.sin(thr), 0.03),
+                rgba["ref"],
+            )
         elif self.nominal:
             pts = self.nominal
             for n in range(0, len(pts) - 1, 2):  # dashed
-                segment(G.mjGEOM_CAPSULE, 0.01, (*pts[n], 0.004), (*pts[n + 1], 0.004),
-                        rgba["nominal"])
+                segment(
+                    G.mjGEOM_CAPSULE, 0.01, (*pts[n], 0.004), (*pts[n + 1], 0.004), rgba["nominal"]
+                )
 
         # Disturbance wrench applied on the chassis: force -d_v heading, torque -d_w z.
         zc = plant.z + 0.12
@@ -351,8 +382,13 @@ class _Film:
         if self.dv_max > 0 and plant.d_v != 0.0:
             f = -plant.d_v / self.dv_max * FORCE_ARROW_M
             if abs(f) > 1e-3:
-                segment(G.mjGEOM_ARROW, 0.025, (plant.x, plant.y, zc),
-                        (plant.x + f * c, plant.y + f * s, zc), rgba["force"])
+                segment(
+                    G.mjGEOM_ARROW,
+                    0.025,
+                    (plant.x, plant.y, zc),
+                    (plant.x + f * c, plant.y + f * s, zc),
+                    rgba["force"],
+                )
         if self.dw_max > 0 and plant.d_w != 0.0:
             sweep = -plant.d_w / self.dw_max * TORQUE_ARC_RAD
             if abs(sweep) > 0.02:
@@ -363,6 +399,11 @@ class _Film:
                 for n in range(1, n_seg + 1):
                     phi = phi0 + sweep * n / n_seg
                     cur = (plant.x + rad * math.cos(phi), plant.y + rad * math.sin(phi), zc)
-                    segment(G.mjGEOM_ARROW if n == n_seg else G.mjGEOM_CAPSULE,
-                            0.02 if n == n_seg else 0.008, prev, cur, rgba["torque"])
+                    segment(
+                        G.mjGEOM_ARROW if n == n_seg else G.mjGEOM_CAPSULE,
+                        0.02 if n == n_seg else 0.008,
+                        prev,
+                        cur,
+                        rgba["torque"],
+                    )
                     prev = cur

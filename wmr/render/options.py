@@ -44,10 +44,26 @@ MAX_SIZE = 4096  # [px] per side
 # under a directional light while a frame gets ~2.5x faster (measured: 38 -> 100 fps without
 # path markers).
 QUALITY = {
-    "fast": dict(shadow=False, reflection=False, skybox=False, shadowsize=256, offsamples=0,
-                 numslices=12, numstacks=4, floor_grid=2.0),
-    "pretty": dict(shadow=True, reflection=True, skybox=True, shadowsize=1024, offsamples=0,
-                   numslices=20, numstacks=8, floor_grid=0.5),
+    "fast": dict(
+        shadow=False,
+        reflection=False,
+        skybox=False,
+        shadowsize=256,
+        offsamples=0,
+        numslices=12,
+        numstacks=4,
+        floor_grid=2.0,
+    ),
+    "pretty": dict(
+        shadow=True,
+        reflection=True,
+        skybox=True,
+        shadowsize=1024,
+        offsamples=0,
+        numslices=20,
+        numstacks=8,
+        floor_grid=0.5,
+    ),
 }
 
 
@@ -102,14 +118,15 @@ class RenderOptions:
         sc = scenario if self.duration is None else scenario.with_duration(self.duration)
         dt = _rational_dt(sc.control_dt)
         if self.fps * dt > 1:
-            raise ConfigError(f"fps: {self.fps} exceeds the control rate 1/control_dt = "
-                              f"{float(1 / dt):g} Hz")
+            raise ConfigError(
+                f"fps: {self.fps} exceeds the control rate 1/control_dt = {float(1 / dt):g} Hz"
+            )
         return sc
 
 
 def _rational_dt(control_dt: float) -> Fraction:
     """``control_dt`` as the short fraction it was written as (0.001 -> 1/1000)."""
-    return Fraction(control_dt).limit_denominator(10 ** 9)
+    return Fraction(control_dt).limit_denominator(10**9)
 
 
 def frame_schedule(scenario, fps: int) -> tuple[np.ndarray, np.ndarray, bool]:

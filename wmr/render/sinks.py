@@ -12,7 +12,7 @@ from wmr.errors import ConfigError
 from wmr.render.backend import ffmpeg_path
 
 #: Frames kept in memory by :func:`render_run` at most (bytes); render_to_file streams.
-MAX_IN_MEMORY_BYTES = 4 * 2 ** 30
+MAX_IN_MEMORY_BYTES = 4 * 2**30
 
 #: H.264 settings: mediapy's default quality (qp 20 at 640x480) with x264's veryfast preset,
 #: which halves the encoding time of the default (medium) preset on this machine.
@@ -25,10 +25,12 @@ class _MemorySink:
     def __init__(self, count: int, height: int, width: int):
         nbytes = count * height * width * 3
         if nbytes > MAX_IN_MEMORY_BYTES:
-            raise ConfigError(f"duration: {count} frames of {width}x{height} need "
-                              f"{nbytes / 2 ** 30:.1f} GiB in memory (limit "
-                              f"{MAX_IN_MEMORY_BYTES / 2 ** 30:.0f} GiB); shorten the render, "
-                              f"lower the resolution or use render_to_file (streams)")
+            raise ConfigError(
+                f"duration: {count} frames of {width}x{height} need "
+                f"{nbytes / 2**30:.1f} GiB in memory (limit "
+                f"{MAX_IN_MEMORY_BYTES / 2**30:.0f} GiB); shorten the render, "
+                f"lower the resolution or use render_to_file (streams)"
+            )
         self.frames = np.empty((count, height, width, 3), np.uint8)
 
     def buffer(self, i: int) -> np.ndarray:
@@ -49,8 +51,7 @@ class _WriterSink:
 
         ffmpeg_path()
         self._buf = np.empty((height, width, 3), np.uint8)
-        self._writer = mediapy.VideoWriter(path, (height, width), fps=fps, codec="h264",
-                                           **ENCODER)
+        self._writer = mediapy.VideoWriter(path, (height, width), fps=fps, codec="h264", **ENCODER)
         self._writer.__enter__()
 
     def buffer(self, i: int) -> np.ndarray:

@@ -63,18 +63,32 @@ def _run(scenario, opts: RenderOptions, sink_factory, progress, plant_options):
         if isinstance(sink, _WriterSink):
             sink.close(ok)
     trace.meta["render"] = {
-        "fps": opts.fps, "frames": len(times), "width": opts.width, "height": opts.height,
-        "camera": opts.camera, "quality": opts.quality, "frame_times_exact": exact,
+        "fps": opts.fps,
+        "frames": len(times),
+        "width": opts.width,
+        "height": opts.height,
+        "camera": opts.camera,
+        "quality": opts.quality,
+        "frame_times_exact": exact,
         "max_frame_lag_s": float(np.max(times - np.arange(len(times)) / opts.fps)),
         "mujoco_gl": os.environ.get("MUJOCO_GL", ""),
     }
     return trace, sink
 
 
-def render_run(scenario, *, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
-               fps: int = DEFAULT_FPS, camera: str = "track", quality: str = "fast",
-               duration: float | None = None, progress: bool | None = None, hud: bool = True,
-               **plant_options):
+def render_run(
+    scenario,
+    *,
+    width: int = DEFAULT_WIDTH,
+    height: int = DEFAULT_HEIGHT,
+    fps: int = DEFAULT_FPS,
+    camera: str = "track",
+    quality: str = "fast",
+    duration: float | None = None,
+    progress: bool | None = None,
+    hud: bool = True,
+    **plant_options,
+):
     """Run ``scenario`` on the MuJoCo plant and film it.
 
     Returns ``(trace, frames)``: the run's :class:`~wmr.trace.Trace` (bit-identical to a run
@@ -88,13 +102,13 @@ def render_run(scenario, *, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HE
     opts = RenderOptions(width, height, fps, camera, quality, duration, hud)
     sc = opts.for_scenario(scenario)
     _default_arena(plant_options, scenario)
-    trace, sink = _run(sc, opts, lambda n: _MemorySink(n, opts.height, opts.width), progress,
-                       plant_options)
+    trace, sink = _run(
+        sc, opts, lambda n: _MemorySink(n, opts.height, opts.width), progress, plant_options
+    )
     return trace, sink.frames
 
 
-def render_to_file(scenario, out_path: str | Path, *, progress: bool | None = None,
-                   **options):
+def render_to_file(scenario, out_path: str | Path, *, progress: bool | None = None, **options):
     """Render ``scenario`` to the MP4 ``out_path``, streaming frames to ffmpeg (constant
     memory); return the trace. ``options``: as :func:`render_run`. The file appears only when
     complete (written as ``<stem>.part.mp4`` first)."""
@@ -109,8 +123,13 @@ def render_to_file(scenario, out_path: str | Path, *, progress: bool | None = No
         raise ConfigError(f"out: expected a .mp4 file, got {str(out_path)!r}")
     part = out_path.with_name(out_path.stem + ".part.mp4")
     try:
-        trace, _ = _run(sc, opts, lambda n: _WriterSink(part, opts.height, opts.width, opts.fps),
-                        progress, plant_options)
+        trace, _ = _run(
+            sc,
+            opts,
+            lambda n: _WriterSink(part, opts.height, opts.width, opts.fps),
+            progress,
+            plant_options,
+        )
         os.replace(part, out_path)
     finally:
         if part.exists():

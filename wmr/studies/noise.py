@@ -45,12 +45,17 @@ QUICK_NOISE = NoiseConfig(plants=("ideal",), duration=3.0, settle=1.0)
 
 
 def noise_scenario(kind: str, cfg: NoiseConfig = NoiseConfig(), noisy: bool = True) -> Scenario:
-    obs = ObserverParams(kind=kind, gamma=(cfg.gamma, cfg.gamma),
-                         eso_bandwidth=TUNED_OBSERVER.eso_bandwidth)
-    noise = (MeasurementNoise(v=cfg.sigma_v, omega=cfg.sigma_w, seed=cfg.seed) if noisy
-             else MeasurementNoise())
-    return straight_line(f"noise-{kind}{'' if noisy else '-clean'}", cfg.duration,
-                         observer=obs, noise=noise)
+    obs = ObserverParams(
+        kind=kind, gamma=(cfg.gamma, cfg.gamma), eso_bandwidth=TUNED_OBSERVER.eso_bandwidth
+    )
+    noise = (
+        MeasurementNoise(v=cfg.sigma_v, omega=cfg.sigma_w, seed=cfg.seed)
+        if noisy
+        else MeasurementNoise()
+    )
+    return straight_line(
+        f"noise-{kind}{'' if noisy else '-clean'}", cfg.duration, observer=obs, noise=noise
+    )
 
 
 def _noise_stats(trace, settle: float) -> dict[str, dict[str, float]]:
@@ -62,9 +67,11 @@ def _noise_stats(trace, settle: float) -> dict[str, dict[str, float]]:
         err = (eff[ch] - trace[dh])[:-1][sel]
         tq = trace[tau][:-1][sel]
         de = (trace[sig] - trace[ref])[:-1][sel]
-        out[ch] = {"rms_estimation_error": float(np.sqrt(np.mean(err ** 2))),
-                   "rms_tau": float(np.std(tq)),
-                   "rms_de": float(np.sqrt(np.mean(de ** 2)))}
+        out[ch] = {
+            "rms_estimation_error": float(np.sqrt(np.mean(err**2))),
+            "rms_tau": float(np.std(tq)),
+            "rms_de": float(np.sqrt(np.mean(de**2))),
+        }
     return out
 
 
@@ -78,39 +85,76 @@ def noise_study(cfg: NoiseConfig = NoiseConfig(), progress=None) -> list[dict]:
     rows = []
     for plant in cfg.plants:
         for kind in cfg.observers:
-            clean = _noise_stats(loop.run(noise_scenario(kind, cfg, False), plant,
-                                          progress=False), cfg.settle)
+            clean = _noise_stats(
+                loop.run(noise_scenario(kind, cfg, False), plant, progress=False), cfg.settle
+            )
             sc = noise_scenario(kind, cfg, True)
             noisy = _noise_stats(loop.run(sc, plant, progress=False), cfg.settle)
             for i, (ch, sigma) in enumerate((("v", cfg.sigma_v), ("omega", cfg.sigma_w))):
-                pred = A.noise_response(kind, robot.inertia[i], TUNED_GAINS.kp[i],
-                                        TUNED_GAINS.kd[i], sc.control_dt, cfg.gamma,
-                                        TUNED_OBSERVER.eso_bandwidth[i], n_freq=2048)
-                rows.append({
-                    "plant": plant, "observer": kind, "channel": ch, "sigma": sigma,
-                    "rms_estimation_error": noisy[ch]["rms_estimation_error"],
-                    "rms_estimation_error_clean": clean[ch]["rms_estimation_error"],
-                    "rms_estimation_error_predicted": pred["delta_hat"] * sigma,
-                    "rms_tau": noisy[ch]["rms_tau"],
-                    "rms_tau_clean": clean[ch]["rms_tau"],
-                    "rms_tau_predicted": pred["tau"] * sigma,
-                    "tau_noise_gain": noisy[ch]["rms_tau"] / sigma,
-                    "rms_de": noisy[ch]["rms_de"],
-                })
+                pred = A.noise_response(
+                    kind,
+                    robot.inertia[i],
+                    TUNED_GAINS.kp[i],
+                    TUNED_GAINS.kd[i],
+                    sc.control_dt,
+                    cfg.gamma,
+                    TUNED_OBSERVER.eso_bandwidth[i],
+                    n_freq=2048,
+                )
+                rows.append(
+                    {
+                        "plant": plant,
+                        "observer": kind,
+                        "channel": ch,
+                        "sigma": sigma,
+                        "rms_estimation_error": noisy[ch]["rms_estimation_error"],
+                        "rms_estimation_error_clean": clean[ch]["rms_estimation_error"],
+                        "rms_estimation_error_predicted": pred["delta_hat"] * sigma,
+                        "rms_tau": noisy[ch]["rms_tau"],
+                        "rms_tau_clean": clean[ch]["rms_tau"],
+                        "rms_tau_predicted": pred["tau"] * sigma,
+                        "tau_noise_gain": noisy[ch]["rms_tau"] / sigma,
+                        "rms_de": noisy[ch]["rms_de"],
+                    }
+                )
             if progress is not None:
-                progress(f"{plant:<6} {kind:<4} rms tau_v = {rows[-2]['rms_tau']:.3g} N, "
-                         f"rms tau_w = {rows[-1]['rms_tau']:.3g} N m")
+                progress(
+                    f"{plant:<6} {kind:<4} rms tau_v = {rows[-2]['rms_tau']:.3g} N, "
+                    f"rms tau_w = {rows[-1]['rms_tau']:.3g} N m"
+                )
     return rows
 
 
 def noise_summary(rows: list[dict]) -> list[str]:
-    head = ["plant", "observer", "channel", "sigma", "rms(dbar - delta_hat)", "predicted (ideal)",
-            "noise-free", "rms tau", "predicted (ideal)", "noise-free",
-            "tau gain (rms tau / sigma)"]
-    table = [[r["plant"], r["observer"], r["channel"], f"{r['sigma']:.2g}"]
-             + [_g(r[k]) for k in ("rms_estimation_error", "rms_estimation_error_predicted",
-                                   "rms_estimation_error_clean", "rms_tau", "rms_tau_predicted",
-                                   "rms_tau_clean", "tau_noise_gain")] for r in rows]
+    head = [
+        "plant",
+        "observer",
+        "channel",
+        "sigma",
+        "rms(dbar - delta_hat)",
+        "predicted (ideal)",
+        "noise-free",
+        "rms tau",
+        "predicted (ideal)",
+        "noise-free",
+        "tau gain (rms tau / sigma)",
+    ]
+    table = [
+        [r["plant"], r["observer"], r["channel"], f"{r['sigma']:.2g}"]
+        + [
+            _g(r[k])
+            for k in (
+                "rms_estimation_error",
+                "rms_estimation_error_predicted",
+                "rms_estimation_error_clean",
+                "rms_tau",
+                "rms_tau_predicted",
+                "rms_tau_clean",
+                "tau_noise_gain",
+            )
+        ]
+        for r in rows
+    ]
     return md_table(head, table) + [""]
 
 
@@ -128,13 +172,20 @@ def write_noise(out: Path, rows: list[dict], cfg: NoiseConfig, summary: bool = T
     from wmr import plots
 
     write_rows(out / "noise.csv", rows)
-    (out / "noise.json").write_text(json.dumps(
-        {"config": _cfg_dict(cfg), "rows": json_clean(rows)}, indent=1) + "\n")
+    (out / "noise.json").write_text(
+        json.dumps({"config": _cfg_dict(cfg), "rows": json_clean(rows)}, indent=1) + "\n"
+    )
     plots.save(plots.noise_bars(rows), out / "noise.png")
     files = ["noise.csv", "noise.json", "noise.png"]
     if summary:
-        lines = ["# wmr study noise", "", NOISE_TEXT.format(**_cfg_dict(cfg)),
-                 "![noise](noise.png)", "", *noise_summary(rows)]
+        lines = [
+            "# wmr study noise",
+            "",
+            NOISE_TEXT.format(**_cfg_dict(cfg)),
+            "![noise](noise.png)",
+            "",
+            *noise_summary(rows),
+        ]
         (out / "summary.md").write_text("\n".join(lines) + "\n")
         files.append("summary.md")
     return files

@@ -59,18 +59,22 @@ class RejectionConfig:
         return (self.transient_low if f < 1.0 else self.transient_high), periods
 
 
-QUICK_REJECTION = RejectionConfig(frequencies=(0.5, 5.0, 50.0), plants=("ideal",),
-                                  transient_low=8.0)
+QUICK_REJECTION = RejectionConfig(
+    frequencies=(0.5, 5.0, 50.0), plants=("ideal",), transient_low=8.0
+)
 
 
 def rejection_scenario(f: float, kind: str, cfg: RejectionConfig = RejectionConfig()) -> Scenario:
     """The straight-line run at disturbance frequency ``f`` [Hz] with observer ``kind``."""
     transient, periods = cfg.window(f)
     duration = transient + periods / f
-    dist = (D.Sinusoid(channel="v", amplitude=cfg.amplitude_v, frequency_hz=f),
-            D.Sinusoid(channel="omega", amplitude=cfg.amplitude_w, frequency_hz=f))
-    obs = ObserverParams(kind=kind, gamma=(cfg.gamma, cfg.gamma),
-                         eso_bandwidth=TUNED_OBSERVER.eso_bandwidth)
+    dist = (
+        D.Sinusoid(channel="v", amplitude=cfg.amplitude_v, frequency_hz=f),
+        D.Sinusoid(channel="omega", amplitude=cfg.amplitude_w, frequency_hz=f),
+    )
+    obs = ObserverParams(
+        kind=kind, gamma=(cfg.gamma, cfg.gamma), eso_bandwidth=TUNED_OBSERVER.eso_bandwidth
+    )
     return straight_line(f"rejection-{kind}-{f:.4g}Hz", duration, dist, observer=obs)
 
 
@@ -81,8 +85,10 @@ def predictions(kind: str, freqs, robot, cfg: RejectionConfig, dt: float) -> dic
         m = robot.inertia[i]
         kp, kd = TUNED_GAINS.kp[i], TUNED_GAINS.kd[i]
         kw = dict(gamma=cfg.gamma, eso_bandwidth=TUNED_OBSERVER.eso_bandwidth[i])
-        out[ch] = {"continuous": A.continuous_response(kind, freqs, m, kp, kd, dt=dt, **kw),
-                   "discrete": A.discrete_response(kind, freqs, m, kp, kd, dt=dt, **kw)}
+        out[ch] = {
+            "continuous": A.continuous_response(kind, freqs, m, kp, kd, dt=dt, **kw),
+            "discrete": A.discrete_response(kind, freqs, m, kp, kd, dt=dt, **kw),
+        }
     return out
 
 
@@ -98,13 +104,17 @@ def measure_rejection(trace, f: float, periods: int) -> dict[str, dict[str, floa
         de = trace[sig] - trace[ref]
         # dbar_k is the mean over [t_k, t_k+1]: drop the last record (a repeat, no next sample)
         err = (eff[ch] - trace[dh])[:-1]
-        out[ch] = {"ripple": A.fit_sinusoid(t, de, f, periods)["amplitude"],
-                   "estimation": A.fit_sinusoid(t[:-1], err, f, periods)["amplitude"],
-                   "torque": A.fit_sinusoid(t, trace[tau], f, periods)["amplitude"]}
-    out["max_abs_tau_wheel"] = float(max(np.max(np.abs(trace["tau_r"][sl])),
-                                         np.max(np.abs(trace["tau_l"][sl]))))
-    out["max_abs_slip_v"] = (float(np.max(np.abs(trace["slip_v"][sl])))
-                             if "slip_v" in trace else None)
+        out[ch] = {
+            "ripple": A.fit_sinusoid(t, de, f, periods)["amplitude"],
+            "estimation": A.fit_sinusoid(t[:-1], err, f, periods)["amplitude"],
+            "torque": A.fit_sinusoid(t, trace[tau], f, periods)["amplitude"],
+        }
+    out["max_abs_tau_wheel"] = float(
+        max(np.max(np.abs(trace["tau_r"][sl])), np.max(np.abs(trace["tau_l"][sl])))
+    )
+    out["max_abs_slip_v"] = (
+        float(np.max(np.abs(trace["slip_v"][sl]))) if "slip_v" in trace else None
+    )
     return out
 
 
@@ -129,24 +139,32 @@ def rejection_study(cfg: RejectionConfig = RejectionConfig(), progress=None) -> 
                 meas = measure_rejection(trace, float(f), periods)
                 for ch, amp in (("v", cfg.amplitude_v), ("omega", cfg.amplitude_w)):
                     c, d = pred[ch]["continuous"], pred[ch]["discrete"]
-                    rows.append({
-                        "plant": plant, "observer": kind, "channel": ch,
-                        "frequency_hz": float(f), "amplitude": amp,
-                        "duration": sc.duration, "fit_periods": periods,
-                        "ripple": meas[ch]["ripple"] / amp,
-                        "ripple_continuous": float(c["ripple"][j]),
-                        "ripple_discrete": float(d["ripple"][j]),
-                        "estimation": meas[ch]["estimation"] / amp,
-                        "estimation_continuous": float(c["estimation"][j]),
-                        "estimation_discrete": float(d["estimation"][j]),
-                        "torque": meas[ch]["torque"] / amp,
-                        "torque_discrete": float(d["torque"][j]),
-                        "max_abs_tau_wheel": meas["max_abs_tau_wheel"],
-                        "max_abs_slip_v": meas["max_abs_slip_v"],
-                    })
+                    rows.append(
+                        {
+                            "plant": plant,
+                            "observer": kind,
+                            "channel": ch,
+                            "frequency_hz": float(f),
+                            "amplitude": amp,
+                            "duration": sc.duration,
+                            "fit_periods": periods,
+                            "ripple": meas[ch]["ripple"] / amp,
+                            "ripple_continuous": float(c["ripple"][j]),
+                            "ripple_discrete": float(d["ripple"][j]),
+                            "estimation": meas[ch]["estimation"] / amp,
+                            "estimation_continuous": float(c["estimation"][j]),
+                            "estimation_discrete": float(d["estimation"][j]),
+                            "torque": meas[ch]["torque"] / amp,
+                            "torque_discrete": float(d["torque"][j]),
+                            "max_abs_tau_wheel": meas["max_abs_tau_wheel"],
+                            "max_abs_slip_v": meas["max_abs_slip_v"],
+                        }
+                    )
                 if progress is not None:
-                    progress(f"{plant:<6} {kind:<4} {f:8.4g} Hz  ripple_v/A = "
-                             f"{rows[-2]['ripple']:.3e}  ripple_w/A = {rows[-1]['ripple']:.3e}")
+                    progress(
+                        f"{plant:<6} {kind:<4} {f:8.4g} Hz  ripple_v/A = "
+                        f"{rows[-2]['ripple']:.3e}  ripple_w/A = {rows[-1]['ripple']:.3e}"
+                    )
     return rows
 
 
@@ -185,29 +203,63 @@ def rejection_summary(rows: list[dict], cfg: RejectionConfig) -> list[str]:
             unit = "m/s per N" if ch == "v" else "rad/s per N m"
             table = []
             for f in freqs:
-                cell = {r["observer"]: r for r in rows if r["plant"] == plant
-                        and r["channel"] == ch and r["frequency_hz"] == f}
-                ratio = (cell["dob"]["ripple"] / cell["none"]["ripple"]
-                         if "dob" in cell and "none" in cell else None)
-                table.append([f"{f:.3g}"] + [_g(cell[k]["ripple"]) if k in cell else ""
-                                             for k in cfg.observers] + [_g(ratio)])
-            lines += [f"### Velocity ripple |e'|/A, {ch} channel, {plant} plant [{unit}]", "",
-                      *md_table(["f [Hz]", *cfg.observers, "dob / none"], table), ""]
+                cell = {
+                    r["observer"]: r
+                    for r in rows
+                    if r["plant"] == plant and r["channel"] == ch and r["frequency_hz"] == f
+                }
+                ratio = (
+                    cell["dob"]["ripple"] / cell["none"]["ripple"]
+                    if "dob" in cell and "none" in cell
+                    else None
+                )
+                table.append(
+                    [f"{f:.3g}"]
+                    + [_g(cell[k]["ripple"]) if k in cell else "" for k in cfg.observers]
+                    + [_g(ratio)]
+                )
+            lines += [
+                f"### Velocity ripple |e'|/A, {ch} channel, {plant} plant [{unit}]",
+                "",
+                *md_table(["f [Hz]", *cfg.observers, "dob / none"], table),
+                "",
+            ]
     table = []
     for kind in cfg.observers:
         for ch in ("v", "omega"):
-            sel = [r for r in rows if r["plant"] == "ideal" and r["observer"] == kind
-                   and r["channel"] == ch]
+            sel = [
+                r
+                for r in rows
+                if r["plant"] == "ideal" and r["observer"] == kind and r["channel"] == ch
+            ]
             if not sel:
                 continue
-            table.append([kind, ch, _deviation(sel, "ripple", "ripple_continuous"),
-                          _deviation(sel, "ripple", "ripple_discrete"),
-                          _deviation(sel, "estimation", "estimation_continuous"),
-                          _deviation(sel, "estimation", "estimation_discrete")])
-    lines += ["### Measured / analytic (ideal plant: largest relative deviation over the band)",
-              "", *md_table(["observer", "channel", "ripple vs continuous",
-                             "ripple vs sampled-exact", "estimation vs continuous",
-                             "estimation vs sampled-exact"], table), ""]
+            table.append(
+                [
+                    kind,
+                    ch,
+                    _deviation(sel, "ripple", "ripple_continuous"),
+                    _deviation(sel, "ripple", "ripple_discrete"),
+                    _deviation(sel, "estimation", "estimation_continuous"),
+                    _deviation(sel, "estimation", "estimation_discrete"),
+                ]
+            )
+    lines += [
+        "### Measured / analytic (ideal plant: largest relative deviation over the band)",
+        "",
+        *md_table(
+            [
+                "observer",
+                "channel",
+                "ripple vs continuous",
+                "ripple vs sampled-exact",
+                "estimation vs continuous",
+                "estimation vs sampled-exact",
+            ],
+            table,
+        ),
+        "",
+    ]
     return lines
 
 
@@ -228,9 +280,13 @@ low-frequency error is 2 s / wo, that of a DOB with gamma = wo/2 = 20 rad/s.
 """
 
 
-def write_rejection(out: Path, rows: list[dict], cfg: RejectionConfig,
-                    noise_rows: list[dict] | None = None, noise_cfg: NoiseConfig | None = None
-                    ) -> list[str]:
+def write_rejection(
+    out: Path,
+    rows: list[dict],
+    cfg: RejectionConfig,
+    noise_rows: list[dict] | None = None,
+    noise_cfg: NoiseConfig | None = None,
+) -> list[str]:
     """Write rejection.csv/json, the figures and summary.md (plus noise.* if given) into
     the existing directory ``out``; return the file names written. Nothing written depends on
     the machine or the time: a rerun writes the same summary.md."""
@@ -238,21 +294,41 @@ def write_rejection(out: Path, rows: list[dict], cfg: RejectionConfig,
 
     files = []
     write_rows(out / "rejection.csv", rows)
-    (out / "rejection.json").write_text(json.dumps(
-        {"config": _cfg_dict(cfg), "rows": json_clean(rows)}, indent=1) + "\n")
+    (out / "rejection.json").write_text(
+        json.dumps({"config": _cfg_dict(cfg), "rows": json_clean(rows)}, indent=1) + "\n"
+    )
     files += ["rejection.csv", "rejection.json"]
     plots.save(plots.rejection(rows, analytic_curves(cfg)), out / "rejection.png")
     plots.save(plots.rejection_ratio(rows), out / "rejection_ratio.png")
     files += ["rejection.png", "rejection_ratio.png"]
-    lines = ["# wmr study rejection", "",
-             REJECTION_TEXT.format(v=STUDY_V, gamma=cfg.gamma, av=cfg.amplitude_v,
-                                   aw=cfg.amplitude_w, wo=TUNED_OBSERVER.eso_bandwidth[0]),
-             "![rejection](rejection.png)", "", "![rejection ratio](rejection_ratio.png)", "",
-             "## Results", "", *rejection_summary(rows, cfg)]
+    lines = [
+        "# wmr study rejection",
+        "",
+        REJECTION_TEXT.format(
+            v=STUDY_V,
+            gamma=cfg.gamma,
+            av=cfg.amplitude_v,
+            aw=cfg.amplitude_w,
+            wo=TUNED_OBSERVER.eso_bandwidth[0],
+        ),
+        "![rejection](rejection.png)",
+        "",
+        "![rejection ratio](rejection_ratio.png)",
+        "",
+        "## Results",
+        "",
+        *rejection_summary(rows, cfg),
+    ]
     if noise_rows:
         files += write_noise(out, noise_rows, noise_cfg, summary=False)
-        lines += ["## Noise study", "", NOISE_TEXT.format(**_cfg_dict(noise_cfg)),
-                  "![noise](noise.png)", "", *noise_summary(noise_rows)]
+        lines += [
+            "## Noise study",
+            "",
+            NOISE_TEXT.format(**_cfg_dict(noise_cfg)),
+            "![noise](noise.png)",
+            "",
+            *noise_summary(noise_rows),
+        ]
     (out / "summary.md").write_text("\n".join(lines) + "\n")
     files.append("summary.md")
     return files

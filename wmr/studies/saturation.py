@@ -33,8 +33,12 @@ from wmr.scenario import InitialState, Scenario
 from wmr.studies.writers import _cfg_dict, _g, write_rows
 
 #: (anti_windup, allocation) of every variant the full study runs.
-VARIANTS = (("none", "scale"), ("conditional", "scale"), ("back-calculation", "scale"),
-            ("back-calculation", "per-wheel"))
+VARIANTS = (
+    ("none", "scale"),
+    ("conditional", "scale"),
+    ("back-calculation", "scale"),
+    ("back-calculation", "per-wheel"),
+)
 PAPER_PRESETS = ("paper-velocity", "paper-ramp", "paper-circle")
 
 
@@ -65,32 +69,46 @@ class SaturationConfig:
     paper_duration: float | None = None
 
 
-QUICK_SATURATION = SaturationConfig(speeds=(0.1, 1.0), variants=(VARIANTS[0], VARIANTS[2]),
-                                    plants=("ideal",), duration=8.0, paper_duration=5.0)
+QUICK_SATURATION = SaturationConfig(
+    speeds=(0.1, 1.0),
+    variants=(VARIANTS[0], VARIANTS[2]),
+    plants=("ideal",),
+    duration=8.0,
+    paper_duration=5.0,
+)
 
 
-def saturation_scenario(v_r: float, anti_windup: str = "back-calculation",
-                        allocation: str = "scale",
-                        cfg: SaturationConfig = SaturationConfig()) -> Scenario:
+def saturation_scenario(
+    v_r: float,
+    anti_windup: str = "back-calculation",
+    allocation: str = "scale",
+    cfg: SaturationConfig = SaturationConfig(),
+) -> Scenario:
     """The circle at ``v_r`` [m/s] from rest with the variant ``(anti_windup, allocation)``."""
     return Scenario(
-        name=f"saturation-{anti_windup}-{allocation}-{v_r:g}", mode="trajectory",
+        name=f"saturation-{anti_windup}-{allocation}-{v_r:g}",
+        mode="trajectory",
         duration=cfg.duration,
         description=f"circle v_r = {v_r:g} m/s, radius {cfg.radius:g} m, from rest; "
-                    f"wn = {cfg.wn:g} rad/s, zeta = {cfg.zeta:g}, gamma = {cfg.gamma:g}",
+        f"wn = {cfg.wn:g} rad/s, zeta = {cfg.zeta:g}, gamma = {cfg.gamma:g}",
         reference=CircleReference(v=v_r, omega=v_r / cfg.radius),
         initial=InitialState(v=0.0, omega=0.0, pose_error=(0.0, 0.0, 0.0)),
         gains=Gains.from_bandwidth(PAPER_ROBOT.inertia, cfg.wn, cfg.zeta),
         observer=ObserverParams(kind="dob", gamma=(cfg.gamma, cfg.gamma)),
-        tracking=TrackingParams(rho=(1.0, 1.0, 1.0)), actuator=cfg.actuator,
-        controller=ControllerParams(anti_windup=anti_windup,
-                                    allocation="scale" if anti_windup == "none" else allocation))
+        tracking=TrackingParams(rho=(1.0, 1.0, 1.0)),
+        actuator=cfg.actuator,
+        controller=ControllerParams(
+            anti_windup=anti_windup, allocation="scale" if anti_windup == "none" else allocation
+        ),
+    )
 
 
 def demand(trace) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 22's wheel torques [N m]: the aware variants' ``tau_*_demand``, else the command."""
-    return tuple(trace[f"tau_{s}_demand"] if f"tau_{s}_demand" in trace else trace[f"tau_{s}"]
-                 for s in ("r", "l"))
+    return tuple(
+        trace[f"tau_{s}_demand"] if f"tau_{s}_demand" in trace else trace[f"tau_{s}"]
+        for s in ("r", "l")
+    )
 
 
 def run_row(sc: Scenario, plant: str) -> dict:
@@ -115,11 +133,13 @@ def run_row(sc: Scenario, plant: str) -> dict:
         "final_pos_error": math.nan if cause else float(np.hypot(tr["x_e"][-1], tr["y_e"][-1])),
         "final_abs_theta_e": math.nan if cause else float(abs(tr["theta_e"][-1])),
         "peak_demand": float(max(np.max(np.abs(dr)), np.max(np.abs(dl)))),
-        "peak_applied": float(max(np.max(np.abs(tr["tau_r_applied"])),
-                                  np.max(np.abs(tr["tau_l_applied"])))),
+        "peak_applied": float(
+            max(np.max(np.abs(tr["tau_r_applied"])), np.max(np.abs(tr["tau_l_applied"])))
+        ),
         "saturated_time": float(np.count_nonzero(clipped) * dt),
         "max_wheel_speed": float(max(np.max(np.abs(w)) for w in ws)),
-        "diverged_at": t_div, "cause": cause,
+        "diverged_at": t_div,
+        "cause": cause,
     }
 
 
@@ -129,14 +149,24 @@ def saturation_study(cfg: SaturationConfig = SaturationConfig(), progress=None) 
     for plant in cfg.plants:
         for aw, alloc in cfg.variants:
             for v_r in cfg.speeds:
-                row = {"plant": plant, "anti_windup": aw, "allocation": alloc, "v_r": v_r,
-                       **run_row(saturation_scenario(v_r, aw, alloc, cfg), plant)}
+                row = {
+                    "plant": plant,
+                    "anti_windup": aw,
+                    "allocation": alloc,
+                    "v_r": v_r,
+                    **run_row(saturation_scenario(v_r, aw, alloc, cfg), plant),
+                }
                 rows.append(row)
                 if progress is not None:
-                    end = (f"diverged at {row['diverged_at']:.3g} s" if row["cause"] else
-                           f"final error {row['final_pos_error']:.3g} m")
-                    progress(f"{plant:<6} {aw}/{alloc} v_r = {v_r:g} m/s: {end}, peak demand "
-                             f"{row['peak_demand']:.3g} N m, clipped {row['saturated_time']:.3g} s")
+                    end = (
+                        f"diverged at {row['diverged_at']:.3g} s"
+                        if row["cause"]
+                        else f"final error {row['final_pos_error']:.3g} m"
+                    )
+                    progress(
+                        f"{plant:<6} {aw}/{alloc} v_r = {v_r:g} m/s: {end}, peak demand "
+                        f"{row['peak_demand']:.3g} N m, clipped {row['saturated_time']:.3g} s"
+                    )
     return rows
 
 
@@ -155,12 +185,19 @@ def paper_clipping(cfg: SaturationConfig = SaturationConfig()) -> list[dict]:
         peak = np.maximum(np.abs(tr["tau_r"]), np.abs(tr["tau_l"]))
         over = peak > limit
         t = tr["t"]
-        out.append({"preset": name, "duration": sc.duration, "peak_tau": float(peak.max()),
-                    "limit": limit, "time_over_limit": float(np.count_nonzero(over)
-                                                            * sc.control_dt * sc.record_every),
-                    "first_over": float(t[np.argmax(over)]) if over.any() else math.nan,
-                    "last_over": float(t[len(t) - 1 - np.argmax(over[::-1])]) if over.any()
-                    else math.nan})
+        out.append(
+            {
+                "preset": name,
+                "duration": sc.duration,
+                "peak_tau": float(peak.max()),
+                "limit": limit,
+                "time_over_limit": float(np.count_nonzero(over) * sc.control_dt * sc.record_every),
+                "first_over": float(t[np.argmax(over)]) if over.any() else math.nan,
+                "last_over": float(t[len(t) - 1 - np.argmax(over[::-1])])
+                if over.any()
+                else math.nan,
+            }
+        )
     return out
 
 
@@ -182,35 +219,79 @@ limit first). Clipped: the time the motors delivered less than eq. 22 demanded.
 
 
 def saturation_summary(rows: list[dict], paper: list[dict], cfg: SaturationConfig) -> list[str]:
-    head = ["plant", "anti_windup", "allocation", "v_r [m/s]", "final error [m]",
-            "peak demand [N m]", "clipped [s]", "max wheel speed [rad/s]", "diverged"]
-    table = [[r["plant"], r["anti_windup"], r["allocation"], f"{r['v_r']:g}",
-              "" if r["cause"] else _g(r["final_pos_error"]), _g(r["peak_demand"]),
-              _g(r["saturated_time"]), _g(r["max_wheel_speed"]),
-              f"at {r['diverged_at']:.4g} s: {r['cause']}" if r["cause"] else ""] for r in rows]
+    head = [
+        "plant",
+        "anti_windup",
+        "allocation",
+        "v_r [m/s]",
+        "final error [m]",
+        "peak demand [N m]",
+        "clipped [s]",
+        "max wheel speed [rad/s]",
+        "diverged",
+    ]
+    table = [
+        [
+            r["plant"],
+            r["anti_windup"],
+            r["allocation"],
+            f"{r['v_r']:g}",
+            "" if r["cause"] else _g(r["final_pos_error"]),
+            _g(r["peak_demand"]),
+            _g(r["saturated_time"]),
+            _g(r["max_wheel_speed"]),
+            f"at {r['diverged_at']:.4g} s: {r['cause']}" if r["cause"] else "",
+        ]
+        for r in rows
+    ]
     onset = clip_onset(rows)
-    lines = [f"The motors first clip at v_r = {onset:g} m/s of the swept speeds.", "",
-             *md_table(head, table), "", "## Where the paper's presets clip", "",
-             f"Each on the ideal plant with its own unlimited torque source; time with a wheel "
-             f"torque above {cfg.actuator.stall_torque:g} N m (the robot's motors).", ""]
-    lines += md_table(["preset", "duration [s]", "peak wheel torque [N m]", "time above [s]",
-                       "first / last above [s]"],
-                      [[p["preset"], f"{p['duration']:g}", _g(p["peak_tau"]),
-                        _g(p["time_over_limit"]),
-                        "" if math.isnan(p["first_over"])
-                        else f"{p['first_over']:.3g} / {p['last_over']:.3g}"] for p in paper])
+    lines = [
+        f"The motors first clip at v_r = {onset:g} m/s of the swept speeds.",
+        "",
+        *md_table(head, table),
+        "",
+        "## Where the paper's presets clip",
+        "",
+        f"Each on the ideal plant with its own unlimited torque source; time with a wheel "
+        f"torque above {cfg.actuator.stall_torque:g} N m (the robot's motors).",
+        "",
+    ]
+    lines += md_table(
+        [
+            "preset",
+            "duration [s]",
+            "peak wheel torque [N m]",
+            "time above [s]",
+            "first / last above [s]",
+        ],
+        [
+            [
+                p["preset"],
+                f"{p['duration']:g}",
+                _g(p["peak_tau"]),
+                _g(p["time_over_limit"]),
+                ""
+                if math.isnan(p["first_over"])
+                else f"{p['first_over']:.3g} / {p['last_over']:.3g}",
+            ]
+            for p in paper
+        ],
+    )
     return lines + [""]
 
 
 def _actuator_words(spec: ActuatorSpec) -> str:
     if spec.kind == "torque":
         return f"torque source, +-{spec.torque_limit:g} N m per wheel"
-    return (f"DC motor, stall {spec.stall_torque:g} N m, no-load {spec.no_load_speed:g} rad/s "
-            f"at the wheel")
+    return (
+        f"DC motor, stall {spec.stall_torque:g} N m, no-load {spec.no_load_speed:g} rad/s "
+        f"at the wheel"
+    )
 
 
-def write_saturation(out: Path, rows: list[dict], paper: list[dict],
-                     cfg: SaturationConfig) -> list[str]:
+def write_saturation(
+    out: Path, rows: list[dict], paper: list[dict], cfg: SaturationConfig
+) -> list[str]:
     """saturation.csv, saturation.json, saturation.png and summary.md into ``out``."""
     from wmr import plots
 
@@ -218,13 +299,28 @@ def write_saturation(out: Path, rows: list[dict], paper: list[dict],
     conf = _cfg_dict(cfg)
     conf["variants"] = [list(v) for v in cfg.variants]
     conf["actuator"] = cfg.actuator.build().metadata()  # inf as "inf", not null
-    (out / "saturation.json").write_text(json.dumps(
-        {"config": json_clean(conf), "clip_onset": json_clean(clip_onset(rows)),
-         "rows": json_clean(rows), "paper_presets": json_clean(paper)}, indent=1) + "\n")
+    (out / "saturation.json").write_text(
+        json.dumps(
+            {
+                "config": json_clean(conf),
+                "clip_onset": json_clean(clip_onset(rows)),
+                "rows": json_clean(rows),
+                "paper_presets": json_clean(paper),
+            },
+            indent=1,
+        )
+        + "\n"
+    )
     plots.save(plots.saturation(rows, cfg.actuator.stall_torque), out / "saturation.png")
     text = SATURATION_TEXT.format(**{**conf, "actuator": _actuator_words(cfg.actuator)})
-    lines = ["# wmr study saturation", "", text, "![saturation](saturation.png)", "",
-             *saturation_summary(rows, paper, cfg)]
+    lines = [
+        "# wmr study saturation",
+        "",
+        text,
+        "![saturation](saturation.png)",
+        "",
+        *saturation_summary(rows, paper, cfg),
+    ]
     (out / "summary.md").write_text("\n".join(lines) + "\n")
     return ["saturation.csv", "saturation.json", "saturation.png", "summary.md"]
 

@@ -24,50 +24,91 @@ from pathlib import Path
 from wmr.errors import ConfigError
 
 #: The options that define the sweep (a sweep file holds them all).
-SPEC_OPTIONS = ("duration", "grid", "sample", "samples", "seed", "plant", "keep_traces",
-                "batch_size")
+SPEC_OPTIONS = (
+    "duration",
+    "grid",
+    "sample",
+    "samples",
+    "seed",
+    "plant",
+    "keep_traces",
+    "batch_size",
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The arguments of ``wmr sweep`` (definitions only: nothing heavy is imported)."""
-    p.add_argument("scenario", metavar="SCENARIO",
-                   help="preset name, TOML scenario file, or the sweep.toml of an earlier sweep "
-                        "(runs it again exactly)")
+    p.add_argument(
+        "scenario",
+        metavar="SCENARIO",
+        help="preset name, TOML scenario file, or the sweep.toml of an earlier sweep "
+        "(runs it again exactly)",
+    )
     p.add_argument("--duration", metavar="S", help="override the duration [s] (finite, > 0)")
-    p.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...",
-                   help="a grid axis: scenario field KEY by its dotted TOML path (controller.kp, "
-                        "controller.kp.0, observer.gamma, disturbance.0.frequency_hz, "
-                        "robot.wheel_friction, ...) takes each value; or linspace(a, b, n), "
-                        "geomspace(a, b, n). Repeat for a product grid")
-    p.add_argument("--sample", action="append", default=[], metavar="KEY=DIST",
-                   help="a Monte Carlo axis: KEY drawn from uniform(a, b), normal(mu, sigma), "
-                        "loguniform(a, b), int_uniform(a, b) or choice(v1, v2, ...)")
+    p.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2,...",
+        help="a grid axis: scenario field KEY by its dotted TOML path (controller.kp, "
+        "controller.kp.0, observer.gamma, disturbance.0.frequency_hz, "
+        "robot.wheel_friction, ...) takes each value; or linspace(a, b, n), "
+        "geomspace(a, b, n). Repeat for a product grid",
+    )
+    p.add_argument(
+        "--sample",
+        action="append",
+        default=[],
+        metavar="KEY=DIST",
+        help="a Monte Carlo axis: KEY drawn from uniform(a, b), normal(mu, sigma), "
+        "loguniform(a, b), int_uniform(a, b) or choice(v1, v2, ...)",
+    )
     p.add_argument("--samples", metavar="N", help="draws per grid point (with --sample)")
     p.add_argument("--seed", metavar="S", help="seed of the draws (integer >= 0, default 0)")
     p.add_argument("--plant", metavar="PLANT", help="ideal (default) or mujoco")
-    p.add_argument("--out", metavar="DIR",
-                   help="output directory (default: results/<scenario>-sweep)")
-    p.add_argument("--keep-traces", metavar="none|all|N",
-                   help="also write the traces of no run (default), all runs, or N runs spread "
-                        "over the sweep, to DIR/traces/")
-    p.add_argument("--batch-size", metavar="N",
-                   help="runs per task (default: two tasks per worker, at most 4096 runs on "
-                        "the ideal plant, 256 on MuJoCo); part of the results' arithmetic, so "
-                        "sweep.toml records it")
-    p.add_argument("--workers", metavar="N",
-                   help="local worker processes (default: one per core; 1: in this process); "
-                        "with --dask the LocalCluster's processes")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="run the batches on the Dask cluster of this scheduler "
-                        "(tcp://host:8786; pip install -e \".[cluster]\")")
-    p.add_argument("--dask", action="store_true",
-                   help="run the batches on a Dask LocalCluster on this machine")
+    p.add_argument(
+        "--out", metavar="DIR", help="output directory (default: results/<scenario>-sweep)"
+    )
+    p.add_argument(
+        "--keep-traces",
+        metavar="none|all|N",
+        help="also write the traces of no run (default), all runs, or N runs spread "
+        "over the sweep, to DIR/traces/",
+    )
+    p.add_argument(
+        "--batch-size",
+        metavar="N",
+        help="runs per task (default: two tasks per worker, at most 4096 runs on "
+        "the ideal plant, 256 on MuJoCo); part of the results' arithmetic, so "
+        "sweep.toml records it",
+    )
+    p.add_argument(
+        "--workers",
+        metavar="N",
+        help="local worker processes (default: one per core; 1: in this process); "
+        "with --dask the LocalCluster's processes",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run the batches on the Dask cluster of this scheduler "
+        '(tcp://host:8786; pip install -e ".[cluster]")',
+    )
+    p.add_argument(
+        "--dask", action="store_true", help="run the batches on a Dask LocalCluster on this machine"
+    )
     p.add_argument("--no-figures", action="store_true", help="write the table only, no PNGs")
-    p.add_argument("--resume", action="store_true",
-                   help="finish an interrupted sweep into --out (same arguments): only the "
-                        "batches not done yet run")
-    p.add_argument("--force", action="store_true",
-                   help="replace a non-empty --out, or start an interrupted sweep over")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="finish an interrupted sweep into --out (same arguments): only the "
+        "batches not done yet run",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace a non-empty --out, or start an interrupted sweep over",
+    )
 
 
 def _int(text, name: str, low: int) -> int | None:
@@ -98,19 +139,27 @@ def _spec(args):
         if data is not None:
             given = [o for o in SPEC_OPTIONS if getattr(args, o) not in (None, [])]
             if given:
-                raise ConfigError(f"{given[0].replace('_', '-')}: {args.scenario} is a sweep "
-                                  f"file, which holds the whole sweep; give a scenario to "
-                                  f"sweep it differently")
+                raise ConfigError(
+                    f"{given[0].replace('_', '-')}: {args.scenario} is a sweep "
+                    f"file, which holds the whole sweep; give a scenario to "
+                    f"sweep it differently"
+                )
             return Sp.loads(data, path.resolve().parent), True
     sc = Rp.resolve_scenario(args.scenario)
     duration = Rp.parse_positive(args.duration, "duration")
     if duration is not None:
         sc = sc.with_duration(duration)
     plant = V.choice("plant", args.plant or "ideal", PLANTS)
-    return Sp.build(sc, args.grid, args.sample, samples=_int(args.samples, "samples", 1) or 0,
-                    seed=_int(args.seed, "seed", 0) or 0, plant=plant,
-                    batch_size=_int(args.batch_size, "batch-size", 1) or 1,
-                    keep_traces=args.keep_traces or "none"), False
+    return Sp.build(
+        sc,
+        args.grid,
+        args.sample,
+        samples=_int(args.samples, "samples", 1) or 0,
+        seed=_int(args.seed, "seed", 0) or 0,
+        plant=plant,
+        batch_size=_int(args.batch_size, "batch-size", 1) or 1,
+        keep_traces=args.keep_traces or "none",
+    ), False
 
 
 def _plant_available(kind: str) -> None:
@@ -140,8 +189,9 @@ def cmd_sweep(args) -> int:
     executor = executors.make(workers, args.scheduler, args.dask)
     try:
         if not from_file and args.batch_size is None:  # sized for the workers (or as resumed)
-            size = (R.State(out).recorded_batch_size() if args.resume else None) or \
-                expand.auto_batch_size(len(runs), spec.plant, executor.workers)
+            size = (
+                R.State(out).recorded_batch_size() if args.resume else None
+            ) or expand.auto_batch_size(len(runs), spec.plant, executor.workers)
             spec = replace(spec, batch_size=size)
         batches = expand.plan(spec, runs, batching())
         text = Sp.dumps(spec)
@@ -150,16 +200,28 @@ def cmd_sweep(args) -> int:
     except BaseException:
         executor.close(cancel=True)
         raise
-    summary = run_sweep(spec, text, runs, batches, out, executor, state, resume=args.resume,
-                        force=args.force, figures=not args.no_figures)
+    summary = run_sweep(
+        spec,
+        text,
+        runs,
+        batches,
+        out,
+        executor,
+        state,
+        resume=args.resume,
+        force=args.force,
+        figures=not args.no_figures,
+    )
     s = summary.status
     ran = summary.runs - summary.resumed_runs
     rate = ran / summary.run_wall if summary.run_wall > 0 else 0.0
-    print(f"sweep {spec.scenario.name} [{spec.plant}]: {summary.runs} runs "
-          f"({s['completed']} completed, {s['diverged']} diverged, {s['failed']} failed) in "
-          f"{summary.batches} batches on {summary.executor}"
-          + (f", {summary.resumed_runs} done before (--resume)" if summary.resumed_runs else "")
-          + f"; {summary.wall:.1f} s wall ({ran} runs in {summary.run_wall:.1f} s: "
-          f"{rate:.3g} runs/s)")
+    print(
+        f"sweep {spec.scenario.name} [{spec.plant}]: {summary.runs} runs "
+        f"({s['completed']} completed, {s['diverged']} diverged, {s['failed']} failed) in "
+        f"{summary.batches} batches on {summary.executor}"
+        + (f", {summary.resumed_runs} done before (--resume)" if summary.resumed_runs else "")
+        + f"; {summary.wall:.1f} s wall ({ran} runs in {summary.run_wall:.1f} s: "
+        f"{rate:.3g} runs/s)"
+    )
     print(f"wrote {Rp.display_path(out)}/: {', '.join(summary.files)}")
     return 0

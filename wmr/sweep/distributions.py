@@ -71,8 +71,10 @@ def literal(text: str, field: str):
     except (tomllib.TOMLDecodeError, ValueError, RecursionError):
         if _BARE.match(text):
             return text
-        raise ConfigError(f"{field}: cannot read {V.show(text)} as a value (a number, true/"
-                          f"false, a string, or a list such as [1.0, 2.0])") from None
+        raise ConfigError(
+            f"{field}: cannot read {V.show(text)} as a value (a number, true/"
+            f"false, a string, or a list such as [1.0, 2.0])"
+        ) from None
 
 
 def _numbers(args: list, field: str, what: str) -> list[float]:
@@ -109,8 +111,9 @@ def _grid_gen(args, field, name, fn):
     a, b = _numbers(args[:2], field, f"{name}(a, b, n)")
     n = args[2]
     if isinstance(n, bool) or not isinstance(n, int) or not 2 <= n <= MAX_GRID_VALUES:
-        raise ConfigError(f"{field}: {name}(a, b, n) needs an integer n in 2..."
-                          f"{MAX_GRID_VALUES}, got {V.show(n)}")
+        raise ConfigError(
+            f"{field}: {name}(a, b, n) needs an integer n in 2...{MAX_GRID_VALUES}, got {V.show(n)}"
+        )
     return [float(x) for x in fn(a, b, n)]
 
 
@@ -131,6 +134,7 @@ def parse_values(text: str, field: str) -> tuple:
 
 
 # --- distributions ----------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class Distribution:
@@ -168,8 +172,9 @@ class Distribution:
 def _check_arity(cls, args, field):
     n = cls.signature.count(",") + 1
     if len(args) != n:
-        raise ConfigError(f"{field}: {cls.name}{cls.signature} takes {n} arguments, got "
-                          f"{len(args)}")
+        raise ConfigError(
+            f"{field}: {cls.name}{cls.signature} takes {n} arguments, got {len(args)}"
+        )
 
 
 @dataclass(frozen=True)
@@ -222,8 +227,9 @@ class LogUniform(Distribution):
         _check_arity(cls, args, field)
         a, b = _numbers(args, field, "loguniform(a, b)")
         if not 0 < a < b:
-            raise ConfigError(f"{field}: loguniform(a, b) needs 0 < a < b, got a = {a!r}, "
-                              f"b = {b!r}")
+            raise ConfigError(
+                f"{field}: loguniform(a, b) needs 0 < a < b, got a = {a!r}, b = {b!r}"
+            )
         return cls((a, b))
 
     def draw(self, rng, n):
@@ -245,8 +251,9 @@ class IntUniform(Distribution):
         _check_arity(cls, args, field)
         for a in args:
             if isinstance(a, bool) or not isinstance(a, int) or abs(a) >= 2**63:
-                raise ConfigError(f"{field}: int_uniform(a, b) takes integers (|x| < 2**63), "
-                                  f"got {V.show(a)}")
+                raise ConfigError(
+                    f"{field}: int_uniform(a, b) takes integers (|x| < 2**63), got {V.show(a)}"
+                )
         a, b = args
         if not a <= b:
             raise ConfigError(f"{field}: int_uniform(a, b) needs a <= b, got a = {a}, b = {b}")
@@ -280,7 +287,8 @@ class Choice(Distribution):
 
 #: The distributions by name (``--sample KEY=NAME(...)``).
 DISTRIBUTIONS: dict[str, type[Distribution]] = {
-    cls.name: cls for cls in (Uniform, Normal, LogUniform, IntUniform, Choice)}
+    cls.name: cls for cls in (Uniform, Normal, LogUniform, IntUniform, Choice)
+}
 
 
 def parse_distribution(text: str, field: str) -> Distribution:
@@ -288,8 +296,7 @@ def parse_distribution(text: str, field: str) -> Distribution:
     call = _call(text, field)
     forms = ", ".join(c.name + c.signature for c in DISTRIBUTIONS.values())
     if call is None:
-        raise ConfigError(f"{field}: expected a distribution, got {V.show(text)}; one of "
-                          f"{forms}")
+        raise ConfigError(f"{field}: expected a distribution, got {V.show(text)}; one of {forms}")
     name, args = call
     if name not in DISTRIBUTIONS:
         raise ConfigError(f"{field}: unknown distribution {name!r}; one of {forms}")

@@ -29,8 +29,7 @@ import threading
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 
-from wmr.errors import ConfigError
-from wmr.errors import one_line
+from wmr.errors import ConfigError, one_line
 
 #: Seconds to wait for a Dask scheduler to answer.
 CONNECT_TIMEOUT = 3
@@ -109,9 +108,9 @@ class ProcessExecutor(Executor):
         self.description = f"{workers} local processes"
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(["wmr.sweep.worker"])  # each worker forks with it imported
-        self._pool = cf.ProcessPoolExecutor(workers, mp_context=ctx,
-                                            initializer=worker.init_worker,
-                                            initargs=(os.getpid(),))
+        self._pool = cf.ProcessPoolExecutor(
+            workers, mp_context=ctx, initializer=worker.init_worker, initargs=(os.getpid(),)
+        )
 
     def submit(self, fn, task):
         return self._pool.submit(fn, task)
@@ -142,8 +141,10 @@ class DaskExecutor(Executor):
         try:
             import distributed
         except ImportError:
-            raise ConfigError("scheduler: dask.distributed is not installed (pip install -e "
-                              "\".[cluster]\", or pip install \"dask[distributed]\")") from None
+            raise ConfigError(
+                "scheduler: dask.distributed is not installed (pip install -e "
+                '".[cluster]", or pip install "dask[distributed]")'
+            ) from None
         self._dist = distributed
         self._futures: list = []
         self.cluster = self.client = None
@@ -154,9 +155,13 @@ class DaskExecutor(Executor):
         if address is None:
             n = workers or cpu_count()
             with _sigint_ignored():  # the worker processes inherit it (module docstring)
-                self.cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1,
-                                                        processes=True, dashboard_address=None,
-                                                        **quiet)
+                self.cluster = distributed.LocalCluster(
+                    n_workers=n,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    **quiet,
+                )
             self.client = distributed.Client(self.cluster, set_as_default=False)
             self.workers = n
             self.description = f"a Dask LocalCluster of {n} processes"
@@ -164,33 +169,43 @@ class DaskExecutor(Executor):
         logging.getLogger("distributed").setLevel(logging.CRITICAL)  # the error below says it
         _check_address(distributed, address)
         try:
-            self.client = distributed.Client(address, timeout=CONNECT_TIMEOUT,
-                                             set_as_default=False)
+            self.client = distributed.Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
         except (OSError, TimeoutError, ValueError, TypeError) as exc:
-            raise ConfigError(f"scheduler: cannot reach {address!r} within "
-                              f"{CONNECT_TIMEOUT} s: {one_line(exc, 200)}") from None
+            raise ConfigError(
+                f"scheduler: cannot reach {address!r} within "
+                f"{CONNECT_TIMEOUT} s: {one_line(exc, 200)}"
+            ) from None
         try:
             versions = self.client.run(_wmr_version)
         except Exception as exc:
             self.client.close()
-            raise ConfigError(f"scheduler: the workers of {address!r} cannot import wmr "
-                              f"({one_line(exc, 200)}); install it there too") from None
+            raise ConfigError(
+                f"scheduler: the workers of {address!r} cannot import wmr "
+                f"({one_line(exc, 200)}); install it there too"
+            ) from None
         from wmr import __version__
 
         other = {w: v for w, v in versions.items() if v != __version__}
         if other:
             self.client.close()
             w, v = next(iter(other.items()))
-            raise ConfigError(f"scheduler: worker {w} runs wmr {v}, this is wmr "
-                              f"{__version__}; install the same version on every worker")
-        threads = sum(w.get("nthreads", 1) for w in
-                      self.client.scheduler_info()["workers"].values())
+            raise ConfigError(
+                f"scheduler: worker {w} runs wmr {v}, this is wmr "
+                f"{__version__}; install the same version on every worker"
+            )
+        threads = sum(
+            w.get("nthreads", 1) for w in self.client.scheduler_info()["workers"].values()
+        )
         if not threads:
-            print(f"wmr: note: the scheduler {address} has no workers yet; the tasks wait "
-                  f"until `dask worker {address}` joins", file=sys.stderr)
+            print(
+                f"wmr: note: the scheduler {address} has no workers yet; the tasks wait "
+                f"until `dask worker {address}` joins",
+                file=sys.stderr,
+            )
         self.workers = max(1, threads)
-        self.description = (f"the Dask scheduler {address} ({len(versions)} workers, "
-                            f"{self.workers} threads)")
+        self.description = (
+            f"the Dask scheduler {address} ({len(versions)} workers, {self.workers} threads)"
+        )
 
     def submit(self, fn, task):
         future = self.client.submit(fn, task, pure=False)
@@ -242,8 +257,10 @@ def _check_address(distributed, address: str) -> None:
         if scheme in ("tcp", "tls", "ws", "wss"):
             parse_host_port(location)
     except (ValueError, TypeError) as exc:
-        raise ConfigError(f"scheduler: {address!r} is not an address such as "
-                          f"tcp://host:8786 ({one_line(exc, 120)})") from None
+        raise ConfigError(
+            f"scheduler: {address!r} is not an address such as "
+            f"tcp://host:8786 ({one_line(exc, 120)})"
+        ) from None
 
 
 def _wmr_version() -> str:
@@ -252,19 +269,21 @@ def _wmr_version() -> str:
     return __version__
 
 
-def make(workers: int | None = None, scheduler: str | None = None,
-         dask: bool = False) -> Executor:
+def make(workers: int | None = None, scheduler: str | None = None, dask: bool = False) -> Executor:
     """The executor of the command line: ``--scheduler ADDRESS``, ``--dask [--workers N]``,
     or ``--workers N`` local processes (default: one per core; 1: in this process)."""
     if scheduler is not None and dask:
         raise ConfigError("scheduler: give --scheduler ADDRESS or --dask, not both")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
-                                or workers < 1):
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
+    ):
         raise ConfigError(f"workers: expected an integer >= 1, got {workers!r}")
     if scheduler is not None:
         if workers is not None:
-            raise ConfigError("workers: a cluster's workers are started with `dask worker` "
-                              "(drop --workers with --scheduler)")
+            raise ConfigError(
+                "workers: a cluster's workers are started with `dask worker` "
+                "(drop --workers with --scheduler)"
+            )
         if not scheduler.strip():
             raise ConfigError("scheduler: expected an address such as tcp://host:8786")
         return DaskExecutor(scheduler.strip())

@@ -25,8 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmr import scenario as S
-from wmr.errors import ConfigError
-from wmr.errors import one_line
+from wmr.errors import ConfigError, one_line
 from wmr.sweep import keys as K
 from wmr.sweep.distributions import toml_value
 from wmr.sweep.spec import SampleAxis, SweepSpec
@@ -80,8 +79,7 @@ def draws(spec: SweepSpec) -> list[list]:
     out = []
     for axis, child in zip(spec.sample, children, strict=True):
         rng = np.random.Generator(np.random.PCG64(child))
-        out.append([K.coerce(v, axis.kind, axis.field)
-                    for v in axis.dist.draw(rng, spec.samples)])
+        out.append([K.coerce(v, axis.kind, axis.field) for v in axis.dist.draw(rng, spec.samples)])
     return out
 
 
@@ -113,12 +111,15 @@ def check(spec: SweepSpec) -> None:
     each alone on the base scenario: ConfigError naming the axis otherwise."""
     for axis in spec.axes:
         sample = isinstance(axis, SampleAxis)
-        for v in (axis.dist.probes() if sample else axis.values):
+        for v in axis.dist.probes() if sample else axis.values:
             v = K.coerce(v, axis.kind, axis.field)
             why = _alone(spec, axis, v)
             if why is not None:
-                what = f"{axis.dist.text} reaches {_shown(v)}, which" if sample else \
-                    f"the value {_shown(v)}"
+                what = (
+                    f"{axis.dist.text} reaches {_shown(v)}, which"
+                    if sample
+                    else f"the value {_shown(v)}"
+                )
                 raise ConfigError(f"{axis.field}: {what} the scenario refuses: {why}")
 
 
@@ -146,13 +147,12 @@ def _blame(spec: SweepSpec, index: int, values, exc: ConfigError) -> ConfigError
     for axis, v in zip(spec.axes, values, strict=True):
         why = _alone(spec, axis, v)
         if why is not None:
-            what = (f"{axis.dist.text} drew" if isinstance(axis, SampleAxis) else "the value")
-            return ConfigError(f"{axis.field}: {what} {_shown(v)} (run {index}), which the "
-                               f"scenario refuses: {why}")
-    given = ", ".join(f"{a.key} = {_shown(v)}"
-                      for a, v in zip(spec.axes, values, strict=True))
-    return ConfigError(f"grid: run {index} ({given}) is refused by the scenario: "
-                       f"{one_line(exc)}")
+            what = f"{axis.dist.text} drew" if isinstance(axis, SampleAxis) else "the value"
+            return ConfigError(
+                f"{axis.field}: {what} {_shown(v)} (run {index}), which the scenario refuses: {why}"
+            )
+    given = ", ".join(f"{a.key} = {_shown(v)}" for a, v in zip(spec.axes, values, strict=True))
+    return ConfigError(f"grid: run {index} ({given}) is refused by the scenario: {one_line(exc)}")
 
 
 @dataclass(frozen=True)
@@ -171,7 +171,7 @@ def plan(spec: SweepSpec, runs: list[Run], batching) -> list[Batch]:
     for group in batching.group(scenarios, spec.plant):
         group = sorted(group)
         for start in range(0, len(group), spec.batch_size):
-            chunk = tuple(group[start:start + spec.batch_size])
+            chunk = tuple(group[start : start + spec.batch_size])
             batching.compatible([scenarios[i] for i in chunk], spec.plant)
             batches.append(Batch(len(batches), chunk))
     covered = sorted(i for b in batches for i in b.indices)

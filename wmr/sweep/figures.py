@@ -44,9 +44,12 @@ def _stats(y: np.ndarray) -> tuple[float, float, float]:
 def _log_x(axis, x: np.ndarray) -> bool:
     if isinstance(axis, SampleAxis):
         return isinstance(axis.dist, LogUniform)
-    return bool(len(x) > 2 and np.all(x > 0) and x.max() / x.min() >= 20
-                and np.allclose(np.diff(np.log(np.unique(x))),
-                                np.diff(np.log(np.unique(x)))[0], rtol=1e-6))
+    return bool(
+        len(x) > 2
+        and np.all(x > 0)
+        and x.max() / x.min() >= 20
+        and np.allclose(np.diff(np.log(np.unique(x))), np.diff(np.log(np.unique(x)))[0], rtol=1e-6)
+    )
 
 
 def _panel(ax, axis, xs: list, y: np.ndarray, metric: str) -> None:
@@ -62,8 +65,7 @@ def _panel(ax, axis, xs: list, y: np.ndarray, metric: str) -> None:
         ax.plot(pos, y, ".", color="0.6", markersize=3)
         for i in range(len(labels)):
             lo, med, hi = _stats(y[pos == i])
-            ax.errorbar([i], [med], yerr=[[med - lo], [hi - med]], fmt="o", color="C0",
-                        capsize=4)
+            ax.errorbar([i], [med], yerr=[[med - lo], [hi - med]], fmt="o", color="C0", capsize=4)
         ax.set_xticks(range(len(labels)), labels)
         return
     x = np.asarray(xs, float)
@@ -78,8 +80,7 @@ def _panel(ax, axis, xs: list, y: np.ndarray, metric: str) -> None:
         centers = sorted(set(x.tolist()))
         st = [_stats(y[x == c]) for c in centers]
     lo, med, hi = (np.array(s) for s in zip(*st, strict=True))
-    ax.fill_between(centers, lo, hi, color="C0", alpha=0.25,
-                    label=f"{BAND[0]}-{BAND[1]} %")
+    ax.fill_between(centers, lo, hi, color="C0", alpha=0.25, label=f"{BAND[0]}-{BAND[1]} %")
     ax.plot(centers, med, "o-", color="C0", markersize=4, label="median")
     if _log_x(axis, x):
         ax.set_xscale("log")
@@ -100,20 +101,27 @@ def summary_figures(spec, table) -> dict[str, Figure]:
     for axis in spec.axes:
         xs_all = table.column(axis.key).to_pylist()
         xs = [v for v, good in zip(xs_all, ok, strict=True) if good]
-        fig = Figure(figsize=(7.5, 0.8 + 2.4 * len(metrics)), dpi=plots.DPI,
-                     layout="constrained")
+        fig = Figure(figsize=(7.5, 0.8 + 2.4 * len(metrics)), dpi=plots.DPI, layout="constrained")
         axes = fig.subplots(len(metrics), 1, squeeze=False, sharex="col")[:, 0]
         for ax, metric in zip(axes, metrics, strict=True):
             y = np.array(table.column(metric).to_pylist(), dtype=object)[ok]
             good = np.array([v is not None for v in y], bool)
-            _panel(ax, axis, [v for v, g in zip(xs, good, strict=True) if g],
-                   np.asarray(y[good], float), metric)
+            _panel(
+                ax,
+                axis,
+                [v for v, g in zip(xs, good, strict=True) if g],
+                np.asarray(y[good], float),
+                metric,
+            )
         what = axis.dist.text if isinstance(axis, SampleAxis) else "grid"
         axes[-1].set_xlabel(f"{axis.key} ({what})")
         if axes[0].get_legend_handles_labels()[0]:
             axes[0].legend(loc="best", fontsize="small")
         note = f"; {n_bad} of {len(status)} runs diverged or failed (not drawn)" if n_bad else ""
-        fig.suptitle(f"{spec.scenario.name} on the {spec.plant} plant: metrics vs {axis.key}"
-                     f" (median, {BAND[0]}-{BAND[1]} % band){note}", fontsize="medium")
+        fig.suptitle(
+            f"{spec.scenario.name} on the {spec.plant} plant: metrics vs {axis.key}"
+            f" (median, {BAND[0]}-{BAND[1]} % band){note}",
+            fontsize="medium",
+        )
         figs[f"sweep-{safe_name(axis.key)}"] = fig
     return figs

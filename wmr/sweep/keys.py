@@ -104,8 +104,10 @@ def resolve(key: str, known: dict[str, Path], where: str) -> Path:
     """The path of ``key`` in :func:`leaves`' ``known``; ConfigError naming ``where`` (e.g.
     ``grid``) with the closest keys otherwise."""
     if not isinstance(key, str) or not key.strip():
-        raise ConfigError(f"{where}: expected KEY=..., a scenario field by its dotted TOML path "
-                          f"such as controller.kp")
+        raise ConfigError(
+            f"{where}: expected KEY=..., a scenario field by its dotted TOML path "
+            f"such as controller.kp"
+        )
     key = key.strip()
     if key in known:
         return known[key]
@@ -113,12 +115,16 @@ def resolve(key: str, known: dict[str, Path], where: str) -> Path:
     if not close:  # a wrong table name: suggest by the field name alone
         tail = key.rsplit(".", 1)[-1]
         close = [k for k in known if k.rsplit(".", 1)[-1] == tail][:3]
-    hint = (f"did you mean {' or '.join(close)}?" if close else
-            f"its top-level keys and tables: "
-            f"{', '.join(sorted({k.split('.')[0] for k in known}))}")
-    raise ConfigError(f"{where}.{key}: not a field of this scenario; {hint} (a field of a "
-                      f"table the scenario lacks, such as arena.incline, must first be set in "
-                      f"the scenario file)")
+    hint = (
+        f"did you mean {' or '.join(close)}?"
+        if close
+        else f"its top-level keys and tables: {', '.join(sorted({k.split('.')[0] for k in known}))}"
+    )
+    raise ConfigError(
+        f"{where}.{key}: not a field of this scenario; {hint} (a field of a "
+        f"table the scenario lacks, such as arena.incline, must first be set in "
+        f"the scenario file)"
+    )
 
 
 def get(data: dict, path: Path):
@@ -168,8 +174,10 @@ def coerce(value, kind: str, field: str):
         if _is_number(value):
             return V.finite(field, value)
         if not isinstance(value, list) or not all(_is_number(v) for v in value):
-            raise ConfigError(f"{field}: expects a number (for every element) or a list of "
-                              f"numbers, got {V.show(value)}")
+            raise ConfigError(
+                f"{field}: expects a number (for every element) or a list of "
+                f"numbers, got {V.show(value)}"
+            )
     return value
 
 

@@ -85,34 +85,43 @@ class State:
         shown = display_path(self.path)
         fd = self._try_lock()
         if fd is None:
-            raise ConfigError(f"out: another sweep into {display_path(self.target)} is running "
-                              f"(it holds {shown})")
+            raise ConfigError(
+                f"out: another sweep into {display_path(self.target)} is running (it holds {shown})"
+            )
         os.close(fd)
         done = len(self.done())
         if not done or (force and not resume):  # nothing to keep, or starting over
             return 0
         if not resume:
             runs = sum(self.part_runs(p) for p in self.done().values())
-            raise ConfigError(f"out: an interrupted sweep into {display_path(self.target)} "
-                              f"left {shown} ({runs} runs done); pass --resume to finish "
-                              f"it, or --force to start over")
+            raise ConfigError(
+                f"out: an interrupted sweep into {display_path(self.target)} "
+                f"left {shown} ({runs} runs done); pass --resume to finish "
+                f"it, or --force to start over"
+            )
         theirs = self._recorded()
         if self.spec_text is not None and theirs != self.spec_text:
             a = [ln for ln in theirs.splitlines() if not ln.startswith("#")]
             b = [ln for ln in self.spec_text.splitlines() if not ln.startswith("#")]
-            diff = next(((x, y) for x, y in zip(a, b, strict=False) if x != y),
-                        (f"{len(a)} lines", f"{len(b)} lines"))
-            raise ConfigError(f"resume: {shown} holds another sweep ({diff[0]!r} there, "
-                              f"{diff[1]!r} here); give the same arguments, or --force to "
-                              f"start over")
+            diff = next(
+                ((x, y) for x, y in zip(a, b, strict=False) if x != y),
+                (f"{len(a)} lines", f"{len(b)} lines"),
+            )
+            raise ConfigError(
+                f"resume: {shown} holds another sweep ({diff[0]!r} there, "
+                f"{diff[1]!r} here); give the same arguments, or --force to "
+                f"start over"
+            )
         return sum(self.part_runs(p) for p in self.done().values())
 
     def _recorded(self) -> str:
         try:
             return (self.path / SPEC_FILE).read_text()
         except OSError as exc:
-            raise ConfigError(f"out: cannot read {display_path(self.path)}/{SPEC_FILE}: "
-                              f"{exc.strerror or exc}; pass --force to start over") from None
+            raise ConfigError(
+                f"out: cannot read {display_path(self.path)}/{SPEC_FILE}: "
+                f"{exc.strerror or exc}; pass --force to start over"
+            ) from None
 
     def recorded_batch_size(self) -> int | None:
         """The batch size of the interrupted sweep in the state (None without one): a resumed
@@ -152,8 +161,9 @@ class State:
                 os.close(fd)
             if not self.path.exists():
                 self.target.parent.mkdir(parents=True, exist_ok=True)
-                tmp = Path(tempfile.mkdtemp(prefix=self.path.name + ".new-",
-                                            dir=self.target.parent))
+                tmp = Path(
+                    tempfile.mkdtemp(prefix=self.path.name + ".new-", dir=self.target.parent)
+                )
                 try:
                     (tmp / "parts").mkdir()
                     (tmp / "traces").mkdir()
@@ -164,8 +174,9 @@ class State:
                     raise
             self._fd = self._try_lock()
         except OSError as exc:
-            raise ConfigError(f"out: cannot write {display_path(self.path)}: "
-                              f"{exc.strerror or exc}") from None
+            raise ConfigError(
+                f"out: cannot write {display_path(self.path)}: {exc.strerror or exc}"
+            ) from None
         if self._fd is None:
             raise ConfigError(f"out: another sweep is using {display_path(self.path)}")
 
@@ -196,15 +207,24 @@ class State:
             index = outcome.indices[pos]
             names[index] = trace_name(index, runs)
             trace.save(self.path / names[index])
-        cols: dict[str, list] = {"run": list(outcome.indices), "status": outcome.status,
-                                 "error": outcome.error,
-                                 "trace": [names.get(i) for i in outcome.indices]}
+        cols: dict[str, list] = {
+            "run": list(outcome.indices),
+            "status": outcome.status,
+            "error": outcome.error,
+            "trace": [names.get(i) for i in outcome.indices],
+        }
         metric_names = list(dict.fromkeys(k for m in outcome.metrics for k in m))
         for k in metric_names:
             cols[k] = [m.get(k) for m in outcome.metrics]
-        schema = pa.schema([("run", pa.int64()), ("status", pa.string()),
-                            ("error", pa.string()), ("trace", pa.string())]
-                           + [(k, pa.float64()) for k in metric_names])
+        schema = pa.schema(
+            [
+                ("run", pa.int64()),
+                ("status", pa.string()),
+                ("error", pa.string()),
+                ("trace", pa.string()),
+            ]
+            + [(k, pa.float64()) for k in metric_names]
+        )
         table = pa.table(cols, schema=schema)
         final = self.path / "parts" / f"batch-{outcome.batch:06d}.parquet"
         tmp = final.with_name(f".{final.name}.tmp")
@@ -232,6 +252,7 @@ class State:
 
 # --- the results table ------------------------------------------------------------------------
 
+
 def _param_column(pa, values: list, kind: str):
     """A parameter column: numbers as float64 (int64 for an integer field), strings, bools;
     anything else (lists, a choice of mixed types) as its TOML text."""
@@ -252,8 +273,11 @@ def _param_column(pa, values: list, kind: str):
 def results_table(spec, runs: list, parts, spec_text: str):
     """The results table (module docstring) of the expanded ``runs`` and the state's rows."""
     pa, _ = _arrow()
-    if parts is None or parts.num_rows != len(runs) or \
-            parts.column("run").to_pylist() != list(range(len(runs))):
+    if (
+        parts is None
+        or parts.num_rows != len(runs)
+        or parts.column("run").to_pylist() != list(range(len(runs)))
+    ):
         raise AssertionError("the sweep's parts do not hold every run once")
     cols, fields = [], []
 

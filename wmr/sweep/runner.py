@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from wmr import interrupts
-from wmr.outdir import OutputDir, display_path
 from wmr.errors import one_line
+from wmr.outdir import OutputDir, display_path
 from wmr.sweep import results as R
 from wmr.sweep.worker import Outcome, Task, run_batch
 
@@ -66,13 +66,31 @@ def _progress(total: int, initial: int, enabled: bool | None):
         enabled = sys.stderr.isatty()
     from tqdm import tqdm
 
-    return tqdm(total=total, initial=initial, desc="sweep", unit="run", disable=not enabled,
-                dynamic_ncols=True, file=sys.stderr)
+    return tqdm(
+        total=total,
+        initial=initial,
+        desc="sweep",
+        unit="run",
+        disable=not enabled,
+        dynamic_ncols=True,
+        file=sys.stderr,
+    )
 
 
-def run_sweep(spec, spec_text: str, runs: list, batches: list, out: Path, executor, state,
-              *, resume: bool, force: bool, progress: bool | None = None,
-              figures: bool = True) -> Summary:
+def run_sweep(
+    spec,
+    spec_text: str,
+    runs: list,
+    batches: list,
+    out: Path,
+    executor,
+    state,
+    *,
+    resume: bool,
+    force: bool,
+    progress: bool | None = None,
+    figures: bool = True,
+) -> Summary:
     """Run ``batches`` of ``runs`` on ``executor`` into ``out`` (module docstring). ``state``:
     the :class:`~wmr.sweep.results.State`, checked by the caller; ``executor`` is closed at
     the end."""
@@ -97,20 +115,40 @@ def run_sweep(spec, spec_text: str, runs: list, batches: list, out: Path, execut
             table = R.results_table(spec, runs, parts, spec_text)
             files = _write(out, force, spec, spec_text, table, state, figures)
         except BaseException:
-            n = sum(R.State.part_runs(p) for p in state.done().values()) \
-                if state.path.exists() else 0
+            n = (
+                sum(R.State.part_runs(p) for p in state.done().values())
+                if state.path.exists()
+                else 0
+            )
             state.release()
             if n:
-                print(f"wmr: sweep: {n} of {len(runs)} runs are kept in "
-                      f"{display_path(state.path)}/; the same command with --resume "
-                      f"finishes the sweep", file=sys.stderr)
+                print(
+                    f"wmr: sweep: {n} of {len(runs)} runs are kept in "
+                    f"{display_path(state.path)}/; the same command with --resume "
+                    f"finishes the sweep",
+                    file=sys.stderr,
+                )
             raise
     state.remove()
-    status = {s: int(c) for s, c in zip(*np.unique(table.column("status").to_numpy(
-        zero_copy_only=False), return_counts=True), strict=True)}
-    return Summary(out, len(runs), {s: status.get(s, 0) for s in R.STATUS}, len(batches),
-                   resumed, time.perf_counter() - t0, run_wall, executor.description, files,
-                   walls)
+    status = {
+        s: int(c)
+        for s, c in zip(
+            *np.unique(table.column("status").to_numpy(zero_copy_only=False), return_counts=True),
+            strict=True,
+        )
+    }
+    return Summary(
+        out,
+        len(runs),
+        {s: status.get(s, 0) for s in R.STATUS},
+        len(batches),
+        resumed,
+        time.perf_counter() - t0,
+        run_wall,
+        executor.description,
+        files,
+        walls,
+    )
 
 
 def _counts(state) -> dict[str, int]:
@@ -121,8 +159,14 @@ def _counts(state) -> dict[str, int]:
 
 def _run_all(todo, runs, spec, keep, executor, state, bar, counts, walls) -> None:
     def task(b) -> Task:
-        return Task(b.id, b.indices, tuple(runs[i].scenario for i in b.indices), spec.plant,
-                    tuple(p for p, i in enumerate(b.indices) if i in keep), executor.threads)
+        return Task(
+            b.id,
+            b.indices,
+            tuple(runs[i].scenario for i in b.indices),
+            spec.plant,
+            tuple(p for p, i in enumerate(b.indices) if i in keep),
+            executor.threads,
+        )
 
     pending = todo
     for attempt in range(1, ATTEMPTS + 1):
@@ -136,23 +180,25 @@ def _run_all(todo, runs, spec, keep, executor, state, bar, counts, walls) -> Non
                 if attempt < ATTEMPTS:
                     lost.append(b)
                     continue
-                outcome = Outcome.failed(task(b), f"worker lost: {type(exc).__name__}: "
-                                                  f"{one_line(exc, 200)}")
+                outcome = Outcome.failed(
+                    task(b), f"worker lost: {type(exc).__name__}: {one_line(exc, 200)}"
+                )
             with interrupts.deferred():  # a part is written whole, or not at all
                 state.write(outcome, len(runs))
             walls.append(outcome.wall)
             for s in outcome.status:
                 counts[s] = counts.get(s, 0) + 1
-            bar.set_postfix_str(f"{counts.get('diverged', 0)} diverged, "
-                                f"{counts.get('failed', 0)} failed", refresh=False)
+            bar.set_postfix_str(
+                f"{counts.get('diverged', 0)} diverged, {counts.get('failed', 0)} failed",
+                refresh=False,
+            )
             bar.update(len(outcome.indices))
         if not lost:
             return
         pending = lost
 
 
-def _write(out: Path, force: bool, spec, spec_text: str, table, state,
-           figures: bool) -> list[str]:
+def _write(out: Path, force: bool, spec, spec_text: str, table, state, figures: bool) -> list[str]:
     from wmr import plots
     from wmr.sweep.figures import summary_figures
 
@@ -160,8 +206,11 @@ def _write(out: Path, force: bool, spec, spec_text: str, table, state,
         files = R.write_table(tmp, table)
         (tmp / "sweep.toml").write_text(spec_text)
         files.append("sweep.toml")
-        kept = [t for t in (table.column("trace").to_pylist()
-                            if "trace" in table.column_names else []) if t]
+        kept = [
+            t
+            for t in (table.column("trace").to_pylist() if "trace" in table.column_names else [])
+            if t
+        ]
         if kept:
             (tmp / "traces").mkdir()
             for name in kept:

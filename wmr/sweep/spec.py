@@ -112,13 +112,18 @@ class SweepSpec:
         if self.batch_size < 1:
             raise ConfigError(f"batch_size: expected an integer >= 1, got {self.batch_size}")
         keep = self.keep_traces
-        if not (keep in KEEP_CHOICES or (isinstance(keep, int) and not isinstance(keep, bool)
-                                         and keep >= 1)):
-            raise ConfigError(f"keep_traces: expected none, all or a number of runs >= 1, got "
-                              f"{V.show(keep)}")
+        if not (
+            keep in KEEP_CHOICES
+            or (isinstance(keep, int) and not isinstance(keep, bool) and keep >= 1)
+        ):
+            raise ConfigError(
+                f"keep_traces: expected none, all or a number of runs >= 1, got {V.show(keep)}"
+            )
         if self.runs > MAX_RUNS:
-            raise ConfigError(f"grid: the sweep expands to {self.runs:,} runs; at most "
-                              f"{MAX_RUNS:,} (split it into several sweeps)")
+            raise ConfigError(
+                f"grid: the sweep expands to {self.runs:,} runs; at most "
+                f"{MAX_RUNS:,} (split it into several sweeps)"
+            )
 
     @property
     def points(self) -> int:
@@ -135,6 +140,7 @@ class SweepSpec:
 
 
 # --- from the command line ----------------------------------------------------------------
+
 
 def _split(text: str, option: str) -> tuple[str, str]:
     if "=" not in text:
@@ -164,11 +170,14 @@ def sample_axis(text: str, base: dict, known: dict) -> SampleAxis:
     axis_field = f"sample.{key}"
     dist = parse_distribution(rest, axis_field)
     if not dist.fits(kind):
-        takes = {"integer": "an integer (use int_uniform(a, b) or choice(...))",
-                 "string": "a string (use choice(...))", "bool": "true or false (use choice"
-                 "(true, false))"}.get(kind, kind)
-        raise ConfigError(f"{axis_field}: {dist.text} draws {dist.kind} numbers; the field "
-                          f"takes {takes}")
+        takes = {
+            "integer": "an integer (use int_uniform(a, b) or choice(...))",
+            "string": "a string (use choice(...))",
+            "bool": "true or false (use choice(true, false))",
+        }.get(kind, kind)
+        raise ConfigError(
+            f"{axis_field}: {dist.text} draws {dist.kind} numbers; the field takes {takes}"
+        )
     for v in dist.probes() if dist.kind == "any" else ():
         K.coerce(v, kind, axis_field)
     return SampleAxis(key, path, kind, dist)
@@ -183,24 +192,33 @@ def parse_keep(text) -> str | int:
         return t
     if re.fullmatch(r"\d+", t) and int(t) >= 1:
         return int(t)
-    raise ConfigError(f"keep_traces: expected none, all or a number of runs >= 1, got "
-                      f"{V.show(t)}")
+    raise ConfigError(f"keep_traces: expected none, all or a number of runs >= 1, got {V.show(t)}")
 
 
-def build(scenario: S.Scenario, grid: list[str] = (), sample: list[str] = (), *,
-          samples: int = 0, seed: int = 0, plant: str = "ideal", batch_size: int = 1,
-          keep_traces="none") -> SweepSpec:
+def build(
+    scenario: S.Scenario,
+    grid: list[str] = (),
+    sample: list[str] = (),
+    *,
+    samples: int = 0,
+    seed: int = 0,
+    plant: str = "ideal",
+    batch_size: int = 1,
+    keep_traces="none",
+) -> SweepSpec:
     """The spec of the command line's ``--grid`` / ``--sample`` texts (the caller replaces
     ``batch_size`` by :func:`wmr.sweep.expand.auto_batch_size` once it knows the workers)."""
     base = K.full_dict(scenario)
     known = K.leaves(base)
     g = tuple(grid_axis(t, base, known) for t in grid)
     s = tuple(sample_axis(t, base, known) for t in sample)
-    return SweepSpec(scenario, g, s, samples, seed, plant, batch_size, parse_keep(keep_traces),
-                     base)
+    return SweepSpec(
+        scenario, g, s, samples, seed, plant, batch_size, parse_keep(keep_traces), base
+    )
 
 
 # --- sweep.toml -----------------------------------------------------------------------------
+
 
 def _scenario_toml(sc: S.Scenario) -> list[str]:
     """``wmr.scenario.dumps(sc)`` with every table moved under ``[scenario]``."""
@@ -217,21 +235,40 @@ def _scenario_toml(sc: S.Scenario) -> list[str]:
 def dumps(spec: SweepSpec) -> str:
     """``sweep.toml`` (module docstring): :func:`loads` reads it back to an equal spec."""
     grid = " x ".join(str(len(a.values)) for a in spec.grid)
-    what = ", ".join(filter(None, [f"grid {grid}" if grid else "",
-                                   f"{spec.samples} samples" if spec.samples else ""]))
-    lines = [f"# wmr sweep: {spec.runs} runs of {spec.scenario.name!r} on the {spec.plant} "
-             f"plant ({what or 'one run'}); written by wmr {__version__}.",
-             "# Run it again: wmr sweep sweep.toml --out DIR",
-             "", "[sweep]", f"format = {FORMAT}",
-             f"plant = {toml_value(spec.plant)}", f"runs = {spec.runs}",
-             f"samples = {spec.samples}", f"seed = {spec.seed}",
-             f"batch_size = {spec.batch_size}", f"keep_traces = {toml_value(spec.keep_traces)}"]
+    what = ", ".join(
+        filter(
+            None,
+            [f"grid {grid}" if grid else "", f"{spec.samples} samples" if spec.samples else ""],
+        )
+    )
+    lines = [
+        f"# wmr sweep: {spec.runs} runs of {spec.scenario.name!r} on the {spec.plant} "
+        f"plant ({what or 'one run'}); written by wmr {__version__}.",
+        "# Run it again: wmr sweep sweep.toml --out DIR",
+        "",
+        "[sweep]",
+        f"format = {FORMAT}",
+        f"plant = {toml_value(spec.plant)}",
+        f"runs = {spec.runs}",
+        f"samples = {spec.samples}",
+        f"seed = {spec.seed}",
+        f"batch_size = {spec.batch_size}",
+        f"keep_traces = {toml_value(spec.keep_traces)}",
+    ]
     for a in spec.grid:
-        lines += ["", "[[sweep.grid]]", f"key = {toml_value(a.key)}",
-                  f"values = {toml_value(list(a.values))}"]
+        lines += [
+            "",
+            "[[sweep.grid]]",
+            f"key = {toml_value(a.key)}",
+            f"values = {toml_value(list(a.values))}",
+        ]
     for a in spec.sample:
-        lines += ["", "[[sweep.sample]]", f"key = {toml_value(a.key)}",
-                  f"distribution = {toml_value(a.dist.text)}"]
+        lines += [
+            "",
+            "[[sweep.sample]]",
+            f"key = {toml_value(a.key)}",
+            f"distribution = {toml_value(a.dist.text)}",
+        ]
     text = "\n".join(lines + [""] + _scenario_toml(spec.scenario)) + "\n"
     return text
 
@@ -239,12 +276,23 @@ def dumps(spec: SweepSpec) -> str:
 def _reject(where: str, table: dict, allowed) -> None:
     for key in table:
         if key not in allowed:
-            raise ConfigError(f"{where + '.' if where else ''}{key}: unknown key; valid keys: "
-                              f"{', '.join(allowed)}")
+            raise ConfigError(
+                f"{where + '.' if where else ''}{key}: unknown key; valid keys: "
+                f"{', '.join(allowed)}"
+            )
 
 
-_SWEEP_KEYS = ("format", "plant", "runs", "samples", "seed", "batch_size", "keep_traces",
-               "grid", "sample")
+_SWEEP_KEYS = (
+    "format",
+    "plant",
+    "runs",
+    "samples",
+    "seed",
+    "batch_size",
+    "keep_traces",
+    "grid",
+    "sample",
+)
 
 
 def loads(data: dict, base_dir: Path | None = None) -> SweepSpec:
@@ -277,14 +325,26 @@ def loads(data: dict, base_dir: Path | None = None) -> SweepSpec:
             raise ConfigError(f"sweep.grid.values: expected a non-empty array for {e['key']}")
         text = ", ".join(toml_value(v) for v in e["values"])
         grid.append(grid_axis(f"{e['key']}={text}", base, known))
-    sample = [sample_axis(f"{e['key']}={e['distribution']}", base, known)
-              for e in entries("sample", ("key", "distribution"))]
-    spec = SweepSpec(sc, tuple(grid), tuple(sample), sw.get("samples", 0), sw.get("seed", 0),
-                     sw.get("plant", "ideal"), sw.get("batch_size", 1),
-                     parse_keep(sw.get("keep_traces", "none")), base)
+    sample = [
+        sample_axis(f"{e['key']}={e['distribution']}", base, known)
+        for e in entries("sample", ("key", "distribution"))
+    ]
+    spec = SweepSpec(
+        sc,
+        tuple(grid),
+        tuple(sample),
+        sw.get("samples", 0),
+        sw.get("seed", 0),
+        sw.get("plant", "ideal"),
+        sw.get("batch_size", 1),
+        parse_keep(sw.get("keep_traces", "none")),
+        base,
+    )
     if "runs" in sw and sw["runs"] != spec.runs:
-        raise ConfigError(f"sweep.runs: {V.show(sw['runs'])} does not match the grid and "
-                          f"samples, which give {spec.runs}")
+        raise ConfigError(
+            f"sweep.runs: {V.show(sw['runs'])} does not match the grid and "
+            f"samples, which give {spec.runs}"
+        )
     return spec
 
 

@@ -76,24 +76,40 @@ def run_batch(task: Task) -> Outcome:
     """Run ``task``'s batch; a failure of the batch as a whole fails each of its runs."""
     t0 = time.perf_counter()
     try:
-        res = batching().run(list(task.scenarios), task.plant,
-                             keep_traces=list(task.keep) if task.keep else "none",
-                             nthread=task.nthread, progress=False)
+        res = batching().run(
+            list(task.scenarios),
+            task.plant,
+            keep_traces=list(task.keep) if task.keep else "none",
+            nthread=task.nthread,
+            progress=False,
+        )
     except Exception as exc:  # any error of the batch is its rows' error, not the sweep's end
-        return Outcome.failed(task, f"{type(exc).__name__}: {one_line(exc, 300)}",
-                              time.perf_counter() - t0)
+        return Outcome.failed(
+            task, f"{type(exc).__name__}: {one_line(exc, 300)}", time.perf_counter() - t0
+        )
     n = len(task.indices)
     status = [str(s) for s in res.status]
     if len(status) != n or len(res.error) != n or len(res.metrics) != n:
-        return Outcome.failed(task, "wmr.batch.run returned results for "
-                              f"{len(status)} of {n} runs", time.perf_counter() - t0)
+        return Outcome.failed(
+            task,
+            f"wmr.batch.run returned results for {len(status)} of {n} runs",
+            time.perf_counter() - t0,
+        )
     errors = [None if e is None else one_line(e, 500) for e in res.error]
     traces = {int(i): t for i, t in (res.traces or {}).items() if int(i) in task.keep}
-    return Outcome(task.batch, task.indices, status, errors,
-                   [_clean(m or {}) for m in res.metrics], traces, time.perf_counter() - t0)
+    return Outcome(
+        task.batch,
+        task.indices,
+        status,
+        errors,
+        [_clean(m or {}) for m in res.metrics],
+        traces,
+        time.perf_counter() - t0,
+    )
 
 
 # --- local worker processes ---------------------------------------------------------------
+
 
 def _watch(parent: int) -> None:
     """Exit when the sweep's process is gone (killed with SIGKILL: nothing tells a pool
