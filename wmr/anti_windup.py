@@ -121,6 +121,9 @@ def build(ctl, m, arrays):
     limited = False
     first = True
 
+    # The command and e' below are PaperController.reset's compute, written out again on
+    # purpose: both are per-step closures, and a shared helper would cost a call per step on
+    # the default path (tests/test_saturation.py holds the two bit for bit equal while unlimited)
     def compute(m):
         nonlocal e_v, e_w, de_v, de_w, de_v_prev, de_w_prev, vd_prev, wd_prev, first
         nonlocal v_d, w_d, rate_v, rate_w, tau_v, tau_w, dh_v, dh_w, t_r, t_l, cmd_r, cmd_l
