@@ -41,7 +41,8 @@ MODULE_TESTS = {
     "wmr.dynamics": ["tests/test_dynamics.py"],
     "wmr.disturbances": ["tests/test_disturbances.py"],
     "wmr.references": ["tests/test_references.py"],
-    "wmr.scenario": ["tests/test_scenario.py"],
+    "wmr.scenario_types": ["tests/test_scenario.py"],  # wmr.scenario re-exports these two
+    "wmr.scenario_toml": ["tests/test_scenario.py"],
     "wmr.params": ["tests/test_validate.py", "tests/test_scenario.py"],
     "wmr._validate": ["tests/test_validate.py"],
 }
@@ -105,15 +106,21 @@ class Mutants:
 
         if self._module is None:  # the mutated module is large: parse it once
             self._module = cst.parse_module(self._mutated.code)
-        pair = (read_original_function(self._module, name), read_mutant_function(self._module, name))
+        pair = (
+            read_original_function(self._module, name),
+            read_mutant_function(self._module, name),
+        )
         orig, mutant = (cst.Module([f]).code.strip().split("\n") for f in pair)
         return "\n".join(difflib.unified_diff(orig, mutant, self.path, self.path, lineterm=""))
 
 
 def added_lines(diff: str) -> str:
     """The lines the mutant adds, stripped, one string (what an equivalent's ``change`` quotes)."""
-    return "\n".join(line[1:].strip() for line in diff.splitlines()
-                     if line.startswith("+") and not line.startswith("+++"))
+    return "\n".join(
+        line[1:].strip()
+        for line in diff.splitlines()
+        if line.startswith("+") and not line.startswith("+++")
+    )
 
 
 def run_mutmut(path: str, tests: list[str], names: list[str], verbose: bool) -> None:
@@ -184,8 +191,13 @@ def resolve(entry: dict, mutants: Mutants) -> tuple[str | None, str]:
     return None, f"no mutant of {func[:-9]} makes the change {change!r}"
 
 
-def report(module: str, names: list[str], mutants: Mutants, status: dict[str, str],
-           fail_under: float | None) -> int:
+def report(
+    module: str,
+    names: list[str],
+    mutants: Mutants,
+    status: dict[str, str],
+    fail_under: float | None,
+) -> int:
     equivalent, notes = {}, []  # mutant name -> reason
     for entry in load_equivalents(module).values():
         name, why = resolve(entry, mutants)
@@ -197,8 +209,9 @@ def report(module: str, names: list[str], mutants: Mutants, status: dict[str, st
         if name in names:
             st = status.get(name, "not checked")
             if st in DETECTED:
-                notes.append(f"STALE equivalent entry {entry['mutant']}: a test now detects it "
-                             f"({st})")
+                notes.append(
+                    f"STALE equivalent entry {entry['mutant']}: a test now detects it ({st})"
+                )
             else:
                 equivalent[name] = entry["reason"]
     detected = [n for n in names if status.get(n, "not checked") in DETECTED]
@@ -210,8 +223,11 @@ def report(module: str, names: list[str], mutants: Mutants, status: dict[str, st
         st = status.get(name, "not checked")
         by_status[st] = by_status.get(st, 0) + 1
     print()
-    print(f"mutation: {module}: {len(names)} mutants ("
-          + ", ".join(f"{n} {s}" for s, n in sorted(by_status.items())) + ")")
+    print(
+        f"mutation: {module}: {len(names)} mutants ("
+        + ", ".join(f"{n} {s}" for s, n in sorted(by_status.items()))
+        + ")"
+    )
     for name, reason in equivalent.items():
         print(f"  equivalent {name}: {reason}")
     for note in notes:
@@ -219,8 +235,10 @@ def report(module: str, names: list[str], mutants: Mutants, status: dict[str, st
     for name in survivors:
         print(f"  {status.get(name, 'not checked').upper()} {name}")
         print("    " + mutants.diff(name).replace("\n", "\n    "))
-    print(f"mutation: {module}: score {score:.1f} % ({len(detected)} of {counted} detected, "
-          f"{len(equivalent)} listed equivalent excluded)")
+    print(
+        f"mutation: {module}: score {score:.1f} % ({len(detected)} of {counted} detected, "
+        f"{len(equivalent)} listed equivalent excluded)"
+    )
     if fail_under is not None and score < fail_under:
         print(f"mutation: {module}: score below --fail-under {fail_under}", file=sys.stderr)
         return 1
@@ -228,20 +246,30 @@ def report(module: str, names: list[str], mutants: Mutants, status: dict[str, st
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = _Parser(description=__doc__.split("\n\n")[0],
-                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = _Parser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("module", nargs="?", help=f"one of {', '.join(MODULE_TESTS)}")
     parser.add_argument("--sample", type=int, help="run a seeded sample of this many mutants")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sample (default 0)")
-    parser.add_argument("--smoke", action="store_true",
-                        help=f"the CI smoke run: {SMOKE['sample']} mutants of {SMOKE['module']}, "
-                             f"seed {SMOKE['seed']}")
-    parser.add_argument("--only", metavar="PATTERN",
-                        help="only the mutants whose name matches this glob, e.g. "
-                             "'wmr.disturbances.xǁRandom*' (for iterating on a few functions)")
+    parser.add_argument(
+        "--smoke",
+        action="store_true",
+        help=f"the CI smoke run: {SMOKE['sample']} mutants of {SMOKE['module']}, "
+        f"seed {SMOKE['seed']}",
+    )
+    parser.add_argument(
+        "--only",
+        metavar="PATTERN",
+        help="only the mutants whose name matches this glob, e.g. "
+        "'wmr.disturbances.xǁRandom*' (for iterating on a few functions)",
+    )
     parser.add_argument("--fail-under", type=float, help="exit 1 if the score is below this [%%]")
-    parser.add_argument("--verbose", action="store_true",
-                        help="show mutmut's own output (else it goes to mutants/mutmut.log)")
+    parser.add_argument(
+        "--verbose",
+        action="store_true",
+        help="show mutmut's own output (else it goes to mutants/mutmut.log)",
+    )
     parser.add_argument("--list", action="store_true", help="list the modules and their tests")
     args = parser.parse_args(argv)
 
@@ -267,6 +295,8 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError:
         _fail("mutmut", 'not installed: pip install -e ".[mutation]"')
     path, tests = module_path(module), MODULE_TESTS[module]
+    if not Path(path).is_file():
+        _fail("module", f"{path} does not exist")
     for test in tests:
         if not Path(test).exists():
             _fail("tests", f"{test} (the tests of {module}) does not exist")
@@ -281,10 +311,12 @@ def main(argv: list[str] | None = None) -> int:
                 _fail("--only", f"{args.only!r} matches no mutant of {module}")
         selected = names
         if args.sample is not None and args.sample < len(names):
-            selected = sorted(random.Random(args.seed).sample(names, args.sample),
-                              key=names.index)
-        print(f"mutation: {module}: {len(selected)} of {len(names)} mutants against "
-              f"{' '.join(tests)} (mutmut, one worker)", flush=True)
+            selected = sorted(random.Random(args.seed).sample(names, args.sample), key=names.index)
+        print(
+            f"mutation: {module}: {len(selected)} of {len(names)} mutants against "
+            f"{' '.join(tests)} (mutmut, one worker)",
+            flush=True,
+        )
         shutil.rmtree("mutants", ignore_errors=True)
         whole = selected is names and not args.only
         run_mutmut(path, tests, [module + ".*"] if whole else selected, args.verbose)

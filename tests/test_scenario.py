@@ -1055,3 +1055,13 @@ def test_plugin_params_are_one_flat_table_of_numbers(params, field):
     d["observer"] = {"kind": "pkg.obs:Obs", "params": params}
     with pytest.raises(ConfigError, match=f"^{re.escape(field)}: "):
         S.from_dict(d)
+
+
+def test_dumps_writes_no_empty_table_arrays():
+    """No disturbances, no events: no [[disturbance]] or [[event]] tables, and no empty
+    `disturbance = []` / `event = []` lines among the top-level keys either."""
+    text = S.dumps(S.from_dict(_base()))
+    assert text.split("\n\n")[0] == (
+        'name = "t"\nmode = "velocity"\nduration = 2.0\ncontrol_dt = 0.001\nrecord_every = 1'
+    )
+    assert "disturbance" not in text and "event" not in text

@@ -465,12 +465,15 @@ def test_plugin_params_refuse_values_toml_cannot_write_back():
     import datetime
 
     when = datetime.date(2020, 1, 1)  # TOML reads dates, but a dumped scenario cannot hold them
-    assert _message(ObserverParams, kind="a.b:C", params={"when": when}) == \
-        "observer.params.when: expected a number, string, bool or list, got date"
+    assert (
+        _message(ObserverParams, kind="a.b:C", params={"when": when})
+        == "observer.params.when: expected a number, string, bool or list, got date"
+    )
 
 
 def test_gains_from_bandwidth_needs_both_channel_inertias():
     # one inertia for two channels: the gains come out one short, refused by name (a
     # ConfigError, not zip's bare ValueError)
     assert _message(Gains.from_bandwidth, (9.0,), wn=1.0).startswith(
-        "controller.kp: expected [v, omega] (two numbers) or one number, got (9.0,)")
+        "controller.kp: expected [v, omega] (two numbers) or one number, got (9.0,)"
+    )
