@@ -37,18 +37,21 @@ The per-step path uses scalar float math and writes into preallocated arrays.
 
 from __future__ import annotations
 
-import json
 import sys
-from numbers import Real
 
 import numpy as np
 
 from wmr.api import Controller, Measurement
+from wmr.controller_checks import checked_torques, controller_error, is_builtin, signals_of
+from wmr.controller_checks import label as label_of
 from wmr.dynamics import pose_error, pose_from_error
-from wmr.errors import ConfigError, DivergedError, PluginError, WmrError
+from wmr.errors import ConfigError, DivergedError, PluginError
 from wmr.plants.base import Plant
 from wmr.scenario import Scenario
 from wmr.trace import LOOP_SIGNALS, NOISE_SIGNALS, TRAJECTORY_SIGNALS, Trace
+from wmr.trace_finish import REFERENCE_SIGNALS, finalize, metadata, partial
+
+__all__ = ["REFERENCE_SIGNALS", "controller_error", "initial_pose", "run", "steps"]
 
 _CHUNK = 250  # control steps between progress-bar updates and plant polls (MuJoCo warnings)
 
@@ -105,66 +108,6 @@ def run(
         plant.close()
 
 
-def _label(controller) -> str:
-    name = getattr(controller, "name", "") or type(controller).__name__
-    return repr(name)
-
-
-def _is_builtin(controller) -> bool:
-    from wmr.paper_controller import PaperController
-
-    return type(controller) is PaperController
-
-
-def controller_error(controller, k: int, dt: float, exc: Exception) -> Exception:
-    """The error that ends a run whose controller raised ``exc`` at step ``k``:
-
-    * a PluginError (an observer or law plug-in inside the paper controller), with the step;
-    * another WmrError as it is from the built-in controller; from a plug-in, as a PluginError
-      naming it and the step;
-    * from the built-in controller, arithmetic on values gone bad (overflow, a math domain
-      error: ArithmeticError, ValueError): the run diverged; any other exception is a bug and
-      propagates as it is;
-    * from a plug-in, a PluginError naming it and the step."""
-    where = f"at step {k} (t = {k * dt:.6g} s)"
-    if isinstance(exc, PluginError):
-        return exc if " at step " in str(exc) else PluginError(f"{exc} {where}")
-    builtin = _is_builtin(controller)
-    if isinstance(exc, WmrError):
-        return exc if builtin else PluginError(f"controller: {_label(controller)} {where}: {exc}")
-    if builtin:
-        if isinstance(exc, (ArithmeticError, ValueError)):
-            return DivergedError(k * dt, k, f"{type(exc).__name__} in the controller: {exc}")
-        return exc
-    return PluginError(
-        f"controller: {_label(controller)} raised {type(exc).__name__} {where}: {exc}"
-    )
-
-
-def _signals_of(controller, label: str) -> tuple[str, ...]:
-    """The controller's ``signals`` (optional): names, with ``bind`` and ``record`` to go."""
-    if controller is None:
-        return ()
-    signals = getattr(controller, "signals", ())
-    if (
-        isinstance(signals, str)
-        or not isinstance(signals, (tuple, list))
-        or not all(isinstance(n, str) and n for n in signals)
-    ):
-        raise PluginError(
-            f"controller: {label}.signals must be a tuple of signal names, got {signals!r}"
-        )
-    if signals and not (
-        callable(getattr(controller, "bind", None))
-        and callable(getattr(controller, "record", None))
-    ):
-        raise PluginError(
-            f"controller: {label} declares signals but has no bind() and "
-            f"record() (subclass wmr.api.Controller)"
-        )
-    return tuple(signals)
-
-
 def steps(
     sc: Scenario,
     plant: Plant,
@@ -197,13 +140,13 @@ def steps(
     # actuator goes through its drive().
     clip = actuator.kind == "torque"
     lo, hi = actuator.torque_range(0.0)
-    label = _label(controller) if controller is not None else "agent"
-    checked = controller is None or not _is_builtin(controller)
+    label = label_of(controller) if controller is not None else "agent"
+    checked = controller is None or not is_builtin(controller)
     if not external and controller is None:
         raise ConfigError("controller: the loop needs a controller (or external=True)")
 
     noisy = sc.noise.active
-    ctrl_signals = _signals_of(controller, label)
+    ctrl_signals = signals_of(controller, label)
     names = (
         LOOP_SIGNALS
         + (TRAJECTORY_SIGNALS if traj else ())
@@ -312,7 +255,7 @@ def steps(
                     except Exception as exc:
                         raise controller_error(controller, k, dt, exc) from exc
                 if checked:
-                    tau_r, tau_l = _checked_torques(tau, label, k, dt)
+                    tau_r, tau_l = checked_torques(tau, label, k, dt)
                 else:
                     tau_r, tau_l = tau
                 if tau_r - tau_r != 0.0 or tau_l - tau_l != 0.0:  # NaN or inf (cheap test)
@@ -377,122 +320,9 @@ def steps(
         if bar is not None:
             bar.close()
         if exc.trace is None:
-            exc.trace = _partial(sc, plant, controller, arrays, j)
+            exc.trace = partial(sc, plant, controller, arrays, j)
         raise
     if bar is not None:
         bar.close()
-    _finalize(plant, arrays, n_rec, robot, (lo, hi) if clip else None, sc)
-    return Trace(arrays, _metadata(sc, plant, controller, n))
-
-
-def _checked_torques(tau, label: str, k: int, dt: float) -> tuple[float, float]:
-    """A plug-in's ``compute`` result as two finite floats, or PluginError naming it."""
-    try:
-        tau_r, tau_l = tau
-        if (
-            not (isinstance(tau_r, Real) and isinstance(tau_l, Real))
-            or isinstance(tau_r, bool)
-            or isinstance(tau_l, bool)
-        ):
-            raise TypeError("not real numbers")
-        tau_r = float(tau_r)
-        tau_l = float(tau_l)
-    except (TypeError, ValueError):
-        raise PluginError(
-            f"controller: {label} returned {tau!r} at step {k} (t = {k * dt:.6g}"
-            f" s); expected two numbers (tau_r, tau_l) [N m]"
-        ) from None
-    if tau_r - tau_r != 0.0 or tau_l - tau_l != 0.0:
-        raise PluginError(
-            f"controller: {label} returned a non-finite torque ({tau_r!r}, "
-            f"{tau_l!r}) at step {k} (t = {k * dt:.6g} s)"
-        )
-    return tau_r, tau_l
-
-
-#: What a run with a velocity reference is scored on; derived after the run for a controller
-#: that does not record them (velocity mode): the reference, the velocity error the
-#: controller saw and its integral (trapezoidal, over the record grid).
-REFERENCE_SIGNALS = ("v_ref", "omega_ref", "de_v", "de_w", "e_v", "e_w")
-
-
-def _finalize(plant: Plant, arrays: dict, n: int, robot, clip=None, sc=None) -> None:
-    """Derived signals: the plant's, the clip actuator's applied torques (``clip`` = its
-    ``(lo, hi)`` [N m]: exactly the loop's per-step clip, vectorized), delta, and in velocity
-    mode the :data:`REFERENCE_SIGNALS` a controller did not record."""
-    plant.finalize(arrays, n)
-    if clip is not None:
-        np.clip(arrays["tau_r"][:n], *clip, out=arrays["tau_r_applied"][:n])
-        np.clip(arrays["tau_l"][:n], *clip, out=arrays["tau_l_applied"][:n])
-    if sc is not None and sc.mode == "velocity" and "de_v" not in arrays:
-        ref, t = sc.reference, arrays["t"][:n]
-        dt = sc.control_dt * sc.record_every
-        for ch, sig, v0, rate in (
-            ("v", "v", ref.v, ref.v_rate),
-            ("w", "omega", ref.omega, ref.omega_rate),
-        ):
-            seen = arrays[f"{sig}_meas"][:n] if f"{sig}_meas" in arrays else arrays[sig][:n]
-            r = arrays[f"{sig}_ref"] = v0 + rate * t
-            de = arrays[f"de_{ch}"] = seen - r
-            e = arrays[f"e_{ch}"] = np.zeros(n)
-            np.cumsum(0.5 * dt * (de[1:] + de[:-1]), out=e[1:])
-    if "v_ref_rate" in arrays and "omega_ref_rate" in arrays:
-        # the lumped disturbance of the controller's velocity loop, delta = d + m v_d'
-        arrays["delta_v"] = arrays["d_v"][:n] + robot.m_v * arrays["v_ref_rate"][:n]
-        arrays["delta_w"] = arrays["d_w"][:n] + robot.m_w * arrays["omega_ref_rate"][:n]
-
-
-def _metadata(sc: Scenario, plant: Plant, controller, n: int) -> dict:
-    robot = plant.robot
-    ctrl = {"name": _label(controller).strip("'")}
-    if hasattr(controller, "metadata"):
-        try:
-            ctrl = controller.metadata()
-            json.dumps(ctrl, allow_nan=False)  # it goes into trace.npz as JSON
-        except Exception as exc:
-            raise PluginError(
-                f"controller: {_label(controller)}.metadata() must return a "
-                f"JSON-serializable dict of finite values: {exc}"
-            ) from None
-    return {
-        "scenario": sc.name,
-        "mode": sc.mode,
-        "control_dt": sc.control_dt,
-        "steps": n,
-        "record_every": sc.record_every,
-        "m_v": robot.m_v,
-        "m_w": robot.m_w,
-        "r": robot.r,
-        "R": robot.R,
-        "d": robot.d,
-        "controller": ctrl,
-        "actuator": plant.actuator.metadata(),
-        **_limits(plant.actuator),
-        **plant.metadata(),
-    }
-
-
-def _limits(actuator) -> dict:
-    """``torque_limit``: [[lo, hi] right, [lo, hi] left] [N m] at rest (plots draw it)."""
-    lo, hi = actuator.torque_range(0.0)
-    return {"torque_limit": [[lo, hi], [lo, hi]]} if hi < float("inf") else {}
-
-
-def _partial(sc: Scenario, plant: Plant, controller, arrays: dict, j: int) -> Trace | None:
-    """The trace up to the last good sample: every record written before the failure (the
-    state of the last one was good: the step *from* it went wrong), less trailing records
-    with a non-finite value."""
-    keep = j + 1
-    while keep > 0 and not all(np.isfinite(a[keep - 1]) for a in arrays.values()):
-        keep -= 1
-    if keep <= 0:
-        return None
-    cut = {name: a[:keep].copy() for name, a in arrays.items()}
-    clip = plant.actuator.torque_range(0.0) if plant.actuator.kind == "torque" else None
-    _finalize(plant, cut, keep, plant.robot, clip, sc)  # from finite raw samples
-    dropped = sorted(name for name, a in cut.items() if not np.all(np.isfinite(a)))
-    meta = _metadata(sc, plant, controller, (keep - 1) * sc.record_every)
-    meta["status"] = "diverged"
-    if dropped:  # derived signals that are not finite even there: named, not kept
-        meta["dropped_signals"] = dropped
-    return Trace({k: a for k, a in cut.items() if k not in dropped}, meta)
+    finalize(plant, arrays, n_rec, robot, (lo, hi) if clip else None, sc)
+    return Trace(arrays, metadata(sc, plant, controller, n))

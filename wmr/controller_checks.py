@@ -1,0 +1,94 @@
+"""What the loop holds a controller to (:mod:`wmr.loop`): its signals, its torques, and the
+error that ends a run when it raises or misbehaves (DESIGN.md section 6: a run ends completed,
+diverged, or with a one-line PluginError naming the plug-in and the step)."""
+
+from __future__ import annotations
+
+from numbers import Real
+
+from wmr.errors import DivergedError, PluginError, WmrError
+
+
+def label(controller) -> str:
+    name = getattr(controller, "name", "") or type(controller).__name__
+    return repr(name)
+
+
+def is_builtin(controller) -> bool:
+    from wmr.paper_controller import PaperController
+
+    return type(controller) is PaperController
+
+
+def controller_error(controller, k: int, dt: float, exc: Exception) -> Exception:
+    """The error that ends a run whose controller raised ``exc`` at step ``k``:
+
+    * a PluginError (an observer or law plug-in inside the paper controller), with the step;
+    * another WmrError as it is from the built-in controller; from a plug-in, as a PluginError
+      naming it and the step;
+    * from the built-in controller, arithmetic on values gone bad (overflow, a math domain
+      error: ArithmeticError, ValueError): the run diverged; any other exception is a bug and
+      propagates as it is;
+    * from a plug-in, a PluginError naming it and the step."""
+    where = f"at step {k} (t = {k * dt:.6g} s)"
+    if isinstance(exc, PluginError):
+        return exc if " at step " in str(exc) else PluginError(f"{exc} {where}")
+    builtin = is_builtin(controller)
+    if isinstance(exc, WmrError):
+        return exc if builtin else PluginError(f"controller: {label(controller)} {where}: {exc}")
+    if builtin:
+        if isinstance(exc, (ArithmeticError, ValueError)):
+            return DivergedError(k * dt, k, f"{type(exc).__name__} in the controller: {exc}")
+        return exc
+    return PluginError(
+        f"controller: {label(controller)} raised {type(exc).__name__} {where}: {exc}"
+    )
+
+
+def signals_of(controller, label: str) -> tuple[str, ...]:
+    """The controller's ``signals`` (optional): names, with ``bind`` and ``record`` to go."""
+    if controller is None:
+        return ()
+    signals = getattr(controller, "signals", ())
+    if (
+        isinstance(signals, str)
+        or not isinstance(signals, (tuple, list))
+        or not all(isinstance(n, str) and n for n in signals)
+    ):
+        raise PluginError(
+            f"controller: {label}.signals must be a tuple of signal names, got {signals!r}"
+        )
+    if signals and not (
+        callable(getattr(controller, "bind", None))
+        and callable(getattr(controller, "record", None))
+    ):
+        raise PluginError(
+            f"controller: {label} declares signals but has no bind() and "
+            f"record() (subclass wmr.api.Controller)"
+        )
+    return tuple(signals)
+
+
+def checked_torques(tau, label: str, k: int, dt: float) -> tuple[float, float]:
+    """A plug-in's ``compute`` result as two finite floats, or PluginError naming it."""
+    try:
+        tau_r, tau_l = tau
+        if (
+            not (isinstance(tau_r, Real) and isinstance(tau_l, Real))
+            or isinstance(tau_r, bool)
+            or isinstance(tau_l, bool)
+        ):
+            raise TypeError("not real numbers")
+        tau_r = float(tau_r)
+        tau_l = float(tau_l)
+    except (TypeError, ValueError):
+        raise PluginError(
+            f"controller: {label} returned {tau!r} at step {k} (t = {k * dt:.6g}"
+            f" s); expected two numbers (tau_r, tau_l) [N m]"
+        ) from None
+    if tau_r - tau_r != 0.0 or tau_l - tau_l != 0.0:
+        raise PluginError(
+            f"controller: {label} returned a non-finite torque ({tau_r!r}, "
+            f"{tau_l!r}) at step {k} (t = {k * dt:.6g} s)"
+        )
+    return tau_r, tau_l
