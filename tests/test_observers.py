@@ -281,3 +281,276 @@ def test_make_observer_kinds_and_channels():
     assert isinstance(make_observer(ObserverParams(kind="tde"), 0, 9.0, DT), TimeDelayEstimator)
     eso = make_observer(ObserverParams(kind="eso", eso_bandwidth=(40.0, 25.0)), 1, 5.0, DT)
     assert eso.bandwidth == 25.0
+
+
+# --- make_observer: mass and time step reach the right places --------------------------------
+
+# A channel with m != dt and both far from 1 and from each other, so that a factory that
+# swaps them (or drops one) builds a visibly different observer. Dyadic values: m / dt = 2
+# exactly, and the TDE sequence below is computed without rounding.
+M2, DT2 = 0.5, 0.25
+
+
+def test_tde_estimates_a_constant_disturbance_exactly():
+    """On the sampled channel m (e'_{k+1} - e'_k) = (tau_k - c) dt with constant c, TDE's
+    tau_{k-1} - m (e'_k - e'_{k-1}) / dt is c at every step after the first (0 there).
+
+    All values are dyadic rationals with few bits (m / dt = 2, dt / m = 1/2), so both the
+    channel and the estimator compute exactly: the equality is exact. Built with m and dt
+    swapped, m / dt would be 1/2 and the estimate c + (3/4)(tau - c), not c."""
+    c = 1.5
+    taus = [4.0, -2.0, 0.5, 3.25, -1.75, 0.0]
+    obs = make_observer(ObserverParams(kind="tde"), 0, M2, DT2)
+    de = 0.75
+    obs.reset(de)
+    got = [obs.estimate(de)]
+    for tau in taus:
+        obs.update(tau, de)
+        de = de + (tau - c) * DT2 / M2
+        got.append(obs.estimate(de))
+    assert got == [0.0] + [c] * len(taus)
+
+
+def _eso_matrices(m, dt, wo):
+    """The ESO's exact ZOH discretization, written out independently of wmr: state (z1, z2),
+    inputs (tau, e'), z1' = (tau - z2)/m + l1 (e' - z1), z2' = -m l2 (e' - z1), output z2;
+    discretized by scipy's cont2discrete (ZOH)."""
+    from scipy.signal import cont2discrete
+
+    l1, l2 = 2.0 * wo, wo * wo
+    a = np.array([[-l1, -1.0 / m], [m * l2, 0.0]])
+    b = np.array([[1.0 / m, l1], [0.0, -m * l2]])
+    c = np.array([[0.0, 1.0]])
+    ad, bd, cd, _, _ = cont2discrete((a, b, c, np.zeros((1, 2))), dt, method="zoh")
+    return ad, bd, cd
+
+
+def _observer_frequency_response(obs, w, dt, n):
+    """(H_tau, H_de) at z = exp(j w dt) from the observer's impulse responses (estimate only):
+    feed a unit tau (or e') over step 0 and zeros after, from rest; H = sum_k h_k z^-k."""
+    out = []
+    for unit in ((1.0, 0.0), (0.0, 1.0)):
+        obs.reset(0.0)
+        z = cmath.exp(1j * w * dt)
+        h = 0j
+        obs.update(*unit)
+        for k in range(1, n + 1):
+            h += obs.estimate(0.0) * z ** (-k)
+            obs.update(0.0, 0.0)
+        out.append(h)
+    return out
+
+
+@pytest.mark.parametrize("w", [0.3, 5.0, 40.0, 200.0])
+def test_eso_discrete_transfer_is_the_exact_zoh_discretization(w):
+    """The ESO's discrete transfer from (tau, e') to delta_hat is C (zI - Ad)^-1 Bd of the
+    ZOH discretization written out above, at several frequencies (complex values: a conjugate
+    or a sign error shows). m = 2.5, dt = 4 ms: swapping them changes the result entirely."""
+    m, dt, wo = 2.5, 4e-3, 40.0
+    obs = make_observer(ObserverParams(kind="eso", eso_bandwidth=(7.0, wo)), 1, m, dt)
+    ad, bd, cd = _eso_matrices(m, dt, wo)
+    z = cmath.exp(1j * w * dt)
+    want = (cd @ np.linalg.solve(z * np.eye(2) - ad, bd))[0]
+    # 3000 steps: the impulse response decays as (1 + k wo dt) e^{-k wo dt}, at k = 3000
+    # e^{-480}: the truncation is nil. Both sides are round-off of O(|entries|) numbers: the
+    # response's largest entry is ~m wo^2 dt = 16 (e' input), and 3000 summed roundings of
+    # values decaying like e^{-0.16 k} add ~1e-14 relative; 1e-10 relative (of the larger gain).
+    got = _observer_frequency_response(obs, w, dt, 3000)
+    scale = max(abs(want[0]), abs(want[1]))
+    for g, x in zip(got, want, strict=True):
+        assert abs(g - x) <= 1e-10 * scale
+
+
+def test_dob_built_by_make_observer_uses_m_and_dt():
+    """The DOB's delta_hat_{k+1} = a delta_hat_k + (1 - a) dbar_k with a = exp(-gamma dt),
+    on a constant disturbance from delta_hat_0 = 0: delta_hat_k = c (1 - a^k). m enters through
+    dbar_k = tau_k - m (e'_{k+1} - e'_k) / dt, computed here by the channel with the same m;
+    a swapped m, dt gives another a and a wrong dbar."""
+    c, gamma = 0.8, 3.0
+    obs = make_observer(ObserverParams(kind="dob", gamma=(gamma, 1.0)), 0, 2.5, 4e-3)
+    t, de, tau, dh, delta, dbar = run_channel(obs, 400, c=c, m=2.5, dt=4e-3)
+    a = math.exp(-gamma * 4e-3)
+    k = np.arange(401)
+    # Round-off: dbar is recovered through m (e'_{k+1} - e'_k) / dt, ~m eps |e'| / dt =
+    # 2.5 * 2.2e-16 * 0.3 / 4e-3 = 4e-14 per step, filtered by (1 - a); delta_hat is a
+    # difference of numbers of O(g m e' + tau) ~ 10: ~1e-14; 1e-12 absolute.
+    np.testing.assert_allclose(dh, c * -np.expm1(k * math.log(a)), rtol=0, atol=1e-12)
+
+
+# --- ESO start-up and restarting every observer ------------------------------------------------
+
+
+def test_eso_no_startup_kick():
+    """With no disturbance and tau = 0, e' stays at e'(0): the ESO starts at its fixed point
+    (z1 = e'(0), z2 = 0), so delta_hat stays 0. Without z1 = e'(0) at reset, z2 would jump by
+    ~m l2 dt e'(0) = 2.5 * 1600 * 4e-3 * 0.7 = 11 in one step."""
+    m, dt = 2.5, 4e-3
+    obs = ExtendedStateObserver(m, dt, 40.0)
+    de0 = 0.7
+    obs.reset(de0)
+    dh = []
+    for _ in range(50):
+        dh.append(obs.estimate(de0))
+        obs.update(0.0, de0)
+    assert dh[0] == 0.0
+    # The fixed point holds up to the rounding of a11 + b12 = 1 and a21 + b22 = 0 (entries of
+    # size <= m l2 dt = 16): ~16 eps |e'| = 2.5e-15 per step, not growing (stable); 1e-12.
+    assert max(abs(x) for x in dh) < 1e-12
+
+
+def _all_kinds(m=M, dt=DT):
+    return [
+        make_observer(ObserverParams(kind="dob", gamma=(8.0, 8.0)), 0, m, dt),
+        make_observer(ObserverParams(kind="none"), 0, m, dt),
+        make_observer(ObserverParams(kind="tde"), 0, m, dt),
+        make_observer(ObserverParams(kind="eso", eso_bandwidth=(40.0, 40.0)), 0, m, dt),
+    ]
+
+
+@pytest.mark.parametrize("index", range(4), ids=["dob", "none", "tde", "eso"])
+def test_reset_restarts_an_observer_that_has_run(index):
+    """A second run after reset gives exactly the estimates of the first (and those of a fresh
+    observer): reset clears every state a run leaves behind."""
+    obs = _all_kinds()[index]
+    kw = dict(A=0.7, w=9.0, c=1.3, de0=0.3)
+    first = run_channel(obs, 600, **kw)[3]
+    # A different run in between, leaving other states behind.
+    run_channel(obs, 250, A=2.0, w=3.0, c=-4.0, de0=-1.1)
+    second = run_channel(obs, 600, **kw)[3]
+    fresh = run_channel(_all_kinds()[index], 600, **kw)[3]
+    assert np.array_equal(first, second) and np.array_equal(first, fresh)
+    if index != 1:  # the runs do estimate something (a test that compares zeros cannot fail)
+        assert np.max(np.abs(first)) > 0.5
+
+
+@pytest.mark.parametrize("index", range(4), ids=["dob", "none", "tde", "eso"])
+def test_fused_step_is_update_then_estimate_bit_for_bit(index):
+    """Observer.step(tau, de_prev, de) (what the paper's controller calls) is update(tau,
+    de_prev) followed by estimate(de), bit for bit, over a run with a varying e'; and it leaves
+    the observer in the state update would: estimate(de) repeats the value, and the two call
+    styles can be mixed (a's steps alternate with update-then-estimate, b uses only those)."""
+    a, b = _all_kinds()[index], _all_kinds()[index]
+    rng = np.random.default_rng(12)
+    de_seq = rng.normal(0.0, 0.5, 300)
+    tau_seq = rng.normal(0.0, 3.0, 300)
+    a.reset(de_seq[0])
+    b.reset(de_seq[0])
+    fa, fb = [], []
+    for k in range(1, 300):
+        if k % 3:
+            fa.append(a.step(tau_seq[k], de_seq[k - 1], de_seq[k]))
+            assert a.estimate(de_seq[k]) == fa[-1]
+        else:
+            a.update(tau_seq[k], de_seq[k - 1])
+            fa.append(a.estimate(de_seq[k]))
+        b.update(tau_seq[k], de_seq[k - 1])
+        fb.append(b.estimate(de_seq[k]))
+    assert fa == fb  # floats compared with ==: bit for bit (no NaN here)
+    if index != 1:
+        assert max(map(abs, fa)) > 0.1
+
+
+def test_base_step_and_fused_step_for_plug_ins():
+    """The default Observer.step and observers.fused_step (for a duck-typed plug-in without
+    step) both mean update(tau, de_prev) and then estimate(de)."""
+    from wmr.api import Observer
+    from wmr.observers import fused_step
+
+    calls = []
+
+    class Logged(Observer):
+        def reset(self, de0):
+            pass
+
+        def estimate(self, de):
+            calls.append(("estimate", de))
+            return 10.0 * de
+
+        def update(self, tau, de):
+            calls.append(("update", tau, de))
+
+    class Duck:
+        estimate = Logged.estimate
+        update = Logged.update
+
+    assert Logged(1.0, 0.1).step(2.0, 3.0, 4.0) == 40.0
+    assert fused_step(Duck())(5.0, 6.0, 7.0) == 70.0
+    assert calls == [
+        ("update", 2.0, 3.0),
+        ("estimate", 4.0),
+        ("update", 5.0, 6.0),
+        ("estimate", 7.0),
+    ]
+    tde = TimeDelayEstimator(M, DT)
+    assert fused_step(tde) == tde.step  # a built-in's own fused step is used
+
+
+# --- estimate_transfer: complex values against the formulas written out -----------------------
+
+S_POINTS = [0.5j, 3.0 + 4.0j, -1.0 + 20.0j, 2.0 - 7.0j, 150.0j]
+
+
+@pytest.mark.parametrize("s", S_POINTS)
+def test_estimate_transfer_dob_eso_none(s):
+    from wmr.observers import estimate_transfer
+
+    gamma, wo = 6.0, 25.0
+    # dob: 1 / (1 + s / gamma); eso: (1 + s / wo)^-2 (the same functions rearranged: a few
+    # roundings apart, 1e-14 relative).
+    assert estimate_transfer("dob", s, gamma=gamma) == pytest.approx(
+        1.0 / (1.0 + s / gamma), rel=1e-14
+    )
+    assert estimate_transfer("eso", s, eso_bandwidth=wo) == pytest.approx(
+        (1.0 + s / wo) ** -2, rel=1e-14
+    )
+    assert estimate_transfer("none", s) == 0.0
+    # defaults gamma = w_o = 1
+    assert estimate_transfer("dob", s) == pytest.approx(1.0 / (1.0 + s), rel=1e-14)
+    assert estimate_transfer("eso", s) == pytest.approx((1.0 + s) ** -2, rel=1e-14)
+
+
+@pytest.mark.parametrize("s", S_POINTS)
+def test_estimate_transfer_tde_is_the_previous_step_mean(s):
+    """TDE's H(s): the mean of e^{s t'} over the step [t - 3 dt/2, t - dt/2] relative to
+    e^{s t}, i.e. (e^{-s dt/2} - e^{-3 s dt/2}) / (s dt); checked against that integral by
+    quadrature too."""
+    from scipy.integrate import quad
+
+    from wmr.observers import estimate_transfer
+
+    dt = 0.01
+    got = estimate_transfer("tde", s, dt=dt)
+    x = s * dt
+    # |x| >= 5e-3: the difference of exponentials loses <= 3 digits to cancellation; 1e-12.
+    assert got == pytest.approx((cmath.exp(-x / 2) - cmath.exp(-1.5 * x)) / x, rel=1e-12)
+
+    def mean(part):
+        f = lambda u: getattr(cmath.exp(s * u), part)  # noqa: E731
+        return quad(f, -1.5 * dt, -0.5 * dt, epsabs=0, epsrel=1e-13)[0] / dt
+
+    # Gauss-Kronrod on a smooth integrand: converged to ~1e-13 relative (of |H| ~ 1).
+    assert got == pytest.approx(complex(mean("real"), mean("imag")), rel=1e-11, abs=1e-12)
+
+
+def test_estimate_transfer_tde_limits_and_errors():
+    from wmr.errors import ConfigError
+    from wmr.observers import estimate_transfer
+
+    # dt -> 0: H -> 1 (the exact observer), as 1 - s dt + O(dt^2): at dt = 1e-7, s = 2 + 3j the
+    # deviation is |s| dt = 3.6e-7.
+    h = estimate_transfer("tde", 2.0 + 3.0j, dt=1e-7)
+    assert abs(h - 1.0) == pytest.approx(abs(2.0 + 3.0j) * 1e-7, rel=1e-3)
+    # A delay only: |H(j w)| = |sinc(w dt / 2)| <= 1 and phase -w dt (one whole step behind).
+    w, dt = 30.0, 0.02
+    h = estimate_transfer("tde", 1j * w, dt=dt)
+    assert abs(h) == pytest.approx(math.sin(w * dt / 2) / (w * dt / 2), rel=1e-14)
+    assert cmath.phase(h) == pytest.approx(-w * dt, rel=1e-14)
+    for bad in (0.0, -1e-3):
+        with pytest.raises(ConfigError, match=r"^control_dt: time-delay estimation needs dt > 0$"):
+            estimate_transfer("tde", 1j, dt=bad)
+    with pytest.raises(ConfigError) as err:
+        estimate_transfer("mine:Observer", 1j)
+    assert str(err.value) == (
+        "observer.kind: 'mine:Observer' has no analytic transfer function "
+        "(built-ins: dob, none, tde, eso)"
+    )
