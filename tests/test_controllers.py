@@ -299,3 +299,86 @@ def test_v3_rate_vectorizes():
     x = np.linspace(-3, 3, 11)
     r = lyapunov_v3_rate(x, 0.5 * x, 0.2 * x, 1.0, 2.0, 0.5)
     assert r.shape == (11,) and np.all(r <= 0) and r[5] == 0.0
+
+
+# --- tracking laws away from zero error: values and signs against the formulas written out ----
+
+# x_e, y_e, th_e all nonzero, in every sign combination, with |th_e| well above sinc's Taylor
+# switch (1e-4), and v_r of both signs.
+POSE_ERRORS = [
+    (xe, ye, the) for xe in (0.7, -1.3) for ye in (0.4, -2.1) for the in (0.9, -0.35, 2.8)
+]
+
+
+@pytest.mark.parametrize("xe, ye, the", POSE_ERRORS)
+@pytest.mark.parametrize("vr, wr", [(1.5, 0.4), (-0.8, -1.1)])
+def test_kanayama_law_is_the_formula(xe, ye, the, vr, wr):
+    """Kanayama et al. (1990): v = v_r cos th_e + Kx x_e, w = w_r + v_r (Ky y_e + Kth sin th_e),
+    with three distinct gains so that swapping any two shows."""
+    from wmr.controllers import make_kanayama_law
+
+    kx, ky, kth = 0.6, 2.5, 7.0
+    v_want = vr * math.cos(the) + kx * xe
+    w_want = wr + vr * ky * ye + vr * kth * math.sin(the)
+    # The law groups v_r (Ky y_e + Kth sin th_e); written out here it is distributed: a few
+    # roundings apart, of terms of size <= 20: 1e-14 absolute.
+    for v_c, w_c in (
+        kanayama_law(xe, ye, the, vr, wr, kx, ky, kth),
+        make_kanayama_law(kx, ky, kth)(xe, ye, the, vr, wr),
+    ):
+        assert v_c == pytest.approx(v_want, abs=1e-14)
+        assert w_c == pytest.approx(w_want, abs=1e-14)
+    # Signs: a reference ahead (x_e > 0) speeds up; with v_r > 0 a reference to the left
+    # (y_e > 0, th_e in (0, pi)) turns left; both flip with v_r's sign (reversing).
+    v_c, w_c = kanayama_law(xe, 0.0, 0.0, vr, wr, kx, ky, kth)
+    assert (v_c - vr) * xe > 0.0
+    _, w_c = kanayama_law(0.0, ye, 0.0, vr, wr, kx, ky, kth)
+    assert (w_c - wr) * ye * vr > 0.0
+    _, w_c = kanayama_law(0.0, 0.0, the, vr, wr, kx, ky, kth)
+    assert (w_c - wr) * the * vr > 0.0
+
+
+@pytest.mark.parametrize("xe, ye, the", POSE_ERRORS)
+@pytest.mark.parametrize("vr, wr", [(1.5, 0.4), (-0.8, -1.1)])
+def test_paper_law_is_the_formula(xe, ye, the, vr, wr):
+    """Eqs. 34-35: v = v_r cos th_e + rho1 (2/pi) atan x_e,
+    w = w_r + rho2 v_r y_e / (1 + x_e^2 + y_e^2) sin(th_e)/th_e + rho3 (2/pi) atan th_e,
+    with three distinct gains."""
+    from wmr.controllers import make_law, make_paper_law
+    from wmr.params import TrackingParams
+
+    rho = (0.6, 2.5, 7.0)
+    v_want = vr * math.cos(the) + rho[0] * 2.0 * math.atan(xe) / math.pi
+    w_want = (
+        wr
+        + rho[1] * vr * ye * math.sin(the) / (the * (1.0 + xe**2 + ye**2))
+        + rho[2] * 2.0 * math.atan(the) / math.pi
+    )
+    # Same terms in another order, sinc as sin(x)/x: a few roundings of terms <= 6: 1e-14.
+    for v_c, w_c in (
+        paper_law(xe, ye, the, vr, wr, *rho),
+        make_paper_law(*rho)(xe, ye, the, vr, wr),
+        make_law(TrackingParams(rho=rho, law="paper"))(xe, ye, the, vr, wr),
+    ):
+        assert v_c == pytest.approx(v_want, abs=1e-14)
+        assert w_c == pytest.approx(w_want, abs=1e-14)
+    # Signs of each correction alone: x_e ahead speeds up; th_e turns toward the reference;
+    # y_e turns toward it for v_r > 0 (and away when reversing).
+    assert (paper_law(xe, 0.0, 0.0, vr, wr, *rho)[0] - vr) * xe > 0.0
+    assert (paper_law(0.0, 0.0, the, vr, wr, *rho)[1] - wr) * the > 0.0
+    assert (paper_law(0.0, ye, 0.0, vr, wr, *rho)[1] - wr) * ye * vr > 0.0
+
+
+def test_make_law_builds_the_registered_laws():
+    """controller.law = "kanayama" is Kanayama's law with rho = (Kx, Ky, Kth), "paper" eqs.
+    34-35 with rho: the same values as the functions, bit for bit (the same code path)."""
+    from wmr.controllers import LAWS, make_law
+    from wmr.params import TrackingParams
+
+    assert LAWS.names == ("paper", "kanayama")
+    rho = (0.6, 2.5, 7.0)
+    args = (0.7, -2.1, -0.35, 1.5, 0.4)
+    assert make_law(TrackingParams(rho=rho, law="kanayama"))(*args) == kanayama_law(*args, *rho)
+    assert make_law(TrackingParams(rho=rho, law="paper"))(*args) == paper_law(*args, *rho)
+    # and the two laws differ here (a registry that mixed them up would show)
+    assert kanayama_law(*args, *rho) != paper_law(*args, *rho)
