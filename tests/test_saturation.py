@@ -361,3 +361,18 @@ def test_saturation_scenario_is_the_documented_circle():
     assert sc.gains.kp == pytest.approx((9.0 * 16.0, 5.0 * 16.0))  # m wn^2
     assert sc.gains.kd == pytest.approx((2 * 4.0 * 9.0, 2 * 4.0 * 5.0))  # 2 zeta wn m
     assert sc.controller == ControllerParams("paper", (), "conditional", "per-wheel")
+
+
+def test_scale_allocation_leaves_a_range_that_excludes_zero_out_of_the_factor():
+    """A wheel past the DC motor's no-load speed can only brake (its range [-3, -0.5] N m
+    excludes zero): no common factor reaches it, so it is clipped alone and the other wheel
+    keeps its torque (a factor of 0 would have taken it too). Ranges that include zero: the
+    common factor keeps the (tau_v, tau_w) direction, the most limited wheel at its bound."""
+    from wmr.anti_windup import fit
+
+    assert fit(1.0, 1.0, -3.0, -0.5, -1.5, 1.5, scale=True) == (-0.5, 1.0)
+    assert fit(1.0, 1.0, -3.0, -0.5, -1.5, 1.5, scale=False) == (-0.5, 1.0)
+    t_r, t_l = fit(3.0, 1.5, -1.5, 1.5, -1.5, 1.5, scale=True)
+    assert (t_r, t_l) == (1.5, 0.75)  # factor 0.5 on both: the direction kept exactly
+    assert fit(3.0, 1.5, -1.5, 1.5, -1.5, 1.5, scale=False) == (1.5, 1.5)
+    assert fit(0.5, -0.25, -1.5, 1.5, -1.5, 1.5, scale=True) == (0.5, -0.25)  # within: as is

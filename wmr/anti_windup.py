@@ -58,15 +58,18 @@ def fit(
     t_r: float, t_l: float, lo_r: float, hi_r: float, lo_l: float, hi_l: float, scale: bool
 ) -> tuple[float, float]:
     """Wheel torques ``(t_r, t_l)`` [N m] fitted into ``[lo, hi]`` per wheel: by one common
-    factor (``scale``; then clipped, for the rare range that excludes zero, a wheel driven past
-    the DC motor's no-load speed) or per wheel."""
+    factor in (0, 1] (``scale``) or per wheel. A range that excludes zero (a wheel driven past
+    the DC motor's no-load speed) no factor can reach: that wheel is clipped alone and left out
+    of the common factor, which would otherwise be 0 and take the other wheel's torque too."""
     if scale:
         s = 1.0
         for t, lo, hi in ((t_r, lo_r, hi_r), (t_l, lo_l, hi_l)):
+            if lo >= 0.0 or hi <= 0.0:
+                continue
             if t > hi:
-                f = hi / t if hi > 0.0 else 0.0
+                f = hi / t
             elif t < lo:
-                f = lo / t if lo < 0.0 else 0.0
+                f = lo / t
             else:
                 continue
             if f < s:
