@@ -1,0 +1,178 @@
+"""The ideal plant's own behaviour: payload events against the closed form of constant-torque
+segments, restarting a plant that has run, and the state envelope (DivergedError).
+
+With the torques held constant and a constant disturbance, each channel of the ideal model
+``m x' = F - d`` is a straight line in time, whose slope changes only where a payload event
+changes the true m_v (a point mass at P: m_w is unchanged). The plant integrates this exactly,
+so the only differences from the closed form are the roundings of its per-step sums.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from wmr.disturbances import Constant, Sinusoid
+from wmr.errors import ConfigError, DivergedError
+from wmr.params import PAPER_ROBOT
+from wmr.plants.ideal import IdealPlant
+from wmr.scenario import PayloadEvent
+
+ROBOT = PAPER_ROBOT  # m_v = 9 kg, m_w = 5 kg m^2, r = 0.052 m, R = 0.153 m
+DT = 0.01
+TAU_R, TAU_L = 0.3, 0.22  # [N m]: F_v = (tau_r + tau_l) / r = 10 N, F_w = 0.2354 N m
+C_V, C_W = 4.0, 0.05  # constant disturbances [N], [N m]
+#: (time [s], mass [kg]): added at 0.5 s, more at 0.805 s (acting from the next step, 0.81 s),
+#: all of it removed at 1.2 s.
+EVENTS = ((0.5, 3.0), (0.805, 1.5), (1.2, -4.5))
+
+
+def _plant(events=EVENTS, disturbances=None):
+    if disturbances is None:
+        disturbances = (
+            Constant(channel="v", amplitude=C_V),
+            Constant(channel="omega", amplitude=C_W),
+        )
+    return IdealPlant(
+        ROBOT, DT, disturbances, events=tuple(PayloadEvent(time=t, mass=m) for t, m in events)
+    )
+
+
+def _run(plant, n, pose=(0.2, -0.1, 0.3), v0=0.4, w0=-0.2, torques=(TAU_R, TAU_L)):
+    """Signals after reset and after each of n steps, as arrays."""
+    names = ("t", "x", "y", "theta", "v", "omega", "wheel_speed_r", "wheel_speed_l", "d_v", "d_w")
+    out = {k: np.empty(n + 1) for k in names}
+    plant.reset(pose, v0, w0)
+    for k in range(n + 1):
+        if k:
+            plant.step(*torques)
+        for name in names:
+            out[name][k] = getattr(plant, name)
+    return out
+
+
+def test_payload_events_change_the_forward_channel_only():
+    """v follows m_v + payload: on each segment between events dv/dt = (F_v - c_v) / (m_v +
+    payload), the slope changing at the step the event is due (an event between two steps
+    acts from the next one); omega keeps dw/dt = (F_w - c_w) / m_w throughout (a mass at P
+    adds nothing to m_w); removing the mass restores the unloaded slope."""
+    n = 160
+    tr = _run(_plant(), n)
+    f_v = (TAU_R + TAU_L) / ROBOT.r - C_V
+    f_w = (TAU_R - TAU_L) * ROBOT.R / ROBOT.r - C_W
+    t = np.arange(n + 1) * DT
+    # Closed form: piecewise linear v with breaks where the events act (0.5 s, 0.81 s, 1.2 s).
+    breaks = [(0.0, 0.0), (0.5, 3.0), (0.81, 4.5), (1.2, 0.0)]  # (from t, payload)
+    v_want = np.empty(n + 1)
+    v_at = 0.4
+    for i, (t0, payload) in enumerate(breaks):
+        t1 = breaks[i + 1][0] if i + 1 < len(breaks) else math.inf
+        slope = f_v / (ROBOT.m_v + payload)
+        seg = (t >= t0 - 1e-9) & (t < t1 - 1e-9)
+        v_want[seg] = v_at + slope * (t[seg] - t0)
+        v_at += slope * (min(t1, t[-1]) - t0)
+    # The plant sums 160 increments of size ~0.007 to values ~1: ~160 eps * 1 = 4e-14 of
+    # accumulated rounding; 1e-12 absolute. A wrong mass on any segment is >= 0.03 m/s off.
+    np.testing.assert_allclose(tr["v"], v_want, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(tr["omega"], -0.2 + f_w / ROBOT.m_w * t, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(tr["t"], t)  # exact multiples k * dt
+    # The encoders see rolling: (v +- R omega) / r (a few roundings of values ~20: 1e-13).
+    np.testing.assert_allclose(
+        tr["wheel_speed_r"], (tr["v"] + ROBOT.R * tr["omega"]) / ROBOT.r, rtol=0, atol=1e-13
+    )
+    np.testing.assert_allclose(
+        tr["wheel_speed_l"], (tr["v"] - ROBOT.R * tr["omega"]) / ROBOT.r, rtol=0, atol=1e-13
+    )
+    assert np.all(tr["d_v"] == C_V) and np.all(tr["d_w"] == C_W)
+
+
+def test_payload_position_is_the_integral_of_v():
+    """Straight-line driving (equal torques, no yaw disturbance): x - x0 along the heading is
+    the exact integral of the piecewise linear v, sum over steps of v_k dt + a_k dt^2 / 2 with
+    each step's acceleration a_k = (F_v - c_v) / (m_v + payload_k)."""
+    tau = 0.26  # F_v = 10 N each
+    plant = _plant(disturbances=(Constant(channel="v", amplitude=C_V),))
+    n = 160
+    tr = _run(plant, n, pose=(0.0, 0.0, 0.0), v0=0.4, w0=0.0, torques=(tau, tau))
+    f_v = 2 * tau / ROBOT.r - C_V
+    t = np.arange(n) * DT  # step starts
+    payload = np.select([t < 0.5 - 1e-9, t < 0.81 - 1e-9, t < 1.2 - 1e-9], [0.0, 3.0, 4.5], 0.0)
+    acc = f_v / (ROBOT.m_v + payload)
+    x_want = np.concatenate([[0.0], np.cumsum(tr["v"][:-1] * DT + 0.5 * acc * DT * DT)])
+    # Same sums in the same order up to the plant's grouping: ~n eps |x| = 160 * 2.2e-16 * 2
+    # = 7e-14; 1e-12 absolute. A wrong mass for one step would be off by ~1e-5 m.
+    np.testing.assert_allclose(tr["x"], x_want, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(tr["v"][1:], tr["v"][:-1] + acc * DT, rtol=0, atol=1e-13)
+    assert np.all(tr["y"] == 0.0) and np.all(tr["theta"] == 0.0)
+
+
+def test_events_of_one_step_act_together_and_removal_is_bounded():
+    """Two events due at the same step add up; removing more than the robot's m_v is refused."""
+    a = _run(_plant(events=((0.3, 1.0), (0.3, 2.0))), 60)
+    b = _run(_plant(events=((0.3, 3.0),)), 60)
+    # 1 + 2 = 3 exactly in binary: the same 1 / (m_v + 3), the same trace bit for bit.
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+    with pytest.raises(ConfigError, match=r"^event\.mass: the payload events remove more"):
+        _plant(events=((0.1, 1.0), (0.2, -10.0)))  # 9 + 1 - 10 = 0 kg: refused
+
+
+def test_rerunning_a_plant_that_has_run_restarts_it():
+    """reset restarts everything a run changed (time, payload, the disturbance's integrals):
+    a second run gives the same trace bit for bit, and so does a freshly built plant."""
+    dist = (
+        Constant(channel="v", amplitude=C_V),
+        Sinusoid(channel="v", amplitude=1.5, frequency_hz=3.0, phase_deg=20.0),
+        Sinusoid(channel="omega", amplitude=0.2, frequency_hz=7.0),
+    )
+    plant = _plant(disturbances=dist)
+    first = _run(plant, 200)
+    _run(plant, 77, pose=(5.0, 5.0, -1.0), v0=-2.0, w0=1.0)  # stopped part-way, elsewhere
+    second = _run(plant, 200)
+    fresh = _run(_plant(disturbances=dist), 200)
+    for k in first:
+        np.testing.assert_array_equal(first[k], second[k])
+        np.testing.assert_array_equal(first[k], fresh[k])
+    # the run did go through all three events and move (a constant trace could not tell)
+    assert np.ptp(first["v"]) > 0.5 and np.ptp(first["d_v"]) > 2.0
+
+
+def test_out_of_envelope_state_raises_diverged():
+    plant = _plant()
+    # The envelope (the documented +-1e6 m/s, +-1e6 rad/s) is closed: exactly 1e6 is inside,
+    # the next float above is out.
+    plant.reset((0.0, 0.0, 0.0), 1e6, -1e6)
+    for v, w, cause in (
+        (math.nextafter(1e6, math.inf), 0.0, "speed"),
+        (0.0, -math.nextafter(1e6, math.inf), "yaw rate"),
+        (math.nan, 0.0, "non-finite"),
+    ):
+        with pytest.raises(DivergedError) as err:
+            plant.reset((0.0, 0.0, 0.0), v, w)
+        assert err.value.cause.startswith(cause) and err.value.step == 0
+    # A torque that takes v past the envelope in one step: dv = F_v dt / m_v with F_v =
+    # 1e8 / 0.052 = 1.9e9 N: 2.1e6 m/s. The error names the step and time; the state stays
+    # the last good one.
+    plant.reset((0.0, 0.0, 0.0), 0.0, 0.0)
+    for _ in range(3):
+        plant.step(TAU_R, TAU_L)
+    good = (plant.x, plant.y, plant.theta, plant.v, plant.omega)
+    with pytest.raises(DivergedError) as err:
+        plant.step(5e7, 5e7)
+    assert err.value.step == 4 and err.value.time == pytest.approx(4 * DT, rel=1e-15)
+    assert (
+        err.value.cause.startswith("speed")
+        and "outside the +-1e+06 m/s envelope" in err.value.cause
+    )
+    assert (plant.x, plant.y, plant.theta, plant.v, plant.omega) == good
+    # a yaw torque beyond it: dw = (tau_r - tau_l) R / r dt / m_w = 2e8 * 2.94 * 0.01 / 5
+    # = 1.2e6 rad/s
+    plant.reset((0.0, 0.0, 0.0), 0.0, 0.0)
+    with pytest.raises(DivergedError) as err:
+        plant.step(1e8, -1e8)
+    assert err.value.cause.startswith("yaw rate") and err.value.step == 1
+    plant.reset((0.0, 0.0, 0.0), 0.0, 0.0)
+    with pytest.raises(DivergedError, match="non-finite"):
+        plant.step(math.nan, 0.0)
