@@ -379,11 +379,12 @@ BAD = [
         "sample.controller.kp: ",
         "reaches -1.0",
     ),
-    # a normal draw below 0 (seed 0's 30 draws of normal(1, 2) include negatives)
+    # a normal that reaches below 0 (mu - 8 sigma = -15): refused up front, whatever the
+    # number of samples or the seed (it was refused only when a draw fell below 0)
     (
-        ["--sample", "controller.kp=normal(1, 2)", "--samples", "30"],
+        ["--sample", "controller.kp=normal(1, 2)", "--samples", "3"],
         "sample.controller.kp: ",
-        "drew -",
+        "normal(1.0, 2.0) reaches -15.0, which the scenario refuses",
     ),
     (["--grid", "observer.kind=dob,nonesuch"], "grid.observer.kind: ", "'nonesuch'"),
     (

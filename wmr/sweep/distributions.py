@@ -214,7 +214,11 @@ class Normal(Distribution):
         return rng.normal(*self.args, size=n).tolist()
 
     def probes(self):
-        return (self.args[0],)  # the mean at least must be a valid value
+        # the mean and mu +- 8 sigma (beyond them lies a fraction 1e-15 of the draws): a
+        # normal that reaches values the field refuses (a negative mass) is refused up front,
+        # whatever --samples and --seed, not when one unlucky draw happens
+        mu, sigma = self.args
+        return (mu, mu - 8.0 * sigma, mu + 8.0 * sigma)
 
 
 @dataclass(frozen=True)
@@ -234,7 +238,8 @@ class LogUniform(Distribution):
 
     def draw(self, rng, n):
         a, b = self.args
-        return np.exp(rng.uniform(math.log(a), math.log(b), size=n)).tolist()
+        # exp(log a) can round just below a: clipped, so a draw never leaves [a, b]
+        return np.clip(np.exp(rng.uniform(math.log(a), math.log(b), size=n)), a, b).tolist()
 
     def probes(self):
         return self.args
