@@ -104,15 +104,7 @@ class _Spelled:
         ("my-mod:Cls", False),
         ("mod:Cls ", False),
         (" mod:Cls", False),
-        pytest.param(
-            "mod:Cls\n",
-            False,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="wmr/plugins.py PLUGIN_SPEC ends in '$', which also matches before a "
-                "trailing newline: is_plugin('mod:Cls\\n') is True (fix: \\Z or fullmatch)",
-            ),
-        ),
+        ("mod:Cls\n", False),  # a trailing newline ("$" would match before it)
         ("path/mod:Cls", False),
         ("", False),
         (None, False),

@@ -33,7 +33,7 @@ PLUGIN_SPEC = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*(\.[A-Za-z
 
 def is_plugin(spec: object) -> bool:
     """Whether ``spec`` has the form ``"package.module:ClassName"``."""
-    return isinstance(spec, str) and PLUGIN_SPEC.match(spec) is not None
+    return isinstance(spec, str) and PLUGIN_SPEC.fullmatch(spec) is not None  # ($: "\n" too)
 
 
 def freeze(value):
