@@ -104,28 +104,32 @@ def test_ideal_batched_trajectory_runs_equal_their_single_runs_to_1e_12(law):
     runs = _trajectory_mix(law)
     res = batch.run(runs, "ideal", keep_traces="all")
     lean = batch.run(runs, "ideal")
-    dt = runs[0].control_dt
     for i, sc in enumerate(runs):
         single = loop.run(sc, "ideal")
-        got = res.traces[i]
-        assert got.names == single.names and got.meta == single.meta
-        if law == "kanayama":  # cos and sin only: bit for bit
-            assert got.equal(single)
-        for k in single.names:
-            a, b = got[k], single[k]
-            scale = float(np.max(np.abs(b)))
-            if k in ("v_ref_rate", "omega_ref_rate", "delta_v", "delta_w"):
-                # NumPy's arctan (in eq. 34-35) may differ from the C library's in the last
-                # bit of v_c; the backward difference divides that by dt: 2 ulp of the
-                # command per dt (times m for delta = d + m v_c'), 4 ulp allowed
-                ref = "v_ref" if k in ("v_ref_rate", "delta_v") else "omega_ref"
-                tol = 4 * EPS * float(np.max(np.abs(single[ref]))) / dt
-                if k.startswith("delta"):
-                    tol *= single.meta["m_v" if ref == "v_ref" else "m_w"]
-                assert np.max(np.abs(a - b)) <= tol, k
-            else:  # everything else: to 1e-12 of the signal's scale (measured <= 5e-15)
-                assert np.max(np.abs(a - b)) <= 1e-12 * scale, k
+        _assert_trajectory_close(res.traces[i], single, law)
         _assert_same_metrics(lean.metrics[i], single, rel=1e-12)
+
+
+def _assert_trajectory_close(got, single, law: str) -> None:
+    """A batched trajectory-mode run on the ideal plant against its single run."""
+    dt = single.meta["control_dt"]
+    assert got.names == single.names and got.meta == single.meta
+    if law == "kanayama":  # cos and sin only: bit for bit
+        assert got.equal(single)
+    for k in single.names:
+        a, b = got[k], single[k]
+        scale = float(np.max(np.abs(b)))
+        if k in ("v_ref_rate", "omega_ref_rate", "delta_v", "delta_w"):
+            # NumPy's arctan (in eq. 34-35) may differ from the C library's in the last
+            # bit of v_c; the backward difference divides that by dt: 2 ulp of the
+            # command per dt (times m for delta = d + m v_c'), 4 ulp allowed
+            ref = "v_ref" if k in ("v_ref_rate", "delta_v") else "omega_ref"
+            tol = 4 * EPS * float(np.max(np.abs(single[ref]))) / dt
+            if k.startswith("delta"):
+                tol *= single.meta["m_v" if ref == "v_ref" else "m_w"]
+            assert np.max(np.abs(a - b)) <= tol, k
+        else:  # everything else: to 1e-12 of the signal's scale (measured <= 5e-15)
+            assert np.max(np.abs(a - b)) <= 1e-12 * scale, k
 
 
 def test_mujoco_batched_runs_are_their_single_runs_bit_for_bit():
@@ -409,3 +413,136 @@ def test_the_readme_batch_example_runs_as_written(capsys):
     ]
     res = ns["res"]
     assert sorted(res.traces) == [0] and res.traces[0].equal(loop.run(ns["runs"][0], "mujoco"))
+
+
+# --- the saturation-aware controller (wmr.anti_windup) in the batch --------------------------
+
+AWARE = ["conditional", "back-calculation"]
+
+
+def _aware(sc, anti_windup: str, allocation: str, limit: float):
+    return replace(
+        sc,
+        controller=replace(sc.controller, anti_windup=anti_windup, allocation=allocation),
+        actuator=replace(sc.actuator, torque_limit=limit),
+    )
+
+
+def _limited(trace) -> np.ndarray:
+    """Samples on which the aware controller's fit changed eq. 22's demand."""
+    return (trace["tau_r_demand"] != trace["tau_r"]) | (trace["tau_l_demand"] != trace["tau_l"])
+
+
+def _check_binding(single, binds: bool, limit: float) -> None:
+    """The limit binds (the fit changes the demand on >= 10 % of the samples and the command
+    reaches the limit exactly) or never does; the command is never past it."""
+    lim = _limited(single)
+    peak = max(float(np.max(np.abs(single["tau_r"]))), float(np.max(np.abs(single["tau_l"]))))
+    assert peak <= limit
+    if binds:
+        assert lim.mean() >= 0.1 and peak == limit
+    else:
+        assert not lim.any()
+
+
+@pytest.mark.parametrize("anti_windup", AWARE)
+def test_ideal_batched_aware_velocity_runs_are_their_single_runs_bit_for_bit(anti_windup):
+    """Both allocations, limits that bind (0.3, 0.5 N m: eq. 22 asks ~1-2 N m) and that do not
+    (50, 80 N m), in one batch: each run is its single run bit for bit (the branches of
+    wmr.anti_windup selected per run on the same floats); an unbinding run is also the
+    ``"none"`` run bit for bit, on every signal the two share."""
+    limits = (0.3, 0.5, 50.0, 80.0)
+    runs = [
+        _aware(sc, anti_windup, ("scale", "per-wheel")[i % 2], limits[i])
+        for i, sc in enumerate(_velocity_mix("dob"))
+    ]
+    kept = batch.run(runs, "ideal", keep_traces="all")
+    lean = batch.run(runs, "ideal")
+    assert kept.engine == lean.engine == "vectorized" and kept.status == ["completed"] * 4
+    none = batch.run(
+        [replace(sc, controller=presets.get("paper-velocity").controller) for sc in runs[2:]],
+        "ideal",
+        keep_traces="all",
+    )
+    for i, sc in enumerate(runs):
+        single = loop.run(sc, "ideal")
+        assert kept.traces[i].equal(single), i
+        assert kept.traces[i].meta == single.meta
+        assert kept.metrics[i] == metrics.compute(single)
+        _assert_same_metrics(lean.metrics[i], single, rel=1e-12)  # as for "none" above
+        _check_binding(single, binds=limits[i] < 1.0, limit=limits[i])
+        if limits[i] > 1.0:
+            other = none.traces[i - 2]
+            for k in other.names:
+                assert np.array_equal(single[k], other[k]), k
+    if anti_windup == "conditional":  # the integral is held on some limited steps
+        single = kept.traces[0]
+        held = (np.diff(single["e_v"]) == 0.0) & _limited(single)[:-1]
+        assert held.sum() >= 100
+
+
+@pytest.mark.parametrize("law", ["paper", "kanayama"])
+@pytest.mark.parametrize("anti_windup", AWARE)
+def test_ideal_batched_aware_trajectory_runs_equal_their_single_runs(anti_windup, law):
+    """tuned-circle from rest with 0.5 N m motors (clipping from the start) and with 50 N m
+    (never), both allocations: as close as the "none" trajectory runs (the same tolerances, for
+    the same reason: NumPy's arctan; bit for bit with Kanayama's law)."""
+    base = presets.get("tuned-circle").with_duration(2.0)
+    base = replace(
+        base,
+        tracking=replace(base.tracking, law=law),
+        initial=replace(base.initial, v=0.0, omega=0.0),
+    )
+    cases = [(0.5, "scale"), (0.5, "per-wheel"), (50.0, "scale"), (50.0, "per-wheel")]
+    runs = [
+        replace(_aware(base, anti_windup, al, lim), name=f"aw{i}")
+        for i, (lim, al) in enumerate(cases)
+    ]
+    res = batch.run(runs, "ideal", keep_traces="all")
+    lean = batch.run(runs, "ideal")
+    assert res.engine == "vectorized" and res.status == ["completed"] * 4
+    for i, sc in enumerate(runs):
+        single = loop.run(sc, "ideal")
+        _check_binding(single, binds=cases[i][0] < 1.0, limit=cases[i][0])
+        _assert_trajectory_close(res.traces[i], single, law)
+        _assert_same_metrics(lean.metrics[i], single, rel=1e-12)
+
+
+@pytest.mark.parametrize("anti_windup", AWARE)
+def test_mujoco_batched_aware_runs_are_their_single_runs_bit_for_bit(anti_windup):
+    """tuned-circle from rest on MuJoCo, 0.5 N m motors (both allocations, two floor
+    frictions) and 50 N m: the aware controller's operations are a single run's and the C
+    library's arctan is used, as for "none": bit for bit."""
+    base = presets.get("tuned-circle").with_duration(0.6)
+    base = replace(base, initial=replace(base.initial, v=0.0, omega=0.0))
+    cases = [(0.5, "scale", 1.0), (0.5, "per-wheel", 0.7), (50.0, "scale", 1.0)]
+    runs = [
+        replace(
+            _aware(base, anti_windup, al, lim),
+            name=f"mjaw{i}",
+            robot=replace(base.robot, wheel_friction=fr),
+        )
+        for i, (lim, al, fr) in enumerate(cases)
+    ]
+    res = batch.run(runs, "mujoco", keep_traces="all", nthread=2)
+    lean = batch.run(runs, "mujoco", nthread=2)
+    assert res.engine == "vectorized" and res.status == ["completed"] * 3
+    for i, sc in enumerate(runs):
+        single = loop.run(sc, "mujoco")
+        _check_binding(single, binds=cases[i][0] < 1.0, limit=cases[i][0])
+        assert res.traces[i].equal(single), i
+        assert res.traces[i].meta == single.meta
+        _assert_same_metrics(lean.metrics[i], single, rel=1e-12)
+
+
+def test_the_aware_controller_on_a_dc_motor_runs_per_run():
+    """A DC motor's range moves with the wheel speed: no vectorized form, the per-run fallback
+    (its single run exactly); the torque source's aware runs are vectorized."""
+    from wmr.batch.control import vectorizable
+
+    sc = presets.get("study-low-friction").with_duration(0.2)
+    assert sc.actuator.kind == "dc" and sc.controller.anti_windup == "back-calculation"
+    torque = replace(sc, actuator=replace(sc.actuator, kind="torque"))
+    assert not vectorizable(sc) and vectorizable(torque)
+    res = batch.run([sc], "ideal", keep_traces="all")
+    assert res.engine == "per-run" and res.traces[0].equal(loop.run(sc, "ideal"))

@@ -89,12 +89,20 @@ BATCH_LAWS = {"paper": PaperLaw, "kanayama": KanayamaLaw}
 assert set(BATCH_LAWS) == set(TRACKING_LAWS)
 
 
+#: ``anti_windup`` variants with a vectorized form (the aware ones: :mod:`wmr.batch.aware`,
+#: for the torque source only; a DC motor's speed-dependent range runs per run).
+BATCH_ANTI_WINDUP = ("none", "conditional", "back-calculation")
+
+
 def vectorizable(sc) -> bool:
-    """Whether ``sc``'s controller has a vectorized form: the paper's, ``anti_windup =
-    "none"``, a built-in observer and (trajectory mode) a built-in law."""
+    """Whether ``sc``'s controller has a vectorized form: the paper's, a built-in observer,
+    (trajectory mode) a built-in law, and ``anti_windup = "none"`` or, on the torque source,
+    one of the aware variants (either allocation)."""
+    aw = sc.controller.anti_windup
     return (
         sc.controller.kind == "paper"
-        and sc.controller.anti_windup == "none"
+        and aw in BATCH_ANTI_WINDUP
+        and (aw == "none" or sc.actuator.kind == "torque")
         and observers.has_batch_form(sc.observer.kind)
         and (sc.mode == "velocity" or sc.tracking.law in BATCH_LAWS)
     )
@@ -123,7 +131,7 @@ class PaperBatch:
         traj = m.mode == "trajectory"
         law = BATCH_LAWS[scenarios[0].tracking.law] if traj else None
         self.law = law(scenarios, m, exact) if law is not None else None
-        a = {name: np.zeros(n) for name in SIGNALS}
+        a = {name: np.zeros(n) for name in self.signals}
         self.arrays = a
         (
             self.v_d,
@@ -180,6 +188,8 @@ class PaperBatch:
             "observer": sc.observer.kind,
             "anti_windup": sc.controller.anti_windup,
         }
+        if sc.controller.aware:
+            out["allocation"] = sc.controller.allocation
         if sc.mode == "trajectory":
             out["law"] = sc.tracking.law
         return out
@@ -192,9 +202,9 @@ class PaperBatch:
             np.copyto(self.rate_w, m.omega_d_rate)
         self._first = True
 
-    def compute(self, m: BatchMeasurement):
-        t = self._t
-        first = self._first
+    def _errors(self, m: BatchMeasurement, first: bool) -> None:
+        """The commanded velocities (and, from the law, their backward-difference rates) and
+        the velocity errors ``e' = v - v_c`` of this step, in place."""
         if self.law is not None:
             self.law(m, self.v_d, self.w_d)
             if first:
@@ -209,6 +219,20 @@ class PaperBatch:
             np.copyto(self.w_d, m.omega_d)
         np.subtract(m.v, self.v_d, out=self.de_v)
         np.subtract(m.omega, self.w_d, out=self.de_w)
+
+    def _wheels(self, tau_r, tau_l) -> None:
+        """``tau_{r,l} = (r/2) (tau_v +- tau_w / R)`` [N m], into ``tau_r``, ``tau_l``."""
+        t = self._t
+        np.multiply(self.tau_w, self.inv_R, out=t)
+        np.add(self.tau_v, t, out=tau_r)
+        np.multiply(self.half_r, tau_r, out=tau_r)
+        np.subtract(self.tau_v, t, out=tau_l)
+        np.multiply(self.half_r, tau_l, out=tau_l)
+
+    def compute(self, m: BatchMeasurement):
+        t = self._t
+        first = self._first
+        self._errors(m, first)
         for obs, e, de, de_prev, tau, dh, kp, kd in self._channels:
             if first:
                 obs.reset(de, dh)
@@ -223,10 +247,16 @@ class PaperBatch:
             np.add(tau, t, out=tau)
             np.subtract(dh, tau, out=tau)
         self._first = False
-        # tau_{r,l} = (r/2) (tau_v +- tau_w / R)
-        np.multiply(self.tau_w, self.inv_R, out=t)
-        np.add(self.tau_v, t, out=self.tau_r)
-        np.multiply(self.half_r, self.tau_r, out=self.tau_r)
-        np.subtract(self.tau_v, t, out=self.tau_l)
-        np.multiply(self.half_r, self.tau_l, out=self.tau_l)
+        self._wheels(self.tau_r, self.tau_l)
         return self.tau_r, self.tau_l
+
+
+def make_batch_controller(scenarios, robots, m: BatchMeasurement, exact: bool = False):
+    """The vectorized paper controller of ``scenarios`` (one structure, :func:`vectorizable`):
+    :class:`PaperBatch` for ``anti_windup = "none"``, :class:`wmr.batch.aware.AwareBatch` for
+    the aware variants."""
+    if scenarios[0].controller.aware:
+        from wmr.batch.aware import AwareBatch
+
+        return AwareBatch(scenarios, robots, m, exact)
+    return PaperBatch(scenarios, robots, m, exact)

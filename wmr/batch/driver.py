@@ -2,7 +2,8 @@
 
 Per control step k, for all runs at once (the protocol of :mod:`wmr.loop`, on arrays of N):
 measure (the plant's state, seeded noise per run, the references and pose errors) ->
-``compute`` (:class:`wmr.batch.control.PaperBatch`) -> finite check -> actuate (each run's
+``compute`` (:class:`wmr.batch.control.PaperBatch`, or :class:`wmr.batch.aware.AwareBatch`
+for the saturation-aware variants) -> finite check -> actuate (each run's
 torque limit) -> record (:class:`wmr.batch.record.Recorder`) -> advance the plant
 (:class:`~wmr.batch.ideal.IdealBatch` or :class:`~wmr.batch.mujoco.MujocoBatch`) -> envelope.
 
@@ -10,9 +11,9 @@ A run that diverges (a non-finite torque, a state outside the plant's envelope, 
 warning or error) is taken out of the batch at that step, the others go on; after the batch it
 is rerun alone (:func:`wmr.batch.fallback.run_one`), which gives its DivergedError line, its
 finite partial trace and that trace's metrics exactly as a single run does. A batch whose
-controller, observer or law has no vectorized form (a plug-in, an ``anti_windup`` variant) runs
-each run through the single-run loop instead (``engine = "per-run"``), and so does a batch on
-actuators other than the torque source (a DC motor's runs).
+controller, observer or law has no vectorized form (a plug-in) runs each run through the
+single-run loop instead (``engine = "per-run"``), and so does a batch on actuators other than
+the torque source (a DC motor's runs, with or without an ``anti_windup`` variant).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from wmr import _validate as V
-from wmr.batch.control import PaperBatch, vectorizable
+from wmr.batch.control import make_batch_controller, vectorizable
 from wmr.batch.fallback import run_one
 from wmr.batch.measure import (
     BatchMeasurement,
@@ -89,7 +90,8 @@ def run(
         return BatchResult((), [], [], [], {}, plant, "vectorized", 0.0)
     report, bar = _progress(progress, sum(sc.steps for sc in scenarios))
     try:
-        # the vectorized forms: the paper's controller (eq. 22 exactly) on torque motors
+        # the vectorized forms: the paper's controller (eq. 22, or its aware variants) on
+        # torque motors
         if vectorizable(scenarios[0]) and scenarios[0].actuator.kind == "torque":
             result = _vectorized(scenarios, plant, keep, nthread, report)
         else:
@@ -198,7 +200,7 @@ def _vectorized(scenarios, plant_kind, keep, nthread, report) -> BatchResult:
         m = BatchMeasurement(n, dt=dt, robots=robots, mode=sc0.mode)
         refs = (CircleReferences if traj else VelocityReferences)(scenarios, m)
         # on MuJoCo, bit for bit: the C library's arctan (few runs, each costly)
-        ctrl = PaperBatch(scenarios, robots, m, exact=plant_kind == "mujoco")
+        ctrl = make_batch_controller(scenarios, robots, m, exact=plant_kind == "mujoco")
         from wmr.loop import initial_pose
 
         poses = np.array([initial_pose(sc) for sc in scenarios], dtype=float).T

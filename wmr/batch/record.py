@@ -87,6 +87,12 @@ class OnlineMetrics:
             self._sq.append(("pos", self.pos2, z(), z(), z(), True))
         # largest magnitudes: over the whole run (and, in the final window, over it)
         run_peaks = [("tau_r", src["tau_r"]), ("tau_l", src["tau_l"])]
+        # the aware controller's eq. 22 demand (wmr.anti_windup): its peaks, and what the
+        # saturated fraction compares with the applied torque (else the command)
+        self.demand = "tau_r_demand" in src
+        if self.demand:
+            run_peaks += [(k, src[k]) for k in ("tau_r_demand", "tau_l_demand")]
+        dem = ("tau_r_demand", "tau_l_demand") if self.demand else ("tau_r", "tau_l")
         fin_peaks = [
             ("de_v", src["de_v"]),
             ("de_w", src["de_w"]),
@@ -98,7 +104,7 @@ class OnlineMetrics:
             fin_peaks.append(("theta_e", src["theta_e"]))
         self._run_peaks = [(name, x, z()) for name, x in run_peaks]
         self._fin_peaks = [(name, x, z()) for name, x in fin_peaks]
-        self._tau = (src["tau_r"], src["tau_l"], src["tau_r_applied"], src["tau_l_applied"])
+        self._tau = (src[dem[0]], src[dem[1]], src["tau_r_applied"], src["tau_l_applied"])
         self.saturated = z()
         self.last_pos = z()
         self._in_block = 0
@@ -182,6 +188,9 @@ class OnlineMetrics:
         for side in ("r", "l"):  # |clip(tau, lo, hi)| peaks at the clipped peak
             peak = run[f"tau_{side}"]
             out[f"max_abs_tau_{side}_applied"] = float(min(peak, max(-self.lo[i], self.hi[i])))
+        if self.demand:
+            for side in ("r", "l"):
+                out[f"max_abs_tau_{side}_demand"] = run[f"tau_{side}_demand"]
         out["saturated_fraction"] = float(self.saturated[i] / n)
         if self.encoders is not None:
             out["rms_slip_v"] = rms("slip_v", 0, n)
