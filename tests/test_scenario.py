@@ -1065,3 +1065,11 @@ def test_dumps_writes_no_empty_table_arrays():
         'name = "t"\nmode = "velocity"\nduration = 2.0\ncontrol_dt = 0.001\nrecord_every = 1'
     )
     assert "disturbance" not in text and "event" not in text
+
+
+@pytest.mark.parametrize("sub", ["incline", "low_friction_patch"])
+def test_an_arena_subtable_that_is_not_a_table_names_its_full_path(sub):
+    d = _base()
+    d["arena"] = {sub: 3}
+    with pytest.raises(ConfigError, match=f"^arena.{sub}: expected a table, got int$"):
+        S.from_dict(d)

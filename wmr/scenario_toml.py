@@ -84,11 +84,11 @@ def _arena_from(table: dict) -> ArenaSpec:
     if "floor_size" in table:
         kw["floor_size"] = table["floor_size"]
     if "incline" in table:
-        inc = _table(table, "incline")
+        inc = _table(table, "incline", "arena")
         _reject_unknown("arena.incline", inc, _INCLINE_KEYS)
         kw["incline"] = Incline(**inc)
     if "low_friction_patch" in table:
-        pt = _table(table, "low_friction_patch")
+        pt = _table(table, "low_friction_patch", "arena")
         _reject_unknown("arena.low_friction_patch", pt, _PATCH_KEYS)
         missing = [k for k in ("x0", "x1", "y0", "y1") if k not in pt]
         if missing:
@@ -109,10 +109,13 @@ def _arena_from(table: dict) -> ArenaSpec:
     return ArenaSpec(**kw)
 
 
-def _table(data: dict, key: str) -> dict:
+def _table(data: dict, key: str, where: str = "") -> dict:
+    """``data[key]`` (default: an empty table), which must be a table; ``where``: the dotted
+    path of ``data`` for the message (``arena`` -> ``arena.incline: expected a table``)."""
     value = data.get(key, {})
     if not isinstance(value, dict):
-        raise ConfigError(f"{key}: expected a table, got {type(value).__name__}")
+        field = f"{where}.{key}" if where else key
+        raise ConfigError(f"{field}: expected a table, got {type(value).__name__}")
     return value
 
 
