@@ -45,6 +45,7 @@ MODULE_TESTS = {
     "wmr.scenario_toml": ["tests/test_scenario.py"],
     "wmr.params": ["tests/test_validate.py", "tests/test_scenario.py"],
     "wmr._validate": ["tests/test_validate.py"],
+    "wmr.observers": ["tests/test_observers.py"],
 }
 
 #: The CI smoke run: a fixed, seeded sample of one core module's mutants.

@@ -554,3 +554,115 @@ def test_estimate_transfer_tde_limits_and_errors():
         "observer.kind: 'mine:Observer' has no analytic transfer function "
         "(built-ins: dob, none, tde, eso)"
     )
+
+
+# --- construction: field names, fresh state, plug-ins through make_observer -------------------
+
+
+def test_invalid_bandwidths_name_their_field():
+    from wmr.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"^observer\.gamma: must be > 0, got 0\.0$"):
+        FirstOrderDOB(M, DT, 0.0)
+    with pytest.raises(ConfigError, match=r"^observer\.eso_bandwidth: must be > 0, got -1\.0$"):
+        ExtendedStateObserver(M, DT, -1.0)
+
+
+@pytest.mark.parametrize("index", range(4), ids=["dob", "none", "tde", "eso"])
+def test_a_fresh_observer_is_at_rest(index):
+    """A freshly built observer, driven without a reset, estimates exactly what one reset with
+    e'(0) = 0 does: construction leaves it at rest (delta_hat = 0 at e' = 0, no stored step)."""
+    fresh, reset = _all_kinds()[index], _all_kinds()[index]
+    reset.reset(0.0)
+    rng = np.random.default_rng(5)
+    de_seq, tau_seq = rng.normal(0.0, 0.5, 50), rng.normal(0.0, 3.0, 50)
+    got = ([], [])
+    for obs, out in zip((fresh, reset), got, strict=True):
+        out.append(obs.estimate(0.0))
+        for k in range(1, 50):
+            obs.update(tau_seq[k], de_seq[k - 1])
+            out.append(obs.estimate(de_seq[k]))
+    assert got[0] == got[1]  # bit for bit: the same arithmetic on the same state
+    assert got[0][0] == 0.0
+    if index != 1:
+        assert max(map(abs, got[0])) > 0.1  # they estimate something: the check can fail
+
+
+def test_tde_estimates_zero_until_its_first_step():
+    """TDE differences the previous step: before any step has passed (fresh, or after reset)
+    there is none, and the estimate is 0 whatever e' is, not a derivative kick m / dt (e' -
+    e'(0))."""
+    tde = TimeDelayEstimator(M, DT)
+    assert tde.estimate(0.4) == 0.0
+    tde.reset(0.1)
+    tde.update(2.0, 0.1)
+    assert tde.estimate(0.3) != 0.0  # it has run ...
+    tde.reset(0.1)
+    assert tde.estimate(0.3) == 0.0  # ... and reset restarts it
+
+
+_PLUGIN = '''
+from wmr.api import Observer
+from wmr.errors import ConfigError
+
+
+class Gained(Observer):
+    """delta_hat = gain e' (a toy: it only shows which parameters reached it)."""
+
+    def __init__(self, m, dt, gain, bias=0.0):
+        super().__init__(m, dt)
+        if gain < 0:
+            raise ConfigError("gain: must be >= 0")
+        self.gain, self.bias = gain, bias
+
+    def reset(self, de0):
+        pass
+
+    def estimate(self, de):
+        return self.gain * de + self.bias
+
+    def update(self, tau, de):
+        pass
+'''
+
+
+def test_make_observer_builds_a_plug_in_from_its_path_per_channel(tmp_path):
+    """A plug-in named by observer.kind is imported from the given path and built with the
+    channel's m, dt and its params, a [v, omega] pair split per channel (a scalar passes as
+    is); one that rejects its params names the channel."""
+    import uuid
+
+    from wmr.errors import PluginError
+
+    # A new module name per run: one imported by an earlier run in this process (mutmut forks
+    # its runs from one that ran the tests) must not stand in for the import from the path.
+    name = f"obs_plugin_{uuid.uuid4().hex}"
+    (tmp_path / f"{name}.py").write_text(_PLUGIN)
+    path = [str(tmp_path)]
+    p = ObserverParams(kind=f"{name}:Gained", params={"gain": [2.0, 5.0], "bias": 0.5})
+    for channel, (m, gain) in enumerate([(9.0, 2.0), (0.25, 5.0)]):
+        obs = make_observer(p, channel, m, DT, path)
+        assert (obs.m, obs.dt, obs.gain, obs.bias) == (m, DT, gain, 0.5)
+        assert obs.estimate(2.0) == 2.0 * gain + 0.5
+    bad = ObserverParams(kind=f"{name}:Gained", params={"gain": [1.0, -1.0]})
+    make_observer(bad, 0, M, DT, path)  # the v channel's gain is fine
+    with pytest.raises(PluginError) as err:
+        make_observer(bad, 1, M, DT, path)
+    assert str(err.value) == (
+        f"observer.kind: '{name}:Gained' (omega channel) rejects its params: gain: must be >= 0"
+    )
+    bad_v = ObserverParams(kind=f"{name}:Gained", params={"gain": [-1.0, 1.0]})
+    with pytest.raises(PluginError, match=rf"'{name}:Gained' \(v channel\) rejects"):
+        make_observer(bad_v, 0, M, DT, path)
+
+
+def test_estimate_transfer_defaults_and_dc():
+    """tde without a time step is refused (dt defaults to 0, not to some step); 'none'
+    estimates nothing at every s, DC included."""
+    from wmr.errors import ConfigError
+    from wmr.observers import estimate_transfer
+
+    with pytest.raises(ConfigError, match=r"^control_dt: time-delay estimation needs dt > 0$"):
+        estimate_transfer("tde", 2.0j)
+    assert estimate_transfer("none", 0j) == 0.0
+    assert estimate_transfer("dob", 0j, gamma=3.0) == 1.0  # DC gain 1: a constant is found
