@@ -46,6 +46,7 @@ MODULE_TESTS = {
     "wmr.params": ["tests/test_validate.py", "tests/test_scenario.py"],
     "wmr._validate": ["tests/test_validate.py"],
     "wmr.observers": ["tests/test_observers.py"],
+    "wmr.controllers": ["tests/test_controllers.py"],
 }
 
 #: The CI smoke run: a fixed, seeded sample of one core module's mutants.

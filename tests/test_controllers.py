@@ -382,3 +382,36 @@ def test_make_law_builds_the_registered_laws():
     assert make_law(TrackingParams(rho=rho, law="paper"))(*args) == paper_law(*args, *rho)
     # and the two laws differ here (a registry that mixed them up would show)
     assert kanayama_law(*args, *rho) != paper_law(*args, *rho)
+
+
+_LAW_PLUGIN = '''
+from wmr.api import TrackingLaw
+
+
+class Proportional(TrackingLaw):
+    """v_c = v_r + kx x_e, w_c = w_r + kth th_e (a toy: it shows which parameters reached it)."""
+
+    def __init__(self, kx, kth):
+        self.kx, self.kth = kx, kth
+
+    def __call__(self, x_e, y_e, th_e, v_r, w_r):
+        return v_r + self.kx * x_e, w_r + self.kth * th_e
+'''
+
+
+def test_make_law_builds_a_plug_in_from_its_path_with_its_params(tmp_path):
+    """controller.law = "module:Class" is imported from the given path and built with
+    [controller.params] (not with rho): its commands are its own formula with those gains."""
+    import uuid
+
+    from wmr.controllers import make_law
+    from wmr.params import TrackingParams
+
+    # A new module name per run: one imported by an earlier run in this process (mutmut forks
+    # its runs from one that ran the tests) must not stand in for the import from the path.
+    name = f"law_plugin_{uuid.uuid4().hex}"
+    (tmp_path / f"{name}.py").write_text(_LAW_PLUGIN)
+    tracking = TrackingParams(law=f"{name}:Proportional", params={"kx": 2.0, "kth": 3.0})
+    law = make_law(tracking, [str(tmp_path)])
+    # dyadic inputs: 1.5 + 2 * 0.25 = 2 and 0.5 + 3 * (-0.5) = -1 exactly
+    assert law(0.25, 9.0, -0.5, 1.5, 0.5) == (2.0, -1.0)
