@@ -176,3 +176,168 @@ def test_out_of_envelope_state_raises_diverged():
     plant.reset((0.0, 0.0, 0.0), 0.0, 0.0)
     with pytest.raises(DivergedError, match="non-finite"):
         plant.step(math.nan, 0.0)
+
+
+# --- the envelope's edges and messages, the yaw channel's heading, the DC step's signals ------
+
+
+def test_the_envelope_is_closed_at_every_edge_of_a_step():
+    """A step that ends exactly on the envelope (+-1e6 held with no input) is inside it, at
+    each of the four edges."""
+    plant = _plant(events=(), disturbances=())
+    for v, w in ((1e6, -1e6), (-1e6, 1e6)):
+        plant.reset((0.0, 0.0, 0.0), v, w)
+        plant.step(0.0, 0.0)  # dv = dw = 0.0 exactly: v, omega stay on the edge
+        assert (plant.v, plant.omega) == (v, w)
+
+
+def test_envelope_messages_name_the_state_and_the_ideal_envelope():
+    """The cause names the offending value and the ideal plant's own +-1e6 envelope (not the
+    contact plants' +-100)."""
+    plant = _plant(events=(), disturbances=())
+    with pytest.raises(DivergedError) as err:
+        plant.reset((0.0, 0.0, 0.0), 0.0, -math.nextafter(1e6, math.inf))
+    assert err.value.cause == "yaw rate -1e+06 rad/s outside the +-1e+06 rad/s envelope"
+    plant.reset((0.0, 0.0, 0.0), 0.0, 0.0)
+    # dw = 2e8 N m * R / r * dt / m_w = 2e8 * 0.153 / 0.052 * 0.01 / 5 = 1.177e6 rad/s
+    with pytest.raises(DivergedError) as err:
+        plant.step(1e8, -1e8)
+    assert err.value.cause == "yaw rate 1.177e+06 rad/s outside the +-1e+06 rad/s envelope"
+
+
+def test_a_yaw_disturbance_turns_the_heading_by_its_double_integral():
+    """No torque, omega(0) = w0 and a constant yaw disturbance c: m_w omega' = -c, so theta =
+    theta0 + w0 t - c t^2 / (2 m_w) at every step, and omega = w0 - c t / m_w (v = 0: the
+    robot turns on the spot)."""
+    plant = _plant(events=(), disturbances=(Constant(channel="omega", amplitude=C_W),))
+    n = 150
+    tr = _run(plant, n, pose=(0.2, -0.1, 0.3), v0=0.0, w0=0.6, torques=(0.0, 0.0))
+    t = np.arange(n + 1) * DT
+    # 150 steps summing increments ~6e-3 to values ~1: ~150 eps = 3e-14 of rounding; 1e-12.
+    # Each wrong term of the step's turn is >= 1e-7 rad off by the end.
+    np.testing.assert_allclose(
+        tr["theta"], 0.3 + 0.6 * t - C_W * t * t / (2 * ROBOT.m_w), rtol=0, atol=1e-12
+    )
+    np.testing.assert_allclose(tr["omega"], 0.6 - C_W * t / ROBOT.m_w, rtol=0, atol=1e-12)
+    assert np.all(tr["x"] == 0.2) and np.all(tr["y"] == -0.1)
+
+
+def test_an_event_due_at_the_first_step_acts_from_the_second():
+    """A payload at t = dt is due at control step 1: the second step already accelerates the
+    heavier robot, F_v dt / (m_v + payload), for the torque source and for the DC motor
+    (whose step then decays with the heavier mass: x1 = x0 E + F / b (1 - E), E =
+    exp(-b dt / m))."""
+    from wmr.actuators import ActuatorSpec
+
+    events = (PayloadEvent(time=DT, mass=3.0),)
+    f_v = (TAU_R + TAU_R) / ROBOT.r
+    plant = IdealPlant(ROBOT, DT, (), events=events)
+    plant.reset((0.0, 0.0, 0.0), 0.0, 0.0)
+    plant.step(TAU_R, TAU_R)
+    v1 = plant.v
+    plant.step(TAU_R, TAU_R)
+    # a few roundings of values ~0.02: 1e-15 absolute
+    assert v1 == pytest.approx(f_v * DT / ROBOT.m_v, rel=0, abs=1e-15)
+    assert plant.v - v1 == pytest.approx(f_v * DT / (ROBOT.m_v + 3.0), rel=0, abs=1e-15)
+
+    spec = ActuatorSpec(kind="dc", torque_limit=math.inf)
+    b_v, _ = spec.channel_damping(ROBOT.r, ROBOT.R)
+    u = 6.0
+    f_dc = spec.motor_gain * 2 * u / ROBOT.r
+    dc = IdealPlant(ROBOT, DT, (), events=events, actuator=spec)
+    dc.reset((0.0, 0.0, 0.0), 0.0, 0.0)
+    v = 0.0
+    for m in (ROBOT.m_v, ROBOT.m_v + 3.0):
+        dc.step(u, u)
+        e = math.exp(-b_v * DT / m)
+        v = v * e + f_dc / b_v * (1.0 - e)
+        # expm1-based and exp-based forms of the same exponential: ~1e-15 relative; 1e-12.
+        # The wrong mass on the second step is 3e-3 relative off.
+        assert dc.v == pytest.approx(v, rel=1e-12)
+
+
+def _dc_plant(disturbances=()):
+    from wmr.actuators import ActuatorSpec
+
+    return IdealPlant(
+        ROBOT, DT, disturbances, actuator=ActuatorSpec(kind="dc", torque_limit=math.inf)
+    )
+
+
+def test_dc_plant_signals_time_wheels_and_disturbances():
+    """With the DC motor the plant reports what the torque source's does: t = k dt exactly,
+    the encoders' rolling (v +- R omega) / r, and each channel's disturbance at t (at reset
+    too: 3.3 Hz has no period in whole seconds, so d(0) and d(1 s) differ)."""
+    dist = (
+        Sinusoid(channel="v", amplitude=1.5, frequency_hz=3.3, phase_deg=20.0),
+        Sinusoid(channel="omega", amplitude=0.2, frequency_hz=1.7, phase_deg=-40.0),
+    )
+    plant = _dc_plant(dist)
+    plant.reset((0.0, 0.0, 0.0), 0.3, -0.4)
+
+    def d(amp, f, ph, t):
+        return amp * math.sin(2 * math.pi * f * t + math.radians(ph))
+
+    # the same sine of nearly the same argument: 1e-12 absolute
+    assert plant.d_v == pytest.approx(d(1.5, 3.3, 20.0, 0.0), rel=0, abs=1e-12)
+    assert plant.d_w == pytest.approx(d(0.2, 1.7, -40.0, 0.0), rel=0, abs=1e-12)
+    for k in range(1, 40):
+        plant.step(9.0, -5.0)
+        assert plant.t == k * DT
+        assert plant.d_v == pytest.approx(d(1.5, 3.3, 20.0, k * DT), rel=0, abs=1e-12)
+        assert plant.d_w == pytest.approx(d(0.2, 1.7, -40.0, k * DT), rel=0, abs=1e-12)
+        # two roundings of values ~10: 1e-13 absolute
+        assert plant.wheel_speed_r == pytest.approx(
+            (plant.v + ROBOT.R * plant.omega) / ROBOT.r, rel=0, abs=1e-13
+        )
+        assert plant.wheel_speed_l == pytest.approx(
+            (plant.v - ROBOT.R * plant.omega) / ROBOT.r, rel=0, abs=1e-13
+        )
+    assert abs(plant.omega) > 0.5  # it turns: the encoders' difference is tested
+
+
+@pytest.mark.parametrize(
+    ("u", "cause", "unit"), [((1e9, 1e9), "speed", "m/s"), ((1e9, -1e9), "yaw rate", "rad/s")]
+)
+def test_dc_plant_leaving_the_envelope_on_one_channel(u, cause, unit):
+    """A voltage that drives one channel past 1e6 while the other stays at 0 diverges, naming
+    that channel's value (the closed-form step from rest, F / b (1 - exp(-b dt / m))) and the
+    +-1e6 envelope; the state stays the last good one."""
+    import re
+
+    from wmr.actuators import ActuatorSpec
+
+    spec = ActuatorSpec(kind="dc", torque_limit=math.inf)
+    b_v, b_w = spec.channel_damping(ROBOT.r, ROBOT.R)
+    c = spec.motor_gain
+    if cause == "speed":
+        f, b, m = c * (u[0] + u[1]) / ROBOT.r, b_v, ROBOT.m_v
+    else:
+        f, b, m = c * ROBOT.R * (u[0] - u[1]) / ROBOT.r, b_w, ROBOT.m_w
+    want = f / b * -math.expm1(-b * DT / m)
+    plant = _dc_plant()
+    plant.reset((0.0, 0.0, 0.0), 0.0, 0.0)
+    with pytest.raises(DivergedError) as err:
+        plant.step(*u)
+    got = re.fullmatch(
+        rf"{cause} (\S+) {unit} outside the \+-1e\+06 {unit} envelope", err.value.cause
+    )
+    assert got is not None, err.value.cause
+    # printed with 4 significant digits: 5e-4 relative
+    assert float(got.group(1)) == pytest.approx(want, rel=5e-4) and want > 1e6
+    assert err.value.step == 1
+    assert (plant.x, plant.y, plant.theta, plant.v, plant.omega) == (0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def test_a_fresh_plant_is_at_rest_at_the_origin():
+    """A plant driven without a reset moves exactly as one reset at the origin at rest (t = 0,
+    no payload, the disturbance's integrals at 0)."""
+    dist = (Constant(channel="v", amplitude=C_V), Constant(channel="omega", amplitude=C_W))
+    fresh, reset = _plant(disturbances=dist), _plant(disturbances=dist)
+    reset.reset((0.0, 0.0, 0.0), 0.0, 0.0)
+    for _ in range(60):  # through the first event at 0.5 s
+        fresh.step(TAU_R, TAU_L)
+        reset.step(TAU_R, TAU_L)
+        a = (fresh.t, fresh.x, fresh.y, fresh.theta, fresh.v, fresh.omega)
+        assert a == (reset.t, reset.x, reset.y, reset.theta, reset.v, reset.omega)
+    assert fresh.t == 60 * DT and fresh.v > 0.3
