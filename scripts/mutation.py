@@ -48,6 +48,7 @@ MODULE_TESTS = {
     "wmr.observers": ["tests/test_observers.py"],
     "wmr.controllers": ["tests/test_controllers.py"],
     "wmr.plants.ideal": ["tests/test_ideal_plant.py", "tests/test_actuators.py"],
+    "wmr.actuators": ["tests/test_actuators.py"],
 }
 
 #: The CI smoke run: a fixed, seeded sample of one core module's mutants.

@@ -477,3 +477,124 @@ def test_study_low_friction_with_the_dc_motor_bounds_the_spin_on_mujoco():
             assert np.max(np.abs(tr["slip_v"][after])) < 0.01  # measured 2.3e-3 m/s
             assert abs(tr["v"][-1] - 1.0) < 0.05  # measured 1.022 m/s at 7 s, rising to it
     assert peak_after["back-calculation"] < 1.1 and peak_after["none"] > 1.5
+
+
+# --- the spec's validation and records, the torque source, the DC drive past no-load ----------
+
+
+def test_limits_refuse_non_numbers_and_take_any_positive_float():
+    """torque_limit / current_limit: a string, a bool, NaN, an int beyond a float, 0 are
+    refused with the field named; 0.5 (below 1) and an int are taken, as floats."""
+    for bad, msg in (
+        ("1", "expected a number > 0 (or inf), got '1'"),
+        (True, "expected a number > 0 (or inf), got True"),
+        (math.nan, "expected a number > 0 (or inf), got nan"),
+        (10**400, "100000...000 (401 digits) is beyond the range of a float"),
+        (0.0, "must be > 0 (inf: unlimited), got 0.0"),
+    ):
+        with pytest.raises(ConfigError) as err:
+            ActuatorSpec(torque_limit=bad)
+        assert str(err.value) == f"actuator.torque_limit: {msg}"
+    with pytest.raises(ConfigError, match=r"^actuator\.current_limit: expected a number"):
+        ActuatorSpec(kind="dc", current_limit="2")
+    half = ActuatorSpec(torque_limit=0.5)
+    assert half.torque_limit == 0.5 and half.build().torque_range() == (-0.5, 0.5)
+    ints = ActuatorSpec(kind="dc", torque_limit=1, current_limit=100)
+    assert type(ints.torque_limit) is float and type(ints.current_limit) is float
+    with pytest.raises(ConfigError) as err:
+        ActuatorSpec(kind="dc", supply_voltage=0)
+    assert str(err.value) == "actuator.supply_voltage: must be > 0, got 0.0"
+
+
+def test_a_clamp_the_motor_reaches_exactly_is_accepted():
+    """torque_limit equal to the stall torque c V and to G k_t I_max is reachable (dyadic
+    constants: c = 8 * 0.125 / 1 = 1 and both products are exactly 1.5)."""
+    spec = ActuatorSpec(
+        kind="dc",
+        gear_ratio=8.0,
+        torque_constant=0.125,
+        resistance=1.0,
+        supply_voltage=1.5,
+        current_limit=1.5,
+        torque_limit=1.5,
+    )
+    assert spec.stall_torque == 1.5
+
+
+def test_spec_records_and_channel_damping():
+    """as_dict holds the fields of the kind, metadata writes inf as "inf" and adds the DC
+    motor's stall torque and no-load speed; the torque source has no back-EMF damping, the
+    DC motor b_w = b_v R^2."""
+    torque = ActuatorSpec(torque_limit=math.inf)
+    assert torque.as_dict() == {"kind": "torque", "torque_limit": math.inf}
+    assert torque.build().metadata() == {"kind": "torque", "torque_limit": "inf"}
+    assert torque.channel_damping(R_W, HALF_TRACK) == (0.0, 0.0)
+    dc = ActuatorSpec(kind="dc", current_limit=8.0)  # G k_t I_max = 2.4 N m >= 1.5
+    fields = {
+        "kind": "dc",
+        "torque_limit": 1.5,
+        "gear_ratio": 12.0,
+        "torque_constant": 0.025,
+        "back_emf_constant": 0.025,
+        "resistance": 1.0,
+        "supply_voltage": 24.0,
+        "current_limit": 8.0,
+    }
+    assert dc.as_dict() == fields
+    assert list(dc.as_dict()) == list(fields)  # as a user writes [actuator]: kind first
+    meta = ActuatorSpec(kind="dc").build().metadata()
+    assert meta == {
+        **fields,
+        "current_limit": "inf",
+        "stall_torque": 1.5,
+        "no_load_speed": ActuatorSpec(kind="dc").no_load_speed,
+    }
+    assert meta["no_load_speed"] == pytest.approx(80.0, rel=1e-15)  # V / (k_e G) = 24 / 0.3
+    b_v, b_w = dc.channel_damping(R_W, HALF_TRACK)
+    # 2 c k_e G / r^2 = 2 * 0.3 * 0.3 / r^2; the products in another order: 1e-15 relative
+    assert b_v == pytest.approx(0.18 / R_W**2, rel=1e-15)
+    assert b_w == pytest.approx(b_v * HALF_TRACK**2, rel=1e-15)
+
+
+def test_torque_source_clips_to_its_limit_and_applies_the_rest():
+    """The torque source applies a command within +-torque_limit as it is and clips one
+    beyond, per wheel, whatever the wheel speed; its input is the torque; applied_torque of an
+    input is the input."""
+    act = ActuatorSpec(torque_limit=1.5).build()
+    cases = [(0.7, -0.3), (2.0, -0.2), (0.2, -9.0), (-4.0, 3.0), (1.5, -1.5)]
+    for tau_r, tau_l in cases:
+        a_r, a_l = (max(-1.5, min(1.5, t)) for t in (tau_r, tau_l))
+        assert act.drive(tau_r, tau_l, 40.0, -40.0) == (a_r, a_l, a_r, a_l)
+    assert act.applied_torque(0.7, 50.0) == 0.7
+    assert act.torque_range(1e3) == (-1.5, 1.5)
+
+
+@pytest.mark.parametrize("tmax", [1.5, 0.5])
+def test_dc_drive_past_the_no_load_speed_applies_the_full_voltage_torque(tmax):
+    """Past the no-load speed V / (k_e G) (a wheel driven by the ground) the only torque is
+    the one at full voltage nearest zero, c (-+V - k_e G w): drive applies it for any command,
+    on each wheel, and torque_range says so (lo == hi), for a clamp above and below 1 N m."""
+    spec = ActuatorSpec(kind="dc", torque_limit=tmax)
+    act = spec.build()
+    c, kg, volt = spec.motor_gain, spec.emf_gain, spec.supply_voltage
+    w0 = spec.no_load_speed
+    for w in (1.5 * w0, -1.5 * w0):
+        only = c * (volt - kg * w) if w > 0 else c * (-volt - kg * w)
+        # -+12 V past the supply by 0.5 w0: |only| = c V / 2 = 3.6 N m, beyond either clamp
+        assert act.torque_range(w) == (only, only) and abs(only) > tmax
+        for tau in (-5.0, 0.0, 5.0):
+            u_r, u_l, a_r, a_l = act.drive(tau, tau, w, w)
+            assert (a_r, a_l) == (only, only)
+            assert abs(u_r) == abs(u_l) == volt
+        # one wheel past it, the other at rest within its range
+        u_r, u_l, a_r, a_l = act.drive(tau, 0.25 * tmax, w, 0.0)
+        assert (a_r, a_l) == (only, 0.25 * tmax)
+
+
+def test_dc_torque_range_at_rest_by_default():
+    """torque_range() is the range at rest: +-c V without a clamp (7.2 N m), which any wheel
+    speed would lower."""
+    spec = ActuatorSpec(kind="dc", torque_limit=math.inf)
+    cv = spec.motor_gain * spec.supply_voltage
+    assert spec.build().torque_range() == (-cv, cv)
+    assert spec.build().torque_range(1.0)[1] < cv
