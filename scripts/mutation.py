@@ -49,6 +49,8 @@ MODULE_TESTS = {
     "wmr.controllers": ["tests/test_controllers.py"],
     "wmr.plants.ideal": ["tests/test_ideal_plant.py", "tests/test_actuators.py"],
     "wmr.actuators": ["tests/test_actuators.py"],
+    "wmr.plugins": ["tests/test_api.py", "tests/test_plugins.py"],
+    "wmr.api": ["tests/test_api.py"],
 }
 
 #: The CI smoke run: a fixed, seeded sample of one core module's mutants.

@@ -224,3 +224,59 @@ def test_measurement_starts_unset():
             assert math.isnan(value), name
     with pytest.raises(AttributeError):
         m.not_a_field = 1.0  # __slots__: a typo in a controller fails loudly
+
+
+def test_measurement_carries_its_actuator_and_shows_its_first_fields():
+    from wmr.actuators import ActuatorSpec
+
+    act = ActuatorSpec(torque_limit=2.0).build()
+    m = Measurement(dt=0.002, robot=PAPER_ROBOT, mode="trajectory", actuator=act)
+    assert m.actuator is act and m.actuator.torque_range() == (-2.0, 2.0)
+    m.v = 0.5
+    assert repr(m) == (
+        "Measurement(t=nan, step=0, v=0.5, omega=nan, x=nan, y=nan, theta=nan, "
+        "wheel_speed_r=nan, wheel_speed_l=nan, ...)"
+    )
+
+
+def test_controller_defaults_bind_signals_and_name_the_class():
+    """The base Controller's metadata names the controller (its name, else its class), and
+    bind hands it writable views of exactly its signals' arrays."""
+    import numpy as np
+
+    from wmr.api import Controller
+
+    class Mine(Controller):
+        signals = ("a", "b")
+
+        def compute(self, m):
+            return 0.0, 0.0
+
+    c = Mine()
+    assert c.metadata() == {"name": "Mine"}
+    c.name = "tuned"
+    assert c.metadata() == {"name": "tuned"}
+    arrays = {"a": np.zeros(3), "b": np.zeros(3), "c": np.zeros(3)}
+    c.bind(arrays)
+    # nothing in wmr reads the views bind keeps but a subclass's record: the attribute is the
+    # only way to see them (no behavioural check exists)
+    c._signal_arrays[1][2] = 7.0  # the views write through to the trace's arrays
+    assert arrays["b"][2] == 7.0 and len(c._signal_arrays) == 2
+
+
+def test_observer_default_step_is_update_then_estimate():
+    calls = []
+
+    class Logged(Observer):
+        def reset(self, de0):
+            pass
+
+        def estimate(self, de):
+            calls.append(("estimate", de))
+            return 10.0 * de
+
+        def update(self, tau, de):
+            calls.append(("update", tau, de))
+
+    assert Logged(1.0, 0.1).step(2.0, 3.0, 4.0) == 40.0
+    assert calls == [("update", 2.0, 3.0), ("estimate", 4.0)]
