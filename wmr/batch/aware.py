@@ -161,3 +161,12 @@ class AwareBatch(PaperBatch):
             np.greater(out, hi, out=mask2)
             np.copyto(out, lo, where=mask)
             np.copyto(out, hi, where=mask2)
+
+
+def make_batch_controller(scenarios, robots, m: BatchMeasurement, exact: bool = False):
+    """The vectorized paper controller of ``scenarios`` (one structure,
+    :func:`wmr.batch.control.vectorizable`): :class:`~wmr.batch.control.PaperBatch` for
+    ``anti_windup = "none"``, :class:`AwareBatch` for the aware variants."""
+    if scenarios[0].controller.aware:
+        return AwareBatch(scenarios, robots, m, exact)
+    return PaperBatch(scenarios, robots, m, exact)

@@ -249,14 +249,3 @@ class PaperBatch:
         self._first = False
         self._wheels(self.tau_r, self.tau_l)
         return self.tau_r, self.tau_l
-
-
-def make_batch_controller(scenarios, robots, m: BatchMeasurement, exact: bool = False):
-    """The vectorized paper controller of ``scenarios`` (one structure, :func:`vectorizable`):
-    :class:`PaperBatch` for ``anti_windup = "none"``, :class:`wmr.batch.aware.AwareBatch` for
-    the aware variants."""
-    if scenarios[0].controller.aware:
-        from wmr.batch.aware import AwareBatch
-
-        return AwareBatch(scenarios, robots, m, exact)
-    return PaperBatch(scenarios, robots, m, exact)

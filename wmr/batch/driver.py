@@ -25,7 +25,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from wmr import _validate as V
-from wmr.batch.control import make_batch_controller, vectorizable
+from wmr.batch.aware import make_batch_controller
+from wmr.batch.control import vectorizable
 from wmr.batch.fallback import run_one
 from wmr.batch.measure import (
     BatchMeasurement,
