@@ -51,7 +51,23 @@ MODULE_TESTS = {
     "wmr.actuators": ["tests/test_actuators.py"],
     "wmr.plugins": ["tests/test_api.py", "tests/test_plugins.py"],
     "wmr.api": ["tests/test_api.py"],
+    "wmr.loop": ["tests/test_loop.py", "tests/test_divergence.py"],
+    "wmr.controller_checks": ["tests/test_loop.py", "tests/test_api.py"],
+    "wmr.trace_finish": ["tests/test_loop.py", "tests/test_saturation.py"],
+    "wmr.paper_controller": ["tests/test_saturation.py", "tests/test_loop.py"],
+    "wmr.anti_windup": ["tests/test_saturation.py"],
+    "wmr.plants.base": ["tests/test_divergence.py", "tests/test_ideal_plant.py"],
+    "wmr.plants.damped": ["tests/test_actuators.py", "tests/test_ideal_plant.py"],
+    "wmr.plants.mujoco": ["tests/test_mujoco_plant.py", "tests/test_divergence.py"],
+    "wmr.plants.mujoco_actuators": ["tests/test_mujoco_plant.py", "tests/test_actuators.py"],
+    "wmr.batch.ideal": ["tests/test_batch.py"],
+    "wmr.batch.control": ["tests/test_batch.py"],
+    "wmr.batch.observers": ["tests/test_batch.py"],
+    "wmr.batch.aware": ["tests/test_batch.py"],
 }
+# An entry may also hold pytest options, e.g. "--deselect", "tests/test_x.py::test_slow": a test
+# deselected there is never run against the module's mutants (mutmut maps tests to functions in
+# its first, unmutated run, and runs only the tests that reach the mutated function).
 
 #: The CI smoke run: a fixed, seeded sample of one core module's mutants.
 SMOKE = {"module": "wmr.disturbances", "sample": 80, "seed": 12}
@@ -304,7 +320,7 @@ def main(argv: list[str] | None = None) -> int:
     if not Path(path).is_file():
         _fail("module", f"{path} does not exist")
     for test in tests:
-        if not Path(test).exists():
+        if not test.startswith("-") and not Path(test.partition("::")[0]).exists():
             _fail("tests", f"{test} (the tests of {module}) does not exist")
 
     with open(__file__) as lock:  # one run per working tree: they share mutants/
