@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import subprocess
 import sys
@@ -467,14 +468,20 @@ def test_hud_text_fits_the_frame_at_every_size(size, trajectory):
     assert 2 * hud.pad + hud.line_h * len(rows) <= max(h // 2, 2 * hud.pad + 2 * hud.line_h)
     names = (("|pos err|", "m"),) if trajectory else (("e'_v", "m/s"), ("e'_w", "rad/s"))
     x0, y0, x1, y1 = hud.panel
-    label = hud._label(names, 1.234, x1 - x0 - 6)
+    label = hud.plot_label(names, 1.234, x1 - x0 - 6)
     assert sum(hud.small.getlength(t) for t, _ in label) <= x1 - x0 - 6
     frame = np.zeros((h, w, 3), np.uint8) + 200
     t = np.linspace(0.0, 10.0, 50)
     curves = tuple(np.sin(t + k) for k in range(len(names)))
     hud.draw(frame, _HUD_VALUES, t, curves, names)
     touched = np.any(frame != 200, axis=2)
-    touched[: hud._box_h, : hud._box_w] = False
+    # the text box of a first frame: the widest row's measured length plus the padding, one
+    # line per row (drawn in whole pixels, so the measured length is rounded up)
+    box_w = min(w, math.ceil(max(font.getlength(text) for text, font in rows)) + 2 * hud.pad)
+    box_h = min(h, 2 * hud.pad + hud.line_h * len(rows))
+    # its far corner lies in the padding, darkened from 200 to 75 (>> 1, then less its quarter)
+    assert (frame[box_h - 1, box_w - 1] == 75).all() and (frame[0, 0] == 75).all()
+    touched[:box_h, :box_w] = False
     touched[y0:y1, x0:x1] = False
     assert not touched.any()
     if size == (640, 480):  # full label, each curve named in its colour

@@ -164,7 +164,7 @@ class Hud:
         region[...] = np.asarray(img)
         self._plot(frame, t_hist, curves, names)
 
-    def _label(self, names, ymax: float, room: float) -> list[tuple[str, tuple]]:
+    def plot_label(self, names, ymax: float, room: float) -> list[tuple[str, tuple]]:
         """The panel's label as ``[(text, colour), ...]``: curve names in their colours, then
         the scale; the longest variant that fits ``room`` px (units, then "max", dropped)."""
         grey = (230, 230, 230)
@@ -213,7 +213,7 @@ class Hud:
                 ys = zero - span * np.clip(c / scale, -1.0, 1.0)
                 draw.line(list(zip(xs.tolist(), ys.tolist(), strict=True)), fill=colour, width=1)
         x = 3.0
-        for text, colour in self._label(names, ymax, w - 6):
+        for text, colour in self.plot_label(names, ymax, w - 6):
             draw.text((x, 1), text, fill=colour, font=self.small)
             x += self.small.getlength(text)
         region[...] = np.asarray(img)
