@@ -56,7 +56,11 @@ MODULE_TESTS = {
     "wmr.trace_finish": ["tests/test_loop.py", "tests/test_saturation.py"],
     "wmr.paper_controller": ["tests/test_saturation.py", "tests/test_loop.py"],
     "wmr.anti_windup": ["tests/test_saturation.py"],
-    "wmr.plants.base": ["tests/test_divergence.py", "tests/test_ideal_plant.py"],
+    "wmr.plants.base": [
+        "tests/test_plant_base.py",
+        "tests/test_divergence.py",
+        "tests/test_ideal_plant.py",
+    ],
     "wmr.plants.damped": ["tests/test_actuators.py", "tests/test_ideal_plant.py"],
     "wmr.plants.mujoco": ["tests/test_mujoco_plant.py", "tests/test_divergence.py"],
     "wmr.plants.mujoco_actuators": ["tests/test_mujoco_plant.py", "tests/test_actuators.py"],

@@ -24,6 +24,7 @@ from wmr import model as M
 from wmr.actuators import DC_MOTOR, ActuatorSpec
 from wmr.api import Controller
 from wmr.errors import ConfigError, DivergedError
+from wmr.model.names import ROBOT_PREFIX
 from wmr.params import PAPER_ROBOT
 from wmr.plants.ideal import IdealPlant
 from wmr.plants.mujoco import MujocoPlant, dcmotor_xml
@@ -198,6 +199,11 @@ def _scene_with_dcmotor_elements(spec):
     return mujoco.MjModel.from_xml_string(xml, root.get_assets())
 
 
+def _dof(plant, joint: str) -> int:
+    """The velocity index of robot.xml's hinge ``joint`` in the plant's compiled scene."""
+    return int(plant.model.joint(ROBOT_PREFIX + joint).dofadr[0])
+
+
 def test_mujoco_dc_motor_is_the_native_dcmotor_bit_for_bit():
     """The plant configures the compiled model's actuators; the same scene compiled with the
     <dcmotor> element steps bit-identically (k_t != k_e exercises the constant mapping)."""
@@ -218,7 +224,7 @@ def test_mujoco_dc_motor_is_the_native_dcmotor_bit_for_bit():
         mujoco.mj_step(m1, d1)
         mujoco.mj_step(native, d2)
     assert np.array_equal(d1.qpos, d2.qpos) and np.array_equal(d1.qvel, d2.qvel)
-    assert abs(d1.qvel[plant.model.jnt_dofadr[plant._jr]]) > 10.0  # the wheels did turn
+    assert abs(d1.qvel[_dof(plant, "wheel_right")]) > 10.0  # the wheels did turn
 
 
 def test_mujoco_dc_torque_speed_curve_is_the_closed_form():
@@ -232,7 +238,7 @@ def test_mujoco_dc_torque_speed_curve_is_the_closed_form():
     plant = MujocoPlant(M.compile_scene(), DT, actuator=spec)
     plant.reset((0.0, 0.0, 0.0), 0.0, 0.0)
     m, d = plant.model, plant.data
-    dof_r, dof_l = m.jnt_dofadr[plant._jr], m.jnt_dofadr[plant._jl]
+    dof_r, dof_l = _dof(plant, "wheel_right"), _dof(plant, "wheel_left")
     c, kg, volt = spec.motor_gain, spec.emf_gain, spec.supply_voltage
     for u in (volt, 0.4 * volt, -volt):
         for w in (0.0, 25.0, spec.no_load_speed, 1.3 * spec.no_load_speed, -40.0):
@@ -244,7 +250,7 @@ def test_mujoco_dc_torque_speed_curve_is_the_closed_form():
             assert d.qfrc_actuator[dof_r] == pytest.approx(c * (u - kg * w), abs=1e-12)
             assert d.qfrc_actuator[dof_l] == pytest.approx(c * (u + kg * w), abs=1e-12)
     d.qvel[dof_r] = 0.0
-    d.ctrl[plant._act_r] = volt
+    d.ctrl[m.actuator(ROBOT_PREFIX + "right").id] = volt
     mujoco.mj_forward(m, d)
     assert d.qfrc_actuator[dof_r] == pytest.approx(spec.stall_torque, rel=1e-14)  # c V
 
@@ -405,7 +411,7 @@ def test_dc_motor_stall_torque_without_a_clamp(plant):
     if plant == "mujoco":
         # after the step, qfrc_actuator holds MuJoCo's force at its start (w = 0): mj_step2
         # computes the actuation, the plant's mj_step1 then only the new kinematics
-        for dof in (p.model.jnt_dofadr[p._jr], p.model.jnt_dofadr[p._jl]):
+        for dof in (_dof(p, "wheel_right"), _dof(p, "wheel_left")):
             assert p.data.qfrc_actuator[dof] == pytest.approx(7.2, rel=1e-14)
     else:  # v(h) = (F / b_v)(1 - exp(-h b_v / m_v)), F = 2 c V / r
         b_v = spec.channel_damping(R_W, HALF_TRACK)[0]

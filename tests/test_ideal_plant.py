@@ -17,6 +17,7 @@ import pytest
 from wmr.disturbances import Constant, Sinusoid
 from wmr.errors import ConfigError, DivergedError
 from wmr.params import PAPER_ROBOT
+from wmr.plants.damped import DampedChannel, phis
 from wmr.plants.ideal import IdealPlant
 from wmr.scenario import PayloadEvent
 
@@ -341,3 +342,177 @@ def test_a_fresh_plant_is_at_rest_at_the_origin():
         a = (fresh.t, fresh.x, fresh.y, fresh.theta, fresh.v, fresh.omega)
         assert a == (reset.t, reset.x, reset.y, reset.theta, reset.v, reset.omega)
     assert fresh.t == 60 * DT and fresh.v > 0.3
+
+
+# --- the DC channel's exact step (wmr.plants.damped): m x' = F - b x - d(t) ---------------------
+
+B, M = 3.0, 2.0  # damping [N s/m], inertia [kg]: decay rate a = 1.5 1/s
+A_RATE = B / M
+H = 0.25  # [s]: a binary fraction, so the grid k H and the switching times below are exact
+# terms of every kind, switching on on the grid (0.5, 1.0) and between it (0.6, 0.85)
+# (the slow one first: 0.6 rad/s, a number also reached as a time, 0.6 s, by the runs below)
+SIN2 = [("sin", -0.4, 0.6, -1.1), ("sin", 0.7, 7.0, 0.3)]
+POLY = [
+    ("poly", 2.0, 0.6, 0),
+    ("poly", -1.5, 1.0, 0),
+    ("poly", 0.8, 0.85, 1),
+    ("poly", 0.3, 0.5, 1),
+]
+
+
+def _d(terms, t):
+    """The disturbance d(t), written out apart from DampedChannel.value (a step is on at its
+    switching instant)."""
+    out = 0.0
+    for kind, c, x, y in terms:
+        if kind == "sin":
+            out += c * math.sin(x * t + y)
+        elif t >= x:
+            out += c * (t - x) ** y
+    return out
+
+
+def _convolutions(terms, a, t0, h):
+    """(I_1, I_2) by quadrature: integral_0^h exp(-a (h - s)) d(t0 + s) ds and integral_0^h
+    phi_1(h - s) d(t0 + s) ds with phi_1(L) = (1 - exp(-a L)) / a, split at the switchings."""
+    from scipy.integrate import quad
+
+    pts = sorted({x - t0 for kind, _, x, _ in terms if kind == "poly" and 0 < x - t0 < h})
+    edges = [0.0, *pts, h]
+    i1 = i2 = 0.0
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        # inside a piece d is smooth: Gauss-Kronrod reaches ~1e-16 relative
+        i1 += quad(lambda s: math.exp(-a * (h - s)) * _d(terms, t0 + s), lo, hi, epsabs=1e-16)[0]
+        i2 += quad(
+            lambda s: -math.expm1(-a * (h - s)) / a * _d(terms, t0 + s), lo, hi, epsabs=1e-16
+        )[0]
+    return i1, i2
+
+
+def test_phis_are_the_integrals_of_the_decaying_powers():
+    """phi_n(L) = integral_0^L exp(-a (L - s)) s^(n-1) / (n-1)! ds and E = exp(-a L), for slow,
+    moderate and fast decay over the step (quadrature to ~1e-16 relative; the matrix
+    exponential to ~1e-15: 1e-13 relative)."""
+    from scipy.integrate import quad
+
+    for a, length in ((1e-4, 0.01), (1.5, 0.25), (40.0, 0.3)):
+        e, *ph = phis(a, length)
+        assert e == pytest.approx(math.exp(-a * length), rel=1e-13)
+        for n, got in enumerate(ph, start=1):
+            want = quad(
+                lambda s, a, L, n: math.exp(-a * (L - s)) * s ** (n - 1) / math.factorial(n - 1),
+                0.0,
+                length,
+                args=(a, length, n),
+                epsabs=0.0,
+                epsrel=2e-14,
+            )[0]
+            assert got == pytest.approx(want, rel=1e-13), (a, n)
+
+
+@pytest.mark.parametrize(
+    "terms",
+    [SIN2[:1], SIN2, POLY, SIN2 + POLY, [("poly", 0.0, 0.0, 0), *SIN2[:1]]],
+    ids=["one-sinusoid", "two-sinusoids", "switched-polynomials", "all", "sinusoid+zero-step"],
+)
+def test_channel_forced_response_is_the_convolution_of_the_disturbance(terms):
+    """From a reset at t = 0.25 s over 6 steps of 0.25 s (through every switching, on the grid
+    and inside a step): forced(t0, t1) = (d(t1), I_1, I_2), the closed forms equal to the
+    quadrature of the convolutions; reset returns d(t_start). Values ~0.1-1: the closed forms'
+    rounding (sin(th1) - E sin(th0) for E ~ 0.7) is ~1e-16; 1e-13 absolute, where any wrong
+    term is >= 1e-4 off."""
+    ch = DampedChannel(terms, B, M, H)
+    assert ch.zero is False
+    t_start = 0.25
+    assert ch.reset(t_start) == pytest.approx(_d(terms, t_start), rel=0, abs=1e-14)
+    for k in range(1, 7):
+        t0, t1 = t_start + (k - 1) * H, t_start + k * H
+        d1, i1, i2 = ch.forced(t0, t1)
+        w1, w2 = _convolutions(terms, A_RATE, t0, H)
+        assert d1 == pytest.approx(_d(terms, t1), rel=0, abs=1e-14), k
+        assert ch.value(t1) == pytest.approx(_d(terms, t1), rel=0, abs=1e-14), k
+        assert i1 == pytest.approx(w1, rel=0, abs=1e-13), k
+        assert i2 == pytest.approx(w2, rel=0, abs=1e-13), k
+
+
+def test_a_mass_change_rescales_the_decay_and_the_sinusoid_response():
+    """set_mass (a payload event) sets a = b / m and the step's (E, phi_1, phi_2, 1 / m), and
+    the forced response uses the new decay (tolerances as above)."""
+    for terms in (SIN2[:1], SIN2 + POLY):
+        ch = DampedChannel(terms, B, M, H)
+        ch.reset(0.0)
+        ch.forced(0.0, H)
+        ch.set_mass(5.0)
+        a = B / 5.0
+        assert ch.a == a and ch.m == 5.0
+        e, p1, p2, _ = phis(a, H)
+        assert ch.coeffs == (e, p1, p2, 0.2)
+        assert e == pytest.approx(math.exp(-a * H), rel=1e-14)
+        _, i1, i2 = ch.forced(H, 2 * H)
+        w1, w2 = _convolutions(terms, a, H, H)
+        assert i1 == pytest.approx(w1, rel=0, abs=1e-13)
+        assert i2 == pytest.approx(w2, rel=0, abs=1e-13)
+
+
+def test_switching_exactly_at_a_step_boundary():
+    """A step on at t1 exactly is in d(t1) (on at its switching instant) but adds nothing to
+    the integrals, and the terms after it in the list still count; one on at t0 exactly
+    integrates over the whole step with the step's own coefficients, bit for bit as one on
+    long before; a term not yet on adds nothing."""
+    late, early, never = ("poly", 2.0, 0.5, 0), ("poly", -1.5, 0.25, 0), ("poly", 9.0, 3.0, 1)
+    ch = DampedChannel([late, early, never], B, M, H)
+    ch.reset(0.25)
+    d1, i1, i2 = ch.forced(0.25, 0.5)
+    assert d1 == 2.0 - 1.5
+    assert (i1, i2) == (-1.5 * ch.p1, -1.5 * ch.p2)
+    assert ch.value(0.5) == 0.5 and ch.value(math.nextafter(0.5, 0.0)) == -1.5
+    ramp = DampedChannel([("poly", 0.8, 0.25, 1)], B, M, H)
+    old = DampedChannel([("poly", 0.8, 0.0, 1)], B, M, H)
+    # on from t0: delta = 0, I_1 = c phi_2; on from 0.25 s before: c (0.25 phi_1 + phi_2)
+    assert ramp.forced(0.25, 0.5) == (0.8 * 0.25, 0.8 * ramp.p2, 0.8 * ramp.p3)
+    assert old.forced(0.25, 0.5) == (
+        0.8 * 0.5,
+        0.8 * (0.25 * old.p1 + old.p2),
+        0.8 * (0.25 * old.p2 + old.p3),
+    )
+    # on the plant's grid t_k = k h the float step t_3 - t_2 = 0.30000000000000004 - 0.2 is not
+    # h = 0.1: a term on from t_2 still takes the step's own phi(h), as on every later step
+    h = 0.1
+    step = DampedChannel([("poly", 2.0, 2 * h, 0)], B, M, h)
+    step.reset(2 * h)
+    assert step.forced(2 * h, 3 * h) == (2.0, 2.0 * step.p1, 2.0 * step.p2)
+    assert step.forced(3 * h, 4 * h) == (2.0, 2.0 * step.p1, 2.0 * step.p2)
+
+
+def test_a_channel_without_disturbance_is_zero_and_a_fresh_one_starts_at_t0():
+    """zero is True only without terms (the plant then skips the forced response). A channel
+    stepped without a reset starts at t = 0 as one reset there (reset's default), bit for
+    bit; reset(0) returns d(0)."""
+    assert DampedChannel([], B, M, H).zero is True
+    assert DampedChannel(POLY[:1], B, M, H).zero is False
+    assert DampedChannel(SIN2[:1], B, M, H).zero is False
+    for terms in (SIN2[:1], SIN2):
+        fresh, reset = DampedChannel(terms, B, M, H), DampedChannel(terms, B, M, H)
+        assert reset.reset() == _d(terms, 0.0)
+        for k in range(3):
+            assert fresh.forced(k * H, (k + 1) * H) == reset.forced(k * H, (k + 1) * H)
+
+
+def test_a_fresh_dc_plant_is_at_rest_at_the_origin():
+    """As for the torque source (above): the DC plant driven without a reset moves as one reset
+    at the origin at rest, bit for bit, with a sinusoidal disturbance (its phase at t = 0)."""
+    dist = (Sinusoid(channel="v", amplitude=1.5, frequency_hz=3.0, phase_deg=20.0),)
+    fresh, reset = _dc_plant(dist), _dc_plant(dist)
+    reset.reset((0.0, 0.0, 0.0), 0.0, 0.0)
+    for _ in range(20):
+        fresh.step(6.0, 5.0)
+        reset.step(6.0, 5.0)
+        assert (fresh.t, fresh.x, fresh.y, fresh.theta, fresh.v, fresh.omega) == (
+            reset.t,
+            reset.x,
+            reset.y,
+            reset.theta,
+            reset.v,
+            reset.omega,
+        )
+    assert fresh.v > 0.05

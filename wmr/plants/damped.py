@@ -65,8 +65,10 @@ class DampedChannel:
         self._sin = [(float(a), float(w), float(p)) for kind, a, w, p in terms if kind == "sin"]
         self._poly = [(float(c), float(ts), int(n)) for kind, c, ts, n in terms if kind != "sin"]
         self.zero = not self._sin and not self._poly
-        self._s0 = [0.0] * len(self._sin)  # sin, cos of each sinusoid at the step's start
-        self._c0 = [0.0] * len(self._sin)
+        # sin, cos of each sinusoid at the step's start: t = 0 until a reset says otherwise (a
+        # channel stepped without a reset starts at t = 0, as one reset there)
+        self._s0 = [math.sin(p) for _, _, p in self._sin]
+        self._c0 = [math.cos(p) for _, _, p in self._sin]
         self.set_mass(m)
 
     def set_mass(self, m: float) -> None:
