@@ -332,10 +332,19 @@ def test_dc_plant_leaving_the_envelope_on_one_channel(u, cause, unit):
 
 def test_a_fresh_plant_is_at_rest_at_the_origin():
     """A plant driven without a reset moves exactly as one reset at the origin at rest (t = 0,
-    no payload, the disturbance's integrals at 0)."""
-    dist = (Constant(channel="v", amplitude=C_V), Constant(channel="omega", amplitude=C_W))
+    no payload, the disturbance and its integrals at their values at 0: for a sinusoid the
+    integral there is -A cos(phase)/w, not zero)."""
+    dist = (
+        Constant(channel="v", amplitude=C_V),
+        Constant(channel="omega", amplitude=C_W),
+        Sinusoid(channel="v", amplitude=0.7, frequency_hz=1.3, phase_deg=30.0),
+        Sinusoid(channel="omega", amplitude=0.05, frequency_hz=0.9, phase_deg=60.0),
+    )
     fresh, reset = _plant(disturbances=dist), _plant(disturbances=dist)
     reset.reset((0.0, 0.0, 0.0), 0.0, 0.0)
+    assert (fresh.d_v, fresh.d_w) == (reset.d_v, reset.d_w)
+    # d(0) before any step; 1e-15: sin(pi/6) = 0.5 to one ulp, summed with C_V
+    assert fresh.d_v == pytest.approx(C_V + 0.35, abs=1e-15)
     for _ in range(60):  # through the first event at 0.5 s
         fresh.step(TAU_R, TAU_L)
         reset.step(TAU_R, TAU_L)

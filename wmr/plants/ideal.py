@@ -57,7 +57,10 @@ class IdealPlant(Plant):
         self._inv_r = 1.0 / robot.r
         self._R_over_r = robot.R / robot.r
         self._R = robot.R
-        self._f1v = self._f2v = self._f1w = self._f2w = 0.0
+        # A fresh plant is one reset at rest at the origin: the disturbance's integrals start at
+        # their values at t = 0 (not zero: -A cos(phase)/w for a sinusoid), d at d(0).
+        self.d_v, self._f1v, self._f2v = self._sig_v.eval(0.0)
+        self.d_w, self._f1w, self._f2w = self._sig_w.eval(0.0)
 
     def reset(self, pose, v, omega) -> None:
         self._k = 0
