@@ -12,8 +12,6 @@ demand back toward the achievable command.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 from test_paper_controller import DT, KD, KP, ROBOT, Driver, scenario, velocity_rows, wheels
@@ -408,8 +406,10 @@ def test_the_dc_motors_range_at_each_wheels_measured_speed():
     d = aware("back-calculation", "scale", DC_MOTOR)
     d.step(**{**big_rows(1)[0], "wheel_speed_r": 85.0, "wheel_speed_l": 0.0})
     lo, hi = act.torque_range(85.0)
-    assert hi < 0.0 and d.out[0][0] == hi
-    assert abs(d.out[0][1]) == 1.5 or abs(d.out[0][1]) == abs(d["tau_l_demand"][0])
+    dem = (d["tau_r_demand"][0], d["tau_l_demand"][0])
+    assert hi < 0.0 < dem[0] and d.out[0][0] == hi  # it can only brake: clipped to hi
+    assert d.out[0] == fit(*dem, lo, hi, *act.torque_range(0.0), True)
+    assert d.out[0][1] == max(-1.5, min(1.5, dem[1]))  # the other wheel: its own limit only
 
 
 def test_the_torque_sources_limits_apply_at_any_measured_speed():
@@ -422,4 +422,3 @@ def test_the_torque_sources_limits_apply_at_any_measured_speed():
             d.step(**{**row, "wheel_speed_r": w, "wheel_speed_l": -w})
         out.append(d.out)
     assert out[0] == out[1] and max(abs(t) for pair in out[0] for t in pair) == LIMIT
-    assert math.isfinite(sum(t for pair in out[0] for t in pair))

@@ -21,7 +21,7 @@ import pytest
 
 from wmr import loop, presets
 from wmr.actuators import ActuatorSpec
-from wmr.api import Controller, Measurement
+from wmr.api import Measurement
 from wmr.controllers import kanayama_law, paper_law
 from wmr.errors import ConfigError, PluginError
 from wmr.paper_controller import CONTROLLERS, SIGNALS, PaperController, make_controller
@@ -468,7 +468,7 @@ def test_a_plugin_controller_is_built_from_its_params_and_checked_for_the_protoc
     m.v, m.v_d, m.omega, m.omega_d = 1.5, 2.0, 1.25, 1.0
     ctl.reset(m)
     assert ctl.compute(m) == (1.25, -0.5)
-    assert isinstance(ctl, Controller) or hasattr(ctl, "wrapped")
+    assert type(ctl).__name__ == "Ctl" and (ctl.gain, ctl.bias) == (2.0, 0.25)  # built as is
     for name, method in (
         ("NoApplied", "applied"),
         ("OneArgApplied", "applied"),
