@@ -54,8 +54,8 @@ MODULE_TESTS = {
     "wmr.loop": ["tests/test_loop.py", "tests/test_divergence.py"],
     "wmr.controller_checks": ["tests/test_loop.py", "tests/test_api.py"],
     "wmr.trace_finish": ["tests/test_loop.py", "tests/test_saturation.py"],
-    "wmr.paper_controller": ["tests/test_saturation.py", "tests/test_loop.py"],
-    "wmr.anti_windup": ["tests/test_saturation.py"],
+    "wmr.paper_controller": ["tests/test_paper_controller.py"],
+    "wmr.anti_windup": ["tests/test_anti_windup.py", "tests/test_paper_controller.py"],
     "wmr.plants.base": [
         "tests/test_plant_base.py",
         "tests/test_divergence.py",
