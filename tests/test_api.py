@@ -241,27 +241,35 @@ def test_measurement_carries_its_actuator_and_shows_its_first_fields():
 
 def test_controller_defaults_bind_signals_and_name_the_class():
     """The base Controller's metadata names the controller (its name, else its class), and
-    bind hands it writable views of exactly its signals' arrays."""
+    the views its bind keeps write through to the run's trace: a subclass whose record
+    writes its signals through them finds them in the trace at the loop's record index."""
     import numpy as np
 
+    from wmr import loop, presets
     from wmr.api import Controller
 
     class Mine(Controller):
         signals = ("a", "b")
 
         def compute(self, m):
+            self.m = m
             return 0.0, 0.0
+
+        def record(self, j):
+            a, b = self._signal_arrays  # the base bind's views, in the order of signals
+            a[j] = float(self.m.step)
+            b[j] = self.m.t
 
     c = Mine()
     assert c.metadata() == {"name": "Mine"}
     c.name = "tuned"
     assert c.metadata() == {"name": "tuned"}
-    arrays = {"a": np.zeros(3), "b": np.zeros(3), "c": np.zeros(3)}
-    c.bind(arrays)
-    # nothing in wmr reads the views bind keeps but a subclass's record: the attribute is the
-    # only way to see them (no behavioural check exists)
-    c._signal_arrays[1][2] = 7.0  # the views write through to the trace's arrays
-    assert arrays["b"][2] == 7.0 and len(c._signal_arrays) == 2
+    sc = presets.get("tuned-velocity").with_duration(0.02)  # 20 control steps, every one kept
+    tr = loop.run(sc, "ideal", controller=c)
+    assert sc.record_every == 1 and len(tr) == sc.steps + 1
+    assert np.array_equal(tr["a"], np.arange(len(tr), dtype=float))  # exact: small integers
+    assert np.array_equal(tr["b"], tr["t"])  # the same float the loop records as t
+    assert tr.meta["controller"] == {"name": "tuned"}
 
 
 def test_observer_default_step_is_update_then_estimate():

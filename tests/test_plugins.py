@@ -9,8 +9,14 @@ name in another directory, or edited, must be the one imported (never a cached o
 
 from __future__ import annotations
 
+import importlib
+import itertools
 import json
 import math
+import os
+import sys
+import textwrap
+import types
 from pathlib import Path
 
 import numpy as np
@@ -18,10 +24,10 @@ import pytest
 
 from wmr import cli, loop, presets
 from wmr import scenario as S
-from wmr.errors import PluginError
+from wmr.errors import ConfigError, PluginError, one_line
 from wmr.plants.ideal import IdealPlant
 from wmr.plants.mujoco import MujocoPlant
-from wmr.plugins import load_object
+from wmr.plugins import Checked, Registry, check_methods, load_object
 from wmr.trace import LOOP_SIGNALS
 
 PLANTS = ("ideal", "mujoco")
@@ -201,8 +207,8 @@ def _builtin_twin(seam: str, sc: S.Scenario) -> S.Scenario:
     )
 
 
-@pytest.mark.parametrize("plant", PLANTS)
 @pytest.mark.parametrize("seam", list(GOOD))
+@pytest.mark.parametrize("plant", PLANTS)  # innermost: the ids start with the plant
 def test_user_plugin_from_a_toml_path_reproduces_its_builtin(tmp_path, seam, plant, plant_inputs):
     """A class found through ``plugin_path`` runs on both plants, the trace names it in
     ``meta["controller"]``, and, doing the built-in's arithmetic, gives the built-in's
@@ -328,9 +334,9 @@ RUNTIME = [
 ]
 
 
-@pytest.mark.parametrize("plant", PLANTS)
 @pytest.mark.parametrize("misbehave,says", RUNTIME, ids=[r[0] for r in RUNTIME])
 @pytest.mark.parametrize("seam", list(GOOD))
+@pytest.mark.parametrize("plant", PLANTS)  # innermost: the ids start with the plant
 def test_plugin_misbehaving_during_a_run(
     tmp_path, capsys, seam, misbehave, says, plant, plant_inputs
 ):
@@ -448,3 +454,475 @@ def test_a_trajectory_plugin_is_scored_on_the_pose_and_torques():
     assert {"final_pos_error", "max_abs_theta_e", "max_abs_tau_r"} <= set(rec)
     assert not any(k.startswith(("rms_de", "rms_dob")) for k in rec)
     assert set(plots.run_figures(tr)) == {"torques", "path", "position_errors", "heading_error"}
+
+
+# --- wmr.plugins in Python: importing, the protocol checks, the checked calls ---------------
+# Each test writes its plug-in modules under its own tmp_path with a fresh module name
+# (plug_module), so that no test sees another's module in sys.modules.
+
+_SEQ = itertools.count()
+
+
+def plug_module(where: Path, source: str, name: str | None = None) -> str:
+    """``source`` written as ``where/<name>.py`` (a fresh module name unless given); the name."""
+    name = name or f"wmr_test_plug_{next(_SEQ)}"
+    where.mkdir(parents=True, exist_ok=True)
+    (where / f"{name}.py").write_text(textwrap.dedent(source))
+    return name
+
+
+def _touch_later(path: Path) -> None:
+    """A new modification time for ``path``, whatever the file system's resolution."""
+    st = path.stat()
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
+
+
+def test_load_object_imports_from_plugin_path_once_and_restores_sys_path(tmp_path, monkeypatch):
+    """A plug-in module beside the scenario is imported with its directory on sys.path (its
+    sibling imports work), the directory is gone from sys.path afterwards, and the unchanged
+    file is imported once: the same class every time, by an absolute or a relative path (a
+    relative plugin_path is resolved against the working directory)."""
+    d = tmp_path / "plugins"
+    helper = plug_module(d, "K = 7\n")
+    name = plug_module(
+        d,
+        f"""
+        from {helper} import K
+        class Law:
+            pass
+        class Outer:
+            class Inner:
+                pass
+        """,
+    )
+    # a known first entry (restored after the test), so that losing it would show
+    monkeypatch.setattr(sys, "path", [str(tmp_path / "first"), *sys.path])
+    before = list(sys.path)
+    law = load_object(f"{name}:Law", "controller.law", [str(d)])
+    assert sys.path == before
+    assert law.__name__ == "Law" and sys.modules[name].K == 7
+    assert load_object(f"{name}:Law", "controller.law", [str(d)]) is law
+    inner = load_object(f"{name}:Outer.Inner", "controller.law", [str(d)])
+    assert inner is sys.modules[name].Outer.Inner
+    monkeypatch.chdir(tmp_path)
+    assert load_object(f"{name}:Law", "controller.law", ["plugins"]) is law
+    assert sys.path == before
+
+
+def test_an_edited_package_plugin_is_imported_anew(tmp_path):
+    """A package plug-in (``pkg/__init__.py``) is the file checked for edits: an edited
+    ``__init__.py`` is read again, an unchanged one is not."""
+    name = f"wmr_test_pkg_{next(_SEQ)}"
+    init = tmp_path / name / "__init__.py"
+    init.parent.mkdir()
+    init.write_text("G = 1\n")
+    first = load_object(f"{name}:G", "observer.kind", [str(tmp_path)])
+    module = sys.modules[name]
+    assert first == 1 and load_object(f"{name}:G", "f", [str(tmp_path)]) == 1
+    assert sys.modules[name] is module  # unchanged: not imported again
+    init.write_text("G = 2\n")
+    _touch_later(init)
+    assert load_object(f"{name}:G", "observer.kind", [str(tmp_path)]) == 2
+
+
+@pytest.mark.parametrize("namespace", [False, True], ids=["package", "namespace package"])
+def test_a_package_of_the_same_name_in_another_directory_replaces_it_whole(tmp_path, namespace):
+    """Two scenario directories with a package of the same name (a regular one, or a
+    namespace package: no ``__init__.py``): each gets its own submodule, never the other
+    directory's one left in sys.modules; modules that merely share the prefix stay."""
+    name = f"wmr_test_pkg_{next(_SEQ)}"
+    for value, sub in ((1, "a"), (2, "b")):
+        pkg = tmp_path / sub / name
+        pkg.mkdir(parents=True)
+        if not namespace:
+            (pkg / "__init__.py").write_text("")
+        (pkg / "law.py").write_text(f"G = {value}\n")
+    other = types.ModuleType(name + "_other")  # shares the prefix, not the package
+    sys.modules[other.__name__] = other
+    try:
+        a = [str(tmp_path / "a")]
+        assert load_object(f"{name}.law:G", "controller.law", a) == 1
+        module = sys.modules[f"{name}.law"]
+        assert load_object(f"{name}.law:G", "controller.law", a) == 1
+        assert sys.modules[f"{name}.law"] is module  # the same directory: not imported again
+        assert load_object(f"{name}.law:G", "controller.law", [str(tmp_path / "b")]) == 2
+        assert sys.modules[other.__name__] is other
+    finally:
+        del sys.modules[other.__name__]
+
+
+def test_a_module_imported_from_sys_path_is_never_replaced(tmp_path, monkeypatch):
+    """The plug-in directory is also on sys.path and the module was imported from there (by
+    a script, say): load_object uses that module, even after its file is edited."""
+    d = tmp_path / "p"
+    name = plug_module(d, "G = 1\n")
+    monkeypatch.syspath_prepend(str(d))
+    module = importlib.import_module(name)
+    assert load_object(f"{name}:G", "f", [str(d)]) == 1
+    (d / f"{name}.py").write_text("G = 2\n")
+    _touch_later(d / f"{name}.py")
+    assert load_object(f"{name}:G", "f", [str(d)]) == 1 and sys.modules[name] is module
+
+
+def test_a_module_of_that_name_imported_otherwise_is_used_or_refused(tmp_path, monkeypatch):
+    """A module of the plug-in's name is in sys.modules without a spec: it is used when its
+    ``__file__`` is the plug-in's file, else the plug-in is refused, naming where the other
+    one came from (``built-in`` when it has no file) and what to rename."""
+    d = tmp_path / "p"
+    name = plug_module(d, "X = 1\n")
+    origin = str((d / f"{name}.py").resolve())
+    # sys.modules may hold any object: a stand-in with neither __spec__ nor a module's type
+    monkeypatch.setitem(sys.modules, name, types.SimpleNamespace(__file__=origin, X=3))
+    assert load_object(f"{name}:X", "f", [str(d)]) == 3
+    fake = types.ModuleType(name)  # __spec__ None
+    fake.__file__, fake.X = origin, 2
+    monkeypatch.setitem(sys.modules, name, fake)
+    assert load_object(f"{name}:X", "f", [str(d)]) == 2
+    head = f"controller.law: '{name}:X': importing '{name}' raised ImportError: "
+    fake.__file__ = "/elsewhere/x.py"
+    with pytest.raises(PluginError) as err:
+        load_object(f"{name}:X", "controller.law", [str(d)])
+    assert str(err.value) == head + one_line(
+        f"a module '{name}' is already imported from /elsewhere/x.py; rename {origin}", 300
+    )
+    del fake.__file__
+    with pytest.raises(PluginError) as err:
+        load_object(f"{name}:X", "controller.law", [str(d)])
+    assert str(err.value) == head + one_line(
+        f"a module '{name}' is already imported from built-in; rename {origin}", 300
+    )
+
+
+def test_load_object_messages_name_the_field_the_spec_and_what_is_wrong(tmp_path):
+    """Each way an import fails is one line: the field, the spec, the module, and where it
+    was searched for."""
+    d, e = tmp_path / "p", tmp_path / "q"
+    pkg = f"wmr_test_pkg_{next(_SEQ)}"
+    (d / pkg).mkdir(parents=True)
+    (d / pkg / "__init__.py").write_text("")
+    bad_import = plug_module(d, "import wmr_test_no_such_module\n")
+    nameless = plug_module(d, "raise ModuleNotFoundError('made up')\n")
+    raises = plug_module(d, "raise RuntimeError('broken\\n   badly')\n")
+    good = plug_module(d, "class Law:\n    pass\n")
+    paths = [str(d), str(e)]
+    searched = f"(searched {str(d)!r}, {str(e)!r} and sys.path)"
+    origin = str((d / f"{good}.py").resolve())
+    cases = [
+        ("wmr_no_plug:C", (), "no module named 'wmr_no_plug' (searched sys.path)"),
+        ("wmr_no_plug:C", paths, f"no module named 'wmr_no_plug' {searched}"),
+        ("wmr_no_plug.sub:C", paths, f"no module named 'wmr_no_plug' {searched}"),
+        (f"{pkg}.nope:C", paths, f"no module named '{pkg}.nope' {searched}"),
+        (
+            f"{bad_import}:C",
+            paths,
+            f"importing '{bad_import}' failed: No module named 'wmr_test_no_such_module'",
+        ),
+        (f"{nameless}:C", paths, f"importing '{nameless}' failed: made up"),
+        (f"{raises}:C", paths, f"importing '{raises}' raised RuntimeError: broken badly"),
+        (f"{good}:Nope", paths, f"'{good}' ({origin}) has no attribute 'Nope'"),
+        (f"{good}:Law.nope", paths, f"'{good}' has no attribute 'nope'"),  # a class: no file
+        (
+            f"{pkg}:Nope",
+            paths,
+            f"'{pkg}' ({d.resolve() / pkg / '__init__.py'}) has no attribute 'Nope'",
+        ),
+    ]
+    for spec, path, says in cases:
+        with pytest.raises(PluginError) as err:
+            load_object(spec, "observer.kind", path)
+        assert str(err.value) == f"observer.kind: {spec!r}: {says}", spec
+
+
+def test_a_namespace_package_without_the_attribute_names_no_file(tmp_path):
+    name = f"wmr_test_ns_{next(_SEQ)}"
+    (tmp_path / name).mkdir()
+    with pytest.raises(PluginError) as err:
+        load_object(f"{name}:Nope", "f", [str(tmp_path)])
+    assert str(err.value) == f"f: '{name}:Nope': '{name}' has no attribute 'Nope'"
+
+
+OBS_METHODS = {"reset": 1, "estimate": 1, "update": 2}
+
+# An observer plug-in whose calls return (or raise) the values of ``outs`` in turn.
+OBS_SOURCE = """
+class Obs:
+    def __init__(self, m, dt, outs=(), gain=1.0):
+        if not gain > 0:
+            raise ValueError(f"gain must be > 0, got {gain}")
+        self.m, self.dt, self.gain, self.outs = m, dt, gain, list(outs)
+    def next(self):
+        out = self.outs.pop(0)
+        if isinstance(out, BaseException):
+            raise out
+        return out
+    def reset(self, de0):
+        return self.next()
+    def estimate(self, de):
+        return self.next()
+    def update(self, tau, de):
+        return self.next()
+    def __repr__(self):
+        return f"Obs(gain={self.gain})"
+
+class WithStep(Obs):
+    def step(self, tau, de_prev, de):
+        return self.next()
+
+class Law:
+    def __init__(self, outs=()):
+        self.outs = list(outs)
+    def __call__(self, x_e, y_e, th_e, v_r, w_r):
+        return self.outs.pop(0)
+"""
+
+
+def _obs_registry(field: str = "observer.kind", **kw) -> Registry:
+    reg = Registry(field, OBS_METHODS, **kw)
+    reg.register("builtin", lambda **kwargs: ("builtin", kwargs))
+    return reg
+
+
+def test_registry_resolves_builtins_and_plugins(tmp_path):
+    """A built-in name gives its registered factory and is built with the kwargs as they are,
+    never wrapped; a plug-in path gives the imported class, built and wrapped in Checked
+    (reading through to the plug-in's attributes and repr); a bad spec is refused first."""
+    d = tmp_path / "p"
+    mod = plug_module(d, OBS_SOURCE)
+    reg = _obs_registry()
+    assert reg.build("builtin", {"m": 1.0}) == ("builtin", {"m": 1.0})
+    assert reg.factory(f"{mod}:Obs", [str(d)]) is sys.modules[mod].Obs
+    obs = reg.build(f"{mod}:Obs", {"m": 2.0, "dt": 0.01, "gain": 3.0}, [str(d)], " (v channel)")
+    assert isinstance(obs, Checked) and isinstance(obs.wrapped, sys.modules[mod].Obs)
+    assert (obs.m, obs.dt, obs.gain) == (2.0, 0.01, 3.0)
+    assert repr(obs) == "Checked(Obs(gain=3.0))"
+    with pytest.raises(ConfigError) as err:
+        reg.factory("nope", [str(d)])
+    assert str(err.value) == (
+        "observer.kind: 'nope' is not one of 'builtin' or 'package.module:ClassName'"
+    )
+
+
+def test_checked_calls_return_finite_floats_or_name_the_misfit(tmp_path):
+    """An observer plug-in's estimate()/step() must return one finite number (converted to
+    float), update()/reset() anything (returned as is); a non-finite or misshapen return or
+    an exception is one PluginError naming the field, the plug-in, the channel and the
+    method; a WmrError it raises passes unchanged; a method it lacks (step) stays absent."""
+    d = tmp_path / "p"
+    mod = plug_module(d, OBS_SOURCE)
+    reg = _obs_registry()
+    outs = [
+        "anything",  # reset
+        3,  # estimate: an int is a number
+        np.float64(2.5),
+        None,  # update
+        math.nan,
+        (1.0,),  # one number, not a tuple of one
+        "x",
+        KeyError("k"),  # update raises
+        ConfigError("observer.params.gain: must be > 0"),
+    ]
+    obs = reg.build(f"{mod}:Obs", {"m": 1.0, "dt": 0.1, "outs": outs}, [str(d)], " (v channel)")
+    assert not hasattr(obs, "step")
+    assert obs.reset(0.0) == "anything"
+    first, second = obs.estimate(0.0), obs.estimate(0.0)
+    assert (first, second) == (3.0, 2.5) and type(first) is float and type(second) is float
+    assert obs.update(0.0, 0.0) is None
+    where = f"observer.kind: '{mod}:Obs' (v channel)"
+    for says in (
+        "estimate() returned a non-finite value nan",
+        "estimate() returned (1.0,); expected a number",
+        "estimate() returned 'x'; expected a number",
+    ):
+        with pytest.raises(PluginError) as err:
+            obs.estimate(0.0)
+        assert str(err.value) == f"{where}: {says}"
+    with pytest.raises(PluginError) as err:
+        obs.update(0.0, 0.0)
+    assert str(err.value) == f"{where}: update() raised KeyError: 'k'"
+    assert isinstance(err.value.__cause__, KeyError)
+    with pytest.raises(ConfigError) as err:
+        obs.update(0.0, 0.0)
+    assert type(err.value) is ConfigError
+    assert str(err.value) == "observer.params.gain: must be > 0"
+
+    stepping = reg.build(f"{mod}:WithStep", {"m": 1.0, "dt": 0.1, "outs": [1, math.inf]}, [str(d)])
+    assert stepping.step(0.0, 0.0, 0.0) == 1.0
+    with pytest.raises(PluginError) as err:
+        stepping.step(0.0, 0.0, 0.0)
+    assert (
+        str(err.value) == f"observer.kind: '{mod}:WithStep': step() returned a non-finite value inf"
+    )
+
+
+def test_checked_law_returns_two_finite_floats(tmp_path):
+    d = tmp_path / "p"
+    mod = plug_module(d, OBS_SOURCE)
+    reg = Registry("controller.law", {"__call__": 5})
+    law = reg.build(f"{mod}:Law", {"outs": [(1, np.float64(2.0)), 5, (math.inf, 0.0)]}, [str(d)])
+    out = law(0.0, 0.0, 0.0, 1.0, 0.0)
+    assert out == (1.0, 2.0) and all(type(v) is float for v in out)
+    for says in ("returned 5; expected 2 numbers", "returned a non-finite value (inf, 0.0)"):
+        with pytest.raises(PluginError) as err:
+            law(0.0, 0.0, 0.0, 1.0, 0.0)
+        assert str(err.value) == f"controller.law: '{mod}:Law': __call__() {says}"
+
+
+def test_registry_returns_default_to_the_seam_and_can_be_given(tmp_path):
+    """A seam not in RETURNS checks nothing it returns (the plug-in comes unwrapped); an
+    explicit ``returns`` is what is checked, also for a seam that has defaults."""
+    d = tmp_path / "p"
+    mod = plug_module(d, OBS_SOURCE)
+    spec, kwargs = f"{mod}:Obs", {"m": 1.0, "dt": 0.1, "outs": [math.nan, math.nan]}
+    plain = _obs_registry("my.seam").build(spec, kwargs, [str(d)])
+    assert type(plain) is sys.modules[mod].Obs and math.isnan(plain.estimate(0.0))
+    unchecked = _obs_registry(returns={}).build(spec, kwargs, [str(d)])
+    assert type(unchecked) is sys.modules[mod].Obs
+    checked = _obs_registry("my.seam", returns={"update": 1}).build(spec, kwargs, [str(d)])
+    assert math.isnan(checked.estimate(0.0))  # not listed: not checked
+    with pytest.raises(PluginError, match=r"^my.seam: '.*:Obs': update\(\) returned a non-f"):
+        checked.update(0.0, 0.0)
+
+
+BAD_PROTOCOL = {
+    # source of class C (or factory make): the line after "observer.kind: 'm:C'"
+    "no update": (
+        "class C:\n    def reset(self, de0): pass\n    def estimate(self, de): pass\n",
+        " has no method update() (the protocol needs reset(), estimate(), update())",
+    ),
+    "update not callable": (
+        "class C:\n    def reset(self, de0): pass\n    def estimate(self, de): pass\n"
+        "    update = 3\n",
+        " has no method update() (the protocol needs reset(), estimate(), update())",
+    ),
+    "estimate takes none": (
+        "class C:\n    def reset(self, de0): pass\n    def estimate(self): pass\n"
+        "    def update(self, tau, de): pass\n",
+        ": estimate(self) does not accept 1 positional argument (the protocol calls "
+        "estimate() with 1)",
+    ),
+    "update takes one": (
+        "class C:\n    def reset(self, de0): pass\n    def estimate(self, de): pass\n"
+        "    def update(self, tau): pass\n",
+        ": update(self, tau) does not accept 2 positional arguments (the protocol calls "
+        "update() with 2)",
+    ),
+    # a builtin without a signature is trusted, and the methods after it are still checked
+    "after an unsignatured builtin": (
+        "class C:\n    reset = min\n    def estimate(self, de): pass\n"
+        "    def update(self, tau): pass\n",
+        ": update(self, tau) does not accept 2 positional arguments (the protocol calls "
+        "update() with 2)",
+    ),
+    "abstract": (
+        "from abc import ABC, abstractmethod\nclass Base(ABC):\n    @abstractmethod\n"
+        "    def update(self, tau, de): pass\n    @abstractmethod\n"
+        "    def estimate(self, de): pass\n    def reset(self, de0): pass\n"
+        "class C(Base):\n    pass\n",
+        " does not implement estimate(), update() (abstract in its base class)",
+    ),
+    "not a class": ("C = 3\n", " is a int, not a class"),
+    # the instance is checked too: a factory function, a class whose instance shadows a method
+    "factory's object": (
+        "class Half:\n    def reset(self, de0): pass\ndef C(m, dt):\n    return Half()\n",
+        " has no method estimate() (the protocol needs reset(), estimate(), update())",
+    ),
+    "instance shadows": (
+        "class C:\n    def __init__(self, m, dt):\n        self.update = None\n"
+        "    def reset(self, de0): pass\n    def estimate(self, de): pass\n"
+        "    def update(self, tau, de): pass\n",
+        " has no method update() (the protocol needs reset(), estimate(), update())",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_PROTOCOL))
+def test_a_plugin_that_misses_the_protocol_is_refused_naming_the_method(tmp_path, case):
+    source, says = BAD_PROTOCOL[case]
+    d = tmp_path / "p"
+    mod = plug_module(d, source)
+    with pytest.raises(PluginError) as err:
+        _obs_registry().build(f"{mod}:C", {"m": 1.0, "dt": 0.1}, [str(d)], " (v channel)")
+    assert str(err.value) == f"observer.kind: '{mod}:C'{says}"
+
+
+def test_protocol_check_counts_arguments_as_they_are_called(tmp_path):
+    """Static and class methods take no self; ``*args`` and defaults accept the call; the
+    check of a bare instance (check_methods) counts its bound methods' arguments."""
+    d = tmp_path / "p"
+    mod = plug_module(
+        d,
+        """
+        class C:
+            def __init__(self, m, dt):
+                pass
+            @classmethod
+            def reset(cls, de0):
+                pass
+            @staticmethod
+            def estimate(de):
+                return 0.5
+            def update(self, *args, extra=1):
+                pass
+        """,
+    )
+    obs = _obs_registry().build(f"{mod}:C", {"m": 1.0, "dt": 0.1}, [str(d)])
+    assert obs.estimate(1.0) == 0.5
+    check_methods(obs.wrapped, OBS_METHODS, "observer.kind", "it")
+    with pytest.raises(PluginError) as err:
+        check_methods(sys.modules[mod].C(1.0, 0.1), {"estimate": 0}, "f", "it")
+    assert str(err.value) == (
+        "f: it: estimate(de) does not accept 0 positional arguments (the protocol calls "
+        "estimate() with 0)"
+    )
+
+
+def test_a_plugin_rejecting_its_params_names_them_on_one_line(tmp_path):
+    """A ConfigError of the plug-in's constructor is its own message; any other exception is
+    named with the params it was given; both cut to one line of at most 300 characters."""
+    d = tmp_path / "p"
+    mod = plug_module(
+        d,
+        """
+        from wmr.errors import ConfigError
+        class C:
+            def __init__(self, m, mode="ok"):
+                if mode == "config":
+                    raise ConfigError("observer.params.mode: bad\\n  news")
+                if mode == "long":
+                    raise ValueError("x" * 400)
+                raise ValueError(f"gain must be > 0, got {mode}")
+            def reset(self, de0):
+                pass
+            def estimate(self, de):
+                return 0.0
+            def update(self, tau, de):
+                pass
+        """,
+    )
+    reg = _obs_registry()
+    spec = f"{mod}:C"
+    cases = [
+        (
+            {"mode": "config"},
+            " (v channel)",
+            " (v channel) rejects its params: observer.params.mode: bad news",
+        ),
+        (
+            {"mode": -1},
+            " (v channel)",
+            " (v channel) rejects its params {'m': 1.0, "
+            "'mode': -1}: ValueError: gain must be > 0, got -1",
+        ),
+        (
+            {"mode": "long"},
+            "",
+            " rejects its params {'m': 1.0, 'mode': 'long'}: ValueError: " + "x" * 297 + "...",
+        ),
+    ]
+    for params, label, says in cases:
+        with pytest.raises(PluginError) as err:
+            if label:
+                reg.build(spec, {"m": 1.0, **params}, [str(d)], label)
+            else:
+                reg.build(spec, {"m": 1.0, **params}, [str(d)])
+        assert str(err.value) == f"observer.kind: {spec!r}{says}"
