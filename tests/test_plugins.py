@@ -510,19 +510,32 @@ def test_load_object_imports_from_plugin_path_once_and_restores_sys_path(tmp_pat
 
 
 def test_an_edited_package_plugin_is_imported_anew(tmp_path):
-    """A package plug-in (``pkg/__init__.py``) is the file checked for edits: an edited
-    ``__init__.py`` is read again, an unchanged one is not."""
+    """A package plug-in is imported anew when any of its imported files is edited (its
+    ``__init__.py`` or a submodule), and only then: a submodule imported later is no edit, nor
+    is a stand-in without a file among its modules."""
     name = f"wmr_test_pkg_{next(_SEQ)}"
-    init = tmp_path / name / "__init__.py"
-    init.parent.mkdir()
-    init.write_text("G = 1\n")
-    first = load_object(f"{name}:G", "observer.kind", [str(tmp_path)])
+    pkg = tmp_path / name
+    pkg.mkdir()
+    # a stand-in object in sys.modules among its submodules (as six.moves), with no file
+    shim = "import sys, types\nsys.modules[__name__ + '.shim'] = types.SimpleNamespace()\n"
+    (pkg / "__init__.py").write_text(shim + "G = 1\n")
+    (pkg / "law.py").write_text("H = 10\n")
+    path = [str(tmp_path)]
+    assert load_object(f"{name}:G", "observer.kind", path) == 1
     module = sys.modules[name]
-    assert first == 1 and load_object(f"{name}:G", "f", [str(tmp_path)]) == 1
-    assert sys.modules[name] is module  # unchanged: not imported again
-    init.write_text("G = 2\n")
-    _touch_later(init)
-    assert load_object(f"{name}:G", "observer.kind", [str(tmp_path)]) == 2
+    assert load_object(f"{name}.law:H", "observer.kind", path) == 10  # a submodule, later
+    law = sys.modules[f"{name}.law"]
+    assert (
+        load_object(f"{name}:G", "f", path) == 1 and load_object(f"{name}.law:H", "f", path) == 10
+    )
+    assert sys.modules[name] is module and sys.modules[f"{name}.law"] is law  # not again
+    (pkg / "law.py").write_text("H = 20\n")
+    _touch_later(pkg / "law.py")
+    assert load_object(f"{name}.law:H", "observer.kind", path) == 20
+    assert sys.modules[name] is not module  # the package is imported anew, whole
+    (pkg / "__init__.py").write_text(shim + "G = 2\n")
+    _touch_later(pkg / "__init__.py")
+    assert load_object(f"{name}:G", "observer.kind", path) == 2
 
 
 @pytest.mark.parametrize("namespace", [False, True], ids=["package", "namespace package"])

@@ -62,9 +62,9 @@ def channel_params(params: Mapping, channel: int) -> dict:
 
 
 #: Plug-in modules this module imported from a plugin_path directory: top-level name -> (file,
-#: modification time [ns]). Only these are ever re-imported (edited, or another directory's
-#: module of the same name); a module that came from sys.path is never replaced.
-_LOADED: dict[str, tuple[str, int]] = {}
+#: :func:`_stamp`). Only these are ever re-imported (edited, or another directory's module of
+#: the same name); a module that came from sys.path is never replaced.
+_LOADED: dict[str, tuple[str, tuple]] = {}
 
 
 def _origin(spec) -> str | None:
@@ -83,8 +83,22 @@ def _mtime(path: str | None) -> int:
         return 0
 
 
+def _modules_of(top: str) -> list[str]:
+    """The names in sys.modules of ``top`` and its submodules."""
+    return [n for n in list(sys.modules) if n == top or n.startswith(top + ".")]
+
+
+def _stamp(top: str) -> tuple:
+    """Each imported module of ``top`` (a package's submodules too) with its file's modification
+    time [ns]: an edit of any of their files changes it."""
+    return tuple(
+        (n, _mtime(_origin(getattr(sys.modules[n], "__spec__", None))))
+        for n in sorted(_modules_of(top))
+    )
+
+
 def _forget(top: str) -> None:
-    for name in [n for n in sys.modules if n == top or n.startswith(top + ".")]:
+    for name in _modules_of(top):
         del sys.modules[name]
 
 
@@ -107,8 +121,12 @@ def _import(module: str, path: Iterable[str]):
     cached = sys.modules.get(top)
     if cached is not None:
         had = _origin(getattr(cached, "__spec__", None)) or getattr(cached, "__file__", None)
-        if had == origin and (top not in _LOADED or _LOADED[top] == (origin, _mtime(origin))):
-            return importlib.import_module(module)  # the very file, unchanged (or not ours)
+        if top not in _LOADED and had == origin:
+            return importlib.import_module(module)  # the very file, not ours: never replaced
+        if had == origin and _LOADED.get(top) == (origin, _stamp(top)):  # ours, unchanged
+            obj = importlib.import_module(module)
+            _LOADED[top] = (origin, _stamp(top))  # with a submodule imported just now
+            return obj
         if top not in _LOADED and had != origin:
             raise ImportError(
                 f"a module {top!r} is already imported from {had or 'built-in'}; rename {origin}"
@@ -124,7 +142,7 @@ def _import(module: str, path: Iterable[str]):
                 sys.path.remove(p)
             except ValueError:
                 pass
-    _LOADED[top] = (origin, _mtime(origin))
+    _LOADED[top] = (origin, _stamp(top))
     return obj
 
 
