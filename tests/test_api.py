@@ -256,7 +256,7 @@ def test_controller_defaults_bind_signals_and_name_the_class():
             return 0.0, 0.0
 
         def record(self, j):
-            a, b = self._signal_arrays  # the base bind's views, in the order of signals
+            a, b = self.signal_arrays  # the base bind's views, in the order of signals
             a[j] = float(self.m.step)
             b[j] = self.m.t
 

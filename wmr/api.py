@@ -126,6 +126,8 @@ class Controller(ABC):
         name: Shown in errors and stored in the trace's metadata (``controller``).
         signals: Names of per-step signals the controller records into the trace
             (:meth:`record`), e.g. its internal states.
+        signal_arrays: After :meth:`bind` (the default one): one writable view of the trace's
+            array per name of ``signals``, in that order; ``record(j)`` writes element ``j``.
     """
 
     name: str = ""
@@ -145,8 +147,9 @@ class Controller(ABC):
         taken (the commanded torques clipped by the actuator; a DC motor also by its speed)."""
 
     def bind(self, arrays: dict) -> None:
-        """Receive the preallocated trace arrays named by :attr:`signals` (called once)."""
-        self._signal_arrays = [memoryview(arrays[name]) for name in self.signals]
+        """Receive the preallocated trace arrays named by :attr:`signals` (called once) and keep
+        views of them in :attr:`signal_arrays` (memoryviews: a scalar write allocates nothing)."""
+        self.signal_arrays = [memoryview(arrays[name]) for name in self.signals]
 
     def record(self, j: int) -> None:
         """Write the values of :attr:`signals` at record index ``j`` (after ``compute``)."""
