@@ -62,7 +62,7 @@ MODULE_TESTS = {
     "wmr.plants.mujoco_actuators": ["tests/test_mujoco_plant.py", "tests/test_actuators.py"],
     "wmr.batch.ideal": ["tests/test_batch.py"],
     "wmr.batch.control": ["tests/test_batch.py"],
-    "wmr.batch.observers": ["tests/test_batch.py"],
+    "wmr.batch.observers": ["tests/test_batch_observers.py"],
     "wmr.batch.aware": ["tests/test_batch.py"],
 }
 # An entry may also hold pytest options, e.g. "--deselect", "tests/test_x.py::test_slow": a test
