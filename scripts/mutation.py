@@ -60,7 +60,7 @@ MODULE_TESTS = {
     "wmr.plants.damped": ["tests/test_actuators.py", "tests/test_ideal_plant.py"],
     "wmr.plants.mujoco": ["tests/test_mujoco_plant.py", "tests/test_divergence.py"],
     "wmr.plants.mujoco_actuators": ["tests/test_mujoco_plant.py", "tests/test_actuators.py"],
-    "wmr.batch.ideal": ["tests/test_batch.py"],
+    "wmr.batch.ideal": ["tests/test_batch_ideal.py"],
     "wmr.batch.control": ["tests/test_batch_control.py"],
     "wmr.batch.observers": ["tests/test_batch_observers.py"],
     "wmr.batch.aware": ["tests/test_batch.py"],
