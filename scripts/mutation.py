@@ -63,7 +63,7 @@ MODULE_TESTS = {
     "wmr.batch.ideal": ["tests/test_batch_ideal.py"],
     "wmr.batch.control": ["tests/test_batch_control.py"],
     "wmr.batch.observers": ["tests/test_batch_observers.py"],
-    "wmr.batch.aware": ["tests/test_batch.py"],
+    "wmr.batch.aware": ["tests/test_batch_aware.py"],
 }
 # An entry may also hold pytest options, e.g. "--deselect", "tests/test_x.py::test_slow": a test
 # deselected there is never run against the module's mutants (mutmut maps tests to functions in
