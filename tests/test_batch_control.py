@@ -220,9 +220,11 @@ def _atan_witness(c: float, k: float) -> float | None:
 @pytest.mark.parametrize("law", ["paper", "kanayama"])
 def test_the_laws_are_wmr_controllers_laws(law):
     """PaperLaw / KanayamaLaw of N runs against make_law's scalar law of each run: exact (the
-    C library's arctan): bit for bit; NumPy's arctan: within 2 ulp of the command's terms
-    (arctan's last bit, times rho1 (2/pi) <= 1 and rho3 (2/pi) <= 1: <= 2 ulp of ~2); at an
-    x_e where NumPy's arctan differs, exact is the C library's and the default NumPy's."""
+    C library's arctan): bit for bit. NumPy's arctan may differ from the C library's in the
+    last bit (<= 2.2e-16, |atan| < pi/2), times rho (2/pi) <= 1.02, which may move the rounding
+    of the sum by one ulp more: v_c (|v_c| < 4, ulp 4.4e-16) within 4 eps, w_c (|w_c| < 8)
+    within 8 eps (Kanayama's law has no arctan: bit for bit). At an x where NumPy's arctan
+    changes v_c, exact is the C library's."""
     runs = _trajectory_runs(law)
     n = len(runs)
     m = BatchMeasurement(n, dt=runs[0].control_dt, robots=ROBOTS, mode="trajectory")
@@ -251,6 +253,8 @@ def test_the_laws_are_wmr_controllers_laws(law):
             want = laws[i](m.x_e[i], m.y_e[i], m.theta_e[i], m.v_r[i], m.omega_r[i])
             assert (v_c[i], w_c[i]) == want, (j, i)
             assert abs(v_f[i] - want[0]) <= 4 * EPS and abs(w_f[i] - want[1]) <= 8 * EPS
+            if law == "kanayama":  # no arctan: NumPy's cos and sin are the C library's
+                assert (v_f[i], w_f[i]) == want
         if j == 0 and law == "paper":  # NumPy's arctan, by default
             assert odd_x is None or v_f[1] != v_c[1]
             assert odd_th is None or w_f[2] != w_c[2]
@@ -260,7 +264,7 @@ def test_velocity_reference_rates_are_the_run_s_constants_through_a_reset():
     """In velocity mode the recorded rates are the measurement's (per run) from reset on,
     and a reset restores them after compute has run."""
     runs = _velocity_runs("dob")
-    batch = _run_pair(runs, _velocity_inputs(3, 3, seed=4), episodes=1)
+    batch = _run_pair(runs, _velocity_inputs(3, 3, seed=4), episodes=2)
     assert batch.arrays["v_ref_rate"].tolist() == [0.1, 0.2, 0.1 * 3]
     assert batch.arrays["omega_ref_rate"].tolist() == [-0.2, -0.4, -0.2 * 3]
 
@@ -311,3 +315,34 @@ def test_which_scenarios_have_a_vectorized_form():
                 ctl(replace(vel, actuator=dc), anti_windup=aw, allocation=al)
             )
     assert BC.vectorizable(replace(vel, actuator=dc))  # "none" on a DC motor: eq. 22 as is
+
+
+def test_a_constant_velocity_error_integrates_and_maps_to_the_wheels_in_closed_form():
+    """No observer, e' held at c per run and channel: after k steps e = k dt c (trapezoid of
+    a constant), tau = -(kp e + kd e') (eq. 22), and the wheels are (r/2) (tau_v +- tau_w / R)
+    of each run's own robot; to 1e-12 (k = 50 sums of ~1e-3: rounding ~1e-15)."""
+    runs = _velocity_runs("none")
+    m = BatchMeasurement(3, dt=runs[0].control_dt, robots=ROBOTS, mode="velocity")
+    batch = BC.PaperBatch(runs, ROBOTS, m)
+    c_v, c_w = np.array([0.2, -0.3, 0.5]), np.array([-0.1, 0.4, 0.25])
+    m.v_d[:] = 1.0
+    m.omega_d[:] = 0.5
+    m.v[:] = 1.0 + c_v
+    m.omega[:] = 0.5 + c_w
+    batch.reset(m)
+    k = 50
+    for _ in range(k + 1):
+        tau_r, tau_l = batch.compute(m)
+    dt = runs[0].control_dt
+    kp = np.array([sc.gains.kp for sc in runs]).T
+    kd = np.array([sc.gains.kd for sc in runs]).T
+    e_v, e_w = k * dt * c_v, k * dt * c_w
+    np.testing.assert_allclose(batch.arrays["e_v"], e_v, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(batch.arrays["e_w"], e_w, rtol=0, atol=1e-12)
+    tau_v = -(kp[0] * e_v + kd[0] * c_v)
+    tau_w = -(kp[1] * e_w + kd[1] * c_w)
+    r = np.array([rb.r for rb in ROBOTS])
+    big_r = np.array([rb.R for rb in ROBOTS])
+    np.testing.assert_allclose(tau_r, 0.5 * r * (tau_v + tau_w / big_r), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(tau_l, 0.5 * r * (tau_v - tau_w / big_r), rtol=0, atol=1e-12)
+    assert not batch.arrays["delta_hat_v"].any() and not batch.arrays["delta_hat_w"].any()

@@ -108,7 +108,11 @@ def _drive(batch, singles, k, seed, scale=1.0) -> None:
         assert all(p.t == (j + 1) * DT for p in singles)
 
 
-@pytest.mark.parametrize("dist", [_per_run, _shared, _omega_only, _v_only, lambda i: ()], ids=str)
+@pytest.mark.parametrize(
+    "dist",
+    [_per_run, _shared, _omega_only, _v_only, lambda i: ()],
+    ids=["per-run", "shared", "omega-only", "v-only", "none"],
+)
 def test_each_run_is_its_single_plant_bit_for_bit(dist):
     """300 steps (0.3 s: every step's switch-on and switch-off, the payload events) with
     random torques, then a reset and the same again: each run's state is its single
@@ -308,3 +312,29 @@ def test_a_step_allocates_nothing():
     finally:
         tracemalloc.stop()
     assert peak - start < 8 * n // 2
+
+
+def test_constant_torques_without_disturbance_follow_the_closed_form():
+    """No disturbance, torques held: v = v0 + t tau_v / m_v, omega = w0 + t tau_w / m_w with
+    tau_v = (tau_r + tau_l) / r, tau_w = R (tau_r - tau_l) / r of each run's own robot, and
+    theta = theta0 + w0 t + tau_w t^2 / (2 m_w); to 1e-12 (200 steps of ~1e-3 increments)."""
+    runs = _runs(lambda i: ())
+    batch = BI.IdealBatch(runs, ROBOTS)
+    batch.reset(POSES, V0, W0)
+    tau_r, tau_l = np.array([0.3, -0.2, 0.5]), np.array([0.1, 0.4, 0.5])
+    k = 200
+    for _ in range(k):
+        batch.step(tau_r, tau_l)
+    t = k * DT
+    r = np.array([rb.r for rb in ROBOTS])
+    big_r = np.array([rb.R for rb in ROBOTS])
+    m_v = np.array([rb.m_v for rb in ROBOTS])
+    m_w = np.array([rb.m_w for rb in ROBOTS])
+    tau_v, tau_w = (tau_r + tau_l) / r, big_r * (tau_r - tau_l) / r
+    np.testing.assert_allclose(batch.v, V0 + t * tau_v / m_v, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(batch.omega, W0 + t * tau_w / m_w, rtol=0, atol=1e-12)
+    theta = POSES[2] + W0 * t + 0.5 * tau_w * t * t / m_w
+    np.testing.assert_allclose(batch.theta, theta, rtol=0, atol=1e-12)
+    # rolling: the wheels turn at (v +- R omega) / r
+    np.testing.assert_allclose(batch.wheel_speed_r, (batch.v + big_r * batch.omega) / r, atol=1e-12)
+    assert not batch.d_v.any() and not batch.d_w.any()

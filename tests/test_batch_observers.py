@@ -115,13 +115,15 @@ def test_constant_disturbances_are_estimated_by_the_closed_forms():
             BO.make_batch_observer(_scenarios(kind), ROBOTS, 0, DT), delta, k
         )
 
-    # the xi-form carries g m e' (~4) beside delta_hat: 1e-12 is ~100 ulp of it over 300 steps
+    # the xi-form carries g m e' (3.5-15) beside delta_hat: its rounding (~2e-15 a step)
+    # decays at a; measured 1.4e-14, 1e-12 allows 70x
     want = delta * (1.0 - np.exp(-gamma * DT) ** steps)
     np.testing.assert_allclose(run("dob"), want, rtol=0, atol=1e-12)
     # tau - (m / dt) (e' - e'_prev) with e' unchanged: delta itself
     assert np.array_equal(run("tde"), np.broadcast_to(delta, (k, 4)))
     eso = run("eso")
-    # both poles at -30..-45 rad/s: after 3 s the transient is below exp(-90): rounding only
+    # poles at -30..-45 rad/s: after 3 s the transient is below exp(-90); what remains is
+    # rounding (measured 1.4e-14; 1e-12 allows 70x)
     np.testing.assert_allclose(eso[-1], delta, rtol=0, atol=1e-12)
     assert np.all(np.abs(eso[2] - delta) > 1e-2 * np.abs(delta))  # not at once: a low-pass
     assert not run("none").any()
