@@ -58,8 +58,19 @@ MODULE_TESTS = {
     "wmr.anti_windup": ["tests/test_saturation.py"],
     "wmr.plants.base": ["tests/test_divergence.py", "tests/test_ideal_plant.py"],
     "wmr.plants.damped": ["tests/test_actuators.py", "tests/test_ideal_plant.py"],
-    "wmr.plants.mujoco": ["tests/test_mujoco_plant.py", "tests/test_divergence.py"],
-    "wmr.plants.mujoco_actuators": ["tests/test_mujoco_plant.py", "tests/test_actuators.py"],
+    "wmr.plants.mujoco": [
+        "tests/test_mujoco_plant_contract.py",
+        "tests/test_mujoco_plant.py",
+        "tests/test_divergence.py",
+        # 60 s of simulation (2.6 s); its unwrapped theta is test_mujoco_plant_contract's
+        "--deselect",
+        "tests/test_mujoco_plant.py::test_multi_lap_circle_keeps_tracking",
+    ],
+    "wmr.plants.mujoco_actuators": [
+        "tests/test_mujoco_plant_contract.py",
+        "tests/test_mujoco_plant.py",
+        "tests/test_actuators.py",
+    ],
     "wmr.batch.ideal": ["tests/test_batch.py"],
     "wmr.batch.control": ["tests/test_batch.py"],
     "wmr.batch.observers": ["tests/test_batch.py"],

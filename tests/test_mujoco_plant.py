@@ -11,6 +11,7 @@ import pytest
 from wmr import loop, metrics, presets
 from wmr.disturbances import Constant
 from wmr.errors import ConfigError
+from wmr.model import NAMES
 from wmr.params import ObserverParams
 from wmr.plants import make_plant, nominal_robot
 from wmr.plants.mujoco import MujocoPlant
@@ -238,5 +239,6 @@ def test_first_step_after_reset_carries_the_disturbance():
     sc = presets.get("paper-velocity")
     plant = make_plant("mujoco", sc)
     plant.reset((0.0, 0.0, 0.3), 0.1, 0.0)
-    assert plant.data.xfrc_applied[plant._chassis][5] == pytest.approx(-0.15, abs=2e-4)
+    chassis = plant.model.body(NAMES.chassis).id  # public lookup by name
+    assert plant.data.xfrc_applied[chassis][5] == pytest.approx(-0.15, abs=2e-4)
     assert plant.d_w == pytest.approx(0.15, abs=1e-12)
