@@ -163,33 +163,39 @@ def test_state_read_back_is_mujocos_own_state(source):
 
 
 def test_reset_places_the_robot_and_the_step_reads_the_state_after_it():
-    """reset: P at the pose, the chassis moving at (v, omega), the wheels rolling without slip
-    at (v +- omega R) / r; each step advances t by dt and the readings are of the new state
-    (mj_step2 then mj_step1: sensors computed after the integration, not one step stale)."""
-    plant = free_plant(dt=3 * H)
+    """reset: P at the pose, the chassis moving at (v, omega) in the plane, the wheels rolling
+    without slip at (v +- omega R) / r, no command left over from an earlier run; each step
+    advances t by dt and the readings are of the new state (mj_step2 then mj_step1: sensors
+    computed after the integration, not one step stale)."""
+    plant = free_plant(dt=2 * H, actuator=ActuatorSpec(torque_limit=math.inf))
+    assert (plant.t, plant.x, plant.z, plant.v) == (0.0, 0.0, 0.0, 0.0)  # before any reset
+    plant.reset((0.0, 0.0, 0.0), 0.0, 0.0)
+    plant.step(0.3, -0.2)  # a command, then a new run
     calls = []
     plant.frame_callback = lambda p: calls.append((p.t, p.x))
     plant.reset((1.5, -0.5, 0.6), 0.8, 0.5)
+    d, i = plant.data, ids(plant.model)
+    assert list(d.ctrl) == [0.0, 0.0]
     assert (plant.t, plant.x, plant.y) == (0.0, 1.5, -0.5)
     assert plant.theta == pytest.approx(0.6, abs=1e-12)  # the quaternion's rounding
-    # 1e-12: the velocimeter and gyro at P of the reset's qvel, rounding of cos/sin only
-    assert plant.v == pytest.approx(0.8, abs=1e-12)
-    assert plant.omega == pytest.approx(0.5, abs=1e-12)
+    # 1e-12: P's velocity in its frame from the reset's qvel, rounding of cos/sin only
+    np.testing.assert_allclose(site_velocity(plant), [0, 0, 0.5, 0.8, 0, 0], atol=1e-12)
+    assert (plant.v, plant.omega) == pytest.approx((0.8, 0.5), abs=1e-12)
     assert plant.wheel_speed_r == (0.8 + 0.5 * HALF_TRACK) / R_W
     assert plant.wheel_speed_l == (0.8 - 0.5 * HALF_TRACK) / R_W
     assert calls == [(0.0, 1.5)]
     for k in (1, 2):
         plant.step(0.0, 0.0)
-        assert plant.t == k * 3 * H
-        d = plant.data
-        assert d.time == pytest.approx(k * 3 * H, abs=1e-15)  # three physics steps each
+        assert plant.t == k * 2 * H
+        assert d.time == pytest.approx(k * 2 * H, abs=1e-15)  # two physics steps each
         fresh = copy.copy(d)
         mujoco.mj_forward(plant.model, fresh)  # the sensors of the state now in qpos, qvel
         np.testing.assert_array_equal(fresh.sensordata, d.sensordata)
-        assert plant.x == fresh.site_xpos[ids(plant.model)["site"]][0]
+        assert plant.x == fresh.site_xpos[i["site"]][0]
         assert calls[-1] == (plant.t, plant.x)
     assert len(calls) == 3
-    assert plant.x > 1.5 + 0.8 * 6 * H * 0.8  # it moved along the heading 0.6 rad
+    # it moved along the heading 0.6 rad at 0.8 m/s for 4 ms (to the turn's curvature)
+    assert plant.x - 1.5 == pytest.approx(0.8 * 4 * H * math.cos(0.6), rel=1e-2)
 
 
 def test_theta_is_unwrapped_from_the_requested_heading():
@@ -298,10 +304,10 @@ def test_every_physics_substep_gets_its_own_step_mean(channel):
 
 def test_payload_events_add_mass_at_their_step_and_reset_removes_it():
     """A constant 20 N push in free flight accelerates the robot's COM at F / m: 8.75 kg
-    before the first event (t = 5 ms), + 2 kg from step 5, + 1.5 kg more from step 8; the pose
-    stays where it was (mj_setConst resets qpos: the plant restores it); a reset restores the
-    chassis' mass and the unloaded acceleration."""
-    events = (PayloadEvent(time=0.005, mass=2.0), PayloadEvent(time=0.008, mass=1.5))
+    before the first event (t = 1 ms: step 1), + 2 kg from step 1, + 1.5 kg more from step 4
+    (t = 3.5 ms, due at the next step); the pose stays where it was (mj_setConst resets qpos:
+    the plant restores it); a reset restores the chassis' mass and the unloaded acceleration."""
+    events = (PayloadEvent(time=0.001, mass=2.0), PayloadEvent(time=0.0035, mass=1.5))
     dist = (D.Constant(channel="v", amplitude=-20.0),)  # -d_v = +20 N along the heading
     plant = free_plant(disturbances=dist, events=events)
     m, d, i = plant.model, plant.data, ids(plant.model)
@@ -317,18 +323,18 @@ def test_payload_events_add_mass_at_their_step_and_reset_removes_it():
         plant.reset((1.0, -0.5, 0.0), 0.0, 0.0)
         assert m.body_mass[i["chassis"]] == m0
         v, x = [com_velocity()], [plant.x]
-        for _ in range(11):
+        for _ in range(7):
             plant.step(0.0, 0.0)
             v.append(com_velocity())
             x.append(plant.x)
         dv = np.diff(v)
         # F h / m per step; 1e-6 relative: the chassis pitches by < 1e-4 rad under the push
         # (the force along its tilted heading loses < 1e-8 in x) and rounding. The steps with
-        # an event (5 and 8) are left out: there the COM itself moves towards the payload,
+        # an event (1 and 4) are left out: there the COM itself moves towards the payload,
         # which moves with the chassis' COM (pitching, 1e-5 relative faster)
-        masses = [total] * 5 + [total + 2.0] * 3 + [total + 3.5] * 3
-        keep = [k for k in range(11) if k not in (5, 8)]
-        np.testing.assert_allclose(dv[keep], 20.0 * H / np.array(masses)[keep], rtol=1e-6)
+        masses = np.array([total] + [total + 2.0] * 3 + [total + 3.5] * 3)
+        keep = [0, 2, 3, 5, 6]
+        np.testing.assert_allclose(dv[keep], 20.0 * H / masses[keep], rtol=1e-6)
         assert m.body_mass[i["chassis"]] == m0 + 3.5
         assert plant.payload == 3.5
         # continuous: P moves by about v h per step (a restart from qpos0 would jump 1.1 m)
@@ -357,7 +363,7 @@ def test_payload_removal_beyond_the_chassis_mass_is_rejected():
 def test_torque_motors_are_clipped_to_their_ctrlrange():
     """The actuator spec's torque limit becomes the motors' ctrlrange: MuJoCo applies the
     command clipped to it on each wheel; unlimited, the command itself."""
-    for limit, cmd, applied in ((1.5, (5.0, -7.0), (1.5, -1.5)), (math.inf, (5.0, -7.0), None)):
+    for limit, cmd, applied in ((1.2, (5.0, -7.0), (1.2, -1.2)), (math.inf, (5.0, -7.0), None)):
         plant = free_plant(actuator=ActuatorSpec(torque_limit=limit))
         m, d, i = plant.model, plant.data, ids(plant.model)
         assert plant.torque_limits == ((-limit, limit), (-limit, limit))
@@ -497,7 +503,12 @@ def test_tilt_and_floor_envelope_edges_and_their_messages():
         (dict(z=-0.6, ang=(0, 0, 100.0)), "P fell through the floor (z = -0.6 m)"),
         (dict(z=-0.6, ang=(0, 0, -100.0)), "P fell through the floor (z = -0.6 m)"),
         (dict(z=-0.6, lin=(-101.0, 0, 0)), "speed -101 m/s outside the +-100 m/s envelope"),
+        # a non-finite pose makes P's velocity non-finite too (the velocimeter transports the
+        # velocity along the same pose): that is the cause named
         (dict(z=math.nan), "non-finite state (v = nan m/s, omega = 0.0 rad/s)"),
+        (dict(z=math.inf), "non-finite state (v = nan m/s, omega = 0.0 rad/s)"),
+        (dict(z=-math.inf), "non-finite state (v = nan m/s, omega = 0.0 rad/s)"),
+        (dict(q=(math.nan, 0.0, 0.0, 0.0)), "non-finite state (v = nan m/s, omega = nan rad/s)"),
     ]
     for state, cause in cases:
         assert place(plant, **state) == cause, state
