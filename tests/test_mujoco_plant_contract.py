@@ -631,3 +631,24 @@ def test_metadata_describes_the_physics():
         "velocity_source": "encoders",
         "mujoco_warnings": {},
     }
+
+
+def test_dcmotor_xml_is_the_element_that_mujoco_compiles():
+    """The default names (joint "j", actuator "m") and the spec's numbers, exactly; compiled on
+    a one-joint body, MuJoCo finds the actuator by that name on that joint, with the ctrlrange
+    +- the supply voltage."""
+    from wmr.plants.mujoco import dcmotor_xml
+
+    spec = ActuatorSpec(kind="dc", torque_limit=1.5, torque_constant=0.05)
+    xml = dcmotor_xml(spec)
+    assert xml == (
+        '<dcmotor name="m" joint="j" gear="12.0" motorconst="0.025 0.025" '
+        'resistance="0.5" ctrllimited="true" ctrlrange="-24.0 24.0"/>'
+    )
+    m = mujoco.MjModel.from_xml_string(
+        '<mujoco><worldbody><body><joint name="j" type="hinge"/><geom size="0.1"/></body>'
+        f"</worldbody><actuator>{xml}</actuator></mujoco>"
+    )
+    assert m.actuator("m").trnid[0] == m.joint("j").id
+    assert tuple(m.actuator("m").ctrlrange) == (-24.0, 24.0)
+    assert dcmotor_xml(spec, "wheel", "motor").startswith('<dcmotor name="motor" joint="wheel" ')
