@@ -127,12 +127,13 @@ def test_state_read_back_is_mujocos_own_state(source):
     assert (plant.x, plant.y, plant.z) == tuple(xpos)
     rot = d.site_xmat[i["site"]].reshape(3, 3)
     # 1e-12 rad: atan2 of the quaternion sensor vs of the rotation matrix, rounding only
+    # (measured 4.4e-16)
     assert plant.theta == pytest.approx(math.atan2(rot[1, 0], rot[0, 0]), abs=1e-12)
     wr, wl = float(d.qvel[i["wr"]]), float(d.qvel[i["wl"]])
     assert (wr, wl) == (4.0, -2.5)  # no torque, no damping at rest: kept exactly
     assert (plant.wheel_speed_r, plant.wheel_speed_l) == (wr, wl)
     w = site_velocity(plant)
-    # 1e-12: the velocimeter and gyro vs mj_objectVelocity, the same transport, rounding only
+    # 1e-12: the velocimeter and gyro vs mj_objectVelocity, the same transport (measured: equal)
     if source == "body":
         assert plant.v == pytest.approx(w[3], abs=1e-12)
         assert plant.omega == pytest.approx(w[2], abs=1e-12)
@@ -179,6 +180,7 @@ def test_reset_places_the_robot_and_the_step_reads_the_state_after_it():
     assert (plant.t, plant.x, plant.y) == (0.0, 1.5, -0.5)
     assert plant.theta == pytest.approx(0.6, abs=1e-12)  # the quaternion's rounding
     # 1e-12: P's velocity in its frame from the reset's qvel, rounding of cos/sin only
+    # (measured 1.1e-16)
     np.testing.assert_allclose(site_velocity(plant), [0, 0, 0.5, 0.8, 0, 0], atol=1e-12)
     assert (plant.v, plant.omega) == pytest.approx((0.8, 0.5), abs=1e-12)
     assert plant.wheel_speed_r == (0.8 + 0.5 * HALF_TRACK) / R_W
@@ -280,23 +282,24 @@ def test_every_physics_substep_gets_its_own_step_mean(channel):
         plant.step(0.0, 0.0)
     mujoco.mj_subtreeVel(m, d)
     if channel == "v":
-        # momentum: m v_com = -(F1(T) - F1(0)) along the heading (the chassis pitches by
-        # ~1e-4 rad meanwhile: 1e-8 of the force leaves x); 1e-6 relative
+        # momentum: m v_com = -(F1(T) - F1(0)) along the heading; the chassis pitches a
+        # little under the push (the force follows its heading): measured 7.8e-12 relative;
+        # 1e-9
         vx = float(d.subtree_linvel[i["root"]][0])
-        assert vx == pytest.approx(-f1(n * H) / mass, rel=1e-6)
-        # semi-implicit Euler: x_N = h sum_{k=1..N} v_k, v_k = -F1(k h) / m
+        assert vx == pytest.approx(-f1(n * H) / mass, rel=1e-9)
+        # semi-implicit Euler: x_N = h sum_{k=1..N} v_k, v_k = -F1(k h) / m; measured 3.1e-12
+        # relative, 1e-9 (every mean held one substep late: 16 % off)
         x = sum(-f1(k * H) / mass for k in range(1, n + 1)) * H
-        # 1e-6 relative, as above; a substep mean taken one step off changes x by ~1e-2
-        assert float(d.subtree_com[i["root"]][0] - com0[0]) == pytest.approx(x, rel=1e-6)
+        assert float(d.subtree_com[i["root"]][0] - com0[0]) == pytest.approx(x, rel=1e-9)
     else:
-        # angular momentum about the COM: L_z = -(F1(T) - F1(0)) about the body z axis,
-        # which stays vertical to ~1e-6 rad (the products of inertia tilt it); 1e-6 relative
+        # angular momentum about the COM: L_z = -(F1(T) - F1(0)) about the body z axis
+        # (measured 9e-16 relative: the axis stays vertical); 1e-12
         lz = float(d.subtree_angmom[i["root"]][2])
-        assert lz == pytest.approx(-f1(n * H), rel=1e-6)
+        assert lz == pytest.approx(-f1(n * H), rel=1e-12)
         # the heading: theta = int L_z / I_zz dt, as the sum of the substeps' momenta
         izz = lz / plant.omega  # the yaw inertia of the whole robot about its COM
         th = sum(-f1(k * H) for k in range(1, n + 1)) * H / izz
-        assert plant.theta == pytest.approx(th, rel=1e-5)
+        assert plant.theta == pytest.approx(th, rel=1e-12)  # measured 7e-16
 
 
 # --- payload events --------------------------------------------------------------------------
@@ -328,17 +331,18 @@ def test_payload_events_add_mass_at_their_step_and_reset_removes_it():
             v.append(com_velocity())
             x.append(plant.x)
         dv = np.diff(v)
-        # F h / m per step; 1e-6 relative: the chassis pitches by < 1e-4 rad under the push
-        # (the force along its tilted heading loses < 1e-8 in x) and rounding. The steps with
-        # an event (1 and 4) are left out: there the COM itself moves towards the payload,
-        # which moves with the chassis' COM (pitching, 1e-5 relative faster)
+        # F h / m per step: measured within 8.3e-13 relative (the chassis pitches a little
+        # under the push, its heading carrying the force); 1e-10. The steps with an event
+        # (1 and 4) are left out: there the COM itself moves towards the payload, which moves
+        # with the chassis' COM (pitching: 2.6e-6 and 5.5e-6 relative faster)
         masses = np.array([total] + [total + 2.0] * 3 + [total + 3.5] * 3)
         keep = [0, 2, 3, 5, 6]
-        np.testing.assert_allclose(dv[keep], 20.0 * H / masses[keep], rtol=1e-6)
+        np.testing.assert_allclose(dv[keep], 20.0 * H / masses[keep], rtol=1e-10)
         assert m.body_mass[i["chassis"]] == m0 + 3.5
         assert plant.payload == 3.5
-        # continuous: P moves by about v h per step (a restart from qpos0 would jump 1.1 m)
-        assert np.all(np.abs(np.diff(x) - np.array(v[1:]) * H) < 1e-6)
+        # continuous: P moves by the COM's v h per step (measured within 1.1e-10 m: P is not
+        # the COM, which pitches); 1e-8 m (a restart from qpos0 would jump 1.1 m)
+        assert np.all(np.abs(np.diff(x) - np.array(v[1:]) * H) < 1e-8)
         assert x[0] == 1.0 and plant.y == pytest.approx(-0.5, abs=1e-9)
 
 
