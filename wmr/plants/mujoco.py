@@ -119,7 +119,6 @@ class MujocoPlant(Plant):
             )
         self._h = h
         names = M._names_for(mj_model)
-        self._names = names
         self._sig_v, self._sig_w = split_channels(disturbances)
         self._disturbed = not (self._sig_v.zero and self._sig_w.zero)
         self._at_t = (0.0, 0.0, 0.0, 0.0)  # (d_v, F1_v, d_w, F1_w) at the current time
