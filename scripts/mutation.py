@@ -68,6 +68,11 @@ MODULE_TESTS = {
     "wmr.batch.control": ["tests/test_batch.py"],
     "wmr.batch.observers": ["tests/test_batch.py"],
     "wmr.batch.aware": ["tests/test_batch.py"],
+    "wmr.batch.signals": ["tests/test_batch_signals.py"],
+    "wmr.batch.spec": ["tests/test_batch_spec.py"],
+    "wmr.batch.measure": ["tests/test_batch_measure.py"],
+    "wmr.batch.robots": ["tests/test_batch_robots.py"],
+    "wmr.plants": ["tests/test_plants_registry.py"],
 }
 # An entry may also hold pytest options, e.g. "--deselect", "tests/test_x.py::test_slow": a test
 # deselected there is never run against the module's mutants (mutmut maps tests to functions in
