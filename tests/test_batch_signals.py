@@ -288,7 +288,9 @@ def test_describe_refuses_a_layout_of_other_than_two_channels():
 
 def test_eval_allocates_no_array_of_n():
     # the hot path writes into preallocated arrays (``out=``): evaluating 4096 runs allocates
-    # nothing near one array of them (32 KiB; a loop's floats and tuples are ~100 B each)
+    # well under one float array of them (32 KiB). What it does allocate: the loop's floats
+    # and tuples (~100 B each) and NumPy's cast buffer for a step's bool mask into floats
+    # (one byte a run: measured 5.3 KB peak in all); half an array (16 KiB) separates the two
     import tracemalloc
 
     n = 4096
@@ -310,4 +312,4 @@ def test_eval_allocates_no_array_of_n():
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
-    assert peak < 8 * n // 4, peak
+    assert peak < 8 * n // 2, peak
