@@ -91,6 +91,11 @@ MODULE_TESTS = {
     "wmr.batch.control": ["tests/test_batch_control.py"],
     "wmr.batch.observers": ["tests/test_batch_observers.py"],
     "wmr.batch.aware": ["tests/test_batch_aware.py"],
+    "wmr.batch.signals": ["tests/test_batch_signals.py"],
+    "wmr.batch.spec": ["tests/test_batch_spec.py"],
+    "wmr.batch.measure": ["tests/test_batch_measure.py"],
+    "wmr.batch.robots": ["tests/test_batch_robots.py"],
+    "wmr.plants": ["tests/test_plants_registry.py"],
 }
 # An entry may also hold pytest options, e.g. "--deselect", "tests/test_x.py::test_slow": a test
 # deselected there is never run against the module's mutants (mutmut maps tests to functions in
@@ -115,8 +120,10 @@ def _fail(field: str, message: str):
 
 
 def module_path(module: str) -> str:
-    """``wmr.dynamics`` -> ``wmr/dynamics.py`` (relative to the repository root)."""
-    return module.replace(".", "/") + ".py"
+    """``wmr.dynamics`` -> ``wmr/dynamics.py``, a package ``wmr.plants`` -> its
+    ``wmr/plants/__init__.py`` (relative to the repository root)."""
+    path = module.replace(".", "/")
+    return path + "/__init__.py" if (ROOT / path).is_dir() else path + ".py"
 
 
 def load_equivalents(module: str) -> dict[str, dict]:
