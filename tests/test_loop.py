@@ -4,16 +4,24 @@ reference, long runs, reproducibility, angle wrapping, what the DOB buys, and me
 from __future__ import annotations
 
 import math
+import re
+import sys
 import warnings
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from wmr import loop, metrics, presets
+from wmr import api, loop, metrics, presets
+from wmr.actuators import ActuatorSpec
 from wmr.continuous import solve
 from wmr.dynamics import wrap_angle
+from wmr.errors import ConfigError, DivergedError, PluginError
+from wmr.params import Gains, ObserverParams
 from wmr.plants import nominal_robot
+from wmr.plants.ideal import IdealPlant
+from wmr.references import CircleReference, VelocityReference
+from wmr.scenario import InitialState, MeasurementNoise, Scenario
 from wmr.trace import BASE_SIGNALS, TRAJECTORY_SIGNALS, Trace
 
 COMPARED = ("v", "omega", "x", "y", "theta", "e_v", "e_w")
@@ -249,9 +257,6 @@ def test_metrics_without_trajectory_signals():
 
 
 def test_plant_built_for_another_control_period_is_refused():
-    from wmr.errors import ConfigError
-    from wmr.plants.ideal import IdealPlant
-
     sc = presets.get("paper-velocity").with_duration(1.0)
     plant = IdealPlant(nominal_robot(), 0.002, sc.disturbances)
     with pytest.raises(ConfigError, match=r"^control_dt: the scenario's 0.001 s differs"):
@@ -261,8 +266,6 @@ def test_plant_built_for_another_control_period_is_refused():
 def test_noise_at_a_step_does_not_depend_on_the_duration():
     """The measurement noise is drawn per step, interleaved: a longer run sees the same noise
     over the common prefix (bit-identical v_meas)."""
-    from wmr.scenario import MeasurementNoise
-
     sc = replace(presets.get("tuned-velocity"), noise=MeasurementNoise(v=1e-3, omega=1e-3, seed=4))
     short = loop.run(sc.with_duration(1.0))
     long = loop.run(sc.with_duration(5.0))
@@ -271,3 +274,645 @@ def test_noise_at_a_step_does_not_depend_on_the_duration():
     assert np.array_equal(short["omega_meas"], long["omega_meas"][:n])
     # the noise is what was asked for: std within 5 % (5001 samples: relative sd ~ 1 %)
     assert np.std(long["v_meas"] - long["v"]) == pytest.approx(1e-3, rel=0.05)
+
+
+# --- the loop's protocol, observed with probe controllers and plants --------------------------
+#
+# The probes below see what the loop passes and does; the ideal plant under held torques and no
+# disturbance has a closed form (v, omega linear in t), so the motion they cause is checked
+# against it, not against the loop's own arithmetic.
+
+UNLIMITED = ActuatorSpec(torque_limit=math.inf)
+ROBOT = nominal_robot()
+
+
+def _probe_scenario(steps=5, **kw) -> Scenario:
+    """A velocity scenario of ``steps`` control steps at 1 ms, unlimited torque, no observer."""
+    kw.setdefault("reference", VelocityReference(v=2.0, omega=1.0, v_rate=0.5, omega_rate=-0.25))
+    kw.setdefault("actuator", UNLIMITED)
+    return Scenario(
+        name=kw.pop("name", "probe"),
+        mode=kw.pop("mode", "velocity"),
+        duration=steps * kw.get("control_dt", 1e-3),
+        gains=Gains(kp=1.0, kd=1.0),
+        observer=ObserverParams(kind="none"),
+        **kw,
+    )
+
+
+class _Held(api.Controller):
+    """Holds ``torques(step)``; logs every call and a snapshot of each measurement it sees."""
+
+    name = "held"
+
+    def __init__(self, torques=lambda k: (0.0, 0.0), log=None):
+        self.torques = torques
+        self.log = [] if log is None else log
+        self.seen = []
+
+    def reset(self, m):
+        self.log.append(("reset", m.step))
+
+    def compute(self, m):
+        self.log.append(("compute", m.step))
+        self.seen.append(m.as_dict())
+        return self.torques(m.step)
+
+    def applied(self, tau_r, tau_l):
+        self.log.append(("applied", tau_r, tau_l))
+
+
+class _SpyPlant(IdealPlant):
+    """The ideal plant, logging its inputs, records and polls (with the time it is at)."""
+
+    extra_signals = ("spy_tau_sum",)
+
+    def __init__(self, sc, log=None, **kw):
+        super().__init__(ROBOT, sc.control_dt, sc.disturbances, actuator=sc.actuator, **kw)
+        self.log = [] if log is None else log
+        inner = self.step  # the torque or the DC step, whichever the loop would call
+
+        def step(u_r, u_l):
+            self.log.append(("step", u_r, u_l))
+            inner(u_r, u_l)
+
+        self.step = step
+
+    def bind(self, arrays):
+        self.arrays = arrays
+
+    def record(self, j, tau_r, tau_l):
+        self.log.append(("plant.record", j))
+        self.arrays["spy_tau_sum"][j] = tau_r + tau_l
+
+    def poll(self):
+        self.log.append(("poll", round(self.t / self.dt)))
+
+
+def test_each_step_measures_computes_records_steps_then_reports_the_applied_torques():
+    """The protocol's order: reset once, then per step compute -> controller record -> plant
+    record -> plant.step -> applied; the last step (k = n) is measured, computed and recorded
+    but not advanced; the plant is polled after the run's last chunk."""
+    log = []
+
+    class Rec(_Held):
+        signals = ("rec_j",)
+
+        def bind(self, arrays):
+            self.rec = arrays["rec_j"]
+
+        def record(self, j):
+            log.append(("record", j))
+            self.rec[j] = 10.0 + j
+
+    sc = _probe_scenario(steps=3)
+    plant = _SpyPlant(sc, log)
+    ctrl = Rec(lambda k: (0.1 * k, -0.2), log)
+    tr = loop.run(sc, plant, ctrl)
+    expected = [("reset", 0)]
+    for k in range(4):
+        expected += [("compute", k), ("record", k), ("plant.record", k)]
+        if k < 3:
+            expected += [("step", 0.1 * k, -0.2), ("applied", 0.1 * k, -0.2)]
+    expected.append(("poll", 3))
+    assert log == expected
+    assert list(tr["rec_j"]) == [10.0, 11.0, 12.0, 13.0]
+    assert list(tr["spy_tau_sum"]) == [0.1 * k - 0.2 for k in range(4)]
+    assert tr.meta["steps"] == 3 and plant.t == pytest.approx(3e-3, abs=1e-15)
+
+
+def test_the_measurement_is_the_plants_state_and_the_reference_closed_form():
+    """Constant wheel torques on the ideal plant without disturbance: v, omega are linear in t
+    (tau_v = (tau_r + tau_l) / r, tau_w = (tau_r - tau_l) R / r); the controller sees exactly
+    the plant's state, the velocity reference v + v_rate t (its rates), the applied torques of
+    the previous step, NaN for the trajectory fields; the trace records the same."""
+    tau_r, tau_l = 0.3, 0.1
+    sc = _probe_scenario(steps=20, initial=InitialState(v=0.5, omega=0.2, pose=(1.0, -2.0, 0.3)))
+    ctrl = _Held(lambda k: (tau_r, tau_l))
+    tr = loop.run(sc, "ideal", ctrl)
+    dt, r, R = 1e-3, ROBOT.r, ROBOT.R
+    t = np.arange(21) * dt
+    assert np.array_equal(tr["t"], t)  # t_k = k dt exactly
+    # closed form: the plant integrates the held torques exactly; rounding of ~20 additions
+    # of ~1e-4 to ~1: 1e-14
+    v = 0.5 + (tau_r + tau_l) / r * t / ROBOT.m_v
+    w = 0.2 + (tau_r - tau_l) * R / r * t / ROBOT.m_w
+    np.testing.assert_allclose(tr["v"], v, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(tr["omega"], w, rtol=0, atol=1e-14)
+    # the heading integrates omega exactly (quadratic in t): same rounding
+    np.testing.assert_allclose(
+        tr["theta"], 0.3 + 0.2 * t + 0.5 * (tau_r - tau_l) * R / r / ROBOT.m_w * t**2, atol=1e-14
+    )
+    assert tr["x"][0] == 1.0 and tr["y"][0] == -2.0
+    assert np.all(np.diff(tr["x"]) > 0) and np.all(np.diff(tr["y"]) > 0)  # heading ~0.3 rad
+    seen = ctrl.seen
+    assert [m["step"] for m in seen] == list(range(21))
+    for k, m in enumerate(seen):
+        assert m["t"] == t[k]
+        for f in ("v", "omega", "x", "y", "theta"):
+            assert m[f] == tr[f][k], (k, f)
+        # rolling: the encoders see (v +- R omega) / r (rounding of one sum: 1e-14)
+        assert m["wheel_speed_r"] == pytest.approx((m["v"] + R * m["omega"]) / r, abs=1e-14)
+        assert m["wheel_speed_l"] == pytest.approx((m["v"] - R * m["omega"]) / r, abs=1e-14)
+        assert (m["v_d"], m["omega_d"]) == (2.0 + 0.5 * t[k], 1.0 - 0.25 * t[k])
+        assert (m["v_d_rate"], m["omega_d_rate"]) == (0.5, -0.25)
+        expected_applied = (0.0, 0.0) if k == 0 else (tau_r, tau_l)
+        assert (m["tau_r_applied"], m["tau_l_applied"]) == expected_applied
+        for f in ("x_r", "y_r", "theta_r", "v_r", "omega_r", "x_e", "y_e", "theta_e"):
+            assert math.isnan(m[f]), f
+        assert (m["dt"], m["robot"], m["mode"]) == (dt, ROBOT, "velocity")
+        assert m["actuator"].kind == "torque" and m["actuator"].spec == UNLIMITED
+    assert np.all(tr["tau_r"] == tau_r) and np.all(tr["tau_l"] == tau_l)
+    assert np.all(tr["tau_r_applied"] == tau_r) and np.all(tr["tau_l_applied"] == tau_l)
+    assert "v_meas" not in tr and "x_r" not in tr  # no noise, velocity mode
+    # the reference a controller that records none is scored on
+    np.testing.assert_allclose(tr["v_ref"], 2.0 + 0.5 * t, rtol=0, atol=1e-15)
+
+
+def test_the_recorded_disturbance_is_the_plants_and_never_in_the_measurement():
+    """d_v, d_w are recorded (different constants per channel); the controller never sees
+    them, only their effect: v falls at d_v / m_v, omega at d_w / m_w (closed form)."""
+    from wmr import disturbances as D
+
+    sc = _probe_scenario(
+        steps=10,
+        disturbances=(
+            D.Constant(channel="v", amplitude=0.9),
+            D.Constant(channel="omega", amplitude=-0.5),
+        ),
+    )
+    ctrl = _Held()
+    tr = loop.run(sc, "ideal", ctrl)
+    assert np.all(tr["d_v"] == 0.9) and np.all(tr["d_w"] == -0.5)
+    t = tr["t"]
+    np.testing.assert_allclose(tr["v"], -0.9 * t / ROBOT.m_v, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(tr["omega"], 0.5 * t / ROBOT.m_w, rtol=0, atol=1e-15)
+    assert not any(k.startswith(("d_", "delta")) for k in ctrl.seen[0])
+
+
+def test_trajectory_mode_measures_the_reference_robot_and_the_pose_error():
+    """Trajectory mode: the robot starts at the pose whose error against the reference's start
+    is initial.pose_error; every step the controller sees the reference pose (eq. 31), its
+    speeds, the wrapped error (eq. 32), NaN for the velocity reference; the trace records the
+    reference and the error."""
+    from wmr.dynamics import pose_error
+
+    ref = CircleReference(v=1.5, omega=-0.8, pose0=(0.5, 1.0, 2.0))
+    sc = _probe_scenario(
+        steps=8,
+        mode="trajectory",
+        reference=ref,
+        initial=InitialState(v=0.3, omega=0.1, pose_error=(0.2, -0.1, 0.4)),
+    )
+    ctrl = _Held(lambda k: (0.2, -0.1))
+    tr = loop.run(sc, "ideal", ctrl)
+    x0, y0, th0 = loop.initial_pose(sc)
+    # the error of the start pose is the scenario's (pose_from_error inverts eq. 32; rounding
+    # of a rotation of ~1 m values: 1e-15)
+    assert pose_error(x0, y0, th0, *ref.pose(0.0)) == pytest.approx((0.2, -0.1, 0.4), abs=1e-15)
+    assert (tr["x"][0], tr["y"][0], tr["theta"][0]) == (x0, y0, th0)
+    for k, m in enumerate(ctrl.seen):
+        t = k * 1e-3
+        pose_r = ref.pose(t)
+        assert (m["x_r"], m["y_r"], m["theta_r"]) == pose_r
+        err = pose_error(m["x"], m["y"], m["theta"], *pose_r)
+        assert (m["x_e"], m["y_e"], m["theta_e"]) == err
+        assert (m["v_r"], m["omega_r"]) == (1.5, -0.8)
+        for f in ("v_d", "omega_d", "v_d_rate", "omega_d_rate"):
+            assert math.isnan(m[f]), f
+        assert m["mode"] == "trajectory"
+        row = tuple(tr[s][k] for s in TRAJECTORY_SIGNALS)
+        assert row == pose_r + err
+        assert (m["x"], m["y"], m["theta"], m["v"], m["omega"]) == tuple(
+            tr[s][k] for s in ("x", "y", "theta", "v", "omega")
+        )
+    assert "v_ref" not in tr  # no velocity reference to score in trajectory mode
+
+
+def test_velocity_mode_starts_at_the_initial_pose():
+    sc = _probe_scenario(steps=1, initial=InitialState(pose=(3.0, 4.0, -1.0)))
+    assert loop.initial_pose(sc) == (3.0, 4.0, -1.0)
+    ctrl = _Held()
+    loop.run(sc, "ideal", ctrl)
+    assert (ctrl.seen[0]["x"], ctrl.seen[0]["y"], ctrl.seen[0]["theta"]) == (3.0, 4.0, -1.0)
+
+
+def test_record_every_keeps_every_nth_step_and_the_controller_records_at_those_only():
+    """record_every = 3 over 10 steps: samples of steps 0, 3, 6, 9 (n // 3 + 1 of them); the
+    controller's record gets the sample index; the run still takes all 10 steps."""
+    calls = []
+
+    class Rec(_Held):
+        signals = ("rec_step",)
+
+        def bind(self, arrays):
+            self.out = arrays["rec_step"]
+
+        def compute(self, m):
+            self.k = m.step
+            return 0.1, 0.1
+
+        def record(self, j):
+            calls.append(j)
+            self.out[j] = self.k
+
+    sc = replace(_probe_scenario(steps=10), record_every=3)
+    plant = _SpyPlant(sc)
+    tr = loop.run(sc, plant, Rec())
+    assert len(tr) == 4 and calls == [0, 1, 2, 3]
+    assert list(tr["rec_step"]) == [0.0, 3.0, 6.0, 9.0]
+    assert np.array_equal(tr["t"], np.array([0, 3, 6, 9]) * 1e-3)
+    assert sum(1 for e in plant.log if e[0] == "step") == 10
+    assert tr.meta["steps"] == 10 and tr.meta["record_every"] == 3
+    # v at the samples: the closed form at steps 0, 3, 6, 9 (tau_v = 0.2 / r held)
+    np.testing.assert_allclose(tr["v"], 0.2 / ROBOT.r * tr["t"] / ROBOT.m_v, rtol=0, atol=1e-15)
+
+
+def test_a_torque_limit_clips_what_reaches_the_plant_and_the_applied_report():
+    """A 0.4 N m torque source: commands beyond it are clipped both ways; the plant moves under
+    the clipped torques (closed form), applied() and the next measurement get them, the trace
+    keeps the command (tau_*) and the applied torque (tau_*_applied)."""
+    cmds = {0: (1.0, -1.0), 1: (-2.0, 3.0), 2: (0.25, -0.3)}
+    sc = _probe_scenario(steps=3, actuator=ActuatorSpec(torque_limit=0.4))
+    ctrl = _Held(lambda k: cmds.get(k, (0.0, 0.0)))
+    plant = _SpyPlant(sc)
+    tr = loop.run(sc, plant, ctrl)
+    clipped = [(0.4, -0.4), (-0.4, 0.4), (0.25, -0.3)]
+    assert [e[1:] for e in plant.log if e[0] == "step"] == clipped
+    assert [e[1:] for e in ctrl.log if e[0] == "applied"] == clipped
+    assert [(m["tau_r_applied"], m["tau_l_applied"]) for m in ctrl.seen] == [(0.0, 0.0)] + clipped
+    assert list(tr["tau_r"]) == [1.0, -2.0, 0.25, 0.0]
+    assert list(tr["tau_l"]) == [-1.0, 3.0, -0.3, 0.0]
+    assert list(tr["tau_r_applied"]) == [0.4, -0.4, 0.25, 0.0]
+    assert list(tr["tau_l_applied"]) == [-0.4, 0.4, -0.3, 0.0]
+    # omega after step 0: the clipped pair's tau_w = 0.8 R / r held for 1 ms (rounding 1e-16)
+    assert tr["omega"][1] == pytest.approx(0.8 * ROBOT.R / ROBOT.r * 1e-3 / ROBOT.m_w, abs=1e-16)
+    assert tr.meta["torque_limit"] == [[-0.4, 0.4], [-0.4, 0.4]]
+
+
+def test_a_dc_motor_gets_the_drivers_voltages_and_reports_the_torques_at_the_wheel_speeds():
+    """A DC actuator: the plant holds the driver's voltages, and the applied torques are the
+    driver's clip at the wheel speeds the controller measured (right and left differ: the
+    robot turns), the same the trace records as tau_*_applied."""
+    spec = ActuatorSpec(kind="dc", torque_limit=1.5)
+    sc = _probe_scenario(steps=6, actuator=spec, initial=InitialState(v=1.0, omega=3.0))
+    ctrl = _Held(lambda k: (2.0, -0.5 + 0.1 * k))  # right beyond the clamp
+    plant = _SpyPlant(sc)
+    tr = loop.run(sc, plant, ctrl)
+    drive = plant.actuator.drive
+    steps_ = [e[1:] for e in plant.log if e[0] == "step"]
+    applied = [e[1:] for e in ctrl.log if e[0] == "applied"]
+    for k in range(6):
+        m = ctrl.seen[k]
+        assert m["wheel_speed_r"] != m["wheel_speed_l"]
+        u_r, u_l, a_r, a_l = drive(2.0, -0.5 + 0.1 * k, m["wheel_speed_r"], m["wheel_speed_l"])
+        assert steps_[k] == (u_r, u_l) and applied[k] == (a_r, a_l)
+        assert (tr["tau_r_applied"][k], tr["tau_l_applied"][k]) == (a_r, a_l)
+        assert a_r < 2.0 and u_r != a_r  # clipped; a voltage is not a torque
+    assert tr.meta["actuator"]["kind"] == "dc"
+
+
+def test_noise_is_the_seeded_stream_interleaved_v_omega_per_step():
+    """Measurement noise: the controller's v, omega are the plant's plus the seed's standard
+    normals scaled by (noise.v, noise.omega), drawn (v, omega) per step in step order (so
+    across the loop's chunks of steps); the trace keeps the plant's v and what was seen.
+    At rest with zero torque the plant's v, omega are exactly 0: the noise is exact."""
+    n = 600  # past two chunks of draws
+    sc = replace(
+        _probe_scenario(steps=n, reference=VelocityReference()),
+        noise=MeasurementNoise(v=0.01, omega=0.03, seed=7),
+        record_every=2,
+    )
+    ctrl = _Held()
+    tr = loop.run(sc, "ideal", ctrl)
+    expected = np.random.default_rng(7).standard_normal((n + 1, 2)) * [0.01, 0.03]
+    assert np.array_equal([m["v"] for m in ctrl.seen], expected[:, 0])
+    assert np.array_equal([m["omega"] for m in ctrl.seen], expected[:, 1])
+    assert np.array_equal(tr["v_meas"], expected[::2, 0])
+    assert np.array_equal(tr["omega_meas"], expected[::2, 1])
+    assert np.all(tr["v"] == 0.0) and np.all(tr["omega"] == 0.0)
+    # the velocity error the trace derives is the one the controller saw
+    assert np.array_equal(tr["de_v"], expected[::2, 0])
+    assert np.array_equal(tr["de_w"], expected[::2, 1])
+
+
+def test_external_mode_yields_each_measurement_and_returns_the_trace():
+    """external=True: the generator yields the measurement of each of the n + 1 steps, is sent
+    (tau_r, tau_l), and returns the trace: the same as a run with a controller returning
+    those torques. A recording controller given there is bound and records, but is never
+    reset, computed or told the applied torques."""
+    sc = _probe_scenario(steps=7, initial=InitialState(v=0.2, omega=-0.1))
+    torques = lambda k: (0.05 * k, 0.3 - 0.02 * k)  # noqa: E731
+
+    class Rec(_Held):
+        signals = ("rec_x",)
+
+        def bind(self, arrays):
+            self.out = arrays["rec_x"]
+
+        def record(self, j):
+            self.log.append(("record", j))
+            self.out[j] = -j
+
+    rec = Rec()
+    gen = loop.steps(sc, IdealPlant(ROBOT, 1e-3, actuator=UNLIMITED), rec, external=True)
+    ts = []
+    m = next(gen)
+    try:
+        while True:
+            assert isinstance(m, api.Measurement)
+            ts.append((m.step, m.t))
+            m = gen.send(torques(m.step))
+    except StopIteration as stop:
+        tr = stop.value
+    assert ts == [(k, k * 1e-3) for k in range(8)]
+    assert rec.log == [("record", j) for j in range(8)]
+    assert list(tr["rec_x"]) == [-float(j) for j in range(8)]
+    ref = loop.run(sc, "ideal", _Held(torques))
+    for k in ref.names:
+        assert np.array_equal(tr[k], ref[k]), k
+    assert tr.meta["controller"] == {"name": "held"}
+    # without a controller the agent is named as such
+    gen = loop.steps(sc, IdealPlant(ROBOT, 1e-3, actuator=UNLIMITED), None, external=True)
+    next(gen)
+    with pytest.raises(
+        PluginError,
+        match=re.escape(
+            "controller: agent returned 'ab' at step 1 (t = 0.001 s); expected two numbers "
+            "(tau_r, tau_l) [N m]"
+        ),
+    ):
+        gen.send((0.0, 0.0))
+        gen.send("ab")
+
+
+def test_external_mode_without_a_controller_names_the_agent_in_the_metadata():
+    sc = _probe_scenario(steps=2)
+    gen = loop.steps(sc, IdealPlant(ROBOT, 1e-3, actuator=UNLIMITED), external=True)
+    next(gen)
+    with pytest.raises(StopIteration) as stop:
+        gen.send((0.0, 0.0))
+        gen.send((0.0, 0.0))
+        gen.send((0.0, 0.0))
+    assert stop.value.value.meta["controller"] == {"name": "agent"}
+
+
+def test_external_mode_checks_the_agents_torques_whatever_controller_records():
+    """The agent's torques are checked even when the recording controller is the built-in
+    one (whose own torques the loop trusts): a non-number is a one-line PluginError."""
+    from wmr.paper_controller import make_controller
+
+    sc = presets.get("paper-velocity").with_duration(0.01)
+    plant = IdealPlant(ROBOT, 1e-3, sc.disturbances, actuator=sc.actuator)
+    gen = loop.steps(sc, plant, make_controller(sc, ROBOT), external=True)
+    next(gen)
+    with pytest.raises(PluginError, match=r"^controller: 'paper' returned a non-finite torque"):
+        gen.send((math.nan, 0.0))
+
+
+def test_a_run_needs_a_controller_unless_external():
+    sc = _probe_scenario(steps=2)
+    with pytest.raises(
+        ConfigError, match=r"^controller: the loop needs a controller \(or external=True\)$"
+    ):
+        next(loop.steps(sc, IdealPlant(ROBOT, 1e-3, actuator=UNLIMITED)))
+
+
+def test_a_non_finite_torque_from_the_builtin_controller_is_divergence_with_the_partial_trace():
+    """The paper's controller is trusted to return floats; a non-finite one (its arithmetic
+    overflowed) ends the run as diverged at that step, with the finite trace before it."""
+    from wmr.paper_controller import make_controller
+
+    sc = presets.get("paper-velocity").with_duration(0.01)
+    ctrl = make_controller(sc, ROBOT)
+    reset = ctrl.reset
+
+    def patched_reset(m):  # the controller builds its compute in reset: wrap that one
+        reset(m)
+        inner = ctrl.compute
+        ctrl.compute = lambda m: (math.inf, 0.0) if m.step == 4 else inner(m)
+
+    ctrl.reset = patched_reset
+    with pytest.raises(DivergedError) as info:
+        loop.run(sc, "ideal", ctrl)
+    err = info.value
+    assert (err.step, err.time) == (4, 4e-3)
+    assert err.cause == "non-finite wheel torque (inf, 0.0) from the controller"
+    tr = err.trace
+    assert tr.meta["status"] == "diverged" and tr.meta["steps"] == 3
+    assert np.array_equal(tr["t"], np.arange(4) * 1e-3)
+    assert "delta_hat_v" in tr  # the controller's own signals are kept
+
+
+class _Raising(api.Controller):
+    """Raises RuntimeError('boom') in ``where`` at step ``at``."""
+
+    name = "boom"
+    signals = ("boom_sig",)
+
+    def __init__(self, where, at=0):
+        self.where, self.at, self.k = where, at, -1
+
+    def _maybe(self, where):
+        if where == self.where and self.k == self.at:
+            raise RuntimeError("boom")
+
+    def bind(self, arrays):
+        self._maybe("bind")
+
+    def reset(self, m):
+        self.k = 0
+        self._maybe("reset")
+
+    def compute(self, m):
+        self.k = m.step
+        self._maybe("compute")
+        return 0.0, 0.0
+
+    def record(self, j):
+        self._maybe("record")
+
+    def applied(self, tau_r, tau_l):
+        self._maybe("applied")
+
+
+@pytest.mark.parametrize(
+    "where,at", [("bind", -1), ("reset", 0), ("compute", 3), ("record", 4), ("applied", 2)]
+)
+def test_a_plugin_raising_anywhere_is_a_plugin_error_naming_it_and_the_step(where, at):
+    sc = replace(_probe_scenario(steps=6, control_dt=2e-3), record_every=2)
+    step = max(at, 0)
+    with pytest.raises(PluginError) as info:
+        loop.run(sc, "ideal", _Raising(where, at))
+    assert str(info.value) == (
+        f"controller: 'boom' raised RuntimeError at step {step} (t = {step * 2e-3:.6g} s): boom"
+    )
+
+
+def test_a_plugin_returning_nan_is_a_plugin_error_not_divergence():
+    sc = _probe_scenario(steps=3)
+    with pytest.raises(
+        PluginError,
+        match=re.escape("controller: 'held' returned a non-finite torque (0.0, nan) at step 2"),
+    ):
+        loop.run(sc, "ideal", _Held(lambda k: (0.0, math.nan) if k == 2 else (0.0, 0.0)))
+
+
+def test_a_controller_recording_a_loop_signal_is_refused_naming_the_clashes():
+    class Clash(_Held):
+        signals = ("v", "mine", "d_w", "tau_l")
+
+    with pytest.raises(
+        PluginError,
+        match=r"^controller: 'held' records signal\(s\) d_w, tau_l, v that the loop or the "
+        r"plant records already$",
+    ):
+        loop.run(_probe_scenario(steps=2), "ideal", Clash())
+
+
+def test_applied_is_called_when_overridden_on_the_class_or_the_instance_or_duck_typed():
+    sc = _probe_scenario(steps=4, actuator=ActuatorSpec(torque_limit=0.5))
+    cmd = lambda k: (1.0, 0.2)  # noqa: E731
+    got = []
+
+    class NoApplied(api.Controller):  # the protocol's no-op default
+        def compute(self, m):
+            return cmd(m.step)
+
+    inst = NoApplied()
+    loop.run(sc, "ideal", NoApplied())  # runs (nothing to observe)
+    inst.applied = lambda tr, tl: got.append(("instance", tr, tl))
+    loop.run(sc, "ideal", inst)
+
+    class Duck:  # no subclass of wmr.api.Controller
+        def reset(self, m):
+            pass
+
+        def compute(self, m):
+            return cmd(m.step)
+
+        def applied(self, tr, tl):
+            got.append(("duck", tr, tl))
+
+    loop.run(sc, "ideal", Duck())
+    assert got == [("instance", 0.5, 0.2)] * 4 + [("duck", 0.5, 0.2)] * 4
+
+
+def test_the_compute_a_controller_builds_in_reset_is_the_one_called():
+    class Builds(api.Controller):
+        def reset(self, m):
+            self.compute = lambda m: (0.1, 0.1)
+
+        def compute(self, m):
+            raise AssertionError("replaced in reset")
+
+    tr = loop.run(_probe_scenario(steps=3), "ideal", Builds())
+    assert np.all(tr["tau_r"] == 0.1)
+
+
+def test_a_controller_whose_signals_are_never_written_records_zeros():
+    class Silent(_Held):
+        signals = ("silent",)
+
+        def bind(self, arrays):
+            pass
+
+    tr = loop.run(replace(_probe_scenario(steps=5), record_every=2), "ideal", Silent())
+    assert np.array_equal(tr["silent"], np.zeros(3))
+
+
+def test_the_plant_is_polled_after_every_250_steps_and_at_the_end():
+    sc = _probe_scenario(steps=600)
+    plant = _SpyPlant(sc)
+    loop.run(sc, plant, _Held())
+    assert [e[1] for e in plant.log if e[0] == "poll"] == [250, 500, 600]
+
+
+def test_divergence_found_by_a_poll_keeps_the_recorded_samples():
+    """A plant that finds trouble in poll (MuJoCo's warning counters) ends the run as diverged
+    with the samples recorded before it, every one finite."""
+
+    class Troubled(_SpyPlant):
+        def poll(self):
+            raise self.diverged("trouble")
+
+    sc = _probe_scenario(steps=300)
+    with pytest.raises(DivergedError, match="trouble") as info:
+        loop.run(sc, Troubled(sc), _Held(lambda k: (0.01, 0.0)))
+    tr = info.value.trace
+    # polled after the first chunk: the plant is at step 250, steps 0..249 are recorded
+    assert info.value.step == 250 and len(tr) == 250
+    assert tr.meta["steps"] == 249 and tr.meta["status"] == "diverged"
+
+
+class _FakeBar:
+    made = []
+
+    def __init__(self, total, desc, unit, unit_scale, leave):
+        self.kw = dict(total=total, desc=desc, unit=unit, unit_scale=unit_scale, leave=leave)
+        self.n, self.updates, self.closed = 0, [], 0
+        _FakeBar.made.append(self)
+
+    def update(self, k):
+        self.n += k
+        self.updates.append(k)
+
+    def close(self):
+        self.closed += 1
+
+
+@pytest.fixture
+def fake_tqdm(monkeypatch):
+    import tqdm
+
+    _FakeBar.made = []
+    monkeypatch.setattr(tqdm, "tqdm", _FakeBar)
+    return _FakeBar.made
+
+
+def test_progress_bar_counts_every_step_and_closes(fake_tqdm):
+    sc = _probe_scenario(steps=600, name="bar")
+    loop.run(sc, "ideal", _Held(), progress=True)
+    (bar,) = fake_tqdm
+    assert bar.kw == dict(total=600, desc="bar [ideal]", unit="step", unit_scale=True, leave=False)
+    assert bar.updates == [250, 250, 100] and bar.closed == 1
+    loop.run(sc, "ideal", _Held(), progress=False)
+    assert len(fake_tqdm) == 1
+
+
+def test_progress_bar_closes_on_divergence(fake_tqdm):
+    sc = _probe_scenario(steps=10)
+    with pytest.raises(DivergedError):
+        loop.run(sc, "ideal", _Held(lambda k: (1e300, 1e300)), progress=True)
+    assert fake_tqdm[0].closed == 1
+
+
+@pytest.mark.parametrize(
+    "tty,steps,shown", [(True, 50_000, True), (True, 49_999, False), (False, 50_000, False)]
+)
+def test_progress_default_is_a_terminal_and_a_long_run(fake_tqdm, monkeypatch, tty, steps, shown):
+    """progress=None: a bar only on a terminal and for >= 50 000 steps. The controller raises
+    in reset, right after the bar would be made: the long run is never simulated."""
+
+    class Tty:
+        def isatty(self):
+            return tty
+
+        def write(self, s):
+            pass
+
+        def flush(self):
+            pass
+
+    monkeypatch.setattr(sys, "stderr", Tty())
+    sc = _probe_scenario(steps=steps, control_dt=0.01, record_every=100)
+    with pytest.raises(PluginError):
+        loop.run(sc, "ideal", _Raising("reset"))
+    assert len(fake_tqdm) == (1 if shown else 0)
+
+
+def test_a_plant_built_for_a_slightly_other_period_is_refused_past_rounding():
+    sc = _probe_scenario(steps=2)
+    loop.run(sc, IdealPlant(ROBOT, 1e-3 * (1 + 1e-13), actuator=UNLIMITED), _Held())  # rounding
+    with pytest.raises(ConfigError, match=r"^control_dt: the scenario's 0.001 s differs"):
+        loop.run(sc, IdealPlant(ROBOT, 1e-3 * (1 + 1e-11), actuator=UNLIMITED), _Held())

@@ -9,9 +9,14 @@ from numbers import Real
 from wmr.errors import DivergedError, PluginError, WmrError
 
 
+def name_of(controller) -> str:
+    """The controller's ``name``, or its class's name."""
+    return getattr(controller, "name", "") or type(controller).__name__
+
+
 def label(controller) -> str:
-    name = getattr(controller, "name", "") or type(controller).__name__
-    return repr(name)
+    """The name as messages quote it."""
+    return repr(name_of(controller))
 
 
 def is_builtin(controller) -> bool:

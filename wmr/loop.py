@@ -141,7 +141,9 @@ def steps(
     clip = actuator.kind == "torque"
     lo, hi = actuator.torque_range(0.0)
     label = label_of(controller) if controller is not None else "agent"
-    checked = controller is None or not is_builtin(controller)
+    # the built-in controller's torques are trusted floats; a plug-in's, and an agent's in
+    # external mode (whatever controller records), are checked
+    checked = external or not is_builtin(controller)
     if not external and controller is None:
         raise ConfigError("controller: the loop needs a controller (or external=True)")
 

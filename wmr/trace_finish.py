@@ -8,7 +8,7 @@ import json
 
 import numpy as np
 
-from wmr.controller_checks import label
+from wmr.controller_checks import label, name_of
 from wmr.errors import PluginError
 from wmr.plants.base import Plant
 from wmr.scenario import Scenario
@@ -48,7 +48,9 @@ def finalize(plant: Plant, arrays: dict, n: int, robot, clip=None, sc=None) -> N
 
 def metadata(sc: Scenario, plant: Plant, controller, n: int) -> dict:
     robot = plant.robot
-    ctrl = {"name": label(controller).strip("'")}
+    # an external run without a recording controller is driven by an agent (as the loop
+    # names it in errors)
+    ctrl = {"name": name_of(controller) if controller is not None else "agent"}
     if hasattr(controller, "metadata"):
         try:
             ctrl = controller.metadata()
