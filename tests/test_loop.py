@@ -555,7 +555,9 @@ def test_a_dc_motor_gets_the_drivers_voltages_and_reports_the_torques_at_the_whe
     driver's clip at the wheel speeds the controller measured (right and left differ: the
     robot turns), the same the trace records as tau_*_applied."""
     spec = ActuatorSpec(kind="dc", torque_limit=1.5)
-    sc = _probe_scenario(steps=6, actuator=spec, initial=InitialState(v=1.0, omega=3.0))
+    # 3.5 m/s, 3 rad/s: the right wheel at ~76 rad/s, where the back EMF leaves the driver
+    # ~0.35 N m (c (V - k_e G w) = 0.3 (24 - 0.3 w)), under the 1.5 N m it has at rest
+    sc = _probe_scenario(steps=6, actuator=spec, initial=InitialState(v=3.5, omega=3.0))
     ctrl = _Held(lambda k: (2.0, -0.5 + 0.1 * k))  # right beyond the clamp
     plant = _SpyPlant(sc)
     tr = loop.run(sc, plant, ctrl)
@@ -568,7 +570,7 @@ def test_a_dc_motor_gets_the_drivers_voltages_and_reports_the_torques_at_the_whe
         u_r, u_l, a_r, a_l = drive(2.0, -0.5 + 0.1 * k, m["wheel_speed_r"], m["wheel_speed_l"])
         assert steps_[k] == (u_r, u_l) and applied[k] == (a_r, a_l)
         assert (tr["tau_r_applied"][k], tr["tau_l_applied"][k]) == (a_r, a_l)
-        assert a_r < 2.0 and u_r != a_r  # clipped; a voltage is not a torque
+        assert a_r < 1.0 and u_r != a_r  # clipped by the speed; a voltage is not a torque
     assert tr.meta["actuator"]["kind"] == "dc"
 
 
@@ -576,24 +578,28 @@ def test_noise_is_the_seeded_stream_interleaved_v_omega_per_step():
     """Measurement noise: the controller's v, omega are the plant's plus the seed's standard
     normals scaled by (noise.v, noise.omega), drawn (v, omega) per step in step order (so
     across the loop's chunks of steps); the trace keeps the plant's v and what was seen.
-    At rest with zero torque the plant's v, omega are exactly 0: the noise is exact."""
+    With zero torque and no disturbance the plant's v, omega stay exactly at their start (each
+    step adds 0.0), so the seen values are exactly start + noise (the same float addition)."""
     n = 600  # past two chunks of draws
     sc = replace(
-        _probe_scenario(steps=n, reference=VelocityReference()),
+        _probe_scenario(
+            steps=n, reference=VelocityReference(), initial=InitialState(v=0.7, omega=-0.4)
+        ),
         noise=MeasurementNoise(v=0.01, omega=0.03, seed=7),
         record_every=2,
     )
     ctrl = _Held()
     tr = loop.run(sc, "ideal", ctrl)
-    expected = np.random.default_rng(7).standard_normal((n + 1, 2)) * [0.01, 0.03]
-    assert np.array_equal([m["v"] for m in ctrl.seen], expected[:, 0])
-    assert np.array_equal([m["omega"] for m in ctrl.seen], expected[:, 1])
-    assert np.array_equal(tr["v_meas"], expected[::2, 0])
-    assert np.array_equal(tr["omega_meas"], expected[::2, 1])
-    assert np.all(tr["v"] == 0.0) and np.all(tr["omega"] == 0.0)
-    # the velocity error the trace derives is the one the controller saw
-    assert np.array_equal(tr["de_v"], expected[::2, 0])
-    assert np.array_equal(tr["de_w"], expected[::2, 1])
+    noise = np.random.default_rng(7).standard_normal((n + 1, 2)) * [0.01, 0.03]
+    seen_v, seen_w = 0.7 + noise[:, 0], -0.4 + noise[:, 1]
+    assert np.array_equal([m["v"] for m in ctrl.seen], seen_v)
+    assert np.array_equal([m["omega"] for m in ctrl.seen], seen_w)
+    assert np.array_equal(tr["v_meas"], seen_v[::2])
+    assert np.array_equal(tr["omega_meas"], seen_w[::2])
+    assert np.all(tr["v"] == 0.7) and np.all(tr["omega"] == -0.4)
+    # the velocity error the trace derives is the one the controller saw (reference 0)
+    assert np.array_equal(tr["de_v"], seen_v[::2])
+    assert np.array_equal(tr["de_w"], seen_w[::2])
 
 
 def test_external_mode_yields_each_measurement_and_returns_the_trace():
@@ -795,7 +801,19 @@ def test_applied_is_called_when_overridden_on_the_class_or_the_instance_or_duck_
             got.append(("duck", tr, tl))
 
     loop.run(sc, "ideal", Duck())
-    assert got == [("instance", 0.5, 0.2)] * 4 + [("duck", 0.5, 0.2)] * 4
+
+    class Bare:  # duck-typed, its applied an instance attribute only
+        def __init__(self):
+            self.applied = lambda tr, tl: got.append(("bare", tr, tl))
+
+        def reset(self, m):
+            pass
+
+        def compute(self, m):
+            return cmd(m.step)
+
+    loop.run(sc, "ideal", Bare())
+    assert got == [(who, 0.5, 0.2) for who in ("instance", "duck", "bare") for _ in range(4)]
 
 
 def test_the_compute_a_controller_builds_in_reset_is_the_one_called():
@@ -821,11 +839,13 @@ def test_a_controller_whose_signals_are_never_written_records_zeros():
     assert np.array_equal(tr["silent"], np.zeros(3))
 
 
-def test_the_plant_is_polled_after_every_250_steps_and_at_the_end():
-    sc = _probe_scenario(steps=600)
+@pytest.mark.parametrize("steps,polls", [(600, [250, 500, 600]), (499, [250, 499])])
+def test_the_plant_is_polled_after_every_250_steps_and_at_the_end(steps, polls):
+    """(499 steps: steps 0..499 are two whole chunks, and no empty third one is polled.)"""
+    sc = _probe_scenario(steps=steps)
     plant = _SpyPlant(sc)
     loop.run(sc, plant, _Held())
-    assert [e[1] for e in plant.log if e[0] == "poll"] == [250, 500, 600]
+    assert [e[1] for e in plant.log if e[0] == "poll"] == polls
 
 
 def test_divergence_found_by_a_poll_keeps_the_recorded_samples():
@@ -912,7 +932,46 @@ def test_progress_default_is_a_terminal_and_a_long_run(fake_tqdm, monkeypatch, t
 
 
 def test_a_plant_built_for_a_slightly_other_period_is_refused_past_rounding():
+    # at the bound itself: dt = 2^-50 / 1e-12 makes 1e-12 dt = 2^-50 exactly, and dt + 2^-50
+    # is exact (a multiple of dt's ulp): a difference of exactly 1e-12 dt is still rounding
+    dt = 2.0**-50 / 1e-12
+    assert 1e-12 * dt == 2.0**-50 and (dt + 2.0**-50) - dt == 2.0**-50
+    sc = _probe_scenario(steps=2, control_dt=dt)
+    loop.run(sc, IdealPlant(ROBOT, dt + 2.0**-50, actuator=UNLIMITED), _Held())
     sc = _probe_scenario(steps=2)
     loop.run(sc, IdealPlant(ROBOT, 1e-3 * (1 + 1e-13), actuator=UNLIMITED), _Held())  # rounding
     with pytest.raises(ConfigError, match=r"^control_dt: the scenario's 0.001 s differs"):
         loop.run(sc, IdealPlant(ROBOT, 1e-3 * (1 + 1e-11), actuator=UNLIMITED), _Held())
+
+
+def test_plant_options_reach_the_plant_factory():
+    with pytest.raises(ConfigError, match=r"^plant: the ideal plant takes no options, got spin$"):
+        loop.run(_probe_scenario(steps=1), "ideal", _Held(), spin=1)
+
+
+def test_bad_signals_name_the_controller():
+    class Bad(_Held):
+        signals = "v_hat"
+
+    with pytest.raises(
+        PluginError, match=r"^controller: 'held'.signals must be a tuple of signal names"
+    ):
+        loop.run(_probe_scenario(steps=1), "ideal", Bad())
+
+
+def test_divergence_of_the_builtin_controller_at_the_first_step_has_no_partial_trace():
+    """Nothing was recorded before step 0's torque: no trace (not a trace of zeros)."""
+    from wmr.paper_controller import make_controller
+
+    sc = presets.get("paper-velocity").with_duration(0.01)
+    ctrl = make_controller(sc, ROBOT)
+    reset = ctrl.reset
+
+    def patched_reset(m):
+        reset(m)
+        ctrl.compute = lambda m: (0.0, math.nan)
+
+    ctrl.reset = patched_reset
+    with pytest.raises(DivergedError, match=r"non-finite wheel torque \(0.0, nan\)") as info:
+        loop.run(sc, "ideal", ctrl)
+    assert info.value.step == 0 and info.value.trace is None

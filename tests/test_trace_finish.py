@@ -160,7 +160,9 @@ def test_metadata_of_a_run():
 
 def test_an_unlimited_actuator_has_no_torque_limit_and_a_dc_motor_its_clamp_at_rest():
     assert "torque_limit" not in loop.run(_scenario(steps=1), "ideal", Held()).meta
-    dc = ActuatorSpec(kind="dc", torque_limit=1.5)
+    # at 5 V the stall torque c V = 0.3 x 5 = 1.5 N m is the clamp: at rest exactly it, at any
+    # speed less on one side (the back EMF)
+    dc = ActuatorSpec(kind="dc", torque_limit=1.5, supply_voltage=5.0)
     meta = loop.run(_scenario(steps=1, actuator=dc), "ideal", Held()).meta
     assert meta["torque_limit"] == [[-1.5, 1.5], [-1.5, 1.5]]
 
