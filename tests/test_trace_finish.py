@@ -246,17 +246,20 @@ class Breaks(IdealPlant):
         super().__init__(ROBOT, sc.control_dt, sc.disturbances, actuator=sc.actuator)
         self.at = at
         self.finalized = []
+        inner = self.step  # the torque or the DC step, whichever the loop would call
+
+        def step(u_r, u_l):
+            inner(u_r, u_l)
+            if round(self.t / self.dt) == self.at:
+                raise self.diverged("broke")
+
+        self.step = step
 
     def bind(self, arrays):
         self.arrays = arrays
 
     def record(self, j, tau_r, tau_l):
         self.arrays["spy_raw"][j] = tau_r
-
-    def step(self, u_r, u_l):
-        super().step(u_r, u_l)
-        if round(self.t / self.dt) == self.at:
-            raise self.diverged("broke")
 
     def finalize(self, arrays, n):
         self.finalized.append((n, len(arrays["t"])))
@@ -283,6 +286,27 @@ def test_partial_trace_ends_at_the_last_good_sample_clips_and_names_what_it_drop
     assert tr.meta["controller"] == {"name": "held"}
     assert plant.finalized == [(4, 4)]  # finalized once, on the kept samples only
     assert all(np.all(np.isfinite(tr[k])) for k in tr.names)
+
+
+def test_partial_trace_of_a_dc_motor_keeps_the_torques_applied_at_the_wheel_speeds():
+    """The DC driver's clip depends on the wheel speed: the partial trace keeps the applied
+    torques of each step (what applied() was told), not a clip at rest. Near the no-load speed
+    (3.5 m/s: the wheels at ~67 rad/s) the driver has ~1.2 N m of its 1.5 N m clamp left."""
+    dc = ActuatorSpec(kind="dc", torque_limit=1.5)
+    sc = _scenario(steps=10, actuator=dc, initial=InitialState(v=3.5))
+    told = []
+
+    class Told(Held):
+        def applied(self, tau_r, tau_l):
+            told.append((tau_r, tau_l))
+
+    with pytest.raises(DivergedError) as info:
+        loop.run(sc, Breaks(sc, at=4), Told((1.4, -1.4)))
+    tr = info.value.trace
+    assert len(tr) == 4  # steps 0..3 recorded; the step from 3 failed before its applied()
+    rows = [(tr["tau_r_applied"][k], tr["tau_l_applied"][k]) for k in range(4)]
+    assert rows[:3] == told
+    assert all(a_r < 1.3 and a_l == -1.4 for a_r, a_l in rows)  # the back EMF clips the right
 
 
 def test_partial_trace_drops_trailing_samples_a_controller_recorded_non_finite():
