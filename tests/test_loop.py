@@ -425,7 +425,8 @@ def test_the_measurement_is_the_plants_state_and_the_reference_closed_form():
     assert np.all(tr["tau_r"] == tau_r) and np.all(tr["tau_l"] == tau_l)
     assert np.all(tr["tau_r_applied"] == tau_r) and np.all(tr["tau_l_applied"] == tau_l)
     assert "v_meas" not in tr and "x_r" not in tr  # no noise, velocity mode
-    # the reference a controller that records none is scored on
+    # the reference a controller that records none is scored on (one product and sum of values
+    # ~2: rounding 4e-16; 1e-15)
     np.testing.assert_allclose(tr["v_ref"], 2.0 + 0.5 * t, rtol=0, atol=1e-15)
 
 
@@ -445,6 +446,7 @@ def test_the_recorded_disturbance_is_the_plants_and_never_in_the_measurement():
     tr = loop.run(sc, "ideal", ctrl)
     assert np.all(tr["d_v"] == 0.9) and np.all(tr["d_w"] == -0.5)
     t = tr["t"]
+    # v, omega ~1e-4 after 10 exact-integration steps: rounding ~1e-19; 1e-15
     np.testing.assert_allclose(tr["v"], -0.9 * t / ROBOT.m_v, rtol=0, atol=1e-15)
     np.testing.assert_allclose(tr["omega"], 0.5 * t / ROBOT.m_w, rtol=0, atol=1e-15)
     assert not any(k.startswith(("d_", "delta")) for k in ctrl.seen[0])
@@ -524,7 +526,8 @@ def test_record_every_keeps_every_nth_step_and_the_controller_records_at_those_o
     assert np.array_equal(tr["t"], np.array([0, 3, 6, 9]) * 1e-3)
     assert sum(1 for e in plant.log if e[0] == "step") == 10
     assert tr.meta["steps"] == 10 and tr.meta["record_every"] == 3
-    # v at the samples: the closed form at steps 0, 3, 6, 9 (tau_v = 0.2 / r held)
+    # v at the samples: the closed form at steps 0, 3, 6, 9 (tau_v = 0.2 / r held); v ~4e-3
+    # after 9 sums of 4e-4: rounding ~1e-18; 1e-15
     np.testing.assert_allclose(tr["v"], 0.2 / ROBOT.r * tr["t"] / ROBOT.m_v, rtol=0, atol=1e-15)
 
 

@@ -117,6 +117,7 @@ def test_delta_is_the_disturbance_plus_the_inertia_times_the_commanded_rate():
     rates = {"v_ref_rate": lambda k: 0.1 * k, "omega_ref_rate": lambda k: 2.0 - k}
     tr = loop.run(sc, "ideal", Recording(rates))
     k = np.arange(6)
+    # one product and one sum per sample: rounding 2 ulp; rtol 1e-15 (~5 ulp)
     np.testing.assert_allclose(tr["delta_v"], 0.3 + ROBOT.m_v * 0.1 * k, rtol=1e-15, atol=0)
     np.testing.assert_allclose(tr["delta_w"], -0.7 + ROBOT.m_w * (2.0 - k), rtol=1e-15, atol=0)
     # one rate only is no velocity loop to take delta of
