@@ -169,6 +169,10 @@ class MujocoBatch:
         b = self.batch
         self._k = 0
         self._next = 0
+        loaded = np.flatnonzero(self._payload).astype(np.int32)
+        if len(loaded):  # the payloads of an earlier run taken off (MujocoPlant.reset)
+            b.expand("body_mass")[loaded, self._chassis] = self._mass0[loaded]
+            self._call(b.set_const, loaded)
         self._payload.fill(0.0)
         b.reset(stage=_NONE)
         p = self._p0  # joint addresses: the same in every simulation
@@ -350,7 +354,8 @@ class MujocoBatch:
     def poll(self):
         """Runs with a MuJoCo warning (contact or constraint buffers full, bad qacc, ...): a
         bool array, or None."""
-        w = self.batch.warning[:, self._p0._poll_warnings, 0]
+        # Batch.warning is (nsim, mjNWARNING, 2) of mjWarningStat (lastinfo, number)
+        w = self.batch.warning[:, self._p0._poll_warnings, 1]
         hit = (w != 0).any(axis=1) & ~self._dead
         return hit if hit.any() else None
 
@@ -365,7 +370,7 @@ class MujocoBatch:
         meta = self._p0.metadata()
         w = self.batch.warning[i]
         meta["mujoco_warnings"] = {
-            name: int(w[j, 0]) for j, name in enumerate(MP._WARNINGS) if w[j, 0]
+            name: int(w[j, 1]) for j, name in enumerate(MP._WARNINGS) if w[j, 1]
         }
         return meta
 
