@@ -23,7 +23,8 @@ import pytest
 from wmr import disturbances as D
 from wmr import presets
 from wmr.batch.mujoco_batch import MujocoBatch
-from wmr.errors import DivergedError
+from wmr.errors import ConfigError, DivergedError
+from wmr.plants.base import SPEED_ENVELOPE, YAW_RATE_ENVELOPE
 from wmr.plants.mujoco import MujocoPlant
 from wmr.scenario import MujocoOptions, PayloadEvent
 
@@ -35,16 +36,20 @@ def _mixed(duration: float = 0.15):
     """Three runs that differ in everything a batch may vary per run: the robot's mass and
     friction, the torque limit (one unlimited), per-run disturbances (a sinusoid per run, steps
     at other times), two payload events per run
-    at other steps (40, 60, 80; 100, 90, 100), the initial state."""
+    at other steps (40, 60, 80; 60, 90, 100: two runs' events at step 60), run 2's
+    wheel radius, the initial state."""
     runs = []
     for i, (mass, friction, limit) in enumerate(
         [(9.0, 1.0, 1.0), (10.5, 0.5, math.inf), (8.0, 0.8, 0.6)]
     ):
+        robot = replace(BASE.robot, target_m_v=mass, wheel_friction=friction)
+        if i == 2:  # a robot that is compiled, not patched: its own model (initial height)
+            robot = replace(robot, wheel_radius=BASE.robot.wheel_radius * 1.1)
         runs.append(
             replace(
                 BASE.with_duration(duration),
                 name=f"m{i}",
-                robot=replace(BASE.robot, target_m_v=mass, wheel_friction=friction),
+                robot=robot,
                 actuator=replace(BASE.actuator, torque_limit=limit),
                 disturbances=(
                     D.Sinusoid("v", 0.5 * (i + 1), 12.0 + 4 * i, 40.0 * i),
@@ -52,7 +57,7 @@ def _mixed(duration: float = 0.15):
                 ),
                 events=(
                     PayloadEvent(time=0.04 + 0.02 * i, mass=1.5 + i),
-                    PayloadEvent(time=0.09 if i == 1 else 0.1, mass=1.0 - 0.25 * i),
+                    PayloadEvent(time=(0.06, 0.09, 0.1)[i], mass=1.0 - 0.25 * i),
                 ),
                 initial=replace(BASE.initial, v=0.3 * i, omega=0.2 - 0.2 * i),
             )
@@ -78,6 +83,7 @@ def _snapshot(p: MujocoPlant):
         p.data.qvel.copy(),
         p.data.xfrc_applied.copy(),
         _raw(p),
+        p.data.ctrl.copy(),
     )
 
 
@@ -131,11 +137,12 @@ def _batch(runs, nthread=2) -> MujocoBatch:
 
 
 def _assert_run_is(b: MujocoBatch, i: int, snap, k=None) -> None:
-    state, qpos, qvel, xfrc, sensors = snap
+    state, qpos, qvel, xfrc, sensors, ctrl = snap
     got = tuple(float(getattr(b, name)[i]) for name in STATE)
     assert got == state, (k, i, [n for n, a, c in zip(STATE, got, state, strict=True) if a != c])
     assert np.array_equal(b.qpos[i], qpos) and np.array_equal(b.qvel[i], qvel), (k, i)
     assert np.array_equal(b.batch.bind("xfrc_applied")[i], xfrc), (k, i)
+    assert np.array_equal(b.ctrl[i], ctrl), (k, i)
     want = dict(zip(MujocoPlant.RAW_SIGNALS, sensors, strict=True))
     assert {name: float(a[i]) for name, a in b.extra_arrays().items()} == want, (k, i)
 
@@ -147,7 +154,8 @@ def test_each_simulation_is_its_single_plant_bit_for_bit_with_per_run_robots():
     b = _batch(runs)
     assert b.n == 3 and b.dt == BASE.control_dt and b.substeps == 1
     assert b.name == "mujoco" and b.extra_signals == MujocoPlant.RAW_SIGNALS
-    assert b.models_compiled == 2  # the base robot, and the first patched one checked
+    # the base robot, the first patched one (checked), run 2's own
+    assert b.models_compiled == 3 and b.scenarios is runs
     for i, (snaps, err, _, robot, limits, warns) in enumerate(ref):
         assert err is None and warns == {}
         assert b.robots[i] == robot
@@ -222,8 +230,9 @@ def test_a_run_without_disturbance_beside_disturbed_ones():
 def test_a_run_leaving_the_envelope_is_flagged_alone_and_the_others_go_on():
     """A push of 1e5 N on run 1 only: it leaves the speed envelope at the step its single plant
     raises DivergedError; flagged there (``bad`` only that step), deactivated, it is no longer
-    stepped, and runs 0 and 2 stay their single runs to the end."""
-    base = BASE.with_duration(0.2)
+    stepped (not in a substep either: two physics steps per control step), and runs 0 and 2
+    stay their single runs to the end."""
+    base = replace(BASE.with_duration(0.2), mujoco=MujocoOptions(timestep=0.0005))
     runs = tuple(
         replace(
             base,
@@ -237,7 +246,7 @@ def test_a_run_leaving_the_envelope_is_flagged_alone_and_the_others_go_on():
     steps = 80
     ref = _single(runs, steps)
     k_bad, cause = ref[1][1]
-    assert 20 <= k_bad < 40 and "speed" in cause.lower() or "envelope" in cause.lower()
+    assert 20 <= k_bad < 40 and "m/s outside the +-100 m/s envelope" in cause
     assert ref[0][1] is None and ref[2][1] is None
     b = _batch(runs)
     frozen = None
@@ -246,7 +255,8 @@ def test_a_run_leaving_the_envelope_is_flagged_alone_and_the_others_go_on():
         if k < k_bad:
             assert b.bad is None, k
         elif k == k_bad:
-            assert b.bad is not None and b.bad.tolist() == [False, True, False]
+            assert b.bad is not None and b.bad.dtype == bool
+            assert b.bad.tolist() == [False, True, False]
             b.deactivate(np.flatnonzero(b.bad))
             frozen = (b.qpos[1].copy(), b.qvel[1].copy())
         else:
@@ -286,13 +296,134 @@ def test_mujoco_warnings_are_reported_per_run_and_dead_runs_are_not():
 
 
 def test_a_payload_the_single_plant_refuses_is_flagged_from_the_reset():
-    """Removing 20 kg from a 9 kg robot (its single plant refuses the event): ``bad`` names
-    that run after the reset, and only until the first step."""
-    runs = tuple(
-        replace(BASE.with_duration(0.05), name=f"r{i}", events=(PayloadEvent(0.01, m),))
-        for i, m in enumerate((1.0, -20.0))
-    )
+    """Removing 20 kg from a 9 kg robot, or all but one ulp of a 4.15 kg chassis (8.9e-16 kg
+    left: at most MuJoCo's mjMINVAL, 1e-15, which its single plant refuses): ``bad`` names
+    those runs after the reset, and only until the first step."""
+    light = replace(BASE.robot, target_m_v=5.0)
+    mass0 = 4.15  # the chassis of that robot (5 kg less the wheels and caster)
+    left = mass0 - np.nextafter(mass0, 0.0)  # one ulp, in [4, 8): 2^-50
+    assert 0.0 < left <= 1e-15 and mass0 + -np.nextafter(mass0, 0.0) == left
+    runs = [
+        replace(BASE.with_duration(0.05), name=f"r{i}", robot=light, events=(ev,))
+        for i, ev in enumerate(
+            (
+                PayloadEvent(0.01, 1.0),
+                PayloadEvent(0.01, -20.0),
+                PayloadEvent(0.01, -float(np.nextafter(mass0, 0.0))),
+            )
+        )
+    ]
+    p = MujocoPlant.from_scenario(runs[0])
+    assert p.model.body("robot/chassis").mass[0] == mass0
+    for sc in runs[1:]:
+        with pytest.raises(ConfigError, match="^event.mass: the payload events remove more "):
+            MujocoPlant.from_scenario(sc)
     b = _batch(runs)
-    assert b.bad is not None and b.bad.tolist() == [False, True]
-    b.step(np.zeros(2), np.zeros(2))
+    assert b.bad is not None and b.bad.tolist() == [False, True, True]
+    b.step(np.zeros(3), np.zeros(3))
     assert b.bad is None
+
+
+def test_a_robot_field_the_batch_cannot_vary_is_a_one_line_error(monkeypatch):
+    """A robot whose model differs in a field MuJoCo's batch cannot expand per simulation
+    (here a name it does not know, given by a RobotModels that reports it)."""
+    from wmr.batch import mujoco_batch
+    from wmr.batch.robots import RobotModels
+
+    class Reporting(RobotModels):
+        def variant(self, spec):
+            v = super().variant(spec)
+            return replace(v, fields={"not_a_field": np.zeros(1)}) if v.fields else v
+
+    monkeypatch.setattr(mujoco_batch, "RobotModels", Reporting)
+    runs = [replace(BASE, robot=replace(BASE.robot, target_m_v=m)) for m in (9.0, 9.5)]
+    with pytest.raises(ConfigError) as info:
+        MujocoBatch(runs, nthread=1)
+    msg = str(info.value)  # MuJoCo's own reason in parentheses (it may add a suggestion)
+    assert "\n" not in msg and msg.startswith(
+        "robot: the runs' robots differ in not_a_field, which MuJoCo's batch cannot vary per "
+        "run (not_a_field is not an expandable MjModel field"
+    )
+
+
+def _envelope_case(p: MujocoPlant, case: int):
+    """Run ``case`` of the envelope test on the single plant ``p``: reset, edit, one step; the
+    step (-1: the reset) and cause of its DivergedError, or None."""
+    v0, w0 = _ENV_START[case]
+    try:
+        p.reset((0.0, 0.0, 0.0), v0, w0)
+    except DivergedError as exc:
+        return -1, str(exc)
+    _ENV_EDIT[case](p.data.qpos)
+    try:
+        p.step(0.1, 0.1)
+    except DivergedError as exc:
+        return 0, str(exc)
+    return None
+
+
+def _tilt_about_y(q):  # 70 deg about the body's y axis (qx = 0): the tilt term is qy^2 alone
+    q[3:7] = (math.cos(math.radians(35)), 0.0, math.sin(math.radians(35)), 0.0)
+
+
+def _below_floor(q):  # P 0.6 m below the floor plane (-0.5 m is the envelope)
+    q[2] = -0.6
+
+
+_V, _W = SPEED_ENVELOPE, YAW_RATE_ENVELOPE
+# (v0, w0) per case: nominal; at the speed envelope exactly (inside); 0.5 (m/s)^2 beyond it in
+# v^2 (between 0 and 1: a threshold of 1 would miss it); 0.5 (rad/s)^2 beyond in omega^2 only;
+# then two at rest whose pose is edited after the reset: tilted, below the floor
+_ENV_START = [(1.0, 0.0), (_V, 0.0), (math.sqrt(_V**2 + 0.5), 0.0), (0.0, math.sqrt(_W**2 + 0.5))]
+_ENV_START += [(0.0, 0.0), (0.0, 0.0)]
+_ENV_EDIT = [lambda q: None] * 4 + [_tilt_about_y, _below_floor]
+_ENV_SC = replace(BASE.with_duration(0.05), disturbances=(), events=())
+
+
+@functools.cache
+def _envelope_reference():
+    p = MujocoPlant.from_scenario(_ENV_SC)
+    return [_envelope_case(p, c) for c in range(len(_ENV_START))]
+
+
+def test_each_envelope_criterion_flags_only_its_run_when_its_single_plant_raises():
+    """Speed (at the envelope exactly: inside; 0.5 beyond in v^2: outside), yaw rate, tilt,
+    floor, one run each: each flagged alone, at the reset or at the first step, exactly as its
+    single plant raises (its cause names the criterion); runs taken out after the reset are
+    masked, the later ones still flagged."""
+    ref = _envelope_reference()
+    assert ref[0] is None  # at the envelope exactly: inside at the reset, beyond one step on
+    assert ref[1] == (0, "diverged at t = 0.001 s: speed 100 m/s outside the +-100 m/s envelope")
+    assert ref[2][0] == -1 and "speed" in ref[2][1]
+    assert ref[3][0] == -1 and "yaw rate" in ref[3][1]
+    assert ref[4][0] == 0 and "tipped over" in ref[4][1]
+    assert ref[5][0] == 0 and "fell through the floor" in ref[5][1]
+    n = len(_ENV_START)
+    b = MujocoBatch([_ENV_SC] * n, nthread=1)
+    assert b.bad is None
+    b.reset(np.zeros((3, n)), *np.array(_ENV_START).T)
+    assert b.bad is not None and b.bad.tolist() == [r is not None and r[0] == -1 for r in ref]
+    b.deactivate(np.flatnonzero(b.bad))
+    for c in range(n):
+        _ENV_EDIT[c](b.qpos[c])
+    b.step(np.full(n, 0.1), np.full(n, 0.1))
+    assert b.bad is not None and b.bad.tolist() == [r is not None and r[0] == 0 for r in ref]
+
+
+def test_a_batch_of_one_dc_motor_run_in_trajectory_mode_is_its_single_plant():
+    """One run (the first is also the last), DC motors (the single plant's native dcmotor
+    actuators, ctrl the driver's voltage), a drawn reference path: the same physics as its
+    single plant, on the scene without the path's markers (they never collide)."""
+    circle = presets.get("paper-circle")
+    sc = replace(
+        circle.with_duration(0.05),
+        actuator=replace(circle.actuator, kind="dc"),
+        robot=replace(circle.robot, wheel_friction=0.7),
+    )
+    ref = _single((sc,), 40)
+    b = _batch([sc])
+    for k in range(40):
+        b.step(*_inputs(k, 1))
+        _assert_run_is(b, 0, ref[0][0][k + 1], k)
+    names = [b.batch.model.geom(j).name for j in range(b.batch.model.ngeom)]
+    assert not any(name.startswith("path") for name in names) and "floor" in names

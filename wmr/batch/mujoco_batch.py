@@ -146,7 +146,6 @@ class MujocoBatch:
             self._yaw,
         ) = (np.zeros(n) for _ in range(11))
         self._t1, self._t2 = np.zeros(n), np.zeros(n)
-        self._b1 = np.zeros(n, dtype=bool)
         self._ids = None  # the simulations stepped (None: all)
         self._dead = np.zeros(n, dtype=bool)
         self._k = 0
