@@ -19,6 +19,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from mujoco import batch as mjb
 
 from wmr import disturbances as D
 from wmr import presets
@@ -427,3 +428,20 @@ def test_a_batch_of_one_dc_motor_run_in_trajectory_mode_is_its_single_plant():
         _assert_run_is(b, 0, ref[0][0][k + 1], k)
     names = [b.batch.model.geom(j).name for j in range(b.batch.model.ngeom)]
     assert not any(name.startswith("path") for name in names) and "floor" in names
+
+
+def test_the_simulations_mujoco_raises_in_are_flagged_alone(monkeypatch):
+    """MuJoCo's batch raises SimulationError naming the simulations it failed in (they keep
+    their state, the others ran): exactly those runs are flagged. (No scene here makes MuJoCo
+    raise, so its error is injected into the batch's step.)"""
+    runs = [replace(BASE.with_duration(0.05), name=f"f{i}", events=()) for i in range(3)]
+    b = _batch(runs)
+    step = b.batch.step
+
+    def failing(ids=None, **kw):
+        step(ids, **kw)
+        raise mjb.SimulationError(np.array([1], dtype=np.int32), "injected")
+
+    monkeypatch.setattr(b.batch, "step", failing)
+    b.step(np.zeros(3), np.zeros(3))
+    assert b.bad is not None and b.bad.dtype == bool and b.bad.tolist() == [False, True, False]
