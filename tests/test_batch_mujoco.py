@@ -36,9 +36,8 @@ BASE = presets.get("paper-velocity")
 def _mixed(duration: float = 0.15):
     """Three runs that differ in everything a batch may vary per run: the robot's mass and
     friction, the torque limit (one unlimited), per-run disturbances (a sinusoid per run, steps
-    at other times), two payload events per run
-    at other steps (40, 60, 80; 60, 90, 100: two runs' events at step 60), run 2's
-    wheel radius, the initial state."""
+    at other times), two payload events per run at other steps (40, 60, 80; 60, 90, 100: two
+    runs' events at step 60), run 2's wheel radius (compiled, not patched), the initial state."""
     runs = []
     for i, (mass, friction, limit) in enumerate(
         [(9.0, 1.0, 1.0), (10.5, 0.5, math.inf), (8.0, 0.8, 0.6)]
