@@ -80,6 +80,10 @@ MODULE_TESTS = {
     "wmr.batch.control": ["tests/test_batch_control.py"],
     "wmr.batch.observers": ["tests/test_batch_observers.py"],
     "wmr.batch.aware": ["tests/test_batch_aware.py"],
+    "wmr.batch.record": ["tests/test_batch_record.py"],
+    "wmr.batch.result": ["tests/test_batch_result.py"],
+    "wmr.batch.fallback": ["tests/test_batch_fallback.py"],
+    "wmr.batch.driver": ["tests/test_batch_driver.py"],
 }
 # An entry may also hold pytest options, e.g. "--deselect", "tests/test_x.py::test_slow": a test
 # deselected there is never run against the module's mutants (mutmut maps tests to functions in
