@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import textwrap
+import time
 from dataclasses import replace
 
 import numpy as np
@@ -67,9 +68,12 @@ def _velocity_runs() -> list:
 def test_a_mixed_velocity_batch_is_its_single_runs_in_order():
     runs = _velocity_runs()
     calls = []
+    t0 = time.perf_counter()
     res = batch.run(runs, "ideal", keep_traces=[2, 0], progress=lambda *a: calls.append(a))
+    elapsed = time.perf_counter() - t0
     assert res.scenarios == tuple(runs) and len(res) == 3
-    assert (res.plant, res.engine) == ("ideal", "vectorized") and res.wall_s > 0.0
+    assert (res.plant, res.engine) == ("ideal", "vectorized")
+    assert 0.0 < res.wall_s <= elapsed  # the batch's own wall time, within the call's
     assert res.status == ["completed"] * 3 and res.error == [None] * 3
     assert sorted(res.traces) == [0, 2]
     assert calls == [(900, 900)]  # 3 runs x 300 steps, one chunk
@@ -140,14 +144,17 @@ def _wild(sc, gain: float):
 
 def _one_wheel_overflow(sc, side: str):
     """At step 0 eq. 22 gives tau_v = kd_v e_v = 1e308 and tau_w / R = +-1e308 (kd_w e_w, e_w =
-    +-1): tau_r = (r/2)(tau_v + tau_w/R) overflows and tau_l is 0 (side "r"), or the reverse."""
+    +-1): tau_r = (r/2)(tau_v + tau_w/R) overflows and tau_l is 0 (side "r"), or the reverse;
+    on 1 N m motors, which clip the command to a finite torque: only the finite check sees it."""
     r_big = loop.run(VEL.with_duration(0.001), "ideal").meta["R"]
     omega = 1.0 if side == "r" else -1.0
     e_v = sc.reference.v - sc.initial.v
     return replace(
-        _wild(replace(sc, reference=replace(sc.reference, omega=omega)), 1.0),
+        sc,
         name=f"overflow_{side}",
+        reference=replace(sc.reference, omega=omega),
         gains=replace(sc.gains, kp=(1.0, 1.0), kd=(1e308 / e_v, 1e308 * r_big)),
+        actuator=replace(sc.actuator, torque_limit=1.0),  # the clip would hide the overflow
     )
 
 
@@ -310,6 +317,20 @@ def test_bad_plant_keep_and_structure_are_refused_before_running():
         batch.run([VEL, VEL.with_duration(0.2)], "ideal")
 
 
+def test_the_default_plant_is_ideal_and_the_structure_is_checked_for_the_plant_given():
+    """The arena is MuJoCo's only: runs on different arenas share an ideal batch, not a MuJoCo
+    one (ConfigError naming arena); without a plant, the batch is on the ideal plant."""
+    from wmr.model import ArenaSpec, Incline
+
+    a = VEL.with_duration(0.05)
+    ramp = replace(a, name="ramp", arena=ArenaSpec(incline=Incline()))
+    res = batch.run([a, ramp])
+    assert res.plant == "ideal" and res.status == ["completed"] * 2
+    _same_metrics(res.metrics[1], loop.run(ramp, "ideal"))
+    with pytest.raises(ConfigError, match="^arena: "):
+        batch.run([a, ramp], "mujoco")
+
+
 def test_an_empty_batch_is_an_empty_result():
     res = batch.run(iter([]), "mujoco", keep_traces="all", nthread=1)
     assert res.scenarios == () and res.status == res.error == res.metrics == []
@@ -377,12 +398,16 @@ def test_progress_none_shows_a_bar_on_a_terminal_from_a_million_run_steps(monkey
     assert driver._progress(f, 10) == (f, None)
 
 
-def test_progress_comes_every_2000_control_steps_of_every_run():
-    sc = presets.get("paper-velocity").with_duration(3.999)  # 3999 steps: two chunks, no third
+@pytest.mark.parametrize("steps", [1999, 2000])
+def test_progress_comes_every_2000_control_steps_of_every_run(steps):
+    """Reports after each chunk of 2000 control steps (of samples 0..steps): 1999 steps are
+    one chunk; 2000 steps are two, the second holding only the last sample."""
+    sc = presets.get("paper-velocity").with_duration(steps / 1000)
     runs = [sc, replace(sc, name="b", gains=replace(sc.gains, kp=(2.0, 3.0)))]
     calls = []
     res = batch.run(runs, "ideal", keep_traces=[1], progress=lambda *a: calls.append(a))
-    assert sc.steps == 3999 and calls == [(4000, 7998), (7998, 7998)]
+    assert sc.steps == steps
+    assert calls == ([(3998, 3998)] if steps == 1999 else [(4000, 4000), (4000, 4000)])
     assert res.traces[1].equal(loop.run(runs[1], "ideal"))
     _same_metrics(res.metrics[0], loop.run(runs[0], "ideal"))
 
@@ -440,3 +465,56 @@ def test_mujoco_trajectory_runs_are_their_single_runs_bit_for_bit():
     assert ideal.traces[1]["v_ref"][0] == base.reference.v + k1 * np.arctan(x)
     assert "rms_slip_v" in res.metrics[0]
     _same_metrics(res.metrics[0], singles[0])
+
+
+def test_a_mujoco_run_whose_command_passes_mujocos_limit_is_its_single_runs_divergence():
+    """MuJoCo zeroes a control beyond mjMAXVAL (1e10) with a warning and carries on; the batch
+    finds the warning when it polls the plant (after the chunk) and reruns the run alone, which
+    stops at that step as its single run does; the other run completes, unaffected. The left
+    wheel's command: tau_l = (r/2)(tau_v - tau_w/R) = 5.2e10 N m at step 0, tau_r = 0."""
+    pytest.importorskip("mujoco")
+    base = VEL.with_duration(0.05)
+    r_big = loop.run(base.with_duration(0.001), "ideal").meta["R"]
+    wild = replace(
+        _wild(replace(base, reference=replace(base.reference, omega=-1.0)), 1.0),
+        gains=replace(
+            base.gains, kp=(1.0, 1.0), kd=(1e12 / (base.reference.v - base.initial.v), 1e12 * r_big)
+        ),
+    )
+    runs = [base, wild]
+    res = batch.run(runs, "mujoco", keep_traces="all", nthread=1)
+    assert res.status == ["completed", "diverged"]
+    with pytest.raises(DivergedError) as info:
+        loop.run(wild, "mujoco")
+    assert res.error[1] == str(info.value) and "beyond MuJoCo's 1e+10" in res.error[1]
+    assert res.traces[0].equal(loop.run(base, "mujoco"))
+
+
+def test_a_command_overflowing_on_one_wheel_at_the_last_step_is_a_divergence():
+    """The finite check is all that sees a non-finite command at the last step (no plant step
+    follows) on motors that clip it: kd_v = 1e308 against a 20 m/s^2 ramp on 1 N m motors,
+    tau_w / R = +-0.6e308: tau_r (omega_r = 1) or tau_l (omega_r = -1) alone overflows at
+    t = 0.046 s, the run's end; both runs diverge there as their single runs, the third
+    completes."""
+    base = VEL.with_duration(0.046)
+    r_big = loop.run(base.with_duration(0.001), "ideal").meta["R"]
+    runs = [base] + [
+        replace(
+            base,
+            name=f"last{om:+g}",
+            gains=replace(base.gains, kp=(1.0, 1.0), kd=(1e308, 0.6e308 * r_big)),
+            reference=replace(base.reference, v=0.1, v_rate=20.0, omega=om),
+            actuator=replace(base.actuator, torque_limit=1.0),
+        )
+        for om in (1.0, -1.0)
+    ]
+    res = batch.run(runs, "ideal", keep_traces="all")
+    assert res.status == ["completed", "diverged", "diverged"]
+    for i in (1, 2):
+        with pytest.raises(DivergedError) as info:
+            loop.run(runs[i], "ideal")
+        assert res.error[i] == str(info.value)
+        assert res.error[i].startswith("diverged at t = 0.046 s: non-finite wheel torque (")
+        assert ("(inf, " in res.error[i]) == (i == 1) and (", inf)" in res.error[i]) == (i == 2)
+        assert res.traces[i].equal(info.value.trace) and len(info.value.trace) == 46
+    assert res.traces[0].equal(loop.run(base, "ideal"))
