@@ -116,6 +116,10 @@ MODULE_TESTS = {
     "wmr.batch.robots": ["tests/test_batch_robots.py"],
     "wmr.plants": ["tests/test_plants_registry.py"],
     "wmr.batch.mujoco_batch": ["tests/test_batch_mujoco.py"],
+    "wmr.batch.record": ["tests/test_batch_record.py"],
+    "wmr.batch.result": ["tests/test_batch_result.py"],
+    "wmr.batch.fallback": ["tests/test_batch_fallback.py"],
+    "wmr.batch.driver": ["tests/test_batch_driver.py"],
 }
 # An entry may also hold pytest options, e.g. "--deselect", "tests/test_x.py::test_slow": a test
 # deselected there is never run against the module's mutants (mutmut maps tests to functions in
