@@ -96,6 +96,10 @@ MODULE_TESTS = {
     "wmr.batch.measure": ["tests/test_batch_measure.py"],
     "wmr.batch.robots": ["tests/test_batch_robots.py"],
     "wmr.plants": ["tests/test_plants_registry.py"],
+    "wmr.envs.core": ["tests/test_envs.py", "tests/test_envs_core.py"],
+    "wmr.envs.gym_env": ["tests/test_envs.py", "tests/test_envs_core.py"],
+    "wmr.envs.dm": ["tests/test_envs.py", "tests/test_envs_core.py"],
+    "wmr.envs": ["tests/test_envs.py", "tests/test_envs_core.py"],
 }
 # An entry may also hold pytest options, e.g. "--deselect", "tests/test_x.py::test_slow": a test
 # deselected there is never run against the module's mutants (mutmut maps tests to functions in

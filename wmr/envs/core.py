@@ -184,6 +184,8 @@ class EnvCore:
         self._film = None
         self._gen = None
         self._trace = None
+        self.done = self.terminated = False  # no episode yet: trace() is None
+        self.cause = None
         self.scenario = None
         self._prepare(self.base)
 
@@ -207,9 +209,9 @@ class EnvCore:
         self.robot = self.plant.robot
         self.fields = observation_fields(sc.mode)
         lo, hi = self.plant.actuator.torque_range(0.0)
-        box = UNLIMITED_TORQUE_BOX
-        self.action_low = max(lo, -box) if math.isfinite(lo) else -box
-        self.action_high = min(hi, box) if math.isfinite(hi) else box
+        box = UNLIMITED_TORQUE_BOX  # only where the actuator sets no limit
+        self.action_low = lo if math.isfinite(lo) else -box
+        self.action_high = hi if math.isfinite(hi) else box
         self.floor = sc.arena.floor_size
 
     def _make_plant(self, sc):

@@ -1,0 +1,532 @@
+"""wmr.envs.core and its Gymnasium / dm_env faces, against closed forms: the observation is the
+loop's Measurement (never the true disturbance), the action box is the actuator's torque range,
+the reward's closed form per step, the episode ends, the noise seeds, and one-line errors naming
+the field and the valid choices. Short episodes on the ideal plant (the MuJoCo twins are in
+test_envs.py)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from wmr import presets
+from wmr.api import MEASUREMENT_FIELDS
+from wmr.envs import core as C
+from wmr.errors import ConfigError
+
+gym = pytest.importorskip("gymnasium")
+import dm_env  # noqa: E402
+
+from wmr.envs import ENV_IDS, make_dm, register  # noqa: E402
+from wmr.envs.dm import WmrDmEnv  # noqa: E402
+from wmr.envs.gym_env import WmrEnv  # noqa: E402
+
+VEL = ("v_d", "omega_d", "v_d_rate", "omega_d_rate")
+TRAJ = ("x_r", "y_r", "theta_r", "v_r", "omega_r", "x_e", "y_e", "theta_e")
+COMMON = (
+    "t",
+    "v",
+    "omega",
+    "x",
+    "y",
+    "theta",
+    "wheel_speed_r",
+    "wheel_speed_l",
+    "tau_r_applied",
+    "tau_l_applied",
+)
+
+
+def _sc(name="tuned-velocity", duration=0.02, **noise):
+    sc = presets.get(name).with_duration(duration)
+    return replace(sc, noise=replace(sc.noise, **noise)) if noise else sc
+
+
+def _wave(k):  # an action sequence that is neither constant nor symmetric between the wheels
+    return np.array([0.3 + 0.1 * np.sin(k), -0.2 + 0.05 * k])
+
+
+# --- the observation --------------------------------------------------------------------------
+
+
+def test_observation_fields_are_the_measurement_fields_of_each_mode():
+    assert C.observation_fields("velocity") == COMMON + VEL
+    assert C.observation_fields("trajectory") == COMMON + TRAJ
+    # every one a Measurement field; no disturbance (d_v, d_w are not in a Measurement)
+    assert set(COMMON + VEL + TRAJ) <= set(MEASUREMENT_FIELDS)
+    assert not {"d_v", "d_w"} & set(MEASUREMENT_FIELDS)
+
+
+@pytest.mark.parametrize("name", ["tuned-velocity", "tuned-circle"])
+def test_observation_is_the_loops_measurement_and_decodes_back(name):
+    """Each step's observation is the loop's Measurement, field by field, bit for bit;
+    measurement_from rebuilds it (step included) from the vector alone, for the Gymnasium
+    environment (through .unwrapped) and the dm_env one (its .core)."""
+    sc = _sc(name, v=1e-3, omega=2e-4, seed=5)
+    env = WmrEnv(sc, "ideal", randomize_noise=False)
+    dm = WmrDmEnv(sc, "ideal", randomize_noise=False)
+    obs, info = env.reset()
+    ts = dm.reset()
+    assert set(info) == {"t", "step", "d_v", "d_w"}  # reset's info: no error2 yet
+    for k in range(6):
+        m = env.core.measurement
+        for e, o in ((env, obs), (dm, ts.observation)):
+            back = C.measurement_from(o, e)
+            for f in ("step", *COMMON, *VEL, *TRAJ):  # bit for bit (NaN: the other mode's)
+                a, b = getattr(back, f), getattr(m, f)
+                assert a == b or (a != a and b != b), f
+            assert type(back.step) is int and back.step == m.step == k
+            assert (back.dt, back.robot, back.mode) == (sc.control_dt, m.robot, sc.mode)
+            assert back.actuator is (env if e is env else dm).core.plant.actuator
+        assert np.array_equal(obs, [getattr(m, f) for f in C.observation_fields(sc.mode)])
+        obs = env.step(_wave(k))[0]
+        ts = dm.step(_wave(k))
+        assert np.array_equal(obs, ts.observation)
+    env.close()
+    dm.close()
+
+
+def test_observation_carries_measured_velocities_not_the_true_ones():
+    """With noise the observed v, omega are the trace's v_meas, omega_meas; the true v, omega
+    (and the disturbance) are never observed."""
+    sc = _sc("tuned-velocity", v=1e-2, omega=1e-2, seed=3)
+    env = WmrEnv(sc, "ideal", randomize_noise=False)
+    obs = [env.reset()[0]]
+    truncated = False
+    k = 0
+    while not truncated:
+        o, _, _, truncated, _ = env.step(_wave(k))
+        obs.append(o)
+        k += 1
+    tr = env.trace()
+    obs = np.array(obs)
+    f = C.observation_fields("velocity")
+    assert np.array_equal(obs[:, f.index("v")], tr["v_meas"])
+    assert np.array_equal(obs[:, f.index("omega")], tr["omega_meas"])
+    assert not np.array_equal(obs[:, f.index("v")], tr["v"])
+    assert np.array_equal(obs[:, f.index("x")], tr["x"])
+    env.close()
+
+
+# --- the action -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "actuator, box",
+    [
+        ({"torque_limit": 1.5}, (-1.5, 1.5)),
+        ({"torque_limit": 0.25}, (-0.25, 0.25)),
+        ({"torque_limit": 25.0}, (-25.0, 25.0)),  # the actuator's own range, past +-10 N m
+        ({"torque_limit": math.inf}, (-C.UNLIMITED_TORQUE_BOX, C.UNLIMITED_TORQUE_BOX)),
+        # the DC motor at stall: G k_t V / R_w = 12 * 0.025 * 24 / 1 = 7.2 N m, clamped to 1.5
+        ({"kind": "dc"}, (-1.5, 1.5)),
+        ({"kind": "dc", "torque_limit": math.inf}, (-7.2, 7.2)),
+    ],
+)
+def test_action_box_is_the_actuators_torque_range(actuator, box):
+    sc = _sc()
+    sc = replace(sc, actuator=replace(sc.actuator, **actuator))
+    env = WmrEnv(sc, "ideal")
+    assert C.UNLIMITED_TORQUE_BOX == 10.0
+    space = env.action_space
+    assert space.shape == (2,) and space.dtype == np.float64
+    assert np.allclose(space.low, box[0], rtol=1e-15) and np.allclose(space.high, box[1])
+    spec = WmrDmEnv(sc, "ideal").action_spec()
+    assert np.array_equal(np.broadcast_to(spec.minimum, (2,)), space.low)
+    assert np.array_equal(np.broadcast_to(spec.maximum, (2,)), space.high)
+    assert spec.name == "wheel_torques" and spec.dtype == np.float64
+    obs_space = env.observation_space
+    assert obs_space.shape == (14,) and obs_space.dtype == np.float64
+    assert np.all(obs_space.low == -np.inf) and np.all(obs_space.high == np.inf)
+    env.close()
+
+
+def test_action_space_follows_an_episode_with_another_actuator():
+    """A reset whose scenario keys change the torque limit rebuilds the plant and the box; the
+    next plain reset is the base scenario's box again."""
+    env = WmrEnv(_sc(), "ideal")
+    plant = env.core.plant
+    env.reset(options={"scenario": {"actuator.torque_limit": 0.5}})
+    assert env.core.plant is not plant  # other physics: another plant
+    assert np.array_equal(env.action_space.low, [-0.5, -0.5])
+    assert np.array_equal(env.action_space.high, [0.5, 0.5])
+    env.reset()
+    assert np.array_equal(env.action_space.high, [1.5, 1.5])
+    kept = env.core.plant
+    env.reset(options={"scenario": {"noise.v": 1e-3}})  # same physics: the same plant
+    assert env.core.plant is kept
+    env.close()
+
+
+def test_actions_beyond_the_box_reach_the_actuator_which_clips():
+    """The torque source clips to +-1.5 N m: a 5 N m action is applied as 1.5 (and the reward's
+    torque cost is that of the applied torque), an action inside is applied as sent."""
+    env = WmrEnv(_sc(), "ideal", randomize_noise=False, torque_weight=0.0)
+    env.reset()
+    f = C.observation_fields("velocity")
+    obs = env.step(np.array([5.0, -0.7]))[0]
+    assert (obs[f.index("tau_r_applied")], obs[f.index("tau_l_applied")]) == (1.5, -0.7)
+    obs = env.step([[-9.0], [0.2]])[0]  # any shape of two numbers
+    assert (obs[f.index("tau_r_applied")], obs[f.index("tau_l_applied")]) == (-1.5, 0.2)
+    for bad in (np.zeros(3), [1.0], np.zeros((2, 2))):
+        with pytest.raises(ConfigError) as e:
+            env.step(bad)
+        assert str(e.value) == (
+            f"action: expected two numbers (tau_r, tau_l) [N m], got {np.shape(bad)} values"
+        )
+    env.close()
+
+
+# --- the reward and the episode ends ----------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["tuned-velocity", "tuned-circle"])
+@pytest.mark.parametrize("weight", [0.0, 0.37])
+def test_reward_closed_form_per_step_from_the_trace(name, weight):
+    """Step k's reward is ``-dt (error2 + w (tau_r_a^2 + tau_l_a^2))`` of sample k (the state
+    the action led to, true velocities), error2 of info; the same numbers in the same order of
+    operations: exact."""
+    sc = _sc(name, v=1e-2, omega=1e-2, seed=2)
+    env = WmrEnv(sc, "ideal", randomize_noise=False, torque_weight=weight)
+    _, info0 = env.reset()
+    assert "error2" not in info0 and (info0["t"], info0["step"]) == (0.0, 0)
+    rewards, infos, obs = [], [], []
+    truncated = False
+    k = 0
+    while not truncated:
+        o, r, terminated, truncated, info = env.step(_wave(k))
+        assert not terminated and type(r) is float
+        rewards.append(r)
+        infos.append(info)
+        obs.append(o)
+        k += 1
+    tr = env.trace()
+    if name == "tuned-velocity":  # true velocities, not the noisy ones the agent sees
+        f = C.observation_fields("velocity")
+        v_d, w_d = (np.array(obs)[:, f.index(n)] for n in ("v_d", "omega_d"))
+        e2 = np.r_[np.nan, (tr["v"][1:] - v_d) ** 2 + (tr["omega"][1:] - w_d) ** 2]
+    else:
+        e2 = tr["x_e"] * tr["x_e"] + tr["y_e"] * tr["y_e"] + tr["theta_e"] * tr["theta_e"]
+    tq = tr["tau_r_applied"] ** 2 + tr["tau_l_applied"] ** 2
+    # the trace's applied torques at sample j are those applied over step j (its record is
+    # taken before the step); the measurement's, after it: sample j+1's reward uses tq[j]
+    expect = -sc.control_dt * (e2[1:] + weight * tq[:-1])
+    assert np.array_equal(rewards, expect)
+    assert np.array_equal([i["error2"] for i in infos], e2[1:])
+    assert [i["step"] for i in infos] == list(range(1, sc.steps + 1))
+    assert np.array_equal([i["t"] for i in infos], tr["t"][1:])
+    assert np.array_equal([i["d_v"] for i in infos], tr["d_v"][1:])
+    assert np.array_equal([i["d_w"] for i in infos], tr["d_w"][1:])
+    assert set(infos[-1]) == {"t", "step", "d_v", "d_w", "error2"}
+    env.close()
+
+
+def test_truncated_exactly_at_the_duration_then_step_needs_a_reset():
+    env = WmrEnv(_sc(duration=0.005), "ideal")
+    env.reset(seed=1)
+    ends = [env.step(np.zeros(2))[2:4] for _ in range(5)]
+    assert ends == [(False, False)] * 4 + [(False, True)]
+    with pytest.raises(RuntimeError, match=r"^step\(\) after the episode ended: call reset\(\)$"):
+        env.step(np.zeros(2))
+    env.close()
+    fresh = C.EnvCore(_sc(), "ideal")
+    with pytest.raises(RuntimeError, match="call reset"):
+        fresh.step(np.zeros(2))  # before any episode
+    assert fresh.trace() is None
+    fresh.close()
+
+
+def test_leaving_the_arena_terminates_with_the_penalty_and_its_cause():
+    """Full torque forward on a floor of half size 0.02 m: the robot crosses x = 0.02 m; that
+    step's reward is the closed form less the penalty, info names the cause, dm_env ends with a
+    termination (discount 0)."""
+    over = {"arena.floor_size": [0.02, 5.0], "duration": 1.0}
+    env = WmrEnv(_sc(), "ideal", overrides=over, termination_penalty=7.5, randomize_noise=False)
+    env.reset()
+    f = C.observation_fields("velocity")
+    while True:
+        obs, r, terminated, truncated, info = env.step(np.array([1.5, 1.5]))
+        if terminated:
+            break
+        assert abs(obs[f.index("x")]) <= 0.02 and not truncated
+    assert not truncated and info["terminated_by"] == "left the arena"
+    assert obs[f.index("x")] > 0.02
+    m = env.core.measurement
+    e2 = (env.core.plant.v - m.v_d) ** 2 + (env.core.plant.omega - m.omega_d) ** 2
+    assert info["error2"] == e2
+    assert r == -env.dt * (e2 + 0.01 * (1.5**2 + 1.5**2)) - 7.5
+    tr = env.trace()
+    assert tr.meta["status"] == "diverged" and tr["x"][-1] <= 0.02
+    assert env.trace() is tr
+    env.close()
+    # the same on the y half size, in dm_env
+    dm = WmrDmEnv(
+        _sc(),
+        "ideal",
+        overrides={"arena.floor_size": [5.0, 1e-4], "duration": 1.0},
+        termination_penalty=0.0,
+        randomize_noise=False,
+    )
+    dm.reset()
+    ts = dm.step(np.array([1.5, -1.5]))  # a spin in place: y stays 0, inside
+    for _ in range(400):
+        ts = dm.step(np.array([1.5, 0.5]))  # an arc turning left: y grows
+        if ts.last():
+            break
+    assert ts.step_type == dm_env.StepType.LAST and ts.discount == 0.0
+    assert dm.info["terminated_by"] == "left the arena"
+    assert dm.step(np.zeros(2)).first()  # after a termination too: a new episode
+    dm.close()
+
+
+def test_divergence_terminates_with_the_cause_and_the_penalty():
+    """kd = 1e308 overflows the scenario's own controller at once: in residual mode the episode
+    terminates on the first step with that cause, the reward of the last good state (nothing
+    was measured after it, no torque applied yet) less the penalty."""
+    sc = _sc()
+    sc = replace(sc, gains=replace(sc.gains, kd=1e308))
+    env = WmrEnv(sc, "ideal", action="residual", termination_penalty=3.0, randomize_noise=False)
+    env.reset()
+    m0 = env.core.measurement.as_dict()
+    obs, r, terminated, truncated, info = env.step(np.zeros(2))
+    assert terminated and not truncated
+    assert info["terminated_by"].startswith("diverged: non-finite wheel torque (")
+    assert info["terminated_by"].endswith(") from the base controller")
+    assert (info["t"], info["step"]) == (m0["t"], m0["step"]) == (0.0, 0)
+    e2 = (env.core.plant.v - m0["v_d"]) ** 2 + (env.core.plant.omega - m0["omega_d"]) ** 2
+    assert info["error2"] == e2 and r == -env.dt * e2 - 3.0
+    assert env.core.cause == info["terminated_by"] and env.core.terminated
+    assert np.array_equal(obs, env.core.observation())
+    env.close()
+
+
+@pytest.mark.parametrize("exc, ends", [(ValueError, True), (RuntimeError, False)])
+def test_a_failing_base_controller_is_reported_as_the_loop_reports_it(exc, ends):
+    """In residual mode an exception in the scenario's (built-in) controller is what
+    wmr.loop.run makes of it: arithmetic gone bad (ValueError) is the run's divergence at that
+    step (terminated), any other exception a bug that propagates as it is."""
+    env = C.EnvCore(_sc(), "ideal", action="residual")
+    env.start()
+    compute = env.controller.compute
+
+    def failing(m):
+        if m.step == 2:
+            raise exc("boom")
+        return compute(m)
+
+    env.controller.compute = failing
+    env.step(np.zeros(2))
+    env.step(np.zeros(2))
+    if ends:
+        _, _, terminated, _, info = env.step(np.zeros(2))
+        assert (
+            terminated and info["terminated_by"] == "diverged: ValueError in the controller: boom"
+        )
+        assert info["step"] == 2
+    else:
+        with pytest.raises(RuntimeError, match="^boom$"):
+            env.step(np.zeros(2))
+    env.close()
+
+
+# --- seeds ------------------------------------------------------------------------------------
+
+
+def test_noise_seeds_gym_and_dm():
+    """Gymnasium: reset(seed=s) draws the episode's noise seed from the seeded generator, the
+    same s the same seed; dm_env: the generator of ``seed``; randomize_noise=False, or the
+    episode's own noise.seed (dotted or nested), keeps the scenario's seed."""
+    sc = _sc(v=1e-3, seed=11)
+    g = WmrEnv(sc, "ideal")
+    g.reset(seed=4)
+    s4 = g.scenario.noise.seed
+    expect = int(np.random.default_rng(4).integers(2**31))
+    assert s4 == expect and s4 != 11
+    g.reset(seed=4)
+    assert g.scenario.noise.seed == s4
+    g.reset(seed=5)
+    assert g.scenario.noise.seed == int(np.random.default_rng(5).integers(2**31))
+    g.reset(seed=4, options={"scenario": {"noise.seed": 99}})
+    assert g.scenario.noise.seed == 99
+    g.reset(seed=4, options={"scenario": {"noise": {"seed": 98}}})
+    assert g.scenario.noise.seed == 98
+    g.reset(seed=4, options={"scenario": {"noise": {"v": 2e-3}}})
+    assert g.scenario.noise.seed == s4 and g.scenario.noise.v == 2e-3
+    g.close()
+    fixed = WmrEnv(sc, "ideal", randomize_noise=False)
+    fixed.reset(seed=4)
+    assert fixed.scenario.noise.seed == 11
+    fixed.close()
+    rng = np.random.default_rng(6)
+    dm = WmrDmEnv(sc, "ideal", seed=6)
+    for _ in range(2):
+        dm.reset()
+        assert dm.core.scenario.noise.seed == int(rng.integers(2**31))
+    dm.reset(options={"scenario": {"noise.seed": 3}})
+    assert dm.core.scenario.noise.seed == 3
+    dm.close()
+    dm = WmrDmEnv(sc, "ideal", seed=6, randomize_noise=False)
+    dm.reset()
+    assert dm.core.scenario.noise.seed == 11
+    dm.close()
+
+
+# --- the recorded controller, the residual's hook -----------------------------------------------
+
+
+class _Probe:
+    """A torque agent's companion: records one signal, counts the loop's calls."""
+
+    signals = ("probe",)
+
+    def __init__(self, meta=True):
+        self.calls = []
+        if meta:
+            self.metadata = lambda: {"name": "probe", "k": 1}
+
+    def bind(self, arrays):
+        self.arr = arrays["probe"]
+
+    def record(self, j):
+        self.calls.append(j)
+        self.arr[j] = 10.0 * j
+
+
+@pytest.mark.parametrize("meta", [True, False])
+def test_a_recorded_controller_contributes_its_signals_and_metadata(meta):
+    sc = _sc(duration=0.004)
+    probe = _Probe(meta)
+    env = WmrEnv(sc, "ideal", controller=probe)
+    env.reset()
+    while not env.step(np.zeros(2))[3]:
+        pass
+    tr = env.trace()
+    assert np.array_equal(tr["probe"], 10.0 * np.arange(5)) and probe.calls == [0, 1, 2, 3, 4]
+    assert tr.meta["controller"] == ({"name": "probe", "k": 1} if meta else {"name": "_Probe"})
+    env.close()
+    plain = WmrEnv(sc, "ideal")
+    plain.reset()
+    while not plain.step(np.zeros(2))[3]:
+        pass
+    assert plain.trace().meta["controller"] == {"name": "agent", "action": "torque"}
+    plain.close()
+
+
+def test_trace_final_action_defaults_to_the_last_action():
+    sc = _sc(duration=0.003)
+    env = C.EnvCore(sc, "ideal")
+    for final, expect in ((None, (0.4, -0.3)), ((0.1, 0.2), (0.1, 0.2))):
+        env.start()
+        assert env.trace() is None  # before the end
+        for _ in range(3):
+            env.step((0.4, -0.3))
+        tr = env.trace(final)
+        assert (tr["tau_r"][-1], tr["tau_l"][-1]) == expect
+        assert np.array_equal(tr["tau_r"][:-1], [0.4] * 3)
+        assert env.trace() is tr
+    env.close()
+    assert env.plant is None
+
+
+# --- one-line errors --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"plant": "rigid"}, "plant: 'rigid' is not one of 'ideal', 'mujoco'"),
+        ({"action": "force"}, "action: 'force' is not one of 'torque', 'residual'"),
+        ({"torque_weight": -1.0}, "torque_weight: must be >= 0, got -1.0"),
+        ({"termination_penalty": -2.0}, "termination_penalty: must be >= 0, got -2.0"),
+        (
+            {"filmed": True},
+            "render_mode: 'rgb_array' films the MuJoCo plant; pass plant='mujoco'",
+        ),
+        (
+            {"action": "residual", "controller": _Probe()},
+            "controller: in residual mode the scenario's controller is the one recorded",
+        ),
+        (
+            {"mode": "trajectory"},
+            "scenario: 'tuned-velocity' is a velocity-mode scenario; this environment needs "
+            "mode 'trajectory'",
+        ),
+        (
+            {"overrides": [("duration", 1.0)]},
+            "options: 'scenario' must be a table of scenario keys, got list",
+        ),
+    ],
+)
+def test_bad_arguments_are_one_line_errors(kwargs, message):
+    kw = {"plant": "ideal", **kwargs}
+    with pytest.raises(ConfigError) as e:
+        C.EnvCore("tuned-velocity", kw.pop("plant"), **kw)
+    assert str(e.value) == message
+
+
+def test_bad_options_are_one_line_errors():
+    env = WmrEnv(_sc(), "ideal")
+    with pytest.raises(ConfigError) as e:
+        env.reset(options={"seed": 1, "noise": 2})
+    assert str(e.value) == "options: unknown key(s) noise, seed; valid: scenario"
+    with pytest.raises(ConfigError) as e:
+        WmrEnv(_sc(), "ideal", render_mode="human")
+    assert str(e.value) == "render_mode: 'human' is not one of None, 'rgb_array'"
+    with pytest.raises(ConfigError) as e:
+        make_dm("wmr/Nope-v0")
+    assert str(e.value) == (
+        "env_id: 'wmr/Nope-v0' is not one of 'wmr/VelocityTracking-v0', 'wmr/CircleTracking-v0'"
+    )
+    with pytest.raises(ConfigError, match="render_mode: frames need render_mode='rgb_array'"):
+        env.core.frame()
+    with pytest.raises(ConfigError, match="render_mode"):
+        WmrDmEnv(_sc(), "ideal").render()
+    assert env.render() is None  # no render mode: no frame
+    env.close()
+
+
+def test_overrides_merge_nested_and_dotted_keys():
+    """Scenario keys as in a TOML file: nested tables merge into the scenario's, dotted keys
+    reach into them, a table replaces a non-table; the base scenario is never changed."""
+    base = _sc()
+    got = C.with_overrides(
+        base,
+        {"noise": {"v": 1e-3}, "noise.omega": 2e-4, "initial.pose": [0.1, 0.2, 0.3]},
+    )
+    assert (got.noise.v, got.noise.omega, got.noise.seed) == (1e-3, 2e-4, base.noise.seed)
+    assert got.initial.pose == (0.1, 0.2, 0.3) and got.initial.v == base.initial.v
+    assert base.noise.v == 0.0
+    assert C.with_overrides(base, None) is base and C.with_overrides(base, {}) is base
+    deep = C._merge({"a": {"b": {"c": 1, "d": 2}}, "e": 3}, {"a.b.c": 5, "e": {"f": 1}})
+    assert deep == {"a": {"b": {"c": 5, "d": 2}}, "e": {"f": 1}}
+    table = {"x": 1}
+    merged = C._merge({}, {"t": table})
+    table["x"] = 2
+    assert merged == {"t": {"x": 1}}  # a copy of the caller's table
+
+
+# --- registry ---------------------------------------------------------------------------------
+
+
+def test_registry_ids_and_make_dm_defaults():
+    assert ENV_IDS == {
+        "wmr/VelocityTracking-v0": ("tuned-velocity", "velocity"),
+        "wmr/CircleTracking-v0": ("tuned-circle", "trajectory"),
+    }
+    assert register() is True  # idempotent
+    for env_id, (scenario, mode) in ENV_IDS.items():
+        spec = gym.spec(env_id)
+        assert spec.entry_point == "wmr.envs.gym_env:WmrEnv"
+        assert spec.kwargs == {"scenario": scenario, "mode": mode}
+        dm = make_dm(env_id, plant="ideal")
+        assert dm.core.scenario.name == scenario and dm.core.scenario.mode == mode
+        assert dm.core.plant_kind == "ideal"
+        dm.close()
+    dm = make_dm(plant="ideal", action="residual", scenario=_sc("tuned-circle"))
+    assert dm.core.scenario.duration == 0.02  # scenario= replaces the id's default
+    assert dm.action_spec().name == "residual_wheel_torques"
+    assert dm.observation_spec().shape == (18,) and dm.observation_spec().dtype == np.float64
+    dm.close()
