@@ -530,3 +530,185 @@ def test_registry_ids_and_make_dm_defaults():
     assert dm.action_spec().name == "residual_wheel_torques"
     assert dm.observation_spec().shape == (18,) and dm.observation_spec().dtype == np.float64
     dm.close()
+
+
+# --- the Gymnasium and dm_env faces: every argument reaches the core ---------------------------
+
+
+def _episode(env, dm: bool, n: int):
+    """n steps of _wave: observations and rewards (the first observation the reset's)."""
+    if dm:
+        ts = env.reset()
+        obs, rewards = [ts.observation], []
+        for k in range(n):
+            ts = env.step(_wave(k))
+            obs.append(ts.observation)
+            rewards.append(ts.reward)
+            if ts.last():
+                break
+        return np.array(obs), rewards
+    obs, rewards = [env.reset(seed=0)[0]], []
+    for k in range(n):
+        o, r, terminated, truncated, _ = env.step(_wave(k))
+        obs.append(o)
+        rewards.append(r)
+        if terminated or truncated:
+            break
+    return np.array(obs), rewards
+
+
+def test_gym_and_dm_pass_every_argument_to_the_core():
+    """Non-default arguments, the same episode through the Gymnasium environment, the dm_env
+    one and the core itself: the same observations and rewards, bit for bit."""
+    sc = _sc("tuned-circle", duration=0.01)
+    kw = dict(
+        action="residual",
+        mode="trajectory",
+        overrides={"noise.v": 1e-3, "arena.floor_size": [0.02, 5.0]},
+        torque_weight=0.37,
+        termination_penalty=2.5,
+    )
+    g = WmrEnv(sc, "ideal", randomize_noise=False, **kw)
+    d = WmrDmEnv(sc, "ideal", randomize_noise=False, **kw)
+    c = C.EnvCore(sc, "ideal", **kw)
+    og, rg = _episode(g, False, 10)
+    od, rd = _episode(d, True, 10)
+    oc = [c.observation(c.start())]
+    rc = []
+    for k in range(10):
+        m, r, terminated, *_ = c.step(_wave(k))
+        oc.append(c.observation(m))
+        rc.append(r)
+        if terminated:
+            break
+    assert np.array_equal(og, od) and np.array_equal(og, oc)
+    assert rg == rd == rc and terminated and len(rc) < 10  # the circle left the 2 cm arena
+    e2 = c.info(m)  # no error2 without one: the reward's own is in the step's info
+    assert set(e2) == {"t", "step", "d_v", "d_w"}
+    err2 = m.x_e * m.x_e + m.y_e * m.y_e + m.theta_e * m.theta_e
+    torque2 = m.tau_r_applied**2 + m.tau_l_applied**2
+    assert rc[-1] == -c.dt * (err2 + 0.37 * torque2) - 2.5
+    assert g.scenario.noise.v == 1e-3 and g.scenario is g.core.scenario
+    assert g.dt == sc.control_dt
+    g.close()
+    d.close()
+    c.close()
+    for cls in (WmrEnv, WmrDmEnv):
+        with pytest.raises(ConfigError, match="this environment needs mode 'velocity'"):
+            cls(sc, "ideal", mode="velocity")
+
+
+def test_gym_and_dm_terminate_with_their_penalty_and_record_their_controller():
+    over = {"arena.floor_size": [0.02, 5.0], "duration": 1.0}
+    g = WmrEnv(_sc(), "ideal", overrides=over, termination_penalty=2.5, randomize_noise=False)
+    d = WmrDmEnv(_sc(), "ideal", overrides=over, termination_penalty=2.5, randomize_noise=False)
+    g.reset()
+    d.reset()
+    while True:
+        _, r, terminated, _, info = g.step(np.array([1.5, 1.5]))
+        ts = d.step(np.array([1.5, 1.5]))
+        assert ts.reward == r and d.info == info
+        if terminated:
+            break
+    assert ts.last() and ts.discount == 0.0
+    assert r == -g.dt * (info["error2"] + 0.01 * 4.5) - 2.5
+    g.close()
+    d.close()
+    for cls in (WmrEnv, WmrDmEnv):
+        env = cls(_sc(duration=0.002), "ideal", controller=_Probe())
+        env.reset()
+        env.step(np.zeros(2))
+        env.step(np.zeros(2))
+        tr = env.trace()
+        assert np.array_equal(tr["probe"], [0.0, 10.0, 20.0]) and tr["tau_r"][-1] == 0.0
+        env.close()
+
+
+def test_gym_metadata_and_spaces():
+    g = WmrEnv(_sc(), "ideal")
+    assert g.metadata == {"render_modes": [], "render_fps": 1000}  # the ideal plant: no frames
+    assert g.render_mode is None and g.randomize_noise is True
+    g.close()
+    sc = _sc()
+    g = WmrEnv(replace(sc, control_dt=0.004), "ideal", randomize_noise=0)
+    assert g.metadata["render_fps"] == 250 and g.randomize_noise is False
+    assert WmrEnv.metadata == {"render_modes": ["rgb_array"], "render_fps": 1000}
+    g.close()
+
+
+def test_dm_env_specs_and_the_first_step():
+    d = WmrDmEnv(_sc(), "ideal", seed=1)
+    assert d.info == {}
+    spec = d.observation_spec()
+    assert (spec.shape, spec.dtype, spec.name) == ((14,), np.float64, "observation")
+    ts = d.step(np.zeros(2))  # a fresh environment: the step is a reset
+    assert ts.first() and ts.reward is None and np.array_equal(ts.observation, d.core.observation())
+    assert set(d.info) == {"t", "step", "d_v", "d_w"} and d.info["step"] == 0
+    ts = d.step(np.array([0.5, 0.5]))
+    assert ts.mid() and ts.discount == 1.0 and d.info["step"] == 1 and "error2" in d.info
+    d.close()
+    assert d.core.plant is None
+
+
+def test_mujoco_frames_of_the_size_asked():
+    """dm_env's render: a frame of the asked size and camera (640 x 480 px from "track" by
+    default; the film is rebuilt for another); the Gymnasium one's default size is the same."""
+    sc = presets.get("tuned-circle").with_duration(0.01)
+    d = WmrDmEnv(sc, "mujoco", filmed=True, randomize_noise=False)
+    d.reset()
+    a = d.render()
+    assert a.shape == (480, 640, 3) and a.dtype == np.uint8
+    assert np.array_equal(a, d.core.frame(640, 480, "track"))
+    assert d.render(32, 24, "top").shape == (24, 32, 3)
+    d.close()
+    g = WmrEnv(sc, "mujoco", render_mode="rgb_array")
+    g.reset()
+    assert np.array_equal(g.render(), a) and g.metadata["render_modes"] == ["rgb_array"]
+    g.close()
+
+
+# --- the package: registration, lazy attributes -------------------------------------------------
+
+
+def test_register_is_idempotent_and_false_without_gymnasium(monkeypatch):
+    import importlib.util
+    import warnings
+
+    import wmr.envs as E
+
+    registry = dict(gym.registry)
+    for env_id in ENV_IDS:
+        del gym.registry[env_id]
+    try:
+        assert E.register() is True
+        for env_id, (scenario, mode) in ENV_IDS.items():
+            assert gym.spec(env_id).kwargs == {"scenario": scenario, "mode": mode}
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # re-registering an id would warn
+            assert E.register() is True
+    finally:
+        gym.registry.clear()
+        gym.registry.update(registry)
+    find = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda n, *a: None if n == "gymnasium" else find(n, *a)
+    )
+    assert E.register() is False
+
+
+def test_package_attributes_resolve_lazily():
+    import wmr.envs as E
+
+    assert E.WmrEnv is WmrEnv and E.WmrDmEnv is WmrDmEnv and E.EnvCore is C.EnvCore
+    assert E.measurement_from is C.measurement_from
+    assert E.observation_fields is C.observation_fields
+    assert E.UNLIMITED_TORQUE_BOX == 10.0 and E.ENTRY_POINT == "wmr.envs.gym_env:WmrEnv"
+    for name in E.__all__:
+        assert getattr(E, name) is not None
+    assert sorted(E.__all__) == sorted(
+        ["ENV_IDS", "EnvCore", "UNLIMITED_TORQUE_BOX", "WmrDmEnv", "WmrEnv", "make_dm"]
+        + ["measurement_from", "observation_fields", "register"]
+    )
+    with pytest.raises(AttributeError) as e:
+        E.Nope  # noqa: B018
+    assert str(e.value) == "module 'wmr.envs' has no attribute 'Nope'"
