@@ -12,7 +12,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import presets
+from wmr import loop, presets
 from wmr.api import MEASUREMENT_FIELDS
 from wmr.envs import core as C
 from wmr.errors import ConfigError
@@ -712,3 +712,97 @@ def test_package_attributes_resolve_lazily():
     with pytest.raises(AttributeError) as e:
         E.Nope  # noqa: B018
     assert str(e.value) == "module 'wmr.envs' has no attribute 'Nope'"
+
+
+# --- the arena's edge, the residual's base controller -------------------------------------------
+
+
+@pytest.mark.parametrize("pose, ends", [((0.02, -0.03, 0.0), False), ((0.0200001, 0.0, 0.0), True)])
+def test_the_arena_edge_itself_is_inside(pose, ends):
+    """At rest with no disturbance and no torque the robot stays exactly where it was placed:
+    on the floor's edge (|x| = 0.02 m, |y| = 0.03 m, the half sizes) it is inside; 0.1 um past
+    the edge it leaves the arena on the first step."""
+    sc = _sc()
+    sc = replace(sc, initial=replace(sc.initial, pose=pose, v=0.0, omega=0.0))
+    env = C.EnvCore(sc, "ideal", overrides={"arena.floor_size": [0.02, 0.03], "disturbance": []})
+    env.start()
+    out = [env.step((0.0, 0.0)) for _ in range(1 if ends else 3)]
+    assert (env.measurement.x, env.measurement.y) == pose[:2]
+    assert [o[2] for o in out] == ([True] if ends else [False] * 3)
+    env.close()
+
+
+@pytest.mark.parametrize("bad", [(math.nan, 0.0), (0.0, math.inf), (-math.inf, 1.0)])
+def test_a_non_finite_base_torque_ends_with_the_loops_partial_trace(bad):
+    """A non-finite torque of either wheel from the scenario's controller at step 3: terminated
+    there, the cause quoting both torques, the trace the first 3 samples of the whole run."""
+    sc = _sc()
+    ref = loop.run(sc, "ideal")
+    env = C.EnvCore(sc, "ideal", action="residual")
+    env.start()
+    compute = env.controller.compute
+    env.controller.compute = lambda m: bad if m.step == 3 else compute(m)
+    ends = [env.step((0.0, 0.0))[2] for _ in range(4)]
+    assert ends == [False, False, False, True]
+    assert (
+        env.cause
+        == f"diverged: non-finite wheel torque ({bad[0]!r}, {bad[1]!r}) from the base controller"
+    )
+    tr = env.trace()
+    assert tr.meta["status"] == "diverged" and len(tr["t"]) == 3
+    assert all(np.array_equal(tr[k], ref[k][:3]) for k in ref.names)
+    env.close()
+
+
+PLUGIN = """
+from wmr.api import Controller
+
+class Ctl(Controller):
+    signals = ("seen_r",)
+
+    def __init__(self, gain=1.0):
+        self.gain = gain
+
+    def reset(self, m):
+        self.seen = (0.0, 0.0)
+
+    def compute(self, m):  # depends on what the actuators applied over the last step
+        e = m.v_d - m.v
+        return self.gain * e + 0.5 * self.seen[0], self.gain * e - 0.25 * self.seen[1]
+
+    def applied(self, tau_r, tau_l):
+        self.seen = (tau_r, tau_l)
+
+    def bind(self, arrays):
+        self.arr = arrays["seen_r"]
+
+    def record(self, j):
+        self.arr[j] = self.seen[0]
+"""
+
+
+def test_residual_on_a_plugin_controller_feeds_it_the_applied_torques(tmp_path):
+    """A plug-in controller whose torque depends on its ``applied`` calls, with a limit that
+    clips: a zero residual is wmr.loop.run bit for bit (the applied torques reach it each
+    step, its signal is recorded); with no metadata its name is its class's."""
+    import uuid
+
+    mod = f"envs_ctl_{uuid.uuid4().hex}"
+    (tmp_path / f"{mod}.py").write_text(PLUGIN)
+    sc = _sc()
+    sc = replace(
+        sc,
+        controller=replace(sc.controller, kind=f"{mod}:Ctl", params={"gain": 20.0}),
+        actuator=replace(sc.actuator, torque_limit=0.5),
+        plugin_path=(str(tmp_path),),
+    )
+    ref = loop.run(sc, "ideal")
+    assert np.any(np.abs(ref["tau_r"]) > 0.5)  # the limit binds
+    env = WmrEnv(sc, "ideal", action="residual", randomize_noise=False)
+    env.reset()
+    while not env.step(np.zeros(2))[3]:
+        pass
+    tr = env.trace()
+    assert tr.equal(ref) and np.array_equal(tr["seen_r"], ref["seen_r"])
+    assert tr.meta["controller"] == {"name": "residual", "base": {"name": "Ctl"}}
+    env.close()
