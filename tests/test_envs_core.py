@@ -619,9 +619,12 @@ def test_gym_and_dm_terminate_with_their_penalty_and_record_their_controller():
         env.reset()
         env.step(np.zeros(2))
         env.step(np.zeros(2))
-        tr = env.trace()
-        assert np.array_equal(tr["probe"], [0.0, 10.0, 20.0]) and tr["tau_r"][-1] == 0.0
+        tr = env.trace((0.3, -0.2))  # the record at t = T holds the final action
+        assert np.array_equal(tr["probe"], [0.0, 10.0, 20.0])
+        assert (tr["tau_r"][-1], tr["tau_l"][-1]) == (0.3, -0.2)
         env.close()
+    with pytest.raises(ConfigError, match="'tuned-velocity' is a velocity-mode scenario"):
+        make_dm("wmr/CircleTracking-v0", scenario="tuned-velocity", plant="ideal")
 
 
 def test_gym_metadata_and_spaces():
@@ -805,4 +808,14 @@ def test_residual_on_a_plugin_controller_feeds_it_the_applied_torques(tmp_path):
     tr = env.trace()
     assert tr.equal(ref) and np.array_equal(tr["seen_r"], ref["seen_r"])
     assert tr.meta["controller"] == {"name": "residual", "base": {"name": "Ctl"}}
+    env.close()
+
+
+def test_a_recorded_controllers_clashing_signal_is_named_as_the_agents():
+    class Clash(_Probe):
+        signals = ("x",)
+
+    env = WmrEnv(_sc(), "ideal", controller=Clash())
+    with pytest.raises(Exception, match=r"^controller: 'agent' records signal\(s\) x that the"):
+        env.reset()
     env.close()
