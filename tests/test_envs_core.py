@@ -7,6 +7,8 @@ test_envs.py)."""
 from __future__ import annotations
 
 import math
+import os
+import sys
 from dataclasses import replace
 
 import numpy as np
@@ -23,6 +25,13 @@ import dm_env  # noqa: E402
 from wmr.envs import ENV_IDS, make_dm, register  # noqa: E402
 from wmr.envs.dm import WmrDmEnv  # noqa: E402
 from wmr.envs.gym_env import WmrEnv  # noqa: E402
+
+# Under mutmut (scripts/mutation.py) the tests run in workers forked from a process that has
+# already drawn frames: llvmpipe's rasterizer threads do not survive a fork, so a frame drawn
+# in a worker would wait on them forever (a false "timeout"). Single-threaded llvmpipe draws
+# the same pixels without threads; set before the first GL context (at collection).
+if "mutmut" in sys.modules:
+    os.environ.setdefault("LP_NUM_THREADS", "0")
 
 VEL = ("v_d", "omega_d", "v_d_rate", "omega_d_rate")
 TRAJ = ("x_r", "y_r", "theta_r", "v_r", "omega_r", "x_e", "y_e", "theta_e")
