@@ -10,6 +10,14 @@ import sys
 import unittest
 from dataclasses import replace
 
+# Under mutmut (scripts/mutation.py) the tests run in workers forked from a process that has
+# already drawn frames: llvmpipe's rasterizer threads do not survive a fork, so a frame drawn
+# in a worker would wait on them forever (a false "timeout"). Single-threaded llvmpipe draws
+# the same pixels without threads; set before anything imports mujoco (its EGL display reads
+# it then).
+if "mutmut" in sys.modules:
+    os.environ.setdefault("LP_NUM_THREADS", "0")
+
 import numpy as np
 import pytest
 
@@ -22,13 +30,6 @@ gym = pytest.importorskip("gymnasium")  # the [gym] extra; CI installs it with [
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 from wmr.envs.gym_env import WmrEnv  # noqa: E402
-
-# Under mutmut (scripts/mutation.py) the tests run in workers forked from a process that has
-# already drawn frames: llvmpipe's rasterizer threads do not survive a fork, so a frame drawn
-# in a worker would wait on them forever (a false "timeout"). Single-threaded llvmpipe draws
-# the same pixels without threads; set before the first GL context (at collection).
-if "mutmut" in sys.modules:
-    os.environ.setdefault("LP_NUM_THREADS", "0")
 
 PLANTS = ("ideal", "mujoco")
 SHORT = {"duration": 0.05}  # 50 control steps: the checkers run several episodes

@@ -11,6 +11,14 @@ import os
 import sys
 from dataclasses import replace
 
+# Under mutmut (scripts/mutation.py) the tests run in workers forked from a process that has
+# already drawn frames: llvmpipe's rasterizer threads do not survive a fork, so a frame drawn
+# in a worker would wait on them forever (a false "timeout"). Single-threaded llvmpipe draws
+# the same pixels without threads; set before anything imports mujoco (its EGL display reads
+# it then).
+if "mutmut" in sys.modules:
+    os.environ.setdefault("LP_NUM_THREADS", "0")
+
 import numpy as np
 import pytest
 
@@ -25,13 +33,6 @@ import dm_env  # noqa: E402
 from wmr.envs import ENV_IDS, make_dm, register  # noqa: E402
 from wmr.envs.dm import WmrDmEnv  # noqa: E402
 from wmr.envs.gym_env import WmrEnv  # noqa: E402
-
-# Under mutmut (scripts/mutation.py) the tests run in workers forked from a process that has
-# already drawn frames: llvmpipe's rasterizer threads do not survive a fork, so a frame drawn
-# in a worker would wait on them forever (a false "timeout"). Single-threaded llvmpipe draws
-# the same pixels without threads; set before the first GL context (at collection).
-if "mutmut" in sys.modules:
-    os.environ.setdefault("LP_NUM_THREADS", "0")
 
 VEL = ("v_d", "omega_d", "v_d_rate", "omega_d_rate")
 TRAJ = ("x_r", "y_r", "theta_r", "v_r", "omega_r", "x_e", "y_e", "theta_e")
