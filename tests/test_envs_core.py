@@ -770,7 +770,7 @@ def test_a_non_finite_base_torque_ends_with_the_loops_partial_trace(bad):
 PLUGIN = """
 from wmr.api import Controller
 
-class Ctl(Controller):
+class Ctl:  # duck-typed: no metadata, no Controller base
     signals = ("seen_r",)
 
     def __init__(self, gain=1.0):
@@ -791,6 +791,12 @@ class Ctl(Controller):
 
     def record(self, j):
         self.arr[j] = self.seen[0]
+
+class Named(Controller):  # the protocol's no-op applied: nothing fed back
+    name = "named"
+
+    def compute(self, m):
+        return 0.3, 0.2
 """
 
 
@@ -818,6 +824,15 @@ def test_residual_on_a_plugin_controller_feeds_it_the_applied_torques(tmp_path):
     tr = env.trace()
     assert tr.equal(ref) and np.array_equal(tr["seen_r"], ref["seen_r"])
     assert tr.meta["controller"] == {"name": "residual", "base": {"name": "Ctl"}}
+    env.close()
+    named = replace(sc, controller=replace(sc.controller, kind=f"{mod}:Named", params={}))
+    env = C.EnvCore(named, "ideal", action="residual")
+    env.start()
+    for _ in range(20):
+        env.step((0.1, 0.0))
+    tr = env.trace()  # the residual on the base's torques, the final record's too
+    assert np.array_equal(tr["tau_r"], [0.4] * 21) and np.array_equal(tr["tau_l"], [0.2] * 21)
+    assert tr.meta["controller"] == {"name": "residual", "base": {"name": "named"}}
     env.close()
 
 
