@@ -92,11 +92,24 @@ def test_observation_is_the_loops_measurement_and_decodes_back(name):
             assert (back.dt, back.robot, back.mode) == (sc.control_dt, m.robot, sc.mode)
             assert back.actuator is (env if e is env else dm).core.plant.actuator
         assert np.array_equal(obs, [getattr(m, f) for f in C.observation_fields(sc.mode)])
+        with pytest.raises(ValueError):  # a vector of another length is no observation
+            C.measurement_from(obs[:-1], env)
         obs = env.step(_wave(k))[0]
         ts = dm.step(_wave(k))
         assert np.array_equal(obs, ts.observation)
     env.close()
     dm.close()
+
+
+def test_measurement_from_a_made_environment_reads_through_its_wrappers():
+    """gym.make wraps the environment (no .core on the wrappers): measurement_from finds the
+    core through .unwrapped."""
+    env = gym.make("wmr/VelocityTracking-v0", plant="ideal", overrides={"duration": 0.01})
+    obs, _ = env.reset(seed=0)
+    obs = env.step(np.array([0.2, 0.1]))[0]
+    m = C.measurement_from(obs, env)
+    assert (m.step, m.t, m.v) == (1, 0.001, env.unwrapped.core.measurement.v)
+    env.close()
 
 
 def test_observation_carries_measured_velocities_not_the_true_ones():
@@ -490,8 +503,9 @@ def test_bad_options_are_one_line_errors():
     assert str(e.value) == (
         "env_id: 'wmr/Nope-v0' is not one of 'wmr/VelocityTracking-v0', 'wmr/CircleTracking-v0'"
     )
-    with pytest.raises(ConfigError, match="render_mode: frames need render_mode='rgb_array'"):
+    with pytest.raises(ConfigError) as e:
         env.core.frame()
+    assert str(e.value) == "render_mode: frames need render_mode='rgb_array' (MuJoCo plant)"
     with pytest.raises(ConfigError, match="render_mode"):
         WmrDmEnv(_sc(), "ideal").render()
     assert env.render() is None  # no render mode: no frame
@@ -671,8 +685,9 @@ def test_mujoco_frames_of_the_size_asked():
     d.reset()
     a = d.render()
     assert a.shape == (480, 640, 3) and a.dtype == np.uint8
-    assert np.array_equal(a, d.core.frame(640, 480, "track"))
-    assert d.render(32, 24, "top").shape == (24, 32, 3)
+    assert np.array_equal(a, d.core.frame())  # the core's defaults too
+    top = d.render(64, 48, "top")
+    assert top.shape == (48, 64, 3) and not np.array_equal(top, d.render(64, 48))
     d.close()
     g = WmrEnv(sc, "mujoco", render_mode="rgb_array")
     g.reset()
@@ -792,11 +807,18 @@ class Ctl:  # duck-typed: no metadata, no Controller base
     def record(self, j):
         self.arr[j] = self.seen[0]
 
-class Named(Controller):  # the protocol's no-op applied: nothing fed back
+class Named(Controller):  # the class keeps the protocol's no-op; the instance its own
     name = "named"
 
+    def __init__(self):
+        self.seen = 0.0
+        self.applied = self.got
+
+    def got(self, tau_r, tau_l):
+        self.seen = tau_r
+
     def compute(self, m):
-        return 0.3, 0.2
+        return 0.3 + self.seen, 0.2
 """
 
 
@@ -831,7 +853,10 @@ def test_residual_on_a_plugin_controller_feeds_it_the_applied_torques(tmp_path):
     for _ in range(20):
         env.step((0.1, 0.0))
     tr = env.trace()  # the residual on the base's torques, the final record's too
-    assert np.array_equal(tr["tau_r"], [0.4] * 21) and np.array_equal(tr["tau_l"], [0.2] * 21)
+    # tau_r = 0.3 + applied_r + 0.1: 0.4, then 0.8 (0.4 applied), then 0.9 (clipped to 0.5);
+    # sums of decimal fractions in floats: equal to within a rounding (1e-15)
+    assert np.allclose(tr["tau_r"], [0.4, 0.8] + [0.9] * 19, rtol=0, atol=1e-15)
+    assert np.array_equal(tr["tau_l"], [0.2] * 21)
     assert tr.meta["controller"] == {"name": "residual", "base": {"name": "named"}}
     env.close()
 
