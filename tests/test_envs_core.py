@@ -10,6 +10,8 @@ import math
 import os
 import sys
 from dataclasses import replace
+from decimal import Decimal
+from fractions import Fraction
 
 # Under mutmut (scripts/mutation.py) the tests run in workers forked from a process that has
 # already drawn frames: llvmpipe's rasterizer threads do not survive a fork, so a frame drawn
@@ -194,6 +196,9 @@ def test_actions_beyond_the_box_reach_the_actuator_which_clips():
     assert (obs[f.index("tau_r_applied")], obs[f.index("tau_l_applied")]) == (1.5, -0.7)
     obs = env.step([[-9.0], [0.2]])[0]  # any shape of two numbers
     assert (obs[f.index("tau_r_applied")], obs[f.index("tau_l_applied")]) == (-1.5, 0.2)
+    obs = env.step([Decimal("0.5"), Fraction(1, 4)])[0]  # any real numbers: as floats
+    assert (obs[f.index("tau_r_applied")], obs[f.index("tau_l_applied")]) == (0.5, 0.25)
+    assert type(env.core.last[0]) is float
     for bad in (np.zeros(3), [1.0], np.zeros((2, 2))):
         with pytest.raises(ConfigError) as e:
             env.step(bad)
