@@ -257,6 +257,7 @@ def test_truncated_exactly_at_the_duration_then_step_needs_a_reset():
     env.reset(seed=1)
     ends = [env.step(np.zeros(2))[2:4] for _ in range(5)]
     assert ends == [(False, False)] * 4 + [(False, True)]
+    assert env.core.terminated is False and env.core.cause is None
     with pytest.raises(RuntimeError, match=r"^step\(\) after the episode ended: call reset\(\)$"):
         env.step(np.zeros(2))
     env.close()
@@ -656,6 +657,31 @@ def test_gym_and_dm_terminate_with_their_penalty_and_record_their_controller():
         make_dm("wmr/CircleTracking-v0", scenario="tuned-velocity", plant="ideal")
 
 
+def test_defaults_tuned_circle_on_mujoco_weight_and_penalty():
+    """Made with no arguments but an arena of half size 2 cm: tuned-circle on MuJoCo, the
+    circle leaves the arena within ~10 steps; the last reward is the closed form with the
+    torque weight 0.01 less the penalty 100, on every face."""
+    over = {"arena.floor_size": [0.02, 5.0]}
+    core = C.EnvCore(overrides=over)
+    assert core.terminated is False and core.cause is None  # no episode yet
+    faces = [core, WmrEnv(overrides=over), WmrDmEnv(overrides=over)]
+    for env in faces:
+        c = env if env is core else env.core
+        assert (c.scenario.name, c.plant_kind) == ("tuned-circle", "mujoco")
+        if env is core:
+            core.start()
+        else:
+            env.reset()
+        for _ in range(40):
+            m, r, terminated, truncated, info = c.step((0.2, 0.2))
+            if terminated:
+                break
+        assert terminated and c.terminated and c.cause == "left the arena"
+        err2 = m.x_e * m.x_e + m.y_e * m.y_e + m.theta_e * m.theta_e
+        assert r == -c.dt * (err2 + 0.01 * (m.tau_r_applied**2 + m.tau_l_applied**2)) - 100.0
+        env.close()
+
+
 def test_gym_metadata_and_spaces():
     g = WmrEnv(_sc(), "ideal")
     assert g.metadata == {"render_modes": [], "render_fps": 1000}  # the ideal plant: no frames
@@ -698,6 +724,38 @@ def test_mujoco_frames_of_the_size_asked():
     g.reset()
     assert np.array_equal(g.render(), a) and g.metadata["render_modes"] == ["rgb_array"]
     g.close()
+
+
+def test_a_frame_is_wmr_renders_frame_of_that_step(monkeypatch):
+    """The env's frame is the frame wmr.render films of the same run at the same step (no HUD;
+    trail, reference and wrench drawn from the episode's arrays): at t = 0 and after the 34
+    steps of the second video frame at 30 fps; no progress bar even on a terminal. Closed and
+    reset, the environment films again."""
+    import io
+    import sys
+
+    from wmr.render.video import render_run
+
+    sc = presets.get("tuned-circle").with_duration(0.05)  # frames at steps 0 and 34
+    _, frames = render_run(sc, width=64, height=48, fps=30, camera="top", hud=False)
+    d = WmrDmEnv(sc, "mujoco", action="residual", filmed=True, randomize_noise=False)
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty = Tty()
+    monkeypatch.setattr(sys, "stderr", tty)
+    d.reset()
+    assert np.array_equal(d.render(64, 48, "top"), frames[0])
+    assert tty.getvalue() == ""
+    for _ in range(34):
+        d.step(np.zeros(2))
+    assert np.array_equal(d.render(64, 48, "top"), frames[1])
+    d.close()
+    d.reset()
+    assert np.array_equal(d.render(64, 48, "top"), frames[0])
+    d.close()
 
 
 # --- the package: registration, lazy attributes -------------------------------------------------
@@ -856,12 +914,12 @@ def test_residual_on_a_plugin_controller_feeds_it_the_applied_torques(tmp_path):
     env = C.EnvCore(named, "ideal", action="residual")
     env.start()
     for _ in range(20):
-        env.step((0.1, 0.0))
+        env.step((0.1, -0.05))
     tr = env.trace()  # the residual on the base's torques, the final record's too
     # tau_r = 0.3 + applied_r + 0.1: 0.4, then 0.8 (0.4 applied), then 0.9 (clipped to 0.5);
     # sums of decimal fractions in floats: equal to within a rounding (1e-15)
     assert np.allclose(tr["tau_r"], [0.4, 0.8] + [0.9] * 19, rtol=0, atol=1e-15)
-    assert np.array_equal(tr["tau_l"], [0.2] * 21)
+    assert np.allclose(tr["tau_l"], [0.15] * 21, rtol=0, atol=1e-15)
     assert tr.meta["controller"] == {"name": "residual", "base": {"name": "named"}}
     env.close()
 
