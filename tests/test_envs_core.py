@@ -96,6 +96,9 @@ def test_observation_is_the_loops_measurement_and_decodes_back(name):
         assert np.array_equal(obs, [getattr(m, f) for f in C.observation_fields(sc.mode)])
         with pytest.raises(ValueError):  # a vector of another length is no observation
             C.measurement_from(obs[:-1], env)
+        other = C.measurement_from(obs, env)
+        other.x = 123.0  # observation(m) of another Measurement: that one's fields
+        assert env.core.observation(other)[3] == 123.0 != env.core.observation()[3]
         obs = env.step(_wave(k))[0]
         ts = dm.step(_wave(k))
         assert np.array_equal(obs, ts.observation)
