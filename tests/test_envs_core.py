@@ -179,6 +179,7 @@ def test_action_space_follows_an_episode_with_another_actuator():
     plant = env.core.plant
     env.reset(options={"scenario": {"actuator.torque_limit": 0.5}})
     assert env.core.plant is not plant  # other physics: another plant
+    assert env.action_space.dtype == np.float64 and env.action_space.shape == (2,)
     assert np.array_equal(env.action_space.low, [-0.5, -0.5])
     assert np.array_equal(env.action_space.high, [0.5, 0.5])
     env.reset()
@@ -759,6 +760,10 @@ def test_a_frame_is_wmr_renders_frame_of_that_step(monkeypatch):
     d.reset()
     assert np.array_equal(d.render(64, 48, "top"), frames[0])
     d.close()
+    g = WmrEnv(sc, "mujoco", render_mode="rgb_array", width=64, height=48, camera="top")
+    g.reset()
+    assert np.array_equal(g.render(), frames[0])  # the Gymnasium one: its size and camera
+    g.close()
 
 
 # --- the package: registration, lazy attributes -------------------------------------------------
