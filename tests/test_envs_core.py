@@ -534,12 +534,16 @@ def test_overrides_merge_nested_and_dotted_keys():
     assert got.initial.pose == (0.1, 0.2, 0.3) and got.initial.v == base.initial.v
     assert base.noise.v == 0.0
     assert C.with_overrides(base, None) is base and C.with_overrides(base, {}) is base
-    deep = C._merge({"a": {"b": {"c": 1, "d": 2}}, "e": 3}, {"a.b.c": 5, "e": {"f": 1}})
-    assert deep == {"a": {"b": {"c": 5, "d": 2}}, "e": {"f": 1}}
-    table = {"x": 1}
-    merged = C._merge({}, {"t": table})
-    table["x"] = 2
-    assert merged == {"t": {"x": 1}}  # a copy of the caller's table
+    patch = {"x0": 1.0, "x1": 2.0, "y0": -1.0, "y1": 1.0, "mu": 0.3}
+    lfp = C.with_overrides(base, {"arena": {"low_friction_patch": patch}})  # a new table
+    assert (lfp.arena.low_friction_patch.mu, lfp.arena.floor_size) == (0.3, base.arena.floor_size)
+    # three levels deep: a dotted key and a nested table into the same table
+    deep = C.with_overrides(
+        lfp, {"arena.low_friction_patch.mu": 0.2, "arena": {"low_friction_patch": {"x1": 3.0}}}
+    )
+    p = deep.arena.low_friction_patch
+    assert (p.x0, p.x1, p.y0, p.y1, p.mu) == (1.0, 3.0, -1.0, 1.0, 0.2)
+    assert lfp.arena.low_friction_patch.mu == 0.3 and patch["mu"] == 0.3  # nothing changed
 
 
 # --- registry ---------------------------------------------------------------------------------
