@@ -732,6 +732,10 @@ def test_mujoco_frames_of_the_size_asked():
     g.reset()
     assert np.array_equal(g.render(), a) and g.metadata["render_modes"] == ["rgb_array"]
     g.close()
+    g = WmrEnv(sc, "mujoco", render_mode="rgb_array", width=64, height=48, camera="top")
+    g.reset()
+    assert np.array_equal(g.render(), top)  # its own size and camera
+    g.close()
 
 
 def test_a_frame_is_wmr_renders_frame_of_that_step(monkeypatch):
@@ -744,8 +748,8 @@ def test_a_frame_is_wmr_renders_frame_of_that_step(monkeypatch):
 
     from wmr.render.video import render_run
 
-    sc = presets.get("tuned-circle").with_duration(0.05)  # frames at steps 0 and 34
-    _, frames = render_run(sc, width=64, height=48, fps=30, camera="top", hud=False)
+    sc = presets.get("tuned-circle").with_duration(0.2)  # frames at steps 0, 34, ..., 167
+    _, frames = render_run(sc, width=64, height=48, fps=30, camera="track", hud=False)
     d = WmrDmEnv(sc, "mujoco", action="residual", filmed=True, randomize_noise=False)
 
     class Tty(io.StringIO):
@@ -755,19 +759,15 @@ def test_a_frame_is_wmr_renders_frame_of_that_step(monkeypatch):
     tty = Tty()
     monkeypatch.setattr(sys, "stderr", tty)
     d.reset()
-    assert np.array_equal(d.render(64, 48, "top"), frames[0])
+    assert np.array_equal(d.render(64, 48, "track"), frames[0])
     assert tty.getvalue() == ""
-    for _ in range(34):
+    for _ in range(167):  # 0.167 s: the trail (33 cm) shows behind the robot
         d.step(np.zeros(2))
-    assert np.array_equal(d.render(64, 48, "top"), frames[1])
+    assert np.array_equal(d.render(64, 48, "track"), frames[5])
     d.close()
     d.reset()
-    assert np.array_equal(d.render(64, 48, "top"), frames[0])
+    assert np.array_equal(d.render(64, 48, "track"), frames[0])
     d.close()
-    g = WmrEnv(sc, "mujoco", render_mode="rgb_array", width=64, height=48, camera="top")
-    g.reset()
-    assert np.array_equal(g.render(), frames[0])  # the Gymnasium one: its size and camera
-    g.close()
 
 
 # --- the package: registration, lazy attributes -------------------------------------------------
