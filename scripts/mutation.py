@@ -124,6 +124,7 @@ MODULE_TESTS = {
     "wmr.envs.gym_env": ["tests/test_envs.py", "tests/test_envs_core.py"],
     "wmr.envs.dm": ["tests/test_envs.py", "tests/test_envs_core.py"],
     "wmr.envs": ["tests/test_envs.py", "tests/test_envs_core.py"],
+    "wmr.metrics": ["tests/test_metrics.py", "tests/test_batch_record.py"],
 }
 # An entry may also hold pytest options, e.g. "--deselect", "tests/test_x.py::test_slow": a test
 # deselected there is never run against the module's mutants (mutmut maps tests to functions in

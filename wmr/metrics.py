@@ -29,8 +29,15 @@ import numpy as np
 from wmr.trace import Trace
 
 
-def _tail(n: int, fraction: float) -> slice:
-    return slice(n - max(1, int(math.ceil(fraction * n))), n)
+def _start(n: int, fraction: float) -> int:
+    # the last ceil(fraction n) samples, at least one; never before the first
+    return max(0, n - max(1, math.ceil(fraction * n)))
+
+
+def windows(n: int) -> tuple[int, int]:
+    """Start indices of the steady-state window (the final 20 %) and the final window (5 %)
+    of a trace of ``n`` samples: each the last ``ceil(fraction n)`` samples, at least one."""
+    return _start(n, 0.20), _start(n, 0.05)
 
 
 def _rms(a: np.ndarray) -> float:
@@ -39,9 +46,8 @@ def _rms(a: np.ndarray) -> float:
 
 def compute(trace: Trace) -> dict[str, float]:
     """All metrics of ``trace`` as plain floats."""
-    n = len(trace)
-    ss = _tail(n, 0.20)
-    fin = _tail(n, 0.05)
+    ss0, fin0 = windows(len(trace))
+    ss, fin = slice(ss0, None), slice(fin0, None)
     out: dict[str, float] = {}
     for ch in ("v", "w"):
         # a run of any controller in velocity mode has de, e (wmr.loop derives them); the

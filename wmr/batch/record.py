@@ -19,19 +19,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from wmr.metrics import _tail
+from wmr.metrics import windows
 from wmr.trace import Trace
 
 #: Samples x runs of one chunk buffer of the kept runs' traces.
 CHUNK_ELEMENTS = 1 << 18
 #: Samples summed per block before the block joins the run's total (bounds the rounding).
 BLOCK = 256
-
-
-def windows(n: int) -> tuple[int, int]:
-    """Start indices of the steady-state (final 20 %) and final (5 %) windows of a trace of
-    ``n`` samples, as :mod:`wmr.metrics` takes them."""
-    return _tail(n, 0.20).start, _tail(n, 0.05).start
 
 
 class OnlineMetrics:
