@@ -538,6 +538,32 @@ def test_an_edited_package_plugin_is_imported_anew(tmp_path):
     assert load_object(f"{name}:G", "observer.kind", path) == 2
 
 
+def test_a_submodule_the_plugin_imports_after_loading_is_no_edit(tmp_path):
+    """A plug-in class that imports a submodule of its package when it is built (after
+    load_object returned): the next load is the same class object (one class for both
+    channels' observers, module state not split), until that submodule's file is edited."""
+    name = f"wmr_test_pkg_{next(_SEQ)}"
+    pkg = tmp_path / name
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "helpers.py").write_text("K = 1\n")
+    (pkg / "obs.py").write_text(
+        "import importlib\n"
+        "class Obs:\n"
+        "    def __init__(self):\n"
+        f"        self.k = importlib.import_module('{name}.helpers').K\n"
+    )
+    path = [str(tmp_path)]
+    first = load_object(f"{name}.obs:Obs", "observer.kind", path)
+    assert first().k == 1  # imports the helpers now
+    second = load_object(f"{name}.obs:Obs", "observer.kind", path)
+    assert second is first
+    (pkg / "helpers.py").write_text("K = 2\n")
+    _touch_later(pkg / "helpers.py")
+    third = load_object(f"{name}.obs:Obs", "observer.kind", path)
+    assert third is not first and third().k == 2
+
+
 @pytest.mark.parametrize("namespace", [False, True], ids=["package", "namespace package"])
 def test_a_package_of_the_same_name_in_another_directory_replaces_it_whole(tmp_path, namespace):
     """Two scenario directories with a package of the same name (a regular one, or a

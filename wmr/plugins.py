@@ -64,7 +64,7 @@ def channel_params(params: Mapping, channel: int) -> dict:
 #: Plug-in modules this module imported from a plugin_path directory: top-level name -> (file,
 #: :func:`_stamp`). Only these are ever re-imported (edited, or another directory's module of
 #: the same name); a module that came from sys.path is never replaced.
-_LOADED: dict[str, tuple[str, tuple]] = {}
+_LOADED: dict[str, tuple[str, dict[str, int]]] = {}
 
 
 def _origin(spec) -> str | None:
@@ -88,13 +88,17 @@ def _modules_of(top: str) -> list[str]:
     return [n for n in list(sys.modules) if n == top or n.startswith(top + ".")]
 
 
-def _stamp(top: str) -> tuple:
-    """Each imported module of ``top`` (a package's submodules too) with its file's modification
+def _stamp(top: str) -> dict[str, int]:
+    """Each imported module of ``top`` (a package's submodules too) -> its file's modification
     time [ns]: an edit of any of their files changes it."""
-    return tuple(
-        (n, _mtime(_origin(getattr(sys.modules[n], "__spec__", None))))
-        for n in sorted(_modules_of(top))
-    )
+    return {n: _mtime(_origin(getattr(sys.modules[n], "__spec__", None))) for n in _modules_of(top)}
+
+
+def _unchanged(top: str, stamp: dict[str, int]) -> bool:
+    """Every module of ``stamp`` still imported, from an unedited file. A submodule imported
+    since (by the plug-in's own code, after it was loaded) is no edit."""
+    now = _stamp(top)
+    return all(now.get(n) == t for n, t in stamp.items())
 
 
 def _forget(top: str) -> None:
@@ -123,7 +127,8 @@ def _import(module: str, path: Iterable[str]):
         had = _origin(getattr(cached, "__spec__", None)) or getattr(cached, "__file__", None)
         if top not in _LOADED and had == origin:
             return importlib.import_module(module)  # the very file, not ours: never replaced
-        if had == origin and _LOADED.get(top) == (origin, _stamp(top)):  # ours, unchanged
+        ours = _LOADED.get(top)
+        if had == origin and ours and ours[0] == origin and _unchanged(top, ours[1]):
             obj = importlib.import_module(module)
             _LOADED[top] = (origin, _stamp(top))  # with a submodule imported just now
             return obj
