@@ -24,6 +24,7 @@ from wmr.api import Controller
 from wmr.errors import ConfigError, DivergedError
 from wmr.plants import make_plant
 from wmr.plants.mujoco import MujocoPlant
+from wmr.plants.mujoco_actuators import DCMOTOR_FIELDS
 from wmr.scenario import MujocoOptions, PayloadEvent
 
 N = M.NAMES
@@ -189,7 +190,8 @@ def test_reset_places_the_robot_and_the_step_reads_the_state_after_it():
     for k in (1, 2):
         plant.step(0.0, 0.0)
         assert plant.t == k * 2 * H
-        assert d.time == pytest.approx(k * 2 * H, abs=1e-15)  # two physics steps each
+        # two physics steps each; 1e-15: MuJoCo adds h per step, rounding once per add
+        assert d.time == pytest.approx(k * 2 * H, abs=1e-15)
         fresh = copy.copy(d)
         mujoco.mj_forward(plant.model, fresh)  # the sensors of the state now in qpos, qvel
         np.testing.assert_array_equal(fresh.sensordata, d.sensordata)
@@ -253,8 +255,13 @@ def test_wrench_is_the_exact_step_mean_along_the_body_axes():
         # 1e-11: the plant's mean is a difference of antiderivatives, (F1(t + h) - F1(t)) / h,
         # which cancels ~ eps A / (2 pi f h) = 3e-14 N; the closed form here rounds alike
         np.testing.assert_allclose(d.xfrc_applied[i["chassis"]], want, rtol=0, atol=1e-11)
-        assert plant.d_v == pytest.approx(40 * math.sin(2 * math.pi * 20 * t + math.radians(30)))
-        assert plant.d_w == pytest.approx(3 * math.sin(2 * math.pi * 7 * t - math.radians(50)))
+        # 1e-12: d(t) evaluated by the plant's terms and by this closed form round apart by
+        # ~ eps |A| 2 pi f t (< 1e-12 N for these t)
+        want_v = 40 * math.sin(2 * math.pi * 20 * t + math.radians(30))
+        assert plant.d_v == pytest.approx(want_v, abs=1e-12)
+        assert plant.d_w == pytest.approx(
+            3 * math.sin(2 * math.pi * 7 * t - math.radians(50)), abs=1e-12
+        )
     assert min(abs(rot[0, 2]), abs(rot[1, 2])) > 0.01  # a tilted body z axis was used
 
 
@@ -409,20 +416,51 @@ def test_a_plant_without_an_actuator_adopts_the_models_motors():
         with pytest.raises(ConfigError) as info:
             MujocoPlant(m, H)
         assert str(info.value) == asym, (right, left, limited)
-    for a in ("act_r", "act_l"):
-        m = scene()
-        m.actuator_gaintype[i[a]] = int(mujoco.mjtGain.mjGAIN_AFFINE)
-        with pytest.raises(ConfigError) as info:
-            MujocoPlant(m, H)
-        assert str(info.value) == (
-            "model: the wheel actuators are not torque motors; give the plant an ActuatorSpec"
-        )
+    not_motor = (
+        "model: the wheel actuators are not torque motors (fixed unit gain, no bias, no "
+        "dynamics, gear 1); give the plant an ActuatorSpec"
+    )
+
+    def gain(m, a):
+        m.actuator_gaintype[a] = int(mujoco.mjtGain.mjGAIN_AFFINE)
+
+    def unit(m, a):
+        m.actuator_gainprm[a][0] = 2.0  # ctrl would be half the torque
+
+    def bias(m, a):  # a position servo: fixed gain, affine bias
+        m.actuator_biastype[a] = int(mujoco.mjtBias.mjBIAS_AFFINE)
+
+    def dyn(m, a):
+        m.actuator_dyntype[a] = int(mujoco.mjtDyn.mjDYN_FILTER)
+
+    def gear(m, a):
+        m.actuator_gear[a][0] = 3.0  # the torque limit would be 3x the ctrlrange
+
+    for change in (gain, unit, bias, dyn, gear):
+        for a in ("act_r", "act_l"):
+            m = scene()
+            change(m, i[a])
+            with pytest.raises(ConfigError) as info:
+                MujocoPlant(m, H)
+            assert str(info.value) == not_motor, (change.__name__, a)
     # with a spec, the model's motors are made the spec's (here MuJoCo's dcmotor)
     spec = ActuatorSpec(kind="dc", torque_limit=1.5)
     plant = MujocoPlant(m, H, actuator=spec)
     assert plant.actuator.spec == spec
     assert plant.torque_limits == (plant.actuator.torque_range(),) * 2 == ((-1.5, 1.5),) * 2
     assert int(m.actuator_gaintype[i["act_r"]]) == int(mujoco.mjtGain.mjGAIN_DCMOTOR)
+    # and a torque spec makes that model's actuators motors again (a model reused after a DC
+    # plant): every field as a freshly compiled scene's, the ctrlrange the spec's limit
+    torque = MujocoPlant(m, H, actuator=ActuatorSpec(torque_limit=2.0))
+    fresh = scene()
+    for name in DCMOTOR_FIELDS:
+        for a in ("act_r", "act_l"):
+            want = getattr(fresh, name)[i[a]]
+            if name == "actuator_ctrlrange":
+                want = (-2.0, 2.0)
+            np.testing.assert_array_equal(getattr(m, name)[i[a]], want, err_msg=name)
+    assert torque.torque_limits == ((-2.0, 2.0),) * 2
+    assert MujocoPlant(m, H).actuator.spec == ActuatorSpec(torque_limit=2.0)  # adoptable again
 
 
 def test_an_input_beyond_mujocos_limit_stops_the_run_at_that_step():

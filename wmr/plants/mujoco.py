@@ -54,6 +54,18 @@ _WARNINGS = [
 ]
 
 
+def _is_torque_motor(m: mujoco.MjModel, a: int) -> bool:
+    """Whether actuator ``a`` of ``m`` applies its ctrl as the joint torque: MuJoCo's ``motor``
+    (a fixed unit gain, no bias, no activation dynamics, gear 1 on the joint)."""
+    return (
+        int(m.actuator_gaintype[a]) == int(mujoco.mjtGain.mjGAIN_FIXED)
+        and float(m.actuator_gainprm[a][0]) == 1.0
+        and int(m.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_NONE)
+        and int(m.actuator_dyntype[a]) == int(mujoco.mjtDyn.mjDYN_NONE)
+        and list(m.actuator_gear[a]) == [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    )
+
+
 class MujocoPlant(Plant):
     """MuJoCo plant of a compiled scene.
 
@@ -184,10 +196,10 @@ class MujocoPlant(Plant):
         ``dcmotor`` (:func:`dcmotor_fields`), ``ctrl`` = the driver's voltage [V]."""
         ids = (self._act_r, self._act_l)
         if self._actuator_given is None:
-            if any(int(m.actuator_gaintype[a]) != int(mujoco.mjtGain.mjGAIN_FIXED) for a in ids):
+            if not all(_is_torque_motor(m, a) for a in ids):
                 raise ConfigError(
-                    "model: the wheel actuators are not torque motors; give the "
-                    "plant an ActuatorSpec"
+                    "model: the wheel actuators are not torque motors (fixed unit gain, no "
+                    "bias, no dynamics, gear 1); give the plant an ActuatorSpec"
                 )
             lim = [
                 float(m.actuator_ctrlrange[a][1]) if m.actuator_ctrllimited[a] else math.inf

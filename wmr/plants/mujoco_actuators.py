@@ -1,6 +1,8 @@
 """The wheel actuators of a compiled MuJoCo model made :mod:`wmr.actuators`' model: the torque
-source's ``motor`` ctrlrange, or MuJoCo's native ``dcmotor`` for the DC motor (ctrl = the
-driver's voltage [V]). Shared by the single plant and the batch."""
+source as MuJoCo's ``motor`` (ctrl = torque [N m], its ctrlrange the limit), or MuJoCo's native
+``dcmotor`` for the DC motor (ctrl = the driver's voltage [V]). Every field that makes the
+actuator one or the other is written, so a model configured as one can be made the other.
+Shared by the single plant and the batch."""
 
 from __future__ import annotations
 
@@ -9,8 +11,8 @@ import numpy as np
 
 from wmr.actuators import ActuatorSpec
 
-#: The compiled-model fields that make a wheel actuator a ``dcmotor`` (the rest, its joint
-#: transmission, stays).
+#: The compiled-model fields that make a wheel actuator a ``motor`` or a ``dcmotor`` (the rest,
+#: its joint transmission, stays).
 DCMOTOR_FIELDS = (
     "actuator_gaintype",
     "actuator_gainprm",
@@ -45,30 +47,46 @@ def dcmotor_xml(spec: ActuatorSpec, joint: str = "j", name: str = "m") -> str:
     )
 
 
-def dcmotor_fields(spec: ActuatorSpec) -> dict:
-    """The compiled fields (:data:`DCMOTOR_FIELDS`) of :func:`dcmotor_xml`, as MuJoCo's own
-    compiler sets them: compiled once from a one-joint model, so the layout of the dcmotor's
-    parameters is MuJoCo's, not ours (a test checks a scene configured with them against the
-    same scene compiled with the ``<dcmotor>`` element, bit for bit)."""
+def motor_xml(spec: ActuatorSpec, joint: str = "j", name: str = "m") -> str:
+    """The MJCF ``<motor>`` element of a torque ``spec`` on ``joint`` (ctrl = torque [N m],
+    gear 1; an unlimited spec has no ctrlrange)."""
+    if not spec.limited:
+        return f'<motor name="{name}" joint="{joint}" gear="1" ctrllimited="false"/>'
+    lim = spec.torque_limit
+    return (
+        f'<motor name="{name}" joint="{joint}" gear="1" ctrllimited="true" '
+        f'ctrlrange="{-lim!r} {lim!r}"/>'
+    )
+
+
+def _compiled_fields(element: str) -> dict:
+    # the fields of one actuator element as MuJoCo's own compiler sets them, from a one-joint
+    # model: the layout of their parameters is MuJoCo's, not ours
     xml = (
         '<mujoco><worldbody><body><joint name="j" type="hinge"/><geom size="0.1"/></body>'
-        f"</worldbody><actuator>{dcmotor_xml(spec)}</actuator></mujoco>"
+        f"</worldbody><actuator>{element}</actuator></mujoco>"
     )
     ref = mujoco.MjModel.from_xml_string(xml)
     return {name: np.array(getattr(ref, name)[0]) for name in DCMOTOR_FIELDS}
 
 
+def dcmotor_fields(spec: ActuatorSpec) -> dict:
+    """The compiled fields (:data:`DCMOTOR_FIELDS`) of :func:`dcmotor_xml` (a test checks a
+    scene configured with them against the same scene compiled with the ``<dcmotor>`` element,
+    bit for bit)."""
+    return _compiled_fields(dcmotor_xml(spec))
+
+
+def motor_fields(spec: ActuatorSpec) -> dict:
+    """The compiled fields (:data:`DCMOTOR_FIELDS`) of :func:`motor_xml`."""
+    return _compiled_fields(motor_xml(spec))
+
+
 def configure_wheel_actuators(m: mujoco.MjModel, ids, spec: ActuatorSpec) -> None:
-    """Make the actuators ``ids`` of the compiled model ``m`` the actuator ``spec``: torque:
-    the motors' ctrlrange (unlimited: no ctrlrange); dc: the fields of MuJoCo's ``dcmotor``
-    (:func:`dcmotor_fields`)."""
-    if spec.kind == "dc":
-        fields = dcmotor_fields(spec)
-        for a in ids:
-            for name, value in fields.items():
-                getattr(m, name)[a] = value
-        return
+    """Make the actuators ``ids`` of the compiled model ``m`` the actuator ``spec``: the fields
+    of MuJoCo's ``motor`` (torque: :func:`motor_fields`) or ``dcmotor`` (dc:
+    :func:`dcmotor_fields`), whatever the actuators were before."""
+    fields = dcmotor_fields(spec) if spec.kind == "dc" else motor_fields(spec)
     for a in ids:
-        m.actuator_ctrllimited[a] = spec.limited
-        if spec.limited:
-            m.actuator_ctrlrange[a] = (-spec.torque_limit, spec.torque_limit)
+        for name, value in fields.items():
+            getattr(m, name)[a] = value
