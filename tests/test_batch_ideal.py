@@ -213,6 +213,8 @@ def test_a_deactivated_run_rests_at_the_origin_and_the_others_go_on():
     singles[0].step(1.0, 1.0)
     _compare(batch, singles, skip=(1, 2))
     assert batch.v[1] == batch.v[2] == 0.0
+    batch.reset(POSES, V0, W0)  # every run live again: each its single run afresh
+    _drive(batch, _singles(runs), 20, seed=7)
 
 
 def test_payload_events_are_scheduled_as_the_single_plant_does():
@@ -336,5 +338,7 @@ def test_constant_torques_without_disturbance_follow_the_closed_form():
     theta = POSES[2] + W0 * t + 0.5 * tau_w * t * t / m_w
     np.testing.assert_allclose(batch.theta, theta, rtol=0, atol=1e-12)
     # rolling: the wheels turn at (v +- R omega) / r
-    np.testing.assert_allclose(batch.wheel_speed_r, (batch.v + big_r * batch.omega) / r, atol=1e-12)
+    np.testing.assert_allclose(
+        batch.wheel_speed_r, (batch.v + big_r * batch.omega) / r, rtol=0, atol=1e-12
+    )
     assert not batch.d_v.any() and not batch.d_w.any()

@@ -293,6 +293,11 @@ def test_mujoco_warnings_are_reported_per_run_and_dead_runs_are_not():
     b.deactivate([0])
     b.step(np.full(3, 0.1), np.zeros(3))
     assert b.bad is None and b.metadata(2)["mujoco_warnings"] == {}
+    # a reset brings every run back: stepped alike, the three runs (one robot, at rest) move
+    # alike, bit for bit, and the warnings of the last episode are gone
+    b.reset(np.zeros((3, 3)), np.zeros(3), np.zeros(3))
+    b.step(np.full(3, 0.1), np.zeros(3))
+    assert b.v[0] == b.v[1] == b.v[2] > 0.0 and b.poll() is None
 
 
 def test_a_payload_the_single_plant_refuses_is_flagged_from_the_reset():

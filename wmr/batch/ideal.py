@@ -115,7 +115,9 @@ class IdealBatch:
         return {}
 
     def reset(self, poses, v0, w0) -> None:
-        """Runs at ``poses`` (three arrays [m, m, rad]) moving at ``v0, w0`` [m/s, rad/s]."""
+        """Runs at ``poses`` (three arrays [m, m, rad]) moving at ``v0, w0`` [m/s, rad/s]; every
+        run live again."""
+        self._dead = None
         self._k = 0
         self._next = 0
         self._payload.fill(0.0)

@@ -166,6 +166,8 @@ class MujocoBatch:
 
     def reset(self, poses, v0, w0) -> None:
         b = self.batch
+        self._dead.fill(False)  # every run live again, every simulation stepped
+        self._ids = None
         self._k = 0
         self._next = 0
         loaded = np.flatnonzero(self._payload).astype(np.int32)
