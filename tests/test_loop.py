@@ -378,6 +378,7 @@ def test_each_step_measures_computes_records_steps_then_reports_the_applied_torq
     assert log == expected
     assert list(tr["rec_j"]) == [10.0, 11.0, 12.0, 13.0]
     assert list(tr["spy_tau_sum"]) == [0.1 * k - 0.2 for k in range(4)]
+    # 1e-15: the plant's t is k dt in floats (3 * 1e-3 rounds to 0.003 within an ulp)
     assert tr.meta["steps"] == 3 and plant.t == pytest.approx(3e-3, abs=1e-15)
 
 
@@ -668,15 +669,19 @@ def test_external_mode_without_a_controller_names_the_agent_in_the_metadata():
 
 def test_external_mode_checks_the_agents_torques_whatever_controller_records():
     """The agent's torques are checked even when the recording controller is the built-in
-    one (whose own torques the loop trusts): a non-number is a one-line PluginError."""
+    one (whose own torques the loop trusts): a non-finite one is a one-line PluginError that
+    names the agent, not the recording controller."""
     from wmr.paper_controller import make_controller
 
     sc = presets.get("paper-velocity").with_duration(0.01)
     plant = IdealPlant(ROBOT, 1e-3, sc.disturbances, actuator=sc.actuator)
     gen = loop.steps(sc, plant, make_controller(sc, ROBOT), external=True)
     next(gen)
-    with pytest.raises(PluginError, match=r"^controller: 'paper' returned a non-finite torque"):
+    with pytest.raises(PluginError) as err:
         gen.send((math.nan, 0.0))
+    assert str(err.value) == (
+        "controller: agent returned a non-finite torque (nan, 0.0) at step 0 (t = 0 s)"
+    )
 
 
 def test_a_run_needs_a_controller_unless_external():

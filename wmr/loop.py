@@ -144,6 +144,7 @@ def steps(
     # the built-in controller's torques are trusted floats; a plug-in's, and an agent's in
     # external mode (whatever controller records), are checked
     checked = external or not is_builtin(controller)
+    source = "agent" if external else label  # whose torques a bad one is reported as
     if not external and controller is None:
         raise ConfigError("controller: the loop needs a controller (or external=True)")
 
@@ -257,7 +258,7 @@ def steps(
                     except Exception as exc:
                         raise controller_error(controller, k, dt, exc) from exc
                 if checked:
-                    tau_r, tau_l = checked_torques(tau, label, k, dt)
+                    tau_r, tau_l = checked_torques(tau, source, k, dt)
                 else:
                     tau_r, tau_l = tau
                 if tau_r - tau_r != 0.0 or tau_l - tau_l != 0.0:  # NaN or inf (cheap test)
