@@ -90,7 +90,9 @@ def test_fit_scale_keeps_the_ratio_and_puts_the_most_limited_wheel_on_its_bound(
     assert fit(0.5, -0.25, *lim, scale=True) == (0.5, -0.25)  # within: as it is
     # a ratio kept in general (not only for dyadic inputs): to rounding, 1e-15 relative
     t_r, t_l = fit(2.3, -1.7, -1.1, 0.9, -0.7, 1.3, scale=True)
-    assert t_r == pytest.approx(0.9) and t_r / t_l == pytest.approx(2.3 / -1.7, rel=1e-15)
+    assert t_r == pytest.approx(0.9, rel=1e-15) and t_r / t_l == pytest.approx(
+        2.3 / -1.7, rel=1e-15
+    )
     # per-wheel bounds of their own: both factors from each wheel's own bound
     assert fit(2.0, -2.0, -4.0, 1.0, -0.5, 4.0, scale=True) == (0.5, -0.5)
     assert fit(-2.0, 2.0, -1.0, 4.0, -4.0, 0.5, scale=True) == (-0.5, 0.5)

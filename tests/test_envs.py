@@ -5,18 +5,8 @@ frames of the MuJoCo plant."""
 
 from __future__ import annotations
 
-import os
-import sys
 import unittest
 from dataclasses import replace
-
-# Under mutmut (scripts/mutation.py) the tests run in workers forked from a process that has
-# already drawn frames: llvmpipe's rasterizer threads do not survive a fork, so a frame drawn
-# in a worker would wait on them forever (a false "timeout"). Single-threaded llvmpipe draws
-# the same pixels without threads; set before anything imports mujoco (its EGL display reads
-# it then).
-if "mutmut" in sys.modules:
-    os.environ.setdefault("LP_NUM_THREADS", "0")
 
 import numpy as np
 import pytest

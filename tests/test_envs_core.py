@@ -7,19 +7,10 @@ test_envs.py)."""
 from __future__ import annotations
 
 import math
-import os
 import sys
 from dataclasses import replace
 from decimal import Decimal
 from fractions import Fraction
-
-# Under mutmut (scripts/mutation.py) the tests run in workers forked from a process that has
-# already drawn frames: llvmpipe's rasterizer threads do not survive a fork, so a frame drawn
-# in a worker would wait on them forever (a false "timeout"). Single-threaded llvmpipe draws
-# the same pixels without threads; set before anything imports mujoco (its EGL display reads
-# it then).
-if "mutmut" in sys.modules:
-    os.environ.setdefault("LP_NUM_THREADS", "0")
 
 import numpy as np
 import pytest
@@ -744,7 +735,6 @@ def test_a_frame_is_wmr_renders_frame_of_that_step(monkeypatch):
     steps of the second video frame at 30 fps; no progress bar even on a terminal. Closed and
     reset, the environment films again."""
     import io
-    import sys
 
     from wmr.render.video import render_run
 

@@ -42,8 +42,8 @@ def test_velocity_error_metrics_over_the_whole_run_and_the_two_windows(n):
     ss, fin = metrics.windows(n)
     for ch, scale in (("v", 1.0), ("w", 0.5)):
         vals = [scale * v for v in ramp]
-        # exact: the metric is numpy's sqrt(mean(square)) of these values, equal to the
-        # Python sum to rounding (rel 1e-15 per add of n <= 101 integers squared: 1e-13)
+        # 1e-13: numpy's pairwise sqrt(mean(square)) and this Python sum round apart by at most
+        # ~ n eps (n <= 101 adds of exact integer squares, then a sqrt): 2e-14
         assert got[f"rms_de_{ch}"] == pytest.approx(_rms(vals), rel=1e-13)
         assert got[f"ss_rms_de_{ch}"] == pytest.approx(_rms(vals[ss:]), rel=1e-13)
         assert got[f"final_abs_de_{ch}"] == scale * (n - 1 - fin)  # |.| of the window's first
@@ -58,6 +58,7 @@ def test_the_observer_error_needs_both_delta_and_its_estimate():
     hat = np.concatenate([np.zeros(80), np.full(20, 2.0)])  # converges in the last 20 %
     got = metrics.compute(_trace(n, delta_v=delta, delta_hat_v=hat, delta_hat_w=hat))
     # err = 3 on 80 samples, 1 on the last 20: rms sqrt((80 9 + 20) / 100), steady state 1
+    # 1e-15: the mean 7.4 of exact squares is one rounded division, then one sqrt
     assert got["rms_dob_error_v"] == pytest.approx(math.sqrt(7.4), rel=1e-15)
     assert got["ss_rms_dob_error_v"] == 1.0
     # omega has an estimate but no delta (a run without the true disturbance): left out
@@ -100,6 +101,7 @@ def test_pose_metrics_of_a_trajectory_run():
     pos = np.hypot(x_e, y_e)
     ss, fin = metrics.windows(n)  # 16 and 19
     assert got["final_pos_error"] == pos[-1] == 0.0
+    # 1e-14: as above, numpy's pairwise sum against Python's of 20 (or 4) rounded squares
     assert got["rms_pos_error"] == pytest.approx(_rms(list(pos)), rel=1e-14)
     assert got["ss_rms_pos_error"] == pytest.approx(_rms(list(pos[ss:])), rel=1e-14)
     assert got["final_abs_theta_e"] == abs(theta_e[fin]) and got["max_abs_theta_e"] == 1.0

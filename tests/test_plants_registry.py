@@ -105,9 +105,7 @@ def test_make_plant_mujoco_is_the_mujoco_plant_of_the_scenario():
 def test_an_unknown_plant_is_a_one_line_error_naming_the_choices(kind):
     with pytest.raises(ConfigError) as info:
         make_plant(kind, _scenario())
-    msg = str(info.value)
-    assert msg.startswith("plant: ") and msg.endswith(" is not one of 'ideal', 'mujoco'")
-    assert "\n" not in msg
+    assert str(info.value) == f"plant: {kind!r} is not one of 'ideal', 'mujoco'"
 
 
 def test_the_ideal_plant_takes_no_options():

@@ -276,7 +276,8 @@ def test_partial_trace_ends_at_the_last_good_sample_clips_and_names_what_it_drop
     assert err.step == 7 and err.cause == "broke"
     # steps 0, 2, 4, 6 were recorded; the step from 6 failed
     assert np.array_equal(tr["t"], np.array([0, 2, 4, 6]) * 1e-3)
-    assert list(tr["tau_r"]) == [0.0, 0.2, 0.4, pytest.approx(0.6)]
+    # 1e-15: the torque is 0.1 k summed in floats (0.6000000000000001 at k = 6)
+    assert list(tr["tau_r"]) == [0.0, 0.2, 0.4, pytest.approx(0.6, abs=1e-15)]
     assert list(tr["tau_r_applied"]) == [0.0, 0.2, 0.4, 0.5]  # derived: the clip
     assert list(tr["tau_l_applied"]) == [0.0, -0.2, -0.4, -0.5]
     assert list(tr["spy_raw"]) == list(tr["tau_r"])
