@@ -3,6 +3,7 @@ recognizing plug-in specs, the registries' error messages, and the Observer base
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -264,10 +265,11 @@ def test_controller_defaults_bind_signals_and_name_the_class():
     assert c.metadata() == {"name": "Mine"}
     c.name = "tuned"
     assert c.metadata() == {"name": "tuned"}
-    sc = presets.get("tuned-velocity").with_duration(0.02)  # 20 control steps, every one kept
+    sc = presets.get("tuned-velocity").with_duration(0.02)  # 20 control steps, every 2nd kept
+    sc = dataclasses.replace(sc, record_every=2)
     tr = loop.run(sc, "ideal", controller=c)
-    assert sc.record_every == 1 and len(tr) == sc.steps + 1
-    assert np.array_equal(tr["a"], np.arange(len(tr), dtype=float))  # exact: small integers
+    assert len(tr) == sc.steps // 2 + 1  # record index j holds step 2 j
+    assert np.array_equal(tr["a"], 2.0 * np.arange(len(tr)))  # exact: small integers
     assert np.array_equal(tr["b"], tr["t"])  # the same float the loop records as t
     assert tr.meta["controller"] == {"name": "tuned"}
 

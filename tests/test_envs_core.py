@@ -152,7 +152,10 @@ def test_action_box_is_the_actuators_torque_range(actuator, box):
     assert C.UNLIMITED_TORQUE_BOX == 10.0
     space = env.action_space
     assert space.shape == (2,) and space.dtype == np.float64
-    assert np.allclose(space.low, box[0], rtol=1e-15) and np.allclose(space.high, box[1])
+    # 4e-15: the DC stall torque 12 * 0.025 * 24 is 7.200000000000001 in floats (one ulp);
+    # every other bound is exact
+    assert np.allclose(space.low, box[0], rtol=0, atol=4e-15)
+    assert np.allclose(space.high, box[1], rtol=0, atol=4e-15)
     spec = WmrDmEnv(sc, "ideal").action_spec()
     assert np.array_equal(np.broadcast_to(spec.minimum, (2,)), space.low)
     assert np.array_equal(np.broadcast_to(spec.maximum, (2,)), space.high)
@@ -535,6 +538,18 @@ def test_overrides_merge_nested_and_dotted_keys():
     p = deep.arena.low_friction_patch
     assert (p.x0, p.x1, p.y0, p.y1, p.mu) == (1.0, 3.0, -1.0, 1.0, 0.2)
     assert lfp.arena.low_friction_patch.mu == 0.3 and patch["mu"] == 0.3  # nothing changed
+
+
+def test_an_episode_cannot_change_the_mode():
+    """``mode`` among an episode's scenario keys: the environment's own mode is accepted, the
+    other one refused in one line naming ``mode`` (not one of that mode's missing keys)."""
+    env = C.EnvCore(_sc(), "ideal")
+    env.start({"mode": "velocity", "noise.v": 1e-3})
+    assert env.scenario.mode == "velocity" and env.scenario.noise.v == 1e-3
+    with pytest.raises(ConfigError) as info:
+        env.start({"mode": "trajectory"})
+    assert str(info.value) == "mode: an episode cannot change the environment's mode ('velocity')"
+    env.close()
 
 
 # --- registry ---------------------------------------------------------------------------------

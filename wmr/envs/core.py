@@ -193,10 +193,6 @@ class EnvCore:
 
     def _prepare(self, sc) -> None:
         """Make ``sc`` the current scenario: plant, spaces' bounds, constants."""
-        if self.scenario is not None and sc.mode != self.scenario.mode:
-            raise ConfigError(
-                f"mode: an episode cannot change the environment's mode ({self.scenario.mode!r})"
-            )
         self.scenario = sc
         if self.plant is not None:
             try:
@@ -234,6 +230,10 @@ class EnvCore:
         from wmr import loop
 
         self.stop()
+        # refused before the merge, whose validation would name one of the mode's keys instead
+        mode = self.base.mode
+        if isinstance(overrides, Mapping) and overrides.get("mode", mode) != mode:
+            raise ConfigError(f"mode: an episode cannot change the environment's mode ({mode!r})")
         sc = with_overrides(self.base, overrides)
         explicit = isinstance(overrides, Mapping) and (
             "noise.seed" in overrides or "seed" in dict(overrides.get("noise", {}) or {})
