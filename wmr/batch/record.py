@@ -43,7 +43,6 @@ class OnlineMetrics:
         self.hi, self.lo = hi, lo
         z = lambda: np.zeros(n)  # noqa: E731
         self._t = z()
-        self._u = z()
         self._b1 = np.empty(n, dtype=bool)
         self._b2 = np.empty(n, dtype=bool)
         # delta - delta_hat per channel, then the position error and slip: computed per sample
