@@ -794,9 +794,11 @@ def test_applied_is_called_when_overridden_on_the_class_or_the_instance_or_duck_
             return cmd(m.step)
 
     inst = NoApplied()
-    loop.run(sc, "ideal", NoApplied())  # runs (nothing to observe)
+    skipped = loop.run(sc, "ideal", NoApplied())  # the default no-op: the loop skips it
     inst.applied = lambda tr, tl: got.append(("instance", tr, tl))
-    loop.run(sc, "ideal", inst)
+    called = loop.run(sc, "ideal", inst)
+    for name in ("x", "v", "omega", "tau_r", "tau_r_applied", "tau_l_applied"):  # the same run
+        assert np.array_equal(skipped[name], called[name]), name
 
     class Duck:  # no subclass of wmr.api.Controller
         def reset(self, m):
