@@ -170,8 +170,10 @@ def test_reset_places_the_robot_and_the_step_reads_the_state_after_it():
     advances t by dt and the readings are of the new state (mj_step2 then mj_step1: sensors
     computed after the integration, not one step stale)."""
     plant = free_plant(dt=2 * H, actuator=ActuatorSpec(torque_limit=math.inf))
-    assert (plant.t, plant.x, plant.z, plant.v) == (0.0, 0.0, 0.0, 0.0)  # before any reset
+    state = ("t", "x", "y", "z", "theta", "v", "omega", "wheel_speed_r", "wheel_speed_l")
+    before = [getattr(plant, k) for k in state]  # a fresh plant: one reset at rest at 0
     plant.reset((0.0, 0.0, 0.0), 0.0, 0.0)
+    assert before == [getattr(plant, k) for k in state] and plant.z > 0.0
     plant.step(0.3, -0.2)  # a command, then a new run
     calls = []
     plant.frame_callback = lambda p: calls.append((p.t, p.x))
@@ -200,6 +202,26 @@ def test_reset_places_the_robot_and_the_step_reads_the_state_after_it():
     assert len(calls) == 3
     # it moved along the heading 0.6 rad at 0.8 m/s for 4 ms (to the turn's curvature)
     assert plant.x - 1.5 == pytest.approx(0.8 * 4 * H * math.cos(0.6), rel=1e-2)
+
+
+def test_a_fresh_plant_steps_as_one_reset_at_rest_at_the_origin():
+    """Built and stepped without a reset, the plant moves exactly as one reset at rest at the
+    origin: the disturbance's wrench is applied from the first step and the physics starts
+    from a forward pass (bit for bit, every step: the same arithmetic on the same state)."""
+    dist = (
+        D.Sinusoid(channel="v", amplitude=40.0, frequency_hz=20.0, phase_deg=90.0),
+        D.Sinusoid(channel="omega", amplitude=2.0, frequency_hz=7.0, phase_deg=30.0),
+    )
+    fresh, reset = (free_plant(dt=2 * H, disturbances=dist) for _ in range(2))
+    reset.reset((0.0, 0.0, 0.0), 0.0, 0.0)
+    for k in range(5):
+        fresh.step(0.2, -0.1)
+        reset.step(0.2, -0.1)
+        a = [fresh.t, fresh.x, fresh.y, fresh.theta, fresh.v, fresh.omega, fresh.d_v, fresh.d_w]
+        b = [reset.t, reset.x, reset.y, reset.theta, reset.v, reset.omega, reset.d_v, reset.d_w]
+        assert a == b, k
+        assert np.array_equal(fresh.data.qvel, reset.data.qvel), k
+    assert fresh.x != 0.0 and fresh.d_v != 0.0
 
 
 def test_theta_is_unwrapped_from_the_requested_heading():

@@ -133,7 +133,6 @@ class MujocoPlant(Plant):
         names = M._names_for(mj_model)
         self._sig_v, self._sig_w = split_channels(disturbances)
         self._disturbed = not (self._sig_v.zero and self._sig_w.zero)
-        self._at_t = (0.0, 0.0, 0.0, 0.0)  # (d_v, F1_v, d_w, F1_w) at the current time
         self._first_integrals = first_integrals(self._sig_v, self._sig_w)
         sensor = {k: int(mj_model.sensor(v).adr[0]) for k, v in names.sensors.items()}
         self._i_wr = sensor["wheel_right_vel"]
@@ -182,11 +181,13 @@ class MujocoPlant(Plant):
         self._configure_actuators(mj_model)
         self._half_r = 0.5 * robot.r
         self._r_over_2R = robot.r / (2.0 * robot.R)
-        self._k = 0
-        self._yaw_raw = 0.0
         self._extra = []
         self._last = self._sd.tolist()
         self.frame_callback = None  # f(plant), called after reset and after every step (video)
+        # A fresh plant is one reset at rest at the origin, as the ideal plant: stepped without
+        # a reset it starts from a forward pass with the disturbance's wrench applied. reset()
+        # sets the step count, the unwrapped yaw and (d_v, F1_v, d_w, F1_w) at the current time.
+        self.reset((0.0, 0.0, 0.0), 0.0, 0.0)
 
     def _configure_actuators(self, m: mujoco.MjModel) -> None:
         """Make the compiled model's two wheel actuators the :attr:`actuator` (a plant built
