@@ -140,7 +140,7 @@ def steps(
     # actuator goes through its drive().
     clip = actuator.kind == "torque"
     lo, hi = actuator.torque_range(0.0)
-    label = label_of(controller) if controller is not None else "agent"
+    label = label_of(controller)  # of None (an agent's run, nothing recorded): never shown
     # the built-in controller's torques are trusted floats; a plug-in's, and an agent's in
     # external mode (whatever controller records), are checked
     checked = external or not is_builtin(controller)

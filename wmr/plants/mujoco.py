@@ -182,11 +182,11 @@ class MujocoPlant(Plant):
         self._half_r = 0.5 * robot.r
         self._r_over_2R = robot.r / (2.0 * robot.R)
         self._extra = []
-        self._last = self._sd.tolist()
         self.frame_callback = None  # f(plant), called after reset and after every step (video)
         # A fresh plant is one reset at rest at the origin, as the ideal plant: stepped without
         # a reset it starts from a forward pass with the disturbance's wrench applied. reset()
-        # sets the step count, the unwrapped yaw and (d_v, F1_v, d_w, F1_w) at the current time.
+        # sets the step count, the unwrapped yaw, (d_v, F1_v, d_w, F1_w) at the current time and
+        # the raw readings.
         self.reset((0.0, 0.0, 0.0), 0.0, 0.0)
 
     def _configure_actuators(self, m: mujoco.MjModel) -> None:

@@ -47,16 +47,13 @@ def dcmotor_xml(spec: ActuatorSpec, joint: str = "j", name: str = "m") -> str:
     )
 
 
-def motor_xml(spec: ActuatorSpec, joint: str = "j", name: str = "m") -> str:
+def motor_xml(spec: ActuatorSpec, joint: str = "j") -> str:
     """The MJCF ``<motor>`` element of a torque ``spec`` on ``joint`` (ctrl = torque [N m],
     gear 1; an unlimited spec has no ctrlrange)."""
     if not spec.limited:
-        return f'<motor name="{name}" joint="{joint}" gear="1" ctrllimited="false"/>'
+        return f'<motor joint="{joint}" gear="1" ctrllimited="false"/>'
     lim = spec.torque_limit
-    return (
-        f'<motor name="{name}" joint="{joint}" gear="1" ctrllimited="true" '
-        f'ctrlrange="{-lim!r} {lim!r}"/>'
-    )
+    return f'<motor joint="{joint}" gear="1" ctrllimited="true" ctrlrange="{-lim!r} {lim!r}"/>'
 
 
 def _compiled_fields(element: str) -> dict:
