@@ -186,8 +186,7 @@ class EnvCore:
         self._trace = None
         self.done = self.terminated = False  # no episode yet: trace() is None
         self.cause = None
-        self.scenario = None
-        self._prepare(self.base)
+        self._prepare(self.base)  # sets scenario
 
     # -- episodes ----------------------------------------------------------------------------
 
