@@ -42,7 +42,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from wmr import cli, interrupts, loop, outdir, presets, scenario
+from wmr import cli, interrupts, loop, outdir, pathnames, presets, scenario
 from wmr.errors import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED, DivergedError
 from wmr.trace import Trace
 
@@ -619,7 +619,7 @@ def test_long_scenario_name_gets_a_short_deterministic_default_directory(
         (d,) = set((tmp_path / "results").iterdir()) - set(made)
         made.append(d)
         assert d.name.endswith("-ideal") and len(os.fsencode(d.name)) <= 100 + len("-ideal")
-        assert d.name == f"{outdir.safe_name(name)}-ideal"
+        assert d.name == f"{pathnames.safe_name(name)}-ideal"
         rc, _, err = _cli(capsys, "run", f, "--no-figures")  # deterministic: the same place
         assert rc == 2 and "--force" in err
     assert made[0].name != made[1].name

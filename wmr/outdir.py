@@ -22,7 +22,6 @@ target ``NAME`` (:class:`OutputDir`) and renames it into place only when it is c
 from __future__ import annotations
 
 import errno
-import hashlib
 import os
 import shutil
 import tempfile
@@ -31,6 +30,7 @@ from pathlib import Path
 from wmr import _validate as V
 from wmr import interrupts
 from wmr.errors import ConfigError, OutputExistsError
+from wmr.pathnames import display_path, is_fs_error
 
 try:
     import fcntl
@@ -41,57 +41,16 @@ PARTIAL = ".partial-"
 OLD = ".old-"
 # Bytes the temporary names add to the target's name: "." + ".partial-" + 8 random characters.
 TEMP_OVERHEAD = 1 + max(len(PARTIAL), len(OLD)) + 8
-# Longest default directory name (bytes): long scenario names are cut and given a hash.
-SAFE_NAME_MAX = 100
 # Room kept below PATH_MAX for the files written inside the output directory.
 FILE_ROOM = 64
-# File-system faults that are the user's environment, not a bug: reported as ConfigError.
-FS_ERRNOS = frozenset(
-    getattr(errno, n)
-    for n in ("ENOSPC", "EDQUOT", "EROFS", "EFBIG", "EIO", "EACCES", "EPERM", "ENAMETOOLONG")
-    if hasattr(errno, n)
-)
-
 #: Targets committed by this process, in order (the CLI says what was written when a signal
 #: arrives after a commit).
 COMMITTED: list[Path] = []
 
 
-def is_fs_error(exc: BaseException) -> bool:
-    """True for an OSError that is a file-system fault (:data:`FS_ERRNOS`)."""
-    return isinstance(exc, OSError) and exc.errno in FS_ERRNOS
-
-
-def display_path(path: Path) -> str:
-    """``path`` as printed: relative to the current directory when inside it, else absolute."""
-    path = Path(os.path.abspath(path))
-    try:
-        return str(path.relative_to(Path.cwd()))
-    except ValueError:
-        return str(path)
-
-
 def _q(path: str | Path) -> str:
     """A path quoted for a message (abbreviated beyond 160 characters)."""
     return V.show(str(path), 160)
-
-
-def safe_name(name: str, limit: int = SAFE_NAME_MAX) -> str:
-    """``name`` usable as one path component (scenario names come from user files): other
-    characters become ``_``; a name longer than ``limit`` bytes (UTF-8) is cut and ends in
-    ``-`` and 10 hex digits of its SHA-256, so that it stays unique and deterministic."""
-    out = "".join(c if c.isalnum() or c in "-_." else "_" for c in name).strip(".")
-    out = out or "scenario"
-    if len(out.encode()) > limit:
-        digest = hashlib.sha256(name.encode("utf-8", "surrogatepass")).hexdigest()[:10]
-        head = out.encode()[: limit - len(digest) - 1].decode("utf-8", "ignore").rstrip(".")
-        out = f"{head}-{digest}"
-    return out
-
-
-def default_out(name: str, suffix: str) -> Path:
-    """The default output directory of a command: ``results/<safe name>-<suffix>``."""
-    return Path("results") / f"{safe_name(name)}-{suffix}"
 
 
 # --- stale partial directories ----------------------------------------------------------------

@@ -29,16 +29,8 @@ import numpy as np
 
 from wmr import metrics as M
 from wmr.errors import ConfigError, one_line  # noqa: F401  (one_line: re-exported)
-from wmr.outdir import (  # noqa: F401
-    COMMITTED,
-    OutputDir,
-    check_output,
-    default_out,
-    display_path,
-    is_fs_error,
-    safe_name,
-    stale_partials,
-)
+from wmr.outdir import COMMITTED, OutputDir, check_output, stale_partials  # noqa: F401
+from wmr.pathnames import default_out, display_path, is_fs_error, safe_name  # noqa: F401
 from wmr.trace import Trace
 
 if TYPE_CHECKING:

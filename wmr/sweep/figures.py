@@ -19,7 +19,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from wmr import plots
-from wmr.outdir import safe_name
+from wmr.pathnames import safe_name
 from wmr.report import COLUMN_UNITS
 from wmr.sweep.distributions import LogUniform, toml_value
 from wmr.sweep.spec import SampleAxis

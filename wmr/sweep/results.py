@@ -34,7 +34,7 @@ import tempfile
 from pathlib import Path
 
 from wmr.errors import ConfigError
-from wmr.outdir import display_path
+from wmr.pathnames import display_path
 
 try:
     import fcntl

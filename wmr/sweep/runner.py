@@ -27,7 +27,8 @@ import numpy as np
 
 from wmr import interrupts
 from wmr.errors import one_line
-from wmr.outdir import OutputDir, display_path
+from wmr.outdir import OutputDir
+from wmr.pathnames import display_path
 from wmr.sweep import results as R
 from wmr.sweep.worker import Outcome, Task, run_batch
 
