@@ -34,10 +34,8 @@ from wmr.params import RobotParams
 
 NAN = math.nan
 
-#: Fields of :class:`Measurement`, in documentation order.
-MEASUREMENT_FIELDS = (
-    "t",
-    "step",
+#: The measured state of :class:`Measurement` (updated every step, in either mode).
+STATE_FIELDS = (
     "v",
     "omega",
     "x",
@@ -47,22 +45,19 @@ MEASUREMENT_FIELDS = (
     "wheel_speed_l",
     "tau_r_applied",
     "tau_l_applied",
-    "v_d",
-    "omega_d",
-    "v_d_rate",
-    "omega_d_rate",
-    "x_r",
-    "y_r",
-    "theta_r",
-    "v_r",
-    "omega_r",
-    "x_e",
-    "y_e",
-    "theta_e",
-    "dt",
-    "robot",
-    "mode",
-    "actuator",
+)
+#: The reference fields of each mode (the other mode's stay NaN).
+MODE_FIELDS = {
+    "velocity": ("v_d", "omega_d", "v_d_rate", "omega_d_rate"),
+    "trajectory": ("x_r", "y_r", "theta_r", "v_r", "omega_r", "x_e", "y_e", "theta_e"),
+}
+#: Fields of :class:`Measurement`, in documentation order.
+MEASUREMENT_FIELDS = (
+    ("t", "step")
+    + STATE_FIELDS
+    + MODE_FIELDS["velocity"]
+    + MODE_FIELDS["trajectory"]
+    + ("dt", "robot", "mode", "actuator")
 )
 
 

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from wmr.api import MEASUREMENT_FIELDS
+from wmr.api import MEASUREMENT_FIELDS, MODE_FIELDS, STATE_FIELDS
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
@@ -34,24 +34,7 @@ class BatchMeasurement:
     def __init__(self, n: int, *, dt: float, robots, mode: str, actuators=None):
         for name in MEASUREMENT_FIELDS:
             object.__setattr__(self, name, None)
-        for name in (
-            "v",
-            "omega",
-            "x",
-            "y",
-            "theta",
-            "wheel_speed_r",
-            "wheel_speed_l",
-            "tau_r_applied",
-            "tau_l_applied",
-        ):
-            setattr(self, name, np.zeros(n))
-        names = (
-            ("v_d", "omega_d", "v_d_rate", "omega_d_rate")
-            if mode == "velocity"
-            else ("x_r", "y_r", "theta_r", "v_r", "omega_r", "x_e", "y_e", "theta_e")
-        )
-        for name in names:
+        for name in STATE_FIELDS + MODE_FIELDS[mode]:
             setattr(self, name, np.zeros(n))
         self.n = n
         self.t = 0.0

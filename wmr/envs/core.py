@@ -31,6 +31,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from wmr.api import MODE_FIELDS, STATE_FIELDS
 from wmr.errors import ConfigError, DivergedError
 
 #: The action box [N m] per wheel of a scenario with an unlimited torque source (the paper
@@ -38,22 +39,8 @@ from wmr.errors import ConfigError, DivergedError
 UNLIMITED_TORQUE_BOX = 10.0
 ACTIONS = ("torque", "residual")
 PLANT_KINDS = ("ideal", "mujoco")
-OBS_COMMON = (
-    "t",
-    "v",
-    "omega",
-    "x",
-    "y",
-    "theta",
-    "wheel_speed_r",
-    "wheel_speed_l",
-    "tau_r_applied",
-    "tau_l_applied",
-)
-OBS_MODE = {
-    "velocity": ("v_d", "omega_d", "v_d_rate", "omega_d_rate"),
-    "trajectory": ("x_r", "y_r", "theta_r", "v_r", "omega_r", "x_e", "y_e", "theta_e"),
-}
+OBS_COMMON = ("t",) + STATE_FIELDS
+OBS_MODE = MODE_FIELDS
 
 
 def observation_fields(mode: str) -> tuple[str, ...]:
