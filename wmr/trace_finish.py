@@ -60,6 +60,12 @@ def metadata(sc: Scenario, plant: Plant, controller, n: int) -> dict:
                 f"controller: {label(controller)}.metadata() must return a "
                 f"JSON-serializable dict of finite values: {exc}"
             ) from None
+    return run_metadata(sc, robot, plant.actuator, n, ctrl, plant.metadata())
+
+
+def run_metadata(sc: Scenario, robot, actuator, n: int, ctrl: dict, plant_meta: dict) -> dict:
+    """The metadata of a run of ``n`` steps (single or batched): the scenario's, the nominal
+    ``robot``'s, the controller's ``ctrl``, the ``actuator``'s and the plant's own."""
     return {
         "scenario": sc.name,
         "mode": sc.mode,
@@ -72,9 +78,9 @@ def metadata(sc: Scenario, plant: Plant, controller, n: int) -> dict:
         "R": robot.R,
         "d": robot.d,
         "controller": ctrl,
-        "actuator": plant.actuator.metadata(),
-        **_limits(plant.actuator),
-        **plant.metadata(),
+        "actuator": actuator.metadata(),
+        **_limits(actuator),
+        **plant_meta,
     }
 
 

@@ -138,26 +138,9 @@ def _make_plant(scenarios, plant, nthread):
 
 def _meta(sc: Scenario, robot, ctrl_meta: dict, plant_meta: dict) -> dict:
     """Run metadata, as :func:`wmr.loop.run` stores it."""
-    act = sc.actuator.build()
-    lo, hi = act.torque_range(0.0)
-    out = {
-        "scenario": sc.name,
-        "mode": sc.mode,
-        "control_dt": sc.control_dt,
-        "steps": sc.steps,
-        "record_every": sc.record_every,
-        "m_v": robot.m_v,
-        "m_w": robot.m_w,
-        "r": robot.r,
-        "R": robot.R,
-        "d": robot.d,
-        "controller": ctrl_meta,
-        "actuator": act.metadata(),
-    }
-    if hi < float("inf"):
-        out["torque_limit"] = [[lo, hi], [lo, hi]]
-    out.update(plant_meta)
-    return out
+    from wmr.trace_finish import run_metadata
+
+    return run_metadata(sc, robot, sc.actuator.build(), sc.steps, ctrl_meta, plant_meta)
 
 
 class _Noise:
