@@ -3,7 +3,8 @@
 ``models/`` stays the source; the build backend maps it into the package as the resource
 package ``wmr.assets`` and :mod:`wmr.model.paths` finds it through ``importlib.resources``.
 The wheel test builds a wheel from a copy of the source, installs it into a fresh virtual
-environment (``--system-site-packages`` lends it numpy and mujoco; *wmr* comes from the wheel,
+environment (without the system site: a ``.pth`` file lends it the running environment's
+site-packages, so numpy and mujoco come from where the tests run; *wmr* comes from the wheel,
 which the test checks) and runs a 1 s MuJoCo scenario from a directory outside the repository,
 whose trace must be bit-identical to the same run from the source tree. About 15 s here, most
 of it pip.
@@ -15,6 +16,7 @@ import os
 import shutil
 import subprocess
 import sys
+import sysconfig
 import tomllib
 import zipfile
 from pathlib import Path
@@ -64,10 +66,24 @@ def _run(*cmd, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess:
 
 
 def _venv(path: Path) -> Path:
-    subprocess.run(
-        [sys.executable, "-m", "venv", "--system-site-packages", str(path)], check=True, timeout=120
-    )
-    return path / "bin" / "python"
+    """A fresh virtual environment that sees the running environment's packages (numpy,
+    mujoco, ...) but not its wmr.
+
+    Not ``--system-site-packages``: from inside a virtual environment that lends the *base*
+    interpreter's site-packages, not the running environment's, so the test passed only where
+    the dependencies sat in the system Python. A ``.pth`` file in the new environment's
+    site-packages appends the running environment's site directories to ``sys.path``; the
+    ``.pth`` files *inside* those directories are not processed (only a site directory's own
+    are), so the running environment's editable install of wmr (a ``.pth`` hook) stays out,
+    while plain installed packages are found.
+    """
+    subprocess.run([sys.executable, "-m", "venv", str(path)], check=True, timeout=120)
+    python = path / "bin" / "python"
+    where = "import sysconfig; print(sysconfig.get_path('purelib'))"
+    new_site = Path(_run(python, "-c", where, cwd=path).stdout.strip())
+    ours = {sysconfig.get_path("purelib"), sysconfig.get_path("platlib")}
+    (new_site / "_wmr_test_running_env.pth").write_text("\n".join(sorted(ours)) + "\n")
+    return python
 
 
 WHERE = (
