@@ -2,7 +2,9 @@
 
 This is the loop of :mod:`wmr.loop` with the controller, the observer and the kinematic law in
 continuous time, on the ideal model, integrated at tight tolerance. It exists to check the 1 kHz
-sampled-data loop: the two must agree to O(dt). Observers: ``dob`` (``xi' = gamma (tau +
+sampled-data loop: the two must agree to O(dt). The plant is the true robot; the controller,
+its observer and its wheel-torque map use the scenario's nominal model (``[nominal]``, the robot
+itself unless set), exactly as in the sampled loop. Observers: ``dob`` (``xi' = gamma (tau +
 gamma m e' - xi)``), ``eso`` and ``none``; time-delay estimation has no continuous counterpart
 (it is the ``gamma -> inf`` limit) and is refused.
 
@@ -18,7 +20,7 @@ from scipy.integrate import solve_ivp
 
 from wmr.controllers import make_law
 from wmr.disturbances import split_channels
-from wmr.dynamics import channel_to_wheel, pose_error
+from wmr.dynamics import channel_to_wheel, pose_error, wheel_to_channel
 from wmr.errors import ConfigError
 from wmr.loop import initial_pose
 from wmr.params import RobotParams
@@ -33,7 +35,8 @@ def solve(
     rtol: float = 1e-10,
     atol: float = 1e-10,
 ) -> Trace:
-    """Solve the continuous closed loop of ``scenario`` on the ideal model ``robot``.
+    """Solve the continuous closed loop of ``scenario`` on the ideal model ``robot`` (the true
+    robot; the controller believes ``scenario.nominal.of(robot)``).
 
     Returns a :class:`Trace` with the same signal names as :func:`wmr.loop.run` at ``t_eval``
     (default: the discrete loop's record times). ``max_step`` resolves the fastest disturbance
@@ -50,8 +53,10 @@ def solve(
         raise ConfigError(
             f"observer.kind: {kind!r} has no continuous-time form; use dob, eso or none"
         )
-    m = robot.inertia
-    r, R = robot.r, robot.R
+    m = robot.inertia  # the plant's
+    believed = sc.nominal.of(robot)
+    mn = believed.inertia  # the controller's and its observer's
+    rn, Rn = believed.r, believed.R
     kp, kd = sc.gains.kp, sc.gains.kd
     sig = split_channels(sc.disturbances)
     traj = sc.mode == "trajectory"
@@ -79,7 +84,7 @@ def solve(
         for i in range(2):
             o = x[7 + n_obs * i : 7 + n_obs * (i + 1)]
             if kind == "dob":
-                dh = o[0] - gamma[i] * m[i] * de[i]
+                dh = o[0] - gamma[i] * mn[i] * de[i]
             elif kind == "eso":
                 dh = o[1]
             else:
@@ -90,6 +95,9 @@ def solve(
 
     def rhs(t, x):
         ch, _ = forces(t, x)
+        # the controller's channel forces, through its wheel-torque map (nominal r, R), act on
+        # the robot through the true one
+        applied = wheel_to_channel(*channel_to_wheel(ch[0][1], ch[1][1], rn, Rn), robot.r, robot.R)
         dx = np.empty_like(x)
         th = x[2]
         dx[0] = x[3] * math.cos(th)
@@ -97,16 +105,16 @@ def solve(
         dx[2] = x[4]
         for i in range(2):
             de, tau, dh = ch[i]
-            dx[3 + i] = (tau - sig[i].value(t)) / m[i]
+            dx[3 + i] = (applied[i] - sig[i].value(t)) / m[i]
             dx[5 + i] = de
             j = 7 + n_obs * i
             if kind == "dob":
-                dx[j] = gamma[i] * (tau + gamma[i] * m[i] * de - x[j])
+                dx[j] = gamma[i] * (tau + gamma[i] * mn[i] * de - x[j])
             elif kind == "eso":
                 z1, z2 = x[j], x[j + 1]
                 l1, l2 = 2.0 * wo[i], wo[i] ** 2
-                dx[j] = (tau - z2) / m[i] + l1 * (de - z1)
-                dx[j + 1] = -m[i] * l2 * (de - z1)
+                dx[j] = (tau - z2) / mn[i] + l1 * (de - z1)
+                dx[j + 1] = -mn[i] * l2 * (de - z1)
         return dx
 
     x0 = np.zeros(7 + 2 * n_obs)
@@ -116,7 +124,7 @@ def solve(
     for i, de0 in enumerate((x0[3] - vd0, x0[4] - wd0)):
         j = 7 + n_obs * i
         if kind == "dob":
-            x0[j] = gamma[i] * m[i] * de0  # delta_hat(0) = 0
+            x0[j] = gamma[i] * mn[i] * de0  # delta_hat(0) = 0
         elif kind == "eso":
             x0[j] = de0
     t_end = sc.steps * sc.control_dt
@@ -159,8 +167,8 @@ def solve(
             de_w=de_w,
             tau_v=tau_v,
             tau_w=tau_w,
-            tau_r=channel_to_wheel(tau_v, tau_w, r, R)[0],
-            tau_l=channel_to_wheel(tau_v, tau_w, r, R)[1],
+            tau_r=channel_to_wheel(tau_v, tau_w, rn, Rn)[0],
+            tau_l=channel_to_wheel(tau_v, tau_w, rn, Rn)[1],
             d_v=sig[0].value(t),
             d_w=sig[1].value(t),
             delta_hat_v=dh_v,
@@ -172,8 +180,9 @@ def solve(
             row["delta_v"] = row["delta_w"] = math.nan  # v_c' is not formed here
         else:
             _, _, rv, rw = sc.reference.at(t)
-            row["delta_v"] = row["d_v"] + m[0] * rv
-            row["delta_w"] = row["d_w"] + m[1] * rw
+            # as the sampled loop's trace defines it: with the controller's inertia
+            row["delta_v"] = row["d_v"] + mn[0] * rv
+            row["delta_w"] = row["d_w"] + mn[1] * rw
         for k in names:
             out[k][j] = row[k]
     return Trace(out, {"scenario": sc.name, "plant": "continuous", "rtol": rtol, "atol": atol})

@@ -97,7 +97,7 @@ def run(
         if controller is None:
             from wmr.paper_controller import make_controller
 
-            controller = make_controller(scenario, plant.robot)
+            controller = make_controller(scenario, scenario.nominal.of(plant.robot))
         core = steps(scenario, plant, controller, progress=progress)
         try:
             next(core)  # with a controller the core runs to its end in one go
@@ -133,7 +133,7 @@ def steps(
     every = sc.record_every
     n_rec = n // every + 1
     traj = sc.mode == "trajectory"
-    robot = plant.robot
+    robot = sc.nominal.of(plant.robot)  # the controller's model of the robot ([nominal])
     actuator = plant.actuator
     drive_act = actuator.drive
     # The torque source is a clip: inlined below (a call per step costs ~0.1 us); every other

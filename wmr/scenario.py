@@ -68,6 +68,7 @@ from wmr.scenario_types import (
     InitialState,
     MeasurementNoise,
     MujocoOptions,
+    NominalModel,
     PayloadEvent,
     Scenario,
 )
@@ -81,6 +82,7 @@ __all__ = [
     "InitialState",
     "MeasurementNoise",
     "MujocoOptions",
+    "NominalModel",
     "PayloadEvent",
     "Scenario",
     "dumps",

@@ -29,6 +29,7 @@ from wmr.scenario_types import (
     InitialState,
     MeasurementNoise,
     MujocoOptions,
+    NominalModel,
     PayloadEvent,
     Scenario,
 )
@@ -51,6 +52,7 @@ _TOP_KEYS = (
     "mujoco",
     "arena",
     "noise",
+    "nominal",
     "event",
 )
 _REF_KEYS = {
@@ -70,6 +72,7 @@ _ACTUATOR_KEYS = tuple(f.name for f in fields(ActuatorSpec))
 # keys that moved: a file written before the move gets the new place in its error
 _MOVED = {"robot.torque_limit": "actuator.torque_limit"}
 _NOISE_KEYS = tuple(f.name for f in fields(MeasurementNoise))
+_NOMINAL_KEYS = tuple(f.name for f in fields(NominalModel))
 _EVENT_KEYS = tuple(f.name for f in fields(PayloadEvent))
 _MUJOCO_KEYS = tuple(f.name for f in fields(MujocoOptions))
 _ARENA_KEYS = ("floor_size", "incline", "low_friction_patch", "obstacle")
@@ -198,6 +201,8 @@ def from_dict(data: dict, base_dir: Path | None = None) -> Scenario:
     _reject_unknown("mujoco", mj, _MUJOCO_KEYS)
     noise = _table(data, "noise")
     _reject_unknown("noise", noise, _NOISE_KEYS)
+    nominal = _table(data, "nominal")
+    _reject_unknown("nominal", nominal, _NOMINAL_KEYS)
     events = data.get("event", [])
     if not isinstance(events, list):
         raise ConfigError("event: expected an array of tables ([[event]])")
@@ -242,6 +247,7 @@ def from_dict(data: dict, base_dir: Path | None = None) -> Scenario:
             mujoco=MujocoOptions(**mj),
             arena=_arena_from(arena),
             noise=MeasurementNoise(**noise),
+            nominal=NominalModel(**nominal),
             events=tuple(PayloadEvent(**ev) for ev in events),
         )
     except TypeError as exc:  # defensive: a dataclass got a key we did not filter
@@ -351,6 +357,7 @@ def to_dict(s: Scenario) -> dict:
         arena["obstacle"] = [_changed(o, None) for o in s.arena.obstacles]
     out["arena"] = arena
     out["noise"] = _changed(s.noise, MeasurementNoise())
+    out["nominal"] = _changed(s.nominal, NominalModel())
     out["event"] = [_changed(e, None) for e in s.events]
     return out
 
@@ -426,7 +433,7 @@ def dumps(s: Scenario) -> str:
     for entry in data["disturbance"]:
         lines.append("\n[[disturbance]]")
         lines += [f"{k} = {_toml_value(v)}" for k, v in entry.items()]
-    for key in ("robot", "mujoco", "noise"):
+    for key in ("robot", "mujoco", "noise", "nominal"):
         if data[key]:
             lines.append(f"\n[{key}]")
             lines += [f"{k} = {_toml_value(v)}" for k, v in data[key].items()]

@@ -7,14 +7,14 @@ Reading and writing them as TOML is :mod:`wmr.scenario_toml`; users import both 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 from wmr import _validate as V
 from wmr import disturbances as D
 from wmr.actuators import ActuatorSpec
 from wmr.errors import ConfigError
 from wmr.model import ArenaSpec, RobotSpec
-from wmr.params import ControllerParams, Gains, ObserverParams, TrackingParams
+from wmr.params import ControllerParams, Gains, ObserverParams, RobotParams, TrackingParams
 from wmr.references import CircleReference, VelocityReference
 
 MODES = ("velocity", "trajectory")
@@ -98,6 +98,51 @@ class PayloadEvent:
 
 
 @dataclass(frozen=True)
+class NominalModel:
+    """What the controller believes the robot to be, where it differs from the robot itself.
+
+    Both plants simulate the true robot (``[robot]``, and payload events); the built-in
+    controller, its observers and tracking law, and every plug-in (through
+    ``Measurement.robot``) get the nominal one. A field left None is the true robot's value
+    (the reduced inertia of the compiled MJCF, :func:`wmr.plants.nominal_robot`): with every
+    field None the controller's model is the robot's, exactly as before this table existed.
+
+    Attributes:
+        m_v: Forward-channel inertia the controller assumes [kg].
+        m_w: Yaw-channel inertia about P the controller assumes [kg m^2].
+        wheel_radius: Wheel radius r the controller assumes [m] (its wheel-torque map).
+        half_track: Half the track width R the controller assumes [m].
+    """
+
+    m_v: float | None = None
+    m_w: float | None = None
+    wheel_radius: float | None = None
+    half_track: float | None = None
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if value is not None:
+                object.__setattr__(self, f.name, V.positive(f"nominal.{f.name}", value))
+
+    @property
+    def active(self) -> bool:
+        """True if the controller's model differs from the robot in some field."""
+        return any(getattr(self, f.name) is not None for f in fields(self))
+
+    def of(self, robot: RobotParams) -> RobotParams:
+        """The controller's model of ``robot`` (the true reduced model): ``robot`` itself
+        (the same object) when no field is set."""
+        if not self.active:
+            return robot
+        pick = {"m_v": "m_v", "m_w": "m_w", "r": "wheel_radius", "R": "half_track"}
+        return replace(
+            robot,
+            **{k: getattr(self, n) for k, n in pick.items() if getattr(self, n) is not None},
+        )
+
+
+@dataclass(frozen=True)
 class MujocoOptions:
     """Options of the MuJoCo plant (ignored by the ideal plant).
 
@@ -141,6 +186,7 @@ class Scenario:
     controller: ControllerParams = ControllerParams()
     actuator: ActuatorSpec = ActuatorSpec()
     plugin_path: tuple[str, ...] = ()
+    nominal: NominalModel = NominalModel()
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -187,6 +233,7 @@ class Scenario:
             ("noise", self.noise, MeasurementNoise),
             ("controller", self.controller, ControllerParams),
             ("actuator", self.actuator, ActuatorSpec),
+            ("nominal", self.nominal, NominalModel),
         ):
             if not isinstance(value, cls):
                 raise ConfigError(f"{name}: expected a {cls.__name__}, got {type(value).__name__}")

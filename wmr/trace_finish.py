@@ -64,8 +64,13 @@ def metadata(sc: Scenario, plant: Plant, controller, n: int) -> dict:
 
 
 def run_metadata(sc: Scenario, robot, actuator, n: int, ctrl: dict, plant_meta: dict) -> dict:
-    """The metadata of a run of ``n`` steps (single or batched): the scenario's, the nominal
-    ``robot``'s, the controller's ``ctrl``, the ``actuator``'s and the plant's own."""
+    """The metadata of a run of ``n`` steps (single or batched): the scenario's, the (true,
+    unloaded) ``robot``'s, the controller's model of it where ``[nominal]`` makes that differ
+    (``nominal``), the controller's ``ctrl``, the ``actuator``'s and the plant's own."""
+    nominal = {}
+    if sc.nominal.active:
+        believed = sc.nominal.of(robot)
+        nominal = {"nominal": {k: getattr(believed, k) for k in ("m_v", "m_w", "r", "R")}}
     return {
         "scenario": sc.name,
         "mode": sc.mode,
@@ -77,6 +82,7 @@ def run_metadata(sc: Scenario, robot, actuator, n: int, ctrl: dict, plant_meta: 
         "r": robot.r,
         "R": robot.R,
         "d": robot.d,
+        **nominal,
         "controller": ctrl,
         "actuator": actuator.metadata(),
         **_limits(actuator),
@@ -101,7 +107,8 @@ def partial(sc: Scenario, plant: Plant, controller, arrays: dict, j: int) -> Tra
         return None
     cut = {name: a[:keep].copy() for name, a in arrays.items()}
     clip = plant.actuator.torque_range(0.0) if plant.actuator.kind == "torque" else None
-    finalize(plant, cut, keep, plant.robot, clip, sc)  # from finite raw samples
+    # from finite raw samples; delta as the controller's model sees it, as in the full run
+    finalize(plant, cut, keep, sc.nominal.of(plant.robot), clip, sc)
     dropped = sorted(name for name, a in cut.items() if not np.all(np.isfinite(a)))
     meta = metadata(sc, plant, controller, (keep - 1) * sc.record_every)
     meta["status"] = "diverged"

@@ -180,7 +180,10 @@ def _vectorized(scenarios, plant_kind, keep, nthread, report) -> BatchResult:
     noisy = sc0.noise.active
     plant = _make_plant(scenarios, plant_kind, nthread)
     try:
-        robots = plant.robots
+        true_robots = plant.robots
+        # what each run's controller believes the robot to be ([nominal]; the robot itself
+        # unless set), as the single loop gives its controller
+        robots = [sc.nominal.of(r) for sc, r in zip(scenarios, true_robots, strict=True)]
         m = BatchMeasurement(n, dt=dt, robots=robots, mode=sc0.mode)
         refs = (CircleReferences if traj else VelocityReferences)(scenarios, m)
         # on MuJoCo, bit for bit: the C library's arctan (few runs, each costly)
@@ -248,7 +251,7 @@ def _vectorized(scenarios, plant_kind, keep, nthread, report) -> BatchResult:
             else:
                 s, e, tr = "completed", None, None
                 if i in keep:
-                    meta = _meta(sc, robots[i], ctrl.metadata(i), plant.metadata(i))
+                    meta = _meta(sc, true_robots[i], ctrl.metadata(i), plant.metadata(i))
                     enc = None if encoders is None else (encoders[0][i], encoders[1][i])
                     tr = assemble(rec.trace_signals(i), robots[i], meta, enc)
                     mt = trace_metrics(tr)

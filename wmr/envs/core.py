@@ -188,7 +188,7 @@ class EnvCore:
         if self.plant is None:
             self.plant = self._make_plant(sc)
         self.dt = sc.control_dt
-        self.robot = self.plant.robot
+        self.robot = sc.nominal.of(self.plant.robot)  # the controller's model ([nominal])
         self.fields = observation_fields(sc.mode)
         lo, hi = self.plant.actuator.torque_range(0.0)
         box = UNLIMITED_TORQUE_BOX  # only where the actuator sets no limit
