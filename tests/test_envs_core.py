@@ -18,7 +18,7 @@ import pytest
 from wmr import loop, presets
 from wmr.api import MEASUREMENT_FIELDS
 from wmr.envs import core as C
-from wmr.errors import ConfigError
+from wmr.errors import ConfigError, one_line
 
 gym = pytest.importorskip("gymnasium")
 import dm_env  # noqa: E402
@@ -201,7 +201,8 @@ def test_actions_beyond_the_box_reach_the_actuator_which_clips():
         with pytest.raises(ConfigError) as e:
             env.step(bad)
         assert str(e.value) == (
-            f"action: expected two numbers (tau_r, tau_l) [N m], got {np.shape(bad)} values"
+            "action: expected two real numbers (tau_r, tau_l) [N m], each within [-1.5, 1.5] "
+            f"(beyond, the actuator clips); got shape {np.shape(bad)}: {one_line(repr(bad))}"
         )
     env.close()
 

@@ -18,8 +18,16 @@ squared tracking error plus a torque cost. A terminated episode adds ``-terminat
 An episode is truncated at the scenario's duration (after ``steps`` actions) and terminated when
 the robot leaves the arena (``|x| > floor_size[0]`` or ``|y| > floor_size[1]`` [m], the floor's
 half sizes, on both plants) or the run diverges (tips over on MuJoCo, leaves the state
-envelope). ``info`` carries what scores an agent but the agent must not see: the injected
-disturbance ``d_v`` [N], ``d_w`` [N m] at the new time, and ``error2``.
+envelope, or a non-finite torque: a NaN or inf action, as in ``wmr run``). ``info`` carries what
+scores an agent but the agent must not see: the injected disturbance ``d_v`` [N], ``d_w`` [N m]
+at the new time, and ``error2``; a terminating step's adds ``terminated_by`` (the cause) and
+``diverged`` (False only for leaving the arena).
+
+A diverged step measured nothing (the plant's state after it may be anything): it returns the
+last valid observation, with that step's reward and ``info``, less the penalty; every number
+stays finite. A malformed action (not two real numbers: another size, strings, booleans,
+complex, None) is a :class:`~wmr.errors.ConfigError` (a ValueError) naming it and the box, and
+leaves the episode as it was.
 
 :meth:`EnvCore.trace` returns the episode's :class:`~wmr.trace.Trace`, as ``wmr run`` writes it.
 """
@@ -28,6 +36,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from numbers import Complex, Number, Real
 
 import numpy as np
 
@@ -256,16 +265,27 @@ class EnvCore:
         self.last = (0.0, 0.0)
         if self.controller is not None:
             self.controller.reset(m)
+        # the state a divergence at step 0 stays in (step() keeps those of each later one)
+        self._reward, self._error2 = self.reward(m)
+        self._d_v, self._d_w = self.plant.d_v, self.plant.d_w
         return m
 
     def _torques(self, action) -> tuple[float, float]:
-        a = np.asarray(action, dtype=float).reshape(-1)
-        if a.shape != (2,):
-            raise ConfigError(
-                f"action: expected two numbers (tau_r, tau_l) [N m], got "
-                f"{np.asarray(action).shape} values"
+        """The wheel torques [N m] ``action`` asks for. A malformed action (not two real
+        numbers) is a ConfigError (a ValueError) and leaves the episode as it was; a non-finite
+        one, or one whose sum with the base controller's torques is, a DivergedError."""
+        try:
+            a = np.asarray(action)
+        except (TypeError, ValueError):  # ragged nesting
+            a = None
+        if a is None or a.dtype.kind != "f" or a.size != 2:  # two floats: the per-step path
+            a = self._numeric(action, a)
+        tau_r, tau_l = a.reshape(-1).tolist()
+        if tau_r - tau_r != 0.0 or tau_l - tau_l != 0.0:  # NaN or inf: the loop would refuse it
+            m = self.measurement
+            raise DivergedError(
+                m.t, m.step, f"non-finite action ({tau_r!r}, {tau_l!r}) from the agent"
             )
-        tau_r, tau_l = a.tolist()
         self.last = (tau_r, tau_l)
         if self.controller is not None:  # the residual's base: errors as in wmr.loop.run
             m = self.measurement
@@ -283,22 +303,59 @@ class EnvCore:
                 )
             tau_r += b_r
             tau_l += b_l
+            if tau_r - tau_r != 0.0 or tau_l - tau_l != 0.0:  # two finite ones overflowed
+                raise DivergedError(
+                    m.t,
+                    m.step,
+                    f"non-finite wheel torque ({tau_r!r}, {tau_l!r}): the action "
+                    f"{self.last!r} plus the base controller's ({b_r!r}, {b_l!r})",
+                )
         return tau_r, tau_l
+
+    def _numeric(self, action, a) -> np.ndarray:
+        """``a`` (``np.asarray(action)``, not of two floats) as two floats, or ConfigError
+        naming what was sent: integers and real number objects (Decimal, Fraction) are taken
+        as floats; strings, booleans, complex numbers, None (numpy's NaN) and other shapes are
+        refused, as the controller seam (:func:`wmr.controller_checks.checked_torques`) does."""
+        if (
+            a is not None
+            and a.size == 2
+            and (a.dtype.kind in "iu" or (a.dtype.kind == "O" and all(map(_real, a.flat))))
+        ):
+            try:
+                return a.astype(np.float64)
+            except (TypeError, ValueError, OverflowError):
+                pass
+        from wmr.errors import one_line
+
+        got = "no array" if a is None else f"shape {a.shape}" if a.size != 2 else f"dtype {a.dtype}"
+        raise ConfigError(
+            f"action: expected two real numbers (tau_r, tau_l) [N m], each within "
+            f"[{self.action_low:g}, {self.action_high:g}] (beyond, the actuator clips); got "
+            f"{got}: {one_line(repr(action), 80)}"
+        )
 
     def step(self, action):
         """Apply ``action`` over one control step: ``(measurement, reward, terminated,
-        truncated, info)``."""
+        truncated, info)``. A malformed action raises ConfigError and changes nothing; a
+        non-finite one ends the episode as a divergence (terminated, :meth:`_end`)."""
         if self._gen is None or self.done:
             raise RuntimeError("step() after the episode ended: call reset()")
-        m = self.measurement
         try:
+            tau = self._torques(action)
+        except DivergedError as exc:  # nothing reached the loop: it ends with its partial trace
             try:
-                tau = self._torques(action)
-            except DivergedError as exc:  # the base controller's: the loop's partial trace
                 self._gen.throw(exc)
+            except DivergedError as ended:
+                return self._end(f"diverged: {ended.cause}", ended.trace)
+        try:
             m = self._gen.send(tau)
         except DivergedError as exc:
             return self._end(f"diverged: {exc.cause}", exc.trace)
+        except BaseException:  # the loop raised: it is over, and a step after says so
+            self._gen = None
+            self.done = True
+            raise
         self.measurement = m  # the loop's one Measurement, updated in place
         if self._applied is not None:
             self._applied(m.tau_r_applied, m.tau_l_applied)
@@ -309,20 +366,35 @@ class EnvCore:
                 self._gen.throw(DivergedError(m.t, m.step, "left the arena"))
             except DivergedError as exc:
                 return self._end("left the arena", exc.trace, reward, info)
+        # the last good state's, for a divergence on the next step: scalars, since the caller
+        # owns (and may change) the info dict
+        self._reward = reward
+        self._error2 = error2
+        self._d_v = info["d_v"]
+        self._d_w = info["d_w"]
         truncated = m.step >= self.scenario.steps
         self.done = truncated
         return m, reward, False, truncated, info
 
     def _end(self, cause: str, trace, reward=None, info=None):
+        """Terminate: ``reward`` and ``info`` of the state the last action led to (the robot
+        left the arena there), or, for a divergence (``reward`` None: the diverged step
+        measured nothing, and the plant's state after it may be anything), those of the last
+        good state, which is the observation returned; less the penalty either way.
+        ``info["terminated_by"]`` is the cause, ``info["diverged"]`` whether it is a
+        divergence."""
         self.done = self.terminated = True
         self.cause = cause
         self._gen = None
         self._trace = trace
-        m = self.measurement  # the last good one (a diverged step measured nothing)
-        if reward is None:
-            reward, error2 = self.reward(m)
-            info = self.info(m, error2)
+        m = self.measurement  # the last good one
+        diverged = reward is None
+        if diverged:
+            reward, info = self._reward, self.info(m, self._error2)
+            info["d_v"] = self._d_v  # the plant's may be of the diverged step's time
+            info["d_w"] = self._d_w
         info["terminated_by"] = cause
+        info["diverged"] = diverged
         return m, reward - self.termination_penalty, True, False, info
 
     def reward(self, m) -> tuple[float, float]:
@@ -350,13 +422,21 @@ class EnvCore:
         """The episode's Trace: complete once truncated (the record at t = T holds
         ``final_action``, default the last action: the loop records the torque computed at
         the last sample, never applied), the loop's partial trace (every sample finite) once
-        terminated; None before the episode ended."""
+        terminated; None before the episode ended. A non-finite final torque is the loop's
+        divergence at the last sample (its partial trace), as in ``wmr run``."""
         if self._trace is None and self.done and self._gen is not None:
-            tau = self._torques(self.last if final_action is None else final_action)
             try:
-                self._gen.send(tau)
-            except StopIteration as stop:
-                self._trace = stop.value
+                tau = self._torques(self.last if final_action is None else final_action)
+            except DivergedError as exc:
+                try:
+                    self._gen.throw(exc)
+                except DivergedError as ended:
+                    self._trace = ended.trace
+            else:
+                try:
+                    self._gen.send(tau)
+                except StopIteration as stop:
+                    self._trace = stop.value
             self._gen = None
         return self._trace
 
@@ -412,6 +492,15 @@ class _ArraysHolder:
     """The FilmedPlant's ``film``: receives the trace arrays (the trail is drawn from them)."""
 
     arrays = None
+
+
+def _real(x) -> bool:
+    """``x`` is a real number other than a boolean (a Decimal is one; a complex is not)."""
+    return (
+        isinstance(x, Number)
+        and not isinstance(x, (bool, np.bool_))
+        and (isinstance(x, Real) or not isinstance(x, Complex))
+    )
 
 
 def _meta(controller) -> dict:

@@ -3,9 +3,12 @@ dependency): :class:`WmrDmEnv`, with :class:`dm_env.TimeStep` and specs.
 
 Observation, action, reward and episode ends are those of :mod:`wmr.envs.core`; truncation at
 the scenario's duration is ``dm_env.truncation`` (discount 1), a termination (the robot left
-the arena, tipped over or the run diverged) ``dm_env.termination`` (discount 0). The
-measurement-noise seed of each episode is drawn from a generator seeded by ``seed``. The
-``info`` of the last step (the true disturbance d_v [N], d_w [N m]) is :attr:`WmrDmEnv.info`.
+the arena, tipped over or the run diverged: a NaN or inf action too) ``dm_env.termination``
+(discount 0); the step after either starts a new episode (dm_env's contract). A malformed
+action (not two real numbers) raises ValueError and the episode goes on. The measurement-noise
+seed of each episode is drawn from a generator seeded by ``seed``. The ``info`` of the last
+step (the true disturbance d_v [N], d_w [N m]; ``terminated_by``, ``diverged``) is
+:attr:`WmrDmEnv.info`.
 """
 
 from __future__ import annotations

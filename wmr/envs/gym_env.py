@@ -12,7 +12,10 @@ Spaces, reward, termination and ``info`` are those of :mod:`wmr.envs.core`:
 * action: ``Box(lo, hi, (2,), float64)`` [N m] per wheel from the actuator's torque range
   (``actuator.torque_range``), ``+-UNLIMITED_TORQUE_BOX`` for an unlimited actuator; torques
   (``action="torque"``) or a residual on the scenario's controller (``action="residual"``).
-  Values outside the box reach the actuator, which clips to its own limit.
+  Values outside the box reach the actuator, which clips to its own limit. A NaN or inf action
+  terminates the episode as a divergence (the last valid observation, ``info["diverged"]``);
+  a step after ``terminated`` or ``truncated`` raises RuntimeError until ``reset()``. A
+  malformed action (not two real numbers) raises ValueError and changes nothing.
 
 ``reset(seed=, options={"scenario": {...}})``: the scenario keys apply to that episode (nested
 tables or dotted keys, as in a TOML file); the episode's measurement-noise seed is drawn from
