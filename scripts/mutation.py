@@ -120,9 +120,17 @@ MODULE_TESTS = {
     "wmr.batch.result": ["tests/test_batch_result.py"],
     "wmr.batch.fallback": ["tests/test_batch_fallback.py"],
     "wmr.batch.driver": ["tests/test_batch_driver.py"],
-    "wmr.envs.core": ["tests/test_envs.py", "tests/test_envs_core.py"],
-    "wmr.envs.gym_env": ["tests/test_envs.py", "tests/test_envs_core.py"],
-    "wmr.envs.dm": ["tests/test_envs.py", "tests/test_envs_core.py"],
+    "wmr.envs.core": [
+        "tests/test_envs.py",
+        "tests/test_envs_core.py",
+        "tests/test_hostile_envs.py",
+    ],
+    "wmr.envs.gym_env": [
+        "tests/test_envs.py",
+        "tests/test_envs_core.py",
+        "tests/test_hostile_envs.py",
+    ],
+    "wmr.envs.dm": ["tests/test_envs.py", "tests/test_envs_core.py", "tests/test_hostile_envs.py"],
     "wmr.envs": ["tests/test_envs.py", "tests/test_envs_core.py"],
     "wmr.metrics": ["tests/test_metrics.py", "tests/test_batch_record.py"],
 }
