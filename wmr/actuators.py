@@ -25,9 +25,11 @@ it *applies* at the start of the step, given the wheel speed [rad/s]::
   speed, to zero at the no-load wheel speed ``V / (k_e G)``. The voltage is held over the
   step, so within it the torque follows the speed (back-EMF damping): both plants integrate
   that (MuJoCo: the native ``dcmotor`` actuator, ``ctrl`` = voltage; the ideal plant: exactly,
-  :mod:`wmr.plants.ideal`). Past the no-load speed (a wheel driven by the ground) even
-  ``u = +-V`` cannot honour the current limit: the range is then the single torque at full
-  voltage nearest zero.
+  :mod:`wmr.plants.ideal`; MuJoCo only where its physics step resolves the wheel's
+  back-EMF time constant ``J_w R_w / (k_t k_e G^2)``, else the plant refuses the motor:
+  :func:`wmr.plants.mujoco.check_resolved`). Past the no-load speed (a wheel driven by the
+  ground) even ``u = +-V`` cannot honour the current limit: the range is then the single
+  torque at full voltage nearest zero.
 
 The controller learns what was applied through :meth:`wmr.api.Controller.applied` and the
 measurement (``tau_r_applied``), and may ask ``actuator.torque_range(wheel_speed)`` for the
@@ -57,6 +59,10 @@ DC_FIELDS = (
     "supply_voltage",
     "current_limit",
 )
+
+#: The DC fields in the back-EMF time constant (``R_w / (k_t k_e G^2)``, :meth:`ActuatorSpec.
+#: time_constants`), in the order an error names them.
+STIFFNESS_FIELDS = ("resistance", "gear_ratio", "torque_constant", "back_emf_constant")
 
 
 def _limit(name: str, value: object) -> float:
@@ -176,6 +182,43 @@ class ActuatorSpec:
             return 0.0, 0.0
         b = 2.0 * self.motor_gain * self.emf_gain / (r * r)
         return b, b * R * R
+
+    def time_constants(self, m_v: float, m_w: float, r: float, R: float) -> tuple[float, float]:
+        """The back-EMF time constants of the reduced channels with the voltage held (dc):
+        ``tau_v = m_v / b_v = m_v r^2 R_w / (2 k_t k_e G^2)`` and ``tau_w = m_w / b_w`` (the
+        same with ``m_w / R^2`` for ``m_v``) [s]: per wheel, the reflected inertia ``J_eff =
+        m_v r^2 / 2`` against ``c k_e G = k_t k_e G^2 / R_w``. ``(inf, inf)`` for the torque
+        source (no velocity feedback in the actuator); ``m_v, m_w`` [kg, kg m^2], ``r, R``
+        [m] as in :meth:`channel_damping`."""
+        if self.kind == "torque":
+            return INF, INF
+        # from the damping per wheel, not b_v: the same formula, and no overflow of 2 c k_e G
+        # / r^2 where the quotient itself is still a float
+        k = self.motor_gain * self.emf_gain  # c k_e G [N m s / rad] per wheel
+        return m_v * r * r / (2.0 * k), m_w * r * r / (2.0 * k * R * R)
+
+    def wheel_time_constant(self, wheel_inertia: float) -> float:
+        """The back-EMF time constant of a wheel alone, ``J_w / (c k_e G) = J_w R_w / (k_t k_e
+        G^2)`` [s], for its spin inertia ``wheel_inertia`` [kg m^2] (dc; ``inf`` for the torque
+        source): how fast the held voltage's damping settles the wheel's own speed, the
+        shortest time constant of the actuated dynamics (the chassis' channels,
+        :meth:`time_constants`, reflect the far larger robot inertia)."""
+        if self.kind == "torque":
+            return INF
+        return wheel_inertia / (self.motor_gain * self.emf_gain)
+
+    def stiff_fields(self) -> tuple[str, ...]:
+        """The DC fields set to a stiffer motor than the defaults (a shorter back-EMF time
+        constant: ``resistance`` lower, ``gear_ratio``, ``torque_constant`` or
+        ``back_emf_constant`` higher), as ``actuator.<field>``, for an error to name; all four
+        where none is (the robot's inertia made the motor stiff)."""
+        d = ActuatorSpec.__dataclass_fields__
+        out = []
+        for name in STIFFNESS_FIELDS:
+            value, default = getattr(self, name), d[name].default
+            if (value < default) if name == "resistance" else (value > default):
+                out.append(f"actuator.{name}")
+        return tuple(out) or tuple(f"actuator.{name}" for name in STIFFNESS_FIELDS)
 
     def as_dict(self) -> dict:
         """The fields that matter for this kind (``[actuator]`` as a user would write it)."""

@@ -88,12 +88,32 @@ def _shown(field: str, value) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+def _resolvable(plant: str):
+    """The check that ``plant``'s integration holds a scenario's actuator, as its construction
+    makes it (without building it): MuJoCo's physics step must resolve a DC motor's back-EMF
+    time constant; the ideal plant's exact step only needs it in floats."""
+    if plant == "mujoco":
+        from wmr.plants.mujoco import check_scenario
+    else:
+        from wmr.plants.ideal import check_scenario
+    return check_scenario
+
+
 def compatible(scenarios: Sequence[Scenario], plant: str | None = None) -> None:
     """None if ``scenarios`` can share one batch on ``plant`` (None: on either plant); else a
-    one-line ConfigError naming the first field that differs and the two runs."""
+    one-line ConfigError naming the first field that differs and the two runs. On a named
+    ``plant`` every run must also be one its integration resolves (a stiff DC motor on
+    MuJoCo's physics step: refused as the plant's construction refuses it), so that a sweep
+    refuses it before anything is written, not run by run as failed."""
     scenarios = list(scenarios)
     if not scenarios:
         return
+    if plant is not None:
+        _check_plant(plant)
+        check = _resolvable(plant)
+        for sc in scenarios:
+            if isinstance(sc, Scenario):  # structure() below names a non-scenario
+                check(sc)
     first = structure(scenarios[0], plant)
     for i, sc in enumerate(scenarios[1:], start=1):
         other = structure(sc, plant)

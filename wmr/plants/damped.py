@@ -42,7 +42,14 @@ from scipy.linalg import expm
 def phis(a: float, length: float) -> tuple[float, float, float, float]:
     """``(E, phi_1, phi_2, phi_3)`` of decay rate ``a`` [1/s] over ``length`` [s] (module
     docstring): the first row of ``expm`` of the chain ``x' = -a x + y_1, y_1' = y_2,
-    y_2' = y_3, y_3' = 0``."""
+    y_2' = y_3, y_3' = 0``; beyond ``a length = 700`` (``E`` below 1e-304) the recursion
+    ``phi_(n+1) = (length^n / n! - phi_n) / a``, which has no cancellation there and stays
+    finite where ``expm``'s scaling overflows (``a length`` ~ 1e47: NaN)."""
+    if a * length > 700.0:
+        e = math.exp(-a * length)
+        p1 = (1.0 - e) / a
+        p2 = (length - p1) / a
+        return e, p1, p2, (0.5 * length * length - p2) / a
     m = np.zeros((4, 4))
     m[0, 0] = -a
     m[0, 1] = m[1, 2] = m[2, 3] = 1.0

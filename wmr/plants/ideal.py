@@ -22,12 +22,21 @@ becomes ``m x' = F - b x - d(t)``:
 which :class:`wmr.plants.damped.DampedChannel` integrates exactly over the step (exponentials
 and the disturbance's convolutions in closed form); the pose follows the same arc step. The
 torque source's step is untouched by this (a separate method).
+
+Exact for any back-EMF time constant ``m / b`` however short against the step (a stiff motor
+on the MuJoCo plant is refused instead: :func:`wmr.plants.mujoco.check_resolved`), as long as
+its arithmetic is floats: the plant refuses a time constant below :data:`MIN_TIME_CONSTANT`
+(``b / m`` squared overflows in a sinusoid's response) or one beyond the float range.
 """
 
 from __future__ import annotations
 
+import math
+
+from wmr.actuators import STIFFNESS_FIELDS
 from wmr.disturbances import split_channels
 from wmr.dynamics import arc_step
+from wmr.errors import ConfigError
 from wmr.params import RobotParams
 from wmr.plants.base import Plant, envelope_cause
 
@@ -37,6 +46,61 @@ from wmr.plants.base import Plant, envelope_cause
 #: is overflowing.
 SPEED_ENVELOPE = 1e6
 YAW_RATE_ENVELOPE = 1e6
+
+#: The shortest back-EMF time constant the exact DC step computes in floats [s]: its decay
+#: rate ``a = b / m`` enters a sinusoid's response as ``a^2 + w^2`` (overflow past ~1e154).
+MIN_TIME_CONSTANT = 1e-150
+
+
+def payload_totals(events, dt: float) -> list[float]:
+    """The payload [kg] after each control step of ``dt`` [s] that has ``events``: what
+    :meth:`Plant.payload_after_steps` of a plant with these events returns (same grouping)."""
+    steps = sorted(
+        ((int(math.ceil(e.time / dt - 1e-9)), float(e.mass)) for e in events), key=lambda ev: ev[0]
+    )
+    totals: dict[int, float] = {}
+    total = 0.0
+    for step, mass in steps:
+        total += mass
+        totals[step] = total
+    return list(totals.values())
+
+
+def check_exact(spec, robot, payloads) -> None:
+    """ConfigError (one line) if the exact DC step cannot hold the motor ``spec`` on ``robot``
+    (lightened by the lightest of ``payloads`` [kg]) in floats: a back-EMF time constant
+    below :data:`MIN_TIME_CONSTANT` or infinite (module docstring). Nothing for the torque
+    source."""
+    if spec.kind != "dc":
+        return
+    m_v = robot.m_v + min(0.0, *payloads) if payloads else robot.m_v
+    taus = spec.time_constants(m_v, robot.m_w, robot.r, robot.R)
+    for name, tau in zip(("tau_v", "tau_w"), taus, strict=True):
+        if not MIN_TIME_CONSTANT <= tau < math.inf:
+            fields = (
+                spec.stiff_fields()
+                if tau < MIN_TIME_CONSTANT
+                else tuple(f"actuator.{f}" for f in STIFFNESS_FIELDS)
+            )
+            raise ConfigError(
+                f"{', '.join(fields)}: the DC motor's back-EMF time constant {name} = "
+                f"{tau:.3g} s is beyond what the ideal plant's exact step computes in floats "
+                f"({MIN_TIME_CONSTANT:g} s to finite)"
+            )
+
+
+def check_scenario(scenario) -> None:
+    """:func:`check_exact` for ``scenario`` as :func:`wmr.plants.make_plant` builds the plant
+    (its nominal robot): the check a batch or a sweep makes of every run before any runs."""
+    if scenario.actuator.kind != "dc":
+        return
+    from wmr.plants import nominal_robot
+
+    check_exact(
+        scenario.actuator,
+        nominal_robot(scenario.robot),
+        payload_totals(scenario.events, scenario.control_dt),
+    )
 
 
 class IdealPlant(Plant):
@@ -96,6 +160,7 @@ class IdealPlant(Plant):
         from wmr.plants.damped import DampedChannel
 
         spec, robot = self.actuator.spec, self.robot
+        check_exact(spec, robot, self.payload_after_steps())
         b_v, b_w = spec.channel_damping(robot.r, robot.R)
         terms = {
             ch: [t for d in disturbances if d.channel == ch for t in d.terms()]
