@@ -8,9 +8,11 @@ names and field names joined by dots, an array of tables (``[[disturbance]]``, `
 omega channel). A number given for a whole list of numbers sets every element
 (``controller.kp = 5``: both channels).
 
-:func:`full_dict` is ``to_dict`` with every field of the fixed tables present (``to_dict``
-leaves out the robot, MuJoCo and noise fields that keep their defaults, and fields that are
-None), so ``robot.wheel_friction`` can be swept on a scenario that never mentions it.
+:func:`full_dict` is ``to_dict`` with every field present that the scenario may hold
+(``to_dict`` leaves out the robot, MuJoCo and noise fields that keep their defaults, and
+fields that are None), so ``robot.wheel_friction`` can be swept on a scenario that never
+mentions it; which fields a table may hold is decided by the scenario's own validation, so a
+plug-in observer's keys are ``observer.kind`` and its ``observer.params.*``.
 """
 
 from __future__ import annotations
@@ -25,27 +27,50 @@ from wmr.errors import ConfigError
 
 Path = tuple  # of str (table keys) and int (list positions)
 
-#: Tables whose dataclass fields are all valid keys, present or not in ``to_dict``'s output.
-_FIXED_TABLES = ("robot", "mujoco", "noise", "observer", "actuator")
+#: The scenario's TOML tables whose fields may be keys although ``to_dict`` leaves them out
+#: (at their defaults, or None): table -> the Scenario attributes whose dataclass fields the
+#: table holds. Which of those fields the table takes is up to the scenario format
+#: (:func:`full_dict`): a plug-in observer's table takes ``kind`` and ``params`` only.
+_TABLE_SOURCES = {
+    "robot": ("robot",),
+    "mujoco": ("mujoco",),
+    "noise": ("noise",),
+    "observer": ("observer",),
+    "actuator": ("actuator",),
+    "controller": ("controller", "tracking"),
+}
 
 
 def full_dict(sc: S.Scenario) -> dict:
-    """``to_dict(sc)`` with every field of :data:`_FIXED_TABLES`, of each disturbance and the
-    paper controller's ``kind`` and ``anti_windup`` present; a field whose value is None (a
-    default that means "not set") is present as None (:func:`to_scenario` drops it again)."""
-    data = S.to_dict(sc)
-    for table in _FIXED_TABLES:
-        obj = getattr(sc, table)
+    """``to_dict(sc)`` with every field added that the scenario format takes there at its
+    present value: each field of :data:`_TABLE_SOURCES`' dataclasses and of each disturbance
+    that ``to_dict`` left out is added, and kept only if :func:`to_scenario` accepts it, so a
+    key exists exactly where a scenario file may hold it (a plug-in observer refuses
+    ``observer.gamma``, a velocity-mode controller ``controller.rho``). A field whose value is
+    None (a default that means "not set") cannot be tried that way: it is present, as None,
+    in a table that took every other field tried (:func:`to_scenario` drops it again)."""
+    data = _plain(S.to_dict(sc))
+    slots = [(data[t], getattr(sc, a)) for t, attrs in _TABLE_SOURCES.items() for a in attrs]
+    slots += list(zip(data["disturbance"], sc.disturbances, strict=True))
+    for table, obj in slots:
+        unset, took_all = [], True
         for f in fields(obj):
-            if f.name != "params" and f.name not in data[table]:
-                data[table][f.name] = getattr(obj, f.name)
-    if "params" not in data["controller"] or "kp" in data["controller"]:  # the paper's
-        data["controller"].setdefault("kind", sc.controller.kind)
-        data["controller"].setdefault("anti_windup", sc.controller.anti_windup)
-    for entry, spec in zip(data["disturbance"], sc.disturbances, strict=True):
-        for f in fields(spec):
-            entry.setdefault(f.name, getattr(spec, f.name))
-    return _plain(data)
+            # params: the plug-in's own table, which to_dict writes whenever there is one
+            if f.name == "params" or f.name in table:
+                continue
+            value = getattr(obj, f.name)
+            if value is None:
+                unset.append(f.name)
+                continue
+            table[f.name] = _plain(value)
+            try:
+                to_scenario(data)
+            except ConfigError:  # not a key here: the scenario file may not hold it
+                del table[f.name]
+                took_all = False
+        if took_all:
+            table.update(dict.fromkeys(unset))
+    return data
 
 
 def _plain(value):

@@ -1,0 +1,259 @@
+"""A hostile but fair user against ``wmr sweep`` (issue 20, cases 4, 6 and 9).
+
+4. Scenarios with plug-ins (an observer plug-in, a tracking-law plug-in, a controller plug-in)
+   can be swept, over the built-in fields and over the plug-in's own ``params``; a key the
+   scenario cannot hold (``observer.gamma`` of a plug-in observer) is the usual one-line error.
+6. ``inf`` is a sweep value wherever the field takes it (``--grid`` lists, ``choice(...)``,
+   ``sweep.toml``, ``--resume``), refused with the field's own message where it does not;
+   ``nan`` is always refused; the results table holds ``inf`` as a float64.
+9. A damaged resume state (a part truncated, empty, not Parquet, of another sweep or batch,
+   a missing trace or manifest) is one line naming the file, exit 2, nothing written or
+   removed, on ``--resume`` and on a plain rerun; ``--force`` starts over.
+
+Everything runs in-process (``wmr.cli.main``) on the ideal plant for 0.05 s (50 control
+steps): the checks are of which scenario each row ran and of what is on disk.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import tomllib
+from pathlib import Path
+
+import pytest
+
+pa = pytest.importorskip("pyarrow")
+import pyarrow.parquet as pq  # noqa: E402
+
+from wmr import cli, loop, metrics, presets  # noqa: E402
+from wmr import scenario as S  # noqa: E402
+from wmr.errors import EXIT_BAD_INPUT  # noqa: E402
+from wmr.sweep import keys as K  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+TYPE2 = ROOT / "examples" / "type2_dob.toml"
+LOOKAHEAD = ROOT / "examples" / "lookahead_law.toml"
+FAST = ["--duration", "0.05", "--workers", "1", "--no-figures"]
+# batched runs equal single runs to 1e-12 relative (wmr.batch: bit for bit but for NumPy's
+# arctan and the order of the metric sums, ~1e-16 x log(runs)); 1e-12 leaves that margin
+REL = 1e-12
+METRICS = ("rms_de_v", "rms_de_w", "final_abs_de_v")
+HINT = (
+    " (a field of a table the scenario lacks, such as arena.incline, must first be set in "
+    "the scenario file)"
+)
+
+
+def _cli(capsys, *argv) -> tuple[int, str, str]:
+    rc = cli.main([str(a) for a in argv])
+    cap = capsys.readouterr()
+    return rc, cap.out, cap.err
+
+
+def _tree(root: Path) -> dict[str, str | None]:
+    """Every path under ``root`` (hidden ones too) -> SHA-256 of a file, None for a directory."""
+    return {
+        str(p.relative_to(root)): None if p.is_dir() else hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob("*"))
+    }
+
+
+def _rows(out: Path) -> list[dict]:
+    return pq.read_table(out / "results.parquet").to_pylist()
+
+
+def _single(sc) -> dict:
+    return metrics.compute(loop.run(sc, "ideal", progress=False))
+
+
+def _assert_ran(row: dict, sc) -> None:
+    want = _single(sc)
+    for k in METRICS:
+        assert math.isclose(row[k], want[k], rel_tol=REL, abs_tol=1e-300), (k, row[k], want[k])
+
+
+def _edited(path: Path, edit) -> S.Scenario:
+    """The scenario file at ``path`` with ``edit(data)`` applied to its parsed TOML: a
+    scenario built without the sweep's own dict (wmr.sweep.keys)."""
+    data = tomllib.loads(path.read_text())
+    edit(data)
+    return S.from_dict(data, path.parent)
+
+
+# --- 4: scenarios with plug-ins ----------------------------------------------------------------
+
+
+def test_an_observer_plugin_scenario_sweeps_its_params_and_the_builtin_fields(tmp_path, capsys):
+    out = tmp_path / "out"
+    rc, so, err = _cli(
+        capsys,
+        "sweep",
+        TYPE2,
+        *FAST,
+        "--grid",
+        "observer.params.gamma=5,40",
+        "--grid",
+        "controller.kp.0=2,8",
+        "--out",
+        out,
+    )
+    assert (rc, err) == (0, ""), err
+    assert "4 runs (4 completed, 0 diverged, 0 failed)" in so
+    rows = _rows(out)
+    assert [(r["observer.params.gamma"], r["controller.kp.0"]) for r in rows] == [
+        (5.0, 2.0),
+        (5.0, 8.0),
+        (40.0, 2.0),
+        (40.0, 8.0),
+    ]
+    for r in rows:
+
+        def edit(d, r=r):
+            d["duration"] = 0.05
+            d["observer"]["params"]["gamma"] = [r["observer.params.gamma"]] * 2
+            d["controller"]["kp"][0] = r["controller.kp.0"]
+
+        _assert_ran(r, _edited(TYPE2, edit))
+    # the plug-in's own parameter changes its estimate (the column is not just a label)
+    assert rows[0]["rms_de_v"] != rows[2]["rms_de_v"]
+    # and its sweep.toml runs it again: the plug-in is found through the recorded plugin_path
+    rc, _, err = _cli(
+        capsys, "sweep", out / "sweep.toml", "--workers", "1", "--out", tmp_path / "b"
+    )
+    assert (rc, err) == (0, "")
+    assert pq.read_table(tmp_path / "b" / "results.parquet").equals(
+        pq.read_table(out / "results.parquet")
+    )
+
+
+def test_a_tracking_law_plugin_scenario_sweeps_its_params(tmp_path, capsys):
+    out = tmp_path / "out"
+    rc, _, err = _cli(
+        capsys, "sweep", LOOKAHEAD, *FAST, "--grid", "controller.params.b=0.5,2", "--out", out
+    )
+    assert (rc, err) == (0, "")
+    rows = _rows(out)
+    assert [r["controller.params.b"] for r in rows] == [0.5, 2.0]
+    for r in rows:
+
+        def edit(d, r=r):
+            d["duration"] = 0.05
+            d["controller"]["params"]["b"] = r["controller.params.b"]
+
+        _assert_ran(r, _edited(LOOKAHEAD, edit))
+    assert rows[0]["rms_de_v"] != rows[1]["rms_de_v"]
+
+
+PLUGIN_CONTROLLER = '''
+from wmr.api import Controller
+
+
+class PCtl(Controller):
+    """tau_r = tau_l = -gain (v - v_d) [N m]: a proportional loop on the forward speed."""
+
+    def __init__(self, gain):
+        self.gain = gain
+
+    def reset(self, m):
+        pass
+
+    def compute(self, m):
+        t = -self.gain * (m.v - m.v_d)
+        return t, t
+'''
+
+
+def test_a_controller_plugin_scenario_sweeps_its_params_and_refuses_the_papers_keys(
+    tmp_path, capsys
+):
+    (tmp_path / "hostile_sweep_pctl.py").write_text(PLUGIN_CONTROLLER)
+    path = tmp_path / "pctl.toml"
+    path.write_text(
+        'name = "pctl"\nmode = "velocity"\nduration = 1.0\n[reference]\nv = 1.0\nomega = 0.0\n'
+        '[controller]\nkind = "hostile_sweep_pctl:PCtl"\n[controller.params]\ngain = 1.0\n'
+        '[[disturbance]]\nkind = "sinusoid"\nchannel = "v"\namplitude = 0.5\nfrequency_hz = 2.0\n'
+    )
+    out = tmp_path / "out"
+    rc, _, err = _cli(
+        capsys, "sweep", path, *FAST, "--grid", "controller.params.gain=0.5,4", "--out", out
+    )
+    assert (rc, err) == (0, ""), err
+    rows = _rows(out)
+    assert [(r["controller.params.gain"], r["status"]) for r in rows] == [
+        (0.5, "completed"),
+        (4.0, "completed"),
+    ]
+    for r in rows:
+
+        def edit(d, r=r):
+            d["duration"] = 0.05
+            d["controller"]["params"]["gain"] = r["controller.params.gain"]
+
+        _assert_ran(r, _edited(path, edit))
+    assert rows[0]["rms_de_v"] != rows[1]["rms_de_v"]
+    # the paper controller's fields are not keys of a plug-in controller (the scenario file
+    # refuses them): the usual one-line error, nothing written
+    before = _tree(tmp_path)
+    rc, _, err = _cli(
+        capsys, "sweep", path, *FAST, "--grid", "controller.anti_windup=none", "--out", out / "x"
+    )
+    assert rc == EXIT_BAD_INPUT
+    assert err == (
+        "wmr: error: grid.controller.anti_windup: not a field of this scenario; did you "
+        f"mean controller.kind or controller.params.gain?{HINT}\n"
+    )
+    assert _tree(tmp_path) == before
+
+
+@pytest.mark.parametrize(
+    ("scenario", "key", "hint"),
+    [
+        (
+            TYPE2,
+            "observer.gamma",
+            "did you mean observer.params.gamma or observer.params.gamma.1 or "
+            "observer.params.gamma.0?",
+        ),
+        (TYPE2, "observer.eso_bandwidth", "did you mean observer.kind?"),
+        (
+            TYPE2,
+            "observer.params.gama",
+            "did you mean observer.params.gamma or "
+            "observer.params.gamma.1 or observer.params.gamma.0?",
+        ),
+        (
+            LOOKAHEAD,
+            "controller.params.c",
+            "did you mean controller.params.k or controller.params.b or controller.kp.1?",
+        ),
+    ],
+    ids=["observer.gamma", "observer.eso_bandwidth", "params-typo", "law-params-unknown"],
+)
+def test_a_key_a_plugin_scenario_lacks_is_one_line_and_nothing_written(
+    tmp_path, capsys, scenario, key, hint
+):
+    rc, so, err = _cli(
+        capsys, "sweep", scenario, *FAST, "--grid", f"{key}=1,2", "--out", tmp_path / "out"
+    )
+    assert (rc, so) == (EXIT_BAD_INPUT, "")
+    assert err == f"wmr: error: grid.{key}: not a field of this scenario; {hint}{HINT}\n"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_full_dict_holds_exactly_what_the_scenario_file_takes():
+    """The sweep's dict of a scenario reads back to that scenario, and holds the fields of
+    the tables that to_dict leaves out only where the scenario takes them."""
+    for sc in [presets.get(n) for n in ("paper-velocity", "tuned-circle")] + [
+        S.load(TYPE2),
+        S.load(LOOKAHEAD),
+    ]:
+        assert K.to_scenario(K.full_dict(sc)) == sc, sc.name
+    plug = K.full_dict(S.load(TYPE2))["observer"]
+    assert plug == {"kind": "type2_dob:Type2DOB", "params": {"gamma": [20.0, 20.0]}}
+    builtin = K.full_dict(presets.get("paper-velocity"))
+    assert set(builtin["observer"]) == {"kind", "gamma", "mu", "nu", "eso_bandwidth"}
+    # velocity mode has no tracking law: controller.rho is not a key there
+    assert set(builtin["controller"]) == {"kp", "kd", "kind", "anti_windup", "allocation"}
+    # a "not set" field (None) is a key of a table that takes its other fields
+    assert builtin["mujoco"] == {"velocity_source": "body", "timestep": None}
