@@ -19,15 +19,18 @@ from __future__ import annotations
 import hashlib
 import math
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
 pa = pytest.importorskip("pyarrow")
+import pyarrow.csv as pcsv  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
 
 from wmr import cli, loop, metrics, presets  # noqa: E402
 from wmr import scenario as S  # noqa: E402
+from wmr.actuators import ActuatorSpec  # noqa: E402
 from wmr.errors import EXIT_BAD_INPUT  # noqa: E402
 from wmr.sweep import keys as K  # noqa: E402
 
@@ -257,3 +260,176 @@ def test_full_dict_holds_exactly_what_the_scenario_file_takes():
     assert set(builtin["controller"]) == {"kp", "kd", "kind", "anti_windup", "allocation"}
     # a "not set" field (None) is a key of a table that takes its other fields
     assert builtin["mujoco"] == {"velocity_source": "body", "timestep": None}
+
+
+# --- 6: inf where the field takes it -----------------------------------------------------------
+
+
+def test_grid_inf_runs_unlimited_and_the_table_the_csv_and_sweep_toml_hold_it(tmp_path, capsys):
+    # tuned-velocity's 1 Hz, 2 N disturbance needs ~0.05 N m per wheel: 0.001 N m saturates
+    out = tmp_path / "out"
+    rc, _, err = _cli(
+        capsys,
+        "sweep",
+        "tuned-velocity",
+        *FAST,
+        "--grid",
+        "actuator.torque_limit=0.001,inf",
+        "--out",
+        out,
+    )
+    assert (rc, err) == (0, "")
+    t = pq.read_table(out / "results.parquet")
+    assert t.schema.field("actuator.torque_limit").type == pa.float64()
+    assert t.column("actuator.torque_limit").to_pylist() == [0.001, math.inf]
+    base = presets.get("tuned-velocity").with_duration(0.05)
+    for r in t.to_pylist():
+        limit = r["actuator.torque_limit"]
+        _assert_ran(r, replace(base, actuator=ActuatorSpec(torque_limit=limit)))
+    assert t.column("rms_de_v")[0] != t.column("rms_de_v")[1]  # the limit acts
+    csv = pcsv.read_csv(out / "results.csv")
+    assert csv.column("actuator.torque_limit").to_pylist() == [0.001, math.inf]
+    text = (out / "sweep.toml").read_text()
+    assert 'key = "actuator.torque_limit"\nvalues = [0.001, inf]\n' in text
+    rc, _, err = _cli(
+        capsys, "sweep", out / "sweep.toml", "--workers", "1", "--out", tmp_path / "b"
+    )
+    assert (rc, err) == (0, "")
+    assert pq.read_table(tmp_path / "b" / "results.parquet").equals(t)
+    # the summary figure draws the unlimited run, as a category (a line cannot reach inf)
+    from wmr.sweep import spec as Sp
+    from wmr.sweep.figures import summary_figures
+
+    spec = Sp.loads(tomllib.loads(text))
+    (fig,) = summary_figures(spec, t).values()
+    ticks = [x.get_text() for x in fig.axes[-1].get_xticklabels()]
+    assert ticks == ["0.001", "inf"]
+
+
+def test_sample_choice_draws_inf_and_a_real_field_written_as_an_integer_takes_reals(
+    tmp_path, capsys
+):
+    out = tmp_path / "out"
+    rc, _, err = _cli(
+        capsys,
+        "sweep",
+        "tuned-velocity",
+        *FAST,
+        "--sample",
+        "actuator.torque_limit=choice(0.001, inf)",
+        "--samples",
+        "6",
+        "--out",
+        out,
+    )
+    assert (rc, err) == (0, "")
+    limits = [r["actuator.torque_limit"] for r in _rows(out)]
+    # 6 draws of two values: both appear unless all 6 agree (probability 2 x 2^-6 for any
+    # seed; for seed 0 they do not, which this pins)
+    assert set(limits) == {0.001, math.inf}
+    # duration = 1 is a real field all the same (the scenario takes 1.0): 0.05 is a value
+    path = tmp_path / "int.toml"
+    path.write_text(
+        S.dumps(presets.get("tuned-velocity")).replace("duration = 20.0", "duration = 1")
+    )
+    assert "duration = 1\n" in path.read_text()
+    rc, _, err = _cli(
+        capsys,
+        "sweep",
+        path,
+        "--workers",
+        "1",
+        "--no-figures",
+        "--grid",
+        "duration=0.05,0.1",
+        "--out",
+        tmp_path / "d",
+    )
+    assert (rc, err) == (0, "")
+    assert [r["duration"] for r in _rows(tmp_path / "d")] == [0.05, 0.1]
+
+
+REFUSED = [
+    (
+        ["--grid", "actuator.torque_limit=1.5,-inf"],
+        "grid.actuator.torque_limit: the value -inf the scenario refuses: "
+        "actuator.torque_limit: must be > 0 (inf: unlimited), got -inf",
+    ),
+    (
+        ["--grid", "controller.kp=1,inf"],
+        "grid.controller.kp: the value inf the scenario refuses: controller.kp[0]: must be "
+        "finite, got inf",
+    ),
+    (
+        ["--grid", "controller.kp=[1, inf]"],
+        "grid.controller.kp: the value [1, inf] the scenario refuses: controller.kp[1]: must "
+        "be finite, got inf",
+    ),
+    (
+        ["--grid", "robot.wheel_friction=inf"],
+        "grid.robot.wheel_friction: the value inf the scenario refuses: robot.wheel_friction: "
+        "must be finite, got inf",
+    ),
+    (
+        ["--sample", "controller.kd=choice(1, -inf)", "--samples", "2"],
+        "sample.controller.kd: choice(1, -inf) reaches -inf, which the scenario refuses: "
+        "controller.kd[0]: must be finite, got -inf",
+    ),
+    (["--grid", "noise.seed=inf"], "grid.noise.seed: expects an integer, got inf"),
+    (["--grid", "noise.seed=1.5"], "grid.noise.seed: expects an integer, got 1.5"),
+    (
+        ["--grid", "actuator.torque_limit=1.5,nan"],
+        "grid.actuator.torque_limit: nan is not a value (no scenario field takes it)",
+    ),
+    (
+        ["--grid", "controller.kp=[1, nan]"],
+        "grid.controller.kp: nan is not a value (no scenario field takes it)",
+    ),
+    (
+        ["--sample", "actuator.torque_limit=choice(1.5, nan)", "--samples", "2"],
+        "sample.actuator.torque_limit: nan is not a value (no scenario field takes it)",
+    ),
+    # an interval to infinity has no uniform draw, nor a grid generator any spacing
+    (
+        ["--sample", "actuator.torque_limit=uniform(1, inf)", "--samples", "2"],
+        "sample.actuator.torque_limit: uniform(a, b) takes finite numbers, got inf",
+    ),
+    (
+        ["--grid", "actuator.torque_limit=geomspace(1, inf, 3)"],
+        "grid.actuator.torque_limit: geomspace(a, b, n) takes finite numbers, got inf",
+    ),
+]
+
+
+@pytest.mark.parametrize(("args", "line"), REFUSED, ids=[" ".join(a) for a, _ in REFUSED])
+def test_inf_where_the_field_refuses_it_and_nan_anywhere_are_one_line(tmp_path, capsys, args, line):
+    rc, so, err = _cli(capsys, "sweep", "paper-velocity", *FAST, *args, "--out", tmp_path / "o")
+    assert (rc, so, err) == (EXIT_BAD_INPUT, "", f"wmr: error: {line}\n")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_sweep_toml_with_inf_values_runs_and_one_with_nan_is_refused(tmp_path, capsys):
+    from wmr.sweep import spec as Sp
+
+    spec = Sp.build(
+        presets.get("paper-velocity").with_duration(0.05), ["actuator.torque_limit=1.5,inf"]
+    )
+    text = Sp.dumps(spec)
+    assert "values = [1.5, inf]" in text
+    (tmp_path / "ok.toml").write_text(text)
+    rc, _, err = _cli(
+        capsys, "sweep", tmp_path / "ok.toml", "--workers", "1", "--out", tmp_path / "o"
+    )
+    assert (rc, err) == (0, "")
+    assert [r["actuator.torque_limit"] for r in _rows(tmp_path / "o")] == [1.5, math.inf]
+    (tmp_path / "nan.toml").write_text(text.replace("values = [1.5, inf]", "values = [1.5, nan]"))
+    before = _tree(tmp_path)
+    rc, _, err = _cli(
+        capsys, "sweep", tmp_path / "nan.toml", "--workers", "1", "--out", tmp_path / "n"
+    )
+    assert rc == EXIT_BAD_INPUT
+    assert (
+        err == "wmr: error: grid.actuator.torque_limit: nan is not a value (no scenario "
+        "field takes it)\n"
+    )
+    assert _tree(tmp_path) == before

@@ -2,7 +2,12 @@
 (``--sample KEY=DIST``).
 
 Values are TOML literals (``10``, ``2.5e-3``, ``inf``, ``"dob"``, ``[1.0, 2.0]``); a bare word
-(``dob``) is a string. A grid is a comma-separated list of values, or one generator:
+(``dob``) is a string. ``inf`` and ``-inf`` are values wherever the field takes them (its own
+validation decides: ``actuator.torque_limit = inf`` is unlimited, ``controller.kp = inf`` is
+refused with the gains' message), in a list and in ``choice(...)`` alike; ``nan`` is never a
+value. The generators and the distributions of reals take finite bounds only (an interval to
+infinity has no spacing and no uniform draw). A grid is a comma-separated list of values, or
+one generator:
 
 * ``linspace(a, b, n)``: n evenly spaced reals from a to b (both included);
 * ``geomspace(a, b, n)``: n reals from a to b (both > 0) evenly spaced on a log scale.

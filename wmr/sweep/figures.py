@@ -8,7 +8,8 @@ band the 10-90 % range of the metric:
 * per bin, for a sampled axis (bins hold equal numbers of runs; the line is drawn at the
   median parameter value of each bin).
 
-Non-numeric values (``observer.kind``) are categories on the x axis. Diverged and failed runs
+Non-numeric values (``observer.kind``) are categories on the x axis, and so are the values
+of an axis that takes ``inf`` (``actuator.torque_limit = 1.5, inf``). Diverged and failed runs
 are not drawn (the title counts them); the x axis is logarithmic for ``loguniform`` and
 ``geomspace`` values, the y axis when a metric spans more than two decades.
 """
@@ -59,7 +60,8 @@ def _panel(ax, axis, xs: list, y: np.ndarray, metric: str) -> None:
     if len(y) == 0:
         ax.text(0.5, 0.5, "no completed run", transform=ax.transAxes, ha="center")
         return
-    if not _numeric(xs):  # categories
+    # categories: non-numeric values, and numbers with an inf (no axis place to draw it at)
+    if not _numeric(xs) or not np.all(np.isfinite(np.asarray(xs, float))):
         labels = list(dict.fromkeys(toml_value(v) for v in xs))
         pos = np.array([labels.index(toml_value(v)) for v in xs], float)
         ax.plot(pos, y, ".", color="0.6", markersize=3)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+import math
 from dataclasses import fields
 
 from wmr import _validate as V
@@ -162,14 +163,21 @@ def get(data: dict, path: Path):
 def kind_of(data: dict, path: Path) -> str:
     """What the field at ``path`` holds: ``"real"``, ``"integer"``, ``"bool"``, ``"string"``,
     ``"list"`` (of numbers; a number sets every element) or ``"unset"`` (None: any value
-    the scenario accepts)."""
+    the scenario accepts). An integer is an integer field only if the scenario refuses the
+    same number as a float: ``duration = 1`` in a file is a real field all the same."""
     value = get(data, path)
     if value is None:
         return "unset"
     if isinstance(value, bool):
         return "bool"
     if isinstance(value, int):
-        return "integer"
+        trial = copy.deepcopy(data)
+        try:
+            assign(trial, path, _real(".".join(map(str, path)), value))
+            to_scenario(trial)
+        except ConfigError:
+            return "integer"
+        return "real"
     if isinstance(value, float):
         return "real"
     if isinstance(value, str):
@@ -177,14 +185,43 @@ def kind_of(data: dict, path: Path) -> str:
     return "list"
 
 
+def _real(field: str, value) -> float:
+    """A number as a float. ``inf`` and ``-inf`` pass: whether the field takes them is the
+    scenario's own validation, which :func:`wmr.sweep.expand.check` applies to every value
+    (``actuator.torque_limit = inf`` is unlimited; ``controller.kp = inf`` is refused by the
+    gains' message). An integer beyond the float range is refused here, as
+    :func:`wmr._validate.finite` refuses it."""
+    try:
+        return float(value)
+    except OverflowError:
+        raise ConfigError(
+            f"{field}: {V.show(value)} is beyond the range of a float (|x| < 1.8e308)"
+        ) from None
+
+
+def _has_nan(value) -> bool:
+    if isinstance(value, float):
+        return math.isnan(value)
+    return isinstance(value, list) and any(_has_nan(v) for v in value)
+
+
+def refuse_nan(value, field: str) -> None:
+    """ConfigError naming ``field`` for nan anywhere in ``value`` (no field takes it, and a
+    sweep's value must equal itself to be found in the results)."""
+    if _has_nan(value):
+        raise ConfigError(f"{field}: nan is not a value (no scenario field takes it)")
+
+
 def coerce(value, kind: str, field: str):
     """``value`` as the field of ``kind`` takes it (an integer for a real field becomes a
     float; a number for a list of numbers is left for :func:`assign` to spread); ConfigError
-    naming ``field`` when the type does not fit."""
+    naming ``field`` when the type does not fit, and for nan anywhere (:func:`refuse_nan`).
+    Infinities are left to the field's validation (:func:`_real`)."""
+    refuse_nan(value, field)
     if kind == "real":
         if not _is_number(value):
             raise ConfigError(f"{field}: expects a real number, got {V.show(value)}")
-        return V.finite(field, value)
+        return _real(field, value)
     if kind == "integer":
         if isinstance(value, float) and value.is_integer():
             value = int(value)
@@ -197,7 +234,7 @@ def coerce(value, kind: str, field: str):
         raise ConfigError(f"{field}: expects a string, got {V.show(value)}")
     if kind == "list":
         if _is_number(value):
-            return V.finite(field, value)
+            return _real(field, value)
         if not isinstance(value, list) or not all(_is_number(v) for v in value):
             raise ConfigError(
                 f"{field}: expects a number (for every element) or a list of "

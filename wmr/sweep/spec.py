@@ -323,6 +323,7 @@ def loads(data: dict, base_dir: Path | None = None) -> SweepSpec:
     for e in entries("grid", ("key", "values")):
         if not isinstance(e["values"], list) or not e["values"]:
             raise ConfigError(f"sweep.grid.values: expected a non-empty array for {e['key']}")
+        K.refuse_nan(e["values"], f"grid.{e['key']}")  # TOML reads nan; no text writes it back
         text = ", ".join(toml_value(v) for v in e["values"])
         grid.append(grid_axis(f"{e['key']}={text}", base, known))
     sample = [
