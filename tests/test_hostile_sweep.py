@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import shutil
 import tomllib
 from dataclasses import replace
 from pathlib import Path
@@ -31,8 +32,9 @@ import pyarrow.parquet as pq  # noqa: E402
 from wmr import cli, loop, metrics, presets  # noqa: E402
 from wmr import scenario as S  # noqa: E402
 from wmr.actuators import ActuatorSpec  # noqa: E402
-from wmr.errors import EXIT_BAD_INPUT  # noqa: E402
+from wmr.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED  # noqa: E402
 from wmr.sweep import keys as K  # noqa: E402
+from wmr.sweep import results as R  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 TYPE2 = ROOT / "examples" / "type2_dob.toml"
@@ -433,3 +435,220 @@ def test_a_sweep_toml_with_inf_values_runs_and_one_with_nan_is_refused(tmp_path,
         "field takes it)\n"
     )
     assert _tree(tmp_path) == before
+
+
+# --- 9: a damaged resume state --------------------------------------------------------------
+
+
+def _interrupting_write(monkeypatch, after: int) -> None:
+    """State.write keeps ``after`` parts, then the sweep is interrupted (as by Ctrl-C)."""
+    write = R.State.write
+    kept = []
+
+    def write_then_stop(self, outcome, runs):
+        write(self, outcome, runs)
+        kept.append(outcome.batch)
+        if len(kept) == after:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(R.State, "write", write_then_stop)
+
+
+# 4 runs in 4 batches, every trace kept: batch i is run i, its trace traces/run-00000i.npz
+RESUME = [
+    "sweep",
+    "paper-velocity",
+    *FAST,
+    "--grid",
+    "actuator.torque_limit=1.5,inf",
+    "--grid",
+    "controller.kp=1,2",
+    "--batch-size",
+    "1",
+    "--keep-traces",
+    "all",
+    "--out",
+    "out",
+]
+
+
+def _interrupted(monkeypatch, capsys, cwd: Path, argv=RESUME) -> Path:
+    """``argv``'s sweep into ``cwd/out`` stopped after two of its four batches."""
+    monkeypatch.chdir(cwd)
+    with monkeypatch.context() as m:
+        _interrupting_write(m, 2)
+        rc, _, err = _cli(capsys, *argv)
+    assert rc == EXIT_INTERRUPTED, err
+    state = cwd / ".out.sweep"
+    assert sorted(p.name for p in (state / "parts").iterdir()) == [
+        "batch-000000.parquet",
+        "batch-000001.parquet",
+    ]
+    return state
+
+
+def test_resume_with_inf_values_finishes_the_sweep_it_was_interrupted_in(
+    tmp_path, monkeypatch, capsys
+):
+    state = _interrupted(monkeypatch, capsys, tmp_path)
+    recorded = (state / "sweep.toml").read_text()
+    assert "values = [1.5, inf]" in recorded
+    rc, so, err = _cli(capsys, *RESUME, "--resume")
+    assert (rc, err) == (0, "")
+    assert "2 done before (--resume)" in so
+    assert not state.exists()
+    resumed = pq.read_table(tmp_path / "out" / "results.parquet")
+    assert resumed.column("actuator.torque_limit").to_pylist() == [1.5, 1.5, math.inf, math.inf]
+    whole = RESUME[:-1] + ["whole"]
+    assert _cli(capsys, *whole)[0] == 0
+    assert resumed.equals(pq.read_table(tmp_path / "whole" / "results.parquet"))
+
+
+def _truncate(state: Path) -> None:
+    p = state / "parts" / "batch-000001.parquet"
+    p.write_bytes(p.read_bytes()[:300])
+
+
+def _other_sweeps_part(state: Path, tmp: Path, monkeypatch, capsys) -> None:
+    """batch 1's part replaced by batch 1 of a sweep with other grid values."""
+    other = tmp / "other"
+    other.mkdir()
+    argv = [a.replace("1.5,inf", "2.5,inf") for a in RESUME]
+    other_state = _interrupted(monkeypatch, capsys, other, argv)
+    monkeypatch.chdir(tmp)
+    shutil.copy(other_state / "parts" / "batch-000001.parquet", state / "parts")
+    shutil.rmtree(other)
+
+
+DAMAGE = {
+    "truncated": (
+        _truncate,
+        "parts/batch-000001.parquet",
+        "unreadable: Parquet magic bytes not found in footer. Either the file is corrupted "
+        "or this is not a parquet file.",
+    ),
+    "empty": (
+        lambda s: (s / "parts" / "batch-000001.parquet").write_bytes(b""),
+        "parts/batch-000001.parquet",
+        "unreadable: Parquet file size is 0 bytes",
+    ),
+    "not parquet": (
+        lambda s: (s / "parts" / "batch-000000.parquet").write_text("run,status\n0,completed\n"),
+        "parts/batch-000000.parquet",
+        "unreadable: Parquet magic bytes not found in footer. Either the file is corrupted "
+        "or this is not a parquet file.",
+    ),
+    "a directory": (
+        lambda s: (s / "parts" / "batch-000002.parquet").mkdir(),
+        "parts/batch-000002.parquet",
+        "not a file",
+    ),
+    "another sweep's part": (
+        "other",
+        "parts/batch-000001.parquet",
+        "written by another sweep",
+    ),
+    "no rows": (
+        lambda s: pq.write_table(
+            pq.read_table(s / "parts" / "batch-000001.parquet").slice(0, 0),
+            s / "parts" / "batch-000001.parquet",
+        ),
+        "parts/batch-000001.parquet",
+        "holds no runs",
+    ),
+    "a run twice": (
+        lambda s: shutil.copy(
+            s / "parts" / "batch-000000.parquet", s / "parts" / "batch-000003.parquet"
+        ),
+        "parts/batch-000003.parquet",
+        "run 0 is also in batch-000000.parquet",
+    ),
+    "a kept trace missing": (
+        lambda s: (s / "traces" / "run-000001.npz").unlink(),
+        "parts/batch-000001.parquet",
+        "run 1's trace traces/run-000001.npz is not in the state",
+    ),
+    "manifest missing": (
+        lambda s: (s / "sweep.toml").unlink(),
+        "sweep.toml",
+        "missing",
+    ),
+    "manifest not TOML": (
+        lambda s: (s / "sweep.toml").write_text("[sweep\n"),
+        "sweep.toml",
+        "not a sweep file: Expected ']' at the end of a table declaration (at line 1, column 7)",
+    ),
+}
+
+
+@pytest.mark.parametrize("kind", list(DAMAGE))
+def test_a_damaged_resume_state_is_named_on_resume_and_on_a_plain_rerun(
+    tmp_path, monkeypatch, capsys, kind
+):
+    state = _interrupted(monkeypatch, capsys, tmp_path)
+    damage, name, why = DAMAGE[kind]
+    if damage == "other":
+        _other_sweeps_part(state, tmp_path, monkeypatch, capsys)
+    else:
+        damage(state)
+    before = _tree(tmp_path)
+    line = (
+        f"wmr: error: .out.sweep/{name}: damaged resume state ({why}); --force without "
+        f"--resume starts the sweep over\n"
+    )
+    for extra in (["--resume"], [], ["--resume", "--force"]):
+        rc, so, err = _cli(capsys, *RESUME, *extra)
+        assert (rc, so, err) == (EXIT_BAD_INPUT, "", line), extra
+        assert _tree(tmp_path) == before, extra  # nothing written, nothing removed
+    # --force starts over: the whole sweep, the damaged state gone
+    rc, _, err = _cli(capsys, *RESUME, "--force")
+    assert (rc, err) == (0, "")
+    assert not state.exists()
+    assert [r["status"] for r in _rows(tmp_path / "out")] == ["completed"] * 4
+
+
+def test_a_part_under_another_batchs_name_is_named_when_resumed(tmp_path, monkeypatch, capsys):
+    """batch 1's part renamed to batch 2 (whose runs it does not hold): a plain rerun counts
+    two runs done (each part is sound in itself); --resume, which knows the batches, names
+    it."""
+    state = _interrupted(monkeypatch, capsys, tmp_path)
+    parts = state / "parts"
+    (parts / "batch-000001.parquet").rename(parts / "batch-000002.parquet")
+    before = _tree(tmp_path)
+    rc, _, err = _cli(capsys, *RESUME)
+    assert rc == EXIT_BAD_INPUT
+    assert err == (
+        "wmr: error: out: an interrupted sweep into out left .out.sweep (2 runs done); pass "
+        "--resume to finish it, or --force to start over\n"
+    )
+    rc, so, err = _cli(capsys, *RESUME, "--resume")
+    assert (rc, so) == (EXIT_BAD_INPUT, "")
+    assert err == (
+        "wmr: error: .out.sweep/parts/batch-000002.parquet: damaged resume state (holds runs "
+        "[1], not batch 2's); --force without --resume starts the sweep over\n"
+    )
+    assert _tree(tmp_path) == before
+    (parts / "batch-000002.parquet").rename(parts / "batch-000009.parquet")
+    before = _tree(tmp_path)
+    rc, _, err = _cli(capsys, *RESUME, "--resume")
+    assert err == (
+        "wmr: error: .out.sweep/parts/batch-000009.parquet: damaged resume state (this sweep "
+        "has no batch 9); --force without --resume starts the sweep over\n"
+    )
+    assert rc == EXIT_BAD_INPUT and _tree(tmp_path) == before
+
+
+def test_a_part_of_an_older_wmr_without_a_fingerprint_is_resumed(tmp_path, monkeypatch, capsys):
+    """Parts written before the fingerprint have no ``wmr_sweep`` metadata: their state's
+    sweep.toml, which --resume matches, is what they are resumed by."""
+    state = _interrupted(monkeypatch, capsys, tmp_path)
+    for p in (state / "parts").iterdir():
+        t = pq.read_table(p)
+        assert (
+            t.schema.metadata[R.PART_KEY]
+            == R.fingerprint((state / "sweep.toml").read_text()).encode()
+        )
+        pq.write_table(t.replace_schema_metadata(None), p)
+    rc, so, err = _cli(capsys, *RESUME, "--resume")
+    assert (rc, err) == (0, "")
+    assert "2 done before (--resume)" in so

@@ -8,9 +8,17 @@ hidden directory ``.OUT.sweep/`` beside ``OUT``::
     traces/run-000034.npz         kept traces (--keep-traces)
 
 A part is written to a temporary name and renamed, so a part that exists is complete, and its
-traces were written before it. The directory is locked (``flock``) by the sweep that holds it;
-a sweep killed by any means (Ctrl-C, SIGTERM, SIGKILL, a crash) leaves it for ``--resume``,
-which runs only the batches without a part. When every batch has its part, the results are
+traces were written before it; its schema metadata ``wmr_sweep`` holds the fingerprint of the
+sweep it belongs to (:func:`fingerprint`; a part of a wmr before it has none). Before a state
+is resumed, or refused for want of ``--resume``, every part is read and checked
+(:meth:`State.verify`, :meth:`State.match`): a file that is truncated, empty, not Parquet, of
+another sweep or of another batch, and a missing or unreadable ``sweep.toml``, are one error
+naming the file as damaged resume state, with nothing written or removed; ``--force``
+(without ``--resume``) starts the sweep over.
+
+The directory is locked (``flock``) by the sweep that holds it; a sweep killed by any means
+(Ctrl-C, SIGTERM, SIGKILL, a crash) leaves it for ``--resume``, which runs only the batches
+without a part. When every batch has its part, the results are
 written into ``OUT`` atomically (:class:`wmr.outdir.OutputDir`) and the state is removed.
 
 The **results table** (``results.parquet``, and ``results.csv`` with the same columns), one
@@ -28,12 +36,14 @@ The Parquet file's schema metadata ``wmr_sweep_toml`` holds ``sweep.toml``.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import tempfile
+import tomllib
 from pathlib import Path
 
-from wmr.errors import ConfigError
+from wmr.errors import ConfigError, one_line
 from wmr.pathnames import display_path
 
 try:
@@ -64,6 +74,28 @@ def trace_name(index: int, runs: int) -> str:
     return f"traces/run-{index:0{max(6, len(str(runs - 1)))}d}.npz"
 
 
+#: The key of a part's schema metadata that holds its sweep's :func:`fingerprint`.
+PART_KEY = b"wmr_sweep"
+#: The columns every part has, with their arrow type names; the others are metrics (double).
+PART_COLUMNS = {"run": "int64", "status": "string", "error": "string", "trace": "string"}
+
+
+def fingerprint(spec_text: str) -> str:
+    """SHA-256 of ``sweep.toml`` without its comment lines (which name the wmr version): the
+    same lines :meth:`State.check` compares, so a part belongs to exactly the sweeps that may
+    resume it."""
+    body = "\n".join(ln for ln in spec_text.splitlines() if not ln.startswith("#"))
+    return hashlib.sha256(body.encode("utf-8", "surrogatepass")).hexdigest()
+
+
+def damaged(path: Path, why: str) -> ConfigError:
+    """The error of a damaged file of a resume state (module docstring)."""
+    return ConfigError(
+        f"{display_path(path)}: damaged resume state ({one_line(why, 160)}); "
+        f"--force without --resume starts the sweep over"
+    )
+
+
 class State:
     """The resume state of a sweep into ``target`` (module docstring)."""
 
@@ -92,14 +124,16 @@ class State:
         done = len(self.done())
         if not done or (force and not resume):  # nothing to keep, or starting over
             return 0
+        # a damaged state is said as such, with or without --resume: telling a plain rerun
+        # to pass --resume would only lead to the same fault
+        theirs, parts = self.verify()
+        runs = sum(t.num_rows for t in parts.values())
         if not resume:
-            runs = sum(self.part_runs(p) for p in self.done().values())
             raise ConfigError(
                 f"out: an interrupted sweep into {display_path(self.target)} "
                 f"left {shown} ({runs} runs done); pass --resume to finish "
                 f"it, or --force to start over"
             )
-        theirs = self._recorded()
         if self.spec_text is not None and theirs != self.spec_text:
             a = [ln for ln in theirs.splitlines() if not ln.startswith("#")]
             b = [ln for ln in self.spec_text.splitlines() if not ln.startswith("#")]
@@ -112,27 +146,99 @@ class State:
                 f"{diff[1]!r} here); give the same arguments, or --force to "
                 f"start over"
             )
-        return sum(self.part_runs(p) for p in self.done().values())
+        return runs
 
     def _recorded(self) -> str:
+        """The state's ``sweep.toml``; :func:`damaged` if it is missing or unreadable."""
+        path = self.path / SPEC_FILE
         try:
-            return (self.path / SPEC_FILE).read_text()
-        except OSError as exc:
-            raise ConfigError(
-                f"out: cannot read {display_path(self.path)}/{SPEC_FILE}: "
-                f"{exc.strerror or exc}; pass --force to start over"
-            ) from None
+            return path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise damaged(path, "missing") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            why = getattr(exc, "strerror", None) or exc
+            raise damaged(path, f"cannot read it: {why}") from None
+
+    def verify(self) -> tuple[str, dict]:
+        """The recorded ``sweep.toml`` and every finished batch's part (batch id -> arrow
+        table), each checked: :func:`damaged` naming the first file that is not what this
+        state's sweep wrote (module docstring)."""
+        text = self._recorded()
+        try:
+            runs = tomllib.loads(text)["sweep"]["runs"]
+        except (tomllib.TOMLDecodeError, KeyError, TypeError) as exc:
+            why = f"not a sweep file: {exc}" if str(exc) else "not a sweep file"
+            raise damaged(self.path / SPEC_FILE, why) from None
+        if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
+            raise damaged(self.path / SPEC_FILE, f"sweep.runs is {runs!r}")
+        want = fingerprint(text)
+        parts, seen = {}, {}
+        for batch, path in self.done().items():
+            table = self.read_part(path, want)
+            for run, trace in zip(
+                table.column("run").to_pylist(), table.column("trace").to_pylist(), strict=True
+            ):
+                if run is None or not 0 <= run < runs:
+                    raise damaged(path, f"run {run!r} is not one of this sweep's {runs} runs")
+                if run in seen:
+                    raise damaged(path, f"run {run} is also in {seen[run].name}")
+                seen[run] = path
+                if trace is not None and (
+                    trace != trace_name(run, runs) or not (self.path / trace).is_file()
+                ):
+                    raise damaged(path, f"run {run}'s trace {trace} is not in the state")
+            parts[batch] = table
+        return text, parts
+
+    @staticmethod
+    def read_part(path: Path, want: str | None = None):
+        """The part at ``path`` as an arrow table, checked (its file, its columns, its
+        statuses and, given ``want``, its sweep's fingerprint); :func:`damaged` otherwise."""
+        pa, pq = _arrow()
+        if not path.is_file():
+            raise damaged(path, "not a file")
+        try:
+            table = pq.ParquetFile(path).read()
+        except (pa.ArrowException, OSError, ValueError) as exc:  # truncated, empty, not Parquet
+            raise damaged(path, f"unreadable: {exc}") from None
+        theirs = (table.schema.metadata or {}).get(PART_KEY)
+        # a part without one was written by a wmr before fingerprints: its sweep.toml, which
+        # the resumed sweep must match, is all there is to go by
+        if want is not None and theirs is not None and theirs != want.encode():
+            raise damaged(path, "written by another sweep")
+        types = {f.name: str(f.type) for f in table.schema}
+        for name, kind in PART_COLUMNS.items():
+            if types.get(name) != kind:
+                raise damaged(path, f"column {name!r} is {types.get(name, 'missing')}")
+        for name, kind in types.items():
+            if name not in PART_COLUMNS and kind != "double":
+                raise damaged(path, f"metric column {name!r} is {kind}")
+        if table.num_rows == 0:
+            raise damaged(path, "holds no runs")
+        bad = set(table.column("status").to_pylist()) - set(STATUS)
+        if bad:
+            raise damaged(path, f"status {sorted(bad, key=str)[0]!r}")
+        return table
+
+    def match(self, batches) -> None:
+        """Each finished batch's part holds exactly that batch's runs (:func:`damaged`
+        otherwise): a part renamed, or copied from another state of the same sweep."""
+        ids = {b.id: b for b in batches}
+        for batch, path in self.done().items():
+            if batch not in ids:
+                raise damaged(path, f"this sweep has no batch {batch}")
+            runs = self.read_part(path).column("run").to_pylist()
+            if runs != list(ids[batch].indices):
+                raise damaged(path, f"holds runs {runs}, not batch {batch}'s")
 
     def recorded_batch_size(self) -> int | None:
         """The batch size of the interrupted sweep in the state (None without one): a resumed
         sweep keeps it, whatever its workers now."""
-        import tomllib
-
         if not self.path.exists() or not self.done():
             return None
         try:
             size = tomllib.loads(self._recorded())["sweep"]["batch_size"]
-        except (tomllib.TOMLDecodeError, KeyError, TypeError):
+        except (tomllib.TOMLDecodeError, KeyError, TypeError, ConfigError):
             return None
         return size if isinstance(size, int) and not isinstance(size, bool) else None
 
@@ -225,7 +331,7 @@ class State:
             ]
             + [(k, pa.float64()) for k in metric_names]
         )
-        table = pa.table(cols, schema=schema)
+        table = pa.table(cols, schema=schema.with_metadata({PART_KEY: fingerprint(self.spec_text)}))
         final = self.path / "parts" / f"batch-{outcome.batch:06d}.parquet"
         tmp = final.with_name(f".{final.name}.tmp")
         pq.write_table(table, tmp)
@@ -233,8 +339,8 @@ class State:
 
     def table(self):
         """Every finished batch's rows, in run order (one arrow table)."""
-        pa, pq = _arrow()
-        tables = [pq.read_table(p) for p in self.done().values()]
+        pa, _ = _arrow()
+        tables = [self.read_part(p) for p in self.done().values()]
         if not tables:
             return None
         table = pa.concat_tables(tables, promote_options="default")

@@ -98,6 +98,8 @@ def run_sweep(
     t0 = time.perf_counter()
     keep = kept_runs(spec.keep_traces, len(runs))
     with executor:
+        if resume:  # before the state is taken: a damaged one is said, and left as it is
+            state.match(batches)
         state.open(resume)
         try:
             done = state.done()
