@@ -8,15 +8,18 @@ names and field names joined by dots, an array of tables (``[[disturbance]]``, `
 omega channel). A number given for a whole list of numbers sets every element
 (``controller.kp = 5``: both channels).
 
-:func:`full_dict` is ``to_dict`` with every field of the fixed tables present (``to_dict``
-leaves out the robot, MuJoCo and noise fields that keep their defaults, and fields that are
-None), so ``robot.wheel_friction`` can be swept on a scenario that never mentions it.
+:func:`full_dict` is ``to_dict`` with every field present that the scenario may hold
+(``to_dict`` leaves out the robot, MuJoCo and noise fields that keep their defaults, and
+fields that are None), so ``robot.wheel_friction`` can be swept on a scenario that never
+mentions it; which fields a table may hold is decided by the scenario's own validation, so a
+plug-in observer's keys are ``observer.kind`` and its ``observer.params.*``.
 """
 
 from __future__ import annotations
 
 import copy
 import difflib
+import math
 from dataclasses import fields
 
 from wmr import _validate as V
@@ -25,27 +28,50 @@ from wmr.errors import ConfigError
 
 Path = tuple  # of str (table keys) and int (list positions)
 
-#: Tables whose dataclass fields are all valid keys, present or not in ``to_dict``'s output.
-_FIXED_TABLES = ("robot", "mujoco", "noise", "observer", "actuator")
+#: The scenario's TOML tables whose fields may be keys although ``to_dict`` leaves them out
+#: (at their defaults, or None): table -> the Scenario attributes whose dataclass fields the
+#: table holds. Which of those fields the table takes is up to the scenario format
+#: (:func:`full_dict`): a plug-in observer's table takes ``kind`` and ``params`` only.
+_TABLE_SOURCES = {
+    "robot": ("robot",),
+    "mujoco": ("mujoco",),
+    "noise": ("noise",),
+    "observer": ("observer",),
+    "actuator": ("actuator",),
+    "controller": ("controller", "tracking"),
+}
 
 
 def full_dict(sc: S.Scenario) -> dict:
-    """``to_dict(sc)`` with every field of :data:`_FIXED_TABLES`, of each disturbance and the
-    paper controller's ``kind`` and ``anti_windup`` present; a field whose value is None (a
-    default that means "not set") is present as None (:func:`to_scenario` drops it again)."""
-    data = S.to_dict(sc)
-    for table in _FIXED_TABLES:
-        obj = getattr(sc, table)
+    """``to_dict(sc)`` with every field added that the scenario format takes there at its
+    present value: each field of :data:`_TABLE_SOURCES`' dataclasses and of each disturbance
+    that ``to_dict`` left out is added, and kept only if :func:`to_scenario` accepts it, so a
+    key exists exactly where a scenario file may hold it (a plug-in observer refuses
+    ``observer.gamma``, a velocity-mode controller ``controller.rho``). A field whose value is
+    None (a default that means "not set") cannot be tried that way: it is present, as None,
+    in a table that took every other field tried (:func:`to_scenario` drops it again)."""
+    data = _plain(S.to_dict(sc))
+    slots = [(data[t], getattr(sc, a)) for t, attrs in _TABLE_SOURCES.items() for a in attrs]
+    slots += list(zip(data["disturbance"], sc.disturbances, strict=True))
+    for table, obj in slots:
+        unset, took_all = [], True
         for f in fields(obj):
-            if f.name != "params" and f.name not in data[table]:
-                data[table][f.name] = getattr(obj, f.name)
-    if "params" not in data["controller"] or "kp" in data["controller"]:  # the paper's
-        data["controller"].setdefault("kind", sc.controller.kind)
-        data["controller"].setdefault("anti_windup", sc.controller.anti_windup)
-    for entry, spec in zip(data["disturbance"], sc.disturbances, strict=True):
-        for f in fields(spec):
-            entry.setdefault(f.name, getattr(spec, f.name))
-    return _plain(data)
+            # params: the plug-in's own table, which to_dict writes whenever there is one
+            if f.name == "params" or f.name in table:
+                continue
+            value = getattr(obj, f.name)
+            if value is None:
+                unset.append(f.name)
+                continue
+            table[f.name] = _plain(value)
+            try:
+                to_scenario(data)
+            except ConfigError:  # not a key here: the scenario file may not hold it
+                del table[f.name]
+                took_all = False
+        if took_all:
+            table.update(dict.fromkeys(unset))
+    return data
 
 
 def _plain(value):
@@ -137,14 +163,21 @@ def get(data: dict, path: Path):
 def kind_of(data: dict, path: Path) -> str:
     """What the field at ``path`` holds: ``"real"``, ``"integer"``, ``"bool"``, ``"string"``,
     ``"list"`` (of numbers; a number sets every element) or ``"unset"`` (None: any value
-    the scenario accepts)."""
+    the scenario accepts). An integer is an integer field only if the scenario refuses the
+    same number as a float: ``duration = 1`` in a file is a real field all the same."""
     value = get(data, path)
     if value is None:
         return "unset"
     if isinstance(value, bool):
         return "bool"
     if isinstance(value, int):
-        return "integer"
+        trial = copy.deepcopy(data)
+        try:
+            assign(trial, path, _real(".".join(map(str, path)), value))
+            to_scenario(trial)
+        except ConfigError:
+            return "integer"
+        return "real"
     if isinstance(value, float):
         return "real"
     if isinstance(value, str):
@@ -152,14 +185,43 @@ def kind_of(data: dict, path: Path) -> str:
     return "list"
 
 
+def _real(field: str, value) -> float:
+    """A number as a float. ``inf`` and ``-inf`` pass: whether the field takes them is the
+    scenario's own validation, which :func:`wmr.sweep.expand.check` applies to every value
+    (``actuator.torque_limit = inf`` is unlimited; ``controller.kp = inf`` is refused by the
+    gains' message). An integer beyond the float range is refused here, as
+    :func:`wmr._validate.finite` refuses it."""
+    try:
+        return float(value)
+    except OverflowError:
+        raise ConfigError(
+            f"{field}: {V.show(value)} is beyond the range of a float (|x| < 1.8e308)"
+        ) from None
+
+
+def _has_nan(value) -> bool:
+    if isinstance(value, float):
+        return math.isnan(value)
+    return isinstance(value, list) and any(_has_nan(v) for v in value)
+
+
+def refuse_nan(value, field: str) -> None:
+    """ConfigError naming ``field`` for nan anywhere in ``value`` (no field takes it, and a
+    sweep's value must equal itself to be found in the results)."""
+    if _has_nan(value):
+        raise ConfigError(f"{field}: nan is not a value (no scenario field takes it)")
+
+
 def coerce(value, kind: str, field: str):
     """``value`` as the field of ``kind`` takes it (an integer for a real field becomes a
     float; a number for a list of numbers is left for :func:`assign` to spread); ConfigError
-    naming ``field`` when the type does not fit."""
+    naming ``field`` when the type does not fit, and for nan anywhere (:func:`refuse_nan`).
+    Infinities are left to the field's validation (:func:`_real`)."""
+    refuse_nan(value, field)
     if kind == "real":
         if not _is_number(value):
             raise ConfigError(f"{field}: expects a real number, got {V.show(value)}")
-        return V.finite(field, value)
+        return _real(field, value)
     if kind == "integer":
         if isinstance(value, float) and value.is_integer():
             value = int(value)
@@ -172,7 +234,7 @@ def coerce(value, kind: str, field: str):
         raise ConfigError(f"{field}: expects a string, got {V.show(value)}")
     if kind == "list":
         if _is_number(value):
-            return V.finite(field, value)
+            return _real(field, value)
         if not isinstance(value, list) or not all(_is_number(v) for v in value):
             raise ConfigError(
                 f"{field}: expects a number (for every element) or a list of "
