@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 import shutil
 import tomllib
 from dataclasses import replace
@@ -520,23 +521,33 @@ def _other_sweeps_part(state: Path, tmp: Path, monkeypatch, capsys) -> None:
     shutil.rmtree(other)
 
 
+class LibraryWorded(str):
+    """A cause whose wording after ``<prefix>: `` is pyarrow's or tomllib's, which changes
+    between their versions: only the prefix is ours to check (the rest is one line)."""
+
+
+def _why(why: str) -> str:
+    """The regex of a cause in the one-line message."""
+    if isinstance(why, LibraryWorded):
+        return re.escape(f"{why}: ") + r"[^\n]+"
+    return re.escape(why)
+
+
 DAMAGE = {
     "truncated": (
         _truncate,
         "parts/batch-000001.parquet",
-        "unreadable: Parquet magic bytes not found in footer. Either the file is corrupted "
-        "or this is not a parquet file.",
+        LibraryWorded("unreadable"),
     ),
     "empty": (
         lambda s: (s / "parts" / "batch-000001.parquet").write_bytes(b""),
         "parts/batch-000001.parquet",
-        "unreadable: Parquet file size is 0 bytes",
+        LibraryWorded("unreadable"),
     ),
     "not parquet": (
         lambda s: (s / "parts" / "batch-000000.parquet").write_text("run,status\n0,completed\n"),
         "parts/batch-000000.parquet",
-        "unreadable: Parquet magic bytes not found in footer. Either the file is corrupted "
-        "or this is not a parquet file.",
+        LibraryWorded("unreadable"),
     ),
     "a directory": (
         lambda s: (s / "parts" / "batch-000002.parquet").mkdir(),
@@ -576,7 +587,7 @@ DAMAGE = {
     "manifest not TOML": (
         lambda s: (s / "sweep.toml").write_text("[sweep\n"),
         "sweep.toml",
-        "not a sweep file: Expected ']' at the end of a table declaration (at line 1, column 7)",
+        LibraryWorded("not a sweep file"),
     ),
 }
 
@@ -593,12 +604,15 @@ def test_a_damaged_resume_state_is_named_on_resume_and_on_a_plain_rerun(
         damage(state)
     before = _tree(tmp_path)
     line = (
-        f"wmr: error: .out.sweep/{name}: damaged resume state ({why}); --force without "
-        f"--resume starts the sweep over\n"
+        re.escape(f"wmr: error: .out.sweep/{name}: damaged resume state (")
+        + _why(why)
+        + re.escape("); --force without --resume starts the sweep over")
+        + "\n"
     )
     for extra in (["--resume"], [], ["--resume", "--force"]):
         rc, so, err = _cli(capsys, *RESUME, *extra)
-        assert (rc, so, err) == (EXIT_BAD_INPUT, "", line), extra
+        assert (rc, so) == (EXIT_BAD_INPUT, ""), extra
+        assert re.fullmatch(line, err), (extra, err)
         assert _tree(tmp_path) == before, extra  # nothing written, nothing removed
     # --force starts over: the whole sweep, the damaged state gone
     rc, _, err = _cli(capsys, *RESUME, "--force")

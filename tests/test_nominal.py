@@ -200,3 +200,40 @@ def test_a_batch_of_different_nominal_models_equals_its_single_runs(plant):
     # and the nominal model changed the runs (a batch that ignored it would equal run 0)
     assert not res.traces[1].equal(res.traces[0])
     assert not res.traces[2].equal(res.traces[0])
+
+
+def test_a_sweep_over_the_nominal_mass_runs_each_believed_mass(tmp_path, capsys):
+    """``--grid nominal.m_v=...`` on a scenario without a [nominal] table: each row is the
+    single run with that nominal mass (metrics to 1e-12 relative: the batch is bit for bit
+    but for the order of the metric sums, ~1e-16 x log(runs))."""
+    import pyarrow.parquet as pq
+
+    from wmr import metrics
+
+    out = tmp_path / "out"
+    masses = (0.5 * TRUE.m_v, 2.0 * TRUE.m_v)
+    rc = cli.main(
+        [
+            "sweep",
+            "tuned-velocity",
+            "--duration",
+            "0.5",
+            "--workers",
+            "1",
+            "--no-figures",
+            "--grid",
+            f"nominal.m_v={masses[0]!r},{masses[1]!r}",
+            "--out",
+            str(out),
+        ]
+    )
+    assert (rc, capsys.readouterr().err) == (0, "")
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    assert [r["nominal.m_v"] for r in rows] == list(masses)
+    base = presets.get("tuned-velocity").with_duration(0.5)
+    for row, mass in zip(rows, masses, strict=True):
+        want = metrics.compute(
+            loop.run(replace(base, nominal=NominalModel(m_v=mass)), "ideal", progress=False)
+        )
+        assert math.isclose(row["rms_de_v"], want["rms_de_v"], rel_tol=1e-12)
+    assert rows[0]["rms_de_v"] != rows[1]["rms_de_v"]  # the believed mass matters

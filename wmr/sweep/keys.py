@@ -38,6 +38,7 @@ _TABLE_SOURCES = {
     "noise": ("noise",),
     "observer": ("observer",),
     "actuator": ("actuator",),
+    "nominal": ("nominal",),
     "controller": ("controller", "tracking"),
 }
 
