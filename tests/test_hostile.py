@@ -58,6 +58,13 @@ def _cli(capsys, *argv) -> tuple[int, str, str]:
     return rc, cap.out, cap.err
 
 
+def _unwarned(err: str) -> str:
+    """``err`` less the line that says before a run that absurd gains are predicted unstable
+    (wmr.stability; tests/test_stability.py): a warning, not one of these errors."""
+    warn = "wmr: warning: controller: sampled loop "
+    return "".join(x for x in err.splitlines(keepends=True) if not x.startswith(warn))
+
+
 def _assert_one_line(err: str, *needles: str, prefix: str = "wmr: error: ") -> None:
     assert err.endswith("\n") and err.count("\n") == 1, f"not one line: {err!r}"
     assert err.startswith(prefix), err
@@ -561,6 +568,7 @@ def test_hostile_case(case: Case, tmp_path, capsys, monkeypatch):
     before = _tree(tmp_path)
     argv = case.argv(tmp_path)
     rc, out, err = _cli(capsys, *argv)
+    err = _unwarned(err)
     assert rc == case.rc, (rc, err)
     if case.rc != 0:
         _assert_one_line(err, *case.needles)
@@ -1131,6 +1139,7 @@ def test_random_scenarios_and_arguments_never_give_a_traceback(text, args):
         finally:
             os.chdir(cwd)
         err, out = err.getvalue(), out.getvalue()
+        err = _unwarned(err)
         assert "Traceback" not in err + out
         assert rc in (0, EXIT_BAD_INPUT, EXIT_DIVERGED), (rc, err)
         left = [p.name for p in d.rglob(".*")]

@@ -7,7 +7,9 @@ A run directory holds::
                     wall time, so reruns compare equal byte for byte. "status" is "completed",
                     or "diverged" with "diverged_at" [s], "diverged_step" and "cause"
                     (metrics of the finite partial trace). A metric that is not finite is
-                    left out and named in "undefined": never a silent null.
+                    left out and named in "undefined": never a silent null. Then whether the
+                    controller could work (wmr.metrics.checks): "predicted" (the sampled loop's
+                    stability, wmr.stability) and "command_saturation".
     scenario.toml   wmr.scenario.dumps of the resolved scenario (overrides applied)
     *.png           wmr.plots.run_figures
 
@@ -163,6 +165,8 @@ def metrics_record(scenario: S.Scenario, plant: str, trace: Trace | None, diverg
     rec.update((k, v) for k, v in values.items() if math.isfinite(v))
     if undefined:
         rec["undefined"] = undefined
+    with np.errstate(all="ignore"):
+        rec.update(M.checks(trace))  # predicted, command_saturation: could the loop work?
     return rec
 
 

@@ -65,8 +65,10 @@ def metadata(sc: Scenario, plant: Plant, controller, n: int) -> dict:
 
 def run_metadata(sc: Scenario, robot, actuator, n: int, ctrl: dict, plant_meta: dict) -> dict:
     """The metadata of a run of ``n`` steps (single or batched): the scenario's, the nominal
-    ``robot``'s, the controller's ``ctrl``, the ``actuator``'s and the plant's own."""
-    return {
+    ``robot``'s, the controller's ``ctrl``, the ``actuator``'s and the plant's own; for the
+    paper controller (``ctrl`` its metadata) with a built-in observer, the stability of its
+    sampled loop predicted from its gains (``predicted``, :mod:`wmr.stability`)."""
+    meta = {
         "scenario": sc.name,
         "mode": sc.mode,
         "control_dt": sc.control_dt,
@@ -82,6 +84,15 @@ def run_metadata(sc: Scenario, robot, actuator, n: int, ctrl: dict, plant_meta: 
         **_limits(actuator),
         **plant_meta,
     }
+    # the built-in's metadata (wmr.paper_controller); predict() also wants the scenario's
+    # controller.kind to be the built-in: a plug-in scenario is never analysed
+    if isinstance(ctrl, dict) and ctrl.get("name") == "paper":
+        from wmr.stability import predict
+
+        prediction = predict(sc, robot, robot, actuator.spec)
+        if prediction is not None:
+            meta["predicted"] = prediction.record()
+    return meta
 
 
 def _limits(actuator) -> dict:

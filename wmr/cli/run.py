@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
@@ -32,6 +33,7 @@ def cmd_run(args) -> int:
         plant = None
     else:
         plant = _make_plant(args.plant, sc)
+    warn_unstable(sc)
 
     t0 = time.perf_counter()
     diverged = None
@@ -53,7 +55,7 @@ def cmd_run(args) -> int:
         raise diverged
     print(
         f"{sc.name} [{args.plant}]: {sc.duration:g} s simulated, {sc.steps} steps, "
-        f"{wall:.2f} s wall"
+        f"{wall:.2f} s wall" + _saturation_note(record)
     )
     keys = ["rms_de_v", "rms_de_w", "final_abs_de_v", "final_abs_de_w"]
     if sc.mode == "trajectory":
@@ -65,6 +67,37 @@ def cmd_run(args) -> int:
         + (", video.mp4" if args.video else "")
     )
     return 0
+
+
+def warn_unstable(sc) -> None:
+    """One stderr line before a run whose sampled loop is predicted not to be stable
+    (:mod:`wmr.stability`): a warning, not a refusal (users study unstable gains too). Nothing
+    for a plug-in controller or observer: there is no model of it to analyse."""
+    from wmr.cli.parser import PROG
+    from wmr.plants import nominal_robot
+    from wmr.stability import predict
+
+    prediction = predict(sc, nominal_robot(sc.robot))
+    line = None if prediction is None else prediction.warning()
+    if line is not None:
+        print(f"{PROG}: warning: {line}", file=sys.stderr, flush=True)
+
+
+def _saturation_note(record: dict) -> str:
+    """The summary line's ending for a flagged command (:func:`wmr.metrics.command_saturation`),
+    else nothing."""
+    from wmr import metrics as M
+    from wmr import report as R
+
+    sat = record.get("command_saturation")
+    if not sat or not sat["flagged"]:
+        return ""
+    return (
+        f"; flagged: the {sat['compared']} exceeded {M.FLAG_RATIO:g}x the "
+        f"{R.fmt(sat['limit'])} N m torque limit on {R.fmt(100 * sat['fraction_over_10x'])} % "
+        f"of the samples (up to {R.fmt(sat['max_ratio'], 3)}x; metrics.json: "
+        f"command_saturation)"
+    )
 
 
 def _say_diverged(out: Path, label: str, exc: DivergedError) -> None:

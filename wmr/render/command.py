@@ -92,6 +92,9 @@ def cli_render(args) -> int:
     out = R.check_output(default if args.out is None else args.out, args.force)
     ffmpeg_path()
     check_backend()
+    from wmr.cli.run import warn_unstable
+
+    warn_unstable(sc)
 
     t0 = time.perf_counter()
     diverged = None
