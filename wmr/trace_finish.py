@@ -66,12 +66,15 @@ def metadata(sc: Scenario, plant: Plant, controller, n: int) -> dict:
 def run_metadata(sc: Scenario, robot, actuator, n: int, ctrl: dict, plant_meta: dict) -> dict:
     """The metadata of a run of ``n`` steps (single or batched): the scenario's, the (true,
     unloaded) ``robot``'s, the controller's model of it where ``[nominal]`` makes that differ
-    (``nominal``), the controller's ``ctrl``, the ``actuator``'s and the plant's own."""
+    (``nominal``), the controller's ``ctrl``, the ``actuator``'s and the plant's own; for the
+    paper controller (``ctrl`` its metadata) with a built-in observer, the stability of its
+    sampled loop predicted from its gains, its nominal model and the true robot
+    (``predicted``, :mod:`wmr.stability`)."""
+    believed = sc.nominal.of(robot)
     nominal = {}
     if sc.nominal.active:
-        believed = sc.nominal.of(robot)
         nominal = {"nominal": {k: getattr(believed, k) for k in ("m_v", "m_w", "r", "R")}}
-    return {
+    meta = {
         "scenario": sc.name,
         "mode": sc.mode,
         "control_dt": sc.control_dt,
@@ -88,6 +91,15 @@ def run_metadata(sc: Scenario, robot, actuator, n: int, ctrl: dict, plant_meta: 
         **_limits(actuator),
         **plant_meta,
     }
+    # the built-in's metadata (wmr.paper_controller); predict() also wants the scenario's
+    # controller.kind to be the built-in: a plug-in scenario is never analysed
+    if isinstance(ctrl, dict) and ctrl.get("name") == "paper":
+        from wmr.stability import predict
+
+        prediction = predict(sc, believed, robot, actuator.spec)
+        if prediction is not None:
+            meta["predicted"] = prediction.record()
+    return meta
 
 
 def _limits(actuator) -> dict:
