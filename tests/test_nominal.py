@@ -237,3 +237,52 @@ def test_a_sweep_over_the_nominal_mass_runs_each_believed_mass(tmp_path, capsys)
         )
         assert math.isclose(row["rms_de_v"], want["rms_de_v"], rel_tol=1e-12)
     assert rows[0]["rms_de_v"] != rows[1]["rms_de_v"]  # the believed mass matters
+
+
+def test_the_predicted_spectral_radius_of_a_mismatched_loop_is_its_growth_per_step():
+    """[nominal] with a wrong m_v and a wrong wheel radius (the controller's wheel-torque map
+    then delivers r_n / r of the force it commands): the prediction the run records
+    (metadata "predicted", wmr.stability with the nominal and the true robot) is the growth
+    per step of the velocity error just past the sampled loop's stability bound, on the ideal
+    plant through the scenario alone. Tolerance 1e-12 relative, as tests/test_stability.py
+    justifies it (the dominant mode alone is left by step M; rounding adds ~eps per step)."""
+    from scipy.optimize import brentq
+
+    from wmr import stability
+    from wmr.actuators import ActuatorSpec
+    from wmr.params import Gains, ObserverParams
+    from wmr.references import VelocityReference
+    from wmr.scenario import InitialState, Scenario
+
+    dt, n, m = 1e-3, 3000, 1500
+    nominal = NominalModel(m_v=0.8 * TRUE.m_v, wheel_radius=1.1 * TRUE.r)
+    kp = TRUE.m_v / dt**2  # the slow PD root near 0, away from the bound (as in test_stability)
+
+    def scenario(kd):
+        return Scenario(
+            name="bound",
+            mode="velocity",
+            duration=n * dt,
+            reference=VelocityReference(v=0.0, omega=0.0),
+            gains=Gains(kp=(kp, 5.76), kd=(kd, 4.2)),
+            observer=ObserverParams(kind="dob", gamma=(20.0, 20.0)),
+            initial=InitialState(v=0.01, omega=0.01),
+            actuator=ActuatorSpec(torque_limit=math.inf),
+            nominal=nominal,
+        )
+
+    def rho(kd):
+        return stability.predict(scenario(kd), nominal.of(TRUE), TRUE).spectral_radius[0]
+
+    # the derivative gain the sample rate takes (~2 m / dt), bracketed by a scan
+    kd_star = brentq(lambda k: rho(k) - 1.0, 1.8 * TRUE.m_v / dt, 1.9 * TRUE.m_v / dt)
+    kd = 1.001 * kd_star
+    tr = loop.run(scenario(kd), "ideal", progress=False)
+    predicted = tr.meta["predicted"]
+    assert predicted["verdict"]["v"] == "unstable"
+    assert predicted["spectral_radius"]["v"] == rho(kd)
+    de = tr["de_v"]
+    assert (abs(de[n]) / abs(de[m])) ** (1.0 / (n - m)) == pytest.approx(rho(kd), rel=1e-12)
+    # the wheel radius matters: without its gain in the prediction the radius is off
+    matched_r = replace(nominal, wheel_radius=None)
+    assert stability.predict(scenario(kd), matched_r.of(TRUE), TRUE).spectral_radius[0] < 1.0
