@@ -138,13 +138,15 @@ TUNED_PRESETS = ("tuned-velocity", "tuned-ramp", "tuned-circle")
 
 
 def catalog() -> dict[str, Scenario]:
-    """Every named scenario: the presets above and the study scenarios of :mod:`wmr.studies`
-    (``study-incline``, ``study-payload``, ...), in that order."""
+    """Every named scenario: the presets above, the study scenarios of :mod:`wmr.studies`
+    (``study-incline``, ``study-payload``, ...) and the excitations of :mod:`wmr.identify`
+    (``identify-chirp``, ``identify-prbs``), in that order."""
     # Late: importing the study scenarios is not free (MJCF arena specs), and most users of this
     # module want only the presets. wmr.studies.scenarios does not import this module.
+    from wmr.identify.excitation import EXCITATION_SCENARIOS
     from wmr.studies.scenarios import STUDY_SCENARIOS
 
-    return {**PRESETS, **STUDY_SCENARIOS}
+    return {**PRESETS, **STUDY_SCENARIOS, **EXCITATION_SCENARIOS}
 
 
 def get(name: str) -> Scenario:

@@ -10,6 +10,9 @@
     wmr compare SCENARIO [--out DIR] [--duration S] [--force]
     wmr study rejection|noise [--out DIR] [--plants ideal,mujoco] [--quick] [--force]
     wmr bench [--only ideal,mujoco,render] [--repeat N] [--json FILE]
+    wmr identify RUN_DIR|LOG.csv [--model reduced|mjcf] [--friction TERMS] [--out DIR]
+                 [--force] [--no-figures]
+    wmr replay LOG.csv [--plant ideal|mujoco] [--scenario SCENARIO] [--out DIR] [--force]
 
 SCENARIO is a named scenario (``wmr scenarios``: the presets and the study scenarios) or the
 path of a TOML file, resolved by :func:`wmr.report.resolve_scenario` for every command.
@@ -53,6 +56,7 @@ from wmr.cli import parser as _parser
 from wmr.cli import tools as _tools
 from wmr.cli.compare import STUDIES, cmd_compare, cmd_study
 from wmr.cli.entry import _stdout_closed  # noqa: F401
+from wmr.cli.identify import cmd_identify, cmd_replay
 from wmr.cli.inputs import (  # noqa: F401
     _make_plant,
     _parse_plants,
@@ -73,7 +77,9 @@ __all__ = [
     "build_parser",
     "cmd_bench",
     "cmd_compare",
+    "cmd_identify",
     "cmd_render",
+    "cmd_replay",
     "cmd_reproduce",
     "cmd_run",
     "cmd_scenarios",

@@ -172,5 +172,9 @@ def build_parser(commands) -> argparse.ArgumentParser:
     )
     add_sweep_arguments(w)
     w.set_defaults(func=commands.cmd_sweep)
+
+    from wmr.cli.identify import add_arguments as add_identify_arguments  # definitions only
+
+    add_identify_arguments(sub, commands)  # identify, replay
     p.commands = sub.choices  # name -> subparser (for errors that point to its --help)
     return p
