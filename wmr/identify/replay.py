@@ -70,7 +70,7 @@ def replay_scenario(log, scenario=None):
     if off.max() > GRID_TOLERANCE * dt:
         k = int(off.argmax())
         raise ConfigError(
-            f"time: a replay needs a fixed sample period; line sample {k} lies "
+            f"time: a replay needs a fixed sample period; sample {k} lies "
             f"{off[k]:.3g} s off the {dt:.6g} s grid"
         )
     pose = tuple(float(p[0]) for p in log.pose) if log.pose is not None else (0.0, 0.0, 0.0)
