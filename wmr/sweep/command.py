@@ -179,13 +179,13 @@ def cmd_sweep(args) -> int:
     from wmr.sweep.runner import run_sweep
     from wmr.sweep.worker import batching
 
+    workers = executors.check_workers(args.workers)  # an argument: checked first
     spec, from_file = _spec(args)
     _plant_available(spec.plant)
     runs = expand.expand(spec)
     default = Rp.default_out(spec.scenario.name, "sweep")
     out = Rp.check_output(default if args.out is None else args.out, args.force)
     R.State(out).check(args.resume, args.force)  # before a cluster is started for nothing
-    workers = _int(args.workers, "workers", 1)
     executor = executors.make(workers, args.scheduler, args.dask)
     try:
         if not from_file and args.batch_size is None:  # sized for the workers (or as resumed)

@@ -14,7 +14,9 @@ the command's own process handles it, cancels what is left and stops the workers
 
 No scheduling code of our own: the pool and the Dask scheduler hand out the tasks. Every
 executor is started before the sweep writes anything, so a scheduler that cannot be reached
-is one line of error and an untouched disk.
+is one line of error and an untouched disk: within :data:`CONNECT_TIMEOUT` seconds, a
+silent peer included, and a peer that answers garbage is named as such (not as the memory
+its garbage asked for). ``--workers`` is bounded (:data:`WORKERS_PER_CORE`).
 """
 
 from __future__ import annotations
@@ -27,12 +29,34 @@ import signal
 import sys
 import threading
 from collections.abc import Callable, Iterable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 
+from wmr import _validate as V
 from wmr.errors import ConfigError, one_line
 
-#: Seconds to wait for a Dask scheduler to answer.
+#: Seconds within which a Dask scheduler must have answered: the whole of the client's start
+#: (TCP connection, Dask's handshake, the scheduler's identity, the client's registration).
+#: Dask's own timeout bounds the TCP connection only: ``distributed.comm.core.connect`` reads
+#: the handshake without one, so a peer that accepts and stays silent (a stopped scheduler's
+#: backlog, another service) held ``Client()`` forever; the bound here is of the whole start.
 CONNECT_TIMEOUT = 3
+
+#: Seconds the close of a client whose start failed may take (milliseconds, measured: there
+#: is no scheduler to say goodbye to; the bound is for a loop still busy with the cancelled
+#: start).
+ABANDON_TIMEOUT = 1
+
+#: Seconds within which the scheduler's workers must report their wmr version (each imports
+#: wmr for it: 0.4 s on a warm disk here; the margin is for cold disks and busy workers).
+VERSIONS_TIMEOUT = 30
+
+#: Local worker processes per core at most (``--workers``, ``--dask --workers``). The tasks
+#: are CPU bound (one batch per process, its threads the cores left over), so processes beyond
+#: the cores only share them, each with its own memory (NumPy and MuJoCo imported: ~100 MB):
+#: ``--workers 1000`` on a laptop swaps it to a halt, 10**20 overflows the pool's queue. Four
+#: per core leaves room for oversubscription experiments, and for the two-worker tests on a
+#: one-core machine.
+WORKERS_PER_CORE = 4
 
 
 def cpu_count() -> int:
@@ -41,6 +65,33 @@ def cpu_count() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:
         return max(1, os.cpu_count() or 1)
+
+
+def max_workers() -> int:
+    """The most local worker processes a sweep may start (:data:`WORKERS_PER_CORE`)."""
+    return WORKERS_PER_CORE * cpu_count()
+
+
+def check_workers(value) -> int | None:
+    """``--workers``: an integer from 1 to :func:`max_workers` (given as text or as an int),
+    or None (not given)."""
+    if value is None:
+        return None
+    n = None
+    if isinstance(value, str):
+        text = value.strip()
+        if text.isascii() and text.isdigit():  # not int() alone: it takes '1_000', '+3', '٣'
+            with suppress(ValueError):  # more than 4300 digits: out of range all the same
+                n = int(text)
+    elif isinstance(value, int) and not isinstance(value, bool):
+        n = value
+    top = max_workers()
+    if n is None or not 1 <= n <= top:
+        raise ConfigError(
+            f"workers: expected an integer >= 1 and <= {top} ({WORKERS_PER_CORE} per core, "
+            f"{cpu_count()} cores here), got {V.show(value, 40)}"
+        )
+    return n
 
 
 class Executor:
@@ -168,20 +219,27 @@ class DaskExecutor(Executor):
             return
         logging.getLogger("distributed").setLevel(logging.CRITICAL)  # the error below says it
         _check_address(distributed, address)
+        self.client = _connect(distributed, address)
         try:
-            self.client = distributed.Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
-        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+            versions = self.client.run(_wmr_version, callback_timeout=VERSIONS_TIMEOUT)
+        except BaseException as exc:
+            client, self.client = self.client, None
+            _abandon(client)  # bounded: a scheduler that fails here may not answer a goodbye
+            if not isinstance(exc, Exception):  # Ctrl-C, SIGTERM: handled by the command
+                raise
+            if isinstance(exc, ImportError):
+                raise ConfigError(
+                    f"scheduler: the workers of {address!r} cannot import wmr "
+                    f"({one_line(exc, 200)}); install it there too"
+                ) from None
+            if isinstance(exc, TimeoutError):
+                raise ConfigError(
+                    f"scheduler: the workers of {address!r} did not report their wmr "
+                    f"version within {VERSIONS_TIMEOUT} s"
+                ) from None
             raise ConfigError(
-                f"scheduler: cannot reach {address!r} within "
-                f"{CONNECT_TIMEOUT} s: {one_line(exc, 200)}"
-            ) from None
-        try:
-            versions = self.client.run(_wmr_version)
-        except Exception as exc:
-            self.client.close()
-            raise ConfigError(
-                f"scheduler: the workers of {address!r} cannot import wmr "
-                f"({one_line(exc, 200)}); install it there too"
+                f"scheduler: {address!r} failed while its workers were asked their wmr "
+                f"version ({type(exc).__name__}: {one_line(exc, 200)})"
             ) from None
         from wmr import __version__
 
@@ -250,17 +308,87 @@ def _sigint_ignored():
 def _check_address(distributed, address: str) -> None:
     """``[scheme://]host:port``, by Dask's own parser (a Client given a malformed address
     fails only when it is garbage-collected)."""
-    from distributed.comm import parse_address, parse_host_port
+    from distributed.comm import parse_address, parse_host_port, registry
 
     try:
         scheme, location = parse_address(address)
         if scheme in ("tcp", "tls", "ws", "wss"):
             parse_host_port(location)
+        registry.get_backend(scheme).get_connector()  # a scheme this Dask can connect with
     except (ValueError, TypeError) as exc:
         raise ConfigError(
             f"scheduler: {address!r} is not an address such as "
             f"tcp://host:8786 ({one_line(exc, 120)})"
         ) from None
+
+
+def _connect(distributed, address: str):
+    """A client of the scheduler at ``address``, started within :data:`CONNECT_TIMEOUT`
+    seconds, or a one-line :class:`ConfigError`.
+
+    Anything raised while connecting is the peer's fault, reported as such: a peer that
+    answers garbage makes Dask read a length prefix of up to 2**64 bytes and fail to allocate
+    it (a MemoryError, which the command would otherwise advise on as a scenario's trace), or
+    fail to unpack it (struct and msgpack errors). A client whose start failed is closed here,
+    at once: left to its ``__del__`` at exit, it waited 6 s for its stopped loop and printed a
+    traceback."""
+
+    class BoundedClient(distributed.Client):
+        def start(self, **kwargs):
+            # Client() starts itself; sync()'s callback_timeout bounds that whole start (and
+            # cancels it), which the timeout argument does not (CONNECT_TIMEOUT's comment)
+            try:
+                super().start(callback_timeout=CONNECT_TIMEOUT, **kwargs)
+            except BaseException:
+                _abandon(self)
+                raise
+
+    try:
+        return BoundedClient(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
+    except TimeoutError:  # before OSError, of which it is one
+        raise ConfigError(
+            f"scheduler: cannot reach {address!r} within {CONNECT_TIMEOUT} s: no answer in "
+            f"Dask's protocol (is a Dask scheduler listening there?)"
+        ) from None
+    except OSError as exc:  # refused (after Dask's retries), closed, no such host
+        cause = exc.__cause__ or exc.__context__
+        why = one_line(exc, 160) + (f" ({one_line(cause, 120)})" if cause else "")
+        raise ConfigError(
+            f"scheduler: cannot reach {address!r} within {CONNECT_TIMEOUT} s: {why}"
+        ) from None
+    except Exception as exc:
+        if _reading(exc):  # garbage: MemoryError, struct.error, msgpack's
+            raise ConfigError(
+                f"scheduler: {address!r} does not answer as a Dask scheduler "
+                f"({type(exc).__name__}: {one_line(exc, 160)})"
+            ) from None
+        raise ConfigError(  # the client's side: tls:// without TLS settings, inproc://
+            f"scheduler: cannot connect to {address!r}: {type(exc).__name__}: {one_line(exc, 160)}"
+        ) from None
+
+
+def _reading(exc: BaseException) -> bool:
+    """Whether ``exc`` was raised while Dask read the peer's bytes (a comm's ``read``: the
+    peer's fault), not while the client set up its connection."""
+    tb = exc.__traceback__
+    while tb is not None:
+        frame = tb.tb_frame
+        if frame.f_code.co_name == "read" and str(frame.f_globals.get("__name__")).startswith(
+            "distributed.comm"
+        ):
+            return True
+        tb = tb.tb_next
+    return False
+
+
+def _abandon(client) -> None:
+    """Close a client whose start failed, now, and make its ``__del__`` a no-op whatever that
+    close did (``Client.close`` returns at once for a closed client)."""
+    try:
+        with suppress(Exception):  # the start's own error is the one to report
+            client.close(timeout=ABANDON_TIMEOUT)
+    finally:
+        client.status = "closed"
 
 
 def _wmr_version() -> str:
@@ -274,10 +402,7 @@ def make(workers: int | None = None, scheduler: str | None = None, dask: bool = 
     or ``--workers N`` local processes (default: one per core; 1: in this process)."""
     if scheduler is not None and dask:
         raise ConfigError("scheduler: give --scheduler ADDRESS or --dask, not both")
-    if workers is not None and (
-        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
-    ):
-        raise ConfigError(f"workers: expected an integer >= 1, got {workers!r}")
+    workers = check_workers(workers)
     if scheduler is not None:
         if workers is not None:
             raise ConfigError(
