@@ -82,6 +82,23 @@ def _limit(name: str, value: object) -> float:
     return value
 
 
+def delay_steps(name: str, delay: float, dt: float) -> int:
+    """A dead time ``delay`` [s] as a whole number of steps of ``dt`` [s], or a ConfigError
+    naming ``name``. A delay between two steps is refused, not rounded: rounding would study
+    a different delay than the one asked for without saying so, and a sampled loop can only
+    hold a command (or a sample) for whole steps; the ring buffer of the ideal plant and
+    MuJoCo's history buffers then hold the same samples. Tolerance: a relative 1e-9 of the
+    ratio (``0.003 / 0.001`` is ``2.9999999999999996`` in floats)."""
+    ratio = delay / dt
+    k = V.count(name, delay, dt)
+    if abs(ratio - k) > 1e-9 * max(1.0, ratio):
+        raise ConfigError(
+            f"{name}: {delay!r} s is not a whole number of control steps "
+            f"(control_dt = {dt!r} s); use a multiple of it"
+        )
+    return k
+
+
 @dataclass(frozen=True)
 class ActuatorSpec:
     """The wheel motors (both wheels alike).
@@ -97,6 +114,11 @@ class ActuatorSpec:
         resistance: Winding resistance R_w [Ohm].
         supply_voltage: V [V]: the driver's voltage range is ``+-V``.
         current_limit: I_max [A] (> 0; ``inf``: none): the driver clamps the current command.
+        delay: The actuator's dead time [s] (>= 0, finite): the input held over control step
+            n is the one commanded at step ``n - k``, ``k = delay / control_dt``, which must
+            be a whole number (:func:`delay_steps`); zero before the first command. The
+            controller does not see it (its ``applied`` is the command's clip, as without
+            delay); the trace's ``tau_*_applied`` is what the wheels got.
     """
 
     kind: str = "torque"
@@ -107,9 +129,11 @@ class ActuatorSpec:
     resistance: float = 1.0
     supply_voltage: float = 24.0
     current_limit: float = INF
+    delay: float = 0.0
 
     def __post_init__(self) -> None:
         V.choice("actuator.kind", self.kind, KINDS)
+        object.__setattr__(self, "delay", V.nonnegative("actuator.delay", self.delay))
         object.__setattr__(self, "torque_limit", _limit("actuator.torque_limit", self.torque_limit))
         object.__setattr__(
             self, "current_limit", _limit("actuator.current_limit", self.current_limit)
@@ -220,9 +244,15 @@ class ActuatorSpec:
                 out.append(f"actuator.{name}")
         return tuple(out) or tuple(f"actuator.{name}" for name in STIFFNESS_FIELDS)
 
+    def delay_steps(self, dt: float) -> int:
+        """:attr:`delay` in control steps of ``dt`` [s] (:func:`delay_steps`)."""
+        return delay_steps("actuator.delay", self.delay, dt)
+
     def as_dict(self) -> dict:
-        """The fields that matter for this kind (``[actuator]`` as a user would write it)."""
+        """The fields that matter for this kind (``[actuator]`` as a user would write it; the
+        delay only when there is one)."""
         names = ("kind", "torque_limit") + (DC_FIELDS if self.kind == "dc" else ())
+        names += ("delay",) if self.delay else ()
         return {f.name: getattr(self, f.name) for f in fields(self) if f.name in names}
 
     def build(self) -> Actuator:

@@ -48,6 +48,7 @@ from wmr.dynamics import pose_error, pose_from_error
 from wmr.errors import ConfigError, DivergedError, PluginError
 from wmr.plants.base import Plant
 from wmr.scenario import Scenario
+from wmr.sensors import POSE_SIGNALS
 from wmr.trace import LOOP_SIGNALS, NOISE_SIGNALS, TRAJECTORY_SIGNALS, Trace
 from wmr.trace_finish import REFERENCE_SIGNALS, finalize, metadata, partial
 
@@ -149,11 +150,16 @@ def steps(
         raise ConfigError("controller: the loop needs a controller (or external=True)")
 
     noisy = sc.noise.active
+    # [sensors] and [actuator] delay (wmr.sensors): off, the loop below is today's exactly
+    sensing = sc.sensors.active
+    odometry = sensing and sc.sensors.pose != "truth"
+    act_delay = actuator.spec.delay_steps(dt)
     ctrl_signals = signals_of(controller, label)
     names = (
         LOOP_SIGNALS
         + (TRAJECTORY_SIGNALS if traj else ())
-        + (NOISE_SIGNALS if noisy else ())
+        + (NOISE_SIGNALS if noisy or sensing else ())
+        + (POSE_SIGNALS if odometry else ())
         + ctrl_signals
         + plant.extra_signals
     )
@@ -190,7 +196,22 @@ def steps(
         # run's duration, and memory stays O(chunk).
         rng = np.random.default_rng(sc.noise.seed)
         noise_std = np.array([sc.noise.v, sc.noise.omega])
+    if noisy or sensing:
         a_vm, a_wm = memoryview(arrays["v_meas"]), memoryview(arrays["omega_meas"])
+    if sensing:
+        from wmr.sensors import Sensors
+
+        sensors = Sensors(sc.sensors, plant, robot, dt)
+        sense = sensors.measure
+        if odometry:
+            a_xm, a_ym, a_thm = (memoryview(arrays[k]) for k in POSE_SIGNALS)
+    if act_delay:
+        # the inputs (and applied torques) of the last act_delay commands, oldest first at
+        # index k % act_delay: a plant with the delay in its own state (MuJoCo's history
+        # buffers) is given today's input, any other the one of k - act_delay
+        ring = [(0.0, 0.0)] * act_delay
+        native = getattr(plant, "input_delay", 0) == act_delay
+        applied_torque = actuator.applied_torque
 
     applied = None
     try:
@@ -199,6 +220,8 @@ def steps(
         raise ConfigError(
             f"initial: the {plant.name} plant cannot start there: {exc.cause}"
         ) from None
+    if sensing:
+        sensors.reset()
     poll = plant.poll
     bar = _progress(n, progress, f"{sc.name} [{plant.name}]")
     j = -1  # last record index written
@@ -220,22 +243,36 @@ def steps(
                 th = plant.theta
                 meas.t = t
                 meas.step = k
+                if sensing:  # what the sensors make of the plant's state (delayed)
+                    v, w, xm, ym, thm, w_r, w_l = sense()
+                    if noisy:
+                        v += nv
+                        w += nw
+                    meas.x = xm
+                    meas.y = ym
+                    meas.theta = thm
+                    meas.wheel_speed_r = w_r
+                    meas.wheel_speed_l = w_l
+                else:
+                    meas.x = x
+                    meas.y = y
+                    meas.theta = th
+                    w_r = meas.wheel_speed_r = plant.wheel_speed_r
+                    w_l = meas.wheel_speed_l = plant.wheel_speed_l
                 meas.v = v
                 meas.omega = w
-                meas.x = x
-                meas.y = y
-                meas.theta = th
-                w_r = meas.wheel_speed_r = plant.wheel_speed_r
-                w_l = meas.wheel_speed_l = plant.wheel_speed_l
                 if traj:
                     x_r, y_r, th_r = ref_pose(t)
                     x_e, y_e, th_e = pose_error(x, y, th, x_r, y_r, th_r)
                     meas.x_r = x_r
                     meas.y_r = y_r
                     meas.theta_r = th_r
-                    meas.x_e = x_e
-                    meas.y_e = y_e
-                    meas.theta_e = th_e
+                    if sensing:  # the controller's error is of the pose it sees
+                        meas.x_e, meas.y_e, meas.theta_e = pose_error(xm, ym, thm, x_r, y_r, th_r)
+                    else:
+                        meas.x_e = x_e
+                        meas.y_e = y_e
+                        meas.theta_e = th_e
                 else:
                     meas.v_d, meas.omega_d, meas.v_d_rate, meas.omega_d_rate = ref_at(t)
                 # 2. compute
@@ -271,6 +308,16 @@ def steps(
                     u_l = ta_l = hi if tau_l > hi else (lo if tau_l < lo else tau_l)
                 else:
                     u_r, u_l, ta_r, ta_l = drive_act(tau_r, tau_l, w_r, w_l)
+                if act_delay:
+                    # the controller keeps seeing its own command's clip (it does not know the
+                    # delay); the wheels get the input of k - act_delay, at today's speed
+                    slot = k % act_delay
+                    p_r, p_l = ring[slot]
+                    ring[slot] = (u_r, u_l)
+                    if not native:
+                        u_r, u_l = p_r, p_l
+                    da_r = applied_torque(p_r, plant.wheel_speed_r)
+                    da_l = applied_torque(p_l, plant.wheel_speed_l)
                 if k % every == 0:
                     j = k // every
                     a_t[j] = t
@@ -281,7 +328,10 @@ def steps(
                     a_w[j] = plant.omega
                     a_tr[j] = tau_r
                     a_tl[j] = tau_l
-                    if not clip:  # the clipped command is derived after the run
+                    if act_delay:
+                        a_tra[j] = da_r
+                        a_tla[j] = da_l
+                    elif not clip:  # the clipped command is derived after the run
                         a_tra[j] = ta_r
                         a_tla[j] = ta_l
                     a_dv[j] = plant.d_v
@@ -293,9 +343,13 @@ def steps(
                         a_xe[j] = x_e
                         a_ye[j] = y_e
                         a_the[j] = th_e
-                    if noisy:
+                    if noisy or sensing:
                         a_vm[j] = v
                         a_wm[j] = w
+                    if odometry:
+                        a_xm[j] = xm
+                        a_ym[j] = ym
+                        a_thm[j] = thm
                     if ctrl_signals:
                         try:
                             if record_ctrl is None:  # external mode: after the agent's reset
@@ -327,5 +381,5 @@ def steps(
         raise
     if bar is not None:
         bar.close()
-    finalize(plant, arrays, n_rec, robot, (lo, hi) if clip else None, sc)
+    finalize(plant, arrays, n_rec, robot, (lo, hi) if clip and not act_delay else None, sc)
     return Trace(arrays, metadata(sc, plant, controller, n))

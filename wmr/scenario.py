@@ -22,6 +22,7 @@ Schema (README "Scenario files"); unknown keys are rejected by name:
     [arena]                        # MuJoCo only: floor_size; [arena.incline];
                                    #   [arena.low_friction_patch]
     [noise]                        # measurement noise std on v [m/s], omega [rad/s]; seed
+    [sensors]                      # wmr.sensors.SensorSpec: encoders, gyro, odometry, delay
     [[event]]                      # kind = "payload", time [s], mass [kg]
 """
 
@@ -72,6 +73,7 @@ from wmr.scenario_types import (
     PayloadEvent,
     Scenario,
 )
+from wmr.sensors import SensorSpec
 
 __all__ = [
     "EVENT_KINDS",
@@ -85,6 +87,7 @@ __all__ = [
     "NominalModel",
     "PayloadEvent",
     "Scenario",
+    "SensorSpec",
     "dumps",
     "from_dict",
     "load",

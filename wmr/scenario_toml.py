@@ -33,6 +33,7 @@ from wmr.scenario_types import (
     PayloadEvent,
     Scenario,
 )
+from wmr.sensors import SensorSpec
 
 _TOP_KEYS = (
     "name",
@@ -53,6 +54,7 @@ _TOP_KEYS = (
     "arena",
     "noise",
     "nominal",
+    "sensors",
     "event",
 )
 _REF_KEYS = {
@@ -73,6 +75,7 @@ _ACTUATOR_KEYS = tuple(f.name for f in fields(ActuatorSpec))
 _MOVED = {"robot.torque_limit": "actuator.torque_limit"}
 _NOISE_KEYS = tuple(f.name for f in fields(MeasurementNoise))
 _NOMINAL_KEYS = tuple(f.name for f in fields(NominalModel))
+_SENSOR_KEYS = tuple(f.name for f in fields(SensorSpec))
 _EVENT_KEYS = tuple(f.name for f in fields(PayloadEvent))
 _MUJOCO_KEYS = tuple(f.name for f in fields(MujocoOptions))
 _ARENA_KEYS = ("floor_size", "incline", "low_friction_patch", "obstacle")
@@ -203,6 +206,8 @@ def from_dict(data: dict, base_dir: Path | None = None) -> Scenario:
     _reject_unknown("noise", noise, _NOISE_KEYS)
     nominal = _table(data, "nominal")
     _reject_unknown("nominal", nominal, _NOMINAL_KEYS)
+    sensors = _table(data, "sensors")
+    _reject_unknown("sensors", sensors, _SENSOR_KEYS)
     events = data.get("event", [])
     if not isinstance(events, list):
         raise ConfigError("event: expected an array of tables ([[event]])")
@@ -248,6 +253,7 @@ def from_dict(data: dict, base_dir: Path | None = None) -> Scenario:
             arena=_arena_from(arena),
             noise=MeasurementNoise(**noise),
             nominal=NominalModel(**nominal),
+            sensors=SensorSpec(**sensors),
             events=tuple(PayloadEvent(**ev) for ev in events),
         )
     except TypeError as exc:  # defensive: a dataclass got a key we did not filter
@@ -358,6 +364,7 @@ def to_dict(s: Scenario) -> dict:
     out["arena"] = arena
     out["noise"] = _changed(s.noise, MeasurementNoise())
     out["nominal"] = _changed(s.nominal, NominalModel())
+    out["sensors"] = _changed(s.sensors, SensorSpec())
     out["event"] = [_changed(e, None) for e in s.events]
     return out
 
@@ -433,7 +440,7 @@ def dumps(s: Scenario) -> str:
     for entry in data["disturbance"]:
         lines.append("\n[[disturbance]]")
         lines += [f"{k} = {_toml_value(v)}" for k, v in entry.items()]
-    for key in ("robot", "mujoco", "noise", "nominal"):
+    for key in ("robot", "mujoco", "noise", "nominal", "sensors"):
         if data[key]:
             lines.append(f"\n[{key}]")
             lines += [f"{k} = {_toml_value(v)}" for k, v in data[key].items()]

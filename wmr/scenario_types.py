@@ -16,6 +16,7 @@ from wmr.errors import ConfigError
 from wmr.model import ArenaSpec, RobotSpec
 from wmr.params import ControllerParams, Gains, ObserverParams, RobotParams, TrackingParams
 from wmr.references import CircleReference, VelocityReference
+from wmr.sensors import SensorSpec
 
 MODES = ("velocity", "trajectory")
 # ~40 signals x 8 B x 20e6 samples = 6.4 GB: the most a trace may hold on a 24 GiB machine.
@@ -187,6 +188,7 @@ class Scenario:
     actuator: ActuatorSpec = ActuatorSpec()
     plugin_path: tuple[str, ...] = ()
     nominal: NominalModel = NominalModel()
+    sensors: SensorSpec = SensorSpec()
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -234,6 +236,7 @@ class Scenario:
             ("controller", self.controller, ControllerParams),
             ("actuator", self.actuator, ActuatorSpec),
             ("nominal", self.nominal, NominalModel),
+            ("sensors", self.sensors, SensorSpec),
         ):
             if not isinstance(value, cls):
                 raise ConfigError(f"{name}: expected a {cls.__name__}, got {type(value).__name__}")
@@ -252,6 +255,9 @@ class Scenario:
                     f"(duration = {self.duration} s)"
                 )
         object.__setattr__(self, "events", tuple(sorted(self.events, key=lambda e: e.time)))
+        # whole control steps (wmr.actuators.delay_steps), checked here: the dt is the scenario's
+        self.actuator.delay_steps(self.control_dt)
+        self.sensors.delay_steps(self.control_dt)
         if self.mujoco.timestep is not None:
             if self.robot.tyre_timeconst < 2.0 * self.mujoco.timestep:
                 raise ConfigError(

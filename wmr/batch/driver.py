@@ -93,7 +93,14 @@ def run(
     try:
         # the vectorized forms: the paper's controller (eq. 22, or its aware variants) on
         # torque motors
-        if vectorizable(scenarios[0]) and scenarios[0].actuator.kind == "torque":
+        # (sensors and an actuator delay exist only in the single loop: per run)
+        sc0 = scenarios[0]
+        if (
+            vectorizable(sc0)
+            and sc0.actuator.kind == "torque"
+            and not sc0.sensors.active
+            and not sc0.actuator.delay
+        ):
             result = _vectorized(scenarios, plant, keep, nthread, report)
         else:
             result = _per_run(scenarios, plant, keep, report)

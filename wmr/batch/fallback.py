@@ -1,10 +1,10 @@
 """One run of a batch through the single-run loop (:func:`wmr.loop.run`).
 
 Used for a batch whose controller, observer or tracking law has no vectorized form (a
-plug-in) or whose actuator is a DC motor: every run goes through its own loop, one after the
-other, slower but the single run exactly. The vectorized batch uses it too for a run that
-diverged: its finite partial trace (and the metrics of it) are those of the single run, which
-diverges at the same step.
+plug-in), whose actuator is a DC motor or delayed, or that has ``[sensors]``: every run goes
+through its own loop, one after the other, slower but the single run exactly. The vectorized
+batch uses it too for a run that diverged: its finite partial trace (and the metrics of it)
+are those of the single run, which diverges at the same step.
 """
 
 from __future__ import annotations

@@ -9,7 +9,8 @@ selects code, not on numbers (:func:`structure`):
   and, in trajectory mode, ``controller.law``;
 * the signal set: the disturbance terms per channel (how many sinusoid terms, which switched
   steps and ramps: :func:`wmr.batch.signals.layout`), the number of payload events, whether
-  measurement noise is on, ``actuator.kind``;
+  measurement noise is on, ``actuator.kind``, whether ``[sensors]`` or an actuator delay is
+  on (the vectorized loop has neither: such batches run each run alone);
 * on MuJoCo (``plant`` ``"mujoco"`` or None, the default, which means "on either plant") also
   the scene: the physics of ``arena`` and ``[mujoco]`` (velocity source, timestep) and whether
   the robot carries a payload body (``robot.payload_mass`` > 0 adds one).
@@ -60,6 +61,9 @@ def structure(sc: Scenario, plant: str | None = None) -> tuple[tuple[str, object
         ("event", len(sc.events)),
         ("noise", sc.noise.active),
         ("actuator.kind", sc.actuator.kind),
+        # the vectorized loop has neither: such a batch runs per run (wmr.batch.driver)
+        ("sensors", sc.sensors.active),
+        ("actuator.delay", sc.actuator.delay > 0.0),
     ]
     if plant in (None, "mujoco"):
         key = physics_key(sc, "mujoco")
@@ -82,6 +86,10 @@ def _shown(field: str, value) -> str:
         return f"{value} payload event{'s' if value != 1 else ''}"
     if field == "noise":
         return "noise on" if value else "noise off"
+    if field == "sensors":
+        return "sensors on" if value else "sensors off"
+    if field == "actuator.delay":
+        return "an actuator delay" if value else "no actuator delay"
     if field == "robot.payload_mass":
         return "a payload body" if value else "no payload body"
     text = repr(value)

@@ -271,6 +271,9 @@ class MujocoPlant(Plant):
         self._xfrc = memoryview(d.xfrc_applied[self._chassis])
         self._xmat = d.xmat[self._chassis]
         self._configure_actuators(mj_model)
+        self.input_delay = self._native_delay(mj_model)
+        self._qr = int(mj_model.jnt_qposadr[self._jr])
+        self._ql = int(mj_model.jnt_qposadr[self._jl])
         self._half_r = 0.5 * robot.r
         self._r_over_2R = robot.r / (2.0 * robot.R)
         self._extra = []
@@ -311,6 +314,35 @@ class MujocoPlant(Plant):
         # every warning of the simulation except the compiler's and the renderer's
         skip = {"mjWARN_INERTIA", "mjWARN_VGEOMFULL"}
         self._poll_warnings = [i for i, name in enumerate(_WARNINGS) if name not in skip]
+
+    def _native_delay(self, m: mujoco.MjModel) -> int:
+        """The wheel actuators' delay in control steps that the compiled model ``m`` applies
+        itself (its history buffers, :func:`wmr.plants.scene.with_input_delay`): the loop then
+        gives the plant today's input. 0 when the model has none (the loop delays the input,
+        as on the ideal plant); a ConfigError for a buffer that is not the actuator's delay."""
+        want = self.actuator.spec.delay_steps(self.dt)
+        ids = (self._act_r, self._act_l)
+        if not any(m.actuator_history[a][0] for a in ids):
+            return 0
+        d = want * self.substeps
+        ok = all(
+            int(m.actuator_history[a][0]) >= d + 1
+            and int(m.actuator_history[a][1]) == 0
+            and abs(float(m.actuator_delay[a]) - (d - 0.5) * self._h) <= 1e-9 * self._h
+            for a in ids
+        )
+        if not ok or want == 0:
+            raise ConfigError(
+                f"actuator.delay: the model's wheel actuators carry a delay buffer "
+                f"(nsample, delay) that is not the actuator's {self.actuator.spec.delay!r} s; "
+                f"build the scene with wmr.plants.scene.scene_for"
+            )
+        return want
+
+    def wheel_angles(self) -> tuple[float, float]:
+        """The wheel joints' angles [rad] (``qpos``; positive rolls forward), for encoders."""
+        q = self.data.qpos
+        return float(q[self._qr]), float(q[self._ql])
 
     @classmethod
     def from_scenario(cls, scenario, **options) -> MujocoPlant:

@@ -59,8 +59,40 @@ def arena_for(scenario) -> M.ArenaSpec:
 
 
 def scene_for(scenario, arena: M.ArenaSpec | None = None) -> mujoco.MjModel:
-    """Compile the scene of ``scenario`` (its ``robot`` spec and arena)."""
-    mj_model = M.compile_scene(scenario.robot, arena if arena is not None else arena_for(scenario))
+    """Compile the scene of ``scenario`` (its ``robot`` spec and arena); with an ``[actuator]
+    delay`` the wheel actuators get MuJoCo's delay buffers (:func:`with_input_delay`)."""
+    arena = arena if arena is not None else arena_for(scenario)
+    mj_model = M.compile_scene(scenario.robot, arena)
     if scenario.mujoco.timestep is not None:
         mj_model.opt.timestep = scenario.mujoco.timestep
+    steps = scenario.actuator.delay_steps(scenario.control_dt)
+    if steps:
+        root = M.build_scene(scenario.robot, arena)
+        mj_model = with_input_delay(
+            mujoco.MjSpec.from_string(root.to_xml_string(), assets=root.get_assets()),
+            steps,
+            scenario.control_dt,
+            float(mj_model.opt.timestep),
+        )
     return mj_model
+
+
+def with_input_delay(spec: mujoco.MjSpec, steps: int, control_dt: float, h: float):
+    """``spec`` compiled at physics timestep ``h`` [s] with its two wheel actuators delayed by
+    ``steps`` control steps of ``control_dt`` [s], D = steps x substeps physics steps, in
+    MuJoCo's native buffers (MuJoCo >= 3.5; the samples live in ``mjData.history``, part of
+    the state): ``nsample = D + 1`` samples of ``ctrl``, read ``delay`` before now with a
+    zero-order hold. The delay is ``(D - 1/2) h``, not ``D h``: the buffer's sample times
+    are sums of ``h`` in floats, and at exactly ``D h`` the read lands on a sample's time up to
+    rounding and takes the next one in a third to most of the steps (measured over 1e5
+    steps, h = 1 ms, 0.7 ms, 1/3 ms, D = 1 to 9); half a step before it the hold gives sample
+    ``n - D`` every time (measured: no mismatch)."""
+    names = M.NAMES
+    d = steps * int(round(control_dt / h))
+    spec.option.timestep = h
+    for name in (names.actuator_right, names.actuator_left):
+        act = spec.actuator(name)
+        act.nsample = d + 1
+        act.delay = (d - 0.5) * h
+        act.interp = 0  # zero-order hold
+    return spec.compile()

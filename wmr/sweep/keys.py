@@ -39,6 +39,7 @@ _TABLE_SOURCES = {
     "observer": ("observer",),
     "actuator": ("actuator",),
     "nominal": ("nominal",),
+    "sensors": ("sensors",),
     "controller": ("controller", "tracking"),
 }
 
