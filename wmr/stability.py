@@ -85,6 +85,7 @@ def state_matrix(
     eso_bandwidth: float = 40.0,
     damping: float = 0.0,
     torque_gain: float = 1.0,
+    delay_steps: int = 0,
 ) -> np.ndarray:
     """``Phi`` of one channel's sampled closed loop, ``s_{k+1} = Phi s_k``, ``s = [e', e,
     observer states...]`` (``e`` left out when ``kp = 0``; module docstring).
@@ -101,6 +102,11 @@ def state_matrix(
         torque_gain: The channel force the robot receives per unit the controller commands
             [-]: 1 unless the controller's wheel-torque map is built on a wrong wheel radius
             or track (:func:`torque_gains`).
+        delay_steps: The actuator's delay K in control steps (``[actuator] delay``): the
+            plant receives ``tau_{k-K}`` while the controller and its observer go on with
+            ``tau_k`` (they do not know it). The state gains the K commands in flight,
+            ``[..., tau_{k-1}, ..., tau_{k-K}]``, and the plant's input column moves to the
+            oldest of them.
     """
     from wmr.analysis import _observer_matrices
 
@@ -120,9 +126,24 @@ def state_matrix(
     b_tau = np.concatenate(([g, 0.5 * dt * g], b_o[:, 0]))
     # tau_k = K s_k: eq. 22 with delta_hat = C x + D_e e' (D's tau column is zero for all four)
     k_row = np.concatenate(([d_o[0, 1] - kd, -kp], c_o[0]))
-    phi = phi0 + np.outer(b_tau, k_row)
+    if delay_steps:
+        # s = [e', e, x, u_1..u_K], u_i = tau_{k-i}: the plant is driven by u_K, the
+        # observer by tau_k, and tau_k enters u_1 (a shift register)
+        kk = int(delay_steps)
+        size = 2 + n + kk
+        big0 = np.zeros((size, size))
+        big0[: 2 + n, : 2 + n] = phi0
+        big0[:2, 1 + n + kk] = b_tau[:2]
+        for i in range(1, kk):
+            big0[2 + n + i, 1 + n + i] = 1.0
+        b_now = np.zeros(size)
+        b_now[2 : 2 + n] = b_tau[2:]
+        b_now[2 + n] = 1.0
+        phi = big0 + np.outer(b_now, np.concatenate((k_row, np.zeros(kk))))
+    else:
+        phi = phi0 + np.outer(b_tau, k_row)
     if kp == 0.0:
-        keep = [0, *range(2, 2 + n)]
+        keep = [0, *range(2, phi.shape[0])]
         phi = phi[np.ix_(keep, keep)]
     return phi
 
@@ -252,6 +273,7 @@ def predict(scenario, nominal, true=None, actuator=None) -> Prediction | None:
                 eso_bandwidth=sc.observer.eso_bandwidth[i],
                 damping=damping[i],
                 torque_gain=gains[i],
+                delay_steps=actuator.delay_steps(sc.control_dt),
             )
         )
         for i in range(2)
