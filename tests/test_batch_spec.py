@@ -49,6 +49,8 @@ def test_structure_lists_the_fields_that_select_code_in_order():
         ("event", 0),
         ("noise", False),
         ("actuator.kind", "torque"),
+        ("sensors", False),
+        ("actuator.delay", False),
     ]
     assert structure(sc, "ideal") == tuple(common)
     scene = [
