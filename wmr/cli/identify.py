@@ -31,6 +31,26 @@ def add_arguments(sub, commands) -> None:
         help=f"friction terms per channel: {', '.join(FRICTION)} (default: both)",
     )
     i.add_argument(
+        "--scenario",
+        metavar="SCENARIO",
+        help="mjcf: the robot the fit starts from (default: the run's own scenario.toml, or "
+        "the paper robot with the log's geometry)",
+    )
+    i.add_argument(
+        "--perturb",
+        type=float,
+        default=0.0,
+        metavar="FRACTION",
+        help="mjcf: start every parameter FRACTION off the scenario's value (0.3: 30 %% high)",
+    )
+    i.add_argument(
+        "--params",
+        metavar="NAMES",
+        help="mjcf: comma-separated parameters to fit (default: all the log identifies: "
+        "chassis_mass, chassis_yaw_inertia, tyre_friction; motor_resistance, motor_constant "
+        "with a voltage log)",
+    )
+    i.add_argument(
         "--out", metavar="DIR", help="output directory (default: results/identify-<name>)"
     )
     i.add_argument("--force", action="store_true", help="replace a non-empty --out")
@@ -67,20 +87,39 @@ def cmd_identify(args) -> int:
 
     V.choice("model", args.model, MODELS)
     V.choice("friction", args.friction, reduced.FRICTION)
+    mj = None
     if args.model == "mjcf":
         from wmr.identify import mjcf
 
         mjcf.require()
+        V.finite("perturb", args.perturb)
+        start = None if args.scenario is None else R.resolve_scenario(args.scenario)
+        params = None if args.params is None else tuple(s.strip() for s in args.params.split(","))
     log = L.load_input(args.input)
     fit = reduced.fit(log, args.friction)  # before the output: a fit that fails is bad input
+    if args.model == "mjcf":
+        mj = mjcf.fit(log, start, args.perturb, truth=_run_scenario(args.input), params=params)
     out = output_dir(args.out, Path("results") / safe_name(f"identify-{log.name}"), args.force)
     with R.OutputDir(out, force=args.force) as tmp:
-        names = write_identify(tmp, fit, log, str(args.input), figures=not args.no_figures)
+        names = write_identify(tmp, fit, log, str(args.input), figures=not args.no_figures, mjcf=mj)
     for ch, key in ((fit.v, "m_v"), (fit.omega, "m_w")):
         lo, hi = ch.interval["m"]
         print(f"{key} = {ch.estimate['m']:.6g}  (95 %: [{lo:.6g}, {hi:.6g}])")
+    if mj is not None:
+        for n in mj.names:
+            note = "" if mj.determined(n) else "  (not determined by this log)"
+            print(f"mjcf {n} = {mj.estimate[n]:.6g} {mj.units[n]}{note}")
+        print(f"mjcf reduced inertia: m_v = {mj.reduced.m_v:.6g}, m_w = {mj.reduced.m_w:.6g}")
     print(f"wrote {R.display_path(out)}/: {', '.join(names)}")
     return 0
+
+
+def _run_scenario(spec):
+    """The scenario of a ``wmr run`` output directory (its scenario.toml), or None."""
+    from wmr import scenario as S
+
+    p = Path(spec) / "scenario.toml"
+    return S.load(p) if Path(spec).is_dir() and p.is_file() else None
 
 
 def cmd_replay(args) -> int:

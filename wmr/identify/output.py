@@ -59,6 +59,71 @@ def fit_report(fit, source: str) -> str:
     return "\n".join(lines)
 
 
+def mjcf_report(m) -> str:
+    """The section of report.md on the mjcf fit ``m`` (:class:`wmr.identify.mjcf.MjcfFit`)."""
+    from wmr.identify.mjcf import PARAMETERS
+
+    true = m.true is not None
+    head = "| parameter | estimate | initial | bounds | 95 % interval |"
+    head += " true |" if true else ""
+    head += " 1 % moves the replay by |"
+    lines = [
+        "## MuJoCo's system identification (mjcf, `mujoco.sysid`)",
+        "",
+        f"The MJCF model of {m.scenario} scenario's robot, its parameters started "
+        f"{m.perturb:+.0%} off the scenario's values, the log's "
+        f"{'torques' if m.kind == 'torque' else 'voltages'} replayed open loop from its first "
+        f"state (wmr.identify.mjcf), fitted by `mujoco.sysid.optimize` in {m.iterations} "
+        f"iterations on {m.samples} samples; {LEVEL:.0%} intervals by "
+        "`mujoco.sysid.calculate_intervals` (white measurement noise assumed: on a noiseless "
+        "simulated log they say how tightly the data pin a parameter down, and a model error "
+        "shifts the estimate outside them).",
+        "",
+        head,
+        "|" + "---|" * (head.count("|") - 1),
+    ]
+    for n in m.names:
+        p = PARAMETERS[n]
+        lo, hi = m.bounds[n]
+        hw = m.half_width[n]
+        interval = (
+            f"[{_g(m.estimate[n] - hw)}, {_g(m.estimate[n] + hw)}]"
+            if hw < float("inf")
+            else "not determined"
+        )
+        row = (
+            f"| {p.label} [{p.unit}] | {_g(m.estimate[n])} | {_g(m.initial[n])} | "
+            f"[{_g(lo)}, {_g(hi)}] | {interval} |"
+        )
+        if true:
+            row += f" {_g(m.true[n])} |"
+        sens = f"{m.sensitivity[n]:.3g}"
+        row += f" {sens} |" if m.determined(n) else f" {sens} (**not determined by this log**) |"
+        lines.append(row)
+    red = m.reduced
+    lines += [
+        "",
+        "The last column: the rms change of the replay (in units of each signal's spread) "
+        "that a 1 % change of the parameter makes; a parameter the log does not determine "
+        "keeps whatever value the optimizer left it at.",
+        "",
+        "| reduced inertia of the fitted model | m_v [kg] | m_w [kg m^2] |",
+        "|---|---|---|",
+        f"| mjcf fit (wmr.model.reduced_inertia) | {_g(red.m_v)} | {_g(red.m_w)} |",
+    ]
+    if m.true_reduced is not None:
+        lines.append(f"| the run's robot | {_g(m.true_reduced.m_v)} | {_g(m.true_reduced.m_w)} |")
+    lines += ["", "| signal | rms at the start | rms at the fit |", "|---|---|---|"]
+    lines += [f"| {k} | {_g(v['start'])} | {_g(v['fit'])} |" for k, v in m.rms.items()]
+    lines += [
+        "",
+        "`nominal.toml` holds the fitted model's reduced inertia (the reduced fit's is in "
+        "`fit.json`).",
+        "",
+    ]
+    return "\n".join(lines)
+
+
 def residual_figure(fit):
     from wmr.plots.style import _figure, _finish, _line
 
@@ -87,16 +152,21 @@ def fit_figure(fit, log):
     return fig
 
 
-def write_identify(tmp: Path, fit, log, source: str, figures: bool = True) -> list[str]:
-    """Write the identification's files into ``tmp``; return their names."""
+def write_identify(tmp: Path, fit, log, source: str, figures: bool = True, mjcf=None) -> list[str]:
+    """Write the identification's files into ``tmp``; return their names. ``mjcf``: the mjcf
+    fit (:class:`wmr.identify.mjcf.MjcfFit`) beside the reduced one: its section in report.md,
+    its "mjcf" entry in fit.json, and nominal.toml from its reduced inertia."""
     from wmr.identify.log import write_csv
 
     names = ["report.md", "fit.json", "nominal.toml", "log.csv"]
-    (tmp / "report.md").write_text(fit_report(fit, source))
-    (tmp / "fit.json").write_text(
-        json.dumps({**fit.summary(), "source": source}, indent=2, allow_nan=False) + "\n"
-    )
-    (tmp / "nominal.toml").write_text(fit.nominal_toml())
+    report = fit_report(fit, source)
+    record = {**fit.summary(), "source": source}
+    if mjcf is not None:
+        report += "\n" + mjcf_report(mjcf)
+        record["mjcf"] = mjcf.summary()
+    (tmp / "report.md").write_text(report)
+    (tmp / "fit.json").write_text(json.dumps(record, indent=2, allow_nan=False) + "\n")
+    (tmp / "nominal.toml").write_text(fit.nominal_toml() if mjcf is None else mjcf.nominal_toml())
     write_csv(log, tmp / "log.csv")
     if figures:
         from wmr.plots.style import save
@@ -129,4 +199,4 @@ def write_replay(tmp: Path, name: str, plant: str, trace, res: dict) -> list[str
     return ["trace.npz", "residuals.json", "report.md"]
 
 
-__all__ = ["fit_report", "replay_report", "write_identify", "write_replay"]
+__all__ = ["fit_report", "mjcf_report", "replay_report", "write_identify", "write_replay"]
