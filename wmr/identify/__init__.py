@@ -6,6 +6,7 @@
   the exporter from a run's trace;
 * :mod:`wmr.identify.reduced`: least squares on the summed per-step identity of the sampled loop
   (m_v, m_w, viscous and Coulomb friction per channel) with 95 % intervals;
-* :mod:`wmr.identify.mjcf`: the gate of the MuJoCo ``mujoco.sysid`` extra;
+* :mod:`wmr.identify.mjcf`: the MJCF model's parameters fitted with MuJoCo's ``mujoco.sysid`` (an
+  optional extra);
 * :mod:`wmr.identify.replay`: a log's torques replayed open loop on a plant, residual per signal.
 """
