@@ -1,7 +1,7 @@
 <!--
   wmr: differential-drive wheeled mobile robot (robot only; models/scene.xml adds the world).
 
-  Source of the physical numbers: the paper (shared/paper, Section 4.2):
+  Source of the physical numbers: the paper (Section 4.2):
     wheel radius r = 0.052 m, track 2R = 0.306 m (R = 0.153 m), mass m = 9 kg, yaw inertia I = 5 kg m^2.
   The paper gives no wheel mass, wheel width, COM offset d or caster geometry; those are ours (d = 0).
   Derivation of every number: models/README.md (mass budget table).
@@ -10,7 +10,7 @@
   x forward, y left, z up. The right wheel is at y = -R, the left wheel at y = +R.
   Both wheel hinges have axis +y, so positive joint velocity of EITHER wheel rolls it forward (+x).
 
-  MASS BUDGET (reduced inertias of the paper, wheel spin included, DESIGN.md section 2):
+  MASS BUDGET (reduced inertias of the paper, wheel spin included, docs/design.md "Notation and the reduced model"):
     m_v = m_total + 2 J_w / r^2           = 9 kg
     m_w = I_P     + 2 J_w R^2 / r^2       = 5 kg m^2
   with m_wheel = 0.25 kg (our choice), wheel = solid cylinder radius r, width 0.025 m:
@@ -27,7 +27,7 @@
 <mujoco model="wmr">
   <compiler angle="radian" autolimits="true"/>
 
-  <!-- timestep 1 ms = the 1 kHz control rate (DESIGN.md section 5); 0.5 ms changed no measured
+  <!-- timestep 1 ms = the 1 kHz control rate (docs/design.md "The paper's simulations"); 0.5 ms changed no measured
        slip or acceleration (models/README.md). implicitfast: stable with stiff contacts at no cost.
        Elliptic cone + impratio 10: friction regularized 10x harder than the normal direction.
        noslip_iterations stays 0: it removed none of the measured creep (which comes from the

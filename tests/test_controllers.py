@@ -27,7 +27,7 @@ UNLIMITED = ActuatorSpec(torque_limit=math.inf)
 
 
 def test_velocity_loop_sign_convention():
-    # tau = -(kp e + kd e') + delta_hat (DESIGN.md section 3).
+    # tau = -(kp e + kd e') + delta_hat (docs/design.md "The velocity loop and its observer").
     assert velocity_loop(2.0, 3.0, 0.5, -0.25, 0.125) == 0.125 - (1.0 - 0.75)
     # A positive velocity error (too fast) brakes; a known disturbance is fed forward 1:1.
     assert velocity_loop(0.0, 1.0, 0.0, 1.0, 0.0) < 0

@@ -265,7 +265,7 @@ def test_from_bandwidth_places_the_poles(wn, zeta):
             assert abs(p) == pytest.approx(wn[i], rel=1e-12)
             assert -p.real / abs(p) == pytest.approx(zeta[i], rel=1e-12)
         assert g.damping_ratio(PAPER_ROBOT.inertia)[i] == pytest.approx(zeta[i], rel=1e-14)
-    # Stated damping of the paper's gains (DESIGN.md section 3: ~0.05).
+    # Stated damping of the paper's gains (docs/design.md "The velocity loop and its observer": ~0.05).
     zv, zw = Gains(kp=3.5, kd=0.6).damping_ratio(PAPER_ROBOT.inertia)
     assert zv == pytest.approx(0.6 / (2 * math.sqrt(3.5 * 9.0)), rel=1e-15) and zv < 0.06
 
@@ -764,18 +764,18 @@ def test_plugin_path_defaults_to_the_scenario_directory(tmp_path, table, key):
 
 def test_plugin_path_is_resolved_against_its_base(tmp_path, monkeypatch):
     d = _base()
-    d["plugin_path"] = ["plugins", "../shared"]
+    d["plugin_path"] = ["plugins", "../common"]
     # without a file (Python API): relative to the working directory
     monkeypatch.chdir(tmp_path)
     assert S.from_dict(d).plugin_path == (
         str((tmp_path / "plugins").resolve()),
-        str((tmp_path / "../shared").resolve()),
+        str((tmp_path / "../common").resolve()),
     )
     # from a file: relative to the file's directory
     sub = tmp_path / "sub"
     sub.mkdir()
     (sub / "s.toml").write_text(_toml_with(d), encoding="utf-8")
-    assert S.load(sub / "s.toml").plugin_path == (str(sub / "plugins"), str(tmp_path / "shared"))
+    assert S.load(sub / "s.toml").plugin_path == (str(sub / "plugins"), str(tmp_path / "common"))
     # no plug-in and no path: nothing
     (sub / "plain.toml").write_text(S.dumps(S.from_dict(_base())), encoding="utf-8")
     assert S.load(sub / "plain.toml").plugin_path == ()

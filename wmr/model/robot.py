@@ -20,7 +20,7 @@ from wmr.model.names import ROBOT_PREFIX
 from wmr.model.paths import ROBOT_XML
 from wmr.params import RobotParams
 
-#: Physics timestep of robot.xml [s] (1 kHz, DESIGN.md section 5).
+#: Physics timestep of robot.xml [s] (1 kHz, docs/design.md "The paper's simulations").
 TIMESTEP = 0.001
 
 # Geometry of robot.xml that scales with the spec (the values in robot.xml, paper robot).

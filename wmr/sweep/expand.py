@@ -61,7 +61,7 @@ def auto_batch_size(runs: int, plant: str, workers: int) -> int:
     arithmetic (to 1e-16 relative). The same spec gives bit-identical results on any
     executor; ``--resume`` keeps the batch size of the sweep it finishes.
 
-    DESIGN.md section 9 asks for tasks of at least ~100 ms, so that a scheduler's ~0.2 ms
+    docs/design.md "Many runs" asks for tasks of at least ~100 ms, so that a scheduler's ~0.2 ms
     per task is negligible: with two tasks per worker each task is a quarter of a 2-worker
     sweep's compute, so only a sweep of less than ~0.4 s of compute in all has shorter
     tasks, where the scheduling cost is no concern either.
