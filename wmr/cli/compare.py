@@ -56,7 +56,7 @@ def cmd_compare(args) -> int:
     return 0
 
 
-STUDIES = ("rejection", "noise", "saturation")
+STUDIES = ("rejection", "noise", "saturation", "mismatch")
 
 
 def cmd_study(args) -> int:
@@ -95,6 +95,9 @@ def cmd_study(args) -> int:
         elif args.name == "saturation":  # wmr.studies.saturation
             files = S.saturation.run_command(tmp, plants, args.quick, progress=say)
             wall["saturation"] = time.perf_counter() - t0
+        elif args.name == "mismatch":  # wmr.studies.mismatch
+            files = S.mismatch.run_command(tmp, plants, args.quick, progress=say)
+            wall["mismatch"] = time.perf_counter() - t0
         else:
             rows = S.noise_study(ncfg, progress=say)
             wall["noise"] = time.perf_counter() - t0

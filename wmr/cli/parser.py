@@ -129,14 +129,16 @@ def build_parser(commands) -> argparse.ArgumentParser:
 
     st = sub.add_parser(
         "study",
-        help="disturbance-rejection or measurement-noise study",
+        help="disturbance-rejection, measurement-noise, saturation or model-mismatch study",
         description="rejection: sweep the disturbance frequency for each "
         "observer (dob, none, tde, eso) on each plant, against the "
         "analytic curves (also runs the noise study); noise: seeded "
-        "measurement noise per observer. Writes CSV/JSON, PNG figures "
+        "measurement noise per observer; saturation: motor limits and "
+        "anti-windup; mismatch: a wrong nominal inertia per observer against the sampled "
+        "loop's prediction (writes report.md). Writes CSV/JSON, PNG figures "
         "and summary.md to --out.",
     )
-    st.add_argument("name", metavar="STUDY", help="rejection, noise or saturation")
+    st.add_argument("name", metavar="STUDY", help="rejection, noise, saturation or mismatch")
     st.add_argument(
         "--out", metavar="DIR", help="output directory (default: results/study-<STUDY>)"
     )
@@ -146,7 +148,7 @@ def build_parser(commands) -> argparse.ArgumentParser:
         help="comma-separated plants (default: ideal, plus mujoco if available; --quick: ideal)",
     )
     st.add_argument(
-        "--quick", action="store_true", help="three frequencies, short runs (checks and tests)"
+        "--quick", action="store_true", help="a coarse grid, short runs (checks and tests)"
     )
     st.add_argument("--force", action="store_true", help="replace a non-empty --out")
     st.set_defaults(func=commands.cmd_study)

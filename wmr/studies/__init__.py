@@ -25,6 +25,8 @@ One module per study, all re-exported here (``from wmr import studies`` keeps wo
 - :mod:`wmr.studies.noise`: the noise study and its outputs;
 - :mod:`wmr.studies.saturation`: the saturation study (motor limits and anti-windup) and its
   outputs;
+- :mod:`wmr.studies.mismatch`: the model-mismatch study (a wrong nominal inertia, against the
+  sampled loop's prediction) and its outputs;
 - :mod:`wmr.studies.writers`: the CSV / JSON helpers they share.
 
 A new study is a module here that builds its scenarios with :func:`straight_line` and writes
@@ -34,6 +36,8 @@ catalogue, :func:`wmr.presets.catalog`, imports it).
 
 # ``_X as _X``: private helpers re-exported on purpose, reachable as ``wmr.studies._X`` as before
 # the split.
+from wmr.studies import mismatch as mismatch
+from wmr.studies.mismatch import QUICK_MISMATCH, MismatchConfig, mismatch_study, write_mismatch
 from wmr.studies.noise import (
     NOISE_TEXT,
     QUICK_NOISE,
@@ -81,6 +85,10 @@ from wmr.studies.writers import write_rows
 
 __all__ = [
     "NOISE_TEXT",
+    "QUICK_MISMATCH",
+    "MismatchConfig",
+    "mismatch_study",
+    "write_mismatch",
     "OBSERVERS",
     "QUICK_NOISE",
     "QUICK_REJECTION",
