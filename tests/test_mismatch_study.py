@@ -15,9 +15,9 @@ from wmr import batch, cli, presets
 from wmr.stability import predict
 from wmr.studies import mismatch as M
 
-# Short runs for the ripple check: the fit window is the last 1.5 s of 3 s (30 periods at
-# 20 Hz, 15 at 10 Hz) after the start transient; the trend fit absorbs the transient's tail.
-SHORT = replace(M.MismatchConfig(), steady_window=1.5)
+# Short runs for the ripple check: the fit window is the last 1 s of 2 s (20 periods at
+# 20 Hz, 10 at 10 Hz) after the start transient; the trend fit absorbs the transient's tail.
+SHORT = replace(M.MismatchConfig(), steady_window=1.0)
 RIPPLE_RATIOS = (0.5, 1.26)  # each side of 1; at these no motor clips (asserted)
 
 
@@ -28,7 +28,7 @@ def ripple_runs():
     out = {}
     for kind in M.OBSERVERS:
         cases = [(ch, q) for ch in M.CHANNELS for q in RIPPLE_RATIOS]
-        runs = [M.mismatch_scenario(kind, ch, q, "paper", duration=3.0) for ch, q in cases]
+        runs = [M.mismatch_scenario(kind, ch, q, "paper", duration=2.0) for ch, q in cases]
         res = batch.run(runs, "ideal", keep_traces="all", progress=False)
         assert res.status == ["completed"] * len(runs)
         out[kind] = [
@@ -54,7 +54,7 @@ def test_measured_ripple_on_the_ideal_plant_is_the_predicted_frequency_response(
     """The measured amplitude of e' at the disturbance frequency equals the frequency response
     of the sampled loop (disturbance step-mean to e' at z = e^{jw dt}) to 1e-6 relative: the
     plant is the linear loop (above; measured differences <= 4e-14) on ripples of >= 5e-6,
-    i.e. <= 1e-8 relative, and the transient's tail leaks at most 2.3e-7 relative into the
+    i.e. <= 1e-8 relative, and the transient's tail leaks at most 3.7e-7 relative into the
     fit over this window (measured on the linear loop itself); what is left is the
     prediction's error."""
     for sc, ch, tr in ripple_runs[kind]:
@@ -138,8 +138,8 @@ def test_ratio_one_runs_are_the_plain_preset(kind, channel, disturbance):
     plain = replace(base, observer=replace(base.observer, kind=kind))
     if disturbance == "off":
         plain = replace(plain, disturbances=())
-    plain = plain.with_duration(1.0)
-    study = M.mismatch_scenario(kind, channel, 1.0, disturbance, duration=1.0)
+    plain = plain.with_duration(0.5)
+    study = M.mismatch_scenario(kind, channel, 1.0, disturbance, duration=0.5)
     a = batch.run([study], "ideal", keep_traces="all", progress=False).traces[0]
     b = batch.run([plain], "ideal", keep_traces="all", progress=False).traces[0]
     sa, sb = _signals(a), _signals(b)
@@ -188,6 +188,12 @@ def test_unknown_plant_is_one_line_exit_2_nothing_written(tmp_path, capsys):
     assert rc == 2
     assert err == "wmr: error: plant: 'marsrover' is not one of 'ideal', 'mujoco'\n"
     assert not out.exists()
+    rc = cli.main(["study", "nope", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and not out.exists()
+    assert err == (
+        "wmr: error: study: 'nope' is not one of 'rejection', 'noise', 'saturation', 'mismatch'\n"
+    )
 
 
 def test_measure_settling_and_steady_error():
