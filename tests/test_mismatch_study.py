@@ -118,7 +118,7 @@ def test_tde_boundary_is_where_rho_crosses_one_and_brackets_the_divergence():
     assert rows[1]["growth_measured"] == pytest.approx(rows[1]["spectral_radius"], abs=1e-3)
     assert rows[1]["spectral_radius"] > 1.01
     (summary,) = M.boundary_summary(rows)
-    assert summary["brackets"] and summary["growth_brackets"]
+    assert summary["brackets"]
     assert summary["last_completed"] < b < summary["first_diverged"]
 
 

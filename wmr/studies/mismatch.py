@@ -354,6 +354,8 @@ def _prediction_row(sc, channel: str, cfg: MismatchConfig, true) -> dict:
     amp, f, _ = channel_disturbance(sc, channel)
     band = cfg.settle_band * abs(de[0])
     pred = measure(t, de, f, cfg, band)
+    if rho >= 1.0:  # an unstable loop has no steady state: its iterated errors say nothing
+        pred = {k: math.nan for k in pred}
     ripple = predicted_ripple(sc, channel, true) if amp > 0.0 else 0.0
     return {
         "spectral_radius": rho,
@@ -602,11 +604,6 @@ def boundary_summary(brows: list[dict]) -> list[dict]:
                         all(r["status"] == "completed" for r in stable)
                         and all(r["status"] == "diverged" for r in unstable)
                     ),
-                    # the measured growth per step on each side of 1
-                    "growth_brackets": bool(
-                        all(r["growth_measured"] < 1.0 for r in stable)
-                        and all(r["growth_measured"] > 1.0 for r in unstable)
-                    ),
                 }
             )
     return out
@@ -778,8 +775,12 @@ def keep_paragraph(rows: list[dict], bsum: list[dict], cfg: MismatchConfig) -> l
             lines.append(
                 f"- {b['observer']} on {b['channel']} ({b['plant']}): unstable "
                 f"{'above' if b['side'] == 'upper' else 'below'} q = {b['boundary_pred']:.6g} "
-                f"(predicted); measured: completed at {b['last_completed']:.6g}, diverged at "
-                f"{b['first_diverged']:.6g}."
+                f"(predicted); measured: completed at {b['last_completed']:.6g}, "
+                + (
+                    f"diverged at {b['first_diverged']:.6g}."
+                    if math.isfinite(b["first_diverged"])
+                    else f"no run diverged within {cfg.boundary_duration:g} s."
+                )
             )
     return lines
 
@@ -818,7 +819,6 @@ def mismatch_summary(rows: list[dict], brows: list[dict], cfg: MismatchConfig) -
             "completed at",
             "diverged at",
             "status brackets it",
-            "growth brackets it",
         ],
         [
             [
@@ -830,7 +830,6 @@ def mismatch_summary(rows: list[dict], brows: list[dict], cfg: MismatchConfig) -
                 f"{b['last_completed']:.6g}" if b["plant"] else "",
                 f"{b['first_diverged']:.6g}" if b["plant"] else "",
                 ("yes" if b["brackets"] else "no") if b["plant"] else "",
-                ("yes" if b["growth_brackets"] else "no") if b["plant"] else "",
             ]
             for b in bsum
         ],
@@ -840,7 +839,11 @@ def mismatch_summary(rows: list[dict], brows: list[dict], cfg: MismatchConfig) -
         lines += [
             "",
             "Boundary runs (unlimited torque, no disturbance): predicted spectral radius beside "
-            "the measured growth of |e'| per step.",
+            "the measured growth of |e'| per step (its envelope over the run's second half: it "
+            "measures rho where the unstable mode dominates, rho - 1 >> the designed poles' "
+            "decay of ~5e-4 per step; elsewhere it is the start transient's). A run that has "
+            "not diverged within its duration may still be unstable: rho - 1 = 2e-4 needs "
+            "~70 s to grow e^14.",
             "",
             *md_table(
                 ["plant", "observer", "channel", "q", "rho", "growth measured", "status"],
