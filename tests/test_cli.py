@@ -567,6 +567,7 @@ def test_bench_help_names_the_command(capsys):
 # --- wmr reproduce ------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_reproduce_writes_runs_paper_figures_and_report(tmp_path, capsys):
     from wmr.plots import PAPER_FIGURES
 

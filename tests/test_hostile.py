@@ -656,6 +656,7 @@ def test_undefined_metric_is_left_out_and_named_not_null(tmp_path, capsys, monke
     assert all(v is not None for v in rec.values()) and "rms_de_w" in rec
 
 
+@pytest.mark.slow
 def test_reproduce_records_a_divergence_per_run(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(loop, "run", diverging_run(at=0.005, only="paper-circle"))
     rc, out, err = _cli(

@@ -75,6 +75,7 @@ def _ripple(t, sig, w, lo, hi):
     return math.hypot(c[0], c[1]), c[2]
 
 
+@pytest.mark.slow
 def test_one_hour_run_is_finite_bounded_and_does_not_drift():
     # record_every = 37 (not 100): at 1 kHz, every 100th sample falls at a whole period of
     # both the 20 Hz and the 10 Hz disturbance, which would alias the ripple to a constant.

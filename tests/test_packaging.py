@@ -92,6 +92,7 @@ WHERE = (
 )
 
 
+@pytest.mark.slow
 def test_wheel_carries_the_models_and_runs_outside_the_repository(tmp_path):
     src = _copy_source(tmp_path / "src")
     _run(
@@ -146,6 +147,7 @@ def test_wheel_carries_the_models_and_runs_outside_the_repository(tmp_path):
     assert installed.names == here.names and installed.equal(here)
 
 
+@pytest.mark.slow
 def test_editable_install_uses_the_checkout_models(tmp_path):
     """``pip install -e`` into a fresh venv, run from another directory: the models are the
     checkout's models/ itself (the directory that package-dir maps to wmr.assets), not a

@@ -411,6 +411,7 @@ def test_wmr_run_video_needs_the_mujoco_plant(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.slow
 @needs_gl
 def test_reproduce_lists_the_videos_of_the_filmed_runs(tmp_path, capsys):
     """report.md's run list links video.mp4 for the filmed runs (paper-circle, tuned-circle on
