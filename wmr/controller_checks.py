@@ -4,9 +4,8 @@ diverged, or with a one-line PluginError naming the plug-in and the step)."""
 
 from __future__ import annotations
 
-from numbers import Real
-
 from wmr.errors import DivergedError, PluginError, WmrError
+from wmr.plugins import numbers, shown, what
 
 
 def name_of(controller) -> str:
@@ -25,8 +24,9 @@ def is_builtin(controller) -> bool:
     return type(controller) is PaperController
 
 
-def controller_error(controller, k: int, dt: float, exc: Exception) -> Exception:
-    """The error that ends a run whose controller raised ``exc`` at step ``k``:
+def controller_error(controller, k: int, dt: float, exc: BaseException) -> BaseException:
+    """The error that ends a run whose controller raised ``exc`` (any of
+    :data:`wmr.plugins.FAULTS`: ``sys.exit()`` too) at step ``k``:
 
     * a PluginError (an observer or law plug-in inside the paper controller), with the step;
     * another WmrError as it is from the built-in controller; from a plug-in, as a PluginError
@@ -46,7 +46,16 @@ def controller_error(controller, k: int, dt: float, exc: Exception) -> Exception
             return DivergedError(k * dt, k, f"{type(exc).__name__} in the controller: {exc}")
         return exc
     return PluginError(
-        f"controller: {label(controller)} raised {type(exc).__name__} {where}: {exc}"
+        f"controller: {label(controller)} raised {type(exc).__name__} {where}: {what(exc)}"
+    )
+
+
+def metadata_error(controller, exc: BaseException) -> PluginError:
+    """The error of a controller whose ``metadata()`` raised ``exc`` (sys.exit() too: the line
+    says ``sys.exit(3)``) or returned what JSON cannot hold (``exc``: JSON's error)."""
+    return PluginError(
+        f"controller: {label(controller)}.metadata() must return a JSON-serializable dict of "
+        f"finite values: {what(exc)}"
     )
 
 
@@ -75,20 +84,13 @@ def signals_of(controller, label: str) -> tuple[str, ...]:
 
 
 def checked_torques(tau, label: str, k: int, dt: float) -> tuple[float, float]:
-    """A plug-in's ``compute`` result as two finite floats, or PluginError naming it."""
+    """A plug-in's ``compute`` result as two finite floats, or PluginError naming it. Two
+    numbers as every plug-in return is held to (:func:`wmr.plugins.numbers`)."""
     try:
-        tau_r, tau_l = tau
-        if (
-            not (isinstance(tau_r, Real) and isinstance(tau_l, Real))
-            or isinstance(tau_r, bool)
-            or isinstance(tau_l, bool)
-        ):
-            raise TypeError("not real numbers")
-        tau_r = float(tau_r)
-        tau_l = float(tau_l)
-    except (TypeError, ValueError):
+        tau_r, tau_l = numbers(tau, 2)
+    except (TypeError, ValueError, OverflowError):
         raise PluginError(
-            f"controller: {label} returned {tau!r} at step {k} (t = {k * dt:.6g}"
+            f"controller: {label} returned {shown(tau)} at step {k} (t = {k * dt:.6g}"
             f" s); expected two numbers (tau_r, tau_l) [N m]"
         ) from None
     if tau_r - tau_r != 0.0 or tau_l - tau_l != 0.0:

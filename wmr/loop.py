@@ -29,8 +29,9 @@ measured after the run by :func:`wmr.analysis.effective_disturbance`.
 
 A run ends completed (the trace), diverged (:class:`~wmr.errors.DivergedError` carrying the
 finite partial trace up to the last good step: a non-finite torque, or a plant state outside
-its envelope), or with a :class:`~wmr.errors.PluginError` when a plug-in controller raises or
-returns something that is not two finite numbers (no such torque ever reaches the plant).
+its envelope), or with a :class:`~wmr.errors.PluginError` when a plug-in controller raises
+(``sys.exit()`` too: :data:`wmr.plugins.FAULTS`) or returns something that is not two finite
+numbers (no such torque ever reaches the plant).
 
 The per-step path uses scalar float math and writes into preallocated arrays.
 """
@@ -47,6 +48,7 @@ from wmr.controller_checks import label as label_of
 from wmr.dynamics import pose_error, pose_from_error
 from wmr.errors import ConfigError, DivergedError, PluginError
 from wmr.plants.base import Plant
+from wmr.plugins import FAULTS
 from wmr.scenario import Scenario
 from wmr.trace import LOOP_SIGNALS, NOISE_SIGNALS, TRAJECTORY_SIGNALS, Trace
 from wmr.trace_finish import REFERENCE_SIGNALS, finalize, metadata, partial
@@ -169,7 +171,7 @@ def steps(
     if ctrl_signals:
         try:
             controller.bind({k: arrays[k] for k in ctrl_signals})
-        except Exception as exc:
+        except FAULTS as exc:
             raise controller_error(controller, 0, dt, exc) from exc
     # Writes go through memoryviews of the arrays: item assignment of a Python float is ~40 %
     # cheaper than numpy's __setitem__ (measured), and it is the bulk of the per-step cost.
@@ -255,7 +257,7 @@ def steps(
                                 applied = None
                             record_ctrl = controller.record if ctrl_signals else None
                         tau = compute(meas)
-                    except Exception as exc:
+                    except FAULTS as exc:
                         raise controller_error(controller, k, dt, exc) from exc
                 if checked:
                     tau_r, tau_l = checked_torques(tau, source, k, dt)
@@ -301,7 +303,7 @@ def steps(
                             if record_ctrl is None:  # external mode: after the agent's reset
                                 record_ctrl = controller.record
                             record_ctrl(j)
-                        except Exception as exc:
+                        except FAULTS as exc:
                             raise controller_error(controller, k, dt, exc) from exc
                     if record_plant is not None:
                         record_plant(j, tau_r, tau_l)
@@ -314,7 +316,7 @@ def steps(
                 if applied is not None:
                     try:
                         applied(ta_r, ta_l)
-                    except Exception as exc:
+                    except FAULTS as exc:
                         raise controller_error(controller, k, dt, exc) from exc
             if bar is not None:
                 bar.update(min(n, chunk + _CHUNK) - bar.n)

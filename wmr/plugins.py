@@ -10,7 +10,11 @@ A plug-in that cannot be imported, does not fit its protocol or rejects its para
 :class:`~wmr.errors.PluginError` naming the field, the plug-in and what is wrong, raised when
 the controller is built (before the first step). During a run, an observer or tracking-law
 plug-in that raises or returns anything but finite numbers is one too (:class:`Checked`); the
-loop checks a controller's torques itself (:mod:`wmr.loop`).
+loop checks a controller's torques itself (:mod:`wmr.loop`), with the same test of what a
+number is (:func:`real`).
+
+"Raises" means any of :data:`FAULTS`: an exception, or ``sys.exit()`` (a SystemExit, which
+is no Exception: uncaught, it would end ``wmr`` with the plug-in's exit code and no word).
 """
 
 from __future__ import annotations
@@ -23,9 +27,23 @@ import os
 import re
 import sys
 from collections.abc import Callable, Iterable, Mapping
+from itertools import islice
+from numbers import Real
 from pathlib import Path
 
+from wmr._validate import show
 from wmr.errors import ConfigError, PluginError, WmrError, one_line
+
+#: What a call of user code may raise that ends it as a PluginError: any exception, and
+#: SystemExit (``sys.exit()`` in a plug-in is a fault of the plug-in, not the end of wmr).
+#: Not KeyboardInterrupt: Ctrl-C and the signals of :mod:`wmr.interrupts` (an Interrupted is
+#: one) must reach the command's interrupt handling, whichever code was running. Not
+#: GeneratorExit: it is Python's protocol for closing a generator, not a failure nor a request
+#: to exit; the loop is itself a generator (:func:`wmr.loop.steps`) that the environments and
+#: :func:`wmr.loop.run` close, and a handler that turned GeneratorExit into a PluginError would
+#: break that closing wherever a ``yield`` came inside it. No ordinary call of a plug-in lets
+#: one out (a generator's close() consumes it); only a deliberate ``raise GeneratorExit``.
+FAULTS = (Exception, SystemExit)
 
 #: ``package.module:ClassName`` (the class may be nested: ``module:Outer.Inner``).
 PLUGIN_SPEC = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*(\.[A-Za-z_]\w*)*$")
@@ -168,7 +186,7 @@ def load_object(spec: str, where: str, path: Iterable[str] = ()):
             ) from None
         # the plug-in module itself imports something that is missing
         raise PluginError(f"{where}: {spec!r}: importing {module!r} failed: {exc}") from None
-    except Exception as exc:  # the plug-in module raised while being imported, or a clash
+    except FAULTS as exc:  # the module raised (or exited) while being imported, or a clash
         raise PluginError(
             f"{where}: {spec!r}: importing {module!r} raised {type(exc).__name__}: {_line(exc)}"
         ) from None
@@ -185,9 +203,27 @@ def load_object(spec: str, where: str, path: Iterable[str] = ()):
     return obj
 
 
+def what(exc: BaseException) -> str:
+    """What ``exc`` says, for a message: its str(), but a SystemExit as the call that raised
+    it, ``sys.exit(3)`` (its str() is the bare exit code, ``3``, or nothing for ``sys.exit()``)."""
+    if isinstance(exc, SystemExit):
+        return "sys.exit()" if exc.code is None else f"sys.exit({exc.code!r})"
+    return str(exc)
+
+
 def _line(exc: BaseException) -> str:
-    """``exc``'s message on one line (an error line must not break), at most 300 chars."""
-    return one_line(exc, 300)
+    """``exc``'s message (:func:`what`) on one line (an error line must not break), at most
+    300 chars."""
+    return one_line(what(exc), 300)
+
+
+def shown(value: object) -> str:
+    """``value`` as a message quotes what a plug-in returned: its repr, cut to 100 characters
+    (a list of a million floats is no error line); an integer too long for repr() by name."""
+    try:
+        return show(value, 100)
+    except ValueError:  # repr() of a container holding an int of > 4300 digits
+        return f"a {type(value).__name__}"
 
 
 def check_methods(obj, methods: Mapping[str, int], where: str, label: str) -> None:
@@ -228,19 +264,74 @@ RETURNS: dict[str, dict[str, int]] = {
 }
 
 
+#: The types found to be real numbers (:func:`real`). Testing a value against the
+#: numbers.Real ABC costs ~1 us (measured: 15 times an isinstance of float), a set lookup of
+#: its type a fraction of that; and a type once registered with an ABC cannot be unregistered,
+#: so a type found real stays real.
+_REAL_TYPES: set[type] = {float, int}
+#: Containers whose items a pair unpacks into but that hold no pair of numbers: text and
+#: bytes (``b"ab"`` would unpack into 97, 98), mappings (their keys) and unordered sets.
+_NOT_PAIRS = (str, bytes, bytearray, memoryview, dict, set, frozenset)
+
+
+def real(value) -> float:
+    """``value`` as a Python float if it is a real number, TypeError otherwise: the one test of
+    what a plug-in may return as a number (a controller's torques, an observer's estimate, a
+    tracking law's commands). Numbers: what :class:`numbers.Real` admits (int, float,
+    Fraction, numpy's integer and floating scalars). Not numbers: a bool or numpy.bool_ (a
+    comparison's result, not a value: ``True`` is no torque), strings and bytes however they
+    read (``"0.25"``: float() would parse it), None, complex numbers (numpy's too, even with a
+    zero imaginary part), arrays of any shape (a 0-d one too: one rule for every return, the
+    controller's torques have always been held to it). OverflowError: an integer beyond the
+    float range. Two identity or set tests for a float or a known type (the per-step path)."""
+    t = type(value)
+    if t is float:
+        return value
+    if t in _REAL_TYPES:
+        return float(value)
+    if isinstance(value, Real) and not isinstance(value, bool):
+        _REAL_TYPES.add(t)
+        return float(value)
+    raise TypeError(f"{t.__name__} is not a real number")
+
+
+def numbers(out, n: int):
+    """``out`` as ``n`` real numbers (:func:`real`): for n = 1 one float, else a tuple of
+    floats from a sequence of exactly ``n`` (a tuple, a list, a 1-d array; never text, bytes,
+    a mapping or a set). TypeError, ValueError or OverflowError for anything else; an endless
+    iterator is refused after ``n + 1`` items, not read forever."""
+    if n == 1:
+        return real(out)
+    t = type(out)
+    if t is not tuple and t is not list and isinstance(out, _NOT_PAIRS):  # tuple: one test
+        raise TypeError(f"{t.__name__} is not {n} numbers")
+    if n == 2:  # the per-step case (torques, a law's commands): unpacking reads 3 items at most
+        a, b = out
+        return real(a), real(b)
+    values = tuple(islice(out, n + 1))
+    if len(values) != n:
+        raise ValueError(f"{len(values)} values, not {n}")
+    return tuple(map(real, values))
+
+
 def _finite(out, n: int, where: str, name: str):
     """``out`` as ``n`` finite floats (one float for n = 1), or PluginError saying what it is."""
     try:
-        values = (out,) if n == 1 else tuple(out)
-        if len(values) != n:
-            raise ValueError
-        values = tuple(float(v) for v in values)
-    except (TypeError, ValueError):
+        values = numbers(out, n)
+    except (TypeError, ValueError, OverflowError):
         want = "a number" if n == 1 else f"{n} numbers"
-        raise PluginError(f"{where}: {name}() returned {out!r}; expected {want}") from None
-    if not all(math.isfinite(v) for v in values):
-        raise PluginError(f"{where}: {name}() returned a non-finite value {out!r}")
-    return values[0] if n == 1 else values
+        raise PluginError(f"{where}: {name}() returned {shown(out)}; expected {want}") from None
+    # x - x == 0.0 is False for NaN and +-inf only: cheaper than math.isfinite (a call)
+    if n == 1:
+        finite = values - values == 0.0
+    elif n == 2:  # a law's commands, once per step: no generator
+        a, b = values
+        finite = a - a == 0.0 and b - b == 0.0
+    else:
+        finite = all(math.isfinite(v) for v in values)
+    if not finite:
+        raise PluginError(f"{where}: {name}() returned a non-finite value {shown(out)}")
+    return values
 
 
 def _guard(fn: Callable, n: int, where: str, name: str) -> Callable:
@@ -249,7 +340,7 @@ def _guard(fn: Callable, n: int, where: str, name: str) -> Callable:
             out = fn(*args)
         except WmrError:
             raise
-        except Exception as exc:
+        except FAULTS as exc:
             raise PluginError(
                 f"{where}: {name}() raised {type(exc).__name__}: {_line(exc)}"
             ) from exc
@@ -354,7 +445,7 @@ class Registry:
             raise PluginError(
                 f"{self.field}: {spec!r}{label} rejects its params: {_line(exc)}"
             ) from None
-        except Exception as exc:
+        except FAULTS as exc:  # sys.exit() in __init__ too
             raise PluginError(
                 f"{self.field}: {spec!r}{label} rejects its params "
                 f"{dict(kwargs)!r}: {type(exc).__name__}: {_line(exc)}"

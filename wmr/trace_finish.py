@@ -8,9 +8,9 @@ import json
 
 import numpy as np
 
-from wmr.controller_checks import label, name_of
-from wmr.errors import PluginError
+from wmr.controller_checks import metadata_error, name_of
 from wmr.plants.base import Plant
+from wmr.plugins import FAULTS
 from wmr.scenario import Scenario
 from wmr.trace import Trace
 
@@ -55,11 +55,8 @@ def metadata(sc: Scenario, plant: Plant, controller, n: int) -> dict:
         try:
             ctrl = controller.metadata()
             json.dumps(ctrl, allow_nan=False)  # it goes into trace.npz as JSON
-        except Exception as exc:
-            raise PluginError(
-                f"controller: {label(controller)}.metadata() must return a "
-                f"JSON-serializable dict of finite values: {exc}"
-            ) from None
+        except FAULTS as exc:  # sys.exit() in metadata() too
+            raise metadata_error(controller, exc) from None
     return run_metadata(sc, robot, plant.actuator, n, ctrl, plant.metadata())
 
 

@@ -32,7 +32,9 @@ from collections.abc import Mapping
 import numpy as np
 
 from wmr.api import MODE_FIELDS, STATE_FIELDS
+from wmr.controller_checks import checked_torques, is_builtin, label, metadata_error
 from wmr.errors import ConfigError, DivergedError
+from wmr.plugins import FAULTS
 
 #: The action box [N m] per wheel of a scenario with an unlimited torque source (the paper
 #: presets): the paper's largest steady torques are ~2 N m; larger values are still applied.
@@ -231,6 +233,7 @@ class EnvCore:
             from wmr.paper_controller import make_controller
 
             self.controller = make_controller(sc, self.robot)
+            self._check_base = not is_builtin(self.controller)
             recorder = _Recorder(
                 self.controller, {"name": "residual", "base": _meta(self.controller)}
             )
@@ -255,8 +258,18 @@ class EnvCore:
         m = self.measurement = next(self._gen)
         self.last = (0.0, 0.0)
         if self.controller is not None:
-            self.controller.reset(m)
+            self._call(self.controller.reset, m.step, m)
         return m
+
+    def _call(self, fn, k: int, *args):
+        """``fn(*args)`` of the residual's base controller at step ``k``: what it raises
+        (sys.exit() too) as wmr.loop.run reports it."""
+        try:
+            return fn(*args)
+        except FAULTS as exc:
+            from wmr.loop import controller_error
+
+            raise controller_error(self.controller, k, self.dt, exc) from exc
 
     def _torques(self, action) -> tuple[float, float]:
         a = np.asarray(action, dtype=float).reshape(-1)
@@ -269,12 +282,11 @@ class EnvCore:
         self.last = (tau_r, tau_l)
         if self.controller is not None:  # the residual's base: errors as in wmr.loop.run
             m = self.measurement
-            try:
-                b_r, b_l = self.controller.compute(m)
-            except Exception as exc:
-                from wmr.loop import controller_error
-
-                raise controller_error(self.controller, m.step, self.dt, exc) from exc
+            tau = self._call(self.controller.compute, m.step, m)
+            if self._check_base:  # a plug-in's: two finite numbers, as the loop holds it to
+                b_r, b_l = checked_torques(tau, label(self.controller), m.step, self.dt)
+            else:
+                b_r, b_l = tau
             if b_r - b_r != 0.0 or b_l - b_l != 0.0:  # NaN or inf: the base loop diverged
                 raise DivergedError(
                     m.t,
@@ -300,8 +312,8 @@ class EnvCore:
         except DivergedError as exc:
             return self._end(f"diverged: {exc.cause}", exc.trace)
         self.measurement = m  # the loop's one Measurement, updated in place
-        if self._applied is not None:
-            self._applied(m.tau_r_applied, m.tau_l_applied)
+        if self._applied is not None:  # the step the torques were applied over
+            self._call(self._applied, m.step - 1, m.tau_r_applied, m.tau_l_applied)
         reward, error2 = self.reward(m)
         info = self.info(m, error2)
         if abs(m.x) > self.floor[0] or abs(m.y) > self.floor[1]:
@@ -416,7 +428,12 @@ class _ArraysHolder:
 
 def _meta(controller) -> dict:
     meta = getattr(controller, "metadata", None)
-    return meta() if meta is not None else {"name": type(controller).__name__}
+    if meta is None:
+        return {"name": type(controller).__name__}
+    try:
+        return meta()
+    except FAULTS as exc:  # sys.exit() too, as wmr.trace_finish.metadata says it
+        raise metadata_error(controller, exc) from None
 
 
 def _applied_hook(controller):

@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass, field
 
 from wmr.errors import one_line
+from wmr.plugins import FAULTS, what
 
 
 def batching():
@@ -83,9 +84,12 @@ def run_batch(task: Task) -> Outcome:
             nthread=task.nthread,
             progress=False,
         )
-    except Exception as exc:  # any error of the batch is its rows' error, not the sweep's end
+    # any error of the batch is its rows' error, not the sweep's end; a SystemExit too (a
+    # plug-in's sys.exit() is a PluginError where it is called: this is the last line, for
+    # one that escaped, which would otherwise end a pool worker's task and then the sweep)
+    except FAULTS as exc:
         return Outcome.failed(
-            task, f"{type(exc).__name__}: {one_line(exc, 300)}", time.perf_counter() - t0
+            task, f"{type(exc).__name__}: {one_line(what(exc), 300)}", time.perf_counter() - t0
         )
     n = len(task.indices)
     status = [str(s) for s in res.status]
