@@ -205,9 +205,10 @@ def load_object(spec: str, where: str, path: Iterable[str] = ()):
 
 def what(exc: BaseException) -> str:
     """What ``exc`` says, for a message: its str(), but a SystemExit as the call that raised
-    it, ``sys.exit(3)`` (its str() is the bare exit code, ``3``, or nothing for ``sys.exit()``)."""
+    it, ``sys.exit(3)`` (its str() is the bare exit code, ``3``, or nothing for ``sys.exit()``;
+    the code quoted as :func:`shown` quotes a return)."""
     if isinstance(exc, SystemExit):
-        return "sys.exit()" if exc.code is None else f"sys.exit({exc.code!r})"
+        return "sys.exit()" if exc.code is None else f"sys.exit({shown(exc.code)})"
     return str(exc)
 
 
