@@ -748,3 +748,34 @@ def test_the_line_says_the_exit_as_the_call_that_raised_it(code, says):
     """str(SystemExit(3)) is a bare "3" (nothing for sys.exit()): the line quotes the call."""
     assert what(SystemExit(code)) == says
     assert what(ValueError("as str()")) == "as str()"
+
+
+@pytest.mark.parametrize(
+    "ret,says",
+    [
+        ("('0.25', 0.0)", "returned ('0.25', 0.0) {at}; expected two numbers (tau_r, tau_l) [N m]"),
+        ("b'ab'", "returned b'ab' {at}; expected two numbers (tau_r, tau_l) [N m]"),
+        ("(math.nan, 0.0)", "returned a non-finite torque (nan, 0.0) {at}"),
+    ],
+)
+def test_the_residuals_plugin_base_is_held_to_the_loops_check(tmp_path, ret, says):
+    """In residual mode the base plug-in controller's torques are checked as wmr.loop.run
+    checks them (before, '0.25' was a bare TypeError in step() and NaN a terminated
+    episode): a PluginError from the step() of step AT, the loop's words."""
+    pytest.importorskip("gymnasium")
+    from wmr.envs import WmrEnv
+
+    toml, _ = write(tmp_path, "controller.kind", "Ctl", return_at="compute", ret=ret)
+    sc = S.load(toml)
+    with pytest.raises(PluginError) as info:
+        loop.run(sc, "ideal")
+    line = f"controller: 'Ctl' {says.format(at=f'at step {AT} ({T_AT})')}"
+    assert str(info.value) == line
+    env = WmrEnv(sc, "ideal", action="residual")
+    env.reset()
+    for _ in range(AT):
+        env.step(np.zeros(2))
+    with pytest.raises(PluginError) as info:
+        env.step(np.zeros(2))
+    assert str(info.value) == line
+    env.close()
