@@ -41,7 +41,9 @@ from numbers import Complex, Number, Real
 import numpy as np
 
 from wmr.api import MODE_FIELDS, STATE_FIELDS
+from wmr.controller_checks import checked_torques, is_builtin, label, metadata_error
 from wmr.errors import ConfigError, DivergedError
+from wmr.plugins import FAULTS
 
 #: The action box [N m] per wheel of a scenario with an unlimited torque source (the paper
 #: presets): the paper's largest steady torques are ~2 N m; larger values are still applied.
@@ -240,6 +242,7 @@ class EnvCore:
             from wmr.paper_controller import make_controller
 
             self.controller = make_controller(sc, self.robot)
+            self._check_base = not is_builtin(self.controller)
             recorder = _Recorder(
                 self.controller, {"name": "residual", "base": _meta(self.controller)}
             )
@@ -264,11 +267,21 @@ class EnvCore:
         m = self.measurement = next(self._gen)
         self.last = (0.0, 0.0)
         if self.controller is not None:
-            self.controller.reset(m)
+            self._call(self.controller.reset, m.step, m)
         # the state a divergence at step 0 stays in (step() keeps those of each later one)
         self._reward, self._error2 = self.reward(m)
         self._d_v, self._d_w = self.plant.d_v, self.plant.d_w
         return m
+
+    def _call(self, fn, k: int, *args):
+        """``fn(*args)`` of the residual's base controller at step ``k``: what it raises
+        (sys.exit() too) as wmr.loop.run reports it."""
+        try:
+            return fn(*args)
+        except FAULTS as exc:
+            from wmr.loop import controller_error
+
+            raise controller_error(self.controller, k, self.dt, exc) from exc
 
     def _torques(self, action) -> tuple[float, float]:
         """The wheel torques [N m] ``action`` asks for. A malformed action (not two real
@@ -289,12 +302,11 @@ class EnvCore:
         self.last = (tau_r, tau_l)
         if self.controller is not None:  # the residual's base: errors as in wmr.loop.run
             m = self.measurement
-            try:
-                b_r, b_l = self.controller.compute(m)
-            except Exception as exc:
-                from wmr.loop import controller_error
-
-                raise controller_error(self.controller, m.step, self.dt, exc) from exc
+            tau = self._call(self.controller.compute, m.step, m)
+            if self._check_base:  # a plug-in's: two finite numbers, as the loop holds it to
+                b_r, b_l = checked_torques(tau, label(self.controller), m.step, self.dt)
+            else:
+                b_r, b_l = tau
             if b_r - b_r != 0.0 or b_l - b_l != 0.0:  # NaN or inf: the base loop diverged
                 raise DivergedError(
                     m.t,
@@ -357,8 +369,8 @@ class EnvCore:
             self.done = True
             raise
         self.measurement = m  # the loop's one Measurement, updated in place
-        if self._applied is not None:
-            self._applied(m.tau_r_applied, m.tau_l_applied)
+        if self._applied is not None:  # the step the torques were applied over
+            self._call(self._applied, m.step - 1, m.tau_r_applied, m.tau_l_applied)
         reward, error2 = self.reward(m)
         info = self.info(m, error2)
         if abs(m.x) > self.floor[0] or abs(m.y) > self.floor[1]:
@@ -505,7 +517,12 @@ def _real(x) -> bool:
 
 def _meta(controller) -> dict:
     meta = getattr(controller, "metadata", None)
-    return meta() if meta is not None else {"name": type(controller).__name__}
+    if meta is None:
+        return {"name": type(controller).__name__}
+    try:
+        return meta()
+    except FAULTS as exc:  # sys.exit() too, as wmr.trace_finish.metadata says it
+        raise metadata_error(controller, exc) from None
 
 
 def _applied_hook(controller):
