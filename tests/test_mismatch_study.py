@@ -1,5 +1,6 @@
 """The model-mismatch study (wmr.studies.mismatch, ``wmr study mismatch``): its runs against
-the sampled closed loop's prediction (true plant, nominal-model observer, eq. 22 at dt)."""
+the sampled closed loop's prediction (true plant, nominal-model observer, eq. 22 at dt;
+wmr.studies.mismatch_model) and its report (wmr.studies.mismatch_report)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,9 @@ import pytest
 from wmr import batch, cli, presets
 from wmr.stability import predict
 from wmr.studies import mismatch as M
+from wmr.studies import mismatch_model as MM
+from wmr.studies import mismatch_report as MR
+from wmr.studies.scenarios import OBSERVERS
 
 # Short runs for the ripple check: the fit window is the last 1 s of 2 s (20 periods at
 # 20 Hz, 10 at 10 Hz) after the start transient; the trend fit absorbs the transient's tail.
@@ -26,8 +30,8 @@ def ripple_runs():
     """Per observer, one batch on the ideal plant: both channels at RIPPLE_RATIOS with the
     paper's disturbance; ``[(scenario, channel, trace)]``."""
     out = {}
-    for kind in M.OBSERVERS:
-        cases = [(ch, q) for ch in M.CHANNELS for q in RIPPLE_RATIOS]
+    for kind in OBSERVERS:
+        cases = [(ch, q) for ch in MM.CHANNELS for q in RIPPLE_RATIOS]
         runs = [M.mismatch_scenario(kind, ch, q, "paper", duration=2.0) for ch, q in cases]
         res = batch.run(runs, "ideal", keep_traces="all", progress=False)
         assert res.status == ["completed"] * len(runs)
@@ -37,7 +41,7 @@ def ripple_runs():
     return out
 
 
-@pytest.mark.parametrize("kind", M.OBSERVERS)
+@pytest.mark.parametrize("kind", OBSERVERS)
 def test_ideal_plant_is_the_predicted_sampled_loop(ripple_runs, kind):
     """The ideal plant's e' is the linear loop ``s+ = Phi s + b_d dbar`` iterated from the
     run's initial state, sample for sample: the derivation of the disturbance column and of
@@ -46,10 +50,10 @@ def test_ideal_plant_is_the_predicted_sampled_loop(ripple_runs, kind):
     for sc, ch, tr in ripple_runs[kind]:
         assert M._clipped_time(tr, sc.control_dt) == 0.0  # the loop is linear throughout
         de = tr[ch] - tr[f"{ch}_ref"]
-        np.testing.assert_allclose(de, M.predicted_errors(sc, ch), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(de, MM.predicted_errors(sc, ch), rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("kind", M.OBSERVERS)
+@pytest.mark.parametrize("kind", OBSERVERS)
 def test_measured_ripple_on_the_ideal_plant_is_the_predicted_frequency_response(ripple_runs, kind):
     """The measured amplitude of e' at the disturbance frequency equals the frequency response
     of the sampled loop (disturbance step-mean to e' at z = e^{jw dt}) to 1e-6 relative: the
@@ -58,10 +62,10 @@ def test_measured_ripple_on_the_ideal_plant_is_the_predicted_frequency_response(
     fit over this window (measured on the linear loop itself); what is left is the
     prediction's error."""
     for sc, ch, tr in ripple_runs[kind]:
-        _, f, _ = M.channel_disturbance(sc, ch)
+        _, f, _ = MM.channel_disturbance(sc, ch)
         band = SHORT.settle_band * 1.9
         meas = M.measure(tr["t"], tr[ch] - tr[f"{ch}_ref"], f, SHORT, band)
-        pred = M.predicted_ripple(sc, ch)
+        pred = MM.predicted_ripple(sc, ch)
         assert pred > 5e-6
         assert meas["ripple"] == pytest.approx(pred, rel=1e-6), (sc.name, meas["ripple"], pred)
 
@@ -73,7 +77,7 @@ def test_mismatch_changes_the_ripple_and_none_is_indifferent_to_the_model(ripple
     the model error: the estimate's residual is (1 - q) of the disturbance at low q)."""
 
     def ripple(kind, ch, q):
-        return M.predicted_ripple(M.mismatch_scenario(kind, ch, q, "paper"), ch)
+        return MM.predicted_ripple(M.mismatch_scenario(kind, ch, q, "paper"), ch)
 
     assert ripple("none", "v", 0.5) == pytest.approx(ripple("none", "v", 2.0), rel=2e-3)
     assert ripple("tde", "v", 0.5) > 1.9 * ripple("tde", "v", 1.0)
@@ -82,14 +86,14 @@ def test_mismatch_changes_the_ripple_and_none_is_indifferent_to_the_model(ripple
 def test_fast_spectral_radius_is_the_scenarios_prediction():
     """The boundary search's direct ``_rho`` is wmr.stability.predict of the study's own
     scenario (same matrix: exactly equal), and the base preset's step is the module's."""
-    true = M.true_robot()
-    assert presets.get(M.BASE_PRESET).control_dt == M._DT
-    for kind in M.OBSERVERS:
-        for i, ch in enumerate(M.CHANNELS):
+    true = MM.true_robot()
+    assert presets.get(MM.BASE_PRESET).control_dt == MM._DT
+    for kind in OBSERVERS:
+        for i, ch in enumerate(MM.CHANNELS):
             for q in (0.3, 1.0, 1.99, 2.5):
                 sc = M.mismatch_scenario(kind, ch, q, "off")
                 rho = predict(sc, sc.nominal.of(true), true).spectral_radius[i]
-                assert M._rho(kind, ch, q, true) == rho
+                assert MM._rho(kind, ch, q, true) == rho
 
 
 def test_tde_boundary_is_where_rho_crosses_one_and_brackets_the_divergence():
@@ -107,9 +111,9 @@ def test_tde_boundary_is_where_rho_crosses_one_and_brackets_the_divergence():
         boundary_offsets=(-0.01, 0.01),
         boundary_duration=1.5,
     )
-    (b,) = M.predicted_boundaries("tde", "v", cfg)
+    (b,) = MM.predicted_boundaries("tde", "v", cfg)
     assert 1.99 < b < 2.0
-    assert M._rho("tde", "v", b, M.true_robot()) == pytest.approx(1.0, abs=1e-9)
+    assert MM._rho("tde", "v", b, MM.true_robot()) == pytest.approx(1.0, abs=1e-9)
     rows = M.boundary_study(cfg)
     assert [(r["ratio"] < b, r["status"]) for r in rows] == [
         (True, "completed"),
@@ -117,7 +121,7 @@ def test_tde_boundary_is_where_rho_crosses_one_and_brackets_the_divergence():
     ]
     assert rows[1]["growth_measured"] == pytest.approx(rows[1]["spectral_radius"], abs=1e-3)
     assert rows[1]["spectral_radius"] > 1.01
-    (summary,) = M.boundary_summary(rows)
+    (summary,) = MR.boundary_summary(rows)
     assert summary["brackets"]
     assert summary["last_completed"] < b < summary["first_diverged"]
 
@@ -134,7 +138,7 @@ def test_ratio_one_runs_are_the_plain_preset(kind, channel, disturbance):
     """At q = 1 a study run is the tuned-velocity preset with the observer kind swapped (and
     without the disturbance for "off": zero-amplitude sinusoids add exact zeros), bit for
     bit: the nominal model set to the truth, the gains scaled by 1.0."""
-    base = presets.get(M.BASE_PRESET)
+    base = presets.get(MM.BASE_PRESET)
     plain = replace(base, observer=replace(base.observer, kind=kind))
     if disturbance == "off":
         plain = replace(plain, disturbances=())
@@ -208,3 +212,43 @@ def test_measure_settling_and_steady_error():
     assert m["steady_error"] == pytest.approx(np.mean(np.abs(de[5:])))
     de[-1] = 0.2
     assert math.isnan(M.measure(t, de, 5.0, cfg, band=0.1)["settling_time"])
+
+
+def _boundary_row(ratio: float, status: str) -> dict:
+    """A boundary run's row (wmr.studies.mismatch.boundary_study's keys) at an upper
+    boundary q = 2 of the TDE on v."""
+    return {
+        "plant": "ideal",
+        "observer": "tde",
+        "channel": "v",
+        "boundary_pred": 2.0,
+        "offset": ratio / 2.0 - 1.0,
+        "ratio": ratio,
+        "spectral_radius": 1.01,
+        "status": status,
+        "error": "",
+        "growth_measured": math.nan,
+        "duration": 1.0,
+    }
+
+
+def test_report_says_when_no_boundary_run_completed():
+    """Every boundary run diverged (a boundary predicted too high): the report says "no run
+    completed" in the paragraph and "none" in the table, never a ratio of "nan"."""
+    brows = [_boundary_row(1.98, "diverged"), _boundary_row(2.02, "diverged")]
+    (b,) = MR.boundary_summary(brows)
+    assert math.isnan(b["last_completed"]) and b["first_diverged"] == 1.98
+    assert not b["brackets"]
+    assert MR.keep_paragraph([], [b], M.QUICK_MISMATCH) == [
+        "- tde on v (ideal): unstable above q = 2 (predicted); measured: no run completed, "
+        "diverged at 1.98."
+    ]
+    lines = MR.mismatch_summary([], brows, M.QUICK_MISMATCH)
+    assert "| ideal | tde | v | 2 | upper | none | 1.98 | no |" in lines
+    assert not any("completed at nan" in line for line in lines)
+    # and when one completed and none diverged, both are said as before
+    brows = [_boundary_row(1.98, "completed"), _boundary_row(2.02, "completed")]
+    assert MR.keep_paragraph([], MR.boundary_summary(brows), M.QUICK_MISMATCH) == [
+        "- tde on v (ideal): unstable above q = 2 (predicted); measured: completed at 2.02, "
+        f"no run diverged within {M.QUICK_MISMATCH.boundary_duration:g} s."
+    ]

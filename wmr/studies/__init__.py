@@ -26,7 +26,8 @@ One module per study, all re-exported here (``from wmr import studies`` keeps wo
 - :mod:`wmr.studies.saturation`: the saturation study (motor limits and anti-windup) and its
   outputs;
 - :mod:`wmr.studies.mismatch`: the model-mismatch study (a wrong nominal inertia, against the
-  sampled loop's prediction) and its outputs;
+  sampled loop's prediction, :mod:`wmr.studies.mismatch_model`), its outputs in
+  :mod:`wmr.studies.mismatch_report`;
 - :mod:`wmr.studies.writers`: the CSV / JSON helpers they share.
 
 A new study is a module here that builds its scenarios with :func:`straight_line` and writes
@@ -37,7 +38,8 @@ catalogue, :func:`wmr.presets.catalog`, imports it).
 # ``_X as _X``: private helpers re-exported on purpose, reachable as ``wmr.studies._X`` as before
 # the split.
 from wmr.studies import mismatch as mismatch
-from wmr.studies.mismatch import QUICK_MISMATCH, MismatchConfig, mismatch_study, write_mismatch
+from wmr.studies.mismatch import QUICK_MISMATCH, MismatchConfig, mismatch_study
+from wmr.studies.mismatch_report import write_mismatch
 from wmr.studies.noise import (
     NOISE_TEXT,
     QUICK_NOISE,
