@@ -75,7 +75,7 @@ on what it believes: the tuned gains (wn = 0.8 / 0.6 rad/s, zeta = 0.7) on m_n, 
 on m_n; at q = 1 each run is the preset. Measured on the varied channel's e' = v - v_d (or
 omega - omega_d): steady error = mean |e'| over the last {window:g} s; ripple = the amplitude
 at the disturbance's frequency (20 Hz on v, 10 Hz on omega; least squares over an integer
-number of periods with a quadratic trend); settling = when |e'| last leaves a band of
+number of periods beside a degree-8 Legendre trend); settling = when |e'| last leaves a band of
 {band:g} x the initial error (0.038 m/s, 0.02 rad/s). Predicted ("pred"): the channel's
 sampled closed loop (true plant, nominal-model observer and eq. 22 at dt; `wmr.stability`),
 its spectral radius rho, its frequency response from the disturbance's step-mean to e' at the
@@ -134,6 +134,11 @@ def _bracket_cell(q: float) -> str:
 
 def _rel(a: float, b: float) -> float:
     return abs(a / b - 1.0) if b != 0.0 and math.isfinite(a) and math.isfinite(b) else math.nan
+
+
+def _dev(x: float) -> str:
+    """A deviation for the prose: "not measured" where no run had one (never "nan")."""
+    return f"{x:.2e}" if math.isfinite(x) else "not measured (no run had one)"
 
 
 def agreement(rows: list[dict]) -> dict:
@@ -266,8 +271,8 @@ def mismatch_summary(rows: list[dict], brows: list[dict], cfg: MismatchConfig) -
             "### Measured / predicted on the ideal plant",
             "",
             f"Over the {agree['runs']} stable runs whose motors did not clip, the largest "
-            f"relative deviation: ripple {agree['ripple']:.2e}, steady error "
-            f"{agree['steady_error']:.2e}, settling time {agree['settling_time']:.2e}.",
+            f"relative deviation: ripple {_dev(agree['ripple'])}, steady error "
+            f"{_dev(agree['steady_error'])}, settling time {_dev(agree['settling_time'])}.",
             "",
         ]
     bsum = boundary_summary(brows)
