@@ -170,32 +170,49 @@ def _observer_matrices(kind: str, m: float, dt: float, gamma: float, eso_bandwid
     raise ValueError(f"observer kind {kind!r}")
 
 
-def _loop_system(z: complex, obs, m: float, kp: float, kd: float, dt: float):
+def _loop_system(
+    z: complex,
+    obs,
+    m: float,
+    kp: float,
+    kd: float,
+    dt: float,
+    actuator_delay: int = 0,
+    measurement_delay: int = 0,
+    step_mean: bool = False,
+):
     """The sampled loop at ``z`` as ``M x = rhs`` with unknowns ``x = [X (observer state, n),
     DE, TAU, DH]`` (e', tau, delta_hat); ``rhs`` is returned zero for the caller to drive.
 
     Rows: observer ``(z I - A) X - B [TAU, E'_meas] = 0``; plant ``m (z - 1) DE - dt TAU =
     -dt DBAR``; controller ``TAU - DH + (kp ti + kd) E'_meas = 0`` with the trapezoidal
     integral ``E = ti E'``, ``ti = dt/2 (z + 1)/(z - 1)``; output ``DH - C X - D [TAU,
-    E'_meas] = 0``. Measurement noise enters through ``E'_meas = DE + N``.
+    E'_meas] = 0``. Measurement noise enters through ``E'_meas = H DE + N``.
+
+    Delays (``[actuator] delay``, ``[sensors] delay``, whole control steps): the plant is driven
+    by ``z^-Ka TAU`` while the observer goes on with ``TAU`` (it does not know the delay), and
+    the controller sees ``H = z^-Km`` of the true e'. ``step_mean``: the velocity is the
+    encoders' mean over the last step, ``H = z^-Km (1 + z^-1) / 2`` (exact without disturbance:
+    the held torque makes e' linear over the step).
     """
     a_o, b_o, c_o, d_o = obs
     n = a_o.shape[0]
     ti = 0.5 * dt * (z + 1.0) / (z - 1.0)
     ide, itau, idh = n, n + 1, n + 2
     M_ = np.zeros((n + 3, n + 3), dtype=complex)
+    h = z ** (-measurement_delay) * ((1.0 + 1.0 / z) / 2.0 if step_mean else 1.0)
     M_[:n, :n] = z * np.eye(n) - a_o
     M_[:n, itau] = -b_o[:, 0]
-    M_[:n, ide] = -b_o[:, 1]
+    M_[:n, ide] = -b_o[:, 1] * h
     M_[n, ide] = m * (z - 1.0)
-    M_[n, itau] = -dt
+    M_[n, itau] = -dt * z ** (-actuator_delay)
     M_[n + 1, itau] = 1.0
     M_[n + 1, idh] = -1.0
-    M_[n + 1, ide] = kp * ti + kd
+    M_[n + 1, ide] = (kp * ti + kd) * h
     M_[n + 2, idh] = 1.0
     M_[n + 2, :n] = -c_o[0]
     M_[n + 2, itau] = -d_o[0, 0]
-    M_[n + 2, ide] = -d_o[0, 1]
+    M_[n + 2, ide] = -d_o[0, 1] * h
     return M_, np.zeros(n + 3, dtype=complex), (ide, itau, idh), ti
 
 
@@ -208,6 +225,8 @@ def discrete_response(
     dt: float = 0.001,
     gamma: float = 20.0,
     eso_bandwidth: float = 40.0,
+    actuator_delay: int = 0,
+    measurement_delay: int = 0,
 ) -> dict:
     """Exact steady response of the sampled loop of wmr.loop on the ideal plant to
     ``delta = A sin(w t)``, per unit A: ``ripple = |e'_k|/A``, ``estimation = |dbar_k -
@@ -217,6 +236,9 @@ def discrete_response(
     Per step: ``m (e'_{k+1} - e'_k) = dt (tau_k - dbar_k)``, ``e_k`` the trapezoidal integral of
     ``e'``, ``tau_k = delta_hat_k - kp e_k - kd e'_k``; ``dbar_k = A e^{jw t_k} (z - 1)/(jw dt)``
     with ``z = e^{jw dt}``. Solved as a linear system per frequency (:func:`_loop_system`).
+    ``actuator_delay``, ``measurement_delay``: whole control steps (the plant gets ``z^-Ka
+    tau``, the controller sees ``z^-Km e'``; ``torque`` is the command). A loop that is not
+    stable has no steady response: the values are then what the formula gives, meaningless.
     """
     obs = _observer_matrices(kind, m, dt, gamma, eso_bandwidth)
     freqs = np.atleast_1d(np.asarray(freq_hz, dtype=float))
@@ -225,7 +247,9 @@ def discrete_response(
         w = 2.0 * math.pi * f
         z = complex(math.cos(w * dt), math.sin(w * dt))
         dbar = (z - 1.0) / (1j * w * dt)
-        M_, rhs, (ide, itau, idh), _ = _loop_system(z, obs, m, kp, kd, dt)
+        M_, rhs, (ide, itau, idh), _ = _loop_system(
+            z, obs, m, kp, kd, dt, actuator_delay, measurement_delay
+        )
         rhs[ide] = -dt * dbar  # the plant row, driven by the disturbance
         sol = np.linalg.solve(M_, rhs)
         out["ripple"].append(abs(sol[ide]))
@@ -243,11 +267,21 @@ def noise_response(
     gamma: float = 20.0,
     eso_bandwidth: float = 40.0,
     n_freq: int = 4096,
+    *,
+    actuator_delay: int = 0,
+    measurement_delay: int = 0,
+    step_mean: bool = False,
+    differenced: bool = False,
 ) -> dict[str, float]:
     """RMS of ``delta_hat``, ``tau`` and the true ``e'`` per unit RMS of white measurement noise
     on ``e'`` (the controller and observer see ``e' + n_k``; no disturbance), for the sampled
     loop on the ideal plant: ``sqrt(mean over theta of |H(e^{j theta})|^2)`` (Parseval).
-    Units: [N/(m/s)] on the v channel, [N m/(rad/s)] on omega."""
+    Units: [N/(m/s)] on the v channel, [N m/(rad/s)] on omega.
+
+    ``actuator_delay``, ``measurement_delay``, ``step_mean``: as :func:`_loop_system` (the
+    noise is added after the delay, as wmr.loop adds it). ``differenced``: the noise is ``n_k =
+    w_{k-1} - w_k`` of a white ``w`` of unit RMS (a quantized speed: the count error of the
+    angle differenced over the step), ``|1 - z^-1|^2`` on its spectrum (RMS sqrt(2))."""
     obs = _observer_matrices(kind, m, dt, gamma, eso_bandwidth)
     b_o, d_o = obs[1], obs[3]
     n = b_o.shape[0]
@@ -256,11 +290,14 @@ def noise_response(
     acc = {"delta_hat": 0.0, "tau": 0.0, "de": 0.0}
     for th in thetas:
         z = complex(math.cos(th), math.sin(th))
-        M_, rhs, (ide, itau, idh), ti = _loop_system(z, obs, m, kp, kd, dt)
-        # the noise N = 1 enters every row that uses the measured e'
-        rhs[:n] = b_o[:, 1]
-        rhs[n + 1] = -(kp * ti + kd)
-        rhs[n + 2] = d_o[0, 1]
+        M_, rhs, (ide, itau, idh), ti = _loop_system(
+            z, obs, m, kp, kd, dt, actuator_delay, measurement_delay, step_mean
+        )
+        # the noise N enters every row that uses the measured e'
+        nz = (1.0 - 1.0 / z) if differenced else 1.0
+        rhs[:n] = b_o[:, 1] * nz
+        rhs[n + 1] = -(kp * ti + kd) * nz
+        rhs[n + 2] = d_o[0, 1] * nz
         sol = np.linalg.solve(M_, rhs)
         acc["delta_hat"] += abs(sol[idh]) ** 2
         acc["tau"] += abs(sol[itau]) ** 2

@@ -80,6 +80,7 @@ def cmd_study(args) -> int:
         print(f"  {msg}", flush=True)
 
     ncfg = replace(S.QUICK_NOISE if args.quick else S.NoiseConfig(), plants=tuple(plants))
+    axes = S.sensors.QUICK_AXES if args.quick else S.sensors.SensorAxes()
     wall = {}
     t0 = time.perf_counter()
     with R.OutputDir(out, force=args.force) as tmp:
@@ -88,17 +89,22 @@ def cmd_study(args) -> int:
                 S.QUICK_REJECTION if args.quick else S.RejectionConfig(), plants=tuple(plants)
             )
             rows = S.rejection_study(cfg, progress=say)
+            sensor_rows = S.sensors.rejection_sensor_study(cfg, axes, progress=say)
             wall["rejection"] = time.perf_counter() - t0
             noise_rows = S.noise_study(ncfg, progress=say)
+            noise_sensor_rows = S.sensors.noise_sensor_study(ncfg, axes, progress=say)
             wall["noise"] = time.perf_counter() - t0 - wall["rejection"]
-            files = S.write_rejection(tmp, rows, cfg, noise_rows, ncfg)
+            files = S.write_rejection(
+                tmp, rows, cfg, noise_rows, ncfg, sensor_rows, noise_sensor_rows, axes
+            )
         elif args.name == "saturation":  # wmr.studies.saturation
             files = S.saturation.run_command(tmp, plants, args.quick, progress=say)
             wall["saturation"] = time.perf_counter() - t0
         else:
             rows = S.noise_study(ncfg, progress=say)
+            noise_sensor_rows = S.sensors.noise_sensor_study(ncfg, axes, progress=say)
             wall["noise"] = time.perf_counter() - t0
-            files = S.write_noise(tmp, rows, ncfg)
+            files = S.write_noise(tmp, rows, ncfg, sensor_rows=noise_sensor_rows, axes=axes)
     # wall times on stdout only: summary.md stays identical across reruns
     print(
         f"study {args.name}: {', '.join(plants)}; "

@@ -280,3 +280,51 @@ def saturation(rows: Sequence[dict], limit: float | None = None) -> Figure:
         fontsize="medium",
     )
     return fig
+
+
+def noise_sensors(rows: Sequence[dict]) -> Figure:
+    """Noise study on the sensor axes (v channel): rms torque per observer against the actuator
+    delay (hollow: the loop is predicted unstable) and against the encoder resolution
+    (markers: measured; dashed: the white count-error model)."""
+    fig, ax = _figure(1, 2, height=3.6, width=11.0)
+    observers = list(dict.fromkeys(r["observer"] for r in rows))
+    plant = rows[0]["plant"]
+    for n, kind in enumerate(observers):
+        color = f"C{n}"
+        sel = [
+            r for r in rows if r["observer"] == kind and r["channel"] == "v" and r["plant"] == plant
+        ]
+        d = [r for r in sel if r["axis"] == "actuator_delay"]
+        a = ax[0, 0]
+        a.plot([r["level"] for r in d], [r["rms_tau"] for r in d], "-", color=color, label=kind)
+        for r in d:
+            a.plot(
+                r["level"],
+                r["rms_tau"],
+                "o",
+                color=color,
+                mfc=color if r["stable_predicted"] else "none",
+            )
+        q = [r for r in sel if r["axis"] == "counts_per_rev" and r["level"] is not None]
+        a = ax[0, 1]
+        a.plot([r["level"] for r in q], [r["rms_tau"] for r in q], "o", color=color, label=kind)
+        a.plot(
+            [r["level"] for r in q],
+            [np.nan if r["rms_tau_predicted"] is None else r["rms_tau_predicted"] for r in q],
+            "--",
+            color=color,
+        )
+    ax[0, 0].set_xlabel("actuator delay [control steps]")
+    ax[0, 1].set_xlabel("encoder counts per revolution")
+    ax[0, 1].set_xscale("log", base=2)
+    for a in ax[0]:
+        a.set_yscale("log")
+        a.set_ylabel("rms tau_v [N]")
+        a.grid(True, which="both", alpha=0.3)
+        a.legend(loc="best", fontsize="x-small")
+    fig.suptitle(
+        f"Noise study with sensors ({plant} plant): delay (hollow: predicted unstable) and "
+        "quantization (dashed: white count-error model)",
+        fontsize="medium",
+    )
+    return fig

@@ -25,6 +25,8 @@ One module per study, all re-exported here (``from wmr import studies`` keeps wo
 - :mod:`wmr.studies.noise`: the noise study and its outputs;
 - :mod:`wmr.studies.saturation`: the saturation study (motor limits and anti-windup) and its
   outputs;
+- :mod:`wmr.studies.sensors`: the rejection and noise studies on the sensor axes (actuator
+  delay, encoder quantization);
 - :mod:`wmr.studies.writers`: the CSV / JSON helpers they share.
 
 A new study is a module here that builds its scenarios with :func:`straight_line` and writes
@@ -34,6 +36,7 @@ catalogue, :func:`wmr.presets.catalog`, imports it).
 
 # ``_X as _X``: private helpers re-exported on purpose, reachable as ``wmr.studies._X`` as before
 # the split.
+from wmr.studies import sensors as sensors  # the sensor axes
 from wmr.studies.noise import (
     NOISE_TEXT,
     QUICK_NOISE,

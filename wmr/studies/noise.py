@@ -168,8 +168,19 @@ TDE differentiates the measurement: its gain is ~sqrt(2) m/dt.
 """
 
 
-def write_noise(out: Path, rows: list[dict], cfg: NoiseConfig, summary: bool = True) -> list[str]:
+def write_noise(
+    out: Path,
+    rows: list[dict],
+    cfg: NoiseConfig,
+    summary: bool = True,
+    sensor_rows: list[dict] | None = None,
+    axes=None,
+) -> list[str]:
+    """noise.csv/json/png (and, given ``sensor_rows`` of
+    :func:`wmr.studies.sensors.noise_sensor_study` on ``axes``, noise_sensors.csv/json/png) and
+    summary.md if ``summary``; the names written."""
     from wmr import plots
+    from wmr.studies import sensors as SN
 
     write_rows(out / "noise.csv", rows)
     (out / "noise.json").write_text(
@@ -177,6 +188,10 @@ def write_noise(out: Path, rows: list[dict], cfg: NoiseConfig, summary: bool = T
     )
     plots.save(plots.noise_bars(rows), out / "noise.png")
     files = ["noise.csv", "noise.json", "noise.png"]
+    if sensor_rows:
+        files += SN.write_sensor_rows(out, "noise_sensors", sensor_rows, axes)
+        plots.save(plots.noise_sensors(sensor_rows), out / "noise_sensors.png")
+        files.append("noise_sensors.png")
     if summary:
         lines = [
             "# wmr study noise",
@@ -185,7 +200,22 @@ def write_noise(out: Path, rows: list[dict], cfg: NoiseConfig, summary: bool = T
             "![noise](noise.png)",
             "",
             *noise_summary(rows),
+            *(noise_sensor_lines(sensor_rows, axes) if sensor_rows else []),
         ]
         (out / "summary.md").write_text("\n".join(lines) + "\n")
         files.append("summary.md")
     return files
+
+
+def noise_sensor_lines(sensor_rows: list[dict], axes) -> list[str]:
+    """The summary's section on the sensor axes (:mod:`wmr.studies.sensors`)."""
+    from wmr.studies import sensors as SN
+
+    return [
+        "## With sensors: actuator delay and encoder quantization",
+        "",
+        SN.sensors_text(axes),
+        "![noise with sensors](noise_sensors.png)",
+        "",
+        *SN.noise_sensor_summary(sensor_rows),
+    ]

@@ -23,7 +23,13 @@ from wmr import disturbances as D
 from wmr.params import ObserverParams
 from wmr.report import json_clean, md_table
 from wmr.scenario import Scenario
-from wmr.studies.noise import NOISE_TEXT, NoiseConfig, noise_summary, write_noise
+from wmr.studies.noise import (
+    NOISE_TEXT,
+    NoiseConfig,
+    noise_sensor_lines,
+    noise_summary,
+    write_noise,
+)
 from wmr.studies.scenarios import OBSERVERS, STUDY_V, straight_line
 from wmr.studies.writers import _cfg_dict, _g, write_rows
 from wmr.tuning import TUNED_GAINS, TUNED_OBSERVER
@@ -286,6 +292,9 @@ def write_rejection(
     cfg: RejectionConfig,
     noise_rows: list[dict] | None = None,
     noise_cfg: NoiseConfig | None = None,
+    sensor_rows: list[dict] | None = None,
+    noise_sensor_rows: list[dict] | None = None,
+    axes=None,
 ) -> list[str]:
     """Write rejection.csv/json, the figures and summary.md (plus noise.* if given) into
     the existing directory ``out``; return the file names written. Nothing written depends on
@@ -319,8 +328,20 @@ def write_rejection(
         "",
         *rejection_summary(rows, cfg),
     ]
+    if sensor_rows:
+        from wmr.studies import sensors as SN
+
+        files += SN.write_sensor_rows(out, "rejection_sensors", sensor_rows, axes)
+        lines += [
+            "## With sensors: actuator delay and encoder quantization",
+            "",
+            SN.sensors_text(axes),
+            *SN.rejection_sensor_summary(sensor_rows),
+        ]
     if noise_rows:
-        files += write_noise(out, noise_rows, noise_cfg, summary=False)
+        files += write_noise(
+            out, noise_rows, noise_cfg, summary=False, sensor_rows=noise_sensor_rows, axes=axes
+        )
         lines += [
             "## Noise study",
             "",
@@ -328,6 +349,7 @@ def write_rejection(
             "![noise](noise.png)",
             "",
             *noise_summary(noise_rows),
+            *(noise_sensor_lines(noise_sensor_rows, axes) if noise_sensor_rows else []),
         ]
     (out / "summary.md").write_text("\n".join(lines) + "\n")
     files.append("summary.md")
