@@ -221,10 +221,20 @@ def test_study_cli_quick_writes_figures_data_and_summary(tmp_path, capsys):
         "noise.json",
         "noise.png",
         "summary.md",
+        "rejection_sensors.csv",
+        "rejection_sensors.json",
+        "noise_sensors.csv",
+        "noise_sensors.json",
+        "noise_sensors.png",
     } <= files
     data = json.loads((out / "rejection.json").read_text())
     # 3 frequencies x 4 observers x 2 channels on the ideal plant
     assert len(data["rows"]) == 24 and {r["plant"] for r in data["rows"]} == {"ideal"}
+    # the sensor axes (--quick: 5 Hz): 4 observers x (3 delays + 3 encoders) x 2 channels
+    assert len(json.loads((out / "rejection_sensors.json").read_text())["rows"]) == 48
+    # noise: 4 observers x (3 delays x 2 channels + 3 encoders x the v channel)
+    assert len(json.loads((out / "noise_sensors.json").read_text())["rows"]) == 36
+    assert "With sensors" in (out / "summary.md").read_text()
     assert "dob / none" in (out / "summary.md").read_text()
     rc = cli.main(["study", "nope", "--out", str(tmp_path / "n")])
     err = capsys.readouterr().err
