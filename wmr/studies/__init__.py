@@ -28,6 +28,8 @@ One module per study, all re-exported here (``from wmr import studies`` keeps wo
 - :mod:`wmr.studies.mismatch`: the model-mismatch study (a wrong nominal inertia, against the
   sampled loop's prediction, :mod:`wmr.studies.mismatch_model`), its outputs in
   :mod:`wmr.studies.mismatch_report`;
+- :mod:`wmr.studies.sensors`: the rejection and noise studies on the sensor axes (actuator
+  delay, encoder quantization);
 - :mod:`wmr.studies.writers`: the CSV / JSON helpers they share.
 
 A new study is a module here that builds its scenarios with :func:`straight_line` and writes
@@ -38,6 +40,7 @@ catalogue, :func:`wmr.presets.catalog`, imports it).
 # ``_X as _X``: private helpers re-exported on purpose, reachable as ``wmr.studies._X`` as before
 # the split.
 from wmr.studies import mismatch as mismatch
+from wmr.studies import sensors as sensors  # the sensor axes
 from wmr.studies.mismatch import QUICK_MISMATCH, MismatchConfig, mismatch_study
 from wmr.studies.mismatch_report import write_mismatch
 from wmr.studies.noise import (
