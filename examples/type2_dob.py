@@ -1,6 +1,7 @@
 """A second-order ("type-2") disturbance observer, written only against :mod:`wmr.api`.
 
-Per channel (docs/design.md "The velocity loop and its observer") ``m e'' = tau - delta``: nominal inertia m [kg or kg m^2],
+Per channel (docs/design.md "The velocity loop and its observer") ``m e'' = tau - delta``: nominal
+inertia m [kg or kg m^2],
 channel force tau [N or N m], velocity error e' = v - v_d [m/s or rad/s], lumped disturbance
 delta = d + m v_d'. The paper's DOB (eq. 24, wmr's ``"dob"``) is the first-order filter
 gamma / (s + gamma); this one estimates delta through

@@ -4,7 +4,8 @@ closed forms below hold exactly).
 
 The actuator is applied by hand: ``tau_*_applied`` of the next measurement is what the
 actuator's ``drive`` delivers for the command (or any torque a test wants the plant to have
-applied). docs/design.md "Saturation and the observer", with its back-calculation sign corrected as the module says:
+applied). docs/design.md "Saturation and the observer", with its back-calculation sign corrected as
+the module says:
 eq. 22's integral action is ``-kp e``, so ``e`` must *grow* when the demand exceeds what was
 applied, ``e+ = e + de + dt (tau - tau_a) / (kp T_t)``; the tests check that this pulls the
 demand back toward the achievable command.

@@ -1,6 +1,7 @@
 """What the loop holds a controller to (wmr.controller_checks): its name in messages, its
 signals, its torques, and the one error that ends a run when it raises or misbehaves (docs/design.md
-"Architecture and seams": completed, diverged, or a one-line PluginError naming the plug-in and the step)."""
+"Architecture and seams": completed, diverged, or a one-line PluginError naming the plug-in and the
+step)."""
 
 from __future__ import annotations
 

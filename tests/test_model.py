@@ -123,7 +123,8 @@ def test_reduced_inertia_matches_paper(source, scene):
     }[source]()
     p = W.reduced_inertia(m)
     paper = PAPER_ROBOT
-    # 1 %: the budget required by docs/design.md "Notation and the reduced model". Tight: the budget is solved in closed
+    # 1 %: the budget required by docs/design.md "Notation and the reduced model". Tight: the
+    # budget is solved in closed
     # form, so only float rounding (~1e-15) remains; 1e-9 (measured: equal, 0.0).
     for name in ("m_v", "m_w", "r", "R"):
         assert getattr(p, name) == pytest.approx(getattr(paper, name), rel=0.01), name

@@ -1,7 +1,8 @@
 """The paper's controller (:mod:`wmr.paper_controller`) driven step by step, without a plant.
 
 The controller is fed hand-made measurements and its torques and recorded signals are checked
-against eq. 22 in closed form (docs/design.md "The velocity loop and its observer"): ``e' = v - v_d``, ``e`` the trapezoidal
+against eq. 22 in closed form (docs/design.md "The velocity loop and its observer"): ``e' = v -
+v_d``, ``e`` the trapezoidal
 integral of ``e'``, ``tau = delta_hat - (kp e + kd e')`` per channel, ``tau_{r,l} = (r/2) (tau_v
 +- tau_w / R)``, the observer's estimate at step k+1 from the channel force held over step k.
 

@@ -265,7 +265,8 @@ def test_from_bandwidth_places_the_poles(wn, zeta):
             assert abs(p) == pytest.approx(wn[i], rel=1e-12)
             assert -p.real / abs(p) == pytest.approx(zeta[i], rel=1e-12)
         assert g.damping_ratio(PAPER_ROBOT.inertia)[i] == pytest.approx(zeta[i], rel=1e-14)
-    # Stated damping of the paper's gains (docs/design.md "The velocity loop and its observer": ~0.05).
+    # Stated damping of the paper's gains (docs/design.md "The velocity loop and its observer":
+    # ~0.05).
     zv, zw = Gains(kp=3.5, kd=0.6).damping_ratio(PAPER_ROBOT.inertia)
     assert zv == pytest.approx(0.6 / (2 * math.sqrt(3.5 * 9.0)), rel=1e-15) and zv < 0.06
 

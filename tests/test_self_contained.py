@@ -49,6 +49,9 @@ def test_every_design_note_section_cited_exists():
         if path.suffix not in (".py", ".md", ".xml", ".toml") or path.name == Path(__file__).name:
             continue  # (this file's docstring shows the citation's form)
         text = path.read_text(encoding="utf-8")
-        cited |= set(re.findall(r'docs/design\.md,?\s+"([^"]+)"', text))
+        cited |= {
+            " ".join(c.split())  # a citation may wrap across lines
+            for c in re.findall(r'docs/design\.md,?\s+"([^"]+)"', text)
+        }
     assert cited, "no citation found: the pattern is stale"
     assert cited - headings == set()

@@ -31,6 +31,7 @@ from wmr.params import Gains, ObserverParams
 from wmr.plants import nominal_robot
 from wmr.plants.damped import phis
 from wmr.plants.ideal import IdealPlant
+from wmr.plugins import is_plugin
 from wmr.references import VelocityReference
 from wmr.scenario import InitialState, Scenario
 from wmr.trace import Trace
@@ -231,11 +232,17 @@ def test_just_below_the_bound_decays_and_just_above_grows_at_rho_per_step(observ
 
 
 def test_presets_are_predicted_stable_and_plugins_are_not_analysed():
+    analysed = 0
     for name, sc in presets.catalog().items():
         p = stability.predict(sc, nominal_robot(sc.robot))
+        if is_plugin(sc.controller.kind):  # the excitation scenarios' open-loop controller
+            assert p is None, name
+            continue
+        analysed += 1
         assert p.stable and p.warning() is None, name
         # the slowest preset mode: the paper's lightly damped pair, exp(-kd dt / 2 m) ~ 1 - 3.3e-5
         assert max(p.spectral_radius) < 1.0 - 3e-5, name
+    assert analysed >= 11  # the paper's, the tuned and the study scenarios at least
     sc = presets.get("tuned-velocity")
     plug = replace(sc, observer=ObserverParams(kind="type2_dob:Type2DOB"))
     assert stability.predict(plug, ROBOT) is None

@@ -1,7 +1,8 @@
 """The saturation-aware variant of the paper's controller (``[controller] anti_windup``).
 
 Eq. 22 with the observer fed the *commanded* torque is unstable under saturation (docs/design.md
-"Saturation and the observer"): with ``m e'' = tau_a - delta`` the estimate obeys ``delta_hat' = gamma (tau - tau_a
+"Saturation and the observer"): with ``m e'' = tau_a - delta`` the estimate obeys ``delta_hat' =
+gamma (tau - tau_a
 + delta - delta_hat)``, an integrator of the PD error for as long as the motor clips, and the
 integral state ``e`` winds up beside it. The aware variants (``"conditional"``,
 ``"back-calculation"``) change three things, per control step:

@@ -18,7 +18,8 @@ torque-limited or DC motor clips), and again. ``reset`` comes once before the fi
 ``compute``. The controller never sees the true disturbance (it is recorded for scoring only)
 nor the plant's internals: only what a real robot's controller could measure.
 
-Observers (the disturbance estimate of one channel, docs/design.md "The velocity loop and its observer") and kinematic
+Observers (the disturbance estimate of one channel, docs/design.md "The velocity loop and its
+observer") and kinematic
 tracking laws (Section 5) are smaller seams of the paper's controller,
 :class:`wmr.paper_controller.PaperController`: a scenario names them as ``observer.kind`` and
 ``controller.law``, either a built-in name or ``"package.module:ClassName"``
@@ -156,7 +157,8 @@ class Controller(ABC):
 
 class Observer(ABC):
     """Estimator of the lumped disturbance ``delta`` of one channel of ``m e'' = tau - delta``
-    (docs/design.md "The velocity loop and its observer"): ``delta = d + m v_d'`` [N on the v channel, N m on omega].
+    (docs/design.md "The velocity loop and its observer"): ``delta = d + m v_d'`` [N on the v
+    channel, N m on omega].
 
     Constructed as ``Observer(m=..., dt=..., **params)``: the channel's nominal inertia ``m``
     [kg or kg m^2], the control period ``dt`` [s] and the scenario's ``[observer.params]``

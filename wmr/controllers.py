@@ -94,7 +94,8 @@ def lyapunov_v3(x_e, y_e, th_e, rho2: float):
 
 def lyapunov_v3_rate(x_e, y_e, th_e, rho1: float, rho2: float, rho3: float):
     """``V3'`` along the kinematic closed loop (33)-(35) with perfect velocity tracking,
-    including the ``rho1`` the paper's eq. 37 drops (docs/design.md "Trajectory tracking"). Always <= 0."""
+    including the ``rho1`` the paper's eq. 37 drops (docs/design.md "Trajectory tracking"). Always
+    <= 0."""
     return -4.0 * rho1 * rho2 / math.pi * x_e * np.arctan(x_e) / (
         1.0 + x_e * x_e + y_e * y_e
     ) - 4.0 * rho3 / math.pi * th_e * np.arctan(th_e)

@@ -1,4 +1,5 @@
-"""The paper's ideal model as pure functions (paper Sections 2 and 5; docs/design.md "Notation and the reduced model").
+"""The paper's ideal model as pure functions (paper Sections 2 and 5; docs/design.md "Notation and
+the reduced model").
 
 All functions work on Python floats and, where noted, broadcast over NumPy arrays, so studies
 can vectorize over runs. The closed loop itself calls the scalar versions on its hot path.

@@ -1,4 +1,5 @@
-"""Disturbance observers for one channel of ``m e'' = tau - delta`` (docs/design.md "The velocity loop and its observer").
+"""Disturbance observers for one channel of ``m e'' = tau - delta`` (docs/design.md "The velocity
+loop and its observer").
 
 Every observer sees only what eq. 22 allows: the applied generalized force ``tau`` [N or N m],
 the velocity error ``e'`` [m/s or rad/s] and the nominal inertia ``m``; never ``e''``, never the
@@ -86,7 +87,8 @@ class FirstOrderDOB(Observer):
 class TimeDelayEstimator(Observer):
     """Time-delay estimation: ``delta_hat_k = tau_{k-1} - m (e'_k - e'_{k-1}) / dt``.
 
-    This is the paper's "exact" observer evaluated in discrete time (docs/design.md "The velocity loop and its observer"):
+    This is the paper's "exact" observer evaluated in discrete time (docs/design.md "The velocity
+    loop and its observer"):
     the previous step's exact mean disturbance, i.e. the ``gamma -> inf`` limit of the DOB.
     Fast, but it differentiates ``e'``: measurement noise is amplified by ``m / dt``.
     """

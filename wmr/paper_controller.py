@@ -1,7 +1,8 @@
 """The paper's controller as a :class:`wmr.api.Controller`: eq. 22 with its disturbance
 observer per channel and, in trajectory mode, the kinematic tracking law of eqs. 34-35.
 
-Per control step, from the measurement only (docs/design.md, "The velocity loop and its observer" and "Trajectory tracking"):
+Per control step, from the measurement only (docs/design.md, "The velocity loop and its observer"
+and "Trajectory tracking"):
 
 1. velocity mode: the reference ``v_d, omega_d``; trajectory mode: the law's commands from
    the pose error of eq. 32 (``v_d'`` is their backward difference: the rate the sampled

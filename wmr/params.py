@@ -1,6 +1,7 @@
 """Frozen, validated parameter dataclasses: robot, controller gains, observer, tracking law.
 
-Notation follows docs/design.md "Notation and the reduced model" (paper Sections 2-4). Channels are always ordered
+Notation follows docs/design.md "Notation and the reduced model" (paper Sections 2-4). Channels are
+always ordered
 ``(v, omega)``: index 0 is the forward channel (eq. 12), index 1 the yaw channel (eq. 13).
 """
 
@@ -152,7 +153,8 @@ class ObserverParams:
     """Disturbance observer settings, per channel ``(v, omega)``.
 
     Attributes:
-        kind: ``"dob"`` the paper's first-order observer in xi-form (docs/design.md "The velocity loop and its observer"),
+        kind: ``"dob"`` the paper's first-order observer in xi-form (docs/design.md "The velocity
+        loop and its observer"),
             ``"none"`` (delta_hat = 0), ``"tde"`` time-delay estimation, ``"eso"`` a linear
             extended-state observer; or a plug-in ``"package.module:ClassName"``
             (:class:`wmr.api.Observer`).
@@ -237,7 +239,8 @@ class ControllerParams:
             wheel torques to what the actuator can apply at the measured wheel speeds, feed the
             observer the applied torque and freeze (conditional) or bleed back
             (back-calculation, tracking time ``T_t = kd / kp``, at least ``dt``) the integral
-            state ``e`` while saturated (docs/design.md "Saturation and the observer", :mod:`wmr.anti_windup`).
+            state ``e`` while saturated (docs/design.md "Saturation and the observer",
+            :mod:`wmr.anti_windup`).
         allocation: How the aware variants fit the wheel torques into the limits: ``"scale"``
             (both wheels by one factor: the direction of ``(tau_v, tau_w)`` is kept) or
             ``"per-wheel"`` (each wheel clipped on its own). Unused with ``"none"``.

@@ -1,4 +1,5 @@
-"""Named scenarios: the paper's three simulations (docs/design.md "The paper's simulations") and tuned variants.
+"""Named scenarios: the paper's three simulations (docs/design.md "The paper's simulations") and
+tuned variants.
 
 The paper gives no durations, control rate or integrator. We use a 1 kHz control rate, exact
 (ZOH) integration of the ideal model, and durations long enough to show each loop settle or

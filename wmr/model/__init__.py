@@ -4,7 +4,8 @@
 without editing XML, :class:`ArenaSpec` describes the world (floor, drawn reference path, ramp,
 low-friction patch, obstacles). :func:`build_scene` composes both, :func:`compile_scene` returns a
 ``mujoco.MjModel``, and :func:`reduced_inertia` computes the ideal model's parameters
-``(m_v, m_w, r, R, d)`` from the compiled model, the single source of truth (docs/design.md "Notation and the reduced model").
+``(m_v, m_w, r, R, d)`` from the compiled model, the single source of truth (docs/design.md
+"Notation and the reduced model").
 
 One concept per module, all re-exported here (``from wmr import model as M`` keeps working):
 

@@ -1,5 +1,6 @@
 """The ideal model's parameters ``(m_v, m_w, r, R, d)`` computed from a compiled model, the
-single source of truth (docs/design.md "Notation and the reduced model"): ``S^T M S`` with S the rolling-without-slipping
+single source of truth (docs/design.md "Notation and the reduced model"): ``S^T M S`` with S the
+rolling-without-slipping
 Jacobian."""
 
 from __future__ import annotations

@@ -20,7 +20,8 @@ def _reduced(spec):
 def nominal_robot(spec=None):
     """The reduced model (m_v, m_w, r, R, d) that both plants and the controller share,
     computed from the compiled MJCF of ``spec`` (a :class:`wmr.model.RobotSpec`; default: the
-    paper robot): the MuJoCo model is the single source of truth (docs/design.md "Notation and the reduced model")."""
+    paper robot): the MuJoCo model is the single source of truth (docs/design.md "Notation and the
+    reduced model")."""
     from wmr.model import RobotSpec
 
     return _reduced(RobotSpec() if spec is None else spec)
