@@ -447,7 +447,11 @@ PV = replace(presets.get("paper-velocity"), duration=20.0)  # control_dt 1 ms
             "duration: 2000000000000.0 s at control_dt=1.0 s "
             "records 2e+12 samples per signal (limit 20,000,000); raise record_every",
         ),
-        ({"mode": "trajectory"}, "reference: mode 'trajectory' needs a CircleReference"),
+        (
+            {"mode": "trajectory"},
+            "reference: mode 'trajectory' needs a trajectory reference "
+            "(kind circle, lemniscate, sine, spline, csv: wmr.references, wmr.paths)",
+        ),
         ({"reference": CircleReference()}, "reference: mode 'velocity' needs a VelocityReference"),
         (
             {"disturbances": (D.Constant(channel="v", amplitude=1.0), "wind")},

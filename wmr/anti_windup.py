@@ -106,7 +106,6 @@ def build(ctl, m, arrays):
     est_w, step_w = obs_w.estimate, fused_step(obs_w)
     law = ctl.law
     traj = law is not None
-    v_r, w_r = m.v_r, m.omega_r
     act = m.actuator
     inf = float("inf")
     if act is None:  # no actuator model: nothing to fit into
@@ -132,7 +131,7 @@ def build(ctl, m, arrays):
         nonlocal v_d, w_d, rate_v, rate_w, tau_v, tau_w, dh_v, dh_w, t_r, t_l, cmd_r, cmd_l
         nonlocal limited
         if traj:
-            v_d, w_d = law(m.x_e, m.y_e, m.theta_e, v_r, w_r)
+            v_d, w_d = law(m.x_e, m.y_e, m.theta_e, m.v_r, m.omega_r)
             if first:
                 vd_prev, wd_prev = v_d, w_d
             rate_v = (v_d - vd_prev) * inv_dt

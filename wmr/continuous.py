@@ -62,8 +62,8 @@ def solve(
     traj = sc.mode == "trajectory"
     if traj:
         law = make_law(sc.tracking)
-        v_r, w_r = sc.reference.v, sc.reference.omega
         ref_pose = sc.reference.pose
+        ref_motion = sc.reference.motion  # v_r, omega_r vary along all but the circle
     gamma = sc.observer.gamma
     wo = sc.observer.eso_bandwidth
     n_obs = {"dob": 1, "eso": 2, "none": 0}[kind]
@@ -71,7 +71,8 @@ def solve(
     def command(t, x):
         """``(v_d, w_d, pose_error)`` at time ``t`` and state ``x``."""
         if traj:
-            pe = pose_error(x[0], x[1], x[2], *ref_pose(t))
+            x_r, y_r, th_r, v_r, w_r = ref_motion(t)
+            pe = pose_error(x[0], x[1], x[2], x_r, y_r, th_r)
             return (*law(*pe, v_r, w_r), pe)
         vd, wd, _, _ = sc.reference.at(t)
         return vd, wd, None

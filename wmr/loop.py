@@ -186,7 +186,12 @@ def steps(
     if traj:
         a_xr, a_yr, a_thr, a_xe, a_ye, a_the = (memoryview(arrays[k]) for k in TRAJECTORY_SIGNALS)
         ref_pose = sc.reference.pose
-        meas.v_r, meas.omega_r = sc.reference.v, sc.reference.omega
+        # the circle's v_r, omega_r are constants, set once; any other reference's change
+        # with time and are set per step (wmr.paths)
+        varying = sc.reference.varying
+        ref_motion = sc.reference.motion
+        if not varying:
+            meas.v_r, meas.omega_r = sc.reference.v, sc.reference.omega
     else:
         ref_at = sc.reference.at
     record_plant = plant.record if plant.extra_signals else None
@@ -262,7 +267,10 @@ def steps(
                 meas.v = v
                 meas.omega = w
                 if traj:
-                    x_r, y_r, th_r = ref_pose(t)
+                    if varying:
+                        x_r, y_r, th_r, meas.v_r, meas.omega_r = ref_motion(t)
+                    else:
+                        x_r, y_r, th_r = ref_pose(t)
                     x_e, y_e, th_e = pose_error(x, y, th, x_r, y_r, th_r)
                     meas.x_r = x_r
                     meas.y_r = y_r

@@ -126,7 +126,6 @@ class PaperController(Controller):
         est_w, step_w = obs_w.estimate, fused_step(obs_w)
         law = self.law
         traj = law is not None
-        v_r, w_r = m.v_r, m.omega_r
         # the run's state, in closure cells
         e_v = e_w = 0.0
         de_v = de_w = de_v_prev = de_w_prev = 0.0
@@ -138,7 +137,7 @@ class PaperController(Controller):
             nonlocal e_v, e_w, de_v, de_w, de_v_prev, de_w_prev, vd_prev, wd_prev, first
             nonlocal v_d, w_d, rate_v, rate_w, tau_v, tau_w, dh_v, dh_w
             if traj:
-                v_d, w_d = law(m.x_e, m.y_e, m.theta_e, v_r, w_r)
+                v_d, w_d = law(m.x_e, m.y_e, m.theta_e, m.v_r, m.omega_r)
                 if first:
                     vd_prev, wd_prev = v_d, w_d
                 rate_v = (v_d - vd_prev) * inv_dt

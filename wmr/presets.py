@@ -14,6 +14,7 @@ from wmr.actuators import DC_MOTOR, ActuatorSpec
 from wmr.disturbances import Sinusoid
 from wmr.errors import ConfigError
 from wmr.params import SATURATION_AWARE, Gains, ObserverParams, TrackingParams
+from wmr.paths import LemniscateReference, SineReference, SplineReference
 from wmr.references import CircleReference, VelocityReference
 from wmr.scenario import InitialState, Scenario
 from wmr.tuning import TUNED_GAINS, TUNED_OBSERVER
@@ -113,6 +114,34 @@ def _tuned(base: Scenario, name: str, **changes) -> Scenario:
     )
 
 
+# The references beyond the circle (wmr.paths) at walking pace, so that the 1.5 N m motors
+# never clip: path speeds up to 0.6 m/s (lemniscate), 0.87 m/s (sine), 1 m/s (spline).
+# rho1 = 0.5 m/s bounds the x_e correction to about the path speed; rho2, rho3 as the circle's.
+PATH_RHO = (0.5, 1.0, 1.0)
+PATH_POSE_ERROR = (0.3, -0.2, 0.1)  # [m, m, rad]: a start beside the reference
+
+
+def _tuned_path(name: str, reference, duration: float, what: str) -> Scenario:
+    """A tuned tracking preset along ``reference``, starting at its speeds (but the spline's,
+    which starts from rest) with the pose error PATH_POSE_ERROR."""
+    _, _, _, v_r, w_r, _, _ = reference.state(0.0)
+    return Scenario(
+        name=name,
+        mode="trajectory",
+        duration=duration,
+        description=f"{what}; tuned gains, saturation-aware controller, 1.5 N m motors, "
+        f"E_p(0) = {list(PATH_POSE_ERROR)}.",
+        reference=reference,
+        initial=InitialState(v=v_r, omega=w_r, pose_error=PATH_POSE_ERROR),
+        gains=TUNED_GAINS,
+        observer=TUNED_OBSERVER,
+        tracking=TrackingParams(rho=PATH_RHO),
+        disturbances=PAPER_DISTURBANCE,
+        actuator=ROBOT_ACTUATOR,
+        controller=TUNED_CONTROLLER,
+    )
+
+
 def _build() -> dict[str, Scenario]:
     pv, pr, pc = _paper_velocity(), _paper_ramp(), _paper_circle()
     return {
@@ -129,12 +158,38 @@ def _build() -> dict[str, Scenario]:
             duration=60.0,
             initial=InitialState(v=2.0, omega=1.0, pose_error=(2.0, 1.0, 0.5)),
         ),
+        "tuned-lemniscate": _tuned_path(
+            "tuned-lemniscate",
+            LemniscateReference(a=2.0, period=30.0),
+            60.0,
+            "Figure-eight (lemniscate of Gerono, a = 2 m, 30 s a lap), two laps",
+        ),
+        "tuned-sine": _tuned_path(
+            "tuned-sine",
+            SineReference(amplitude=1.0, wavelength=8.0, vx=0.5),
+            48.0,
+            "Sine y = 1 m sin(2 pi x / 8 m) at vx = 0.5 m/s, three waves",
+        ),
+        "tuned-spline": _tuned_path(
+            "tuned-spline",
+            SplineReference(
+                waypoints=((0.0, 0.0), (4.0, 2.0), (8.0, -2.0), (12.0, 0.0), (12.0, 4.0)),
+                v_max=1.0,
+                a_max=0.5,
+                a_lat_max=0.5,
+            ),
+            40.0,
+            "Spline through 5 waypoints under v_max = 1 m/s, a_max = a_lat_max = 0.5 m/s^2, "
+            "from and to rest",
+        ),
     }
 
 
 PRESETS: dict[str, Scenario] = _build()
 PAPER_PRESETS = ("paper-velocity", "paper-ramp", "paper-circle")
 TUNED_PRESETS = ("tuned-velocity", "tuned-ramp", "tuned-circle")
+#: The tracking presets along the references of wmr.paths (tuned, 1.5 N m motors).
+PATH_PRESETS = ("tuned-lemniscate", "tuned-sine", "tuned-spline")
 
 
 def catalog() -> dict[str, Scenario]:

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, fields
+from typing import ClassVar
 
 from wmr import _validate as V
+from wmr import paths
 from wmr.dynamics import arc_step
+from wmr.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -38,7 +42,13 @@ class VelocityReference:
 @dataclass(frozen=True)
 class CircleReference:
     """Reference robot of eq. 31 with constant ``v_r`` [m/s] and ``omega_r`` [rad/s] (any sign;
-    ``omega_r = 0`` is a straight line), starting at ``pose0 = (x, y, theta)`` [m, m, rad]."""
+    ``omega_r = 0`` is a straight line), starting at ``pose0 = (x, y, theta)`` [m, m, rad].
+
+    ``reference.kind = "circle"`` (the default); the other kinds are in :mod:`wmr.paths`.
+    """
+
+    kind: ClassVar[str] = "circle"
+    varying: ClassVar[bool] = False  # v_r, omega_r constant: the loop reads them once
 
     v: float = 2.0
     omega: float = 1.0
@@ -64,6 +74,20 @@ class CircleReference:
         x0, y0, th0 = self.pose0
         return arc_step(x0, y0, th0, self.v * t, self.omega * t)
 
+    def state(self, t: float):
+        """``(x_r, y_r, theta_r, v_r, omega_r, v_r', omega_r')`` at time ``t`` [s]."""
+        return (*self.pose(t), self.v, self.omega, 0.0, 0.0)
+
+    def motion(self, t: float):
+        """``(x_r, y_r, theta_r, v_r, omega_r)`` at time ``t`` [s]."""
+        return (*self.pose(t), self.v, self.omega)
+
+    def span(self, duration: float) -> float:
+        """How much of the reference [s] a plot draws: one lap (it repeats), or it all."""
+        if self.omega != 0.0:
+            return min(duration, 2.0 * math.pi / abs(self.omega))
+        return duration
+
     def path(self, duration: float, n: int = 720):
         """``n`` xy points along the reference over ``[0, duration]`` (for plots and markers)."""
         pts = []
@@ -71,3 +95,38 @@ class CircleReference:
             x, y, _ = self.pose(duration * i / (n - 1))
             pts.append((x, y))
         return pts
+
+
+#: Trajectory-mode references by ``reference.kind``: the circle (the default) first.
+TRAJECTORY_KINDS: dict[str, type] = {"circle": CircleReference} | {
+    cls.kind: cls for cls in paths.BUILTIN
+}
+TRAJECTORY_TYPES = tuple(TRAJECTORY_KINDS.values())
+
+
+def make_trajectory(keys: dict):
+    """The trajectory reference of the ``[reference]`` table ``keys`` (``kind`` names it;
+    default ``"circle"``); an unknown kind or key is a ConfigError naming the field."""
+    keys = dict(keys)
+    kind = V.choice("reference.kind", keys.pop("kind", "circle"), TRAJECTORY_KINDS)
+    cls = TRAJECTORY_KINDS[kind]
+    allowed = [f.name for f in fields(cls) if f.init]
+    for key in keys:
+        if key not in allowed:
+            raise ConfigError(
+                f"reference.{key}: unknown key; valid keys: kind, {', '.join(allowed)} "
+                f"(of kind {kind!r})"
+            )
+    return cls(**keys)
+
+
+def trajectory_keys(ref) -> dict:
+    """The ``[reference]`` table of ``ref`` (the inverse of :func:`make_trajectory`): ``kind``
+    first unless it is the circle (whose table is unchanged), unset optional keys left out."""
+    out = {} if ref.kind == "circle" else {"kind": ref.kind}
+    for f in fields(ref):
+        if f.init:
+            value = getattr(ref, f.name)
+            if value is not None:
+                out[f.name] = [list(p) for p in value] if f.name == "waypoints" else value
+    return out

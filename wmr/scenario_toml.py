@@ -23,7 +23,7 @@ from wmr.params import (
     check_anti_windup,
 )
 from wmr.plugins import is_plugin, thaw
-from wmr.references import CircleReference, VelocityReference
+from wmr.references import VelocityReference, make_trajectory, trajectory_keys
 from wmr.scenario_types import (
     MODES,
     InitialState,
@@ -186,7 +186,11 @@ def from_dict(data: dict, base_dir: Path | None = None) -> Scenario:
     ref, init, ctrl, obs = (
         _table(data, k) for k in ("reference", "initial", "controller", "observer")
     )
-    _reject_unknown("reference", ref, _REF_KEYS[mode])
+    if mode == "velocity":  # trajectory mode: its keys depend on reference.kind
+        _reject_unknown("reference", ref, _REF_KEYS[mode])
+    elif isinstance(ref.get("file"), str) and base_dir is not None:
+        # a CSV path file named relative to the scenario file, as plugin_path is
+        ref = {**ref, "file": str((base_dir / ref["file"]).resolve())}
     _reject_unknown("initial", init, _INIT_KEYS[mode])
     _reject_unknown("controller", ctrl, _CTRL_KEYS[mode])
     _reject_unknown("observer", obs, _OBS_KEYS)
@@ -224,7 +228,7 @@ def from_dict(data: dict, base_dir: Path | None = None) -> Scenario:
     if not isinstance(dist, list):
         raise ConfigError("disturbance: expected an array of tables ([[disturbance]])")
     try:
-        reference = CircleReference(**ref) if mode == "trajectory" else VelocityReference(**ref)
+        reference = make_trajectory(ref) if mode == "trajectory" else VelocityReference(**ref)
         tracking = TrackingParams(
             **{k: ctrl[k] for k in ("rho", "law") if k in ctrl}, params=tracking_params
         )
@@ -303,7 +307,11 @@ def load(path: str | Path) -> Scenario:
 
 def to_dict(s: Scenario) -> dict:
     """The resolved scenario as plain data (inverse of :func:`from_dict`)."""
-    ref = {f.name: getattr(s.reference, f.name) for f in fields(s.reference)}
+    ref = (
+        trajectory_keys(s.reference)
+        if s.mode == "trajectory"
+        else {f.name: getattr(s.reference, f.name) for f in fields(s.reference)}
+    )
     init = {"v": s.initial.v, "omega": s.initial.omega}
     init["pose_error" if s.mode == "trajectory" else "pose"] = (
         s.initial.pose_error if s.mode == "trajectory" else s.initial.pose

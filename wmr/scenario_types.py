@@ -15,7 +15,12 @@ from wmr.actuators import ActuatorSpec
 from wmr.errors import ConfigError
 from wmr.model import ArenaSpec, RobotSpec
 from wmr.params import ControllerParams, Gains, ObserverParams, RobotParams, TrackingParams
-from wmr.references import CircleReference, VelocityReference
+from wmr.references import (
+    TRAJECTORY_KINDS,
+    TRAJECTORY_TYPES,
+    CircleReference,
+    VelocityReference,
+)
 from wmr.sensors import SensorSpec
 
 MODES = ("velocity", "trajectory")
@@ -219,9 +224,13 @@ class Scenario:
                 f"records {shown} samples per signal "
                 f"(limit {MAX_RECORDS:,}); raise record_every"
             )
-        want = CircleReference if self.mode == "trajectory" else VelocityReference
-        if not isinstance(self.reference, want):
-            raise ConfigError(f"reference: mode {self.mode!r} needs a {want.__name__}")
+        if self.mode == "trajectory" and not isinstance(self.reference, TRAJECTORY_TYPES):
+            raise ConfigError(
+                f"reference: mode 'trajectory' needs a trajectory reference (kind "
+                f"{', '.join(TRAJECTORY_KINDS)}: wmr.references, wmr.paths)"
+            )
+        if self.mode == "velocity" and not isinstance(self.reference, VelocityReference):
+            raise ConfigError("reference: mode 'velocity' needs a VelocityReference")
         object.__setattr__(self, "disturbances", tuple(self.disturbances))
         object.__setattr__(self, "events", tuple(self.events))
         for name, value, cls in (

@@ -93,13 +93,15 @@ def run(
     try:
         # the vectorized forms: the paper's controller (eq. 22, or its aware variants) on
         # torque motors
-        # (sensors and an actuator delay exist only in the single loop: per run)
+        # (sensors, an actuator delay and references other than the circle exist only in
+        # the single loop: per run)
         sc0 = scenarios[0]
         if (
             vectorizable(sc0)
             and sc0.actuator.kind == "torque"
             and not sc0.sensors.active
             and not sc0.actuator.delay
+            and (sc0.mode == "velocity" or not sc0.reference.varying)
         ):
             result = _vectorized(scenarios, plant, keep, nthread, report)
         else:

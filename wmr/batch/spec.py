@@ -57,6 +57,9 @@ def structure(sc: Scenario, plant: str | None = None) -> tuple[tuple[str, object
         ("controller.anti_windup", sc.controller.anti_windup),
         ("observer.kind", sc.observer.kind),
         ("controller.law", sc.tracking.law if traj else None),
+        # the vectorized references are the circle's (wmr.batch.measure): any other kind
+        # runs per run (wmr.batch.driver)
+        ("reference.kind", sc.reference.kind if traj else None),
         ("disturbance", layout(sc.disturbances)),
         ("event", len(sc.events)),
         ("noise", sc.noise.active),

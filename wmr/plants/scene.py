@@ -17,9 +17,7 @@ def reference_path(scenario, max_points: int = 200):
     if scenario.mode != "trajectory":
         return None
     ref = scenario.reference
-    span = scenario.duration
-    if ref.omega != 0.0:
-        span = min(span, 2.0 * math.pi / abs(ref.omega))
+    span = ref.span(scenario.duration)
     n = max(2, min(max_points, int(span / 0.05) + 2))
     return tuple(tuple(p) for p in ref.path(span, n))
 
