@@ -62,6 +62,19 @@ MODULE_TESTS = {
         "builtin[mujoco",
         "--deselect=tests/test_plugins.py::test_plugin_misbehaving_during_a_run[mujoco",
     ],
+    "wmr.plugin_values": [
+        "tests/test_api.py",
+        "tests/test_plugins.py",
+        # kept out (they run in the suite): the subprocess test; the reports and videos of a
+        # plug-in's run (wmr.metrics, compare, render); the MuJoCo twins of the ideal runs
+        "--deselect=tests/test_plugins.py::test_import_wmr_is_light_and_its_surface_resolves",
+        "--deselect=tests/test_plugins.py::test_bad_plugin_through_compare_and_render",
+        "--deselect=tests/test_plugins.py::test_cli_reports_of_a_controller_plugin",
+        "--deselect=tests/test_plugins.py::test_a_trajectory_plugin_is_scored_on_the_pose_and",
+        "--deselect=tests/test_plugins.py::test_user_plugin_from_a_toml_path_reproduces_its_"
+        "builtin[mujoco",
+        "--deselect=tests/test_plugins.py::test_plugin_misbehaving_during_a_run[mujoco",
+    ],
     "wmr.api": ["tests/test_api.py"],
     "wmr.loop": [
         "tests/test_loop.py",

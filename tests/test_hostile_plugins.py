@@ -8,9 +8,9 @@ calls it, and one whose return is read as a number but is none.
   plug-in and the step (or the import), exit 2, and on disk exactly what a plug-in that
   raises an ordinary exception there leaves: nothing new (a previous result intact). Through
   the loop API, the batch, a sweep's worker and the environments it is a PluginError; Ctrl-C
-  (KeyboardInterrupt) and GeneratorExit are not caught (wmr.plugins.FAULTS).
+  (KeyboardInterrupt) and GeneratorExit are not caught (wmr.plugin_values.FAULTS).
 * An observer's estimate, a law's commands and a controller's torques are held to one test
-  of what a number is (wmr.plugins.real): ``'0.25'``, bytes, a bool, None, a complex, a numpy
+  of what a number is (wmr.plugin_values.real): ``'0.25'``, bytes, a bool, None, a complex, a numpy
   string, bool or complex, an array are refused the same way; ints, floats, numpy integers
   and floats and Fractions are numbers, and give the run a float 0.0 gives, bit for bit.
 
@@ -37,7 +37,7 @@ from wmr import scenario as S
 from wmr.batch.fallback import run_one
 from wmr.controller_checks import checked_torques
 from wmr.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, PluginError
-from wmr.plugins import FAULTS, RETURNS, Checked, numbers, real, what
+from wmr.plugin_values import FAULTS, RETURNS, Checked, numbers, real, what
 from wmr.sweep.worker import Task, run_batch
 
 AT = 3  # the control step at which a plug-in misbehaves (its call number AT + 1)
@@ -419,7 +419,7 @@ def test_a_keyboardinterrupt_raised_in_a_plugin_is_the_commands_interruption(tmp
 @pytest.mark.parametrize("place", ["import", "Ctl.__init__", "obs.estimate", "compute"])
 def test_keyboardinterrupt_and_generatorexit_pass_through_unchanged(tmp_path, exc, place):
     """FAULTS is Exception and SystemExit, nothing more: KeyboardInterrupt must reach the
-    interrupt handling, GeneratorExit is the generators' closing protocol (wmr.plugins.FAULTS
+    interrupt handling, GeneratorExit is the generators' closing protocol (wmr.plugin_values.FAULTS
     says why); the loop API lets both through as they were raised."""
     assert FAULTS == (Exception, SystemExit)  # noqa: SIM300  (the value under test first)
     toml, _ = _case(tmp_path, place, f"raise {exc}('by hand')")
@@ -691,7 +691,7 @@ GOOD = [(3, 3.0), (np.float32(0.5), 0.5), (np.int8(-2), -2.0), (Fraction(1, 4), 
 
 @pytest.mark.parametrize("bad", BAD, ids=repr)
 def test_one_validator_refuses_for_every_seam(bad):
-    """wmr.plugins.real is the test of a number for the controller's torques, an observer's
+    """wmr.plugin_values.real is the test of a number for the controller's torques, an observer's
     estimate and a law's commands: what it refuses, all three refuse."""
     with pytest.raises(TypeError):
         real(bad)

@@ -27,7 +27,8 @@ from wmr import scenario as S
 from wmr.errors import ConfigError, PluginError, one_line
 from wmr.plants.ideal import IdealPlant
 from wmr.plants.mujoco import MujocoPlant
-from wmr.plugins import Checked, Registry, check_methods, load_object
+from wmr.plugin_values import Checked
+from wmr.plugins import Registry, check_methods, load_object
 from wmr.trace import LOOP_SIGNALS
 
 PLANTS = ("ideal", "mujoco")

@@ -1,11 +1,11 @@
 """What the loop holds a controller to (:mod:`wmr.loop`): its signals, its torques, and the
-error that ends a run when it raises or misbehaves (docs/design.md "Architecture and seams": a run ends completed,
-diverged, or with a one-line PluginError naming the plug-in and the step)."""
+error that ends a run when it raises or misbehaves (docs/design.md "Architecture and seams": a
+run ends completed, diverged, or with a one-line PluginError naming the plug-in and the step)."""
 
 from __future__ import annotations
 
 from wmr.errors import DivergedError, PluginError, WmrError
-from wmr.plugins import numbers, shown, what
+from wmr.plugin_values import numbers, shown, what
 
 
 def name_of(controller) -> str:
@@ -26,7 +26,7 @@ def is_builtin(controller) -> bool:
 
 def controller_error(controller, k: int, dt: float, exc: BaseException) -> BaseException:
     """The error that ends a run whose controller raised ``exc`` (any of
-    :data:`wmr.plugins.FAULTS`: ``sys.exit()`` too) at step ``k``:
+    :data:`wmr.plugin_values.FAULTS`: ``sys.exit()`` too) at step ``k``:
 
     * a PluginError (an observer or law plug-in inside the paper controller), with the step;
     * another WmrError as it is from the built-in controller; from a plug-in, as a PluginError
@@ -85,7 +85,7 @@ def signals_of(controller, label: str) -> tuple[str, ...]:
 
 def checked_torques(tau, label: str, k: int, dt: float) -> tuple[float, float]:
     """A plug-in's ``compute`` result as two finite floats, or PluginError naming it. Two
-    numbers as every plug-in return is held to (:func:`wmr.plugins.numbers`)."""
+    numbers as every plug-in return is held to (:func:`wmr.plugin_values.numbers`)."""
     try:
         tau_r, tau_l = numbers(tau, 2)
     except (TypeError, ValueError, OverflowError):

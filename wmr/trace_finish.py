@@ -10,7 +10,7 @@ import numpy as np
 
 from wmr.controller_checks import metadata_error, name_of
 from wmr.plants.base import Plant
-from wmr.plugins import FAULTS
+from wmr.plugin_values import FAULTS
 from wmr.scenario import Scenario
 from wmr.trace import Trace
 

@@ -43,7 +43,7 @@ import numpy as np
 from wmr.api import MODE_FIELDS, STATE_FIELDS
 from wmr.controller_checks import checked_torques, is_builtin, label, metadata_error
 from wmr.errors import ConfigError, DivergedError
-from wmr.plugins import FAULTS
+from wmr.plugin_values import FAULTS
 
 #: The action box [N m] per wheel of a scenario with an unlimited torque source (the paper
 #: presets): the paper's largest steady torques are ~2 N m; larger values are still applied.

@@ -16,7 +16,7 @@ import time
 from dataclasses import dataclass, field
 
 from wmr.errors import one_line
-from wmr.plugins import FAULTS, what
+from wmr.plugin_values import FAULTS, what
 
 
 def batching():
