@@ -114,6 +114,15 @@ MODULE_TESTS = {
         "--deselect",
         "tests/test_mujoco_plant.py::test_multi_lap_circle_keeps_tracking",
     ],
+    "wmr.plants.resolution": [
+        "tests/test_mujoco_plant_contract.py",
+        "tests/test_mujoco_plant.py",
+        "tests/test_divergence.py",
+        "tests/test_hostile_motor.py",  # check_resolved's own tests
+        # 60 s of simulation (2.6 s); its unwrapped theta is test_mujoco_plant_contract's
+        "--deselect",
+        "tests/test_mujoco_plant.py::test_multi_lap_circle_keeps_tracking",
+    ],
     "wmr.plants.mujoco_actuators": [
         "tests/test_mujoco_plant_contract.py",
         "tests/test_mujoco_plant.py",

@@ -2,7 +2,7 @@
 
 The shortest time constant of the actuated dynamics is the wheel's own back-EMF constant
 ``J_w R_w / (k_t k_e G^2)`` (3.76 ms for the default motor); MuJoCo's step must span at most
-one of it (:func:`wmr.plants.mujoco.check_resolved`), and below 1 us no step does. The issue's
+one of it (:func:`wmr.plants.resolution.check_resolved`), and below 1 us no step does. The issue's
 two motors (R_w = 1e-3 Ohm: 3.76 us; G = 1e3: 0.54 us) are refused before anything is
 written, on a single run, a comparison, a batch and a sweep; the ideal plant, exact, runs them.
 """
@@ -20,7 +20,8 @@ from wmr import batch, cli, loop, presets, scenario
 from wmr.actuators import ActuatorSpec
 from wmr.errors import EXIT_BAD_INPUT, ConfigError
 from wmr.model import RobotSpec
-from wmr.plants.mujoco import MujocoPlant, check_resolved, dcmotor_xml
+from wmr.plants.mujoco import MujocoPlant, dcmotor_xml
+from wmr.plants.resolution import check_resolved
 from wmr.scenario_types import MujocoOptions
 
 BASE = presets.get("paper-velocity").with_duration(0.2)

@@ -27,7 +27,7 @@ it *applies* at the start of the step, given the wheel speed [rad/s]::
   that (MuJoCo: the native ``dcmotor`` actuator, ``ctrl`` = voltage; the ideal plant: exactly,
   :mod:`wmr.plants.ideal`; MuJoCo only where its physics step resolves the wheel's
   back-EMF time constant ``J_w R_w / (k_t k_e G^2)``, else the plant refuses the motor:
-  :func:`wmr.plants.mujoco.check_resolved`). Past the no-load speed (a wheel driven by the
+  :func:`wmr.plants.resolution.check_resolved`). Past the no-load speed (a wheel driven by the
   ground) even ``u = +-V`` cannot honour the current limit: the range is then the single
   torque at full voltage nearest zero.
 

@@ -24,7 +24,7 @@ and the disturbance's convolutions in closed form); the pose follows the same ar
 torque source's step is untouched by this (a separate method).
 
 Exact for any back-EMF time constant ``m / b`` however short against the step (a stiff motor
-on the MuJoCo plant is refused instead: :func:`wmr.plants.mujoco.check_resolved`), as long as
+on the MuJoCo plant is refused instead: :func:`wmr.plants.resolution.check_resolved`), as long as
 its arithmetic is floats: the plant refuses a time constant below :data:`MIN_TIME_CONSTANT`
 (``b / m`` squared overflows in a sinusoid's response) or one beyond the float range.
 """

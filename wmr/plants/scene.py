@@ -7,6 +7,7 @@ import math
 import mujoco
 
 from wmr import model as M
+from wmr.errors import ConfigError
 
 
 def reference_path(scenario, max_points: int = 200):
@@ -96,3 +97,28 @@ def with_input_delay(spec: mujoco.MjSpec, steps: int, control_dt: float, h: floa
         act.delay = (d - 0.5) * h
         act.interp = 0  # zero-order hold
     return spec.compile()
+
+
+def native_delay(m: mujoco.MjModel, ids, spec, control_dt: float, substeps: int, h: float) -> int:
+    """The delay in control steps [of ``control_dt`` s] that the actuators ``ids`` of the
+    compiled model ``m`` (physics timestep ``h`` [s], ``substeps`` per control step) apply
+    themselves, in the history buffers :func:`with_input_delay` writes: the loop then gives the
+    plant today's input. 0 when the model has none (the loop delays the input, as on the ideal
+    plant); a ConfigError for a buffer that is not the delay of the actuator ``spec``."""
+    want = spec.delay_steps(control_dt)
+    if not any(m.actuator_history[a][0] for a in ids):
+        return 0
+    d = want * substeps
+    ok = all(
+        int(m.actuator_history[a][0]) >= d + 1
+        and int(m.actuator_history[a][1]) == 0
+        and abs(float(m.actuator_delay[a]) - (d - 0.5) * h) <= 1e-9 * h
+        for a in ids
+    )
+    if not ok or want == 0:
+        raise ConfigError(
+            f"actuator.delay: the model's wheel actuators carry a delay buffer "
+            f"(nsample, delay) that is not the actuator's {spec.delay!r} s; "
+            f"build the scene with wmr.plants.scene.scene_for"
+        )
+    return want
