@@ -14,7 +14,7 @@ import pytest
 from wmr import cli, loop
 from wmr.errors import ConfigError
 from wmr.identify import log as L
-from wmr.identify import mjcf
+from wmr.identify import mjcf, mjcf_model, mjcf_replay
 from wmr.identify.excitation import excitation_scenario
 from wmr.model import RobotSpec
 from wmr.plants import nominal_robot
@@ -45,9 +45,9 @@ def test_the_replay_reproduces_the_run(logs):
     and held torques (measured rms 8e-15 rad/s on the wheel speeds, the log's own rounding of
     (v +- R omega) / r; a sample off by one physics step would be ~1e-3 rad/s)."""
     log, sc = logs[0.0]
-    prob = mjcf.problem(log, sc)
-    rep = mjcf._Replay(prob)
-    rms = mjcf._rms(rep, prob, mjcf.parameters(prob, 0.0))
+    prob = mjcf_model.problem(log, sc)
+    rep = mjcf_replay.Replay(prob)
+    rms = mjcf._rms(rep, prob, mjcf_model.parameters(prob, 0.0))
     assert list(rms) == [
         "wheel_speed_r [rad/s]",
         "wheel_speed_l [rad/s]",
@@ -104,18 +104,18 @@ def test_bad_mjcf_input_is_one_line(logs):
     log, sc = logs[0.0]
     volts = replace(log, tau_r=None, tau_l=None, u_r=log.tau_r, u_l=log.tau_l)
     with pytest.raises(ConfigError) as e:
-        mjcf.problem(volts, sc)
+        mjcf_model.problem(volts, sc)
     assert str(e.value) == (
         "u_r: a voltage log is fitted on a DC motor; give --scenario with [actuator] kind = 'dc'"
     )
     with pytest.raises(ConfigError) as e:
-        mjcf.problem(log, sc, ("motor_constant",))
+        mjcf_model.problem(log, sc, ("motor_constant",))
     assert str(e.value) == (
         "params: 'motor_constant' is not one of 'chassis_mass', 'chassis_yaw_inertia', "
         "'tyre_friction' (the parameters a torque log identifies)"
     )
     with pytest.raises(ConfigError) as e:
-        mjcf.parameters(mjcf.problem(log, sc), 3.0)
+        mjcf_model.parameters(mjcf_model.problem(log, sc), 3.0)
     assert str(e.value) == (
         "perturb: 3.0 puts the initial guess outside the bounds (the scenario's value / 4 to "
         "x 4); take it in (-0.75, 3)"

@@ -7,6 +7,7 @@
 * :mod:`wmr.identify.reduced`: least squares on the summed per-step identity of the sampled loop
   (m_v, m_w, viscous and Coulomb friction per channel) with 95 % intervals;
 * :mod:`wmr.identify.mjcf`: the MJCF model's parameters fitted with MuJoCo's ``mujoco.sysid`` (an
-  optional extra);
+  optional extra), on the problem of :mod:`wmr.identify.mjcf_model` (the parameter registry,
+  the start scenario's model) and the replay of :mod:`wmr.identify.mjcf_replay`;
 * :mod:`wmr.identify.replay`: a log's torques replayed open loop on a plant, residual per signal.
 """

@@ -61,7 +61,7 @@ def fit_report(fit, source: str) -> str:
 
 def mjcf_report(m) -> str:
     """The section of report.md on the mjcf fit ``m`` (:class:`wmr.identify.mjcf.MjcfFit`)."""
-    from wmr.identify.mjcf import PARAMETERS
+    from wmr.identify.mjcf_model import PARAMETERS
 
     true = m.true is not None
     head = "| parameter | estimate | initial | bounds | 95 % interval |"
