@@ -147,6 +147,11 @@ MODULE_TESTS = {
         "tests/test_envs_core.py",
         "tests/test_hostile_envs.py",
     ],
+    "wmr.envs.spaces": [
+        "tests/test_envs.py",
+        "tests/test_envs_core.py",
+        "tests/test_hostile_envs.py",
+    ],
     "wmr.envs.gym_env": [
         "tests/test_envs.py",
         "tests/test_envs_core.py",

@@ -18,6 +18,7 @@ import pytest
 from wmr import loop, presets
 from wmr.api import MEASUREMENT_FIELDS
 from wmr.envs import core as C
+from wmr.envs import spaces as Sp
 from wmr.errors import ConfigError, one_line
 
 gym = pytest.importorskip("gymnasium")
@@ -56,8 +57,8 @@ def _wave(k):  # an action sequence that is neither constant nor symmetric betwe
 
 
 def test_observation_fields_are_the_measurement_fields_of_each_mode():
-    assert C.observation_fields("velocity") == COMMON + VEL
-    assert C.observation_fields("trajectory") == COMMON + TRAJ
+    assert Sp.observation_fields("velocity") == COMMON + VEL
+    assert Sp.observation_fields("trajectory") == COMMON + TRAJ
     # every one a Measurement field; no disturbance (d_v, d_w are not in a Measurement)
     assert set(COMMON + VEL + TRAJ) <= set(MEASUREMENT_FIELDS)
     assert not {"d_v", "d_w"} & set(MEASUREMENT_FIELDS)
@@ -77,17 +78,17 @@ def test_observation_is_the_loops_measurement_and_decodes_back(name):
     for k in range(6):
         m = env.core.measurement
         for e, o in ((env, obs), (dm, ts.observation)):
-            back = C.measurement_from(o, e)
+            back = Sp.measurement_from(o, e)
             for f in ("step", *COMMON, *VEL, *TRAJ):  # bit for bit (NaN: the other mode's)
                 a, b = getattr(back, f), getattr(m, f)
                 assert a == b or (a != a and b != b), f
             assert type(back.step) is int and back.step == m.step == k
             assert (back.dt, back.robot, back.mode) == (sc.control_dt, m.robot, sc.mode)
             assert back.actuator is (env if e is env else dm).core.plant.actuator
-        assert np.array_equal(obs, [getattr(m, f) for f in C.observation_fields(sc.mode)])
+        assert np.array_equal(obs, [getattr(m, f) for f in Sp.observation_fields(sc.mode)])
         with pytest.raises(ValueError):  # a vector of another length is no observation
-            C.measurement_from(obs[:-1], env)
-        other = C.measurement_from(obs, env)
+            Sp.measurement_from(obs[:-1], env)
+        other = Sp.measurement_from(obs, env)
         other.x = 123.0  # observation(m) of another Measurement: that one's fields
         assert env.core.observation(other)[3] == 123.0 != env.core.observation()[3]
         obs = env.step(_wave(k))[0]
@@ -103,7 +104,7 @@ def test_measurement_from_a_made_environment_reads_through_its_wrappers():
     env = gym.make("wmr/VelocityTracking-v0", plant="ideal", overrides={"duration": 0.01})
     obs, _ = env.reset(seed=0)
     obs = env.step(np.array([0.2, 0.1]))[0]
-    m = C.measurement_from(obs, env)
+    m = Sp.measurement_from(obs, env)
     assert (m.step, m.t, m.v) == (1, 0.001, env.unwrapped.core.measurement.v)
     env.close()
 
@@ -122,7 +123,7 @@ def test_observation_carries_measured_velocities_not_the_true_ones():
         k += 1
     tr = env.trace()
     obs = np.array(obs)
-    f = C.observation_fields("velocity")
+    f = Sp.observation_fields("velocity")
     assert np.array_equal(obs[:, f.index("v")], tr["v_meas"])
     assert np.array_equal(obs[:, f.index("omega")], tr["omega_meas"])
     assert not np.array_equal(obs[:, f.index("v")], tr["v"])
@@ -189,7 +190,7 @@ def test_actions_beyond_the_box_reach_the_actuator_which_clips():
     torque cost is that of the applied torque), an action inside is applied as sent."""
     env = WmrEnv(_sc(), "ideal", randomize_noise=False, torque_weight=0.0)
     env.reset()
-    f = C.observation_fields("velocity")
+    f = Sp.observation_fields("velocity")
     obs = env.step(np.array([5.0, -0.7]))[0]
     assert (obs[f.index("tau_r_applied")], obs[f.index("tau_l_applied")]) == (1.5, -0.7)
     obs = env.step([[-9.0], [0.2]])[0]  # any shape of two numbers
@@ -232,7 +233,7 @@ def test_reward_closed_form_per_step_from_the_trace(name, weight):
         k += 1
     tr = env.trace()
     if name == "tuned-velocity":  # true velocities, not the noisy ones the agent sees
-        f = C.observation_fields("velocity")
+        f = Sp.observation_fields("velocity")
         v_d, w_d = (np.array(obs)[:, f.index(n)] for n in ("v_d", "omega_d"))
         e2 = np.r_[np.nan, (tr["v"][1:] - v_d) ** 2 + (tr["omega"][1:] - w_d) ** 2]
     else:
@@ -274,7 +275,7 @@ def test_leaving_the_arena_terminates_with_the_penalty_and_its_cause():
     over = {"arena.floor_size": [0.02, 5.0], "duration": 1.0}
     env = WmrEnv(_sc(), "ideal", overrides=over, termination_penalty=7.5, randomize_noise=False)
     env.reset()
-    f = C.observation_fields("velocity")
+    f = Sp.observation_fields("velocity")
     while True:
         obs, r, terminated, truncated, info = env.step(np.array([1.5, 1.5]))
         if terminated:
@@ -809,8 +810,8 @@ def test_package_attributes_resolve_lazily():
     import wmr.envs as E
 
     assert E.WmrEnv is WmrEnv and E.WmrDmEnv is WmrDmEnv and E.EnvCore is C.EnvCore
-    assert E.measurement_from is C.measurement_from
-    assert E.observation_fields is C.observation_fields
+    assert E.measurement_from is Sp.measurement_from
+    assert E.observation_fields is Sp.observation_fields
     assert E.UNLIMITED_TORQUE_BOX == 10.0 and E.ENTRY_POINT == "wmr.envs.gym_env:WmrEnv"
     for name in E.__all__:
         assert getattr(E, name) is not None

@@ -27,6 +27,7 @@ import pytest
 from wmr import presets
 from wmr.api import Controller
 from wmr.envs import core as C
+from wmr.envs import spaces as Sp
 from wmr.errors import ConfigError, one_line
 
 gym = pytest.importorskip("gymnasium")
@@ -39,7 +40,7 @@ from wmr.envs.gym_env import WmrEnv  # noqa: E402
 
 DT = 1e-3  # control_dt [s] of the tuned presets
 BAD = [(math.nan, 0.0), (0.0, math.inf), (-math.inf, math.nan)]
-VEL = C.observation_fields("velocity")
+VEL = Sp.observation_fields("velocity")
 T = VEL.index("t")
 PENALTY = 7.5
 #: A bound on one vector step's wait [s]: a worker that died or hangs fails the test instead

@@ -62,10 +62,14 @@ def __getattr__(name: str):
         from wmr.envs.dm import WmrDmEnv
 
         return WmrDmEnv
-    if name in ("EnvCore", "measurement_from", "observation_fields", "UNLIMITED_TORQUE_BOX"):
+    if name in ("EnvCore", "UNLIMITED_TORQUE_BOX"):
         from wmr.envs import core
 
         return getattr(core, name)
+    if name in ("measurement_from", "observation_fields"):
+        from wmr.envs import spaces
+
+        return getattr(spaces, name)
     raise AttributeError(f"module 'wmr.envs' has no attribute {name!r}")
 
 

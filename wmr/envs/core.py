@@ -36,12 +36,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from numbers import Complex, Number, Real
 
 import numpy as np
 
-from wmr.api import MODE_FIELDS, STATE_FIELDS
 from wmr.controller_checks import checked_torques, is_builtin, label, metadata_error
+from wmr.envs.spaces import numeric_action, observation_fields
 from wmr.errors import ConfigError, DivergedError
 from wmr.plugin_values import FAULTS
 
@@ -50,27 +49,6 @@ from wmr.plugin_values import FAULTS
 UNLIMITED_TORQUE_BOX = 10.0
 ACTIONS = ("torque", "residual")
 PLANT_KINDS = ("ideal", "mujoco")
-OBS_COMMON = ("t",) + STATE_FIELDS
-OBS_MODE = MODE_FIELDS
-
-
-def observation_fields(mode: str) -> tuple[str, ...]:
-    """Names of the observation vector's entries (Measurement fields, units as there)."""
-    return OBS_COMMON + OBS_MODE[mode]
-
-
-def measurement_from(observation, env) -> object:
-    """A :class:`~wmr.api.Measurement` holding ``observation`` (for a controller as agent)."""
-    from wmr.api import Measurement
-
-    core = env.unwrapped.core if hasattr(env, "unwrapped") else env.core
-    m = Measurement(
-        dt=core.dt, robot=core.robot, mode=core.scenario.mode, actuator=core.plant.actuator
-    )
-    for name, value in zip(core.fields, np.asarray(observation).tolist(), strict=True):
-        setattr(m, name, value)
-    m.step = int(round(m.t / core.dt))
-    return m
 
 
 def _merge(base: dict, changes: Mapping) -> dict:
@@ -292,7 +270,7 @@ class EnvCore:
         except (TypeError, ValueError):  # ragged nesting
             a = None
         if a is None or a.dtype.kind != "f" or a.size != 2:  # two floats: the per-step path
-            a = self._numeric(action, a)
+            a = numeric_action(action, a, self.action_low, self.action_high)
         tau_r, tau_l = a.reshape(-1).tolist()
         if tau_r - tau_r != 0.0 or tau_l - tau_l != 0.0:  # NaN or inf: the loop would refuse it
             m = self.measurement
@@ -323,29 +301,6 @@ class EnvCore:
                     f"{self.last!r} plus the base controller's ({b_r!r}, {b_l!r})",
                 )
         return tau_r, tau_l
-
-    def _numeric(self, action, a) -> np.ndarray:
-        """``a`` (``np.asarray(action)``, not of two floats) as two floats, or ConfigError
-        naming what was sent: integers and real number objects (Decimal, Fraction) are taken
-        as floats; strings, booleans, complex numbers, None (numpy's NaN) and other shapes are
-        refused, as the controller seam (:func:`wmr.controller_checks.checked_torques`) does."""
-        if (
-            a is not None
-            and a.size == 2
-            and (a.dtype.kind in "iu" or (a.dtype.kind == "O" and all(map(_real, a.flat))))
-        ):
-            try:
-                return a.astype(np.float64)
-            except (TypeError, ValueError, OverflowError):
-                pass
-        from wmr.errors import one_line
-
-        got = "no array" if a is None else f"shape {a.shape}" if a.size != 2 else f"dtype {a.dtype}"
-        raise ConfigError(
-            f"action: expected two real numbers (tau_r, tau_l) [N m], each within "
-            f"[{self.action_low:g}, {self.action_high:g}] (beyond, the actuator clips); got "
-            f"{got}: {one_line(repr(action), 80)}"
-        )
 
     def step(self, action):
         """Apply ``action`` over one control step: ``(measurement, reward, terminated,
@@ -504,15 +459,6 @@ class _ArraysHolder:
     """The FilmedPlant's ``film``: receives the trace arrays (the trail is drawn from them)."""
 
     arrays = None
-
-
-def _real(x) -> bool:
-    """``x`` is a real number other than a boolean (a Decimal is one; a complex is not)."""
-    return (
-        isinstance(x, Number)
-        and not isinstance(x, (bool, np.bool_))
-        and (isinstance(x, Real) or not isinstance(x, Complex))
-    )
 
 
 def _meta(controller) -> dict:

@@ -3,7 +3,7 @@
 
 Spaces, reward, termination and ``info`` are those of :mod:`wmr.envs.core`:
 
-* observation: ``Box(-inf, inf, (n,), float64)``, the entries :func:`wmr.envs.core.
+* observation: ``Box(-inf, inf, (n,), float64)``, the entries :func:`wmr.envs.spaces.
   observation_fields` names (t [s], measured v [m/s] and omega [rad/s] with the scenario's
   noise, pose [m, m, rad], wheel speeds [rad/s], the torques applied over the previous step
   [N m], and the reference: velocity mode v_d, omega_d and their rates; trajectory mode the
