@@ -1,6 +1,7 @@
 """What the loop holds a controller to (:mod:`wmr.loop`): its signals, its torques, and the
-error that ends a run when it raises or misbehaves (docs/design.md "Architecture and seams": a
-run ends completed, diverged, or with a one-line PluginError naming the plug-in and the step)."""
+error that ends a run when it raises or misbehaves (docs/design.md "Architecture and seams": a run
+ends completed,
+diverged, or with a one-line PluginError naming the plug-in and the step)."""
 
 from __future__ import annotations
 
