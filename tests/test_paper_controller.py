@@ -414,7 +414,7 @@ def test_reset_restarts_every_state_reruns_are_bit_identical(anti_windup):
 
 
 def test_the_registry_builds_the_paper_controller_from_the_scenario_and_robot():
-    assert CONTROLLERS.names == ("paper",)
+    assert CONTROLLERS.names[0] == "paper"  # the baselines (wmr.baselines) follow it
     assert CONTROLLERS.field == "controller.kind"
     ctl = make_controller(scenario(observer="dob"), ROBOT)
     assert type(ctl) is PaperController and ctl.robot is ROBOT

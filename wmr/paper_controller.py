@@ -28,6 +28,7 @@ closure cells, no attribute lookups), built by :meth:`PaperController.reset`.
 from __future__ import annotations
 
 from wmr.api import Controller, Measurement
+from wmr.baselines import BASELINES
 from wmr.controllers import make_law
 from wmr.observers import fused_step, make_observer
 from wmr.params import CONTROLLER_KINDS, RobotParams, check_anti_windup
@@ -198,10 +199,13 @@ class PaperController(Controller):
         raise RuntimeError("PaperController.compute before reset()")
 
 
-#: Controllers by ``controller.kind``: the paper's (built from the scenario and the nominal
-#: robot) and ``"package.module:ClassName"`` plug-ins (built from ``[controller.params]``).
+#: Controllers by ``controller.kind``: the paper's and the baselines of :mod:`wmr.baselines`
+#: (built from the scenario and the nominal robot) and ``"package.module:ClassName"``
+#: plug-ins (built from ``[controller.params]``).
 CONTROLLERS = Registry("controller.kind", {"reset": 1, "compute": 1, "applied": 2})
 CONTROLLERS.register("paper", PaperController)
+for _kind, _cls in BASELINES.items():
+    CONTROLLERS.register(_kind, _cls)
 assert CONTROLLERS.names == CONTROLLER_KINDS
 
 

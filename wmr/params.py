@@ -17,7 +17,9 @@ CHANNELS = ("v", "omega")
 #: wmr.paper_controller.CONTROLLERS); each field also takes "package.module:ClassName".
 OBSERVER_KINDS = ("dob", "none", "tde", "eso")
 TRACKING_LAWS = ("paper", "kanayama")
-CONTROLLER_KINDS = ("paper",)
+CONTROLLER_KINDS = ("paper", "lqr", "smc")
+#: The built-in baselines (wmr.baselines): each takes its settings from [controller.params].
+BASELINE_KINDS = CONTROLLER_KINDS[1:]
 #: controller.anti_windup: what the paper's controller does when an actuator saturates
 #: (wmr.paper_controller; README "Actuators and saturation").
 ANTI_WINDUP = ("none", "conditional", "back-calculation")
@@ -228,9 +230,11 @@ class ControllerParams:
 
     Attributes:
         kind: ``"paper"`` (:class:`wmr.paper_controller.PaperController`: eq. 22 with its
-            observer and, in trajectory mode, the tracking law) or a plug-in
+            observer and, in trajectory mode, the tracking law), a baseline of
+            :mod:`wmr.baselines` (``"lqr"``, ``"smc"``, ...) or a plug-in
             ``"package.module:ClassName"`` (:class:`wmr.api.Controller`).
-        params: The plug-in controller's parameters (``[controller.params]``), frozen.
+        params: The baseline's or plug-in controller's parameters (``[controller.params]``),
+            frozen.
         anti_windup: What the paper's controller does while an actuator saturates:
             ``"none"`` is eq. 22 exactly (the observer is fed the commanded torque, the
             actuator clips each wheel); ``"conditional"`` and ``"back-calculation"`` limit the
@@ -250,10 +254,21 @@ class ControllerParams:
 
     def __post_init__(self) -> None:
         _kind("controller.kind", self.kind, CONTROLLER_KINDS)
+        # the paper's controller takes no params table; a baseline's is checked by its own
+        # frozen params dataclass (wmr.baselines), a plug-in's by the plug-in
         object.__setattr__(
-            self, "params", _params("controller.params", self.params, self.kind, CONTROLLER_KINDS)
+            self, "params", _params("controller.params", self.params, self.kind, ("paper",))
         )
+        if self.kind in BASELINE_KINDS:
+            from wmr.baselines import check_params
+
+            check_params(self.kind, self.params)
         V.choice("controller.anti_windup", self.anti_windup, ANTI_WINDUP)
+        if self.kind != "paper" and self.anti_windup != "none":
+            raise V.ConfigError(
+                f"controller.anti_windup: only for the paper's controller, not for "
+                f"controller.kind {self.kind!r}, got {self.anti_windup!r}"
+            )
         V.choice("controller.allocation", self.allocation, ALLOCATIONS)
         if self.anti_windup == "none" and self.allocation != ALLOCATIONS[0]:
             raise V.ConfigError(

@@ -16,6 +16,7 @@ from wmr.actuators import ActuatorSpec
 from wmr.errors import ConfigError
 from wmr.model import ArenaSpec, FrictionPatch, Incline, Obstacle, RobotSpec
 from wmr.params import (
+    BASELINE_KINDS,
     ControllerParams,
     Gains,
     ObserverParams,
@@ -66,7 +67,7 @@ _CTRL_KEYS = {
     "velocity": ("kind", "kp", "kd", "anti_windup", "allocation", "params"),
     "trajectory": ("kind", "kp", "kd", "rho", "law", "anti_windup", "allocation", "params"),
 }
-# the keys of the paper's controller, which a plug-in controller.kind does not take
+# the keys of the paper's controller, which a baseline or plug-in controller.kind does not take
 _PAPER_CTRL_KEYS = ("kp", "kd", "rho", "law", "anti_windup", "allocation")
 _OBS_KEYS = ("kind", "gamma", "mu", "nu", "eso_bandwidth", "params")
 _ROBOT_KEYS = tuple(f.name for f in fields(RobotSpec))
@@ -139,12 +140,12 @@ def _controller_from(ctrl: dict):
     params = ctrl.get("params", {})
     if not isinstance(params, dict):
         raise ConfigError(f"controller.params: expected a table, got {type(params).__name__}")
-    plugin_kind = is_plugin(kind)
-    if plugin_kind:
+    if is_plugin(kind) or kind in BASELINE_KINDS:
+        what = "plug-in controller" if is_plugin(kind) else "baseline"
         for key in _PAPER_CTRL_KEYS:
             if key in ctrl:
                 raise ConfigError(
-                    f"controller.{key}: the plug-in controller {kind!r} takes its "
+                    f"controller.{key}: the {what} {kind!r} takes its "
                     f"settings from [controller.params], not controller.{key}"
                 )
         return ControllerParams(kind=kind, params=params), (), Gains(kp=0.0, kd=0.0)
@@ -309,7 +310,7 @@ def to_dict(s: Scenario) -> dict:
         s.initial.pose_error if s.mode == "trajectory" else s.initial.pose
     )
     c = s.controller
-    if is_plugin(c.kind):
+    if is_plugin(c.kind) or c.kind in BASELINE_KINDS:
         ctrl = {"kind": c.kind, "params": thaw(c.params)}
     else:
         ctrl = {"kp": s.gains.kp, "kd": s.gains.kd}

@@ -250,11 +250,11 @@ def predict(scenario, nominal, true=None, actuator=None) -> Prediction | None:
     :class:`~wmr.actuators.ActuatorSpec`; default: the scenario's). None when it cannot be
     analysed: a plug-in controller or observer (no matrix to build)."""
     from wmr.observers import OBSERVERS
-    from wmr.paper_controller import CONTROLLERS
 
     sc = scenario
     kind = sc.observer.kind
-    if sc.controller.kind not in CONTROLLERS.names or kind not in OBSERVERS.names:
+    # the paper's controller only: a baseline's or a plug-in's loop is not eq. 22's matrix
+    if sc.controller.kind != "paper" or kind not in OBSERVERS.names:
         return None
     true = nominal if true is None else true
     actuator = sc.actuator if actuator is None else actuator

@@ -1,0 +1,233 @@
+"""The built-in baselines (wmr.baselines): each one's defining property, its tracking of the
+tuned presets on both plants, batches, and its bad-params errors."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.linalg import solve_discrete_are
+
+import wmr.batch
+from wmr import cli, loop, presets
+from wmr import scenario_toml as T
+from wmr.actuators import ActuatorSpec
+from wmr.baselines.lqr import LQRController, channel_model
+from wmr.errors import ConfigError
+from wmr.params import PAPER_ROBOT, ControllerParams, Gains
+from wmr.plugins import freeze
+
+UNLIMITED = ActuatorSpec(kind="torque", torque_limit=math.inf)
+
+
+def scenario(preset: str, kind: str, **params):
+    # (the paper's gains are unused by a baseline; zero, as a scenario file of one reads)
+    return replace(
+        presets.get(preset),
+        controller=ControllerParams(kind=kind, params=freeze(params)),
+        gains=Gains(kp=0.0, kd=0.0),
+    )
+
+
+def ideal(preset: str, kind: str, **params):
+    """``preset`` with ``kind`` on the ideal model itself: no disturbance, no torque limit."""
+    return replace(scenario(preset, kind, **params), disturbances=(), actuator=UNLIMITED)
+
+
+# ---------------------------------------------------------------------------- LQR
+
+
+def test_lqr_gain_is_the_dare_solution_and_the_sampled_loop_is_stable():
+    sc = scenario("tuned-velocity", "lqr", q_e=[30.0, 5.0], q_de=[2.0, 0.5], r=[1.5, 0.7])
+    ctrl = LQRController(sc, PAPER_ROBOT)
+    for i, (m, q_e, q_de, r) in enumerate(
+        zip(PAPER_ROBOT.inertia, (30.0, 5.0), (2.0, 0.5), (1.5, 0.7), strict=True)
+    ):
+        a = np.array([[1.0, sc.control_dt], [0.0, 1.0]])
+        b = np.array([[sc.control_dt**2 / (2 * m)], [sc.control_dt / m]])
+        a2, b2 = channel_model(m, sc.control_dt)
+        assert np.array_equal(a, a2) and np.array_equal(b, b2)
+        q, rr = np.diag([q_e, q_de]), np.array([[r]])
+        p = solve_discrete_are(a, b, q, rr)
+        # P solves the DARE: its residual is roundoff of entries of size |P| (1e-9 relative:
+        # P's entries span ~1e5 at dt = 1 ms, so the residual's cancellation loses ~6 digits)
+        resid = a.T @ p @ a - p - a.T @ p @ b @ np.linalg.inv(rr + b.T @ p @ b) @ b.T @ p @ a + q
+        assert np.abs(resid).max() < 1e-9 * np.abs(p).max()
+        k = np.linalg.inv(rr + b.T @ p @ b) @ b.T @ p @ a
+        # inv() here, solve() in the controller: the same K to a few ulps of its conditioning
+        np.testing.assert_allclose(ctrl.gains[i], k[0], rtol=1e-10)
+        eig = np.linalg.eigvals(a - b @ k)
+        assert np.all(np.abs(eig) < 1.0)
+
+
+def test_lqr_runs_its_gain_and_the_sampled_closed_loop_is_a_minus_bk():
+    """On the ideal model (no disturbance, no limit) the recorded (e, e') follow
+    x_{k+1} = (A - BK) x_k exactly: the controller applies K and the channel model is the
+    plant's."""
+    sc = ideal("tuned-velocity", "lqr").with_duration(3.0)
+    tr = loop.run(sc, "ideal", progress=False)
+    ctrl = LQRController(sc, PAPER_ROBOT)
+    for i, (e, de, tau, m) in enumerate(
+        (("e_v", "de_v", "tau_v", PAPER_ROBOT.m_v), ("e_w", "de_w", "tau_w", PAPER_ROBOT.m_w))
+    ):
+        k = np.array([ctrl.gains[i]])
+        x = np.vstack([tr.signals[e], tr.signals[de]])
+        # tau = -K x (a constant reference: no feedforward), the same products as the law
+        np.testing.assert_allclose(tr.signals[tau], -(k @ x)[0], rtol=1e-12, atol=1e-12)
+        a, b = channel_model(m, sc.control_dt)
+        pred = (a - b @ k) @ x[:, :-1]
+        # the ideal plant's exact ZOH step and the trapezoidal e agree to roundoff of |x| ~ 2
+        np.testing.assert_allclose(x[:, 1:], pred, rtol=0, atol=1e-12)
+        assert abs(x[1, 0]) > 0.9  # a real transient: e'(0) = v(0) - v_d (1.9 m/s, 1 rad/s)
+
+
+# ---------------------------------------------------------------------------- SMC
+
+
+@pytest.mark.parametrize("ch,lam,eta,phi", [(0, 1.0, 0.5, 0.05), (1, 0.5, 0.3, 0.02)])
+def test_smc_reaches_the_boundary_layer_in_the_predicted_time_and_stays(ch, lam, eta, phi):
+    """Reaching law s' = -eta sign(s) outside |s| <= phi (d = 0, d_max = 0): |s| falls at
+    exactly eta, so the layer is reached at t_r = (|s(0)| - phi) / eta <= |s(0)| / eta."""
+    sc = ideal("tuned-velocity", "smc", lam=lam, eta=eta, phi=phi, d_max=0.0).with_duration(8.0)
+    tr = loop.run(sc, "ideal", progress=False)
+    s = tr.signals[("s_v", "s_w")[ch]]
+    t = tr.signals["t"]
+    s0 = abs(s[0])
+    assert s0 > 10 * phi  # a real reaching phase: 1.9 m/s and 1 rad/s
+    inside = np.abs(s) <= phi
+    first = int(np.argmax(inside))
+    t_r = (s0 - phi) / eta
+    assert t[first] <= s0 / eta
+    # sampled: |s| falls by eta dt per step to O(lambda dt) relative (the ZOH'd lambda e'
+    # term), so the crossing lies within 0.5 % of the ideal time and one step
+    assert abs(t[first] - t_r) <= 0.005 * t_r + sc.control_dt
+    assert inside[first:].all()
+    # and it reaches at the reaching law's speed, not faster: before t_r, |s| = s0 - eta t up
+    # to the sampled loop's drift, per step lambda |e''| dt^2 / 2 with |e''| <= eta + lambda
+    # |e'| <= eta + lambda s0, summed over the t / dt steps
+    before = t < t_r - sc.control_dt
+    drift = 0.5 * lam * (eta + lam * s0) * sc.control_dt * t[before]
+    assert np.all(np.abs(np.abs(s[before]) - (s0 - eta * t[before])) <= drift + 1e-12)
+
+
+# ---------------------------------------------------------------------------- all baselines
+
+KINDS = ("lqr", "smc")
+
+
+@pytest.mark.parametrize("plant", ["ideal", "mujoco"])
+@pytest.mark.parametrize("kind", KINDS)
+def test_baseline_tracks_tuned_velocity_on_both_plants(kind, plant):
+    tr = loop.run(scenario("tuned-velocity", kind), plant, progress=False)
+    sig = tr.signals
+    assert tr.meta["controller"]["name"] == kind
+    # the paper's sinusoids leave a residual of d / (m w): 0.1 N / (9 kg 40 pi/s) = 9e-5 m/s
+    # and 0.15 N m / (5 kg m^2 20 pi/s) = 5e-4 rad/s; twice the larger bounds both channels
+    assert abs(sig["de_v"][-1]) < 1e-3 and abs(sig["de_w"][-1]) < 1e-3
+    # the default tuning fits the tuned presets' 1.5 N m motors (nothing clipped)
+    assert np.abs(sig["tau_r"]).max() < 1.5 and np.abs(sig["tau_l"]).max() < 1.5
+
+
+@pytest.mark.parametrize("plant", ["ideal", pytest.param("mujoco", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("kind", KINDS)
+def test_baseline_tracks_tuned_circle_on_both_plants(kind, plant):
+    tr = loop.run(scenario("tuned-circle", kind), plant, progress=False)
+    sig = tr.signals
+    err = max(abs(sig["x_e"][-1]), abs(sig["y_e"][-1]))
+    # from E_p(0) = [2, 1, 0.5]: ideal, the kinematic LQR leaves only the velocity loop's
+    # residual (< 1e-4 m); MuJoCo's tyres and caster leave a few mm (measured 3 mm): 1 cm
+    assert err < (1e-4 if plant == "ideal" else 1e-2)
+    assert abs(sig["theta_e"][-1]) < 1e-3
+    assert abs(sig["x_e"][0]) == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_batched_baseline_equals_its_single_runs(kind):
+    base = scenario("tuned-velocity", kind).with_duration(2.0)
+    runs = [base, replace(base, name="b", initial=replace(base.initial, v=0.5))]
+    res = wmr.batch.run(runs, "ideal", keep_traces="all", progress=False)
+    assert res.status == ["completed", "completed"]
+    for i, sc in enumerate(runs):
+        single = loop.run(sc, "ideal", progress=False)
+        for name, a in single.signals.items():
+            assert np.array_equal(res.traces[i].signals[name], a), name
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_baseline_scenario_round_trips_through_toml(kind, tmp_path):
+    sc = scenario("tuned-circle", kind, q_pose=[2.0, 1.0, 0.5])
+    path = tmp_path / "s.toml"
+    path.write_text(T.dumps(sc))
+    assert T.load(path) == sc
+    assert f'kind = "{kind}"' in path.read_text()
+
+
+# ---------------------------------------------------------------------------- bad params
+
+
+def _ctrl(**table):
+    return {"mode": "velocity", "controller": table}
+
+
+@pytest.mark.parametrize(
+    "table,message",
+    [
+        (
+            {"kind": "lqr", "params": {"q_e": -1}},
+            "controller.params.q_e[0]: must be > 0, got -1.0",
+        ),
+        (
+            {"kind": "lqr", "params": {"gain": 1}},
+            "controller.params.gain: unknown key for controller.kind 'lqr'; "
+            "valid keys: q_pose, r_twist, q_e, q_de, r",
+        ),
+        (
+            {"kind": "smc", "params": {"phi": [0.1, 0.0]}},
+            "controller.params.phi[1]: must be > 0, got 0.0",
+        ),
+        (
+            {"kind": "smc", "params": {"q_pose": [1, 2]}},
+            "controller.params.q_pose: expected 3 numbers, got [1, 2]",
+        ),
+        (
+            {"kind": "lqr", "kp": 1.0, "kd": 1.0},
+            "controller.kp: the baseline 'lqr' takes its settings from [controller.params], "
+            "not controller.kp",
+        ),
+        (
+            {"kind": "bogus", "kp": 1.0, "kd": 1.0},
+            "controller.kind: 'bogus' is not one of 'paper', 'lqr', 'smc' or "
+            "'package.module:ClassName'",
+        ),
+    ],
+)
+def test_bad_baseline_params_are_one_line_errors(table, message):
+    with pytest.raises(ConfigError) as exc:
+        T.from_dict(_ctrl(**table))
+    assert str(exc.value) == message
+
+
+def test_paper_controller_still_refuses_a_params_table():
+    with pytest.raises(ConfigError) as exc:
+        ControllerParams(kind="paper", params=freeze({"x": 1}))
+    assert str(exc.value).startswith("controller.params: the built-in 'paper' takes no params")
+
+
+def test_smc_boundary_layer_too_thin_for_the_rate_is_refused_before_running(tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text(
+        'mode = "velocity"\nduration = 0.1\n[controller]\nkind = "smc"\n'
+        "[controller.params]\neta = 50.0\nphi = 0.01\n"
+    )
+    out = tmp_path / "out"
+    rc = cli.main(["run", str(path), "--out", str(out), "--no-figures"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err == (
+        "wmr: error: controller.params.phi[0]: the boundary layer's pole (eta + d_max / m) / "
+        "phi = 5002.22 1/s is too fast for control_dt = 0.001 s (needs < 1 / control_dt); "
+        "widen phi or lower eta\n"
+    )
+    assert not out.exists()

@@ -1,0 +1,26 @@
+"""Baseline controllers, built in beside the paper's (``controller.kind``): each a
+:class:`wmr.api.Controller` registered in :data:`wmr.paper_controller.CONTROLLERS`, usable by
+name from a scenario on both plants and in batches, and parameterized by
+``[controller.params]`` (validated by its frozen params dataclass).
+
+* ``"lqr"`` (:mod:`wmr.baselines.lqr`): discrete LQR on the channel error states;
+* ``"smc"`` (:mod:`wmr.baselines.smc`): sliding-mode control with a boundary layer;
+
+In trajectory mode every baseline's velocity loop is fed by the kinematic LQR of
+:mod:`wmr.baselines.kinematic` (the paper's cascade structure).
+"""
+
+from __future__ import annotations
+
+from wmr.baselines.lqr import LQRController
+from wmr.baselines.smc import SMCController
+
+#: Baselines by ``controller.kind``.
+BASELINES = {"lqr": LQRController, "smc": SMCController}
+
+
+def check_params(kind: str, table) -> None:
+    """ConfigError (one line, naming the field) unless ``table`` is valid for ``kind``."""
+    from wmr.baselines.base import params_of
+
+    params_of(kind, BASELINES[kind].Params, table)
