@@ -112,9 +112,49 @@ def test_smc_reaches_the_boundary_layer_in_the_predicted_time_and_stays(ch, lam,
     assert np.all(np.abs(np.abs(s[before]) - (s0 - eta * t[before])) <= drift + 1e-12)
 
 
+# ---------------------------------------------------------------------------- ADRC
+
+
+def test_adrc_is_the_analytic_closed_loop_and_rejects_a_constant_disturbance():
+    """Plant m e'' = tau - d (held over the step: exact on the ideal model), the ESO's exact
+    discretization and tau = z2 - m w_c z1 form one linear recursion in (e', z1, z2): the
+    trace is it, and with the constant d the error goes to zero and z2 to d."""
+    from wmr.disturbances import Constant
+    from wmr.observers import ExtendedStateObserver
+
+    d = (0.5, -0.2)  # [N, N m]
+    w_c, w_o = (1.5, 0.8), (12.0, 6.0)
+    sc = replace(
+        ideal("tuned-velocity", "adrc", w_c=list(w_c), w_o=list(w_o)),
+        disturbances=(Constant("v", d[0]), Constant("omega", d[1])),
+    ).with_duration(15.0)
+    tr = loop.run(sc, "ideal", progress=False)
+    dt = sc.control_dt
+    for i, (de, dh) in enumerate((("de_v", "delta_hat_v"), ("de_w", "delta_hat_w"))):
+        m = PAPER_ROBOT.inertia[i]
+        eso = ExtendedStateObserver(m, dt, w_o[i])
+        phi = np.array([[eso._a11, eso._a12], [eso._a21, eso._a22]])
+        gam = np.array([[eso._b11, eso._b12], [eso._b21, eso._b22]])
+        n = len(tr.signals[de])
+        y = np.empty(n)
+        z = np.array([tr.signals[de][0], 0.0])  # the ESO starts at (e'(0), 0)
+        y[0] = z[0]
+        for k in range(n - 1):
+            tau = z[1] - m * w_c[i] * z[0]
+            z = phi @ z + gam @ np.array([tau, y[k]])
+            y[k + 1] = y[k] + dt / m * (tau - d[i])  # the ideal plant's exact step
+        # the same linear recursion, evaluated in another order: roundoff of |e'| <= 2 over
+        # 15000 steps of a contraction (1e-12 absolute)
+        np.testing.assert_allclose(tr.signals[de], y, rtol=0, atol=1e-12)
+        assert abs(tr.signals[de][0]) > 0.9  # a real transient
+        # zero steady error: the slowest pole, -w_c, leaves exp(-0.8 * 15) ~ 6e-6 of the start
+        assert abs(tr.signals[de][-1]) < 1e-5
+        assert tr.signals[dh][-1] == pytest.approx(d[i], abs=1e-4)
+
+
 # ---------------------------------------------------------------------------- all baselines
 
-KINDS = ("lqr", "smc")
+KINDS = ("lqr", "smc", "adrc")
 
 
 @pytest.mark.parametrize("plant", ["ideal", "mujoco"])
@@ -192,13 +232,22 @@ def _ctrl(**table):
             "controller.params.q_pose: expected 3 numbers, got [1, 2]",
         ),
         (
+            {"kind": "adrc", "params": {"w_o": [10.0, "fast"]}},
+            "controller.params.w_o[1]: expected a number, got str 'fast'",
+        ),
+        (
+            {"kind": "adrc", "anti_windup": "conditional"},
+            "controller.anti_windup: the baseline 'adrc' takes its settings from "
+            "[controller.params], not controller.anti_windup",
+        ),
+        (
             {"kind": "lqr", "kp": 1.0, "kd": 1.0},
             "controller.kp: the baseline 'lqr' takes its settings from [controller.params], "
             "not controller.kp",
         ),
         (
             {"kind": "bogus", "kp": 1.0, "kd": 1.0},
-            "controller.kind: 'bogus' is not one of 'paper', 'lqr', 'smc' or "
+            "controller.kind: 'bogus' is not one of 'paper', 'lqr', 'smc', 'adrc' or "
             "'package.module:ClassName'",
         ),
     ],

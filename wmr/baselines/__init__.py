@@ -5,6 +5,7 @@ name from a scenario on both plants and in batches, and parameterized by
 
 * ``"lqr"`` (:mod:`wmr.baselines.lqr`): discrete LQR on the channel error states;
 * ``"smc"`` (:mod:`wmr.baselines.smc`): sliding-mode control with a boundary layer;
+* ``"adrc"`` (:mod:`wmr.baselines.adrc`): linear ADRC, the ESO with its standard law;
 
 In trajectory mode every baseline's velocity loop is fed by the kinematic LQR of
 :mod:`wmr.baselines.kinematic` (the paper's cascade structure).
@@ -12,11 +13,12 @@ In trajectory mode every baseline's velocity loop is fed by the kinematic LQR of
 
 from __future__ import annotations
 
+from wmr.baselines.adrc import ADRCController
 from wmr.baselines.lqr import LQRController
 from wmr.baselines.smc import SMCController
 
 #: Baselines by ``controller.kind``.
-BASELINES = {"lqr": LQRController, "smc": SMCController}
+BASELINES = {"lqr": LQRController, "smc": SMCController, "adrc": ADRCController}
 
 
 def check_params(kind: str, table) -> None:
