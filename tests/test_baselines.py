@@ -3,7 +3,9 @@ tuned presets on both plants, batches, and its bad-params errors."""
 
 from __future__ import annotations
 
+import importlib.util
 import math
+import os
 from dataclasses import replace
 
 import numpy as np
@@ -20,6 +22,13 @@ from wmr.params import PAPER_ROBOT, ControllerParams, Gains
 from wmr.plugins import freeze
 
 UNLIMITED = ActuatorSpec(kind="torque", torque_limit=math.inf)
+HAVE_OSQP = importlib.util.find_spec("osqp") is not None
+#: The MPC's tests need OSQP (pip install -e '.[mpc]'); WMR_REQUIRE_OSQP (CI) makes its absence
+#: a failure instead of a skip.
+needs_osqp = pytest.mark.skipif(
+    not HAVE_OSQP and not os.environ.get("WMR_REQUIRE_OSQP"),
+    reason="OSQP missing (pip install -e '.[mpc]'); WMR_REQUIRE_OSQP makes this a failure",
+)
 
 
 def scenario(preset: str, kind: str, **params):
@@ -152,9 +161,86 @@ def test_adrc_is_the_analytic_closed_loop_and_rejects_a_constant_disturbance():
         assert tr.signals[dh][-1] == pytest.approx(d[i], abs=1e-4)
 
 
+# ---------------------------------------------------------------------------- MPC
+
+AGGRESSIVE = {"q_e": [3600.0, 400.0], "q_de": [100.0, 100.0]}  # saturates the 1.5 N m motors
+
+
+@needs_osqp
+def test_mpc_never_violates_the_torque_limit_of_a_run_that_would_saturate():
+    sc = scenario("tuned-velocity", "mpc", **AGGRESSIVE).with_duration(3.0)
+    tr = loop.run(sc, "ideal", progress=False)
+    tau = np.abs(np.concatenate([tr.signals["tau_r"], tr.signals["tau_l"]]))
+    assert tau.max() <= 1.5  # exactly: the commanded torques, never above the limit
+    assert tau.max() > 1.5 - 1e-8  # and the limit is reached (the 1e-9 margin, not more)
+    # the LQR of the same weights (the MPC's unconstrained solution) would command more
+    lqr = loop.run(scenario("tuned-velocity", "lqr", **AGGRESSIVE).with_duration(3.0), "ideal")
+    assert max(np.abs(lqr.signals["tau_r"]).max(), np.abs(lqr.signals["tau_l"]).max()) > 3.0
+    # the velocity error still converges (the constraint is the slower ramp, not instability)
+    assert abs(tr.signals["de_v"][-1]) < 1e-2
+    # solve times: one solve per 20 ms period (steps 0, 20, ..., 3000: 151), all recorded
+    meta = tr.meta["controller"]
+    assert (meta["rate_hz"], meta["horizon"], meta["solves"]) == (50.0, 20, 151)
+    assert meta["failed_solves"] == 0
+    assert 0.0 < meta["solve_time_mean_s"] <= meta["solve_time_max_s"]
+    assert np.all(tr.signals["mpc_solve_time"] > 0.0)
+    assert tr.signals["mpc_solve_time"].max() == meta["solve_time_max_s"]
+
+
+@needs_osqp
+def test_mpc_keeps_the_wheel_speeds_inside_their_limit():
+    """v_d = 2 m/s, omega_d = 1 rad/s needs wheel speeds of 41 and 36 rad/s; limited to 30,
+    the MPC holds them there (ideal model, no disturbance: its prediction is the plant's, and
+    the speeds are linear between its samples, so the samples bound them)."""
+    sc = ideal("tuned-velocity", "mpc", wheel_speed_limit=30.0).with_duration(6.0)
+    tr = loop.run(sc, "ideal", progress=False)
+    v, omega = tr.signals["v"], tr.signals["omega"]
+    r, big_r = PAPER_ROBOT.r, PAPER_ROBOT.R  # the ideal plant's wheels roll without slip
+    w = np.abs(np.concatenate([(v + big_r * omega) / r, (v - big_r * omega) / r]))
+    # OSQP solves to eps = 1e-7 on its scaled rows: measured 1.1e-6 rad/s over; 1e-4 bounds it
+    assert w.max() <= 30.0 + 1e-4
+    assert w.max() > 29.9  # the limit is active
+
+
+def test_mpc_horizon_0_is_one_line_exit_2_and_nothing_written(tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text(
+        'mode = "velocity"\nduration = 0.1\n[controller]\nkind = "mpc"\n'
+        "[controller.params]\nhorizon = 0\n"
+    )
+    out = tmp_path / "out"
+    rc = cli.main(["run", str(path), "--out", str(out), "--no-figures"])
+    assert rc == 2
+    assert capsys.readouterr().err == (
+        "wmr: error: controller.params.horizon: must be an integer >= 1, got 0\n"
+    )
+    assert not out.exists()
+
+
+@needs_osqp
+def test_mpc_period_must_be_whole_control_steps():
+    with pytest.raises(ConfigError) as exc:
+        loop.run(scenario("tuned-velocity", "mpc", period=0.0155).with_duration(0.1), "ideal")
+    assert str(exc.value) == (
+        "controller.params.period: must be a whole number (>= 1) of control_dt = 0.001 s, "
+        "got 0.0155"
+    )
+
+
+def test_mpc_without_osqp_names_the_extra(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "osqp", None)  # import osqp raises ImportError
+    with pytest.raises(ConfigError) as exc:
+        loop.run(scenario("tuned-velocity", "mpc").with_duration(0.1), "ideal")
+    assert str(exc.value) == (
+        "controller.kind: 'mpc' needs OSQP, which is not installed (pip install 'wmr[mpc]')"
+    )
+
+
 # ---------------------------------------------------------------------------- all baselines
 
-KINDS = ("lqr", "smc", "adrc")
+KINDS = ("lqr", "smc", "adrc", pytest.param("mpc", marks=needs_osqp))
 
 
 @pytest.mark.parametrize("plant", ["ideal", "mujoco"])
@@ -192,7 +278,8 @@ def test_batched_baseline_equals_its_single_runs(kind):
     for i, sc in enumerate(runs):
         single = loop.run(sc, "ideal", progress=False)
         for name, a in single.signals.items():
-            assert np.array_equal(res.traces[i].signals[name], a), name
+            if name != "mpc_solve_time":  # wall-clock time, the one thing that differs
+                assert np.array_equal(res.traces[i].signals[name], a), name
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -241,13 +328,21 @@ def _ctrl(**table):
             "[controller.params], not controller.anti_windup",
         ),
         (
+            {"kind": "mpc", "params": {"horizon": 2.5}},
+            "controller.params.horizon: must be an integer >= 1, got 2.5",
+        ),
+        (
+            {"kind": "mpc", "params": {"wheel_speed_limit": -1.0}},
+            "controller.params.wheel_speed_limit: must be > 0, got -1.0",
+        ),
+        (
             {"kind": "lqr", "kp": 1.0, "kd": 1.0},
             "controller.kp: the baseline 'lqr' takes its settings from [controller.params], "
             "not controller.kp",
         ),
         (
             {"kind": "bogus", "kp": 1.0, "kd": 1.0},
-            "controller.kind: 'bogus' is not one of 'paper', 'lqr', 'smc', 'adrc' or "
+            "controller.kind: 'bogus' is not one of 'paper', 'lqr', 'smc', 'adrc', 'mpc' or "
             "'package.module:ClassName'",
         ),
     ],

@@ -6,6 +6,8 @@ name from a scenario on both plants and in batches, and parameterized by
 * ``"lqr"`` (:mod:`wmr.baselines.lqr`): discrete LQR on the channel error states;
 * ``"smc"`` (:mod:`wmr.baselines.smc`): sliding-mode control with a boundary layer;
 * ``"adrc"`` (:mod:`wmr.baselines.adrc`): linear ADRC, the ESO with its standard law;
+* ``"mpc"`` (:mod:`wmr.baselines.mpc`): constrained MPC, a QP solved by OSQP (the ``mpc``
+  extra) at a lower rate, with the torque and wheel-speed limits as constraints.
 
 In trajectory mode every baseline's velocity loop is fed by the kinematic LQR of
 :mod:`wmr.baselines.kinematic` (the paper's cascade structure).
@@ -15,10 +17,16 @@ from __future__ import annotations
 
 from wmr.baselines.adrc import ADRCController
 from wmr.baselines.lqr import LQRController
+from wmr.baselines.mpc import MPCController
 from wmr.baselines.smc import SMCController
 
 #: Baselines by ``controller.kind``.
-BASELINES = {"lqr": LQRController, "smc": SMCController, "adrc": ADRCController}
+BASELINES = {
+    "lqr": LQRController,
+    "smc": SMCController,
+    "adrc": ADRCController,
+    "mpc": MPCController,
+}
 
 
 def check_params(kind: str, table) -> None:
