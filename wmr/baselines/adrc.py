@@ -11,7 +11,7 @@ not fed forward, the observer finds it). The standard linear ADRC of such a plan
 * the control law ``tau = z2 - m w_c z1``: the estimate of ``delta`` cancelled and the
   estimated ``e'`` driven to zero at the controller bandwidth ``w_c``.
 
-With the estimate converged, ``e''' = -w_c e'``; a constant ``d`` is estimated exactly
+With the estimate converged, ``e'' = -w_c e'``; a constant ``d`` is estimated exactly
 (``z2 -> d``), so the steady-state velocity error is zero. The loop is linear: with a known
 constant ``d`` on the ideal plant it is the analytic closed loop of (plant, ESO, law), which
 tests/test_baselines.py computes.
