@@ -36,6 +36,21 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 EQUIVALENTS = ROOT / "tests" / "mutation_equivalents.toml"
 
+# the plug-in loader's and its value checks' tests (wmr.plugins, wmr.plugin_values)
+_PLUGIN_TESTS = [
+    "tests/test_api.py",
+    "tests/test_plugins.py",
+    # kept out (they run in the suite): the subprocess test; the reports and videos of a
+    # plug-in's run (wmr.metrics, compare, render); the MuJoCo twins of the ideal runs
+    "--deselect=tests/test_plugins.py::test_import_wmr_is_light_and_its_surface_resolves",
+    "--deselect=tests/test_plugins.py::test_bad_plugin_through_compare_and_render",
+    "--deselect=tests/test_plugins.py::test_cli_reports_of_a_controller_plugin",
+    "--deselect=tests/test_plugins.py::test_a_trajectory_plugin_is_scored_on_the_pose_and",
+    "--deselect=tests/test_plugins.py::test_user_plugin_from_a_toml_path_reproduces_its_"
+    "builtin[mujoco",
+    "--deselect=tests/test_plugins.py::test_plugin_misbehaving_during_a_run[mujoco",
+]
+
 #: module -> the test files that are its own tests (the only ones run against its mutants).
 MODULE_TESTS = {
     "wmr.dynamics": ["tests/test_dynamics.py"],
@@ -49,32 +64,8 @@ MODULE_TESTS = {
     "wmr.controllers": ["tests/test_controllers.py"],
     "wmr.plants.ideal": ["tests/test_ideal_plant.py", "tests/test_actuators.py"],
     "wmr.actuators": ["tests/test_actuators.py"],
-    "wmr.plugins": [
-        "tests/test_api.py",
-        "tests/test_plugins.py",
-        # kept out (they run in the suite): the subprocess test; the reports and videos of a
-        # plug-in's run (wmr.metrics, compare, render); the MuJoCo twins of the ideal runs
-        "--deselect=tests/test_plugins.py::test_import_wmr_is_light_and_its_surface_resolves",
-        "--deselect=tests/test_plugins.py::test_bad_plugin_through_compare_and_render",
-        "--deselect=tests/test_plugins.py::test_cli_reports_of_a_controller_plugin",
-        "--deselect=tests/test_plugins.py::test_a_trajectory_plugin_is_scored_on_the_pose_and",
-        "--deselect=tests/test_plugins.py::test_user_plugin_from_a_toml_path_reproduces_its_"
-        "builtin[mujoco",
-        "--deselect=tests/test_plugins.py::test_plugin_misbehaving_during_a_run[mujoco",
-    ],
-    "wmr.plugin_values": [
-        "tests/test_api.py",
-        "tests/test_plugins.py",
-        # kept out (they run in the suite): the subprocess test; the reports and videos of a
-        # plug-in's run (wmr.metrics, compare, render); the MuJoCo twins of the ideal runs
-        "--deselect=tests/test_plugins.py::test_import_wmr_is_light_and_its_surface_resolves",
-        "--deselect=tests/test_plugins.py::test_bad_plugin_through_compare_and_render",
-        "--deselect=tests/test_plugins.py::test_cli_reports_of_a_controller_plugin",
-        "--deselect=tests/test_plugins.py::test_a_trajectory_plugin_is_scored_on_the_pose_and",
-        "--deselect=tests/test_plugins.py::test_user_plugin_from_a_toml_path_reproduces_its_"
-        "builtin[mujoco",
-        "--deselect=tests/test_plugins.py::test_plugin_misbehaving_during_a_run[mujoco",
-    ],
+    "wmr.plugins": _PLUGIN_TESTS,
+    "wmr.plugin_values": _PLUGIN_TESTS,
     "wmr.api": ["tests/test_api.py"],
     "wmr.loop": [
         "tests/test_loop.py",
