@@ -413,7 +413,7 @@ def test_plugin_kinds_are_accepted_with_a_frozen_params_table():
         ),
         (
             lambda: ControllerParams(kind="x"),
-            f"controller.kind: 'x' is not one of 'paper' or {PLUGIN}",
+            f"controller.kind: 'x' is not one of 'paper', 'lqr', 'smc', 'adrc', 'mpc' or {PLUGIN}",
         ),
         (
             lambda: ControllerParams(anti_windup="clamp"),

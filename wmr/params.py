@@ -267,7 +267,9 @@ class ControllerParams:
 
             check_params(self.kind, self.params)
         V.choice("controller.anti_windup", self.anti_windup, ANTI_WINDUP)
-        if self.kind != "paper" and self.anti_windup != "none":
+        # a baseline has no anti-windup of eq. 22's kind; a plug-in's scenario cannot set it
+        # (the TOML refuses the key), and a plug-in never reads it
+        if self.kind in BASELINE_KINDS and self.anti_windup != "none":
             raise V.ConfigError(
                 f"controller.anti_windup: only for the paper's controller, not for "
                 f"controller.kind {self.kind!r}, got {self.anti_windup!r}"
