@@ -286,3 +286,28 @@ def test_the_predicted_spectral_radius_of_a_mismatched_loop_is_its_growth_per_st
     # the wheel radius matters: without its gain in the prediction the radius is off
     matched_r = replace(nominal, wheel_radius=None)
     assert stability.predict(scenario(kd), matched_r.of(TRUE), TRUE).spectral_radius[0] < 1.0
+
+
+def test_wmr_run_warns_of_a_loop_the_nominal_model_makes_unstable(tmp_path, capsys):
+    """The time-delay estimator on a nominal m_v 2.5x the robot's: its sampled loop is
+    unstable above nominal/true ~ 2 (tests/test_mismatch_study.py), so `wmr run` warns before
+    the run, from the controller's model and the robot's, while the matched run says nothing."""
+    from wmr.params import ObserverParams
+
+    base = replace(
+        presets.get("tuned-velocity").with_duration(0.01), observer=ObserverParams(kind="tde")
+    )
+    lines = {}
+    for label, sc in (
+        ("matched", base),
+        ("heavy", replace(base, nominal=NominalModel(m_v=2.5 * TRUE.m_v))),
+    ):
+        path = tmp_path / f"{label}.toml"
+        path.write_text(scenario.dumps(sc))
+        rc = cli.main(["run", str(path), "--out", str(tmp_path / label), "--no-figures"])
+        assert rc == 0
+        lines[label] = [ln for ln in capsys.readouterr().err.splitlines() if "warning" in ln]
+    assert lines["matched"] == []
+    (warning,) = lines["heavy"]
+    assert warning.startswith("wmr: warning: controller: sampled loop unstable on the v channel")
+    assert "omega" not in warning  # the yaw channel's model is the robot's

@@ -77,7 +77,8 @@ def warn_unstable(sc) -> None:
     from wmr.plants import nominal_robot
     from wmr.stability import predict
 
-    prediction = predict(sc, nominal_robot(sc.robot))
+    true = nominal_robot(sc.robot)
+    prediction = predict(sc, sc.nominal.of(true), true)  # the controller's model, the robot
     line = None if prediction is None else prediction.warning()
     if line is not None:
         print(f"{PROG}: warning: {line}", file=sys.stderr, flush=True)
