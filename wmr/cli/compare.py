@@ -100,8 +100,8 @@ def cmd_study(args) -> int:
         elif args.name == "saturation":  # wmr.studies.saturation
             files = S.saturation.run_command(tmp, plants, args.quick, progress=say)
             wall["saturation"] = time.perf_counter() - t0
-        elif args.name == "mismatch":  # wmr.studies.mismatch
-            files = S.mismatch.run_command(tmp, plants, args.quick, progress=say)
+        elif args.name == "mismatch":  # wmr.studies.mismatch, its report and command
+            files = S.mismatch_report.run_command(tmp, plants, args.quick, progress=say)
             wall["mismatch"] = time.perf_counter() - t0
         else:
             rows = S.noise_study(ncfg, progress=say)

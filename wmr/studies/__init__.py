@@ -40,6 +40,7 @@ catalogue, :func:`wmr.presets.catalog`, imports it).
 # ``_X as _X``: private helpers re-exported on purpose, reachable as ``wmr.studies._X`` as before
 # the split.
 from wmr.studies import mismatch as mismatch
+from wmr.studies import mismatch_report as mismatch_report
 from wmr.studies import sensors as sensors  # the sensor axes
 from wmr.studies.mismatch import QUICK_MISMATCH, MismatchConfig, mismatch_study
 from wmr.studies.mismatch_report import write_mismatch

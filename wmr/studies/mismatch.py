@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from pathlib import Path
 
 import numpy as np
 
@@ -49,7 +48,6 @@ from wmr.studies.mismatch_model import (
     predicted_ripple,
     true_robot,
 )
-from wmr.studies.mismatch_report import write_mismatch
 from wmr.studies.scenarios import OBSERVERS
 
 _MASS_FIELD = {"v": "m_v", "omega": "m_w"}
@@ -401,12 +399,3 @@ def boundary_study(cfg: MismatchConfig = MismatchConfig(), progress=None) -> lis
                     }
                 )
     return rows
-
-
-def run_command(out: Path, plants, quick: bool, progress=None) -> list[str]:
-    """``wmr study mismatch``: the study (``--quick``: :data:`QUICK_MISMATCH`) and its
-    stability boundary on ``plants``, written into ``out``; the file names."""
-    cfg = replace(QUICK_MISMATCH if quick else MismatchConfig(), plants=tuple(plants))
-    rows = mismatch_study(cfg, progress=progress)
-    brows = boundary_study(cfg, progress=progress)
-    return write_mismatch(out, rows, brows, cfg)

@@ -1,25 +1,30 @@
 """The report of the mismatch study (:mod:`wmr.studies.mismatch`): results.csv, boundary.csv,
 results.json, the figures (:mod:`wmr.plots.mismatch`) and report.md (:func:`write_mismatch`),
 the boundary summary and the agreement of the ideal plant with the prediction
-(:mod:`wmr.studies.mismatch_model`). Nothing here runs a simulation: it reads the study's
-rows (and evaluates the predicted spectral radius for the boundary figure).
+(:mod:`wmr.studies.mismatch_model`), and the command that runs the study and writes them
+(:func:`run_command`: the study never imports its report). Apart from that command nothing
+here runs a simulation: it reads the study's rows (and evaluates the predicted spectral radius
+for the boundary figure).
 """
 
 from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from wmr.report import json_clean, md_table
+from wmr.studies.mismatch import (
+    QUICK_MISMATCH,
+    MismatchConfig,
+    boundary_study,
+    mismatch_study,
+)
 from wmr.studies.mismatch_model import BASE_PRESET, _rho, true_robot
 from wmr.studies.writers import _cfg_dict, _g, write_rows
-
-if TYPE_CHECKING:  # annotations only: the study imports this module (run_command)
-    from wmr.studies.mismatch import MismatchConfig
 
 _UNIT = {"v": "m/s", "omega": "rad/s"}
 
@@ -399,3 +404,12 @@ def _rho_curves(cfg: MismatchConfig, n: int = 121) -> dict:
         for kind in cfg.observers
         for ch in cfg.channels
     }
+
+
+def run_command(out: Path, plants, quick: bool, progress=None) -> list[str]:
+    """``wmr study mismatch``: the study (``--quick``: :data:`QUICK_MISMATCH`) and its
+    stability boundary on ``plants``, written into ``out``; the file names."""
+    cfg = replace(QUICK_MISMATCH if quick else MismatchConfig(), plants=tuple(plants))
+    rows = mismatch_study(cfg, progress=progress)
+    brows = boundary_study(cfg, progress=progress)
+    return write_mismatch(out, rows, brows, cfg)

@@ -17,6 +17,7 @@ from wmr import analysis as A
 from wmr.params import ObserverParams
 from wmr.report import json_clean, md_table
 from wmr.scenario import MeasurementNoise, Scenario
+from wmr.studies import sensors_report as SN
 from wmr.studies.scenarios import OBSERVERS, straight_line
 from wmr.studies.writers import _cfg_dict, _g, write_rows
 from wmr.tuning import TUNED_GAINS, TUNED_OBSERVER
@@ -180,7 +181,6 @@ def write_noise(
     :func:`wmr.studies.sensors.noise_sensor_study` on ``axes``, noise_sensors.csv/json/png) and
     summary.md if ``summary``; the names written."""
     from wmr import plots
-    from wmr.studies import sensors as SN
 
     write_rows(out / "noise.csv", rows)
     (out / "noise.json").write_text(
@@ -209,8 +209,6 @@ def write_noise(
 
 def noise_sensor_lines(sensor_rows: list[dict], axes) -> list[str]:
     """The summary's section on the sensor axes (:mod:`wmr.studies.sensors`)."""
-    from wmr.studies import sensors as SN
-
     return [
         "## With sensors: actuator delay and encoder quantization",
         "",

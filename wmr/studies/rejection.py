@@ -23,6 +23,7 @@ from wmr import disturbances as D
 from wmr.params import ObserverParams
 from wmr.report import json_clean, md_table
 from wmr.scenario import Scenario
+from wmr.studies import sensors_report as SN
 from wmr.studies.noise import (
     NOISE_TEXT,
     NoiseConfig,
@@ -329,8 +330,6 @@ def write_rejection(
         *rejection_summary(rows, cfg),
     ]
     if sensor_rows:
-        from wmr.studies import sensors as SN
-
         files += SN.write_sensor_rows(out, "rejection_sensors", sensor_rows, axes)
         lines += [
             "## With sensors: actuator delay and encoder quantization",
