@@ -14,8 +14,9 @@ import pytest
 from wmr import cli, loop, presets
 from wmr import scenario as S
 from wmr.errors import ConfigError
-from wmr.paths import CsvReference, LemniscateReference, SineReference, SplineReference
+from wmr.paths import LemniscateReference, SineReference
 from wmr.references import CircleReference
+from wmr.spline_paths import CsvReference, SplineReference
 
 SPLINE = presets.get("tuned-spline").reference
 

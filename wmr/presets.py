@@ -3,7 +3,7 @@ tuned variants.
 
 The paper gives no durations, control rate or integrator. We use a 1 kHz control rate, exact
 (ZOH) integration of the ideal model, and durations long enough to show each loop settle or
-fail to: see README "Paper presets".
+fail to: see docs/scenarios.md "Presets".
 """
 
 from __future__ import annotations
@@ -15,9 +15,10 @@ from wmr.actuators import DC_MOTOR, ActuatorSpec
 from wmr.disturbances import Sinusoid
 from wmr.errors import ConfigError
 from wmr.params import SATURATION_AWARE, Gains, ObserverParams, TrackingParams
-from wmr.paths import LemniscateReference, SineReference, SplineReference
+from wmr.paths import LemniscateReference, SineReference
 from wmr.references import CircleReference, VelocityReference
 from wmr.scenario import InitialState, Scenario
+from wmr.spline_paths import SplineReference
 from wmr.tuning import TUNED_GAINS, TUNED_OBSERVER
 
 # d_v = 0.1 sin(40 pi t) [N], d_w = 0.15 cos(20 pi t) [N m] (paper Section 4.2).
@@ -41,8 +42,8 @@ PAPER_ACTUATOR = ActuatorSpec(kind="torque", torque_limit=math.inf)
 ROBOT_ACTUATOR = ActuatorSpec(kind="torque", torque_limit=1.5)
 ROBOT_DC_MOTOR = DC_MOTOR
 # The tuned presets run the saturation-aware controller (wmr.anti_windup): bit-identical to
-# eq. 22 while no wheel torque is limited, and it survives the motors clipping (README
-# "Actuators and saturation"). The paper presets keep eq. 22 exactly (anti_windup = "none").
+# eq. 22 while no wheel torque is limited, and it survives the motors clipping
+# (docs/actuators.md). The paper presets keep eq. 22 exactly (anti_windup = "none").
 TUNED_CONTROLLER = SATURATION_AWARE
 # rho is not given in the paper. rho1 = 1 m/s bounds the x_e correction of eq. 34 to half of
 # v_r = 2 m/s, rho3 = 1 rad/s the heading correction of eq. 35 to omega_r; rho2 = 1 weights

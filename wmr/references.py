@@ -7,7 +7,7 @@ from dataclasses import dataclass, fields
 from typing import ClassVar
 
 from wmr import _validate as V
-from wmr import paths
+from wmr import paths, spline_paths
 from wmr.dynamics import arc_step
 from wmr.errors import ConfigError
 
@@ -99,7 +99,13 @@ class CircleReference:
 
 #: Trajectory-mode references by ``reference.kind``: the circle (the default) first.
 TRAJECTORY_KINDS: dict[str, type] = {"circle": CircleReference} | {
-    cls.kind: cls for cls in paths.BUILTIN
+    cls.kind: cls
+    for cls in (
+        paths.LemniscateReference,
+        paths.SineReference,
+        spline_paths.SplineReference,
+        spline_paths.CsvReference,
+    )
 }
 TRAJECTORY_TYPES = tuple(TRAJECTORY_KINDS.values())
 
