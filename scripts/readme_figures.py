@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Regenerate the figures the README shows (scripts/figures/*.png).
+"""Regenerate the figures the README and docs/ show (scripts/figures/*.png).
 
     python scripts/readme_figures.py
 
@@ -16,7 +16,7 @@ import tempfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent / "figures"
-PICKS = {  # source (relative to the temporary directory) -> README name
+PICKS = {  # source (relative to the temporary directory) -> the name there
     "reproduce/fig2_velocities.png": "fig2_velocities.png",
     "reproduce/fig4_velocity.png": "fig4_velocity.png",
     "reproduce/fig6_position_errors.png": "fig6_position_errors.png",

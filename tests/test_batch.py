@@ -393,19 +393,22 @@ def test_bad_keep_traces_is_a_one_line_error(keep):
 
 
 def test_the_readme_batch_example_runs_as_written(capsys):
-    """README "Batched runs": its example (shortened to 0.3 s) prints a completed line per
-    run, and the kept trace is run 0's single run."""
+    """docs/many-runs.md "Batched runs": its example (shortened to 0.3 s) prints a completed
+    line per run, and the kept trace is run 0's single run."""
     import re
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    section = text[text.index("### Batched runs") :]
-    section = section[: section.index("\n### ", 1)]
+    text = (Path(__file__).resolve().parents[1] / "docs" / "many-runs.md").read_text()
+    section = text[text.index("## Batched runs") :]
+    section = section[: section.index("\n## ", 1)]
     code = re.findall(r"```python\n(.*?)```", section, re.S)[0]
     assert "with_duration(10.0)" in code
     ns: dict = {}
     exec(
-        compile(code.replace("with_duration(10.0)", "with_duration(0.3)"), "README.md", "exec"), ns
+        compile(
+            code.replace("with_duration(10.0)", "with_duration(0.3)"), "docs/many-runs.md", "exec"
+        ),
+        ns,
     )
     lines = capsys.readouterr().out.splitlines()
     assert [ln.split()[:2] for ln in lines] == [

@@ -224,27 +224,41 @@ def test_lookahead_law_converges_in_closed_loop(plant):
     assert max(np.abs(tr["tau_r"]).max(), np.abs(tr["tau_l"]).max()) < 1.0
 
 
-# --- README "Bring your own controller" -------------------------------------------------------
+# --- docs/controllers.md "Bring your own controller" (its first example is also the README's) ----
 
 
-def _readme_blocks() -> list[str]:
+def _python_blocks(text: str) -> list[str]:
     import re
 
-    text = (EXAMPLES.parent / "README.md").read_text()
+    return re.findall(r"```python\n(.*?)```", text, re.S)
+
+
+def _docs_blocks() -> list[str]:
+    """The Python blocks of docs/controllers.md's "Bring your own controller"."""
+    text = (EXAMPLES.parent / "docs" / "controllers.md").read_text()
     section = text[text.index("## Bring your own controller") :]
     section = section[: section.index("\n## ", 1)]
-    return re.findall(r"```python\n(.*?)```", section, re.S)
+    return _python_blocks(section)
+
+
+def test_readme_controller_example_is_the_docs_one():
+    """The README's first Python block is the controller example of docs/controllers.md, as
+    written there (the test below runs it)."""
+    readme = _python_blocks((EXAMPLES.parent / "README.md").read_text())
+    assert readme and readme[0] == _docs_blocks()[0]
+    assert "class WheelSpeedPI(wmr.Controller)" in readme[0]
 
 
 def test_readme_controller_example_runs_and_its_pi_loop_settles(capsys):
-    """The README's 20-line example as written. Its PI holds each wheel's mean speed at the
-    reference's over whole disturbance periods, so on the ideal plant (v = r (w_r + w_l) / 2
-    exactly) the mean v error over the last 2 s is zero to round-off; on MuJoCo v is the
-    encoders' speed plus the tyre creep, so the mean error is the mean slip (measured -1.8e-4
-    m/s). The yaw error decays (ratio of the means over [8, 10] and [6, 8] s: 0.49 ideal, 0.37
-    MuJoCo, measured)."""
+    """The README's 20-line example as written (its first Python block). Its PI holds each
+    wheel's mean speed at the reference's over whole disturbance periods, so on the ideal plant
+    (v = r (w_r + w_l) / 2 exactly) the mean v error over the last 2 s is zero to round-off; on
+    MuJoCo v is the encoders' speed plus the tyre creep, so the mean error is the mean slip
+    (measured -1.8e-4 m/s). The yaw error decays (ratio of the means over [8, 10] and [6, 8] s:
+    0.49 ideal, 0.37 MuJoCo, measured)."""
     ns: dict = {}
-    exec(compile(_readme_blocks()[0], "README.md", "exec"), ns)
+    code = _python_blocks((EXAMPLES.parent / "README.md").read_text())[0]
+    exec(compile(code, "README.md", "exec"), ns)
     assert capsys.readouterr().out.count("wheel PI") == 2
     sc = ns["sc"]
     for plant in PLANTS:
@@ -264,13 +278,13 @@ def test_readme_controller_example_runs_and_its_pi_loop_settles(capsys):
 
 def test_readme_environment_example_writes_a_video(tmp_path):
     pytest.importorskip("gymnasium")
-    code = _readme_blocks()[1]
+    code = _docs_blocks()[1]
     code = code.replace(
         'scenario="tuned-circle"', 'scenario="tuned-circle", overrides={"duration": 0.2}'
     )
     code = code.replace('"episode.mp4"', repr(str(tmp_path / "episode.mp4")))
     ns: dict = {}
-    exec(compile(code, "README.md", "exec"), ns)
+    exec(compile(code, "docs/controllers.md", "exec"), ns)
     assert len(ns["frames"]) == 200 // 33  # steps 33, 66, ..., 198
     assert (tmp_path / "episode.mp4").stat().st_size > 0
     assert len(ns["trace"]) == 201 and ns["trace"].meta["controller"]["name"] == "agent"

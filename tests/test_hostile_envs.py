@@ -1,15 +1,16 @@
 """Hostile case 7 of issue 20: the environments after a bad action.
 
-A non-finite action (NaN, +-inf) is the loop's divergence (the README's "a non-finite torque
-ends the run"): Gymnasium returns ``terminated=True`` with the last valid observation, the last
-valid reward less the termination penalty (a finite number: the diverged step measured
-nothing) and ``info["diverged"]``/``info["terminated_by"]`` saying so; a step after it is a
-clear RuntimeError, ``reset()`` starts afresh. dm_env returns a LAST TimeStep (discount 0) and
-its next ``step()`` starts a new episode, as dm_env's contract says. A malformed action (wrong
-size, strings, booleans, complex, None, ragged) is a ValueError naming the action, the expected
-two numbers and the box, and changes nothing. A plant's own divergence (MuJoCo tipped over, the
-state envelope) ends the same way. In vector environments (``gymnasium.make_vec``, sync and
-async) the bad action ends that sub-environment's episode only.
+A non-finite action (NaN, +-inf) is the loop's divergence (docs/commands.md "When a run
+diverges": a torque that is not finite ends the run): Gymnasium returns ``terminated=True`` with
+the last valid observation, the last valid reward less the termination penalty (a finite number:
+the diverged step measured nothing) and ``info["diverged"]``/``info["terminated_by"]`` saying
+so; a step after it is a clear RuntimeError, ``reset()`` starts afresh. dm_env returns a LAST
+TimeStep (discount 0) and its next ``step()`` starts a new episode, as dm_env's contract says. A
+malformed action (wrong size, strings, booleans, complex, None, ragged) is a ValueError naming
+the action, the expected two numbers and the box, and changes nothing. A plant's own divergence
+(MuJoCo tipped over, the state envelope) ends the same way. In vector environments
+(``gymnasium.make_vec``, sync and async) the bad action ends that sub-environment's episode
+only.
 
 Short episodes (5 to 20 steps) on the ideal plant unless MuJoCo is the point; the async vector
 environments' workers are waited for with a bound (``step_wait(timeout=)``), never forever.

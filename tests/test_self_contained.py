@@ -55,3 +55,49 @@ def test_every_design_note_section_cited_exists():
         }
     assert cited, "no citation found: the pattern is stale"
     assert cited - headings == set()
+
+
+def test_the_readme_is_a_newcomers_page():
+    """The README gets a newcomer started; the reference is in docs/ (docs/index.md)."""
+    n = len((ROOT / "README.md").read_text(encoding="utf-8").splitlines())
+    assert n <= 250, f"README.md has {n} lines: move the reference into docs/"
+
+
+_FENCE = re.compile(r"^```.*?^```", re.M | re.S)
+_INLINE_CODE = re.compile(r"`[^`\n]*`")
+_LINK = re.compile(r"\]\(([^)\s]+)(?:\s+\"[^\"]*\")?\)")
+
+
+def _relative_links(text: str) -> list[str]:
+    """The targets of a Markdown page's links and images, code left out, that are paths in
+    the repository (not URLs or in-page anchors), without their #anchor."""
+    text = _INLINE_CODE.sub("", _FENCE.sub("", text))
+    return [
+        t.split("#", 1)[0]
+        for t in _LINK.findall(text)
+        if not re.match(r"[a-z][a-z0-9+.-]*:", t) and not t.startswith("#")
+    ]
+
+
+def test_link_finder_sees_links_and_images_and_skips_code_and_urls():
+    page = '[a](docs/a.md) ![f](../f.png "t") [u](https://x.org) [s](#top) `[c](no.md)`\n'
+    page += "```\n[d](fenced.md)\n```\n[b](b.md#sec)\n"
+    assert _relative_links(page) == ["docs/a.md", "../f.png", "b.md"]
+
+
+@pytest.mark.parametrize(
+    "page", ["README.md"] + sorted(f"docs/{p.name}" for p in (ROOT / "docs").glob("*.md"))
+)
+def test_every_relative_link_points_to_an_existing_file(page):
+    path = ROOT / page
+    links = _relative_links(path.read_text(encoding="utf-8"))
+    missing = [t for t in links if not (path.parent / t).exists()]
+    assert missing == [], f"{page}: links to missing files"
+
+
+def test_every_docs_page_is_listed_in_the_index_and_the_readme():
+    pages = {p.name for p in (ROOT / "docs").glob("*.md")} - {"index.md"}
+    index = set(_relative_links((ROOT / "docs" / "index.md").read_text(encoding="utf-8")))
+    readme = set(_relative_links((ROOT / "README.md").read_text(encoding="utf-8")))
+    assert pages - index == set()
+    assert {f"docs/{p}" for p in pages | {"index.md"}} - readme == set()

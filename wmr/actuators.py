@@ -48,7 +48,7 @@ KINDS = ("torque", "dc")
 INF = math.inf
 
 # The DC motor fields and their defaults: a generic geared 24 V motor sized for the robot
-# (README "Actuators and saturation"): stall torque G k_t V / R_w = 7.2 N m at the wheel,
+# (docs/actuators.md): stall torque G k_t V / R_w = 7.2 N m at the wheel,
 # clamped to 1.5 N m by the driver (robot.xml's motors, 2/3 of the traction limit); no-load
 # wheel speed V / (k_e G) = 80 rad/s (4.2 m/s at r = 0.052 m, twice the presets' speeds).
 DC_FIELDS = (

@@ -1,6 +1,6 @@
 """Scalar metrics of a :class:`~wmr.trace.Trace` (``metrics.json``).
 
-Definitions (also in README "Reproducing the paper"):
+Definitions (also in docs/paper.md "Reproducing the paper"):
 
 * ``rms_*``: root mean square over the whole recorded run, transient included. ``de_*`` are
   the velocity errors the controller saw (with measurement noise when ``[noise]`` is set).

@@ -22,7 +22,7 @@ CONTROLLER_KINDS = ("paper", "lqr", "smc", "adrc", "mpc")
 #: The built-in baselines (wmr.baselines): each takes its settings from [controller.params].
 BASELINE_KINDS = CONTROLLER_KINDS[1:]
 #: controller.anti_windup: what the paper's controller does when an actuator saturates
-#: (wmr.paper_controller; README "Actuators and saturation").
+#: (wmr.paper_controller; docs/actuators.md).
 ANTI_WINDUP = ("none", "conditional", "back-calculation")
 #: controller.allocation: how the saturation-aware controller fits its wheel torques into the
 #: actuator limits: one factor for both wheels (the (tau_v, tau_w) direction is kept) or each
@@ -300,8 +300,8 @@ def check_anti_windup(controller: ControllerParams, observer_kind: object) -> No
         )
 
 
-#: The saturation-aware paper controller of the tuned presets and the studies (README
-#: "Actuators and saturation"): back-calculation (the demand is bled back to the limit with
+#: The saturation-aware paper controller of the tuned presets and the studies
+#: (docs/actuators.md): back-calculation (the demand is bled back to the limit with
 #: T_t = kd / kp, where conditional integration can freeze e at a value the unsaturated loop
 #: would not hold) and one factor for both wheels (the heading command keeps its direction).
 SATURATION_AWARE = ControllerParams(anti_windup="back-calculation", allocation="scale")

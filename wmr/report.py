@@ -253,7 +253,7 @@ def write_report(
         "",
         'Paper: "Motion Control and Trajectory Tracking Control for a Mobile Robot Via '
         'Disturbance Observer" (Sections 4.2 and 5.3). Presets and the choices the paper leaves '
-        "open (durations, 1 kHz control, integrator, rho) are described in the README.",
+        "open (durations, 1 kHz control, integrator, rho) are described in docs/scenarios.md.",
         "",
         f"Plants: {', '.join(plants)}. Runs: {len(runs)}.",
         "",

@@ -1,6 +1,6 @@
 """Scenario TOML <-> :class:`~wmr.scenario_types.Scenario`: the key tables, :func:`from_dict`,
-:func:`load`, :func:`to_dict` and :func:`dumps` (schema: :mod:`wmr.scenario`, README "Scenario
-files"); unknown keys are rejected by name.
+:func:`load`, :func:`to_dict` and :func:`dumps` (schema: :mod:`wmr.scenario`,
+docs/scenarios.md "Scenario files"); unknown keys are rejected by name.
 """
 
 from __future__ import annotations

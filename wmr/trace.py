@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-# Signals the loop records for every controller (units in README "Trace signals"): the
+# Signals the loop records for every controller (units in docs/controllers.md, "The protocol"): the
 # plant's state, commanded and applied wheel torques [N m], the injected disturbance.
 LOOP_SIGNALS = (
     "t",

@@ -16,6 +16,6 @@ from wmr.params import PAPER_ROBOT, Gains, ObserverParams
 # a 0.306 m track needs ~16 N per wheel for 1 rad/s^2 of yaw acceleration, a wheel carries
 # ~43 N of normal load (mu = 1), and the motors are limited to 1.5 N m (models/README.md).
 # The initial torque is kd e'(0): with these gains the largest wheel torque of every tuned preset
-# stays below 1.3 N m (README "Paper presets"). The observer is ~25x faster than the loop.
+# stays below 1.3 N m (docs/scenarios.md "Presets"). The observer is ~25x faster than the loop.
 TUNED_GAINS = Gains.from_bandwidth(PAPER_ROBOT.inertia, wn=(0.8, 0.6), zeta=0.7)
 TUNED_OBSERVER = ObserverParams(kind="dob", gamma=(20.0, 20.0))

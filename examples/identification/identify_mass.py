@@ -9,7 +9,7 @@ each run is from the correctly modelled one (rms of the pose-error difference).
     python examples/identification/identify_mass.py [--excitation S] [--duration S]
 
 (Not in examples/ itself: those files are plug-ins written against wmr.api alone; this is a
-script that drives wmr.) Measured: README "Identification".
+script that drives wmr.) Measured: docs/identification.md.
 """
 
 from __future__ import annotations

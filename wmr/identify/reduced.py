@@ -2,8 +2,8 @@
 
 **The identity.** Over sample k the channel force ``u_k`` is held (zero-order hold), and the
 reduced model ``m x' = u - d`` integrated over the step gives the exact per-step identity of
-README "What delta means": ``u_k - m (x_{k+1} - x_k) / dt_k = d_k``, ``d_k`` the step-mean of
-everything the force does not explain. Here ``d`` is modelled as friction,
+docs/physics.md "What delta means": ``u_k - m (x_{k+1} - x_k) / dt_k = d_k``, ``d_k`` the
+step-mean of everything the force does not explain. Here ``d`` is modelled as friction,
 ``d = b x + c sgn(x)`` (viscous ``b`` and Coulomb ``c``, per channel), evaluated at the
 sample's start (exact for the ideal plant, which has none; O(dt) otherwise).
 

@@ -17,8 +17,8 @@ from wmr.errors import ConfigError, DivergedError
 from wmr.params import RobotParams
 
 #: The state envelope of contact physics: a robot of this size outside it is numerical
-#: garbage, not physics (README "When a run diverges"): forward speed of P [m/s] and yaw rate
-#: [rad/s]. The ideal plant, pure mathematics, has a wider one (:class:`IdealPlant`).
+#: garbage, not physics (docs/commands.md "When a run diverges"): forward speed of P [m/s]
+#: and yaw rate [rad/s]. The ideal plant, pure mathematics, has a wider one (:class:`IdealPlant`).
 SPEED_ENVELOPE = 100.0
 YAW_RATE_ENVELOPE = 100.0
 
