@@ -10,7 +10,7 @@ Every study runs the saturation-aware controller (:data:`wmr.params.SATURATION_A
 back-calculation, one factor for both wheels) on the robot's 1.5 N m motors; study-low-friction
 has the DC motor (:data:`wmr.actuators.DC_MOTOR`): on the mu = 0.05 patch the wheels lose their
 grip, and a torque source would spin them up to thousands of rad/s (the robot is launched off
-the patch's edge and tips over, measured: README "Actuators and saturation"); the DC motor's
+the patch's edge and tips over, measured: docs/actuators.md); the DC motor's
 torque falls to zero at its no-load speed of 80 rad/s.
 """
 
