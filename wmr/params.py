@@ -258,14 +258,11 @@ class ControllerParams:
     def __post_init__(self) -> None:
         _kind("controller.kind", self.kind, CONTROLLER_KINDS)
         # the paper's controller takes no params table; a baseline's is checked by its own
-        # frozen params dataclass (wmr.baselines), a plug-in's by the plug-in
+        # frozen params dataclass when the scenario is built (wmr.scenario_types: wmr.baselines
+        # imports wmr.api, which imports this module), a plug-in's by the plug-in
         object.__setattr__(
             self, "params", _params("controller.params", self.params, self.kind, ("paper",))
         )
-        if self.kind in BASELINE_KINDS:
-            from wmr.baselines import check_params
-
-            check_params(self.kind, self.params)
         V.choice("controller.anti_windup", self.anti_windup, ANTI_WINDUP)
         # a baseline has no anti-windup of eq. 22's kind; a plug-in's scenario cannot set it
         # (the TOML refuses the key), and a plug-in never reads it

@@ -14,7 +14,14 @@ from wmr import disturbances as D
 from wmr.actuators import ActuatorSpec
 from wmr.errors import ConfigError
 from wmr.model import ArenaSpec, RobotSpec
-from wmr.params import ControllerParams, Gains, ObserverParams, RobotParams, TrackingParams
+from wmr.params import (
+    BASELINE_KINDS,
+    ControllerParams,
+    Gains,
+    ObserverParams,
+    RobotParams,
+    TrackingParams,
+)
 from wmr.references import (
     TRAJECTORY_KINDS,
     TRAJECTORY_TYPES,
@@ -249,6 +256,10 @@ class Scenario:
         ):
             if not isinstance(value, cls):
                 raise ConfigError(f"{name}: expected a {cls.__name__}, got {type(value).__name__}")
+        if self.controller.kind in BASELINE_KINDS:  # its [controller.params], field by field
+            from wmr.baselines import check_params
+
+            check_params(self.controller.kind, self.controller.params)
         for i, d in enumerate(self.disturbances):
             if not isinstance(d, D.SPECS_TUPLE):
                 raise ConfigError(

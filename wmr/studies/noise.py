@@ -17,8 +17,8 @@ from wmr import analysis as A
 from wmr.params import ObserverParams
 from wmr.report import json_clean, md_table
 from wmr.scenario import MeasurementNoise, Scenario
-from wmr.studies import sensors_report as SN
 from wmr.studies.scenarios import OBSERVERS, straight_line
+from wmr.studies.sensors_report import noise_sensor_summary, sensors_text, write_sensor_rows
 from wmr.studies.writers import _cfg_dict, _g, write_rows
 from wmr.tuning import TUNED_GAINS, TUNED_OBSERVER
 
@@ -189,7 +189,7 @@ def write_noise(
     plots.save(plots.noise_bars(rows), out / "noise.png")
     files = ["noise.csv", "noise.json", "noise.png"]
     if sensor_rows:
-        files += SN.write_sensor_rows(out, "noise_sensors", sensor_rows, axes)
+        files += write_sensor_rows(out, "noise_sensors", sensor_rows, axes)
         plots.save(plots.noise_sensors(sensor_rows), out / "noise_sensors.png")
         files.append("noise_sensors.png")
     if summary:
@@ -212,8 +212,8 @@ def noise_sensor_lines(sensor_rows: list[dict], axes) -> list[str]:
     return [
         "## With sensors: actuator delay and encoder quantization",
         "",
-        SN.sensors_text(axes),
+        sensors_text(axes),
         "![noise with sensors](noise_sensors.png)",
         "",
-        *SN.noise_sensor_summary(sensor_rows),
+        *noise_sensor_summary(sensor_rows),
     ]

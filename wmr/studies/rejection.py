@@ -23,7 +23,6 @@ from wmr import disturbances as D
 from wmr.params import ObserverParams
 from wmr.report import json_clean, md_table
 from wmr.scenario import Scenario
-from wmr.studies import sensors_report as SN
 from wmr.studies.noise import (
     NOISE_TEXT,
     NoiseConfig,
@@ -32,6 +31,7 @@ from wmr.studies.noise import (
     write_noise,
 )
 from wmr.studies.scenarios import OBSERVERS, STUDY_V, straight_line
+from wmr.studies.sensors_report import rejection_sensor_summary, sensors_text, write_sensor_rows
 from wmr.studies.writers import _cfg_dict, _g, write_rows
 from wmr.tuning import TUNED_GAINS, TUNED_OBSERVER
 
@@ -330,12 +330,12 @@ def write_rejection(
         *rejection_summary(rows, cfg),
     ]
     if sensor_rows:
-        files += SN.write_sensor_rows(out, "rejection_sensors", sensor_rows, axes)
+        files += write_sensor_rows(out, "rejection_sensors", sensor_rows, axes)
         lines += [
             "## With sensors: actuator delay and encoder quantization",
             "",
-            SN.sensors_text(axes),
-            *SN.rejection_sensor_summary(sensor_rows),
+            sensors_text(axes),
+            *rejection_sensor_summary(sensor_rows),
         ]
     if noise_rows:
         files += write_noise(
