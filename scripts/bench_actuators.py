@@ -22,9 +22,10 @@ DURATION = 10.0  # [s] simulated per timing
 def bench_actuators(repeat: int) -> dict:
     from dataclasses import replace
 
-    from wmr import loop, presets
+    from wmr import loop
     from wmr.actuators import DC_MOTOR
     from wmr.plants import make_plant
+    from wmr.scenario import presets
 
     base = presets.get("tuned-velocity").with_duration(DURATION)
     scenarios = {"torque": base, "dc": replace(base, actuator=DC_MOTOR)}

@@ -40,7 +40,7 @@ def _best(fn, repeat: int) -> float:
 
 def _ideal_runs(name: str, duration: float, n: int):
     """``n`` runs of preset ``name`` with per-run gains or initial errors (seeded)."""
-    from wmr import presets
+    from wmr.scenario import presets
 
     base = presets.get(name).with_duration(duration)
     rng = np.random.default_rng(0)
@@ -60,7 +60,8 @@ def _ideal_runs(name: str, duration: float, n: int):
 def bench_batch(repeat: int) -> dict:
     import os
 
-    from wmr import batch, loop, presets
+    from wmr import batch, loop
+    from wmr.scenario import presets
 
     out: dict = {"batch_load_average_1min": os.getloadavg()[0]}  # other users' CPU load
     # -- MuJoCo: raw mj_step of the scene, then the batch on 1 and 2 threads, interleaved

@@ -2,13 +2,13 @@
 path, on both plants, all measured in the same run (interleaved, best of N).
 
 * ``zero``: a controller that returns (0, 0): the loop and the plant alone (the floor);
-* ``paper``: the built-in :class:`wmr.paper_controller.PaperController` (closures, fused
+* ``paper``: the built-in :class:`wmr.control.paper_controller.PaperController` (closures, fused
   observer step): the default path;
 * ``wheel_pd``: a plug-in :class:`wmr.api.Controller` written in plain Python, a PD on the
   wheel speeds (the kind of class a user writes first);
 * ``paper_type2``: the paper's controller with the plug-in observer of
   ``examples/type2_dob.py`` (built through the registry, so wrapped in
-  :class:`wmr.plugin_values.Checked`), beside ``paper`` with the built-in DOB on the same scenario.
+  :class:`wmr.control.plugin_values.Checked`), beside ``paper`` with the built-in DOB on the same scenario.
 
 Reported per plant: microseconds per control step of each, and each controller's own cost
 (its time minus ``zero``'s).
@@ -58,10 +58,11 @@ class Zero(Controller):
 
 
 def bench_plugins(repeat: int) -> dict:
-    from wmr import loop, presets
+    from wmr import loop
     from wmr import scenario as S
-    from wmr.params import ObserverParams
     from wmr.plants import make_plant
+    from wmr.scenario import presets
+    from wmr.scenario.params import ObserverParams
 
     sc = presets.get("tuned-velocity").with_duration(10.0)
     t2 = S.load(EXAMPLES / "type2_dob.toml").with_duration(10.0)

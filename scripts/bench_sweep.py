@@ -27,7 +27,7 @@ SPEEDUP_TARGET = 1.8
 
 
 def _workload():
-    from wmr import presets
+    from wmr.scenario import presets
     from wmr.sweep import expand, spec
     from wmr.sweep.worker import batching
 

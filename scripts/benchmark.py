@@ -44,7 +44,8 @@ def _best_rate(fn, steps: int, repeat: int) -> float:
 
 
 def bench_ideal(repeat: int) -> dict:
-    from wmr import loop, presets
+    from wmr import loop
+    from wmr.scenario import presets
 
     sc = presets.get("paper-velocity").with_duration(20.0)
     rate = _best_rate(lambda: loop.run(sc, "ideal", progress=False), sc.steps, repeat)
@@ -64,7 +65,8 @@ def bench_mujoco(repeat: int) -> dict:
         return {"mujoco": f"skipped: {exc}"}
     import mujoco
 
-    from wmr import loop, presets
+    from wmr import loop
+    from wmr.scenario import presets
 
     sc = presets.get("paper-velocity").with_duration(10.0)
     # One plant, built once (compiling the MJCF is not part of a control step); run() resets it.

@@ -36,12 +36,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 EQUIVALENTS = ROOT / "tests" / "mutation_equivalents.toml"
 
-# the plug-in loader's and its value checks' tests (wmr.plugins, wmr.plugin_values)
+# the plug-in loader's and its value checks' tests (wmr.control.plugins, wmr.control.plugin_values)
 _PLUGIN_TESTS = [
     "tests/test_api.py",
     "tests/test_plugins.py",
     # kept out (they run in the suite): the subprocess test; the reports and videos of a
-    # plug-in's run (wmr.metrics, compare, render); the MuJoCo twins of the ideal runs
+    # plug-in's run (wmr.analysis.metrics, compare, render); the MuJoCo twins of the ideal runs
     "--deselect=tests/test_plugins.py::test_import_wmr_is_light_and_its_surface_resolves",
     "--deselect=tests/test_plugins.py::test_bad_plugin_through_compare_and_render",
     "--deselect=tests/test_plugins.py::test_cli_reports_of_a_controller_plugin",
@@ -54,18 +54,18 @@ _PLUGIN_TESTS = [
 #: module -> the test files that are its own tests (the only ones run against its mutants).
 MODULE_TESTS = {
     "wmr.dynamics": ["tests/test_dynamics.py"],
-    "wmr.disturbances": ["tests/test_disturbances.py"],
-    "wmr.references": ["tests/test_references.py"],
-    "wmr.scenario_types": ["tests/test_scenario.py"],  # wmr.scenario re-exports these two
-    "wmr.scenario_toml": ["tests/test_scenario.py"],
-    "wmr.params": ["tests/test_validate.py", "tests/test_scenario.py"],
+    "wmr.scenario.disturbances": ["tests/test_disturbances.py"],
+    "wmr.scenario.references": ["tests/test_references.py"],
+    "wmr.scenario.types": ["tests/test_scenario.py"],  # wmr.scenario re-exports these two
+    "wmr.scenario.toml": ["tests/test_scenario.py"],
+    "wmr.scenario.params": ["tests/test_validate.py", "tests/test_scenario.py"],
     "wmr._validate": ["tests/test_validate.py"],
-    "wmr.observers": ["tests/test_observers.py"],
-    "wmr.controllers": ["tests/test_controllers.py"],
+    "wmr.control.observers": ["tests/test_observers.py"],
+    "wmr.control.laws": ["tests/test_controllers.py"],
     "wmr.plants.ideal": ["tests/test_ideal_plant.py", "tests/test_actuators.py"],
     "wmr.actuators": ["tests/test_actuators.py"],
-    "wmr.plugins": _PLUGIN_TESTS,
-    "wmr.plugin_values": _PLUGIN_TESTS,
+    "wmr.control.plugins": _PLUGIN_TESTS,
+    "wmr.control.plugin_values": _PLUGIN_TESTS,
     "wmr.api": ["tests/test_api.py"],
     "wmr.loop": [
         "tests/test_loop.py",
@@ -75,22 +75,22 @@ MODULE_TESTS = {
         "--deselect",
         "tests/test_loop.py::test_one_hour_run_is_finite_bounded_and_does_not_drift",
     ],
-    "wmr.controller_checks": [
+    "wmr.control.checks": [
         "tests/test_controller_checks.py",
         "tests/test_loop.py",
         "tests/test_api.py",
         "--deselect",
         "tests/test_loop.py::test_one_hour_run_is_finite_bounded_and_does_not_drift",
     ],
-    "wmr.trace_finish": [
+    "wmr.trace.finish": [
         "tests/test_trace_finish.py",
         "tests/test_loop.py",
         "tests/test_divergence.py",
         "--deselect",
         "tests/test_loop.py::test_one_hour_run_is_finite_bounded_and_does_not_drift",
     ],
-    "wmr.paper_controller": ["tests/test_paper_controller.py"],
-    "wmr.anti_windup": ["tests/test_anti_windup.py", "tests/test_paper_controller.py"],
+    "wmr.control.paper_controller": ["tests/test_paper_controller.py"],
+    "wmr.control.anti_windup": ["tests/test_anti_windup.py", "tests/test_paper_controller.py"],
     "wmr.plants.base": [
         "tests/test_plant_base.py",
         "tests/test_divergence.py",
@@ -150,14 +150,14 @@ MODULE_TESTS = {
     ],
     "wmr.envs.dm": ["tests/test_envs.py", "tests/test_envs_core.py", "tests/test_hostile_envs.py"],
     "wmr.envs": ["tests/test_envs.py", "tests/test_envs_core.py"],
-    "wmr.metrics": ["tests/test_metrics.py", "tests/test_batch_record.py"],
+    "wmr.analysis.metrics": ["tests/test_metrics.py", "tests/test_batch_record.py"],
 }
 # An entry may also hold pytest options, e.g. "--deselect", "tests/test_x.py::test_slow": a test
 # deselected there is never run against the module's mutants (mutmut maps tests to functions in
 # its first, unmutated run, and runs only the tests that reach the mutated function).
 
 #: The CI smoke run: a fixed, seeded sample of one core module's mutants.
-SMOKE = {"module": "wmr.disturbances", "sample": 80, "seed": 12}
+SMOKE = {"module": "wmr.scenario.disturbances", "sample": 80, "seed": 12}
 
 # mutmut's exit-code classes (mutmut.stats.status_by_exit_code) that count as detected.
 DETECTED = ("killed", "timeout", "segfault")
@@ -373,7 +373,7 @@ def main(argv: list[str] | None = None) -> int:
         "--only",
         metavar="PATTERN",
         help="only the mutants whose name matches this glob, e.g. "
-        "'wmr.disturbances.xǁRandom*' (for iterating on a few functions)",
+        "'wmr.scenario.disturbances.xǁRandom*' (for iterating on a few functions)",
     )
     parser.add_argument("--fail-under", type=float, help="exit 1 if the score is below this [%%]")
     parser.add_argument(

@@ -106,10 +106,9 @@ def cases():
     """``{case: (scenario, plant)}``: every preset and study scenario on both plants, and
     variants that take the other paths through the loop (observers, law, noise,
     record_every, encoders)."""
-    from wmr import disturbances as D
-    from wmr import presets
-    from wmr.params import ObserverParams, TrackingParams
-    from wmr.scenario import MeasurementNoise, MujocoOptions
+    from wmr.scenario import MeasurementNoise, MujocoOptions, presets
+    from wmr.scenario import disturbances as D
+    from wmr.scenario.params import ObserverParams, TrackingParams
 
     names = [
         "paper-velocity",

@@ -18,17 +18,17 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from wmr import cli, loop, presets
-from wmr import disturbances as D
+from wmr import cli, loop
 from wmr import model as M
 from wmr.actuators import DC_MOTOR, ActuatorSpec
 from wmr.api import Controller
 from wmr.errors import ConfigError, DivergedError
 from wmr.model.names import ROBOT_PREFIX
-from wmr.params import PAPER_ROBOT
 from wmr.plants.ideal import IdealPlant
 from wmr.plants.mujoco import MujocoPlant, dcmotor_xml
-from wmr.scenario import InitialState, PayloadEvent
+from wmr.scenario import InitialState, PayloadEvent, presets
+from wmr.scenario import disturbances as D
+from wmr.scenario.params import PAPER_ROBOT
 
 # mujoco is imported inside the tests that use it, after wmr: importing wmr sets MUJOCO_GL=egl
 # before MuJoCo reads it (this module is collected first; a mujoco imported at its top would

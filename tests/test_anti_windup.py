@@ -1,4 +1,4 @@
-"""The saturation-aware paper controller (:mod:`wmr.anti_windup`) driven step by step, without a
+"""The saturation-aware paper controller (:mod:`wmr.control.anti_windup`) driven step by step, without a
 plant (the harness of tests/test_paper_controller.py: dyadic robot, gains and period, so most
 closed forms below hold exactly).
 
@@ -18,8 +18,8 @@ import pytest
 from test_paper_controller import DT, KD, KP, ROBOT, Driver, scenario, velocity_rows, wheels
 
 from wmr.actuators import DC_MOTOR, ActuatorSpec
-from wmr.anti_windup import DEMAND_SIGNALS, bleed_gain, fit
-from wmr.params import PAPER_ROBOT, Gains
+from wmr.control.anti_windup import DEMAND_SIGNALS, bleed_gain, fit
+from wmr.scenario.params import PAPER_ROBOT, Gains
 
 LIMIT = 0.5  # [N m] per wheel
 MOTOR = ActuatorSpec(torque_limit=LIMIT)

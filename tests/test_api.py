@@ -1,4 +1,4 @@
-"""The plug-in plumbing of wmr.api and wmr.plugins: per-channel params, freezing TOML data,
+"""The plug-in plumbing of wmr.api and wmr.control.plugins: per-channel params, freezing TOML data,
 recognizing plug-in specs, the registries' error messages, and the Observer base class."""
 
 from __future__ import annotations
@@ -9,9 +9,9 @@ import math
 import pytest
 
 from wmr.api import MEASUREMENT_FIELDS, Measurement, Observer
+from wmr.control.plugins import Registry, channel_params, freeze, is_plugin, thaw
 from wmr.errors import ConfigError
-from wmr.params import PAPER_ROBOT
-from wmr.plugins import Registry, channel_params, freeze, is_plugin, thaw
+from wmr.scenario.params import PAPER_ROBOT
 
 # --- channel_params ---------------------------------------------------------------------------
 
@@ -160,8 +160,8 @@ def test_registry_refuses_a_name_registered_twice_and_registers_by_decorator():
 
 def test_builtin_registries_messages():
     """The real seams' messages list their built-ins, as a user sees them."""
-    from wmr.controllers import LAWS
-    from wmr.observers import OBSERVERS
+    from wmr.control.laws import LAWS
+    from wmr.control.observers import OBSERVERS
 
     with pytest.raises(ConfigError) as err:
         OBSERVERS.check_spec("kalman")
@@ -246,8 +246,9 @@ def test_controller_defaults_bind_signals_and_name_the_class():
     writes its signals through them finds them in the trace at the loop's record index."""
     import numpy as np
 
-    from wmr import loop, presets
+    from wmr import loop
     from wmr.api import Controller
+    from wmr.scenario import presets
 
     class Mine(Controller):
         signals = ("a", "b")

@@ -13,13 +13,14 @@ import pytest
 from scipy.linalg import solve_discrete_are
 
 import wmr.batch
-from wmr import cli, loop, presets
-from wmr import scenario_toml as T
+from wmr import cli, loop
 from wmr.actuators import ActuatorSpec
 from wmr.baselines.lqr import LQRController, channel_model
+from wmr.control.plugins import freeze
 from wmr.errors import ConfigError
-from wmr.params import PAPER_ROBOT, ControllerParams, Gains
-from wmr.plugins import freeze
+from wmr.scenario import presets
+from wmr.scenario import toml as T
+from wmr.scenario.params import PAPER_ROBOT, ControllerParams, Gains
 
 UNLIMITED = ActuatorSpec(kind="torque", torque_limit=math.inf)
 HAVE_OSQP = importlib.util.find_spec("osqp") is not None
@@ -128,8 +129,8 @@ def test_adrc_is_the_analytic_closed_loop_and_rejects_a_constant_disturbance():
     """Plant m e'' = tau - d (held over the step: exact on the ideal model), the ESO's exact
     discretization and tau = z2 - m w_c z1 form one linear recursion in (e', z1, z2): the
     trace is it, and with the constant d the error goes to zero and z2 to d."""
-    from wmr.disturbances import Constant
-    from wmr.observers import ExtendedStateObserver
+    from wmr.control.observers import ExtendedStateObserver
+    from wmr.scenario.disturbances import Constant
 
     d = (0.5, -0.2)  # [N, N m]
     w_c, w_o = (1.5, 0.8), (12.0, 6.0)

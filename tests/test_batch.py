@@ -13,13 +13,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import batch, loop, metrics, presets
-from wmr import disturbances as D
+from wmr import batch, loop
+from wmr.analysis import metrics
 from wmr.batch.robots import RobotModels, fields_differing
 from wmr.errors import ConfigError, DivergedError
 from wmr.model import ArenaSpec, Incline, compile_scene
-from wmr.params import ObserverParams
-from wmr.scenario import MeasurementNoise, MujocoOptions, PayloadEvent
+from wmr.scenario import MeasurementNoise, MujocoOptions, PayloadEvent, presets
+from wmr.scenario import disturbances as D
+from wmr.scenario.params import ObserverParams
 
 EPS = np.finfo(float).eps
 
@@ -276,7 +277,7 @@ def test_a_run_pushed_off_the_mujoco_envelope_is_recorded_and_the_others_finish(
 
 
 PLUGIN = textwrap.dedent('''
-    from wmr.observers import NoObserver
+    from wmr.control.observers import NoObserver
 
     class Zero(NoObserver):
         """The built-in "none", as a plug-in (it has no vectorized form)."""
@@ -418,7 +419,7 @@ def test_the_readme_batch_example_runs_as_written(capsys):
     assert sorted(res.traces) == [0] and res.traces[0].equal(loop.run(ns["runs"][0], "mujoco"))
 
 
-# --- the saturation-aware controller (wmr.anti_windup) in the batch --------------------------
+# --- the saturation-aware controller (wmr.control.anti_windup) in the batch --------------------------
 
 AWARE = ["conditional", "back-calculation"]
 
@@ -452,7 +453,7 @@ def _check_binding(single, binds: bool, limit: float) -> None:
 def test_ideal_batched_aware_velocity_runs_are_their_single_runs_bit_for_bit(anti_windup):
     """Both allocations, limits that bind (0.3, 0.5 N m: eq. 22 asks ~1-2 N m) and that do not
     (50, 80 N m), in one batch: each run is its single run bit for bit (the branches of
-    wmr.anti_windup selected per run on the same floats); an unbinding run is also the
+    wmr.control.anti_windup selected per run on the same floats); an unbinding run is also the
     ``"none"`` run bit for bit, on every signal the two share."""
     limits = (0.3, 0.5, 50.0, 80.0)
     runs = [

@@ -1,5 +1,5 @@
 """The vectorized saturation-aware controller (wmr.batch.aware): each run of an AwareBatch is
-its single aware PaperController (wmr.anti_windup.build) bit for bit, command, demand and
+its single aware PaperController (wmr.control.anti_windup.build) bit for bit, command, demand and
 every signal, for runs that differ in gains (both branches of the bleed gain), limits (that
 bind and that do not), allocation (scale and per-wheel in one batch) and robots, fed the same
 random measurements, with applied torques that equal the last command or (a slipping wheel)
@@ -13,14 +13,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import presets
-from wmr.anti_windup import DEMAND_SIGNALS
 from wmr.api import Measurement
 from wmr.batch import aware as BA
 from wmr.batch.control import PaperBatch
 from wmr.batch.measure import BatchMeasurement
-from wmr.paper_controller import SIGNALS, PaperController
-from wmr.params import ObserverParams, RobotParams
+from wmr.control.anti_windup import DEMAND_SIGNALS
+from wmr.control.paper_controller import SIGNALS, PaperController
+from wmr.scenario import presets
+from wmr.scenario.params import ObserverParams, RobotParams
 
 ROBOTS = [  # every nominal number different per run
     RobotParams(m_v=9.0, m_w=5.0, r=0.052, R=0.153),

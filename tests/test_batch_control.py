@@ -1,8 +1,8 @@
 """The vectorized paper controller (wmr.batch.control): each run of a PaperBatch is its single
-PaperController (wmr.paper_controller) bit for bit, torques and every recorded signal, for
+PaperController (wmr.control.paper_controller) bit for bit, torques and every recorded signal, for
 runs that differ in gains, observer bandwidths, references, tracking gains and robots
 (inertias, wheel radius, half track) in one batch, fed the same random measurements; the
-tracking laws against wmr.controllers' (the C library's arctan: bit for bit; NumPy's: to
+tracking laws against wmr.control.laws' (the C library's arctan: bit for bit; NumPy's: to
 its last bit); which scenarios have a vectorized form; the runs' metadata."""
 
 from __future__ import annotations
@@ -13,13 +13,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import presets
 from wmr.api import Measurement
 from wmr.batch import control as BC
 from wmr.batch.measure import BatchMeasurement
-from wmr.controllers import make_law
-from wmr.paper_controller import SIGNALS, PaperController
-from wmr.params import ObserverParams, RobotParams
+from wmr.control.laws import make_law
+from wmr.control.paper_controller import SIGNALS, PaperController
+from wmr.scenario import presets
+from wmr.scenario.params import ObserverParams, RobotParams
 
 EPS = np.finfo(float).eps
 

@@ -1,6 +1,6 @@
 """wmr.batch.driver (wmr.batch.run): runs with different parameters stepped together, each its
 single run (wmr.loop.run): kept traces bit for bit (velocity mode, and on MuJoCo) or to 1e-12
-(trajectory mode on the ideal plant: NumPy's arctan), every run's metrics wmr.metrics of its
+(trajectory mode on the ideal plant: NumPy's arctan), every run's metrics wmr.analysis.metrics of its
 single run's trace; diverged and failed runs recorded as their single runs end, the others
 unaffected; the per-run path (a plug-in, a DC motor) its single runs; results in the order
 given; progress in run-steps; bad arguments a one-line ConfigError naming the field."""
@@ -15,11 +15,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import batch, loop, metrics, presets
-from wmr import disturbances as D
+from wmr import batch, loop
+from wmr.analysis import metrics
 from wmr.errors import ConfigError, DivergedError
-from wmr.params import ObserverParams
-from wmr.scenario import MeasurementNoise, PayloadEvent
+from wmr.scenario import MeasurementNoise, PayloadEvent, presets
+from wmr.scenario import disturbances as D
+from wmr.scenario.params import ObserverParams
 
 EPS = np.finfo(float).eps
 VEL = presets.get("paper-velocity").with_duration(0.3)
@@ -251,7 +252,7 @@ def test_a_batch_whose_runs_all_diverge_ends_early_with_each_runs_single_error(h
 
 
 PLUGIN = textwrap.dedent('''
-    from wmr.observers import NoObserver
+    from wmr.control.observers import NoObserver
 
     class Zero(NoObserver):
         """The built-in "none", as a plug-in (it has no vectorized form)."""

@@ -13,11 +13,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import loop, metrics, presets
+from wmr import loop
+from wmr.analysis import metrics
 from wmr.batch import fallback
 from wmr.batch.fallback import one_line, run_one
 from wmr.errors import DivergedError
-from wmr.scenario import PayloadEvent
+from wmr.scenario import PayloadEvent, presets
 
 BASE = presets.get("paper-velocity").with_duration(0.2)
 

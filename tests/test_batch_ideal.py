@@ -15,13 +15,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import disturbances as D
-from wmr import presets
 from wmr.batch import ideal as BI
 from wmr.errors import ConfigError, DivergedError
-from wmr.params import RobotParams
 from wmr.plants.ideal import SPEED_ENVELOPE, YAW_RATE_ENVELOPE, IdealPlant
-from wmr.scenario import PayloadEvent
+from wmr.scenario import PayloadEvent, presets
+from wmr.scenario import disturbances as D
+from wmr.scenario.params import RobotParams
 
 DT = 0.001
 ROBOTS = [  # every number different per run

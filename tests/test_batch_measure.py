@@ -2,7 +2,7 @@
 
 :class:`BatchMeasurement` has the fields of :class:`wmr.api.Measurement`; the vectorized
 geometry (sinc, angle wrapping, the arc step, eq. 32's pose error, the references) equals the
-scalar functions a single run calls (:mod:`wmr.dynamics`, :mod:`wmr.references`) per run,
+scalar functions a single run calls (:mod:`wmr.dynamics`, :mod:`wmr.scenario.references`) per run,
 bit for bit (the same operations in the same order; NumPy's sin, cos and fmod are the C
 library's here), for runs with different numbers in one batch.
 """
@@ -15,7 +15,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import presets
 from wmr.api import MEASUREMENT_FIELDS, Measurement
 from wmr.batch.measure import (
     BatchMeasurement,
@@ -30,7 +29,8 @@ from wmr.batch.measure import (
     wrap_into,
 )
 from wmr.dynamics import arc_step, pose_error, sinc, wrap_angle
-from wmr.references import CircleReference, VelocityReference
+from wmr.scenario import presets
+from wmr.scenario.references import CircleReference, VelocityReference
 
 PI = math.pi
 STATE = (

@@ -21,13 +21,12 @@ import numpy as np
 import pytest
 from mujoco import batch as mjb
 
-from wmr import disturbances as D
-from wmr import presets
 from wmr.batch.mujoco_batch import MujocoBatch
 from wmr.errors import ConfigError, DivergedError
 from wmr.plants.base import SPEED_ENVELOPE, YAW_RATE_ENVELOPE
 from wmr.plants.mujoco import MujocoPlant
-from wmr.scenario import MujocoOptions, PayloadEvent
+from wmr.scenario import MujocoOptions, PayloadEvent, presets
+from wmr.scenario import disturbances as D
 
 STATE = ("x", "y", "theta", "v", "omega", "wheel_speed_r", "wheel_speed_l", "d_v", "d_w")
 BASE = presets.get("paper-velocity")

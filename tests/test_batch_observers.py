@@ -1,5 +1,5 @@
 """The vectorized observers (wmr.batch.observers): each run of a batch is its single observer
-(wmr.observers, built by make_observer) bit for bit, for runs with different inertias and
+(wmr.control.observers, built by make_observer) bit for bit, for runs with different inertias and
 bandwidths in one batch, on both channels; plus the closed forms of a constant disturbance
 and the registry's and the builder's errors."""
 
@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from wmr.batch import observers as BO
+from wmr.control.observers import FirstOrderDOB, fused_step, make_observer
 from wmr.errors import ConfigError
-from wmr.observers import FirstOrderDOB, fused_step, make_observer
-from wmr.params import ObserverParams, RobotParams
+from wmr.scenario.params import ObserverParams, RobotParams
 
 DT = 0.01
 KINDS = ["dob", "none", "tde", "eso"]

@@ -1,5 +1,5 @@
 """wmr.batch.record: the metrics accumulated sample by sample (OnlineMetrics) are
-wmr.metrics.compute of the run's trace, every run of a batch its own (runs with different
+wmr.analysis.metrics.compute of the run's trace, every run of a batch its own (runs with different
 data, limits and encoder constants side by side); the sums of squares are the documented
 blocks of BLOCK samples, split at the steady-state window (reproduced here bit for bit); the
 kept runs' samples come through the chunk buffers unchanged (Recorder); a kept run's derived
@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from wmr import metrics
+from wmr.analysis import metrics
 from wmr.batch import record
 from wmr.batch.record import BLOCK, OnlineMetrics, Recorder, assemble, windows
 from wmr.trace import Trace
@@ -26,7 +26,7 @@ HI = np.array([2.0, 4.0, math.inf])
 
 @pytest.mark.parametrize("n", [1, 2, 5, 19, 20, 21, 100, 601, 60001])
 def test_windows_are_the_metrics_final_20_and_5_percent(n):
-    # wmr.metrics' windows: the last max(1, ceil(f n)) samples
+    # wmr.analysis.metrics' windows: the last max(1, ceil(f n)) samples
     assert windows(n) == (n - max(1, math.ceil(0.2 * n)), n - max(1, math.ceil(0.05 * n)))
 
 

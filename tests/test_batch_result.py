@@ -1,5 +1,5 @@
 """wmr.batch.result: a BatchResult's defaults, length and run-steps; a result's metrics are
-wmr.metrics.compute of a trace with the non-finite values left out (never a NaN, never a
+wmr.analysis.metrics.compute of a trace with the non-finite values left out (never a NaN, never a
 numerical warning), {} for no trace, an empty one or one without the paper's signals."""
 
 from __future__ import annotations
@@ -9,9 +9,11 @@ from dataclasses import replace
 
 import numpy as np
 
-from wmr import loop, metrics, presets
+from wmr import loop
+from wmr.analysis import metrics
 from wmr.batch import STATUSES, BatchResult
 from wmr.batch.result import finite_metrics, trace_metrics
+from wmr.scenario import presets
 from wmr.trace import Trace
 
 

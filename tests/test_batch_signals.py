@@ -1,6 +1,6 @@
 """wmr.batch.signals: the disturbances of N runs on arrays of N.
 
-Each run's ``d, F1, F2`` equal its single run's (:meth:`wmr.disturbances.ChannelSignal.eval`
+Each run's ``d, F1, F2`` equal its single run's (:meth:`wmr.scenario.disturbances.ChannelSignal.eval`
 of its own specs) bit for bit: the same terms, summed in the same order with the same
 operations, for batches whose runs differ in every number a batch may vary (amplitudes,
 frequencies, phases, switching times, with and without an end), at times before, exactly
@@ -16,10 +16,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import disturbances as D
-from wmr import presets
 from wmr.batch.signals import BatchChannel, batch_channels, channel_terms, describe, layout
-from wmr.disturbances import ChannelSignal, split_channels
+from wmr.scenario import disturbances as D
+from wmr.scenario import presets
+from wmr.scenario.disturbances import ChannelSignal, split_channels
 
 INF = math.inf
 

@@ -14,13 +14,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import disturbances as D
-from wmr import presets
 from wmr.batch.spec import PLANTS, compatible, group, kept, structure
 from wmr.errors import ConfigError
 from wmr.model import ArenaSpec, Incline
-from wmr.params import ControllerParams, ObserverParams
-from wmr.scenario import MeasurementNoise, MujocoOptions, PayloadEvent
+from wmr.scenario import MeasurementNoise, MujocoOptions, PayloadEvent, presets
+from wmr.scenario import disturbances as D
+from wmr.scenario.params import ControllerParams, ObserverParams
 
 TAIL = "; a batch needs one structure (wmr.batch.group splits scenarios into compatible batches)"
 

@@ -18,7 +18,9 @@ import sys
 import numpy as np
 import pytest
 
-from wmr import cli, metrics, presets, scenario
+from wmr import cli, scenario
+from wmr.analysis import metrics
+from wmr.scenario import presets
 from wmr.trace import TRAJECTORY_SIGNALS, Trace
 
 REQUIRED_SIGNALS = (
@@ -408,7 +410,7 @@ def test_failure_to_create_out_at_write_time_is_one_line(tmp_path, capsys, monke
     exit 2, nothing left."""
     import tempfile as _tempfile
 
-    from wmr import report
+    from wmr.outputs import report
 
     real = _tempfile.mkdtemp
 
@@ -425,7 +427,7 @@ def test_failure_to_create_out_at_write_time_is_one_line(tmp_path, capsys, monke
 
 
 def test_failure_to_rename_into_place_keeps_the_old_output(tmp_path, capsys, monkeypatch):
-    from wmr import report
+    from wmr.outputs import report
 
     out = tmp_path / "out"
     out.mkdir()
@@ -478,7 +480,7 @@ def test_force_refuses_to_replace_the_home_directory(tmp_path, capsys, monkeypat
 
 
 def test_crash_while_writing_leaves_nothing(tmp_path, capsys, monkeypatch):
-    from wmr import report
+    from wmr.outputs import report
 
     real = report.write_run
 
@@ -494,7 +496,7 @@ def test_crash_while_writing_leaves_nothing(tmp_path, capsys, monkeypatch):
 
 
 def test_crash_with_force_keeps_the_old_output(tmp_path, capsys, monkeypatch):
-    from wmr import report
+    from wmr.outputs import report
 
     out = tmp_path / "out"
     out.mkdir()

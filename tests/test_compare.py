@@ -1,4 +1,4 @@
-"""`wmr compare` and wmr.compare: outputs, JSON = report, and the plants' agreement.
+"""`wmr compare` and wmr.analysis.compare: outputs, JSON = report, and the plants' agreement.
 
 The agreement tolerances come from the contact model, not from observed numbers: the ideal
 model is rigid rolling, MuJoCo's soft tyre contact creeps (slip_v = body - encoder speed), and
@@ -14,12 +14,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import analysis as A
-from wmr import cli, loop, metrics, presets
-from wmr import compare as C
-from wmr.disturbances import Constant
+from wmr import cli, loop
+from wmr.analysis import compare as C
+from wmr.analysis import metrics
+from wmr.analysis import responses as A
 from wmr.model import RobotSpec
-from wmr.report import fmt
+from wmr.outputs.report import fmt
+from wmr.scenario import presets
+from wmr.scenario.disturbances import Constant
 from wmr.trace import Trace
 
 
@@ -78,7 +80,7 @@ def test_compare_cli_writes_everything_and_json_matches_report(tmp_path, capsys)
     assert diff["max_pos_diff"] == float(np.max(np.hypot(tm["x"] - ti["x"], tm["y"] - ti["y"])))
     assert diff["max_abs_dv"] > 0.0  # two different plants: a zero would mean one trace twice
     md = (out / "report.md").read_text()
-    # The report prints every metric with wmr.report.fmt (4 significant digits) from the same
+    # The report prints every metric with wmr.outputs.report.fmt (4 significant digits) from the same
     # numbers the JSON holds at full precision: formatting the JSON value must give the cell
     # exactly.
     table = _table(md, "metric")
@@ -185,8 +187,8 @@ def test_compare_runs_every_baseline(kind, law):
     preset's E_p(0) = [2, 1, 0.5] the Kanayama law commands 2.6 N m, MuJoCo clips it and the
     ideal plant (no torque limit) does not, so without an observer the plants part by ~18 cm.
     """
-    from wmr.params import TrackingParams
     from wmr.scenario import InitialState
+    from wmr.scenario.params import TrackingParams
 
     base = presets.get("tuned-circle")
     sc = replace(

@@ -1,4 +1,4 @@
-"""What the loop holds a controller to (wmr.controller_checks): its name in messages, its
+"""What the loop holds a controller to (wmr.control.checks): its name in messages, its
 signals, its torques, and the one error that ends a run when it raises or misbehaves (docs/design.md
 "Architecture and seams": completed, diverged, or a one-line PluginError naming the plug-in and the
 step)."""
@@ -12,11 +12,12 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from wmr import api, presets
-from wmr.controller_checks import checked_torques, controller_error, is_builtin, label, signals_of
+from wmr import api
+from wmr.control.checks import checked_torques, controller_error, is_builtin, label, signals_of
+from wmr.control.paper_controller import PaperController, make_controller
 from wmr.errors import ConfigError, DivergedError, PluginError, WmrError
-from wmr.paper_controller import PaperController, make_controller
 from wmr.plants import nominal_robot
+from wmr.scenario import presets
 
 
 class Named(api.Controller):

@@ -13,13 +13,13 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from scipy.signal import cont2discrete
 
-from wmr import loop, presets
+from wmr import loop
 from wmr.actuators import ActuatorSpec
-from wmr.controllers import kanayama_law, lyapunov_v3, lyapunov_v3_rate, paper_law, velocity_loop
-from wmr.params import Gains, ObserverParams
+from wmr.control.laws import kanayama_law, lyapunov_v3, lyapunov_v3_rate, paper_law, velocity_loop
 from wmr.plants import nominal_robot
-from wmr.references import VelocityReference
-from wmr.scenario import InitialState, Scenario
+from wmr.scenario import InitialState, Scenario, presets
+from wmr.scenario.params import Gains, ObserverParams
+from wmr.scenario.references import VelocityReference
 
 ROBOT = nominal_robot()  # the reduced model the loop's ideal plant and controller use
 # The paper's model has no torque limit; the analytic solutions below are of that model.
@@ -315,7 +315,7 @@ POSE_ERRORS = [
 def test_kanayama_law_is_the_formula(xe, ye, the, vr, wr):
     """Kanayama et al. (1990): v = v_r cos th_e + Kx x_e, w = w_r + v_r (Ky y_e + Kth sin th_e),
     with three distinct gains so that swapping any two shows."""
-    from wmr.controllers import make_kanayama_law
+    from wmr.control.laws import make_kanayama_law
 
     kx, ky, kth = 0.6, 2.5, 7.0
     v_want = vr * math.cos(the) + kx * xe
@@ -344,8 +344,8 @@ def test_paper_law_is_the_formula(xe, ye, the, vr, wr):
     """Eqs. 34-35: v = v_r cos th_e + rho1 (2/pi) atan x_e,
     w = w_r + rho2 v_r y_e / (1 + x_e^2 + y_e^2) sin(th_e)/th_e + rho3 (2/pi) atan th_e,
     with three distinct gains."""
-    from wmr.controllers import make_law, make_paper_law
-    from wmr.params import TrackingParams
+    from wmr.control.laws import make_law, make_paper_law
+    from wmr.scenario.params import TrackingParams
 
     rho = (0.6, 2.5, 7.0)
     v_want = vr * math.cos(the) + rho[0] * 2.0 * math.atan(xe) / math.pi
@@ -372,8 +372,8 @@ def test_paper_law_is_the_formula(xe, ye, the, vr, wr):
 def test_make_law_builds_the_registered_laws():
     """controller.law = "kanayama" is Kanayama's law with rho = (Kx, Ky, Kth), "paper" eqs.
     34-35 with rho: the same values as the functions, bit for bit (the same code path)."""
-    from wmr.controllers import LAWS, make_law
-    from wmr.params import TrackingParams
+    from wmr.control.laws import LAWS, make_law
+    from wmr.scenario.params import TrackingParams
 
     assert LAWS.names == ("paper", "kanayama")
     rho = (0.6, 2.5, 7.0)
@@ -404,8 +404,8 @@ def test_make_law_builds_a_plug_in_from_its_path_with_its_params(tmp_path):
     [controller.params] (not with rho): its commands are its own formula with those gains."""
     import uuid
 
-    from wmr.controllers import make_law
-    from wmr.params import TrackingParams
+    from wmr.control.laws import make_law
+    from wmr.scenario.params import TrackingParams
 
     # A new module name per run: one imported by an earlier run in this process (mutmut forks
     # its runs from one that ran the tests) must not stand in for the import from the path.

@@ -11,11 +11,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
 
-from wmr import disturbances as D
 from wmr.errors import ConfigError
 from wmr.plants import nominal_robot
 from wmr.plants.ideal import IdealPlant
-from wmr.presets import PAPER_DISTURBANCE
+from wmr.scenario import disturbances as D
+from wmr.scenario.presets import PAPER_DISTURBANCE
 
 MIXED = (
     D.Sinusoid(channel="v", amplitude=0.7, frequency_hz=3.0, phase_deg=30.0),

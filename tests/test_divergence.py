@@ -12,16 +12,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import disturbances as D
-from wmr import loop, presets
+from wmr import loop
 from wmr.actuators import ActuatorSpec
 from wmr.api import MEASUREMENT_FIELDS, Controller
 from wmr.errors import ConfigError, DivergedError
-from wmr.params import Gains, ObserverParams
 from wmr.plants import ideal as ideal_mod
 from wmr.plants import make_plant, nominal_robot
-from wmr.references import VelocityReference
-from wmr.scenario import InitialState, Scenario
+from wmr.scenario import InitialState, Scenario, presets
+from wmr.scenario import disturbances as D
+from wmr.scenario.params import Gains, ObserverParams
+from wmr.scenario.references import VelocityReference
 
 UNLIMITED = ActuatorSpec(torque_limit=math.inf)
 

@@ -23,9 +23,9 @@ from wmr.dynamics import (
     wheel_to_channel,
     wrap_angle,
 )
-from wmr.params import PAPER_ROBOT
 from wmr.plants import nominal_robot
 from wmr.plants.ideal import IdealPlant
+from wmr.scenario.params import PAPER_ROBOT
 
 EPS = np.finfo(float).eps
 R_WHEEL, R_HALF = PAPER_ROBOT.r, PAPER_ROBOT.R

@@ -11,10 +11,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import loop, presets
+from wmr import loop
+from wmr.control.paper_controller import make_controller
 from wmr.envs import ENV_IDS, make_dm, measurement_from, observation_fields
-from wmr.paper_controller import make_controller
 from wmr.plants import nominal_robot
+from wmr.scenario import presets
 
 gym = pytest.importorskip("gymnasium")  # the [gym] extra; CI installs it with [test]
 from gymnasium.utils.env_checker import check_env  # noqa: E402
@@ -284,9 +285,9 @@ def test_residual_base_controller_divergence_terminates_the_episode(plant):
     from dataclasses import replace as _replace
 
     from wmr import loop as _loop
-    from wmr import presets as _presets
     from wmr.errors import DivergedError
-    from wmr.params import Gains
+    from wmr.scenario import presets as _presets
+    from wmr.scenario.params import Gains
 
     sc = _replace(_presets.get("tuned-velocity").with_duration(0.05), gains=Gains(kp=1.0, kd=1e308))
     with pytest.raises(DivergedError) as ref:

@@ -15,11 +15,12 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from wmr import loop, presets
+from wmr import loop
 from wmr.api import MEASUREMENT_FIELDS
 from wmr.envs import core as C
 from wmr.envs import spaces as Sp
 from wmr.errors import ConfigError, one_line
+from wmr.scenario import presets
 
 gym = pytest.importorskip("gymnasium")
 import dm_env  # noqa: E402

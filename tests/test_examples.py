@@ -23,9 +23,9 @@ from scipy.signal import cont2discrete
 
 from wmr import loop
 from wmr import scenario as S
+from wmr.control.plugins import load_object
 from wmr.dynamics import pose_error
-from wmr.params import ObserverParams
-from wmr.plugins import load_object
+from wmr.scenario.params import ObserverParams
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 PLANTS = ("ideal", "mujoco")

@@ -42,8 +42,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from wmr import cli, interrupts, loop, outdir, pathnames, presets, scenario
+from wmr import cli, loop, scenario
 from wmr.errors import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED, DivergedError
+from wmr.outputs import interrupts, outdir, pathnames
+from wmr.scenario import presets
 from wmr.trace import Trace
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -60,7 +62,7 @@ def _cli(capsys, *argv) -> tuple[int, str, str]:
 
 def _unwarned(err: str) -> str:
     """``err`` less the line that says before a run that absurd gains are predicted unstable
-    (wmr.stability; tests/test_stability.py): a warning, not one of these errors."""
+    (wmr.analysis.stability; tests/test_stability.py): a warning, not one of these errors."""
     warn = "wmr: warning: controller: sampled loop "
     return "".join(x for x in err.splitlines(keepends=True) if not x.startswith(warn))
 
@@ -136,7 +138,7 @@ def _check_partial(
     # the last sample is the last recorded step before the bad one (1e-9: t = k dt rounding)
     assert _finite_trace(tr) and 0 < rec["diverged_at"] - tr["t"][-1] <= dt * (1 + 1e-9)
     # the metrics are those of the partial trace (1e-12: the same definition, up to the order
-    # in which a rewritten wmr.metrics might sum)
+    # in which a rewritten wmr.analysis.metrics might sum)
     assert rec["rms_de_v"] == pytest.approx(float(np.sqrt(np.mean(tr["de_v"] ** 2))), rel=1e-12)
     return rec
 
@@ -636,7 +638,7 @@ def test_long_scenario_name_gets_a_short_deterministic_default_directory(
 def test_undefined_metric_is_left_out_and_named_not_null(tmp_path, capsys, monkeypatch):
     """A metric that is not finite (undefined on a short partial trace, or overflowing) is
     absent from metrics.json and listed under "undefined", never written as null or NaN."""
-    from wmr import metrics
+    from wmr.analysis import metrics
 
     real = metrics.compute
 

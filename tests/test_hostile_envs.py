@@ -25,11 +25,11 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from wmr import presets
 from wmr.api import Controller
 from wmr.envs import core as C
 from wmr.envs import spaces as Sp
 from wmr.errors import ConfigError, one_line
+from wmr.scenario import presets
 
 gym = pytest.importorskip("gymnasium")
 import dm_env  # noqa: E402

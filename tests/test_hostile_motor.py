@@ -16,13 +16,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from wmr import batch, cli, loop, presets, scenario
+from wmr import batch, cli, loop, scenario
 from wmr.actuators import ActuatorSpec
 from wmr.errors import EXIT_BAD_INPUT, ConfigError
 from wmr.model import RobotSpec
 from wmr.plants.mujoco import MujocoPlant, dcmotor_xml
 from wmr.plants.resolution import check_resolved
-from wmr.scenario_types import MujocoOptions
+from wmr.scenario import presets
+from wmr.scenario.types import MujocoOptions
 
 BASE = presets.get("paper-velocity").with_duration(0.2)
 J_W = RobotSpec().wheel_spin_inertia  # 0.25 kg x 0.052^2 / 2 = 3.38e-4 kg m^2

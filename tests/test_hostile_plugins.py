@@ -8,9 +8,9 @@ calls it, and one whose return is read as a number but is none.
   plug-in and the step (or the import), exit 2, and on disk exactly what a plug-in that
   raises an ordinary exception there leaves: nothing new (a previous result intact). Through
   the loop API, the batch, a sweep's worker and the environments it is a PluginError; Ctrl-C
-  (KeyboardInterrupt) and GeneratorExit are not caught (wmr.plugin_values.FAULTS).
+  (KeyboardInterrupt) and GeneratorExit are not caught (wmr.control.plugin_values.FAULTS).
 * An observer's estimate, a law's commands and a controller's torques are held to one test
-  of what a number is (wmr.plugin_values.real): ``'0.25'``, bytes, a bool, None, a complex, a numpy
+  of what a number is (wmr.control.plugin_values.real): ``'0.25'``, bytes, a bool, None, a complex, a numpy
   string, bool or complex, an array are refused the same way; ints, floats, numpy integers
   and floats and Fractions are numbers, and give the run a float 0.0 gives, bit for bit.
 
@@ -35,9 +35,9 @@ from test_hostile import _assert_one_line, _cli, _previous, _tree
 from wmr import batch, loop
 from wmr import scenario as S
 from wmr.batch.fallback import run_one
-from wmr.controller_checks import checked_torques
+from wmr.control.checks import checked_torques
+from wmr.control.plugin_values import FAULTS, RETURNS, Checked, numbers, real, what
 from wmr.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, PluginError
-from wmr.plugin_values import FAULTS, RETURNS, Checked, numbers, real, what
 from wmr.sweep.worker import Task, run_batch
 
 AT = 3  # the control step at which a plug-in misbehaves (its call number AT + 1)
@@ -396,7 +396,7 @@ def test_through_the_loop_api_it_is_a_plugin_error_before_a_bad_step(tmp_path, p
 
 def test_ctrl_c_in_a_plugin_still_interrupts_the_command(tmp_path, capsys):
     """A SIGINT that arrives while the plug-in runs (it signals itself) is the command's
-    interruption (wmr.interrupts), not a plug-in error: exit 130, its line, nothing written."""
+    interruption (wmr.outputs.interrupts), not a plug-in error: exit 130, its line, nothing written."""
     toml, _ = _case(tmp_path / "case", "obs.estimate", "os.kill(os.getpid(), signal.SIGINT)")
     parent = tmp_path / "results"
     parent.mkdir()
@@ -419,7 +419,7 @@ def test_a_keyboardinterrupt_raised_in_a_plugin_is_the_commands_interruption(tmp
 @pytest.mark.parametrize("place", ["import", "Ctl.__init__", "obs.estimate", "compute"])
 def test_keyboardinterrupt_and_generatorexit_pass_through_unchanged(tmp_path, exc, place):
     """FAULTS is Exception and SystemExit, nothing more: KeyboardInterrupt must reach the
-    interrupt handling, GeneratorExit is the generators' closing protocol (wmr.plugin_values.FAULTS
+    interrupt handling, GeneratorExit is the generators' closing protocol (wmr.control.plugin_values.FAULTS
     says why); the loop API lets both through as they were raised."""
     assert FAULTS == (Exception, SystemExit)  # noqa: SIM300  (the value under test first)
     toml, _ = _case(tmp_path, place, f"raise {exc}('by hand')")
@@ -691,7 +691,7 @@ GOOD = [(3, 3.0), (np.float32(0.5), 0.5), (np.int8(-2), -2.0), (Fraction(1, 4), 
 
 @pytest.mark.parametrize("bad", BAD, ids=repr)
 def test_one_validator_refuses_for_every_seam(bad):
-    """wmr.plugin_values.real is the test of a number for the controller's torques, an observer's
+    """wmr.control.plugin_values.real is the test of a number for the controller's torques, an observer's
     estimate and a law's commands: what it refuses, all three refuse."""
     with pytest.raises(TypeError):
         real(bad)

@@ -30,10 +30,12 @@ pa = pytest.importorskip("pyarrow")
 import pyarrow.csv as pcsv  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
 
-from wmr import cli, loop, metrics, presets  # noqa: E402
+from wmr import cli, loop  # noqa: E402
 from wmr import scenario as S  # noqa: E402
 from wmr.actuators import ActuatorSpec  # noqa: E402
+from wmr.analysis import metrics  # noqa: E402
 from wmr.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED  # noqa: E402
+from wmr.scenario import presets  # noqa: E402
 from wmr.sweep import keys as K  # noqa: E402
 from wmr.sweep import results as R  # noqa: E402
 

@@ -14,12 +14,12 @@ import math
 import numpy as np
 import pytest
 
-from wmr.disturbances import Constant, Sinusoid
 from wmr.errors import ConfigError, DivergedError
-from wmr.params import PAPER_ROBOT
 from wmr.plants.damped import DampedChannel, phis
 from wmr.plants.ideal import IdealPlant
 from wmr.scenario import PayloadEvent
+from wmr.scenario.disturbances import Constant, Sinusoid
+from wmr.scenario.params import PAPER_ROBOT
 
 ROBOT = PAPER_ROBOT  # m_v = 9 kg, m_w = 5 kg m^2, r = 0.052 m, R = 0.153 m
 DT = 0.01

@@ -12,16 +12,17 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import api, loop, metrics, presets
+from wmr import api, loop
 from wmr.actuators import ActuatorSpec
-from wmr.continuous import solve
+from wmr.analysis import metrics
+from wmr.analysis.continuous import solve
 from wmr.dynamics import wrap_angle
 from wmr.errors import ConfigError, DivergedError, PluginError
-from wmr.params import Gains, ObserverParams
 from wmr.plants import nominal_robot
 from wmr.plants.ideal import IdealPlant
-from wmr.references import CircleReference, VelocityReference
-from wmr.scenario import InitialState, MeasurementNoise, Scenario
+from wmr.scenario import InitialState, MeasurementNoise, Scenario, presets
+from wmr.scenario.params import Gains, ObserverParams
+from wmr.scenario.references import CircleReference, VelocityReference
 from wmr.trace import BASE_SIGNALS, TRAJECTORY_SIGNALS, Trace
 
 COMPARED = ("v", "omega", "x", "y", "theta", "e_v", "e_w")
@@ -435,7 +436,7 @@ def test_the_measurement_is_the_plants_state_and_the_reference_closed_form():
 def test_the_recorded_disturbance_is_the_plants_and_never_in_the_measurement():
     """d_v, d_w are recorded (different constants per channel); the controller never sees
     them, only their effect: v falls at d_v / m_v, omega at d_w / m_w (closed form)."""
-    from wmr import disturbances as D
+    from wmr.scenario import disturbances as D
 
     sc = _probe_scenario(
         steps=10,
@@ -672,7 +673,7 @@ def test_external_mode_checks_the_agents_torques_whatever_controller_records():
     """The agent's torques are checked even when the recording controller is the built-in
     one (whose own torques the loop trusts): a non-finite one is a one-line PluginError that
     names the agent, not the recording controller."""
-    from wmr.paper_controller import make_controller
+    from wmr.control.paper_controller import make_controller
 
     sc = presets.get("paper-velocity").with_duration(0.01)
     plant = IdealPlant(ROBOT, 1e-3, sc.disturbances, actuator=sc.actuator)
@@ -696,7 +697,7 @@ def test_a_run_needs_a_controller_unless_external():
 def test_a_non_finite_torque_from_the_builtin_controller_is_divergence_with_the_partial_trace():
     """The paper's controller is trusted to return floats; a non-finite one (its arithmetic
     overflowed) ends the run as diverged at that step, with the finite trace before it."""
-    from wmr.paper_controller import make_controller
+    from wmr.control.paper_controller import make_controller
 
     sc = presets.get("paper-velocity").with_duration(0.01)
     ctrl = make_controller(sc, ROBOT)
@@ -972,7 +973,7 @@ def test_bad_signals_name_the_controller():
 
 def test_divergence_of_the_builtin_controller_at_the_first_step_has_no_partial_trace():
     """Nothing was recorded before step 0's torque: no trace (not a trace of zeros)."""
-    from wmr.paper_controller import make_controller
+    from wmr.control.paper_controller import make_controller
 
     sc = presets.get("paper-velocity").with_duration(0.01)
     ctrl = make_controller(sc, ROBOT)

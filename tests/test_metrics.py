@@ -1,4 +1,4 @@
-"""wmr.metrics: each metric against its definition (the module docstring) on synthetic traces
+"""wmr.analysis.metrics: each metric against its definition (the module docstring) on synthetic traces
 whose values are known in closed form: the windows' exact lengths (ceil, at least one sample),
 which signals each metric needs, and what it is left out without."""
 
@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from wmr import metrics
+from wmr.analysis import metrics
 from wmr.trace import Trace
 
 

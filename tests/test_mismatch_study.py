@@ -12,8 +12,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import batch, cli, presets
-from wmr.stability import predict
+from wmr import batch, cli
+from wmr.analysis.stability import predict
+from wmr.scenario import presets
 from wmr.studies import mismatch as M
 from wmr.studies import mismatch_model as MM
 from wmr.studies import mismatch_report as MR
@@ -84,7 +85,7 @@ def test_mismatch_changes_the_ripple_and_none_is_indifferent_to_the_model(ripple
 
 
 def test_fast_spectral_radius_is_the_scenarios_prediction():
-    """The boundary search's direct ``_rho`` is wmr.stability.predict of the study's own
+    """The boundary search's direct ``_rho`` is wmr.analysis.stability.predict of the study's own
     scenario (same matrix: exactly equal), and the base preset's step is the module's."""
     true = MM.true_robot()
     assert presets.get(MM.BASE_PRESET).control_dt == MM._DT

@@ -14,7 +14,7 @@ import pytest
 
 from wmr import model as W
 from wmr.errors import ConfigError
-from wmr.params import PAPER_ROBOT
+from wmr.scenario.params import PAPER_ROBOT
 
 G = 9.81  # MuJoCo's default gravity magnitude [m/s^2]
 OBJ = mujoco.mjtObj

@@ -8,14 +8,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import loop, metrics, presets
-from wmr.disturbances import Constant
+from wmr import loop
+from wmr.analysis import metrics
 from wmr.errors import ConfigError
 from wmr.model import NAMES
-from wmr.params import ObserverParams
 from wmr.plants import make_plant, nominal_robot
 from wmr.plants.mujoco import MujocoPlant
-from wmr.scenario import MujocoOptions
+from wmr.scenario import MujocoOptions, presets
+from wmr.scenario.disturbances import Constant
+from wmr.scenario.params import ObserverParams
 
 
 @pytest.fixture(scope="module")
@@ -149,7 +150,7 @@ def test_encoder_odometry_matches_body_sensors_without_slip():
 def _coasting(channel, amplitude, v0, omega0):
     """A constant disturbance with no observer and no torque authority (kp = kd = 0: tau = 0),
     0.5 s from (v0, omega0), reference zero."""
-    from wmr.params import Gains
+    from wmr.scenario.params import Gains
 
     sc = replace(
         presets.get("tuned-velocity").with_duration(0.5),
@@ -199,8 +200,8 @@ def test_payload_event_keeps_the_state_and_adds_inertia():
     """A payload set down mid-run changes the chassis mass only: the pose stays continuous
     (mj_setConst resets qpos; the plant must restore it) and both plants see the same
     heavier robot (a ramp reference: the DOB settles at (m_v + payload) a)."""
-    from wmr.references import VelocityReference
     from wmr.scenario import PayloadEvent
+    from wmr.scenario.references import VelocityReference
 
     sc = replace(
         presets.get("tuned-velocity").with_duration(10.0),

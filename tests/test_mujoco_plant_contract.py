@@ -16,8 +16,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import disturbances as D
-from wmr import loop, presets
+from wmr import loop
 from wmr import model as M
 from wmr.actuators import ActuatorSpec
 from wmr.api import Controller
@@ -25,7 +24,8 @@ from wmr.errors import ConfigError, DivergedError
 from wmr.plants import make_plant
 from wmr.plants.mujoco import MujocoPlant
 from wmr.plants.mujoco_actuators import DCMOTOR_FIELDS
-from wmr.scenario import MujocoOptions, PayloadEvent
+from wmr.scenario import MujocoOptions, PayloadEvent, presets
+from wmr.scenario import disturbances as D
 
 N = M.NAMES
 

@@ -5,7 +5,7 @@ Both plants simulate the true robot; the built-in controller, its observer and e
 round trip; an unset table changes nothing (the same object, so every trace stays bit for bit:
 also tests/test_golden.py); on the ideal plant with a mismatch, the sampled loop converges at
 first order in dt to an independent continuous-time model of the true plant driven by the
-nominal-model controller (wmr.continuous); a batch with a different nominal model per run
+nominal-model controller (wmr.analysis.continuous); a batch with a different nominal model per run
 equals its single runs bit for bit; plug-ins see the nominal model; the metadata says it.
 """
 
@@ -19,12 +19,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import api, cli, loop, presets, scenario
+from wmr import api, cli, loop, scenario
+from wmr.analysis.continuous import solve
 from wmr.batch import run as batch_run
-from wmr.continuous import solve
 from wmr.errors import EXIT_BAD_INPUT, ConfigError
 from wmr.plants import nominal_robot
-from wmr.scenario import NominalModel
+from wmr.scenario import NominalModel, presets
 
 TRUE = nominal_robot()
 # 30 % heavy on v, 30 % light on omega, a 5 % larger wheel and a 5 % narrower track
@@ -208,7 +208,7 @@ def test_a_sweep_over_the_nominal_mass_runs_each_believed_mass(tmp_path, capsys)
     but for the order of the metric sums, ~1e-16 x log(runs))."""
     import pyarrow.parquet as pq
 
-    from wmr import metrics
+    from wmr.analysis import metrics
 
     out = tmp_path / "out"
     masses = (0.5 * TRUE.m_v, 2.0 * TRUE.m_v)
@@ -242,17 +242,17 @@ def test_a_sweep_over_the_nominal_mass_runs_each_believed_mass(tmp_path, capsys)
 def test_the_predicted_spectral_radius_of_a_mismatched_loop_is_its_growth_per_step():
     """[nominal] with a wrong m_v and a wrong wheel radius (the controller's wheel-torque map
     then delivers r_n / r of the force it commands): the prediction the run records
-    (metadata "predicted", wmr.stability with the nominal and the true robot) is the growth
+    (metadata "predicted", wmr.analysis.stability with the nominal and the true robot) is the growth
     per step of the velocity error just past the sampled loop's stability bound, on the ideal
     plant through the scenario alone. Tolerance 1e-12 relative, as tests/test_stability.py
     justifies it (the dominant mode alone is left by step M; rounding adds ~eps per step)."""
     from scipy.optimize import brentq
 
-    from wmr import stability
     from wmr.actuators import ActuatorSpec
-    from wmr.params import Gains, ObserverParams
-    from wmr.references import VelocityReference
+    from wmr.analysis import stability
     from wmr.scenario import InitialState, Scenario
+    from wmr.scenario.params import Gains, ObserverParams
+    from wmr.scenario.references import VelocityReference
 
     dt, n, m = 1e-3, 3000, 1500
     nominal = NominalModel(m_v=0.8 * TRUE.m_v, wheel_radius=1.1 * TRUE.r)
@@ -292,7 +292,7 @@ def test_wmr_run_warns_of_a_loop_the_nominal_model_makes_unstable(tmp_path, caps
     """The time-delay estimator on a nominal m_v 2.5x the robot's: its sampled loop is
     unstable above nominal/true ~ 2 (tests/test_mismatch_study.py), so `wmr run` warns before
     the run, from the controller's model and the robot's, while the matched run says nothing."""
-    from wmr.params import ObserverParams
+    from wmr.scenario.params import ObserverParams
 
     base = replace(
         presets.get("tuned-velocity").with_duration(0.01), observer=ObserverParams(kind="tde")

@@ -18,8 +18,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from wmr import loop
-from wmr.disturbances import Constant
-from wmr.observers import (
+from wmr.control.observers import (
     ExtendedStateObserver,
     FirstOrderDOB,
     NoObserver,
@@ -27,9 +26,10 @@ from wmr.observers import (
     dob_error_amplitude,
     make_observer,
 )
-from wmr.params import Gains, ObserverParams
-from wmr.references import VelocityReference
 from wmr.scenario import InitialState, Scenario
+from wmr.scenario.disturbances import Constant
+from wmr.scenario.params import Gains, ObserverParams
+from wmr.scenario.references import VelocityReference
 
 M, DT = 9.0, 1e-3
 
@@ -142,7 +142,7 @@ def test_dob_sinusoid_error_amplitude(w):
 
 @pytest.mark.parametrize("w, gamma", [(0.5, 8.0), (8.0, 8.0), (100.0, 8.0), (1.0, 500.0)])
 def test_dob_error_amplitude_is_the_documented_formula(w, gamma):
-    """wmr.observers.dob_error_amplitude (used by the studies' docs and summaries) is
+    """wmr.control.observers.dob_error_amplitude (used by the studies' docs and summaries) is
     A w / sqrt(w^2 + gamma^2) = A |s / (s + gamma)| at s = j w."""
     A = 1.7
     assert dob_error_amplitude(A, w, gamma) == A * w / math.hypot(w, gamma)
@@ -191,7 +191,7 @@ def test_dob_starts_at_zero(de0, gamma):
 
 
 def test_dob_starts_at_zero_in_the_loop():
-    from wmr import presets
+    from wmr.scenario import presets
 
     for name in ("paper-velocity", "paper-circle"):
         tr = loop.run(presets.get(name).with_duration(0.01))
@@ -267,7 +267,7 @@ def test_eso_sinusoid_error_amplitude(w):
 @pytest.mark.parametrize("w", [0.5, 8.0, 100.0])
 def test_eso_transfer_function_matches_derivation(w):
     """The library's closed-form ESO transfer (used by the rejection study) is the derived one."""
-    from wmr.observers import estimate_transfer
+    from wmr.control.observers import estimate_transfer
 
     assert abs(1.0 - estimate_transfer("eso", 1j * w, eso_bandwidth=WO)) == pytest.approx(
         _eso_error(w, WO), rel=1e-12
@@ -454,7 +454,7 @@ def test_base_step_and_fused_step_for_plug_ins():
     """The default Observer.step and observers.fused_step (for a duck-typed plug-in without
     step) both mean update(tau, de_prev) and then estimate(de)."""
     from wmr.api import Observer
-    from wmr.observers import fused_step
+    from wmr.control.observers import fused_step
 
     calls = []
 
@@ -492,7 +492,7 @@ S_POINTS = [0.5j, 3.0 + 4.0j, -1.0 + 20.0j, 2.0 - 7.0j, 150.0j]
 
 @pytest.mark.parametrize("s", S_POINTS)
 def test_estimate_transfer_dob_eso_none(s):
-    from wmr.observers import estimate_transfer
+    from wmr.control.observers import estimate_transfer
 
     gamma, wo = 6.0, 25.0
     # dob: 1 / (1 + s / gamma); eso: (1 + s / wo)^-2 (the same functions rearranged: a few
@@ -516,7 +516,7 @@ def test_estimate_transfer_tde_is_the_previous_step_mean(s):
     quadrature too."""
     from scipy.integrate import quad
 
-    from wmr.observers import estimate_transfer
+    from wmr.control.observers import estimate_transfer
 
     dt = 0.01
     got = estimate_transfer("tde", s, dt=dt)
@@ -533,8 +533,8 @@ def test_estimate_transfer_tde_is_the_previous_step_mean(s):
 
 
 def test_estimate_transfer_tde_limits_and_errors():
+    from wmr.control.observers import estimate_transfer
     from wmr.errors import ConfigError
-    from wmr.observers import estimate_transfer
 
     # dt -> 0: H -> 1 (the exact observer), as 1 - s dt + O(dt^2): at dt = 1e-7, s = 2 + 3j the
     # deviation is |s| dt = 3.6e-7.
@@ -659,8 +659,8 @@ def test_make_observer_builds_a_plug_in_from_its_path_per_channel(tmp_path):
 def test_estimate_transfer_defaults_and_dc():
     """tde without a time step is refused (dt defaults to 0, not to some step); 'none'
     estimates nothing at every s, DC included."""
+    from wmr.control.observers import estimate_transfer
     from wmr.errors import ConfigError
-    from wmr.observers import estimate_transfer
 
     with pytest.raises(ConfigError, match=r"^control_dt: time-delay estimation needs dt > 0$"):
         estimate_transfer("tde", 2.0j)

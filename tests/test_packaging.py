@@ -137,7 +137,8 @@ def test_wheel_carries_the_models_and_runs_outside_the_repository(tmp_path):
         "run",
         cwd=outside,
     )
-    from wmr import loop, presets
+    from wmr import loop
+    from wmr.scenario import presets
     from wmr.trace import Trace
 
     installed = Trace.load(outside / "run" / "trace.npz")

@@ -1,4 +1,4 @@
-"""The paper's controller (:mod:`wmr.paper_controller`) driven step by step, without a plant.
+"""The paper's controller (:mod:`wmr.control.paper_controller`) driven step by step, without a plant.
 
 The controller is fed hand-made measurements and its torques and recorded signals are checked
 against eq. 22 in closed form (docs/design.md "The velocity loop and its observer"): ``e' = v -
@@ -20,13 +20,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import loop, presets
+from wmr import loop
 from wmr.actuators import ActuatorSpec
 from wmr.api import Measurement
-from wmr.controllers import kanayama_law, paper_law
+from wmr.control.laws import kanayama_law, paper_law
+from wmr.control.paper_controller import CONTROLLERS, SIGNALS, PaperController, make_controller
 from wmr.errors import ConfigError, PluginError
-from wmr.paper_controller import CONTROLLERS, SIGNALS, PaperController, make_controller
-from wmr.params import ControllerParams, Gains, ObserverParams, RobotParams, TrackingParams
+from wmr.scenario import presets
+from wmr.scenario.params import ControllerParams, Gains, ObserverParams, RobotParams, TrackingParams
 
 ROBOT = RobotParams(m_v=8.0, m_w=4.0, r=0.0625, R=0.25)  # dyadic: exact arithmetic below
 DT = 1.0 / 1024.0  # [s]
@@ -171,7 +172,7 @@ def test_tde_estimate_is_the_previous_steps_commanded_force_less_the_inertia_ter
 
 
 def test_dob_estimate_is_the_zoh_low_pass_of_the_step_mean_disturbance():
-    """The DOB's identity (wmr.observers): delta_hat_{k+1} = a delta_hat_k + (1 - a) dbar_k,
+    """The DOB's identity (wmr.control.observers): delta_hat_{k+1} = a delta_hat_k + (1 - a) dbar_k,
     dbar_k = tau_k - m (e'_{k+1} - e'_k) / dt, a = exp(-gamma dt), per channel with its own
     gamma and inertia."""
     d = Driver(scenario(observer="dob"))
@@ -374,7 +375,7 @@ def test_reset_refuses_another_mode_or_control_period():
         assert str(info.value) == (
             f"controller: the paper controller was built for a velocity scenario at "
             f"control_dt = {DT} s, not for this {mode} run at {dt} s "
-            f"(wmr.paper_controller.make_controller)"
+            f"(wmr.control.paper_controller.make_controller)"
         )
     assert ctl.reset_count == 0
     # a rounding-level difference (1e-13 relative, under the 1e-12 tolerance) is the same period

@@ -9,11 +9,9 @@ from dataclasses import replace
 
 import pytest
 
-from wmr import presets
 from wmr.actuators import ActuatorSpec
 from wmr.errors import ConfigError, DivergedError
 from wmr.model.arena import ArenaSpec
-from wmr.params import PAPER_ROBOT
 from wmr.plants import PLANTS, make_plant
 from wmr.plants.base import (
     SPEED_ENVELOPE,
@@ -23,7 +21,8 @@ from wmr.plants.base import (
     physics_key,
 )
 from wmr.plants.ideal import IdealPlant
-from wmr.scenario import MujocoOptions, PayloadEvent
+from wmr.scenario import MujocoOptions, PayloadEvent, presets
+from wmr.scenario.params import PAPER_ROBOT
 
 DT = 0.01
 MEASUREMENTS = ("t", "x", "y", "theta", "v", "omega", "wheel_speed_r", "wheel_speed_l")

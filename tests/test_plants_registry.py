@@ -12,15 +12,15 @@ from dataclasses import replace
 
 import pytest
 
-from wmr import disturbances as D
-from wmr import plants, presets
+from wmr import plants
 from wmr.actuators import ActuatorSpec
 from wmr.errors import ConfigError
 from wmr.model import RobotSpec, compile_scene, reduced_inertia
 from wmr.plants import PLANTS, make_plant, nominal_robot
 from wmr.plants.ideal import IdealPlant
 from wmr.plants.mujoco import MujocoPlant
-from wmr.scenario import MujocoOptions, PayloadEvent
+from wmr.scenario import MujocoOptions, PayloadEvent, presets
+from wmr.scenario import disturbances as D
 
 
 def _scenario():

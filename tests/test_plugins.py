@@ -22,13 +22,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wmr import cli, loop, presets
+from wmr import cli, loop
 from wmr import scenario as S
+from wmr.control.plugin_values import Checked
+from wmr.control.plugins import Registry, check_methods, load_object
 from wmr.errors import ConfigError, PluginError, one_line
 from wmr.plants.ideal import IdealPlant
 from wmr.plants.mujoco import MujocoPlant
-from wmr.plugin_values import Checked
-from wmr.plugins import Registry, check_methods, load_object
+from wmr.scenario import presets
 from wmr.trace import LOOP_SIGNALS
 
 PLANTS = ("ideal", "mujoco")
@@ -194,7 +195,7 @@ def _builtin_twin(seam: str, sc: S.Scenario) -> S.Scenario:
     """The scenario with the built-in the GOOD plug-in of ``seam`` re-implements."""
     from dataclasses import replace
 
-    from wmr.params import ControllerParams, Gains, ObserverParams, TrackingParams
+    from wmr.scenario.params import ControllerParams, Gains, ObserverParams, TrackingParams
 
     if seam == "observer.kind":
         return replace(sc, observer=ObserverParams(kind="none"))
@@ -377,7 +378,7 @@ def test_checked_plugin_reads_through_and_reports_in_python(tmp_path):
     """In Python the same errors are PluginError; a checked plug-in still shows its own
     attributes (an observer's gain, a law's gains)."""
     sc = S.load(write_case(tmp_path, "controller.law", misbehave="shape"))
-    from wmr.controllers import make_law
+    from wmr.control.laws import make_law
 
     law = make_law(sc.tracking, sc.plugin_path)
     assert (law.kx, law.ky, law.kth) == tuple(RHO)
@@ -442,7 +443,8 @@ def test_a_trajectory_plugin_is_scored_on_the_pose_and_torques():
     """In trajectory mode a plug-in has no velocity command the loop could know: its run is
     scored on the pose error (eq. 32) and the torques, and every figure that needs a command
     or an estimate is left out rather than failing."""
-    from wmr import metrics, plots
+    from wmr import plots
+    from wmr.analysis import metrics
     from wmr.api import Controller
 
     class Hold(Controller):
@@ -457,7 +459,7 @@ def test_a_trajectory_plugin_is_scored_on_the_pose_and_torques():
     assert set(plots.run_figures(tr)) == {"torques", "path", "position_errors", "heading_error"}
 
 
-# --- wmr.plugins in Python: importing, the protocol checks, the checked calls ---------------
+# --- wmr.control.plugins in Python: importing, the protocol checks, the checked calls ---------------
 # Each test writes its plug-in modules under its own tmp_path with a fresh module name
 # (plug_module), so that no test sees another's module in sys.modules.
 

@@ -11,7 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from wmr.errors import ConfigError
-from wmr.references import CircleReference, VelocityReference
+from wmr.scenario.references import CircleReference, VelocityReference
 
 EPS = 2.220446049250313e-16
 

@@ -1,4 +1,4 @@
-"""The trajectory references beyond the circle (wmr.paths, issue 18 item 1): exact derivatives
+"""The trajectory references beyond the circle (wmr.scenario.paths, issue 18 item 1): exact derivatives
 against finite differences, the unicycle constraint, the spline's speed profile and its limits,
 tracking on both plants, the TOML round trip and bad input through the CLI."""
 
@@ -11,12 +11,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import cli, loop, presets
+from wmr import cli, loop
 from wmr import scenario as S
 from wmr.errors import ConfigError
-from wmr.paths import LemniscateReference, SineReference
-from wmr.references import CircleReference
-from wmr.spline_paths import CsvReference, SplineReference
+from wmr.scenario import presets
+from wmr.scenario.paths import LemniscateReference, SineReference
+from wmr.scenario.references import CircleReference
+from wmr.scenario.spline_paths import CsvReference, SplineReference
 
 SPLINE = presets.get("tuned-spline").reference
 
@@ -184,7 +185,7 @@ def test_batch_runs_other_references_per_run_and_equals_single():
 
 
 def test_the_continuous_model_takes_the_new_references():
-    from wmr.continuous import solve
+    from wmr.analysis.continuous import solve
     from wmr.plants import make_plant
 
     sc = presets.get("tuned-lemniscate").with_duration(2.0)

@@ -12,9 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wmr import loop, presets
+from wmr import loop
 from wmr import render as R
 from wmr.errors import BackendError, ConfigError, OutputExistsError
+from wmr.scenario import presets
 
 ROOT = Path(__file__).resolve().parents[1]
 W, H, FPS = 320, 240, 30  # small frames keep the suite fast; the size logic is the same
@@ -304,7 +305,7 @@ def test_glfw_without_display_is_one_line_without_warnings(tmp_path):
 
 
 def test_python_api_takes_study_scenarios_by_name():
-    from wmr.report import resolve_scenario
+    from wmr.outputs.report import resolve_scenario
 
     assert R._as_scenario("study-incline") is presets.get("study-incline")
     assert resolve_scenario("study-incline") is presets.get("study-incline")
@@ -458,7 +459,7 @@ def test_hud_text_fits_the_frame_at_every_size(size, trajectory):
     """Every line the HUD draws fits the frame's width (measured with the font it is drawn
     with), the text box covers at most half the frame's height, the plot label fits the
     panel, and nothing outside the box and the panel is touched."""
-    from wmr.hud import CURVE_COLOURS, Hud
+    from wmr.render.hud import CURVE_COLOURS, Hud
 
     w, h = size
     hud = Hud(w, h, "paper-velocity  [mujoco, track, fast]", trajectory, 20.0, legend=_LEGEND)
@@ -495,7 +496,7 @@ def test_hud_text_fits_the_frame_at_every_size(size, trajectory):
 
 
 def test_hud_wraps_between_quantities_not_inside_them():
-    from wmr.hud import _font, _wrap
+    from wmr.render.hud import _font, _wrap
 
     font = _font(13)
     text = "e'_v =  -1.5095 m/s   e'_w =  -0.6463 rad/s"

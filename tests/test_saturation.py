@@ -17,13 +17,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import cli, compare, loop, metrics, presets, scenario
+from wmr import cli, loop, scenario
 from wmr.actuators import DC_MOTOR, ActuatorSpec
+from wmr.analysis import compare, metrics
+from wmr.control.observers import FirstOrderDOB
+from wmr.control.paper_controller import make_controller
 from wmr.errors import ConfigError, DivergedError
-from wmr.observers import FirstOrderDOB
-from wmr.paper_controller import make_controller
-from wmr.params import PAPER_ROBOT, ControllerParams, Gains, ObserverParams
 from wmr.plants import nominal_robot
+from wmr.scenario import presets
+from wmr.scenario.params import PAPER_ROBOT, ControllerParams, Gains, ObserverParams
 from wmr.studies import saturation as S
 
 LIMIT = 1.5  # [N m] the robot's motors
@@ -368,7 +370,7 @@ def test_scale_allocation_leaves_a_range_that_excludes_zero_out_of_the_factor():
     excludes zero): no common factor reaches it, so it is clipped alone and the other wheel
     keeps its torque (a factor of 0 would have taken it too). Ranges that include zero: the
     common factor keeps the (tau_v, tau_w) direction, the most limited wheel at its bound."""
-    from wmr.anti_windup import fit
+    from wmr.control.anti_windup import fit
 
     assert fit(1.0, 1.0, -3.0, -0.5, -1.5, 1.5, scale=True) == (-0.5, 1.0)
     assert fit(1.0, 1.0, -3.0, -0.5, -1.5, 1.5, scale=False) == (-0.5, 1.0)

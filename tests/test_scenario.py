@@ -10,14 +10,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import disturbances as D
-from wmr import presets
 from wmr import scenario as S
 from wmr.actuators import ActuatorSpec
 from wmr.errors import ConfigError
 from wmr.model import ArenaSpec, FrictionPatch, Incline, Obstacle, RobotSpec
-from wmr.params import PAPER_ROBOT, ControllerParams, Gains, ObserverParams, TrackingParams
-from wmr.references import CircleReference, VelocityReference
+from wmr.scenario import disturbances as D
+from wmr.scenario import presets
+from wmr.scenario.params import PAPER_ROBOT, ControllerParams, Gains, ObserverParams, TrackingParams
+from wmr.scenario.references import CircleReference, VelocityReference
 
 
 def _base(mode="velocity"):
@@ -451,7 +451,7 @@ PV = replace(presets.get("paper-velocity"), duration=20.0)  # control_dt 1 ms
         (
             {"mode": "trajectory"},
             "reference: mode 'trajectory' needs a trajectory reference "
-            "(kind circle, lemniscate, sine, spline, csv: wmr.references, wmr.paths)",
+            "(kind circle, lemniscate, sine, spline, csv: wmr.scenario.references, wmr.scenario.paths)",
         ),
         ({"reference": CircleReference()}, "reference: mode 'velocity' needs a VelocityReference"),
         (
@@ -997,7 +997,7 @@ def test_arena_without_obstacles_round_trips():
 
 
 def test_controller_anti_windup_is_read_and_written():
-    from wmr.params import ANTI_WINDUP
+    from wmr.scenario.params import ANTI_WINDUP
 
     other = [a for a in ANTI_WINDUP if a != "none"]
     if not other:

@@ -21,17 +21,18 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from wmr import batch, cli, loop, presets, scenario, stability
+from wmr import batch, cli, loop, scenario
 from wmr.actuators import ActuatorSpec
+from wmr.analysis import stability
 from wmr.api import Controller
-from wmr.paper_controller import PaperController
-from wmr.params import Gains, ObserverParams
+from wmr.control.paper_controller import PaperController
 from wmr.plants import make_plant, nominal_robot
 from wmr.plants.ideal import IdealPlant
 from wmr.plants.mujoco import MujocoPlant
-from wmr.references import VelocityReference
-from wmr.scenario import InitialState, Scenario
-from wmr.sensors import SensorSpec
+from wmr.scenario import InitialState, Scenario, presets
+from wmr.scenario.params import Gains, ObserverParams
+from wmr.scenario.references import VelocityReference
+from wmr.scenario.sensors import SensorSpec
 
 DT = 1e-3
 # 1 N m motors: the start's command (1.2 N m) is clipped

@@ -1,13 +1,13 @@
 """A controller that cannot work is said to, before and after the run (issue 20).
 
-Before: :mod:`wmr.stability`'s state matrix of the sampled loop against closed forms (a PD on
+Before: :mod:`wmr.analysis.stability`'s state matrix of the sampled loop against closed forms (a PD on
 the sampled double integrator has a characteristic polynomial written by hand; the matched DOB
 and TDE add only their own, known eigenvalues), and its spectral radius against the loop
 itself: on the ideal plant without limit or disturbance, a gain just below the predicted bound
 decays and just above it grows, at the predicted rate, for every observer, a plant whose
 inertia differs from the controller's and a DC motor. Then the warning line of ``wmr run``.
 
-After: :func:`wmr.metrics.command_saturation` on synthetic traces (its definition), and the
+After: :func:`wmr.analysis.metrics.command_saturation` on synthetic traces (its definition), and the
 ``kp = 1e9`` run of the issue on the robot's 1.5 N m motors: exit 0, flagged in metrics.json
 and in the summary line; a preset run is not.
 """
@@ -23,17 +23,18 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from wmr import cli, loop, metrics, presets, scenario, stability
+from wmr import cli, loop, scenario
 from wmr.actuators import ActuatorSpec
+from wmr.analysis import metrics, stability
+from wmr.control.paper_controller import PaperController
+from wmr.control.plugins import is_plugin
 from wmr.errors import EXIT_DIVERGED
-from wmr.paper_controller import PaperController
-from wmr.params import Gains, ObserverParams
 from wmr.plants import nominal_robot
 from wmr.plants.damped import phis
 from wmr.plants.ideal import IdealPlant
-from wmr.plugins import is_plugin
-from wmr.references import VelocityReference
-from wmr.scenario import InitialState, Scenario
+from wmr.scenario import InitialState, Scenario, presets
+from wmr.scenario.params import Gains, ObserverParams
+from wmr.scenario.references import VelocityReference
 from wmr.trace import Trace
 
 ROBOT = nominal_robot()

@@ -10,10 +10,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import analysis as A
-from wmr import cli, loop, presets, studies
+from wmr import cli, loop, studies
+from wmr.analysis import responses as A
 from wmr.plants import nominal_robot
-from wmr.presets import TUNED_GAINS
+from wmr.scenario import presets
+from wmr.scenario.presets import TUNED_GAINS
 
 
 def test_fit_sinusoid_recovers_amplitude_phase_offset_over_integer_periods():
@@ -249,7 +250,7 @@ def test_rejection_figure_draws_dense_analytic_curves_and_a_legend_outside():
     e^{-s dt/2} (1 - e^{-s dt}) / (s dt)). The legend sits below the axes (a figure legend),
     not over the DOB-vs-none region."""
     from wmr import plots
-    from wmr.presets import TUNED_OBSERVER
+    from wmr.scenario.presets import TUNED_OBSERVER
 
     cfg = studies.QUICK_REJECTION
     curves = studies.analytic_curves(cfg)

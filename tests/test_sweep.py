@@ -22,10 +22,12 @@ pa = pytest.importorskip("pyarrow")
 import pyarrow.csv as pcsv  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
 
-from wmr import loop, metrics, presets  # noqa: E402
+from wmr import loop  # noqa: E402
 from wmr import scenario as S  # noqa: E402
+from wmr.analysis import metrics  # noqa: E402
 from wmr.cli import main  # noqa: E402
-from wmr.params import Gains  # noqa: E402
+from wmr.scenario import presets  # noqa: E402
+from wmr.scenario.params import Gains  # noqa: E402
 from wmr.sweep import distributions as D  # noqa: E402
 from wmr.sweep import runner  # noqa: E402
 from wmr.sweep import spec as Sp  # noqa: E402

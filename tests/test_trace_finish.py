@@ -1,4 +1,4 @@
-"""From the loop's arrays to the trace (wmr.trace_finish): the derived signals (the clipped
+"""From the loop's arrays to the trace (wmr.trace.finish): the derived signals (the clipped
 torques, the reference, the velocity error and its integral, delta), the metadata, and the
 finite partial trace of a diverged run. Checked through runs of probe controllers and plants
 on the ideal plant, whose motion under held torques without disturbance is a closed form."""
@@ -13,15 +13,15 @@ import numpy as np
 import pytest
 
 from wmr import api, loop
-from wmr import disturbances as D
 from wmr.actuators import ActuatorSpec
 from wmr.errors import DivergedError, PluginError
-from wmr.params import Gains, ObserverParams
 from wmr.plants import nominal_robot
 from wmr.plants.ideal import IdealPlant
-from wmr.references import CircleReference, VelocityReference
 from wmr.scenario import InitialState, Scenario
-from wmr.trace_finish import REFERENCE_SIGNALS
+from wmr.scenario import disturbances as D
+from wmr.scenario.params import Gains, ObserverParams
+from wmr.scenario.references import CircleReference, VelocityReference
+from wmr.trace.finish import REFERENCE_SIGNALS
 
 ROBOT = nominal_robot()
 UNLIMITED = ActuatorSpec(torque_limit=math.inf)

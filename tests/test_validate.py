@@ -1,4 +1,4 @@
-"""The shared field checks (wmr._validate) and the validated parameter dataclasses (wmr.params):
+"""The shared field checks (wmr._validate) and the validated parameter dataclasses (wmr.scenario.params):
 what each accepts, what it returns, and the exact one-line message that names the field."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import pytest
 
 from wmr import _validate as V
 from wmr.errors import ConfigError
-from wmr.params import (
+from wmr.scenario.params import (
     CHANNELS,
     OBSERVER_KINDS,
     PAPER_ROBOT,

@@ -3,8 +3,8 @@
 The paper's ideal model and a MuJoCo contact-physics plant, driven by one closed loop::
 
     import wmr
-    trace = wmr.run(wmr.presets.get("tuned-circle"), "mujoco")            # the paper's controller
-    trace = wmr.run(scenario, "ideal", controller=MyController())        # a wmr.Controller
+    trace = wmr.run(wmr.presets.get("tuned-circle"), "mujoco")   # the paper's controller
+    trace = wmr.run(scenario, "ideal", controller=MyController())  # a wmr.Controller
 
 The public surface is :data:`__all__`; everything is imported on first use (``import wmr`` is
 light and does not import MuJoCo).
@@ -28,15 +28,15 @@ _LAZY = {
     "Measurement": ("wmr.api", "Measurement"),
     "Observer": ("wmr.api", "Observer"),
     "TrackingLaw": ("wmr.api", "TrackingLaw"),
-    "PaperController": ("wmr.paper_controller", "PaperController"),
+    "PaperController": ("wmr.control.paper_controller", "PaperController"),
     "make_plant": ("wmr.plants", "make_plant"),
     "DivergedError": ("wmr.errors", "DivergedError"),
     "PluginError": ("wmr.errors", "PluginError"),
     "ConfigError": ("wmr.errors", "ConfigError"),
     "WmrError": ("wmr.errors", "WmrError"),
     "api": ("wmr.api", None),
-    "presets": ("wmr.presets", None),
-    "metrics": ("wmr.metrics", None),
+    "presets": ("wmr.scenario.presets", None),
+    "metrics": ("wmr.analysis.metrics", None),
     "envs": ("wmr.envs", None),
     "render": ("wmr.render", None),
 }

@@ -21,9 +21,9 @@ nor the plant's internals: only what a real robot's controller could measure.
 Observers (the disturbance estimate of one channel, docs/design.md "The velocity loop and its
 observer") and kinematic
 tracking laws (Section 5) are smaller seams of the paper's controller,
-:class:`wmr.paper_controller.PaperController`: a scenario names them as ``observer.kind`` and
+:class:`wmr.control.paper_controller.PaperController`: a scenario names them as ``observer.kind`` and
 ``controller.law``, either a built-in name or ``"package.module:ClassName"``
-(:mod:`wmr.plugins`). A whole controller can be named as ``controller.kind`` the same way.
+(:mod:`wmr.control.plugins`). A whole controller can be named as ``controller.kind`` the same way.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 
-from wmr.params import RobotParams
+from wmr.scenario.params import RobotParams
 
 NAN = math.nan
 
@@ -83,7 +83,7 @@ class Measurement:
         x_e, y_e, theta_e: Trajectory mode: the pose error in the robot frame (eq. 32)
             [m, m, rad], theta_e wrapped to (-pi, pi]; NaN in velocity mode.
         dt: Control period [s].
-        robot: The nominal reduced model :class:`wmr.params.RobotParams` (m_v [kg], m_w
+        robot: The nominal reduced model :class:`wmr.scenario.params.RobotParams` (m_v [kg], m_w
             [kg m^2], r, R, d [m]): what the controller may assume, not the plant's truth.
         mode: ``"velocity"`` or ``"trajectory"``.
         actuator: The wheel actuators' model (:class:`wmr.actuators.Actuator`): e.g.

@@ -1,7 +1,7 @@
 """The closed loop: the only place that steps time.
 
 ``run(scenario, plant, controller=None)`` drives any :class:`~wmr.plants.base.Plant` with a
-:class:`wmr.api.Controller` (default: the scenario's, :func:`wmr.paper_controller.
+:class:`wmr.api.Controller` (default: the scenario's, :func:`wmr.control.paper_controller.
 make_controller`) at a fixed control rate and returns a :class:`~wmr.trace.Trace`. Per control
 step k (t_k = k dt), the protocol of :mod:`wmr.api`:
 
@@ -25,12 +25,12 @@ controller's own signals, and the plant's. A controller that records its velocit
 rate (``v_ref_rate``, ``omega_ref_rate``: the paper's does) also gets the lumped disturbance of
 its velocity loop, ``delta = d + m v_d'`` (``delta_v``, ``delta_w``); what the nominal model
 does not explain beyond it (payload inertia, slope gravity, contact effects on MuJoCo) is
-measured after the run by :func:`wmr.analysis.effective_disturbance`.
+measured after the run by :func:`wmr.analysis.responses.effective_disturbance`.
 
 A run ends completed (the trace), diverged (:class:`~wmr.errors.DivergedError` carrying the
 finite partial trace up to the last good step: a non-finite torque, or a plant state outside
 its envelope), or with a :class:`~wmr.errors.PluginError` when a plug-in controller raises
-(``sys.exit()`` too: :data:`wmr.plugins.FAULTS`) or returns something that is not two finite
+(``sys.exit()`` too: :data:`wmr.control.plugins.FAULTS`) or returns something that is not two finite
 numbers (no such torque ever reaches the plant).
 
 The per-step path uses scalar float math and writes into preallocated arrays.
@@ -43,16 +43,16 @@ import sys
 import numpy as np
 
 from wmr.api import Controller, Measurement
-from wmr.controller_checks import checked_torques, controller_error, is_builtin, signals_of
-from wmr.controller_checks import label as label_of
+from wmr.control.checks import checked_torques, controller_error, is_builtin, signals_of
+from wmr.control.checks import label as label_of
+from wmr.control.plugins import FAULTS
 from wmr.dynamics import pose_error, pose_from_error
 from wmr.errors import ConfigError, DivergedError, PluginError
 from wmr.plants.base import Plant
-from wmr.plugins import FAULTS
 from wmr.scenario import Scenario
-from wmr.sensors import POSE_SIGNALS
+from wmr.scenario.sensors import POSE_SIGNALS
 from wmr.trace import LOOP_SIGNALS, NOISE_SIGNALS, TRAJECTORY_SIGNALS, Trace
-from wmr.trace_finish import REFERENCE_SIGNALS, finalize, metadata, partial
+from wmr.trace.finish import REFERENCE_SIGNALS, finalize, metadata, partial
 
 __all__ = ["REFERENCE_SIGNALS", "controller_error", "initial_pose", "run", "steps"]
 
@@ -98,7 +98,7 @@ def run(
         plant = make_plant(plant, scenario, **plant_options)
     try:
         if controller is None:
-            from wmr.paper_controller import make_controller
+            from wmr.control.paper_controller import make_controller
 
             controller = make_controller(scenario, scenario.nominal.of(plant.robot))
         core = steps(scenario, plant, controller, progress=progress)
@@ -152,7 +152,7 @@ def steps(
         raise ConfigError("controller: the loop needs a controller (or external=True)")
 
     noisy = sc.noise.active
-    # [sensors] and [actuator] delay (wmr.sensors): off, the loop below is today's exactly
+    # [sensors] and [actuator] delay (wmr.scenario.sensors): off, the loop below is today's exactly
     sensing = sc.sensors.active
     odometry = sensing and sc.sensors.pose != "truth"
     act_delay = actuator.spec.delay_steps(dt)
@@ -189,7 +189,7 @@ def steps(
         a_xr, a_yr, a_thr, a_xe, a_ye, a_the = (memoryview(arrays[k]) for k in TRAJECTORY_SIGNALS)
         ref_pose = sc.reference.pose
         # the circle's v_r, omega_r are constants, set once; any other reference's change
-        # with time and are set per step (wmr.paths)
+        # with time and are set per step (wmr.scenario.paths)
         varying = sc.reference.varying
         ref_motion = sc.reference.motion
         if not varying:
@@ -206,7 +206,7 @@ def steps(
     if noisy or sensing:
         a_vm, a_wm = memoryview(arrays["v_meas"]), memoryview(arrays["omega_meas"])
     if sensing:
-        from wmr.sensors import Sensors
+        from wmr.scenario.sensors import Sensors
 
         sensors = Sensors(sc.sensors, plant, robot, dt)
         sense = sensors.measure

@@ -19,11 +19,11 @@ from dataclasses import replace
 
 import numpy as np
 
-from wmr import loop, presets
+from wmr import loop
 from wmr.identify import log as L
 from wmr.identify import reduced
 from wmr.plants import nominal_robot
-from wmr.scenario import NominalModel
+from wmr.scenario import NominalModel, presets
 
 PLANTS = ("ideal", "mujoco")
 ERROR = 0.7  # the controller's m_v is 0.7 x the true one: a 30 % mass error

@@ -1,7 +1,7 @@
 """What every baseline shares: the channel error states of the paper, the trajectory-mode
 kinematic layer, the wheel mapping and the recorded signals.
 
-Per control step, as the paper's controller (:mod:`wmr.paper_controller`):
+Per control step, as the paper's controller (:mod:`wmr.control.paper_controller`):
 
 1. the velocity reference: velocity mode, ``v_d, omega_d`` and their rates from the
    measurement; trajectory mode, the commands of the kinematic LQR
@@ -21,8 +21,8 @@ from __future__ import annotations
 
 from wmr.api import Controller, Measurement
 from wmr.baselines._params import KinematicWeights
+from wmr.control.plugins import thaw
 from wmr.errors import ConfigError
-from wmr.plugins import thaw
 
 SIGNALS = (
     "v_ref",
@@ -48,7 +48,7 @@ def params_of(kind: str, params_type, table) -> KinematicWeights:
 
 class ChannelBaseline(Controller):
     """Base of the baselines, built as ``Cls(scenario=..., robot=...)`` by
-    :func:`wmr.paper_controller.make_controller` (``robot``: the nominal model)."""
+    :func:`wmr.control.paper_controller.make_controller` (``robot``: the nominal model)."""
 
     name = ""
     Params = KinematicWeights

@@ -1,6 +1,6 @@
 """Many runs at once: N scenarios of one structure in one vectorized loop over time.
 
-    import wmr.batch, wmr.presets
+    import wmr.batch, wmr.scenario.presets
     from dataclasses import replace
     base = wmr.presets.get("paper-velocity").with_duration(10.0)
     runs = [replace(base, name=f"g{g}", observer=replace(base.observer, gamma=(g, g)))

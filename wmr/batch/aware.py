@@ -1,7 +1,7 @@
 """The saturation-aware paper controller (``anti_windup = "conditional"`` or
 ``"back-calculation"``, either ``allocation``) on arrays of N runs, for the torque source.
 
-:mod:`wmr.anti_windup` computes one run with scalar branches; here every branch is computed for
+:mod:`wmr.control.anti_windup` computes one run with scalar branches; here every branch is computed for
 all runs and the run's own branch selected per element (``np.copyto(..., where=)``, ``add(...,
 where=)``), with the same operations in the same order on the same floats, so each run equals
 its single run bit for bit wherever the paper controller of :class:`~wmr.batch.control.
@@ -11,11 +11,11 @@ PaperBatch` does:
   forces ``((tau_r,a + tau_l,a) / r, R (tau_r,a - tau_l,a) / r)``;
 * the integral over a limited step: back-calculation's ``e + (de + (dt (tau - tau_a)) / (kp
   T_t))``, or conditional's ``e + de`` only where ``(tau - tau_a) de >= 0``;
-* the fit of the demand into ``[lo, hi]`` (:func:`wmr.anti_windup.fit`): the common factor
+* the fit of the demand into ``[lo, hi]`` (:func:`wmr.control.anti_windup.fit`): the common factor
   (``scale`` runs; 1 for ``per-wheel`` runs), then the clip. It is applied to every run: an
   unlimited demand comes out of it unchanged (factor 1, exact, and no clip), which is the
   single run's unlimited command. The torque source's range ``[-L, L]`` (``L > 0``) always
-  contains zero, so :func:`~wmr.anti_windup.fit`'s excluded-wheel branch never applies; it is
+  contains zero, so :func:`~wmr.control.anti_windup.fit`'s excluded-wheel branch never applies; it is
   kept as a constant mask all the same. A DC motor (a range that moves with the wheel speed)
   has no vectorized form here: its runs go per run (:func:`wmr.batch.control.vectorizable`).
 """
@@ -24,16 +24,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from wmr.anti_windup import DEMAND_SIGNALS, bleed_gain
 from wmr.batch.control import PaperBatch, _col
 from wmr.batch.measure import BatchMeasurement
-from wmr.paper_controller import SIGNALS
+from wmr.control.anti_windup import DEMAND_SIGNALS, bleed_gain
+from wmr.control.paper_controller import SIGNALS
 
 
 class AwareBatch(PaperBatch):
-    """:func:`wmr.anti_windup.build`'s controller of N runs (one ``anti_windup`` variant;
+    """:func:`wmr.control.anti_windup.build`'s controller of N runs (one ``anti_windup`` variant;
     the allocation and every number may differ per run). ``arrays`` adds the demand
-    :data:`~wmr.anti_windup.DEMAND_SIGNALS` [N m] to the paper controller's signals."""
+    :data:`~wmr.control.anti_windup.DEMAND_SIGNALS` [N m] to the paper controller's signals."""
 
     signals = SIGNALS + DEMAND_SIGNALS
 
@@ -134,7 +134,7 @@ class AwareBatch(PaperBatch):
         return self.tau_r, self.tau_l
 
     def _fit(self) -> None:
-        """``self.tau_{r,l}`` = :func:`wmr.anti_windup.fit` of the demand ``t_{r,l}``;
+        """``self.tau_{r,l}`` = :func:`wmr.control.anti_windup.fit` of the demand ``t_{r,l}``;
         ``limited``: where the demand was outside ``[lo, hi]``."""
         lo, hi = self.lo, self.hi
         s, g, mask, mask2 = self._s, self._g, self._mask, self._mask2

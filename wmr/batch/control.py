@@ -1,5 +1,5 @@
 """The paper's controller on arrays of N runs: eq. 22 with its observers and, in trajectory
-mode, the tracking law (eqs. 34-35 or Kanayama's), as :class:`wmr.paper_controller.
+mode, the tracking law (eqs. 34-35 or Kanayama's), as :class:`wmr.control.paper_controller.
 PaperController` computes them for one run (``anti_windup = "none"``: the observers are fed the
 commanded channel forces), with the same operations in the same order.
 
@@ -17,9 +17,9 @@ import numpy as np
 from wmr.batch import observers
 from wmr.batch.measure import BatchMeasurement, Scratch, atan_into, sinc_into
 from wmr.batch.observers import make_batch_observer
-from wmr.controllers import TWO_OVER_PI
-from wmr.paper_controller import SIGNALS, PaperController
-from wmr.params import TRACKING_LAWS
+from wmr.control.laws import TWO_OVER_PI
+from wmr.control.paper_controller import SIGNALS, PaperController
+from wmr.scenario.params import TRACKING_LAWS
 
 
 def _col(values) -> np.ndarray:
@@ -109,8 +109,8 @@ def vectorizable(sc) -> bool:
 
 
 class PaperBatch:
-    """:class:`~wmr.paper_controller.PaperController` of N runs (one structure), for their
-    nominal robots ``robots``. ``arrays`` holds the :data:`~wmr.paper_controller.SIGNALS`;
+    """:class:`~wmr.control.paper_controller.PaperController` of N runs (one structure), for their
+    nominal robots ``robots``. ``arrays`` holds the :data:`~wmr.control.paper_controller.SIGNALS`;
     ``exact``: the C library's arctan in the law (:func:`wmr.batch.measure.atan_into`)."""
 
     signals = SIGNALS

@@ -147,7 +147,7 @@ def _make_plant(scenarios, plant, nthread):
 
 def _meta(sc: Scenario, robot, ctrl_meta: dict, plant_meta: dict) -> dict:
     """Run metadata, as :func:`wmr.loop.run` stores it."""
-    from wmr.trace_finish import run_metadata
+    from wmr.trace.finish import run_metadata
 
     return run_metadata(sc, robot, sc.actuator.build(), sc.steps, ctrl_meta, plant_meta)
 

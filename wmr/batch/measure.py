@@ -4,7 +4,7 @@ vectorized geometry of a run's measurement step (references, pose error, arc ste
 The fields are those of :class:`wmr.api.Measurement` (same names, same units), each an array
 of N runs (``t``, ``step``, ``dt`` and ``mode`` are shared scalars; ``robot`` and ``actuator``
 are tuples of the runs' own). The formulas are the scalar ones of :mod:`wmr.dynamics` and
-:mod:`wmr.references`, with the same operations in the same order, on preallocated arrays.
+:mod:`wmr.scenario.references`, with the same operations in the same order, on preallocated arrays.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ class BatchMeasurement:
 
     Attributes: as :class:`wmr.api.Measurement`, per run arrays of N [same units]; ``t`` [s],
     ``step``, ``dt`` [s] and ``mode`` are shared; ``robot`` is the tuple of the runs' nominal
-    :class:`~wmr.params.RobotParams`, ``actuator`` that of their actuators; ``n`` the number
+    :class:`~wmr.scenario.params.RobotParams`, ``actuator`` that of their actuators; ``n`` the number
     of runs. Read during ``compute``; the arrays are reused at the next step.
     """
 
@@ -142,7 +142,7 @@ def pose_error_into(m: BatchMeasurement, s: Scratch) -> None:
 
 class VelocityReferences:
     """``v_d = v + v_rate t``, ``omega_d = omega + omega_rate t`` of N runs
-    (:meth:`wmr.references.VelocityReference.at`)."""
+    (:meth:`wmr.scenario.references.VelocityReference.at`)."""
 
     def __init__(self, scenarios, m: BatchMeasurement):
         refs = [sc.reference for sc in scenarios]
@@ -159,7 +159,7 @@ class VelocityReferences:
 
 
 class CircleReferences:
-    """The reference robots of eq. 31 of N runs (:meth:`wmr.references.CircleReference.pose`):
+    """The reference robots of eq. 31 of N runs (:meth:`wmr.scenario.references.CircleReference.pose`):
     one reference shared by all runs is evaluated once per step as floats."""
 
     def __init__(self, scenarios, m: BatchMeasurement):

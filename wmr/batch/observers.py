@@ -1,6 +1,6 @@
 """The built-in disturbance observers on arrays of N runs (one channel each).
 
-Each is built from the single runs' own observer objects (:func:`wmr.observers.make_observer`:
+Each is built from the single runs' own observer objects (:func:`wmr.control.observers.make_observer`:
 their validated parameters and discretization constants, computed once per run) and advances
 all runs with the same operations in the same order as :meth:`wmr.api.Observer.step`, into
 preallocated arrays:
@@ -20,14 +20,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from wmr.observers import (
+from wmr.control.observers import (
     ExtendedStateObserver,
     FirstOrderDOB,
     NoObserver,
     TimeDelayEstimator,
     make_observer,
 )
-from wmr.plugins import Registry
+from wmr.control.plugins import Registry
 
 
 def _attr(observers, name: str) -> np.ndarray:
@@ -48,7 +48,7 @@ class NoneBatch:
 
 
 class DobBatch:
-    """:class:`wmr.observers.FirstOrderDOB` of N runs."""
+    """:class:`wmr.control.observers.FirstOrderDOB` of N runs."""
 
     def __init__(self, observers):
         n = len(observers)
@@ -75,7 +75,7 @@ class DobBatch:
 
 
 class TdeBatch:
-    """:class:`wmr.observers.TimeDelayEstimator` of N runs."""
+    """:class:`wmr.control.observers.TimeDelayEstimator` of N runs."""
 
     def __init__(self, observers):
         self.m_over_dt = _attr(observers, "_m_over_dt")
@@ -92,7 +92,7 @@ class TdeBatch:
 
 
 class EsoBatch:
-    """:class:`wmr.observers.ExtendedStateObserver` of N runs (update, then estimate z2)."""
+    """:class:`wmr.control.observers.ExtendedStateObserver` of N runs (update, then estimate z2)."""
 
     _PHI = ("_a11", "_a12", "_a21", "_a22", "_b11", "_b12", "_b21", "_b22")
 
@@ -152,7 +152,7 @@ def has_batch_form(kind: str) -> bool:
 
 def make_batch_observer(scenarios, robots, channel: int, dt: float):
     """The vectorized observer of channel ``channel`` (0 = v, 1 = omega) of the runs, built
-    from each run's own observer (:func:`wmr.observers.make_observer`) for its nominal robot."""
+    from each run's own observer (:func:`wmr.control.observers.make_observer`) for its nominal robot."""
     kind = scenarios[0].observer.kind
     singles = []
     cache: dict = {}

@@ -1,6 +1,6 @@
 """Recording N runs: every run's metrics as it goes, and the kept runs' traces.
 
-The metrics of :func:`wmr.metrics.compute` are accumulated per run at every recorded sample
+The metrics of :func:`wmr.analysis.metrics.compute` are accumulated per run at every recorded sample
 (:class:`OnlineMetrics`: sums of squares over the run and over its final 20 %, largest
 magnitudes over the run and over its final 5 %, the last position error, the saturated
 samples), so no run needs its trace for them: memory per run is a few dozen floats. The kept
@@ -9,17 +9,17 @@ costs ``signals x samples x 8`` bytes (26 signals in velocity mode, 32 in trajec
 with noise, +10 on MuJoCo: 60 s at 1 kHz in velocity mode on the ideal plant is
 60,001 x 26 x 8 B = 12.5 MB).
 
-The metrics equal :func:`wmr.metrics.compute` of the run's trace but for the order of the
+The metrics equal :func:`wmr.analysis.metrics.compute` of the run's trace but for the order of the
 additions in the sums (blocks of :data:`BLOCK` samples added up, against NumPy's pairwise sum
 over the trace): relative differences of order 1e-15. A kept run's metrics are computed from
-its trace by :func:`wmr.metrics.compute` itself.
+its trace by :func:`wmr.analysis.metrics.compute` itself.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from wmr.metrics import windows
+from wmr.analysis.metrics import windows
 from wmr.trace import Trace
 
 #: Samples x runs of one chunk buffer of the kept runs' traces.
@@ -29,7 +29,7 @@ BLOCK = 256
 
 
 class OnlineMetrics:
-    """Per-run accumulators of :func:`wmr.metrics.compute`, fed every recorded sample.
+    """Per-run accumulators of :func:`wmr.analysis.metrics.compute`, fed every recorded sample.
 
     ``src`` maps the recorded signals to their arrays of N (updated in place every step);
     ``m_v, m_w`` are the runs' nominal inertias (``delta = d + m v_d'``), ``lo, hi`` their
@@ -80,7 +80,7 @@ class OnlineMetrics:
             self._sq.append(("pos", self.pos2, z(), z(), z(), True))
         # largest magnitudes: over the whole run (and, in the final window, over it)
         run_peaks = [("tau_r", src["tau_r"]), ("tau_l", src["tau_l"])]
-        # the aware controller's eq. 22 demand (wmr.anti_windup): its peaks, and what the
+        # the aware controller's eq. 22 demand (wmr.control.anti_windup): its peaks, and what the
         # saturated fraction compares with the applied torque (else the command)
         self.demand = "tau_r_demand" in src
         if self.demand:
@@ -114,7 +114,7 @@ class OnlineMetrics:
             np.multiply(xe, xe, out=self.pos2)
             np.multiply(ye, ye, out=t)
             add(self.pos2, t, out=self.pos2)
-            if j == self.n - 1:  # the last sample, as wmr.metrics takes it
+            if j == self.n - 1:  # the last sample, as wmr.analysis.metrics takes it
                 np.hypot(xe, ye, out=self.last_pos)
         if self._slip:
             wr, wl = self._wheels
@@ -154,7 +154,7 @@ class OnlineMetrics:
         self._in_block = 0
 
     def result(self, i: int) -> dict:
-        """Run i's metrics, named and ordered as :func:`wmr.metrics.compute` names them."""
+        """Run i's metrics, named and ordered as :func:`wmr.analysis.metrics.compute` names them."""
         n, n_ss = self.n, self.n - self.ss
         sums = {
             name: (before[i] + steady[i], steady[i]) for name, _, _, before, steady, _ in self._sq

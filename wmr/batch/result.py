@@ -21,7 +21,7 @@ class BatchResult:
             non-finite torque: see :class:`~wmr.errors.DivergedError`) or ``"failed"`` (a
             plug-in raised or misbehaved: :class:`~wmr.errors.PluginError`).
         error: One line per run (None when completed), e.g. ``"diverged at t = 1.2 s: ..."``.
-        metrics: :func:`wmr.metrics.compute` of each run's trace (of its finite partial trace
+        metrics: :func:`wmr.analysis.metrics.compute` of each run's trace (of its finite partial trace
             when diverged), finite values only; ``{}`` when failed or when no sample was good.
         traces: Run index -> :class:`~wmr.trace.Trace`, for the runs kept (``keep_traces``).
         plant: ``"ideal"`` or ``"mujoco"``.
@@ -55,11 +55,11 @@ def finite_metrics(values: dict) -> dict:
 
 
 def trace_metrics(trace: Trace | None) -> dict:
-    """:func:`wmr.metrics.compute` of ``trace``, finite values only; ``{}`` for no trace or a
+    """:func:`wmr.analysis.metrics.compute` of ``trace``, finite values only; ``{}`` for no trace or a
     trace without the paper controller's signals (a plug-in controller's)."""
     import numpy as np
 
-    from wmr import metrics
+    from wmr.analysis import metrics
 
     if trace is None or len(trace) == 0:
         return {}

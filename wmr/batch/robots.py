@@ -26,7 +26,7 @@ from mujoco import batch as mjb
 
 from wmr import model as M
 from wmr.errors import ConfigError
-from wmr.params import RobotParams
+from wmr.scenario.params import RobotParams
 
 #: RobotSpec fields a patch may change (the rest compile).
 PATCHED = frozenset({"target_m_v", "target_m_w", "wheel_friction"})

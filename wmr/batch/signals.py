@@ -1,6 +1,6 @@
 """The disturbances of N runs, evaluated on arrays of N: value and exact antiderivatives.
 
-The terms and formulas are those of :class:`wmr.disturbances.ChannelSignal` (each spec's own
+The terms and formulas are those of :class:`wmr.scenario.disturbances.ChannelSignal` (each spec's own
 ``terms()``), summed in the same order with the same operations, so a run's ``d, F1, F2``
 here equal its single run's: sinusoid terms ``A sin(w t + phi)`` first, then the switched
 polynomial terms ``c (t - t0)^deg`` of steps and ramps. A step or ramp without an ``end``
@@ -8,7 +8,7 @@ gets a switch-off at ``t0 = inf`` (it never comes, and adds exact zeros), so it 
 batch with one that has an end.
 
 A channel whose terms are the same in every run (the common case: a sweep over other numbers)
-is evaluated once per step by the first run's own :class:`~wmr.disturbances.ChannelSignal`
+is evaluated once per step by the first run's own :class:`~wmr.scenario.disturbances.ChannelSignal`
 (:attr:`BatchChannel.shared`). Otherwise, a term whose frequency and phase are the same in
 every run is evaluated once per step as a Python float (``math.sin`` is the C library's
 ``sin``, as is NumPy's: the same bits); a term that differs per run costs two array trig calls
@@ -23,8 +23,8 @@ import math
 
 import numpy as np
 
-from wmr.disturbances import ChannelSignal, split_channels
-from wmr.params import CHANNELS
+from wmr.scenario.disturbances import ChannelSignal, split_channels
+from wmr.scenario.params import CHANNELS
 
 _INF = math.inf
 
@@ -33,7 +33,7 @@ _INF = math.inf
 def channel_terms(specs: tuple, channel: str):
     """``(sines, polys)`` of one run's channel (``specs``: its disturbance tuple):
     ``((A, w, phi), ...)`` and ``((c, t0, deg), ...)``, in
-    :class:`~wmr.disturbances.ChannelSignal`'s order, with the never-reached switch-off of a
+    :class:`~wmr.scenario.disturbances.ChannelSignal`'s order, with the never-reached switch-off of a
     step or ramp without an end appended after its switch-on. Cached: a batch's runs mostly
     share their disturbances."""
     sines, polys = [], []
@@ -83,7 +83,7 @@ def _column(values) -> tuple[np.ndarray, float | None]:
 
 class BatchChannel:
     """One channel's disturbance for N runs. :meth:`eval` writes ``d(t), F1(t), F2(t)`` into
-    three arrays of N (as :meth:`wmr.disturbances.ChannelSignal.eval` returns them)."""
+    three arrays of N (as :meth:`wmr.scenario.disturbances.ChannelSignal.eval` returns them)."""
 
     def __init__(self, per_run: list[tuple[list, list]], first: ChannelSignal):
         n = len(per_run)

@@ -15,7 +15,7 @@
     wmr replay LOG.csv [--plant ideal|mujoco] [--scenario SCENARIO] [--out DIR] [--force]
 
 SCENARIO is a named scenario (``wmr scenarios``: the presets and the study scenarios) or the
-path of a TOML file, resolved by :func:`wmr.report.resolve_scenario` for every command.
+path of a TOML file, resolved by :func:`wmr.outputs.report.resolve_scenario` for every command.
 
 Exit status (:mod:`wmr.errors`):
 
@@ -32,12 +32,12 @@ Exit status (:mod:`wmr.errors`):
   row and a note name it), and the command exits 0 once the report is written.
 * 128 + signal number when stopped by a signal: 130 for SIGINT (Ctrl-C), 143 for SIGTERM
   (``kill``, ``timeout``, container stops), 129 for SIGHUP. The three are handled alike
-  (:mod:`wmr.interrupts`): the partial output is removed, a second signal cannot interrupt
+  (:mod:`wmr.outputs.interrupts`): the partial output is removed, a second signal cannot interrupt
   that cleanup, and nothing is left behind.
 
 Every input, including the scenario with its overrides applied and the output directory, is
 validated before anything is written; the output appears only when complete, claimed
-atomically (:class:`wmr.outdir.OutputDir`: of two runs into one new ``--out`` exactly one
+atomically (:class:`wmr.outputs.outdir.OutputDir`: of two runs into one new ``--out`` exactly one
 succeeds).
 
 Modules: :mod:`wmr.cli.parser` (argparse definitions), :mod:`wmr.cli.inputs` (plant, scenario

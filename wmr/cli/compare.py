@@ -1,4 +1,4 @@
-"""``wmr compare`` (wmr.compare) and ``wmr study`` (wmr.studies)."""
+"""``wmr compare`` (wmr.analysis.compare) and ``wmr study`` (wmr.studies)."""
 
 from __future__ import annotations
 
@@ -14,9 +14,9 @@ from wmr.errors import DivergedError
 
 
 def cmd_compare(args) -> int:
-    from wmr import compare as C
     from wmr import loop
-    from wmr import report as R
+    from wmr.analysis import compare as C
+    from wmr.outputs import report as R
 
     sc, out = scenario_and_out(args, "compare")
     plants = {kind: _make_plant(kind, sc) for kind in C.PLANTS}  # both, before any output
@@ -62,8 +62,8 @@ STUDIES = ("rejection", "noise", "saturation", "mismatch")
 def cmd_study(args) -> int:
     from dataclasses import replace
 
-    from wmr import report as R
     from wmr import studies as S
+    from wmr.outputs import report as R
 
     V.choice("study", args.name, STUDIES)
     out = output_dir(args.out, Path("results") / f"study-{args.name}", args.force)

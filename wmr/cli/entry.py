@@ -8,7 +8,6 @@ import os
 import sys
 
 from wmr import _validate as V
-from wmr import interrupts
 from wmr.cli.parser import PROG, build_parser
 from wmr.errors import (
     EXIT_BAD_INPUT,
@@ -19,6 +18,7 @@ from wmr.errors import (
     WmrError,
     one_line,
 )
+from wmr.outputs import interrupts
 
 
 def _stdout_closed() -> bool:
@@ -35,10 +35,10 @@ def _stdout_closed() -> bool:
 def main(argv: list[str] | None, commands) -> int:
     """Run the ``wmr`` command with ``argv`` (default ``sys.argv[1:]``); return the exit code
     (module docstring). SIGINT, SIGTERM and SIGHUP are handled for the whole call
-    (:func:`wmr.interrupts.handled`). (``import wmr`` has set ``MUJOCO_GL=egl`` unless the
+    (:func:`wmr.outputs.interrupts.handled`). (``import wmr`` has set ``MUJOCO_GL=egl`` unless the
     caller chose a backend.) ``commands``: the namespace (:mod:`wmr.cli`) the subcommands'
     functions are read from."""
-    from wmr import report as R
+    from wmr.outputs import report as R
 
     committed = len(R.COMMITTED)
     with interrupts.handled():
@@ -99,7 +99,7 @@ def _main(argv: list[str] | None, commands) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK
     except OSError as exc:
-        from wmr import report as R
+        from wmr.outputs import report as R
 
         if not R.is_fs_error(exc):  # anything else is a bug: its traceback is wanted
             raise

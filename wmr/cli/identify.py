@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from wmr import _validate as V
-from wmr.pathnames import safe_name
+from wmr.outputs.pathnames import safe_name
 
 MODELS = ("reduced", "mjcf")
 
@@ -79,11 +79,11 @@ def add_arguments(sub, commands) -> None:
 
 
 def cmd_identify(args) -> int:
-    from wmr import report as R
     from wmr.cli.inputs import output_dir
     from wmr.identify import log as L
     from wmr.identify import reduced
     from wmr.identify.output import write_identify
+    from wmr.outputs import report as R
 
     V.choice("model", args.model, MODELS)
     V.choice("friction", args.friction, reduced.FRICTION)
@@ -123,11 +123,11 @@ def _run_scenario(spec):
 
 
 def cmd_replay(args) -> int:
-    from wmr import report as R
     from wmr.cli.inputs import _plant_available, output_dir
     from wmr.identify import log as L
     from wmr.identify import replay
     from wmr.identify.output import write_replay
+    from wmr.outputs import report as R
     from wmr.plants import PLANTS
 
     V.choice("plant", args.plant, PLANTS)

@@ -45,8 +45,8 @@ def _make_plant(kind: str, scenario):
 
 def output_dir(out: str | None, default: str | Path, force: bool) -> Path:
     """``--out`` (``default`` when not given; an empty ``--out ""`` is an error), checked by
-    :func:`wmr.report.check_output`: an absolute path. No side effects."""
-    from wmr import report as R
+    :func:`wmr.outputs.report.check_output`: an absolute path. No side effects."""
+    from wmr.outputs import report as R
 
     return R.check_output(default if out is None else out, force)
 
@@ -54,7 +54,7 @@ def output_dir(out: str | None, default: str | Path, force: bool) -> Path:
 def scenario_and_out(args, suffix: str):
     """``SCENARIO`` with ``--duration`` applied, and the checked output directory (default
     ``results/<scenario>-<suffix>``). No side effects."""
-    from wmr import report as R
+    from wmr.outputs import report as R
 
     sc = R.resolve_scenario(args.scenario)
     duration = R.parse_positive(args.duration, "duration")

@@ -15,8 +15,9 @@ REPRODUCE_VIDEOS = ("paper-circle", "tuned-circle")
 
 
 def cmd_reproduce(args) -> int:
-    from wmr import loop, plots, presets
-    from wmr import report as R
+    from wmr import loop, plots
+    from wmr.outputs import report as R
+    from wmr.scenario import presets
 
     scale = R.parse_positive(args.duration_scale, "duration-scale")
     names = list(presets.PAPER_PRESETS) + list(presets.TUNED_PRESETS)

@@ -13,7 +13,7 @@ from wmr.errors import ConfigError, DivergedError
 
 def cmd_run(args) -> int:
     from wmr import loop
-    from wmr import report as R
+    from wmr.outputs import report as R
     from wmr.plants import PLANTS
 
     V.choice("plant", args.plant, PLANTS)  # before the default --out, which is named after it
@@ -71,11 +71,11 @@ def cmd_run(args) -> int:
 
 def warn_unstable(sc) -> None:
     """One stderr line before a run whose sampled loop is predicted not to be stable
-    (:mod:`wmr.stability`): a warning, not a refusal (users study unstable gains too). Nothing
+    (:mod:`wmr.analysis.stability`): a warning, not a refusal (users study unstable gains too). Nothing
     for a plug-in controller or observer: there is no model of it to analyse."""
+    from wmr.analysis.stability import predict
     from wmr.cli.parser import PROG
     from wmr.plants import nominal_robot
-    from wmr.stability import predict
 
     true = nominal_robot(sc.robot)
     prediction = predict(sc, sc.nominal.of(true), true)  # the controller's model, the robot
@@ -85,10 +85,10 @@ def warn_unstable(sc) -> None:
 
 
 def _saturation_note(record: dict) -> str:
-    """The summary line's ending for a flagged command (:func:`wmr.metrics.command_saturation`),
+    """The summary line's ending for a flagged command (:func:`wmr.analysis.metrics.command_saturation`),
     else nothing."""
-    from wmr import metrics as M
-    from wmr import report as R
+    from wmr.analysis import metrics as M
+    from wmr.outputs import report as R
 
     sat = record.get("command_saturation")
     if not sat or not sat["flagged"]:
@@ -103,7 +103,7 @@ def _saturation_note(record: dict) -> str:
 
 def _say_diverged(out: Path, label: str, exc: DivergedError) -> None:
     """The stdout summary of a diverged run; the error line itself comes from main()."""
-    from wmr import report as R
+    from wmr.outputs import report as R
 
     n = 0 if exc.trace is None else len(exc.trace)
     print(

@@ -10,7 +10,8 @@ from wmr.errors import ConfigError
 
 
 def cmd_scenarios(args) -> int:
-    from wmr import presets, scenario
+    from wmr import scenario
+    from wmr.scenario import presets
 
     if args.show is not None:
         sys.stdout.write(scenario.dumps(presets.get(args.show)))

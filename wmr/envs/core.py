@@ -7,7 +7,7 @@ loop actuates, records and advances the plant one control period ``dt = control_
 
 * ``action = "torque"``: the numbers are the wheel torques ``(tau_r, tau_l)`` [N m];
 * ``action = "residual"``: they are added to the torques of the scenario's own controller
-  (:func:`wmr.paper_controller.make_controller`: by default the paper's eq. 22 + observer).
+  (:func:`wmr.control.paper_controller.make_controller`: by default the paper's eq. 22 + observer).
 
 Reward per step, over the state the action led to (true v, omega; the pose is noise-free):
 ``-dt * (error2 + torque_weight * (tau_r_applied^2 + tau_l_applied^2))`` with ``error2 =
@@ -39,10 +39,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from wmr.controller_checks import checked_torques, is_builtin, label, metadata_error
+from wmr.control.checks import checked_torques, is_builtin, label, metadata_error
+from wmr.control.plugin_values import FAULTS
 from wmr.envs.spaces import numeric_action, observation_fields
 from wmr.errors import ConfigError, DivergedError
-from wmr.plugin_values import FAULTS
 
 #: The action box [N m] per wheel of a scenario with an unlimited torque source (the paper
 #: presets): the paper's largest steady torques are ~2 N m; larger values are still applied.
@@ -217,7 +217,7 @@ class EnvCore:
             sc = replace(sc, noise=replace(sc.noise, seed=int(noise_seed)))
         self._prepare(sc)
         if self.action == "residual":
-            from wmr.paper_controller import make_controller
+            from wmr.control.paper_controller import make_controller
 
             self.controller = make_controller(sc, self.robot)
             self._check_base = not is_builtin(self.controller)
@@ -467,7 +467,7 @@ def _meta(controller) -> dict:
         return {"name": type(controller).__name__}
     try:
         return meta()
-    except FAULTS as exc:  # sys.exit() too, as wmr.trace_finish.metadata says it
+    except FAULTS as exc:  # sys.exit() too, as wmr.trace.finish.metadata says it
         raise metadata_error(controller, exc) from None
 
 

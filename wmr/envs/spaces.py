@@ -40,7 +40,7 @@ def numeric_action(action, a, low: float, high: float) -> np.ndarray:
     naming what was sent and the action box ``[low, high]`` [N m]: integers and real number
     objects (Decimal, Fraction) are taken as floats; strings, booleans, complex numbers, None
     (numpy's NaN) and other shapes are refused, as the controller seam
-    (:func:`wmr.controller_checks.checked_torques`) does."""
+    (:func:`wmr.control.checks.checked_torques`) does."""
     if (
         a is not None
         and a.size == 2

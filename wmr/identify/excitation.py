@@ -152,10 +152,10 @@ def excitation_scenario(name: str, signal: str, duration: float = 10.0, **change
     on the robot's 1.5 N m motors, with no disturbance; ``changes``: other Scenario fields
     (``robot``, ``noise``, ``nominal``, ...); ``params``: the excitation's."""
     from wmr.actuators import ActuatorSpec
-    from wmr.params import ControllerParams
-    from wmr.references import VelocityReference
     from wmr.scenario import Scenario
-    from wmr.tuning import TUNED_GAINS
+    from wmr.scenario.params import ControllerParams
+    from wmr.scenario.references import VelocityReference
+    from wmr.scenario.tuning import TUNED_GAINS
 
     params = {"signal": signal, **changes.pop("params", {})}
     what = (

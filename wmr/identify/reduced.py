@@ -212,9 +212,9 @@ class ReducedFit:
         return self.omega.estimate["m"]
 
     def nominal(self):
-        """The identified inertias as a :class:`wmr.scenario_types.NominalModel` (the geometry
+        """The identified inertias as a :class:`wmr.scenario.types.NominalModel` (the geometry
         is the log's, not identified: left to the robot)."""
-        from wmr.scenario_types import NominalModel
+        from wmr.scenario.types import NominalModel
 
         return NominalModel(m_v=self.m_v, m_w=self.m_w)
 

@@ -59,9 +59,9 @@ def replay_scenario(log, scenario=None):
     """The scenario of ``log``'s replay (module docstring) on ``scenario``'s robot."""
     from wmr.actuators import ActuatorSpec
     from wmr.model import RobotSpec
-    from wmr.references import VelocityReference
     from wmr.scenario import InitialState, Scenario
-    from wmr.tuning import TUNED_GAINS
+    from wmr.scenario.references import VelocityReference
+    from wmr.scenario.tuning import TUNED_GAINS
 
     t = log.t
     n = len(t) - 1

@@ -13,7 +13,7 @@ import numpy as np
 from wmr.errors import ConfigError
 from wmr.model.compose import initial_qpos
 from wmr.model.names import _free_joint, _names_for, wheel_radius
-from wmr.params import RobotParams
+from wmr.scenario.params import RobotParams
 
 
 def rolling_jacobian(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:

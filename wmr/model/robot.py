@@ -18,7 +18,7 @@ from wmr import _validate as V
 from wmr.errors import ConfigError
 from wmr.model.names import ROBOT_PREFIX
 from wmr.model.paths import ROBOT_XML
-from wmr.params import RobotParams
+from wmr.scenario.params import RobotParams
 
 #: Physics timestep of robot.xml [s] (1 kHz, docs/design.md "The paper's simulations").
 TIMESTEP = 0.001

@@ -14,7 +14,7 @@ import numpy as np
 
 from wmr.actuators import Actuator, ActuatorSpec
 from wmr.errors import ConfigError, DivergedError
-from wmr.params import RobotParams
+from wmr.scenario.params import RobotParams
 
 #: The state envelope of contact physics: a robot of this size outside it is numerical
 #: garbage, not physics (docs/commands.md "When a run diverges"): forward speed of P [m/s]

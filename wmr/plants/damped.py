@@ -3,7 +3,7 @@
 The ideal plant's channel with a DC motor whose voltage is held over the step
 (:mod:`wmr.actuators`): the back-EMF adds the damping ``b`` [N s/m or N m s/rad], ``F`` [N or
 N m] is the held voltage's force, ``d(t)`` the disturbance (sinusoids and switched polynomials
-of degree 0 and 1, :meth:`wmr.disturbances.Sinusoid.terms` etc.). With ``a = b / m`` and the
+of degree 0 and 1, :meth:`wmr.scenario.disturbances.Sinusoid.terms` etc.). With ``a = b / m`` and the
 step's start ``t_0``, over ``0 <= s <= h``:
 
     x(h)          = E x_0 + phi_1 F / m - I_1 / m,        E = exp(-a h)
@@ -62,7 +62,7 @@ class DampedChannel:
 
     Args:
         terms: The channel's disturbance terms, ``("sin", A, w, phase)`` and ``("poly", c,
-            t_s, degree)`` (``spec.terms()`` of :mod:`wmr.disturbances`).
+            t_s, degree)`` (``spec.terms()`` of :mod:`wmr.scenario.disturbances`).
         b: Damping [N s/m or N m s/rad], > 0. m: Inertia [kg or kg m^2]. h: Step [s].
     """
 

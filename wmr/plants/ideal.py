@@ -34,11 +34,11 @@ from __future__ import annotations
 import math
 
 from wmr.actuators import STIFFNESS_FIELDS
-from wmr.disturbances import split_channels
 from wmr.dynamics import arc_step
 from wmr.errors import ConfigError
-from wmr.params import RobotParams
 from wmr.plants.base import Plant, envelope_cause
+from wmr.scenario.disturbances import split_channels
+from wmr.scenario.params import RobotParams
 
 #: The ideal plant's envelope [m/s], [rad/s]: the model is mathematics, valid at any speed
 #: (a test drives a ramp to 400 m/s), but past ~1e6 the pose's float arithmetic (the arc

@@ -26,7 +26,6 @@ import mujoco
 
 from wmr import model as M
 from wmr.actuators import ActuatorSpec
-from wmr.disturbances import first_integrals, split_channels
 from wmr.errors import ConfigError
 from wmr.plants.base import SPEED_ENVELOPE, YAW_RATE_ENVELOPE, Plant, envelope_cause
 from wmr.plants.mujoco_actuators import (  # noqa: F401  (dcmotor_xml: re-exported)
@@ -43,6 +42,7 @@ from wmr.plants.resolution import (  # noqa: F401  (check_scenario: re-exported)
 )
 from wmr.plants.scene import native_delay
 from wmr.scenario import VELOCITY_SOURCES
+from wmr.scenario.disturbances import first_integrals, split_channels
 
 #: The envelope as the per-step check compares it (squares: one multiply, no abs()).
 _V2 = SPEED_ENVELOPE**2

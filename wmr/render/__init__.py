@@ -5,7 +5,7 @@
     python -m wmr.render paper-circle --duration 5            # = ``wmr render ...``
 
 ``scenario`` is a Scenario, or a name or TOML path as on the command line
-(:func:`wmr.report.resolve_scenario`: presets and study scenarios).
+(:func:`wmr.outputs.report.resolve_scenario`: presets and study scenarios).
 
 The scenario runs through :func:`wmr.loop.run` on the MuJoCo plant; frames are captured from
 the plant's ``frame_callback`` with ONE reused ``mujoco.Renderer`` drawing a render-only copy

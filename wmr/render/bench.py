@@ -21,7 +21,8 @@ def benchmark(repeat: int = 3) -> dict:
     frame, and the wall time of ``paper-circle`` rendered to a file for DEFAULT_DURATION s."""
     import tempfile
 
-    from wmr import loop, presets
+    from wmr import loop
+    from wmr.scenario import presets
 
     mujoco = import_mujoco()
     base = presets.get("paper-circle")

@@ -71,9 +71,9 @@ def cli_render(args) -> int:
     writes its partial trace and metrics.json (``"status": "diverged"``) instead of the
     video, and raises the DivergedError (exit status 3)."""
     import_mujoco()  # first: with a broken MUJOCO_GL even the scenario modules fail to import
-    from wmr import report as R
     from wmr import scenario as S
     from wmr.errors import DivergedError
+    from wmr.outputs import report as R
 
     sc = R.resolve_scenario(args.scenario)
     duration = R.parse_positive(args.duration, "duration")

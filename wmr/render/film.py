@@ -12,7 +12,7 @@ What the picture shows:
   ``-d_v * heading`` whose length is ``FORCE_ARROW_M * |d_v| / max|d_v|`` (the maximum over
   the run's control steps; the HUD prints the scale), and a magenta arc about the vertical for the
   applied torque ``-d_w`` sweeping ``TORQUE_ARC_RAD * |d_w| / max|d_w|`` in its sense;
-* a HUD (:mod:`wmr.hud`) with time, ``e'_v``, ``e'_w``, ``|pos err|`` and ``theta_e``
+* a HUD (:mod:`wmr.render.hud`) with time, ``e'_v``, ``e'_w``, ``|pos err|`` and ``theta_e``
   (trajectory), ``d_v``, ``d_w``, taken from the recorded trace at the frame's step, and a live
   error plot.
 
@@ -156,7 +156,7 @@ class _Film:
         self.option = mujoco.MjvOption()
 
         # Overlay scales from the disturbance over the video's frames.
-        from wmr.disturbances import split_channels
+        from wmr.scenario.disturbances import split_channels
 
         sig_v, sig_w = split_channels(sc.disturbances)
         # Sampled at the control steps (at most 100k samples), not at the frames: frames can
@@ -186,7 +186,7 @@ class _Film:
 
         self.hud = None
         if opts.hud:
-            from wmr.hud import Hud
+            from wmr.render.hud import Hud
 
             parts = []
             if self.dv_max > 0:

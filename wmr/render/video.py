@@ -23,7 +23,7 @@ from wmr.render.sinks import _MemorySink, _WriterSink
 
 
 def _as_scenario(scenario):
-    from wmr.report import resolve_scenario
+    from wmr.outputs.report import resolve_scenario
 
     return resolve_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
 

@@ -2,17 +2,17 @@
 
 **Study scenarios** (:data:`STUDY_SCENARIOS`, usable wherever a preset is, e.g. ``wmr compare
 study-incline``): straight-line driving at ``v = 1 m/s`` with the tuned gains
-(:data:`wmr.tuning.TUNED_GAINS`, zeta = 0.7) and the DOB at gamma = 20 rad/s, each facing one
+(:data:`wmr.scenario.tuning.TUNED_GAINS`, zeta = 0.7) and the DOB at gamma = 20 rad/s, each facing one
 disturbance of an unknown environment. The physical ones (incline, friction patch) exist only
 on the MuJoCo plant: on the ideal plant the same scenario runs on a flat, uniform floor.
 
 **Rejection study** (:func:`rejection_study`): for each observer kind and plant, straight-line
 motion (v_d = 1 m/s, omega_d = 0) with ``d_v = A_v sin(w t)``, ``d_w = A_w sin(w t)`` at
 log-spaced frequencies; the steady amplitudes of ``e'`` (velocity ripple) and of
-``dbar - delta_hat`` (estimation error, :func:`wmr.analysis.effective_disturbance`) are measured
+``dbar - delta_hat`` (estimation error, :func:`wmr.analysis.responses.effective_disturbance`) are measured
 by a least-squares sinusoid fit over an integer number of periods after the transient and
 compared with the continuous analytic curves and the exact sampled-loop response
-(:mod:`wmr.analysis`).
+(:mod:`wmr.analysis.responses`).
 
 **Noise study** (:func:`noise_study`): the same straight line without disturbance, with seeded
 white noise on the controller's v and omega: RMS of the estimation error and of the torque per
@@ -34,7 +34,7 @@ One module per study, all re-exported here (``from wmr import studies`` keeps wo
 
 A new study is a module here that builds its scenarios with :func:`straight_line` and writes
 with :mod:`wmr.studies.writers`; ``wmr.studies.scenarios`` imports no output code (the scenario
-catalogue, :func:`wmr.presets.catalog`, imports it).
+catalogue, :func:`wmr.scenario.presets.catalog`, imports it).
 """
 
 # ``_X as _X``: private helpers re-exported on purpose, reachable as ``wmr.studies._X`` as before

@@ -2,14 +2,14 @@
 their measurement (the prediction: :mod:`wmr.studies.mismatch_model`; the outputs:
 :mod:`wmr.studies.mismatch_report`).
 
-The controller believes a wrong inertia (``[nominal]``, :class:`wmr.scenario_types.
+The controller believes a wrong inertia (``[nominal]``, :class:`wmr.scenario.types.
 NominalModel`) while both plants simulate the true robot. The runs are the ``tuned-velocity``
 preset (v_d = 2 m/s, omega_d = 1 rad/s from v = 0.1 m/s, the robot's 1.5 N m motors, the
 saturation-aware controller) with one channel's nominal inertia ``m_n = q m_true`` for a ratio
 ``q`` = nominal/true, every observer kind, and the paper's disturbance (``d_v = 0.1 sin(40 pi
 t)`` N, ``d_w = 0.15 cos(20 pi t)`` N m) on or off. The controller is designed on what it
 believes: its gains are the tuned presets' design (``wn`` = 0.8 / 0.6 rad/s, ``zeta`` = 0.7:
-:data:`wmr.tuning.TUNED_GAINS`) placed on the *nominal* inertia (``kp = m_n wn^2``, ``kd = 2
+:data:`wmr.scenario.tuning.TUNED_GAINS`) placed on the *nominal* inertia (``kp = m_n wn^2``, ``kd = 2
 zeta wn m_n``), and its observer is built on ``m_n``. At ``q = 1`` every run is the preset
 itself (with the observer kind swapped, and without the disturbance for "off").
 
@@ -120,10 +120,10 @@ def mismatch_scenario(
     true one, gains placed on the nominal inertia, the paper's disturbance on or "off" (kept as
     zero-amplitude sinusoids: the same batch structure, the same arithmetic as none) and the
     given ``duration`` [s] (default ``cfg.duration``) and ``actuator`` (default the preset's)."""
-    from wmr import presets
-    from wmr.params import Gains
-    from wmr.scenario_types import NominalModel
-    from wmr.tuning import TUNED_GAINS
+    from wmr.scenario import presets
+    from wmr.scenario.params import Gains
+    from wmr.scenario.tuning import TUNED_GAINS
+    from wmr.scenario.types import NominalModel
 
     base = presets.get(BASE_PRESET)
     true = true_robot()
@@ -225,7 +225,7 @@ def _grid(cfg: MismatchConfig, kind: str) -> list[tuple[str, float, str]]:
 
 
 def _prediction_row(sc, channel: str, cfg: MismatchConfig, true) -> dict:
-    from wmr.stability import predict
+    from wmr.analysis.stability import predict
 
     i = _CH_INDEX[channel]
     rho = predict(sc, sc.nominal.of(true), true).spectral_radius[i]
@@ -324,7 +324,7 @@ def boundary_study(cfg: MismatchConfig = MismatchConfig(), progress=None) -> lis
     boundary ratio times ``1 + offset`` on an unlimited torque source without the disturbance,
     its status and measured growth per step beside the predicted spectral radius."""
     from wmr import batch
-    from wmr.presets import PAPER_ACTUATOR
+    from wmr.scenario.presets import PAPER_ACTUATOR
 
     true = true_robot()
     rows = []

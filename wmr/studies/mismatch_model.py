@@ -1,7 +1,7 @@
 """The analytic prediction of the mismatch study's sampled loop (:mod:`wmr.studies.mismatch`).
 
 The controller believes a wrong inertia (``[nominal]``) while the plant is the true robot. The
-prediction is the channel's sampled closed loop (:func:`wmr.stability.state_matrix`: true
+prediction is the channel's sampled closed loop (:func:`wmr.analysis.stability.state_matrix`: true
 plant, nominal-model observer and eq. 22 at ``dt``), ``s_{k+1} = Phi s_k + b_d dbar_k`` with
 ``s = [e', e, x]`` and the disturbance's input column, from the ideal plant's exact step
 ``m_true (e'_{k+1} - e'_k) = dt (tau_k - dbar_k)`` (``dbar_k`` the disturbance's mean over the
@@ -12,7 +12,7 @@ step) and the trapezoidal integral ``e_{k+1} = e_k + dt/2 (e'_k + e'_{k+1})``::
 (the observer sees only the torque it commanded and the measured ``e'``: no disturbance
 enters it directly). From this:
 
-* the spectral radius ``rho`` of ``Phi`` (stable below 1, :func:`wmr.stability.verdict`), and
+* the spectral radius ``rho`` of ``Phi`` (stable below 1, :func:`wmr.analysis.stability.verdict`), and
   the ratios nominal/true where it crosses 1 (:func:`predicted_boundaries`);
 * the steady ripple: for ``d = A sin(w t + phi)`` the step-mean is ``dbar_k = Im(A e^{j(w t_k
   + phi)} (z - 1) / (j w dt))`` with ``z = e^{j w dt}``, so the amplitude of ``e'`` is ``A
@@ -40,8 +40,8 @@ _DT = 0.001  # [s] the base preset's control step (tests/test_mismatch_study.py 
 
 def true_robot():
     """The true robot of every run (the base preset's compiled reduced model)."""
-    from wmr import presets
     from wmr.plants import nominal_robot
+    from wmr.scenario import presets
 
     return nominal_robot(presets.get(BASE_PRESET).robot)
 
@@ -58,7 +58,7 @@ def channel_disturbance(sc, channel: str) -> tuple[float, float, float]:
 
 def loop_matrices(sc, channel: str, true=None) -> tuple[np.ndarray, np.ndarray]:
     """``(Phi, b_d)`` of ``sc``'s ``channel`` (module docstring) on the ``true`` robot."""
-    from wmr.stability import state_matrix
+    from wmr.analysis.stability import state_matrix
 
     true = true_robot() if true is None else true
     i = _CH_INDEX[channel]
@@ -84,7 +84,7 @@ def loop_matrices(sc, channel: str, true=None) -> tuple[np.ndarray, np.ndarray]:
 def predicted_ripple(sc, channel: str, true=None) -> float | None:
     """Steady amplitude of ``e'`` at the channel's disturbance frequency [m/s or rad/s]
     (module docstring); None when the loop is not stable (no steady state)."""
-    from wmr.stability import spectral_radius
+    from wmr.analysis.stability import spectral_radius
 
     phi, b_d = loop_matrices(sc, channel, true)
     if spectral_radius(phi) >= 1.0:
@@ -97,9 +97,9 @@ def predicted_ripple(sc, channel: str, true=None) -> float | None:
 
 
 def _observer_state(sc, channel: str, m_n: float, de0: float) -> list[float]:
-    """The observer's state vector (in :func:`wmr.analysis._observer_matrices`' order) as its
+    """The observer's state vector (in :func:`wmr.analysis.responses._observer_matrices`' order) as its
     ``reset(de0)`` leaves it."""
-    from wmr.observers import make_observer
+    from wmr.control.observers import make_observer
 
     i = _CH_INDEX[channel]
     o = make_observer(sc.observer, i, m_n, sc.control_dt)
@@ -153,8 +153,8 @@ def predicted_errors(sc, channel: str, true=None) -> np.ndarray:
 def _rho(kind: str, channel: str, ratio: float, true) -> float:
     """The spectral radius of :func:`wmr.studies.mismatch.mismatch_scenario`'s loop at
     ``ratio`` (built directly: the boundary search evaluates it thousands of times)."""
-    from wmr.stability import spectral_radius, state_matrix
-    from wmr.tuning import TUNED_GAINS, TUNED_OBSERVER
+    from wmr.analysis.stability import spectral_radius, state_matrix
+    from wmr.scenario.tuning import TUNED_GAINS, TUNED_OBSERVER
 
     i = _CH_INDEX[channel]
     m_t = true.inertia[i]

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wmr.report import json_clean, md_table
+from wmr.outputs.report import json_clean, md_table
 from wmr.studies.mismatch import (
     QUICK_MISMATCH,
     MismatchConfig,
@@ -82,7 +82,7 @@ omega - omega_d): steady error = mean |e'| over the last {window:g} s; ripple = 
 at the disturbance's frequency (20 Hz on v, 10 Hz on omega; least squares over an integer
 number of periods beside a degree-8 Legendre trend); settling = when |e'| last leaves a band of
 {band:g} x the initial error (0.038 m/s, 0.02 rad/s). Predicted ("pred"): the channel's
-sampled closed loop (true plant, nominal-model observer and eq. 22 at dt; `wmr.stability`),
+sampled closed loop (true plant, nominal-model observer and eq. 22 at dt; `wmr.analysis.stability`),
 its spectral radius rho, its frequency response from the disturbance's step-mean to e' at the
 disturbance frequency (ripple), and the same loop iterated from the run's initial state
 (steady error, settling): module `wmr.studies.mismatch_model`. The prediction holds while no
@@ -341,9 +341,9 @@ def mismatch_summary(rows: list[dict], brows: list[dict], cfg: MismatchConfig) -
 def write_mismatch(out: Path, rows: list[dict], brows: list[dict], cfg: MismatchConfig):
     """results.csv, boundary.csv, results.json, the figures and report.md into ``out``; the
     file names written (nothing depends on the machine or the time)."""
-    from wmr import presets
     from wmr.plots import mismatch as P
     from wmr.plots import save
+    from wmr.scenario import presets
 
     write_rows(out / "results.csv", rows)
     write_rows(out / "boundary.csv", brows)

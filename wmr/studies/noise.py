@@ -13,14 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
-from wmr import analysis as A
-from wmr.params import ObserverParams
-from wmr.report import json_clean, md_table
+from wmr.analysis import responses as A
+from wmr.outputs.report import json_clean, md_table
 from wmr.scenario import MeasurementNoise, Scenario
+from wmr.scenario.params import ObserverParams
+from wmr.scenario.tuning import TUNED_GAINS, TUNED_OBSERVER
 from wmr.studies.scenarios import OBSERVERS, straight_line
 from wmr.studies.sensors_report import noise_sensor_summary, sensors_text, write_sensor_rows
 from wmr.studies.writers import _cfg_dict, _g, write_rows
-from wmr.tuning import TUNED_GAINS, TUNED_OBSERVER
 
 
 @dataclass(frozen=True)
@@ -78,7 +78,7 @@ def _noise_stats(trace, settle: float) -> dict[str, dict[str, float]]:
 
 def noise_study(cfg: NoiseConfig = NoiseConfig(), progress=None) -> list[dict]:
     """One row per (plant, observer, channel): noisy and noise-free statistics, and the sampled
-    loop's prediction for the ideal plant (:func:`wmr.analysis.noise_response`)."""
+    loop's prediction for the ideal plant (:func:`wmr.analysis.responses.noise_response`)."""
     from wmr import loop
     from wmr.plants import nominal_robot
 
@@ -164,7 +164,7 @@ Straight line at 1 m/s, no disturbance, white Gaussian measurement noise on the 
 v (sigma = {sigma_v:g} m/s) and omega (sigma = {sigma_w:g} rad/s), seed {seed}; statistics over
 t >= {settle:g} s of {duration:g} s. rms(dbar - delta_hat): estimation error against the effective
 disturbance of the true (noise-free) velocity; rms tau: standard deviation of the channel torque.
-Predicted: the sampled loop's white-noise response (`wmr.analysis.noise_response`, ideal plant).
+Predicted: the sampled loop's white-noise response (`wmr.analysis.responses.noise_response`, ideal plant).
 TDE differentiates the measurement: its gain is ~sqrt(2) m/dt.
 """
 

@@ -3,10 +3,10 @@
 **Rejection study** (:func:`rejection_study`): for each observer kind and plant, straight-line
 motion (v_d = 1 m/s, omega_d = 0) with ``d_v = A_v sin(w t)``, ``d_w = A_w sin(w t)`` at
 log-spaced frequencies; the steady amplitudes of ``e'`` (velocity ripple) and of
-``dbar - delta_hat`` (estimation error, :func:`wmr.analysis.effective_disturbance`) are measured
+``dbar - delta_hat`` (estimation error, :func:`wmr.analysis.responses.effective_disturbance`) are measured
 by a least-squares sinusoid fit over an integer number of periods after the transient and
 compared with the continuous analytic curves and the exact sampled-loop response
-(:mod:`wmr.analysis`).
+(:mod:`wmr.analysis.responses`).
 """
 
 from __future__ import annotations
@@ -18,11 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from wmr import analysis as A
-from wmr import disturbances as D
-from wmr.params import ObserverParams
-from wmr.report import json_clean, md_table
+from wmr.analysis import responses as A
+from wmr.outputs.report import json_clean, md_table
 from wmr.scenario import Scenario
+from wmr.scenario import disturbances as D
+from wmr.scenario.params import ObserverParams
+from wmr.scenario.tuning import TUNED_GAINS, TUNED_OBSERVER
 from wmr.studies.noise import (
     NOISE_TEXT,
     NoiseConfig,
@@ -33,7 +34,6 @@ from wmr.studies.noise import (
 from wmr.studies.scenarios import OBSERVERS, STUDY_V, straight_line
 from wmr.studies.sensors_report import rejection_sensor_summary, sensors_text, write_sensor_rows
 from wmr.studies.writers import _cfg_dict, _g, write_rows
-from wmr.tuning import TUNED_GAINS, TUNED_OBSERVER
 
 
 @dataclass(frozen=True)
@@ -276,11 +276,11 @@ DOB gamma = {gamma:g} rad/s, ESO bandwidth {wo:g} rad/s, TDE at dt = 1 ms. Distu
 d_v = {av:g} sin(w t) N and d_w = {aw:g} sin(w t) N m at the same frequency. Amplitudes are
 least-squares fits at the known frequency over an integer number of periods after the
 transient. Estimation error = dbar - delta_hat with dbar the effective lumped disturbance
-(`wmr.analysis.effective_disturbance`: exact step-mean on the ideal plant, the definition on
+(`wmr.analysis.responses.effective_disturbance`: exact step-mean on the ideal plant, the definition on
 MuJoCo). Analytic curves: continuous `|s (1 - G) / (m s^2 + kd s + kp)|` and `|1 - G|` with
-G from `wmr.observers.estimate_transfer`: gamma/(s+gamma) (DOB), 0 (none), wo^2/(s+wo)^2
+G from `wmr.control.observers.estimate_transfer`: gamma/(s+gamma) (DOB), 0 (none), wo^2/(s+wo)^2
 (ESO), the one-step delay of the step-mean (TDE); dotted: the exact response of the sampled
-loop (`wmr.analysis.discrete_response`).
+loop (`wmr.analysis.responses.discrete_response`).
 
 Note on the ESO: it estimates (e', delta) from e' alone, so G = wo^2/(s+wo)^2: its
 low-frequency error is 2 s / wo, that of a DOB with gamma = wo/2 = 20 rad/s.

@@ -26,10 +26,10 @@ from pathlib import Path
 import numpy as np
 
 from wmr.actuators import ActuatorSpec
-from wmr.params import PAPER_ROBOT, ControllerParams, Gains, ObserverParams, TrackingParams
-from wmr.references import CircleReference
-from wmr.report import json_clean, md_table
+from wmr.outputs.report import json_clean, md_table
 from wmr.scenario import InitialState, Scenario
+from wmr.scenario.params import PAPER_ROBOT, ControllerParams, Gains, ObserverParams, TrackingParams
+from wmr.scenario.references import CircleReference
 from wmr.studies.writers import _cfg_dict, _g, write_rows
 
 #: (anti_windup, allocation) of every variant the full study runs.
@@ -173,7 +173,8 @@ def saturation_study(cfg: SaturationConfig = SaturationConfig(), progress=None) 
 def paper_clipping(cfg: SaturationConfig = SaturationConfig()) -> list[dict]:
     """Where the paper's presets would clip: each on the ideal plant with its own unlimited
     torque source; the peak commanded wheel torque and the time above the study's limit."""
-    from wmr import loop, presets
+    from wmr import loop
+    from wmr.scenario import presets
 
     limit = cfg.actuator.stall_torque
     out = []

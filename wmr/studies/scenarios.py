@@ -2,11 +2,11 @@
 
 **Study scenarios** (:data:`STUDY_SCENARIOS`, usable wherever a preset is, e.g. ``wmr compare
 study-incline``): straight-line driving at ``v = 1 m/s`` with the tuned gains
-(:data:`wmr.tuning.TUNED_GAINS`, zeta = 0.7) and the DOB at gamma = 20 rad/s, each facing one
+(:data:`wmr.scenario.tuning.TUNED_GAINS`, zeta = 0.7) and the DOB at gamma = 20 rad/s, each facing one
 disturbance of an unknown environment. The physical ones (incline, friction patch) exist only
 on the MuJoCo plant: on the ideal plant the same scenario runs on a flat, uniform floor.
 
-Every study runs the saturation-aware controller (:data:`wmr.params.SATURATION_AWARE`:
+Every study runs the saturation-aware controller (:data:`wmr.scenario.params.SATURATION_AWARE`:
 back-calculation, one factor for both wheels) on the robot's 1.5 N m motors; study-low-friction
 has the DC motor (:data:`wmr.actuators.DC_MOTOR`): on the mu = 0.05 patch the wheels lose their
 grip, and a torque source would spin them up to thousands of rad/s (the robot is launched off
@@ -18,13 +18,13 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from wmr import disturbances as D
 from wmr.actuators import DC_MOTOR
 from wmr.model import ArenaSpec, FrictionPatch, Incline
-from wmr.params import OBSERVER_KINDS, SATURATION_AWARE, ObserverParams
-from wmr.references import VelocityReference
 from wmr.scenario import InitialState, PayloadEvent, Scenario
-from wmr.tuning import TUNED_GAINS, TUNED_OBSERVER
+from wmr.scenario import disturbances as D
+from wmr.scenario.params import OBSERVER_KINDS, SATURATION_AWARE, ObserverParams
+from wmr.scenario.references import VelocityReference
+from wmr.scenario.tuning import TUNED_GAINS, TUNED_OBSERVER
 
 STUDY_V = 1.0  # [m/s] straight-line speed of every study: slow enough that no wheel slips
 OBSERVERS = ("dob", "none", "tde", "eso")

@@ -4,8 +4,8 @@ Two axes, per observer, on the plants the studies use (issue 16, item 3):
 
 * **actuator delay** K = 0, 1, 2 control steps (``[actuator] delay``): the plant receives the
   command of ``k - K``, the controller and its observer do not know it. The sampled loop's
-  response is :func:`wmr.analysis.discrete_response` / :func:`wmr.analysis.noise_response` with
-  ``z^-K`` on the plant's input; its stability is :func:`wmr.stability.predict` (the same
+  response is :func:`wmr.analysis.responses.discrete_response` / :func:`wmr.analysis.responses.noise_response` with
+  ``z^-K`` on the plant's input; its stability is :func:`wmr.analysis.stability.predict` (the same
   characteristic polynomial holds for a measurement delay of K steps: the delay sits in the one
   outer loop either way, while the observer's own torque feedback is undelayed). A loop predicted
   unstable has no steady response: its rows carry the spectral radius and what the run did.
@@ -18,7 +18,7 @@ Two axes, per observer, on the plants the studies use (issue 16, item 3):
   line both wheels turn alike and count alike, so v's error is one wheel's (variance ``2 q^2 /
   12`` per step), not the average of two independent ones (which would halve it to ``q^2 /
   12``). The noise is ``(1 - z^-1)`` times a white sequence of rms ``q / sqrt(12)``
-  (:func:`wmr.analysis.noise_response` with ``differenced=True``, ``step_mean=True``: ideal
+  (:func:`wmr.analysis.responses.noise_response` with ``differenced=True``, ``step_mean=True``: ideal
   encoders already give the step's mean speed).
 
   What the measurement shows against it: at a constant speed the count error is not random but
@@ -36,15 +36,15 @@ from dataclasses import replace
 
 import numpy as np
 
-from wmr import analysis as A
-from wmr import stability
+from wmr.analysis import responses as A
+from wmr.analysis import stability
 from wmr.errors import DivergedError
 from wmr.scenario import MeasurementNoise
-from wmr.sensors import SensorSpec
+from wmr.scenario.sensors import SensorSpec
+from wmr.scenario.tuning import TUNED_GAINS, TUNED_OBSERVER
 from wmr.studies.noise import _noise_stats, noise_scenario
 from wmr.studies.rejection import measure_rejection, rejection_scenario
 from wmr.studies.sensors_report import QUICK_AXES, SensorAxes
-from wmr.tuning import TUNED_GAINS, TUNED_OBSERVER
 
 
 def velocity_quantum(counts_per_rev: int, r: float, dt: float) -> float:

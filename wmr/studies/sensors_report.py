@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
-from wmr.report import json_clean, md_table
+from wmr.outputs.report import json_clean, md_table
 from wmr.studies.scenarios import OBSERVERS
 from wmr.studies.writers import _cfg_dict, _g, write_rows
 
@@ -158,7 +158,7 @@ def noise_sensor_summary(rows: list[dict]) -> list[str]:
 SENSORS_TEXT = """\
 Sensor axes (`wmr.studies.sensors`): actuator delay K = {delays} control steps (the plant gets
 the command of k - K; predicted with z^-K on the plant's input, stability from
-`wmr.stability.state_matrix(..., delay_steps=K)`), and encoders of {cprs} counts/rev with
+`wmr.analysis.stability.state_matrix(..., delay_steps=K)`), and encoders of {cprs} counts/rev with
 velocity = "encoders" (quantization alone: the count error modelled as uniform and independent
 per step, variance q^2/12 with q = 2 pi r / (N dt), differenced over the step; v's error is one
 wheel's, since on a straight line both wheels count alike; the Weyl factor sqrt(6 f (1 - f)),

@@ -6,7 +6,7 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-from wmr.report import fmt
+from wmr.outputs.report import fmt
 
 
 def write_rows(path: Path, rows: list[dict]) -> None:

@@ -126,7 +126,7 @@ def _int(text, name: str, low: int) -> int | None:
 def _spec(args):
     """The SweepSpec of the arguments (or of a sweep file) and whether it came from a file."""
     from wmr import _validate as V
-    from wmr import report as Rp
+    from wmr.outputs import report as Rp
     from wmr.plants import PLANTS
     from wmr.sweep import spec as Sp
 
@@ -172,7 +172,7 @@ def _plant_available(kind: str) -> None:
 
 def cmd_sweep(args) -> int:
     """``wmr sweep`` (module docstring)."""
-    from wmr import report as Rp
+    from wmr.outputs import report as Rp
     from wmr.sweep import executors, expand
     from wmr.sweep import results as R
     from wmr.sweep import spec as Sp

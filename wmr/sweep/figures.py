@@ -20,8 +20,8 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from wmr import plots
-from wmr.pathnames import safe_name
-from wmr.report import COLUMN_UNITS
+from wmr.outputs.pathnames import safe_name
+from wmr.outputs.report import COLUMN_UNITS
 from wmr.sweep.distributions import LogUniform, toml_value
 from wmr.sweep.spec import SampleAxis
 

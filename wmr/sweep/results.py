@@ -19,7 +19,7 @@ naming the file as damaged resume state, with nothing written or removed; ``--fo
 The directory is locked (``flock``) by the sweep that holds it; a sweep killed by any means
 (Ctrl-C, SIGTERM, SIGKILL, a crash) leaves it for ``--resume``, which runs only the batches
 without a part. When every batch has its part, the results are
-written into ``OUT`` atomically (:class:`wmr.outdir.OutputDir`) and the state is removed.
+written into ``OUT`` atomically (:class:`wmr.outputs.outdir.OutputDir`) and the state is removed.
 
 The **results table** (``results.parquet``, and ``results.csv`` with the same columns), one
 row per run in run order:
@@ -28,7 +28,7 @@ row per run in run order:
 * one column per swept KEY, named by it, holding the run's value (a list value as TOML text);
 * ``status``: ``completed``, ``diverged`` or ``failed``; ``error``: one line, empty if none;
 * ``trace``: the run's trace file under ``traces/`` when kept;
-* the metrics (:mod:`wmr.metrics`; a diverged run's are those of its finite partial trace,
+* the metrics (:mod:`wmr.analysis.metrics`; a diverged run's are those of its finite partial trace,
   a failed run has none): empty where a metric is undefined, never NaN.
 
 The Parquet file's schema metadata ``wmr_sweep_toml`` holds ``sweep.toml``.
@@ -44,7 +44,7 @@ import tomllib
 from pathlib import Path
 
 from wmr.errors import ConfigError, one_line
-from wmr.pathnames import display_path
+from wmr.outputs.pathnames import display_path
 
 try:
     import fcntl

@@ -6,7 +6,7 @@ resume state does not hold yet, keeps each outcome on disk as it arrives (traces
 batch's part: :class:`wmr.sweep.results.State`), shows a progress bar (runs done, diverged,
 failed, rate) and, when all are there, writes ``results.parquet``, ``results.csv``,
 ``sweep.toml``, the summary figures and the kept traces into the output directory in one
-atomic step (:class:`wmr.outdir.OutputDir`), then removes the state.
+atomic step (:class:`wmr.outputs.outdir.OutputDir`), then removes the state.
 
 A run that diverges or fails is a row with its error; a task lost to its worker (a process
 that died, a Dask worker that left) is submitted once more, and after a second loss its runs
@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from wmr import interrupts
 from wmr.errors import one_line
-from wmr.outdir import OutputDir
-from wmr.pathnames import display_path
+from wmr.outputs import interrupts
+from wmr.outputs.outdir import OutputDir
+from wmr.outputs.pathnames import display_path
 from wmr.sweep import results as R
 from wmr.sweep.worker import Outcome, Task, run_batch
 

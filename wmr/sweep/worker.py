@@ -15,8 +15,8 @@ import threading
 import time
 from dataclasses import dataclass, field
 
+from wmr.control.plugin_values import FAULTS, what
 from wmr.errors import one_line
-from wmr.plugin_values import FAULTS, what
 
 
 def batching():

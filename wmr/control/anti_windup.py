@@ -84,9 +84,9 @@ def fit(
 
 def build(ctl, m, arrays):
     """``(compute, record)`` of one run of the aware variant of ``ctl`` (a
-    :class:`wmr.paper_controller.PaperController`) from its first measurement ``m``;
+    :class:`wmr.control.paper_controller.PaperController`) from its first measurement ``m``;
     ``arrays``: the bound memoryviews of ``ctl.signals`` (or None)."""
-    from wmr.observers import fused_step
+    from wmr.control.observers import fused_step
 
     sc, robot = ctl.scenario, ctl.robot
     back = sc.controller.anti_windup == "back-calculation"

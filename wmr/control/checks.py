@@ -5,8 +5,8 @@ diverged, or with a one-line PluginError naming the plug-in and the step)."""
 
 from __future__ import annotations
 
+from wmr.control.plugin_values import numbers, shown, what
 from wmr.errors import DivergedError, PluginError, WmrError
-from wmr.plugin_values import numbers, shown, what
 
 
 def name_of(controller) -> str:
@@ -20,14 +20,14 @@ def label(controller) -> str:
 
 
 def is_builtin(controller) -> bool:
-    from wmr.paper_controller import PaperController
+    from wmr.control.paper_controller import PaperController
 
     return type(controller) is PaperController
 
 
 def controller_error(controller, k: int, dt: float, exc: BaseException) -> BaseException:
     """The error that ends a run whose controller raised ``exc`` (any of
-    :data:`wmr.plugin_values.FAULTS`: ``sys.exit()`` too) at step ``k``:
+    :data:`wmr.control.plugin_values.FAULTS`: ``sys.exit()`` too) at step ``k``:
 
     * a PluginError (an observer or law plug-in inside the paper controller), with the step;
     * another WmrError as it is from the built-in controller; from a plug-in, as a PluginError
@@ -86,7 +86,7 @@ def signals_of(controller, label: str) -> tuple[str, ...]:
 
 def checked_torques(tau, label: str, k: int, dt: float) -> tuple[float, float]:
     """A plug-in's ``compute`` result as two finite floats, or PluginError naming it. Two
-    numbers as every plug-in return is held to (:func:`wmr.plugin_values.numbers`)."""
+    numbers as every plug-in return is held to (:func:`wmr.control.plugin_values.numbers`)."""
     try:
         tau_r, tau_l = numbers(tau, 2)
     except (TypeError, ValueError, OverflowError):

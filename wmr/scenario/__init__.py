@@ -1,7 +1,7 @@
 """Scenarios: one frozen description of a run, from a preset or a TOML file.
 
-The module users import. The dataclasses live in :mod:`wmr.scenario_types`, the TOML reader
-and writer in :mod:`wmr.scenario_toml`; everything of both is re-exported here.
+The module users import. The dataclasses live in :mod:`wmr.scenario.types`, the TOML reader
+and writer in :mod:`wmr.scenario.toml`; everything of both is re-exported here.
 
 Schema (docs/scenarios.md "Scenario files"); unknown keys are rejected by name:
 
@@ -22,58 +22,24 @@ Schema (docs/scenarios.md "Scenario files"); unknown keys are rejected by name:
     [arena]                        # MuJoCo only: floor_size; [arena.incline];
                                    #   [arena.low_friction_patch]
     [noise]                        # measurement noise std on v [m/s], omega [rad/s]; seed
-    [sensors]                      # wmr.sensors.SensorSpec: encoders, gyro, odometry, delay
+    [sensors]                      # wmr.scenario.sensors.SensorSpec: encoders, gyro, odometry, delay
     [[event]]                      # kind = "payload", time [s], mass [kg]
 """
 
 from __future__ import annotations
 
-# the public names are __all__; the TOML side's private helpers and key tables stay reachable
-# here as they were before the split
-from wmr.scenario_toml import (  # noqa: F401
-    _ACTUATOR_KEYS,
-    _ARENA_KEYS,
-    _CTRL_KEYS,
-    _EVENT_KEYS,
-    _INCLINE_KEYS,
-    _INIT_KEYS,
-    _MOVED,
-    _MUJOCO_KEYS,
-    _NOISE_KEYS,
-    _OBS_KEYS,
-    _OBSTACLE_KEYS,
-    _PAPER_CTRL_KEYS,
-    _PATCH_KEYS,
-    _REF_KEYS,
-    _ROBOT_KEYS,
-    _TOML_ESCAPES,
-    _TOP_KEYS,
-    MAX_FILE_BYTES,
-    _arena_from,
-    _changed,
-    _controller_from,
-    _plugin_path,
-    _reject_unknown,
-    _table,
-    _toml_value,
-    dumps,
-    from_dict,
-    load,
-    to_dict,
-)
-from wmr.scenario_types import (
-    EVENT_KINDS,
-    MAX_RECORDS,
-    MODES,
-    VELOCITY_SOURCES,
-    InitialState,
-    MeasurementNoise,
-    MujocoOptions,
-    NominalModel,
-    PayloadEvent,
-    Scenario,
-)
-from wmr.sensors import SensorSpec
+import importlib
+import pkgutil
+
+# Lazy (PEP 562): the modules of this package import each other's submodules (types imports
+# params, the model imports params), so this __init__ must not import them eagerly, or importing
+# any one of them would first run the TOML reader, which needs them all. A name is looked up in
+# these modules, in order, on first use; the TOML side's private helpers and key tables stay
+# reachable here as they were before the split.
+_SOURCES = ("wmr.scenario.types", "wmr.scenario.toml", "wmr.scenario.sensors")
+# `from wmr.scenario import types` asks this module's __getattr__ first: a submodule's name must
+# fail here so that Python imports the submodule itself
+_SUBMODULES = frozenset(m.name for m in pkgutil.iter_modules(__path__))
 
 __all__ = [
     "EVENT_KINDS",
@@ -93,3 +59,18 @@ __all__ = [
     "load",
     "to_dict",
 ]
+
+
+def __getattr__(name: str):
+    if not name.startswith("__") and name not in _SUBMODULES:
+        for source in _SOURCES:
+            module = importlib.import_module(source)
+            if hasattr(module, name):
+                value = getattr(module, name)
+                globals()[name] = value  # once: later lookups are plain attributes
+                return value
+    raise AttributeError(f"module 'wmr.scenario' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

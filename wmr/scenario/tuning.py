@@ -1,13 +1,13 @@
 """The tuned controller parameters: well-damped gains and a fast DOB.
 
-Shared by the tuned presets (:mod:`wmr.presets`) and every study (:mod:`wmr.studies`). They
+Shared by the tuned presets (:mod:`wmr.scenario.presets`) and every study (:mod:`wmr.studies`). They
 live below both so that the studies need not import the presets, which list the study
 scenarios in their catalogue (no import circle).
 """
 
 from __future__ import annotations
 
-from wmr.params import PAPER_ROBOT, Gains, ObserverParams
+from wmr.scenario.params import PAPER_ROBOT, Gains, ObserverParams
 
 # Tuned gains: nominal loops at wn = 0.8 rad/s (v) and 0.6 rad/s (omega), of the order of the
 # paper's own natural frequencies (0.62 and 0.84 rad/s), with damping ratio 0.7 instead of the

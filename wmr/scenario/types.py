@@ -1,7 +1,7 @@
 """The scenario's frozen dataclasses: a complete, validated run description and the small
 records it is made of (initial state, measurement noise, payload events, MuJoCo options).
 
-Reading and writing them as TOML is :mod:`wmr.scenario_toml`; users import both through
+Reading and writing them as TOML is :mod:`wmr.scenario.toml`; users import both through
 :mod:`wmr.scenario`.
 """
 
@@ -10,11 +10,11 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 
 from wmr import _validate as V
-from wmr import disturbances as D
 from wmr.actuators import ActuatorSpec
 from wmr.errors import ConfigError
 from wmr.model import ArenaSpec, RobotSpec
-from wmr.params import (
+from wmr.scenario import disturbances as D
+from wmr.scenario.params import (
     BASELINE_KINDS,
     ControllerParams,
     Gains,
@@ -22,13 +22,13 @@ from wmr.params import (
     RobotParams,
     TrackingParams,
 )
-from wmr.references import (
+from wmr.scenario.references import (
     TRAJECTORY_KINDS,
     TRAJECTORY_TYPES,
     CircleReference,
     VelocityReference,
 )
-from wmr.sensors import SensorSpec
+from wmr.scenario.sensors import SensorSpec
 
 MODES = ("velocity", "trajectory")
 # ~40 signals x 8 B x 20e6 samples = 6.4 GB: the most a trace may hold on a 24 GiB machine.
@@ -234,7 +234,7 @@ class Scenario:
         if self.mode == "trajectory" and not isinstance(self.reference, TRAJECTORY_TYPES):
             raise ConfigError(
                 f"reference: mode 'trajectory' needs a trajectory reference (kind "
-                f"{', '.join(TRAJECTORY_KINDS)}: wmr.references, wmr.paths)"
+                f"{', '.join(TRAJECTORY_KINDS)}: wmr.scenario.references, wmr.scenario.paths)"
             )
         if self.mode == "velocity" and not isinstance(self.reference, VelocityReference):
             raise ConfigError("reference: mode 'velocity' needs a VelocityReference")

@@ -10,9 +10,9 @@ import math
 
 import numpy as np
 
+from wmr.control.plugins import Registry, thaw
 from wmr.dynamics import sinc
-from wmr.params import TRACKING_LAWS, TrackingParams
-from wmr.plugins import Registry, thaw
+from wmr.scenario.params import TRACKING_LAWS, TrackingParams
 
 TWO_OVER_PI = 2.0 / math.pi
 

@@ -1,6 +1,6 @@
 """Trajectory references through points: a natural cubic spline through waypoints driven
 under a speed profile (``kind = "spline"``), and a path read from a CSV file (``"csv"``).
-The protocol they offer, and the unicycle kinematics of a curve, are those of :mod:`wmr.paths`.
+The protocol they offer, and the unicycle kinematics of a curve, are those of :mod:`wmr.scenario.paths`.
 
 ``spline`` (and a CSV file of ``x, y`` columns) joins waypoints by a natural cubic spline (C2)
 and drives it under a speed profile: ``v <= v_max``, ``|v'| <= a_max`` and the lateral
@@ -24,7 +24,7 @@ import numpy as np
 from wmr import _validate as V
 from wmr.dynamics import wrap_angle
 from wmr.errors import ConfigError
-from wmr.paths import Trajectory, kinematics
+from wmr.scenario.paths import Trajectory, kinematics
 
 #: Gauss-Legendre nodes and weights on [0, 1] (4 points: exact for degree 7; the arc-length
 #: integrand |r_u| of a cubic is smooth on a grid cell of 1/64 of a waypoint interval, so the

@@ -18,13 +18,13 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from wmr.controllers import make_law
-from wmr.disturbances import split_channels
+from wmr.control.laws import make_law
 from wmr.dynamics import channel_to_wheel, pose_error, wheel_to_channel
 from wmr.errors import ConfigError
 from wmr.loop import initial_pose
-from wmr.params import RobotParams
 from wmr.scenario import Scenario
+from wmr.scenario.disturbances import split_channels
+from wmr.scenario.params import RobotParams
 from wmr.trace import BASE_SIGNALS, TRAJECTORY_SIGNALS, Trace
 
 

@@ -1,4 +1,4 @@
-"""Scenario TOML <-> :class:`~wmr.scenario_types.Scenario`: the key tables, :func:`from_dict`,
+"""Scenario TOML <-> :class:`~wmr.scenario.types.Scenario`: the key tables, :func:`from_dict`,
 :func:`load`, :func:`to_dict` and :func:`dumps` (schema: :mod:`wmr.scenario`,
 docs/scenarios.md "Scenario files"); unknown keys are rejected by name.
 """
@@ -11,11 +11,12 @@ from dataclasses import fields
 from pathlib import Path
 
 from wmr import _validate as V
-from wmr import disturbances as D
 from wmr.actuators import ActuatorSpec
+from wmr.control.plugins import is_plugin, thaw
 from wmr.errors import ConfigError
 from wmr.model import ArenaSpec, FrictionPatch, Incline, Obstacle, RobotSpec
-from wmr.params import (
+from wmr.scenario import disturbances as D
+from wmr.scenario.params import (
     BASELINE_KINDS,
     ControllerParams,
     Gains,
@@ -23,9 +24,9 @@ from wmr.params import (
     TrackingParams,
     check_anti_windup,
 )
-from wmr.plugins import is_plugin, thaw
-from wmr.references import VelocityReference, make_trajectory, trajectory_keys
-from wmr.scenario_types import (
+from wmr.scenario.references import VelocityReference, make_trajectory, trajectory_keys
+from wmr.scenario.sensors import SensorSpec
+from wmr.scenario.types import (
     MODES,
     InitialState,
     MeasurementNoise,
@@ -34,7 +35,6 @@ from wmr.scenario_types import (
     PayloadEvent,
     Scenario,
 )
-from wmr.sensors import SensorSpec
 
 _TOP_KEYS = (
     "name",

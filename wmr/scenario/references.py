@@ -7,9 +7,9 @@ from dataclasses import dataclass, fields
 from typing import ClassVar
 
 from wmr import _validate as V
-from wmr import paths, spline_paths
 from wmr.dynamics import arc_step
 from wmr.errors import ConfigError
+from wmr.scenario import paths, spline_paths
 
 
 @dataclass(frozen=True)
@@ -44,7 +44,7 @@ class CircleReference:
     """Reference robot of eq. 31 with constant ``v_r`` [m/s] and ``omega_r`` [rad/s] (any sign;
     ``omega_r = 0`` is a straight line), starting at ``pose0 = (x, y, theta)`` [m, m, rad].
 
-    ``reference.kind = "circle"`` (the default); the other kinds are in :mod:`wmr.paths`.
+    ``reference.kind = "circle"`` (the default); the other kinds are in :mod:`wmr.scenario.paths`.
     """
 
     kind: ClassVar[str] = "circle"

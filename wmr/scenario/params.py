@@ -11,18 +11,18 @@ import math
 from dataclasses import dataclass
 
 from wmr import _validate as V
-from wmr.plugins import freeze, is_plugin
+from wmr.control.plugins import freeze, is_plugin
 
 CHANNELS = ("v", "omega")
-#: Built-in names (registered in wmr.observers.OBSERVERS, wmr.controllers.LAWS and
-#: wmr.paper_controller.CONTROLLERS); each field also takes "package.module:ClassName".
+#: Built-in names (registered in wmr.control.observers.OBSERVERS, wmr.control.laws.LAWS and
+#: wmr.control.paper_controller.CONTROLLERS); each field also takes "package.module:ClassName".
 OBSERVER_KINDS = ("dob", "none", "tde", "eso")
 TRACKING_LAWS = ("paper", "kanayama")
 CONTROLLER_KINDS = ("paper", "lqr", "smc", "adrc", "mpc")
 #: The built-in baselines (wmr.baselines): each takes its settings from [controller.params].
 BASELINE_KINDS = CONTROLLER_KINDS[1:]
 #: controller.anti_windup: what the paper's controller does when an actuator saturates
-#: (wmr.paper_controller; docs/actuators.md).
+#: (wmr.control.paper_controller; docs/actuators.md).
 ANTI_WINDUP = ("none", "conditional", "back-calculation")
 #: controller.allocation: how the saturation-aware controller fits its wheel torques into the
 #: actuator limits: one factor for both wheels (the (tau_v, tau_w) direction is kept) or each
@@ -231,7 +231,7 @@ class ControllerParams:
     """Which controller computes the wheel torques, and how it meets the actuator limits.
 
     Attributes:
-        kind: ``"paper"`` (:class:`wmr.paper_controller.PaperController`: eq. 22 with its
+        kind: ``"paper"`` (:class:`wmr.control.paper_controller.PaperController`: eq. 22 with its
             observer and, in trajectory mode, the tracking law), a baseline of
             :mod:`wmr.baselines` (``"lqr"``, ``"smc"``, ...) or a plug-in
             ``"package.module:ClassName"`` (:class:`wmr.api.Controller`).
@@ -244,7 +244,7 @@ class ControllerParams:
             observer the applied torque and freeze (conditional) or bleed back
             (back-calculation, tracking time ``T_t = kd / kp``, at least ``dt``) the integral
             state ``e`` while saturated (docs/design.md "Saturation and the observer",
-            :mod:`wmr.anti_windup`).
+            :mod:`wmr.control.anti_windup`).
         allocation: How the aware variants fit the wheel torques into the limits: ``"scale"``
             (both wheels by one factor: the direction of ``(tau_v, tau_w)`` is kept) or
             ``"per-wheel"`` (each wheel clipped on its own). Unused with ``"none"``.
@@ -258,7 +258,7 @@ class ControllerParams:
     def __post_init__(self) -> None:
         _kind("controller.kind", self.kind, CONTROLLER_KINDS)
         # the paper's controller takes no params table; a baseline's is checked by its own
-        # frozen params dataclass when the scenario is built (wmr.scenario_types: wmr.baselines
+        # frozen params dataclass when the scenario is built (wmr.scenario.types: wmr.baselines
         # imports wmr.api, which imports this module), a plug-in's by the plug-in
         object.__setattr__(
             self, "params", _params("controller.params", self.params, self.kind, ("paper",))

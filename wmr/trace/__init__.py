@@ -27,7 +27,7 @@ LOOP_SIGNALS = (
 # What the controller saw, with measurement noise (runs with [noise] only).
 NOISE_SIGNALS = ("v_meas", "omega_meas")
 # The signals of a run of the paper's controller (the loop's, the controller's and the
-# lumped disturbance of its velocity loop); wmr.continuous writes these too.
+# lumped disturbance of its velocity loop); wmr.analysis.continuous writes these too.
 BASE_SIGNALS = (
     "t",
     "x",

@@ -32,8 +32,8 @@ import math
 
 import numpy as np
 
+from wmr.control.observers import estimate_transfer
 from wmr.dynamics import wheel_to_channel
-from wmr.observers import estimate_transfer
 from wmr.trace import Trace
 
 CHANNEL_KEYS = {
@@ -130,7 +130,7 @@ def fit_sinusoid(
 def continuous_response(kind: str, freq_hz, m: float, kp: float, kd: float, **obs) -> dict:
     """Analytic steady amplitudes per unit disturbance amplitude, continuous loop:
     ``ripple = |e'|/A = |s (1 - G) / (m s^2 + kd s + kp)|`` with ``G`` from
-    :func:`wmr.observers.estimate_transfer`, and
+    :func:`wmr.control.observers.estimate_transfer`, and
     ``estimation = |delta - delta_hat|/A = |1 - G|`` (DOB: ``w / sqrt(w^2 + gamma^2)``)."""
     s = 2j * math.pi * np.asarray(freq_hz, dtype=float)
     g = estimate_transfer(kind, s, **obs)
@@ -142,8 +142,8 @@ def continuous_response(kind: str, freq_hz, m: float, kp: float, kd: float, **ob
 
 def _observer_matrices(kind: str, m: float, dt: float, gamma: float, eso_bandwidth: float):
     """The observer as a discrete LTI system ``x+ = A x + B [tau, e']``,
-    ``delta_hat = C x + D [tau, e']`` (built from the implementation in wmr.observers)."""
-    from wmr import observers as O
+    ``delta_hat = C x + D [tau, e']`` (built from the implementation in wmr.control.observers)."""
+    from wmr.control import observers as O
 
     if kind == "none":
         return np.zeros((1, 1)), np.zeros((1, 2)), np.zeros((1, 1)), np.zeros((1, 2))

@@ -21,7 +21,7 @@ Definitions (also in docs/paper.md "Reproducing the paper"):
 
 Beside these numbers, metrics.json holds two records of whether the controller could work
 (:func:`checks`): ``predicted``, the sampled loop's stability from its gains before the run
-(:mod:`wmr.stability`, kept in the trace's metadata), and ``command_saturation``
+(:mod:`wmr.analysis.stability`, kept in the trace's metadata), and ``command_saturation``
 (:func:`command_saturation`): how far past the actuator's limit the controller asked for
 torque. A command is *flagged* when on more than :data:`FLAG_FRACTION` of the samples some
 wheel's exceeds :data:`FLAG_RATIO` times the limit.
@@ -146,7 +146,7 @@ def command_saturation(trace: Trace) -> dict | None:
 
 def checks(trace: Trace) -> dict:
     """metrics.json's records of whether the controller could work: ``predicted`` (the
-    metadata's, :mod:`wmr.stability`; absent for a controller or observer that cannot be
+    metadata's, :mod:`wmr.analysis.stability`; absent for a controller or observer that cannot be
     analysed) and ``command_saturation`` (absent without a torque limit)."""
     out = {}
     if "predicted" in trace.meta:

@@ -11,7 +11,7 @@ A plug-in that cannot be imported, does not fit its protocol or rejects its para
 the controller is built (before the first step). During a run, an observer or tracking-law
 plug-in that raises or returns anything but finite numbers is one too (:class:`Checked`); the
 loop checks a controller's torques itself (:mod:`wmr.loop`), with the same test of what a
-number is (:func:`real`). Those value checks live in :mod:`wmr.plugin_values` and are
+number is (:func:`real`). Those value checks live in :mod:`wmr.control.plugin_values` and are
 importable from here as well (:data:`FAULTS`, :data:`RETURNS`, :class:`Checked`,
 :func:`real`, :func:`numbers`).
 
@@ -30,11 +30,9 @@ import sys
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 
-from wmr.errors import ConfigError, PluginError
-
-# the value checks of plug-in calls (wmr.plugin_values); FAULTS, RETURNS, Checked, real and
+# the value checks of plug-in calls (wmr.control.plugin_values); FAULTS, RETURNS, Checked, real and
 # numbers are documented names of this module too (wmr.loop imports FAULTS from here)
-from wmr.plugin_values import (  # noqa: F401  (re-exported: real, numbers)
+from wmr.control.plugin_values import (  # noqa: F401  (re-exported: real, numbers)
     FAULTS,
     RETURNS,
     Checked,
@@ -42,6 +40,7 @@ from wmr.plugin_values import (  # noqa: F401  (re-exported: real, numbers)
     numbers,
     real,
 )
+from wmr.errors import ConfigError, PluginError
 
 #: ``package.module:ClassName`` (the class may be nested: ``module:Outer.Inner``).
 PLUGIN_SPEC = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*(\.[A-Za-z_]\w*)*$")

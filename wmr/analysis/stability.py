@@ -1,6 +1,6 @@
 """Will the built-in controller's loop work? The sampled closed loop's state matrix, per channel.
 
-Each channel of the paper controller (eq. 22, :mod:`wmr.paper_controller`) on the reduced
+Each channel of the paper controller (eq. 22, :mod:`wmr.control.paper_controller`) on the reduced
 model is a linear sampled-data loop as long as no torque limit binds: with ``e' = v - v_d``
 [m/s or rad/s], its trapezoidal integral ``e`` [m or rad], the observer's state ``x`` and
 ``g`` the plant's velocity gain per step (below), control step k does
@@ -11,7 +11,7 @@ model is a linear sampled-data loop as long as no torque limit binds: with ``e' 
     x_{k+1}    = A x_k + B_tau tau_k + B_e e'_k      (the observer's exact discretization)
 
 with the observer ``(A, B, C, D)`` built from its implementation by
-:func:`wmr.analysis._observer_matrices` (none: no state; dob: ``xi``; tde: the previous
+:func:`wmr.analysis.responses._observer_matrices` (none: no state; dob: ``xi``; tde: the previous
 ``tau`` and ``e'``; eso: ``z1, z2``), all of them on the *nominal* inertia the controller was
 given. So ``s_{k+1} = Phi s_k`` for ``s = [e', e, x]`` (:func:`state_matrix`). The reference,
 the disturbance and measurement noise enter as inputs: they cannot change ``Phi``. With
@@ -108,7 +108,7 @@ def state_matrix(
             ``[..., tau_{k-1}, ..., tau_{k-K}]``, and the plant's input column moves to the
             oldest of them.
     """
-    from wmr.analysis import _observer_matrices
+    from wmr.analysis.responses import _observer_matrices
 
     if observer == "none":  # _observer_matrices' placeholder state (always 0) is left out
         a_o, b_o, c_o, d_o = np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)), np.zeros((1, 2))
@@ -221,7 +221,7 @@ class Prediction:
 
     def warning(self) -> str | None:
         """The one line said before a run that is not predicted stable (None when it is)."""
-        from wmr.report import fmt
+        from wmr.outputs.report import fmt
 
         parts, said = [], None
         for ch, rho, v in zip(CHANNELS, self.spectral_radius, self.verdicts, strict=True):
@@ -245,11 +245,11 @@ class Prediction:
 
 def predict(scenario, nominal, true=None, actuator=None) -> Prediction | None:
     """The :class:`Prediction` of ``scenario``'s paper controller built on the ``nominal``
-    :class:`~wmr.params.RobotParams` (its ``m_v``, ``m_w``) driving the ``true`` robot (default:
+    :class:`~wmr.scenario.params.RobotParams` (its ``m_v``, ``m_w``) driving the ``true`` robot (default:
     the nominal one, as today's plants are) through ``actuator`` (an
     :class:`~wmr.actuators.ActuatorSpec`; default: the scenario's). None when it cannot be
     analysed: a plug-in controller or observer (no matrix to build)."""
-    from wmr.observers import OBSERVERS
+    from wmr.control.observers import OBSERVERS
 
     sc = scenario
     kind = sc.observer.kind

@@ -3,13 +3,13 @@
 A run directory holds::
 
     trace.npz       Trace.save (signals + metadata)
-    metrics.json    {"scenario", "plant", "mode", "status", <wmr.metrics.compute(trace)>}; no
+    metrics.json    {"scenario", "plant", "mode", "status", <wmr.analysis.metrics.compute(trace)>}; no
                     wall time, so reruns compare equal byte for byte. "status" is "completed",
                     or "diverged" with "diverged_at" [s], "diverged_step" and "cause"
                     (metrics of the finite partial trace). A metric that is not finite is
                     left out and named in "undefined": never a silent null. Then whether the
-                    controller could work (wmr.metrics.checks): "predicted" (the sampled loop's
-                    stability, wmr.stability) and "command_saturation".
+                    controller could work (wmr.analysis.metrics.checks): "predicted" (the sampled loop's
+                    stability, wmr.analysis.stability) and "command_saturation".
     scenario.toml   wmr.scenario.dumps of the resolved scenario (overrides applied)
     *.png           wmr.plots.run_figures
 
@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import json
 import math
-import os  # noqa: F401  (tests patch report.os / report.tempfile: the calls are in wmr.outdir)
+import os  # noqa: F401  (tests patch report.os / report.tempfile: the calls are in wmr.outputs.outdir)
 import tempfile  # noqa: F401
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,10 +29,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from wmr import metrics as M
+from wmr.analysis import metrics as M
 from wmr.errors import ConfigError, one_line  # noqa: F401  (one_line: re-exported)
-from wmr.outdir import COMMITTED, OutputDir, check_output, stale_partials  # noqa: F401
-from wmr.pathnames import default_out, display_path, is_fs_error, safe_name  # noqa: F401
+from wmr.outputs.outdir import COMMITTED, OutputDir, check_output, stale_partials  # noqa: F401
+from wmr.outputs.pathnames import default_out, display_path, is_fs_error, safe_name  # noqa: F401
 from wmr.trace import Trace
 
 if TYPE_CHECKING:
@@ -74,10 +74,10 @@ COLUMN_UNITS = {
 
 
 def resolve_scenario(spec: str | Path) -> S.Scenario:
-    """A named scenario (:func:`wmr.presets.catalog`: the presets and the study scenarios) or
+    """A named scenario (:func:`wmr.scenario.presets.catalog`: the presets and the study scenarios) or
     the path of a TOML file -> Scenario; ConfigError listing the names otherwise."""
-    from wmr import presets
     from wmr import scenario as S
+    from wmr.scenario import presets
 
     named = presets.catalog()
     spec = str(spec)
@@ -105,9 +105,9 @@ def parse_positive(text: str | None, name: str = "duration") -> float | None:
     return V.positive(name, value)
 
 
-# --- output directories (wmr.outdir) ---------------------------------------------------------
+# --- output directories (wmr.outputs.outdir) ---------------------------------------------------------
 # check_output, OutputDir, safe_name, default_out, display_path, stale_partials live in
-# wmr.outdir and are re-exported here, where the commands have always found them.
+# wmr.outputs.outdir and are re-exported here, where the commands have always found them.
 
 # --- one run ----------------------------------------------------------------------------------
 
@@ -142,7 +142,7 @@ def json_clean(obj):
 
 
 def metrics_record(scenario: S.Scenario, plant: str, trace: Trace | None, diverged=None) -> dict:
-    """The content of metrics.json: identification, status, then :func:`wmr.metrics.compute`.
+    """The content of metrics.json: identification, status, then :func:`wmr.analysis.metrics.compute`.
 
     ``diverged``: the run's :class:`~wmr.errors.DivergedError` (its time, step and cause are
     recorded; ``trace`` is then the partial trace, or None when no sample was good). Metrics
@@ -263,7 +263,7 @@ def write_report(
     lines += [
         "## Metrics",
         "",
-        "Definitions in `wmr.metrics`: rms over the whole run (transient included); final_abs = "
+        "Definitions in `wmr.analysis.metrics`: rms over the whole run (transient included); final_abs = "
         "largest |value| over the final 5 % of the run; dob_error = delta - delta_hat; "
         "pos_error = hypot(x_e, y_e); final_abs_theta_e at the last sample. Position metrics "
         "apply to trajectory runs only.",

@@ -8,9 +8,9 @@ import json
 
 import numpy as np
 
-from wmr.controller_checks import metadata_error, name_of
+from wmr.control.checks import metadata_error, name_of
+from wmr.control.plugin_values import FAULTS
 from wmr.plants.base import Plant
-from wmr.plugin_values import FAULTS
 from wmr.scenario import Scenario
 from wmr.trace import Trace
 
@@ -66,7 +66,7 @@ def run_metadata(sc: Scenario, robot, actuator, n: int, ctrl: dict, plant_meta: 
     (``nominal``), the controller's ``ctrl``, the ``actuator``'s and the plant's own; for the
     paper controller (``ctrl`` its metadata) with a built-in observer, the stability of its
     sampled loop predicted from its gains, its nominal model and the true robot
-    (``predicted``, :mod:`wmr.stability`)."""
+    (``predicted``, :mod:`wmr.analysis.stability`)."""
     believed = sc.nominal.of(robot)
     nominal = {}
     if sc.nominal.active:
@@ -88,10 +88,10 @@ def run_metadata(sc: Scenario, robot, actuator, n: int, ctrl: dict, plant_meta: 
         **_limits(actuator),
         **plant_meta,
     }
-    # the built-in's metadata (wmr.paper_controller); predict() also wants the scenario's
+    # the built-in's metadata (wmr.control.paper_controller); predict() also wants the scenario's
     # controller.kind to be the built-in: a plug-in scenario is never analysed
     if isinstance(ctrl, dict) and ctrl.get("name") == "paper":
-        from wmr.stability import predict
+        from wmr.analysis.stability import predict
 
         prediction = predict(sc, believed, robot, actuator.spec)
         if prediction is not None:

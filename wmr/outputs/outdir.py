@@ -14,7 +14,7 @@ target ``NAME`` (:class:`OutputDir`) and renames it into place only when it is c
   killed (SIGKILL, a power cut): :func:`stale_partials`. The next run into that place names
   them in its error, and ``--force`` removes them after its own output is in place.
 * **Signals.** Creating, cleaning up and committing run inside
-  :func:`wmr.interrupts.deferred`: SIGINT, SIGTERM or SIGHUP cannot stop them half-way.
+  :func:`wmr.outputs.interrupts.deferred`: SIGINT, SIGTERM or SIGHUP cannot stop them half-way.
 * **File-system faults** (no space, quota, read-only, name too long, I/O error), at any point,
   are a one-line ConfigError naming the path (exit status 2), with the disk as it was.
 """
@@ -28,9 +28,9 @@ import tempfile
 from pathlib import Path
 
 from wmr import _validate as V
-from wmr import interrupts
 from wmr.errors import ConfigError, OutputExistsError
-from wmr.pathnames import display_path, is_fs_error
+from wmr.outputs import interrupts
+from wmr.outputs.pathnames import display_path, is_fs_error
 
 try:
     import fcntl

@@ -1,8 +1,8 @@
 """Trajectory references beyond the circle in closed form: a figure-eight and a sine
-(``[reference] kind = ...``); the spline and CSV references are :mod:`wmr.spline_paths`.
+(``[reference] kind = ...``); the spline and CSV references are :mod:`wmr.scenario.spline_paths`.
 
 
-Every trajectory reference (the circle of :mod:`wmr.references` included) offers
+Every trajectory reference (the circle of :mod:`wmr.scenario.references` included) offers
 
 * ``state(t) -> (x_r, y_r, theta_r, v_r, omega_r, v_r', omega_r')`` [m, m, rad, m/s, rad/s,
   m/s^2, rad/s^2]: the reference robot and the exact derivatives of its speeds;

@@ -17,7 +17,7 @@ import numpy as np
 
 from wmr import _validate as V
 from wmr.errors import ConfigError
-from wmr.params import CHANNELS
+from wmr.scenario.params import CHANNELS
 
 KINDS = ("sinusoid", "constant", "step", "ramp", "random")
 MAX_COMPONENTS = 1024

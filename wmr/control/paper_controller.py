@@ -17,7 +17,7 @@ and "Trajectory tracking"):
 
 ``anti_windup = "none"`` is eq. 22 exactly: the observer is fed the *commanded* torque (the
 actuator clips each wheel on its own). ``"conditional"`` and ``"back-calculation"`` are the
-saturation-aware variants of :mod:`wmr.anti_windup`: the controller fits its wheel torques
+saturation-aware variants of :mod:`wmr.control.anti_windup`: the controller fits its wheel torques
 into the actuator's range at the measured wheel speeds, feeds the observer the torque applied
 and keeps the integral state from winding up; they also record eq. 22's wheel torques before
 the limit (``tau_r_demand``, ``tau_l_demand``).
@@ -30,10 +30,10 @@ from __future__ import annotations
 
 from wmr.api import Controller, Measurement
 from wmr.baselines import BASELINES
-from wmr.controllers import make_law
-from wmr.observers import fused_step, make_observer
-from wmr.params import CONTROLLER_KINDS, RobotParams, check_anti_windup
-from wmr.plugins import Registry, thaw
+from wmr.control.laws import make_law
+from wmr.control.observers import fused_step, make_observer
+from wmr.control.plugins import Registry, thaw
+from wmr.scenario.params import CONTROLLER_KINDS, RobotParams, check_anti_windup
 
 SIGNALS = (
     "v_ref",
@@ -66,7 +66,7 @@ class PaperController(Controller):
         check_anti_windup(scenario.controller, scenario.observer.kind)
         self.aware = scenario.controller.aware
         if self.aware:
-            from wmr.anti_windup import DEMAND_SIGNALS
+            from wmr.control.anti_windup import DEMAND_SIGNALS
 
             self.signals = SIGNALS + DEMAND_SIGNALS
         self.scenario = scenario
@@ -107,11 +107,11 @@ class PaperController(Controller):
             raise ConfigError(
                 f"controller: the paper controller was built for a {self.mode} "
                 f"scenario at control_dt = {self.dt} s, not for this {m.mode} "
-                f"run at {m.dt} s (wmr.paper_controller.make_controller)"
+                f"run at {m.dt} s (wmr.control.paper_controller.make_controller)"
             )
         self.reset_count += 1
         if self.aware:
-            from wmr import anti_windup
+            from wmr.control import anti_windup
 
             self.compute, self.record = anti_windup.build(self, m, self._arrays)
             return

@@ -1,7 +1,7 @@
 """Ideal model versus contact physics: one scenario on both plants, side by side.
 
 :func:`compare` runs a scenario on the ideal plant and on the MuJoCo plant and returns both
-traces, the metrics of each (:func:`wmr.metrics.compute` plus the effective-disturbance metrics
+traces, the metrics of each (:func:`wmr.analysis.metrics.compute` plus the effective-disturbance metrics
 below) and their difference. :func:`write` puts a comparison on disk::
 
     report.md          the actuator both plants used, the metrics table per plant and their
@@ -15,7 +15,7 @@ below) and their difference. :func:`write` puts a comparison on disk::
 ``d + m v_d'``; the observers, however, see everything the nominal model ``m e'' = tau - delta``
 does not explain (slope gravity, rolling and contact friction, payload inertia, tyre compliance,
 motor clipping). The comparison therefore scores both plants against the *effective* lumped
-disturbance ``dbar_k = tau_k - m (e'_{k+1} - e'_k) / dt`` (:func:`wmr.analysis.
+disturbance ``dbar_k = tau_k - m (e'_{k+1} - e'_k) / dt`` (:func:`wmr.analysis.responses.
 effective_disturbance`, with the applied, clipped torque): the ``*_eff_*`` metrics. On the ideal
 plant ``dbar`` is the step-mean of the true delta.
 
@@ -41,9 +41,9 @@ from pathlib import Path
 
 import numpy as np
 
-from wmr import analysis as A
-from wmr import metrics as M
-from wmr.report import fmt, json_clean, md_table
+from wmr.analysis import metrics as M
+from wmr.analysis import responses as A
+from wmr.outputs.report import fmt, json_clean, md_table
 from wmr.scenario import Scenario
 from wmr.trace import Trace
 
@@ -199,7 +199,7 @@ def from_traces(scenario: Scenario, traces: dict[str, Trace]) -> Comparison:
 
 def metrics_table(c: Comparison) -> list[str]:
     """``| metric | unit | ideal | mujoco | mujoco - ideal |``, one row per metric of either
-    plant (blank where a plant lacks it; numbers by :func:`wmr.report.fmt`)."""
+    plant (blank where a plant lacks it; numbers by :func:`wmr.outputs.report.fmt`)."""
     keys = list(dict.fromkeys([*c.metrics["ideal"], *c.metrics["mujoco"]]))
     rows = [
         [k, _unit(k)]
@@ -256,7 +256,7 @@ observer estimates too (and, for an observer fed the commanded torque, any motor
 Both plants are therefore also scored against the *effective* lumped disturbance, measured
 from the trace by the exact per-step identity `dbar_k = tau_k - m (e'_{k+1} - e'_k) / dt` with
 the torque actually applied (the command clipped by the motors, on both plants;
-`wmr.analysis.effective_disturbance`): the `*_eff_*` metrics and the dashed curves of
+`wmr.analysis.responses.effective_disturbance`): the `*_eff_*` metrics and the dashed curves of
 observer.png. On the ideal plant dbar is the step-mean of the true delta (with a DC motor, also
 the back-EMF's change of the torque within the step: the applied torque is that at its start).
 """
@@ -293,8 +293,8 @@ def write_report(path: Path, c: Comparison, figures: dict[str, str]) -> None:
         "",
         "## Metrics",
         "",
-        "Definitions: `wmr.metrics` (rms over the whole run, ss_ = final 20 %, final_abs = "
-        "largest |value| over the final 5 %), `wmr.compare.effective_metrics`.",
+        "Definitions: `wmr.analysis.metrics` (rms over the whole run, ss_ = final 20 %, final_abs = "
+        "largest |value| over the final 5 %), `wmr.analysis.compare.effective_metrics`.",
         "",
         *metrics_table(c),
         "",

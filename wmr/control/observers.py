@@ -24,9 +24,9 @@ from scipy.linalg import expm
 
 from wmr import _validate as V
 from wmr.api import Observer
+from wmr.control.plugins import Registry, channel_params, thaw
 from wmr.errors import ConfigError
-from wmr.params import ObserverParams
-from wmr.plugins import Registry, channel_params, thaw
+from wmr.scenario.params import ObserverParams
 
 
 class NoObserver(Observer):

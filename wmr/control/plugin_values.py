@@ -3,9 +3,9 @@ a plug-in may return as a number (:func:`real`, :func:`numbers`), and the checke
 plug-in instance (:class:`Checked`) that turns a fault or a return that is not finite numbers
 into a :class:`~wmr.errors.PluginError` naming the field, the plug-in and the method.
 
-The registries (:mod:`wmr.plugins`) build plug-ins wrapped in :class:`Checked`; the loop checks
-a controller's torques itself (:mod:`wmr.loop`, :mod:`wmr.controller_checks`), with the same
-test of what a number is. Nothing here imports :mod:`wmr.plugins` (which imports this).
+The registries (:mod:`wmr.control.plugins`) build plug-ins wrapped in :class:`Checked`; the loop checks
+a controller's torques itself (:mod:`wmr.loop`, :mod:`wmr.control.checks`), with the same
+test of what a number is. Nothing here imports :mod:`wmr.control.plugins` (which imports this).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from wmr.errors import PluginError, WmrError, one_line
 
 #: What a call of user code may raise that ends it as a PluginError: any exception, and
 #: SystemExit (``sys.exit()`` in a plug-in is a fault of the plug-in, not the end of wmr).
-#: Not KeyboardInterrupt: Ctrl-C and the signals of :mod:`wmr.interrupts` (an Interrupted is
+#: Not KeyboardInterrupt: Ctrl-C and the signals of :mod:`wmr.outputs.interrupts` (an Interrupted is
 #: one) must reach the command's interrupt handling, whichever code was running. Not
 #: GeneratorExit: it is Python's protocol for closing a generator, not a failure nor a request
 #: to exit; the loop is itself a generator (:func:`wmr.loop.steps`) that the environments and

@@ -12,14 +12,14 @@ import math
 from dataclasses import replace
 
 from wmr.actuators import DC_MOTOR, ActuatorSpec
-from wmr.disturbances import Sinusoid
 from wmr.errors import ConfigError
-from wmr.params import SATURATION_AWARE, Gains, ObserverParams, TrackingParams
-from wmr.paths import LemniscateReference, SineReference
-from wmr.references import CircleReference, VelocityReference
 from wmr.scenario import InitialState, Scenario
-from wmr.spline_paths import SplineReference
-from wmr.tuning import TUNED_GAINS, TUNED_OBSERVER
+from wmr.scenario.disturbances import Sinusoid
+from wmr.scenario.params import SATURATION_AWARE, Gains, ObserverParams, TrackingParams
+from wmr.scenario.paths import LemniscateReference, SineReference
+from wmr.scenario.references import CircleReference, VelocityReference
+from wmr.scenario.spline_paths import SplineReference
+from wmr.scenario.tuning import TUNED_GAINS, TUNED_OBSERVER
 
 # d_v = 0.1 sin(40 pi t) [N], d_w = 0.15 cos(20 pi t) [N m] (paper Section 4.2).
 PAPER_DISTURBANCE = (
@@ -41,7 +41,7 @@ PAPER_ACTUATOR = ActuatorSpec(kind="torque", torque_limit=math.inf)
 # that loses its grip would otherwise spin up to thousands of rad/s.
 ROBOT_ACTUATOR = ActuatorSpec(kind="torque", torque_limit=1.5)
 ROBOT_DC_MOTOR = DC_MOTOR
-# The tuned presets run the saturation-aware controller (wmr.anti_windup): bit-identical to
+# The tuned presets run the saturation-aware controller (wmr.control.anti_windup): bit-identical to
 # eq. 22 while no wheel torque is limited, and it survives the motors clipping
 # (docs/actuators.md). The paper presets keep eq. 22 exactly (anti_windup = "none").
 TUNED_CONTROLLER = SATURATION_AWARE
@@ -50,7 +50,7 @@ TUNED_CONTROLLER = SATURATION_AWARE
 # log(1 + x_e^2 + y_e^2) like th_e^2 in V3 (eq. 36).
 PAPER_RHO = (1.0, 1.0, 1.0)
 
-# The tuned presets' gains and observer, TUNED_GAINS and TUNED_OBSERVER, are in wmr.tuning (the
+# The tuned presets' gains and observer, TUNED_GAINS and TUNED_OBSERVER, are in wmr.scenario.tuning (the
 # studies share them) and re-exported here.
 
 
@@ -116,7 +116,7 @@ def _tuned(base: Scenario, name: str, **changes) -> Scenario:
     )
 
 
-# The references beyond the circle (wmr.paths) at walking pace, so that the 1.5 N m motors
+# The references beyond the circle (wmr.scenario.paths) at walking pace, so that the 1.5 N m motors
 # never clip: path speeds up to 0.6 m/s (lemniscate), 0.87 m/s (sine), 1 m/s (spline).
 # rho1 = 0.5 m/s bounds the x_e correction to about the path speed; rho2, rho3 as the circle's.
 PATH_RHO = (0.5, 1.0, 1.0)
@@ -190,7 +190,7 @@ def _build() -> dict[str, Scenario]:
 PRESETS: dict[str, Scenario] = _build()
 PAPER_PRESETS = ("paper-velocity", "paper-ramp", "paper-circle")
 TUNED_PRESETS = ("tuned-velocity", "tuned-ramp", "tuned-circle")
-#: The tracking presets along the references of wmr.paths (tuned, 1.5 N m motors).
+#: The tracking presets along the references of wmr.scenario.paths (tuned, 1.5 N m motors).
 PATH_PRESETS = ("tuned-lemniscate", "tuned-sine", "tuned-spline")
 
 
