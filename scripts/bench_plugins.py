@@ -8,7 +8,8 @@ path, on both plants, all measured in the same run (interleaved, best of N).
   wheel speeds (the kind of class a user writes first);
 * ``paper_type2``: the paper's controller with the plug-in observer of
   ``examples/type2_dob.py`` (built through the registry, so wrapped in
-  :class:`wmr.control.plugin_values.Checked`), beside ``paper`` with the built-in DOB on the same scenario.
+  :class:`wmr.control.plugin_values.Checked`), beside ``paper`` with the built-in DOB on the same
+  scenario.
 
 Reported per plant: microseconds per control step of each, and each controller's own cost
 (its time minus ``zero``'s).

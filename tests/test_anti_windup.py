@@ -1,6 +1,6 @@
-"""The saturation-aware paper controller (:mod:`wmr.control.anti_windup`) driven step by step, without a
-plant (the harness of tests/test_paper_controller.py: dyadic robot, gains and period, so most
-closed forms below hold exactly).
+"""The saturation-aware paper controller (:mod:`wmr.control.anti_windup`) driven step by step,
+without a plant (the harness of tests/test_paper_controller.py: dyadic robot, gains and period, so
+most closed forms below hold exactly).
 
 The actuator is applied by hand: ``tau_*_applied`` of the next measurement is what the
 actuator's ``drive`` delivers for the command (or any torque a test wants the plant to have

@@ -419,7 +419,7 @@ def test_the_readme_batch_example_runs_as_written(capsys):
     assert sorted(res.traces) == [0] and res.traces[0].equal(loop.run(ns["runs"][0], "mujoco"))
 
 
-# --- the saturation-aware controller (wmr.control.anti_windup) in the batch --------------------------
+# --- the saturation-aware controller (wmr.control.anti_windup) in the batch -----------------------
 
 AWARE = ["conditional", "back-calculation"]
 

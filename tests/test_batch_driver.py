@@ -1,7 +1,7 @@
 """wmr.batch.driver (wmr.batch.run): runs with different parameters stepped together, each its
 single run (wmr.loop.run): kept traces bit for bit (velocity mode, and on MuJoCo) or to 1e-12
-(trajectory mode on the ideal plant: NumPy's arctan), every run's metrics wmr.analysis.metrics of its
-single run's trace; diverged and failed runs recorded as their single runs end, the others
+(trajectory mode on the ideal plant: NumPy's arctan), every run's metrics wmr.analysis.metrics of
+its single run's trace; diverged and failed runs recorded as their single runs end, the others
 unaffected; the per-run path (a plug-in, a DC motor) its single runs; results in the order
 given; progress in run-steps; bad arguments a one-line ConfigError naming the field."""
 

@@ -1,10 +1,10 @@
 """wmr.batch.signals: the disturbances of N runs on arrays of N.
 
-Each run's ``d, F1, F2`` equal its single run's (:meth:`wmr.scenario.disturbances.ChannelSignal.eval`
-of its own specs) bit for bit: the same terms, summed in the same order with the same
-operations, for batches whose runs differ in every number a batch may vary (amplitudes,
-frequencies, phases, switching times, with and without an end), at times before, exactly
-at and after every switching instant; the structure (:func:`layout`) and its words
+Each run's ``d, F1, F2`` equal its single run's
+(:meth:`wmr.scenario.disturbances.ChannelSignal.eval` of its own specs) bit for bit: the same terms,
+summed in the same order with the same operations, for batches whose runs differ in every number a
+batch may vary (amplitudes, frequencies, phases, switching times, with and without an end), at times
+before, exactly at and after every switching instant; the structure (:func:`layout`) and its words
 (:func:`describe`) are checked against what each spec is made of.
 """
 

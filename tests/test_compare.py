@@ -80,8 +80,8 @@ def test_compare_cli_writes_everything_and_json_matches_report(tmp_path, capsys)
     assert diff["max_pos_diff"] == float(np.max(np.hypot(tm["x"] - ti["x"], tm["y"] - ti["y"])))
     assert diff["max_abs_dv"] > 0.0  # two different plants: a zero would mean one trace twice
     md = (out / "report.md").read_text()
-    # The report prints every metric with wmr.outputs.report.fmt (4 significant digits) from the same
-    # numbers the JSON holds at full precision: formatting the JSON value must give the cell
+    # The report prints every metric with wmr.outputs.report.fmt (4 significant digits) from the
+    # same numbers the JSON holds at full precision: formatting the JSON value must give the cell
     # exactly.
     table = _table(md, "metric")
     keys = set(data["ideal"]) | set(data["mujoco"])

@@ -10,8 +10,8 @@ calls it, and one whose return is read as a number but is none.
   the loop API, the batch, a sweep's worker and the environments it is a PluginError; Ctrl-C
   (KeyboardInterrupt) and GeneratorExit are not caught (wmr.control.plugin_values.FAULTS).
 * An observer's estimate, a law's commands and a controller's torques are held to one test
-  of what a number is (wmr.control.plugin_values.real): ``'0.25'``, bytes, a bool, None, a complex, a numpy
-  string, bool or complex, an array are refused the same way; ints, floats, numpy integers
+  of what a number is (wmr.control.plugin_values.real): ``'0.25'``, bytes, a bool, None, a complex,
+  a numpy string, bool or complex, an array are refused the same way; ints, floats, numpy integers
   and floats and Fractions are numbers, and give the run a float 0.0 gives, bit for bit.
 
 Each plug-in is a module written to tmp_path under a name of its own, driven through
@@ -396,7 +396,8 @@ def test_through_the_loop_api_it_is_a_plugin_error_before_a_bad_step(tmp_path, p
 
 def test_ctrl_c_in_a_plugin_still_interrupts_the_command(tmp_path, capsys):
     """A SIGINT that arrives while the plug-in runs (it signals itself) is the command's
-    interruption (wmr.outputs.interrupts), not a plug-in error: exit 130, its line, nothing written."""
+    interruption (wmr.outputs.interrupts), not a plug-in error: exit 130, its line, nothing
+    written."""
     toml, _ = _case(tmp_path / "case", "obs.estimate", "os.kill(os.getpid(), signal.SIGINT)")
     parent = tmp_path / "results"
     parent.mkdir()
@@ -419,8 +420,9 @@ def test_a_keyboardinterrupt_raised_in_a_plugin_is_the_commands_interruption(tmp
 @pytest.mark.parametrize("place", ["import", "Ctl.__init__", "obs.estimate", "compute"])
 def test_keyboardinterrupt_and_generatorexit_pass_through_unchanged(tmp_path, exc, place):
     """FAULTS is Exception and SystemExit, nothing more: KeyboardInterrupt must reach the
-    interrupt handling, GeneratorExit is the generators' closing protocol (wmr.control.plugin_values.FAULTS
-    says why); the loop API lets both through as they were raised."""
+    interrupt handling, GeneratorExit is the generators' closing protocol
+    (wmr.control.plugin_values.FAULTS says why); the loop API lets both through as they were
+    raised."""
     assert FAULTS == (Exception, SystemExit)  # noqa: SIM300  (the value under test first)
     toml, _ = _case(tmp_path, place, f"raise {exc}('by hand')")
     with pytest.raises(BaseException) as info:
@@ -691,8 +693,8 @@ GOOD = [(3, 3.0), (np.float32(0.5), 0.5), (np.int8(-2), -2.0), (Fraction(1, 4), 
 
 @pytest.mark.parametrize("bad", BAD, ids=repr)
 def test_one_validator_refuses_for_every_seam(bad):
-    """wmr.control.plugin_values.real is the test of a number for the controller's torques, an observer's
-    estimate and a law's commands: what it refuses, all three refuse."""
+    """wmr.control.plugin_values.real is the test of a number for the controller's torques, an
+    observer's estimate and a law's commands: what it refuses, all three refuse."""
     with pytest.raises(TypeError):
         real(bad)
     with pytest.raises(PluginError, match="expected a number$"):

@@ -1,6 +1,6 @@
-"""wmr.analysis.metrics: each metric against its definition (the module docstring) on synthetic traces
-whose values are known in closed form: the windows' exact lengths (ceil, at least one sample),
-which signals each metric needs, and what it is left out without."""
+"""wmr.analysis.metrics: each metric against its definition (the module docstring) on synthetic
+traces whose values are known in closed form: the windows' exact lengths (ceil, at least one
+sample), which signals each metric needs, and what it is left out without."""
 
 from __future__ import annotations
 

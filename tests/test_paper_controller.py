@@ -1,4 +1,5 @@
-"""The paper's controller (:mod:`wmr.control.paper_controller`) driven step by step, without a plant.
+"""The paper's controller (:mod:`wmr.control.paper_controller`) driven step by step, without a
+plant.
 
 The controller is fed hand-made measurements and its torques and recorded signals are checked
 against eq. 22 in closed form (docs/design.md "The velocity loop and its observer"): ``e' = v -

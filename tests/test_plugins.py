@@ -459,7 +459,7 @@ def test_a_trajectory_plugin_is_scored_on_the_pose_and_torques():
     assert set(plots.run_figures(tr)) == {"torques", "path", "position_errors", "heading_error"}
 
 
-# --- wmr.control.plugins in Python: importing, the protocol checks, the checked calls ---------------
+# --- wmr.control.plugins in Python: importing, the protocol checks, the checked calls -------------
 # Each test writes its plug-in modules under its own tmp_path with a fresh module name
 # (plug_module), so that no test sees another's module in sys.modules.
 

@@ -1,6 +1,6 @@
-"""The trajectory references beyond the circle (wmr.scenario.paths, issue 18 item 1): exact derivatives
-against finite differences, the unicycle constraint, the spline's speed profile and its limits,
-tracking on both plants, the TOML round trip and bad input through the CLI."""
+"""The trajectory references beyond the circle (wmr.scenario.paths, issue 18 item 1): exact
+derivatives against finite differences, the unicycle constraint, the spline's speed profile and its
+limits, tracking on both plants, the TOML round trip and bad input through the CLI."""
 
 from __future__ import annotations
 

@@ -451,7 +451,8 @@ PV = replace(presets.get("paper-velocity"), duration=20.0)  # control_dt 1 ms
         (
             {"mode": "trajectory"},
             "reference: mode 'trajectory' needs a trajectory reference "
-            "(kind circle, lemniscate, sine, spline, csv: wmr.scenario.references, wmr.scenario.paths)",
+            "(kind circle, lemniscate, sine, spline, csv: "
+            "wmr.scenario.references, wmr.scenario.paths)",
         ),
         ({"reference": CircleReference()}, "reference: mode 'velocity' needs a VelocityReference"),
         (

@@ -1,7 +1,7 @@
 """A controller that cannot work is said to, before and after the run (issue 20).
 
-Before: :mod:`wmr.analysis.stability`'s state matrix of the sampled loop against closed forms (a PD on
-the sampled double integrator has a characteristic polynomial written by hand; the matched DOB
+Before: :mod:`wmr.analysis.stability`'s state matrix of the sampled loop against closed forms (a PD
+on the sampled double integrator has a characteristic polynomial written by hand; the matched DOB
 and TDE add only their own, known eigenvalues), and its spectral radius against the loop
 itself: on the ideal plant without limit or disturbance, a gain just below the predicted bound
 decays and just above it grows, at the predicted rate, for every observer, a plant whose

@@ -1,7 +1,7 @@
 """The rejection and noise studies with real sensors (issue 16, item 3; wmr.studies.sensors):
 the sampled loop's response with an actuator or measurement delay of K steps (z^-K) is what the
-ideal plant does; the TDE's one-step-delay instability is predicted (wmr.analysis.stability) and shows
-in the runs; encoder quantization against the white count-error model and the constant-speed
+ideal plant does; the TDE's one-step-delay instability is predicted (wmr.analysis.stability) and
+shows in the runs; encoder quantization against the white count-error model and the constant-speed
 (Weyl) closed form."""
 
 from __future__ import annotations
@@ -77,9 +77,9 @@ def noise_rows():
 
 
 def test_tde_one_step_delay_is_predicted_unstable_and_the_run_saturates(noise_rows):
-    """wmr.analysis.stability with delay_steps=1: the TDE's loop leaves the unit circle (rho = 1.00056 on
-    v, computed) while the other observers keep theirs; the run with the study's noise grows
-    into the 1.5 N m limit (a part of the window saturated), the delay-free one never touches
+    """wmr.analysis.stability with delay_steps=1: the TDE's loop leaves the unit circle (rho =
+    1.00056 on v, computed) while the other observers keep theirs; the run with the study's noise
+    grows into the 1.5 N m limit (a part of the window saturated), the delay-free one never touches
     it, and the others follow the delayed prediction: rms torque within 15 % (the bound of
     tests/test_studies.py; 2 s of statistics here, measured < 1.5 %)."""
     for ch in ("v", "omega"):

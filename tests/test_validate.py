@@ -1,5 +1,6 @@
-"""The shared field checks (wmr._validate) and the validated parameter dataclasses (wmr.scenario.params):
-what each accepts, what it returns, and the exact one-line message that names the field."""
+"""The shared field checks (wmr._validate) and the validated parameter dataclasses
+(wmr.scenario.params): what each accepts, what it returns, and the exact one-line message that names
+the field."""
 
 from __future__ import annotations
 

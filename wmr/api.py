@@ -21,8 +21,8 @@ nor the plant's internals: only what a real robot's controller could measure.
 Observers (the disturbance estimate of one channel, docs/design.md "The velocity loop and its
 observer") and kinematic
 tracking laws (Section 5) are smaller seams of the paper's controller,
-:class:`wmr.control.paper_controller.PaperController`: a scenario names them as ``observer.kind`` and
-``controller.law``, either a built-in name or ``"package.module:ClassName"``
+:class:`wmr.control.paper_controller.PaperController`: a scenario names them as ``observer.kind``
+and ``controller.law``, either a built-in name or ``"package.module:ClassName"``
 (:mod:`wmr.control.plugins`). A whole controller can be named as ``controller.kind`` the same way.
 """
 

@@ -1,8 +1,8 @@
 """Ideal model versus contact physics: one scenario on both plants, side by side.
 
 :func:`compare` runs a scenario on the ideal plant and on the MuJoCo plant and returns both
-traces, the metrics of each (:func:`wmr.analysis.metrics.compute` plus the effective-disturbance metrics
-below) and their difference. :func:`write` puts a comparison on disk::
+traces, the metrics of each (:func:`wmr.analysis.metrics.compute` plus the effective-disturbance
+metrics below) and their difference. :func:`write` puts a comparison on disk::
 
     report.md          the actuator both plants used, the metrics table per plant and their
                        difference (commanded and applied torque apart); what delta means
@@ -293,8 +293,9 @@ def write_report(path: Path, c: Comparison, figures: dict[str, str]) -> None:
         "",
         "## Metrics",
         "",
-        "Definitions: `wmr.analysis.metrics` (rms over the whole run, ss_ = final 20 %, final_abs = "
-        "largest |value| over the final 5 %), `wmr.analysis.compare.effective_metrics`.",
+        "Definitions: `wmr.analysis.metrics` (rms over the whole run, ss_ = final 20 %, "
+        "final_abs = largest |value| over the final 5 %), "
+        "`wmr.analysis.compare.effective_metrics`.",
         "",
         *metrics_table(c),
         "",

@@ -245,8 +245,8 @@ class Prediction:
 
 def predict(scenario, nominal, true=None, actuator=None) -> Prediction | None:
     """The :class:`Prediction` of ``scenario``'s paper controller built on the ``nominal``
-    :class:`~wmr.scenario.params.RobotParams` (its ``m_v``, ``m_w``) driving the ``true`` robot (default:
-    the nominal one, as today's plants are) through ``actuator`` (an
+    :class:`~wmr.scenario.params.RobotParams` (its ``m_v``, ``m_w``) driving the ``true`` robot
+    (default: the nominal one, as today's plants are) through ``actuator`` (an
     :class:`~wmr.actuators.ActuatorSpec`; default: the scenario's). None when it cannot be
     analysed: a plug-in controller or observer (no matrix to build)."""
     from wmr.control.observers import OBSERVERS

@@ -1,6 +1,6 @@
 """Baseline controllers, built in beside the paper's (``controller.kind``): each a
-:class:`wmr.api.Controller` registered in :data:`wmr.control.paper_controller.CONTROLLERS`, usable by
-name from a scenario on both plants and in batches, and parameterized by
+:class:`wmr.api.Controller` registered in :data:`wmr.control.paper_controller.CONTROLLERS`, usable
+by name from a scenario on both plants and in batches, and parameterized by
 ``[controller.params]`` (validated by its frozen params dataclass).
 
 * ``"lqr"`` (:mod:`wmr.baselines.lqr`): discrete LQR on the channel error states;

@@ -4,8 +4,8 @@ Each channel's velocity loop is a first-order plant ``e'' = (tau - delta) / m`` 
 ``y = e' = v - v_d`` (``delta = d + m v_d'``, the total disturbance: the reference's rate is
 not fed forward, the observer finds it). The standard linear ADRC of such a plant is
 
-* the extended-state observer (ESO) of :class:`wmr.control.observers.ExtendedStateObserver` with both
-  poles at ``-w_o``: ``z1 -> e'``, ``z2 -> delta``, fed the channel force the actuators
+* the extended-state observer (ESO) of :class:`wmr.control.observers.ExtendedStateObserver` with
+  both poles at ``-w_o``: ``z1 -> e'``, ``z2 -> delta``, fed the channel force the actuators
   *applied* over the step (from ``tau_r_applied``, ``tau_l_applied``: nothing to wind up when
   a motor clips) and discretized exactly as there;
 * the control law ``tau = z2 - m w_c z1``: the estimate of ``delta`` cancelled and the

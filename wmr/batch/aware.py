@@ -1,8 +1,8 @@
 """The saturation-aware paper controller (``anti_windup = "conditional"`` or
 ``"back-calculation"``, either ``allocation``) on arrays of N runs, for the torque source.
 
-:mod:`wmr.control.anti_windup` computes one run with scalar branches; here every branch is computed for
-all runs and the run's own branch selected per element (``np.copyto(..., where=)``, ``add(...,
+:mod:`wmr.control.anti_windup` computes one run with scalar branches; here every branch is computed
+for all runs and the run's own branch selected per element (``np.copyto(..., where=)``, ``add(...,
 where=)``), with the same operations in the same order on the same floats, so each run equals
 its single run bit for bit wherever the paper controller of :class:`~wmr.batch.control.
 PaperBatch` does:
@@ -15,8 +15,8 @@ PaperBatch` does:
   (``scale`` runs; 1 for ``per-wheel`` runs), then the clip. It is applied to every run: an
   unlimited demand comes out of it unchanged (factor 1, exact, and no clip), which is the
   single run's unlimited command. The torque source's range ``[-L, L]`` (``L > 0``) always
-  contains zero, so :func:`~wmr.control.anti_windup.fit`'s excluded-wheel branch never applies; it is
-  kept as a constant mask all the same. A DC motor (a range that moves with the wheel speed)
+  contains zero, so :func:`~wmr.control.anti_windup.fit`'s excluded-wheel branch never applies; it
+  is kept as a constant mask all the same. A DC motor (a range that moves with the wheel speed)
   has no vectorized form here: its runs go per run (:func:`wmr.batch.control.vectorizable`).
 """
 

@@ -25,8 +25,8 @@ class BatchMeasurement:
 
     Attributes: as :class:`wmr.api.Measurement`, per run arrays of N [same units]; ``t`` [s],
     ``step``, ``dt`` [s] and ``mode`` are shared; ``robot`` is the tuple of the runs' nominal
-    :class:`~wmr.scenario.params.RobotParams`, ``actuator`` that of their actuators; ``n`` the number
-    of runs. Read during ``compute``; the arrays are reused at the next step.
+    :class:`~wmr.scenario.params.RobotParams`, ``actuator`` that of their actuators; ``n`` the
+    number of runs. Read during ``compute``; the arrays are reused at the next step.
     """
 
     __slots__ = MEASUREMENT_FIELDS + ("n",)
@@ -159,8 +159,9 @@ class VelocityReferences:
 
 
 class CircleReferences:
-    """The reference robots of eq. 31 of N runs (:meth:`wmr.scenario.references.CircleReference.pose`):
-    one reference shared by all runs is evaluated once per step as floats."""
+    """The reference robots of eq. 31 of N runs
+    (:meth:`wmr.scenario.references.CircleReference.pose`): one reference shared by all runs is
+    evaluated once per step as floats."""
 
     def __init__(self, scenarios, m: BatchMeasurement):
         refs = [sc.reference for sc in scenarios]

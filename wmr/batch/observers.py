@@ -1,9 +1,9 @@
 """The built-in disturbance observers on arrays of N runs (one channel each).
 
-Each is built from the single runs' own observer objects (:func:`wmr.control.observers.make_observer`:
-their validated parameters and discretization constants, computed once per run) and advances
-all runs with the same operations in the same order as :meth:`wmr.api.Observer.step`, into
-preallocated arrays:
+Each is built from the single runs' own observer objects
+(:func:`wmr.control.observers.make_observer`: their validated parameters and discretization
+constants, computed once per run) and advances all runs with the same operations in the same order
+as :meth:`wmr.api.Observer.step`, into preallocated arrays:
 
 * ``"dob"``: ``xi <- a xi + (1 - a) (tau + g m e'_prev)``, ``delta_hat = xi - g m e'``;
 * ``"tde"``: ``delta_hat = tau - (m / dt) (e' - e'_prev)`` (0 at the first sample);
@@ -152,7 +152,8 @@ def has_batch_form(kind: str) -> bool:
 
 def make_batch_observer(scenarios, robots, channel: int, dt: float):
     """The vectorized observer of channel ``channel`` (0 = v, 1 = omega) of the runs, built
-    from each run's own observer (:func:`wmr.control.observers.make_observer`) for its nominal robot."""
+    from each run's own observer (:func:`wmr.control.observers.make_observer`) for its nominal
+    robot."""
     kind = scenarios[0].observer.kind
     singles = []
     cache: dict = {}

@@ -21,8 +21,8 @@ class BatchResult:
             non-finite torque: see :class:`~wmr.errors.DivergedError`) or ``"failed"`` (a
             plug-in raised or misbehaved: :class:`~wmr.errors.PluginError`).
         error: One line per run (None when completed), e.g. ``"diverged at t = 1.2 s: ..."``.
-        metrics: :func:`wmr.analysis.metrics.compute` of each run's trace (of its finite partial trace
-            when diverged), finite values only; ``{}`` when failed or when no sample was good.
+        metrics: :func:`wmr.analysis.metrics.compute` of each run's trace (of its finite partial
+            trace when diverged), finite values only; ``{}`` when failed or when no sample was good.
         traces: Run index -> :class:`~wmr.trace.Trace`, for the runs kept (``keep_traces``).
         plant: ``"ideal"`` or ``"mujoco"``.
         engine: How the batch ran: ``"vectorized"`` (one loop over time on arrays of N) or
@@ -55,8 +55,8 @@ def finite_metrics(values: dict) -> dict:
 
 
 def trace_metrics(trace: Trace | None) -> dict:
-    """:func:`wmr.analysis.metrics.compute` of ``trace``, finite values only; ``{}`` for no trace or a
-    trace without the paper controller's signals (a plug-in controller's)."""
+    """:func:`wmr.analysis.metrics.compute` of ``trace``, finite values only; ``{}`` for no trace or
+    a trace without the paper controller's signals (a plug-in controller's)."""
     import numpy as np
 
     from wmr.analysis import metrics

@@ -1,7 +1,7 @@
 """The disturbances of N runs, evaluated on arrays of N: value and exact antiderivatives.
 
-The terms and formulas are those of :class:`wmr.scenario.disturbances.ChannelSignal` (each spec's own
-``terms()``), summed in the same order with the same operations, so a run's ``d, F1, F2``
+The terms and formulas are those of :class:`wmr.scenario.disturbances.ChannelSignal` (each spec's
+own ``terms()``), summed in the same order with the same operations, so a run's ``d, F1, F2``
 here equal its single run's: sinusoid terms ``A sin(w t + phi)`` first, then the switched
 polynomial terms ``c (t - t0)^deg`` of steps and ramps. A step or ramp without an ``end``
 gets a switch-off at ``t0 = inf`` (it never comes, and adds exact zeros), so it shares a
@@ -33,8 +33,8 @@ _INF = math.inf
 def channel_terms(specs: tuple, channel: str):
     """``(sines, polys)`` of one run's channel (``specs``: its disturbance tuple):
     ``((A, w, phi), ...)`` and ``((c, t0, deg), ...)``, in
-    :class:`~wmr.scenario.disturbances.ChannelSignal`'s order, with the never-reached switch-off of a
-    step or ramp without an end appended after its switch-on. Cached: a batch's runs mostly
+    :class:`~wmr.scenario.disturbances.ChannelSignal`'s order, with the never-reached switch-off of
+    a step or ramp without an end appended after its switch-on. Cached: a batch's runs mostly
     share their disturbances."""
     sines, polys = [], []
     for spec in specs:

@@ -71,8 +71,8 @@ def cmd_run(args) -> int:
 
 def warn_unstable(sc) -> None:
     """One stderr line before a run whose sampled loop is predicted not to be stable
-    (:mod:`wmr.analysis.stability`): a warning, not a refusal (users study unstable gains too). Nothing
-    for a plug-in controller or observer: there is no model of it to analyse."""
+    (:mod:`wmr.analysis.stability`): a warning, not a refusal (users study unstable gains too).
+    Nothing for a plug-in controller or observer: there is no model of it to analyse."""
     from wmr.analysis.stability import predict
     from wmr.cli.parser import PROG
     from wmr.plants import nominal_robot
@@ -85,8 +85,8 @@ def warn_unstable(sc) -> None:
 
 
 def _saturation_note(record: dict) -> str:
-    """The summary line's ending for a flagged command (:func:`wmr.analysis.metrics.command_saturation`),
-    else nothing."""
+    """The summary line's ending for a flagged command
+    (:func:`wmr.analysis.metrics.command_saturation`), else nothing."""
     from wmr.analysis import metrics as M
     from wmr.outputs import report as R
 

@@ -3,8 +3,8 @@ a plug-in may return as a number (:func:`real`, :func:`numbers`), and the checke
 plug-in instance (:class:`Checked`) that turns a fault or a return that is not finite numbers
 into a :class:`~wmr.errors.PluginError` naming the field, the plug-in and the method.
 
-The registries (:mod:`wmr.control.plugins`) build plug-ins wrapped in :class:`Checked`; the loop checks
-a controller's torques itself (:mod:`wmr.loop`, :mod:`wmr.control.checks`), with the same
+The registries (:mod:`wmr.control.plugins`) build plug-ins wrapped in :class:`Checked`; the loop
+checks a controller's torques itself (:mod:`wmr.loop`, :mod:`wmr.control.checks`), with the same
 test of what a number is. Nothing here imports :mod:`wmr.control.plugins` (which imports this).
 """
 

@@ -3,13 +3,13 @@
 A run directory holds::
 
     trace.npz       Trace.save (signals + metadata)
-    metrics.json    {"scenario", "plant", "mode", "status", <wmr.analysis.metrics.compute(trace)>}; no
-                    wall time, so reruns compare equal byte for byte. "status" is "completed",
+    metrics.json    {"scenario", "plant", "mode", "status", <wmr.analysis.metrics.compute(trace)>};
+                    no wall time, so reruns compare equal byte for byte. "status" is "completed",
                     or "diverged" with "diverged_at" [s], "diverged_step" and "cause"
                     (metrics of the finite partial trace). A metric that is not finite is
                     left out and named in "undefined": never a silent null. Then whether the
-                    controller could work (wmr.analysis.metrics.checks): "predicted" (the sampled loop's
-                    stability, wmr.analysis.stability) and "command_saturation".
+                    controller could work (wmr.analysis.metrics.checks): "predicted" (the sampled
+                    loop's stability, wmr.analysis.stability) and "command_saturation".
     scenario.toml   wmr.scenario.dumps of the resolved scenario (overrides applied)
     *.png           wmr.plots.run_figures
 
@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import json
 import math
-import os  # noqa: F401  (tests patch report.os / report.tempfile: the calls are in wmr.outputs.outdir)
+
+# tests patch report.os / report.tempfile: the calls are in wmr.outputs.outdir
+import os  # noqa: F401
 import tempfile  # noqa: F401
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -74,8 +76,8 @@ COLUMN_UNITS = {
 
 
 def resolve_scenario(spec: str | Path) -> S.Scenario:
-    """A named scenario (:func:`wmr.scenario.presets.catalog`: the presets and the study scenarios) or
-    the path of a TOML file -> Scenario; ConfigError listing the names otherwise."""
+    """A named scenario (:func:`wmr.scenario.presets.catalog`: the presets and the study scenarios)
+    or the path of a TOML file -> Scenario; ConfigError listing the names otherwise."""
     from wmr import scenario as S
     from wmr.scenario import presets
 
@@ -105,7 +107,7 @@ def parse_positive(text: str | None, name: str = "duration") -> float | None:
     return V.positive(name, value)
 
 
-# --- output directories (wmr.outputs.outdir) ---------------------------------------------------------
+# --- output directories (wmr.outputs.outdir) ------------------------------------------------------
 # check_output, OutputDir, safe_name, default_out, display_path, stale_partials live in
 # wmr.outputs.outdir and are re-exported here, where the commands have always found them.
 
@@ -142,7 +144,8 @@ def json_clean(obj):
 
 
 def metrics_record(scenario: S.Scenario, plant: str, trace: Trace | None, diverged=None) -> dict:
-    """The content of metrics.json: identification, status, then :func:`wmr.analysis.metrics.compute`.
+    """The content of metrics.json: identification, status, then
+    :func:`wmr.analysis.metrics.compute`.
 
     ``diverged``: the run's :class:`~wmr.errors.DivergedError` (its time, step and cause are
     recorded; ``trace`` is then the partial trace, or None when no sample was good). Metrics
@@ -263,8 +266,8 @@ def write_report(
     lines += [
         "## Metrics",
         "",
-        "Definitions in `wmr.analysis.metrics`: rms over the whole run (transient included); final_abs = "
-        "largest |value| over the final 5 % of the run; dob_error = delta - delta_hat; "
+        "Definitions in `wmr.analysis.metrics`: rms over the whole run (transient included); "
+        "final_abs = largest |value| over the final 5 % of the run; dob_error = delta - delta_hat; "
         "pos_error = hypot(x_e, y_e); final_abs_theta_e at the last sample. Position metrics "
         "apply to trajectory runs only.",
         "",

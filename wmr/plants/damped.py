@@ -3,8 +3,8 @@
 The ideal plant's channel with a DC motor whose voltage is held over the step
 (:mod:`wmr.actuators`): the back-EMF adds the damping ``b`` [N s/m or N m s/rad], ``F`` [N or
 N m] is the held voltage's force, ``d(t)`` the disturbance (sinusoids and switched polynomials
-of degree 0 and 1, :meth:`wmr.scenario.disturbances.Sinusoid.terms` etc.). With ``a = b / m`` and the
-step's start ``t_0``, over ``0 <= s <= h``:
+of degree 0 and 1, :meth:`wmr.scenario.disturbances.Sinusoid.terms` etc.). With ``a = b / m`` and
+the step's start ``t_0``, over ``0 <= s <= h``:
 
     x(h)          = E x_0 + phi_1 F / m - I_1 / m,        E = exp(-a h)
     integral(x)   = phi_1 x_0 + phi_2 F / m - I_2 / m

@@ -1,5 +1,5 @@
-"""Ideal vs MuJoCo comparison figures (wmr.analysis.compare): observer estimates against the effective
-disturbance, and the difference between the two plants."""
+"""Ideal vs MuJoCo comparison figures (wmr.analysis.compare): observer estimates against the
+effective disturbance, and the difference between the two plants."""
 
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ from wmr.trace import Trace
 
 def observer_compare(runs: Sequence[tuple[str, Trace, dict]], window: float = 0.5) -> Figure:
     """delta_hat of each run (solid) against its effective lumped disturbance (dashed, same
-    colour; :func:`wmr.analysis.responses.effective_disturbance`), per channel: whole run (left) and the
-    final ``window`` seconds (right). ``runs``: ``[(label, trace, {"v": dbar_v, "omega":
+    colour; :func:`wmr.analysis.responses.effective_disturbance`), per channel: whole run (left) and
+    the final ``window`` seconds (right). ``runs``: ``[(label, trace, {"v": dbar_v, "omega":
     dbar_w}), ...]``."""
     fig, ax = _figure(2, 2, width=10.5)
     rows = (

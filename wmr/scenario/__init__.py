@@ -22,8 +22,8 @@ Schema (docs/scenarios.md "Scenario files"); unknown keys are rejected by name:
     [arena]                        # MuJoCo only: floor_size; [arena.incline];
                                    #   [arena.low_friction_patch]
     [noise]                        # measurement noise std on v [m/s], omega [rad/s]; seed
-    [sensors]                      # wmr.scenario.sensors.SensorSpec: encoders, gyro, odometry, delay
-    [[event]]                      # kind = "payload", time [s], mass [kg]
+    [sensors]                      # wmr.scenario.sensors.SensorSpec: encoders, gyro, odometry,
+    delay [[event]]                      # kind = "payload", time [s], mass [kg]
 """
 
 from __future__ import annotations

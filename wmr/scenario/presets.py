@@ -50,8 +50,8 @@ TUNED_CONTROLLER = SATURATION_AWARE
 # log(1 + x_e^2 + y_e^2) like th_e^2 in V3 (eq. 36).
 PAPER_RHO = (1.0, 1.0, 1.0)
 
-# The tuned presets' gains and observer, TUNED_GAINS and TUNED_OBSERVER, are in wmr.scenario.tuning (the
-# studies share them) and re-exported here.
+# The tuned presets' gains and observer, TUNED_GAINS and TUNED_OBSERVER, are in wmr.scenario.tuning
+# (the studies share them) and re-exported here.
 
 
 def _paper_velocity() -> Scenario:

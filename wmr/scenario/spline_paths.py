@@ -1,6 +1,7 @@
 """Trajectory references through points: a natural cubic spline through waypoints driven
 under a speed profile (``kind = "spline"``), and a path read from a CSV file (``"csv"``).
-The protocol they offer, and the unicycle kinematics of a curve, are those of :mod:`wmr.scenario.paths`.
+The protocol they offer, and the unicycle kinematics of a curve, are those of
+:mod:`wmr.scenario.paths`.
 
 ``spline`` (and a CSV file of ``x, y`` columns) joins waypoints by a natural cubic spline (C2)
 and drives it under a speed profile: ``v <= v_max``, ``|v'| <= a_max`` and the lateral

@@ -2,15 +2,15 @@
 
 **Study scenarios** (:data:`STUDY_SCENARIOS`, usable wherever a preset is, e.g. ``wmr compare
 study-incline``): straight-line driving at ``v = 1 m/s`` with the tuned gains
-(:data:`wmr.scenario.tuning.TUNED_GAINS`, zeta = 0.7) and the DOB at gamma = 20 rad/s, each facing one
-disturbance of an unknown environment. The physical ones (incline, friction patch) exist only
+(:data:`wmr.scenario.tuning.TUNED_GAINS`, zeta = 0.7) and the DOB at gamma = 20 rad/s, each facing
+one disturbance of an unknown environment. The physical ones (incline, friction patch) exist only
 on the MuJoCo plant: on the ideal plant the same scenario runs on a flat, uniform floor.
 
 **Rejection study** (:func:`rejection_study`): for each observer kind and plant, straight-line
 motion (v_d = 1 m/s, omega_d = 0) with ``d_v = A_v sin(w t)``, ``d_w = A_w sin(w t)`` at
 log-spaced frequencies; the steady amplitudes of ``e'`` (velocity ripple) and of
-``dbar - delta_hat`` (estimation error, :func:`wmr.analysis.responses.effective_disturbance`) are measured
-by a least-squares sinusoid fit over an integer number of periods after the transient and
+``dbar - delta_hat`` (estimation error, :func:`wmr.analysis.responses.effective_disturbance`) are
+measured by a least-squares sinusoid fit over an integer number of periods after the transient and
 compared with the continuous analytic curves and the exact sampled-loop response
 (:mod:`wmr.analysis.responses`).
 

@@ -9,8 +9,8 @@ saturation-aware controller) with one channel's nominal inertia ``m_n = q m_true
 ``q`` = nominal/true, every observer kind, and the paper's disturbance (``d_v = 0.1 sin(40 pi
 t)`` N, ``d_w = 0.15 cos(20 pi t)`` N m) on or off. The controller is designed on what it
 believes: its gains are the tuned presets' design (``wn`` = 0.8 / 0.6 rad/s, ``zeta`` = 0.7:
-:data:`wmr.scenario.tuning.TUNED_GAINS`) placed on the *nominal* inertia (``kp = m_n wn^2``, ``kd = 2
-zeta wn m_n``), and its observer is built on ``m_n``. At ``q = 1`` every run is the preset
+:data:`wmr.scenario.tuning.TUNED_GAINS`) placed on the *nominal* inertia (``kp = m_n wn^2``, ``kd =
+2 zeta wn m_n``), and its observer is built on ``m_n``. At ``q = 1`` every run is the preset
 itself (with the observer kind swapped, and without the disturbance for "off").
 
 **The prediction** (:mod:`wmr.studies.mismatch_model`) is the channel's sampled closed loop

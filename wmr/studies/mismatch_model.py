@@ -12,8 +12,8 @@ step) and the trapezoidal integral ``e_{k+1} = e_k + dt/2 (e'_k + e'_{k+1})``::
 (the observer sees only the torque it commanded and the measured ``e'``: no disturbance
 enters it directly). From this:
 
-* the spectral radius ``rho`` of ``Phi`` (stable below 1, :func:`wmr.analysis.stability.verdict`), and
-  the ratios nominal/true where it crosses 1 (:func:`predicted_boundaries`);
+* the spectral radius ``rho`` of ``Phi`` (stable below 1, :func:`wmr.analysis.stability.verdict`),
+  and the ratios nominal/true where it crosses 1 (:func:`predicted_boundaries`);
 * the steady ripple: for ``d = A sin(w t + phi)`` the step-mean is ``dbar_k = Im(A e^{j(w t_k
   + phi)} (z - 1) / (j w dt))`` with ``z = e^{j w dt}``, so the amplitude of ``e'`` is ``A
   |e_1^T (z I - Phi)^{-1} b_d (z - 1) / (j w dt)|`` (:func:`predicted_ripple`; none for an
@@ -97,8 +97,8 @@ def predicted_ripple(sc, channel: str, true=None) -> float | None:
 
 
 def _observer_state(sc, channel: str, m_n: float, de0: float) -> list[float]:
-    """The observer's state vector (in :func:`wmr.analysis.responses._observer_matrices`' order) as its
-    ``reset(de0)`` leaves it."""
+    """The observer's state vector (in :func:`wmr.analysis.responses._observer_matrices`' order) as
+    its ``reset(de0)`` leaves it."""
     from wmr.control.observers import make_observer
 
     i = _CH_INDEX[channel]

@@ -164,8 +164,8 @@ Straight line at 1 m/s, no disturbance, white Gaussian measurement noise on the 
 v (sigma = {sigma_v:g} m/s) and omega (sigma = {sigma_w:g} rad/s), seed {seed}; statistics over
 t >= {settle:g} s of {duration:g} s. rms(dbar - delta_hat): estimation error against the effective
 disturbance of the true (noise-free) velocity; rms tau: standard deviation of the channel torque.
-Predicted: the sampled loop's white-noise response (`wmr.analysis.responses.noise_response`, ideal plant).
-TDE differentiates the measurement: its gain is ~sqrt(2) m/dt.
+Predicted: the sampled loop's white-noise response (`wmr.analysis.responses.noise_response`, ideal
+plant). TDE differentiates the measurement: its gain is ~sqrt(2) m/dt.
 """
 
 

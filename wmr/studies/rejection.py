@@ -3,8 +3,8 @@
 **Rejection study** (:func:`rejection_study`): for each observer kind and plant, straight-line
 motion (v_d = 1 m/s, omega_d = 0) with ``d_v = A_v sin(w t)``, ``d_w = A_w sin(w t)`` at
 log-spaced frequencies; the steady amplitudes of ``e'`` (velocity ripple) and of
-``dbar - delta_hat`` (estimation error, :func:`wmr.analysis.responses.effective_disturbance`) are measured
-by a least-squares sinusoid fit over an integer number of periods after the transient and
+``dbar - delta_hat`` (estimation error, :func:`wmr.analysis.responses.effective_disturbance`) are
+measured by a least-squares sinusoid fit over an integer number of periods after the transient and
 compared with the continuous analytic curves and the exact sampled-loop response
 (:mod:`wmr.analysis.responses`).
 """
@@ -276,8 +276,8 @@ DOB gamma = {gamma:g} rad/s, ESO bandwidth {wo:g} rad/s, TDE at dt = 1 ms. Distu
 d_v = {av:g} sin(w t) N and d_w = {aw:g} sin(w t) N m at the same frequency. Amplitudes are
 least-squares fits at the known frequency over an integer number of periods after the
 transient. Estimation error = dbar - delta_hat with dbar the effective lumped disturbance
-(`wmr.analysis.responses.effective_disturbance`: exact step-mean on the ideal plant, the definition on
-MuJoCo). Analytic curves: continuous `|s (1 - G) / (m s^2 + kd s + kp)|` and `|1 - G|` with
+(`wmr.analysis.responses.effective_disturbance`: exact step-mean on the ideal plant, the definition
+on MuJoCo). Analytic curves: continuous `|s (1 - G) / (m s^2 + kd s + kp)|` and `|1 - G|` with
 G from `wmr.control.observers.estimate_transfer`: gamma/(s+gamma) (DOB), 0 (none), wo^2/(s+wo)^2
 (ESO), the one-step delay of the step-mean (TDE); dotted: the exact response of the sampled
 loop (`wmr.analysis.responses.discrete_response`).

@@ -2,8 +2,8 @@
 
 **Study scenarios** (:data:`STUDY_SCENARIOS`, usable wherever a preset is, e.g. ``wmr compare
 study-incline``): straight-line driving at ``v = 1 m/s`` with the tuned gains
-(:data:`wmr.scenario.tuning.TUNED_GAINS`, zeta = 0.7) and the DOB at gamma = 20 rad/s, each facing one
-disturbance of an unknown environment. The physical ones (incline, friction patch) exist only
+(:data:`wmr.scenario.tuning.TUNED_GAINS`, zeta = 0.7) and the DOB at gamma = 20 rad/s, each facing
+one disturbance of an unknown environment. The physical ones (incline, friction patch) exist only
 on the MuJoCo plant: on the ideal plant the same scenario runs on a flat, uniform floor.
 
 Every study runs the saturation-aware controller (:data:`wmr.scenario.params.SATURATION_AWARE`:

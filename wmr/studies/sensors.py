@@ -4,11 +4,12 @@ Two axes, per observer, on the plants the studies use (issue 16, item 3):
 
 * **actuator delay** K = 0, 1, 2 control steps (``[actuator] delay``): the plant receives the
   command of ``k - K``, the controller and its observer do not know it. The sampled loop's
-  response is :func:`wmr.analysis.responses.discrete_response` / :func:`wmr.analysis.responses.noise_response` with
-  ``z^-K`` on the plant's input; its stability is :func:`wmr.analysis.stability.predict` (the same
-  characteristic polynomial holds for a measurement delay of K steps: the delay sits in the one
-  outer loop either way, while the observer's own torque feedback is undelayed). A loop predicted
-  unstable has no steady response: its rows carry the spectral radius and what the run did.
+  response is :func:`wmr.analysis.responses.discrete_response` /
+  :func:`wmr.analysis.responses.noise_response` with ``z^-K`` on the plant's input; its stability is
+  :func:`wmr.analysis.stability.predict` (the same characteristic polynomial holds for a measurement
+  delay of K steps: the delay sits in the one outer loop either way, while the observer's own torque
+  feedback is undelayed). A loop predicted unstable has no steady response: its rows carry the
+  spectral radius and what the run did.
 * **encoder quantization** ``counts_per_rev`` = ideal, 4096, 1024 with ``velocity =
   "encoders"`` (omega stays the truth): the controller's v is ``r (w_r + w_l) / 2`` from the
   count differences. The model: the angle's count error ``eps_k`` (in counts) uniform, variance
@@ -18,8 +19,8 @@ Two axes, per observer, on the plants the studies use (issue 16, item 3):
   line both wheels turn alike and count alike, so v's error is one wheel's (variance ``2 q^2 /
   12`` per step), not the average of two independent ones (which would halve it to ``q^2 /
   12``). The noise is ``(1 - z^-1)`` times a white sequence of rms ``q / sqrt(12)``
-  (:func:`wmr.analysis.responses.noise_response` with ``differenced=True``, ``step_mean=True``: ideal
-  encoders already give the step's mean speed).
+  (:func:`wmr.analysis.responses.noise_response` with ``differenced=True``, ``step_mean=True``:
+  ideal encoders already give the step's mean speed).
 
   What the measurement shows against it: at a constant speed the count error is not random but
   ``frac(k alpha + c)``, ``alpha = v dt N / (2 pi r)`` counts per step (a Weyl sequence): it is
