@@ -530,19 +530,20 @@ def test_scenarios_show_prints_loadable_toml(tmp_path, capsys):
     assert rc == 2 and len(err.splitlines()) == 1
 
 
-def test_bench_runs_the_script_by_path(tmp_path, capsys, monkeypatch):
-    script = tmp_path / "benchmark.py"
-    script.write_text("def main(argv=None):\n    print('bench', argv)\n    return 3\n")
-    monkeypatch.setattr(cli, "_benchmark_script", lambda: script)
-    rc, stdout, _ = _run(capsys, "bench", "--only", "ideal")
-    assert rc == 3
-    assert "bench ['--only', 'ideal']" in stdout
+def test_bench_passes_its_arguments_to_the_package_benchmark(capsys, monkeypatch):
+    """`wmr bench ARGS` is wmr.bench.command.main(ARGS): everything after `bench` is its own."""
+    from wmr.bench import command
+
+    seen = []
+    monkeypatch.setattr(command, "main", lambda argv: seen.append(argv) or 3)
+    rc, _, _ = _run(capsys, "bench", "--only", "ideal", "--help")
+    assert rc == 3 and seen == [["--only", "ideal", "--help"]]
 
 
-def test_bench_without_script_is_a_one_line_error(capsys, monkeypatch):
-    monkeypatch.setattr(cli, "_benchmark_script", lambda: None)
-    rc, _, err = _run(capsys, "bench")
-    assert rc == 2 and len(err.splitlines()) == 1 and "benchmark.py" in err
+def test_bench_bad_section_is_a_one_line_error_naming_the_choices(capsys):
+    rc, _, err = _run(capsys, "bench", "--only", "nope")
+    assert rc == 2 and len(err.splitlines()) == 1
+    assert err.startswith("wmr: error: only: 'nope' is not one of ideal, mujoco, render,")
 
 
 @pytest.mark.parametrize(

@@ -687,9 +687,8 @@ def test_reproduce_records_a_divergence_per_run(tmp_path, capsys, monkeypatch):
 def test_bench_json_no_space_at_the_end_leaves_no_file(tmp_path, capsys, monkeypatch):
     """The results are printed; the JSON cannot be written (full disk): one line naming the
     file, exit 2, and neither the file nor a temporary file is left."""
-    spec = importlib.util.spec_from_file_location("bench_script", ROOT / "scripts" / "benchmark.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    from wmr.bench import command as bench
+
     monkeypatch.setattr(bench, "SECTIONS", {"ideal": lambda repeat: {"steps_per_s": 1.5}})
 
     class Full:

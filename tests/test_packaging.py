@@ -12,6 +12,7 @@ of it pip.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -141,6 +142,10 @@ def test_wheel_carries_the_models_and_runs_outside_the_repository(tmp_path):
     from wmr.scenario import presets
     from wmr.trace import Trace
 
+    # the benchmark ships in the wheel too (wmr.bench, not a script of the checkout)
+    _run(wmr, "bench", "--only", "ideal", "--repeat", "1", "--json", "b.json", cwd=outside)
+    bench = json.loads((outside / "b.json").read_text())
+    assert bench["ideal_paper_velocity_steps_per_s"] > 0 and "cpu" in bench["machine"]
     installed = Trace.load(outside / "run" / "trace.npz")
     here = loop.run(presets.get("paper-velocity").with_duration(1.0), "mujoco", progress=False)
     assert len(installed) == 1001

@@ -53,7 +53,6 @@ import sys
 
 from wmr.cli import entry as _entry
 from wmr.cli import parser as _parser
-from wmr.cli import tools as _tools
 from wmr.cli.compare import STUDIES, cmd_compare, cmd_study
 from wmr.cli.entry import _stdout_closed  # noqa: F401
 from wmr.cli.identify import cmd_identify, cmd_replay
@@ -67,7 +66,7 @@ from wmr.cli.inputs import (  # noqa: F401
 from wmr.cli.parser import PROG, Parser
 from wmr.cli.reproduce import REPRODUCE_VIDEOS, cmd_reproduce
 from wmr.cli.run import _say_diverged, cmd_render, cmd_run  # noqa: F401
-from wmr.cli.tools import _benchmark_script, cmd_scenarios, cmd_sweep
+from wmr.cli.tools import cmd_bench, cmd_scenarios, cmd_sweep
 
 __all__ = [
     "PROG",
@@ -94,11 +93,6 @@ __all__ = [
 def build_parser():
     """The ``wmr`` parser; its subcommands call this module's ``cmd_<name>`` functions."""
     return _parser.build_parser(sys.modules[__name__])
-
-
-def cmd_bench(args) -> int:
-    """``wmr bench``: scripts/benchmark.py, found by this module's ``_benchmark_script``."""
-    return _tools.cmd_bench(args, _benchmark_script)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -155,8 +155,8 @@ def build_parser(commands) -> argparse.ArgumentParser:
 
     b = sub.add_parser(
         "bench",
-        help="run scripts/benchmark.py (source checkout only)",
-        description="Run the benchmark script scripts/benchmark.py; remaining "
+        help="measure the speed of the closed loop (wmr.bench)",
+        description="Measure the speed of the closed loop (wmr.bench); remaining "
         "arguments are passed to it (`wmr bench --help`).",
     )
     b.add_argument("bench_args", nargs=argparse.REMAINDER, metavar="ARGS")

@@ -1,12 +1,8 @@
-"""``wmr scenarios``, ``wmr bench`` (scripts/benchmark.py) and ``wmr sweep`` (wmr.sweep)."""
+"""``wmr scenarios``, ``wmr bench`` (:mod:`wmr.bench`) and ``wmr sweep`` (:mod:`wmr.sweep`)."""
 
 from __future__ import annotations
 
-import importlib.util
 import sys
-from pathlib import Path
-
-from wmr.errors import ConfigError
 
 
 def cmd_scenarios(args) -> int:
@@ -23,31 +19,11 @@ def cmd_scenarios(args) -> int:
     return 0
 
 
-def _benchmark_script() -> Path | None:
-    # wmr/cli/tools.py -> the repository root (the scripts/ beside wmr/)
-    here = Path(__file__).resolve().parents[2] / "scripts" / "benchmark.py"
-    cwd = Path.cwd() / "scripts" / "benchmark.py"
-    for p in (here, cwd):
-        if p.is_file():
-            return p
-    return None
+def cmd_bench(args) -> int:
+    """``wmr bench ARGS``: :func:`wmr.bench.command.main` (in the package, so that it runs from
+    an installed wheel as from the checkout)."""
+    from wmr.bench.command import main
 
-
-def cmd_bench(args, find_script=_benchmark_script) -> int:
-    """``find_script``: where scripts/benchmark.py is (:mod:`wmr.cli` passes its own
-    ``_benchmark_script``, read at call time)."""
-    script = find_script()
-    if script is None:
-        raise ConfigError(
-            "bench: scripts/benchmark.py not found (it ships with the source "
-            "checkout; run wmr bench from the repository)"
-        )
-    spec = importlib.util.spec_from_file_location("wmr_benchmark_script", script)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    main = getattr(module, "main", None)
-    if main is None:
-        raise ConfigError(f"bench: {script} has no main()")
     return int(main(list(args.bench_args)) or 0)
 
 

@@ -1,4 +1,4 @@
-"""The renderer's benchmark (``scripts/benchmark.py``): frame rates, HUD cost, video wall time."""
+"""The renderer's benchmark (:mod:`wmr.bench`): frame rates, HUD cost, video wall time."""
 
 from __future__ import annotations
 

@@ -1,8 +1,9 @@
-#!/usr/bin/env python
 """wmr benchmark: speed of the closed loop, reported as rates and ratios measured in one run.
 
-    wmr bench [--only ideal,mujoco,render] [--repeat N] [--json FILE]
-    python scripts/benchmark.py ...        # the same
+    wmr bench [--only ideal,mujoco,render,...] [--repeat N] [--json FILE]
+    python -m wmr.bench ...                # the same
+
+Part of the package (not a script of the checkout), so that it runs from an installed wheel.
 
 * ideal: closed-loop control steps per second on the ideal plant (``paper-velocity``;
   observer + controller + disturbance + trace logging). Target: >= 100,000 / s on one core.
@@ -27,6 +28,10 @@ import time
 from pathlib import Path
 
 from wmr import _validate as V
+from wmr.bench.actuators import bench_actuators
+from wmr.bench.batch import bench_batch
+from wmr.bench.plugins import bench_plugins
+from wmr.bench.sweep import bench_sweep
 from wmr.cli import Parser  # wmr's one-line usage errors (importing wmr sets MUJOCO_GL=egl)
 from wmr.errors import ConfigError
 
@@ -109,14 +114,8 @@ def bench_render(repeat: int) -> dict:
     return render.benchmark(repeat=repeat)
 
 
-# sections of their own: scripts/bench_<topic>.py, beside this file (`wmr bench` loads this
-# file by path, so its directory is not on sys.path by itself)
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_actuators import bench_actuators  # noqa: E402
-from bench_batch import bench_batch  # noqa: E402
-from bench_plugins import bench_plugins  # noqa: E402
-from bench_sweep import bench_sweep  # noqa: E402
-
+#: The sections by ``--only`` name, each ``fn(repeat) -> dict`` of measured figures; the topics of
+#: their own live beside this module (wmr/bench/<topic>.py).
 SECTIONS = {
     "ideal": bench_ideal,
     "mujoco": bench_mujoco,
@@ -125,7 +124,7 @@ SECTIONS = {
     "sweep": bench_sweep,
     "actuators": bench_actuators,
 }
-SECTIONS["batch"] = bench_batch  # many runs at once: scripts/bench_batch.py
+SECTIONS["batch"] = bench_batch  # many runs at once: wmr/bench/batch.py
 
 
 def _parse(argv: list[str] | None):
@@ -287,7 +286,3 @@ def main(argv: list[str] | None = None) -> int:
             print(f"wmr: error: {exc}", file=sys.stderr)
             return 2
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -6,9 +6,13 @@ path, on both plants, all measured in the same run (interleaved, best of N).
   observer step): the default path;
 * ``wheel_pd``: a plug-in :class:`wmr.api.Controller` written in plain Python, a PD on the
   wheel speeds (the kind of class a user writes first);
-* ``paper_type2``: the paper's controller with the plug-in observer of
-  ``examples/type2_dob.py`` (built through the registry, so wrapped in
-  :class:`wmr.control.plugin_values.Checked`), beside ``paper`` with the built-in DOB on the same scenario.
+* ``paper_plugin_dob``: the paper's controller with :class:`PluginDOB`, the paper's DOB written
+  as a plug-in observer (``observer.kind = "wmr.bench.plugins:PluginDOB"``, built through the
+  registry, so wrapped in :class:`wmr.control.plugin_values.Checked`; no fused ``step``), beside
+  ``paper_dob_eq22``, the built-in DOB on the same scenario (eq. 22 as written: the
+  saturation-aware variants exist for the built-in observers only): the same arithmetic, so the
+  difference is the plug-in path alone (tests/test_bench.py checks that both give the same run
+  bit for bit).
 
 Reported per plant: microseconds per control step of each, and each controller's own cost
 (its time minus ``zero``'s).
@@ -16,13 +20,11 @@ Reported per plant: microseconds per control step of each, and each controller's
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
-from pathlib import Path
 
-from wmr.api import Controller
-
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+from wmr.api import Controller, Observer
 
 
 class WheelPD(Controller):
@@ -50,6 +52,45 @@ class WheelPD(Controller):
         return tau_r, tau_l
 
 
+class PluginDOB(Observer):
+    """The paper's first-order DOB, ``delta_hat = gamma / (s + gamma) delta`` [N or N m], as a
+    user would write it against :mod:`wmr.api` (``update`` then ``estimate``, no fused step):
+    the arithmetic of the built-in :class:`wmr.control.observers.FirstOrderDOB`, operation for
+    operation, so that its runs are the built-in's bit for bit."""
+
+    def __init__(self, m: float, dt: float, gamma: float):
+        super().__init__(m, dt)
+        self.a = math.exp(-gamma * self.dt)
+        self.one_minus_a = -math.expm1(-gamma * self.dt)
+        self.gm = self.one_minus_a / self.dt * self.m
+        self.xi = 0.0
+
+    def reset(self, de0: float) -> None:
+        self.xi = self.gm * de0
+
+    def estimate(self, de: float) -> float:
+        return self.xi - self.gm * de
+
+    def update(self, tau: float, de: float) -> None:
+        self.xi = self.a * self.xi + self.one_minus_a * (tau + self.gm * de)
+
+
+#: The observer section of a scenario that runs :class:`PluginDOB` as a plug-in.
+PLUGIN_DOB_KIND = "wmr.bench.plugins:PluginDOB"
+
+
+def plugin_dob_scenarios(sc):
+    """``(builtin, plugin)``: ``sc`` with eq. 22 as written (``anti_windup = "none"``: the
+    saturation-aware variants exist for the built-in observers only) and its DOB, and the same
+    with the DOB replaced by :class:`PluginDOB` of the same gamma, through the registry."""
+    from wmr.scenario.params import ObserverParams
+
+    builtin = replace(sc, controller=replace(sc.controller, anti_windup="none"))
+    gamma = sc.observer.gamma
+    params = {"gamma": [float(gamma[0]), float(gamma[1])]}
+    return builtin, replace(builtin, observer=ObserverParams(kind=PLUGIN_DOB_KIND, params=params))
+
+
 class Zero(Controller):
     name = "zero"
 
@@ -59,23 +100,20 @@ class Zero(Controller):
 
 def bench_plugins(repeat: int) -> dict:
     from wmr import loop
-    from wmr import scenario as S
     from wmr.plants import make_plant
     from wmr.scenario import presets
-    from wmr.scenario.params import ObserverParams
 
     sc = presets.get("tuned-velocity").with_duration(10.0)
-    t2 = S.load(EXAMPLES / "type2_dob.toml").with_duration(10.0)
-    t2_builtin = replace(t2, observer=ObserverParams(kind="dob", gamma=(20.0, 20.0)))
+    builtin, plug = plugin_dob_scenarios(sc)
     out = {}
     for kind in ("ideal", "mujoco"):
-        plants = {"a": make_plant(kind, sc), "b": make_plant(kind, t2)}
+        plants = {"a": make_plant(kind, sc), "b": make_plant(kind, plug)}
         cases = {
             "zero": (sc, "a", Zero),
             "paper": (sc, "a", lambda: None),
             "wheel_pd": (sc, "a", WheelPD),
-            "paper_dob_type2_scenario": (t2_builtin, "b", lambda: None),
-            "paper_type2": (t2, "b", lambda: None),
+            "paper_dob_eq22": (builtin, "b", lambda: None),
+            "paper_plugin_dob": (plug, "b", lambda: None),
         }
         best = dict.fromkeys(cases, float("inf"))
         for _ in range(repeat):  # interleaved: every case sees the same machine load
@@ -88,7 +126,7 @@ def bench_plugins(repeat: int) -> dict:
             out[f"plugins_{kind}_{name}_us_per_step"] = sec * 1e6
         for name in ("paper", "wheel_pd"):
             out[f"plugins_{kind}_{name}_own_us_per_step"] = (best[name] - best["zero"]) * 1e6
-        out[f"plugins_{kind}_type2_observer_extra_us_per_step"] = (
-            best["paper_type2"] - best["paper_dob_type2_scenario"]
+        out[f"plugins_{kind}_plugin_observer_extra_us_per_step"] = (
+            best["paper_plugin_dob"] - best["paper_dob_eq22"]
         ) * 1e6
     return out

@@ -1,0 +1,7 @@
+"""``python -m wmr.bench ARGS``: the same as ``wmr bench ARGS``."""
+
+import sys
+
+from wmr.bench.command import main
+
+sys.exit(main())
