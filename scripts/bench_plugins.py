@@ -40,8 +40,8 @@ class WheelPD(Controller):
         self.prev_l = m.wheel_speed_l
 
     def compute(self, m):
-        wd_r = (m.v_d + self.R * m.omega_d) * self.inv_r
-        wd_l = (m.v_d - self.R * m.omega_d) * self.inv_r
+        wd_r = (m.v_ref + self.R * m.omega_ref) * self.inv_r
+        wd_l = (m.v_ref - self.R * m.omega_ref) * self.inv_r
         w_r, w_l = m.wheel_speed_r, m.wheel_speed_l
         k = self.kd / m.dt
         tau_r = self.kp * (wd_r - w_r) - k * (w_r - self.prev_r)

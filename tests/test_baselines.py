@@ -18,7 +18,7 @@ from wmr import scenario_toml as T
 from wmr.actuators import ActuatorSpec
 from wmr.baselines.lqr import LQRController, channel_model
 from wmr.errors import ConfigError
-from wmr.params import PAPER_ROBOT, ControllerParams, Gains
+from wmr.params import PAPER_ROBOT, ControllerParams
 from wmr.plugins import freeze
 
 UNLIMITED = ActuatorSpec(kind="torque", torque_limit=math.inf)
@@ -32,11 +32,11 @@ needs_osqp = pytest.mark.skipif(
 
 
 def scenario(preset: str, kind: str, **params):
-    # (the paper's gains are unused by a baseline; zero, as a scenario file of one reads)
+    # (the paper's gains are not a baseline's: None, as a scenario file of one reads)
     return replace(
         presets.get(preset),
         controller=ControllerParams(kind=kind, params=freeze(params)),
-        gains=Gains(kp=0.0, kd=0.0),
+        gains=None,
     )
 
 

@@ -60,8 +60,8 @@ def _inputs(k: int, n: int, mode: str, seed: int) -> list:
     for _ in range(k):
         step = {"v": rng.normal(1.0, 0.5, n), "omega": rng.normal(0.0, 0.5, n)}
         if mode == "velocity":
-            step["v_d"] = rng.normal(1.0, 0.2, n)
-            step["omega_d"] = rng.normal(0.3, 0.2, n)
+            step["v_ref"] = rng.normal(1.0, 0.2, n)
+            step["omega_ref"] = rng.normal(0.3, 0.2, n)
         else:
             step.update((k, rng.normal(0.0, 1.0, n)) for k in ("x_e", "y_e", "theta_e"))
         out.append(step)
@@ -94,8 +94,8 @@ def _drive(runs, inputs, episodes: int = 2, robots=ROBOTS):
         m.v_r[:] = [sc.reference.v for sc in runs]
         m.omega_r[:] = [sc.reference.omega for sc in runs]
     else:
-        m.v_d_rate[:] = [0.1 * (i + 1) for i in range(n)]
-        m.omega_d_rate[:] = [-0.2 * (i + 1) for i in range(n)]
+        m.v_ref_rate[:] = [0.1 * (i + 1) for i in range(n)]
+        m.omega_ref_rate[:] = [-0.2 * (i + 1) for i in range(n)]
     batch = BA.make_batch_controller(runs, robots, m, exact=True)
     assert type(batch) is BA.AwareBatch and batch.signals == SIGNALS + DEMAND_SIGNALS
     limits = np.array([sc.actuator.torque_limit for sc in runs])
@@ -107,7 +107,7 @@ def _drive(runs, inputs, episodes: int = 2, robots=ROBOTS):
             arrays = {name: np.zeros(1) for name in c.signals}
             c.bind(arrays)
             one = Measurement(dt=dt, robot=robot, mode=mode, actuator=acts[i])
-            for name in ("v_r", "omega_r", "v_d_rate", "omega_d_rate"):
+            for name in ("v_r", "omega_r", "v_ref_rate", "omega_ref_rate"):
                 if getattr(m, name) is not None:
                     setattr(one, name, float(getattr(m, name)[i]))
             c.reset(one)

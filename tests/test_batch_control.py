@@ -77,8 +77,8 @@ def _run_pair(runs, inputs, exact=True, episodes=2):
         m.v_r[:] = [sc.reference.v for sc in runs]
         m.omega_r[:] = [sc.reference.omega for sc in runs]
     else:  # per-run reference rates (the run's constants)
-        m.v_d_rate[:] = [0.1 * (i + 1) for i in range(n)]
-        m.omega_d_rate[:] = [-0.2 * (i + 1) for i in range(n)]
+        m.v_ref_rate[:] = [0.1 * (i + 1) for i in range(n)]
+        m.omega_ref_rate[:] = [-0.2 * (i + 1) for i in range(n)]
     batch = BC.PaperBatch(runs, ROBOTS[:n], m, exact)
     assert batch.signals == SIGNALS and set(batch.arrays) == set(SIGNALS)
     for _ in range(episodes):
@@ -88,7 +88,7 @@ def _run_pair(runs, inputs, exact=True, episodes=2):
             arrays = {name: np.zeros(1) for name in c.signals}
             c.bind(arrays)
             one = Measurement(dt=dt, robot=robot, mode=mode)
-            for name in ("v_r", "omega_r", "v_d_rate", "omega_d_rate"):
+            for name in ("v_r", "omega_r", "v_ref_rate", "omega_ref_rate"):
                 if getattr(m, name) is not None:
                     setattr(one, name, float(getattr(m, name)[i]))
             c.reset(one)
@@ -117,8 +117,8 @@ def _velocity_inputs(k: int, n: int, seed: int) -> list:
         {
             "v": rng.normal(1.0, 0.5, n),
             "omega": rng.normal(0.0, 0.5, n),
-            "v_d": rng.normal(1.0, 0.2, n),
-            "omega_d": rng.normal(0.3, 0.2, n),
+            "v_ref": rng.normal(1.0, 0.2, n),
+            "omega_ref": rng.normal(0.3, 0.2, n),
         }
         for _ in range(k)
     ]
@@ -291,8 +291,9 @@ def test_which_scenarios_have_a_vectorized_form():
     vel = presets.get("paper-velocity")
     circle = presets.get("paper-circle")
 
-    def ctl(sc, **kw):
-        return replace(sc, controller=replace(sc.controller, **kw))
+    def ctl(sc, **kw):  # a plug-in kind takes none of the paper's gains
+        gains = sc.gains if kw.get("kind", "paper") == "paper" else None
+        return replace(sc, controller=replace(sc.controller, **kw), gains=gains)
 
     torque = vel.actuator
     dc = replace(vel.actuator, kind="dc")
@@ -325,8 +326,8 @@ def test_a_constant_velocity_error_integrates_and_maps_to_the_wheels_in_closed_f
     m = BatchMeasurement(3, dt=runs[0].control_dt, robots=ROBOTS, mode="velocity")
     batch = BC.PaperBatch(runs, ROBOTS, m)
     c_v, c_w = np.array([0.2, -0.3, 0.5]), np.array([-0.1, 0.4, 0.25])
-    m.v_d[:] = 1.0
-    m.omega_d[:] = 0.5
+    m.v_ref[:] = 1.0
+    m.omega_ref[:] = 0.5
     m.v[:] = 1.0 + c_v
     m.omega[:] = 0.5 + c_w
     batch.reset(m)

@@ -44,7 +44,7 @@ STATE = (
     "tau_r_applied",
     "tau_l_applied",
 )
-VELOCITY = ("v_d", "omega_d", "v_d_rate", "omega_d_rate")
+VELOCITY = ("v_ref", "omega_ref", "v_ref_rate", "omega_ref_rate")
 TRAJECTORY = ("x_r", "y_r", "theta_r", "v_r", "omega_r", "x_e", "y_e", "theta_e")
 
 
@@ -279,4 +279,4 @@ def test_a_batch_of_one_run_is_that_run_s_reference():
     m = BatchMeasurement(1, dt=0.001, robots=[None], mode="velocity")
     at = VelocityReferences([replace(presets.get("paper-velocity"), reference=vel)], m)
     at.at(0.3, m)
-    assert (m.v_d[0], m.omega_d[0], m.v_d_rate[0], m.omega_d_rate[0]) == vel.at(0.3)
+    assert (m.v_ref[0], m.omega_ref[0], m.v_ref_rate[0], m.omega_ref_rate[0]) == vel.at(0.3)

@@ -113,7 +113,7 @@ INCOMPATIBLE = [
     ),
     (lambda sc: replace(sc, record_every=2), "record_every", "1", "2", "ideal"),
     (
-        lambda sc: replace(sc, controller=ControllerParams(kind="p.m:Ctl")),
+        lambda sc: replace(sc, controller=ControllerParams(kind="p.m:Ctl"), gains=None),
         "controller.kind",
         "'paper'",
         "'p.m:Ctl'",

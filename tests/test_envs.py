@@ -144,7 +144,7 @@ def test_reset_options_override_the_scenario_for_one_episode(plant):
     assert env.scenario.reference.v == 0.5 and env.scenario.noise.v == 1e-3
     obs, _ = env.reset()  # the base scenario again
     assert env.scenario.reference.v == 2.0 and env.scenario.noise.v == 0.0
-    assert obs[observation_fields("velocity").index("v_d")] == 2.0
+    assert obs[observation_fields("velocity").index("v_ref")] == 2.0
     from wmr.errors import ConfigError
 
     with pytest.raises(ConfigError, match="reference.vv: unknown key"):

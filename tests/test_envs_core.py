@@ -28,7 +28,7 @@ from wmr.envs import ENV_IDS, make_dm, register  # noqa: E402
 from wmr.envs.dm import WmrDmEnv  # noqa: E402
 from wmr.envs.gym_env import WmrEnv  # noqa: E402
 
-VEL = ("v_d", "omega_d", "v_d_rate", "omega_d_rate")
+VEL = ("v_ref", "omega_ref", "v_ref_rate", "omega_ref_rate")
 TRAJ = ("x_r", "y_r", "theta_r", "v_r", "omega_r", "x_e", "y_e", "theta_e")
 COMMON = (
     "t",
@@ -234,7 +234,7 @@ def test_reward_closed_form_per_step_from_the_trace(name, weight):
     tr = env.trace()
     if name == "tuned-velocity":  # true velocities, not the noisy ones the agent sees
         f = Sp.observation_fields("velocity")
-        v_d, w_d = (np.array(obs)[:, f.index(n)] for n in ("v_d", "omega_d"))
+        v_d, w_d = (np.array(obs)[:, f.index(n)] for n in ("v_ref", "omega_ref"))
         e2 = np.r_[np.nan, (tr["v"][1:] - v_d) ** 2 + (tr["omega"][1:] - w_d) ** 2]
     else:
         e2 = tr["x_e"] * tr["x_e"] + tr["y_e"] * tr["y_e"] + tr["theta_e"] * tr["theta_e"]
@@ -284,7 +284,7 @@ def test_leaving_the_arena_terminates_with_the_penalty_and_its_cause():
     assert not truncated and info["terminated_by"] == "left the arena"
     assert obs[f.index("x")] > 0.02
     m = env.core.measurement
-    e2 = (env.core.plant.v - m.v_d) ** 2 + (env.core.plant.omega - m.omega_d) ** 2
+    e2 = (env.core.plant.v - m.v_ref) ** 2 + (env.core.plant.omega - m.omega_ref) ** 2
     assert info["error2"] == e2
     assert r == -env.dt * (e2 + 0.01 * (1.5**2 + 1.5**2)) - 7.5
     tr = env.trace()
@@ -325,7 +325,7 @@ def test_divergence_terminates_with_the_cause_and_the_penalty():
     assert info["terminated_by"].startswith("diverged: non-finite wheel torque (")
     assert info["terminated_by"].endswith(") from the base controller")
     assert (info["t"], info["step"]) == (m0["t"], m0["step"]) == (0.0, 0)
-    e2 = (env.core.plant.v - m0["v_d"]) ** 2 + (env.core.plant.omega - m0["omega_d"]) ** 2
+    e2 = (env.core.plant.v - m0["v_ref"]) ** 2 + (env.core.plant.omega - m0["omega_ref"]) ** 2
     assert info["error2"] == e2 and r == -env.dt * e2 - 3.0
     assert env.core.cause == info["terminated_by"] and env.core.terminated
     assert np.array_equal(obs, env.core.observation())
@@ -877,7 +877,7 @@ class Ctl:  # duck-typed: no metadata, no Controller base
         self.seen = (0.0, 0.0)
 
     def compute(self, m):  # depends on what the actuators applied over the last step
-        e = m.v_d - m.v
+        e = m.v_ref - m.v
         return self.gain * e + 0.5 * self.seen[0], self.gain * e - 0.25 * self.seen[1]
 
     def applied(self, tau_r, tau_l):
@@ -915,7 +915,10 @@ def test_residual_on_a_plugin_controller_feeds_it_the_applied_torques(tmp_path):
     sc = _sc()
     sc = replace(
         sc,
-        controller=replace(sc.controller, kind=f"{mod}:Ctl", params={"gain": 20.0}),
+        controller=replace(
+            sc.controller, kind=f"{mod}:Ctl", params={"gain": 20.0}, anti_windup="none"
+        ),
+        gains=None,  # a plug-in's settings are its params, the paper's anti-windup is not its
         actuator=replace(sc.actuator, torque_limit=0.5),
         plugin_path=(str(tmp_path),),
     )

@@ -298,7 +298,7 @@ def test_a_plant_divergence_ends_as_a_non_finite_action_does(plant, torque, step
 
 def info_error2(env):
     m, p = env.core.measurement, env.core.plant
-    return (p.v - m.v_d) ** 2 + (p.omega - m.omega_d) ** 2
+    return (p.v - m.v_ref) ** 2 + (p.omega - m.omega_ref) ** 2
 
 
 def test_leaving_the_arena_is_a_termination_but_not_a_divergence():

@@ -149,7 +149,8 @@ class Ctl(Controller):
 
     def compute(self, m):
         n = self._count("compute")
-        return RET("compute", n, (-self.gain * (m.v - m.v_d), -self.gain * (m.omega - m.omega_d)))
+        tau = (-self.gain * (m.v - m.v_ref), -self.gain * (m.omega - m.omega_ref))
+        return RET("compute", n, tau)
 
     def applied(self, tau_r, tau_l):
         self._count("applied")

@@ -165,7 +165,7 @@ class PCtl(Controller):
         pass
 
     def compute(self, m):
-        t = -self.gain * (m.v - m.v_d)
+        t = -self.gain * (m.v - m.v_ref)
         return t, t
 '''
 

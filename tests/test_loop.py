@@ -416,8 +416,8 @@ def test_the_measurement_is_the_plants_state_and_the_reference_closed_form():
         # rolling: the encoders see (v +- R omega) / r (rounding of one sum: 1e-14)
         assert m["wheel_speed_r"] == pytest.approx((m["v"] + R * m["omega"]) / r, abs=1e-14)
         assert m["wheel_speed_l"] == pytest.approx((m["v"] - R * m["omega"]) / r, abs=1e-14)
-        assert (m["v_d"], m["omega_d"]) == (2.0 + 0.5 * t[k], 1.0 - 0.25 * t[k])
-        assert (m["v_d_rate"], m["omega_d_rate"]) == (0.5, -0.25)
+        assert (m["v_ref"], m["omega_ref"]) == (2.0 + 0.5 * t[k], 1.0 - 0.25 * t[k])
+        assert (m["v_ref_rate"], m["omega_ref_rate"]) == (0.5, -0.25)
         expected_applied = (0.0, 0.0) if k == 0 else (tau_r, tau_l)
         assert (m["tau_r_applied"], m["tau_l_applied"]) == expected_applied
         for f in ("x_r", "y_r", "theta_r", "v_r", "omega_r", "x_e", "y_e", "theta_e"):
@@ -482,7 +482,7 @@ def test_trajectory_mode_measures_the_reference_robot_and_the_pose_error():
         err = pose_error(m["x"], m["y"], m["theta"], *pose_r)
         assert (m["x_e"], m["y_e"], m["theta_e"]) == err
         assert (m["v_r"], m["omega_r"]) == (1.5, -0.8)
-        for f in ("v_d", "omega_d", "v_d_rate", "omega_d_rate"):
+        for f in ("v_ref", "omega_ref", "v_ref_rate", "omega_ref_rate"):
             assert math.isnan(m[f]), f
         assert m["mode"] == "trajectory"
         row = tuple(tr[s][k] for s in TRAJECTORY_SIGNALS)

@@ -53,7 +53,7 @@ def scenario(
         base,
         duration=0.25,
         control_dt=DT,
-        gains=gains or Gains(KP, KD),
+        gains=(gains or Gains(KP, KD)) if kind == "paper" else None,  # the paper's own
         observer=ObserverParams(kind=observer, gamma=GAMMA),
         tracking=tracking or base.tracking,
         controller=ControllerParams(
@@ -194,7 +194,13 @@ def test_velocity_mode_records_the_reference_and_its_rate_as_measured():
     rows = velocity_rows(3)
     for j, row in enumerate(rows):
         d.step(
-            **{**row, "v_d": 2.0 + j, "omega_d": 1.0 - j, "v_d_rate": 0.5 * j, "omega_d_rate": -j}
+            **{
+                **row,
+                "v_ref": 2.0 + j,
+                "omega_ref": 1.0 - j,
+                "v_ref_rate": 0.5 * j,
+                "omega_ref_rate": -j,
+            }
         )
     assert list(d["v_ref"]) == [2.0, 3.0, 4.0]
     assert list(d["omega_ref"]) == [1.0, 0.0, -1.0]
@@ -307,7 +313,7 @@ def test_a_plugin_observer_serves_both_channels_with_their_inertia(tmp_path):
 
 def test_record_writes_each_signal_at_its_index_and_nothing_without_bound_arrays():
     d = Driver(scenario(observer="dob"), n=6)
-    rows = [{**r, "v_d_rate": 0.125, "omega_d_rate": -0.375} for r in velocity_rows(3)]
+    rows = [{**r, "v_ref_rate": 0.125, "omega_ref_rate": -0.375} for r in velocity_rows(3)]
     for row in rows:
         d.step(**row)
     arrays = d.arrays
@@ -434,7 +440,7 @@ class Ctl(Controller):
     def reset(self, m):
         pass
     def compute(self, m):
-        return self.gain * (m.v_d - m.v) + self.bias, self.gain * (m.omega_d - m.omega)
+        return self.gain * (m.v_ref - m.v) + self.bias, self.gain * (m.omega_ref - m.omega)
 
 class NoApplied:
     def reset(self, m):
@@ -466,7 +472,7 @@ def test_a_plugin_controller_is_built_from_its_params_and_checked_for_the_protoc
         ROBOT,
     )
     m = Measurement(dt=DT, robot=ROBOT, mode="velocity")
-    m.v, m.v_d, m.omega, m.omega_d = 1.5, 2.0, 1.25, 1.0
+    m.v, m.v_ref, m.omega, m.omega_ref = 1.5, 2.0, 1.25, 1.0
     ctl.reset(m)
     assert ctl.compute(m) == (1.25, -0.5)
     assert type(ctl).__name__ == "Ctl" and (ctl.gain, ctl.bias) == (2.0, 0.25)  # built as is

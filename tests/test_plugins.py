@@ -84,7 +84,7 @@ class Ctl(Controller):
         self.calls = 0
     def compute(self, m):
         self.calls += 1
-        de_v, de_w = m.v - m.v_d, m.omega - m.omega_d
+        de_v, de_w = m.v - m.v_ref, m.omega - m.omega_ref
         if self.de_v is not None:  # the trapezoidal integral of e', as the paper's loop
             self.e_v += 0.5 * m.dt * (self.de_v + de_v)
             self.e_w += 0.5 * m.dt * (self.de_w + de_w)

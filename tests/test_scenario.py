@@ -751,7 +751,39 @@ def test_plugin_controller_takes_no_gains():
     d = {"name": "p", "controller": {"kind": "pkg.mod:Ctrl", "params": {"gain": 3}}}
     sc = S.from_dict(d)
     assert sc.controller == ControllerParams(kind="pkg.mod:Ctrl", params={"gain": 3})
-    assert sc.gains == Gains(kp=0.0, kd=0.0)
+    assert sc.gains is None  # the paper's gains are not this controller's: not held
+
+
+@pytest.mark.parametrize("kind", ["pkg.mod:Ctrl", "lqr"])
+def test_paper_settings_belong_to_the_paper_controller_only(kind):
+    """Python side of the TOML rule (controller.kp, rho, law, anti_windup refused for a
+    baseline or plug-in kind): such a scenario needs no gains, and is refused gains, a tracking
+    law or an anti-windup it would not use; the paper's controller is refused no gains."""
+    base = S.from_dict({"name": "p", "controller": {"kind": kind}})
+    what = "baseline" if kind == "lqr" else "plug-in controller"
+    with pytest.raises(ConfigError) as e:
+        replace(base, gains=Gains(kp=1.0, kd=1.0))
+    assert str(e.value) == (
+        f"controller.kp: the {what} {kind!r} takes its settings from [controller.params], "
+        f"not the paper's gains (leave gains None)"
+    )
+    with pytest.raises(ConfigError) as e:
+        replace(base, tracking=TrackingParams(rho=(2.0, 1.0, 1.0)))
+    assert str(e.value) == (
+        f"controller.law: the {what} {kind!r} has no tracking law of the paper's "
+        f"(controller.rho, controller.law); leave tracking at its default"
+    )
+    with pytest.raises(ConfigError) as e:
+        ControllerParams(kind=kind, anti_windup="conditional")
+    assert str(e.value) == (
+        f"controller.anti_windup: only for the paper's controller, not for controller.kind "
+        f"{kind!r}, got 'conditional'"
+    )
+    with pytest.raises(ConfigError) as e:
+        replace(base, controller=ControllerParams())
+    assert str(e.value) == (
+        "controller.kp: the paper's controller needs its gains (controller.kp and controller.kd)"
+    )
 
 
 @pytest.mark.parametrize(

@@ -5,6 +5,7 @@ The paper's ideal model and a MuJoCo contact-physics plant, driven by one closed
     import wmr
     trace = wmr.run(wmr.presets.get("tuned-circle"), "mujoco")            # the paper's controller
     trace = wmr.run(scenario, "ideal", controller=MyController())        # a wmr.Controller
+    result = wmr.simulate(scenario, "ideal")    # a wmr.RunResult: status, error, metrics, trace
 
 The public surface is :data:`__all__`; everything is imported on first use (``import wmr`` is
 light and does not import MuJoCo).
@@ -21,6 +22,8 @@ __version__ = "0.1.0"
 #: Lazy attributes: name -> (module, attribute or None for the module itself).
 _LAZY = {
     "run": ("wmr.loop", "run"),
+    "simulate": ("wmr.run_result", "simulate"),
+    "RunResult": ("wmr.run_result", "RunResult"),
     "Scenario": ("wmr.scenario", "Scenario"),
     "load_scenario": ("wmr.scenario", "load"),
     "Trace": ("wmr.trace", "Trace"),
@@ -28,6 +31,8 @@ _LAZY = {
     "Measurement": ("wmr.api", "Measurement"),
     "Observer": ("wmr.api", "Observer"),
     "TrackingLaw": ("wmr.api", "TrackingLaw"),
+    "channel_to_wheel": ("wmr.dynamics", "channel_to_wheel"),
+    "wheel_to_channel": ("wmr.dynamics", "wheel_to_channel"),
     "PaperController": ("wmr.paper_controller", "PaperController"),
     "make_plant": ("wmr.plants", "make_plant"),
     "DivergedError": ("wmr.errors", "DivergedError"),

@@ -3,12 +3,18 @@
 A controller turns a :class:`Measurement` into two wheel torques every control step::
 
     class MyController(wmr.api.Controller):
+        modes = ("velocity",)                  # the scenario modes it can run (checked first)
         def reset(self, m):                    # once, with the first measurement (t = 0)
             self.e = 0.0
         def compute(self, m):                  # every step: (tau_r, tau_l) [N m]
-            return 0.5 * (m.v_d - m.v), 0.5 * (m.v_d - m.v)
+            return 0.5 * (m.v_ref - m.v), 0.5 * (m.v_ref - m.v)
         def applied(self, tau_r, tau_l):       # after the step: what the motors delivered
             pass
+
+A controller that declares ``outputs = "channels"`` returns the channel forces ``(tau_v [N],
+tau_w [N m])`` of the paper's reduced model instead, and its ``applied`` gets the delivered
+channel forces: the loop maps them with :func:`channel_to_wheel` (and back with
+:func:`wheel_to_channel`) and the controller's nominal ``r``, ``R`` (``Measurement.robot``).
 
     trace = wmr.loop.run(scenario, "mujoco", controller=MyController())
 
@@ -29,11 +35,19 @@ tracking laws (Section 5) are smaller seams of the paper's controller,
 from __future__ import annotations
 
 import math
+import warnings
 from abc import ABC, abstractmethod
 
+from wmr.dynamics import channel_to_wheel, wheel_to_channel
 from wmr.params import RobotParams
 
 NAN = math.nan
+#: What a controller's ``compute`` returns (:attr:`Controller.outputs`): the wheel torques
+#: ``(tau_r, tau_l)`` [N m], or the channel forces ``(tau_v [N], tau_w [N m])``.
+OUTPUTS = ("wheels", "channels")
+#: The scenario modes (:data:`wmr.scenario_types.MODES`), the default of
+#: :attr:`Controller.modes`.
+ALL_MODES = ("velocity", "trajectory")
 
 #: The measured state of :class:`Measurement` (updated every step, in either mode).
 STATE_FIELDS = (
@@ -49,8 +63,16 @@ STATE_FIELDS = (
 )
 #: The reference fields of each mode (the other mode's stay NaN).
 MODE_FIELDS = {
-    "velocity": ("v_d", "omega_d", "v_d_rate", "omega_d_rate"),
+    "velocity": ("v_ref", "omega_ref", "v_ref_rate", "omega_ref_rate"),
     "trajectory": ("x_r", "y_r", "theta_r", "v_r", "omega_r", "x_e", "y_e", "theta_e"),
+}
+#: Names the velocity reference had in wmr 0.1 -> today's, the trace's (``v_ref``...): still
+#: readable and writable on a measurement, with a DeprecationWarning, until a later release.
+RENAMED = {
+    "v_d": "v_ref",
+    "omega_d": "omega_ref",
+    "v_d_rate": "v_ref_rate",
+    "omega_d_rate": "omega_ref_rate",
 }
 #: Fields of :class:`Measurement`, in documentation order.
 MEASUREMENT_FIELDS = (
@@ -76,8 +98,9 @@ class Measurement:
         wheel_speed_r, wheel_speed_l: Wheel encoder rates [rad/s] (positive rolls forward).
         tau_r_applied, tau_l_applied: The torques the actuators delivered over the previous
             step [N m] (0 at reset); the same values as the last ``applied`` call.
-        v_d, omega_d, v_d_rate, omega_d_rate: Velocity mode: the velocity reference [m/s,
-            rad/s] and its rates [m/s^2, rad/s^2]; NaN in trajectory mode.
+        v_ref, omega_ref, v_ref_rate, omega_ref_rate: Velocity mode: the velocity reference
+            [m/s, rad/s] and its rates [m/s^2, rad/s^2], the trace's ``v_ref``...
+            (``v_d``... in 0.1: :data:`RENAMED`); NaN in trajectory mode.
         x_r, y_r, theta_r, v_r, omega_r: Trajectory mode: the reference robot's pose (eq. 31)
             [m, m, rad] and speeds [m/s, rad/s]; NaN in velocity mode.
         x_e, y_e, theta_e: Trajectory mode: the pose error in the robot frame (eq. 32)
@@ -111,6 +134,32 @@ class Measurement:
         return f"Measurement({shown}, ...)"
 
 
+def _renamed(old: str, new: str) -> property:
+    """A deprecated alias of the field ``new`` (reads and writes it, with a warning)."""
+    why = f"Measurement.{old} is deprecated; use Measurement.{new} (the trace's name)"
+
+    def get(self):
+        warnings.warn(why, DeprecationWarning, stacklevel=2)
+        return getattr(self, new)
+
+    def set(self, value):
+        warnings.warn(why, DeprecationWarning, stacklevel=2)
+        setattr(self, new, value)
+
+    return property(get, set, doc=f"Deprecated alias of :attr:`{new}`.")
+
+
+def add_renamed(cls: type) -> type:
+    """Give ``cls`` (a measurement class of :data:`MEASUREMENT_FIELDS`) the aliases of
+    :data:`RENAMED`."""
+    for old, new in RENAMED.items():
+        setattr(cls, old, _renamed(old, new))
+    return cls
+
+
+add_renamed(Measurement)
+
+
 class Controller(ABC):
     """A wheel-torque controller (the protocol of :func:`wmr.loop.run`).
 
@@ -120,6 +169,16 @@ class Controller(ABC):
 
     Attributes:
         name: Shown in errors and stored in the trace's metadata (``controller``).
+        modes: The scenario modes it runs in (``"velocity"``, ``"trajectory"``); a scenario
+            of another mode is a one-line ConfigError before the first step (a velocity-mode
+            controller would read the NaN velocity reference of a trajectory run). Default:
+            both.
+        outputs: What ``compute`` returns and ``applied`` receives: ``"wheels"`` (default),
+            the wheel torques ``(tau_r, tau_l)`` [N m]; or ``"channels"``, the channel forces
+            ``(tau_v [N], tau_w [N m])`` of eqs. 12-13, mapped to wheel torques by the loop
+            with :func:`channel_to_wheel` and the nominal ``r``, ``R``; ``applied`` then gets
+            the delivered channel forces (:func:`wheel_to_channel` of the applied wheel
+            torques). The trace records wheel torques either way.
         signals: Names of per-step signals the controller records into the trace
             (:meth:`record`), e.g. its internal states.
         signal_arrays: After :meth:`bind` (the default one): one writable view of the trace's
@@ -127,6 +186,8 @@ class Controller(ABC):
     """
 
     name: str = ""
+    modes: tuple[str, ...] = ALL_MODES
+    outputs: str = "wheels"
     signals: tuple[str, ...] = ()
 
     def reset(self, measurement: Measurement) -> None:
@@ -134,13 +195,16 @@ class Controller(ABC):
 
     @abstractmethod
     def compute(self, measurement: Measurement) -> tuple[float, float]:
-        """The wheel torques ``(tau_r, tau_l)`` [N m] to hold over the coming control step.
+        """The wheel torques ``(tau_r, tau_l)`` [N m] to hold over the coming control step
+        (with ``outputs = "channels"``: the channel forces ``(tau_v [N], tau_w [N m])``).
 
         They must be finite real numbers; the actuators may deliver less (see ``applied``)."""
 
     def applied(self, tau_r: float, tau_l: float) -> None:
         """The torques ``(tau_r, tau_l)`` [N m] the actuators delivered over the step just
-        taken (the commanded torques clipped by the actuator; a DC motor also by its speed)."""
+        taken (the commanded torques clipped by the actuator; a DC motor also by its speed);
+        with ``outputs = "channels"`` the delivered channel forces ``(tau_v [N], tau_w
+        [N m])``."""
 
     def bind(self, arrays: dict) -> None:
         """Receive the preallocated trace arrays named by :attr:`signals` (called once) and keep
@@ -211,4 +275,15 @@ class TrackingLaw(ABC):
         """``(v_c, omega_c)``, the commands of the velocity loop."""
 
 
-__all__ = ["Controller", "Measurement", "MEASUREMENT_FIELDS", "Observer", "TrackingLaw"]
+__all__ = [
+    "ALL_MODES",
+    "Controller",
+    "MEASUREMENT_FIELDS",
+    "Measurement",
+    "OUTPUTS",
+    "Observer",
+    "RENAMED",
+    "TrackingLaw",
+    "channel_to_wheel",
+    "wheel_to_channel",
+]

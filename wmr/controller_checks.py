@@ -5,7 +5,7 @@ diverged, or with a one-line PluginError naming the plug-in and the step)."""
 
 from __future__ import annotations
 
-from wmr.errors import DivergedError, PluginError, WmrError
+from wmr.errors import ConfigError, DivergedError, PluginError, WmrError
 from wmr.plugin_values import numbers, shown, what
 
 
@@ -84,19 +84,65 @@ def signals_of(controller, label: str) -> tuple[str, ...]:
     return tuple(signals)
 
 
-def checked_torques(tau, label: str, k: int, dt: float) -> tuple[float, float]:
+def channels_out(controller, label: str) -> bool:
+    """Whether ``controller`` returns channel forces (``outputs = "channels"``) rather than
+    wheel torques (``"wheels"``, the default: :attr:`wmr.api.Controller.outputs`);
+    PluginError for another value."""
+    from wmr.api import OUTPUTS
+
+    outputs = getattr(controller, "outputs", OUTPUTS[0])
+    if not isinstance(outputs, str) or outputs not in OUTPUTS:
+        raise PluginError(
+            f"controller: {label}.outputs must be one of "
+            f"{', '.join(map(repr, OUTPUTS))}, got {outputs!r}"
+        )
+    return outputs == "channels"
+
+
+def check_modes(controller, mode: str, label: str) -> None:
+    """ConfigError naming ``controller.kind`` and the modes ``controller`` declares
+    (:attr:`wmr.api.Controller.modes`, default both) when ``mode`` is not among them;
+    PluginError for a declaration that is not a tuple of modes."""
+    from wmr.api import ALL_MODES
+
+    modes = getattr(controller, "modes", ALL_MODES)
+    if (
+        isinstance(modes, str)
+        or not isinstance(modes, (tuple, list))
+        or not modes
+        or not all(isinstance(m, str) and m in ALL_MODES for m in modes)
+    ):
+        raise PluginError(
+            f"controller: {label}.modes must be a non-empty tuple of "
+            f"{', '.join(map(repr, ALL_MODES))}, got {modes!r}"
+        )
+    if mode not in modes:
+        raise ConfigError(
+            f"controller.kind: {label} supports mode {' and '.join(map(repr, modes))}, "
+            f"not this scenario's mode {mode!r}"
+        )
+
+
+#: How :func:`checked_torques` names what a controller must return, by ``channels``.
+EXPECTED = {False: "(tau_r, tau_l) [N m]", True: "(tau_v [N], tau_w [N m])"}
+
+
+def checked_torques(
+    tau, label: str, k: int, dt: float, channels: bool = False
+) -> tuple[float, float]:
     """A plug-in's ``compute`` result as two finite floats, or PluginError naming it. Two
-    numbers as every plug-in return is held to (:func:`wmr.plugin_values.numbers`)."""
+    numbers as every plug-in return is held to (:func:`wmr.plugin_values.numbers`): wheel
+    torques, or with ``channels`` the channel forces (the message names which)."""
     try:
         tau_r, tau_l = numbers(tau, 2)
     except (TypeError, ValueError, OverflowError):
         raise PluginError(
             f"controller: {label} returned {shown(tau)} at step {k} (t = {k * dt:.6g}"
-            f" s); expected two numbers (tau_r, tau_l) [N m]"
+            f" s); expected two numbers {EXPECTED[channels]}"
         ) from None
     if tau_r - tau_r != 0.0 or tau_l - tau_l != 0.0:
         raise PluginError(
-            f"controller: {label} returned a non-finite torque ({tau_r!r}, "
-            f"{tau_l!r}) at step {k} (t = {k * dt:.6g} s)"
+            f"controller: {label} returned a non-finite {'force' if channels else 'torque'} "
+            f"({tau_r!r}, {tau_l!r}) at step {k} (t = {k * dt:.6g} s)"
         )
     return tau_r, tau_l

@@ -23,7 +23,19 @@ def wheel_to_channel(tau_r, tau_l, r: float, R: float):
 
 
 def channel_to_wheel(tau_v, tau_w, r: float, R: float):
-    """Inverse of :func:`wheel_to_channel`: ``tau_{r,l} = (r/2) (tau_v +- tau_w / R)``."""
+    """Channel forces ``(tau_v [N], tau_w [N m])`` -> wheel torques ``(tau_r, tau_l)`` [N m].
+
+    The inverse of :func:`wheel_to_channel` (eqs. 12-13 solved for the wheels)::
+
+        tau_r = (r / 2) (tau_v + tau_w / R)
+        tau_l = (r / 2) (tau_v - tau_w / R)
+
+    with ``r`` the wheel radius [m] and ``R`` half the track width [m]: a force ``tau_v`` is
+    shared equally by the wheels, a yaw torque ``tau_w`` is a pair of opposite wheel forces
+    ``tau_w / (2 R)`` at the contact points. Broadcasts. Public as
+    :func:`wmr.channel_to_wheel` and :func:`wmr.api.channel_to_wheel`; the loop applies it to
+    the output of a controller with ``outputs = "channels"`` (:class:`wmr.api.Controller`).
+    """
     half_r = 0.5 * r
     return half_r * (tau_v + tau_w / R), half_r * (tau_v - tau_w / R)
 

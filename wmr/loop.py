@@ -9,11 +9,17 @@ step k (t_k = k dt), the protocol of :mod:`wmr.api`:
    speeds, and the reference (velocity mode: ``v_d, omega_d`` and their rates; trajectory mode:
    the reference robot of eq. 31 and the pose error of eq. 32), into the run's
    :class:`~wmr.api.Measurement`;
-2. **compute**: ``tau_r, tau_l = controller.compute(measurement)`` (``reset`` first, at k = 0);
+2. **compute**: ``tau_r, tau_l = controller.compute(measurement)`` (``reset`` first, at k = 0;
+   a controller with ``outputs = "channels"`` returns ``(tau_v, tau_w)``, mapped to the wheels
+   by :func:`wmr.dynamics.channel_to_wheel` with the nominal ``r``, ``R``);
 3. **actuate and record**: the actuator (:mod:`wmr.actuators`, the same model on every plant)
    turns the command into its input and the applied torque; the sample is recorded;
 4. **advance** the plant one control step with the actuator input held;
-5. **applied**: ``controller.applied(tau_r_applied, tau_l_applied)``.
+5. **applied**: ``controller.applied(tau_r_applied, tau_l_applied)`` (channel forces for a
+   controller of ``outputs = "channels"``).
+
+Before step 0 the controller's declared ``modes`` must hold the scenario's mode (a one-line
+ConfigError otherwise: :func:`wmr.controller_checks.check_modes`).
 
 :func:`steps` is that loop as a generator (it yields each measurement and is sent the
 torques), so the same core serves :func:`run` and the environments of :mod:`wmr.envs`.
@@ -43,7 +49,14 @@ import sys
 import numpy as np
 
 from wmr.api import Controller, Measurement
-from wmr.controller_checks import checked_torques, controller_error, is_builtin, signals_of
+from wmr.controller_checks import (
+    channels_out,
+    check_modes,
+    checked_torques,
+    controller_error,
+    is_builtin,
+    signals_of,
+)
 from wmr.controller_checks import label as label_of
 from wmr.dynamics import pose_error, pose_from_error
 from wmr.errors import ConfigError, DivergedError, PluginError
@@ -150,6 +163,11 @@ def steps(
     source = "agent" if external else label  # whose torques a bad one is reported as
     if not external and controller is None:
         raise ConfigError("controller: the loop needs a controller (or external=True)")
+    # what the controller declares (wmr.api.Controller): checked before anything runs
+    channels = False
+    if not external:
+        check_modes(controller, sc.mode, label)
+        channels = channels_out(controller, label)
 
     noisy = sc.noise.active
     # [sensors] and [actuator] delay (wmr.sensors): off, the loop below is today's exactly
@@ -185,6 +203,10 @@ def steps(
         memoryview(arrays[k]) for k in LOOP_SIGNALS
     )
     meas = Measurement(dt=dt, robot=robot, mode=sc.mode, actuator=actuator)
+    if channels:  # outputs = "channels": the nominal model's wheel map (wmr.dynamics)
+        r_nom = robot.r
+        R_nom = robot.R
+        half_r = 0.5 * r_nom
     if traj:
         a_xr, a_yr, a_thr, a_xe, a_ye, a_the = (memoryview(arrays[k]) for k in TRAJECTORY_SIGNALS)
         ref_pose = sc.reference.pose
@@ -284,7 +306,7 @@ def steps(
                         meas.y_e = y_e
                         meas.theta_e = th_e
                 else:
-                    meas.v_d, meas.omega_d, meas.v_d_rate, meas.omega_d_rate = ref_at(t)
+                    meas.v_ref, meas.omega_ref, meas.v_ref_rate, meas.omega_ref_rate = ref_at(t)
                 # 2. compute
                 if external:
                     tau = yield meas
@@ -305,9 +327,14 @@ def steps(
                     except FAULTS as exc:
                         raise controller_error(controller, k, dt, exc) from exc
                 if checked:
-                    tau_r, tau_l = checked_torques(tau, source, k, dt)
+                    tau_r, tau_l = checked_torques(tau, source, k, dt, channels)
                 else:
                     tau_r, tau_l = tau
+                if channels:  # (tau_v, tau_w) -> wheels: wmr.dynamics.channel_to_wheel inlined
+                    tau_r, tau_l = (
+                        half_r * (tau_r + tau_l / R_nom),
+                        half_r * (tau_r - tau_l / R_nom),
+                    )
                 if tau_r - tau_r != 0.0 or tau_l - tau_l != 0.0:  # NaN or inf (cheap test)
                     raise DivergedError(
                         t, k, f"non-finite wheel torque ({tau_r!r}, {tau_l!r}) from the controller"
@@ -377,7 +404,10 @@ def steps(
                 meas.tau_l_applied = ta_l
                 if applied is not None:
                     try:
-                        applied(ta_r, ta_l)
+                        if channels:  # wmr.dynamics.wheel_to_channel inlined
+                            applied((ta_r + ta_l) / r_nom, (ta_r - ta_l) * R_nom / r_nom)
+                        else:
+                            applied(ta_r, ta_l)
                     except FAULTS as exc:
                         raise controller_error(controller, k, dt, exc) from exc
             if bar is not None:

@@ -60,6 +60,8 @@ class PaperController(Controller):
     """
 
     name = "paper"
+    # velocity mode: eq. 22 on the reference; trajectory mode: on the tracking law's command
+    modes = ("velocity", "trajectory")
     signals = SIGNALS
 
     def __init__(self, scenario, robot: RobotParams):
@@ -146,10 +148,10 @@ class PaperController(Controller):
                 rate_w = (w_d - wd_prev) * inv_dt
                 vd_prev, wd_prev = v_d, w_d
             else:
-                v_d = m.v_d
-                w_d = m.omega_d
-                rate_v = m.v_d_rate
-                rate_w = m.omega_d_rate
+                v_d = m.v_ref
+                w_d = m.omega_ref
+                rate_v = m.v_ref_rate
+                rate_w = m.omega_ref_rate
             de_v = m.v - v_d
             de_w = m.omega - w_d
             if first:

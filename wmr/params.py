@@ -264,9 +264,9 @@ class ControllerParams:
             self, "params", _params("controller.params", self.params, self.kind, ("paper",))
         )
         V.choice("controller.anti_windup", self.anti_windup, ANTI_WINDUP)
-        # a baseline has no anti-windup of eq. 22's kind; a plug-in's scenario cannot set it
-        # (the TOML refuses the key), and a plug-in never reads it
-        if self.kind in BASELINE_KINDS and self.anti_windup != "none":
+        # a baseline or plug-in has no anti-windup of eq. 22's kind (the TOML refuses the key
+        # for either): set, it would be silently unused
+        if self.kind != "paper" and self.anti_windup != "none":
             raise V.ConfigError(
                 f"controller.anti_windup: only for the paper's controller, not for "
                 f"controller.kind {self.kind!r}, got {self.anti_windup!r}"

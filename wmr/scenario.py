@@ -1,7 +1,8 @@
 """Scenarios: one frozen description of a run, from a preset or a TOML file.
 
 The module users import. The dataclasses live in :mod:`wmr.scenario_types`, the TOML reader
-and writer in :mod:`wmr.scenario_toml`; everything of both is re-exported here.
+and writer in :mod:`wmr.scenario_toml`, :func:`override` (fields by dotted key, validated as a
+file is) in :mod:`wmr.scenario_override`; everything of them is re-exported here.
 
 Schema (docs/scenarios.md "Scenario files"); unknown keys are rejected by name:
 
@@ -27,6 +28,8 @@ Schema (docs/scenarios.md "Scenario files"); unknown keys are rejected by name:
 """
 
 from __future__ import annotations
+
+from wmr.scenario_override import override
 
 # the public names are __all__; the TOML side's private helpers and key tables stay reachable
 # here as they were before the split
@@ -91,5 +94,6 @@ __all__ = [
     "dumps",
     "from_dict",
     "load",
+    "override",
     "to_dict",
 ]

@@ -134,8 +134,9 @@ def _reject_unknown(where: str, table: dict, allowed) -> None:
 
 
 def _controller_from(ctrl: dict):
-    """``[controller]`` -> (ControllerParams, the law's params, Gains): ``[controller.params]``
-    belongs to whichever of ``kind`` / ``law`` is a plug-in."""
+    """``[controller]`` -> (ControllerParams, the law's params, Gains or None for a baseline
+    or plug-in kind): ``[controller.params]`` belongs to whichever of ``kind`` / ``law`` is a
+    plug-in."""
     kind = ctrl.get("kind", "paper")
     params = ctrl.get("params", {})
     if not isinstance(params, dict):
@@ -148,7 +149,7 @@ def _controller_from(ctrl: dict):
                     f"controller.{key}: the {what} {kind!r} takes its "
                     f"settings from [controller.params], not controller.{key}"
                 )
-        return ControllerParams(kind=kind, params=params), (), Gains(kp=0.0, kd=0.0)
+        return ControllerParams(kind=kind, params=params), (), None  # no gains of the paper's
     if "kp" not in ctrl or "kd" not in ctrl:
         raise ConfigError("controller.kp: both controller.kp and controller.kd are required")
     law_params = ()

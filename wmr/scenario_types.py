@@ -177,13 +177,23 @@ class MujocoOptions:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A complete, validated run description. Units: seconds, metres, radians, newtons."""
+    """A complete, validated run description. Units: seconds, metres, radians, newtons.
+
+    ``gains`` (eq. 22's kp, kd) and ``tracking`` (the kinematic law's rho, law) are the paper
+    controller's: required (gains) for ``controller.kind = "paper"``; for a baseline or a
+    plug-in ``controller.kind`` they are not the controller's settings (those are its
+    ``controller.params``), so ``gains`` must be None and ``tracking`` the default, as a
+    scenario file of such a controller may not set ``controller.kp``, ``rho`` or ``law``
+    (a ConfigError naming the field otherwise: nothing given is silently unused).
+    :func:`wmr.scenario.override` switches a scenario's controller with the paper's keys of
+    the base left out.
+    """
 
     name: str
     mode: str
     duration: float
     reference: VelocityReference | CircleReference
-    gains: Gains
+    gains: Gains | None = None
     observer: ObserverParams = ObserverParams()
     tracking: TrackingParams = TrackingParams()
     initial: InitialState = InitialState()
@@ -241,7 +251,6 @@ class Scenario:
         object.__setattr__(self, "disturbances", tuple(self.disturbances))
         object.__setattr__(self, "events", tuple(self.events))
         for name, value, cls in (
-            ("gains", self.gains, Gains),
             ("observer", self.observer, ObserverParams),
             ("tracking", self.tracking, TrackingParams),
             ("initial", self.initial, InitialState),
@@ -256,6 +265,7 @@ class Scenario:
         ):
             if not isinstance(value, cls):
                 raise ConfigError(f"{name}: expected a {cls.__name__}, got {type(value).__name__}")
+        self._check_paper_settings()
         if self.controller.kind in BASELINE_KINDS:  # its [controller.params], field by field
             from wmr.baselines import check_params
 
@@ -291,6 +301,31 @@ class Scenario:
                     f"mujoco.timestep: control_dt={self.control_dt} s must be an "
                     f"integer multiple of it, got {self.mujoco.timestep} s"
                 )
+
+    def _check_paper_settings(self) -> None:
+        """The paper controller's own settings (gains, tracking law) present exactly when
+        ``controller.kind`` is the paper's (class docstring)."""
+        kind = self.controller.kind
+        if kind == "paper":
+            if self.gains is None:
+                raise ConfigError(
+                    "controller.kp: the paper's controller needs its gains "
+                    "(controller.kp and controller.kd)"
+                )
+            if not isinstance(self.gains, Gains):
+                raise ConfigError(f"gains: expected a Gains, got {type(self.gains).__name__}")
+            return
+        what = "baseline" if kind in BASELINE_KINDS else "plug-in controller"
+        if self.gains is not None:
+            raise ConfigError(
+                f"controller.kp: the {what} {kind!r} takes its settings from "
+                f"[controller.params], not the paper's gains (leave gains None)"
+            )
+        if self.tracking != TrackingParams():
+            raise ConfigError(
+                f"controller.law: the {what} {kind!r} has no tracking law of the paper's "
+                f"(controller.rho, controller.law); leave tracking at its default"
+            )
 
     @property
     def steps(self) -> int:

@@ -90,6 +90,56 @@ class Trace:
             meta = json.loads(str(f["__meta__"])) if "__meta__" in f.files else {}
             return cls({k: f[k] for k in f.files if k != "__meta__"}, meta)
 
+    def to_dataframe(self):
+        """The signals as a :class:`pandas.DataFrame`, one column per signal in order (``t``
+        [s] first), the metadata in ``DataFrame.attrs["meta"]``. Needs pandas (the
+        ``dataframe`` extra): an ImportError of one line otherwise."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError(
+                "Trace.to_dataframe() needs pandas: pip install 'wmr[dataframe]'"
+            ) from None
+        df = pd.DataFrame(dict(self.signals))
+        df.attrs["meta"] = self.meta
+        return df
+
+    def plot(self, signals=None, *, title: str | None = None):
+        """A :class:`matplotlib.figure.Figure` of the trace against ``t`` [s]: one panel per
+        entry of ``signals`` (a name, or a tuple of names drawn together); by default the
+        velocities against their references, the wheel torques and, in trajectory mode, the
+        pose error. No pyplot state is touched (save it with ``fig.savefig``; a notebook shows
+        it as the cell's value). A name the trace lacks is a KeyError listing the signals."""
+        from matplotlib.figure import Figure
+
+        if signals is None:
+            signals = [
+                g
+                for g in (
+                    ("v", "v_ref"),
+                    ("omega", "omega_ref"),
+                    ("tau_r", "tau_l"),
+                    ("x_e", "y_e", "theta_e"),
+                )
+                if g[0] in self
+            ]
+        panels = [(g,) if isinstance(g, str) else tuple(g) for g in signals]
+        for name in (n for g in panels for n in g):
+            self[name]  # noqa: B018  (KeyError naming the signals)
+        fig = Figure(figsize=(7.0, 1.8 * max(1, len(panels)) + 0.6), layout="constrained")
+        axes = fig.subplots(max(1, len(panels)), 1, sharex=True, squeeze=False)[:, 0]
+        t = self["t"]
+        for ax, group in zip(axes, panels, strict=False):
+            for name in group:
+                ax.plot(t, self[name], label=name, lw=1.0)
+            ax.legend(loc="upper right", fontsize="small")
+            ax.grid(alpha=0.3)
+        axes[-1].set_xlabel("t [s]")
+        name = self.meta.get("scenario", "")  # wmr.trace_finish.metadata: the scenario's name
+        plant = self.meta.get("plant", "")
+        fig.suptitle(title if title is not None else f"{name} [{plant}]" if plant else name)
+        return fig
+
     def equal(self, other: Trace) -> bool:
         """Bit-identical signals (NaN-aware) and the same signal names."""
         if self.names != other.names:

@@ -51,6 +51,8 @@ class ChannelBaseline(Controller):
     :func:`wmr.paper_controller.make_controller` (``robot``: the nominal model)."""
 
     name = ""
+    # velocity mode: the law on the reference; trajectory mode: on the kinematic LQR's command
+    modes = ("velocity", "trajectory")
     Params = KinematicWeights
     extra_signals: tuple[str, ...] = ()
 
@@ -121,10 +123,10 @@ class ChannelBaseline(Controller):
                 rate_w = (w_d - wd_prev) * inv_dt
                 vd_prev, wd_prev = v_d, w_d
             else:
-                v_d = m.v_d
-                w_d = m.omega_d
-                rate_v = m.v_d_rate
-                rate_w = m.omega_d_rate
+                v_d = m.v_ref
+                w_d = m.omega_ref
+                rate_v = m.v_ref_rate
+                rate_w = m.omega_ref_rate
             de_v = m.v - v_d
             de_w = m.omega - w_d
             if first:

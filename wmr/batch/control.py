@@ -198,8 +198,8 @@ class PaperBatch:
         for arr in (*self.arrays.values(), self.de_v_prev, self.de_w_prev):
             arr.fill(0.0)
         if self.law is None:  # velocity mode: the reference's rates are constants
-            np.copyto(self.rate_v, m.v_d_rate)
-            np.copyto(self.rate_w, m.omega_d_rate)
+            np.copyto(self.rate_v, m.v_ref_rate)
+            np.copyto(self.rate_w, m.omega_ref_rate)
         self._first = True
 
     def _errors(self, m: BatchMeasurement, first: bool) -> None:
@@ -215,8 +215,8 @@ class PaperBatch:
                 np.multiply(rate, self.inv_dt, out=rate)
                 np.copyto(prev, cmd)
         else:
-            np.copyto(self.v_d, m.v_d)
-            np.copyto(self.w_d, m.omega_d)
+            np.copyto(self.v_d, m.v_ref)
+            np.copyto(self.w_d, m.omega_ref)
         np.subtract(m.v, self.v_d, out=self.de_v)
         np.subtract(m.omega, self.w_d, out=self.de_w)
 

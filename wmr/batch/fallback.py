@@ -10,8 +10,6 @@ are those of the single run, which diverges at the same step.
 from __future__ import annotations
 
 from wmr import errors
-from wmr.batch.result import trace_metrics
-from wmr.errors import DivergedError, WmrError
 
 
 def one_line(exc: Exception) -> str:
@@ -19,28 +17,13 @@ def one_line(exc: Exception) -> str:
     return errors.one_line(exc) or type(exc).__name__
 
 
-def _fatal() -> tuple:
-    """MuJoCo's own fatal error (``mju_error`` in a simulation), if MuJoCo is there."""
-    try:
-        import mujoco
-    except ImportError:
-        return ()
-    return (mujoco.FatalError,)
-
-
 def run_one(scenario, plant: str, keep: bool):
     """``(status, error, metrics, trace or None)`` of ``scenario`` run alone on ``plant``:
-    completed; diverged (the DivergedError's line, the partial trace's metrics); or failed (a
-    plug-in that raised or misbehaved, any other :class:`~wmr.errors.WmrError`, or a MuJoCo
-    fatal error in the simulation)."""
-    from wmr import loop
+    :func:`wmr.run_result.simulate`'s :class:`~wmr.run_result.RunResult` (completed; diverged
+    with the DivergedError's line and the partial trace's metrics; or failed: a plug-in that
+    raised or misbehaved, any other :class:`~wmr.errors.WmrError`, or a MuJoCo fatal error in
+    the simulation), as the batch's columns."""
+    from wmr.run_result import simulate
 
-    try:
-        trace = loop.run(scenario, plant, progress=False)
-    except DivergedError as exc:
-        return "diverged", one_line(exc), trace_metrics(exc.trace), exc.trace if keep else None
-    except WmrError as exc:
-        return "failed", one_line(exc), {}, None
-    except _fatal() as exc:
-        return "failed", f"MuJoCo: {one_line(exc)}", {}, None
-    return "completed", None, trace_metrics(trace), trace if keep else None
+    r = simulate(scenario, plant, keep_trace=keep, progress=False)
+    return r.status, r.error, r.metrics, r.trace

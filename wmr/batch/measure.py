@@ -13,13 +13,14 @@ import math
 
 import numpy as np
 
-from wmr.api import MEASUREMENT_FIELDS, MODE_FIELDS, STATE_FIELDS
+from wmr.api import MEASUREMENT_FIELDS, MODE_FIELDS, STATE_FIELDS, add_renamed
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
 _SINC_TAYLOR = 1e-4  # wmr.dynamics.sinc: below it, 1 - x^2 / 6
 
 
+@add_renamed  # the names of wmr 0.1 (v_d, ...), as on the single run's Measurement
 class BatchMeasurement:
     """The measurement of control step ``step`` for N runs, updated in place every step.
 
@@ -148,14 +149,14 @@ class VelocityReferences:
         refs = [sc.reference for sc in scenarios]
         self.v = np.array([r.v for r in refs], dtype=float)
         self.omega = np.array([r.omega for r in refs], dtype=float)
-        m.v_d_rate[:] = [r.v_rate for r in refs]
-        m.omega_d_rate[:] = [r.omega_rate for r in refs]
+        m.v_ref_rate[:] = [r.v_rate for r in refs]
+        m.omega_ref_rate[:] = [r.omega_rate for r in refs]
 
     def at(self, t: float, m: BatchMeasurement) -> None:
-        np.multiply(m.v_d_rate, t, out=m.v_d)
-        np.add(self.v, m.v_d, out=m.v_d)
-        np.multiply(m.omega_d_rate, t, out=m.omega_d)
-        np.add(self.omega, m.omega_d, out=m.omega_d)
+        np.multiply(m.v_ref_rate, t, out=m.v_ref)
+        np.add(self.v, m.v_ref, out=m.v_ref)
+        np.multiply(m.omega_ref_rate, t, out=m.omega_ref)
+        np.add(self.omega, m.omega_ref, out=m.omega_ref)
 
 
 class CircleReferences:

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
+# a batch's run and a single run are one result type; the metrics of a trace are computed one way
+from wmr.run_result import STATUSES, RunResult, finite_metrics, trace_metrics  # noqa: F401
 from wmr.scenario import Scenario
 from wmr.trace import Trace
-
-STATUSES = ("completed", "diverged", "failed")
 
 
 @dataclass
@@ -42,29 +41,27 @@ class BatchResult:
     def __len__(self) -> int:
         return len(self.scenarios)
 
+    def __getitem__(self, i: int) -> RunResult:
+        """Run ``i`` as a :class:`~wmr.run_result.RunResult` (its trace None unless kept), as
+        :func:`wmr.simulate` returns a single run."""
+        if isinstance(i, bool) or not isinstance(i, int) or not -len(self) <= i < len(self):
+            raise IndexError(f"run index {i!r} out of range for a batch of {len(self)}")
+        i %= len(self)
+        return RunResult(
+            self.scenarios[i],
+            self.status[i],
+            self.error[i],
+            self.metrics[i],
+            self.traces.get(i),
+            self.plant,
+        )
+
+    @property
+    def results(self) -> list[RunResult]:
+        """Every run as a :class:`~wmr.run_result.RunResult`, in order."""
+        return [self[i] for i in range(len(self))]
+
     @property
     def run_steps(self) -> int:
         """Control steps simulated, summed over the runs (diverged runs count in full)."""
         return sum(sc.steps for sc in self.scenarios)
-
-
-def finite_metrics(values: dict) -> dict:
-    """``values`` without the non-finite entries (undefined on a short trace, or overflowing):
-    a result never holds a NaN."""
-    return {k: float(v) for k, v in values.items() if math.isfinite(v)}
-
-
-def trace_metrics(trace: Trace | None) -> dict:
-    """:func:`wmr.metrics.compute` of ``trace``, finite values only; ``{}`` for no trace or a
-    trace without the paper controller's signals (a plug-in controller's)."""
-    import numpy as np
-
-    from wmr import metrics
-
-    if trace is None or len(trace) == 0:
-        return {}
-    try:
-        with np.errstate(all="ignore"):
-            return finite_metrics(metrics.compute(trace))
-    except KeyError:  # a plug-in controller that records none of e_v, de_v, delta_hat_v ...
-        return {}

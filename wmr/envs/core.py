@@ -39,7 +39,15 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from wmr.controller_checks import checked_torques, is_builtin, label, metadata_error
+from wmr.controller_checks import (
+    channels_out,
+    check_modes,
+    checked_torques,
+    is_builtin,
+    label,
+    metadata_error,
+)
+from wmr.dynamics import channel_to_wheel, wheel_to_channel
 from wmr.envs.spaces import numeric_action, observation_fields
 from wmr.errors import ConfigError, DivergedError
 from wmr.plugin_values import FAULTS
@@ -51,32 +59,16 @@ ACTIONS = ("torque", "residual")
 PLANT_KINDS = ("ideal", "mujoco")
 
 
-def _merge(base: dict, changes: Mapping) -> dict:
-    """``base`` with ``changes`` (nested tables, or dotted keys ``"noise.v"``) applied."""
-    out = dict(base)
-    for key, value in changes.items():
-        head, dot, rest = str(key).partition(".")
-        if dot:
-            value = {rest: value}
-        if isinstance(value, Mapping) and isinstance(out.get(head), dict):
-            out[head] = _merge(out[head], value)
-        else:
-            out[head] = value.copy() if isinstance(value, dict) else value
-    return out
-
-
 def with_overrides(scenario, overrides: Mapping | None):
-    """``scenario`` with ``overrides`` (the TOML's keys, nested or dotted) applied, validated as
-    a scenario file is (unknown keys are named)."""
-    from wmr import scenario as S
+    """``scenario`` with ``overrides`` (the TOML's keys, nested or dotted) applied by
+    :func:`wmr.scenario.override`, validated as a scenario file is (unknown keys are named)."""
+    from wmr.scenario_override import override
 
-    if not overrides:
-        return scenario
-    if not isinstance(overrides, Mapping):
+    if overrides and not isinstance(overrides, Mapping):
         raise ConfigError(
             f"options: 'scenario' must be a table of scenario keys, got {type(overrides).__name__}"
         )
-    return S.from_dict(_merge(S.to_dict(scenario), overrides))
+    return override(scenario, overrides)
 
 
 class _Recorder:
@@ -221,6 +213,8 @@ class EnvCore:
 
             self.controller = make_controller(sc, self.robot)
             self._check_base = not is_builtin(self.controller)
+            check_modes(self.controller, sc.mode, label(self.controller))
+            self._base_channels = channels_out(self.controller, label(self.controller))
             recorder = _Recorder(
                 self.controller, {"name": "residual", "base": _meta(self.controller)}
             )
@@ -234,6 +228,7 @@ class EnvCore:
                 else {"name": "agent", "action": "torque"},
             )
             self._applied = None
+            self._base_channels = False
         if self.filmed:
             self._film = None  # built on the first frame (for this scenario)
             self.plant.film = _ArraysHolder()
@@ -281,10 +276,13 @@ class EnvCore:
         if self.controller is not None:  # the residual's base: errors as in wmr.loop.run
             m = self.measurement
             tau = self._call(self.controller.compute, m.step, m)
+            channels = self._base_channels
             if self._check_base:  # a plug-in's: two finite numbers, as the loop holds it to
-                b_r, b_l = checked_torques(tau, label(self.controller), m.step, self.dt)
+                b_r, b_l = checked_torques(tau, label(self.controller), m.step, self.dt, channels)
             else:
                 b_r, b_l = tau
+            if channels:  # (tau_v, tau_w) -> wheels, as wmr.loop maps them
+                b_r, b_l = channel_to_wheel(b_r, b_l, self.robot.r, self.robot.R)
             if b_r - b_r != 0.0 or b_l - b_l != 0.0:  # NaN or inf: the base loop diverged
                 raise DivergedError(
                     m.t,
@@ -325,7 +323,10 @@ class EnvCore:
             raise
         self.measurement = m  # the loop's one Measurement, updated in place
         if self._applied is not None:  # the step the torques were applied over
-            self._call(self._applied, m.step - 1, m.tau_r_applied, m.tau_l_applied)
+            applied = (m.tau_r_applied, m.tau_l_applied)
+            if self._base_channels:  # as wmr.loop gives them
+                applied = wheel_to_channel(*applied, self.robot.r, self.robot.R)
+            self._call(self._applied, m.step - 1, *applied)
         reward, error2 = self.reward(m)
         info = self.info(m, error2)
         if abs(m.x) > self.floor[0] or abs(m.y) > self.floor[1]:
@@ -368,7 +369,7 @@ class EnvCore:
         """``(reward, error2)`` of the state ``m`` (module docstring)."""
         if self.scenario.mode == "velocity":
             p = self.plant
-            error2 = (p.v - m.v_d) ** 2 + (p.omega - m.omega_d) ** 2
+            error2 = (p.v - m.v_ref) ** 2 + (p.omega - m.omega_ref) ** 2
         else:
             error2 = m.x_e * m.x_e + m.y_e * m.y_e + m.theta_e * m.theta_e
         torque2 = m.tau_r_applied**2 + m.tau_l_applied**2

@@ -155,7 +155,6 @@ def excitation_scenario(name: str, signal: str, duration: float = 10.0, **change
     from wmr.params import ControllerParams
     from wmr.references import VelocityReference
     from wmr.scenario import Scenario
-    from wmr.tuning import TUNED_GAINS
 
     params = {"signal": signal, **changes.pop("params", {})}
     what = (
@@ -170,7 +169,6 @@ def excitation_scenario(name: str, signal: str, duration: float = 10.0, **change
         description=f"Identification: open-loop {what}, 0.6 N m per wheel and channel "
         f"(wmr identify).",
         reference=VelocityReference(v=0.0, omega=0.0),
-        gains=TUNED_GAINS,  # unused: the excitation ignores the reference
         controller=ControllerParams(kind=KIND, params=params),
         actuator=ActuatorSpec(kind="torque", torque_limit=1.5),
         **changes,

@@ -25,6 +25,7 @@ from dataclasses import fields
 from wmr import _validate as V
 from wmr import scenario as S
 from wmr.errors import ConfigError
+from wmr.scenario_override import get_key, plain, set_key
 
 Path = tuple  # of str (table keys) and int (list positions)
 
@@ -76,13 +77,8 @@ def full_dict(sc: S.Scenario) -> dict:
     return data
 
 
-def _plain(value):
-    """Tuples -> lists (TOML arrays), recursively, so that values can be assigned in place."""
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    return value
+#: Tuples -> lists (TOML arrays), recursively, so that values can be assigned in place.
+_plain = plain
 
 
 def _drop_none(value):
@@ -155,11 +151,8 @@ def resolve(key: str, known: dict[str, Path], where: str) -> Path:
     )
 
 
-def get(data: dict, path: Path):
-    node = data
-    for p in path:
-        node = node[p]
-    return node
+#: The value at a path of the dict (:func:`wmr.scenario_override.get_key`).
+get = get_key
 
 
 def kind_of(data: dict, path: Path) -> str:
@@ -245,11 +238,6 @@ def coerce(value, kind: str, field: str):
     return value
 
 
-def assign(data: dict, path: Path, value) -> None:
-    """Set the field at ``path`` of ``data`` in place (a number for a list of numbers sets
-    every element)."""
-    parent = get(data, path[:-1])
-    old = parent[path[-1]]
-    if isinstance(old, list) and _is_number(value):
-        value = [value] * len(old)
-    parent[path[-1]] = copy.deepcopy(value) if isinstance(value, (list, dict)) else value
+#: Set the field at a path in place, a number for a list of numbers setting every element: the
+#: assignment of :func:`wmr.scenario.override` (:func:`wmr.scenario_override.set_key`).
+assign = set_key
