@@ -20,7 +20,7 @@ from wmr.control.plugins import freeze
 from wmr.errors import ConfigError
 from wmr.scenario import presets
 from wmr.scenario import toml as T
-from wmr.scenario.params import PAPER_ROBOT, ControllerParams, Gains
+from wmr.scenario.params import PAPER_ROBOT, ControllerParams
 
 UNLIMITED = ActuatorSpec(kind="torque", torque_limit=math.inf)
 HAVE_OSQP = importlib.util.find_spec("osqp") is not None
@@ -33,11 +33,11 @@ needs_osqp = pytest.mark.skipif(
 
 
 def scenario(preset: str, kind: str, **params):
-    # (the paper's gains are unused by a baseline; zero, as a scenario file of one reads)
+    # (the paper's gains are not a baseline's: None, as a scenario file of one reads)
     return replace(
         presets.get(preset),
         controller=ControllerParams(kind=kind, params=freeze(params)),
-        gains=Gains(kp=0.0, kd=0.0),
+        gains=None,
     )
 
 

@@ -1,7 +1,8 @@
 """Scenarios: one frozen description of a run, from a preset or a TOML file.
 
 The module users import. The dataclasses live in :mod:`wmr.scenario.types`, the TOML reader
-and writer in :mod:`wmr.scenario.toml`; everything of both is re-exported here.
+and writer in :mod:`wmr.scenario.toml`, :func:`override` (fields by dotted key, validated as a
+file is) in :mod:`wmr.scenario.override`; everything of them is re-exported here.
 
 Schema (docs/scenarios.md "Scenario files"); unknown keys are rejected by name:
 
@@ -36,7 +37,12 @@ import pkgutil
 # any one of them would first run the TOML reader, which needs them all. A name is looked up in
 # these modules, in order, on first use; the TOML side's private helpers and key tables stay
 # reachable here as they were before the split.
-_SOURCES = ("wmr.scenario.types", "wmr.scenario.toml", "wmr.scenario.sensors")
+_SOURCES = (
+    "wmr.scenario.types",
+    "wmr.scenario.toml",
+    "wmr.scenario.sensors",
+    "wmr.scenario.override",
+)
 # `from wmr.scenario import types` asks this module's __getattr__ first: a submodule's name must
 # fail here so that Python imports the submodule itself
 _SUBMODULES = frozenset(m.name for m in pkgutil.iter_modules(__path__))
@@ -57,6 +63,7 @@ __all__ = [
     "dumps",
     "from_dict",
     "load",
+    "override",
     "to_dict",
 ]
 
