@@ -119,7 +119,7 @@ MODULE_TESTS = {
         "tests/test_mujoco_plant.py",
         "tests/test_actuators.py",
     ],
-    "wmr.batch.ideal": ["tests/test_batch_ideal.py"],
+    "wmr.batch.ideal": ["tests/test_kernel_plant.py"],
     "wmr.batch.control": ["tests/test_batch_control.py"],
     "wmr.batch.observers": ["tests/test_batch_observers.py"],
     "wmr.batch.aware": ["tests/test_batch_aware.py"],

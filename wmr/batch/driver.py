@@ -39,6 +39,7 @@ from wmr.batch.record import OnlineMetrics, Recorder, assemble
 from wmr.batch.result import BatchResult, finite_metrics, trace_metrics
 from wmr.batch.spec import PLANTS, compatible, kept
 from wmr.errors import ConfigError
+from wmr.kernel.pack import compiled
 from wmr.scenario import Scenario
 from wmr.trace import LOOP_SIGNALS, NOISE_SIGNALS, TRAJECTORY_SIGNALS
 
@@ -96,8 +97,16 @@ def run(
         # (sensors, an actuator delay and references other than the circle exist only in
         # the single loop: per run)
         sc0 = scenarios[0]
-        if (
-            vectorizable(sc0)
+        simple = (
+            not sc0.sensors.active
+            and not sc0.actuator.delay
+            and (sc0.mode == "velocity" or not sc0.reference.varying)
+        )
+        if plant == "ideal" and simple and compiled(sc0):  # the compiled loop (wmr.kernel)
+            result = _compiled_ideal(scenarios, keep, report)
+        elif (
+            plant == "mujoco"
+            and vectorizable(sc0)
             and sc0.actuator.kind == "torque"
             and not sc0.sensors.active
             and not sc0.actuator.delay
@@ -130,16 +139,6 @@ def _per_run(scenarios, plant, keep, report) -> BatchResult:
 
 
 def _make_plant(scenarios, plant, nthread):
-    if plant == "ideal":
-        from wmr.batch.ideal import IdealBatch
-        from wmr.batch.robots import RobotModels
-        from wmr.model import compile_scene
-        from wmr.plants import nominal_robot
-
-        spec0 = scenarios[0].robot  # its nominal robot is cached across batches
-        models = RobotModels(compile_scene, spec0, base_robot=nominal_robot(spec0))
-        # the nominal robot of each run (wmr.plants.nominal_robot: of the compiled MJCF)
-        return IdealBatch(scenarios, [models.variant(sc.robot).robot for sc in scenarios])
     from wmr.batch.mujoco_batch import MujocoBatch
 
     return MujocoBatch(scenarios, nthread=nthread)
@@ -150,6 +149,63 @@ def _meta(sc: Scenario, robot, ctrl_meta: dict, plant_meta: dict) -> dict:
     from wmr.trace.finish import run_metadata
 
     return run_metadata(sc, robot, sc.actuator.build(), sc.steps, ctrl_meta, plant_meta)
+
+
+def _compiled_ideal(scenarios, keep, report) -> BatchResult:
+    """The runs on the ideal plant through the compiled loop (:class:`wmr.kernel.runs.
+    IdealRuns`): stepped a chunk of :data:`_CHUNK` steps at a time (progress in between), the
+    diverged runs then rerun alone."""
+    from wmr.batch.ideal import refused_payloads
+    from wmr.kernel.pack import controller_metadata
+    from wmr.kernel.runs import IdealRuns
+    from wmr.loop import initial_pose
+
+    sc0 = scenarios[0]
+    n, steps = len(scenarios), sc0.steps
+    plant = _make_plant_robots(scenarios)
+    nominal = [sc.nominal.of(r) for sc, r in zip(scenarios, plant, strict=True)]
+    runs = IdealRuns(scenarios, plant, nominal, keep)
+    poses = np.array([initial_pose(sc) for sc in scenarios], dtype=float).T
+    vel = np.array([[sc.initial.v for sc in scenarios], [sc.initial.omega for sc in scenarios]])
+    runs.reset(poses, vel, refused_payloads(scenarios, [r.m_v for r in plant]))
+    sub = runs.noise_block or _CHUNK
+    for chunk in range(0, steps + 1, _CHUNK):
+        for k0 in range(chunk, min(steps + 1, chunk + _CHUNK), sub):
+            runs.advance(k0, min(steps + 1, chunk + _CHUNK, k0 + sub))
+        if (runs.status >= 0).all():
+            break
+        if report is not None:
+            report(n * min(steps, chunk + _CHUNK), n * steps)
+    status, error, metric_list, traces = [], [], [], {}
+    for i, sc in enumerate(scenarios):
+        if runs.status[i] >= 0:  # rerun alone: the single run's DivergedError and partial trace
+            s, e, mt, tr = run_one(sc, "ideal", i in keep)
+        else:
+            s, e, tr = "completed", None, None
+            if i in keep:
+                meta = _meta(sc, plant[i], controller_metadata(sc), {"plant": "ideal"})
+                tr = assemble(runs.signals(i), nominal[i], meta)
+                mt = trace_metrics(tr)
+            else:
+                mt = finite_metrics(runs.metrics(i))
+        status.append(s)
+        error.append(e)
+        metric_list.append(mt)
+        if tr is not None:
+            traces[i] = tr
+    return BatchResult(scenarios, status, error, metric_list, traces, "ideal", "vectorized")
+
+
+def _make_plant_robots(scenarios):
+    """The runs' ideal plants' robots: each run's nominal robot of its compiled MJCF
+    (:func:`wmr.plants.nominal_robot`), a robot differing only in patched fields patched."""
+    from wmr.batch.robots import RobotModels
+    from wmr.model import compile_scene
+    from wmr.plants import nominal_robot
+
+    spec0 = scenarios[0].robot
+    models = RobotModels(compile_scene, spec0, base_robot=nominal_robot(spec0))
+    return [models.variant(sc.robot).robot for sc in scenarios]
 
 
 class _Noise:

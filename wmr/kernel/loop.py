@@ -1,0 +1,230 @@
+"""The closed loop on the ideal plant, compiled: control steps ``k0 .. k1 - 1`` of every live
+run, one run after the other (a run's state stays in the cache while it runs; runs are
+independent, so the order changes nothing).
+
+Per control step the protocol of :mod:`wmr.loop` with the built-in controller: measure (the
+plant's state plus the pre-drawn noise; the reference; the pose error of eq. 32) -> the
+controller (:func:`wmr.kernel.controller.control`) -> the finite-torque check -> the torque
+source's clip -> record (the kept runs' samples, every run's metrics) -> the plant's exact
+step (:func:`wmr.kernel.plant.step`) and its envelope. A run that fails is stopped at that
+step: ``status[i]`` is the step, ``fail[:, i]`` what failed (:data:`FAIL_TORQUE` with the two
+torques, or :data:`FAIL_ENVELOPE` with ``v, omega``); the others go on.
+
+The recorded signals, in the rows of ``rec[r]`` (``r = rec_row[i]``, -1: not kept): the
+loop's (:data:`wmr.trace.LOOP_SIGNALS`), in trajectory mode the reference and the pose error,
+with noise what the controller measured, then the controller's (the first rows of its state).
+"""
+
+from __future__ import annotations
+
+from wmr.kernel import metrics as KM
+from wmr.kernel import plant as KP
+from wmr.kernel.controller import control
+from wmr.kernel.geometry import arc_step, pose_error
+from wmr.kernel.jit import njit
+
+FAIL_TORQUE = 1.0  # a non-finite wheel torque from the controller
+FAIL_ENVELOPE = 2.0  # the plant's state left its envelope
+
+# -- rows of the reference array: velocity mode (v, omega, v_rate, omega_rate), trajectory
+# mode the circle (x0, y0, theta0, v_r, omega_r)
+N_REF = 5
+
+
+@njit
+def reset(p, q, pose, vel, sig, sines, n_sin, polys, n_poly, inv_mv, status) -> None:
+    """Every run's plant at its initial pose and velocity; a run that starts outside the
+    envelope is stopped at step 0 (its single plant refuses it)."""
+    for i in range(p.shape[1]):
+        KP.reset(
+            p,
+            q,
+            i,
+            pose[0, i],
+            pose[1, i],
+            pose[2, i],
+            vel[0, i],
+            vel[1, i],
+            sig[0, i],
+            sig[1, i],
+            sines,
+            n_sin,
+            polys,
+            n_poly,
+            inv_mv[i],
+        )
+        v, w = vel[0, i], vel[1, i]
+        if not (abs(v) <= KP.ENVELOPE and abs(w) <= KP.ENVELOPE):
+            status[i] = 0
+
+
+@njit
+def run(
+    k0,
+    k1,
+    n_steps,
+    every,
+    dt,
+    traj,
+    noisy,
+    obs,
+    law,
+    aw,
+    demand,
+    c,
+    s,
+    p,
+    q,
+    ref,
+    sig,
+    sines,
+    n_sin,
+    polys,
+    n_poly,
+    ev_step,
+    ev_inv,
+    noise,
+    rec_row,
+    rec,
+    mt,
+    n_rec,
+    ss,
+    fin,
+    m_nom,
+    status,
+    fail,
+) -> None:
+    """Control steps ``k0 .. min(k1, n_steps + 1) - 1`` of every live run (``status < 0``);
+    ``noise[i, k - k0]``: run i's ``(v, omega)`` noise at step k (read when ``noisy``)."""
+    base_noise = 18 if traj else 12
+    base_ctrl = base_noise + (2 if noisy else 0)
+    n_ctrl = 14 if demand else 12
+    k_end = min(k1, n_steps + 1)
+    for i in range(c.shape[1]):
+        if status[i] >= 0:
+            continue
+        r = rec_row[i]
+        m_v = m_nom[0, i]
+        m_w = m_nom[1, i]
+        lo = q[KP.Q_LO, i]
+        hi = q[KP.Q_HI, i]
+        sv = sig[0, i]
+        sw = sig[1, i]
+        for k in range(k0, k_end):
+            # 1. measure
+            t = k * dt
+            v = p[KP.P_V, i]
+            w = p[KP.P_W, i]
+            if noisy:
+                v += noise[i, k - k0, 0]
+                w += noise[i, k - k0, 1]
+            x = p[KP.P_X, i]
+            y = p[KP.P_Y, i]
+            th = p[KP.P_TH, i]
+            x_r = y_r = th_r = x_e = y_e = th_e = 0.0
+            if traj:
+                v_r = ref[3, i]
+                w_r = ref[4, i]
+                x_r, y_r, th_r = arc_step(ref[0, i], ref[1, i], ref[2, i], v_r * t, w_r * t)
+                x_e, y_e, th_e = pose_error(x, y, th, x_r, y_r, th_r)
+                m1, m2, m3, m4, m5 = x_e, y_e, th_e, v_r, w_r
+            else:
+                m3 = ref[2, i]
+                m4 = ref[3, i]
+                m1 = ref[0, i] + m3 * t
+                m2 = ref[1, i] + m4 * t
+                m5 = 0.0
+            # 2. compute
+            tau_r, tau_l = control(
+                obs,
+                law,
+                aw,
+                traj,
+                k == 0,
+                c,
+                s,
+                i,
+                v,
+                w,
+                m1,
+                m2,
+                m3,
+                m4,
+                m5,
+                p[KP.P_TA_R, i],
+                p[KP.P_TA_L, i],
+            )
+            if tau_r - tau_r != 0.0 or tau_l - tau_l != 0.0:  # NaN or inf
+                status[i] = k
+                fail[0, i] = FAIL_TORQUE
+                fail[1, i] = tau_r
+                fail[2, i] = tau_l
+                break
+            # 3. actuate (the torque source's clip), record
+            u_r = hi if tau_r > hi else (lo if tau_r < lo else tau_r)
+            u_l = hi if tau_l > hi else (lo if tau_l < lo else tau_l)
+            if k % every == 0:
+                j = k // every
+                d_v = p[KP.P_DV, i]
+                d_w = p[KP.P_DW, i]
+                if r >= 0:
+                    out = rec[r]
+                    out[0, j] = t
+                    out[1, j] = x
+                    out[2, j] = y
+                    out[3, j] = th
+                    out[4, j] = p[KP.P_V, i]
+                    out[5, j] = p[KP.P_W, i]
+                    out[6, j] = tau_r
+                    out[7, j] = tau_l
+                    out[8, j] = u_r
+                    out[9, j] = u_l
+                    out[10, j] = d_v
+                    out[11, j] = d_w
+                    if traj:
+                        out[12, j] = x_r
+                        out[13, j] = y_r
+                        out[14, j] = th_r
+                        out[15, j] = x_e
+                        out[16, j] = y_e
+                        out[17, j] = th_e
+                    if noisy:
+                        out[base_noise, j] = v
+                        out[base_noise + 1, j] = w
+                    for row in range(n_ctrl):
+                        out[base_ctrl + row, j] = s[row, i]
+                KM.add(
+                    mt,
+                    i,
+                    j,
+                    n_rec,
+                    ss,
+                    fin,
+                    traj,
+                    m_v,
+                    m_w,
+                    d_v,
+                    d_w,
+                    s,
+                    tau_r,
+                    tau_l,
+                    u_r,
+                    u_l,
+                    x_e,
+                    y_e,
+                    th_e,
+                    demand,
+                )
+            if k == n_steps:
+                break
+            # 4. advance
+            p[KP.P_TA_R, i] = u_r
+            p[KP.P_TA_L, i] = u_l
+            if not KP.step(
+                p, q, i, k, dt, u_r, u_l, sv, sw, sines, n_sin, polys, n_poly, ev_step, ev_inv
+            ):
+                status[i] = k + 1
+                fail[0, i] = FAIL_ENVELOPE
+                fail[1, i] = p[KP.P_V, i]
+                fail[2, i] = p[KP.P_W, i]
+                break

@@ -1,0 +1,169 @@
+"""N runs of one structure on the ideal plant through the compiled loop: their arrays, the
+loop called over chunks of steps, and what came out (per run its status, samples, metrics).
+
+The single loop (:mod:`wmr.loop`, N = 1) and the batch (:mod:`wmr.batch.driver`) both drive
+the runs through :class:`IdealRuns`: one implementation of the per-step path."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wmr.analysis.metrics import windows
+from wmr.kernel import loop as KL
+from wmr.kernel import metrics as KM
+from wmr.kernel import pack
+from wmr.kernel.controller import N_S
+from wmr.kernel.plant import N_P
+
+#: Samples x runs of the pre-drawn noise of one call (per channel), as the batch drew it.
+NOISE_ELEMENTS = 1 << 21
+
+
+class IdealRuns:
+    """The runs ``scenarios`` (one structure, :func:`wmr.kernel.pack.compiled`) on ideal
+    plants of the true ``robots``, their controllers believing ``nominal``; the samples of the
+    runs ``keep`` are recorded, every run's metrics accumulated.
+
+    Attributes: ``status`` (per run -1 while alive, else the step it failed at), ``fail``
+    (what failed: :data:`wmr.kernel.loop.FAIL_TORQUE` or ``FAIL_ENVELOPE`` and two values),
+    ``names`` (the recorded signals), ``rec`` (``(kept runs, signals, samples)``)."""
+
+    def __init__(self, scenarios, robots, nominal, keep=(), noise_chunk: int | None = None):
+        sc0 = scenarios[0]
+        n = self.n = len(scenarios)
+        self.scenarios = scenarios
+        self.dt = sc0.control_dt
+        self.steps = sc0.steps
+        self.every = sc0.record_every
+        self.n_rec = self.steps // self.every + 1
+        self.traj = sc0.mode == "trajectory"
+        self.noisy = sc0.noise.active
+        self.demand = sc0.controller.aware
+        self.codes = pack.structure_codes(sc0)
+        self.c = pack.controller_params(scenarios, nominal)
+        self.q = pack.plant_params(scenarios, robots)
+        self.ref = pack.references(scenarios)
+        self.tables = pack.signal_tables(scenarios)
+        self.ev_step, self.ev_inv = pack.events(scenarios, robots, self.dt)
+        self.m_v = [r.m_v for r in robots]  # the true robots' [kg]: 1 / m_v at reset
+        self.m_nom = np.array([[r.m_v for r in nominal], [r.m_w for r in nominal]])
+        self.s = np.zeros((N_S, n))
+        self.p = np.zeros((N_P, n))
+        self.mt = np.zeros((KM.N_M, n))
+        self.ss, self.fin = windows(self.n_rec)
+        self.status = np.full(n, -1, dtype=np.int64)
+        self.fail = np.zeros((3, n))
+        self.names = pack.signal_names(sc0)
+        self.keep = tuple(keep)
+        self.rec_row = np.full(n, -1, dtype=np.int64)
+        self.rec_row[list(self.keep)] = np.arange(len(self.keep))
+        self.rec = np.zeros((max(len(self.keep), 1), len(self.names), self.n_rec))
+        if self.noisy:
+            from wmr.loop import _CHUNK
+
+            self.gens = [np.random.default_rng(sc.noise.seed) for sc in scenarios]
+            self.std = [np.array([sc.noise.v, sc.noise.omega]) for sc in scenarios]
+            kb = noise_chunk or max(1, min(_CHUNK, NOISE_ELEMENTS // n))
+            self.noise = np.empty((n, kb, 2))
+        else:
+            self.noise = np.zeros((1, 1, 2))
+        self.lo = self.q[4]
+        self.hi = self.q[5]
+
+    @property
+    def noise_block(self) -> int:
+        """Control steps per call of the loop with pre-drawn noise (0: no noise)."""
+        return self.noise.shape[1] if self.noisy else 0
+
+    def reset(self, poses, velocities, dead=None) -> None:
+        """Every run at ``poses`` (3 x N) moving at ``velocities`` (2 x N); runs ``dead`` (a
+        bool array) stopped at step 0."""
+        sig, sines, n_sin, polys, n_poly = self.tables
+        inv_mv = np.array([1.0 / m for m in self.m_v])
+        self.status.fill(-1)
+        KL.reset(
+            self.p,
+            self.q,
+            np.ascontiguousarray(poses, dtype=float),
+            np.ascontiguousarray(velocities, dtype=float),
+            sig,
+            sines,
+            n_sin,
+            polys,
+            n_poly,
+            inv_mv,
+            self.status,
+        )
+        if dead is not None:
+            self.status[dead] = 0
+
+    def _draw(self, k0: int, k1: int) -> None:
+        """Each live run's noise of steps ``k0 .. k1 - 1`` from its own generator, drawn as its
+        single run draws it (``standard_normal * std``, ``(v, omega)`` per step)."""
+        m = k1 - k0
+        for i, (g, std) in enumerate(zip(self.gens, self.std, strict=True)):
+            if self.status[i] < 0:
+                d = self.noise[i, :m]
+                g.standard_normal(out=d)
+                np.multiply(d, std, out=d)
+
+    def advance(self, k0: int, k1: int) -> None:
+        """Control steps ``k0 .. k1 - 1`` of every live run (with noise: ``k1 - k0`` at most
+        :attr:`noise_block`)."""
+        if self.noisy:
+            self._draw(k0, k1)
+        obs, law, aw = self.codes
+        sig, sines, n_sin, polys, n_poly = self.tables
+        KL.run(
+            k0,
+            k1,
+            self.steps,
+            self.every,
+            self.dt,
+            self.traj,
+            self.noisy,
+            obs,
+            law,
+            aw,
+            self.demand,
+            self.c,
+            self.s,
+            self.p,
+            self.q,
+            self.ref,
+            sig,
+            sines,
+            n_sin,
+            polys,
+            n_poly,
+            self.ev_step,
+            self.ev_inv,
+            self.noise,
+            self.rec_row,
+            self.rec,
+            self.mt,
+            self.n_rec,
+            self.ss,
+            self.fin,
+            self.m_nom,
+            self.status,
+            self.fail,
+        )
+
+    def chunks(self, size: int):
+        """``(k0, k1)`` of the calls that step the runs to their end, ``size`` steps each (or
+        the noise block)."""
+        size = min(size, self.noise_block) if self.noisy else size
+        for k0 in range(0, self.steps + 1, size):
+            yield k0, min(self.steps + 1, k0 + size)
+
+    def metrics(self, i: int) -> dict:
+        """Run ``i``'s metrics (:func:`wmr.analysis.metrics.compute`'s names)."""
+        return KM.result(
+            self.mt, i, self.n_rec, self.ss, self.traj, self.demand, self.lo[i], self.hi[i]
+        )
+
+    def signals(self, i: int) -> dict:
+        """Kept run ``i``'s recorded signals (views), by name, in recording order."""
+        rows = self.rec[self.rec_row[i]]
+        return {name: rows[k] for k, name in enumerate(self.names)}
