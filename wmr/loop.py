@@ -114,6 +114,8 @@ def run(
             from wmr.control.paper_controller import make_controller
 
             controller = make_controller(scenario, scenario.nominal.of(plant.robot))
+        if _compiled(scenario, plant, controller):
+            return _compiled_run(scenario, plant, controller, progress)
         core = steps(scenario, plant, controller, progress=progress)
         try:
             next(core)  # with a controller the core runs to its end in one go
@@ -122,6 +124,84 @@ def run(
         raise AssertionError("the loop yielded although it drives its controller")
     finally:
         plant.close()
+
+
+_LAWS = ("make_paper_law.", "make_kanayama_law.")  # the built-in laws' closures
+
+
+def _compiled(sc: Scenario, plant: Plant, controller) -> bool:
+    """Whether the run goes through the compiled loop (:mod:`wmr.kernel`): the built-in
+    controller of a kernel structure on the ideal plant with a torque source, no sensors, no
+    actuator delay, a velocity or circle reference (the rest: :func:`steps`)."""
+    from wmr.control.observers import OBSERVERS
+    from wmr.kernel.pack import compiled
+    from wmr.plants.ideal import IdealPlant
+
+    return (
+        is_builtin(controller)
+        and "reset" not in vars(controller)  # a patched instance: its own methods run
+        and type(plant) is IdealPlant
+        and plant.actuator.kind == "torque"
+        and compiled(sc)
+        and not sc.sensors.active
+        and not plant.actuator.spec.delay
+        and (sc.mode == "velocity" or not sc.reference.varying)
+        and abs(plant.dt - sc.control_dt) <= 1e-12 * sc.control_dt
+        # the controller is the scenario's own, untouched (the kernel packs the scenario)
+        and controller.scenario == sc
+        and controller.robot == sc.nominal.of(plant.robot)
+        and all(type(o) is OBSERVERS.factory(sc.observer.kind) for o in controller.observers)
+        and (controller.law is None or controller.law.__qualname__.startswith(_LAWS))
+    )
+
+
+def _compiled_run(sc: Scenario, plant: Plant, controller, progress) -> Trace:
+    """:func:`run` through the compiled loop, a batch of one (:class:`wmr.kernel.runs.
+    IdealRuns`): the trace, DivergedError (with the partial trace) as :func:`steps` gives."""
+    from wmr.kernel.loop import FAIL_TORQUE
+    from wmr.kernel.runs import IdealRuns
+    from wmr.plants.base import envelope_cause
+    from wmr.plants.ideal import SPEED_ENVELOPE, YAW_RATE_ENVELOPE
+
+    plant.check_scenario(sc)
+    n, every, dt = sc.steps, sc.record_every, sc.control_dt
+    robot = sc.nominal.of(plant.robot)
+    runs = IdealRuns([sc], [plant.robot], [robot], keep=(0,), noise_chunk=_CHUNK)
+    pose = initial_pose(sc)
+    try:
+        plant.reset(pose, sc.initial.v, sc.initial.omega)
+    except DivergedError as exc:  # the state the scenario starts from: bad input
+        raise ConfigError(
+            f"initial: the {plant.name} plant cannot start there: {exc.cause}"
+        ) from None
+    runs.reset(np.array(pose, dtype=float).reshape(3, 1), [[sc.initial.v], [sc.initial.omega]])
+    bar = _progress(n, progress, f"{sc.name} [{plant.name}]")
+    for k0, k1 in runs.chunks(50 * _CHUNK):
+        runs.advance(k0, k1)
+        if bar is not None:
+            bar.update(min(n, k1) - bar.n)
+        if runs.status[0] >= 0:
+            break
+    if bar is not None:
+        bar.close()
+    arrays = runs.signals(0)
+    lo, hi = plant.actuator.torque_range(0.0)
+    k = int(runs.status[0])
+    if k >= 0:
+        what, a, b = runs.fail[:, 0].tolist()
+        if what == FAIL_TORQUE:
+            exc = DivergedError(
+                k * dt, k, f"non-finite wheel torque ({a!r}, {b!r}) from the controller"
+            )
+            j = (k - 1) // every
+        else:
+            cause = envelope_cause(a, b, SPEED_ENVELOPE, YAW_RATE_ENVELOPE)
+            exc = DivergedError(k * dt, k, cause)
+            j = (k - 1) // every
+        exc.trace = partial(sc, plant, controller, arrays, j)
+        raise exc
+    finalize(plant, arrays, n // every + 1, robot, (lo, hi), sc)
+    return Trace(arrays, metadata(sc, plant, controller, n))
 
 
 def steps(
