@@ -44,13 +44,15 @@ def _cache_dir() -> str | None:
 CACHE_DIR = _cache_dir()
 
 
-def njit(fn=None, *, inline: str = "never"):
+def njit(fn=None, *, inline: str = "never", parallel: bool = False):
     """``numba.njit(fn)`` with the kernels' settings: no fastmath, cached in :data:`CACHE_DIR`
     (numba's cache locator reads ``numba.config.CACHE_DIR`` when a function is decorated: it
     is set for the decoration only, and numba's global setting is put back)."""
     if fn is None:
-        return lambda f: njit(f, inline=inline)
+        return lambda f: njit(f, inline=inline, parallel=parallel)
     opts = {"fastmath": False, "error_model": "numpy", "inline": inline}
+    if parallel:  # the runs of a batch on numba's threads (independent columns)
+        opts["parallel"] = True
     if CACHE_DIR is None:
         return numba.njit(cache=False, **opts)(fn)
     old = numba.config.CACHE_DIR

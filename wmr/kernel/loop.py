@@ -21,6 +21,8 @@ from wmr.kernel import metrics as KM
 from wmr.kernel import plant as KP
 from wmr.kernel.controller import control
 from wmr.kernel.geometry import arc_step, pose_error
+from numba import prange
+
 from wmr.kernel.jit import njit
 
 FAIL_TORQUE = 1.0  # a non-finite wheel torque from the controller
@@ -58,7 +60,7 @@ def reset(p, q, pose, vel, sig, sines, n_sin, polys, n_poly, inv_mv, status) -> 
             status[i] = 0
 
 
-@njit
+@njit(parallel=True)
 def run(
     k0,
     k1,
@@ -100,7 +102,7 @@ def run(
     base_ctrl = base_noise + (2 if noisy else 0)
     n_ctrl = 14 if demand else 12
     k_end = min(k1, n_steps + 1)
-    for i in range(c.shape[1]):
+    for i in prange(c.shape[1]):
         if status[i] >= 0:
             continue
         r = rec_row[i]
