@@ -17,12 +17,12 @@ with noise what the controller measured, then the controller's (the first rows o
 
 from __future__ import annotations
 
+from numba import prange
+
 from wmr.kernel import metrics as KM
 from wmr.kernel import plant as KP
 from wmr.kernel.controller import control
 from wmr.kernel.geometry import arc_step, pose_error
-from numba import prange
-
 from wmr.kernel.jit import njit
 
 FAIL_TORQUE = 1.0  # a non-finite wheel torque from the controller
