@@ -232,7 +232,7 @@ def test_override_switches_to_a_custom_controller_without_the_papers_keys():
 
 def test_the_sweep_and_the_environments_assign_through_override():
     from wmr.envs import core as C
-    from wmr.scenario.override import get_key, set_key
+    from wmr.scenario.overrides import get_key, set_key
 
     assert K.assign is set_key and K.get is get_key
     assert C.with_overrides(VEL, {"noise.v": 1e-3}) == S.override(VEL, {"noise.v": 1e-3})

@@ -62,7 +62,7 @@ PLANT_KINDS = ("ideal", "mujoco")
 def with_overrides(scenario, overrides: Mapping | None):
     """``scenario`` with ``overrides`` (the TOML's keys, nested or dotted) applied by
     :func:`wmr.scenario.override`, validated as a scenario file is (unknown keys are named)."""
-    from wmr.scenario.override import override
+    from wmr.scenario.overrides import override
 
     if overrides and not isinstance(overrides, Mapping):
         raise ConfigError(

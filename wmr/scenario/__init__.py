@@ -2,7 +2,7 @@
 
 The module users import. The dataclasses live in :mod:`wmr.scenario.types`, the TOML reader
 and writer in :mod:`wmr.scenario.toml`, :func:`override` (fields by dotted key, validated as a
-file is) in :mod:`wmr.scenario.override`; everything of them is re-exported here.
+file is) in :mod:`wmr.scenario.overrides`; everything of them is re-exported here.
 
 Schema (docs/scenarios.md "Scenario files"); unknown keys are rejected by name:
 
@@ -41,7 +41,7 @@ _SOURCES = (
     "wmr.scenario.types",
     "wmr.scenario.toml",
     "wmr.scenario.sensors",
-    "wmr.scenario.override",
+    "wmr.scenario.overrides",
 )
 # `from wmr.scenario import types` asks this module's __getattr__ first: a submodule's name must
 # fail here so that Python imports the submodule itself

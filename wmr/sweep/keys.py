@@ -25,7 +25,7 @@ from dataclasses import fields
 from wmr import _validate as V
 from wmr import scenario as S
 from wmr.errors import ConfigError
-from wmr.scenario.override import get_key, plain, set_key
+from wmr.scenario.overrides import get_key, plain, set_key
 
 Path = tuple  # of str (table keys) and int (list positions)
 
@@ -151,7 +151,7 @@ def resolve(key: str, known: dict[str, Path], where: str) -> Path:
     )
 
 
-#: The value at a path of the dict (:func:`wmr.scenario.override.get_key`).
+#: The value at a path of the dict (:func:`wmr.scenario.overrides.get_key`).
 get = get_key
 
 
@@ -239,5 +239,5 @@ def coerce(value, kind: str, field: str):
 
 
 #: Set the field at a path in place, a number for a list of numbers setting every element: the
-#: assignment of :func:`wmr.scenario.override` (:func:`wmr.scenario.override.set_key`).
+#: assignment of :func:`wmr.scenario.override` (:func:`wmr.scenario.overrides.set_key`).
 assign = set_key
