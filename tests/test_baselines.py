@@ -342,8 +342,8 @@ def _ctrl(**table):
         ),
         (
             {"kind": "bogus", "kp": 1.0, "kd": 1.0},
-            "controller.kind: 'bogus' is not one of 'paper', 'lqr', 'smc', 'adrc', 'mpc' or "
-            "'package.module:ClassName'",
+            "controller.kind: 'bogus' is not one of 'paper', 'lqr', 'smc', 'adrc', 'mpc', "
+            "'policy' or 'package.module:ClassName'",
         ),
     ],
 )

@@ -167,21 +167,25 @@ def test_action_box_is_the_actuators_torque_range(actuator, box):
     env.close()
 
 
-def test_action_space_follows_an_episode_with_another_actuator():
-    """A reset whose scenario keys change the torque limit rebuilds the plant and the box; the
-    next plain reset is the base scenario's box again."""
-    env = WmrEnv(_sc(), "ideal")
+def test_action_space_is_fixed_at_construction():
+    """A reset whose scenario keys change the torque limit rebuilds the plant, not the space
+    (vector environments forbid reassigning it): the same Box object with the same bounds;
+    the episode's actuator clips an action of the base box to its own 0.5 N m."""
+    env = WmrEnv(_sc(), "ideal", randomize_noise=False)
+    space = env.action_space
     plant = env.core.plant
     env.reset(options={"scenario": {"actuator.torque_limit": 0.5}})
     assert env.core.plant is not plant  # other physics: another plant
-    assert env.action_space.dtype == np.float64 and env.action_space.shape == (2,)
-    assert np.array_equal(env.action_space.low, [-0.5, -0.5])
-    assert np.array_equal(env.action_space.high, [0.5, 0.5])
+    assert env.action_space is space
+    assert np.array_equal(space.low, [-1.5, -1.5]) and np.array_equal(space.high, [1.5, 1.5])
+    f = Sp.observation_fields("velocity")
+    obs = env.step(np.array([1.2, -0.3]))[0]
+    assert (obs[f.index("tau_r_applied")], obs[f.index("tau_l_applied")]) == (0.5, -0.3)
     env.reset()
-    assert np.array_equal(env.action_space.high, [1.5, 1.5])
+    assert env.action_space is space and np.array_equal(space.high, [1.5, 1.5])
     kept = env.core.plant
     env.reset(options={"scenario": {"noise.v": 1e-3}})  # same physics: the same plant
-    assert env.core.plant is kept
+    assert env.core.plant is kept and env.action_space is space
     env.close()
 
 

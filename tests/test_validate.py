@@ -413,7 +413,8 @@ def test_plugin_kinds_are_accepted_with_a_frozen_params_table():
         ),
         (
             lambda: ControllerParams(kind="x"),
-            f"controller.kind: 'x' is not one of 'paper', 'lqr', 'smc', 'adrc', 'mpc' or {PLUGIN}",
+            "controller.kind: 'x' is not one of 'paper', 'lqr', 'smc', 'adrc', 'mpc', "
+            f"'policy' or {PLUGIN}",
         ),
         (
             lambda: ControllerParams(anti_windup="clamp"),

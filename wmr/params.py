@@ -18,7 +18,7 @@ CHANNELS = ("v", "omega")
 #: wmr.paper_controller.CONTROLLERS); each field also takes "package.module:ClassName".
 OBSERVER_KINDS = ("dob", "none", "tde", "eso")
 TRACKING_LAWS = ("paper", "kanayama")
-CONTROLLER_KINDS = ("paper", "lqr", "smc", "adrc", "mpc")
+CONTROLLER_KINDS = ("paper", "lqr", "smc", "adrc", "mpc", "policy")
 #: The built-in baselines (wmr.baselines): each takes its settings from [controller.params].
 BASELINE_KINDS = CONTROLLER_KINDS[1:]
 #: controller.anti_windup: what the paper's controller does when an actuator saturates

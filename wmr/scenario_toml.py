@@ -192,6 +192,16 @@ def from_dict(data: dict, base_dir: Path | None = None) -> Scenario:
     elif isinstance(ref.get("file"), str) and base_dir is not None:
         # a CSV path file named relative to the scenario file, as plugin_path is
         ref = {**ref, "file": str((base_dir / ref["file"]).resolve())}
+    params = ctrl.get("params")
+    if (
+        ctrl.get("kind") == "policy"
+        and isinstance(params, dict)
+        and isinstance(params.get("file"), str)
+        and params["file"]
+        and base_dir is not None
+    ):  # a policy's model file, named relative to the scenario file too
+        model = str((base_dir / params["file"]).resolve())
+        ctrl = {**ctrl, "params": {**params, "file": model}}
     _reject_unknown("initial", init, _INIT_KEYS[mode])
     _reject_unknown("controller", ctrl, _CTRL_KEYS[mode])
     _reject_unknown("observer", obs, _OBS_KEYS)

@@ -7,9 +7,11 @@ name from a scenario on both plants and in batches, and parameterized by
 * ``"smc"`` (:mod:`wmr.baselines.smc`): sliding-mode control with a boundary layer;
 * ``"adrc"`` (:mod:`wmr.baselines.adrc`): linear ADRC, the ESO with its standard law;
 * ``"mpc"`` (:mod:`wmr.baselines.mpc`): constrained MPC, a QP solved by OSQP (the ``mpc``
-  extra) at a lower rate, with the torque and wheel-speed limits as constraints.
+  extra) at a lower rate, with the torque and wheel-speed limits as constraints;
+* ``"policy"`` (:mod:`wmr.baselines.policy`): a learned policy, a Stable-Baselines3 model
+  trained on the Gymnasium face (the ``rl`` extra), loaded from its file.
 
-In trajectory mode every baseline's velocity loop is fed by the kinematic LQR of
+In trajectory mode every channel baseline's velocity loop is fed by the kinematic LQR of
 :mod:`wmr.baselines.kinematic` (the paper's cascade structure).
 """
 
@@ -18,6 +20,7 @@ from __future__ import annotations
 from wmr.baselines.adrc import ADRCController
 from wmr.baselines.lqr import LQRController
 from wmr.baselines.mpc import MPCController
+from wmr.baselines.policy import PolicyController
 from wmr.baselines.smc import SMCController
 
 #: Baselines by ``controller.kind``.
@@ -26,6 +29,7 @@ BASELINES = {
     "smc": SMCController,
     "adrc": ADRCController,
     "mpc": MPCController,
+    "policy": PolicyController,
 }
 
 

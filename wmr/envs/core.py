@@ -1,21 +1,31 @@
 """One agent-driven episode of a scenario, over the loop's stepping core (:func:`wmr.loop.steps`
 with ``external=True``): what the Gymnasium and dm_env environments share.
 
-Per control step the agent sees the observation vector (:func:`observation_fields`: the
+Per agent step the agent sees the observation vector (:func:`observation_fields`: the
 :class:`~wmr.api.Measurement`'s fields, never the true disturbance), sends two numbers and the
-loop actuates, records and advances the plant one control period ``dt = control_dt``:
+loop actuates, records and advances the plant ``action_repeat`` control periods ``dt =
+control_dt``, the action held (:mod:`wmr.envs.actions`: the box, fixed at construction, and the
+normalized-action scale):
 
-* ``action = "torque"``: the numbers are the wheel torques ``(tau_r, tau_l)`` [N m];
+* ``action = "torque"``: the numbers are the wheel torques ``(tau_r, tau_l)`` [N m] (times the
+  scale, ``normalized=True``);
 * ``action = "residual"``: they are added to the torques of the scenario's own controller
-  (:func:`wmr.paper_controller.make_controller`: by default the paper's eq. 22 + observer).
+  (:func:`wmr.paper_controller.make_controller`: by default the paper's eq. 22 + observer),
+  which still runs every control step.
 
-Reward per step, over the state the action led to (true v, omega; the pose is noise-free):
+An agent step is exactly ``action_repeat`` single steps with the action held: the same
+trajectory bit for bit, its reward the sum of theirs (in step order), the episode's end checked
+after each control step (a termination inside ends the agent step there, with the rewards so
+far); its observation and ``info`` are those of the last control step.
+
+Reward per control step, over the state the action led to (true v, omega; the pose is noise-free):
 ``-dt * (error2 + torque_weight * (tau_r_applied^2 + tau_l_applied^2))`` with ``error2 =
 (v - v_d)^2 + (omega - omega_d)^2`` [m^2/s^2 + rad^2/s^2] in velocity mode and ``x_e^2 + y_e^2 +
 theta_e^2`` [m^2 + rad^2] (eq. 32) in trajectory mode: the return is minus the integral of the
 squared tracking error plus a torque cost. A terminated episode adds ``-termination_penalty``.
 
-An episode is truncated at the scenario's duration (after ``steps`` actions) and terminated when
+An episode is truncated at the scenario's duration (after ``steps`` control steps: the last
+action is held for what remains when ``action_repeat`` does not divide them) and terminated when
 the robot leaves the arena (``|x| > floor_size[0]`` or ``|y| > floor_size[1]`` [m], the floor's
 half sizes, on both plants) or the run diverges (tips over on MuJoCo, leaves the state
 envelope, or a non-finite torque: a NaN or inf action, as in ``wmr run``). ``info`` carries what
@@ -34,19 +44,18 @@ leaves the episode as it was.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 
 import numpy as np
 
 from wmr.controller_checks import checked_torques, is_builtin, label, metadata_error
-from wmr.envs.spaces import numeric_action, observation_fields
+from wmr.envs.actions import UNLIMITED_TORQUE_BOX, action_spec
+from wmr.envs.spaces import numeric_action, observation_fields, observation_getter
 from wmr.errors import ConfigError, DivergedError
 from wmr.plugin_values import FAULTS
 
-#: The action box [N m] per wheel of a scenario with an unlimited torque source (the paper
-#: presets): the paper's largest steady torques are ~2 N m; larger values are still applied.
-UNLIMITED_TORQUE_BOX = 10.0
+__all__ = ["ACTIONS", "PLANT_KINDS", "UNLIMITED_TORQUE_BOX", "EnvCore", "with_overrides"]
+
 ACTIONS = ("torque", "residual")
 PLANT_KINDS = ("ideal", "mujoco")
 
@@ -118,6 +127,10 @@ class EnvCore:
         controller: Recorded into the trace (its ``signals``) though the agent drives
             (``action = "torque"`` only; in residual mode the base controller is recorded).
         filmed: Build the MuJoCo plant so that frames can be drawn (:meth:`frame`).
+        action_repeat: Control steps each action is held over (:mod:`wmr.envs.actions`).
+        normalized: Actions in ``[-1, 1]`` per wheel, scaled to the torque limit.
+        action_scale: The scale [N m] of a normalized action (default: the actuator's torque
+            limit; required for an unlimited torque source).
     """
 
     def __init__(
@@ -132,6 +145,9 @@ class EnvCore:
         termination_penalty: float = 100.0,
         controller=None,
         filmed: bool = False,
+        action_repeat: int = 1,
+        normalized: bool = False,
+        action_scale: float | None = None,
     ):
         from wmr import _validate as V
         from wmr.render.video import _as_scenario
@@ -163,11 +179,25 @@ class EnvCore:
         self.done = self.terminated = False  # no episode yet: trace() is None
         self.cause = None
         self._prepare(self.base)  # sets scenario
+        try:  # the spaces, fixed here: an episode's scenario keys never change them
+            self.actions = action_spec(
+                self.plant.actuator,
+                action_repeat=action_repeat,
+                normalized=normalized,
+                action_scale=action_scale,
+            )
+        except ConfigError:
+            self.close()
+            raise
+        self.repeat = self.actions.repeat
+        self.action_low, self.action_high = self.actions.box
+        #: The seconds [s] between two agent steps (and two frames).
+        self.agent_dt = self.repeat * self.dt
 
     # -- episodes ----------------------------------------------------------------------------
 
     def _prepare(self, sc) -> None:
-        """Make ``sc`` the current scenario: plant, spaces' bounds, constants."""
+        """Make ``sc`` the current scenario: plant, constants (the spaces stay)."""
         self.scenario = sc
         if self.plant is not None:
             try:
@@ -179,10 +209,7 @@ class EnvCore:
         self.dt = sc.control_dt
         self.robot = sc.nominal.of(self.plant.robot)  # the controller's model ([nominal])
         self.fields = observation_fields(sc.mode)
-        lo, hi = self.plant.actuator.torque_range(0.0)
-        box = UNLIMITED_TORQUE_BOX  # only where the actuator sets no limit
-        self.action_low = lo if math.isfinite(lo) else -box
-        self.action_high = hi if math.isfinite(hi) else box
+        self._observed = observation_getter(sc.mode)
         self.floor = sc.arena.floor_size
 
     def _make_plant(self, sc):
@@ -210,6 +237,11 @@ class EnvCore:
         if isinstance(overrides, Mapping) and overrides.get("mode", mode) != mode:
             raise ConfigError(f"mode: an episode cannot change the environment's mode ({mode!r})")
         sc = with_overrides(self.base, overrides)
+        if sc.control_dt != self.base.control_dt:  # the agent's rate and render_fps are fixed
+            raise ConfigError(
+                f"control_dt: an episode cannot change the environment's control period "
+                f"({self.base.control_dt!r} s; action_repeat and render_fps are built on it)"
+            )
         explicit = isinstance(overrides, Mapping) and (
             "noise.seed" in overrides or "seed" in dict(overrides.get("noise", {}) or {})
         )
@@ -261,23 +293,33 @@ class EnvCore:
 
             raise controller_error(self.controller, k, self.dt, exc) from exc
 
-    def _torques(self, action) -> tuple[float, float]:
-        """The wheel torques [N m] ``action`` asks for. A malformed action (not two real
-        numbers) is a ConfigError (a ValueError) and leaves the episode as it was; a non-finite
-        one, or one whose sum with the base controller's torques is, a DivergedError."""
+    def _agent(self, action) -> tuple[float, float]:
+        """The agent's part of the wheel torques [N m], ``action`` scaled
+        (:class:`~wmr.envs.actions.ActionSpec`); ``self.last`` the action as floats. A
+        malformed action (not two real numbers) is a ConfigError (a ValueError) and leaves the
+        episode as it was; a non-finite one a DivergedError."""
         try:
             a = np.asarray(action)
         except (TypeError, ValueError):  # ragged nesting
             a = None
         if a is None or a.dtype.kind != "f" or a.size != 2:  # two floats: the per-step path
-            a = numeric_action(action, a, self.action_low, self.action_high)
-        tau_r, tau_l = a.reshape(-1).tolist()
-        if tau_r - tau_r != 0.0 or tau_l - tau_l != 0.0:  # NaN or inf: the loop would refuse it
+            a = numeric_action(action, a, self.action_low, self.action_high, self.actions.unit)
+        a_r, a_l = a.reshape(-1).tolist()
+        if a_r - a_r != 0.0 or a_l - a_l != 0.0:  # NaN or inf: the loop would refuse it
             m = self.measurement
-            raise DivergedError(
-                m.t, m.step, f"non-finite action ({tau_r!r}, {tau_l!r}) from the agent"
-            )
-        self.last = (tau_r, tau_l)
+            raise DivergedError(m.t, m.step, f"non-finite action ({a_r!r}, {a_l!r}) from the agent")
+        self.last = (a_r, a_l)
+        return self.actions.torques(a_r, a_l)
+
+    def _torques(self, action) -> tuple[float, float]:
+        """The wheel torques [N m] ``action`` asks for at the current step (:meth:`_agent`,
+        plus the base controller's in residual mode)."""
+        return self._with_base(self._agent(action))
+
+    def _with_base(self, tau) -> tuple[float, float]:
+        """``tau`` (the agent's torques [N m]) plus, in residual mode, the base controller's
+        at the current measurement; a non-finite sum is a DivergedError."""
+        tau_r, tau_l = tau
         if self.controller is not None:  # the residual's base: errors as in wmr.loop.run
             m = self.measurement
             tau = self._call(self.controller.compute, m.step, m)
@@ -303,18 +345,39 @@ class EnvCore:
         return tau_r, tau_l
 
     def step(self, action):
-        """Apply ``action`` over one control step: ``(measurement, reward, terminated,
-        truncated, info)``. A malformed action raises ConfigError and changes nothing; a
-        non-finite one ends the episode as a divergence (terminated, :meth:`_end`)."""
+        """Apply ``action`` over one agent step (``action_repeat`` control steps, the action
+        held; module docstring): ``(measurement, reward, terminated, truncated, info)``. A
+        malformed action raises ConfigError and changes nothing; a non-finite one ends the
+        episode as a divergence (terminated, :meth:`_end`)."""
         if self._gen is None or self.done:
             raise RuntimeError("step() after the episode ended: call reset()")
         try:
-            tau = self._torques(action)
+            held = self._agent(action)
         except DivergedError as exc:  # nothing reached the loop: it ends with its partial trace
-            try:
-                self._gen.throw(exc)
-            except DivergedError as ended:
-                return self._end(f"diverged: {ended.cause}", ended.trace)
+            return self._diverge(exc)
+        out = self._step1(held)
+        for _ in range(self.repeat - 1):
+            if out[2] or out[3]:
+                break
+            reward = out[1]
+            out = self._step1(held)
+            out = (out[0], reward + out[1], *out[2:])  # in step order, as k single steps sum
+        return out
+
+    def _diverge(self, exc: DivergedError):
+        """End the episode with the loop's partial trace: ``exc`` stopped a step before the
+        loop took it."""
+        try:
+            self._gen.throw(exc)
+        except DivergedError as ended:
+            return self._end(f"diverged: {ended.cause}", ended.trace)
+
+    def _step1(self, held):
+        """One control step with the agent's torques ``held`` [N m] (:meth:`step`)."""
+        try:
+            tau = self._with_base(held)
+        except DivergedError as exc:
+            return self._diverge(exc)
         try:
             m = self._gen.send(tau)
         except DivergedError as exc:
@@ -382,8 +445,9 @@ class EnvCore:
         return out
 
     def observation(self, m=None) -> np.ndarray:
+        """The observation vector of ``m`` (default the current measurement)."""
         m = self.measurement if m is None else m
-        return np.array([getattr(m, f) for f in self.fields], dtype=np.float64)
+        return np.array(self._observed(m), dtype=np.float64)
 
     def trace(self, final_action=None):
         """The episode's Trace: complete once truncated (the record at t = T holds
@@ -392,7 +456,7 @@ class EnvCore:
         terminated; None before the episode ended. A non-finite final torque is the loop's
         divergence at the last sample (its partial trace), as in ``wmr run``."""
         if self._trace is None and self.done and self._gen is not None:
-            try:
+            try:  # the base controller's at t = T too, in residual mode
                 tau = self._torques(self.last if final_action is None else final_action)
             except DivergedError as exc:
                 try:

@@ -21,9 +21,10 @@ from wmr.envs.core import EnvCore
 
 
 class WmrDmEnv(dm_env.Environment):
-    """A scenario as a dm_env environment; arguments as :class:`wmr.envs.core.EnvCore`, plus
-    ``seed`` (the noise seeds) and ``randomize_noise`` (False: the scenario's own noise seed,
-    as ``wmr run``)."""
+    """A scenario as a dm_env environment; arguments as :class:`wmr.envs.core.EnvCore`
+    (``action_repeat``, ``normalized`` and ``action_scale`` included: the action spec is fixed
+    at construction, ``[-1, 1]`` normalized), plus ``seed`` (the noise seeds) and
+    ``randomize_noise`` (False: the scenario's own noise seed, as ``wmr run``)."""
 
     def __init__(
         self,
@@ -39,6 +40,9 @@ class WmrDmEnv(dm_env.Environment):
         termination_penalty: float = 100.0,
         controller=None,
         filmed: bool = False,
+        action_repeat: int = 1,
+        normalized: bool = False,
+        action_scale: float | None = None,
     ):
         self.core = EnvCore(
             scenario,
@@ -50,6 +54,9 @@ class WmrDmEnv(dm_env.Environment):
             termination_penalty=termination_penalty,
             controller=controller,
             filmed=filmed,
+            action_repeat=action_repeat,
+            normalized=normalized,
+            action_scale=action_scale,
         )
         self._rng = np.random.default_rng(seed)
         self.randomize_noise = bool(randomize_noise)
@@ -87,7 +94,8 @@ class WmrDmEnv(dm_env.Environment):
             np.float64,
             core.action_low,
             core.action_high,
-            name="wheel_torques" if core.action == "torque" else "residual_wheel_torques",
+            name=("wheel_torques" if core.action == "torque" else "residual_wheel_torques")
+            + ("_normalized" if core.actions.normalized else ""),
         )
 
     def trace(self, final_action=None):

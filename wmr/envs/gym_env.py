@@ -9,13 +9,24 @@ Spaces, reward, termination and ``info`` are those of :mod:`wmr.envs.core`:
   [N m], and the reference: velocity mode v_d, omega_d and their rates; trajectory mode the
   reference pose and speeds and the pose error of eq. 32), float64 so that a controller as
   agent sees exactly what it would in ``wmr run``;
-* action: ``Box(lo, hi, (2,), float64)`` [N m] per wheel from the actuator's torque range
-  (``actuator.torque_range``), ``+-UNLIMITED_TORQUE_BOX`` for an unlimited actuator; torques
-  (``action="torque"``) or a residual on the scenario's controller (``action="residual"``).
-  Values outside the box reach the actuator, which clips to its own limit. A NaN or inf action
+* action: ``Box(lo, hi, (2,), float64)`` [N m] per wheel from the actuator's torque range at
+  rest (``actuator.torque_range(0)``), ``+-UNLIMITED_TORQUE_BOX`` for an unlimited actuator, or
+  with ``normalized=True`` ``Box(-1, 1, (2,), float64)``, scaled to the torque limit (or to
+  ``action_scale`` [N m]; :mod:`wmr.envs.actions`); torques (``action="torque"``) or a residual
+  on the scenario's controller (``action="residual"``). The space is built once, from the
+  scenario the environment is made with: a reset's scenario keys never change it (Gymnasium's
+  vector environments need fixed spaces). Values outside the box reach the actuator, which
+  clips to its own limit (that of the episode's scenario). A NaN or inf action
   terminates the episode as a divergence (the last valid observation, ``info["diverged"]``);
   a step after ``terminated`` or ``truncated`` raises RuntimeError until ``reset()``. A
   malformed action (not two real numbers) raises ValueError and changes nothing.
+* ``action_repeat=k``: each action is held over ``k`` control steps (the agent acts at ``1 /
+  (k control_dt)``; the reward summed over them, the episode's end checked after each);
+  ``metadata["render_fps"]`` is then ``1 / (k control_dt)``, the rate of the frames
+  ``render()`` returns, one per ``step``.
+
+Vector environments: ``gymnasium.make_vec("wmr/VelocityTracking-v0", num_envs=n,
+vectorization_mode="sync" | "async", plant="ideal", action_repeat=20, normalized=True)``.
 
 ``reset(seed=, options={"scenario": {...}})``: the scenario keys apply to that episode (nested
 tables or dotted keys, as in a TOML file); the episode's measurement-noise seed is drawn from
@@ -43,8 +54,8 @@ class WmrEnv(gym.Env):
             ``height`` px, ``camera`` ``"track"`` or ``"top"``).
         randomize_noise: Draw each episode's noise seed from the environment's generator.
         mode: The scenario mode the registered id stands for (checked).
-        overrides, torque_weight, termination_penalty, controller: as
-            :class:`wmr.envs.core.EnvCore`.
+        overrides, torque_weight, termination_penalty, controller, action_repeat,
+            normalized, action_scale: as :class:`wmr.envs.core.EnvCore`.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1000}
@@ -65,6 +76,9 @@ class WmrEnv(gym.Env):
         width: int = 640,
         height: int = 480,
         camera: str = "track",
+        action_repeat: int = 1,
+        normalized: bool = False,
+        action_scale: float | None = None,
     ):
         from wmr.errors import ConfigError
 
@@ -81,18 +95,22 @@ class WmrEnv(gym.Env):
             termination_penalty=termination_penalty,
             controller=controller,
             filmed=render_mode == "rgb_array",
+            action_repeat=action_repeat,
+            normalized=normalized,
+            action_scale=action_scale,
         )
         self.randomize_noise = bool(randomize_noise)
         self._size = (int(width), int(height), camera)
         core = self.core
-        # dt = control_dt: one frame per control step at most
+        # one frame per step(): agent_dt = action_repeat * control_dt apart
         # frames are of the MuJoCo plant: the ideal plant's environment renders nothing
         self.metadata = {
             **self.metadata,
-            "render_fps": int(round(1.0 / core.dt)),
+            "render_fps": _fps(core.agent_dt),
             "render_modes": ["rgb_array"] if plant == "mujoco" else [],
         }
         self.dt = core.dt
+        self.agent_dt = core.agent_dt
         n = len(core.fields)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n,), np.float64)
         self.action_space = gym.spaces.Box(core.action_low, core.action_high, (2,), np.float64)
@@ -114,9 +132,6 @@ class WmrEnv(gym.Env):
             )
         noise_seed = int(self.np_random.integers(2**31)) if self.randomize_noise else None
         m = self.core.start(options.get("scenario"), noise_seed)
-        lo, hi = self.core.action_low, self.core.action_high
-        if (lo, hi) != (self.action_space.low[0], self.action_space.high[0]):
-            self.action_space = gym.spaces.Box(lo, hi, (2,), np.float64)
         return self.core.observation(m), self.core.info(m)
 
     def step(self, action):
@@ -135,3 +150,10 @@ class WmrEnv(gym.Env):
 
     def close(self):
         self.core.close()
+
+
+def _fps(period: float) -> int | float:
+    """The frame rate [1/s] of frames ``period`` [s] apart: an integer where ``1 / period`` is
+    one (1000, 50, 20 for 1 ms x 1, 20, 50), else the float (333.33... for 3 ms)."""
+    fps = 1.0 / period
+    return int(fps) if fps.is_integer() else fps

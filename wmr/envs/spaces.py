@@ -6,6 +6,7 @@ real numbers is a ConfigError naming it and the box)."""
 from __future__ import annotations
 
 from numbers import Complex, Number, Real
+from operator import attrgetter
 
 import numpy as np
 
@@ -19,6 +20,12 @@ OBS_MODE = MODE_FIELDS
 def observation_fields(mode: str) -> tuple[str, ...]:
     """Names of the observation vector's entries (Measurement fields, units as there)."""
     return OBS_COMMON + OBS_MODE[mode]
+
+
+def observation_getter(mode: str) -> attrgetter:
+    """``get(m)``: the observation's entries of a Measurement ``m`` as a tuple of floats, in
+    :func:`observation_fields` order (built once: no lookup by name per step)."""
+    return attrgetter(*observation_fields(mode))
 
 
 def measurement_from(observation, env) -> object:
@@ -35,9 +42,9 @@ def measurement_from(observation, env) -> object:
     return m
 
 
-def numeric_action(action, a, low: float, high: float) -> np.ndarray:
+def numeric_action(action, a, low: float, high: float, unit: str = "[N m]") -> np.ndarray:
     """``a`` (``np.asarray(action)``, not of two floats) as two floats, or ConfigError
-    naming what was sent and the action box ``[low, high]`` [N m]: integers and real number
+    naming what was sent and the action box ``[low, high]`` (in ``unit``): integers and real number
     objects (Decimal, Fraction) are taken as floats; strings, booleans, complex numbers, None
     (numpy's NaN) and other shapes are refused, as the controller seam
     (:func:`wmr.controller_checks.checked_torques`) does."""
@@ -52,7 +59,7 @@ def numeric_action(action, a, low: float, high: float) -> np.ndarray:
             pass
     got = "no array" if a is None else f"shape {a.shape}" if a.size != 2 else f"dtype {a.dtype}"
     raise ConfigError(
-        f"action: expected two real numbers (tau_r, tau_l) [N m], each within "
+        f"action: expected two real numbers (tau_r, tau_l) {unit}, each within "
         f"[{low:g}, {high:g}] (beyond, the actuator clips); got "
         f"{got}: {one_line(repr(action), 80)}"
     )
