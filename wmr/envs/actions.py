@@ -8,8 +8,11 @@ environment its policy was trained on.
   it is fixed when the environment is built (Gymnasium's vector environments need spaces that
   never change), whatever an episode's scenario keys do to the actuator.
 * ``normalized``: the agent sends ``a`` in ``[-1, 1]`` per wheel and the wheel torque is
-  ``a * scale`` [N m] (one multiplication: exact), ``scale`` the box's ``high`` or, for an
-  unlimited torque source (whose box is arbitrary), the ``action_scale`` given.
+  ``a * scale`` [N m] (one multiplication in float64: exact), ``scale`` the box's ``high`` or,
+  for an unlimited torque source (whose box is arbitrary), the ``action_scale`` given. The
+  normalized space is float32 (what Stable-Baselines3 recommends, and its policies' output;
+  -1 and 1 are exact), the torque box float64 (its bounds are the actuator's to the last bit:
+  a DC motor's stall torque is not a float32).
 * ``repeat``: each action is held over that many control steps (the agent acts at
   ``1 / (repeat * control_dt)`` [Hz] while the loop runs at ``1 / control_dt``).
 
@@ -21,6 +24,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import numpy as np
 
 from wmr import _validate as V
 from wmr.errors import ConfigError
@@ -67,6 +72,11 @@ class ActionSpec:
     def box(self) -> tuple[float, float]:
         """The agent's box: ``(-1, 1)`` normalized, else ``(low, high)`` [N m]."""
         return (-1.0, 1.0) if self.normalized else (self.low, self.high)
+
+    @property
+    def dtype(self) -> type:
+        """The space's dtype: float32 normalized, float64 in torque units."""
+        return np.float32 if self.normalized else np.float64
 
     @property
     def unit(self) -> str:

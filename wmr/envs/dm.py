@@ -91,7 +91,7 @@ class WmrDmEnv(dm_env.Environment):
         core = self.core
         return specs.BoundedArray(
             (2,),
-            np.float64,
+            core.actions.dtype,
             core.action_low,
             core.action_high,
             name=("wheel_torques" if core.action == "torque" else "residual_wheel_torques")

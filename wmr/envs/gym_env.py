@@ -11,7 +11,7 @@ Spaces, reward, termination and ``info`` are those of :mod:`wmr.envs.core`:
   agent sees exactly what it would in ``wmr run``;
 * action: ``Box(lo, hi, (2,), float64)`` [N m] per wheel from the actuator's torque range at
   rest (``actuator.torque_range(0)``), ``+-UNLIMITED_TORQUE_BOX`` for an unlimited actuator, or
-  with ``normalized=True`` ``Box(-1, 1, (2,), float64)``, scaled to the torque limit (or to
+  with ``normalized=True`` ``Box(-1, 1, (2,), float32)``, scaled to the torque limit (or to
   ``action_scale`` [N m]; :mod:`wmr.envs.actions`); torques (``action="torque"``) or a residual
   on the scenario's controller (``action="residual"``). The space is built once, from the
   scenario the environment is made with: a reset's scenario keys never change it (Gymnasium's
@@ -113,7 +113,9 @@ class WmrEnv(gym.Env):
         self.agent_dt = core.agent_dt
         n = len(core.fields)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n,), np.float64)
-        self.action_space = gym.spaces.Box(core.action_low, core.action_high, (2,), np.float64)
+        self.action_space = gym.spaces.Box(
+            core.action_low, core.action_high, (2,), core.actions.dtype
+        )
 
     @property
     def scenario(self):
