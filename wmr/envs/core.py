@@ -48,8 +48,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from wmr.controller_checks import checked_torques, is_builtin, label, metadata_error
+from wmr.controller_checks import checked_torques, is_builtin, label
 from wmr.envs.actions import UNLIMITED_TORQUE_BOX, action_spec
+from wmr.envs.frames import EpisodeFilm, filmed_plant
+from wmr.envs.recorded import Recorder, applied_hook, metadata_of
 from wmr.envs.spaces import numeric_action, observation_fields, observation_getter
 from wmr.errors import ConfigError, DivergedError
 from wmr.plugin_values import FAULTS
@@ -86,30 +88,6 @@ def with_overrides(scenario, overrides: Mapping | None):
             f"options: 'scenario' must be a table of scenario keys, got {type(overrides).__name__}"
         )
     return S.from_dict(_merge(S.to_dict(scenario), overrides))
-
-
-class _Recorder:
-    """What the loop sees of a controller it does not drive: its signals and metadata. Looked
-    up at every call, since a controller may build its ``record`` in ``reset``."""
-
-    name = "agent"
-
-    def __init__(self, controller=None, meta: dict | None = None):
-        self.controller = controller
-        self.signals = tuple(getattr(controller, "signals", ()))
-        self._meta = meta
-
-    def bind(self, arrays) -> None:
-        self.controller.bind(arrays)
-
-    def record(self, j: int) -> None:
-        self.controller.record(j)
-
-    def metadata(self) -> dict:
-        if self._meta is not None:
-            return self._meta
-        meta = getattr(self.controller, "metadata", None)
-        return meta() if meta is not None else {"name": type(self.controller).__name__}
 
 
 class EnvCore:
@@ -173,7 +151,7 @@ class EnvCore:
             )
         self.record_controller = controller
         self.plant = None
-        self._film = None
+        self._film = EpisodeFilm() if filmed else None
         self._gen = None
         self._trace = None
         self.done = self.terminated = False  # no episode yet: trace() is None
@@ -218,9 +196,7 @@ class EnvCore:
 
             return make_plant("ideal", sc)
         if self.filmed:
-            from wmr.render.film import _filmed_plant_class
-
-            return _filmed_plant_class().from_scenario(sc)
+            return filmed_plant(sc)
         from wmr.plants.mujoco import MujocoPlant
 
         return MujocoPlant.from_scenario(sc)
@@ -253,13 +229,13 @@ class EnvCore:
 
             self.controller = make_controller(sc, self.robot)
             self._check_base = not is_builtin(self.controller)
-            recorder = _Recorder(
-                self.controller, {"name": "residual", "base": _meta(self.controller)}
+            recorder = Recorder(
+                self.controller, {"name": "residual", "base": metadata_of(self.controller)}
             )
-            self._applied = _applied_hook(self.controller)
+            self._applied = applied_hook(self.controller)
         else:
             self.controller = None
-            recorder = _Recorder(
+            recorder = Recorder(
                 self.record_controller,
                 None
                 if self.record_controller is not None
@@ -267,8 +243,7 @@ class EnvCore:
             )
             self._applied = None
         if self.filmed:
-            self._film = None  # built on the first frame (for this scenario)
-            self.plant.film = _ArraysHolder()
+            self._film.start(self.plant)  # built on the first frame (for this scenario)
         self._gen = loop.steps(sc, self.plant, recorder, external=True)
         self._trace = None
         self.done = False
@@ -472,31 +447,12 @@ class EnvCore:
         return self._trace
 
     def frame(self, width: int = 640, height: int = 480, camera: str = "track"):
-        """The current state drawn by wmr.render's film (robot, reference, trail,
-        disturbance wrench; no HUD: its values are the trace's, recorded a step later)."""
+        """The current state drawn by wmr.render's film (:mod:`wmr.envs.frames`)."""
         if not self.filmed:
             raise ConfigError("render_mode: frames need render_mode='rgb_array' (MuJoCo plant)")
-        if self._film is None or (
-            self._film.opts.width,
-            self._film.opts.height,
-            self._film.opts.camera,
-        ) != (width, height, camera):
-            from wmr.render.backend import import_mujoco
-            from wmr.render.film import _Film
-            from wmr.render.options import RenderOptions
-
-            if self._film is not None:
-                self._film.close()
-            opts = RenderOptions(width=width, height=height, camera=camera, hud=False)
-            self._film = _Film(
-                import_mujoco(), self.scenario, self.plant, opts, None, False, np.zeros(1, np.int64)
-            )
-        film = self._film
-        film.arrays = self.plant.film.arrays
-        r = film.renderer
-        r.update_scene(self.plant.data, film.camera, film.option)
-        film._decorate(self.plant, self.measurement.step)
-        return r.render()
+        return self._film.frame(
+            self.scenario, self.plant, self.measurement.step, width, height, camera
+        )
 
     def stop(self) -> None:
         if self._gen is not None:
@@ -513,36 +469,6 @@ class EnvCore:
         self.stop()
         if self._film is not None:
             self._film.close()
-            self._film = None
         if self.plant is not None:
             self.plant.close()
             self.plant = None
-
-
-class _ArraysHolder:
-    """The FilmedPlant's ``film``: receives the trace arrays (the trail is drawn from them)."""
-
-    arrays = None
-
-
-def _meta(controller) -> dict:
-    meta = getattr(controller, "metadata", None)
-    if meta is None:
-        return {"name": type(controller).__name__}
-    try:
-        return meta()
-    except FAULTS as exc:  # sys.exit() too, as wmr.trace_finish.metadata says it
-        raise metadata_error(controller, exc) from None
-
-
-def _applied_hook(controller):
-    """``controller.applied``, or None for the protocol's no-op (not worth a call per step)."""
-    from wmr.api import Controller
-
-    applied = getattr(controller, "applied", None)
-    if applied is None or (
-        getattr(type(controller), "applied", None) is Controller.applied
-        and "applied" not in vars(controller)
-    ):
-        return None
-    return applied
