@@ -49,7 +49,8 @@ class PolicyParams:
         action_repeat: Control steps each action is held over (the environment's).
         normalized: The policy's actions are in ``[-1, 1]``, scaled to the torque limit.
         action_scale: The scale [N m] of a normalized action (default: the actuator's limit).
-        deterministic: ``model.predict``'s: the distribution's mode, not a sample.
+        deterministic: ``model.predict``'s: the distribution's mode; false samples it with
+            torch's global generator, which the scenario does not seed (reruns differ).
     """
 
     file: str = ""
@@ -148,6 +149,7 @@ class PolicyController(Controller):
         self._observed = observation_getter(self.mode)
         self._obs = np.zeros(len(observation_fields(self.mode)), dtype=np.float64)
         self._predict = self.model.predict
+        self._repeat = self.actions.repeat
         self._action = (0.0, 0.0)
         self._held = (0.0, 0.0)
         self._arrays = None
@@ -213,7 +215,7 @@ class PolicyController(Controller):
         return self._held
 
     def compute(self, m: Measurement) -> tuple[float, float]:
-        if m.step % self.actions.repeat == 0:  # the environment's agent steps
+        if m.step % self._repeat == 0:  # the environment's agent steps
             return self.act(m)
         return self._held
 

@@ -13,6 +13,11 @@ or a TOML file) on either plant:
 * dm_env (comes with dm_control): ``wmr.envs.make_dm("wmr/CircleTracking-v0", ...)`` or
   :class:`wmr.envs.dm.WmrDmEnv`.
 
+Both take ``action_repeat`` (the agent acts every k control steps), ``normalized`` (actions in
+``[-1, 1]`` scaled to the torque limit) and ``action_scale`` (:mod:`wmr.envs.actions`); the
+spaces are fixed at construction, so ``gymnasium.make_vec(..., vectorization_mode="sync" |
+"async")`` works (docs/rl.md).
+
 Spaces, reward, episode ends and ``info``: :mod:`wmr.envs.core`. Importing this package needs
 neither gymnasium nor dm_env; without gymnasium nothing is registered.
 """
