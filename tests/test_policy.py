@@ -17,10 +17,8 @@ import pytest
 
 from wmr import cli, loop
 from wmr import scenario as S
-from wmr.control.plugins import freeze
 from wmr.errors import ConfigError
-from wmr.scenario import presets
-from wmr.scenario.params import ControllerParams, Gains
+from wmr.scenario import override, presets
 
 HAVE_SB3 = importlib.util.find_spec("stable_baselines3") is not None
 needs_sb3 = pytest.mark.skipif(not HAVE_SB3, reason="Stable-Baselines3 (the rl extra)")
@@ -30,9 +28,8 @@ REPEAT = 10
 
 def _policy(mode="velocity", duration=0.2, **params):
     sc = presets.get(PRESET[mode]).with_duration(duration)
-    return replace(
-        sc, controller=ControllerParams(kind="policy", params=freeze(params)), gains=Gains(0, 0)
-    )
+    # the one way to switch a preset's controller: the paper's keys go with the old one
+    return override(sc, {"controller": {"kind": "policy", "params": params}})
 
 
 def _toml(tmp_path, params: str) -> str:
