@@ -13,6 +13,8 @@
     wmr identify RUN_DIR|LOG.csv [--model reduced|mjcf] [--friction TERMS] [--out DIR]
                  [--force] [--no-figures]
     wmr replay LOG.csv [--plant ideal|mujoco] [--scenario SCENARIO] [--out DIR] [--force]
+    wmr evaluate [CONTROLLER ...] [--suite NAME] [--tasks PATTERNS] [--plants ideal,mujoco]
+                 [--quick] [--out DIR] [--force] [--workers N | --scheduler ADDRESS | --dask]
 
 SCENARIO is a named scenario (``wmr scenarios``: the presets and the study scenarios) or the
 path of a TOML file, resolved by :func:`wmr.report.resolve_scenario` for every command.
@@ -42,7 +44,7 @@ succeeds).
 
 Modules: :mod:`wmr.cli.parser` (argparse definitions), :mod:`wmr.cli.inputs` (plant, scenario
 and output resolution), the commands (:mod:`wmr.cli.run`: run, render; :mod:`wmr.cli.reproduce`;
-:mod:`wmr.cli.compare`: compare, study; :mod:`wmr.cli.tools`: scenarios, bench, sweep) and
+:mod:`wmr.cli.compare`: compare, study; :mod:`wmr.cli.tools`: scenarios, bench, sweep, evaluate) and
 :mod:`wmr.cli.entry` (``main``: error handling, exit codes). This module puts them together:
 the parser and ``main`` take the subcommands' functions from here, when they run.
 """
@@ -67,7 +69,7 @@ from wmr.cli.inputs import (  # noqa: F401
 from wmr.cli.parser import PROG, Parser
 from wmr.cli.reproduce import REPRODUCE_VIDEOS, cmd_reproduce
 from wmr.cli.run import _say_diverged, cmd_render, cmd_run  # noqa: F401
-from wmr.cli.tools import _benchmark_script, cmd_scenarios, cmd_sweep
+from wmr.cli.tools import _benchmark_script, cmd_evaluate, cmd_scenarios, cmd_sweep
 
 __all__ = [
     "PROG",
@@ -77,6 +79,7 @@ __all__ = [
     "build_parser",
     "cmd_bench",
     "cmd_compare",
+    "cmd_evaluate",
     "cmd_identify",
     "cmd_render",
     "cmd_replay",

@@ -175,6 +175,19 @@ def build_parser(commands) -> argparse.ArgumentParser:
     add_sweep_arguments(w)
     w.set_defaults(func=commands.cmd_sweep)
 
+    from wmr.evaluate.command import add_arguments as add_evaluate_arguments  # definitions
+
+    e = sub.add_parser(
+        "evaluate",
+        help="score controllers on the versioned benchmark suite; a leaderboard",
+        description="Run every CONTROLLER on the tasks of the suite (each reference on "
+        "both plants, under the paper's disturbance, and the conditions: steps, a payload "
+        "drop, a slope, a slippery patch, noise, a sensor delay, a model mismatch); write "
+        "leaderboard.md/.csv/.parquet/.json, overview.csv and figures to --out.",
+    )
+    add_evaluate_arguments(e)
+    e.set_defaults(func=commands.cmd_evaluate)
+
     from wmr.cli.identify import add_arguments as add_identify_arguments  # definitions only
 
     add_identify_arguments(sub, commands)  # identify, replay

@@ -1,4 +1,5 @@
-"""``wmr scenarios``, ``wmr bench`` (scripts/benchmark.py) and ``wmr sweep`` (wmr.sweep)."""
+"""``wmr scenarios``, ``wmr bench`` (scripts/benchmark.py), ``wmr sweep`` (wmr.sweep) and
+``wmr evaluate`` (wmr.evaluate)."""
 
 from __future__ import annotations
 
@@ -54,3 +55,9 @@ def cmd_sweep(args) -> int:
     from wmr.sweep.command import cmd_sweep as sweep
 
     return sweep(args)
+
+
+def cmd_evaluate(args) -> int:
+    from wmr.evaluate.command import cmd_evaluate as evaluate
+
+    return evaluate(args)
