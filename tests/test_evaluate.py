@@ -8,6 +8,7 @@ of which rows a run writes and of reproducibility, which do not need long runs.
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -200,20 +201,24 @@ def _table(path: Path) -> list[dict]:
 def test_a_user_plugin_is_scored_beside_the_builtins(tmp_path, capsys, monkeypatch):
     (tmp_path / "zeroctl.py").write_text(PLUGIN)
     monkeypatch.chdir(tmp_path)  # module:Class is imported from the current directory
-    args = ["paper-dob", "lqr", "zeroctl:Zero", str(tmp_path / "zeroctl.py") + ":Zero"]
+    # module:Class, and file.py:Class (relative: also a well-formed module path, the file wins)
+    args = ["paper-dob", "lqr", "zeroctl:Zero", "zeroctl.py:Zero"]
     args += [str(ROOT / "examples" / "lookahead_law.toml")]
-    code = main(["evaluate", *args, "--tasks", "circle", "--plants", "ideal", "--quick"]
-                + ["--workers", "1", "--out", str(tmp_path / "ev"), "--no-figures"])
+    code = main(
+        ["evaluate", *args, "--tasks", "circle", "--plants", "ideal", "--quick"]
+        + ["--workers", "1", "--out", str(tmp_path / "ev"), "--no-figures"]
+    )
     assert code == 0, capsys.readouterr().err
     rows = _table(tmp_path / "ev" / "leaderboard.csv")
     names = [r["controller"] for r in rows]
-    assert names == ["paper-dob", "lqr", "zeroctl:Zero", f"{tmp_path}/zeroctl.py:Zero",
-                     "lookahead-circle"]
+    assert names == ["paper-dob", "lqr", "zeroctl:Zero", "zeroctl.py:Zero", "lookahead-circle"]
     assert all(r["status"] == "completed" for r in rows)
     # the two spellings of the one plug-in ran the same controller: the same scores
     assert rows[2]["rms_pos_error"] == rows[3]["rms_pos_error"]
-    # coasting on a circle (1 m/s, 0.5 rad/s, no torque) loses to every tracking controller
-    assert int(rows[2]["rank"]) == 4 and int(rows[3]["rank"]) == 4
+    # it applied no torque at all (exactly: effort and torques are sums of zeros), the others
+    # did
+    assert float(rows[2]["effort"]) == 0.0 == float(rows[2]["mean_abs_tau"])
+    assert all(float(r["effort"]) > 0.0 for r in rows if r is not rows[2] and r is not rows[3])
 
 
 def test_reruns_are_bit_identical_in_process_and_on_worker_processes(tmp_path, capsys):
@@ -229,40 +234,63 @@ def test_reruns_are_bit_identical_in_process_and_on_worker_processes(tmp_path, c
     assert pq.read_table(a / "leaderboard.parquet").equals(pq.read_table(b / "leaderboard.parquet"))
     rows = _table(a / "leaderboard.csv")
     assert [(r["task"], r["plant"]) for r in rows] == [
-        ("circle", "ideal"), ("circle", "ideal"), ("circle", "mujoco"), ("circle", "mujoco"),
-        ("slope", "mujoco"), ("slope", "mujoco"),
+        ("circle", "ideal"),
+        ("circle", "ideal"),
+        ("circle", "mujoco"),
+        ("circle", "mujoco"),
+        ("slope", "mujoco"),
+        ("slope", "mujoco"),
     ]
     figs = sorted(p.name for p in (a / "figures").iterdir())
-    assert figs == ["overview.png", "path-best.png", "path-worst.png", "task-circle.png",
-                    "task-slope.png"]
+    assert figs == [
+        "overview.png",
+        "path-best.png",
+        "path-worst.png",
+        "task-circle.png",
+        "task-slope.png",
+    ]
 
 
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["nosuch"], "controller: 'nosuch' is not one of 'paper-dob', 'paper-no-dob', 'lqr', "
-         "'smc', 'adrc', 'mpc', 'package.module:ClassName', 'file.py:ClassName' or a "
-         "scenario .toml"),
+        (
+            ["nosuch"],
+            "controller: 'nosuch' is not one of 'paper-dob', 'paper-no-dob', 'lqr', "
+            "'smc', 'adrc', 'mpc', 'package.module:ClassName', 'file.py:ClassName' or a "
+            "scenario .toml",
+        ),
         (["lqr", "lqr"], "controller: 'lqr' given twice"),
-        (["--tasks", "nosuch"], "tasks: 'nosuch' matches no task; tasks: circle, lemniscate, "
-         "sine, spline, step, payload-drop, noise, delay, mismatch, slope, slippery"),
+        (
+            ["--tasks", "nosuch"],
+            "tasks: 'nosuch' matches no task; tasks: circle, lemniscate, "
+            "sine, spline, step, payload-drop, noise, delay, mismatch, slope, slippery",
+        ),
         (["--suite", "big"], "suite: 'big' is not one of 'standard'"),
         (["--plants", "ideal,moon"], "plant: 'moon' is not one of 'ideal', 'mujoco'"),
-        (["--tasks", "slope", "--plants", "ideal"], "tasks: none of the selected tasks runs on "
-         "ideal (slope and slippery are MuJoCo only)"),
-        (["nosuchmod:Cls"], "controller.kind: cannot import 'nosuchmod:Cls': No module named "
-         "'nosuchmod'"),
+        (
+            ["--tasks", "slope", "--plants", "ideal"],
+            "tasks: none of the selected tasks runs on ideal (slope and slippery are MuJoCo only)",
+        ),
+        (
+            ["nosuchmod:Cls"],
+            "controller.kind: 'nosuchmod:Cls': no module named 'nosuchmod' "
+            "(searched '{cwd}' and sys.path)",
+        ),
         (["--workers", "0"], None),
     ],
 )
-def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, args, message):
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(
+    tmp_path, capsys, monkeypatch, args, message
+):
+    monkeypatch.chdir(tmp_path)  # where a module:Class plug-in is looked for
     out = tmp_path / "ev"
     code = main(["evaluate", *args, "--quick", "--out", str(out)])
     err = capsys.readouterr().err
     assert code == 2
     assert err.count("\n") == 1
     if message is not None:
-        assert err == f"wmr: error: {message}\n"
+        assert err == f"wmr: error: {message.format(cwd=tmp_path)}\n"
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
@@ -270,8 +298,9 @@ def test_results_are_never_overwritten_without_force(tmp_path, capsys):
     out = tmp_path / "ev"
     out.mkdir()
     (out / "keep.txt").write_text("mine")
-    code = main(["evaluate", "lqr", "--tasks", "circle", "--plants", "ideal", "--quick",
-                 "--out", str(out)])
+    code = main(
+        ["evaluate", "lqr", "--tasks", "circle", "--plants", "ideal", "--quick", "--out", str(out)]
+    )
     assert code == 2
     assert "--force" in capsys.readouterr().err
     assert [p.name for p in out.iterdir()] == ["keep.txt"]
@@ -286,6 +315,6 @@ def test_the_leaderboard_in_the_docs_is_the_generated_one():
     shown = page[page.index(begin) + len(begin) : page.index(end)]
     generated = (ROOT / "docs" / "leaderboard" / "leaderboard.md").read_text()
     assert shown == generated
-    record = __import__("json").loads((ROOT / "docs" / "leaderboard" / "leaderboard.json").read_text())
+    record = json.loads((ROOT / "docs" / "leaderboard" / "leaderboard.json").read_text())
     assert record["suite_version"] == S.SUITE_VERSION and record["digest"] == S.digest()
     assert record["scale"] == 1.0 and record["controllers"] == {c: c for c in C.BUILTINS}

@@ -59,7 +59,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--scheduler",
         metavar="ADDRESS",
-        help='run on the Dask cluster of this scheduler (tcp://host:8786; pip install -e ".[cluster]")',
+        help="run on the Dask cluster of this scheduler "
+        '(tcp://host:8786; pip install -e ".[cluster]")',
     )
     p.add_argument("--dask", action="store_true", help="run on a Dask LocalCluster here")
     p.add_argument("--no-figures", action="store_true", help="write the tables only, no PNGs")
@@ -137,6 +138,8 @@ def cmd_evaluate(args) -> int:
 
     with OutputDir(out, force=args.force) as tmp:
         summary, files = L.write(tmp, rows, header)
+        (tmp / "tasks.md").write_text(S.markdown(tasks, scale), encoding="utf-8")
+        files.append("tasks.md")
         if not args.no_figures:
             files += _figures(tmp, L.rank(rows), runs)
     wall = time.perf_counter() - t0
@@ -153,8 +156,10 @@ def cmd_evaluate(args) -> int:
             f"{o['failures']} failures, mean rms position error "
             f"{R.fmt(o['mean_rms_pos_error'])} m"
         )
-    print(f"wrote {R.display_path(out)}/: {', '.join(files[:5])}" + (
-        f" and {len(files) - 5} figures" if len(files) > 5 else ""))
+    print(
+        f"wrote {R.display_path(out)}/: {', '.join(files[:6])}"
+        + (f" and {len(files) - 6} figures" if len(files) > 6 else "")
+    )
     return 0
 
 
@@ -181,9 +186,15 @@ def _figures(tmp, ranked, runs) -> list[str]:
             continue
         label = f"{row['controller']} on {row['task']} [{row['plant']}]"
         fig = P.path([(label, trace)])
-        fig.suptitle(f"{which} run: {label}, " + (
-            f"rms position error {row['rms_pos_error']:.3g} m" if row["status"] == "completed"
-            else row["failure"]), fontsize="medium")
+        fig.suptitle(
+            f"{which} run: {label}, "
+            + (
+                f"rms position error {row['rms_pos_error']:.3g} m"
+                if row["status"] == "completed"
+                else row["failure"]
+            ),
+            fontsize="medium",
+        )
         save(fig, tmp / "figures" / f"path-{which}.png")
         names.append(f"figures/path-{which}.png")
     return names

@@ -111,9 +111,10 @@ def resolve(spec: str) -> Contestant:
     naming the valid forms otherwise."""
     if spec in BUILTINS:
         return BUILTINS[spec]
-    if is_plugin(spec):  # package.module:Class, from here or sys.path
-        return Contestant(spec, spec, ControllerParams(kind=spec), plugin_path=(os.getcwd(),))
     m = _FILE_PLUGIN.fullmatch(spec)
+    # a file first: "ctl.py:Cls" is also a well-formed module path (package ctl, module py)
+    if is_plugin(spec) and (m is None or not Path(m["file"]).is_file()):
+        return Contestant(spec, spec, ControllerParams(kind=spec), plugin_path=(os.getcwd(),))
     if m is not None:
         path = Path(m["file"])
         if not path.is_file():

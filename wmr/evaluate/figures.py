@@ -81,8 +81,9 @@ def overview(rows: Sequence[dict]) -> Figure:
     ax.set_xticks(range(len(controllers)), controllers, rotation=20)
     ax.set_yticks(range(len(cases)), [f"{t} [{p}]" for t, p in cases], fontsize="small")
     fig.colorbar(im, ax=ax, label="rank (1 = lowest rms position error)")
-    fig.suptitle("wmr evaluate: rank per task and plant (cell: rms position error [m])",
-                 fontsize="medium")
+    fig.suptitle(
+        "wmr evaluate: rank per task and plant (cell: rms position error [m])", fontsize="medium"
+    )
     return fig
 
 

@@ -108,16 +108,14 @@ def _head(col: str) -> str:
 def markdown_table(rows: Sequence[dict], columns: Sequence[str]) -> list[str]:
     from wmr.report import md_table
 
-    return md_table(
-        [_head(c) for c in columns], [[_cell(r[c]) for c in columns] for r in rows]
-    )
+    return md_table([_head(c) for c in columns], [[_cell(r[c]) for c in columns] for r in rows])
 
 
 def markdown(rows: Sequence[dict], summary: Sequence[dict], header: dict) -> str:
     """leaderboard.md: the header lines, the overview, the full table."""
     lines = [
         f"Suite `{header['suite']}` version {header['suite_version']}"
-        + (" (--quick: every duration x {:g})".format(header["scale"]) if header["scale"] != 1 else "")
+        + (f" (--quick: every duration x {header['scale']:g})" if header["scale"] != 1 else "")
         + f", digest `{header['digest'][:12]}`: {header['tasks']} tasks, "
         f"{len(rows)} runs of {len(summary)} controllers on {', '.join(header['plants'])}.",
         "",

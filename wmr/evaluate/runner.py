@@ -64,8 +64,12 @@ def simulate(run: Run, keep: bool = False):
     try:
         res = batch.run([run.scenario], run.plant, keep_traces="all", nthread=1, progress=False)
     except FAULTS as exc:  # the batch as a whole failed (a plug-in, MuJoCo): the run's row
-        return {**keys(run), **row("failed", f"{type(exc).__name__}: {one_line(what(exc), 300)}",
-                                   None, run.scenario)}, None
+        return {
+            **keys(run),
+            **row(
+                "failed", f"{type(exc).__name__}: {one_line(what(exc), 300)}", None, run.scenario
+            ),
+        }, None
     trace = res.traces.get(0)
     error = None if res.error[0] is None else one_line(res.error[0], 300)
     return {**keys(run), **row(res.status[0], error, trace, run.scenario)}, (
@@ -90,7 +94,8 @@ def evaluate(runs: Sequence[Run], executor, progress: Callable[[dict], None] | N
             rows[i] = f.result()
         except Exception as exc:  # the worker itself was lost: that run's row says so
             r = runs[i]
-            rows[i] = {**keys(r), **row("failed", f"worker: {one_line(exc, 300)}", None, r.scenario)}
+            why = f"worker: {one_line(exc, 300)}"
+            rows[i] = {**keys(r), **row("failed", why, None, r.scenario)}
         if progress is not None:
             progress(rows[i])
     return [rows[r.index] for r in runs], time.perf_counter() - t0

@@ -36,6 +36,7 @@ from wmr import disturbances as D
 from wmr.actuators import DC_MOTOR
 from wmr.errors import ConfigError
 from wmr.model import ArenaSpec, FrictionPatch, Incline, RobotSpec
+from wmr.params import SATURATION_AWARE, TrackingParams
 from wmr.paths import LemniscateReference, SineReference
 from wmr.presets import PAPER_DISTURBANCE, PATH_POSE_ERROR, PATH_RHO, ROBOT_ACTUATOR
 from wmr.references import CircleReference
@@ -43,7 +44,6 @@ from wmr.scenario import InitialState, MeasurementNoise, PayloadEvent, Scenario
 from wmr.scenario_types import NominalModel
 from wmr.sensors import SensorSpec
 from wmr.spline_paths import SplineReference
-from wmr.params import SATURATION_AWARE, TrackingParams
 from wmr.tuning import TUNED_GAINS, TUNED_OBSERVER
 
 #: The version of the task list below (bump it, and record its digest, on any change).
@@ -118,7 +118,9 @@ class Task:
 
     def __post_init__(self) -> None:
         if self.reference not in REFERENCES:
-            raise ConfigError(f"task.reference: {self.reference!r} is not one of {list(REFERENCES)}")
+            raise ConfigError(
+                f"task.reference: {self.reference!r} is not one of {', '.join(REFERENCES)}"
+            )
         if not self.plants or any(p not in PLANTS for p in self.plants):
             raise ConfigError(f"task.plants: expected some of {PLANTS}, got {self.plants!r}")
 
@@ -195,7 +197,12 @@ SUITE: tuple[Task, ...] = (
     Task("circle", "circle", PLANTS, "circle of radius 2 m at 1 m/s, 1.2 laps"),
     Task("lemniscate", "lemniscate", PLANTS, "figure-eight, a = 2 m, 30 s a lap, one lap"),
     Task("sine", "sine", PLANTS, "sine of 1 m amplitude, 8 m wavelength, 0.5 m/s along x"),
-    Task("spline", "spline", PLANTS, "spline through 4 waypoints, from 0.2 m/s to rest, v <= 1 m/s"),
+    Task(
+        "spline",
+        "spline",
+        PLANTS,
+        "spline through 4 waypoints, from 0.2 m/s to rest, v <= 1 m/s",
+    ),
     Task(
         "step",
         "lemniscate",
@@ -268,3 +275,15 @@ def select(suite: str = "standard", patterns: str | None = None) -> tuple[Task, 
         if not fnmatch.filter(names, p):
             raise ConfigError(f"tasks: {p!r} matches no task; tasks: {', '.join(names)}")
     return tuple(t for t in tasks if any(fnmatch.fnmatchcase(t.name, p) for p in pats))
+
+
+def markdown(tasks: Sequence[Task] = SUITE, scale: float = 1.0) -> str:
+    """tasks.md: the tasks as a Markdown table (name, reference, plants, duration [s], what)."""
+    from wmr.report import md_table
+
+    rows = [
+        [t.name, t.reference, ", ".join(t.plants), f"{t.scenario(scale).duration:g}", t.what]
+        for t in tasks
+    ]
+    head = ["task", "reference", "plants", "duration [s]", "what"]
+    return "\n".join(md_table(head, rows)) + "\n"
