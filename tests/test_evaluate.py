@@ -311,10 +311,12 @@ def test_results_are_never_overwritten_without_force(tmp_path, capsys):
 
 def test_the_leaderboard_in_the_docs_is_the_generated_one():
     page = (ROOT / "docs" / "evaluate.md").read_text()
-    begin, end = "<!-- leaderboard: begin -->\n", "<!-- leaderboard: end -->"
-    shown = page[page.index(begin) + len(begin) : page.index(end)]
-    generated = (ROOT / "docs" / "leaderboard" / "leaderboard.md").read_text()
-    assert shown == generated
+    for name in ("leaderboard", "tasks"):  # spliced by scripts/leaderboard_docs.py
+        begin, end = f"<!-- {name}: begin -->\n", f"<!-- {name}: end -->"
+        shown = page[page.index(begin) + len(begin) : page.index(end)]
+        assert shown == (ROOT / "docs" / "leaderboard" / f"{name}.md").read_text(), name
+    # the task list shown is today's suite's
+    assert (ROOT / "docs" / "leaderboard" / "tasks.md").read_text() == S.markdown()
     record = json.loads((ROOT / "docs" / "leaderboard" / "leaderboard.json").read_text())
     assert record["suite_version"] == S.SUITE_VERSION and record["digest"] == S.digest()
     assert record["scale"] == 1.0 and record["controllers"] == {c: c for c in C.BUILTINS}
