@@ -8,8 +8,10 @@ of which rows a run writes and of reproducibility, which do not need long runs.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -249,6 +251,20 @@ def test_reruns_are_bit_identical_in_process_and_on_worker_processes(tmp_path, c
         "task-circle.png",
         "task-slope.png",
     ]
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("distributed") is None and not os.environ.get("WMR_REQUIRE_DASK"),
+    reason="dask.distributed not installed (pip install -e '.[cluster]')",
+)
+def test_a_dask_cluster_gives_the_same_table_as_this_process(tmp_path, capsys):
+    common = ["evaluate", "paper-dob", "lqr", "--tasks", "circle", "--plants", "ideal"]
+    common += ["--quick", "--no-figures"]
+    assert main(common + ["--workers", "1", "--out", str(tmp_path / "a")]) == 0
+    assert main(common + ["--dask", "--workers", "2", "--out", str(tmp_path / "b")]) == 0
+    capsys.readouterr()
+    for name in ("leaderboard.csv", "leaderboard.md", "leaderboard.json"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
 
 
 @pytest.mark.parametrize(
