@@ -1,4 +1,5 @@
-"""``wmr scenarios``, ``wmr bench`` (:mod:`wmr.bench`) and ``wmr sweep`` (:mod:`wmr.sweep`)."""
+"""``wmr scenarios``, ``wmr bench`` (:mod:`wmr.bench`), ``wmr sweep`` (:mod:`wmr.sweep`) and
+``wmr evaluate`` (:mod:`wmr.evaluate`)."""
 
 from __future__ import annotations
 
@@ -31,3 +32,9 @@ def cmd_sweep(args) -> int:
     from wmr.sweep.command import cmd_sweep as sweep
 
     return sweep(args)
+
+
+def cmd_evaluate(args) -> int:
+    from wmr.evaluate.command import cmd_evaluate as evaluate
+
+    return evaluate(args)
