@@ -58,8 +58,11 @@ class Contestant:
     plugin_path: tuple[str, ...] = ()
 
     def apply(self, sc: Scenario) -> Scenario:
-        """``sc`` with this contestant's controller."""
+        """``sc`` with this contestant's controller. A baseline or plug-in controller takes no
+        gains and no tracking law of the paper's (the task's are the paper controller's)."""
         changes = {"controller": self.controller, "plugin_path": self.plugin_path}
+        if self.controller.kind != "paper":
+            changes["gains"], changes["tracking"] = None, TrackingParams()
         for field in ("observer", "gains", "tracking"):
             if getattr(self, field) is not None:
                 changes[field] = getattr(self, field)
@@ -82,7 +85,12 @@ def _paper(name: str, observer: str) -> Contestant:
 BUILTINS: dict[str, Contestant] = {
     "paper-dob": _paper("paper-dob", "dob"),
     "paper-no-dob": _paper("paper-no-dob", "none"),
-    **{kind: Contestant(kind, kind, ControllerParams(kind=kind)) for kind in BASELINES},
+    # "policy" needs its model file: it takes part through a scenario .toml that names one
+    **{
+        kind: Contestant(kind, kind, ControllerParams(kind=kind))
+        for kind in BASELINES
+        if kind != "policy"
+    },
 }
 
 
