@@ -1,20 +1,23 @@
-"""A feedback-linearising tracking law (a look-ahead point), written only against :mod:`wmr.api`.
+"""A look-ahead tracking law
+=========================
+
+A feedback-linearising tracking law (a look-ahead point), written only against :mod:`wmr.api`.
 
 The paper's law (eqs. 34-35) is Lyapunov-designed. This one linearises the unicycle exactly: the
 point p = P + b (cos theta, sin theta) a distance b [m] ahead of the axle midpoint P moves as
 p' = Rot(theta) (v, b omega), which is invertible for b != 0. Asking it to follow the same point of
-the reference robot (eq. 31) with the error decaying at rate k [1/s],
+the reference robot (eq. 31) with the error decaying at rate k [1/s]::
 
     Rot(theta) (v_c, b omega_c) = p_r' + k (p_r - p)   =>   (p_r - p)' = -k (p_r - p)
 
 gives, in the robot frame of the pose error (eq. 32: x_e, y_e [m], theta_e [rad]) with the
-reference speeds v_r [m/s], omega_r [rad/s] and the point error (ex, ey) = Rot(theta)^T (p_r - p):
+reference speeds v_r [m/s], omega_r [rad/s] and the point error (ex, ey) = Rot(theta)^T (p_r - p)::
 
     ex = x_e + b (cos theta_e - 1),          ey = y_e + b sin theta_e
     v_c = v_r cos theta_e - b omega_r sin theta_e + k ex                      [m/s]
     omega_c = (v_r sin theta_e + b omega_r cos theta_e + k ey) / b            [rad/s]
 
-With perfect velocity tracking |p_r - p| = |p_r - p|(0) exp(-k t) exactly; the heading is the
+With perfect velocity tracking ``|p_r - p| = |p_r - p|(0) exp(-k t)`` exactly; the heading is the
 zero dynamics, theta_e' = omega_r (1 - cos theta_e) - (v_r / b) sin theta_e, stable at
 theta_e = 0 for v_r / b > 0 (driving forward, b > 0), so the pose error goes to zero too.
 

@@ -1,4 +1,7 @@
-"""A second-order ("type-2") disturbance observer, written only against :mod:`wmr.api`.
+"""A second-order disturbance observer
+===================================
+
+A second-order ("type-2") disturbance observer, written only against :mod:`wmr.api`.
 
 Per channel (docs/design.md "The velocity loop and its observer") ``m e'' = tau - delta``: nominal
 inertia m [kg or kg m^2],

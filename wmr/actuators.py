@@ -60,8 +60,8 @@ DC_FIELDS = (
     "current_limit",
 )
 
-#: The DC fields in the back-EMF time constant (``R_w / (k_t k_e G^2)``, :meth:`ActuatorSpec.
-#: time_constants`), in the order an error names them.
+#: The DC fields in the back-EMF time constant (``R_w / (k_t k_e G^2)``,
+#: :meth:`ActuatorSpec.time_constants`), in the order an error names them.
 STIFFNESS_FIELDS = ("resistance", "gear_ratio", "torque_constant", "back_emf_constant")
 
 

@@ -15,9 +15,9 @@ below) and their difference. :func:`write` puts a comparison on disk::
 ``d + m v_d'``; the observers, however, see everything the nominal model ``m e'' = tau - delta``
 does not explain (slope gravity, rolling and contact friction, payload inertia, tyre compliance,
 motor clipping). The comparison therefore scores both plants against the *effective* lumped
-disturbance ``dbar_k = tau_k - m (e'_{k+1} - e'_k) / dt`` (:func:`wmr.analysis.
-effective_disturbance`, with the applied, clipped torque): the ``*_eff_*`` metrics. On the ideal
-plant ``dbar`` is the step-mean of the true delta.
+disturbance ``dbar_k = tau_k - m (e'_{k+1} - e'_k) / dt``
+(:func:`wmr.analysis.effective_disturbance`, with the applied, clipped torque): the ``*_eff_*``
+metrics. On the ideal plant ``dbar`` is the step-mean of the true delta.
 
 **The actuator** is the scenario's ``[actuator]``, applied identically by both plants
 (:mod:`wmr.actuators`), so a difference between them is contact physics, not a motor limit.

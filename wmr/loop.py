@@ -1,9 +1,9 @@
 """The closed loop: the only place that steps time.
 
 ``run(scenario, plant, controller=None)`` drives any :class:`~wmr.plants.base.Plant` with a
-:class:`wmr.api.Controller` (default: the scenario's, :func:`wmr.paper_controller.
-make_controller`) at a fixed control rate and returns a :class:`~wmr.trace.Trace`. Per control
-step k (t_k = k dt), the protocol of :mod:`wmr.api`:
+:class:`wmr.api.Controller` (default: the scenario's,
+:func:`wmr.paper_controller.make_controller`) at a fixed control rate and returns a
+:class:`~wmr.trace.Trace`. Per control step k (t_k = k dt), the protocol of :mod:`wmr.api`:
 
 1. **measure**: the plant's v, omega (plus seeded measurement noise if asked), pose and wheel
    speeds, and the reference (velocity mode: ``v_d, omega_d`` and their rates; trajectory mode:

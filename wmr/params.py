@@ -155,8 +155,8 @@ class ObserverParams:
     """Disturbance observer settings, per channel ``(v, omega)``.
 
     Attributes:
-        kind: ``"dob"`` the paper's first-order observer in xi-form (docs/design.md "The velocity
-        loop and its observer"),
+        kind: ``"dob"`` the paper's first-order observer in xi-form (docs/design.md "The
+            velocity loop and its observer"),
             ``"none"`` (delta_hat = 0), ``"tde"`` time-delay estimation, ``"eso"`` a linear
             extended-state observer; or a plug-in ``"package.module:ClassName"``
             (:class:`wmr.api.Observer`).

@@ -77,7 +77,7 @@ def real(value) -> float:
     """``value`` as a Python float if it is a real number, TypeError otherwise: the one test of
     what a plug-in may return as a number (a controller's torques, an observer's estimate, a
     tracking law's commands). Numbers: what :class:`numbers.Real` admits (int, float,
-    Fraction, numpy's integer and floating scalars). Not numbers: a bool or numpy.bool_ (a
+    Fraction, numpy's integer and floating scalars). Not numbers: a bool or ``numpy.bool_`` (a
     comparison's result, not a value: ``True`` is no torque), strings and bytes however they
     read (``"0.25"``: float() would parse it), None, complex numbers (numpy's too, even with a
     zero imaginary part), arrays of any shape (a 0-d one too: one rule for every return, the

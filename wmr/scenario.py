@@ -3,7 +3,7 @@
 The module users import. The dataclasses live in :mod:`wmr.scenario_types`, the TOML reader
 and writer in :mod:`wmr.scenario_toml`; everything of both is re-exported here.
 
-Schema (docs/scenarios.md "Scenario files"); unknown keys are rejected by name:
+Schema (docs/scenarios.md "Scenario files"); unknown keys are rejected by name::
 
     name = "my-run"
     mode = "trajectory"            # "velocity" | "trajectory"

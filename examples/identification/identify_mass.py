@@ -1,4 +1,7 @@
-"""The loop closed (issue 16, item 5): a 30 % mass error identified from one excitation run.
+"""Identifying a mass error
+========================
+
+The loop closed (issue 16, item 5): a 30 % mass error identified from one excitation run.
 
 The controller believes the robot 30 % lighter than it is (``[nominal] m_v = 0.7 x`` the true
 m_v). One open-loop chirp (``identify-chirp``) on the plant, ``wmr identify --model reduced``

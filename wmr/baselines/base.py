@@ -14,7 +14,7 @@ Per control step, as the paper's controller (:mod:`wmr.paper_controller`):
 
 A subclass sets ``name``, ``Params`` (a frozen :class:`~wmr.baselines._params.KinematicWeights`
 subclass read from ``[controller.params]``) and ``extra_signals``, designs its gains in
-:meth:`design` and returns its per-step law from :meth:`build`.
+:meth:`ChannelBaseline.design` and returns its per-step law from :meth:`ChannelBaseline.build`.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ at a rate below the 1 kHz loop (``pip install 'wmr[mpc]'``).
 Model: the LQR's (:mod:`wmr.baselines.lqr`) channel error states ``x = (e_v, e_v', e_w,
 e_w')`` with the reference's rate fed forward, ``tau = m v_d' + u``, held over one MPC period
 ``T`` (``period``, a whole number of control steps): ``x_{j+1} = A x_j + B u_j``, the exact ZOH
-double integrators at ``T``. Every ``T`` the controller solves
+double integrators at ``T``. Every ``T`` the controller solves::
 
     min  sum_{j<N} (x_j' Q x_j + u_j' R u_j) + x_N' P x_N
     s.t. x_0 = x(now),  x_{j+1} = A x_j + B u_j,

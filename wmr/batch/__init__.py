@@ -1,5 +1,7 @@
 """Many runs at once: N scenarios of one structure in one vectorized loop over time.
 
+::
+
     import wmr.batch, wmr.presets
     from dataclasses import replace
     base = wmr.presets.get("paper-velocity").with_duration(10.0)

@@ -4,8 +4,8 @@
 :mod:`wmr.anti_windup` computes one run with scalar branches; here every branch is computed for
 all runs and the run's own branch selected per element (``np.copyto(..., where=)``, ``add(...,
 where=)``), with the same operations in the same order on the same floats, so each run equals
-its single run bit for bit wherever the paper controller of :class:`~wmr.batch.control.
-PaperBatch` does:
+its single run bit for bit wherever the paper controller of
+:class:`~wmr.batch.control.PaperBatch` does:
 
 * the observer input: the channel demand after an unlimited step, else the applied channel
   forces ``((tau_r,a + tau_l,a) / r, R (tau_r,a - tau_l,a) / r)``;

@@ -1,7 +1,7 @@
 """The paper's controller on arrays of N runs: eq. 22 with its observers and, in trajectory
-mode, the tracking law (eqs. 34-35 or Kanayama's), as :class:`wmr.paper_controller.
-PaperController` computes them for one run (``anti_windup = "none"``: the observers are fed the
-commanded channel forces), with the same operations in the same order.
+mode, the tracking law (eqs. 34-35 or Kanayama's), as
+:class:`wmr.paper_controller.PaperController` computes them for one run (``anti_windup = "none"``:
+the observers are fed the commanded channel forces), with the same operations in the same order.
 
 The vectorized controller protocol (what the batched loop calls, :mod:`wmr.batch.driver`):
 ``reset(m)`` once with the first :class:`~wmr.batch.measure.BatchMeasurement`;

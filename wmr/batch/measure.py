@@ -94,7 +94,7 @@ def sinc_into(x, out, s: Scratch) -> None:
 def wrap_into(a, out, s: Scratch) -> None:
     """``out = a`` wrapped to (-pi, pi], as :func:`wmr.dynamics.wrap_angle` does a float:
     ``fmod(a + pi, 2 pi)``, plus 2 pi where <= 0, minus pi. (fmod is exact and the identity
-    for |a + pi| < 2 pi, the usual case, so it is skipped then.) Uses ``s.a``, ``s.mask``."""
+    for ``|a + pi| < 2 pi``, the usual case, so it is skipped then.) Uses ``s.a``, ``s.mask``."""
     np.add(a, PI, out=out)
     np.abs(out, out=s.a)
     if not s.a.max() < TWO_PI:  # NaN too: fmod then propagates it

@@ -1,5 +1,7 @@
 """The ``wmr`` command.
 
+::
+
     wmr run SCENARIO [--plant ideal|mujoco] [--duration S] [--out DIR] [--force]
                      [--no-figures] [--video]
     wmr render SCENARIO [--out DIR] [--width PX] [--height PX] [--fps N] [--camera track|top]

@@ -15,6 +15,7 @@ class Parser(argparse.ArgumentParser):
     --help')``, exit 2 (the usage is in --help, not repeated on every error)."""
 
     def error(self, message: str):  # noqa: D401
+        """``message`` as one line on stderr, then exit status 2 (argparse's usage errors)."""
         self.exit(2, f"{PROG}: error: {one_line(message)} (see '{self.prog} --help')\n")
 
 

@@ -3,11 +3,11 @@
 
 Spaces, reward, termination and ``info`` are those of :mod:`wmr.envs.core`:
 
-* observation: ``Box(-inf, inf, (n,), float64)``, the entries :func:`wmr.envs.spaces.
-  observation_fields` names (t [s], measured v [m/s] and omega [rad/s] with the scenario's
-  noise, pose [m, m, rad], wheel speeds [rad/s], the torques applied over the previous step
-  [N m], and the reference: velocity mode v_d, omega_d and their rates; trajectory mode the
-  reference pose and speeds and the pose error of eq. 32), float64 so that a controller as
+* observation: ``Box(-inf, inf, (n,), float64)``, the entries
+  :func:`wmr.envs.spaces.observation_fields` names (t [s], measured v [m/s] and omega [rad/s] with
+  the scenario's noise, pose [m, m, rad], wheel speeds [rad/s], the torques applied over the
+  previous step [N m], and the reference: velocity mode v_d, omega_d and their rates; trajectory
+  mode the reference pose and speeds and the pose error of eq. 32), float64 so that a controller as
   agent sees exactly what it would in ``wmr run``;
 * action: ``Box(lo, hi, (2,), float64)`` [N m] per wheel from the actuator's torque range
   (``actuator.torque_range``), ``+-UNLIMITED_TORQUE_BOX`` for an unlimited actuator; torques

@@ -22,8 +22,8 @@
   (yaw rate); optionally the pose ``x [m], y [m], theta [rad]`` (all three or none).
 
 Sample k's commands are held from ``time_k`` to ``time_{k+1}`` (zero-order hold, as the loop
-does) and its speeds are measured at ``time_k``. Bad input is one :class:`~wmr.errors.
-ConfigError` line naming the column (or header key) and the line of the file.
+does) and its speeds are measured at ``time_k``. Bad input is one
+:class:`~wmr.errors.ConfigError` line naming the column (or header key) and the line of the file.
 """
 
 from __future__ import annotations

@@ -8,8 +8,9 @@ from pathlib import Path
 
 from wmr.identify.reduced import CHANNELS, LEVEL
 
-#: |lag-1 autocorrelation| of the residual above which the report says the intervals are not
-#: to be trusted (white noise: ~N(0, 1/n), 0.03 at n = 1000; unmodelled dynamics: ~1)
+#: The absolute lag-1 autocorrelation of the residual above which the report says the
+#: intervals are not to be trusted (white noise: ~N(0, 1/n), 0.03 at n = 1000; unmodelled
+#: dynamics: ~1)
 CORRELATED = 0.3
 
 

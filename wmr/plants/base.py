@@ -48,7 +48,8 @@ def physics_key(scenario, plant: str) -> dict:
 class Plant(ABC):
     """A differential-drive robot advanced one control step at a time.
 
-    Attributes (measurements after the last reset/step):
+    Its attributes, the measurements after the last reset or step::
+
         t: Simulation time [s].
         x, y, theta: Pose of the axle midpoint P [m, m, rad]; theta is continuous (unwrapped).
         v, omega: Forward velocity of P [m/s] and yaw rate [rad/s], as the controller measures

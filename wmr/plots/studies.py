@@ -15,8 +15,8 @@ _PLANT_MARKERS = {"ideal": "o", "mujoco": "x"}
 
 
 def rejection(rows: Sequence[dict], analytic: dict) -> Figure:
-    """Rejection study: measured steady ripple |e'|/A (left) and estimation error
-    |dbar - delta_hat|/A (right) per channel (rows) against frequency; markers: measured (o
+    """Rejection study: measured steady ripple ``|e'|/A`` (left) and estimation error
+    ``|dbar - delta_hat|/A`` (right) per channel (rows) against frequency; markers: measured (o
     ideal, x MuJoCo), solid: continuous analytic curve, dotted: exact sampled loop.
 
     ``analytic``: the curves on a dense frequency grid, ``{observer: {channel:

@@ -2,11 +2,11 @@
 their measurement (the prediction: :mod:`wmr.studies.mismatch_model`; the outputs:
 :mod:`wmr.studies.mismatch_report`).
 
-The controller believes a wrong inertia (``[nominal]``, :class:`wmr.scenario_types.
-NominalModel`) while both plants simulate the true robot. The runs are the ``tuned-velocity``
-preset (v_d = 2 m/s, omega_d = 1 rad/s from v = 0.1 m/s, the robot's 1.5 N m motors, the
-saturation-aware controller) with one channel's nominal inertia ``m_n = q m_true`` for a ratio
-``q`` = nominal/true, every observer kind, and the paper's disturbance (``d_v = 0.1 sin(40 pi
+The controller believes a wrong inertia (``[nominal]``,
+:class:`wmr.scenario_types.NominalModel`) while both plants simulate the true robot. The runs are
+the ``tuned-velocity`` preset (v_d = 2 m/s, omega_d = 1 rad/s from v = 0.1 m/s, the robot's 1.5 N m
+motors, the saturation-aware controller) with one channel's nominal inertia ``m_n = q m_true`` for a
+ratio ``q`` = nominal/true, every observer kind, and the paper's disturbance (``d_v = 0.1 sin(40 pi
 t)`` N, ``d_w = 0.15 cos(20 pi t)`` N m) on or off. The controller is designed on what it
 believes: its gains are the tuned presets' design (``wn`` = 0.8 / 0.6 rad/s, ``zeta`` = 0.7:
 :data:`wmr.tuning.TUNED_GAINS`) placed on the *nominal* inertia (``kp = m_n wn^2``, ``kd = 2

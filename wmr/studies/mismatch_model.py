@@ -172,10 +172,11 @@ def _rho(kind: str, channel: str, ratio: float, true) -> float:
 
 
 def predicted_boundaries(kind: str, channel: str, cfg, true=None) -> list[float]:
-    """The ratios in ``cfg.boundary_search`` (``cfg`` a :class:`wmr.studies.mismatch.
-    MismatchConfig`: not imported, the study builds on this module) where the loop's spectral
-    radius crosses 1 (a log scan of 241 points, each crossing refined by ``brentq`` to 1e-12
-    relative), nearest to 1 first on each side: at most one below and one above 1."""
+    """The ratios in ``cfg.boundary_search`` (``cfg`` a
+    :class:`wmr.studies.mismatch.MismatchConfig`: not imported, the study builds on this module)
+    where the loop's spectral radius crosses 1 (a log scan of 241 points, each crossing refined by
+    ``brentq`` to 1e-12 relative), nearest to 1 first on each side: at most one below and one above
+    1."""
     from scipy.optimize import brentq
 
     true = true_robot() if true is None else true

@@ -101,8 +101,8 @@ def predictions(kind: str, freqs, robot, cfg: RejectionConfig, dt: float) -> dic
 
 def measure_rejection(trace, f: float, periods: int) -> dict[str, dict[str, float]]:
     """Fitted steady amplitudes at ``f`` over the last ``periods`` periods, per channel:
-    ``ripple`` |e'| [m/s, rad/s], ``estimation`` |dbar - delta_hat| [N, N m], ``torque``
-    |tau| [N, N m], and the largest wheel torque over the window [N m]."""
+    ``ripple`` ``|e'|`` [m/s, rad/s], ``estimation`` ``|dbar - delta_hat|`` [N, N m], ``torque``
+    ``|tau|`` [N, N m], and the largest wheel torque over the window [N m]."""
     t = trace["t"]
     eff = A.effective_disturbance(trace)
     sl = A.fit_window(t, f, periods)
