@@ -177,7 +177,19 @@ class MujocoOptions:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A complete, validated run description. Units: seconds, metres, radians, newtons."""
+    """A complete, validated run description. Units: seconds, metres, radians, newtons.
+
+    Attributes:
+        name: The run's name (its output directory's, by default).
+        mode: ``"velocity"`` (the velocity loop alone, Section 4) or ``"trajectory"`` (the
+            tracking law in front of it, Section 5).
+        duration: Length of the run [s].
+        control_dt: Control period [s]; the torques are held over it.
+        record_every: Keep every n-th control step in the trace.
+        description: Free text, kept with the run.
+        plugin_path: Directories plug-ins are imported from, relative to the scenario file
+            (default: its own directory when it names a plug-in).
+    """
 
     name: str
     mode: str

@@ -187,9 +187,29 @@ def _drop_foreign_docstring(app, what, name, obj, options, lines):
             return
 
 
-class ScenarioReference(SphinxDirective):
+class _Markdown(SphinxDirective):
+    """A directive whose content is Markdown made by :meth:`markdown`, parsed as the page's
+    own (MyST): its roles and links are checked like the page's."""
+
+    def markdown(self) -> str:
+        raise NotImplementedError
+
     def run(self):
-        return [nodes.paragraph(text="TODO")]
+        from docutils.statemachine import StringList
+
+        node = nodes.container()
+        text = StringList(self.markdown().splitlines(), source=self.get_source_info()[0])
+        self.state.nested_parse(text, self.content_offset, node, match_titles=True)
+        return node.children
+
+
+class ScenarioReference(_Markdown):
+    """``{wmr-scenario-reference}``: :func:`wmr.scenario_reference.markdown`."""
+
+    def markdown(self) -> str:
+        from wmr import scenario_reference
+
+        return scenario_reference.markdown()
 
 
 def setup(app):
