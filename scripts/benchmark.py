@@ -254,6 +254,7 @@ def machine() -> dict:
     except ImportError:
         mj = "not installed"
     return {
+        "date": time.strftime("%Y-%m-%d"),  # when it was measured (docs/performance.md shows it)
         "cpu": cpu,
         "cores": os.cpu_count(),
         "cores_usable": usable,

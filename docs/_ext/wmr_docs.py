@@ -212,8 +212,21 @@ class ScenarioReference(_Markdown):
         return scenario_reference.markdown()
 
 
+class BenchTable(_Markdown):
+    """``{wmr-bench} FILE``: a ``wmr bench --json`` file of docs/data/ as tables."""
+
+    required_arguments = 1
+
+    def markdown(self) -> str:
+        import wmr_tables
+
+        self.env.note_dependency(str(wmr_tables.DATA / self.arguments[0]))
+        return wmr_tables.bench_markdown(wmr_tables.load(self.arguments[0]))
+
+
 def setup(app):
     app.add_directive("wmr-scenario-reference", ScenarioReference)
+    app.add_directive("wmr-bench", BenchTable)
     app.connect("missing-reference", _resolve_by_import)
     app.connect("autodoc-process-docstring", _drop_foreign_docstring)
     return {"parallel_read_safe": True, "parallel_write_safe": True, "version": "1"}

@@ -4,4 +4,5 @@ import sys
 
 from wmr.cli import main
 
-sys.exit(main())
+if __name__ == "__main__":  # importing it (the docs' module scan does) runs nothing
+    sys.exit(main())
