@@ -4,7 +4,7 @@ The module users import. The dataclasses live in :mod:`wmr.scenario.types`, the 
 and writer in :mod:`wmr.scenario.toml`, :func:`override` (fields by dotted key, validated as a
 file is) in :mod:`wmr.scenario.overrides`; everything of them is re-exported here.
 
-Schema (docs/scenarios.md "Scenario files"); unknown keys are rejected by name:
+Schema (docs/scenarios.md "Scenario files"); unknown keys are rejected by name::
 
     name = "my-run"
     mode = "trajectory"            # "velocity" | "trajectory"
