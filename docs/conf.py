@@ -38,7 +38,8 @@ extensions = [
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 root_doc = "index"
-exclude_patterns = ["_build", "_templates", "data", "Thumbs.db", ".DS_Store"]
+# leaderboard/: generated tables that evaluate.md shows spliced in (scripts/leaderboard_docs.py)
+exclude_patterns = ["_build", "_templates", "data", "leaderboard", "Thumbs.db", ".DS_Store"]
 templates_path = ["_templates"]
 html_theme = "furo"
 html_title = "wmr"
@@ -108,7 +109,7 @@ nitpick_ignore_regex += [
         r"py:.*",
         r"(pathlib|collections|typing|dataclasses|argparse|concurrent|enum|io|os|"
         r"subprocess|types|contextlib|abc|tomllib|json|threading|multiprocessing|signal|numbers|"
-        r"importlib)\..*",
+        r"importlib|operator)\..*",
     ),
     (
         r"py:(class|obj|exc|func|data)",

@@ -115,8 +115,9 @@ def load_model(params: PolicyParams):
 
 class PolicyController(Controller):
     """The policy of ``[controller.params]`` (module docstring), built as
-    ``PolicyController(scenario=..., robot=...)`` by :func:`wmr.control.paper_controller.
-    make_controller` (the nominal ``robot`` is unused: the policy is its own model)."""
+    ``PolicyController(scenario=..., robot=...)`` by
+    :func:`wmr.control.paper_controller.make_controller` (the nominal ``robot`` is unused: the
+    policy is its own model)."""
 
     name = "policy"
     Params = PolicyParams

@@ -4,4 +4,5 @@ import sys
 
 from wmr.bench.command import main
 
-sys.exit(main())
+if __name__ == "__main__":  # not on import (the docs' module scan imports every module)
+    sys.exit(main())

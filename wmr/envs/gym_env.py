@@ -54,8 +54,9 @@ class WmrEnv(gym.Env):
             ``height`` px, ``camera`` ``"track"`` or ``"top"``).
         randomize_noise: Draw each episode's noise seed from the environment's generator.
         mode: The scenario mode the registered id stands for (checked).
-        overrides, torque_weight, termination_penalty, controller, action_repeat,
-            normalized, action_scale: as :class:`wmr.envs.core.EnvCore`.
+        overrides: As :class:`wmr.envs.core.EnvCore` (so are ``torque_weight``,
+            ``termination_penalty``, ``controller``, ``action_repeat``, ``normalized`` and
+            ``action_scale``).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1000}
