@@ -149,6 +149,10 @@ MODULE_TESTS = {
         "tests/test_hostile_envs.py",
     ],
     "wmr.envs.dm": ["tests/test_envs.py", "tests/test_envs_core.py", "tests/test_hostile_envs.py"],
+    # the environments' parts (frames, the recorded controller, the action box) and the RL tests
+    "wmr.envs.frames": ["tests/test_envs.py", "tests/test_envs_core.py", "tests/test_render.py"],
+    "wmr.envs.recorded": ["tests/test_envs.py", "tests/test_envs_core.py"],
+    "wmr.envs.actions": ["tests/test_envs_rl.py", "tests/test_envs.py", "tests/test_envs_core.py"],
     "wmr.envs": ["tests/test_envs.py", "tests/test_envs_core.py"],
     "wmr.analysis.metrics": ["tests/test_metrics.py", "tests/test_batch_record.py"],
 }
