@@ -18,7 +18,7 @@ CHANNELS = ("v", "omega")
 #: wmr.control.paper_controller.CONTROLLERS); each field also takes "package.module:ClassName".
 OBSERVER_KINDS = ("dob", "none", "tde", "eso")
 TRACKING_LAWS = ("paper", "kanayama")
-CONTROLLER_KINDS = ("paper", "lqr", "smc", "adrc", "mpc")
+CONTROLLER_KINDS = ("paper", "lqr", "smc", "adrc", "mpc", "policy")
 #: The built-in baselines (wmr.baselines): each takes its settings from [controller.params].
 BASELINE_KINDS = CONTROLLER_KINDS[1:]
 #: controller.anti_windup: what the paper's controller does when an actuator saturates
@@ -155,8 +155,8 @@ class ObserverParams:
     """Disturbance observer settings, per channel ``(v, omega)``.
 
     Attributes:
-        kind: ``"dob"`` the paper's first-order observer in xi-form (docs/design.md "The velocity
-        loop and its observer"),
+        kind: ``"dob"`` the paper's first-order observer in xi-form (docs/design.md "The
+            velocity loop and its observer"),
             ``"none"`` (delta_hat = 0), ``"tde"`` time-delay estimation, ``"eso"`` a linear
             extended-state observer; or a plug-in ``"package.module:ClassName"``
             (:class:`wmr.api.Observer`).
