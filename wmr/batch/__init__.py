@@ -19,8 +19,9 @@ a loop over MjData does). Modules, one concept each:
 * :mod:`wmr.batch.measure`, :mod:`wmr.batch.observers`, :mod:`wmr.batch.control`: the
   measurement, observers and paper controller on arrays of N;
 * :mod:`wmr.batch.signals`: the disturbances on arrays of N, with exact antiderivatives;
-* :mod:`wmr.batch.ideal`, :mod:`wmr.batch.mujoco_batch`: the plants (MuJoCo's own thread-pool
-  ``mujoco.batch.Batch``), :mod:`wmr.batch.robots` the per-run robot models;
+* :mod:`wmr.batch.mujoco_batch`: the MuJoCo plants (MuJoCo's own thread-pool
+  ``mujoco.batch.Batch``; the ideal plant's batch is the compiled loop, :mod:`wmr.kernel`),
+  :mod:`wmr.batch.ideal` the payload events, :mod:`wmr.batch.robots` the per-run robot models;
 * :mod:`wmr.batch.record`: metrics of every run, traces of the kept ones;
 * :mod:`wmr.batch.driver`: the loop (:func:`run`); :mod:`wmr.batch.fallback` the per-run
   path of plug-ins and of diverged runs; :mod:`wmr.batch.result`: :class:`BatchResult`.

@@ -5,7 +5,8 @@ measure (the plant's state, seeded noise per run, the references and pose errors
 ``compute`` (:class:`wmr.batch.control.PaperBatch`, or :class:`wmr.batch.aware.AwareBatch`
 for the saturation-aware variants) -> finite check -> actuate (each run's
 torque limit) -> record (:class:`wmr.batch.record.Recorder`) -> advance the plant
-(:class:`~wmr.batch.ideal.IdealBatch` or :class:`~wmr.batch.mujoco_batch.MujocoBatch`) -> envelope.
+(:class:`~wmr.batch.mujoco_batch.MujocoBatch`) -> envelope. On the ideal plant the whole loop
+is the compiled one (:class:`wmr.kernel.runs.IdealRuns`, docs/compiled-loop.md).
 
 A run that diverges (a non-finite torque, a state outside the plant's envelope, a MuJoCo
 warning or error) is taken out of the batch at that step, the others go on; after the batch it

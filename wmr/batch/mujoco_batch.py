@@ -47,8 +47,8 @@ _NONE = int(mujoco.mjtStage.mjSTAGE_NONE)
 class MujocoBatch:
     """N MuJoCo plants stepped together on ``nthread`` threads (None: every core).
 
-    Attributes as :class:`~wmr.batch.ideal.IdealBatch` (per-run arrays of the state, ``robots``,
-    ``lo, hi``, ``bad``), plus ``encoders``: ``(r / 2, r / (2 R))`` per run (odometry)."""
+    Attributes: per-run arrays of the state (as the single plant's attributes), ``robots``,
+    ``lo, hi``, ``bad``, plus ``encoders``: ``(r / 2, r / (2 R))`` per run (odometry)."""
 
     name = "mujoco"
     extra_signals = MujocoPlant.RAW_SIGNALS
@@ -152,7 +152,7 @@ class MujocoBatch:
         self._next = 0
         self.bad = None
 
-    # -- the batch plant interface (as IdealBatch) ------------------------------------------------
+    # -- the batch plant interface --------------------------------------------------------------
 
     def extra_arrays(self) -> dict:
         """The raw MuJoCo signals a single run records (live views of the sensor data)."""
