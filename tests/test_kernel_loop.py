@@ -1,6 +1,7 @@
 """The single loop's compiled path (wmr.loop on the ideal plant with the built-in controller:
 wmr.kernel, a batch of one) is the Python loop (wmr.loop.steps) bit for bit: every signal,
-a rerun, and a divergence at the same step with the same line and partial trace."""
+a rerun, and a divergence at the same step with the same line and partial trace. A batch's
+disturbance evaluated once per table row and step (blocks of steps) is each run's own."""
 
 from __future__ import annotations
 
@@ -9,9 +10,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr import loop
+from wmr import batch, loop
 from wmr.control.paper_controller import make_controller
 from wmr.errors import DivergedError
+from wmr.kernel import loop as KL
+from wmr.kernel import pack
 from wmr.plants import make_plant
 from wmr.scenario import MeasurementNoise, PayloadEvent, presets
 from wmr.scenario import disturbances as D
@@ -64,3 +67,52 @@ def test_a_divergence_is_the_python_loop_s_step_line_and_partial_trace():
     a, b = got.value, want.value
     assert (a.step, a.time, a.cause) == (b.step, b.time, b.cause)
     assert [k for k in b.trace.names if not np.array_equal(a.trace[k], b.trace[k])] == []
+
+
+def _mixed_runs(base):
+    """Runs of one layout (a sinusoid and a step on v, a sinusoid and a ramp on omega) whose
+    channels share table rows with some runs and not with others."""
+    sin_v, sin_w = base.disturbances[:2]
+    out = []
+    for i, (phase, t_step, t_ramp) in enumerate(
+        [(0.0, 0.1, 0.2), (0.0, 0.1, 0.2), (0.0, 0.1, 0.2), (45.0, 0.1, 0.2), (0.0, 0.25, 0.2)]
+        + [(0.0, 0.1, 0.05 * j) for j in range(1, 4)]
+    ):
+        dist = (
+            replace(sin_v, phase_deg=phase),
+            sin_w,
+            D.Step("v", 0.2 + 0.1 * (i % 2), time=t_step),
+            D.Ramp("omega", 0.3, time=t_ramp),
+        )
+        kp = (base.gains.kp[0] + 0.25 * i, base.gains.kp[1])
+        out.append(
+            replace(base, name=f"run-{i}", disturbances=dist, gains=replace(base.gains, kp=kp))
+        )
+    return out
+
+
+@pytest.mark.parametrize("block", [None, 1, 7, 64])
+@pytest.mark.parametrize("name", ["paper-velocity", "paper-circle"])
+def test_the_shared_disturbance_table_gives_each_run_its_single_run_bit_for_bit(
+    name, block, monkeypatch
+):
+    """Every run of a batch whose disturbance comes from the shared table (in blocks of 1, 7,
+    64 steps or the default) is its single run (which evaluates its own) bit for bit."""
+    base = replace(
+        presets.get(name).with_duration(0.4),
+        noise=MeasurementNoise(v=0.01, omega=0.02, seed=3),
+        record_every=3,
+        events=(PayloadEvent(time=0.15, mass=1.5),),
+    )
+    runs = _mixed_runs(base)
+    n_rows = len(pack.signal_tables(runs)[2])  # 4 rows of v and 4 of omega: some shared
+    assert n_rows == 8 and KL.table_block(len(runs), n_rows) > 0  # the default path shares
+    assert KL.table_block(1, 2) == 0  # a single run evaluates its own
+    if block is not None:
+        monkeypatch.setattr(KL, "table_block", lambda n, rows: block)
+    res = batch.run(runs, "ideal", keep_traces="all")
+    assert res.engine == "vectorized"
+    for i, sc in enumerate(runs):
+        want = loop.run(sc, "ideal", progress=False)
+        got = res.traces[i]
+        assert [k for k in want.names if not np.array_equal(got[k], want[k])] == []

@@ -6,9 +6,12 @@ Per control step the protocol of :mod:`wmr.loop` with the built-in controller: m
 plant's state plus the pre-drawn noise; the reference; the pose error of eq. 32) -> the
 controller (:func:`wmr.kernel.controller.control`) -> the finite-torque check -> the torque
 source's clip -> record (the kept runs' samples, every run's metrics) -> the plant's exact
-step (:func:`wmr.kernel.plant.step`) and its envelope. A run that fails is stopped at that
-step: ``status[i]`` is the step, ``fail[:, i]`` what failed (:data:`FAIL_TORQUE` with the two
-torques, or :data:`FAIL_ENVELOPE` with ``v, omega``); the others go on.
+step (:func:`wmr.kernel.plant.step_with`) and its envelope. The disturbance a channel's
+terms give at the step's end is the same for every run of its table row: a batch evaluates it
+once per row and step (:func:`table_block`), before the runs' loop, a block of steps at a time.
+A run that fails is stopped at that step: ``status[i]`` is the step, ``fail[:, i]`` what
+failed (:data:`FAIL_TORQUE` with the two torques, or :data:`FAIL_ENVELOPE` with ``v,
+omega``); the others go on.
 
 The recorded signals, in the rows of ``rec[r]`` (``r = rec_row[i]``, -1: not kept): the
 loop's (:data:`wmr.trace.LOOP_SIGNALS`), in trajectory mode the reference and the pose error,
@@ -17,6 +20,7 @@ with noise what the controller measured, then the controller's (the first rows o
 
 from __future__ import annotations
 
+import numpy as np
 from numba import prange
 
 from wmr.kernel import metrics as KM
@@ -31,6 +35,21 @@ FAIL_ENVELOPE = 2.0  # the plant's state left its envelope
 # -- rows of the reference array: velocity mode (v, omega, v_rate, omega_rate), trajectory
 # mode the circle (x0, y0, theta0, v_r, omega_r)
 N_REF = 5
+
+#: Table rows x steps of the shared disturbance evaluated at once (the block of steps shrinks
+#: with more rows, to :data:`MIN_BLOCK` at least): 2**18 x 3 floats, 6 MiB.
+TABLE_ELEMENTS = 1 << 18
+MIN_BLOCK = 64
+
+
+def table_block(n_runs: int, n_rows: int) -> int:
+    """The steps per block of the shared disturbance table (the ``block`` of :func:`run`): 0,
+    each run evaluates its own, for a single run or more table rows than runs (each run reads
+    two rows, so a table of at most a row per run saves at least half the evaluations); else
+    :data:`TABLE_ELEMENTS` over the rows, :data:`MIN_BLOCK` at least."""
+    if n_runs < 2 or n_rows > n_runs:
+        return 0
+    return max(MIN_BLOCK, TABLE_ELEMENTS // max(n_rows, 1))
 
 
 @njit
@@ -60,7 +79,7 @@ def reset(p, q, pose, vel, sig, sines, n_sin, polys, n_poly, inv_mv, status) -> 
             status[i] = 0
 
 
-@njit(parallel=True)
+@njit
 def run(
     k0,
     k1,
@@ -83,6 +102,7 @@ def run(
     n_sin,
     polys,
     n_poly,
+    block,
     ev_step,
     ev_inv,
     noise,
@@ -97,11 +117,127 @@ def run(
     fail,
 ) -> None:
     """Control steps ``k0 .. min(k1, n_steps + 1) - 1`` of every live run (``status < 0``);
-    ``noise[i, k - k0]``: run i's ``(v, omega)`` noise at step k (read when ``noisy``)."""
+    ``noise[i, k - k0]``: run i's ``(v, omega)`` noise at step k (read when ``noisy``).
+    ``block`` > 0 (:func:`table_block`): the disturbance of each table row is evaluated once
+    per step into a table, ``block`` steps at a time, and every run of the row reads it; 0:
+    each run evaluates its own. The same function at the same time: the same floats."""
     base_noise = 18 if traj else 12
     base_ctrl = base_noise + (2 if noisy else 0)
     n_ctrl = 14 if demand else 12
     k_end = min(k1, n_steps + 1)
+    shared = block > 0
+    if shared:  # the disturbance of each table row, once per step, before the runs' loop
+        blk = block
+        tab = np.empty((n_sin.shape[0], min(blk, max(k_end - k0, 1)), 3))
+    else:
+        blk = max(k_end - k0, 1)
+        tab = np.empty((1, 1, 3))
+    for b0 in range(k0, k_end, blk):
+        b1 = min(k_end, b0 + blk)
+        if shared:
+            _table(tab, b0, b1, dt, sines, n_sin, polys, n_poly)
+        _runs(
+            b0,
+            b1,
+            k0,
+            n_steps,
+            every,
+            dt,
+            traj,
+            noisy,
+            obs,
+            law,
+            aw,
+            demand,
+            c,
+            s,
+            p,
+            q,
+            ref,
+            sig,
+            sines,
+            n_sin,
+            polys,
+            n_poly,
+            shared,
+            tab,
+            ev_step,
+            ev_inv,
+            noise,
+            rec_row,
+            rec,
+            mt,
+            n_rec,
+            ss,
+            fin,
+            m_nom,
+            status,
+            fail,
+            base_noise,
+            base_ctrl,
+            n_ctrl,
+        )
+
+
+@njit(parallel=True)
+def _table(tab, b0, b1, dt, sines, n_sin, polys, n_poly) -> None:
+    """``tab[row, k - b0]``: table row ``row``'s ``(d, F1, F2)`` at the end ``(k + 1) dt`` of
+    steps ``k = b0 .. b1 - 1`` (the rows without terms left alone: no run reads them)."""
+    m = b1 - b0
+    for g in prange(tab.shape[0] * m):
+        row = g // m
+        kk = g - row * m
+        if KP.active(row, n_sin, n_poly):
+            d, f1, f2 = KP.disturbance(row, (b0 + kk + 1) * dt, sines, n_sin, polys, n_poly)
+            tab[row, kk, 0] = d
+            tab[row, kk, 1] = f1
+            tab[row, kk, 2] = f2
+
+
+@njit(parallel=True)
+def _runs(
+    b0,
+    b1,
+    k0,
+    n_steps,
+    every,
+    dt,
+    traj,
+    noisy,
+    obs,
+    law,
+    aw,
+    demand,
+    c,
+    s,
+    p,
+    q,
+    ref,
+    sig,
+    sines,
+    n_sin,
+    polys,
+    n_poly,
+    shared,
+    tab,
+    ev_step,
+    ev_inv,
+    noise,
+    rec_row,
+    rec,
+    mt,
+    n_rec,
+    ss,
+    fin,
+    m_nom,
+    status,
+    fail,
+    base_noise,
+    base_ctrl,
+    n_ctrl,
+) -> None:
+    """Steps ``b0 .. b1 - 1`` of every live run (the noise block starts at ``k0``; with
+    ``shared`` the disturbance is read from ``tab``, whose steps start at ``b0``)."""
     for i in prange(c.shape[1]):
         if status[i] >= 0:
             continue
@@ -112,7 +248,9 @@ def run(
         hi = q[KP.Q_HI, i]
         sv = sig[0, i]
         sw = sig[1, i]
-        for k in range(k0, k_end):
+        on_v = KP.active(sv, n_sin, n_poly)
+        on_w = KP.active(sw, n_sin, n_poly)
+        for k in range(b0, b1):
             # 1. measure
             t = k * dt
             v = p[KP.P_V, i]
@@ -222,8 +360,41 @@ def run(
             # 4. advance
             p[KP.P_TA_R, i] = u_r
             p[KP.P_TA_L, i] = u_l
-            if not KP.step(
-                p, q, i, k, dt, u_r, u_l, sv, sw, sines, n_sin, polys, n_poly, ev_step, ev_inv
+            d_v = f1_v = f2_v = d_w = f1_w = f2_w = 0.0
+            if shared:
+                kk = k - b0
+                if on_v:
+                    d_v = tab[sv, kk, 0]
+                    f1_v = tab[sv, kk, 1]
+                    f2_v = tab[sv, kk, 2]
+                if on_w:
+                    d_w = tab[sw, kk, 0]
+                    f1_w = tab[sw, kk, 1]
+                    f2_w = tab[sw, kk, 2]
+            else:  # the disturbance at the step's end, as KP.step evaluates it
+                t1 = (k + 1) * dt
+                if on_v:
+                    d_v, f1_v, f2_v = KP.disturbance(sv, t1, sines, n_sin, polys, n_poly)
+                if on_w:
+                    d_w, f1_w, f2_w = KP.disturbance(sw, t1, sines, n_sin, polys, n_poly)
+            if not KP.step_with(
+                p,
+                q,
+                i,
+                k,
+                dt,
+                u_r,
+                u_l,
+                on_v,
+                d_v,
+                f1_v,
+                f2_v,
+                on_w,
+                d_w,
+                f1_w,
+                f2_w,
+                ev_step,
+                ev_inv,
             ):
                 status[i] = k + 1
                 fail[0, i] = FAIL_ENVELOPE

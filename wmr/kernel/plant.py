@@ -111,10 +111,38 @@ def reset(p, q, i: int, x, y, th, v, w, sig_v, sig_w, sines, n_sin, polys, n_pol
 
 
 @njit(inline="always")
+def active(sig: int, n_sin, n_poly) -> bool:
+    """Whether table row ``sig`` has any term (a channel without one leaves the step alone)."""
+    return n_sin[sig] + n_poly[sig] > 0
+
+
+@njit(inline="always")
 def step(p, q, i, k, h, tau_r, tau_l, sig_v, sig_w, sines, n_sin, polys, n_poly, ev_step, ev_inv):
     """Hold the applied torques ``tau_r, tau_l`` [N m] over control step ``k`` (of ``h``
     seconds): True if the new state is inside the envelope (NaN is not), and then the state
-    advanced; False leaves ``(v, omega)`` of the failed step in the velocity rows."""
+    advanced; False leaves ``(v, omega)`` of the failed step in the velocity rows. The
+    disturbance at the step's end is evaluated here (:func:`step_with` takes it given)."""
+    t1 = (k + 1) * h
+    on_v = active(sig_v, n_sin, n_poly)
+    on_w = active(sig_w, n_sin, n_poly)
+    d_v = f1_v = f2_v = d_w = f1_w = f2_w = 0.0
+    if on_v:
+        d_v, f1_v, f2_v = disturbance(sig_v, t1, sines, n_sin, polys, n_poly)
+    if on_w:
+        d_w, f1_w, f2_w = disturbance(sig_w, t1, sines, n_sin, polys, n_poly)
+    return step_with(
+        p, q, i, k, h, tau_r, tau_l, on_v, d_v, f1_v, f2_v, on_w, d_w, f1_w, f2_w, ev_step, ev_inv
+    )
+
+
+@njit(inline="always")
+def step_with(
+    p, q, i, k, h, tau_r, tau_l, on_v, d_v, f1_v, f2_v, on_w, d_w, f1_w, f2_w, ev_step, ev_inv
+):
+    """:func:`step` with the disturbance at the step's end ``(k + 1) h`` given per channel:
+    ``on_*`` whether the channel has terms, ``d, F1, F2`` there (:func:`disturbance`, the same
+    floats whoever evaluated them: the loop shares one evaluation among the runs of a table
+    row)."""
     e = int(p[P_EVENT, i])
     while e < ev_step.shape[1] and ev_step[i, e] >= 0 and k >= ev_step[i, e]:
         p[P_INV_MV, i] = ev_inv[i, e]  # payload events due: 1 / (m_v + payload)
@@ -122,7 +150,6 @@ def step(p, q, i, k, h, tau_r, tau_l, sig_v, sig_w, sines, n_sin, polys, n_poly,
     p[P_EVENT, i] = e
     inv_mv = p[P_INV_MV, i]
     inv_mw = q[Q_INV_MW, i]
-    t1 = (k + 1) * h
     tau_v = (tau_r + tau_l) * q[Q_INV_R, i]
     tau_w = (tau_r - tau_l) * q[Q_BIG_R_OVER_R, i]
     v0 = p[P_V, i]
@@ -131,18 +158,16 @@ def step(p, q, i, k, h, tau_r, tau_l, sig_v, sig_w, sines, n_sin, polys, n_poly,
     dpsi = w0 * h + 0.5 * tau_w * h * h * inv_mw
     dv = tau_v * h * inv_mv
     dw = tau_w * h * inv_mw
-    if n_sin[sig_v] + n_poly[sig_v] > 0:
-        d, f1, f2 = disturbance(sig_v, t1, sines, n_sin, polys, n_poly)
+    if on_v:
         f1v = p[P_F1V, i]
-        dv -= (f1 - f1v) * inv_mv
-        ds -= (f2 - p[P_F2V, i] - f1v * h) * inv_mv
-        p[P_DV, i], p[P_F1V, i], p[P_F2V, i] = d, f1, f2
-    if n_sin[sig_w] + n_poly[sig_w] > 0:
-        d, f1, f2 = disturbance(sig_w, t1, sines, n_sin, polys, n_poly)
+        dv -= (f1_v - f1v) * inv_mv
+        ds -= (f2_v - p[P_F2V, i] - f1v * h) * inv_mv
+        p[P_DV, i], p[P_F1V, i], p[P_F2V, i] = d_v, f1_v, f2_v
+    if on_w:
         f1w = p[P_F1W, i]
-        dw -= (f1 - f1w) * inv_mw
-        dpsi -= (f2 - p[P_F2W, i] - f1w * h) * inv_mw
-        p[P_DW, i], p[P_F1W, i], p[P_F2W, i] = d, f1, f2
+        dw -= (f1_w - f1w) * inv_mw
+        dpsi -= (f2_w - p[P_F2W, i] - f1w * h) * inv_mw
+        p[P_DW, i], p[P_F1W, i], p[P_F2W, i] = d_w, f1_w, f2_w
     v1 = v0 + dv
     w1 = w0 + dw
     p[P_V, i] = v1

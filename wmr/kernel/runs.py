@@ -44,6 +44,9 @@ class IdealRuns:
         self.q = pack.plant_params(scenarios, robots)
         self.ref = pack.references(scenarios)
         self.tables = pack.signal_tables(scenarios)
+        #: steps per block of the disturbance evaluated once per table row and step (0: per
+        #: run; :func:`wmr.kernel.loop.table_block`)
+        self.block = KL.table_block(n, len(self.tables[2]))
         self.ev_step, self.ev_inv = pack.events(scenarios, robots, self.dt)
         self.m_v = [r.m_v for r in robots]  # the true robots' [kg]: 1 / m_v at reset
         self.m_nom = np.array([[r.m_v for r in nominal], [r.m_w for r in nominal]])
@@ -136,6 +139,7 @@ class IdealRuns:
             n_sin,
             polys,
             n_poly,
+            self.block,
             self.ev_step,
             self.ev_inv,
             self.noise,
