@@ -178,6 +178,7 @@ def _compiled_ideal(scenarios, keep, report) -> BatchResult:
         if report is not None:
             report(n * min(steps, chunk + _CHUNK), n * steps)
     status, error, metric_list, traces = [], [], [], {}
+    lean = runs.all_metrics()  # every run's, at once (the kept and the failed runs': below)
     for i, sc in enumerate(scenarios):
         if runs.status[i] >= 0:  # rerun alone: the single run's DivergedError and partial trace
             s, e, mt, tr = run_one(sc, "ideal", i in keep)
@@ -188,7 +189,7 @@ def _compiled_ideal(scenarios, keep, report) -> BatchResult:
                 tr = assemble(runs.signals(i), nominal[i], meta)
                 mt = trace_metrics(tr)
             else:
-                mt = finite_metrics(runs.metrics(i))
+                mt = lean[i]
         status.append(s)
         error.append(e)
         metric_list.append(mt)

@@ -140,3 +140,50 @@ def result(mt: np.ndarray, i: int, n: int, ss: int, traj: bool, demand: bool, lo
         out["max_abs_tau_l_demand"] = float(col[M_DEM_L])
     out["saturated_fraction"] = float(col[M_SATURATED] / n)
     return out
+
+
+def results(mt: np.ndarray, n: int, ss: int, traj: bool, demand: bool, lo, hi) -> list[dict]:
+    """:func:`result` of every run (the columns of ``mt``; ``lo, hi`` arrays of the runs'
+    limits) at once, on arrays: the same operations on the same floats, so the same values
+    (Python floats), without the non-finite ones (:func:`wmr.trace.result.finite_metrics`)."""
+    n_ss = n - ss
+    lo = np.asarray(lo, dtype=float)
+    hi = np.asarray(hi, dtype=float)
+
+    def rms(row: int, steady: bool) -> np.ndarray:
+        total = mt[M_STEADY + row] if steady else mt[M_BEFORE + row] + mt[M_STEADY + row]
+        return np.sqrt(total / (n_ss if steady else n))
+
+    out = {}
+    for ch, r, f in (("v", 0, M_FINAL), ("w", 1, M_FINAL + 1)):
+        out[f"rms_de_{ch}"] = rms(r, False)
+        out[f"ss_rms_de_{ch}"] = rms(r, True)
+        out[f"final_abs_de_{ch}"] = mt[f]
+        out[f"final_abs_e_{ch}"] = mt[f + 2]
+        out[f"rms_dob_error_{ch}"] = rms(r + 2, False)
+        out[f"ss_rms_dob_error_{ch}"] = rms(r + 2, True)
+    out["max_abs_tau_r"] = mt[M_TAU_R]
+    out["max_abs_tau_l"] = mt[M_TAU_L]
+    if traj:
+        out["final_pos_error"] = np.hypot(mt[M_LAST_XE], mt[M_LAST_YE])
+        out["rms_pos_error"] = rms(4, False)
+        out["ss_rms_pos_error"] = rms(4, True)
+        out["final_abs_theta_e"] = mt[M_FINAL + 4]
+        out["max_abs_theta_e"] = mt[M_THETA_E]
+    cap = np.where(hi > -lo, hi, -lo)  # max(-lo, hi), as result() takes it
+    for side, row in (("r", M_TAU_R), ("l", M_TAU_L)):  # min(peak, cap), NaN kept
+        out[f"max_abs_tau_{side}_applied"] = np.where(cap < mt[row], cap, mt[row])
+    if demand:
+        out["max_abs_tau_r_demand"] = mt[M_DEM_R]
+        out["max_abs_tau_l_demand"] = mt[M_DEM_L]
+    out["saturated_fraction"] = mt[M_SATURATED] / n
+    keys = list(out)
+    table = np.array([out[k] for k in keys], dtype=float)  # keys x runs
+    finite = np.isfinite(table).all(axis=0)
+    rows = table.T.tolist()
+    return [
+        dict(zip(keys, row, strict=True))
+        if ok
+        else {k: v for k, v in zip(keys, row, strict=True) if np.isfinite(v)}
+        for row, ok in zip(rows, finite.tolist(), strict=True)
+    ]

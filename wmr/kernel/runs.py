@@ -167,6 +167,11 @@ class IdealRuns:
             self.mt, i, self.n_rec, self.ss, self.traj, self.demand, self.lo[i], self.hi[i]
         )
 
+    def all_metrics(self) -> list[dict]:
+        """Every run's :meth:`metrics` at once, its finite values only
+        (:func:`wmr.kernel.metrics.results`)."""
+        return KM.results(self.mt, self.n_rec, self.ss, self.traj, self.demand, self.lo, self.hi)
+
     def signals(self, i: int) -> dict:
         """Kept run ``i``'s recorded signals (views), by name, in recording order."""
         rows = self.rec[self.rec_row[i]]
