@@ -1,5 +1,5 @@
-"""The closed loop on the ideal plant, compiled: control steps ``k0 .. k1 - 1`` of every live
-run, one run after the other (a run's state stays in the cache while it runs; runs are
+"""The closed loop on the ideal plant, compiled: a range of control steps of every live run,
+one run after the other (a run's state stays in the cache while it runs; runs are
 independent, so the order changes nothing).
 
 Per control step the protocol of :mod:`wmr.loop` with the built-in controller: measure (the
@@ -179,19 +179,19 @@ def run(
         )
 
 
-@njit(parallel=True)
+@njit
 def _table(tab, b0, b1, dt, sines, n_sin, polys, n_poly) -> None:
     """``tab[row, k - b0]``: table row ``row``'s ``(d, F1, F2)`` at the end ``(k + 1) dt`` of
-    steps ``k = b0 .. b1 - 1`` (the rows without terms left alone: no run reads them)."""
-    m = b1 - b0
-    for g in prange(tab.shape[0] * m):
-        row = g // m
-        kk = g - row * m
+    steps ``k = b0 .. b1 - 1`` (the rows without terms left alone: no run reads them). On one
+    thread: at most a row per run, so at most half the evaluations of the per-run path, and
+    one parallel function less to compile."""
+    for row in range(tab.shape[0]):
         if KP.active(row, n_sin, n_poly):
-            d, f1, f2 = KP.disturbance(row, (b0 + kk + 1) * dt, sines, n_sin, polys, n_poly)
-            tab[row, kk, 0] = d
-            tab[row, kk, 1] = f1
-            tab[row, kk, 2] = f2
+            for kk in range(b1 - b0):
+                d, f1, f2 = KP.disturbance(row, (b0 + kk + 1) * dt, sines, n_sin, polys, n_poly)
+                tab[row, kk, 0] = d
+                tab[row, kk, 1] = f1
+                tab[row, kk, 2] = f2
 
 
 @njit(parallel=True)
