@@ -142,6 +142,27 @@ def test_wheel_carries_the_models_and_runs_outside_the_repository(tmp_path):
     from wmr.scenario import presets
     from wmr.trace import Trace
 
+    # the other commands need nothing of the checkout either: the catalogue, and the evaluation
+    # suite (one quick task, in this process) whose table names the task and the controller
+    assert "tuned-circle" in _run(wmr, "scenarios", cwd=outside).stdout
+    _run(
+        wmr,
+        "evaluate",
+        "paper-dob",
+        "--tasks",
+        "circle",
+        "--plants",
+        "ideal",
+        "--quick",
+        "--workers",
+        "1",
+        "--no-figures",
+        "--out",
+        "ev",
+        cwd=outside,
+    )
+    rows = (outside / "ev" / "leaderboard.csv").read_text().splitlines()
+    assert len(rows) == 2 and "circle" in rows[1] and "paper-dob" in rows[1], rows
     # the benchmark ships in the wheel too (wmr.bench, not a script of the checkout)
     _run(wmr, "bench", "--only", "ideal", "--repeat", "1", "--json", "b.json", cwd=outside)
     bench = json.loads((outside / "b.json").read_text())

@@ -16,6 +16,18 @@ def field_name(key: str) -> str:
     return f"{FIELD}.{key}"
 
 
+def known_keys(cls, kind: str, table: dict) -> None:
+    """ConfigError naming the first key of ``table`` that is not a field of the params dataclass
+    ``cls`` of ``controller.kind = kind``, with the valid keys."""
+    names = tuple(f.name for f in fields(cls))
+    for key in table:
+        if key not in names:
+            raise ConfigError(
+                f"{field_name(key)}: unknown key for controller.kind {kind!r}; "
+                f"valid keys: {', '.join(names)}"
+            )
+
+
 def pair(obj, key: str, check=V.positive) -> None:
     """Validate the per-channel ``[v, omega]`` field ``key`` of the frozen ``obj`` in place."""
     object.__setattr__(obj, key, V.pair(field_name(key), getattr(obj, key), check))
@@ -45,25 +57,23 @@ class KinematicWeights:
     Attributes:
         q_pose: LQR state weights on ``(x_e, y_e, theta_e)`` [1/m^2, 1/m^2, 1/rad^2].
         r_twist: LQR input weights on the corrections of ``(v, omega)`` [s^2/m^2, s^2/rad^2].
+        schedule: How far the reference's ``(v_r, omega_r)`` may move from the design point
+            of the gain in use before the gain is designed again [m/s, rad/s].
     Unused in velocity mode.
     """
 
     q_pose: tuple[float, float, float] = (1.0, 1.0, 1.0)
     r_twist: tuple[float, float] = (4.0, 4.0)
+    schedule: tuple[float, float] = (0.05, 0.05)
 
     def __post_init__(self) -> None:
         numbers(self, "q_pose", 3, V.nonnegative)
         pair(self, "r_twist")
+        pair(self, "schedule")
 
     @classmethod
     def from_table(cls, kind: str, table: dict):
         """The params of ``controller.kind = kind`` from ``[controller.params]``; ConfigError
         naming the first unknown key or bad value."""
-        names = tuple(f.name for f in fields(cls))
-        for key in table:
-            if key not in names:
-                raise ConfigError(
-                    f"{field_name(key)}: unknown key for controller.kind {kind!r}; "
-                    f"valid keys: {', '.join(names)}"
-                )
+        known_keys(cls, kind, table)
         return cls(**table)

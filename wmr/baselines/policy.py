@@ -18,14 +18,14 @@ units: [1] normalized, else [N m]).
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from wmr import _validate as V
 from wmr.api import Controller, Measurement
-from wmr.baselines._params import field_name, integer
+from wmr.baselines._params import field_name, integer, known_keys
 from wmr.errors import ConfigError, one_line
 
 #: Stable-Baselines3's algorithms whose policies act in a Box (continuous torques).
@@ -79,13 +79,7 @@ class PolicyParams:
     def from_table(cls, kind: str, table: dict):
         """The params from ``[controller.params]``; ConfigError naming the first unknown key
         or bad value (``file`` is required)."""
-        names = tuple(f.name for f in fields(cls))
-        for key in table:
-            if key not in names:
-                raise ConfigError(
-                    f"{field_name(key)}: unknown key for controller.kind {kind!r}; "
-                    f"valid keys: {', '.join(names)}"
-                )
+        known_keys(cls, kind, table)
         if "file" not in table:
             raise ConfigError(
                 f"{field_name('file')}: required for controller.kind {kind!r} (the path of a "
