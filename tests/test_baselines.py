@@ -20,7 +20,7 @@ from wmr.control.plugins import freeze
 from wmr.errors import ConfigError
 from wmr.scenario import presets
 from wmr.scenario import toml as T
-from wmr.scenario.params import PAPER_ROBOT, ControllerParams
+from wmr.scenario.params import PAPER_ROBOT, ControllerParams, TrackingParams
 
 UNLIMITED = ActuatorSpec(kind="torque", torque_limit=math.inf)
 HAVE_OSQP = importlib.util.find_spec("osqp") is not None
@@ -33,11 +33,13 @@ needs_osqp = pytest.mark.skipif(
 
 
 def scenario(preset: str, kind: str, **params):
-    # (the paper's gains are not a baseline's: None, as a scenario file of one reads)
+    # (the paper's gains and tracking law are not a baseline's: None and the default, as a
+    # scenario file of one reads)
     return replace(
         presets.get(preset),
         controller=ControllerParams(kind=kind, params=freeze(params)),
         gains=None,
+        tracking=TrackingParams(),
     )
 
 
@@ -270,6 +272,57 @@ def test_baseline_tracks_tuned_circle_on_both_plants(kind, plant):
     assert abs(sig["x_e"][0]) == pytest.approx(2.0)
 
 
+def test_kinematic_lqr_gain_is_scheduled_on_the_reference_speeds():
+    """Along a figure-eight's speeds the gain in use is always the Riccati design of a point
+    within ``schedule`` of the step's (v_r, omega_r), redesigned exactly when they leave it;
+    at zero error the commands are the step's reference speeds (the feed-forward); at rest the
+    design is that of (dv, 0)."""
+    from wmr.baselines.kinematic import KinematicLQR, dlqr, linearized
+    from wmr.scenario.paths import LemniscateReference
+
+    q, r, dt, (dv, dw) = (1.0, 2.0, 0.5), (4.0, 3.0), 1e-3, (0.05, 0.04)
+    ref = LemniscateReference(a=2.0, period=30.0)
+    kin = KinematicLQR(q, r, dt, (dv, dw))
+    speeds = [ref.state(t)[3:5] for t in np.arange(0.0, 30.0, 0.01)]
+    law = kin.design(*speeds[0])
+    point, redesigns = speeds[0], 0
+    for v_r, w_r in speeds:
+        assert law(0.0, 0.0, 0.0, v_r, w_r) == (v_r, w_r)
+        if abs(v_r - point[0]) > dv or abs(w_r - point[1]) > dw:
+            point, redesigns = (v_r, w_r), redesigns + 1
+        assert abs(v_r - point[0]) <= dv and abs(w_r - point[1]) <= dw
+        k, _ = dlqr(*linearized(*point, dt), np.diag(q), np.diag(r))
+        assert np.array_equal(kin.gain, k)
+    # a figure-eight's omega_r sweeps both signs: the schedule really moves (tens of points)
+    assert kin.designs == redesigns + 1 > 10
+    # and an error is corrected with the gain of the step: u = -K e
+    x = np.array([0.1, -0.2, 0.05])
+    v_c, w_c = law(*x, *speeds[-1])
+    u = -kin.gain @ x
+    # the law's scalar products and the matrix product agree to roundoff of |K x| ~ 1
+    assert v_c == pytest.approx(speeds[-1][0] * math.cos(x[2]) - u[0], abs=1e-12)
+    assert w_c == pytest.approx(speeds[-1][1] - u[1], abs=1e-12)
+    assert np.array_equal(kin.gain_at(0.0, 0.0), kin.gain_at(dv, 0.0))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_baseline_tracks_a_spline_from_and_to_rest(kind):
+    """tuned-spline starts and ends at rest, where the linearized error dynamics are not
+    controllable: the scheduled kinematic LQR starts from the (dv, 0) design, follows the
+    speed profile and brings the robot to the end point."""
+    sc = scenario("tuned-spline", kind)
+    assert sc.reference.state(0.0)[3:5] == (0.0, 0.0)  # v_r, omega_r at the start
+    tr = loop.run(sc, "ideal", progress=False)
+    sig = tr.signals
+    # the reference has stopped at the last waypoint
+    assert (sig["x_r"][-1], sig["y_r"][-1]) == pytest.approx((12.0, 4.0), abs=1e-9)
+    err = math.hypot(sig["x_e"][-1], sig["y_e"][-1])
+    # measured final errors: lqr and smc 2e-5 m, mpc 4e-4 m, adrc 7e-3 m (its ESO's lag under
+    # the paper's disturbance); 1 cm bounds them all, a failed start would leave metres
+    assert err < 1e-2 and abs(sig["theta_e"][-1]) < 1e-2
+    assert tr.meta["controller"]["kinematic_designs"] > 10
+
+
 @pytest.mark.parametrize("kind", KINDS)
 def test_batched_baseline_equals_its_single_runs(kind):
     base = scenario("tuned-velocity", kind).with_duration(2.0)
@@ -309,7 +362,7 @@ def _ctrl(**table):
         (
             {"kind": "lqr", "params": {"gain": 1}},
             "controller.params.gain: unknown key for controller.kind 'lqr'; "
-            "valid keys: q_pose, r_twist, q_e, q_de, r",
+            "valid keys: q_pose, r_twist, schedule, q_e, q_de, r",
         ),
         (
             {"kind": "smc", "params": {"phi": [0.1, 0.0]}},

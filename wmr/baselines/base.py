@@ -72,7 +72,9 @@ class ChannelBaseline(Controller):
         if self.mode == "trajectory":
             from wmr.baselines.kinematic import KinematicLQR
 
-            self.kinematic = KinematicLQR(self.params.q_pose, self.params.r_twist, self.dt)
+            self.kinematic = KinematicLQR(
+                self.params.q_pose, self.params.r_twist, self.dt, self.params.schedule
+            )
         self._arrays = None
         self.design()
 
@@ -91,7 +93,8 @@ class ChannelBaseline(Controller):
     def metadata(self) -> dict:
         out = {"name": self.name}
         if self.kinematic is not None and self.kinematic.gain is not None:
-            out["kinematic_gain"] = self.kinematic.gain.tolist()
+            out["kinematic_gain"] = self.kinematic.gain.tolist()  # the last one in use
+            out["kinematic_designs"] = self.kinematic.designs
         return out
 
     def reset(self, m: Measurement) -> None:
@@ -116,7 +119,7 @@ class ChannelBaseline(Controller):
             nonlocal e_v, e_w, de_v, de_w, de_v_prev, de_w_prev, first
             nonlocal v_d, w_d, vd_prev, wd_prev, rate_v, rate_w, tau_v, tau_w
             if traj:
-                v_d, w_d = kin(m.x_e, m.y_e, m.theta_e)
+                v_d, w_d = kin(m.x_e, m.y_e, m.theta_e, m.v_r, m.omega_r)
                 if first:
                     vd_prev, wd_prev = v_d, w_d
                 rate_v = (v_d - vd_prev) * inv_dt
