@@ -47,7 +47,7 @@ from wmr.scenario.tuning import TUNED_GAINS, TUNED_OBSERVER
 from wmr.scenario.types import NominalModel
 
 #: The version of the task list below (bump it, and record its digest, on any change).
-SUITE_VERSION = "1"
+SUITE_VERSION = "2"
 PLANTS = ("ideal", "mujoco")
 #: ``--quick``: every task's duration times this (checks and tests, not a benchmark).
 QUICK_SCALE = 0.1
@@ -60,15 +60,15 @@ REFERENCES: dict[str, tuple[Callable[[], object], float]] = {
     "lemniscate": (lambda: LemniscateReference(a=2.0, period=30.0), 30.0),
     # one wave of 1 m amplitude over 8 m at 0.5 m/s along x
     "sine": (lambda: SineReference(amplitude=1.0, wavelength=8.0, vx=0.5), 16.0),
-    # from 0.2 m/s to rest through 4 waypoints: 21.8 s of profile, 2.2 s standing still (the
-    # baselines' kinematic LQR, designed for the speeds at t = 0, refuses to start at rest)
+    # from rest to rest through 4 waypoints: 22.2 s of profile, 1.8 s standing still (v1 started
+    # at 0.2 m/s, when the baselines' kinematic LQR could not start at rest)
     "spline": (
         lambda: SplineReference(
             waypoints=((-6.0, -3.0), (-2.0, 2.0), (2.0, -2.0), (6.0, 3.0)),
             v_max=1.0,
             a_max=0.5,
             a_lat_max=0.5,
-            v_start=0.2,
+            v_start=0.0,
         ),
         24.0,
     ),
@@ -201,7 +201,7 @@ SUITE: tuple[Task, ...] = (
         "spline",
         "spline",
         PLANTS,
-        "spline through 4 waypoints, from 0.2 m/s to rest, v <= 1 m/s",
+        "spline through 4 waypoints, from rest to rest, v <= 1 m/s",
     ),
     Task(
         "step",
@@ -244,7 +244,12 @@ SUITE: tuple[Task, ...] = (
 SUITES: dict[str, tuple[Task, ...]] = {"standard": SUITE}
 
 #: :func:`digest` of each version of the standard suite (tests/test_evaluate.py).
-DIGESTS = {"1": "7e4d80df51691874cc9bb6939af66bd0ec57ebd4196c994b6e7a50e9f24229ef"}
+#: v2: the spline from rest (v1's started at 0.2 m/s), once the baselines' kinematic LQR was
+#: gain-scheduled.
+DIGESTS = {
+    "1": "7e4d80df51691874cc9bb6939af66bd0ec57ebd4196c994b6e7a50e9f24229ef",
+    "2": "cabfb8bac5b2e831b9b00acc554cab036dc433718ada8118283846711dd524fd",
+}
 
 
 def digest(tasks: Sequence[Task] = SUITE) -> str:
