@@ -28,6 +28,25 @@ from wmr.trace import Trace
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _backend_works() -> bool:
+    from wmr.render.backend import BackendError, check_backend
+
+    try:
+        check_backend()
+        return True
+    except BackendError:
+        return False
+
+
+def _read_video(path: Path) -> tuple[dict, int]:
+    """The MP4's metadata and its number of frames."""
+    import imageio_ffmpeg
+
+    gen = imageio_ffmpeg.read_frames(str(path))
+    meta = next(gen)
+    return meta, sum(1 for _ in gen)
+
+
 # --- the suite ------------------------------------------------------------------------------
 
 
@@ -283,6 +302,10 @@ def test_a_dask_cluster_gives_the_same_table_as_this_process(tmp_path, capsys):
             "sine, spline, step, payload-drop, noise, delay, mismatch, slope, slippery",
         ),
         (["--suite", "big"], "suite: 'big' is not one of 'standard'"),
+        (
+            ["--videos", "--plants", "ideal"],
+            "videos: the films are of MuJoCo runs; add mujoco to --plants",
+        ),
         (["--plants", "ideal,moon"], "plant: 'moon' is not one of 'ideal', 'mujoco'"),
         (
             ["--tasks", "slope", "--plants", "ideal"],
@@ -308,6 +331,34 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(
     if message is not None:
         assert err == f"wmr: error: {message.format(cwd=tmp_path)}\n"
     assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(
+    not _backend_works() and not os.environ.get("WMR_REQUIRE_GL"),
+    reason="no OpenGL backend here (set WMR_REQUIRE_GL=1 to fail)",
+)
+def test_videos_film_the_best_and_worst_mujoco_runs(tmp_path, capsys):
+    code = main(
+        ["evaluate", "paper-dob", "smc", "--tasks", "step", "--quick", "--workers", "1"]
+        + ["--no-figures", "--videos", "--out", str(tmp_path / "ev")]
+    )
+    assert code == 0, capsys.readouterr().err
+    rows = [r for r in _table(tmp_path / "ev" / "leaderboard.csv") if r["plant"] == "mujoco"]
+    best = min(rows, key=lambda r: float(r["rms_pos_error"]))
+    worst = max(rows, key=lambda r: float(r["rms_pos_error"]))
+    # under the step the DOB holds the path and the sliding mode is pushed off it (the
+    # reference leaderboard's step rows): two different runs are filmed
+    assert (best["controller"], worst["controller"]) == ("paper-dob", "smc")
+    for which in ("best", "worst"):
+        meta, frames = _read_video(tmp_path / "ev" / "videos" / f"{which}.mp4")
+        # the whole (quick) run at the default 30 fps: ceil(T fps) frames (wmr.render.options)
+        step = next(t for t in S.SUITE if t.name == "step")
+        assert frames == math.ceil(step.scenario(S.QUICK_SCALE).duration * 30)
+        assert meta["size"] == (640, 480)
+    assert sorted(p.name for p in (tmp_path / "ev" / "videos").iterdir()) == [
+        "best.mp4",
+        "worst.mp4",
+    ]
 
 
 def test_results_are_never_overwritten_without_force(tmp_path, capsys):

@@ -64,6 +64,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--dask", action="store_true", help="run on a Dask LocalCluster here")
     p.add_argument("--no-figures", action="store_true", help="write the tables only, no PNGs")
+    p.add_argument(
+        "--videos",
+        action="store_true",
+        help="also film the best and the worst MuJoCo run (videos/best.mp4, worst.mp4; "
+        "off-screen MuJoCo rendering, MUJOCO_GL=egl without a display)",
+    )
 
 
 def _progress(total: int):
@@ -121,6 +127,12 @@ def cmd_evaluate(args) -> int:
     runs = plan(tasks, plants, contestants, scale)
     for c in contestants:  # each controller built once: bad plug-ins are one line, now
         C.check(c, next(r.scenario for r in runs if r.controller == c.name))
+    if args.videos:
+        if "mujoco" not in plants:
+            raise ConfigError("videos: the films are of MuJoCo runs; add mujoco to --plants")
+        from wmr.render.backend import check_backend
+
+        check_backend()  # before the runs: a missing GL backend is one line, nothing written
     out = output_dir(args.out, DEFAULT_OUT, args.force)
     for note in notes:
         print(f"{PROG}: {note}", file=sys.stderr)
@@ -142,6 +154,8 @@ def cmd_evaluate(args) -> int:
         files.append("tasks.md")
         if not args.no_figures:
             files += _figures(tmp, L.rank(rows), runs)
+        if args.videos:
+            files += _videos(tmp, L.rank(rows), runs)
     wall = time.perf_counter() - t0
     failed = sum(r["status"] != "completed" for r in rows)
     print(
@@ -158,7 +172,7 @@ def cmd_evaluate(args) -> int:
         )
     print(
         f"wrote {R.display_path(out)}/: {', '.join(files[:6])}"
-        + (f" and {len(files) - 6} figures" if len(files) > 6 else "")
+        + (f" and {len(files) - 6} figures and videos" if len(files) > 6 else "")
     )
     return 0
 
@@ -197,4 +211,31 @@ def _figures(tmp, ranked, runs) -> list[str]:
         )
         save(fig, tmp / "figures" / f"path-{which}.png")
         names.append(f"figures/path-{which}.png")
+    return names
+
+
+def _videos(tmp, ranked, runs) -> list[str]:
+    """videos/best.mp4 and videos/worst.mp4: the best and worst MuJoCo runs
+    (:func:`wmr.evaluate.figures.best_and_worst` among them) filmed from above, each rerun
+    through the filmed single-run loop (its trace is the run's; a failed run is filmed up to
+    the last frame before it failed)."""
+    from wmr.errors import DivergedError
+    from wmr.evaluate import figures as F
+    from wmr.render.video import render_to_file
+
+    (tmp / "videos").mkdir()
+    index = {(r.task, r.plant, r.controller): r for r in runs}
+    names = []
+    for which, row in F.best_and_worst([r for r in ranked if r["plant"] == "mujoco"]).items():
+        sc = index[(row["task"], row["plant"], row["controller"])].scenario
+        duration = sc.duration if row["status"] == "completed" else row["failed_at"]
+        if not duration > 0:  # failed before its first step (NaN or 0): nothing to film
+            continue
+        try:
+            render_to_file(
+                sc, tmp / "videos" / f"{which}.mp4", duration=duration, camera="top", progress=False
+            )
+        except DivergedError:  # the frame before the failure still diverged: no film
+            continue
+        names.append(f"videos/{which}.mp4")
     return names
