@@ -38,7 +38,8 @@ def test_sections_are_a_registry_and_the_json_names_the_machine(tmp_path, monkey
     assert command.main(["--only", "ideal", "--repeat", "2", "--json", str(target)]) == 0
     data = json.loads(target.read_text())
     assert data["x_per_s"] == 4.0
-    assert set(data["machine"]) >= {"cpu", "cores", "python", "numpy", "mujoco"}
+    assert set(data["machine"]) >= {"cpu", "cores", "python", "numpy", "mujoco", "wmr"}
+    assert data["command"] == f"wmr bench --only ideal --repeat 2 --json {target}"
     # never replaced: a second run naming the same file is refused before any timing
     assert command.main(["--only", "ideal", "--json", str(target)]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -27,7 +27,7 @@ def test_the_bench_json_names_its_machine_and_date():
 def test_the_bench_table_shows_every_result_of_the_json_and_nothing_else():
     text = tables.bench_markdown(BENCH)
     rows = re.findall(r"^\| `([^`]+)` \| (.*) \|$", text, re.M)
-    flat = dict(tables._flat({k: v for k, v in BENCH.items() if k != "machine"}))
+    flat = dict(tables._flat({k: v for k, v in BENCH.items() if k not in tables.HEADER}))
     assert [k for k, _ in rows] == list(flat)
     for key, shown in rows:
         value = flat[key]

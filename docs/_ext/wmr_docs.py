@@ -224,9 +224,39 @@ class BenchTable(_Markdown):
         return wmr_tables.bench_markdown(wmr_tables.load(self.arguments[0]))
 
 
+class ReproduceTable(_Markdown):
+    """``{wmr-reproduce} metrics|plants``: a table of docs/data/reproduce.json
+    (scripts/docs_data.py)."""
+
+    required_arguments = 1
+
+    def markdown(self) -> str:
+        import wmr_tables
+
+        self.env.note_dependency(str(wmr_tables.DATA / "reproduce.json"))
+        return wmr_tables.reproduce_markdown(wmr_tables.load("reproduce.json"), self.arguments[0])
+
+
+def number_role(name, rawtext, text, lineno, inliner, options=None, content=None):
+    """``{wmr-num}`SOURCE:key.path|SPEC```: one number of docs/data/SOURCE.json in the text
+    (:func:`wmr_tables.number_text`); a reference to no number is a build error."""
+    import wmr_tables
+
+    try:
+        shown = wmr_tables.number_text(text)
+    except (KeyError, ValueError, TypeError) as exc:
+        msg = inliner.reporter.error(f"{name}: {exc}", line=lineno)
+        return [inliner.problematic(rawtext, rawtext, msg)], [msg]
+    env = inliner.document.settings.env
+    env.note_dependency(str(wmr_tables.DATA / (text.partition(":")[0] + ".json")))
+    return [nodes.Text(shown)], []
+
+
 def setup(app):
     app.add_directive("wmr-scenario-reference", ScenarioReference)
     app.add_directive("wmr-bench", BenchTable)
+    app.add_directive("wmr-reproduce", ReproduceTable)
+    app.add_role("wmr-num", number_role)
     app.connect("missing-reference", _resolve_by_import)
     app.connect("autodoc-process-docstring", _drop_foreign_docstring)
     return {"parallel_read_safe": True, "parallel_write_safe": True, "version": "1"}

@@ -263,7 +263,14 @@ def machine() -> dict:
         "python": platform.python_version(),
         "numpy": numpy.__version__,
         "mujoco": mj,
+        "wmr": _wmr_version(),
     }
+
+
+def _wmr_version() -> str:
+    import wmr
+
+    return wmr.__version__
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -274,7 +281,9 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"wmr: error: {exc}", file=sys.stderr)
         return 2
-    results = {"machine": machine()}
+    # what produced the figures, beside the machine (docs/data/bench.json carries both)
+    words = sys.argv[1:] if argv is None else argv
+    results = {"machine": machine(), "command": " ".join(["wmr bench", *words])}
     for s in chosen:
         results.update(SECTIONS[s](args.repeat))
     width = max(len(k) for k in results)
