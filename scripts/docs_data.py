@@ -73,12 +73,18 @@ def _finite(x):
     return None if isinstance(x, float) and math.isnan(x) else x
 
 
+#: a run of the saturation study that ends farther than this off its 2 m circle has failed
+#: (wound up), as one that diverged has [m]
+FAR_OFF = 1.0
+
+
 def _saturation(study: dict) -> dict:
     """From ``wmr study saturation``'s saturation.json: the clip onset; per plant and variant
     (``ANTI_WINDUP_ALLOCATION``) the largest final position error of the runs that completed,
-    the longest clipped time, the largest peak demand, the lowest speed at which a run diverged
-    (null: none did) and the largest wheel speed; eq. 22's peak demand per speed on the ideal
-    plant; and the paper presets' time above the motors' limit."""
+    the longest clipped time, the largest peak demand and wheel speed, the lowest speed at
+    which a run failed (diverged, or ended over FAR_OFF off; null: none did) and the ranges of
+    the failed runs' final error, peak demand and divergence time; eq. 22's peak demand per
+    speed; and the paper presets' time above the motors' limit."""
     out: dict = {"clip_onset_v_r": _finite(study["clip_onset"])}
     groups: dict = {}
     for r in study["rows"]:
@@ -89,19 +95,21 @@ def _saturation(study: dict) -> dict:
         p = out.setdefault(plant, {})
         for name, rows in variants.items():
             done = [r for r in rows if not r["cause"]]
-            bad = [r["v_r"] for r in rows if r["cause"]]
+            failed = [r for r in rows if r["cause"] or r["final_pos_error"] > FAR_OFF]
+            off = [r["final_pos_error"] for r in failed if not r["cause"]]
+            died = [r["diverged_at"] for r in failed if r["cause"]]
             p[name] = {
                 "max_final_pos_error": max((r["final_pos_error"] for r in done), default=None),
                 "max_saturated_time": max(r["saturated_time"] for r in rows),
                 "max_peak_demand": max(r["peak_demand"] for r in rows),
                 "max_wheel_speed": max(r["max_wheel_speed"] for r in rows),
-                "first_diverged_v_r": min(bad, default=None),
-                "diverged_at_min": min(
-                    (r["diverged_at"] for r in rows if r["cause"]), default=None
-                ),
-                "diverged_at_max": max(
-                    (r["diverged_at"] for r in rows if r["cause"]), default=None
-                ),
+                "first_failed_v_r": min((r["v_r"] for r in failed), default=None),
+                "failed_final_pos_error_min": min(off, default=None),
+                "failed_final_pos_error_max": max(off, default=None),
+                "failed_peak_demand_min": min((r["peak_demand"] for r in failed), default=None),
+                "failed_peak_demand_max": max((r["peak_demand"] for r in failed), default=None),
+                "diverged_at_min": min(died, default=None),
+                "diverged_at_max": max(died, default=None),
                 "peak_demand": {_hz(r["v_r"]): r["peak_demand"] for r in rows},
             }
     out["paper_presets"] = {
@@ -163,7 +171,9 @@ def studies(rejection: Path, saturation: Path | None) -> dict:
     def rows(path: Path) -> list[dict]:
         return json.loads(path.read_text(encoding="utf-8"))["rows"]
 
-    data = {**_header("wmr study rejection; wmr study saturation")}
+    data = {
+        **_header("wmr study rejection; wmr study saturation; python scripts/docs_data.py studies")
+    }
     data["rejection"] = _rejection(
         rows(rejection / "rejection.json"), rows(rejection / "noise.json")
     )
