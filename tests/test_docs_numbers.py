@@ -394,3 +394,16 @@ def test_the_readmes_robot_is_the_models():
         f"(r = {robot.wheel_radius:g} m, 2R = {2 * robot.half_track:.3f} m, "
         f"m_v = {robot.target_m_v:g} kg, m_w = {robot.target_m_w:g} kg m^2,"
     ) in text
+
+
+def test_the_identification_pages_bounds_are_the_tests():
+    """docs/identification.md quotes the identification tests' bounds."""
+    reduced = (ROOT / "tests" / "test_identify.py").read_text(encoding="utf-8")
+    mjcf = (ROOT / "tests" / "test_identify_mjcf.py").read_text(encoding="utf-8")
+    assert "rel=1e-12" in reduced and "33 <= cover" in reduced and "rel=0.01" in reduced
+    assert "rel=1e-9" in mjcf and "pytest.approx(2.0, rel=1e-3)" in mjcf
+    text = " ".join(_text("identification.md").split())
+    assert "the test asks for 1e-12 relative" in text
+    assert "asks for 33-40 covered: Binomial(40, 0.95)" in text
+    assert "within 1 % of the compiled model's reduced inertia" in text
+    assert "to 1e-9 relative and a 2 kg payload to 0.1 %" in text
