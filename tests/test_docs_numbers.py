@@ -80,7 +80,7 @@ def test_the_shown_number_is_the_files(page, ref):
     # the shown figure is the value rounded to what the page prints: within half a unit of its
     # last digit (the rounding itself); the 1e-9 slack is for the unit and the parsed decimal
     # being floats, far below any printed digit
-    digits = re.sub(r"e[+-]\d+$", "", shown.rstrip("%").replace(",", ""))
+    digits = re.sub(r"e[+-]?\d+$", "", shown.rstrip("%").replace(",", ""))
     decimals = len(digits.partition(".")[2])
     exponent = int(shown.split("e")[1]) if "e" in shown else 0
     unit = 10.0 ** (exponent - decimals) * (0.01 if percent else 1)

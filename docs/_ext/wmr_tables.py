@@ -4,6 +4,7 @@ tests import it too): :func:`bench_markdown` renders a ``wmr bench --json`` file
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 DATA = Path(__file__).resolve().parents[1] / "data"
@@ -86,13 +87,12 @@ def number_text(text: str) -> str:
         value = value * float(factor)
     if not spec:
         return number(value)
-    return format(value, spec)
+    # an exponent as the pages write it: 7.8e4, 8.84e-5 (not Python's 7.8e+04, 8.84e-05)
+    return re.sub(r"e([+-])0*(\d)", lambda m: "e" + m[1].strip("+") + m[2], format(value, spec))
 
 
 def numbers_in(text: str) -> list[str]:
     """The ``{wmr-num}`...``` references of a page's Markdown."""
-    import re
-
     return re.findall(r"\{wmr-num\}`([^`]+)`", text)
 
 
