@@ -407,3 +407,14 @@ def test_the_identification_pages_bounds_are_the_tests():
     assert "asks for 33-40 covered: Binomial(40, 0.95)" in text
     assert "within 1 % of the compiled model's reduced inertia" in text
     assert "to 1e-9 relative and a 2 kg payload to 0.1 %" in text
+
+
+def test_the_physics_pages_reading_of_the_plant_table_is_the_files():
+    """docs/physics.md: "the contact robot behaves like the ideal model to the order of 1e-3 m/s
+    (1e-2 m/s on the lightly damped paper-circle)"; on the ramps the plants part."""
+    plants = REPRODUCE["plants"]
+    for preset in ("paper-velocity", "tuned-velocity", "tuned-circle"):
+        assert plants[preset]["max_abs_dv"] < 5e-3, preset  # order 1e-3: below half of 1e-2
+    assert plants["paper-circle"]["max_abs_dv"] < 5e-2  # order 1e-2
+    assert plants["tuned-ramp"]["max_abs_dv"] > 1.0  # slides out
+    assert "paper-ramp" not in plants  # tips over on MuJoCo: no difference to take
