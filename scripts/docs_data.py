@@ -31,10 +31,9 @@ DATA = ROOT / "docs" / "data"
 
 
 def _header(command: str) -> dict:
-    import wmr
-    from wmr.bench.command import machine
+    from wmr.bench.command import machine  # the machine as wmr bench --json names it
 
-    return {"machine": {**machine(), "wmr": wmr.__version__}, "command": command}
+    return {"machine": machine(), "command": command}
 
 
 def reproduce(source: Path | None) -> dict:
