@@ -418,3 +418,25 @@ def test_the_physics_pages_reading_of_the_plant_table_is_the_files():
     assert plants["paper-circle"]["max_abs_dv"] < 5e-2  # order 1e-2
     assert plants["tuned-ramp"]["max_abs_dv"] > 1.0  # slides out
     assert "paper-ramp" not in plants  # tips over on MuJoCo: no difference to take
+
+
+def test_the_scenarios_pages_preset_table_is_the_presets():
+    """docs/scenarios.md "Presets": each row's duration, observer bandwidth, torque limit and
+    anti-windup are the preset's (the table is written by hand: the constants, not results)."""
+    from wmr.scenario import presets
+
+    names = (*presets.PAPER_PRESETS, *presets.TUNED_PRESETS)
+    table = re.finditer(r"^\| `([\w-]+)` \|(.*)\|$", _text("scenarios.md"), re.M)
+    rows = {m[1]: [c.strip() for c in m[2].split("|")] for m in table if m[1] in names}
+    assert set(rows) == set(names)
+    for name, cells in rows.items():
+        sc = presets.get(name)
+        observer, actuator, anti_windup, duration = cells[3], cells[4], cells[5], cells[6]
+        assert duration == f"{sc.duration:g} s", name
+        assert anti_windup.split()[0] == sc.controller.anti_windup, name
+        if math.isinf(sc.actuator.torque_limit):
+            assert actuator == "unlimited torque source", name
+        else:
+            assert actuator == f"torque source, {sc.actuator.torque_limit:g} N m", name
+        if observer != "as above":
+            assert f"gamma = {sc.observer.gamma[0]:g}" in observer, name
