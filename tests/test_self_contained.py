@@ -91,7 +91,15 @@ def test_link_finder_sees_links_and_images_and_skips_code_and_urls():
 def test_every_relative_link_points_to_an_existing_file(page):
     path = ROOT / page
     links = _relative_links(path.read_text(encoding="utf-8"))
-    missing = [t for t in links if not (path.parent / t).exists()]
+    # the gallery's pages exist only in a built site (sphinx-gallery writes docs/auto_examples/
+    # from examples/, docs/conf.py): its index stands for examples/GALLERY_HEADER.rst
+    generated = {"auto_examples/index.rst": ROOT / "examples" / "GALLERY_HEADER.rst"}
+    missing = [
+        t
+        for t in links
+        if not (path.parent / t).exists()
+        and not (page.startswith("docs/") and t in generated and generated[t].exists())
+    ]
     assert missing == [], f"{page}: links to missing files"
 
 
