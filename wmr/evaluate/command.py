@@ -18,6 +18,7 @@ import sys
 import time
 
 from wmr.errors import ConfigError
+from wmr.sweep import executors
 
 DEFAULT_OUT = "results/evaluate"
 
@@ -50,19 +51,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--out", metavar="DIR", help=f"output directory (default: {DEFAULT_OUT})")
     p.add_argument("--force", action="store_true", help="replace a non-empty --out")
-    p.add_argument(
-        "--workers",
-        metavar="N",
-        help="local worker processes (default: one per core; 1: in this process); "
-        "with --dask the LocalCluster's processes",
-    )
-    p.add_argument(
-        "--scheduler",
-        metavar="ADDRESS",
-        help="run on the Dask cluster of this scheduler "
-        '(tcp://host:8786; pip install -e ".[cluster]")',
-    )
-    p.add_argument("--dask", action="store_true", help="run on a Dask LocalCluster here")
+    executors.add_arguments(p, "the suite")
     p.add_argument("--no-figures", action="store_true", help="write the tables only, no PNGs")
     p.add_argument(
         "--videos",
@@ -111,7 +100,6 @@ def cmd_evaluate(args) -> int:
     from wmr.evaluate.runner import evaluate, plan
     from wmr.outputs import report as R
     from wmr.outputs.outdir import OutputDir
-    from wmr.sweep import executors
 
     workers = executors.check_workers(args.workers)
     contestants = C.resolve_all(args.controllers)

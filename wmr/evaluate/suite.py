@@ -35,15 +35,13 @@ from dataclasses import dataclass, replace
 from wmr.actuators import DC_MOTOR
 from wmr.errors import ConfigError
 from wmr.model import ArenaSpec, FrictionPatch, Incline, RobotSpec
-from wmr.scenario import InitialState, MeasurementNoise, PayloadEvent, Scenario
+from wmr.scenario import MeasurementNoise, PayloadEvent, Scenario
 from wmr.scenario import disturbances as D
-from wmr.scenario.params import SATURATION_AWARE, TrackingParams
 from wmr.scenario.paths import LemniscateReference, SineReference
-from wmr.scenario.presets import PAPER_DISTURBANCE, PATH_POSE_ERROR, PATH_RHO, ROBOT_ACTUATOR
+from wmr.scenario.presets import PATH_POSE_ERROR, tuned_path
 from wmr.scenario.references import CircleReference
 from wmr.scenario.sensors import SensorSpec
 from wmr.scenario.spline_paths import SplineReference
-from wmr.scenario.tuning import TUNED_GAINS, TUNED_OBSERVER
 from wmr.scenario.types import NominalModel
 
 #: The version of the task list below (bump it, and record its digest, on any change).
@@ -79,22 +77,12 @@ def base(reference: str, scale: float = 1.0) -> Scenario:
     """The tuned tracking scenario along ``reference`` (a key of :data:`REFERENCES`), its
     duration times ``scale``: as the path presets (:data:`wmr.scenario.presets.PATH_PRESETS`)."""
     make, duration = REFERENCES[reference]
-    ref = make()
-    _, _, _, v_r, w_r, _, _ = ref.state(0.0)
-    return Scenario(
-        name=reference,
-        mode="trajectory",
-        duration=duration * scale,
-        description=f"{reference}: tuned gains, saturation-aware paper controller, 1.5 N m "
-        f"motors, the paper's disturbance, E_p(0) = {list(PATH_POSE_ERROR)}",
-        reference=ref,
-        initial=InitialState(v=v_r, omega=w_r, pose_error=PATH_POSE_ERROR),
-        gains=TUNED_GAINS,
-        observer=TUNED_OBSERVER,
-        tracking=TrackingParams(rho=PATH_RHO),
-        disturbances=PAPER_DISTURBANCE,
-        actuator=ROBOT_ACTUATOR,
-        controller=SATURATION_AWARE,
+    return tuned_path(
+        reference,
+        make(),
+        duration * scale,
+        f"{reference}: tuned gains, saturation-aware paper controller, 1.5 N m motors, the "
+        f"paper's disturbance, E_p(0) = {list(PATH_POSE_ERROR)}",
     )
 
 

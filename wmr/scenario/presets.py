@@ -123,16 +123,17 @@ PATH_RHO = (0.5, 1.0, 1.0)
 PATH_POSE_ERROR = (0.3, -0.2, 0.1)  # [m, m, rad]: a start beside the reference
 
 
-def _tuned_path(name: str, reference, duration: float, what: str) -> Scenario:
-    """A tuned tracking preset along ``reference``, starting at its speeds (but the spline's,
-    which starts from rest) with the pose error PATH_POSE_ERROR."""
+def tuned_path(name: str, reference, duration: float, description: str) -> Scenario:
+    """The tuned tracking set-up along ``reference`` for ``duration`` [s]: the tuned gains and
+    observer, the saturation-aware controller, the robot's 1.5 N m motors, the paper's
+    disturbance, a start at the reference's speeds (the spline's: at rest) with the pose error
+    PATH_POSE_ERROR. The path presets and the tasks of ``wmr evaluate`` (wmr.evaluate.suite)."""
     _, _, _, v_r, w_r, _, _ = reference.state(0.0)
     return Scenario(
         name=name,
         mode="trajectory",
         duration=duration,
-        description=f"{what}; tuned gains, saturation-aware controller, 1.5 N m motors, "
-        f"E_p(0) = {list(PATH_POSE_ERROR)}.",
+        description=description,
         reference=reference,
         initial=InitialState(v=v_r, omega=w_r, pose_error=PATH_POSE_ERROR),
         gains=TUNED_GAINS,
@@ -141,6 +142,16 @@ def _tuned_path(name: str, reference, duration: float, what: str) -> Scenario:
         disturbances=PAPER_DISTURBANCE,
         actuator=ROBOT_ACTUATOR,
         controller=TUNED_CONTROLLER,
+    )
+
+
+def _tuned_path(name: str, reference, duration: float, what: str) -> Scenario:
+    return tuned_path(
+        name,
+        reference,
+        duration,
+        f"{what}; tuned gains, saturation-aware controller, 1.5 N m motors, "
+        f"E_p(0) = {list(PATH_POSE_ERROR)}.",
     )
 
 

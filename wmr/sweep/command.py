@@ -22,6 +22,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from wmr.errors import ConfigError
+from wmr.sweep import executors
 
 #: The options that define the sweep (a sweep file holds them all).
 SPEC_OPTIONS = (
@@ -82,21 +83,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "the ideal plant, 256 on MuJoCo); part of the results' arithmetic, so "
         "sweep.toml records it",
     )
-    p.add_argument(
-        "--workers",
-        metavar="N",
-        help="local worker processes (default: one per core; 1: in this process); "
-        "with --dask the LocalCluster's processes",
-    )
-    p.add_argument(
-        "--scheduler",
-        metavar="ADDRESS",
-        help="run the batches on the Dask cluster of this scheduler "
-        '(tcp://host:8786; pip install -e ".[cluster]")',
-    )
-    p.add_argument(
-        "--dask", action="store_true", help="run the batches on a Dask LocalCluster on this machine"
-    )
+    executors.add_arguments(p, "the batches")
     p.add_argument("--no-figures", action="store_true", help="write the table only, no PNGs")
     p.add_argument(
         "--resume",
@@ -173,7 +160,7 @@ def _plant_available(kind: str) -> None:
 def cmd_sweep(args) -> int:
     """``wmr sweep`` (module docstring)."""
     from wmr.outputs import report as Rp
-    from wmr.sweep import executors, expand
+    from wmr.sweep import expand
     from wmr.sweep import results as R
     from wmr.sweep import spec as Sp
     from wmr.sweep.runner import run_sweep

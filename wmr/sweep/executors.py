@@ -416,3 +416,24 @@ def make(workers: int | None = None, scheduler: str | None = None, dask: bool = 
         return DaskExecutor(None, workers)
     n = cpu_count() if workers is None else workers
     return InlineExecutor() if n == 1 else ProcessExecutor(n)
+
+
+def add_arguments(parser, what: str) -> None:
+    """``--workers``, ``--scheduler`` and ``--dask``, the executor options of ``wmr sweep`` and
+    ``wmr evaluate``, ``what`` the help's object (definitions only; :func:`make` builds the
+    executor they choose)."""
+    parser.add_argument(
+        "--workers",
+        metavar="N",
+        help="local worker processes (default: one per core; 1: in this process); "
+        "with --dask the LocalCluster's processes",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help=f"run {what} on the Dask cluster of this scheduler "
+        '(tcp://host:8786; pip install -e ".[cluster]")',
+    )
+    parser.add_argument(
+        "--dask", action="store_true", help=f"run {what} on a Dask LocalCluster on this machine"
+    )
