@@ -35,19 +35,17 @@ from dataclasses import dataclass, replace
 from wmr.actuators import DC_MOTOR
 from wmr.errors import ConfigError
 from wmr.model import ArenaSpec, FrictionPatch, Incline, RobotSpec
-from wmr.scenario import InitialState, MeasurementNoise, PayloadEvent, Scenario
+from wmr.scenario import MeasurementNoise, PayloadEvent, Scenario
 from wmr.scenario import disturbances as D
-from wmr.scenario.params import SATURATION_AWARE, TrackingParams
 from wmr.scenario.paths import LemniscateReference, SineReference
-from wmr.scenario.presets import PAPER_DISTURBANCE, PATH_POSE_ERROR, PATH_RHO, ROBOT_ACTUATOR
+from wmr.scenario.presets import PATH_POSE_ERROR, tuned_path
 from wmr.scenario.references import CircleReference
 from wmr.scenario.sensors import SensorSpec
 from wmr.scenario.spline_paths import SplineReference
-from wmr.scenario.tuning import TUNED_GAINS, TUNED_OBSERVER
 from wmr.scenario.types import NominalModel
 
 #: The version of the task list below (bump it, and record its digest, on any change).
-SUITE_VERSION = "1"
+SUITE_VERSION = "2"
 PLANTS = ("ideal", "mujoco")
 #: ``--quick``: every task's duration times this (checks and tests, not a benchmark).
 QUICK_SCALE = 0.1
@@ -60,15 +58,15 @@ REFERENCES: dict[str, tuple[Callable[[], object], float]] = {
     "lemniscate": (lambda: LemniscateReference(a=2.0, period=30.0), 30.0),
     # one wave of 1 m amplitude over 8 m at 0.5 m/s along x
     "sine": (lambda: SineReference(amplitude=1.0, wavelength=8.0, vx=0.5), 16.0),
-    # from 0.2 m/s to rest through 4 waypoints: 21.8 s of profile, 2.2 s standing still (the
-    # baselines' kinematic LQR, designed for the speeds at t = 0, refuses to start at rest)
+    # from rest to rest through 4 waypoints: 22.2 s of profile, 1.8 s standing still (v1 started
+    # at 0.2 m/s, when the baselines' kinematic LQR could not start at rest)
     "spline": (
         lambda: SplineReference(
             waypoints=((-6.0, -3.0), (-2.0, 2.0), (2.0, -2.0), (6.0, 3.0)),
             v_max=1.0,
             a_max=0.5,
             a_lat_max=0.5,
-            v_start=0.2,
+            v_start=0.0,
         ),
         24.0,
     ),
@@ -79,22 +77,12 @@ def base(reference: str, scale: float = 1.0) -> Scenario:
     """The tuned tracking scenario along ``reference`` (a key of :data:`REFERENCES`), its
     duration times ``scale``: as the path presets (:data:`wmr.scenario.presets.PATH_PRESETS`)."""
     make, duration = REFERENCES[reference]
-    ref = make()
-    _, _, _, v_r, w_r, _, _ = ref.state(0.0)
-    return Scenario(
-        name=reference,
-        mode="trajectory",
-        duration=duration * scale,
-        description=f"{reference}: tuned gains, saturation-aware paper controller, 1.5 N m "
-        f"motors, the paper's disturbance, E_p(0) = {list(PATH_POSE_ERROR)}",
-        reference=ref,
-        initial=InitialState(v=v_r, omega=w_r, pose_error=PATH_POSE_ERROR),
-        gains=TUNED_GAINS,
-        observer=TUNED_OBSERVER,
-        tracking=TrackingParams(rho=PATH_RHO),
-        disturbances=PAPER_DISTURBANCE,
-        actuator=ROBOT_ACTUATOR,
-        controller=SATURATION_AWARE,
+    return tuned_path(
+        reference,
+        make(),
+        duration * scale,
+        f"{reference}: tuned gains, saturation-aware paper controller, 1.5 N m motors, the "
+        f"paper's disturbance, E_p(0) = {list(PATH_POSE_ERROR)}",
     )
 
 
@@ -201,7 +189,7 @@ SUITE: tuple[Task, ...] = (
         "spline",
         "spline",
         PLANTS,
-        "spline through 4 waypoints, from 0.2 m/s to rest, v <= 1 m/s",
+        "spline through 4 waypoints, from rest to rest, v <= 1 m/s",
     ),
     Task(
         "step",
@@ -244,7 +232,12 @@ SUITE: tuple[Task, ...] = (
 SUITES: dict[str, tuple[Task, ...]] = {"standard": SUITE}
 
 #: :func:`digest` of each version of the standard suite (tests/test_evaluate.py).
-DIGESTS = {"1": "7e4d80df51691874cc9bb6939af66bd0ec57ebd4196c994b6e7a50e9f24229ef"}
+#: v2: the spline from rest (v1's started at 0.2 m/s), once the baselines' kinematic LQR was
+#: gain-scheduled.
+DIGESTS = {
+    "1": "7e4d80df51691874cc9bb6939af66bd0ec57ebd4196c994b6e7a50e9f24229ef",
+    "2": "cabfb8bac5b2e831b9b00acc554cab036dc433718ada8118283846711dd524fd",
+}
 
 
 def digest(tasks: Sequence[Task] = SUITE) -> str:
