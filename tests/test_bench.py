@@ -12,7 +12,7 @@ import json
 import pytest
 
 from wmr import loop
-from wmr.bench import command, plugins
+from wmr.bench import command, plugins, startup
 from wmr.scenario import presets
 
 
@@ -44,3 +44,19 @@ def test_sections_are_a_registry_and_the_json_names_the_machine(tmp_path, monkey
     assert command.main(["--only", "ideal", "--json", str(target)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("wmr: error: json: ") and "exists" in err[0]
+
+
+def test_startup_section_times_new_processes_and_names_a_failed_run(monkeypatch):
+    """The start-up figures come from new processes: a run that sleeps 0.3 s in the child
+    takes at least that long from the parent's clock (warm and cold alike), and the import
+    alone less; a child that fails is a one-line skip naming its last words, not a
+    traceback."""
+    monkeypatch.setattr(startup, "RUN", "import time; time.sleep(0.3)")
+    monkeypatch.setattr(startup, "IMPORT", "pass")
+    got = startup.bench_startup(1)
+    assert got["startup_cold_run_s"] >= 0.3 and got["startup_warm_run_s"] >= 0.3
+    assert got["startup_import_s"] < got["startup_warm_run_s"]
+    monkeypatch.setattr(startup, "RUN", "raise ValueError('no kernels')")
+    assert startup.bench_startup(1) == {
+        "startup": "skipped: the start-up run failed: ValueError: no kernels"
+    }

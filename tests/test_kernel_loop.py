@@ -5,16 +5,20 @@ disturbance evaluated once per table row and step (blocks of steps) is each run'
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from wmr import batch, loop
+from wmr.bench import startup
 from wmr.control.paper_controller import make_controller
 from wmr.errors import DivergedError
+from wmr.kernel import jit, pack
 from wmr.kernel import loop as KL
-from wmr.kernel import pack
 from wmr.plants import make_plant
 from wmr.scenario import MeasurementNoise, PayloadEvent, presets
 from wmr.scenario import disturbances as D
@@ -140,3 +144,23 @@ def test_every_run_s_metrics_at_once_are_each_run_s(name):
         ir.advance(k0, k1)
     assert ir.status[5] >= 0 and (np.delete(ir.status, 5) < 0).all()
     assert ir.all_metrics() == [finite_metrics(ir.metrics(i)) for i in range(len(runs))]
+
+
+@pytest.mark.skipif(jit.CACHE_DIR is None, reason="no writable cache directory here")
+def test_a_new_process_loads_the_compiled_kernels_from_the_cache():
+    """Start-up (docs/compiled-loop.md): the machine code is cached where wmr chooses, so a
+    process after the first compiles nothing: its loop's entry points are cache hits, no
+    misses. The first process compiles only where no earlier one (of this session, or the
+    CI's reproduction) has filled the cache."""
+    code = (
+        startup.RUN + "; from wmr.kernel import loop as KL; "
+        "print(*[sum(getattr(f.stats, w).values()) for f in (KL.run, KL.reset) "
+        "for w in ('cache_hits', 'cache_misses')])"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    for _ in range(2):  # the second sees what the first (or an earlier process) left
+        out = subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+        ).stdout.split()
+    run_hits, run_misses, reset_hits, reset_misses = map(int, out)
+    assert (run_hits, run_misses, reset_hits, reset_misses) == (1, 0, 1, 0)

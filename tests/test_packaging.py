@@ -57,6 +57,13 @@ def _copy_source(dest: Path) -> Path:
     return dest
 
 
+#: The wheel's first run of the compiled loop (the ideal plant's) compiles its kernels: numba
+#: caches them by the source's location, so the wheel's copy cannot use the checkout's. That took
+#: 70 s of one core on the idle 2-core development machine and about twice that with the rest of
+#: the suite beside it (docs/compiled-loop.md); 600 s leaves room for a slower machine.
+COMPILE_TIMEOUT = 600
+
+
 def _run(*cmd, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
     proc = subprocess.run(
@@ -160,11 +167,23 @@ def test_wheel_carries_the_models_and_runs_outside_the_repository(tmp_path):
         "--out",
         "ev",
         cwd=outside,
+        timeout=COMPILE_TIMEOUT,
     )
     rows = (outside / "ev" / "leaderboard.csv").read_text().splitlines()
     assert len(rows) == 2 and "circle" in rows[1] and "paper-dob" in rows[1], rows
     # the benchmark ships in the wheel too (wmr.bench, not a script of the checkout)
-    _run(wmr, "bench", "--only", "ideal", "--repeat", "1", "--json", "b.json", cwd=outside)
+    _run(
+        wmr,
+        "bench",
+        "--only",
+        "ideal",
+        "--repeat",
+        "1",
+        "--json",
+        "b.json",
+        cwd=outside,
+        timeout=COMPILE_TIMEOUT,
+    )
     bench = json.loads((outside / "b.json").read_text())
     assert bench["ideal_paper_velocity_steps_per_s"] > 0 and "cpu" in bench["machine"]
     installed = Trace.load(outside / "run" / "trace.npz")

@@ -12,6 +12,8 @@ Part of the package (not a script of the checkout), so that it runs from an inst
   wall second of the closed loop over that of the physics alone. Target: >= 0.6.
 * render: frames per second at 640x480 (fast and pretty) and the wall time of a default
   ``paper-circle`` render. Targets: >= 100 fps fast; a 20 s, 30 fps video in < 15 s.
+* startup: a new process's first short run, cold (the compiled kernels built, as after an
+  install) and warm (loaded from the cache), beside the import alone [s].
 
 Numbers are printed, never asserted: timing on a shared 2-core machine is not a test. Bad
 arguments are one line ``wmr: error: <field>: ...`` and exit status 2, before any timing.
@@ -31,6 +33,7 @@ from wmr import _validate as V
 from wmr.bench.actuators import bench_actuators
 from wmr.bench.batch import bench_batch
 from wmr.bench.plugins import bench_plugins
+from wmr.bench.startup import bench_startup
 from wmr.bench.sweep import bench_sweep
 from wmr.cli import Parser  # wmr's one-line usage errors (importing wmr sets MUJOCO_GL=egl)
 from wmr.errors import ConfigError
@@ -125,6 +128,7 @@ SECTIONS = {
     "actuators": bench_actuators,
 }
 SECTIONS["batch"] = bench_batch  # many runs at once: wmr/bench/batch.py
+SECTIONS["startup"] = bench_startup  # a new process's first compiled run: wmr/bench/startup.py
 
 
 def _parse(argv: list[str] | None):

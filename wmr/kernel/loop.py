@@ -239,165 +239,254 @@ def _runs(
     """Steps ``b0 .. b1 - 1`` of every live run (the noise block starts at ``k0``; with
     ``shared`` the disturbance is read from ``tab``, whose steps start at ``b0``)."""
     for i in prange(c.shape[1]):
-        if status[i] >= 0:
-            continue
-        r = rec_row[i]
-        m_v = m_nom[0, i]
-        m_w = m_nom[1, i]
-        lo = q[KP.Q_LO, i]
-        hi = q[KP.Q_HI, i]
-        sv = sig[0, i]
-        sw = sig[1, i]
-        on_v = KP.active(sv, n_sin, n_poly)
-        on_w = KP.active(sw, n_sin, n_poly)
-        for k in range(b0, b1):
-            # 1. measure
-            t = k * dt
-            v = p[KP.P_V, i]
-            w = p[KP.P_W, i]
-            if noisy:
-                v += noise[i, k - k0, 0]
-                w += noise[i, k - k0, 1]
-            x = p[KP.P_X, i]
-            y = p[KP.P_Y, i]
-            th = p[KP.P_TH, i]
-            x_r = y_r = th_r = x_e = y_e = th_e = 0.0
-            if traj:
-                v_r = ref[3, i]
-                w_r = ref[4, i]
-                x_r, y_r, th_r = arc_step(ref[0, i], ref[1, i], ref[2, i], v_r * t, w_r * t)
-                x_e, y_e, th_e = pose_error(x, y, th, x_r, y_r, th_r)
-                m1, m2, m3, m4, m5 = x_e, y_e, th_e, v_r, w_r
-            else:
-                m3 = ref[2, i]
-                m4 = ref[3, i]
-                m1 = ref[0, i] + m3 * t
-                m2 = ref[1, i] + m4 * t
-                m5 = 0.0
-            # 2. compute
-            tau_r, tau_l = control(
+        if status[i] < 0:
+            _run_one(
+                np.int64(i),  # the prange index is unsigned: one signature, one compile
+                b0,
+                b1,
+                k0,
+                n_steps,
+                every,
+                dt,
+                traj,
+                noisy,
                 obs,
                 law,
                 aw,
-                traj,
-                k == 0,
+                demand,
                 c,
                 s,
-                i,
-                v,
-                w,
-                m1,
-                m2,
-                m3,
-                m4,
-                m5,
-                p[KP.P_TA_R, i],
-                p[KP.P_TA_L, i],
-            )
-            if tau_r - tau_r != 0.0 or tau_l - tau_l != 0.0:  # NaN or inf
-                status[i] = k
-                fail[0, i] = FAIL_TORQUE
-                fail[1, i] = tau_r
-                fail[2, i] = tau_l
-                break
-            # 3. actuate (the torque source's clip), record
-            u_r = hi if tau_r > hi else (lo if tau_r < lo else tau_r)
-            u_l = hi if tau_l > hi else (lo if tau_l < lo else tau_l)
-            if k % every == 0:
-                j = k // every
-                d_v = p[KP.P_DV, i]
-                d_w = p[KP.P_DW, i]
-                if r >= 0:
-                    out = rec[r]
-                    out[0, j] = t
-                    out[1, j] = x
-                    out[2, j] = y
-                    out[3, j] = th
-                    out[4, j] = p[KP.P_V, i]
-                    out[5, j] = p[KP.P_W, i]
-                    out[6, j] = tau_r
-                    out[7, j] = tau_l
-                    out[8, j] = u_r
-                    out[9, j] = u_l
-                    out[10, j] = d_v
-                    out[11, j] = d_w
-                    if traj:
-                        out[12, j] = x_r
-                        out[13, j] = y_r
-                        out[14, j] = th_r
-                        out[15, j] = x_e
-                        out[16, j] = y_e
-                        out[17, j] = th_e
-                    if noisy:
-                        out[base_noise, j] = v
-                        out[base_noise + 1, j] = w
-                    for row in range(n_ctrl):
-                        out[base_ctrl + row, j] = s[row, i]
-                KM.add(
-                    mt,
-                    i,
-                    j,
-                    n_rec,
-                    ss,
-                    fin,
-                    traj,
-                    m_v,
-                    m_w,
-                    d_v,
-                    d_w,
-                    s,
-                    tau_r,
-                    tau_l,
-                    u_r,
-                    u_l,
-                    x_e,
-                    y_e,
-                    th_e,
-                    demand,
-                )
-            if k == n_steps:
-                break
-            # 4. advance
-            p[KP.P_TA_R, i] = u_r
-            p[KP.P_TA_L, i] = u_l
-            d_v = f1_v = f2_v = d_w = f1_w = f2_w = 0.0
-            if shared:
-                kk = k - b0
-                if on_v:
-                    d_v = tab[sv, kk, 0]
-                    f1_v = tab[sv, kk, 1]
-                    f2_v = tab[sv, kk, 2]
-                if on_w:
-                    d_w = tab[sw, kk, 0]
-                    f1_w = tab[sw, kk, 1]
-                    f2_w = tab[sw, kk, 2]
-            else:  # the disturbance at the step's end, as KP.step evaluates it
-                t1 = (k + 1) * dt
-                if on_v:
-                    d_v, f1_v, f2_v = KP.disturbance(sv, t1, sines, n_sin, polys, n_poly)
-                if on_w:
-                    d_w, f1_w, f2_w = KP.disturbance(sw, t1, sines, n_sin, polys, n_poly)
-            if not KP.step_with(
                 p,
                 q,
-                i,
-                k,
-                dt,
-                u_r,
-                u_l,
-                on_v,
-                d_v,
-                f1_v,
-                f2_v,
-                on_w,
-                d_w,
-                f1_w,
-                f2_w,
+                ref,
+                sig,
+                sines,
+                n_sin,
+                polys,
+                n_poly,
+                shared,
+                tab,
                 ev_step,
                 ev_inv,
-            ):
-                status[i] = k + 1
-                fail[0, i] = FAIL_ENVELOPE
-                fail[1, i] = p[KP.P_V, i]
-                fail[2, i] = p[KP.P_W, i]
-                break
+                noise,
+                rec_row,
+                rec,
+                mt,
+                n_rec,
+                ss,
+                fin,
+                m_nom,
+                status,
+                fail,
+                base_noise,
+                base_ctrl,
+                n_ctrl,
+            )
+
+
+@njit
+def _run_one(
+    i,
+    b0,
+    b1,
+    k0,
+    n_steps,
+    every,
+    dt,
+    traj,
+    noisy,
+    obs,
+    law,
+    aw,
+    demand,
+    c,
+    s,
+    p,
+    q,
+    ref,
+    sig,
+    sines,
+    n_sin,
+    polys,
+    n_poly,
+    shared,
+    tab,
+    ev_step,
+    ev_inv,
+    noise,
+    rec_row,
+    rec,
+    mt,
+    n_rec,
+    ss,
+    fin,
+    m_nom,
+    status,
+    fail,
+    base_noise,
+    base_ctrl,
+    n_ctrl,
+) -> None:
+    """Steps ``b0 .. b1 - 1`` of live run ``i`` (:func:`_runs`); its own function, so that
+    numba's parallel passes see only the loop across runs (compiling the whole step inside
+    the ``prange`` took most of the kernels' compile time)."""
+    r = rec_row[i]
+    m_v = m_nom[0, i]
+    m_w = m_nom[1, i]
+    lo = q[KP.Q_LO, i]
+    hi = q[KP.Q_HI, i]
+    sv = sig[0, i]
+    sw = sig[1, i]
+    on_v = KP.active(sv, n_sin, n_poly)
+    on_w = KP.active(sw, n_sin, n_poly)
+    for k in range(b0, b1):
+        # 1. measure
+        t = k * dt
+        v = p[KP.P_V, i]
+        w = p[KP.P_W, i]
+        if noisy:
+            v += noise[i, k - k0, 0]
+            w += noise[i, k - k0, 1]
+        x = p[KP.P_X, i]
+        y = p[KP.P_Y, i]
+        th = p[KP.P_TH, i]
+        x_r = y_r = th_r = x_e = y_e = th_e = 0.0
+        if traj:
+            v_r = ref[3, i]
+            w_r = ref[4, i]
+            x_r, y_r, th_r = arc_step(ref[0, i], ref[1, i], ref[2, i], v_r * t, w_r * t)
+            x_e, y_e, th_e = pose_error(x, y, th, x_r, y_r, th_r)
+            m1, m2, m3, m4, m5 = x_e, y_e, th_e, v_r, w_r
+        else:
+            m3 = ref[2, i]
+            m4 = ref[3, i]
+            m1 = ref[0, i] + m3 * t
+            m2 = ref[1, i] + m4 * t
+            m5 = 0.0
+        # 2. compute
+        tau_r, tau_l = control(
+            obs,
+            law,
+            aw,
+            traj,
+            k == 0,
+            c,
+            s,
+            i,
+            v,
+            w,
+            m1,
+            m2,
+            m3,
+            m4,
+            m5,
+            p[KP.P_TA_R, i],
+            p[KP.P_TA_L, i],
+        )
+        if tau_r - tau_r != 0.0 or tau_l - tau_l != 0.0:  # NaN or inf
+            status[i] = k
+            fail[0, i] = FAIL_TORQUE
+            fail[1, i] = tau_r
+            fail[2, i] = tau_l
+            break
+        # 3. actuate (the torque source's clip), record
+        u_r = hi if tau_r > hi else (lo if tau_r < lo else tau_r)
+        u_l = hi if tau_l > hi else (lo if tau_l < lo else tau_l)
+        if k % every == 0:
+            j = k // every
+            d_v = p[KP.P_DV, i]
+            d_w = p[KP.P_DW, i]
+            if r >= 0:
+                out = rec[r]
+                out[0, j] = t
+                out[1, j] = x
+                out[2, j] = y
+                out[3, j] = th
+                out[4, j] = p[KP.P_V, i]
+                out[5, j] = p[KP.P_W, i]
+                out[6, j] = tau_r
+                out[7, j] = tau_l
+                out[8, j] = u_r
+                out[9, j] = u_l
+                out[10, j] = d_v
+                out[11, j] = d_w
+                if traj:
+                    out[12, j] = x_r
+                    out[13, j] = y_r
+                    out[14, j] = th_r
+                    out[15, j] = x_e
+                    out[16, j] = y_e
+                    out[17, j] = th_e
+                if noisy:
+                    out[base_noise, j] = v
+                    out[base_noise + 1, j] = w
+                for row in range(n_ctrl):
+                    out[base_ctrl + row, j] = s[row, i]
+            KM.add(
+                mt,
+                i,
+                j,
+                n_rec,
+                ss,
+                fin,
+                traj,
+                m_v,
+                m_w,
+                d_v,
+                d_w,
+                s,
+                tau_r,
+                tau_l,
+                u_r,
+                u_l,
+                x_e,
+                y_e,
+                th_e,
+                demand,
+            )
+        if k == n_steps:
+            break
+        # 4. advance
+        p[KP.P_TA_R, i] = u_r
+        p[KP.P_TA_L, i] = u_l
+        d_v = f1_v = f2_v = d_w = f1_w = f2_w = 0.0
+        if shared:
+            kk = k - b0
+            if on_v:
+                d_v = tab[sv, kk, 0]
+                f1_v = tab[sv, kk, 1]
+                f2_v = tab[sv, kk, 2]
+            if on_w:
+                d_w = tab[sw, kk, 0]
+                f1_w = tab[sw, kk, 1]
+                f2_w = tab[sw, kk, 2]
+        else:  # the disturbance at the step's end, as KP.step evaluates it
+            t1 = (k + 1) * dt
+            if on_v:
+                d_v, f1_v, f2_v = KP.disturbance(sv, t1, sines, n_sin, polys, n_poly)
+            if on_w:
+                d_w, f1_w, f2_w = KP.disturbance(sw, t1, sines, n_sin, polys, n_poly)
+        if not KP.step_with(
+            p,
+            q,
+            i,
+            k,
+            dt,
+            u_r,
+            u_l,
+            on_v,
+            d_v,
+            f1_v,
+            f2_v,
+            on_w,
+            d_w,
+            f1_w,
+            f2_w,
+            ev_step,
+            ev_inv,
+        ):
+            status[i] = k + 1
+            fail[0, i] = FAIL_ENVELOPE
+            fail[1, i] = p[KP.P_V, i]
+            fail[2, i] = p[KP.P_W, i]
+            break
