@@ -16,7 +16,7 @@ import pytest
 from wmr import batch, loop
 from wmr.bench import startup
 from wmr.control.paper_controller import make_controller
-from wmr.errors import DivergedError
+from wmr.errors import ConfigError, DivergedError
 from wmr.kernel import jit, pack
 from wmr.kernel import loop as KL
 from wmr.plants import make_plant
@@ -164,3 +164,20 @@ def test_a_new_process_loads_the_compiled_kernels_from_the_cache():
         ).stdout.split()
     run_hits, run_misses, reset_hits, reset_misses = map(int, out)
     assert (run_hits, run_misses, reset_hits, reset_misses) == (1, 0, 1, 0)
+
+
+def test_compiled_false_runs_the_python_loop_with_the_same_trace(monkeypatch):
+    """``loop.run(..., compiled=False)`` (the benchmarks' like-for-like switch) takes the
+    Python loop, whose trace is the compiled one's bit for bit; anything but a bool is a
+    one-line ConfigError naming the argument."""
+    sc = presets.get("tuned-circle").with_duration(1.0)
+    fast = loop.run(sc, progress=False)
+
+    def refuse(*a, **k):
+        raise AssertionError("the compiled loop ran")
+
+    monkeypatch.setattr(loop, "_compiled_run", refuse)
+    slow = loop.run(sc, progress=False, compiled=False)
+    assert slow.names == fast.names and slow.equal(fast)
+    with pytest.raises(ConfigError, match=r"^compiled: expected True or False, got 'no'$"):
+        loop.run(sc, compiled="no")

@@ -96,6 +96,7 @@ def run(
     controller=None,
     *,
     progress: bool | None = None,
+    compiled: bool = True,
     **plant_options,
 ) -> Trace:
     """Run ``scenario`` in closed loop on ``plant`` (a Plant, or ``"ideal"`` / ``"mujoco"``)
@@ -103,8 +104,13 @@ def run(
 
     The plant is reset at the start and closed at the end, also when it was passed in; a plant
     built for another scenario is refused. ``progress``: show a tqdm bar (default: only on a
-    terminal, for long runs). Raises DivergedError (with the partial trace) or PluginError.
+    terminal, for long runs). ``compiled``: False runs the Python loop (:func:`steps`) even
+    where the compiled one applies (the built-in controller on the ideal plant,
+    docs/compiled-loop.md), with the same trace bit for bit: for comparing the two paths, as
+    ``wmr bench`` does. Raises DivergedError (with the partial trace) or PluginError.
     """
+    if not isinstance(compiled, bool):
+        raise ConfigError(f"compiled: expected True or False, got {compiled!r}")
     if isinstance(plant, str):
         from wmr.plants import make_plant
 
@@ -114,7 +120,7 @@ def run(
             from wmr.control.paper_controller import make_controller
 
             controller = make_controller(scenario, scenario.nominal.of(plant.robot))
-        if _compiled(scenario, plant, controller):
+        if compiled and _compiled(scenario, plant, controller):
             return _compiled_run(scenario, plant, controller, progress)
         core = steps(scenario, plant, controller, progress=progress)
         try:

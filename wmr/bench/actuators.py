@@ -10,6 +10,9 @@ and, on the ideal plant, the exact step with back-EMF damping
 (:class:`wmr.plants.damped.DampedChannel`) against the undamped one; on MuJoCo the native
 ``dcmotor`` against the ``motor``. Each plant is built once (compiling is not a control step);
 the two actuators are timed interleaved, best of ``repeat``, so that both see the same load.
+Both run the Python loop (``loop.run(..., compiled=False)``): the DC motor has no compiled
+path, so on the ideal plant the torque source's compiled run (the ``ideal`` section) would
+compare two loops, not two actuators.
 """
 
 from __future__ import annotations
@@ -40,7 +43,7 @@ def bench_actuators(repeat: int) -> dict:
         for _ in range(repeat):  # interleaved: the same machine load for both
             for k, sc in scenarios.items():
                 t0 = time.perf_counter()
-                loop.run(sc, plants[k], progress=False)
+                loop.run(sc, plants[k], progress=False, compiled=False)
                 best[k] = min(best[k], time.perf_counter() - t0)
         steps = base.steps
         us = {k: 1e6 * t / steps for k, t in best.items()}

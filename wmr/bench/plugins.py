@@ -2,20 +2,24 @@
 path, on both plants, all measured in the same run (interleaved, best of N).
 
 * ``zero``: a controller that returns (0, 0): the loop and the plant alone (the floor);
-* ``paper``: the built-in :class:`wmr.control.paper_controller.PaperController` (closures, fused
-  observer step): the default path;
+* ``paper``: the built-in :class:`wmr.control.paper_controller.PaperController`, the default
+  path: on the ideal plant the compiled loop (docs/compiled-loop.md), on MuJoCo the Python
+  loop (closures, fused observer step);
+* ``paper_python``: the same on the Python loop (``loop.run(..., compiled=False)``), the path
+  the plug-ins take, so that its difference to ``zero`` is the controller's own cost;
 * ``wheel_pd``: a plug-in :class:`wmr.api.Controller` written in plain Python, a PD on the
   wheel speeds (the kind of class a user writes first);
 * ``paper_plugin_dob``: the paper's controller with :class:`PluginDOB`, the paper's DOB written
   as a plug-in observer (``observer.kind = "wmr.bench.plugins:PluginDOB"``, built through the
   registry, so wrapped in :class:`wmr.control.plugin_values.Checked`; no fused ``step``), beside
   ``paper_dob_eq22``, the built-in DOB on the same scenario (eq. 22 as written: the
-  saturation-aware variants exist for the built-in observers only): the same arithmetic, so the
-  difference is the plug-in path alone (tests/test_bench.py checks that both give the same run
-  bit for bit).
+  saturation-aware variants exist for the built-in observers only) on the Python loop: the same
+  arithmetic on the same path, so the difference is the plug-in observer alone
+  (tests/test_bench.py checks that both give the same run bit for bit).
 
-Reported per plant: microseconds per control step of each, and each controller's own cost
-(its time minus ``zero``'s).
+Reported per plant: microseconds per control step of each, each controller's own cost on the
+Python loop (its time minus ``zero``'s), and on the ideal plant the compiled loop's speed-up on
+the built-in controller (``paper_python`` over ``paper``).
 """
 
 from __future__ import annotations
@@ -108,24 +112,27 @@ def bench_plugins(repeat: int) -> dict:
     out = {}
     for kind in ("ideal", "mujoco"):
         plants = {"a": make_plant(kind, sc), "b": make_plant(kind, plug)}
-        cases = {
-            "zero": (sc, "a", Zero),
-            "paper": (sc, "a", lambda: None),
-            "wheel_pd": (sc, "a", WheelPD),
-            "paper_dob_eq22": (builtin, "b", lambda: None),
-            "paper_plugin_dob": (plug, "b", lambda: None),
+        cases = {  # name: (scenario, plant, controller factory, the compiled loop allowed)
+            "zero": (sc, "a", Zero, True),
+            "paper": (sc, "a", lambda: None, True),
+            "paper_python": (sc, "a", lambda: None, False),
+            "wheel_pd": (sc, "a", WheelPD, True),
+            "paper_dob_eq22": (builtin, "b", lambda: None, False),
+            "paper_plugin_dob": (plug, "b", lambda: None, True),
         }
         best = dict.fromkeys(cases, float("inf"))
         for _ in range(repeat):  # interleaved: every case sees the same machine load
-            for name, (s, p, make) in cases.items():
+            for name, (s, p, make, compiled) in cases.items():
                 ctrl = make()
                 t0 = time.perf_counter()
-                loop.run(s, plants[p], ctrl, progress=False)
+                loop.run(s, plants[p], ctrl, progress=False, compiled=compiled)
                 best[name] = min(best[name], (time.perf_counter() - t0) / s.steps)
         for name, sec in best.items():
             out[f"plugins_{kind}_{name}_us_per_step"] = sec * 1e6
-        for name in ("paper", "wheel_pd"):
-            out[f"plugins_{kind}_{name}_own_us_per_step"] = (best[name] - best["zero"]) * 1e6
+        for name, case in (("paper", "paper_python"), ("wheel_pd", "wheel_pd")):
+            out[f"plugins_{kind}_{name}_own_us_per_step"] = (best[case] - best["zero"]) * 1e6
+        if kind == "ideal":  # MuJoCo's built-in runs the Python loop either way
+            out["plugins_ideal_paper_compiled_speedup"] = best["paper_python"] / best["paper"]
         out[f"plugins_{kind}_plugin_observer_extra_us_per_step"] = (
             best["paper_plugin_dob"] - best["paper_dob_eq22"]
         ) * 1e6
