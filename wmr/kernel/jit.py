@@ -3,11 +3,11 @@
 * ``fastmath`` off: no reassociation, no contraction into FMA, NaN and inf kept, so every
   ``+ - * /`` is the one Python does on floats, in the same order (bit for bit);
 * ``math.sin``, ``cos``, ``atan``, ``atan2``, ``exp`` are the C library's, as Python's ``math``
-  (checked on this machine: docs/compiled-loop.md; ``math.hypot`` is not, so no kernel uses it);
-* ``cache=True``: the machine code is written beside the source (``__pycache__``) or, for a
-  read-only install, in numba's user-wide cache (``~/.cache/numba``), or where
-  ``NUMBA_CACHE_DIR`` says. Numba keys a cached function on its own file only, not on the
-  files it calls, so :data:`CACHE_TAG` (a hash of every kernel source) is part of the
+  (the kernel tests hold its results bit for bit; ``math.hypot`` is not, so no kernel uses it);
+* ``cache=True``: the machine code is written to :data:`CACHE_DIR`, where ``NUMBA_CACHE_DIR``
+  says or else under the user's cache (``~/.cache/wmr/numba-<tag>``), never beside the source,
+  so a read-only install caches too. Numba keys a cached function on its own file only, not
+  on the files it calls, so :data:`CACHE_TAG` (a hash of every kernel source) is part of the
   directory when wmr chooses it: an edited kernel never runs a stale caller.
 """
 
