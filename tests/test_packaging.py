@@ -58,9 +58,10 @@ def _copy_source(dest: Path) -> Path:
 
 
 #: The wheel's first run of the compiled loop (the ideal plant's) compiles its kernels: numba
-#: caches them by the source's location, so the wheel's copy cannot use the checkout's. That took
-#: 70 s of one core on the idle 2-core development machine and about twice that with the rest of
-#: the suite beside it (docs/compiled-loop.md); 600 s leaves room for a slower machine.
+#: caches them by the source's location, so the wheel's copy cannot use the checkout's. A cold
+#: first run took about 40 s on the idle 2-core development machine (wmr bench's
+#: startup_cold_run_s, docs/compiled-loop.md), more with the rest of the suite beside it; 600 s
+#: leaves room for a slower, busier machine.
 COMPILE_TIMEOUT = 600
 
 
