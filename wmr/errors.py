@@ -8,6 +8,9 @@ partial trace, and the CLI exits with :data:`EXIT_DIVERGED`.
 
 from __future__ import annotations
 
+#: The command's name, which starts every line it prints (``wmr: error: ...``, ``wmr: note``).
+PROG = "wmr"
+
 #: Exit status of the ``wmr`` command: success, bad input, a diverged run, interrupted (SIGINT).
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2

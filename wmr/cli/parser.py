@@ -5,9 +5,7 @@ from __future__ import annotations
 import argparse
 
 from wmr import __version__
-from wmr.errors import one_line
-
-PROG = "wmr"
+from wmr.errors import PROG, one_line
 
 
 class Parser(argparse.ArgumentParser):

@@ -17,7 +17,7 @@ import argparse
 import sys
 import time
 
-from wmr.errors import ConfigError
+from wmr.errors import PROG, ConfigError
 from wmr.sweep import executors
 
 DEFAULT_OUT = "results/evaluate"
@@ -94,7 +94,6 @@ def _header(suite, tasks, plants, contestants, scale) -> dict:
 def cmd_evaluate(args) -> int:
     """``wmr evaluate`` (module docstring)."""
     from wmr.cli.inputs import _parse_plants, output_dir
-    from wmr.cli.parser import PROG
     from wmr.evaluate import contestants as C
     from wmr.evaluate import suite as S
     from wmr.evaluate.runner import evaluate, plan

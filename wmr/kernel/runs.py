@@ -17,6 +17,9 @@ from wmr.kernel.plant import N_P
 
 #: Samples x runs of the pre-drawn noise of one call (per channel), as the batch drew it.
 NOISE_ELEMENTS = 1 << 21
+#: Control steps of noise drawn per call at most. The values do not depend on it: each run's
+#: generator fills its block in sequence, as the single run draws its chunks.
+NOISE_STEPS = 250
 
 
 class IdealRuns:
@@ -62,11 +65,9 @@ class IdealRuns:
         self.rec_row[list(self.keep)] = np.arange(len(self.keep))
         self.rec = np.zeros((max(len(self.keep), 1), len(self.names), self.n_rec))
         if self.noisy:
-            from wmr.loop import _CHUNK
-
             self.gens = [np.random.default_rng(sc.noise.seed) for sc in scenarios]
             self.std = [np.array([sc.noise.v, sc.noise.omega]) for sc in scenarios]
-            kb = noise_chunk or max(1, min(_CHUNK, NOISE_ELEMENTS // n))
+            kb = noise_chunk or max(1, min(NOISE_STEPS, NOISE_ELEMENTS // n))
             self.noise = np.empty((n, kb, 2))
         else:
             self.noise = np.zeros((1, 1, 2))
