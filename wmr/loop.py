@@ -136,17 +136,19 @@ _LAWS = ("make_paper_law.", "make_kanayama_law.")  # the built-in laws' closures
 
 
 def _compiled(sc: Scenario, plant: Plant, controller) -> bool:
-    """Whether the run goes through the compiled loop (:mod:`wmr.kernel`): the built-in
-    controller of a kernel structure on the ideal plant with a torque source, no sensors, no
-    actuator delay, a velocity or circle reference (the rest: :func:`steps`)."""
+    """Whether the run goes through a compiled loop (:mod:`wmr.kernel`): the built-in
+    controller of a kernel structure with a torque source, no sensors, no actuator delay, a
+    velocity or circle reference, on the ideal plant or on MuJoCo (not filmed; its library
+    found); the rest: :func:`steps`."""
     from wmr.control.observers import OBSERVERS
     from wmr.kernel.pack import compiled
     from wmr.plants.ideal import IdealPlant
 
+    if type(plant) is not IdealPlant and not _mujoco_compiled(plant):
+        return False
     return (
         is_builtin(controller)
         and "reset" not in vars(controller)  # a patched instance: its own methods run
-        and type(plant) is IdealPlant
         and plant.actuator.kind == "torque"
         and compiled(sc)
         and not sc.sensors.active
@@ -161,18 +163,23 @@ def _compiled(sc: Scenario, plant: Plant, controller) -> bool:
     )
 
 
+def _mujoco_compiled(plant: Plant) -> bool:
+    """A MuJoCo plant the compiled loop steps: the plain plant class, not filmed."""
+    plants = sys.modules.get("wmr.plants.mujoco")  # never imported: not a MuJoCo plant
+    if plants is None or type(plant) is not plants.MujocoPlant or plant.frame_callback:
+        return False
+    from wmr.kernel.mujoco_runs import available
+
+    return available()
+
+
 def _compiled_run(sc: Scenario, plant: Plant, controller, progress) -> Trace:
     """:func:`run` through the compiled loop, a batch of one (:class:`wmr.kernel.runs.
-    IdealRuns`): the trace, DivergedError (with the partial trace) as :func:`steps` gives."""
-    from wmr.kernel.loop import FAIL_TORQUE
-    from wmr.kernel.runs import IdealRuns
-    from wmr.plants.base import envelope_cause
-    from wmr.plants.ideal import SPEED_ENVELOPE, YAW_RATE_ENVELOPE
-
+    IdealRuns` or :class:`wmr.kernel.mujoco_runs.MujocoRuns`): the trace, DivergedError (with
+    the partial trace) as :func:`steps` gives."""
     plant.check_scenario(sc)
-    n, every, dt = sc.steps, sc.record_every, sc.control_dt
+    n, every = sc.steps, sc.record_every
     robot = sc.nominal.of(plant.robot)
-    runs = IdealRuns([sc], [plant.robot], [robot], keep=(0,), noise_chunk=_CHUNK)
     pose = initial_pose(sc)
     try:
         plant.reset(pose, sc.initial.v, sc.initial.omega)
@@ -180,9 +187,20 @@ def _compiled_run(sc: Scenario, plant: Plant, controller, progress) -> Trace:
         raise ConfigError(
             f"initial: the {plant.name} plant cannot start there: {exc.cause}"
         ) from None
-    runs.reset(np.array(pose, dtype=float).reshape(3, 1), [[sc.initial.v], [sc.initial.omega]])
+    if plant.name == "mujoco":
+        from wmr.kernel.mujoco_runs import MujocoRuns
+
+        runs = MujocoRuns([sc], [plant], [robot], keep=(0,), noise_chunk=_CHUNK, nthread=1)
+        runs.adopt(0)  # the plant just reset
+        chunk = _CHUNK  # MuJoCo's warnings polled as often as the Python loop polls them
+    else:
+        from wmr.kernel.runs import IdealRuns
+
+        runs = IdealRuns([sc], [plant.robot], [robot], keep=(0,), noise_chunk=_CHUNK)
+        runs.reset(np.array(pose, dtype=float).reshape(3, 1), [[sc.initial.v], [sc.initial.omega]])
+        chunk = 50 * _CHUNK
     bar = _progress(n, progress, f"{sc.name} [{plant.name}]")
-    for k0, k1 in runs.chunks(50 * _CHUNK):
+    for k0, k1 in runs.chunks(chunk):
         runs.advance(k0, k1)
         if bar is not None:
             bar.update(min(n, k1) - bar.n)
@@ -190,23 +208,14 @@ def _compiled_run(sc: Scenario, plant: Plant, controller, progress) -> Trace:
             break
     if bar is not None:
         bar.close()
-    arrays = runs.signals(0)
-    lo, hi = plant.actuator.torque_range(0.0)
-    k = int(runs.status[0])
-    if k >= 0:
-        what, a, b = runs.fail[:, 0].tolist()
-        if what == FAIL_TORQUE:
-            exc = DivergedError(
-                k * dt, k, f"non-finite wheel torque ({a!r}, {b!r}) from the controller"
-            )
-            j = (k - 1) // every
-        else:
-            cause = envelope_cause(a, b, SPEED_ENVELOPE, YAW_RATE_ENVELOPE)
-            exc = DivergedError(k * dt, k, cause)
-            j = (k - 1) // every
+    arrays = dict(runs.signals(0))
+    for name in plant.extra_signals:  # what the plant derives after the run (MuJoCo's slip)
+        arrays.setdefault(name, np.zeros(n // every + 1))
+    if runs.status[0] >= 0:
+        exc, j = runs.error(0)
         exc.trace = partial(sc, plant, controller, arrays, j)
         raise exc
-    finalize(plant, arrays, n // every + 1, robot, (lo, hi), sc)
+    finalize(plant, arrays, n // every + 1, robot, plant.actuator.torque_range(0.0), sc)
     return Trace(arrays, metadata(sc, plant, controller, n))
 
 

@@ -22,12 +22,12 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
 from wmr import _validate as V
 from wmr.batch.aware import make_batch_controller
-from wmr.batch.control import vectorizable
 from wmr.batch.fallback import run_one
 from wmr.batch.measure import (
     BatchMeasurement,
@@ -105,15 +105,8 @@ def run(
         )
         if plant == "ideal" and simple and compiled(sc0):  # the compiled loop (wmr.kernel)
             result = _compiled_ideal(scenarios, keep, report)
-        elif (
-            plant == "mujoco"
-            and vectorizable(sc0)
-            and sc0.actuator.kind == "torque"
-            and not sc0.sensors.active
-            and not sc0.actuator.delay
-            and (sc0.mode == "velocity" or not sc0.reference.varying)
-        ):
-            result = _vectorized(scenarios, plant, keep, nthread, report)
+        elif plant == "mujoco" and simple and compiled(sc0) and _mujoco_available():
+            result = _compiled_mujoco(scenarios, keep, nthread, report)
         else:
             result = _per_run(scenarios, plant, keep, report)
     finally:
@@ -157,18 +150,92 @@ def _compiled_ideal(scenarios, keep, report) -> BatchResult:
     IdealRuns`): stepped a chunk of :data:`_CHUNK` steps at a time (progress in between), the
     diverged runs then rerun alone."""
     from wmr.batch.ideal import refused_payloads
-    from wmr.kernel.pack import controller_metadata
     from wmr.kernel.runs import IdealRuns
     from wmr.loop import initial_pose
 
-    sc0 = scenarios[0]
-    n, steps = len(scenarios), sc0.steps
     plant = _make_plant_robots(scenarios)
     nominal = [sc.nominal.of(r) for sc, r in zip(scenarios, plant, strict=True)]
     runs = IdealRuns(scenarios, plant, nominal, keep)
     poses = np.array([initial_pose(sc) for sc in scenarios], dtype=float).T
     vel = np.array([[sc.initial.v for sc in scenarios], [sc.initial.omega for sc in scenarios]])
     runs.reset(poses, vel, refused_payloads(scenarios, [r.m_v for r in plant]))
+    _step_chunks(runs, report)
+    return _results(scenarios, runs, "ideal", keep, plant, nominal, lambda i: {"plant": "ideal"})
+
+
+def _mujoco_available() -> bool:
+    from wmr.kernel.mujoco_runs import available
+
+    return available()
+
+
+def _compiled_mujoco(scenarios, keep, nthread, report) -> BatchResult:
+    """The runs on MuJoCo through the compiled loop (:class:`wmr.kernel.mujoco_runs.
+    MujocoRuns`): each run its own plant, built from its robot's model
+    (:func:`_mujoco_plants`), the runs on ``nthread`` of numba's threads, the diverged runs
+    then rerun alone."""
+    from wmr.kernel.mujoco_runs import MujocoRuns
+    from wmr.loop import initial_pose
+
+    plants, refused = _mujoco_plants(scenarios)
+    robots = [p.robot for p in plants]
+    nominal = [sc.nominal.of(r) for sc, r in zip(scenarios, robots, strict=True)]
+    runs = MujocoRuns(scenarios, plants, nominal, keep, nthread=nthread)
+    poses = np.array([initial_pose(sc) for sc in scenarios], dtype=float).T
+    vel = np.array([[sc.initial.v for sc in scenarios], [sc.initial.omega for sc in scenarios]])
+    runs.reset(poses, vel)
+    runs.status[refused] = 0
+    _step_chunks(runs, report)
+    enc = {i: (p._half_r, p._r_over_2R) for i, p in enumerate(plants)}
+    return _results(
+        scenarios, runs, "mujoco", keep, robots, nominal, lambda i: plants[i].metadata(), enc
+    )
+
+
+def _mujoco_plants(scenarios):
+    """Each run's :class:`~wmr.plants.mujoco.MujocoPlant` on a copy of its robot's model (the
+    scene of the first run without its drawn path, which never collides; a robot differing
+    from the first only in patched fields patched: :class:`wmr.batch.robots.RobotModels`),
+    and the runs whose payload events their plant refuses (those get a plant without them and
+    are rerun alone, for the single run's error)."""
+    import copy
+
+    from wmr.batch.robots import RobotModels
+    from wmr.errors import ConfigError
+    from wmr.plants.mujoco import MujocoPlant
+    from wmr.plants.scene import arena_for, scene_for
+
+    sc0 = scenarios[0]
+    arena = replace(arena_for(sc0), path=None)
+    models = RobotModels(lambda spec: scene_for(replace(sc0, robot=spec), arena=arena), sc0.robot)
+    templates: dict = {}
+    plants, refused = [], []
+    for i, sc in enumerate(scenarios):
+        v = models.variant(sc.robot)
+        template = templates.get(id(v))
+        if template is None:
+            template = copy.copy(v.model if v.model is not None else models.base)
+            for field, values in v.fields.items():
+                target = template.opt if field.startswith("opt.") else template
+                name = field[4:] if field.startswith("opt.") else field
+                if isinstance(getattr(target, name), np.ndarray):
+                    getattr(target, name)[...] = values
+                else:
+                    setattr(target, name, values.item())
+            templates[id(v)] = template
+        args = (copy.copy(template), sc.control_dt, sc.disturbances)
+        opts = dict(velocity_source=sc.mujoco.velocity_source, actuator=sc.actuator)
+        try:
+            plants.append(MujocoPlant(*args, events=sc.events, **opts))
+        except ConfigError:  # its payload events: the single run says so
+            plants.append(MujocoPlant(*args, **opts))
+            refused.append(i)
+    return plants, np.array(refused, dtype=np.int64)
+
+
+def _step_chunks(runs, report) -> None:
+    """Step ``runs`` to their end, :data:`_CHUNK` steps at a time (progress in between)."""
+    n, steps = runs.n, runs.steps
     sub = runs.noise_block or _CHUNK
     for chunk in range(0, steps + 1, _CHUNK):
         for k0 in range(chunk, min(steps + 1, chunk + _CHUNK), sub):
@@ -177,16 +244,24 @@ def _compiled_ideal(scenarios, keep, report) -> BatchResult:
             break
         if report is not None:
             report(n * min(steps, chunk + _CHUNK), n * steps)
+
+
+def _results(scenarios, runs, plant, keep, robots, nominal, plant_meta, encoders=None):
+    """The batch's result from the compiled ``runs``: the failed runs rerun alone (their
+    single run's DivergedError line, partial trace and its metrics), the kept runs' traces."""
+    from wmr.kernel.pack import controller_metadata
+
     status, error, metric_list, traces = [], [], [], {}
     lean = runs.all_metrics()  # every run's, at once (the kept and the failed runs': below)
     for i, sc in enumerate(scenarios):
         if runs.status[i] >= 0:  # rerun alone: the single run's DivergedError and partial trace
-            s, e, mt, tr = run_one(sc, "ideal", i in keep)
+            s, e, mt, tr = run_one(sc, plant, i in keep)
         else:
             s, e, tr = "completed", None, None
             if i in keep:
-                meta = _meta(sc, plant[i], controller_metadata(sc), {"plant": "ideal"})
-                tr = assemble(runs.signals(i), nominal[i], meta)
+                meta = _meta(sc, robots[i], controller_metadata(sc), plant_meta(i))
+                enc = None if encoders is None else encoders[i]
+                tr = assemble(runs.signals(i), nominal[i], meta, enc)
                 mt = trace_metrics(tr)
             else:
                 mt = lean[i]
@@ -195,7 +270,7 @@ def _compiled_ideal(scenarios, keep, report) -> BatchResult:
         metric_list.append(mt)
         if tr is not None:
             traces[i] = tr
-    return BatchResult(scenarios, status, error, metric_list, traces, "ideal", "vectorized")
+    return BatchResult(scenarios, status, error, metric_list, traces, plant, "vectorized")
 
 
 def _make_plant_robots(scenarios):

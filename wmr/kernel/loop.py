@@ -26,8 +26,8 @@ from numba import prange
 from wmr.kernel import metrics as KM
 from wmr.kernel import plant as KP
 from wmr.kernel.controller import control
-from wmr.kernel.geometry import arc_step, pose_error
 from wmr.kernel.jit import njit
+from wmr.kernel.step import record, reference
 
 FAIL_TORQUE = 1.0  # a non-finite wheel torque from the controller
 FAIL_ENVELOPE = 2.0  # the plant's state left its envelope
@@ -350,19 +350,7 @@ def _run_one(
         x = p[KP.P_X, i]
         y = p[KP.P_Y, i]
         th = p[KP.P_TH, i]
-        x_r = y_r = th_r = x_e = y_e = th_e = 0.0
-        if traj:
-            v_r = ref[3, i]
-            w_r = ref[4, i]
-            x_r, y_r, th_r = arc_step(ref[0, i], ref[1, i], ref[2, i], v_r * t, w_r * t)
-            x_e, y_e, th_e = pose_error(x, y, th, x_r, y_r, th_r)
-            m1, m2, m3, m4, m5 = x_e, y_e, th_e, v_r, w_r
-        else:
-            m3 = ref[2, i]
-            m4 = ref[3, i]
-            m1 = ref[0, i] + m3 * t
-            m2 = ref[1, i] + m4 * t
-            m5 = 0.0
+        m1, m2, m3, m4, m5, x_r, y_r, th_r, x_e, y_e, th_e = reference(traj, ref, i, t, x, y, th)
         # 2. compute
         tau_r, tau_l = control(
             obs,
@@ -397,31 +385,33 @@ def _run_one(
             d_v = p[KP.P_DV, i]
             d_w = p[KP.P_DW, i]
             if r >= 0:
-                out = rec[r]
-                out[0, j] = t
-                out[1, j] = x
-                out[2, j] = y
-                out[3, j] = th
-                out[4, j] = p[KP.P_V, i]
-                out[5, j] = p[KP.P_W, i]
-                out[6, j] = tau_r
-                out[7, j] = tau_l
-                out[8, j] = u_r
-                out[9, j] = u_l
-                out[10, j] = d_v
-                out[11, j] = d_w
-                if traj:
-                    out[12, j] = x_r
-                    out[13, j] = y_r
-                    out[14, j] = th_r
-                    out[15, j] = x_e
-                    out[16, j] = y_e
-                    out[17, j] = th_e
-                if noisy:
-                    out[base_noise, j] = v
-                    out[base_noise + 1, j] = w
-                for row in range(n_ctrl):
-                    out[base_ctrl + row, j] = s[row, i]
+                record(
+                    rec[r],
+                    j,
+                    t,
+                    x,
+                    y,
+                    th,
+                    p[KP.P_V, i],
+                    p[KP.P_W, i],
+                    tau_r,
+                    tau_l,
+                    u_r,
+                    u_l,
+                    d_v,
+                    d_w,
+                    traj,
+                    (x_r, y_r, th_r),
+                    (x_e, y_e, th_e),
+                    noisy,
+                    v,
+                    w,
+                    base_noise,
+                    base_ctrl,
+                    n_ctrl,
+                    s,
+                    i,
+                )
             KM.add(
                 mt,
                 i,

@@ -1,19 +1,24 @@
-"""N runs of one structure on the ideal plant through the compiled loop: their arrays, the
-loop called over chunks of steps, and what came out (per run its status, samples, metrics).
+"""N runs of one structure through a compiled loop: their arrays, the loop called over chunks
+of steps, and what came out (per run its status, samples, metrics).
 
 The single loop (:mod:`wmr.loop`, N = 1) and the batch (:mod:`wmr.batch.driver`) both drive
-the runs through :class:`IdealRuns`: one implementation of the per-step path."""
+the runs through :class:`IdealRuns` on the ideal plant and
+:class:`wmr.kernel.mujoco_runs.MujocoRuns` on MuJoCo: one implementation of the per-step
+path."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from wmr.analysis.metrics import windows
+from wmr.errors import DivergedError
 from wmr.kernel import loop as KL
 from wmr.kernel import metrics as KM
 from wmr.kernel import pack
 from wmr.kernel.controller import N_S
 from wmr.kernel.plant import N_P
+from wmr.plants.base import envelope_cause
+from wmr.plants.ideal import SPEED_ENVELOPE, YAW_RATE_ENVELOPE
 
 #: Samples x runs of the pre-drawn noise of one call (per channel), as the batch drew it.
 NOISE_ELEMENTS = 1 << 21
@@ -22,16 +27,27 @@ NOISE_ELEMENTS = 1 << 21
 NOISE_STEPS = 250
 
 
-class IdealRuns:
-    """The runs ``scenarios`` (one structure, :func:`wmr.kernel.pack.compiled`) on ideal
-    plants of the true ``robots``, their controllers believing ``nominal``; the samples of the
-    runs ``keep`` are recorded, every run's metrics accumulated.
+class Runs:
+    """What the compiled loops share for the runs ``scenarios`` (one structure,
+    :func:`wmr.kernel.pack.compiled`), their controllers believing ``nominal``: the
+    controller's arrays, the references, the disturbance tables, the pre-drawn noise, the
+    recorded samples of the runs ``keep`` (the kernel's signals, then ``extra`` rows), every
+    run's online metrics (``n_metrics`` rows), the status.
 
     Attributes: ``status`` (per run -1 while alive, else the step it failed at), ``fail``
-    (what failed: :data:`wmr.kernel.loop.FAIL_TORQUE` or ``FAIL_ENVELOPE`` and two values),
-    ``names`` (the recorded signals), ``rec`` (``(kept runs, signals, samples)``)."""
+    (what failed, and ``n_fail - 1`` values), ``names`` (the recorded signals), ``rec``
+    (``(kept runs, signals, samples)``)."""
 
-    def __init__(self, scenarios, robots, nominal, keep=(), noise_chunk: int | None = None):
+    def __init__(
+        self,
+        scenarios,
+        nominal,
+        keep=(),
+        noise_chunk: int | None = None,
+        extra=(),
+        n_metrics: int = KM.N_M,
+        n_fail: int = 3,
+    ):
         sc0 = scenarios[0]
         n = self.n = len(scenarios)
         self.scenarios = scenarios
@@ -44,22 +60,15 @@ class IdealRuns:
         self.demand = sc0.controller.aware
         self.codes = pack.structure_codes(sc0)
         self.c = pack.controller_params(scenarios, nominal)
-        self.q = pack.plant_params(scenarios, robots)
         self.ref = pack.references(scenarios)
         self.tables = pack.signal_tables(scenarios)
-        #: steps per block of the disturbance evaluated once per table row and step (0: per
-        #: run; :func:`wmr.kernel.loop.table_block`)
-        self.block = KL.table_block(n, len(self.tables[2]))
-        self.ev_step, self.ev_inv = pack.events(scenarios, robots, self.dt)
-        self.m_v = [r.m_v for r in robots]  # the true robots' [kg]: 1 / m_v at reset
         self.m_nom = np.array([[r.m_v for r in nominal], [r.m_w for r in nominal]])
         self.s = np.zeros((N_S, n))
-        self.p = np.zeros((N_P, n))
-        self.mt = np.zeros((KM.N_M, n))
+        self.mt = np.zeros((n_metrics, n))
         self.ss, self.fin = windows(self.n_rec)
         self.status = np.full(n, -1, dtype=np.int64)
-        self.fail = np.zeros((3, n))
-        self.names = pack.signal_names(sc0)
+        self.fail = np.zeros((n_fail, n))
+        self.names = pack.signal_names(sc0) + tuple(extra)
         self.keep = tuple(keep)
         self.rec_row = np.full(n, -1, dtype=np.int64)
         self.rec_row[list(self.keep)] = np.arange(len(self.keep))
@@ -71,13 +80,63 @@ class IdealRuns:
             self.noise = np.empty((n, kb, 2))
         else:
             self.noise = np.zeros((1, 1, 2))
-        self.lo = self.q[4]
-        self.hi = self.q[5]
 
     @property
     def noise_block(self) -> int:
         """Control steps per call of the loop with pre-drawn noise (0: no noise)."""
         return self.noise.shape[1] if self.noisy else 0
+
+    def _draw(self, k0: int, k1: int) -> None:
+        """Each live run's noise of steps ``k0 .. k1 - 1`` from its own generator, drawn as its
+        single run draws it (``standard_normal * std``, ``(v, omega)`` per step)."""
+        m = k1 - k0
+        for i, (g, std) in enumerate(zip(self.gens, self.std, strict=True)):
+            if self.status[i] < 0:
+                d = self.noise[i, :m]
+                g.standard_normal(out=d)
+                np.multiply(d, std, out=d)
+
+    def chunks(self, size: int):
+        """``(k0, k1)`` of the calls that step the runs to their end, ``size`` steps each (or
+        the noise block)."""
+        size = min(size, self.noise_block) if self.noisy else size
+        for k0 in range(0, self.steps + 1, size):
+            yield k0, min(self.steps + 1, k0 + size)
+
+    def metrics(self, i: int) -> dict:
+        """Run ``i``'s metrics (:func:`wmr.analysis.metrics.compute`'s names)."""
+        return KM.result(
+            self.mt, i, self.n_rec, self.ss, self.traj, self.demand, self.lo[i], self.hi[i]
+        )
+
+    def all_metrics(self) -> list[dict]:
+        """Every run's :meth:`metrics` at once, its finite values only
+        (:func:`wmr.kernel.metrics.results`)."""
+        return KM.results(self.mt, self.n_rec, self.ss, self.traj, self.demand, self.lo, self.hi)
+
+    def signals(self, i: int) -> dict:
+        """Kept run ``i``'s recorded signals (views), by name, in recording order."""
+        rows = self.rec[self.rec_row[i]]
+        return {name: rows[k] for k, name in enumerate(self.names)}
+
+
+class IdealRuns(Runs):
+    """The runs ``scenarios`` (one structure, :func:`wmr.kernel.pack.compiled`) on ideal
+    plants of the true ``robots``, their controllers believing ``nominal``; the samples of the
+    runs ``keep`` are recorded, every run's metrics accumulated (:class:`Runs`; ``fail``:
+    :data:`wmr.kernel.loop.FAIL_TORQUE` or ``FAIL_ENVELOPE`` and two values)."""
+
+    def __init__(self, scenarios, robots, nominal, keep=(), noise_chunk: int | None = None):
+        super().__init__(scenarios, nominal, keep, noise_chunk)
+        self.q = pack.plant_params(scenarios, robots)
+        #: steps per block of the disturbance evaluated once per table row and step (0: per
+        #: run; :func:`wmr.kernel.loop.table_block`)
+        self.block = KL.table_block(self.n, len(self.tables[2]))
+        self.ev_step, self.ev_inv = pack.events(scenarios, robots, self.dt)
+        self.m_v = [r.m_v for r in robots]  # the true robots' [kg]: 1 / m_v at reset
+        self.p = np.zeros((N_P, self.n))
+        self.lo = self.q[4]
+        self.hi = self.q[5]
 
     def reset(self, poses, velocities, dead=None) -> None:
         """Every run at ``poses`` (3 x N) moving at ``velocities`` (2 x N); runs ``dead`` (a
@@ -100,16 +159,6 @@ class IdealRuns:
         )
         if dead is not None:
             self.status[dead] = 0
-
-    def _draw(self, k0: int, k1: int) -> None:
-        """Each live run's noise of steps ``k0 .. k1 - 1`` from its own generator, drawn as its
-        single run draws it (``standard_normal * std``, ``(v, omega)`` per step)."""
-        m = k1 - k0
-        for i, (g, std) in enumerate(zip(self.gens, self.std, strict=True)):
-            if self.status[i] < 0:
-                d = self.noise[i, :m]
-                g.standard_normal(out=d)
-                np.multiply(d, std, out=d)
 
     def advance(self, k0: int, k1: int) -> None:
         """Control steps ``k0 .. k1 - 1`` of every live run (with noise: ``k1 - k0`` at most
@@ -155,25 +204,13 @@ class IdealRuns:
             self.fail,
         )
 
-    def chunks(self, size: int):
-        """``(k0, k1)`` of the calls that step the runs to their end, ``size`` steps each (or
-        the noise block)."""
-        size = min(size, self.noise_block) if self.noisy else size
-        for k0 in range(0, self.steps + 1, size):
-            yield k0, min(self.steps + 1, k0 + size)
-
-    def metrics(self, i: int) -> dict:
-        """Run ``i``'s metrics (:func:`wmr.analysis.metrics.compute`'s names)."""
-        return KM.result(
-            self.mt, i, self.n_rec, self.ss, self.traj, self.demand, self.lo[i], self.hi[i]
-        )
-
-    def all_metrics(self) -> list[dict]:
-        """Every run's :meth:`metrics` at once, its finite values only
-        (:func:`wmr.kernel.metrics.results`)."""
-        return KM.results(self.mt, self.n_rec, self.ss, self.traj, self.demand, self.lo, self.hi)
-
-    def signals(self, i: int) -> dict:
-        """Kept run ``i``'s recorded signals (views), by name, in recording order."""
-        rows = self.rec[self.rec_row[i]]
-        return {name: rows[k] for k, name in enumerate(self.names)}
+    def error(self, i: int) -> tuple[DivergedError, int]:
+        """Failed run ``i``'s DivergedError (the single loop's) and its last recorded
+        sample's index."""
+        k = int(self.status[i])
+        what, a, b = self.fail[:, i].tolist()
+        if what == KL.FAIL_TORQUE:
+            cause = f"non-finite wheel torque ({a!r}, {b!r}) from the controller"
+        else:
+            cause = envelope_cause(a, b, SPEED_ENVELOPE, YAW_RATE_ENVELOPE)
+        return DivergedError(k * self.dt, k, cause), (k - 1) // self.every

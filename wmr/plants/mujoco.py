@@ -63,6 +63,14 @@ _WARNINGS = [
 ]
 
 
+def input_cause(u_r: float, u_l: float) -> str:
+    """Why actuator inputs MuJoCo would zero end the run (the compiled loop says it too)."""
+    return (
+        f"actuator input ({u_r:.4g}, {u_l:.4g}) beyond MuJoCo's "
+        f"{mujoco.mjMAXVAL:g} (the commanded torque or voltage)"
+    )
+
+
 def _is_torque_motor(m: mujoco.MjModel, a: int) -> bool:
     """Whether actuator ``a`` of ``m`` applies its ctrl as the joint torque: MuJoCo's ``motor``
     (a fixed unit gain, no bias, no activation dynamics, gear 1 on the joint)."""
@@ -322,10 +330,7 @@ class MujocoPlant(Plant):
         m, d = self.model, self.data
         if not (u_r * u_r <= _U2 and u_l * u_l <= _U2):
             # MuJoCo would zero such a control (mjWARN_BADCTRL) and carry on: not what was asked
-            raise self.diverged(
-                f"actuator input ({u_r:.4g}, {u_l:.4g}) beyond MuJoCo's "
-                f"{mujoco.mjMAXVAL:g} (the commanded torque or voltage)"
-            )
+            raise self.diverged(input_cause(u_r, u_l))
         ctrl = self._ctrl
         ctrl[self._act_r] = u_r
         ctrl[self._act_l] = u_l

@@ -1,0 +1,523 @@
+"""The closed loop on MuJoCo, compiled: control steps of every live run, each run its own
+``mjModel`` / ``mjData`` stepped through MuJoCo's C functions (:mod:`wmr.kernel.mjc`), runs
+in parallel on numba's threads (independent simulations: the order changes nothing).
+
+Per control step the protocol of :mod:`wmr.loop` with the built-in controller (as in
+:mod:`wmr.kernel.loop`), and for the plant :class:`wmr.plants.mujoco.MujocoPlant`'s own
+operations in its order: payload events due -> the ``mjMAXVAL`` check of the inputs -> the
+two motors' ``ctrl`` -> ``mj_step2`` then ``mj_step1`` per substep, the disturbance's exact
+step mean written into ``xfrc_applied`` along the body axes between substeps and after the
+last -> the measurement from ``sensordata`` (the envelope first; the yaw unwrapped; ``v,
+omega`` from the velocimeter and gyro or from the wheel encoders). A run that fails is stopped
+at that step with what failed (``fail[0]``: :data:`FAIL_TORQUE`, :data:`FAIL_INPUT` with the
+two values, :data:`FAIL_ENVELOPE` with ``v, omega, q_x, q_y, z``); MuJoCo's warning counters
+are read by the caller between calls (:meth:`wmr.plants.mujoco.MujocoPlant.poll`).
+
+Recorded rows: :mod:`wmr.kernel.loop`'s, then the plant's raw readings
+(:attr:`~wmr.plants.mujoco.MujocoPlant.RAW_SIGNALS`); the online metrics add the two slip
+sums of squares (rows :data:`M_SLIP` of ``mt``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+from numba import prange
+
+from wmr.kernel import metrics as KM
+from wmr.kernel import plant as KP
+from wmr.kernel.controller import control
+from wmr.kernel.jit import njit
+from wmr.kernel.mjc import F_FORWARD, F_SETCONST, F_STEP1, F_STEP2, call, doubles
+from wmr.kernel.step import record, reference
+from wmr.plants.base import SPEED_ENVELOPE, YAW_RATE_ENVELOPE
+
+FAIL_TORQUE = 1.0  # a non-finite wheel torque from the controller
+FAIL_ENVELOPE = 2.0  # the state left the envelope
+FAIL_INPUT = 3.0  # an actuator input beyond MuJoCo's mjMAXVAL
+
+# -- rows of the addresses (int64): the model, the data, and arrays of the data and model
+A_M, A_D, A_SD, A_CTRL, A_XFRC, A_XMAT, A_QPOS, A_QVEL, A_MASS = range(9)
+N_A = 9
+# -- rows of the integer parameters: sensor addresses, the motors, substeps, flags, sizes
+(
+    I_POS,  # chassis_pos (x, y, z) in sensordata
+    I_QUAT,  # chassis_quat (w, x, y, z)
+    I_VEL,  # chassis_vel (forward, lateral, up)
+    I_GYRO_Z,  # the gyro's z
+    I_WR,  # the wheels' velocity sensors
+    I_WL,
+    I_NSD,  # len(sensordata)
+    I_ACT_R,  # the motors' ctrl indices
+    I_ACT_L,
+    I_NU,
+    I_SUBSTEPS,
+    I_BODY,  # 1: v, omega from the velocimeter and gyro; 0: from the encoders
+    I_DISTURBED,  # 1: the wrench is rewritten every substep (MujocoPlant._disturbed)
+    I_NQ,
+    I_NV,
+) = range(15)
+N_I = 15
+# -- rows of the float parameters
+Q_H, Q_HALF_R, Q_R_OVER_2R, Q_LO, Q_HI, Q_MASS0 = range(6)
+N_Q = 6
+# -- rows of the plant's state (the single plant's attributes)
+(
+    P_X,
+    P_Y,
+    P_TH,  # unwrapped
+    P_YAW,  # the last raw yaw in (-pi, pi]
+    P_V,
+    P_W,
+    P_WR,
+    P_WL,
+    P_DV,  # d_v, d_w at the current time
+    P_DW,
+    P_AT_DV,  # (d_v, F1_v, d_w, F1_w) at the start of the next physics step
+    P_AT_F1V,
+    P_AT_DW,
+    P_AT_F1W,
+    P_TA_R,  # the torques applied over the last step
+    P_TA_L,
+    P_EVENT,  # the next payload event's index
+) = range(17)
+N_P = 17
+
+#: Rows of ``mt`` after :data:`wmr.kernel.metrics.N_M`: the sums of squares of the slip.
+M_SLIP = KM.N_M
+N_M = KM.N_M + 2
+
+_V2 = SPEED_ENVELOPE**2  # MujocoPlant's envelope, squared as it compares it
+_W2 = YAW_RATE_ENVELOPE**2
+_TILT_Q2 = 0.5 * (1.0 - math.cos(math.radians(60.0)))  # MujocoPlant.TILT_ENVELOPE_DEG
+_FLOOR_Z = -0.5  # MujocoPlant.FLOOR_ENVELOPE_Z [m]
+_U2 = mujoco.mjMAXVAL**2
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+
+
+@njit(inline="always")
+def unwrap(a: float) -> float:
+    """``math.remainder(a, 2 pi)`` for ``|a| <= 2 pi`` (a difference of two yaws in
+    ``[-pi, pi]``), exactly: ``a`` itself up to ``pi`` in magnitude (a tie rounds to the even
+    quotient 0), else ``a -+ 2 pi``, which is exact (Sterbenz: ``pi <= |a| <= 2 pi``)."""
+    if a > _PI:
+        return a - _TWO_PI
+    if a < -_PI:
+        return a + _TWO_PI
+    return a
+
+
+@njit(inline="always")
+def _channel(on, row, t, sines, n_sin, polys, n_poly):
+    if on:
+        d, f1, _ = KP.disturbance(row, t, sines, n_sin, polys, n_poly)
+        return d, f1
+    return 0.0, 0.0
+
+
+@njit(inline="always")
+def _apply(mp, i, t, h, on_v, sv, on_w, sw, sines, n_sin, polys, n_poly, xmat, xfrc) -> None:
+    """MujocoPlant._apply_disturbance(t): the wrench of the physics step from ``t``, the exact
+    step mean of the disturbance along the body axes; ``d_v, d_w`` at ``t`` become current."""
+    t1 = t + h
+    d_v1, f1_v = _channel(on_v, sv, t1, sines, n_sin, polys, n_poly)
+    d_w1, f1_w = _channel(on_w, sw, t1, sines, n_sin, polys, n_poly)
+    mp[P_DV, i] = mp[P_AT_DV, i]
+    f0v = mp[P_AT_F1V, i]
+    mp[P_DW, i] = mp[P_AT_DW, i]
+    f0w = mp[P_AT_F1W, i]
+    mp[P_AT_DV, i] = d_v1
+    mp[P_AT_F1V, i] = f1_v
+    mp[P_AT_DW, i] = d_w1
+    mp[P_AT_F1W, i] = f1_w
+    mean_v = (f1_v - f0v) / h
+    mean_w = (f1_w - f0w) / h
+    xfrc[0] = -mean_v * xmat[0]  # the heading: xmat's column 0, the body z: its column 2
+    xfrc[1] = -mean_v * xmat[3]
+    xfrc[2] = -mean_v * xmat[6]
+    xfrc[3] = -mean_w * xmat[2]
+    xfrc[4] = -mean_w * xmat[5]
+    xfrc[5] = -mean_w * xmat[8]
+
+
+@njit
+def run(
+    k0,
+    k1,
+    n_steps,
+    every,
+    dt,
+    traj,
+    noisy,
+    obs,
+    law,
+    aw,
+    demand,
+    c,
+    s,
+    ref,
+    noise,
+    rec_row,
+    rec,
+    mt,
+    n_rec,
+    ss,
+    fin,
+    m_nom,
+    status,
+    fail,
+    fn,
+    adr,
+    mi,
+    mq,
+    mp,
+    sig,
+    sines,
+    n_sin,
+    polys,
+    n_poly,
+    ev_step,
+    ev_payload,
+    scratch,
+) -> None:
+    """Control steps ``k0 .. min(k1, n_steps + 1) - 1`` of every live run (``status < 0``);
+    ``noise[i, k - k0]``: run i's ``(v, omega)`` noise at step k (read when ``noisy``);
+    ``fn``: :func:`wmr.kernel.mjc.entry_points`."""
+    base_noise = 18 if traj else 12
+    base_ctrl = base_noise + (2 if noisy else 0)
+    n_ctrl = 14 if demand else 12
+    for i in prange(c.shape[1]):
+        if status[i] < 0:
+            _run_one(
+                np.int64(i),  # the prange index is unsigned: one signature, one compile
+                k0,
+                min(k1, n_steps + 1),
+                n_steps,
+                every,
+                dt,
+                traj,
+                noisy,
+                obs,
+                law,
+                aw,
+                demand,
+                c,
+                s,
+                ref,
+                noise,
+                rec_row,
+                rec,
+                mt,
+                n_rec,
+                ss,
+                fin,
+                m_nom,
+                status,
+                fail,
+                fn,
+                adr,
+                mi,
+                mq,
+                mp,
+                sig,
+                sines,
+                n_sin,
+                polys,
+                n_poly,
+                ev_step,
+                ev_payload,
+                scratch,
+                base_noise,
+                base_ctrl,
+                n_ctrl,
+            )
+
+
+@njit
+def _run_one(
+    i,
+    k0,
+    k_end,
+    n_steps,
+    every,
+    dt,
+    traj,
+    noisy,
+    obs,
+    law,
+    aw,
+    demand,
+    c,
+    s,
+    ref,
+    noise,
+    rec_row,
+    rec,
+    mt,
+    n_rec,
+    ss,
+    fin,
+    m_nom,
+    status,
+    fail,
+    fn,
+    adr,
+    mi,
+    mq,
+    mp,
+    sig,
+    sines,
+    n_sin,
+    polys,
+    n_poly,
+    ev_step,
+    ev_payload,
+    scratch,
+    base_noise,
+    base_ctrl,
+    n_ctrl,
+) -> None:
+    """Steps ``k0 .. k_end - 1`` of live run ``i`` (:func:`run`)."""
+    m = adr[A_M, i]
+    d = adr[A_D, i]
+    sd = doubles(adr[A_SD, i], mi[I_NSD, i])
+    ctrl = doubles(adr[A_CTRL, i], mi[I_NU, i])
+    xfrc = doubles(adr[A_XFRC, i], 6)
+    xmat = doubles(adr[A_XMAT, i], 9)
+    nq = mi[I_NQ, i]
+    nv = mi[I_NV, i]
+    qpos = doubles(adr[A_QPOS, i], nq)
+    qvel = doubles(adr[A_QVEL, i], nv)
+    mass = doubles(adr[A_MASS, i], 1)
+    step1 = fn[F_STEP1]
+    step2 = fn[F_STEP2]
+    ip = mi[I_POS, i]
+    iq = mi[I_QUAT, i]
+    iv = mi[I_VEL, i]
+    ig = mi[I_GYRO_Z, i]
+    iwr = mi[I_WR, i]
+    iwl = mi[I_WL, i]
+    act_r = mi[I_ACT_R, i]
+    act_l = mi[I_ACT_L, i]
+    n_sub = mi[I_SUBSTEPS, i]
+    body = mi[I_BODY, i] != 0
+    disturbed = mi[I_DISTURBED, i] != 0
+    h = mq[Q_H, i]
+    half_r = mq[Q_HALF_R, i]
+    r_over_2r = mq[Q_R_OVER_2R, i]
+    lo = mq[Q_LO, i]
+    hi = mq[Q_HI, i]
+    r = rec_row[i]
+    m_v = m_nom[0, i]
+    m_w = m_nom[1, i]
+    sv = sig[0, i]
+    sw = sig[1, i]
+    on_v = KP.active(sv, n_sin, n_poly)
+    on_w = KP.active(sw, n_sin, n_poly)
+    for k in range(k0, k_end):
+        # 1. measure
+        t = k * dt
+        v = mp[P_V, i]
+        w = mp[P_W, i]
+        if noisy:
+            v += noise[i, k - k0, 0]
+            w += noise[i, k - k0, 1]
+        x = mp[P_X, i]
+        y = mp[P_Y, i]
+        th = mp[P_TH, i]
+        m1, m2, m3, m4, m5, x_r, y_r, th_r, x_e, y_e, th_e = reference(traj, ref, i, t, x, y, th)
+        # 2. compute
+        tau_r, tau_l = control(
+            obs,
+            law,
+            aw,
+            traj,
+            k == 0,
+            c,
+            s,
+            i,
+            v,
+            w,
+            m1,
+            m2,
+            m3,
+            m4,
+            m5,
+            mp[P_TA_R, i],
+            mp[P_TA_L, i],
+        )
+        if tau_r - tau_r != 0.0 or tau_l - tau_l != 0.0:  # NaN or inf
+            status[i] = k
+            fail[0, i] = FAIL_TORQUE
+            fail[1, i] = tau_r
+            fail[2, i] = tau_l
+            break
+        # 3. actuate (the torque source's clip), record
+        u_r = hi if tau_r > hi else (lo if tau_r < lo else tau_r)
+        u_l = hi if tau_l > hi else (lo if tau_l < lo else tau_l)
+        if k % every == 0:
+            j = k // every
+            d_v = mp[P_DV, i]
+            d_w = mp[P_DW, i]
+            wr = sd[iwr]
+            wl = sd[iwl]
+            vb = sd[iv]
+            wb = sd[ig]
+            if r >= 0:
+                out = rec[r]
+                record(
+                    out,
+                    j,
+                    t,
+                    x,
+                    y,
+                    th,
+                    mp[P_V, i],
+                    mp[P_W, i],
+                    tau_r,
+                    tau_l,
+                    u_r,
+                    u_l,
+                    d_v,
+                    d_w,
+                    traj,
+                    (x_r, y_r, th_r),
+                    (x_e, y_e, th_e),
+                    noisy,
+                    v,
+                    w,
+                    base_noise,
+                    base_ctrl,
+                    n_ctrl,
+                    s,
+                    i,
+                )
+                raw = base_ctrl + n_ctrl  # MujocoPlant.RAW_SIGNALS
+                out[raw, j] = wr
+                out[raw + 1, j] = wl
+                out[raw + 2, j] = vb
+                out[raw + 3, j] = wb
+                out[raw + 4, j] = sd[iv + 1]
+                out[raw + 5, j] = sd[ip + 2]
+            KM.add(
+                mt,
+                i,
+                j,
+                n_rec,
+                ss,
+                fin,
+                traj,
+                m_v,
+                m_w,
+                d_v,
+                d_w,
+                s,
+                tau_r,
+                tau_l,
+                u_r,
+                u_l,
+                x_e,
+                y_e,
+                th_e,
+                demand,
+            )
+            slip_v = vb - half_r * (wr + wl)  # body - encoder odometry (MujocoPlant.finalize)
+            slip_w = wb - r_over_2r * (wr - wl)
+            mt[M_SLIP, i] += slip_v * slip_v
+            mt[M_SLIP + 1, i] += slip_w * slip_w
+        if k == n_steps:
+            break
+        # 4. advance (MujocoPlant.step)
+        e = int(mp[P_EVENT, i])
+        while e < ev_step.shape[1] and ev_step[i, e] >= 0 and k >= ev_step[i, e]:
+            # MujocoPlant._add_mass: the chassis heavier, MuJoCo's constants redone, the
+            # state kept (mj_setConst resets qpos), the forward pass redone
+            mass[0] = mq[Q_MASS0, i] + ev_payload[i, e]
+            for a in range(nq):
+                scratch[i, a] = qpos[a]
+            for a in range(nv):
+                scratch[i, nq + a] = qvel[a]
+            call(fn[F_SETCONST], m, d)
+            for a in range(nq):
+                qpos[a] = scratch[i, a]
+            for a in range(nv):
+                qvel[a] = scratch[i, nq + a]
+            call(fn[F_FORWARD], m, d)
+            e += 1
+        mp[P_EVENT, i] = e
+        if not (u_r * u_r <= _U2 and u_l * u_l <= _U2):
+            status[i] = k
+            fail[0, i] = FAIL_INPUT
+            fail[1, i] = u_r
+            fail[2, i] = u_l
+            break
+        mp[P_TA_R, i] = u_r
+        mp[P_TA_L, i] = u_l
+        ctrl[act_r] = u_r
+        ctrl[act_l] = u_l
+        # mj_step2 then mj_step1: integrate with the forward quantities of the current
+        # state, then kinematics and sensors at the new one (the measurement is of t_{k+1})
+        call(step2, m, d)
+        call(step1, m, d)
+        k_sub = k * n_sub
+        for jj in range(1, n_sub):
+            if disturbed:
+                _apply(
+                    mp,
+                    i,
+                    (k_sub + jj) * h,
+                    h,
+                    on_v,
+                    sv,
+                    on_w,
+                    sw,
+                    sines,
+                    n_sin,
+                    polys,
+                    n_poly,
+                    xmat,
+                    xfrc,
+                )
+            call(step2, m, d)
+            call(step1, m, d)
+        if disturbed:
+            _apply(
+                mp, i, (k + 1) * dt, h, on_v, sv, on_w, sw, sines, n_sin, polys, n_poly, xmat, xfrc
+            )
+        # MujocoPlant._measure: the envelope first (NaN fails every comparison)
+        z = sd[ip + 2]
+        qw = sd[iq]
+        qx = sd[iq + 1]
+        qy = sd[iq + 2]
+        qz = sd[iq + 3]
+        vb = sd[iv]
+        wb = sd[ig]
+        if not (
+            vb * vb <= _V2 and wb * wb <= _W2 and qx * qx + qy * qy <= _TILT_Q2 and z >= _FLOOR_Z
+        ):
+            status[i] = k + 1
+            fail[0, i] = FAIL_ENVELOPE
+            fail[1, i] = vb
+            fail[2, i] = wb
+            fail[3, i] = qx
+            fail[4, i] = qy
+            fail[5, i] = z
+            break
+        mp[P_X, i] = sd[ip]
+        mp[P_Y, i] = sd[ip + 1]
+        yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        mp[P_TH, i] += unwrap(yaw - mp[P_YAW, i])
+        mp[P_YAW, i] = yaw
+        wr = sd[iwr]
+        wl = sd[iwl]
+        mp[P_WR, i] = wr
+        mp[P_WL, i] = wl
+        if body:
+            mp[P_V, i] = vb
+            mp[P_W, i] = wb
+        else:  # wheel-encoder odometry
+            mp[P_V, i] = half_r * (wr + wl)
+            mp[P_W, i] = r_over_2r * (wr - wl)

@@ -1,0 +1,235 @@
+"""N runs of one structure on MuJoCo through the compiled loop (:mod:`wmr.kernel.mujoco_loop`):
+each run a :class:`wmr.plants.mujoco.MujocoPlant` of its own (its model, data, sensors,
+motors and substeps, built as its single run builds it), stepped by the kernel; MuJoCo's
+warning counters are read between calls, as the single loop polls them."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from wmr.errors import DivergedError
+from wmr.kernel import mujoco_loop as KML
+from wmr.kernel.mjc import entry_points
+from wmr.kernel.runs import Runs
+from wmr.plants.mujoco import MujocoPlant, input_cause
+
+
+def available() -> bool:
+    """Whether the compiled MuJoCo loop can run here (MuJoCo's library found)."""
+    return entry_points() is not None
+
+
+class MujocoRuns(Runs):
+    """The runs ``scenarios`` on their MuJoCo ``plants`` (built for them; the caller keeps
+    them open), their controllers believing ``nominal``; ``nthread``: numba's threads across
+    runs (None: numba's default, every core). ``fail``: :data:`wmr.kernel.mujoco_loop.
+    FAIL_TORQUE`, ``FAIL_INPUT`` or ``FAIL_ENVELOPE`` and its values; ``warned``: per run the
+    DivergedError of a MuJoCo warning found between calls."""
+
+    def __init__(
+        self,
+        scenarios,
+        plants,
+        nominal,
+        keep=(),
+        noise_chunk: int | None = None,
+        nthread: int | None = None,
+    ):
+        super().__init__(
+            scenarios,
+            nominal,
+            keep,
+            noise_chunk,
+            extra=MujocoPlant.RAW_SIGNALS,
+            n_metrics=KML.N_M,
+            n_fail=6,
+        )
+        self.plants = list(plants)
+        self.nthread = nthread
+        self.fn = entry_points()
+        n = self.n
+        self.adr = np.zeros((KML.N_A, n), dtype=np.int64)
+        self.mi = np.zeros((KML.N_I, n), dtype=np.int64)
+        self.mq = np.zeros((KML.N_Q, n))
+        self.mp = np.zeros((KML.N_P, n))
+        n_ev = max([len(p._events) for p in self.plants] + [1])
+        self.ev_step = np.full((n, n_ev), -1, dtype=np.int64)
+        self.ev_payload = np.zeros((n, n_ev))
+        width = max(p.model.nq + p.model.nv for p in self.plants)
+        self.scratch = np.zeros((n, width))
+        for i, p in enumerate(self.plants):
+            m, d, b = p.model, p.data, p._chassis
+            self.adr[:, i] = (
+                m._address,
+                d._address,
+                d.sensordata.ctypes.data,
+                d.ctrl.ctypes.data,
+                d.xfrc_applied[b].ctypes.data,
+                d.xmat[b].ctypes.data,
+                d.qpos.ctypes.data,
+                d.qvel.ctypes.data,
+                m.body_mass[b:].ctypes.data,
+            )
+            self.mi[:, i] = (
+                p._i_pos,
+                p._i_quat,
+                p._i_vel,
+                p._i_gyro + 2,
+                p._i_wr,
+                p._i_wl,
+                m.nsensordata,
+                p._act_r,
+                p._act_l,
+                m.nu,
+                p.substeps,
+                int(p._use_body),
+                int(p._disturbed),
+                m.nq,
+                m.nv,
+            )
+            lo, hi = p.actuator.torque_range(0.0)
+            self.mq[:, i] = (p._h, p._half_r, p._r_over_2R, lo, hi, p._chassis_mass0)
+            total = 0.0  # the payload after each event, summed as the plant sums it
+            for e, (step, mass) in enumerate(p._events):
+                total += mass
+                self.ev_step[i, e] = step
+                self.ev_payload[i, e] = total
+        self.lo = self.mq[KML.Q_LO]
+        self.hi = self.mq[KML.Q_HI]
+        self.warned: dict[int, tuple[DivergedError, int]] = {}
+
+    def reset(self, poses, velocities) -> None:
+        """Every plant reset at ``poses`` (3 x N) moving at ``velocities`` (2 x N) and the
+        kernel's state taken from it (:meth:`adopt`); a run whose plant refuses its start is
+        stopped at step 0."""
+        self.status.fill(-1)
+        for i, p in enumerate(self.plants):
+            try:
+                p.reset(tuple(poses[:, i]), float(velocities[0][i]), float(velocities[1][i]))
+            except DivergedError:
+                self.status[i] = 0
+                continue
+            self.adopt(i)
+
+    def adopt(self, i: int) -> None:
+        """Run ``i``'s kernel state from its plant just reset (the measurement, the unwrapped
+        yaw, the disturbance's chain of step means)."""
+        p = self.plants[i]
+        a_dv, a_f1v, a_dw, a_f1w = p._at_t
+        self.mp[:, i] = (
+            p.x,
+            p.y,
+            p.theta,
+            p._yaw_raw,
+            p.v,
+            p.omega,
+            p.wheel_speed_r,
+            p.wheel_speed_l,
+            p.d_v,
+            p.d_w,
+            a_dv,
+            a_f1v,
+            a_dw,
+            a_f1w,
+            0.0,
+            0.0,
+            0.0,
+        )
+
+    def advance(self, k0: int, k1: int) -> None:
+        """Control steps ``k0 .. k1 - 1`` of every live run (with noise: ``k1 - k0`` at most
+        :attr:`noise_block`), then each live plant's warning counters."""
+        if self.noisy:
+            self._draw(k0, k1)
+        obs, law, aw = self.codes
+        sig, sines, n_sin, polys, n_poly = self.tables
+        threads = numba.get_num_threads()
+        if self.nthread is not None:
+            numba.set_num_threads(min(self.nthread, numba.config.NUMBA_NUM_THREADS))
+        try:
+            KML.run(
+                k0,
+                k1,
+                self.steps,
+                self.every,
+                self.dt,
+                self.traj,
+                self.noisy,
+                obs,
+                law,
+                aw,
+                self.demand,
+                self.c,
+                self.s,
+                self.ref,
+                self.noise,
+                self.rec_row,
+                self.rec,
+                self.mt,
+                self.n_rec,
+                self.ss,
+                self.fin,
+                self.m_nom,
+                self.status,
+                self.fail,
+                self.fn,
+                self.adr,
+                self.mi,
+                self.mq,
+                self.mp,
+                sig,
+                sines,
+                n_sin,
+                polys,
+                n_poly,
+                self.ev_step,
+                self.ev_payload,
+                self.scratch,
+            )
+        finally:
+            numba.set_num_threads(threads)
+        k = min(k1, self.steps)  # the steps each live plant has taken
+        for i in np.flatnonzero(self.status < 0).tolist():
+            p = self.plants[i]
+            p._k = k
+            p.t = k * p.dt
+            try:
+                p.poll()
+            except DivergedError as exc:
+                self.status[i] = k
+                self.warned[i] = (exc, (k1 - 1) // self.every)  # the last sample recorded
+
+    def error(self, i: int) -> tuple[DivergedError, int]:
+        """Failed run ``i``'s DivergedError (the single loop's) and its last recorded
+        sample's index."""
+        k = int(self.status[i])
+        if i in self.warned:  # found after the call's last step
+            return self.warned[i]
+        p = self.plants[i]
+        what = self.fail[0, i]
+        if what == KML.FAIL_TORQUE:
+            a, b = self.fail[1:3, i].tolist()
+            cause = f"non-finite wheel torque ({a!r}, {b!r}) from the controller"
+            return DivergedError(k * self.dt, k, cause), (k - 1) // self.every
+        p._k = k
+        p.t = k * p.dt
+        if what == KML.FAIL_INPUT:  # step k recorded, then refused before stepping
+            return p.diverged(input_cause(*self.fail[1:3, i].tolist())), k // self.every
+        vb, wb, qx, qy, z = self.fail[1:6, i].tolist()
+        return p.diverged(p._envelope_cause(vb, wb, qx, qy, z)), (k - 1) // self.every
+
+    def metrics(self, i: int) -> dict:
+        """Run ``i``'s metrics (:func:`wmr.analysis.metrics.compute`'s names), with the slip."""
+        return self._slip(super().metrics(i), i)
+
+    def all_metrics(self) -> list[dict]:
+        """Every run's :meth:`metrics` at once, finite values only."""
+        return [self._slip(m, i) for i, m in enumerate(super().all_metrics())]
+
+    def _slip(self, out: dict, i: int) -> dict:
+        for name, row in (("rms_slip_v", KML.M_SLIP), ("rms_slip_w", KML.M_SLIP + 1)):
+            value = float(np.sqrt(self.mt[row, i] / self.n_rec))
+            if np.isfinite(value):
+                out[name] = value
+        return out
