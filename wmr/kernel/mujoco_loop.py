@@ -102,12 +102,15 @@ _TWO_PI = 2.0 * math.pi
 def unwrap(a: float) -> float:
     """``math.remainder(a, 2 pi)`` for ``|a| <= 2 pi`` (a difference of two yaws in
     ``[-pi, pi]``), exactly: ``a`` itself up to ``pi`` in magnitude (a tie rounds to the even
-    quotient 0), else ``a -+ 2 pi``, which is exact (Sterbenz: ``pi <= |a| <= 2 pi``)."""
+    quotient 0), else ``a -+ 2 pi``, which is exact (Sterbenz: ``pi <= |a| <= 2 pi``); a zero
+    result has the sign of ``a``, as IEEE's remainder gives it."""
     if a > _PI:
-        return a - _TWO_PI
-    if a < -_PI:
-        return a + _TWO_PI
-    return a
+        r = a - _TWO_PI
+    elif a < -_PI:
+        r = a + _TWO_PI
+    else:
+        return a
+    return r if r != 0.0 else 0.0 * a
 
 
 @njit(inline="always")
