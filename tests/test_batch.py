@@ -540,13 +540,13 @@ def test_mujoco_batched_aware_runs_are_their_single_runs_bit_for_bit(anti_windup
 
 
 def test_the_aware_controller_on_a_dc_motor_runs_per_run():
-    """A DC motor's range moves with the wheel speed: no vectorized form, the per-run fallback
-    (its single run exactly); the torque source's aware runs are vectorized."""
-    from wmr.batch.control import vectorizable
+    """A DC motor's range moves with the wheel speed: not the compiled loop's, the per-run
+    fallback (its single run exactly); the torque source's aware runs are compiled."""
+    from wmr.kernel.pack import compiled
 
     sc = presets.get("study-low-friction").with_duration(0.2)
     assert sc.actuator.kind == "dc" and sc.controller.anti_windup == "back-calculation"
     torque = replace(sc, actuator=replace(sc.actuator, kind="torque"))
-    assert not vectorizable(sc) and vectorizable(torque)
+    assert not compiled(sc) and compiled(torque)
     res = batch.run([sc], "ideal", keep_traces="all")
     assert res.engine == "per-run" and res.traces[0].equal(loop.run(sc, "ideal"))

@@ -413,18 +413,25 @@ def test_progress_comes_every_2000_control_steps_of_every_run(steps):
     _same_metrics(res.metrics[0], loop.run(runs[0], "ideal"))
 
 
-def test_noise_drawn_a_step_at_a_time_is_each_runs_single_sequence(monkeypatch):
+@pytest.mark.parametrize("plant", ["ideal", "mujoco"])
+def test_noise_drawn_a_step_at_a_time_is_each_runs_single_sequence(monkeypatch, plant):
     """NOISE_ELEMENTS bounds a block of pre-drawn noise (steps x runs): with room for one
-    step of 3 runs, each run's generator is drawn one step at a time, still exactly its single
-    run's sequence (bit for bit)."""
-    from wmr.batch import driver
+    step of 3 runs, each run's generator is drawn one step at a time (the loop called once per
+    step), still exactly its single run's sequence (bit for bit)."""
+    from wmr.kernel import runs as KR
 
-    monkeypatch.setattr(driver, "NOISE_ELEMENTS", 5)
+    monkeypatch.setattr(KR, "NOISE_ELEMENTS", 5)
+    calls = []
+    draw = KR.Runs._draw
+    monkeypatch.setattr(
+        KR.Runs, "_draw", lambda self, k0, k1: (calls.append(k1 - k0), draw(self, k0, k1))
+    )
     runs = [replace(sc, disturbances=sc.disturbances[:1]) for sc in _velocity_runs()]
     runs = [replace(sc, events=()).with_duration(0.02) for sc in runs]
-    res = batch.run(runs, "ideal", keep_traces="all")
+    res = batch.run(runs, plant, keep_traces="all")
+    assert set(calls) == {1} and len(calls) == runs[0].steps + 1
     for i, sc in enumerate(runs):
-        assert res.traces[i].equal(loop.run(sc, "ideal")), i
+        assert res.traces[i].equal(loop.run(sc, plant)), i
 
 
 def _atan_witness(c: float, k: float) -> float | None:

@@ -206,11 +206,6 @@ def test_payload_events_are_scheduled_as_the_single_plant_does():
             base, events=(PayloadEvent(time=0.3004, mass=-1.5), PayloadEvent(time=0.3, mass=0.5))
         ),
     ]
-    steps = BI.event_steps(runs, DT)
-    assert [(s.tolist(), m.tolist()) for s, m in steps] == [
-        ([0, 300], [2.0, 0.5]),
-        ([300, 301], [1.0, -1.5]),
-    ]
     ev_step, _ = pack.events(runs, ROBOTS[:2], DT)
     assert ev_step.tolist() == [[0, 300], [300, 301]]
     plants = Plants(runs, ROBOTS[:2])

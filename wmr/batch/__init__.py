@@ -1,4 +1,4 @@
-"""Many runs at once: N scenarios of one structure in one vectorized loop over time.
+"""Many runs at once: N scenarios of one structure in one compiled loop over time.
 
 ::
 
@@ -10,19 +10,15 @@
     result = wmr.batch.run(runs, "ideal")             # or "mujoco"
     result.status, result.metrics[0]["rms_de_v"]
 
-Each batched run equals its single run (:func:`wmr.loop.run`): on the ideal plant to 1e-12
-relative (bit for bit but for NumPy's arctan, which may differ from the C library's in the
-last bit), on MuJoCo to the same arithmetic (MuJoCo's batch steps each simulation exactly as
-a loop over MjData does). Modules, one concept each:
+Each batched run equals its single run (:func:`wmr.loop.run`) bit for bit: both run the
+compiled loop (:mod:`wmr.kernel`), on the ideal plant and on MuJoCo. Modules, one concept
+each:
 
-* :mod:`wmr.batch.spec`: which scenarios share a batch (:func:`compatible`, :func:`group`);
-* :mod:`wmr.batch.measure`, :mod:`wmr.batch.observers`, :mod:`wmr.batch.control`: the
-  measurement, observers and paper controller on arrays of N;
-* :mod:`wmr.batch.signals`: the disturbances on arrays of N, with exact antiderivatives;
-* :mod:`wmr.batch.mujoco_batch`: the MuJoCo plants (MuJoCo's own thread-pool
-  ``mujoco.batch.Batch``; the ideal plant's batch is the compiled loop, :mod:`wmr.kernel`),
-  :mod:`wmr.batch.ideal` the payload events, :mod:`wmr.batch.robots` the per-run robot models;
-* :mod:`wmr.batch.record`: metrics of every run, traces of the kept ones;
+* :mod:`wmr.batch.spec`: which scenarios share a batch (:func:`compatible`, :func:`group`),
+  :mod:`wmr.batch.layout` the disturbance's structure they share;
+* :mod:`wmr.batch.robots`: the per-run robot models (compiled once per distinct robot, or
+  patched), :mod:`wmr.batch.ideal` the payloads a plant refuses;
+* :mod:`wmr.batch.record`: the kept runs' traces (every run's metrics are the loop's own);
 * :mod:`wmr.batch.driver`: the loop (:func:`run`); :mod:`wmr.batch.fallback` the per-run
   path of plug-ins and of diverged runs; :mod:`wmr.batch.result`: :class:`BatchResult`.
 """

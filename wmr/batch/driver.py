@@ -1,20 +1,18 @@
 """The batched closed loop: N runs of one structure stepped together over time.
 
-Per control step k, for all runs at once (the protocol of :mod:`wmr.loop`, on arrays of N):
-measure (the plant's state, seeded noise per run, the references and pose errors) ->
-``compute`` (:class:`wmr.batch.control.PaperBatch`, or :class:`wmr.batch.aware.AwareBatch`
-for the saturation-aware variants) -> finite check -> actuate (each run's
-torque limit) -> record (:class:`wmr.batch.record.Recorder`) -> advance the plant
-(:class:`~wmr.batch.mujoco_batch.MujocoBatch`) -> envelope. On the ideal plant the whole loop
-is the compiled one (:class:`wmr.kernel.runs.IdealRuns`, docs/compiled-loop.md).
+The per-step path is the compiled loop (:mod:`wmr.kernel`, docs/compiled-loop.md), the one
+the single loop runs: :class:`wmr.kernel.runs.IdealRuns` on the ideal plant,
+:class:`wmr.kernel.mujoco_runs.MujocoRuns` on MuJoCo (each run its own
+:class:`~wmr.plants.mujoco.MujocoPlant`, stepped through MuJoCo's C functions on numba's
+threads across runs). So a batched run is its single run bit for bit.
 
 A run that diverges (a non-finite torque, a state outside the plant's envelope, a MuJoCo
-warning or error) is taken out of the batch at that step, the others go on; after the batch it
-is rerun alone (:func:`wmr.batch.fallback.run_one`), which gives its DivergedError line, its
-finite partial trace and that trace's metrics exactly as a single run does. A batch whose
-controller, observer or law has no vectorized form (a plug-in) runs each run through the
-single-run loop instead (``engine = "per-run"``), and so does a batch on actuators other than
-the torque source (a DC motor's runs, with or without an ``anti_windup`` variant).
+warning) is stopped at that step, the others go on; after the batch it is rerun alone
+(:func:`wmr.batch.fallback.run_one`), which gives its DivergedError line, its finite partial
+trace and that trace's metrics exactly as a single run does. A batch the compiled loop does
+not cover (a plug-in controller, observer or law; an actuator other than the torque source;
+``[sensors]``, an actuator delay or a reference other than the circle) runs each run through
+the single-run loop instead (``engine = "per-run"``).
 """
 
 from __future__ import annotations
@@ -27,25 +25,15 @@ from dataclasses import replace
 import numpy as np
 
 from wmr import _validate as V
-from wmr.batch.aware import make_batch_controller
 from wmr.batch.fallback import run_one
-from wmr.batch.measure import (
-    BatchMeasurement,
-    CircleReferences,
-    Scratch,
-    VelocityReferences,
-    pose_error_into,
-)
-from wmr.batch.record import OnlineMetrics, Recorder, assemble
-from wmr.batch.result import BatchResult, finite_metrics, trace_metrics
+from wmr.batch.record import assemble
+from wmr.batch.result import BatchResult, trace_metrics
 from wmr.batch.spec import PLANTS, compatible, kept
 from wmr.errors import ConfigError
 from wmr.kernel.pack import compiled
 from wmr.scenario import Scenario
-from wmr.trace import LOOP_SIGNALS, NOISE_SIGNALS, TRAJECTORY_SIGNALS
 
 _CHUNK = 2000  # control steps between progress reports and plant polls (as wmr.loop)
-NOISE_ELEMENTS = 1 << 21  # samples x runs of one block of pre-drawn noise (per channel)
 
 
 def _progress(progress, total: int):
@@ -76,9 +64,9 @@ def run(
     (:func:`wmr.loop.run`).
 
     ``keep_traces``: ``"none"`` (metrics only), ``"all"``, an int k (the first k runs) or run
-    indices. ``nthread``: MuJoCo's batch threads (None: every core). ``progress``: a callable
-    ``f(done, total)`` in run-steps, True/False for a tqdm bar, None (a bar on a terminal for
-    a big batch). A diverged or failed run is a result, never the end of the batch.
+    indices. ``nthread``: the threads across MuJoCo runs (None: every core). ``progress``: a
+    callable ``f(done, total)`` in run-steps, True/False for a tqdm bar, None (a bar on a
+    terminal for a big batch). A diverged or failed run is a result, never the end of the batch.
     """
     t0 = time.perf_counter()
     scenarios = tuple(scenarios)
@@ -93,10 +81,9 @@ def run(
         return BatchResult((), [], [], [], {}, plant, "vectorized", 0.0)
     report, bar = _progress(progress, sum(sc.steps for sc in scenarios))
     try:
-        # the vectorized forms: the paper's controller (eq. 22, or its aware variants) on
-        # torque motors
-        # (sensors, an actuator delay and references other than the circle exist only in
-        # the single loop: per run)
+        # the compiled loop: the paper's controller (eq. 22, or its aware variants) on torque
+        # motors (sensors, an actuator delay and references other than the circle exist only
+        # in the single loop: per run)
         sc0 = scenarios[0]
         simple = (
             not sc0.sensors.active
@@ -130,12 +117,6 @@ def _per_run(scenarios, plant, keep, report) -> BatchResult:
         if report is not None:
             report(done, total)
     return BatchResult(scenarios, status, error, metrics, traces, plant, "per-run")
-
-
-def _make_plant(scenarios, plant, nthread):
-    from wmr.batch.mujoco_batch import MujocoBatch
-
-    return MujocoBatch(scenarios, nthread=nthread)
 
 
 def _meta(sc: Scenario, robot, ctrl_meta: dict, plant_meta: dict) -> dict:
@@ -283,195 +264,3 @@ def _make_plant_robots(scenarios):
     spec0 = scenarios[0].robot
     models = RobotModels(compile_scene, spec0, base_robot=nominal_robot(spec0))
     return [models.variant(sc.robot).robot for sc in scenarios]
-
-
-class _Noise:
-    """Each run's measurement noise: its own generator (seeded as its single run's), drawn
-    in blocks of steps, ``(v, omega)`` per step, exactly the single run's sequence."""
-
-    def __init__(self, scenarios):
-        from wmr.loop import _CHUNK as single_chunk
-
-        n = len(scenarios)
-        self.gens = [np.random.default_rng(sc.noise.seed) for sc in scenarios]
-        self.std = [np.array([sc.noise.v, sc.noise.omega]) for sc in scenarios]
-        self.block = max(1, min(single_chunk, NOISE_ELEMENTS // n))
-        self.buf = np.empty((self.block, 2, n))
-        self.rows = [(self.buf[i, 0], self.buf[i, 1]) for i in range(self.block)]
-        self._draw = np.empty((self.block, 2))
-        self.k0 = None
-
-    def at(self, k: int):
-        """``(noise_v, noise_omega)``, arrays of N, of step ``k`` (steps come in order)."""
-        if self.k0 is None or k >= self.k0 + self.block:
-            self.k0 = k
-            d = self._draw
-            for i, (g, std) in enumerate(zip(self.gens, self.std, strict=True)):
-                g.standard_normal(out=d)
-                np.multiply(d, std, out=d)  # (z * std), as the single run scales it
-                self.buf[:, :, i] = d
-        return self.rows[k - self.k0]
-
-
-def _vectorized(scenarios, plant_kind, keep, nthread, report) -> BatchResult:
-    sc0 = scenarios[0]
-    n = len(scenarios)
-    steps, every, dt = sc0.steps, sc0.record_every, sc0.control_dt
-    n_rec = steps // every + 1
-    traj = sc0.mode == "trajectory"
-    noisy = sc0.noise.active
-    plant = _make_plant(scenarios, plant_kind, nthread)
-    try:
-        true_robots = plant.robots
-        # what each run's controller believes the robot to be ([nominal]; the robot itself
-        # unless set), as the single loop gives its controller
-        robots = [sc.nominal.of(r) for sc, r in zip(scenarios, true_robots, strict=True)]
-        m = BatchMeasurement(n, dt=dt, robots=robots, mode=sc0.mode)
-        refs = (CircleReferences if traj else VelocityReferences)(scenarios, m)
-        # on MuJoCo, bit for bit: the C library's arctan (few runs, each costly)
-        ctrl = make_batch_controller(scenarios, robots, m, exact=plant_kind == "mujoco")
-        from wmr.loop import initial_pose
-
-        poses = np.array([initial_pose(sc) for sc in scenarios], dtype=float).T
-        plant.reset(
-            poses,
-            np.array([sc.initial.v for sc in scenarios], dtype=float),
-            np.array([sc.initial.omega for sc in scenarios], dtype=float),
-        )
-        # the measurement reads the plant's arrays (updated in place); noise adds to copies
-        for name in ("x", "y", "theta", "wheel_speed_r", "wheel_speed_l"):
-            setattr(m, name, getattr(plant, name))
-        noise = _Noise(scenarios) if noisy else None
-        start_bad = getattr(plant, "bad", None)  # outside the envelope from the start
-        if not noisy:
-            m.v, m.omega = plant.v, plant.omega
-        u_r, u_l = np.zeros(n), np.zeros(n)
-        m.tau_r_applied, m.tau_l_applied = u_r, u_l
-        sources = {
-            "t": None,
-            "x": plant.x,
-            "y": plant.y,
-            "theta": plant.theta,
-            "v": plant.v,
-            "omega": plant.omega,
-            "tau_r": ctrl.tau_r,
-            "tau_l": ctrl.tau_l,
-            "tau_r_applied": u_r,
-            "tau_l_applied": u_l,
-            "d_v": plant.d_v,
-            "d_w": plant.d_w,
-        }
-        assert tuple(sources) == LOOP_SIGNALS
-        if traj:
-            sources.update((k, getattr(m, k)) for k in TRAJECTORY_SIGNALS)
-        if noisy:
-            sources.update(zip(NOISE_SIGNALS, (m.v, m.omega), strict=True))
-        sources.update(ctrl.arrays)
-        sources.update(plant.extra_arrays())
-        mujoco = plant_kind == "mujoco"
-        encoders = plant.encoders if mujoco else None
-        metrics = OnlineMetrics(
-            sources,
-            n_rec,
-            [r.m_v for r in robots],
-            [r.m_w for r in robots],
-            plant.lo,
-            plant.hi,
-            traj,
-            encoders,
-        )
-        rec = Recorder(sources, n_rec, keep) if keep else None
-        dead = _loop(
-            scenarios, plant, m, refs, ctrl, metrics, rec, noise, u_r, u_l, report, start_bad
-        )
-        if rec is not None:
-            rec.flush()
-        status, error, metric_list, traces = [], [], [], {}
-        for i, sc in enumerate(scenarios):
-            if dead[i]:  # rerun alone: the single run's DivergedError and partial trace
-                s, e, mt, tr = run_one(sc, plant_kind, i in keep)
-            else:
-                s, e, tr = "completed", None, None
-                if i in keep:
-                    meta = _meta(sc, true_robots[i], ctrl.metadata(i), plant.metadata(i))
-                    enc = None if encoders is None else (encoders[0][i], encoders[1][i])
-                    tr = assemble(rec.trace_signals(i), robots[i], meta, enc)
-                    mt = trace_metrics(tr)
-                else:
-                    mt = finite_metrics(metrics.result(i))
-            status.append(s)
-            error.append(e)
-            metric_list.append(mt)
-            if tr is not None:
-                traces[i] = tr
-    finally:
-        plant.close()
-    return BatchResult(scenarios, status, error, metric_list, traces, plant_kind, "vectorized")
-
-
-def _loop(
-    scenarios, plant, m, refs, ctrl, metrics, rec, noise, u_r, u_l, report, start_bad=None
-) -> np.ndarray:
-    """Step every run to the end; return the runs taken out as diverged (a bool array)."""
-    sc0 = scenarios[0]
-    n = len(scenarios)
-    steps, every, dt = sc0.steps, sc0.record_every, sc0.control_dt
-    traj = sc0.mode == "trajectory"
-    lo, hi = plant.lo, plant.hi
-    scratch = Scratch(n)
-    z, z2 = np.empty(n), np.empty(n)
-    dead = np.zeros(n, dtype=bool)
-    any_dead = False if start_bad is None else _take_out(plant, dead, start_bad)
-    plant_v, plant_w = plant.v, plant.omega
-    for chunk in range(0, steps + 1, _CHUNK):
-        with np.errstate(all="ignore"):  # runs gone bad carry inf/NaN until taken out
-            for k in range(chunk, min(steps + 1, chunk + _CHUNK)):
-                t = k * dt
-                m.t = t
-                m.step = k
-                if noise is not None:
-                    nv, nw = noise.at(k)
-                    np.add(plant_v, nv, out=m.v)
-                    np.add(plant_w, nw, out=m.omega)
-                refs.at(t, m)
-                if traj:
-                    pose_error_into(m, scratch)
-                if k == 0:
-                    ctrl.reset(m)
-                tau_r, tau_l = ctrl.compute(m)
-                # finite torques? (NaN or inf times 0 is NaN, and NaN is truthy)
-                np.multiply(tau_r, 0.0, out=z)
-                np.multiply(tau_l, 0.0, out=z2)
-                np.add(z, z2, out=z)
-                if any_dead:
-                    np.copyto(z, 0.0, where=dead)
-                if z.any():
-                    any_dead = _take_out(plant, dead, ~np.isfinite(z))
-                np.clip(tau_r, lo, hi, out=u_r)
-                np.clip(tau_l, lo, hi, out=u_l)
-                if k % every == 0:
-                    metrics.add(k // every)
-                    if rec is not None:
-                        rec.record(t)
-                if k == steps:
-                    break
-                plant.step(u_r, u_l)
-                if plant.bad is not None:
-                    any_dead = _take_out(plant, dead, plant.bad)
-                if any_dead and dead.all():
-                    return dead
-        bad = plant.poll()
-        if bad is not None:
-            any_dead = _take_out(plant, dead, bad)
-        if report is not None:
-            report(n * min(steps, chunk + _CHUNK), n * steps)
-    return dead
-
-
-def _take_out(plant, dead: np.ndarray, bad: np.ndarray) -> bool:
-    """Mark the runs ``bad`` (a bool array) diverged, stop the plant stepping them."""
-    new = bad & ~dead
-    if new.any():
-        dead |= new
-        plant.deactivate(np.flatnonzero(new))
-    return bool(dead.any())

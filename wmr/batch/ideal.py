@@ -1,24 +1,10 @@
-"""Payload events of N runs, as :class:`wmr.plants.base.Plant` schedules them: their steps and
-masses per run, and the runs whose payloads their single plant refuses. (The ideal plant of a
-batch is the compiled one, :mod:`wmr.kernel.plant`; these serve it and the MuJoCo batch.)"""
+"""The runs of a batch on the ideal plant whose payload events their single plant refuses.
+(The ideal plant of a batch is the compiled one, :mod:`wmr.kernel.plant`; its events are
+packed by :func:`wmr.kernel.pack.events`.)"""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-
-
-def event_steps(scenarios, dt: float):
-    """Per payload event (in time order): the control step at which it acts in each run
-    (``ceil(time / dt - 1e-9)``, as :class:`wmr.plants.base.Plant` schedules it) and its mass
-    [kg] in each run, as arrays of N."""
-    out = []
-    for e in range(len(scenarios[0].events)):
-        steps = np.array([int(math.ceil(sc.events[e].time / dt - 1e-9)) for sc in scenarios])
-        masses = np.array([float(sc.events[e].mass) for sc in scenarios])
-        out.append((steps, masses))
-    return out
 
 
 def refused_payloads(scenarios, base_masses, floor: float = 0.0):

@@ -8,9 +8,9 @@ selects code, not on numbers (:func:`structure`):
 * the controller's code: ``controller.kind``, ``controller.anti_windup``, ``observer.kind``
   and, in trajectory mode, ``controller.law``;
 * the signal set: the disturbance terms per channel (how many sinusoid terms, which switched
-  steps and ramps: :func:`wmr.batch.signals.layout`), the number of payload events, whether
+  steps and ramps: :func:`wmr.batch.layout.layout`), the number of payload events, whether
   measurement noise is on, ``actuator.kind``, whether ``[sensors]`` or an actuator delay is
-  on (the vectorized loop has neither: such batches run each run alone);
+  on (the compiled loop has neither: such batches run each run alone);
 * on MuJoCo (``plant`` ``"mujoco"`` or None, the default, which means "on either plant") also
   the scene: the physics of ``arena`` and ``[mujoco]`` (velocity source, timestep) and whether
   the robot carries a payload body (``robot.payload_mass`` > 0 adds one).
@@ -41,7 +41,7 @@ def _check_plant(plant) -> None:
 def structure(sc: Scenario, plant: str | None = None) -> tuple[tuple[str, object], ...]:
     """The ``(field, value)`` pairs two scenarios must share to run in one batch on ``plant``
     (None: on either plant). Hashable; fields named as in the TOML file."""
-    from wmr.batch.signals import layout
+    from wmr.batch.layout import layout
     from wmr.plants.base import physics_key
 
     _check_plant(plant)
@@ -57,14 +57,14 @@ def structure(sc: Scenario, plant: str | None = None) -> tuple[tuple[str, object
         ("controller.anti_windup", sc.controller.anti_windup),
         ("observer.kind", sc.observer.kind),
         ("controller.law", sc.tracking.law if traj else None),
-        # the vectorized references are the circle's (wmr.batch.measure): any other kind
+        # the compiled loop's references are the circle's (wmr.kernel.step): any other kind
         # runs per run (wmr.batch.driver)
         ("reference.kind", sc.reference.kind if traj else None),
         ("disturbance", layout(sc.disturbances)),
         ("event", len(sc.events)),
         ("noise", sc.noise.active),
         ("actuator.kind", sc.actuator.kind),
-        # the vectorized loop has neither: such a batch runs per run (wmr.batch.driver)
+        # the compiled loop has neither: such a batch runs per run (wmr.batch.driver)
         ("sensors", sc.sensors.active),
         ("actuator.delay", sc.actuator.delay > 0.0),
     ]
@@ -82,7 +82,7 @@ def _shown(field: str, value) -> str:
     if field == "duration":
         return f"{value} control steps"
     if field == "disturbance":
-        from wmr.batch.signals import describe
+        from wmr.batch.layout import describe
 
         return describe(value)
     if field == "event":

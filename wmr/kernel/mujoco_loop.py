@@ -15,7 +15,7 @@ are read by the caller between calls (:meth:`wmr.plants.mujoco.MujocoPlant.poll`
 
 Recorded rows: :mod:`wmr.kernel.loop`'s, then the plant's raw readings
 (:attr:`~wmr.plants.mujoco.MujocoPlant.RAW_SIGNALS`); the online metrics add the two slip
-sums of squares (rows :data:`M_SLIP` of ``mt``).
+sums of squares (rows from :data:`M_SLIP` of ``mt``).
 """
 
 from __future__ import annotations
@@ -85,9 +85,10 @@ N_Q = 6
 ) = range(17)
 N_P = 17
 
-#: Rows of ``mt`` after :data:`wmr.kernel.metrics.N_M`: the sums of squares of the slip.
+#: Rows of ``mt`` after :data:`wmr.kernel.metrics.N_M`: the sums of squares of the slip
+#: ``(v, omega)``, then their open block's (summed in :mod:`wmr.kernel.metrics`' blocks).
 M_SLIP = KM.N_M
-N_M = KM.N_M + 2
+N_M = KM.N_M + 4
 
 _V2 = SPEED_ENVELOPE**2  # MujocoPlant's envelope, squared as it compares it
 _W2 = YAW_RATE_ENVELOPE**2
@@ -429,8 +430,13 @@ def _run_one(
             )
             slip_v = vb - half_r * (wr + wl)  # body - encoder odometry (MujocoPlant.finalize)
             slip_w = wb - r_over_2r * (wr - wl)
-            mt[M_SLIP, i] += slip_v * slip_v
-            mt[M_SLIP + 1, i] += slip_w * slip_w
+            mt[M_SLIP + 2, i] += slip_v * slip_v
+            mt[M_SLIP + 3, i] += slip_w * slip_w
+            if mt[KM.M_IN_BLOCK, i] == 0.0:  # KM.add closed its block: the slip's joins too
+                mt[M_SLIP, i] += mt[M_SLIP + 2, i]
+                mt[M_SLIP + 1, i] += mt[M_SLIP + 3, i]
+                mt[M_SLIP + 2, i] = 0.0
+                mt[M_SLIP + 3, i] = 0.0
         if k == n_steps:
             break
         # 4. advance (MujocoPlant.step)
