@@ -226,9 +226,9 @@ def test_user_plugin_from_a_toml_path_reproduces_its_builtin(tmp_path, seam, pla
         assert meta[key] == f"userplug:{CLASS[seam]}" and meta["name"] == "paper"
     for name in LOOP_SIGNALS:
         assert np.array_equal(tr[name], twin[name]), name
-    # the built-in twin on the ideal plant runs compiled (wmr.kernel), never IdealPlant.step
-    stepped = 1 if plant == "ideal" else 2
-    assert len(tr) == sc.steps + 1 and len(plant_inputs) == stepped * sc.steps
+    # the built-in twin runs compiled (wmr.kernel) on both plants, never the plant's step():
+    # only the plug-in's run steps the Python plant
+    assert len(tr) == sc.steps + 1 and len(plant_inputs) == sc.steps
 
 
 def test_same_module_name_in_another_directory_or_edited_is_imported_anew(tmp_path):

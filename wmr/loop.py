@@ -132,9 +132,6 @@ def run(
         plant.close()
 
 
-_LAWS = ("make_paper_law.", "make_kanayama_law.")  # the built-in laws' closures
-
-
 def _compiled(sc: Scenario, plant: Plant, controller) -> bool:
     """Whether the run goes through a compiled loop (:mod:`wmr.kernel`): the built-in
     controller of a kernel structure with a torque source, no sensors, no actuator delay, a
@@ -159,7 +156,12 @@ def _compiled(sc: Scenario, plant: Plant, controller) -> bool:
         and controller.scenario == sc
         and controller.robot == sc.nominal.of(plant.robot)
         and all(type(o) is OBSERVERS.factory(sc.observer.kind) for o in controller.observers)
-        and (controller.law is None or controller.law.__qualname__.startswith(_LAWS))
+        # a law of the built-in factories with the scenario's gains (wmr.control.laws)
+        and (
+            controller.law is None
+            or getattr(controller.law, "kernel", None)
+            == (sc.tracking.law, *(float(g) for g in sc.tracking.rho))
+        )
     )
 
 

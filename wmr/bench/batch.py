@@ -3,10 +3,13 @@ baseline measured in the same section.
 
 * MuJoCo: raw single-robot ``mj_step`` calls per second on the ``paper-velocity`` scene, and
   the batched closed loop's robot-steps per second for N = 256 runs of it (gains and
-  disturbance phases varied per run) on MuJoCo's batch with 1 and with 2 threads, each with
-  its ratio to raw (target >= 1.5), of the whole call and of the loop without its setup (a
-  10-step batch of the same runs). The 1-minute load average is printed beside them: on a
-  shared machine a second thread only helps when a core is free.
+  disturbance phases varied per run) on 1 and on 2 threads, each with its ratio to raw
+  (target >= 1.5), of the whole call and of the loop without its setup (a 10-step batch of
+  the same runs); beside them MuJoCo's own ``mujoco.batch.Batch`` stepping the same scene
+  without a controller (target: the closed loop >= 0.9 of it), and the serial share of the
+  closed loop's stepping on one thread (target <= 5 %) with the speed-up it allows at 16
+  threads. The 1-minute load average is printed beside them: on a shared machine a second
+  thread only helps when a core is free.
 * ideal: single-run closed-loop steps per second (``paper-velocity``, ``paper-circle``) and
   batched run-steps per second for N = 10,000 runs (targets >= 1e7 velocity mode, >= 5e6
   trajectory mode): of the whole ``wmr.batch.run`` call, its setup (a 10-step batch of the
@@ -55,6 +58,74 @@ def _ideal_runs(name: str, duration: float, n: int):
         replace(base, name=f"{name}-{i}", initial=replace(base.initial, pose_error=(x, 1.0, 0.5)))
         for i, x in enumerate(x0.tolist())
     ]
+
+
+def _mujoco_baselines(plant, runs, rate: float, repeat: int) -> dict:
+    """MuJoCo's own batch alone on the scene of ``runs`` (``mujoco.batch.Batch``, the same
+    N, threads and physics steps, the motors' ctrl written every control step, then
+    ``step(stage=mjSTAGE_VEL)``, or one ``step(nstep=...)`` for the whole run), the batched
+    closed loop's ``rate`` over it; and the serial share of the closed loop's stepping on one
+    thread (the time between the compiled loop's calls, which holds the GIL) with the speed-up
+    it allows at 16 threads (Amdahl, the parallel part taken to scale perfectly)."""
+    import mujoco
+    from mujoco import batch as mjb
+
+    from wmr.batch.driver import _mujoco_plants
+    from wmr.kernel.mujoco_runs import MujocoRuns
+    from wmr.loop import initial_pose
+
+    sc = runs[0]
+    n_phys = sc.steps * plant.substeps
+    vel = int(mujoco.mjtStage.mjSTAGE_VEL)
+    b = mjb.Batch(plant.model, len(runs), nthread=MUJOCO_THREADS, persistent=True)
+    ctrl = b.bind("ctrl")
+
+    def start():
+        b.reset()
+        b.bind("qvel")[:, 0] = 2.0  # moving, as the closed loop's robots
+        b.forward(stage=vel)
+
+    def per_step():
+        start()
+        for _ in range(sc.steps):
+            ctrl[:, plant._act_r] = 0.3
+            ctrl[:, plant._act_l] = 0.2
+            b.step(nstep=plant.substeps, stage=vel)
+
+    def whole():
+        start()
+        ctrl[:] = 0.3
+        b.step(nstep=n_phys, stage=vel)
+
+    robot_steps = len(runs) * n_phys
+    step_rate = nstep_rate = 0.0
+    for _ in range(repeat):
+        step_rate = max(step_rate, robot_steps / _best(per_step, 1))
+        nstep_rate = max(nstep_rate, robot_steps / _best(whole, 1))
+    # the serial share, one thread: the stepping of the runs (not their setup) against the
+    # time inside the compiled loop
+    plants, _ = _mujoco_plants(runs)
+    share = 1.0
+    for _ in range(repeat):
+        mr = MujocoRuns(runs, plants, [sc.nominal.of(p.robot) for p in plants], nthread=1)
+        poses = np.array([initial_pose(r) for r in runs], dtype=float).T
+        mr.reset(poses, np.zeros((2, len(runs))))
+        mr.kernel_s = 0.0
+        t0 = time.perf_counter()
+        for k0, k1 in mr.chunks(2000):
+            mr.advance(k0, k1)
+        wall = time.perf_counter() - t0
+        share = min(share, max(wall - mr.kernel_s, 0.0) / wall)
+    return {
+        "batch_mujoco_batch_step_robot_steps_per_s": step_rate,
+        "batch_mujoco_batch_nstep_robot_steps_per_s": nstep_rate,
+        "batch_mujoco_ratio_to_batch_step": rate / step_rate,
+        "batch_mujoco_ratio_to_batch_nstep": rate / nstep_rate,
+        "batch_mujoco_ratio_to_batch_step_target": 0.9,
+        "batch_mujoco_serial_share_1_thread": share,
+        "batch_mujoco_serial_share_target": 0.05,
+        "batch_mujoco_amdahl_speedup_16_threads": 1.0 / (share + (1.0 - share) / 16.0),
+    }
 
 
 def bench_batch(repeat: int) -> dict:
@@ -128,6 +199,7 @@ def bench_batch(repeat: int) -> dict:
             out[f"batch_mujoco_{nthread}_thread_ratio_to_raw"] = rate / raw_rate
             out[f"batch_mujoco_{nthread}_thread_loop_ratio_to_raw"] = loop_rate / raw_rate
         out["batch_mujoco_ratio_target"] = 1.5
+        out.update(_mujoco_baselines(plant, runs, rates[MUJOCO_THREADS], repeat))
     # -- ideal: a single run's rate, then N = 10,000 runs batched (setup included, and apart)
     for name, mode, target in (
         ("paper-velocity", "velocity", 1e7),

@@ -9,7 +9,10 @@ Part of the package (not a script of the checkout), so that it runs from an inst
   observer + controller + disturbance + trace logging). Target: >= 100,000 / s on one core.
 * mujoco: raw ``mj_step`` calls per second on the compiled scene, and closed-loop MuJoCo
   control steps per second, same model and timestep; their ratio is simulated seconds per
-  wall second of the closed loop over that of the physics alone. Target: >= 0.6.
+  wall second of the closed loop over that of the physics alone. Target: >= 0.6. Beside it
+  the same run on the Python loop, and the run's own applied torques replayed through
+  ``mujoco.rollout`` (the physics without the controller): the closed loop over that is the
+  ``mujoco_rollout_ratio``, target >= 0.8.
 * render: frames per second at 640x480 (fast and pretty) and the wall time of a default
   ``paper-circle`` render. Targets: >= 100 fps fast; a 20 s, 30 fps video in < 15 s.
 * startup: a new process's first short run, cold (the compiled kernels built, as after an
@@ -72,6 +75,8 @@ def bench_mujoco(repeat: int) -> dict:
     except ImportError as exc:
         return {"mujoco": f"skipped: {exc}"}
     import mujoco
+    import numpy as np
+    from mujoco import rollout
 
     from wmr import loop
     from wmr.scenario import presets
@@ -90,22 +95,49 @@ def bench_mujoco(repeat: int) -> dict:
         for _ in range(n_phys):
             step(model, data)
 
+    # the closed loop's own applied torques, replayed through MuJoCo's rollout from the state
+    # the closed loop starts from: the physics of the run without the controller
+    trace = loop.run(sc, plant, progress=False)
+    u = np.stack([trace["tau_r_applied"][:-1], trace["tau_l_applied"][:-1]], axis=1)
+    control = np.zeros((1, n_phys, model.nu))
+    control[0, :, plant._act_r] = np.repeat(u[:, 0], substeps)
+    control[0, :, plant._act_l] = np.repeat(u[:, 1], substeps)
+    plant.reset(loop.initial_pose(sc), sc.initial.v, sc.initial.omega)
+    full = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.zeros(mujoco.mj_stateSize(model, full))
+    mujoco.mj_getState(model, data, state0, full)
+    replay = mujoco.MjData(model)
+
+    def replayed():
+        rollout.rollout(model, replay, state0[None], control)
+
     # Interleaved, best of each: both see the same machine load (this is a shared 2-core VM).
-    raw_rate = loop_rate = 0.0
+    raw_rate = loop_rate = python_rate = rollout_rate = 0.0
     for _ in range(repeat):
         raw_rate = max(raw_rate, _best_rate(raw, n_phys, 1))  # physics steps / s
         loop_rate = max(
             loop_rate, _best_rate(lambda: loop.run(sc, plant, progress=False), sc.steps, 1)
         )
+        python_rate = max(
+            python_rate,
+            _best_rate(lambda: loop.run(sc, plant, progress=False, compiled=False), sc.steps, 1),
+        )
+        rollout_rate = max(rollout_rate, _best_rate(replayed, sc.steps, 1))  # control steps
     phys_dt = model.opt.timestep
     return {
         "mujoco_timestep_s": phys_dt,
         "mujoco_substeps": substeps,
         "mujoco_raw_mj_step_per_s": raw_rate,
         "mujoco_closed_loop_steps_per_s": loop_rate,
+        "mujoco_python_loop_steps_per_s": python_rate,
+        "mujoco_rollout_steps_per_s": rollout_rate,
         # simulated seconds per wall second: closed loop vs physics alone, same model and dt
         "mujoco_ratio": (loop_rate * sc.control_dt) / (raw_rate * phys_dt),
         "mujoco_ratio_target": 0.6,
+        # the closed loop (compiled) over the same torques through mujoco.rollout
+        "mujoco_rollout_ratio": loop_rate / rollout_rate,
+        "mujoco_rollout_ratio_target": 0.8,
+        "mujoco_compiled_speedup": loop_rate / python_rate,
     }
 
 

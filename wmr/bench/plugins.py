@@ -3,8 +3,7 @@ path, on both plants, all measured in the same run (interleaved, best of N).
 
 * ``zero``: a controller that returns (0, 0): the loop and the plant alone (the floor);
 * ``paper``: the built-in :class:`wmr.control.paper_controller.PaperController`, the default
-  path: on the ideal plant the compiled loop (docs/compiled-loop.md), on MuJoCo the Python
-  loop (closures, fused observer step);
+  path: the compiled loop (docs/compiled-loop.md), on both plants;
 * ``paper_python``: the same on the Python loop (``loop.run(..., compiled=False)``), the path
   the plug-ins take, so that its difference to ``zero`` is the controller's own cost;
 * ``wheel_pd``: a plug-in :class:`wmr.api.Controller` written in plain Python, a PD on the
@@ -18,8 +17,8 @@ path, on both plants, all measured in the same run (interleaved, best of N).
   (tests/test_bench.py checks that both give the same run bit for bit).
 
 Reported per plant: microseconds per control step of each, each controller's own cost on the
-Python loop (its time minus ``zero``'s), and on the ideal plant the compiled loop's speed-up on
-the built-in controller (``paper_python`` over ``paper``).
+Python loop (its time minus ``zero``'s), and the compiled loop's speed-up on the built-in
+controller (``paper_python`` over ``paper``).
 """
 
 from __future__ import annotations
@@ -131,8 +130,7 @@ def bench_plugins(repeat: int) -> dict:
             out[f"plugins_{kind}_{name}_us_per_step"] = sec * 1e6
         for name, case in (("paper", "paper_python"), ("wheel_pd", "wheel_pd")):
             out[f"plugins_{kind}_{name}_own_us_per_step"] = (best[case] - best["zero"]) * 1e6
-        if kind == "ideal":  # MuJoCo's built-in runs the Python loop either way
-            out["plugins_ideal_paper_compiled_speedup"] = best["paper_python"] / best["paper"]
+        out[f"plugins_{kind}_paper_compiled_speedup"] = best["paper_python"] / best["paper"]
         out[f"plugins_{kind}_plugin_observer_extra_us_per_step"] = (
             best["paper_plugin_dob"] - best["paper_dob_eq22"]
         ) * 1e6

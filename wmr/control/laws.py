@@ -38,6 +38,7 @@ def make_paper_law(rho1: float, rho2: float, rho3: float):
         )
         return v_c, w_c
 
+    paper.kernel = ("paper", rho1, rho2, rho3)  # what the compiled loop would run instead
     return paper
 
 
@@ -48,6 +49,7 @@ def make_kanayama_law(kx: float, ky: float, kth: float):
     def kanayama(x_e: float, y_e: float, th_e: float, v_r: float, w_r: float):
         return (v_r * math.cos(th_e) + kx * x_e, w_r + v_r * (ky * y_e + kth * math.sin(th_e)))
 
+    kanayama.kernel = ("kanayama", kx, ky, kth)  # what the compiled loop would run instead
     return kanayama
 
 

@@ -5,6 +5,8 @@ warning counters are read between calls, as the single loop polls them."""
 
 from __future__ import annotations
 
+import time
+
 import numba
 import numpy as np
 
@@ -98,6 +100,9 @@ class MujocoRuns(Runs):
         self.lo = self.mq[KML.Q_LO]
         self.hi = self.mq[KML.Q_HI]
         self.warned: dict[int, tuple[DivergedError, int]] = {}
+        #: wall time spent in the compiled loop so far [s] (the rest of a batch's stepping,
+        #: its Python between calls, holds the GIL: ``wmr bench``'s serial share)
+        self.kernel_s = 0.0
 
     def reset(self, poses, velocities) -> None:
         """Every plant reset at ``poses`` (3 x N) moving at ``velocities`` (2 x N) and the
@@ -144,6 +149,7 @@ class MujocoRuns(Runs):
             self._draw(k0, k1)
         obs, law, aw = self.codes
         sig, sines, n_sin, polys, n_poly = self.tables
+        t0 = time.perf_counter()
         threads = numba.get_num_threads()
         if self.nthread is not None:
             numba.set_num_threads(min(self.nthread, numba.config.NUMBA_NUM_THREADS))
@@ -189,6 +195,7 @@ class MujocoRuns(Runs):
             )
         finally:
             numba.set_num_threads(threads)
+            self.kernel_s += time.perf_counter() - t0
         k = min(k1, self.steps)  # the steps each live plant has taken
         for i in np.flatnonzero(self.status < 0).tolist():
             p = self.plants[i]
