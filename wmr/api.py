@@ -218,6 +218,99 @@ class Controller(ABC):
         """Stored in the trace's metadata under ``controller``."""
         return {"name": self.name or type(self).__name__}
 
+    @classmethod
+    def batch(cls, params: list[dict]) -> BatchController | None:
+        """This class's vectorized form for the runs of a batch (:class:`BatchController`),
+        built from each run's ``[controller.params]`` (``params[i]``, as the single run's
+        constructor gets them), or None: each run goes through the single-run loop. Each run
+        of the batch form must be its single run, bit for bit where the arithmetic allows."""
+        return None
+
+
+class BatchMeasurement:
+    """What the controllers of N runs see at control step ``step``: the fields of
+    :class:`Measurement`, each an array of N (index ``i``: run ``i``), updated in place
+    every step (read during ``compute``, copy what you keep); ``t``, ``step``, ``dt``,
+    ``mode`` are the batch's.
+
+    Attributes:
+        n: The number of runs.
+        rows: The ``(21, n)`` array behind the per-run fields (one row each, in
+            :data:`wmr.kernel.step.MEASURED` order): ``v, omega, x, y, theta,
+            wheel_speed_r, wheel_speed_l, tau_r_applied, tau_l_applied`` and the reference
+            fields of :data:`MODE_FIELDS` (the other mode's NaN).
+        robot: The nominal robots: ``robot.m_v``, ``m_w``, ``r``, ``R``, ``d``, arrays of N.
+        torque_lo, torque_hi: Each run's torque limits [N m] (the torque source's range).
+    """
+
+    def __init__(self, n: int, *, dt: float, robots, mode: str, torque_lo, torque_hi):
+        from types import SimpleNamespace
+
+        import numpy as np
+
+        from wmr.kernel.step import MEASURED
+
+        self.n = n
+        self.rows = np.full((len(MEASURED), n), np.nan)
+        for k, name in enumerate(MEASURED):
+            setattr(self, name, self.rows[k])
+        self.rows[MEASURED.index("tau_r_applied")] = 0.0
+        self.rows[MEASURED.index("tau_l_applied")] = 0.0
+        self.t = 0.0
+        self.step = 0
+        self.dt = dt
+        self.mode = mode
+        self.robot = SimpleNamespace(
+            **{
+                k: np.array([getattr(r, k) for r in robots], dtype=float)
+                for k in ["m_v", "m_w", "r", "R", "d"]
+            }
+        )
+        self.torque_lo = np.asarray(torque_lo, dtype=float)
+        self.torque_hi = np.asarray(torque_hi, dtype=float)
+
+
+class BatchController(ABC):
+    """The controllers of the N runs of a batch at once, on arrays of N: the vectorized form
+    of a :class:`Controller` (its ``batch`` classmethod builds it), so that a user's
+    controller runs in :func:`wmr.batch.run` and ``wmr sweep`` at the batch's speed.
+
+    The protocol is the scalar one with arrays: ``reset(m)`` once with the measurement of
+    t = 0, ``compute(m)`` every step returning ``(tau_r, tau_l)`` (arrays of N [N m], or the
+    channel forces with ``outputs = "channels"``), ``applied(tau_r, tau_l)`` with what the
+    actuators delivered (arrays of N). ``signals`` are recorded through ``bind`` (one
+    ``(N, samples)`` array per name) and ``record(j)`` (write column ``j``). A run whose
+    torque is not finite is stopped and rerun alone (its single run's error line); entries of
+    stopped runs are computed but ignored. ``metadata(i)``: run ``i``'s, as its single
+    controller's ``metadata()``.
+    """
+
+    name: str = ""
+    modes: tuple[str, ...] = ALL_MODES
+    outputs: str = "wheels"
+    signals: tuple[str, ...] = ()
+
+    def reset(self, m: BatchMeasurement) -> None:
+        """Start the runs; ``m`` is the measurement of t = 0."""
+
+    @abstractmethod
+    def compute(self, m: BatchMeasurement):
+        """The wheel torques ``(tau_r, tau_l)`` of every run, arrays of N [N m]."""
+
+    def applied(self, tau_r, tau_l) -> None:
+        """What the actuators delivered over the step just taken, arrays of N."""
+
+    def bind(self, arrays: dict) -> None:
+        """Receive the ``(N, samples)`` arrays named by :attr:`signals` (called once)."""
+        self.signal_arrays = [arrays[name] for name in self.signals]
+
+    def record(self, j: int) -> None:
+        """Write every run's :attr:`signals` at record index ``j`` (after ``compute``)."""
+
+    def metadata(self, i: int) -> dict:
+        """Run ``i``'s controller metadata (its single run's ``metadata()``)."""
+        return {"name": self.name or type(self).__name__}
+
 
 class Observer(ABC):
     """Estimator of the lumped disturbance ``delta`` of one channel of ``m e'' = tau - delta``

@@ -9,10 +9,12 @@ threads across runs). So a batched run is its single run bit for bit.
 A run that diverges (a non-finite torque, a state outside the plant's envelope, a MuJoCo
 warning) is stopped at that step, the others go on; after the batch it is rerun alone
 (:func:`wmr.batch.fallback.run_one`), which gives its DivergedError line, its finite partial
-trace and that trace's metrics exactly as a single run does. A batch the compiled loop does
-not cover (a plug-in controller, observer or law; an actuator other than the torque source;
-``[sensors]``, an actuator delay or a reference other than the circle) runs each run through
-the single-run loop instead (``engine = "per-run"``).
+trace and that trace's metrics exactly as a single run does. A plug-in controller whose class
+has a vectorized form (``batch``: a :class:`wmr.api.BatchController`) runs it on arrays of N
+with the compiled plants' half of each step (:mod:`wmr.batch.vectorized`). A batch neither
+covers (another plug-in controller, a plug-in observer or law; an actuator other than the
+torque source; ``[sensors]``, an actuator delay or a reference other than the circle) runs
+each run through the single-run loop instead (``engine = "per-run"``).
 """
 
 from __future__ import annotations
@@ -94,6 +96,13 @@ def run(
             result = _compiled_ideal(scenarios, keep, report)
         elif plant == "mujoco" and simple and compiled(sc0) and _mujoco_available():
             result = _compiled_mujoco(scenarios, keep, nthread, report)
+        elif (
+            simple
+            and sc0.actuator.kind == "torque"
+            and (plant == "ideal" or _mujoco_available())
+            and (batched := _batch_form(scenarios, plant, keep, nthread, report)) is not None
+        ):  # a plug-in controller's vectorized form (wmr.api.BatchController)
+            result = batched
         else:
             result = _per_run(scenarios, plant, keep, report)
     finally:
@@ -142,6 +151,17 @@ def _compiled_ideal(scenarios, keep, report) -> BatchResult:
     runs.reset(poses, vel, refused_payloads(scenarios, [r.m_v for r in plant]))
     _step_chunks(runs, report)
     return _results(scenarios, runs, "ideal", keep, plant, nominal, lambda i: {"plant": "ideal"})
+
+
+def _batch_form(scenarios, plant, keep, nthread, report) -> BatchResult | None:
+    """The runs through their controller's batch form (:mod:`wmr.batch.vectorized`), or None
+    where it has none or gives way."""
+    from wmr.batch import vectorized
+
+    out = vectorized.run(scenarios, plant, keep, nthread, report)
+    if out is None:
+        return None
+    return BatchResult(scenarios, *out, plant, "vectorized")
 
 
 def _mujoco_available() -> bool:

@@ -147,6 +147,258 @@ def _apply(mp, i, t, h, on_v, sv, on_w, sw, sines, n_sin, polys, n_poly, xmat, x
     xfrc[5] = -mean_w * xmat[8]
 
 
+@njit(inline="always")
+def advance(
+    i,
+    k,
+    dt,
+    u_r,
+    u_l,
+    fn,
+    adr,
+    mi,
+    mq,
+    mp,
+    sig,
+    sines,
+    n_sin,
+    polys,
+    n_poly,
+    ev_step,
+    ev_payload,
+    scratch,
+    status,
+    fail,
+) -> bool:
+    """:meth:`wmr.plants.mujoco.MujocoPlant.step` of run ``i`` over control step ``k``
+    with the actuator inputs ``u_r, u_l``: the payload events due, the inputs' check, the
+    substeps with the disturbance between them, the measurement. False: the run failed here
+    (``status``, ``fail`` say how)."""
+    m = adr[A_M, i]
+    d = adr[A_D, i]
+    sd = doubles(adr[A_SD, i], mi[I_NSD, i])
+    ctrl = doubles(adr[A_CTRL, i], mi[I_NU, i])
+    xfrc = doubles(adr[A_XFRC, i], 6)
+    xmat = doubles(adr[A_XMAT, i], 9)
+    nq = mi[I_NQ, i]
+    nv = mi[I_NV, i]
+    h = mq[Q_H, i]
+    sv = sig[0, i]
+    sw = sig[1, i]
+    on_v = KP.active(sv, n_sin, n_poly)
+    on_w = KP.active(sw, n_sin, n_poly)
+    e = int(mp[P_EVENT, i])
+    while e < ev_step.shape[1] and ev_step[i, e] >= 0 and k >= ev_step[i, e]:
+        # MujocoPlant._add_mass: the chassis heavier, MuJoCo's constants redone, the state
+        # kept (mj_setConst resets qpos), the forward pass redone
+        qpos = doubles(adr[A_QPOS, i], nq)
+        qvel = doubles(adr[A_QVEL, i], nv)
+        doubles(adr[A_MASS, i], 1)[0] = mq[Q_MASS0, i] + ev_payload[i, e]
+        for a in range(nq):
+            scratch[i, a] = qpos[a]
+        for a in range(nv):
+            scratch[i, nq + a] = qvel[a]
+        call(fn[F_SETCONST], m, d)
+        for a in range(nq):
+            qpos[a] = scratch[i, a]
+        for a in range(nv):
+            qvel[a] = scratch[i, nq + a]
+        call(fn[F_FORWARD], m, d)
+        e += 1
+    mp[P_EVENT, i] = e
+    if not (u_r * u_r <= _U2 and u_l * u_l <= _U2):
+        status[i] = k
+        fail[0, i] = FAIL_INPUT
+        fail[1, i] = u_r
+        fail[2, i] = u_l
+        return False
+    mp[P_TA_R, i] = u_r
+    mp[P_TA_L, i] = u_l
+    ctrl[mi[I_ACT_R, i]] = u_r
+    ctrl[mi[I_ACT_L, i]] = u_l
+    # mj_step2 then mj_step1: integrate with the forward quantities of the current state,
+    # then kinematics and sensors at the new one (the measurement is of t_{k+1})
+    step1 = fn[F_STEP1]
+    step2 = fn[F_STEP2]
+    call(step2, m, d)
+    call(step1, m, d)
+    disturbed = mi[I_DISTURBED, i] != 0
+    n_sub = mi[I_SUBSTEPS, i]
+    k_sub = k * n_sub
+    for jj in range(1, n_sub):
+        if disturbed:
+            _apply(
+                mp,
+                i,
+                (k_sub + jj) * h,
+                h,
+                on_v,
+                sv,
+                on_w,
+                sw,
+                sines,
+                n_sin,
+                polys,
+                n_poly,
+                xmat,
+                xfrc,
+            )
+        call(step2, m, d)
+        call(step1, m, d)
+    if disturbed:
+        _apply(mp, i, (k + 1) * dt, h, on_v, sv, on_w, sw, sines, n_sin, polys, n_poly, xmat, xfrc)
+    # MujocoPlant._measure: the envelope first (NaN fails every comparison)
+    ip = mi[I_POS, i]
+    iq = mi[I_QUAT, i]
+    z = sd[ip + 2]
+    qw = sd[iq]
+    qx = sd[iq + 1]
+    qy = sd[iq + 2]
+    qz = sd[iq + 3]
+    vb = sd[mi[I_VEL, i]]
+    wb = sd[mi[I_GYRO_Z, i]]
+    if not (vb * vb <= _V2 and wb * wb <= _W2 and qx * qx + qy * qy <= _TILT_Q2 and z >= _FLOOR_Z):
+        status[i] = k + 1
+        fail[0, i] = FAIL_ENVELOPE
+        fail[1, i] = vb
+        fail[2, i] = wb
+        fail[3, i] = qx
+        fail[4, i] = qy
+        fail[5, i] = z
+        return False
+    mp[P_X, i] = sd[ip]
+    mp[P_Y, i] = sd[ip + 1]
+    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    mp[P_TH, i] += unwrap(yaw - mp[P_YAW, i])
+    mp[P_YAW, i] = yaw
+    wr = sd[mi[I_WR, i]]
+    wl = sd[mi[I_WL, i]]
+    mp[P_WR, i] = wr
+    mp[P_WL, i] = wl
+    if mi[I_BODY, i] != 0:
+        mp[P_V, i] = vb
+        mp[P_W, i] = wb
+    else:  # wheel-encoder odometry
+        mp[P_V, i] = mq[Q_HALF_R, i] * (wr + wl)
+        mp[P_W, i] = mq[Q_R_OVER_2R, i] * (wr - wl)
+    return True
+
+
+@njit(parallel=True)
+def step_all(
+    k,
+    dt,
+    u_r,
+    u_l,
+    fn,
+    adr,
+    mi,
+    mq,
+    mp,
+    sig,
+    sines,
+    n_sin,
+    polys,
+    n_poly,
+    ev_step,
+    ev_payload,
+    scratch,
+    status,
+    fail,
+) -> None:
+    """Control step ``k`` of every live run with the inputs ``u_r[i], u_l[i]`` (:func:`advance`),
+    on numba's threads: the plant's half of a step whose controller runs outside the kernel."""
+    for i in prange(mp.shape[1]):
+        if status[i] < 0:
+            _step_one(
+                np.int64(i),
+                k,
+                dt,
+                u_r[i],
+                u_l[i],
+                fn,
+                adr,
+                mi,
+                mq,
+                mp,
+                sig,
+                sines,
+                n_sin,
+                polys,
+                n_poly,
+                ev_step,
+                ev_payload,
+                scratch,
+                status,
+                fail,
+            )
+
+
+@njit
+def _step_one(
+    i,
+    k,
+    dt,
+    u_r,
+    u_l,
+    fn,
+    adr,
+    mi,
+    mq,
+    mp,
+    sig,
+    sines,
+    n_sin,
+    polys,
+    n_poly,
+    ev_step,
+    ev_payload,
+    scratch,
+    status,
+    fail,
+) -> None:
+    """:func:`advance` of run ``i`` in a function of its own: inlined into the ``prange``,
+    numba's parallel passes take the writes through :func:`wmr.kernel.mjc.doubles` (arrays
+    made inside the loop) for dead code and drop them (measured: ``ctrl`` never written)."""
+    advance(
+        i,
+        k,
+        dt,
+        u_r,
+        u_l,
+        fn,
+        adr,
+        mi,
+        mq,
+        mp,
+        sig,
+        sines,
+        n_sin,
+        polys,
+        n_poly,
+        ev_step,
+        ev_payload,
+        scratch,
+        status,
+        fail,
+    )
+
+
+@njit
+def raw_into(out, adr, mi) -> None:
+    """Every run's raw readings (:attr:`~wmr.plants.mujoco.MujocoPlant.RAW_SIGNALS`) into the
+    rows of ``out``, from its sensors now."""
+    for i in range(out.shape[1]):
+        sd = doubles(adr[A_SD, i], mi[I_NSD, i])
+        iv = mi[I_VEL, i]
+        out[0, i] = sd[mi[I_WR, i]]
+        out[1, i] = sd[mi[I_WL, i]]
+        out[2, i] = sd[iv]
+        out[3, i] = sd[mi[I_GYRO_Z, i]]
+        out[4, i] = sd[iv + 1]
+        out[5, i] = sd[mi[I_POS, i] + 2]
+
+
 @njit
 def run(
     k0,
@@ -285,31 +537,12 @@ def _run_one(
     n_ctrl,
 ) -> None:
     """Steps ``k0 .. k_end - 1`` of live run ``i`` (:func:`run`)."""
-    m = adr[A_M, i]
-    d = adr[A_D, i]
     sd = doubles(adr[A_SD, i], mi[I_NSD, i])
-    ctrl = doubles(adr[A_CTRL, i], mi[I_NU, i])
-    xfrc = doubles(adr[A_XFRC, i], 6)
-    xmat = doubles(adr[A_XMAT, i], 9)
-    nq = mi[I_NQ, i]
-    nv = mi[I_NV, i]
-    qpos = doubles(adr[A_QPOS, i], nq)
-    qvel = doubles(adr[A_QVEL, i], nv)
-    mass = doubles(adr[A_MASS, i], 1)
-    step1 = fn[F_STEP1]
-    step2 = fn[F_STEP2]
     ip = mi[I_POS, i]
-    iq = mi[I_QUAT, i]
     iv = mi[I_VEL, i]
     ig = mi[I_GYRO_Z, i]
     iwr = mi[I_WR, i]
     iwl = mi[I_WL, i]
-    act_r = mi[I_ACT_R, i]
-    act_l = mi[I_ACT_L, i]
-    n_sub = mi[I_SUBSTEPS, i]
-    body = mi[I_BODY, i] != 0
-    disturbed = mi[I_DISTURBED, i] != 0
-    h = mq[Q_H, i]
     half_r = mq[Q_HALF_R, i]
     r_over_2r = mq[Q_R_OVER_2R, i]
     lo = mq[Q_LO, i]
@@ -317,10 +550,6 @@ def _run_one(
     r = rec_row[i]
     m_v = m_nom[0, i]
     m_w = m_nom[1, i]
-    sv = sig[0, i]
-    sw = sig[1, i]
-    on_v = KP.active(sv, n_sin, n_poly)
-    on_w = KP.active(sw, n_sin, n_poly)
     for k in range(k0, k_end):
         # 1. measure
         t = k * dt
@@ -440,93 +669,26 @@ def _run_one(
         if k == n_steps:
             break
         # 4. advance (MujocoPlant.step)
-        e = int(mp[P_EVENT, i])
-        while e < ev_step.shape[1] and ev_step[i, e] >= 0 and k >= ev_step[i, e]:
-            # MujocoPlant._add_mass: the chassis heavier, MuJoCo's constants redone, the
-            # state kept (mj_setConst resets qpos), the forward pass redone
-            mass[0] = mq[Q_MASS0, i] + ev_payload[i, e]
-            for a in range(nq):
-                scratch[i, a] = qpos[a]
-            for a in range(nv):
-                scratch[i, nq + a] = qvel[a]
-            call(fn[F_SETCONST], m, d)
-            for a in range(nq):
-                qpos[a] = scratch[i, a]
-            for a in range(nv):
-                qvel[a] = scratch[i, nq + a]
-            call(fn[F_FORWARD], m, d)
-            e += 1
-        mp[P_EVENT, i] = e
-        if not (u_r * u_r <= _U2 and u_l * u_l <= _U2):
-            status[i] = k
-            fail[0, i] = FAIL_INPUT
-            fail[1, i] = u_r
-            fail[2, i] = u_l
-            break
-        mp[P_TA_R, i] = u_r
-        mp[P_TA_L, i] = u_l
-        ctrl[act_r] = u_r
-        ctrl[act_l] = u_l
-        # mj_step2 then mj_step1: integrate with the forward quantities of the current
-        # state, then kinematics and sensors at the new one (the measurement is of t_{k+1})
-        call(step2, m, d)
-        call(step1, m, d)
-        k_sub = k * n_sub
-        for jj in range(1, n_sub):
-            if disturbed:
-                _apply(
-                    mp,
-                    i,
-                    (k_sub + jj) * h,
-                    h,
-                    on_v,
-                    sv,
-                    on_w,
-                    sw,
-                    sines,
-                    n_sin,
-                    polys,
-                    n_poly,
-                    xmat,
-                    xfrc,
-                )
-            call(step2, m, d)
-            call(step1, m, d)
-        if disturbed:
-            _apply(
-                mp, i, (k + 1) * dt, h, on_v, sv, on_w, sw, sines, n_sin, polys, n_poly, xmat, xfrc
-            )
-        # MujocoPlant._measure: the envelope first (NaN fails every comparison)
-        z = sd[ip + 2]
-        qw = sd[iq]
-        qx = sd[iq + 1]
-        qy = sd[iq + 2]
-        qz = sd[iq + 3]
-        vb = sd[iv]
-        wb = sd[ig]
-        if not (
-            vb * vb <= _V2 and wb * wb <= _W2 and qx * qx + qy * qy <= _TILT_Q2 and z >= _FLOOR_Z
+        if not advance(
+            i,
+            k,
+            dt,
+            u_r,
+            u_l,
+            fn,
+            adr,
+            mi,
+            mq,
+            mp,
+            sig,
+            sines,
+            n_sin,
+            polys,
+            n_poly,
+            ev_step,
+            ev_payload,
+            scratch,
+            status,
+            fail,
         ):
-            status[i] = k + 1
-            fail[0, i] = FAIL_ENVELOPE
-            fail[1, i] = vb
-            fail[2, i] = wb
-            fail[3, i] = qx
-            fail[4, i] = qy
-            fail[5, i] = z
             break
-        mp[P_X, i] = sd[ip]
-        mp[P_Y, i] = sd[ip + 1]
-        yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-        mp[P_TH, i] += unwrap(yaw - mp[P_YAW, i])
-        mp[P_YAW, i] = yaw
-        wr = sd[iwr]
-        wl = sd[iwl]
-        mp[P_WR, i] = wr
-        mp[P_WL, i] = wl
-        if body:
-            mp[P_V, i] = vb
-            mp[P_W, i] = wb
-        else:  # wheel-encoder odometry
-            mp[P_V, i] = half_r * (wr + wl)
-            mp[P_W, i] = r_over_2r * (wr - wl)

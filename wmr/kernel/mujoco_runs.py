@@ -12,6 +12,7 @@ import numpy as np
 
 from wmr.errors import DivergedError
 from wmr.kernel import mujoco_loop as KML
+from wmr.kernel import step as KS
 from wmr.kernel.mjc import entry_points
 from wmr.kernel.runs import Runs
 from wmr.plants.mujoco import MujocoPlant, input_cause
@@ -37,6 +38,7 @@ class MujocoRuns(Runs):
         keep=(),
         noise_chunk: int | None = None,
         nthread: int | None = None,
+        builtin: bool = True,
     ):
         super().__init__(
             scenarios,
@@ -46,6 +48,7 @@ class MujocoRuns(Runs):
             extra=MujocoPlant.RAW_SIGNALS,
             n_metrics=KML.N_M,
             n_fail=6,
+            builtin=builtin,
         )
         self.plants = list(plants)
         self.nthread = nthread
@@ -103,6 +106,7 @@ class MujocoRuns(Runs):
         #: wall time spent in the compiled loop so far [s] (the rest of a batch's stepping,
         #: its Python between calls, holds the GIL: ``wmr bench``'s serial share)
         self.kernel_s = 0.0
+        self.raw = np.zeros((len(MujocoPlant.RAW_SIGNALS), n))
 
     def reset(self, poses, velocities) -> None:
         """Every plant reset at ``poses`` (3 x N) moving at ``velocities`` (2 x N) and the
@@ -196,6 +200,11 @@ class MujocoRuns(Runs):
         finally:
             numba.set_num_threads(threads)
             self.kernel_s += time.perf_counter() - t0
+        self.poll(k1)
+
+    def poll(self, k1: int) -> None:
+        """Each live plant's warning counters after steps up to ``k1 - 1``: a warning stops
+        its run at the step the plant has reached."""
         k = min(k1, self.steps)  # the steps each live plant has taken
         for i in np.flatnonzero(self.status < 0).tolist():
             p = self.plants[i]
@@ -240,3 +249,77 @@ class MujocoRuns(Runs):
             if np.isfinite(value):
                 out[name] = value
         return out
+
+    #: The plant-state rows a measurement reads (:data:`wmr.kernel.step.STATE_ROWS`).
+    ROWS = np.array(
+        [
+            KML.P_X,
+            KML.P_Y,
+            KML.P_TH,
+            KML.P_V,
+            KML.P_W,
+            KML.P_WR,
+            KML.P_WL,
+            KML.P_TA_R,
+            KML.P_TA_L,
+        ]
+    )
+    _STATE = {
+        "x": KML.P_X,
+        "y": KML.P_Y,
+        "theta": KML.P_TH,
+        "v": KML.P_V,
+        "omega": KML.P_W,
+        "d_v": KML.P_DV,
+        "d_w": KML.P_DW,
+    }
+
+    def measure(self, k: int, k0: int, m) -> None:
+        """Control step ``k``'s measurement of every run into ``m`` (a
+        :class:`wmr.api.BatchMeasurement`; the noise block drawn from step ``k0``)."""
+        m.t = k * self.dt
+        m.step = k
+        KS.measure_all(
+            k, self.dt, self.traj, self.noisy, self.ref, self.noise, k0, self.mp, self.ROWS, m.rows
+        )
+
+    def step(self, k: int, u_r, u_l) -> None:
+        """Control step ``k`` of every live run with the inputs ``u_r, u_l`` (arrays of N), on
+        ``nthread`` threads."""
+        sig, sines, n_sin, polys, n_poly = self.tables
+        threads = numba.get_num_threads()
+        if self.nthread is not None:
+            numba.set_num_threads(min(self.nthread, numba.config.NUMBA_NUM_THREADS))
+        try:
+            KML.step_all(
+                k,
+                self.dt,
+                u_r,
+                u_l,
+                self.fn,
+                self.adr,
+                self.mi,
+                self.mq,
+                self.mp,
+                sig,
+                sines,
+                n_sin,
+                polys,
+                n_poly,
+                self.ev_step,
+                self.ev_payload,
+                self.scratch,
+                self.status,
+                self.fail,
+            )
+        finally:
+            numba.set_num_threads(threads)
+
+    def state(self, name: str):
+        """Every run's plant ``x, y, theta, v, omega, d_v, d_w`` now (a view)."""
+        return self.mp[self._STATE[name]]
+
+    def raw_signals(self):
+        """Every run's raw readings now (:attr:`MujocoPlant.RAW_SIGNALS` rows)."""
+        KML.raw_into(self.raw, self.adr, self.mi)
+        return self.raw

@@ -15,6 +15,8 @@ from wmr.errors import DivergedError
 from wmr.kernel import loop as KL
 from wmr.kernel import metrics as KM
 from wmr.kernel import pack
+from wmr.kernel import plant as KP
+from wmr.kernel import step as KS
 from wmr.kernel.controller import N_S
 from wmr.kernel.plant import N_P
 from wmr.plants.base import envelope_cause
@@ -26,6 +28,16 @@ NOISE_ELEMENTS = 1 << 21
 #: generator fills its block in sequence, as the single run draws its chunks.
 NOISE_STEPS = 250
 
+_IDEAL_STATE = {
+    "x": KP.P_X,
+    "y": KP.P_Y,
+    "theta": KP.P_TH,
+    "v": KP.P_V,
+    "omega": KP.P_W,
+    "d_v": KP.P_DV,
+    "d_w": KP.P_DW,
+}
+
 
 class Runs:
     """What the compiled loops share for the runs ``scenarios`` (one structure,
@@ -36,7 +48,9 @@ class Runs:
 
     Attributes: ``status`` (per run -1 while alive, else the step it failed at), ``fail``
     (what failed, and ``n_fail - 1`` values), ``names`` (the recorded signals), ``rec``
-    (``(kept runs, signals, samples)``)."""
+    (``(kept runs, signals, samples)``). ``builtin=False``: the runs' controller is a
+    :class:`wmr.api.BatchController` outside the kernel (:meth:`IdealRuns.measure` and
+    ``step``): no built-in controller's arrays."""
 
     def __init__(
         self,
@@ -47,6 +61,7 @@ class Runs:
         extra=(),
         n_metrics: int = KM.N_M,
         n_fail: int = 3,
+        builtin: bool = True,
     ):
         sc0 = scenarios[0]
         n = self.n = len(scenarios)
@@ -58,8 +73,11 @@ class Runs:
         self.traj = sc0.mode == "trajectory"
         self.noisy = sc0.noise.active
         self.demand = sc0.controller.aware
-        self.codes = pack.structure_codes(sc0)
-        self.c = pack.controller_params(scenarios, nominal)
+        if builtin:  # the built-in controller's arrays (a batch controller has its own)
+            self.codes = pack.structure_codes(sc0)
+            self.c = pack.controller_params(scenarios, nominal)
+        else:
+            self.codes, self.c = None, np.zeros((0, n))
         self.ref = pack.references(scenarios)
         self.tables = pack.signal_tables(scenarios)
         self.m_nom = np.array([[r.m_v for r in nominal], [r.m_w for r in nominal]])
@@ -126,8 +144,16 @@ class IdealRuns(Runs):
     runs ``keep`` are recorded, every run's metrics accumulated (:class:`Runs`; ``fail``:
     :data:`wmr.kernel.loop.FAIL_TORQUE` or ``FAIL_ENVELOPE`` and two values)."""
 
-    def __init__(self, scenarios, robots, nominal, keep=(), noise_chunk: int | None = None):
-        super().__init__(scenarios, nominal, keep, noise_chunk)
+    def __init__(
+        self,
+        scenarios,
+        robots,
+        nominal,
+        keep=(),
+        noise_chunk: int | None = None,
+        builtin: bool = True,
+    ):
+        super().__init__(scenarios, nominal, keep, noise_chunk, builtin=builtin)
         self.q = pack.plant_params(scenarios, robots)
         #: steps per block of the disturbance evaluated once per table row and step (0: per
         #: run; :func:`wmr.kernel.loop.table_block`)
@@ -214,3 +240,42 @@ class IdealRuns(Runs):
         else:
             cause = envelope_cause(a, b, SPEED_ENVELOPE, YAW_RATE_ENVELOPE)
         return DivergedError(k * self.dt, k, cause), (k - 1) // self.every
+
+    #: The plant-state rows a measurement reads (:data:`wmr.kernel.step.STATE_ROWS`).
+    ROWS = np.array(
+        [KP.P_X, KP.P_Y, KP.P_TH, KP.P_V, KP.P_W, KP.P_WR, KP.P_WL, KP.P_TA_R, KP.P_TA_L]
+    )
+
+    def measure(self, k: int, k0: int, m) -> None:
+        """Control step ``k``'s measurement of every run into ``m`` (a
+        :class:`wmr.api.BatchMeasurement`; the noise block drawn from step ``k0``)."""
+        m.t = k * self.dt
+        m.step = k
+        KS.measure_all(
+            k, self.dt, self.traj, self.noisy, self.ref, self.noise, k0, self.p, self.ROWS, m.rows
+        )
+
+    def step(self, k: int, u_r, u_l) -> None:
+        """Control step ``k`` of every live run with the applied torques ``u_r, u_l``."""
+        sig, sines, n_sin, polys, n_poly = self.tables
+        KL.step_all(
+            k,
+            self.dt,
+            u_r,
+            u_l,
+            self.p,
+            self.q,
+            sig,
+            sines,
+            n_sin,
+            polys,
+            n_poly,
+            self.ev_step,
+            self.ev_inv,
+            self.status,
+            self.fail,
+        )
+
+    def state(self, name: str):
+        """Every run's plant ``x, y, theta, v, omega, d_v, d_w`` now (a view)."""
+        return self.p[_IDEAL_STATE[name]]

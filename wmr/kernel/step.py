@@ -1,11 +1,43 @@
 """The parts of a control step every compiled plant's loop shares (:mod:`wmr.kernel.loop`,
 :mod:`wmr.kernel.mujoco_loop`): the reference and the pose error the controller is given, and
-the recording of the loop's and the controller's signals (:mod:`wmr.loop`'s order)."""
+the recording of the loop's and the controller's signals (:mod:`wmr.loop`'s order); and
+:func:`measure_all`, the measurement of every run for a batch controller outside the kernel
+(:class:`wmr.api.BatchMeasurement`'s rows)."""
 
 from __future__ import annotations
 
+import math
+
 from wmr.kernel.geometry import arc_step, pose_error
 from wmr.kernel.jit import njit
+
+#: The rows of a batch measurement (:class:`wmr.api.BatchMeasurement`), one column per run:
+#: the measured state, then the velocity mode's reference, then the trajectory mode's.
+MEASURED = (
+    "v",
+    "omega",
+    "x",
+    "y",
+    "theta",
+    "wheel_speed_r",
+    "wheel_speed_l",
+    "tau_r_applied",
+    "tau_l_applied",
+    "v_ref",
+    "omega_ref",
+    "v_ref_rate",
+    "omega_ref_rate",
+    "x_r",
+    "y_r",
+    "theta_r",
+    "v_r",
+    "omega_r",
+    "x_e",
+    "y_e",
+    "theta_e",
+)
+#: The rows of the plant state a measurement reads (the ``rows`` of :func:`measure_all`).
+STATE_ROWS = ("x", "y", "theta", "v", "omega", "wheel_speed_r", "wheel_speed_l", "ta_r", "ta_l")
 
 
 @njit(inline="always")
@@ -80,3 +112,51 @@ def record(
         out[base_noise + 1, j] = w_m
     for row in range(n_ctrl):
         out[base_ctrl + row, j] = s[row, i]
+
+
+@njit
+def measure_all(k, dt, traj, noisy, ref, noise, k0, st, rows, out) -> None:
+    """Control step ``k``'s measurement of every run into the :data:`MEASURED` rows of ``out``:
+    the plant's state ``st`` (its rows ``rows``, in :data:`STATE_ROWS` order) with the noise
+    of step ``k`` (``noise[i, k - k0]``, read when ``noisy``) on ``v, omega``, and the
+    reference and pose error as :func:`reference` gives them to the built-in controller (the
+    other mode's rows NaN, as a single run's :class:`wmr.api.Measurement`)."""
+    t = k * dt
+    nan = math.nan
+    for i in range(st.shape[1]):
+        v = st[rows[3], i]
+        w = st[rows[4], i]
+        if noisy:
+            v += noise[i, k - k0, 0]
+            w += noise[i, k - k0, 1]
+        x = st[rows[0], i]
+        y = st[rows[1], i]
+        th = st[rows[2], i]
+        m1, m2, m3, m4, m5, x_r, y_r, th_r, x_e, y_e, th_e = reference(traj, ref, i, t, x, y, th)
+        out[0, i] = v
+        out[1, i] = w
+        out[2, i] = x
+        out[3, i] = y
+        out[4, i] = th
+        out[5, i] = st[rows[5], i]
+        out[6, i] = st[rows[6], i]
+        out[7, i] = st[rows[7], i]
+        out[8, i] = st[rows[8], i]
+        if traj:
+            for row in range(9, 13):
+                out[row, i] = nan
+            out[13, i] = x_r
+            out[14, i] = y_r
+            out[15, i] = th_r
+            out[16, i] = m4
+            out[17, i] = m5
+            out[18, i] = x_e
+            out[19, i] = y_e
+            out[20, i] = th_e
+        else:
+            out[9, i] = m1
+            out[10, i] = m2
+            out[11, i] = m3
+            out[12, i] = m4
+            for row in range(13, 21):
+                out[row, i] = nan
