@@ -2,7 +2,8 @@
 
 Speed itself is never asserted (a shared machine's timing is not a test); what is checked is
 that each section measures the work its docstring names: the plug-in observer case runs the
-same arithmetic as the built-in DOB, so its extra time is the plug-in path alone.
+same arithmetic as the built-in DOB, so its extra time is the plug-in path alone; the batched
+plug-in is its single runs.
 """
 
 from __future__ import annotations
@@ -30,6 +31,29 @@ def test_plugin_dob_is_the_builtin_dob_bit_for_bit(plant):
         assert (a[name] == b[name]).all(), name
     # and the observer does work here: its estimate is not identically zero
     assert abs(a["delta_hat_v"]).max() > 0.01
+
+
+def test_the_plugin_batch_case_is_batched_and_each_run_its_single_run():
+    """The batch section's plug-in case: WheelPD's batch form runs vectorized, and each of its
+    runs is the plug-in's single run bit for bit (the ratio compares the same work)."""
+    from dataclasses import replace
+
+    from wmr import batch
+    from wmr.scenario.params import ControllerParams
+
+    sc = replace(
+        presets.get("tuned-velocity").with_duration(0.2),
+        gains=None,
+        controller=ControllerParams(kind="wmr.bench.plugins:WheelPD"),
+    )
+    runs = [
+        replace(sc, name=f"p{i}", controller=replace(sc.controller, params={"kp": 0.03 + 0.01 * i}))
+        for i in range(3)
+    ]
+    res = batch.run(runs, "mujoco", keep_traces="all")
+    assert res.engine == "vectorized" and res.status == ["completed"] * 3
+    for i, run in enumerate(runs):
+        assert res.traces[i].equal(loop.run(run, "mujoco", progress=False)), i
 
 
 def test_sections_are_a_registry_and_the_json_names_the_machine(tmp_path, monkeypatch, capsys):

@@ -8,8 +8,9 @@ baseline measured in the same section.
   the same runs); beside them MuJoCo's own ``mujoco.batch.Batch`` stepping the same scene
   without a controller (target: the closed loop >= 0.9 of it), and the serial share of the
   closed loop's stepping on one thread (target <= 5 %) with the speed-up it allows at 16
-  threads. The 1-minute load average is printed beside them: on a shared machine a second
-  thread only helps when a core is free.
+  threads; and a user's plug-in controller with a batch form in the same batch against its
+  per-run fallback (target >= 5x). The 1-minute load average is printed beside them: on a
+  shared machine a second thread only helps when a core is free.
 * ideal: single-run closed-loop steps per second (``paper-velocity``, ``paper-circle``) and
   batched run-steps per second for N = 10,000 runs (targets >= 1e7 velocity mode, >= 5e6
   trajectory mode): of the whole ``wmr.batch.run`` call, its setup (a 10-step batch of the
@@ -27,6 +28,7 @@ import numpy as np
 
 MUJOCO_RUNS = 256
 MUJOCO_THREADS = 2
+FALLBACK_RUNS = 32  # the plug-in's per-run fallback is timed on this many of the runs
 IDEAL_RUNS = 10_000
 IDEAL_DURATION = 1.5  # [s]: 1,500 steps per run
 
@@ -128,6 +130,52 @@ def _mujoco_baselines(plant, runs, rate: float, repeat: int) -> dict:
     }
 
 
+def _plugin_batch(sc, repeat: int) -> dict:
+    """A user's plug-in controller with a batch form (:class:`wmr.bench.plugins.WheelPD`,
+    gains varied per run, on ``sc``: the tuned preset's limited motors) in a batch of
+    :data:`MUJOCO_RUNS` MuJoCo runs on :data:`MUJOCO_THREADS` threads, against its per-run
+    fallback (the single-run loop, run after run; its rate measured on
+    :data:`FALLBACK_RUNS` of the runs): robot-steps per second each, and their ratio
+    (target >= 5)."""
+    from wmr import batch
+    from wmr.batch.driver import _per_run
+    from wmr.scenario.params import ControllerParams
+
+    base = replace(
+        sc,
+        gains=None,
+        controller=ControllerParams(kind="wmr.bench.plugins:WheelPD"),
+    )
+    runs = [
+        replace(
+            base,
+            name=f"pd-{i}",
+            controller=replace(base.controller, params={"kp": 0.03 + 0.0001 * i, "kd": 0.0005}),
+        )
+        for i in range(MUJOCO_RUNS)
+    ]
+    batch.run(runs[:2], "mujoco", nthread=1)  # warm
+    steps = sc.steps * len(runs)
+    few = runs[:FALLBACK_RUNS]
+    rate = fallback = 0.0
+    engine = ""
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        res = batch.run(runs, "mujoco", nthread=MUJOCO_THREADS)
+        rate = max(rate, steps / (time.perf_counter() - t0))
+        engine = res.engine
+        t0 = time.perf_counter()
+        _per_run(few, "mujoco", (), None)
+        fallback = max(fallback, sc.steps * len(few) / (time.perf_counter() - t0))
+    return {
+        "batch_plugin_engine": engine,
+        "batch_plugin_robot_steps_per_s": rate,
+        "batch_plugin_fallback_robot_steps_per_s": fallback,
+        "batch_plugin_speedup": rate / fallback,
+        "batch_plugin_speedup_target": 5.0,
+    }
+
+
 def bench_batch(repeat: int) -> dict:
     import os
 
@@ -200,6 +248,7 @@ def bench_batch(repeat: int) -> dict:
             out[f"batch_mujoco_{nthread}_thread_loop_ratio_to_raw"] = loop_rate / raw_rate
         out["batch_mujoco_ratio_target"] = 1.5
         out.update(_mujoco_baselines(plant, runs, rates[MUJOCO_THREADS], repeat))
+        out.update(_plugin_batch(presets.get("tuned-velocity").with_duration(0.5), repeat))
     # -- ideal: a single run's rate, then N = 10,000 runs batched (setup included, and apart)
     for name, mode, target in (
         ("paper-velocity", "velocity", 1e7),

@@ -27,7 +27,9 @@ import math
 import time
 from dataclasses import replace
 
-from wmr.api import Controller, Observer
+import numpy as np
+
+from wmr.api import BatchController, Controller, Observer
 
 
 class WheelPD(Controller):
@@ -52,6 +54,38 @@ class WheelPD(Controller):
         tau_r = self.kp * (wd_r - w_r) - k * (w_r - self.prev_r)
         tau_l = self.kp * (wd_l - w_l) - k * (w_l - self.prev_l)
         self.prev_r, self.prev_l = w_r, w_l
+        return tau_r, tau_l
+
+    @classmethod
+    def batch(cls, params: list[dict]) -> WheelPDBatch:
+        return WheelPDBatch([cls(**p) for p in params])
+
+
+class WheelPDBatch(BatchController):
+    """:class:`WheelPD`'s batch form (examples/wheel_pd.py's conversion): the same lines on
+    arrays of N, so a batch of it runs at the batch's speed (``wmr bench --only batch``)."""
+
+    name = "wheel-pd"
+
+    def __init__(self, runs: list[WheelPD]):
+        self.kp = np.array([c.kp for c in runs])
+        self.kd = np.array([c.kd for c in runs])
+
+    def reset(self, m) -> None:
+        self.inv_r = 1.0 / m.robot.r
+        self.R = m.robot.R
+        self.prev_r = m.wheel_speed_r.copy()
+        self.prev_l = m.wheel_speed_l.copy()
+
+    def compute(self, m):
+        wd_r = (m.v_ref + self.R * m.omega_ref) * self.inv_r
+        wd_l = (m.v_ref - self.R * m.omega_ref) * self.inv_r
+        w_r, w_l = m.wheel_speed_r, m.wheel_speed_l
+        k = self.kd / m.dt
+        tau_r = self.kp * (wd_r - w_r) - k * (w_r - self.prev_r)
+        tau_l = self.kp * (wd_l - w_l) - k * (w_l - self.prev_l)
+        self.prev_r[:] = w_r
+        self.prev_l[:] = w_l
         return tau_r, tau_l
 
 
