@@ -1,6 +1,6 @@
-"""The compiled loop on MuJoCo (wmr.kernel.mujoco_loop: each run's MjData stepped through
-MuJoCo's own C functions from the kernel) is the Python loop on MujocoPlant bit for bit: the
-same C calls in the same order, the same controller arithmetic. Every signal, a rerun, a
+"""The compiled loop on MuJoCo (wmr.kernel.mujoco_loop, wmr.kernel.mujoco_plant: each run's
+MjData stepped through MuJoCo's own C functions from the kernel) is the Python loop on
+MujocoPlant bit for bit: the same C calls in the same order, the same controller arithmetic. Every signal, a rerun, a
 divergence (the same step, line and partial trace), batched equal to single at any thread
 count, and the exact yaw unwrapping it uses in place of ``math.remainder``."""
 
@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from wmr import batch, loop
 from wmr.control.paper_controller import make_controller
 from wmr.errors import DivergedError
-from wmr.kernel import mujoco_loop as KML
+from wmr.kernel import mujoco_plant as KMP
 from wmr.kernel.mujoco_runs import MujocoRuns
 from wmr.plants import make_plant
 from wmr.scenario import MeasurementNoise, PayloadEvent, presets
@@ -193,12 +193,12 @@ def test_the_metrics_of_unkept_runs_are_their_traces_metrics():
 
 @given(st.floats(-2.0 * math.pi, 2.0 * math.pi))
 def test_unwrap_is_math_remainder_over_two_pi_exactly(a):
-    assert KML.unwrap(a) == math.remainder(a, 2.0 * math.pi)
+    assert KMP.unwrap(a) == math.remainder(a, 2.0 * math.pi)
 
 
 @pytest.mark.parametrize("a", [math.pi, -math.pi, 2.0 * math.pi, -2.0 * math.pi, 0.0, -0.0])
 def test_unwrap_at_the_ties_and_ends(a):
-    got, want = KML.unwrap(a), math.remainder(a, 2.0 * math.pi)
+    got, want = KMP.unwrap(a), math.remainder(a, 2.0 * math.pi)
     assert got == want and math.copysign(1.0, got) == math.copysign(1.0, want)
 
 

@@ -370,6 +370,8 @@ class TrackingLaw(ABC):
 
 __all__ = [
     "ALL_MODES",
+    "BatchController",
+    "BatchMeasurement",
     "Controller",
     "MEASUREMENT_FIELDS",
     "Measurement",

@@ -12,6 +12,7 @@ import numpy as np
 
 from wmr.errors import DivergedError
 from wmr.kernel import mujoco_loop as KML
+from wmr.kernel import mujoco_plant as KMP
 from wmr.kernel import step as KS
 from wmr.kernel.mjc import entry_points
 from wmr.kernel.runs import Runs
@@ -27,7 +28,8 @@ class MujocoRuns(Runs):
     """The runs ``scenarios`` on their MuJoCo ``plants`` (built for them; the caller keeps
     them open), their controllers believing ``nominal``; ``nthread``: numba's threads across
     runs (None: numba's default, every core). ``fail``: :data:`wmr.kernel.mujoco_loop.
-    FAIL_TORQUE`, ``FAIL_INPUT`` or ``FAIL_ENVELOPE`` and its values; ``warned``: per run the
+    FAIL_TORQUE`, or :data:`wmr.kernel.mujoco_plant.FAIL_INPUT` or ``FAIL_ENVELOPE``, and its
+    values; ``warned``: per run the
     DivergedError of a MuJoCo warning found between calls."""
 
     def __init__(
@@ -54,10 +56,10 @@ class MujocoRuns(Runs):
         self.nthread = nthread
         self.fn = entry_points()
         n = self.n
-        self.adr = np.zeros((KML.N_A, n), dtype=np.int64)
-        self.mi = np.zeros((KML.N_I, n), dtype=np.int64)
-        self.mq = np.zeros((KML.N_Q, n))
-        self.mp = np.zeros((KML.N_P, n))
+        self.adr = np.zeros((KMP.N_A, n), dtype=np.int64)
+        self.mi = np.zeros((KMP.N_I, n), dtype=np.int64)
+        self.mq = np.zeros((KMP.N_Q, n))
+        self.mp = np.zeros((KMP.N_P, n))
         n_ev = max([len(p._events) for p in self.plants] + [1])
         self.ev_step = np.full((n, n_ev), -1, dtype=np.int64)
         self.ev_payload = np.zeros((n, n_ev))
@@ -100,8 +102,8 @@ class MujocoRuns(Runs):
                 total += mass
                 self.ev_step[i, e] = step
                 self.ev_payload[i, e] = total
-        self.lo = self.mq[KML.Q_LO]
-        self.hi = self.mq[KML.Q_HI]
+        self.lo = self.mq[KMP.Q_LO]
+        self.hi = self.mq[KMP.Q_HI]
         self.warned: dict[int, tuple[DivergedError, int]] = {}
         #: wall time spent in the compiled loop so far [s] (the rest of a batch's stepping,
         #: its Python between calls, holds the GIL: ``wmr bench``'s serial share)
@@ -230,7 +232,7 @@ class MujocoRuns(Runs):
             return DivergedError(k * self.dt, k, cause), (k - 1) // self.every
         p._k = k
         p.t = k * p.dt
-        if what == KML.FAIL_INPUT:  # step k recorded, then refused before stepping
+        if what == KMP.FAIL_INPUT:  # step k recorded, then refused before stepping
             return p.diverged(input_cause(*self.fail[1:3, i].tolist())), k // self.every
         vb, wb, qx, qy, z = self.fail[1:6, i].tolist()
         return p.diverged(p._envelope_cause(vb, wb, qx, qy, z)), (k - 1) // self.every
@@ -253,25 +255,25 @@ class MujocoRuns(Runs):
     #: The plant-state rows a measurement reads (:data:`wmr.kernel.step.STATE_ROWS`).
     ROWS = np.array(
         [
-            KML.P_X,
-            KML.P_Y,
-            KML.P_TH,
-            KML.P_V,
-            KML.P_W,
-            KML.P_WR,
-            KML.P_WL,
-            KML.P_TA_R,
-            KML.P_TA_L,
+            KMP.P_X,
+            KMP.P_Y,
+            KMP.P_TH,
+            KMP.P_V,
+            KMP.P_W,
+            KMP.P_WR,
+            KMP.P_WL,
+            KMP.P_TA_R,
+            KMP.P_TA_L,
         ]
     )
     _STATE = {
-        "x": KML.P_X,
-        "y": KML.P_Y,
-        "theta": KML.P_TH,
-        "v": KML.P_V,
-        "omega": KML.P_W,
-        "d_v": KML.P_DV,
-        "d_w": KML.P_DW,
+        "x": KMP.P_X,
+        "y": KMP.P_Y,
+        "theta": KMP.P_TH,
+        "v": KMP.P_V,
+        "omega": KMP.P_W,
+        "d_v": KMP.P_DV,
+        "d_w": KMP.P_DW,
     }
 
     def measure(self, k: int, k0: int, m) -> None:
@@ -291,7 +293,7 @@ class MujocoRuns(Runs):
         if self.nthread is not None:
             numba.set_num_threads(min(self.nthread, numba.config.NUMBA_NUM_THREADS))
         try:
-            KML.step_all(
+            KMP.step_all(
                 k,
                 self.dt,
                 u_r,
@@ -321,5 +323,5 @@ class MujocoRuns(Runs):
 
     def raw_signals(self):
         """Every run's raw readings now (:attr:`MujocoPlant.RAW_SIGNALS` rows)."""
-        KML.raw_into(self.raw, self.adr, self.mi)
+        KMP.raw_into(self.raw, self.adr, self.mi)
         return self.raw
