@@ -1,8 +1,9 @@
 """The compiled loop on MuJoCo (wmr.kernel.mujoco_loop, wmr.kernel.mujoco_plant: each run's
 MjData stepped through MuJoCo's own C functions from the kernel) is the Python loop on
-MujocoPlant bit for bit: the same C calls in the same order, the same controller arithmetic. Every signal, a rerun, a
-divergence (the same step, line and partial trace), batched equal to single at any thread
-count, and the exact yaw unwrapping it uses in place of ``math.remainder``."""
+MujocoPlant bit for bit: the same C calls in the same order, the same controller arithmetic.
+Every signal, a rerun, a divergence (the same step, line and partial trace), batched equal to
+single at any thread count, and the exact yaw unwrapping it uses in place of
+``math.remainder``."""
 
 from __future__ import annotations
 
