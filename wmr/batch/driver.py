@@ -194,11 +194,13 @@ def _compiled_mujoco(scenarios, keep, nthread, report) -> BatchResult:
 
 
 def _mujoco_plants(scenarios):
-    """Each run's :class:`~wmr.plants.mujoco.MujocoPlant` on a copy of its robot's model (the
-    scene of the first run without its drawn path, which never collides; a robot differing
-    from the first only in patched fields patched: :class:`wmr.batch.robots.RobotModels`),
-    and the runs whose payload events their plant refuses (those get a plant without them and
-    are rerun alone, for the single run's error)."""
+    """Each run's :class:`~wmr.plants.mujoco.MujocoPlant` on its robot's model (the scene of
+    the first run without its drawn path, which never collides; a robot differing from the
+    first only in patched fields patched: :class:`wmr.batch.robots.RobotModels`), and the runs
+    whose payload events their plant refuses (those get a plant without them and are rerun
+    alone, for the single run's error). Runs of one robot and actuator share one model (each
+    its own data: MuJoCo steps many data on one model, which it only reads); a run with payload
+    events, which change its model's mass, gets its own copy (copying a model costs ~4 ms)."""
     import copy
 
     from wmr.batch.robots import RobotModels
@@ -210,6 +212,7 @@ def _mujoco_plants(scenarios):
     arena = replace(arena_for(sc0), path=None)
     models = RobotModels(lambda spec: scene_for(replace(sc0, robot=spec), arena=arena), sc0.robot)
     templates: dict = {}
+    shared: dict = {}
     plants, refused = [], []
     for i, sc in enumerate(scenarios):
         v = models.variant(sc.robot)
@@ -224,8 +227,15 @@ def _mujoco_plants(scenarios):
                 else:
                     setattr(target, name, values.item())
             templates[id(v)] = template
-        args = (copy.copy(template), sc.control_dt, sc.disturbances)
-        opts = dict(velocity_source=sc.mujoco.velocity_source, actuator=sc.actuator)
+        if sc.events:
+            model = copy.copy(template)
+        else:
+            key = (id(v), sc.actuator)
+            model = shared.get(key)
+            if model is None:
+                model = shared[key] = copy.copy(template)
+        args = (model, sc.control_dt, sc.disturbances)
+        opts = dict(velocity_source=sc.mujoco.velocity_source, actuator=sc.actuator, robot=v.robot)
         try:
             plants.append(MujocoPlant(*args, events=sc.events, **opts))
         except ConfigError:  # its payload events: the single run says so

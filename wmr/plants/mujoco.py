@@ -91,6 +91,8 @@ class MujocoPlant(Plant):
         control_dt: Control period [s]; must be an integer multiple of the physics timestep.
         disturbances: Disturbance specs (as for the ideal plant).
         velocity_source: ``"body"`` (velocimeter + gyro) or ``"encoders"`` (wheel odometry).
+        robot: The reduced model of ``mj_model`` (:func:`wmr.model.reduced_inertia`) where
+            the caller has it; None computes it.
     """
 
     name = "mujoco"
@@ -116,8 +118,10 @@ class MujocoPlant(Plant):
         velocity_source: str = "body",
         events=(),
         actuator=None,
+        robot=None,
     ):
-        robot = M.reduced_inertia(mj_model)
+        # the caller may know the model's reduced robot (a batch: its robot models')
+        robot = M.reduced_inertia(mj_model) if robot is None else robot
         self._actuator_given = actuator  # None: adopt the compiled model's motors
         super().__init__(
             robot,

@@ -6,6 +6,8 @@ Shared by the single plant and the batch."""
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import mujoco
 import numpy as np
 
@@ -56,15 +58,20 @@ def motor_xml(spec: ActuatorSpec, joint: str = "j") -> str:
     return f'<motor joint="{joint}" gear="1" ctrllimited="true" ctrlrange="{-lim!r} {lim!r}"/>'
 
 
+@lru_cache(maxsize=64)
 def _compiled_fields(element: str) -> dict:
     # the fields of one actuator element as MuJoCo's own compiler sets them, from a one-joint
-    # model: the layout of their parameters is MuJoCo's, not ours
+    # model: the layout of their parameters is MuJoCo's, not ours. Cached (read-only arrays):
+    # a batch configures hundreds of plants with a handful of actuators, ~2 ms a compile
     xml = (
         '<mujoco><worldbody><body><joint name="j" type="hinge"/><geom size="0.1"/></body>'
         f"</worldbody><actuator>{element}</actuator></mujoco>"
     )
     ref = mujoco.MjModel.from_xml_string(xml)
-    return {name: np.array(getattr(ref, name)[0]) for name in DCMOTOR_FIELDS}
+    out = {name: np.array(getattr(ref, name)[0]) for name in DCMOTOR_FIELDS}
+    for value in out.values():
+        value.flags.writeable = False
+    return out
 
 
 def dcmotor_fields(spec: ActuatorSpec) -> dict:
