@@ -55,7 +55,7 @@ M_SLIP = KM.N_M
 N_M = KM.N_M + 4
 
 
-@njit
+@njit(parallel=True)
 def run(
     k0,
     k1,
