@@ -214,3 +214,15 @@ def test_without_the_library_the_python_loop_runs(monkeypatch):
     assert not loop._compiled(VEL, plant, make_controller(VEL, VEL.nominal.of(plant.robot)))
     got = loop.run(VEL, "mujoco", progress=False)
     assert [k for k in want.names if not np.array_equal(got[k], want[k])] == []
+
+
+def test_the_loops_across_runs_are_compiled_parallel():
+    """A ``prange`` in a function compiled without ``parallel=True`` is a plain ``range``: the
+    runs go one after the other on one thread and every result stays the same, so only this
+    declaration shows it (the MuJoCo loop once ran so, unseen by the bit-for-bit tests)."""
+    from wmr.kernel import loop as KL
+    from wmr.kernel import mujoco_loop as KML
+    from wmr.kernel import mujoco_plant as KMP
+
+    for f in (KL._runs, KL.step_all, KML.run, KMP.step_all):
+        assert f.targetoptions.get("parallel") is True, f.py_func.__qualname__
