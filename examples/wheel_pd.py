@@ -1,5 +1,5 @@
 """A wheel-speed PD controller, and its batch form
-==============================================
+===============================================
 
 A whole controller written only against :mod:`wmr.api`: a PD on each wheel's speed toward the
 wheel speeds of the velocity reference, ``w_d = (v_ref +- R omega_ref) / r``, ``tau = kp (w_d -

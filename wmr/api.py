@@ -240,7 +240,8 @@ class BatchMeasurement:
             wheel_speed_r, wheel_speed_l, tau_r_applied, tau_l_applied`` and the reference
             fields of :data:`MODE_FIELDS` (the other mode's NaN).
         robot: The nominal robots: ``robot.m_v``, ``m_w``, ``r``, ``R``, ``d``, arrays of N.
-        torque_lo, torque_hi: Each run's torque limits [N m] (the torque source's range).
+        torque_lo: Each run's lowest torque [N m] (the torque source's range).
+        torque_hi: Each run's highest torque [N m].
     """
 
     def __init__(self, n: int, *, dt: float, robots, mode: str, torque_lo, torque_hi):

@@ -27,9 +27,9 @@ def available() -> bool:
 class MujocoRuns(Runs):
     """The runs ``scenarios`` on their MuJoCo ``plants`` (built for them; the caller keeps
     them open), their controllers believing ``nominal``; ``nthread``: numba's threads across
-    runs (None: numba's default, every core). ``fail``: :data:`wmr.kernel.mujoco_loop.
-    FAIL_TORQUE`, or :data:`wmr.kernel.mujoco_plant.FAIL_INPUT` or ``FAIL_ENVELOPE``, and its
-    values; ``warned``: per run the
+    runs (None: numba's default, every core). ``fail``: what failed
+    (:data:`wmr.kernel.mujoco_loop.FAIL_TORQUE`, :data:`wmr.kernel.mujoco_plant.FAIL_INPUT`
+    or :data:`~wmr.kernel.mujoco_plant.FAIL_ENVELOPE`) and its values; ``warned``: per run the
     DivergedError of a MuJoCo warning found between calls."""
 
     def __init__(
