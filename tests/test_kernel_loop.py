@@ -126,7 +126,7 @@ def test_the_shared_disturbance_table_gives_each_run_its_single_run_bit_for_bit(
 def test_every_run_s_metrics_at_once_are_each_run_s(name):
     """:meth:`IdealRuns.all_metrics` (arrays over the runs) is :meth:`IdealRuns.metrics` of each
     run without its non-finite values, value for value; a failed run's too."""
-    from wmr.batch.driver import _make_plant_robots
+    from wmr.batch.robots import ideal_robots
     from wmr.kernel.runs import IdealRuns
     from wmr.loop import initial_pose
     from wmr.trace.result import finite_metrics
@@ -136,7 +136,7 @@ def test_every_run_s_metrics_at_once_are_each_run_s(name):
     runs[2] = replace(runs[2], controller=replace(runs[2].controller, anti_windup="conditional"))
     runs = [replace(sc, controller=runs[2].controller) for sc in runs]  # one structure
     runs[5] = replace(runs[5], disturbances=(*runs[5].disturbances[:2], D.Step("v", 1e12)))
-    plant = _make_plant_robots(runs)
+    plant = ideal_robots(runs)
     ir = IdealRuns(runs, plant, [sc.nominal.of(r) for sc, r in zip(runs, plant, strict=True)])
     poses = np.array([initial_pose(sc) for sc in runs], dtype=float).T
     ir.reset(poses, np.array([[sc.initial.v for sc in runs], [sc.initial.omega for sc in runs]]))

@@ -22,14 +22,14 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import replace
 
 import numpy as np
 
 from wmr import _validate as V
 from wmr.batch.fallback import run_one
-from wmr.batch.record import assemble
+from wmr.batch.record import assemble, run_meta
 from wmr.batch.result import BatchResult, trace_metrics
+from wmr.batch.robots import ideal_robots, mujoco_plants
 from wmr.batch.spec import PLANTS, compatible, kept
 from wmr.errors import ConfigError
 from wmr.kernel.pack import compiled
@@ -128,13 +128,6 @@ def _per_run(scenarios, plant, keep, report) -> BatchResult:
     return BatchResult(scenarios, status, error, metrics, traces, plant, "per-run")
 
 
-def _meta(sc: Scenario, robot, ctrl_meta: dict, plant_meta: dict) -> dict:
-    """Run metadata, as :func:`wmr.loop.run` stores it."""
-    from wmr.trace.finish import run_metadata
-
-    return run_metadata(sc, robot, sc.actuator.build(), sc.steps, ctrl_meta, plant_meta)
-
-
 def _compiled_ideal(scenarios, keep, report) -> BatchResult:
     """The runs on the ideal plant through the compiled loop (:class:`wmr.kernel.runs.
     IdealRuns`): stepped a chunk of :data:`_CHUNK` steps at a time (progress in between), the
@@ -143,7 +136,7 @@ def _compiled_ideal(scenarios, keep, report) -> BatchResult:
     from wmr.kernel.runs import IdealRuns
     from wmr.loop import initial_pose
 
-    plant = _make_plant_robots(scenarios)
+    plant = ideal_robots(scenarios)
     nominal = [sc.nominal.of(r) for sc, r in zip(scenarios, plant, strict=True)]
     runs = IdealRuns(scenarios, plant, nominal, keep)
     poses = np.array([initial_pose(sc) for sc in scenarios], dtype=float).T
@@ -173,12 +166,12 @@ def _mujoco_available() -> bool:
 def _compiled_mujoco(scenarios, keep, nthread, report) -> BatchResult:
     """The runs on MuJoCo through the compiled loop (:class:`wmr.kernel.mujoco_runs.
     MujocoRuns`): each run its own plant, built from its robot's model
-    (:func:`_mujoco_plants`), the runs on ``nthread`` of numba's threads, the diverged runs
-    then rerun alone."""
+    (:func:`wmr.batch.robots.mujoco_plants`), the runs on ``nthread`` of numba's threads, the
+    diverged runs then rerun alone."""
     from wmr.kernel.mujoco_runs import MujocoRuns
     from wmr.loop import initial_pose
 
-    plants, refused = _mujoco_plants(scenarios)
+    plants, refused = mujoco_plants(scenarios)
     robots = [p.robot for p in plants]
     nominal = [sc.nominal.of(r) for sc, r in zip(scenarios, robots, strict=True)]
     runs = MujocoRuns(scenarios, plants, nominal, keep, nthread=nthread)
@@ -191,57 +184,6 @@ def _compiled_mujoco(scenarios, keep, nthread, report) -> BatchResult:
     return _results(
         scenarios, runs, "mujoco", keep, robots, nominal, lambda i: plants[i].metadata(), enc
     )
-
-
-def _mujoco_plants(scenarios):
-    """Each run's :class:`~wmr.plants.mujoco.MujocoPlant` on its robot's model (the scene of
-    the first run without its drawn path, which never collides; a robot differing from the
-    first only in patched fields patched: :class:`wmr.batch.robots.RobotModels`), and the runs
-    whose payload events their plant refuses (those get a plant without them and are rerun
-    alone, for the single run's error). Runs of one robot and actuator share one model (each
-    its own data: MuJoCo steps many data on one model, which it only reads); a run with payload
-    events, which change its model's mass, gets its own copy (copying a model costs ~4 ms)."""
-    import copy
-
-    from wmr.batch.robots import RobotModels
-    from wmr.errors import ConfigError
-    from wmr.plants.mujoco import MujocoPlant
-    from wmr.plants.scene import arena_for, scene_for
-
-    sc0 = scenarios[0]
-    arena = replace(arena_for(sc0), path=None)
-    models = RobotModels(lambda spec: scene_for(replace(sc0, robot=spec), arena=arena), sc0.robot)
-    templates: dict = {}
-    shared: dict = {}
-    plants, refused = [], []
-    for i, sc in enumerate(scenarios):
-        v = models.variant(sc.robot)
-        template = templates.get(id(v))
-        if template is None:
-            template = copy.copy(v.model if v.model is not None else models.base)
-            for field, values in v.fields.items():
-                target = template.opt if field.startswith("opt.") else template
-                name = field[4:] if field.startswith("opt.") else field
-                if isinstance(getattr(target, name), np.ndarray):
-                    getattr(target, name)[...] = values
-                else:
-                    setattr(target, name, values.item())
-            templates[id(v)] = template
-        if sc.events:
-            model = copy.copy(template)
-        else:
-            key = (id(v), sc.actuator)
-            model = shared.get(key)
-            if model is None:
-                model = shared[key] = copy.copy(template)
-        args = (model, sc.control_dt, sc.disturbances)
-        opts = dict(velocity_source=sc.mujoco.velocity_source, actuator=sc.actuator, robot=v.robot)
-        try:
-            plants.append(MujocoPlant(*args, events=sc.events, **opts))
-        except ConfigError:  # its payload events: the single run says so
-            plants.append(MujocoPlant(*args, **opts))
-            refused.append(i)
-    return plants, np.array(refused, dtype=np.int64)
 
 
 def _step_chunks(runs, report) -> None:
@@ -270,7 +212,7 @@ def _results(scenarios, runs, plant, keep, robots, nominal, plant_meta, encoders
         else:
             s, e, tr = "completed", None, None
             if i in keep:
-                meta = _meta(sc, robots[i], controller_metadata(sc), plant_meta(i))
+                meta = run_meta(sc, robots[i], controller_metadata(sc), plant_meta(i))
                 enc = None if encoders is None else encoders[i]
                 tr = assemble(runs.signals(i), nominal[i], meta, enc)
                 mt = trace_metrics(tr)
@@ -282,15 +224,3 @@ def _results(scenarios, runs, plant, keep, robots, nominal, plant_meta, encoders
         if tr is not None:
             traces[i] = tr
     return BatchResult(scenarios, status, error, metric_list, traces, plant, "vectorized")
-
-
-def _make_plant_robots(scenarios):
-    """The runs' ideal plants' robots: each run's nominal robot of its compiled MJCF
-    (:func:`wmr.plants.nominal_robot`), a robot differing only in patched fields patched."""
-    from wmr.batch.robots import RobotModels
-    from wmr.model import compile_scene
-    from wmr.plants import nominal_robot
-
-    spec0 = scenarios[0].robot
-    models = RobotModels(compile_scene, spec0, base_robot=nominal_robot(spec0))
-    return [models.variant(sc.robot).robot for sc in scenarios]

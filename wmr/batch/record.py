@@ -1,5 +1,6 @@
 """A kept run's trace from the compiled loop's recorded samples: the signals its single run
-derives after the run (the encoder odometry and slip on MuJoCo, the lumped disturbance).
+derives after the run (the encoder odometry and slip on MuJoCo, the lumped disturbance), and
+its metadata as its single run stores it (:func:`run_meta`).
 
 Every run's metrics are accumulated by the compiled loop itself (:mod:`wmr.kernel.metrics`)."""
 
@@ -23,3 +24,10 @@ def assemble(signals: dict, robot, meta: dict, encoders=None) -> Trace:
     out["delta_v"] = out["d_v"] + robot.m_v * out["v_ref_rate"]
     out["delta_w"] = out["d_w"] + robot.m_w * out["omega_ref_rate"]
     return Trace(out, meta)
+
+
+def run_meta(sc, robot, ctrl_meta: dict, plant_meta: dict) -> dict:
+    """Run metadata, as :func:`wmr.loop.run` stores it."""
+    from wmr.trace.finish import run_metadata
+
+    return run_metadata(sc, robot, sc.actuator.build(), sc.steps, ctrl_meta, plant_meta)

@@ -13,12 +13,16 @@ for each set of patched fields the first robot with that set is also compiled an
 of the two models compared (a mismatch: the robots with that set are compiled); the fields the
 compiled one differs in are the fields every later patch of that set provides. Any other
 difference is compiled.
+
+From them, each run's plant: :func:`ideal_robots` (the ideal plant's robots) and
+:func:`mujoco_plants` (a :class:`~wmr.plants.mujoco.MujocoPlant` per run, runs of one robot and
+actuator sharing a model).
 """
 
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import mujoco
 import numpy as np
@@ -155,3 +159,61 @@ class RobotModels:
             out = self._from_model(self._compile(spec))
         self._variants[spec] = out
         return out
+
+
+def ideal_robots(scenarios):
+    """The runs' ideal plants' robots: each run's nominal robot of its compiled MJCF
+    (:func:`wmr.plants.nominal_robot`), a robot differing only in patched fields patched."""
+    from wmr.model import compile_scene
+    from wmr.plants import nominal_robot
+
+    spec0 = scenarios[0].robot
+    models = RobotModels(compile_scene, spec0, base_robot=nominal_robot(spec0))
+    return [models.variant(sc.robot).robot for sc in scenarios]
+
+
+def mujoco_plants(scenarios):
+    """Each run's :class:`~wmr.plants.mujoco.MujocoPlant` on its robot's model (the scene of
+    the first run without its drawn path, which never collides; a robot differing from the
+    first only in patched fields patched: :class:`wmr.batch.robots.RobotModels`), and the runs
+    whose payload events their plant refuses (those get a plant without them and are rerun
+    alone, for the single run's error). Runs of one robot and actuator share one model (each
+    its own data: MuJoCo steps many data on one model, which it only reads); a run with payload
+    events, which change its model's mass, gets its own copy (copying a model costs ~4 ms)."""
+    from wmr.plants.mujoco import MujocoPlant
+    from wmr.plants.scene import arena_for, scene_for
+
+    sc0 = scenarios[0]
+    arena = replace(arena_for(sc0), path=None)
+    models = RobotModels(lambda spec: scene_for(replace(sc0, robot=spec), arena=arena), sc0.robot)
+    templates: dict = {}
+    shared: dict = {}
+    plants, refused = [], []
+    for i, sc in enumerate(scenarios):
+        v = models.variant(sc.robot)
+        template = templates.get(id(v))
+        if template is None:
+            template = copy.copy(v.model if v.model is not None else models.base)
+            for field, values in v.fields.items():
+                target = template.opt if field.startswith("opt.") else template
+                name = field[4:] if field.startswith("opt.") else field
+                if isinstance(getattr(target, name), np.ndarray):
+                    getattr(target, name)[...] = values
+                else:
+                    setattr(target, name, values.item())
+            templates[id(v)] = template
+        if sc.events:
+            model = copy.copy(template)
+        else:
+            key = (id(v), sc.actuator)
+            model = shared.get(key)
+            if model is None:
+                model = shared[key] = copy.copy(template)
+        args = (model, sc.control_dt, sc.disturbances)
+        opts = dict(velocity_source=sc.mujoco.velocity_source, actuator=sc.actuator, robot=v.robot)
+        try:
+            plants.append(MujocoPlant(*args, events=sc.events, **opts))
+        except ConfigError:  # its payload events: the single run says so
+            plants.append(MujocoPlant(*args, **opts))
+            refused.append(i)
+    return plants, np.array(refused, dtype=np.int64)

@@ -23,6 +23,8 @@ from types import SimpleNamespace
 import numpy as np
 
 from wmr.api import BatchMeasurement
+from wmr.batch.record import run_meta
+from wmr.batch.robots import ideal_robots, mujoco_plants
 from wmr.control.plugin_values import FAULTS
 from wmr.trace import LOOP_SIGNALS, NOISE_SIGNALS, TRAJECTORY_SIGNALS, Trace
 
@@ -111,19 +113,17 @@ def _plants(scenarios, plant: str, nthread):
     poses = np.array([initial_pose(sc) for sc in scenarios], dtype=float).T
     vel = np.array([[sc.initial.v for sc in scenarios], [sc.initial.omega for sc in scenarios]])
     if plant == "ideal":
-        from wmr.batch.driver import _make_plant_robots
         from wmr.batch.ideal import refused_payloads
         from wmr.kernel.runs import IdealRuns
 
-        robots = _make_plant_robots(scenarios)
+        robots = ideal_robots(scenarios)
         nominal = [sc.nominal.of(r) for sc, r in zip(scenarios, robots, strict=True)]
         runs = IdealRuns(scenarios, robots, nominal, noise_chunk=POLL, builtin=False)
         runs.reset(poses, vel, refused_payloads(scenarios, [r.m_v for r in robots]))
         return runs, robots, nominal, [_NO_DERIVED] * len(scenarios)
-    from wmr.batch.driver import _mujoco_plants
     from wmr.kernel.mujoco_runs import MujocoRuns
 
-    plants, refused = _mujoco_plants(scenarios)
+    plants, refused = mujoco_plants(scenarios)
     robots = [p.robot for p in plants]
     nominal = [sc.nominal.of(r) for sc, r in zip(scenarios, robots, strict=True)]
     runs = MujocoRuns(scenarios, plants, nominal, noise_chunk=POLL, nthread=nthread, builtin=False)
@@ -135,7 +135,6 @@ def _plants(scenarios, plant: str, nthread):
 def _group(scenarios, plant: str, form, nthread):
     """One group's runs through ``form``: per run ``(status, error, metrics, trace)``, or
     None if the form raised or returned something else than two arrays of N."""
-    from wmr.batch.driver import _meta
     from wmr.batch.fallback import run_one
     from wmr.trace.finish import finalize
     from wmr.trace.result import trace_metrics
@@ -233,6 +232,6 @@ def _group(scenarios, plant: str, form, nthread):
         lo, hi = float(runs.lo[i]), float(runs.hi[i])
         finalize(finishers[i], arrays, n_rec, nominal[i], (lo, hi), sc)
         plant_meta = {"plant": "ideal"} if not mujoco else runs.plants[i].metadata()
-        tr = Trace(arrays, _meta(sc, robots[i], metas[i], plant_meta))
+        tr = Trace(arrays, run_meta(sc, robots[i], metas[i], plant_meta))
         out.append(("completed", None, trace_metrics(tr), tr))
     return out

@@ -72,7 +72,7 @@ def _mujoco_baselines(plant, runs, rate: float, repeat: int) -> dict:
     import mujoco
     from mujoco import batch as mjb
 
-    from wmr.batch.driver import _mujoco_plants
+    from wmr.batch.robots import mujoco_plants
     from wmr.kernel.mujoco_runs import MujocoRuns
     from wmr.loop import initial_pose
 
@@ -106,7 +106,7 @@ def _mujoco_baselines(plant, runs, rate: float, repeat: int) -> dict:
         nstep_rate = max(nstep_rate, robot_steps / _best(whole, 1))
     # the serial share, one thread: the stepping of the runs (not their setup) against the
     # time inside the compiled loop
-    plants, _ = _mujoco_plants(runs)
+    plants, _ = mujoco_plants(runs)
     share = 1.0
     for _ in range(repeat):
         mr = MujocoRuns(runs, plants, [sc.nominal.of(p.robot) for p in plants], nthread=1)
