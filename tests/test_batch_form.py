@@ -91,7 +91,8 @@ class ChanPD(Controller):
         self.steps += 1
         if self.fail_after >= 0 and self.steps > self.fail_after:
             return float("nan"), 0.0
-        return self.k * self.err + 0.1 * self.last, self.k * (m.omega_ref - m.omega)
+        tau_w = self.k * (m.omega_ref - m.omega) + 0.01 * m.tau_r_applied
+        return self.k * self.err + 0.1 * self.last, tau_w
 
     def applied(self, tau_v, tau_w):
         self.last = tau_v
@@ -129,7 +130,7 @@ class ChanPDBatch(BatchController):
         self.steps += 1
         tau_v = self.k * self.err + 0.1 * self.last
         tau_v = np.where((self.fail_after >= 0) & (self.steps > self.fail_after), np.nan, tau_v)
-        return tau_v, self.k * (m.omega_ref - m.omega)
+        return tau_v, self.k * (m.omega_ref - m.omega) + 0.01 * m.tau_r_applied
 
     def applied(self, tau_v, tau_w):
         self.last = tau_v.copy()
@@ -191,6 +192,17 @@ def test_a_non_finite_torque_is_that_run_s_failure_alone(chan_runs, plant):
     assert res.status == ["completed", "failed", "completed"]
     assert "non-finite force (nan, 0.0) at step 40 (t = 0.04 s)" in res.error[1]
     _assert_single(res, runs, plant, which=(0, 2))
+
+
+def test_a_form_declaring_other_outputs_than_its_class_gives_way(chan_runs, monkeypatch):
+    """The batch form must declare what its class declares (here its channel outputs): one
+    that does not would map its forces as wheel torques, so the batch runs per run."""
+    runs = chan_runs({"k": 2.0}, {"k": 3.0})
+    monkeypatch.setattr(type(vectorized.batch_form(runs)), "outputs", "wheels")
+    assert vectorized.batch_form(runs) is None
+    res = batch.run(runs, "ideal", keep_traces="all")
+    assert res.engine == "per-run"
+    _assert_single(res, runs, "ideal")
 
 
 @pytest.mark.parametrize("mode", ["raise", "shape"])

@@ -125,6 +125,42 @@ def test_a_divergence_is_the_python_loop_s_step_line_and_partial_trace(sc, cause
     assert [k for k in want.trace.names if not np.array_equal(a.trace[k], want.trace[k])] == []
 
 
+def test_a_plant_run_twice_with_payload_events_runs_alike():
+    """The compiled loop applies a run's payload events itself: the plant it ran on, reset
+    for the next run, has its own mass back (a reused plant once started the next run heavy)."""
+    sc = replace(VEL, events=(PayloadEvent(time=0.2, mass=3.0),))
+    plant = make_plant("mujoco", sc)
+    mass0 = float(plant.model.body_mass[plant._chassis])
+    a = loop.run(sc, plant, progress=False)
+    b = loop.run(sc, plant, progress=False)
+    want = _python(sc)
+    assert [k for k in want.names if not np.array_equal(a[k], want[k])] == []
+    assert [k for k in want.names if not np.array_equal(b[k], want[k])] == []
+    plant.reset((0.0, 0.0, 0.0), 0.0, 0.0)
+    assert float(plant.model.body_mass[plant._chassis]) == mass0
+
+
+def test_runs_sharing_one_model_on_two_threads_are_their_single_runs():
+    """Runs of one robot and actuator without events share one model (each its own data),
+    stepped on two threads: each is its single run bit for bit."""
+    from wmr.batch.robots import mujoco_plants
+
+    runs = [
+        replace(
+            VEL,
+            name=f"s{i}",
+            disturbances=(replace(VEL.disturbances[0], phase_deg=30.0 * i), *VEL.disturbances[1:]),
+        )
+        for i in range(4)
+    ]
+    plants, _ = mujoco_plants(runs)
+    assert len({id(p.model) for p in plants}) == 1
+    res = batch.run(runs, "mujoco", keep_traces="all", nthread=2)
+    for i, sc in enumerate(runs):
+        single = loop.run(sc, "mujoco", progress=False)
+        assert [k for k in single.names if not np.array_equal(res.traces[i][k], single[k])] == []
+
+
 def test_a_mujoco_warning_between_calls_ends_the_run_at_the_call_s_end():
     """The warning counters are read after each call, as the Python loop polls them after
     each chunk: a warning counted during steps 100..249 ends the run at step 250, with the

@@ -35,7 +35,7 @@ from wmr.errors import ConfigError
 from wmr.kernel.pack import compiled
 from wmr.scenario import Scenario
 
-_CHUNK = 2000  # control steps between progress reports and plant polls (as wmr.loop)
+_CHUNK = 2000  # control steps between progress reports and MuJoCo's warning polls
 
 
 def _progress(progress, total: int):

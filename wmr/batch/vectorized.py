@@ -18,6 +18,7 @@ alone).
 
 from __future__ import annotations
 
+import json
 from types import SimpleNamespace
 
 import numpy as np
@@ -52,6 +53,12 @@ def batch_form(scenarios):
         return None
     if form is None or sc0.mode not in getattr(form, "modes", ()):
         return None
+    # what the single runs declare, the batch form must: outputs and recorded signals
+    for attr, default in (("outputs", "wheels"), ("signals", ())):
+        if tuple(np.atleast_1d(getattr(form, attr, default))) != tuple(
+            np.atleast_1d(getattr(cls, attr, default))
+        ):
+            return None
     return form
 
 
@@ -179,6 +186,11 @@ def _group(scenarios, plant: str, form, nthread):
                 k0 = k
                 runs._draw(k, min(steps + 1, k + runs.noise_block))
             runs.measure(k, k0, m)
+            if k % every == 0:  # the measurement as the loop measured it, before compute
+                j = k // every
+                rec[:, col["t"], j] = m.t
+                for c, src in sources:
+                    rec[:, c, j] = src
             if k == 0:
                 form.reset(m)
             tau = _torques(form.compute(m), n)
@@ -196,12 +208,8 @@ def _group(scenarios, plant: str, form, nthread):
             u_r = np.clip(tau_r, runs.lo, runs.hi)
             u_l = np.clip(tau_l, runs.lo, runs.hi)
             if k % every == 0:
-                j = k // every
-                rec[:, col["t"], j] = m.t
                 rec[:, col["tau_r"], j] = tau_r
                 rec[:, col["tau_l"], j] = tau_l
-                for c, src in sources:
-                    rec[:, c, j] = src
                 if ctrl_signals:
                     form.record(j)
                 if mujoco:
@@ -219,7 +227,8 @@ def _group(scenarios, plant: str, form, nthread):
         if mujoco:
             runs.poll(steps + 1)
         metas = [form.metadata(i) for i in range(n)]
-    except FAULTS:
+        json.dumps(metas, allow_nan=False)  # into trace.npz as JSON, as a single run's
+    except (*FAULTS, TypeError, ValueError):
         return None
     out = []
     for i, sc in enumerate(scenarios):

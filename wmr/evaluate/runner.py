@@ -1,7 +1,7 @@
 """Running the suite: every (task, plant, contestant) on the batch engine, locally or on Dask.
 
-Each run is one batch of one (:func:`wmr.batch.run`, which runs the paper's controller on its
-vectorized loop where it has one and every other controller through its single-run loop):
+Each run is one batch of one (:func:`wmr.batch.run`, which runs the paper's controller on the
+compiled loop where it applies and every other controller through its single-run loop):
 a run's scores never depend on which other runs are in the evaluation, how many workers
 there are or in which order they finish, so a rerun gives the same table bit for bit (and a
 task's row is the same in a run of ``--tasks`` that task alone). The runs go through the

@@ -114,7 +114,8 @@ class MujocoRuns(Runs):
         """Every plant reset at ``poses`` (3 x N) moving at ``velocities`` (2 x N) and the
         kernel's state taken from it (:meth:`adopt`); a run whose plant refuses its start is
         stopped at step 0."""
-        self.status.fill(-1)
+        self.clear()
+        self.warned.clear()
         for i, p in enumerate(self.plants):
             try:
                 p.reset(tuple(poses[:, i]), float(velocities[0][i]), float(velocities[1][i]))

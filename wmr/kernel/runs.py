@@ -99,6 +99,13 @@ class Runs:
         else:
             self.noise = np.zeros((1, 1, 2))
 
+    def clear(self) -> None:
+        """Every run alive again, its metrics, controller state and failure cleared (a reset)."""
+        self.status.fill(-1)
+        self.fail.fill(0.0)
+        self.mt.fill(0.0)
+        self.s.fill(0.0)
+
     @property
     def noise_block(self) -> int:
         """Control steps per call of the loop with pre-drawn noise (0: no noise)."""
@@ -169,7 +176,7 @@ class IdealRuns(Runs):
         bool array) stopped at step 0."""
         sig, sines, n_sin, polys, n_poly = self.tables
         inv_mv = np.array([1.0 / m for m in self.m_v])
-        self.status.fill(-1)
+        self.clear()
         KL.reset(
             self.p,
             self.q,

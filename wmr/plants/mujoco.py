@@ -287,7 +287,8 @@ class MujocoPlant(Plant):
     def reset(self, pose, v, omega) -> None:
         m, d = self.model, self.data
         x, y, th = (float(p) for p in pose)
-        if self.payload:
+        # the mass the events added (also when the compiled loop, wmr.kernel, applied them)
+        if self.payload or m.body_mass[self._chassis] != self._chassis_mass0:
             m.body_mass[self._chassis] = self._chassis_mass0
             mujoco.mj_setConst(m, d)
         self._reset_events()

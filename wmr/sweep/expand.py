@@ -30,13 +30,14 @@ from wmr.sweep import keys as K
 from wmr.sweep.distributions import toml_value
 from wmr.sweep.spec import SampleAxis, SweepSpec
 
-#: Tasks per worker that the automatic batch size aims at: a batch is one vectorized loop
-#: over time whose cost per step is mostly fixed (Python and NumPy call overhead), so few big
-#: batches run fastest; two per worker keep a worker from idling behind a slow one.
+#: Tasks per worker that the automatic batch size aims at: a batch is one compiled loop over
+#: time whose cost per call is mostly fixed (packing the runs, the Python between its calls),
+#: so few big batches run fastest; two per worker keep a worker from idling behind a slow one.
 TASKS_PER_WORKER = 2
 #: Largest automatic batch per plant. Ideal: the batch keeps a few dozen floats per run (its
 #: traces only for the kept runs), and beyond a few thousand runs a step is memory-bound.
-#: MuJoCo: ``mujoco.batch.Batch`` gains little beyond a few hundred simulations.
+#: MuJoCo: each run is its own plant and ``mjData`` (~3 ms to build), and a few hundred runs
+#: fill two cores.
 MAX_BATCH = {"ideal": 4096, "mujoco": 256}
 
 
