@@ -299,7 +299,8 @@ class BatchController(ABC):
         """The wheel torques ``(tau_r, tau_l)`` of every run, arrays of N [N m]."""
 
     def applied(self, tau_r, tau_l) -> None:
-        """What the actuators delivered over the step just taken, arrays of N."""
+        """What the actuators delivered over the step just taken, arrays of N (the loop's own,
+        reused every step: copy what you keep)."""
 
     def bind(self, arrays: dict) -> None:
         """Receive the ``(N, samples)`` arrays named by :attr:`signals` (called once)."""

@@ -177,6 +177,7 @@ def _group(scenarios, plant: str, form, nthread):
     if noisy:
         sources += [(col["v_meas"], m.v), (col["omega_meas"], m.omega)]
     applied = getattr(form, "applied", None)
+    u_r, u_l = np.zeros(n), np.zeros(n)  # the inputs of a step, written in place
     try:
         if ctrl_signals:
             form.bind({name: rec[:, col[name]] for name in ctrl_signals})
@@ -202,11 +203,16 @@ def _group(scenarios, plant: str, form, nthread):
                     half_r * (tau_r + tau_l / big_r),
                     half_r * (tau_r - tau_l / big_r),
                 )
+            # finite? (NaN or inf times 0 is NaN): the check and the clip into the step's arrays
             with np.errstate(invalid="ignore"):
-                bad = ~(np.isfinite(tau_r) & np.isfinite(tau_l)) & (runs.status < 0)
-            runs.status[bad] = k  # stopped; rerun alone for the single run's line
-            u_r = np.clip(tau_r, runs.lo, runs.hi)
-            u_l = np.clip(tau_l, runs.lo, runs.hi)
+                np.multiply(tau_r, 0.0, out=u_r)
+                np.add(u_r, tau_l, out=u_l)
+                np.multiply(u_l, 0.0, out=u_l)
+            if np.isnan(u_l).any():
+                bad = np.isnan(u_l) & (runs.status < 0)
+                runs.status[bad] = k  # stopped; rerun alone for the single run's line
+            np.clip(tau_r, runs.lo, runs.hi, out=u_r)
+            np.clip(tau_l, runs.lo, runs.hi, out=u_l)
             if k % every == 0:
                 rec[:, col["tau_r"], j] = tau_r
                 rec[:, col["tau_l"], j] = tau_l

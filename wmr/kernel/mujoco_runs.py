@@ -6,6 +6,7 @@ warning counters are read between calls, as the single loop polls them."""
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 
 import numba
 import numpy as np
@@ -13,7 +14,6 @@ import numpy as np
 from wmr.errors import DivergedError
 from wmr.kernel import mujoco_loop as KML
 from wmr.kernel import mujoco_plant as KMP
-from wmr.kernel import step as KS
 from wmr.kernel.mjc import entry_points
 from wmr.kernel.runs import Runs
 from wmr.plants.mujoco import MujocoPlant, input_cause
@@ -59,7 +59,7 @@ class MujocoRuns(Runs):
         self.adr = np.zeros((KMP.N_A, n), dtype=np.int64)
         self.mi = np.zeros((KMP.N_I, n), dtype=np.int64)
         self.mq = np.zeros((KMP.N_Q, n))
-        self.mp = np.zeros((KMP.N_P, n))
+        self.mp = self.plant = np.zeros((KMP.N_P, n))
         n_ev = max([len(p._events) for p in self.plants] + [1])
         self.ev_step = np.full((n, n_ev), -1, dtype=np.int64)
         self.ev_payload = np.zeros((n, n_ev))
@@ -157,10 +157,7 @@ class MujocoRuns(Runs):
         obs, law, aw = self.codes
         sig, sines, n_sin, polys, n_poly = self.tables
         t0 = time.perf_counter()
-        threads = numba.get_num_threads()
-        if self.nthread is not None:
-            numba.set_num_threads(min(self.nthread, numba.config.NUMBA_NUM_THREADS))
-        try:
+        with self._threads():
             KML.run(
                 k0,
                 k1,
@@ -200,9 +197,7 @@ class MujocoRuns(Runs):
                 self.ev_payload,
                 self.scratch,
             )
-        finally:
-            numba.set_num_threads(threads)
-            self.kernel_s += time.perf_counter() - t0
+        self.kernel_s += time.perf_counter() - t0
         self.poll(k1)
 
     def poll(self, k1: int) -> None:
@@ -253,47 +248,26 @@ class MujocoRuns(Runs):
                 out[name] = value
         return out
 
-    #: The plant-state rows a measurement reads (:data:`wmr.kernel.step.STATE_ROWS`).
-    ROWS = np.array(
-        [
-            KMP.P_X,
-            KMP.P_Y,
-            KMP.P_TH,
-            KMP.P_V,
-            KMP.P_W,
-            KMP.P_WR,
-            KMP.P_WL,
-            KMP.P_TA_R,
-            KMP.P_TA_L,
-        ]
-    )
-    _STATE = {
+    #: The plant state's rows by name (:meth:`Runs.state`, :meth:`Runs.measure`).
+    STATE = {
         "x": KMP.P_X,
         "y": KMP.P_Y,
         "theta": KMP.P_TH,
         "v": KMP.P_V,
         "omega": KMP.P_W,
+        "wheel_speed_r": KMP.P_WR,
+        "wheel_speed_l": KMP.P_WL,
+        "ta_r": KMP.P_TA_R,
+        "ta_l": KMP.P_TA_L,
         "d_v": KMP.P_DV,
         "d_w": KMP.P_DW,
     }
-
-    def measure(self, k: int, k0: int, m) -> None:
-        """Control step ``k``'s measurement of every run into ``m`` (a
-        :class:`wmr.api.BatchMeasurement`; the noise block drawn from step ``k0``)."""
-        m.t = k * self.dt
-        m.step = k
-        KS.measure_all(
-            k, self.dt, self.traj, self.noisy, self.ref, self.noise, k0, self.mp, self.ROWS, m.rows
-        )
 
     def step(self, k: int, u_r, u_l) -> None:
         """Control step ``k`` of every live run with the inputs ``u_r, u_l`` (arrays of N), on
         ``nthread`` threads."""
         sig, sines, n_sin, polys, n_poly = self.tables
-        threads = numba.get_num_threads()
-        if self.nthread is not None:
-            numba.set_num_threads(min(self.nthread, numba.config.NUMBA_NUM_THREADS))
-        try:
+        with self._threads():
             KMP.step_all(
                 k,
                 self.dt,
@@ -315,12 +289,17 @@ class MujocoRuns(Runs):
                 self.status,
                 self.fail,
             )
+
+    @contextmanager
+    def _threads(self):
+        """numba's thread count set to :attr:`nthread` for a call, and put back after."""
+        threads = numba.get_num_threads()
+        if self.nthread is not None:
+            numba.set_num_threads(min(self.nthread, numba.config.NUMBA_NUM_THREADS))
+        try:
+            yield
         finally:
             numba.set_num_threads(threads)
-
-    def state(self, name: str):
-        """Every run's plant ``x, y, theta, v, omega, d_v, d_w`` now (a view)."""
-        return self.mp[self._STATE[name]]
 
     def raw_signals(self):
         """Every run's raw readings now (:attr:`MujocoPlant.RAW_SIGNALS` rows)."""

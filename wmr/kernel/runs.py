@@ -28,16 +28,6 @@ NOISE_ELEMENTS = 1 << 21
 #: generator fills its block in sequence, as the single run draws its chunks.
 NOISE_STEPS = 250
 
-_IDEAL_STATE = {
-    "x": KP.P_X,
-    "y": KP.P_Y,
-    "theta": KP.P_TH,
-    "v": KP.P_V,
-    "omega": KP.P_W,
-    "d_v": KP.P_DV,
-    "d_w": KP.P_DW,
-}
-
 
 class Runs:
     """What the compiled loops share for the runs ``scenarios`` (one structure,
@@ -86,6 +76,8 @@ class Runs:
         self.ss, self.fin = windows(self.n_rec)
         self.status = np.full(n, -1, dtype=np.int64)
         self.fail = np.zeros((n_fail, n))
+        # the rows a measurement reads, once (not per step)
+        self._rows = np.array([self.STATE[name] for name in KS.STATE_ROWS], dtype=np.int64)
         self.names = pack.signal_names(sc0) + tuple(extra)
         self.keep = tuple(keep)
         self.rec_row = np.full(n, -1, dtype=np.int64)
@@ -98,6 +90,33 @@ class Runs:
             self.noise = np.empty((n, kb, 2))
         else:
             self.noise = np.zeros((1, 1, 2))
+
+    #: The plant state's rows by name, :data:`wmr.kernel.step.STATE_ROWS` and ``d_v, d_w``
+    #: among them (each plant's class names its own).
+    STATE: dict = {}
+
+    def measure(self, k: int, k0: int, m) -> None:
+        """Control step ``k``'s measurement of every run into ``m`` (a
+        :class:`wmr.api.BatchMeasurement`; the noise block drawn from step ``k0``), from the
+        plant state :attr:`plant`."""
+        m.t = k * self.dt
+        m.step = k
+        KS.measure_all(
+            k,
+            self.dt,
+            self.traj,
+            self.noisy,
+            self.ref,
+            self.noise,
+            k0,
+            self.plant,
+            self._rows,
+            m.rows,
+        )
+
+    def state(self, name: str) -> np.ndarray:
+        """Every run's plant ``name`` (a key of :attr:`STATE`) now: a view of its row."""
+        return self.plant[self.STATE[name]]
 
     def clear(self) -> None:
         """Every run alive again, its metrics, controller state and failure cleared (a reset)."""
@@ -167,7 +186,7 @@ class IdealRuns(Runs):
         self.block = KL.table_block(self.n, len(self.tables[2]))
         self.ev_step, self.ev_inv = pack.events(scenarios, robots, self.dt)
         self.m_v = [r.m_v for r in robots]  # the true robots' [kg]: 1 / m_v at reset
-        self.p = np.zeros((N_P, self.n))
+        self.p = self.plant = np.zeros((N_P, self.n))
         self.lo = self.q[4]
         self.hi = self.q[5]
 
@@ -248,19 +267,20 @@ class IdealRuns(Runs):
             cause = envelope_cause(a, b, SPEED_ENVELOPE, YAW_RATE_ENVELOPE)
         return DivergedError(k * self.dt, k, cause), (k - 1) // self.every
 
-    #: The plant-state rows a measurement reads (:data:`wmr.kernel.step.STATE_ROWS`).
-    ROWS = np.array(
-        [KP.P_X, KP.P_Y, KP.P_TH, KP.P_V, KP.P_W, KP.P_WR, KP.P_WL, KP.P_TA_R, KP.P_TA_L]
-    )
-
-    def measure(self, k: int, k0: int, m) -> None:
-        """Control step ``k``'s measurement of every run into ``m`` (a
-        :class:`wmr.api.BatchMeasurement`; the noise block drawn from step ``k0``)."""
-        m.t = k * self.dt
-        m.step = k
-        KS.measure_all(
-            k, self.dt, self.traj, self.noisy, self.ref, self.noise, k0, self.p, self.ROWS, m.rows
-        )
+    #: The plant state's rows by name (:meth:`Runs.state`, :meth:`Runs.measure`).
+    STATE = {
+        "x": KP.P_X,
+        "y": KP.P_Y,
+        "theta": KP.P_TH,
+        "v": KP.P_V,
+        "omega": KP.P_W,
+        "wheel_speed_r": KP.P_WR,
+        "wheel_speed_l": KP.P_WL,
+        "ta_r": KP.P_TA_R,
+        "ta_l": KP.P_TA_L,
+        "d_v": KP.P_DV,
+        "d_w": KP.P_DW,
+    }
 
     def step(self, k: int, u_r, u_l) -> None:
         """Control step ``k`` of every live run with the applied torques ``u_r, u_l``."""
@@ -282,7 +302,3 @@ class IdealRuns(Runs):
             self.status,
             self.fail,
         )
-
-    def state(self, name: str):
-        """Every run's plant ``x, y, theta, v, omega, d_v, d_w`` now (a view)."""
-        return self.p[_IDEAL_STATE[name]]
