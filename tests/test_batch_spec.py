@@ -44,7 +44,6 @@ def test_structure_lists_the_fields_that_select_code_in_order():
         ("controller.anti_windup", "none"),
         ("observer.kind", "dob"),
         ("controller.law", None),  # velocity mode: no tracking law runs
-        ("reference.kind", None),  # nor a trajectory reference
         ("disturbance", sines),
         ("event", 0),
         ("noise", False),
@@ -62,7 +61,8 @@ def test_structure_lists_the_fields_that_select_code_in_order():
     assert structure(sc) == structure(sc, None) == structure(sc, "mujoco")
     circ = dict(structure(_circle(), "ideal"))
     assert circ["mode"] == "trajectory" and circ["controller.law"] == "paper"
-    assert circ["reference.kind"] == "circle"
+    # a batch may mix trajectories: the kernel reads each run's own (wmr.kernel.step.reference)
+    assert not any(field.startswith("reference") for field in circ)
     kan = replace(_circle(), tracking=replace(_circle().tracking, law="kanayama"))
     assert dict(structure(kan, "ideal"))["controller.law"] == "kanayama"
     hash(structure(sc))  # a dict key for group

@@ -171,13 +171,13 @@ def test_tuned_paper_controller_tracks_each_path_preset_on_mujoco(name):
 MUJOCO_BOUND = {"tuned-lemniscate": 0.015, "tuned-sine": 0.015, "tuned-spline": 0.015}
 
 
-def test_batch_runs_other_references_per_run_and_equals_single():
+def test_a_batch_of_other_references_is_compiled_and_equals_single():
     from wmr import batch
 
     sc = presets.get("tuned-sine").with_duration(1.0)
     scs = [sc, replace(sc, reference=replace(sc.reference, amplitude=0.5))]
     res = batch.run(scs, "ideal", keep_traces="all")
-    assert res.engine == "per-run"
+    assert res.engine == "vectorized"  # read from their tables (tests/test_kernel_references.py)
     for i, s in enumerate(scs):
         single = loop.run(s, "ideal")
         for k in ("x", "y", "theta", "x_e", "y_e", "theta_e", "tau_r", "tau_l"):

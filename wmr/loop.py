@@ -135,10 +135,10 @@ def run(
 def _compiled(sc: Scenario, plant: Plant, controller) -> bool:
     """Whether the run goes through a compiled loop (:mod:`wmr.kernel`): the built-in
     controller of a kernel structure with a torque source, no sensors, no actuator delay, a
-    velocity or circle reference, on the ideal plant or on MuJoCo (not filmed; its library
-    found); the rest: :func:`steps`."""
+    reference whose table fits (:func:`wmr.kernel.pack.tables_fit`), on the ideal plant or on
+    MuJoCo (not filmed; its library found); the rest: :func:`steps`."""
     from wmr.control.observers import OBSERVERS
-    from wmr.kernel.pack import compiled
+    from wmr.kernel.pack import compiled, tables_fit
     from wmr.plants.ideal import IdealPlant
 
     if type(plant) is not IdealPlant and not _mujoco_compiled(plant):
@@ -150,7 +150,7 @@ def _compiled(sc: Scenario, plant: Plant, controller) -> bool:
         and compiled(sc)
         and not sc.sensors.active
         and not plant.actuator.spec.delay
-        and (sc.mode == "velocity" or not sc.reference.varying)
+        and tables_fit((sc,))
         and abs(plant.dt - sc.control_dt) <= 1e-12 * sc.control_dt
         # the controller is the scenario's own, untouched (the kernel packs the scenario)
         and controller.scenario == sc

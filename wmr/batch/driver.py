@@ -13,8 +13,9 @@ trace and that trace's metrics exactly as a single run does. A plug-in controlle
 has a vectorized form (``batch``: a :class:`wmr.api.BatchController`) runs it on arrays of N
 with the compiled plants' half of each step (:mod:`wmr.batch.vectorized`). A batch neither
 covers (another plug-in controller, a plug-in observer or law; an actuator other than the
-torque source; ``[sensors]``, an actuator delay or a reference other than the circle) runs
-each run through the single-run loop instead (``engine = "per-run"``).
+torque source; ``[sensors]``, an actuator delay, or trajectories whose tables pass
+:data:`wmr.kernel.pack.TABLE_BYTES`) runs each run through the single-run loop instead
+(``engine = "per-run"``).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from wmr.batch.result import BatchResult, trace_metrics
 from wmr.batch.robots import ideal_robots, mujoco_plants
 from wmr.batch.spec import PLANTS, compatible, kept
 from wmr.errors import ConfigError
-from wmr.kernel.pack import compiled
+from wmr.kernel.pack import compiled, tables_fit
 from wmr.scenario import Scenario
 
 _CHUNK = 2000  # control steps between progress reports and MuJoCo's warning polls
@@ -84,14 +85,10 @@ def run(
     report, bar = _progress(progress, sum(sc.steps for sc in scenarios))
     try:
         # the compiled loop: the paper's controller (eq. 22, or its aware variants) on torque
-        # motors (sensors, an actuator delay and references other than the circle exist only
-        # in the single loop: per run)
+        # motors (sensors, an actuator delay, and reference tables past their bound, exist
+        # only in the single loop: per run)
         sc0 = scenarios[0]
-        simple = (
-            not sc0.sensors.active
-            and not sc0.actuator.delay
-            and (sc0.mode == "velocity" or not sc0.reference.varying)
-        )
+        simple = not sc0.sensors.active and not sc0.actuator.delay and tables_fit(scenarios)
         if plant == "ideal" and simple and compiled(sc0):  # the compiled loop (wmr.kernel)
             result = _compiled_ideal(scenarios, keep, report)
         elif plant == "mujoco" and simple and compiled(sc0) and _mujoco_available():

@@ -57,9 +57,8 @@ def structure(sc: Scenario, plant: str | None = None) -> tuple[tuple[str, object
         ("controller.anti_windup", sc.controller.anti_windup),
         ("observer.kind", sc.observer.kind),
         ("controller.law", sc.tracking.law if traj else None),
-        # the compiled loop's references are the circle's (wmr.kernel.step): any other kind
-        # runs per run (wmr.batch.driver)
-        ("reference.kind", sc.reference.kind if traj else None),
+        # (the reference's kind is not: the compiled loop steps the circle in closed form and
+        # reads any other trajectory from its table, run by run: wmr.kernel.step.reference)
         ("disturbance", layout(sc.disturbances)),
         ("event", len(sc.events)),
         ("noise", sc.noise.active),

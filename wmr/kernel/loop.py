@@ -32,10 +32,6 @@ from wmr.kernel.step import record, reference
 FAIL_TORQUE = 1.0  # a non-finite wheel torque from the controller
 FAIL_ENVELOPE = 2.0  # the plant's state left its envelope
 
-# -- rows of the reference array: velocity mode (v, omega, v_rate, omega_rate), trajectory
-# mode the circle (x0, y0, theta0, v_r, omega_r)
-N_REF = 5
-
 #: Table rows x steps of the shared disturbance evaluated at once (the block of steps shrinks
 #: with more rows, to :data:`MIN_BLOCK` at least): 2**18 x 3 floats, 6 MiB.
 TABLE_ELEMENTS = 1 << 18
@@ -97,6 +93,7 @@ def run(
     p,
     q,
     ref,
+    rtab,
     sig,
     sines,
     n_sin,
@@ -154,6 +151,7 @@ def run(
             p,
             q,
             ref,
+            rtab,
             sig,
             sines,
             n_sin,
@@ -213,6 +211,7 @@ def _runs(
     p,
     q,
     ref,
+    rtab,
     sig,
     sines,
     n_sin,
@@ -259,6 +258,7 @@ def _runs(
                 p,
                 q,
                 ref,
+                rtab,
                 sig,
                 sines,
                 n_sin,
@@ -304,6 +304,7 @@ def _run_one(
     p,
     q,
     ref,
+    rtab,
     sig,
     sines,
     n_sin,
@@ -350,7 +351,9 @@ def _run_one(
         x = p[KP.P_X, i]
         y = p[KP.P_Y, i]
         th = p[KP.P_TH, i]
-        m1, m2, m3, m4, m5, x_r, y_r, th_r, x_e, y_e, th_e = reference(traj, ref, i, t, x, y, th)
+        m1, m2, m3, m4, m5, x_r, y_r, th_r, x_e, y_e, th_e = reference(
+            traj, ref, rtab, i, k, t, x, y, th
+        )
         # 2. compute
         tau_r, tau_l = control(
             obs,

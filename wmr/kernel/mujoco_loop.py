@@ -71,6 +71,7 @@ def run(
     c,
     s,
     ref,
+    rtab,
     noise,
     rec_row,
     rec,
@@ -119,6 +120,7 @@ def run(
                 c,
                 s,
                 ref,
+                rtab,
                 noise,
                 rec_row,
                 rec,
@@ -165,6 +167,7 @@ def _run_one(
     c,
     s,
     ref,
+    rtab,
     noise,
     rec_row,
     rec,
@@ -217,7 +220,9 @@ def _run_one(
         x = mp[P_X, i]
         y = mp[P_Y, i]
         th = mp[P_TH, i]
-        m1, m2, m3, m4, m5, x_r, y_r, th_r, x_e, y_e, th_e = reference(traj, ref, i, t, x, y, th)
+        m1, m2, m3, m4, m5, x_r, y_r, th_r, x_e, y_e, th_e = reference(
+            traj, ref, rtab, i, k, t, x, y, th
+        )
         # 2. compute
         tau_r, tau_l = control(
             obs,

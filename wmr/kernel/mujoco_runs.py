@@ -173,6 +173,7 @@ class MujocoRuns(Runs):
                 self.c,
                 self.s,
                 self.ref,
+                self.rtab,
                 self.noise,
                 self.rec_row,
                 self.rec,

@@ -15,7 +15,7 @@ from wmr.control.observers import make_observer
 from wmr.control.paper_controller import SIGNALS
 from wmr.kernel import controller as KC
 from wmr.kernel import plant as KP
-from wmr.kernel.loop import N_REF
+from wmr.kernel import step as KS
 from wmr.scenario.disturbances import split_channels
 from wmr.scenario.params import TRACKING_LAWS
 from wmr.trace import LOOP_SIGNALS, NOISE_SIGNALS, TRAJECTORY_SIGNALS
@@ -113,17 +113,48 @@ def plant_params(scenarios, robots) -> np.ndarray:
     return q
 
 
-def references(scenarios) -> np.ndarray:
-    """The reference array: velocity mode ``(v, omega, v_rate, omega_rate)``, trajectory
-    mode the circle ``(x0, y0, theta0, v_r, omega_r)``."""
-    ref = np.zeros((N_REF, len(scenarios)))
+def references(scenarios) -> tuple[np.ndarray, np.ndarray]:
+    """``(ref, rtab)``: the reference array (rows :data:`wmr.kernel.step.N_REF`: velocity mode
+    ``(v, omega, v_rate, omega_rate)``, trajectory mode the circle ``(x0, y0, theta0, v_r,
+    omega_r)``, then the run's table row or -1) and the tables of the trajectories whose speeds
+    vary: ``rtab[row, k]`` is ``reference.motion(k dt)`` for the steps ``k = 0 .. steps`` of
+    the runs (one structure: one ``dt``, one number of steps), computed here by the
+    reference's own method, so the kernel reads the floats the Python loop computes. Runs of
+    one reference share a row; :func:`tables_fit` bounds the tables' size."""
+    ref = np.zeros((KS.N_REF, len(scenarios)))
+    ref[KS.REF_TABLE] = -1.0
+    rows: dict = {}
     for i, sc in enumerate(scenarios):
         r = sc.reference
-        if sc.mode == "trajectory":
-            ref[:, i] = (*r.pose0, r.v, r.omega)
-        else:
+        if sc.mode == "velocity":
             ref[:4, i] = (r.v, r.omega, r.v_rate, r.omega_rate)
-    return ref
+        elif r.varying:
+            ref[KS.REF_TABLE, i] = rows.setdefault(r, len(rows))
+        else:
+            ref[:5, i] = (*r.pose0, r.v, r.omega)
+    if not rows:
+        return ref, np.zeros((1, 1, KS.N_REF_TABLE))
+    dt, steps = scenarios[0].control_dt, scenarios[0].steps
+    rtab = np.empty((len(rows), steps + 1, KS.N_REF_TABLE))
+    for r, row in rows.items():
+        motion = r.motion
+        rtab[row] = [motion(k * dt) for k in range(steps + 1)]  # t as the Python loop's
+    return ref, rtab
+
+
+#: The reference tables' size at most [bytes] (:func:`tables_fit`): beyond it the runs take
+#: the Python loop, which evaluates each reference per step.
+TABLE_BYTES = 1 << 28
+
+
+def tables_fit(scenarios) -> bool:
+    """Whether the reference tables of ``scenarios`` (one structure) stay within
+    :data:`TABLE_BYTES`: a row of ``steps + 1`` steps per trajectory whose speeds vary."""
+    sc0 = scenarios[0]
+    if sc0.mode == "velocity":
+        return True
+    n_rows = len({sc.reference for sc in scenarios if sc.reference.varying})
+    return n_rows * (sc0.steps + 1) * KS.N_REF_TABLE * 8 <= TABLE_BYTES
 
 
 def events(scenarios, robots, dt: float):

@@ -68,7 +68,7 @@ class Runs:
             self.c = pack.controller_params(scenarios, nominal)
         else:
             self.codes, self.c = None, np.zeros((0, n))
-        self.ref = pack.references(scenarios)
+        self.ref, self.rtab = pack.references(scenarios)
         self.tables = pack.signal_tables(scenarios)
         self.m_nom = np.array([[r.m_v for r in nominal], [r.m_w for r in nominal]])
         self.s = np.zeros((N_S, n))
@@ -107,6 +107,7 @@ class Runs:
             self.traj,
             self.noisy,
             self.ref,
+            self.rtab,
             self.noise,
             k0,
             self.plant,
@@ -236,6 +237,7 @@ class IdealRuns(Runs):
             self.p,
             self.q,
             self.ref,
+            self.rtab,
             sig,
             sines,
             n_sin,

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from wmr.kernel.geometry import arc_step, pose_error
 from wmr.kernel.jit import njit
 
@@ -36,19 +38,39 @@ MEASURED = (
     "y_e",
     "theta_e",
 )
+#: The rows of the reference array (:func:`wmr.kernel.pack.references`): velocity mode ``(v,
+#: omega, v_rate, omega_rate)``; trajectory mode the circle ``(x0, y0, theta0, v_r, omega_r)``,
+#: then (both modes) the run's row of the reference table (-1: none, the closed form).
+N_REF = 6
+REF_TABLE = 5
+#: The columns of a reference table's step: ``(x_r, y_r, theta_r, v_r, omega_r)``.
+N_REF_TABLE = 5
+
 #: The rows of the plant state a measurement reads (the ``rows`` of :func:`measure_all`).
 STATE_ROWS = ("x", "y", "theta", "v", "omega", "wheel_speed_r", "wheel_speed_l", "ta_r", "ta_l")
 
 
 @njit(inline="always")
-def reference(traj, ref, i, t, x, y, th):
-    """Run ``i``'s reference at ``t`` [s] for the pose ``(x, y, th)``: ``(m1, .., m5, x_r, y_r,
-    th_r, x_e, y_e, th_e)``, the controller's ``m1..m5`` (:func:`wmr.kernel.controller.control`)
-    then the reference pose and the pose error of eq. 32 (zero in velocity mode)."""
+def reference(traj, ref, rtab, i, k, t, x, y, th):
+    """Run ``i``'s reference at step ``k``, time ``t`` [s], for the pose ``(x, y, th)``:
+    ``(m1, .., m5, x_r, y_r, th_r, x_e, y_e, th_e)``, the controller's ``m1..m5``
+    (:func:`wmr.kernel.controller.control`) then the reference pose and the pose error of eq. 32
+    (zero in velocity mode). A trajectory whose speeds vary (``ref[REF_TABLE, i] >= 0``) is
+    read from its table ``rtab[ref[REF_TABLE, i], k]`` (:func:`wmr.kernel.pack.references`);
+    the circle is stepped in closed form."""
     if traj:
-        v_r = ref[3, i]
-        w_r = ref[4, i]
-        x_r, y_r, th_r = arc_step(ref[0, i], ref[1, i], ref[2, i], v_r * t, w_r * t)
+        row = ref[REF_TABLE, i]
+        if row >= 0.0:
+            tab = rtab[np.int64(row), k]
+            x_r = tab[0]
+            y_r = tab[1]
+            th_r = tab[2]
+            v_r = tab[3]
+            w_r = tab[4]
+        else:
+            v_r = ref[3, i]
+            w_r = ref[4, i]
+            x_r, y_r, th_r = arc_step(ref[0, i], ref[1, i], ref[2, i], v_r * t, w_r * t)
         x_e, y_e, th_e = pose_error(x, y, th, x_r, y_r, th_r)
         return x_e, y_e, th_e, v_r, w_r, x_r, y_r, th_r, x_e, y_e, th_e
     m3 = ref[2, i]
@@ -115,7 +137,7 @@ def record(
 
 
 @njit
-def measure_all(k, dt, traj, noisy, ref, noise, k0, st, rows, out) -> None:
+def measure_all(k, dt, traj, noisy, ref, rtab, noise, k0, st, rows, out) -> None:
     """Control step ``k``'s measurement of every run into the :data:`MEASURED` rows of ``out``:
     the plant's state ``st`` (its rows ``rows``, in :data:`STATE_ROWS` order) with the noise
     of step ``k`` (``noise[i, k - k0]``, read when ``noisy``) on ``v, omega``, and the
@@ -132,7 +154,9 @@ def measure_all(k, dt, traj, noisy, ref, noise, k0, st, rows, out) -> None:
         x = st[rows[0], i]
         y = st[rows[1], i]
         th = st[rows[2], i]
-        m1, m2, m3, m4, m5, x_r, y_r, th_r, x_e, y_e, th_e = reference(traj, ref, i, t, x, y, th)
+        m1, m2, m3, m4, m5, x_r, y_r, th_r, x_e, y_e, th_e = reference(
+            traj, ref, rtab, i, k, t, x, y, th
+        )
         out[0, i] = v
         out[1, i] = w
         out[2, i] = x
