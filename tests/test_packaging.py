@@ -133,18 +133,22 @@ def test_wheel_carries_the_models_and_runs_outside_the_repository(tmp_path):
     assert lines[2] == "True"
 
     wmr = tmp_path / "venv" / "bin" / "wmr"
+    # on the ideal plant (whose robot is the installed MJCF's, compiled by MuJoCo): the three
+    # commands below then share one compile of the kernels into the install's cache, the
+    # test's longest step (a MuJoCo run would compile the MuJoCo kernels as well, ~30 s more)
     _run(
         wmr,
         "run",
         "paper-velocity",
         "--plant",
-        "mujoco",
+        "ideal",
         "--duration",
         "1",
         "--no-figures",
         "--out",
         "run",
         cwd=outside,
+        timeout=COMPILE_TIMEOUT,
     )
     from wmr import loop
     from wmr.scenario import presets
@@ -188,7 +192,7 @@ def test_wheel_carries_the_models_and_runs_outside_the_repository(tmp_path):
     bench = json.loads((outside / "b.json").read_text())
     assert bench["ideal_paper_velocity_steps_per_s"] > 0 and "cpu" in bench["machine"]
     installed = Trace.load(outside / "run" / "trace.npz")
-    here = loop.run(presets.get("paper-velocity").with_duration(1.0), "mujoco", progress=False)
+    here = loop.run(presets.get("paper-velocity").with_duration(1.0), "ideal", progress=False)
     assert len(installed) == 1001
     # the same MJCF, the same code: the installed run is bit-identical to the source tree's
     assert installed.names == here.names and installed.equal(here)

@@ -4,6 +4,7 @@ tables), rendered at build time from their one source."""
 from __future__ import annotations
 
 import ast
+import functools
 import importlib
 import inspect
 import re
@@ -33,6 +34,9 @@ napoleon_docstring.GoogleDocstring._consume_inline_attribute = _inline_attribute
 # such a name is resolved here by importing it and looking up the object's defining module.
 
 
+# cached: the ~4,000 references of a build name the same few hundred objects and modules, and
+# each lookup below imports, reads a source or parses it (uncached, a third of the build's time)
+@functools.lru_cache(maxsize=None)
 def _import_dotted(name: str):
     """The object ``name`` denotes (``pkg.mod.Class.attr``), or None."""
     parts = name.split(".")
@@ -80,6 +84,7 @@ def _documented_name(obj, objects: dict, suffix: str) -> str | None:
     return same[0] if len(same) == 1 else None
 
 
+@functools.lru_cache(maxsize=None)  # as _import_dotted
 def _instance_attribute(cls_name: str, attr: str) -> bool:
     """True if the class ``cls_name`` sets ``self.<attr>`` in its source (an attribute of its
     instances, which autodoc cannot list)."""
@@ -98,6 +103,7 @@ def _instance_attribute(cls_name: str, attr: str) -> bool:
     return False
 
 
+@functools.lru_cache(maxsize=None)  # as _import_dotted
 def _module_aliases(modname: str) -> dict[str, str]:
     """``{alias: dotted name}`` of a module's imports, those under ``if TYPE_CHECKING:`` too
     (``from wmr import scenario as S`` -> ``{"S": "wmr.scenario"}``): a type hint names a
