@@ -498,3 +498,24 @@ def test_low_friction_patch_is_flush_and_slippery():
     v = _sensor(m, data, n.sensors["chassis_vel"])[0]
     v_wheels = W.wheel_radius(m) * _sensor(m, data, n.sensors["wheel_right_vel"])[0]
     assert v_wheels > v + 0.1  # slipping
+
+
+def test_compile_scene_hands_out_copies_of_one_compile_per_robot_and_arena():
+    """The cached compile (wmr.model.compose): each call's model is a fresh copy, equal to an
+    uncached compile bit for bit, and edits to one (a payload, an option) reach no other."""
+    from wmr.batch.robots import same_model
+
+    spec = W.RobotSpec()
+    root = W.build_scene(spec)
+    fresh = mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
+    a, b = W.compile_scene(spec), W.compile_scene(spec)
+    assert a is not b and same_model(a, fresh) and same_model(b, fresh)
+    a.body_mass[:] += 1.0
+    a.opt.timestep = 0.01
+    c = W.compile_scene(spec)
+    assert same_model(b, fresh) and same_model(c, fresh)
+    heavy = W.compile_scene(W.RobotSpec(payload_mass=2.0))  # another key: its own compile
+    # the payload is one more body of 2 kg: the total to the round-off of a 7-term sum
+    assert heavy.body_mass.sum() == pytest.approx(fresh.body_mass.sum() + 2.0, rel=1e-12)
+    with pytest.raises(ConfigError, match="robot: expected a RobotSpec"):
+        W.compile_scene({"wheel_radius": 0.05})

@@ -3,6 +3,8 @@ compiled to a ``mujoco.MjModel``, and the robot's rest state at any pose (:func:
 
 from __future__ import annotations
 
+import copy
+import functools
 import math
 
 import mujoco
@@ -45,8 +47,24 @@ def build_scene(robot: RobotSpec = RobotSpec(), arena: ArenaSpec = ArenaSpec()) 
     return root
 
 
+#: Compiled scenes kept for reuse, by ``(robot, arena)`` (compiling one takes ~0.1 s, copying
+#: it ~4 ms; a batch, a sweep and the per-run fallback build the same few scenes over and over).
+SCENE_CACHE = 16
+
+
 def compile_scene(robot: RobotSpec = RobotSpec(), arena: ArenaSpec = ArenaSpec()) -> mujoco.MjModel:
-    """:func:`build_scene` compiled to a ``mujoco.MjModel`` (via the XML string and its assets)."""
+    """:func:`build_scene` compiled to a ``mujoco.MjModel`` (via the XML string and its assets):
+    a copy of the process's compiled model of ``(robot, arena)``, the caller's own to edit."""
+    if not isinstance(robot, RobotSpec):
+        raise ConfigError(f"robot: expected a RobotSpec, got {type(robot).__name__}")
+    if not isinstance(arena, ArenaSpec):
+        raise ConfigError(f"arena: expected an ArenaSpec, got {type(arena).__name__}")
+    return copy.copy(_compiled(robot, arena))
+
+
+@functools.lru_cache(maxsize=SCENE_CACHE)
+def _compiled(robot: RobotSpec, arena: ArenaSpec) -> mujoco.MjModel:
+    """The scene compiled once (never handed out: :func:`compile_scene` copies it)."""
     root = build_scene(robot, arena)
     try:
         return mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
