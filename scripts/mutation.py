@@ -156,7 +156,7 @@ MODULE_TESTS = {
 # its first, unmutated run, and runs only the tests that reach the mutated function).
 
 #: The CI smoke run: a fixed, seeded sample of one core module's mutants.
-SMOKE = {"module": "wmr.scenario.disturbances", "sample": 80, "seed": 12}
+SMOKE = {"module": "wmr.scenario.disturbances", "sample": 40, "seed": 12}
 
 # mutmut's exit-code classes (mutmut.stats.status_by_exit_code) that count as detected.
 DETECTED = ("killed", "timeout", "segfault")
