@@ -49,13 +49,13 @@ def test_structure_lists_the_fields_that_select_code_in_order():
         ("noise", False),
         ("actuator.kind", "torque"),
         ("sensors", False),
-        ("actuator.delay", False),
     ]
     assert structure(sc, "ideal") == tuple(common)
     scene = [
         ("arena", ArenaSpec()),
         ("mujoco", MujocoOptions()),
         ("robot.payload_mass", False),
+        ("actuator.delay", 0.0),
     ]
     assert structure(sc, "mujoco") == tuple(common + scene)
     assert structure(sc) == structure(sc, None) == structure(sc, "mujoco")

@@ -134,9 +134,9 @@ def run(
 
 def _compiled(sc: Scenario, plant: Plant, controller) -> bool:
     """Whether the run goes through a compiled loop (:mod:`wmr.kernel`): the built-in
-    controller of a kernel structure with a torque source, no sensors, no actuator delay, a
-    reference whose table fits (:func:`wmr.kernel.pack.tables_fit`), on the ideal plant or on
-    MuJoCo (not filmed; its library found); the rest: :func:`steps`."""
+    controller of a kernel structure with a torque source, no sensors, a reference whose table
+    fits (:func:`wmr.kernel.pack.tables_fit`), on the ideal plant or on MuJoCo (not filmed; its
+    library found; an actuator delay in its own buffers); the rest: :func:`steps`."""
     from wmr.control.observers import OBSERVERS
     from wmr.kernel.pack import compiled, tables_fit
     from wmr.plants.ideal import IdealPlant
@@ -149,7 +149,11 @@ def _compiled(sc: Scenario, plant: Plant, controller) -> bool:
         and plant.actuator.kind == "torque"
         and compiled(sc)
         and not sc.sensors.active
-        and not plant.actuator.spec.delay
+        # the ideal plant's delay is the kernel's; MuJoCo's must be its history buffers'
+        and (
+            type(plant) is IdealPlant
+            or plant.input_delay == plant.actuator.spec.delay_steps(sc.control_dt)
+        )
         and tables_fit((sc,))
         and abs(plant.dt - sc.control_dt) <= 1e-12 * sc.control_dt
         # the controller is the scenario's own, untouched (the kernel packs the scenario)
@@ -217,7 +221,10 @@ def _compiled_run(sc: Scenario, plant: Plant, controller, progress) -> Trace:
         exc, j = runs.error(0)
         exc.trace = partial(sc, plant, controller, arrays, j)
         raise exc
-    finalize(plant, arrays, n // every + 1, robot, plant.actuator.torque_range(0.0), sc)
+    # the applied torques: the clip of the commands, derived (or with an actuator delay the
+    # delayed commands, recorded)
+    clip = None if plant.actuator.spec.delay else plant.actuator.torque_range(0.0)
+    finalize(plant, arrays, n // every + 1, robot, clip, sc)
     return Trace(arrays, metadata(sc, plant, controller, n))
 
 

@@ -13,9 +13,9 @@ trace and that trace's metrics exactly as a single run does. A plug-in controlle
 has a vectorized form (``batch``: a :class:`wmr.api.BatchController`) runs it on arrays of N
 with the compiled plants' half of each step (:mod:`wmr.batch.vectorized`). A batch neither
 covers (another plug-in controller, a plug-in observer or law; an actuator other than the
-torque source; ``[sensors]``, an actuator delay, or trajectories whose tables pass
-:data:`wmr.kernel.pack.TABLE_BYTES`) runs each run through the single-run loop instead
-(``engine = "per-run"``).
+torque source; ``[sensors]``, trajectories whose tables pass
+:data:`wmr.kernel.pack.TABLE_BYTES`, a batch form with an actuator delay) runs each run
+through the single-run loop instead (``engine = "per-run"``).
 """
 
 from __future__ import annotations
@@ -85,16 +85,17 @@ def run(
     report, bar = _progress(progress, sum(sc.steps for sc in scenarios))
     try:
         # the compiled loop: the paper's controller (eq. 22, or its aware variants) on torque
-        # motors (sensors, an actuator delay, and reference tables past their bound, exist
-        # only in the single loop: per run)
+        # motors (sensors, and reference tables past their bound, exist only in the single
+        # loop: per run; a batch form's plants are stepped without an actuator delay)
         sc0 = scenarios[0]
-        simple = not sc0.sensors.active and not sc0.actuator.delay and tables_fit(scenarios)
+        simple = not sc0.sensors.active and tables_fit(scenarios)
         if plant == "ideal" and simple and compiled(sc0):  # the compiled loop (wmr.kernel)
             result = _compiled_ideal(scenarios, keep, report)
         elif plant == "mujoco" and simple and compiled(sc0) and _mujoco_available():
             result = _compiled_mujoco(scenarios, keep, nthread, report)
         elif (
             simple
+            and not sc0.actuator.delay
             and sc0.actuator.kind == "torque"
             and (plant == "ideal" or _mujoco_available())
             and (batched := _batch_form(scenarios, plant, keep, nthread, report)) is not None

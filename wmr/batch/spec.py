@@ -63,9 +63,8 @@ def structure(sc: Scenario, plant: str | None = None) -> tuple[tuple[str, object
         ("event", len(sc.events)),
         ("noise", sc.noise.active),
         ("actuator.kind", sc.actuator.kind),
-        # the compiled loop has neither: such a batch runs per run (wmr.batch.driver)
+        # the compiled loop has none: such a batch runs per run (wmr.batch.driver)
         ("sensors", sc.sensors.active),
-        ("actuator.delay", sc.actuator.delay > 0.0),
     ]
     if plant in (None, "mujoco"):
         key = physics_key(sc, "mujoco")
@@ -73,6 +72,8 @@ def structure(sc: Scenario, plant: str | None = None) -> tuple[tuple[str, object
             ("arena", key["arena"]),
             ("mujoco", key["mujoco"]),
             ("robot.payload_mass", sc.robot.payload_mass > 0.0),
+            # the model's actuator history buffers (MuJoCo's own delay), shared by the runs
+            ("actuator.delay", sc.actuator.delay),
         ]
     return tuple(out)
 

@@ -94,6 +94,8 @@ def run(
     q,
     ref,
     rtab,
+    delay,
+    ring,
     sig,
     sines,
     n_sin,
@@ -152,6 +154,8 @@ def run(
             q,
             ref,
             rtab,
+            delay,
+            ring,
             sig,
             sines,
             n_sin,
@@ -212,6 +216,8 @@ def _runs(
     q,
     ref,
     rtab,
+    delay,
+    ring,
     sig,
     sines,
     n_sin,
@@ -259,6 +265,8 @@ def _runs(
                 q,
                 ref,
                 rtab,
+                delay,
+                ring,
                 sig,
                 sines,
                 n_sin,
@@ -305,6 +313,8 @@ def _run_one(
     q,
     ref,
     rtab,
+    delay,
+    ring,
     sig,
     sines,
     n_sin,
@@ -383,6 +393,18 @@ def _run_one(
         # 3. actuate (the torque source's clip), record
         u_r = hi if tau_r > hi else (lo if tau_r < lo else tau_r)
         u_l = hi if tau_l > hi else (lo if tau_l < lo else tau_l)
+        # an actuator delay of dl steps (wmr.loop): the controller goes on seeing its own
+        # command's clip, the wheels get the command of step k - dl (0 before step dl), which
+        # is what is recorded and scored as applied
+        a_r = u_r
+        a_l = u_l
+        dl = delay[i]
+        if dl > 0:
+            slot = k % dl
+            a_r = ring[0, slot, i]
+            a_l = ring[1, slot, i]
+            ring[0, slot, i] = u_r
+            ring[1, slot, i] = u_l
         if k % every == 0:
             j = k // every
             d_v = p[KP.P_DV, i]
@@ -399,8 +421,8 @@ def _run_one(
                     p[KP.P_W, i],
                     tau_r,
                     tau_l,
-                    u_r,
-                    u_l,
+                    a_r,
+                    a_l,
                     d_v,
                     d_w,
                     traj,
@@ -430,8 +452,8 @@ def _run_one(
                 s,
                 tau_r,
                 tau_l,
-                u_r,
-                u_l,
+                a_r,
+                a_l,
                 x_e,
                 y_e,
                 th_e,
@@ -465,8 +487,8 @@ def _run_one(
             i,
             k,
             dt,
-            u_r,
-            u_l,
+            a_r,
+            a_l,
             on_v,
             d_v,
             f1_v,

@@ -72,6 +72,8 @@ def run(
     s,
     ref,
     rtab,
+    delay,
+    ring,
     noise,
     rec_row,
     rec,
@@ -121,6 +123,8 @@ def run(
                 s,
                 ref,
                 rtab,
+                delay,
+                ring,
                 noise,
                 rec_row,
                 rec,
@@ -168,6 +172,8 @@ def _run_one(
     s,
     ref,
     rtab,
+    delay,
+    ring,
     noise,
     rec_row,
     rec,
@@ -252,6 +258,18 @@ def _run_one(
         # 3. actuate (the torque source's clip), record
         u_r = hi if tau_r > hi else (lo if tau_r < lo else tau_r)
         u_l = hi if tau_l > hi else (lo if tau_l < lo else tau_l)
+        # an actuator delay of dl steps (wmr.loop): MuJoCo's own history buffers delay the
+        # input (the plant is given today's), the command of step k - dl (0 before step dl)
+        # is what is recorded and scored as applied
+        a_r = u_r
+        a_l = u_l
+        dl = delay[i]
+        if dl > 0:
+            slot = k % dl
+            a_r = ring[0, slot, i]
+            a_l = ring[1, slot, i]
+            ring[0, slot, i] = u_r
+            ring[1, slot, i] = u_l
         if k % every == 0:
             j = k // every
             d_v = mp[P_DV, i]
@@ -273,8 +291,8 @@ def _run_one(
                     mp[P_W, i],
                     tau_r,
                     tau_l,
-                    u_r,
-                    u_l,
+                    a_r,
+                    a_l,
                     d_v,
                     d_w,
                     traj,
@@ -311,8 +329,8 @@ def _run_one(
                 s,
                 tau_r,
                 tau_l,
-                u_r,
-                u_l,
+                a_r,
+                a_l,
                 x_e,
                 y_e,
                 th_e,

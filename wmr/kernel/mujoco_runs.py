@@ -53,6 +53,9 @@ class MujocoRuns(Runs):
             builtin=builtin,
         )
         self.plants = list(plants)
+        # the kernel gives MuJoCo today's input: an actuator delay must be the model's own
+        if any(p.input_delay != d for p, d in zip(self.plants, self.delay, strict=True)):
+            raise ValueError("an actuator delay that the plant's model does not buffer itself")
         self.nthread = nthread
         self.fn = entry_points()
         n = self.n
@@ -174,6 +177,8 @@ class MujocoRuns(Runs):
                 self.s,
                 self.ref,
                 self.rtab,
+                self.delay,
+                self.ring,
                 self.noise,
                 self.rec_row,
                 self.rec,

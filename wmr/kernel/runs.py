@@ -69,6 +69,10 @@ class Runs:
         else:
             self.codes, self.c = None, np.zeros((0, n))
         self.ref, self.rtab = pack.references(scenarios)
+        # an actuator delay of delay[i] steps: the last commands of each run, oldest first
+        # at k % delay[i] (:mod:`wmr.kernel.loop`), zero before the first ones
+        self.delay = np.array([sc.actuator.delay_steps(self.dt) for sc in scenarios], np.int64)
+        self.ring = np.zeros((2, max(int(self.delay.max(initial=0)), 1), n))
         self.tables = pack.signal_tables(scenarios)
         self.m_nom = np.array([[r.m_v for r in nominal], [r.m_w for r in nominal]])
         self.s = np.zeros((N_S, n))
@@ -120,11 +124,13 @@ class Runs:
         return self.plant[self.STATE[name]]
 
     def clear(self) -> None:
-        """Every run alive again, its metrics, controller state and failure cleared (a reset)."""
+        """Every run alive again, its metrics, controller state, delayed commands and failure
+        cleared (a reset)."""
         self.status.fill(-1)
         self.fail.fill(0.0)
         self.mt.fill(0.0)
         self.s.fill(0.0)
+        self.ring.fill(0.0)
 
     @property
     def noise_block(self) -> int:
@@ -238,6 +244,8 @@ class IdealRuns(Runs):
             self.q,
             self.ref,
             self.rtab,
+            self.delay,
+            self.ring,
             sig,
             sines,
             n_sin,
