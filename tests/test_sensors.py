@@ -367,7 +367,10 @@ def test_a_batch_with_sensors_runs_per_run_and_equals_the_single_runs():
     scs += [replace(BASE, name="act", actuator=replace(BASE.actuator, delay=DT))]
     for group in batch.group(scs, "ideal"):
         res = batch.run([scs[i] for i in group], "ideal", keep_traces="all")
-        assert res.engine == "per-run"
+        # sensors run per run; an actuator delay alone is the compiled loop's
+        # (tests/test_kernel_delay.py)
+        sensing = scs[group[0]].sensors.active
+        assert res.engine == ("per-run" if sensing else "vectorized")
         for j, i in enumerate(group):
             assert res.traces[j].equal(loop.run(scs[i], "ideal"))
 
