@@ -440,3 +440,12 @@ def test_the_scenarios_pages_preset_table_is_the_presets():
             assert actuator == f"torque source, {sc.actuator.torque_limit:g} N m", name
         if observer != "as above":
             assert f"gamma = {sc.observer.gamma[0]:g}" in observer, name
+
+
+def test_the_controllers_page_says_whether_the_batch_form_meets_its_target():
+    """docs/controllers.md says the plug-in batch form's target is not met, as long as
+    bench.json shows it missed (rewrite the sentence when a new file meets it)."""
+    bench = _load("bench.json")
+    missed = bench["batch_plugin_speedup"] < bench["batch_plugin_speedup_target"]
+    assert missed == ("(target 5, not met here)" in _text("controllers.md"))
+    assert bench["batch_plugin_speedup_target"] == 5.0
