@@ -259,6 +259,7 @@ def test_the_loops_across_runs_are_compiled_parallel():
     from wmr.kernel import loop as KL
     from wmr.kernel import mujoco_loop as KML
     from wmr.kernel import mujoco_plant as KMP
+    from wmr.kernel import plant as KP
 
-    for f in (KL._runs, KL.step_all, KML.run, KMP.step_all):
+    for f in (KL._runs, KP.step_all, KML.run, KMP.step_all):
         assert f.targetoptions.get("parallel") is True, f.py_func.__qualname__

@@ -30,7 +30,7 @@ from wmr.kernel.jit import njit
 from wmr.kernel.step import record, reference
 
 FAIL_TORQUE = 1.0  # a non-finite wheel torque from the controller
-FAIL_ENVELOPE = 2.0  # the plant's state left its envelope
+FAIL_ENVELOPE = KP.FAIL_ENVELOPE  # the plant's state left its envelope
 
 #: Table rows x steps of the shared disturbance evaluated at once (the block of steps shrinks
 #: with more rows, to :data:`MIN_BLOCK` at least): 2**18 x 3 floats, 6 MiB.
@@ -505,38 +505,3 @@ def _run_one(
             fail[1, i] = p[KP.P_V, i]
             fail[2, i] = p[KP.P_W, i]
             break
-
-
-@njit(parallel=True)
-def step_all(
-    k, dt, u_r, u_l, p, q, sig, sines, n_sin, polys, n_poly, ev_step, ev_inv, status, fail
-):
-    """Control step ``k`` of every live run with the applied torques ``u_r[i], u_l[i]``
-    (:func:`wmr.kernel.plant.step`), on numba's threads: the plant's half of a step whose
-    controller runs outside the kernel; a run leaving the envelope is stopped at ``k + 1``."""
-    for i in prange(p.shape[1]):
-        if status[i] < 0:
-            j = np.int64(i)
-            p[KP.P_TA_R, j] = u_r[j]
-            p[KP.P_TA_L, j] = u_l[j]
-            if not KP.step(
-                p,
-                q,
-                j,
-                k,
-                dt,
-                u_r[j],
-                u_l[j],
-                sig[0, j],
-                sig[1, j],
-                sines,
-                n_sin,
-                polys,
-                n_poly,
-                ev_step,
-                ev_inv,
-            ):
-                status[j] = k + 1
-                fail[0, j] = FAIL_ENVELOPE
-                fail[1, j] = p[KP.P_V, j]
-                fail[2, j] = p[KP.P_W, j]

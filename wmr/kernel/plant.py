@@ -1,6 +1,7 @@
 """The ideal plant, compiled: the disturbance's closed forms and
 :meth:`wmr.plants.ideal.IdealPlant.step` for run ``i`` of the state array ``p`` (one row per
-quantity, one column per run), the same operations in the same order.
+quantity, one column per run), the same operations in the same order; :func:`step_all`, every
+run's step on numba's threads for a controller outside the kernel.
 
 A disturbance channel is a row of the tables made by :func:`wmr.kernel.pack.signal_tables`:
 its sinusoid terms ``(A, w, phi)`` and its switched polynomial terms ``(c, t0, degree)``, in
@@ -11,8 +12,13 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+from numba import prange
+
 from wmr.kernel.geometry import arc_step
 from wmr.kernel.jit import njit
+
+FAIL_ENVELOPE = 2.0  # the plant's state left its envelope (the ``fail`` code of the loops)
 
 # -- rows of the plant state p
 (
@@ -177,3 +183,38 @@ def step_with(
     p[P_X, i], p[P_Y, i], p[P_TH, i] = arc_step(p[P_X, i], p[P_Y, i], p[P_TH, i], ds, dpsi)
     wheel_speeds(p, q, i)
     return True
+
+
+@njit(parallel=True)
+def step_all(
+    k, dt, u_r, u_l, p, q, sig, sines, n_sin, polys, n_poly, ev_step, ev_inv, status, fail
+):
+    """Control step ``k`` of every live run with the applied torques ``u_r[i], u_l[i]``
+    (:func:`step`), on numba's threads: the plant's half of a step whose
+    controller runs outside the kernel; a run leaving the envelope is stopped at ``k + 1``."""
+    for i in prange(p.shape[1]):
+        if status[i] < 0:
+            j = np.int64(i)
+            p[P_TA_R, j] = u_r[j]
+            p[P_TA_L, j] = u_l[j]
+            if not step(
+                p,
+                q,
+                j,
+                k,
+                dt,
+                u_r[j],
+                u_l[j],
+                sig[0, j],
+                sig[1, j],
+                sines,
+                n_sin,
+                polys,
+                n_poly,
+                ev_step,
+                ev_inv,
+            ):
+                status[j] = k + 1
+                fail[0, j] = FAIL_ENVELOPE
+                fail[1, j] = p[P_V, j]
+                fail[2, j] = p[P_W, j]

@@ -295,7 +295,7 @@ class IdealRuns(Runs):
     def step(self, k: int, u_r, u_l) -> None:
         """Control step ``k`` of every live run with the applied torques ``u_r, u_l``."""
         sig, sines, n_sin, polys, n_poly = self.tables
-        KL.step_all(
+        KP.step_all(
             k,
             self.dt,
             u_r,
