@@ -62,11 +62,24 @@ def bench_ideal(repeat: int) -> dict:
     rate = _best_rate(lambda: loop.run(sc, "ideal", progress=False), sc.steps, repeat)
     circle = presets.get("paper-circle").with_duration(20.0)
     rate_c = _best_rate(lambda: loop.run(circle, "ideal", progress=False), circle.steps, repeat)
-    return {
+    out = {
         "ideal_paper_velocity_steps_per_s": rate,
         "ideal_paper_circle_steps_per_s": rate_c,
         "ideal_target_steps_per_s": 100_000,
     }
+    # trajectories whose speeds vary: the compiled loop reads them from a table that the
+    # reference's own (Python) method fills before the run, which then sets much of the pace;
+    # the Python loop evaluates the same method per step
+    for name in ("tuned-lemniscate", "tuned-spline"):
+        path = presets.get(name).with_duration(10.0)
+        key = name.replace("-", "_")
+        for suffix, compiled in (("", True), ("_python", False)):
+            out[f"ideal_{key}{suffix}_steps_per_s"] = _best_rate(
+                lambda p=path, c=compiled: loop.run(p, "ideal", progress=False, compiled=c),
+                path.steps,
+                repeat,
+            )
+    return out
 
 
 def bench_mujoco(repeat: int) -> dict:
