@@ -14,8 +14,9 @@ import pytest
 
 from wmr import batch, loop
 from wmr.control.paper_controller import make_controller
-from wmr.errors import ConfigError
+from wmr.errors import ConfigError, DivergedError
 from wmr.plants import make_plant
+from wmr.scenario import disturbances as D
 from wmr.scenario import presets
 from wmr.scenario.params import ControllerParams
 from wmr.trace.result import trace_metrics
@@ -92,3 +93,26 @@ def test_a_mujoco_batch_shares_its_model_s_delay():
     with pytest.raises(ConfigError, match=r"^actuator\.delay: runs 0 .* and 1 .* differ"):
         batch.compatible([runs[0], other], "mujoco")
     batch.compatible([runs[0], other], "ideal")  # the ideal plant's delay is the kernel's
+
+
+@pytest.mark.parametrize("plant", ["ideal", "mujoco"])
+def test_a_delayed_run_that_diverges_keeps_its_delayed_torques_in_the_partial_trace(plant):
+    # a push from 0.05 s that its motors cannot hold: the speed envelope, after the step that
+    # crossed it (1e5 N takes MuJoCo's robot there; the ideal plant's envelope is wider)
+    sc = _delayed("tuned-velocity", 0.002, 0.2)
+    push = -1e5 if plant == "mujoco" else -1e9
+    sc = replace(sc, disturbances=(D.Step("v", push, time=0.05),))
+    errors = []
+    for compiled in (True, False):
+        with pytest.raises(DivergedError) as info:
+            loop.run(sc, plant, progress=False, compiled=compiled)
+        errors.append(info.value)
+    got, want = errors
+    assert str(got) == str(want)
+    _same(got.trace, want.trace)
+    tr, d = got.trace, sc.actuator.delay_steps(sc.control_dt)
+    lim = sc.actuator.torque_limit
+    # as in a completed run: the command of d steps before, not today's clip
+    for side in ("r", "l"):
+        applied = np.clip(tr[f"tau_{side}"], -lim, lim)
+        assert np.array_equal(tr[f"tau_{side}_applied"][d:], applied[:-d])

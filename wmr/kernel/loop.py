@@ -5,8 +5,9 @@ independent, so the order changes nothing).
 Per control step the protocol of :mod:`wmr.loop` with the built-in controller: measure (the
 plant's state plus the pre-drawn noise; the reference; the pose error of eq. 32) -> the
 controller (:func:`wmr.kernel.controller.control`) -> the finite-torque check -> the torque
-source's clip -> record (the kept runs' samples, every run's metrics) -> the plant's exact
-step (:func:`wmr.kernel.plant.step_with`) and its envelope. The disturbance a channel's
+source's clip (through an actuator delay's ring of past commands) -> record (the kept runs'
+samples, every run's metrics) -> the plant's exact step (:func:`wmr.kernel.plant.step_with`)
+and its envelope. The disturbance a channel's
 terms give at the step's end is the same for every run of its table row: a batch evaluates it
 once per row and step (:func:`table_block`), before the runs' loop, a block of steps at a time.
 A run that fails is stopped at that step: ``status[i]`` is the step, ``fail[:, i]`` what

@@ -5,7 +5,8 @@ parallel on numba's threads (independent simulations: the order changes nothing)
 Per control step the protocol of :mod:`wmr.loop` with the built-in controller (as in
 :mod:`wmr.kernel.loop`): measure (the plant's state plus the pre-drawn noise; the reference;
 the pose error) -> the controller -> the finite-torque check (:data:`FAIL_TORQUE`) -> the
-torque source's clip -> record -> the plant's step. MuJoCo's warning counters are read by the
+torque source's clip (an actuator delay is the model's own buffers') -> record -> the plant's
+step. MuJoCo's warning counters are read by the
 caller between calls (:meth:`wmr.plants.mujoco.MujocoPlant.poll`).
 
 Recorded rows: :mod:`wmr.kernel.loop`'s, then the plant's raw readings

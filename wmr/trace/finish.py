@@ -115,7 +115,10 @@ def partial(sc: Scenario, plant: Plant, controller, arrays: dict, j: int) -> Tra
     if keep <= 0:
         return None
     cut = {name: a[:keep].copy() for name, a in arrays.items()}
-    clip = plant.actuator.torque_range(0.0) if plant.actuator.kind == "torque" else None
+    # the torque source's applied torques are the clip of its commands, derived as in the full
+    # run, unless delayed: then they are the recorded (delayed) ones
+    derive = plant.actuator.kind == "torque" and not plant.actuator.spec.delay
+    clip = plant.actuator.torque_range(0.0) if derive else None
     # from finite raw samples; delta as the controller's model sees it, as in the full run
     finalize(plant, cut, keep, sc.nominal.of(plant.robot), clip, sc)
     dropped = sorted(name for name, a in cut.items() if not np.all(np.isfinite(a)))
