@@ -65,7 +65,7 @@ from wmr.plants.base import Plant
 from wmr.scenario import Scenario
 from wmr.scenario.sensors import POSE_SIGNALS
 from wmr.trace import LOOP_SIGNALS, NOISE_SIGNALS, TRAJECTORY_SIGNALS, Trace
-from wmr.trace.finish import REFERENCE_SIGNALS, finalize, metadata, partial
+from wmr.trace.finish import REFERENCE_SIGNALS, derived_clip, finalize, metadata, partial
 
 __all__ = ["REFERENCE_SIGNALS", "controller_error", "initial_pose", "run", "steps"]
 
@@ -221,10 +221,7 @@ def _compiled_run(sc: Scenario, plant: Plant, controller, progress) -> Trace:
         exc, j = runs.error(0)
         exc.trace = partial(sc, plant, controller, arrays, j)
         raise exc
-    # the applied torques: the clip of the commands, derived (or with an actuator delay the
-    # delayed commands, recorded)
-    clip = None if plant.actuator.spec.delay else plant.actuator.torque_range(0.0)
-    finalize(plant, arrays, n // every + 1, robot, clip, sc)
+    finalize(plant, arrays, n // every + 1, robot, derived_clip(plant.actuator), sc)
     return Trace(arrays, metadata(sc, plant, controller, n))
 
 
@@ -525,5 +522,5 @@ def steps(
         raise
     if bar is not None:
         bar.close()
-    finalize(plant, arrays, n_rec, robot, (lo, hi) if clip and not act_delay else None, sc)
+    finalize(plant, arrays, n_rec, robot, derived_clip(actuator), sc)
     return Trace(arrays, metadata(sc, plant, controller, n))

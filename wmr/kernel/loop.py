@@ -28,7 +28,7 @@ from wmr.kernel import metrics as KM
 from wmr.kernel import plant as KP
 from wmr.kernel.controller import control
 from wmr.kernel.jit import njit
-from wmr.kernel.step import record, reference
+from wmr.kernel.step import delayed, record, reference
 
 FAIL_TORQUE = 1.0  # a non-finite wheel torque from the controller
 FAIL_ENVELOPE = KP.FAIL_ENVELOPE  # the plant's state left its envelope
@@ -397,15 +397,7 @@ def _run_one(
         # an actuator delay of dl steps (wmr.loop): the controller goes on seeing its own
         # command's clip, the wheels get the command of step k - dl (0 before step dl), which
         # is what is recorded and scored as applied
-        a_r = u_r
-        a_l = u_l
-        dl = delay[i]
-        if dl > 0:
-            slot = k % dl
-            a_r = ring[0, slot, i]
-            a_l = ring[1, slot, i]
-            ring[0, slot, i] = u_r
-            ring[1, slot, i] = u_l
+        a_r, a_l = delayed(delay, ring, i, k, u_r, u_l)
         if k % every == 0:
             j = k // every
             d_v = p[KP.P_DV, i]

@@ -46,7 +46,7 @@ from wmr.kernel.mujoco_plant import (
     Q_R_OVER_2R,
     advance,
 )
-from wmr.kernel.step import record, reference
+from wmr.kernel.step import delayed, record, reference
 
 FAIL_TORQUE = 1.0  # a non-finite wheel torque from the controller
 
@@ -262,15 +262,7 @@ def _run_one(
         # an actuator delay of dl steps (wmr.loop): MuJoCo's own history buffers delay the
         # input (the plant is given today's), the command of step k - dl (0 before step dl)
         # is what is recorded and scored as applied
-        a_r = u_r
-        a_l = u_l
-        dl = delay[i]
-        if dl > 0:
-            slot = k % dl
-            a_r = ring[0, slot, i]
-            a_l = ring[1, slot, i]
-            ring[0, slot, i] = u_r
-            ring[1, slot, i] = u_l
+        a_r, a_l = delayed(delay, ring, i, k, u_r, u_l)
         if k % every == 0:
             j = k // every
             d_v = mp[P_DV, i]

@@ -79,6 +79,22 @@ def reference(traj, ref, rtab, i, k, t, x, y, th):
 
 
 @njit(inline="always")
+def delayed(delay, ring, i, k, u_r, u_l):
+    """The torques run ``i``'s wheels get at step ``k`` for the commands ``u_r, u_l`` [N m]:
+    with an actuator delay of ``delay[i]`` steps the command of step ``k - delay[i]`` (0 before
+    then), kept in ``ring[:, k % delay[i], i]`` (the last ``delay[i]`` commands); else these."""
+    d = delay[i]
+    if d == 0:
+        return u_r, u_l
+    slot = k % d
+    a_r = ring[0, slot, i]
+    a_l = ring[1, slot, i]
+    ring[0, slot, i] = u_r
+    ring[1, slot, i] = u_l
+    return a_r, a_l
+
+
+@njit(inline="always")
 def record(
     out,
     j,

@@ -20,6 +20,15 @@ from wmr.trace import Trace
 REFERENCE_SIGNALS = ("v_ref", "omega_ref", "de_v", "de_w", "e_v", "e_w")
 
 
+def derived_clip(actuator) -> tuple[float, float] | None:
+    """The ``(lo, hi)`` [N m] a run's applied torques are derived from after the run (the
+    ``clip`` of :func:`finalize`): a torque source's, undelayed; None where the loop records
+    them (another actuator, or a delay: the wheels then get an earlier command's clip)."""
+    if actuator.kind == "torque" and not actuator.spec.delay:
+        return actuator.torque_range(0.0)
+    return None
+
+
 def finalize(plant: Plant, arrays: dict, n: int, robot, clip=None, sc=None) -> None:
     """Derived signals: the plant's, the clip actuator's applied torques (``clip`` = its
     ``(lo, hi)`` [N m]: exactly the loop's per-step clip, vectorized), delta, and in velocity
@@ -115,12 +124,8 @@ def partial(sc: Scenario, plant: Plant, controller, arrays: dict, j: int) -> Tra
     if keep <= 0:
         return None
     cut = {name: a[:keep].copy() for name, a in arrays.items()}
-    # the torque source's applied torques are the clip of its commands, derived as in the full
-    # run, unless delayed: then they are the recorded (delayed) ones
-    derive = plant.actuator.kind == "torque" and not plant.actuator.spec.delay
-    clip = plant.actuator.torque_range(0.0) if derive else None
     # from finite raw samples; delta as the controller's model sees it, as in the full run
-    finalize(plant, cut, keep, sc.nominal.of(plant.robot), clip, sc)
+    finalize(plant, cut, keep, sc.nominal.of(plant.robot), derived_clip(plant.actuator), sc)
     dropped = sorted(name for name, a in cut.items() if not np.all(np.isfinite(a)))
     meta = metadata(sc, plant, controller, (keep - 1) * sc.record_every)
     meta["status"] = "diverged"
